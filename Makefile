@@ -1,0 +1,39 @@
+# rtcore: two commands on a fresh machine: `make run` and `make test`.
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+TSTAMP  := $(VENV)/.installed-test
+# numba's on-disk cache lives in the source tree's __pycache__; keep CI predictable.
+export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba-cache
+
+.PHONY: run test bench figures venv clean
+
+$(BIN)/python:
+	$(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -q -e .
+	touch $@
+
+$(TSTAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -q -e ".[test]"
+	touch $(STAMP) $@
+
+venv: $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/rtcore run $(ARGS)
+
+test: $(TSTAMP)
+	$(BIN)/python -m pytest -n 2 -q $(PYTEST_ARGS)
+
+bench: $(TSTAMP)
+	$(BIN)/python benchmarks/filter_bench.py
+
+figures: $(STAMP)
+	$(BIN)/rtcore figures
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

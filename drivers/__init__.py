@@ -1,0 +1,1 @@
+"""Drivers that publish joint references: Zenoh, CAN (CiA 402)."""

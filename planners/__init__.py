@@ -1,0 +1,1 @@
+"""Planners of the seed thesis: jerk-limited filters (ch. 1), trajectory scaling (ch. 2-3), singularity avoidance (ch. 4)."""

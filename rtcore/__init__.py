@@ -1,0 +1,1 @@
+"""rtcore runtime: scheduler, pipeline, config, CLI, recording."""

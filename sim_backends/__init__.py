@@ -1,0 +1,1 @@
+"""Simulation backends: MuJoCo plants, emulated CAN drives."""
