@@ -1,0 +1,240 @@
+"""JSON commands on ``rtcore/<robot>/cmd``: decoding and validation against the target.
+
+``decode_command`` never raises on bad input: it returns ``(command, None)`` for a valid command
+(a normalized dict, see below) or ``(None, reason)``. Validation is complete before anything is
+handed to a block, so a rejected command cannot disturb what is already planned.
+
+Commands (``id`` optional everywhere, a string of <= 64 chars or an integer, echoed in events):
+
+- ``{"type": "target", "q": [n numbers], "duration": s?, "params": {...}?}`` new time-law target
+  (joint positions within the position limits; ``duration`` > 0 asks for a time law of that length,
+  otherwise the planner goes as fast as the active bounds allow; ``params`` is block-specific).
+- ``{"type": "speed", "factor": f}`` speed override, 0 < f <= 1.
+- ``{"type": "bounds", "velocity": B?, "acceleration": B?, "jerk": B?, "reset": bool?}`` bound
+  override within the configured limits. B is a number s (all joints, [-s, s]), ``{"min", "max"}``
+  (all joints) or a list of n items, each a number, ``[min, max]``, ``{"min", "max"}`` or null
+  (= that joint's configured limit). Normalized to ``[[min, max]] * n`` per kind given.
+- ``{"type": "stop"}`` safe stop; ``{"type": "resume"}`` rejoin the planned trajectory.
+"""
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from rtcore.config import TargetSpec
+
+MAX_PAYLOAD_BYTES = 16384
+MAX_ID_LENGTH = 64
+COMMAND_TYPES = ("target", "speed", "bounds", "stop", "resume")
+_ALLOWED_KEYS = {
+    "target": {"type", "id", "q", "duration", "params"},
+    "speed": {"type", "id", "factor"},
+    "bounds": {"type", "id", "velocity", "acceleration", "jerk", "reset"},
+    "stop": {"type", "id"},
+    "resume": {"type", "id"},
+}
+_BOUND_KINDS = ("velocity", "acceleration", "jerk")
+
+
+class _Reject(Exception):
+    pass
+
+
+def _reject_constant(name: str) -> float:
+    raise _Reject(f"non-finite number {name} is not allowed")
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict:
+    out: dict = {}
+    for k, v in pairs:
+        if k in out:
+            raise _Reject(f"duplicate key {k!r}")
+        out[k] = v
+    return out
+
+
+def _finite(value: Any, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _Reject(f"{what} must be a number, got {_json_type(value)}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise _Reject(f"{what} must be finite")
+    return x
+
+
+def _json_type(value: Any) -> str:
+    if value is None:
+        return "null"
+    return {bool: "boolean", int: "number", float: "number", str: "string", list: "array",
+            dict: "object"}.get(type(value), type(value).__name__)
+
+
+def _decode_id(obj: dict) -> str | int | None:
+    if "id" not in obj:
+        return None
+    cid = obj["id"]
+    if isinstance(cid, str):
+        if len(cid) > MAX_ID_LENGTH:
+            raise _Reject(f"id longer than {MAX_ID_LENGTH} characters")
+        return cid
+    if isinstance(cid, int) and not isinstance(cid, bool) and abs(cid) < 2**53:
+        return cid
+    raise _Reject("id must be a string or an integer (|id| < 2^53)")
+
+
+def _limits(target: TargetSpec, kind: str) -> tuple[Any, Any]:
+    return getattr(target, f"{kind}_min"), getattr(target, f"{kind}_max")
+
+
+def _bound_item(item: Any, kind: str, i: int, target: TargetSpec, what: str) -> list[float]:
+    lim_lo, lim_hi = (float(x[i]) for x in _limits(target, kind))
+    if item is None:
+        return [lim_lo, lim_hi]
+    if isinstance(item, dict):
+        if set(item) != {"min", "max"}:
+            raise _Reject(f"{what} must have exactly the keys min and max")
+        lo, hi = _finite(item["min"], f"{what}.min"), _finite(item["max"], f"{what}.max")
+    elif isinstance(item, list):
+        if len(item) != 2:
+            raise _Reject(f"{what} must be [min, max]")
+        lo, hi = _finite(item[0], f"{what}[0]"), _finite(item[1], f"{what}[1]")
+    else:
+        s = _finite(item, what)
+        if not s > 0:
+            raise _Reject(f"{what} must be > 0, got {s}")
+        lo, hi = -s, s
+    if kind == "velocity":
+        if not (lo <= 0.0 <= hi and lo < hi):
+            raise _Reject(f"{what} needs min <= 0 <= max and min < max, got [{lo}, {hi}]")
+    elif not (lo < 0.0 < hi):
+        raise _Reject(f"{what} needs min < 0 < max, got [{lo}, {hi}]")
+    joint = target.joint_names[i]
+    if lo < lim_lo or hi > lim_hi:
+        raise _Reject(f"{what} [{lo}, {hi}] exceeds the configured {kind} limits "
+                      f"[{lim_lo}, {lim_hi}] of joint {joint!r}")
+    return [lo, hi]
+
+
+def _decode_bounds(obj: dict, target: TargetSpec) -> dict:
+    out: dict[str, Any] = {}
+    reset = obj.get("reset", False)
+    if not isinstance(reset, bool):
+        raise _Reject("reset must be true or false")
+    n = target.n
+    for kind in _BOUND_KINDS:
+        if kind not in obj:
+            continue
+        value = obj[kind]
+        if isinstance(value, list):
+            if len(value) != n:
+                raise _Reject(f"{kind} must list {n} joints, got {len(value)}")
+            out[kind] = [_bound_item(v, kind, i, target, f"{kind}[{i}]") for i, v in enumerate(value)]
+        elif value is None:
+            raise _Reject(f"{kind} must not be null (omit it to keep the active bound)")
+        else:
+            out[kind] = [_bound_item(value, kind, i, target, kind) for i in range(n)]
+    if reset:
+        if out:
+            raise _Reject("reset cannot be combined with explicit bounds")
+        for kind in _BOUND_KINDS:
+            lo, hi = _limits(target, kind)
+            out[kind] = [[float(lo[i]), float(hi[i])] for i in range(n)]
+    if not out:
+        raise _Reject("bounds command names none of velocity, acceleration, jerk (or reset)")
+    return out
+
+
+def _decode_target(obj: dict, target: TargetSpec) -> dict:
+    if "q" not in obj:
+        raise _Reject("target command needs q (joint positions)")
+    q = obj["q"]
+    if not isinstance(q, list) or len(q) != target.n:
+        raise _Reject(f"q must be a list of {target.n} numbers")
+    qs = []
+    for i, v in enumerate(q):
+        x = _finite(v, f"q[{i}]")
+        lo, hi = float(target.position_min[i]), float(target.position_max[i])
+        if not lo <= x <= hi:
+            raise _Reject(f"q[{i}] = {x} outside the position limits [{lo}, {hi}] of joint "
+                          f"{target.joint_names[i]!r}")
+        qs.append(x)
+    out: dict[str, Any] = {"q": qs}
+    if "duration" in obj and obj["duration"] is not None:
+        d = _finite(obj["duration"], "duration")
+        if not 0.0 < d <= 86400.0:
+            raise _Reject(f"duration must be in (0, 86400] s, got {d}")
+        out["duration"] = d
+    if "params" in obj:
+        if not isinstance(obj["params"], dict):
+            raise _Reject("params must be an object")
+        out["params"] = obj["params"]
+    return out
+
+
+def decode_command(payload: Any, target: TargetSpec) -> tuple[dict | None, str | None]:
+    """Decode one command payload. Returns ``(command, None)`` or ``(None, reason)``."""
+    if isinstance(payload, str):
+        payload = payload.encode("utf-8", "surrogatepass")
+    if not isinstance(payload, (bytes, bytearray, memoryview)):
+        return None, f"payload must be bytes, got {type(payload).__name__}"
+    if len(payload) > MAX_PAYLOAD_BYTES:
+        return None, f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD_BYTES}"
+    try:
+        text = bytes(payload).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        return None, f"payload is not UTF-8 ({exc.reason} at byte {exc.start})"
+    try:
+        obj = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_no_duplicates)
+    except _Reject as exc:
+        return None, f"malformed JSON: {exc}"
+    except (ValueError, RecursionError) as exc:
+        return None, f"malformed JSON: {str(exc)[:120]}"
+    if not isinstance(obj, dict):
+        return None, f"command must be a JSON object, got {_json_type(obj)}"
+    try:
+        cid = _decode_id(obj)
+    except _Reject as exc:
+        return None, str(exc)
+    try:
+        ctype = obj.get("type")
+        if not isinstance(ctype, str):
+            raise _Reject("missing command type (one of " + ", ".join(COMMAND_TYPES) + ")")
+        if ctype not in COMMAND_TYPES:
+            raise _Reject(f"unknown command type {ctype[:40]!r} (known: {', '.join(COMMAND_TYPES)})")
+        extra = sorted(set(obj) - _ALLOWED_KEYS[ctype])
+        if extra:
+            raise _Reject(f"unknown key {extra[0][:40]!r} for a {ctype} command")
+        cmd: dict[str, Any] = {"type": ctype}
+        if cid is not None:
+            cmd["id"] = cid
+        if ctype == "target":
+            cmd.update(_decode_target(obj, target))
+        elif ctype == "speed":
+            if "factor" not in obj:
+                raise _Reject("speed command needs factor in (0, 1]")
+            f = _finite(obj["factor"], "factor")
+            if not 0.0 < f <= 1.0:
+                raise _Reject(f"speed factor must be in (0, 1], got {f}")
+            cmd["factor"] = f
+        elif ctype == "bounds":
+            cmd.update(_decode_bounds(obj, target))
+        return cmd, None
+    except _Reject as exc:
+        return None, str(exc)
+
+
+def command_id(payload: Any) -> str | int | None:
+    """Best-effort id of a (possibly rejected) payload, for the rejection event."""
+    try:
+        if len(payload) > MAX_PAYLOAD_BYTES:
+            return None
+        obj = json.loads(bytes(payload).decode("utf-8"))
+        cid = obj.get("id") if isinstance(obj, dict) else None
+        if isinstance(cid, str) and len(cid) <= MAX_ID_LENGTH:
+            return cid
+        if isinstance(cid, int) and not isinstance(cid, bool) and abs(cid) < 2**53:
+            return cid
+    except Exception:  # noqa: BLE001 - an id is optional decoration of a rejection event
+        pass
+    return None

@@ -1,0 +1,186 @@
+"""Pipelines: ordered blocks exchanging preallocated float64 signals by name.
+
+All signals are views into one contiguous float64 array (``Pipeline.bank``) allocated once at
+build time, so a cycle never allocates: blocks write their outputs in place, and recording one
+cycle is one copy of the bank.
+"""
+from __future__ import annotations
+
+import re
+from typing import Any, Iterable
+
+import numpy as np
+
+from rtcore.config import ConfigError, TargetSpec, TypeSpec, resolve_type
+
+#: Signals every pipeline has, with their length as a function of the joint count.
+STANDARD_SIGNALS = ("q_ref", "qd_ref", "qdd_ref", "q_meas", "qd_meas", "flags")
+FLAG_SCALED = 1 << 1  # bit 1 of the ``flags`` signal: "trajectory being scaled"
+
+
+class Block:
+    """Base class of pipeline blocks and simulation plants (duck typing is enough).
+
+    A block knows its inputs and outputs, never the driver or the clock. ``bind`` hands it the
+    signal arrays once; ``step(k)`` reads inputs and writes outputs in place. At ``reset()`` the
+    runtime has written the initial measured state into ``q_meas``/``qd_meas`` (and the same
+    position into ``q_ref`` with zero ``qd_ref``/``qdd_ref``), so a block may start from there.
+    """
+
+    name: str = ""
+    inputs: tuple[str, ...] = ()
+    outputs: dict[str, int] = {}
+
+    @classmethod
+    def from_config(cls, params: dict, target: TargetSpec, period: float) -> "Block":
+        raise NotImplementedError(f"{cls.__name__}.from_config")
+
+    def bind(self, signals: dict[str, np.ndarray]) -> None:
+        self.signals = signals
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, k: int) -> None:
+        raise NotImplementedError
+
+    def handle_command(self, cmd: dict) -> str | None:
+        return f"block {self.name!r} does not handle {cmd.get('type')!r} commands"
+
+    def status(self) -> dict:
+        return {}
+
+    def events(self) -> list[dict]:
+        return []
+
+
+def _overrides(obj: Any, method: str) -> bool:
+    """True when ``obj`` defines ``method`` itself (not Block's default)."""
+    fn = getattr(type(obj), method, None)
+    return fn is not None and fn is not getattr(Block, method, None)
+
+
+def _default_name(cls: type) -> str:
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", cls.__name__).lower()
+
+
+def build_block(spec: TypeSpec, target: TargetSpec, period: float, source: str) -> Any:
+    """Import and construct a block from its spec; errors name ``<key>.params`` and the reason."""
+    cls = resolve_type(spec, source)
+    try:
+        block = cls.from_config(dict(spec.params), target, period)
+    except ConfigError:
+        raise
+    except (ValueError, TypeError, KeyError, IndexError) as exc:
+        reason = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        raise ConfigError(source, f"{spec.key}.params", f"{spec.type}: {reason}") from exc
+    for attr in ("inputs", "outputs", "bind", "step"):
+        if not hasattr(block, attr):
+            raise ConfigError(source, f"{spec.key}.type", f"{spec.type} is not a block (no {attr!r})")
+    if spec.name:
+        block.name = spec.name
+    elif not getattr(block, "name", ""):
+        block.name = _default_name(cls)
+    return block
+
+
+class Pipeline:
+    """Blocks in order, a plant (stepped separately, after the driver publishes) and the signals.
+
+    ``extra_outputs`` lets the runtime declare signals of its own (the guard's raw copies).
+    """
+
+    def __init__(self, blocks: Iterable[Any], target: TargetSpec, plant: Any = None,
+                 extra_outputs: dict[str, int] | None = None, source: str = "<pipeline>",
+                 keys: Iterable[str] | None = None):
+        self.blocks = list(blocks)
+        self.plant = plant
+        self.target = target
+        n = target.n
+        keys = list(keys) if keys is not None else [f"pipeline[{i}]" for i in range(len(self.blocks))]
+        members = list(zip(keys, self.blocks))
+        if plant is not None:
+            members.append(("plant", plant))
+
+        sizes: dict[str, int] = {name: (1 if name == "flags" else n) for name in STANDARD_SIGNALS}
+        owner: dict[str, str] = {name: "runtime" for name in STANDARD_SIGNALS}
+        names_seen: dict[str, str] = {}
+        for key, block in members:
+            if block.name in names_seen:
+                raise ConfigError(source, f"{key}.name",
+                                  f"duplicate block name {block.name!r} (also {names_seen[block.name]})")
+            names_seen[block.name] = key
+            outputs = dict(block.outputs)
+            for sig, length in outputs.items():
+                if not isinstance(sig, str) or not isinstance(length, (int, np.integer)) or length < 1:
+                    raise ConfigError(source, key, f"block {block.name!r}: bad output {sig!r}: {length!r}")
+                if sig in sizes and sizes[sig] != int(length):
+                    raise ConfigError(
+                        source, key, f"block {block.name!r} declares signal {sig!r} of length {length}, "
+                        f"but {owner[sig]} declares length {sizes[sig]}")
+                sizes.setdefault(sig, int(length))
+                owner.setdefault(sig, f"block {block.name!r}")
+        for sig, length in (extra_outputs or {}).items():
+            if sig in sizes:
+                raise ConfigError(source, "pipeline", f"signal name {sig!r} is reserved by the runtime")
+            sizes[sig] = int(length)
+            owner[sig] = "runtime"
+        for key, block in members:
+            for sig in block.inputs:
+                if sig not in sizes:
+                    raise ConfigError(source, key, f"block {block.name!r} reads signal {sig!r} that no "
+                                      f"block produces (known: {', '.join(sorted(sizes))})")
+
+        self.layout: list[tuple[str, int, int]] = []
+        offset = 0
+        for sig, length in sizes.items():
+            self.layout.append((sig, offset, length))
+            offset += length
+        self.bank = np.zeros(offset, dtype=np.float64)
+        self.signals: dict[str, np.ndarray] = {
+            sig: self.bank[off:off + length] for sig, off, length in self.layout}
+        for _, block in members:
+            block.bind(self.signals)
+        self._event_sources = [b for _, b in members if _overrides(b, "events")]
+        self._status_sources = [b for _, b in members if _overrides(b, "status")]
+        self._command_sinks = [b for b in self.blocks if _overrides(b, "handle_command")]
+
+    def reset(self) -> None:
+        for block in self.blocks:
+            block.reset()
+        if self.plant is not None:
+            self.plant.reset()
+
+    def step(self, k: int) -> None:
+        for block in self.blocks:
+            block.step(k)
+
+    def step_plant(self, k: int) -> None:
+        if self.plant is not None:
+            self.plant.step(k)
+
+    def drain_events(self) -> list[dict]:
+        out: list[dict] = []
+        for block in self._event_sources:
+            evs = block.events()
+            if evs:
+                for ev in evs:
+                    out.append({"source": block.name, **ev})
+        return out
+
+    def status(self) -> dict:
+        return {block.name: block.status() for block in self._status_sources}
+
+    def handle_command(self, cmd: dict) -> str | None:
+        """Offer ``cmd`` to every block that handles commands: accepted if one accepts."""
+        if not self._command_sinks:
+            return f"no block in the pipeline handles {cmd.get('type')!r} commands"
+        reasons = []
+        accepted = False
+        for block in self._command_sinks:
+            reason = block.handle_command(cmd)
+            if reason is None:
+                accepted = True
+            else:
+                reasons.append(f"{block.name}: {reason}")
+        return None if accepted else "; ".join(reasons)

@@ -1,0 +1,265 @@
+"""Fixed-period scheduling: the simulation and real-time clocks, OS set-up, cycle statistics.
+
+Deadlines are absolute (``t0 + k * period`` on CLOCK_MONOTONIC), so lateness never accumulates:
+a late cycle does not shift the following ones. The wait sleeps until ``margin`` before the
+deadline (the kernel's wake-up jitter lands inside the margin) and spins the rest.
+"""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import gc
+import logging
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from rtcore.config import SchedulerSpec
+
+log = logging.getLogger("rtcore.scheduler")
+_logged_refusals: set[str] = set()
+
+MCL_CURRENT = 1
+MCL_FUTURE = 2
+
+
+def _refused(what: str, reason: str, results: dict) -> None:
+    results[what] = f"refused: {reason}"
+    msg = f"real-time set-up: {what} refused by the OS ({reason}); the loop runs without it"
+    if msg not in _logged_refusals:  # once per process, not once per run
+        _logged_refusals.add(msg)
+        log.warning(msg)
+
+
+class RealtimeSetup:
+    """Best-effort SCHED_FIFO, CPU affinity, mlockall and a frozen, disabled GC.
+
+    Each step the OS refuses is logged once and reported in ``results``; the loop still runs.
+    ``restore()`` undoes what was applied.
+    """
+
+    def __init__(self, spec: SchedulerSpec):
+        self.spec = spec
+        self.results: dict[str, str] = {}
+        self._old_sched: tuple[int, int] | None = None
+        self._old_affinity: set[int] | None = None
+        self._locked = False
+        self._gc = False
+
+    def apply(self) -> dict[str, str]:
+        spec = self.spec
+        if spec.priority is not None:
+            try:
+                old = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(spec.priority))
+                self._old_sched = old
+                self.results["sched_fifo"] = f"priority {spec.priority}"
+            except (OSError, AttributeError) as exc:
+                _refused(f"SCHED_FIFO priority {spec.priority}", getattr(exc, "strerror", None) or str(exc),
+                         self.results)
+        if spec.cpu is not None:
+            try:
+                old_aff = os.sched_getaffinity(0)
+                os.sched_setaffinity(0, {spec.cpu})
+                self._old_affinity = old_aff
+                self.results["affinity"] = f"cpu {spec.cpu}"
+            except (OSError, AttributeError) as exc:
+                _refused(f"CPU affinity {spec.cpu}", getattr(exc, "strerror", None) or str(exc), self.results)
+        if spec.lock_memory:
+            try:
+                libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
+                if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+                    err = ctypes.get_errno()
+                    _refused("mlockall", os.strerror(err), self.results)
+                else:
+                    self._locked = True
+                    self.results["mlockall"] = "locked"
+            except (OSError, AttributeError) as exc:
+                _refused("mlockall", str(exc), self.results)
+        if spec.freeze_gc:
+            gc.collect()
+            gc.freeze()
+            gc.disable()
+            self._gc = True
+            self.results["gc"] = "frozen and disabled in the loop"
+        return self.results
+
+    def restore(self) -> None:
+        if self._gc:
+            gc.enable()
+            gc.unfreeze()
+            self._gc = False
+        if self._locked:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
+            libc.munlockall()
+            self._locked = False
+        if self._old_affinity is not None:
+            try:
+                os.sched_setaffinity(0, self._old_affinity)
+            except OSError:
+                pass
+            self._old_affinity = None
+        if self._old_sched is not None:
+            try:
+                policy, prio = self._old_sched
+                os.sched_setscheduler(0, policy, os.sched_param(prio))
+            except OSError:
+                pass
+            self._old_sched = None
+
+
+class SimClock:
+    """Virtual time: sample k is at ``k * period`` exactly; the loop runs as fast as it can.
+
+    With ``pace=True`` each cycle also waits for the wall-clock deadline (``--realtime``), using
+    the same absolute-deadline wait as :class:`RealtimeClock`.
+    """
+
+    virtual = True
+
+    def __init__(self, period_ns: int, pace: bool = False, margin_ns: int = 200_000):
+        self.period_ns = period_ns
+        self.pace = pace
+        self.margin_ns = margin_ns
+        self.t0 = 0
+
+    @property
+    def paced(self) -> bool:
+        return self.pace
+
+    def start(self) -> int:
+        self.t0 = time.monotonic_ns() + self.period_ns
+        return self.t0
+
+    def wait(self, k: int) -> int:
+        if not self.pace:
+            return 0
+        return _wait_until(self.t0 + k * self.period_ns, self.margin_ns)
+
+    def deadline(self, k: int) -> int:
+        return self.t0 + k * self.period_ns
+
+
+class RealtimeClock(SimClock):
+    """Wall-clock deadlines ``t0 + k * period`` on CLOCK_MONOTONIC; sleep to ``margin``, then spin."""
+
+    virtual = False
+
+    def __init__(self, period_ns: int, margin_ns: int = 200_000):
+        super().__init__(period_ns, pace=True, margin_ns=margin_ns)
+
+
+def _wait_until(deadline_ns: int, margin_ns: int) -> int:
+    """Wait for an absolute monotonic deadline; return the wake-up lateness in ns."""
+    now = time.monotonic_ns()
+    remaining = deadline_ns - now - margin_ns
+    if remaining > 0:
+        time.sleep(remaining * 1e-9)
+    now = time.monotonic_ns()
+    while now < deadline_ns:
+        now = time.monotonic_ns()
+    return now - deadline_ns
+
+
+@dataclass
+class OverrunAction:
+    safe_stop: bool = False
+    burst_ended: int = 0  # length of a burst of overruns that just ended (0 = none)
+    burst_start_k: int = -1
+
+
+class CycleStats:
+    """Per-cycle wake-up lateness and compute time (ns) in a preallocated ring, plus overruns.
+
+    ``update`` is on the hot path: scalar stores only. Percentiles are computed on demand, in a
+    preallocated scratch array (``ndarray.partition`` works in place).
+    """
+
+    def __init__(self, capacity: int, spec: SchedulerSpec, status_window: int = 1000):
+        self.capacity = max(1, capacity)
+        self.lateness = np.zeros(self.capacity, dtype=np.int64)
+        self.compute = np.zeros(self.capacity, dtype=np.int64)
+        self._scratch = np.zeros(self.capacity, dtype=np.int64)
+        self.count = 0
+        self.overruns = 0
+        self.consecutive = 0
+        self.max_consecutive = 0
+        self.policy = spec.overrun_policy
+        self.max_allowed = spec.max_consecutive_overruns
+        self.window = max(1, min(status_window, self.capacity))
+        self._burst_start = -1
+        self._stop_requested = False
+
+    def update(self, k: int, lateness_ns: int, compute_ns: int, overrun: bool, action: OverrunAction) -> None:
+        i = k % self.capacity
+        self.lateness[i] = lateness_ns
+        self.compute[i] = compute_ns
+        self.count += 1
+        action.safe_stop = False
+        action.burst_ended = 0
+        if overrun:
+            self.overruns += 1
+            if self.consecutive == 0:
+                self._burst_start = k
+            self.consecutive += 1
+            if self.consecutive > self.max_consecutive:
+                self.max_consecutive = self.consecutive
+            if not self._stop_requested and (
+                    self.policy == "safe_stop"
+                    or (self.max_allowed > 0 and self.consecutive >= self.max_allowed)):
+                self._stop_requested = True
+                action.safe_stop = True
+        elif self.consecutive:
+            action.burst_ended = self.consecutive
+            action.burst_start_k = self._burst_start
+            self.consecutive = 0
+            self._stop_requested = False
+
+    def _percentiles(self, arr: np.ndarray, last: int) -> dict[str, float]:
+        """p50/p99/max (µs) of the last ``last`` entries of ring ``arr``, computed in scratch."""
+        m = min(self.count, self.capacity, last)
+        if m == 0:
+            return {"p50_us": 0.0, "p99_us": 0.0, "max_us": 0.0}
+        s = self._scratch[:m]
+        end = self.count % self.capacity
+        if end >= m:
+            s[:] = arr[end - m:end]
+        else:  # the window wraps around the ring
+            tail = m - end
+            s[:tail] = arr[self.capacity - tail:]
+            s[tail:] = arr[:end]
+        i50 = min(m - 1, int(0.50 * (m - 1) + 0.5))
+        i99 = min(m - 1, int(0.99 * (m - 1) + 0.5))
+        s.partition((i50, i99))
+        return {"p50_us": float(s[i50]) / 1e3, "p99_us": float(s[i99]) / 1e3,
+                "max_us": float(s[i99:].max()) / 1e3}
+
+    def summary(self, last: int | None = None) -> dict:
+        last = self.capacity if last is None else last
+        return {
+            "cycles": self.count,
+            "window": min(self.count, self.capacity, last),
+            "lateness": self._percentiles(self.lateness, last),
+            "compute": self._percentiles(self.compute, last),
+            "overruns": self.overruns,
+            "max_consecutive_overruns": self.max_consecutive,
+        }
+
+    def status_summary(self) -> dict:
+        """Stats over the last ``window`` cycles (status topic, about 10 Hz)."""
+        return self.summary(self.window)
+
+    def ordered(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lateness and compute of the recorded cycles in cycle order (copies; end of run)."""
+        m = min(self.count, self.capacity)
+        end = self.count % self.capacity
+        idx = (np.arange(m) + (end - m)) % self.capacity
+        return self.lateness[idx].copy(), self.compute[idx].copy()
+
+
+def make_clock(clock: str, period_ns: int, margin_ns: int, pace: bool):
+    if clock == "realtime":
+        return RealtimeClock(period_ns, margin_ns)
+    return SimClock(period_ns, pace=pace, margin_ns=margin_ns)
