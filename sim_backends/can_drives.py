@@ -1,0 +1,400 @@
+"""Emulated CiA 402 servo drives on a python-can bus: the far side of the CAN HIL tests.
+
+Each drive is a canopen ``LocalNode`` (its SDO server and NMT slave come from the canopen
+package) with the objects a CSP master uses: PDO communication/mapping parameters (1400h-1403h,
+1600h-1603h, 1800h-1803h, 1A00h-1A03h), controlword 6040h, statusword 6041h, modes of operation
+6060h/6061h, position actual 6064h, following error window 6065h, target position 607Ah,
+interpolation period 60C2h. What the emulation does, as a drive would:
+
+- NMT: boot-up message, pre-operational; PDOs only in operational; reset returns to boot.
+- PDO mapping by SDO, checked (only while the PDO is disabled, only mappable objects); the RPDO
+  and TPDO are decoded/encoded from the mapping the master wrote.
+- CiA 402 state machine driven by the controlword (shutdown, switch on, enable operation, disable
+  voltage, quick stop, fault reset on the rising edge of bit 7).
+- CSP: at each SYNC, the target received before it is applied (the position follows it exactly
+  unless the step exceeds the following error window: fault), then the TPDO is sent.
+- Fault injection: ``inject_fault("fault")`` (fault state + EMCY), ``"silence"`` (no TPDOs),
+  ``"clear"``.
+
+Run standalone for a HIL set-up on SocketCAN::
+
+    python -m sim_backends.can_drives --interface socketcan --channel vcan0 --nodes 1 2
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import struct
+import threading
+import time
+
+from canopen import LocalNode, Network
+from canopen.objectdictionary import ObjectDictionary, ODRecord, ODVariable
+from canopen.objectdictionary import datatypes as dt
+from canopen.sdo import SdoAbortedError
+
+log = logging.getLogger("sim_backends.can_drives")
+
+SYNC_COB_ID = 0x080
+ABORT_CANNOT_MAP = 0x06040041
+ABORT_DEVICE_STATE = 0x08000022
+ABORT_VALUE_RANGE = 0x06090030
+
+# CiA 402 state -> statusword bits 0-6 (and 'voltage enabled' bit 4)
+NOT_READY, SWITCH_ON_DISABLED, READY_TO_SWITCH_ON, SWITCHED_ON, OPERATION_ENABLED, \
+    QUICK_STOP_ACTIVE, FAULT_REACTION, FAULT = range(8)
+_STATUSWORD = {
+    NOT_READY: 0x0000, SWITCH_ON_DISABLED: 0x0040, READY_TO_SWITCH_ON: 0x0031, SWITCHED_ON: 0x0033,
+    OPERATION_ENABLED: 0x0037, QUICK_STOP_ACTIVE: 0x0017, FAULT_REACTION: 0x001F, FAULT: 0x0008,
+}
+SW_REMOTE = 1 << 9
+SW_TARGET_FOLLOWED = 1 << 12  # CSP: "drive follows the command value"
+SW_FOLLOWING_ERROR = 1 << 13
+
+MAPPABLE = {  # (index, subindex) -> (bits, signed)
+    (0x6040, 0): (16, False), (0x607A, 0): (32, True),
+    (0x6041, 0): (16, False), (0x6064, 0): (32, True), (0x6061, 0): (8, True),
+}
+RPDO_OBJECTS = {(0x6040, 0), (0x607A, 0)}
+TPDO_OBJECTS = {(0x6041, 0), (0x6064, 0), (0x6061, 0)}
+
+
+def _var(name, index, sub, dtype, access="rw", default=None, mappable=False):
+    v = ODVariable(name, index, sub)
+    v.data_type = dtype
+    v.access_type = access
+    v.default = default
+    v.pdo_mappable = mappable
+    return v
+
+
+def drive_object_dictionary(node_id: int) -> ObjectDictionary:
+    od = ObjectDictionary()
+    od.add_object(_var("Device type", 0x1000, 0, dt.UNSIGNED32, "ro", 0x0002_0192))  # CiA 402 servo
+    od.add_object(_var("Error register", 0x1001, 0, dt.UNSIGNED8, "ro", 0))
+    od.add_object(_var("Producer heartbeat time", 0x1017, 0, dt.UNSIGNED16, "rw", 0))
+    for p in range(4):
+        for comm_base, map_base, cob_base, kind in ((0x1400, 0x1600, 0x200, "RPDO"), (0x1800, 0x1A00, 0x180, "TPDO")):
+            cob = (cob_base + 0x100 * p + node_id) | (0x8000_0000 if p else 0)
+            rec = ODRecord(f"{kind}{p + 1} communication parameter", comm_base + p)
+            rec.add_member(_var("Highest sub-index", comm_base + p, 0, dt.UNSIGNED8, "ro", 2))
+            rec.add_member(_var("COB-ID", comm_base + p, 1, dt.UNSIGNED32, "rw", cob))
+            rec.add_member(_var("Transmission type", comm_base + p, 2, dt.UNSIGNED8, "rw", 0xFF))
+            od.add_object(rec)
+            mrec = ODRecord(f"{kind}{p + 1} mapping parameter", map_base + p)
+            mrec.add_member(_var("Number of mapped objects", map_base + p, 0, dt.UNSIGNED8, "rw", 0))
+            for s in range(1, 9):
+                mrec.add_member(_var(f"Mapped object {s}", map_base + p, s, dt.UNSIGNED32, "rw", 0))
+            od.add_object(mrec)
+    od.add_object(_var("Controlword", 0x6040, 0, dt.UNSIGNED16, "rw", 0, True))
+    od.add_object(_var("Statusword", 0x6041, 0, dt.UNSIGNED16, "ro", 0, True))
+    od.add_object(_var("Modes of operation", 0x6060, 0, dt.INTEGER8, "rw", 0, True))
+    od.add_object(_var("Modes of operation display", 0x6061, 0, dt.INTEGER8, "ro", 0, True))
+    od.add_object(_var("Position actual value", 0x6064, 0, dt.INTEGER32, "ro", 0, True))
+    od.add_object(_var("Following error window", 0x6065, 0, dt.UNSIGNED32, "rw", 0xFFFF_FFFF))
+    od.add_object(_var("Target position", 0x607A, 0, dt.INTEGER32, "rw", 0, True))
+    ip = ODRecord("Interpolation time period", 0x60C2)
+    ip.add_member(_var("Highest sub-index", 0x60C2, 0, dt.UNSIGNED8, "ro", 2))
+    ip.add_member(_var("Interpolation time period value", 0x60C2, 1, dt.UNSIGNED8, "rw", 1))
+    ip.add_member(_var("Interpolation time index", 0x60C2, 2, dt.INTEGER8, "rw", -3))
+    od.add_object(ip)
+    return od
+
+
+class EmulatedDrive:
+    """One CiA 402 drive in CSP mode behind a canopen LocalNode."""
+
+    def __init__(self, node_id: int, initial_counts: int = 0):
+        self.node_id = node_id
+        self.node = LocalNode(node_id, drive_object_dictionary(node_id))
+        self.node.add_write_callback(self._on_sdo_write)
+        self.node.add_read_callback(self._on_sdo_read)
+        self.state = NOT_READY
+        self.mode = 0
+        self.position = int(initial_counts)
+        self.target = int(initial_counts)
+        self.controlword = 0
+        self.following_error_window = 0xFFFF_FFFF
+        self.silent = False
+        self.following_error = False
+        self._rpdo_latched: bytes | None = None
+        self._rpdo_map: list[tuple[int, int, int]] = []
+        self._tpdo_map: list[tuple[int, int, int]] = []
+        self._tpdo_cob = 0
+        self._rpdo_cob = 0
+        self._subscribed_rpdo = 0
+        self._tpdo_every = 1
+        self._sync_count = 0
+        self._lock = threading.RLock()
+        self.syncs = 0
+        self.tpdos_sent = 0
+        self.rpdos_received = 0
+        self.network: Network | None = None
+
+    # --- wiring --------------------------------------------------------------------------
+    def attach(self, network: Network) -> None:
+        self.network = network
+        network.add_node(self.node)  # subscribes the SDO server and the NMT slave
+        network.subscribe(0, self._on_nmt)
+        network.subscribe(SYNC_COB_ID, self._on_sync)
+        self._boot()
+
+    def _boot(self) -> None:
+        with self._lock:
+            self.node.data_store.clear()  # reset communication: back to the default mapping
+            self._rpdo_cob = 0
+            self._tpdo_cob = 0
+            self._rpdo_map = []
+            self._tpdo_map = []
+            self.state = SWITCH_ON_DISABLED if self.state in (NOT_READY, SWITCH_ON_DISABLED) else self.state
+            self.node.nmt._state = 0
+            self.network.send_message(0x700 + self.node_id, [0])  # boot-up
+            self.node.nmt._state = 127  # pre-operational
+
+    # --- NMT -----------------------------------------------------------------------------
+    def _on_nmt(self, can_id, data, timestamp) -> None:
+        if len(data) < 2:
+            return
+        cmd, nid = data[0], data[1]
+        if nid not in (0, self.node_id):
+            return
+        if cmd in (0x81, 0x82):  # reset node / reset communication
+            self._boot()
+        elif cmd == 0x01:  # start: PDO mapping takes effect
+            self._load_pdo_config()
+
+    @property
+    def nmt_state(self) -> str:
+        return self.node.nmt.state
+
+    def _raw(self, index: int, sub: int) -> int:
+        obj = self.node._find_object(index, sub)
+        data = self.node.get_data(index, sub)
+        return obj.decode_raw(data)
+
+    def _load_pdo_config(self) -> None:
+        with self._lock:
+            self._rpdo_cob, _ = self._pdo_comm(0x1400)
+            self._tpdo_cob, ttype = self._pdo_comm(0x1800)
+            self._tpdo_every = ttype if 1 <= ttype <= 240 else 1
+            self._rpdo_map = self._mapping(0x1600)
+            self._tpdo_map = self._mapping(0x1A00)
+            if self._subscribed_rpdo:
+                self.network.unsubscribe(self._subscribed_rpdo, self._on_rpdo)
+                self._subscribed_rpdo = 0
+            if self._rpdo_cob:
+                self.network.subscribe(self._rpdo_cob, self._on_rpdo)
+                self._subscribed_rpdo = self._rpdo_cob
+
+    def _pdo_comm(self, index: int) -> tuple[int, int]:
+        cob = self._raw(index, 1)
+        if cob & 0x8000_0000:
+            return 0, 0
+        return cob & 0x7FF, self._raw(index, 2)
+
+    def _mapping(self, index: int) -> list[tuple[int, int, int]]:
+        out = []
+        for s in range(1, self._raw(index, 0) + 1):
+            entry = self._raw(index, s)
+            out.append((entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF))
+        return out
+
+    # --- SDO -----------------------------------------------------------------------------
+    def _on_sdo_write(self, index, subindex, od, data) -> None:
+        if 0x1600 <= index <= 0x1603 or 0x1A00 <= index <= 0x1A03:
+            comm = (0x1400 if index < 0x1A00 else 0x1800) + (index & 0xF)
+            if not self._raw(comm, 1) & 0x8000_0000:
+                raise SdoAbortedError(ABORT_DEVICE_STATE)  # CiA 301: disable the PDO before mapping
+            if subindex == 0:
+                count = data[0]
+                allowed = RPDO_OBJECTS if index < 0x1A00 else TPDO_OBJECTS
+                bits = 0
+                for s in range(1, count + 1):
+                    entry = self._raw(index, s)
+                    key = (entry >> 16, (entry >> 8) & 0xFF)
+                    if key not in allowed or MAPPABLE[key][0] != (entry & 0xFF):
+                        raise SdoAbortedError(ABORT_CANNOT_MAP)
+                    bits += entry & 0xFF
+                if bits > 64:
+                    raise SdoAbortedError(0x06040042)  # mapped objects exceed the PDO length
+            elif self._raw(index, 0) != 0:
+                raise SdoAbortedError(ABORT_DEVICE_STATE)  # sub 0 must be 0 while mapping
+        elif index == 0x6040:
+            self._apply_controlword(struct.unpack("<H", bytes(data))[0])
+        elif index == 0x6060:
+            mode = struct.unpack("<b", bytes(data))[0]
+            if mode != 8:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)  # this drive emulates CSP only
+            self.mode = mode
+        elif index == 0x607A:
+            self.target = struct.unpack("<i", bytes(data))[0]
+        elif index == 0x6065:
+            self.following_error_window = struct.unpack("<I", bytes(data))[0]
+
+    def _on_sdo_read(self, index, subindex, od):
+        if index == 0x6041:
+            return self.statusword
+        if index == 0x6064:
+            return self.position
+        if index == 0x6061:
+            return self.mode
+        if index == 0x607A:
+            return self.target
+        if index == 0x1001:
+            return 0x01 if self.state in (FAULT, FAULT_REACTION) else 0
+        return None
+
+    # --- CiA 402 -------------------------------------------------------------------------
+    @property
+    def statusword(self) -> int:
+        sw = _STATUSWORD[self.state] | SW_REMOTE
+        if self.state == OPERATION_ENABLED and self.mode == 8:
+            sw |= SW_TARGET_FOLLOWED
+        if self.following_error:
+            sw |= SW_FOLLOWING_ERROR
+        return sw
+
+    def _apply_controlword(self, cw: int) -> None:
+        prev = self.controlword
+        self.controlword = cw
+        s = self.state
+        if s == FAULT:
+            if cw & 0x80 and not prev & 0x80:
+                self.state = SWITCH_ON_DISABLED
+                self.following_error = False
+            return
+        if (cw & 0x02) == 0:  # disable voltage
+            self.state = SWITCH_ON_DISABLED
+        elif (cw & 0x06) == 0x02:  # quick stop
+            self.state = QUICK_STOP_ACTIVE if s == OPERATION_ENABLED else SWITCH_ON_DISABLED
+        elif (cw & 0x87) == 0x06:  # shutdown
+            if s in (SWITCH_ON_DISABLED, SWITCHED_ON, OPERATION_ENABLED, READY_TO_SWITCH_ON):
+                self.state = READY_TO_SWITCH_ON
+        elif (cw & 0x8F) == 0x07:  # switch on / disable operation
+            if s in (READY_TO_SWITCH_ON, OPERATION_ENABLED, SWITCHED_ON):
+                self.state = SWITCHED_ON
+        elif (cw & 0x8F) == 0x0F:  # enable operation
+            if s in (SWITCHED_ON, QUICK_STOP_ACTIVE, OPERATION_ENABLED):
+                self.state = OPERATION_ENABLED
+                self.target = self.position  # no jump when the power stage comes on
+
+    def inject_fault(self, kind: str = "fault") -> None:
+        """``fault``: fault state and EMCY 0xFF00; ``silence``: stop TPDOs; ``clear``: undo silence."""
+        with self._lock:
+            if kind == "fault":
+                self._enter_fault(0xFF00)
+            elif kind == "silence":
+                self.silent = True
+            elif kind == "clear":
+                self.silent = False
+            else:
+                raise ValueError(f"unknown fault kind {kind!r} (fault, silence, clear)")
+
+    def _enter_fault(self, code: int) -> None:
+        self.state = FAULT
+        self.node.emcy.send(code, 0x01)
+
+    # --- PDOs ----------------------------------------------------------------------------
+    def _on_rpdo(self, can_id, data, timestamp) -> None:
+        if self.node.nmt.state != "OPERATIONAL" or can_id != self._rpdo_cob:
+            return
+        with self._lock:
+            self._rpdo_latched = bytes(data)  # synchronous RPDO: takes effect at the next SYNC
+            self.rpdos_received += 1
+
+    def _on_sync(self, can_id, data, timestamp) -> None:
+        if self.node.nmt.state != "OPERATIONAL":
+            return
+        with self._lock:
+            self.syncs += 1
+            if self._rpdo_latched is not None:
+                self._apply_rpdo(self._rpdo_latched)
+                self._rpdo_latched = None
+            if self.state == OPERATION_ENABLED and self.mode == 8:
+                if abs(self.target - self.position) > self.following_error_window:
+                    self.following_error = True
+                    self._enter_fault(0x8611)  # following error
+                else:
+                    self.position = self.target
+            self._sync_count += 1
+            if self._tpdo_cob and not self.silent and self._sync_count % self._tpdo_every == 0:
+                self.network.send_message(self._tpdo_cob, self._encode_tpdo())
+                self.tpdos_sent += 1
+
+    def _apply_rpdo(self, data: bytes) -> None:
+        offset = 0
+        for index, sub, bits in self._rpdo_map:
+            nbytes = bits // 8
+            if offset + nbytes > len(data):
+                return
+            if (index, sub) == (0x6040, 0):
+                self._apply_controlword(int.from_bytes(data[offset:offset + nbytes], "little"))
+            elif (index, sub) == (0x607A, 0):
+                self.target = int.from_bytes(data[offset:offset + nbytes], "little", signed=True)
+            offset += nbytes
+
+    def _encode_tpdo(self) -> bytes:
+        out = bytearray()
+        for index, sub, bits in self._tpdo_map:
+            value = {0x6041: self.statusword, 0x6064: self.position, 0x6061: self.mode}[index]
+            signed = MAPPABLE[(index, sub)][1]
+            out += int(value).to_bytes(bits // 8, "little", signed=signed)
+        return bytes(out)
+
+
+class EmulatedDriveGroup:
+    """Several emulated drives sharing one bus connection (and one canopen notifier thread)."""
+
+    def __init__(self, node_ids, interface: str = "virtual", channel: str = "rtcore",
+                 initial_counts=None, bitrate: int = 1_000_000, bus_options: dict | None = None):
+        import can
+
+        if interface == "udp_multicast":
+            raise ValueError("udp_multicast is not allowed; use virtual or socketcan")
+        initial_counts = list(initial_counts) if initial_counts is not None else [0] * len(node_ids)
+        self.bus = can.Bus(interface=interface, channel=channel, bitrate=bitrate, **(bus_options or {}))
+        self.network = Network(self.bus)
+        self.network.NOTIFIER_CYCLE = 0.1
+        self.network.connect()
+        self.drives = {nid: EmulatedDrive(nid, c) for nid, c in zip(node_ids, initial_counts)}
+        for drive in self.drives.values():
+            drive.attach(self.network)
+
+    def __getitem__(self, node_id: int) -> EmulatedDrive:
+        return self.drives[node_id]
+
+    def close(self) -> None:
+        try:
+            self.network.disconnect()
+        except Exception:  # noqa: BLE001 - closing
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="Emulated CiA 402 CSP drives on a python-can bus")
+    p.add_argument("--interface", default="socketcan")
+    p.add_argument("--channel", default="vcan0")
+    p.add_argument("--nodes", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--initial-counts", type=int, nargs="*")
+    a = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO)
+    group = EmulatedDriveGroup(a.nodes, a.interface, a.channel, a.initial_counts)
+    print(f"emulating CiA 402 drives {a.nodes} on {a.interface}:{a.channel}; Ctrl-C to stop", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        group.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
