@@ -1,0 +1,259 @@
+"""Runtime-level pipeline blocks.
+
+``JointFilterBlock``: each joint follows its commanded target, or a time law toward it, through
+the seed's jerk-limited filter (planners.filters.JerkFilterBank, ch. 1): the output respects the
+active velocity/acceleration/jerk bounds whatever the input does. It plays a waypoint program
+from the config and accepts ``target``, ``speed`` and ``bounds`` commands.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from rtcore.config import TargetSpec
+from rtcore.pipeline import FLAG_SCALED, Block
+
+
+@njit(cache=True)
+def settled(x, v, a, r, tol_x, tol_v, tol_a):
+    """True when every channel sits at its target at rest (no allocation)."""
+    for i in range(x.shape[0]):
+        if abs(x[i] - r[i]) > tol_x[i] or abs(v[i]) > tol_v[i] or abs(a[i]) > tol_a[i]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def quintic_law(q0, q1, tau, rate, duration, r, rd, rdd):
+    """Rest-to-rest quintic time law s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 from q0 to q1.
+
+    ``rate`` is the speed override (time runs at rate x real time), so velocities scale by rate
+    and accelerations by rate^2.
+    """
+    if tau >= 1.0:
+        tau = 1.0
+    t2 = tau * tau
+    s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
+    ds = 30.0 * t2 * (1.0 - 2.0 * tau + t2) * rate / duration
+    dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2) * rate * rate / (duration * duration)
+    for i in range(q0.shape[0]):
+        d = q1[i] - q0[i]
+        r[i] = q0[i] + d * s
+        rd[i] = d * ds
+        rdd[i] = d * dds
+
+
+class JointFilterBlock(Block):
+    """Commanded joint targets (and time laws toward them) through a jerk-filter bank.
+
+    params:
+      waypoints: [{q: [n], duration: s?, dwell: s?}, ...]  program played in order (optional)
+      loop: true                repeat the program
+      bounds_scale: 1.0         fraction of the target's limits used as the default bounds
+      speed: 1.0                initial speed override in (0, 1]
+    """
+
+    inputs: tuple[str, ...] = ()
+
+    def __init__(self, target: TargetSpec, period: float, waypoints=(), loop: bool = True,
+                 bounds_scale: float = 1.0, speed: float = 1.0):
+        from planners.filters import JerkFilterBank
+
+        n = target.n
+        self.name = "joint_filter"
+        self.target = target
+        self.period = period
+        self.n = n
+        self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "q_target": n, "scaling": 1,
+                        "bounds_active": 6 * n}
+        self.loop = loop
+        self.program = list(waypoints)
+        self.speed = speed
+        self.base = np.vstack([target.velocity_min, target.velocity_max, target.acceleration_min,
+                               target.acceleration_max, target.jerk_min, target.jerk_max]) * bounds_scale
+        self.active = self.base.copy()
+        self.bank = JerkFilterBank(n, period, [tuple(self.base[:, i]) for i in range(n)],
+                                   [(float(target.initial[i]), 0.0, 0.0) for i in range(n)])
+        self.r = np.zeros(n)
+        self.rd = np.zeros(n)
+        self.rdd = np.zeros(n)
+        self.goal = target.initial.astype(np.float64).copy()
+        self.law_q0 = np.zeros(n)
+        self.law_q1 = np.zeros(n)
+        self.law_duration = 0.0
+        self.law_tau = 1.0
+        self.tol_x = 1e-9 * (target.position_max - target.position_min) + 1e-12
+        self.tol_v = 1e-9 * (target.velocity_max - target.velocity_min) + 1e-12
+        self.tol_a = 1e-9 * (target.acceleration_max - target.acceleration_min) + 1e-12
+        self.mode = "program" if self.program else "hold"
+        self.index = -1
+        self.dwell_left = 0
+        self.reached = True
+        self._events: list[dict] = []
+        self._apply_bounds()
+
+    @classmethod
+    def from_config(cls, params: dict, target: TargetSpec, period: float) -> "JointFilterBlock":
+        allowed = {"waypoints", "loop", "bounds_scale", "speed"}
+        extra = set(params) - allowed
+        if extra:
+            raise ValueError(f"unknown parameter {sorted(extra)[0]!r} (allowed: {', '.join(sorted(allowed))})")
+        n = target.n
+        program = []
+        for i, wp in enumerate(params.get("waypoints", []) or []):
+            if not isinstance(wp, dict) or "q" not in wp:
+                raise ValueError(f"waypoints[{i}] must be a mapping with q")
+            q = wp["q"]
+            if not isinstance(q, list) or len(q) != n or not all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in q):
+                raise ValueError(f"waypoints[{i}].q must list {n} finite numbers")
+            for j, x in enumerate(q):
+                if not target.position_min[j] <= x <= target.position_max[j]:
+                    raise ValueError(f"waypoints[{i}].q[{j}] = {x} outside the position limits of joint "
+                                     f"{target.joint_names[j]!r}")
+            dur = wp.get("duration")
+            if dur is not None and not (isinstance(dur, (int, float)) and dur > 0):
+                raise ValueError(f"waypoints[{i}].duration must be > 0")
+            dwell = wp.get("dwell", 0.0)
+            if not isinstance(dwell, (int, float)) or dwell < 0:
+                raise ValueError(f"waypoints[{i}].dwell must be >= 0")
+            extra = set(wp) - {"q", "duration", "dwell"}
+            if extra:
+                raise ValueError(f"waypoints[{i}]: unknown key {sorted(extra)[0]!r}")
+            program.append({"q": [float(x) for x in q], "duration": None if dur is None else float(dur),
+                            "dwell": float(dwell)})
+        scale = params.get("bounds_scale", 1.0)
+        if not isinstance(scale, (int, float)) or not 0 < scale <= 1:
+            raise ValueError(f"bounds_scale must be in (0, 1], got {scale!r}")
+        speed = params.get("speed", 1.0)
+        if not isinstance(speed, (int, float)) or not 0 < speed <= 1:
+            raise ValueError(f"speed must be in (0, 1], got {speed!r}")
+        loop = params.get("loop", True)
+        if not isinstance(loop, bool):
+            raise ValueError("loop must be true or false")
+        return cls(target, period, program, loop, float(scale), float(speed))
+
+    # --- wiring ---------------------------------------------------------------------------
+    def bind(self, signals: dict[str, np.ndarray]) -> None:
+        self.q_ref = signals["q_ref"]
+        self.qd_ref = signals["qd_ref"]
+        self.qdd_ref = signals["qdd_ref"]
+        self.q_meas = signals["q_meas"]
+        self.flags = signals["flags"]
+        self.q_target = signals["q_target"]
+        self.scaling = signals["scaling"]
+        self.bounds_active = signals["bounds_active"]
+
+    def reset(self) -> None:
+        """Start at rest at the measured position (``q_meas`` holds it at reset)."""
+        self.bank.x[:] = self.q_meas
+        self.bank.v[:] = 0.0
+        self.bank.a[:] = 0.0
+        self.goal[:] = self.q_meas
+        self.law_tau = 1.0
+        self.index = -1
+        self.dwell_left = 0
+        self.reached = True
+        self.mode = "program" if self.program else "hold"
+        self._apply_bounds()
+
+    def _apply_bounds(self) -> None:
+        f = self.speed
+        a = self.active
+        a[0:2] = self.base[0:2] * f
+        a[2:4] = self.base[2:4] * (f * f)
+        a[4:6] = self.base[4:6] * (f * f * f)
+        self.bank.set_bounds_arrays(a[0], a[1], a[2], a[3], a[4], a[5])
+        if hasattr(self, "bounds_active"):
+            self.bounds_active[:] = a.reshape(-1)
+            self.scaling[0] = f
+
+    def _start(self, q, duration: float | None) -> None:
+        self.goal[:] = q
+        if duration is None:
+            self.law_tau = 1.0
+        else:
+            self.law_q0[:] = self.bank.x
+            self.law_q1[:] = q
+            self.law_duration = duration
+            self.law_tau = 0.0
+        self.reached = False
+
+    # --- cycle ----------------------------------------------------------------------------
+    def step(self, k: int) -> None:
+        if self.mode == "program" and self.reached:
+            if self.dwell_left > 0:
+                self.dwell_left -= 1
+            else:
+                self.index += 1
+                if self.index >= len(self.program):
+                    if self.loop:
+                        self.index = 0
+                    else:
+                        self.mode = "hold"
+                if self.mode == "program":
+                    wp = self.program[self.index]
+                    self._start(wp["q"], wp["duration"])
+        if self.law_tau < 1.0:
+            quintic_law(self.law_q0, self.law_q1, self.law_tau, self.speed, self.law_duration,
+                        self.r, self.rd, self.rdd)
+            self.law_tau += self.speed * self.period / self.law_duration
+        else:
+            np.copyto(self.r, self.goal)
+            self.rd[:] = 0.0
+            self.rdd[:] = 0.0
+        self.bank.step(self.r, self.rd, self.rdd)
+        np.copyto(self.q_ref, self.bank.x)
+        np.copyto(self.qd_ref, self.bank.v)
+        np.copyto(self.qdd_ref, self.bank.a)
+        np.copyto(self.q_target, self.r)
+        self.flags[0] = float(FLAG_SCALED) if self.speed < 1.0 else 0.0
+        if not self.reached and self.law_tau >= 1.0 and settled(self.bank.x, self.bank.v, self.bank.a, self.goal,
+                                                                self.tol_x, self.tol_v, self.tol_a):
+            self.reached = True
+            if self.mode == "program":
+                self.dwell_left = int(round(self.program[self.index]["dwell"] / self.period))
+            else:
+                self._events.append({"type": "target_reached", "q": [float(x) for x in self.goal]})
+
+    # --- commands -------------------------------------------------------------------------
+    def handle_command(self, cmd: dict) -> str | None:
+        kind = cmd["type"]
+        if kind == "target":
+            if "params" in cmd and cmd["params"]:
+                return f"unsupported target params {sorted(cmd['params'])!r}"
+            self.mode = "command"
+            self._start(cmd["q"], cmd.get("duration"))
+            return None
+        if kind == "speed":
+            self.speed = float(cmd["factor"])
+            self._apply_bounds()
+            return None
+        if kind == "bounds":
+            rows = {"velocity": 0, "acceleration": 2, "jerk": 4}
+            for key, row in rows.items():
+                if key in cmd:
+                    pairs = np.asarray(cmd[key], dtype=np.float64)
+                    self.base[row] = pairs[:, 0]
+                    self.base[row + 1] = pairs[:, 1]
+            self._apply_bounds()
+            return None
+        return f"unsupported command {kind!r}"
+
+    def status(self) -> dict:
+        a = self.active
+        return {
+            "mode": self.mode, "waypoint": self.index, "goal": self.goal.tolist(), "reached": self.reached,
+            "scaling": self.speed,
+            "bounds": {"velocity": np.stack([a[0], a[1]], 1).tolist(),
+                       "acceleration": np.stack([a[2], a[3]], 1).tolist(),
+                       "jerk": np.stack([a[4], a[5]], 1).tolist()},
+        }
+
+    def events(self) -> list[dict]:
+        if not self._events:
+            return self._events
+        out, self._events = self._events, []
+        return out

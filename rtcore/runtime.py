@@ -1,0 +1,426 @@
+"""The rtcore daemon loop: pipeline -> LimitGuard -> driver -> plant, with commands and status.
+
+One cycle k (release time t0 + k T):
+
+1. wait for the release (sim: no wait unless paced), read driver feedback (CAN TPDOs);
+2. apply commands: scripted ones due at k, then the network queue (bounded per cycle);
+3. step the pipeline, then the LimitGuard, which may replace the reference by its safe stop;
+4. publish the checked reference (flags: safe stop, scaled, late), step the plant;
+5. record the signal bank, publish events, and the status every ~100 ms of sample time;
+6. account lateness/compute; an overrun burst of K cycles triggers a safe stop.
+
+The sample index is never skipped: a late cycle publishes its own reference late (flagged), and
+the next one starts at once against its own absolute deadline.
+"""
+from __future__ import annotations
+
+import collections
+import hashlib
+import logging
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drivers.base import FLAG_LATE, FLAG_SCALED, DriverError, NullDriver
+from rtcore.commands import command_id, decode_command
+from rtcore.config import ConfigError, RunConfig
+from rtcore.limit_guard import LimitGuard
+from rtcore.pipeline import Pipeline, build_block
+from rtcore.recording import Recorder, new_run_dir, write_run
+from rtcore.scheduler import CycleStats, OverrunAction, RealtimeSetup, make_clock
+
+log = logging.getLogger("rtcore.runtime")
+MAX_COMMANDS_PER_CYCLE = 8
+STOP_TIMEOUT_S = 60.0  # sample time allowed for the final safe stop before giving up
+
+
+@dataclass
+class RunResult:
+    run_dir: Path | None
+    record: Path | None
+    summary: dict
+    exit_reason: str
+
+
+def build_pipeline(cfg: RunConfig) -> Pipeline:
+    """Blocks and plant from the config, signals allocated and bound (``rtcore check`` uses it)."""
+    blocks = [build_block(spec, cfg.target, cfg.period, cfg.source) for spec in cfg.pipeline]
+    plant = build_block(cfg.plant, cfg.target, cfg.period, cfg.source) if cfg.plant is not None else None
+    n = cfg.target.n
+    return Pipeline(blocks, cfg.target, plant, extra_outputs={"q_raw": n, "qd_raw": n, "qdd_raw": n},
+                    source=cfg.source, keys=[spec.key for spec in cfg.pipeline])
+
+
+def _iso_now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+
+class Runtime:
+    """Builds everything from a :class:`RunConfig` and runs the loop (``run``)."""
+
+    def __init__(self, cfg: RunConfig, *, driver: str | None = None, realtime: bool = False,
+                 duration: float | None = None, record_dir: str | None = None, record: bool | None = None,
+                 progress: bool = False):
+        self.cfg = cfg
+        self.target = cfg.target
+        self.period = cfg.period
+        self.period_ns = cfg.period_ns
+        self.driver_type = driver or cfg.driver_type
+        self.duration = duration if duration is not None else cfg.duration
+        self.n_cycles = None if self.duration is None else int(round(self.duration / self.period))
+        self.paced = realtime or cfg.clock == "realtime"
+        self.clock = make_clock(cfg.clock, self.period_ns, int(cfg.scheduler.margin * 1e9), self.paced)
+        self.virtual = cfg.clock == "sim" and not self.paced  # wall time plays no part in the loop
+        self.progress = progress
+        self.record_enabled = cfg.record_enabled if record is None else record
+        self.record_root = record_dir or cfg.record_dir
+
+        self.pipeline = build_pipeline(cfg)
+        self.signals = self.pipeline.signals
+        self.guard = LimitGuard(self.target, self.period, cfg.guard_tolerance)
+        self.guard.bind(self.signals)
+
+        self.link = None
+        self.emulated = None
+        self.driver = self._make_driver()
+
+        self._stop_margin = int(math.ceil(self._max_stop_time() / self.period)) + 10
+        keep = int(cfg.record_keep_seconds / self.period)
+        cap = keep if self.n_cycles is None else min(keep, self.n_cycles + self._stop_margin)
+        self.recorder = Recorder(self.pipeline.layout, self.pipeline.bank, cap) if self.record_enabled else None
+        self.stats = CycleStats(cap if self.n_cycles is not None else min(keep, 600_000), cfg.scheduler,
+                                status_window=max(1, int(round(1.0 / self.period))))
+        self._action = OverrunAction()
+        self.rt_setup = RealtimeSetup(cfg.scheduler) if cfg.clock == "realtime" else None
+
+        self._commands: collections.deque[bytes] = collections.deque()
+        self._scripted = list(cfg.commands)
+        self._exit_reason: str | None = None
+        self._exit_lock = threading.Lock()
+        self._fault: str | None = None
+        self.events: list[dict] = []
+        self._event_seq = 0
+        self._status_every = max(1, int(round(1.0 / (cfg.status_rate * self.period))))
+        self.k = 0
+        self.last_status: dict = {}
+
+    # construction helpers ------------------------------------------------------------------
+    def _make_driver(self):
+        cfg = self.cfg
+        params = cfg.params_for_driver(self.driver_type)
+        key = "driver" if self.driver_type == cfg.driver_type else self.driver_type
+        if self.driver_type == "none":
+            return NullDriver()
+        from drivers.zenoh import ZenohDriver, ZenohLink, ZenohSettings
+
+        if self.driver_type == "zenoh":
+            self.link = ZenohLink(self.target.name, self.target.n, ZenohSettings.parse(params, cfg.source, key),
+                                  blocking=self.virtual)
+            return ZenohDriver(self.link)
+        from drivers.can import CanDriver, CanSettings, check_bus_load
+
+        settings = CanSettings.parse(params, self.target, cfg.source, key)
+        verdict, msg = check_bus_load(self.target.n, self.period, settings.bitrate)
+        if verdict == "refuse":
+            raise ConfigError(cfg.source, f"{key}.bitrate", msg)
+        if verdict == "warn":
+            log.warning(msg)
+        if settings.telemetry is not False:
+            tparams = settings.telemetry if isinstance(settings.telemetry, dict) else cfg.params_for_driver("zenoh")
+            self.link = ZenohLink(self.target.name, self.target.n,
+                                  ZenohSettings.parse(tparams, cfg.source, f"{key}.telemetry"), blocking=self.virtual)
+        self._can_settings = settings
+        return CanDriver(settings, self.target, self.period)
+
+    def _max_stop_time(self) -> float:
+        """Upper bound of the time to brake every joint from its velocity limit (for sizing)."""
+        t = self.target
+        vmax = np.maximum(-t.velocity_min, t.velocity_max)
+        dec = np.minimum(-t.acceleration_min, t.acceleration_max)
+        jerk = np.minimum(-t.jerk_min, t.jerk_max)
+        return float(np.max(vmax / dec + 2.0 * np.maximum(-t.acceleration_min, t.acceleration_max) / jerk)) * 2 + 1.0
+
+    # thread-safe requests ------------------------------------------------------------------
+    def submit_command(self, payload: bytes | str) -> None:
+        """Queue one JSON command (any thread); applied at the next cycle boundary."""
+        if isinstance(payload, str):
+            payload = payload.encode()
+        self._commands.append(bytes(payload))
+
+    def request_exit(self, reason: str = "request") -> None:
+        """Safe stop, then end the run once every joint is at rest (signal handlers call this)."""
+        with self._exit_lock:
+            if self._exit_reason is None:
+                self._exit_reason = reason
+
+    # events ----------------------------------------------------------------------------------
+    def _emit(self, event: dict, k: int) -> None:
+        ev = {"seq": self._event_seq, "k": k, "t": k * self.period}
+        ev.update(event)
+        self._event_seq += 1
+        self.events.append(ev)
+        log.info("event %s", ev)
+        if self.link is not None:
+            try:
+                self.link.publish_event(ev)
+            except Exception as exc:  # noqa: BLE001 - telemetry must not stop the loop
+                log.warning("event publish failed: %s", exc)
+
+    # commands --------------------------------------------------------------------------------
+    def _apply_command(self, payload: bytes, k: int, origin: str) -> None:
+        try:
+            cmd, reason = decode_command(payload, self.target)
+        except Exception as exc:  # noqa: BLE001 - a decoder bug must not stop the loop
+            cmd, reason = None, f"internal decoder error: {type(exc).__name__}"
+        if cmd is None:
+            self._emit({"type": "command_rejected", "reason": reason, "id": command_id(payload), "origin": origin}, k)
+            return
+        ctype = cmd["type"]
+        if ctype == "stop":
+            self.guard.safe_stop("stop command", k)
+            reason = None
+        elif ctype == "resume":
+            if self._exit_reason is not None:
+                reason = f"shutting down ({self._exit_reason})"
+            elif self._fault is not None:
+                reason = f"driver fault: {self._fault}"
+            else:
+                reason = self.guard.resume()
+        else:
+            try:
+                reason = self.pipeline.handle_command(cmd)
+            except Exception as exc:  # noqa: BLE001 - a block bug rejects its command, not the loop
+                reason = f"block error: {type(exc).__name__}: {exc}"
+        if reason is None:
+            self._emit({"type": "command_accepted", "command": ctype, "id": cmd.get("id"), "origin": origin}, k)
+        else:
+            self._emit({"type": "command_rejected", "command": ctype, "reason": reason, "id": cmd.get("id"),
+                        "origin": origin}, k)
+
+    def _poll_commands(self, k: int) -> None:
+        while self._scripted and self._scripted[0].k <= k:
+            self._apply_command(self._scripted.pop(0).payload, k, "config")
+        for queue, origin in ((self._commands, "local"), (self.link.commands if self.link else None, "zenoh")):
+            if not queue:
+                continue
+            for _ in range(MAX_COMMANDS_PER_CYCLE):
+                if not queue:
+                    break
+                self._apply_command(queue.popleft(), k, origin)
+
+    # status ----------------------------------------------------------------------------------
+    def _status(self, k: int) -> dict:
+        blocks = self.pipeline.status()
+        scaling, bounds = 1.0, None
+        for st in blocks.values():
+            if isinstance(st, dict):
+                if "scaling" in st and scaling == 1.0:
+                    scaling = st["scaling"]
+                if "bounds" in st and bounds is None:
+                    bounds = st["bounds"]
+        return {
+            "robot": self.target.name, "k": k, "t": k * self.period, "state": self.guard.state,
+            "exiting": self._exit_reason, "fault": self._fault, "stats": self.stats.status_summary(),
+            "scaling": scaling, "bounds": bounds if bounds is not None else self.target.limits_dict(),
+            "guard": self.guard.status(), "driver": self.driver.status(), "blocks": blocks,
+            "commands_dropped": self.link.dropped_commands if self.link else 0,
+        }
+
+    # run ---------------------------------------------------------------------------------------
+    def _initial_state(self) -> np.ndarray:
+        q0 = self.driver.initial_position()
+        if q0 is None:
+            q0 = self.target.initial.copy()
+        t = self.target
+        if np.any(q0 < t.position_min) or np.any(q0 > t.position_max):
+            raise DriverError(f"measured start position {q0.tolist()} is outside the position limits")
+        return q0
+
+    def open(self) -> None:
+        if self.driver_type == "can" and self._can_settings.emulated_drives:
+            from sim_backends.can_drives import EmulatedDriveGroup
+
+            s = self._can_settings
+            self.emulated = EmulatedDriveGroup([m.node_id for m in s.joints], s.interface, s.channel,
+                                               [m.to_counts(float(q)) for m, q in zip(s.joints, self.target.initial)],
+                                               s.bitrate, s.bus_options)
+        if self.link is not None:
+            self.link.open()
+        self.driver.open()
+        sig = self.signals
+        q0 = self._initial_state()
+        sig["q_meas"][:] = q0
+        sig["qd_meas"][:] = 0.0
+        sig["q_ref"][:] = q0
+        sig["qd_ref"][:] = 0.0
+        sig["qdd_ref"][:] = 0.0
+        sig["flags"][:] = 0.0
+        self.pipeline.reset()
+        self.guard.reset(q0)
+
+    def close(self) -> None:
+        for thing in (self.driver, self.link, self.emulated):
+            if thing is not None:
+                try:
+                    thing.close()
+                except Exception as exc:  # noqa: BLE001 - best effort at shutdown
+                    log.warning("close failed: %s", exc)
+
+    def run(self) -> RunResult:
+        started = _iso_now()
+        wall0 = time.monotonic()
+        try:
+            self.open()
+        except Exception:
+            self.close()
+            raise
+        rt_results: dict = {}
+        try:
+            if self.rt_setup is not None:
+                rt_results = self.rt_setup.apply()
+            exit_reason = self._loop()
+        finally:
+            if self.rt_setup is not None:
+                self.rt_setup.restore()
+            self.close()
+        wall = time.monotonic() - wall0
+        return self._finish(exit_reason, started, wall, rt_results)
+
+    def _loop(self) -> str:
+        sig = self.signals
+        q_ref, qd_ref, qdd_ref = sig["q_ref"], sig["qd_ref"], sig["qdd_ref"]
+        q_meas, qd_meas, pflags = sig["q_meas"], sig["qd_meas"], sig["flags"]
+        driver, guard, pipeline, clock, stats = self.driver, self.guard, self.pipeline, self.clock, self.stats
+        recorder = self.recorder
+        action = self._action
+        period_ns = self.period_ns
+        has_feedback = driver.has_feedback
+        has_plant = pipeline.plant is not None
+        virtual = self.virtual
+        n_cycles = self.n_cycles
+        status_every = self._status_every
+        progress_every = max(1, n_cycles // 10) if (self.progress and n_cycles) else 0
+        monotonic_ns = time.monotonic_ns
+        stop_deadline_k = None
+        exit_reason = "duration"
+        clock.start()
+        k = 0
+        while True:
+            lateness = clock.wait(k)
+            t_wake = monotonic_ns()
+            if has_feedback:
+                driver.read_feedback(q_meas, qd_meas)
+            if self._scripted or self._commands or (self.link is not None and self.link.commands):
+                self._poll_commands(k)
+            if stop_deadline_k is None:
+                if n_cycles is not None and k >= n_cycles and self._exit_reason is None:
+                    self.request_exit("duration")
+                if self._exit_reason is not None:
+                    exit_reason = self._exit_reason
+                    guard.safe_stop(f"exit: {exit_reason}", k)
+                    stop_deadline_k = k + int(STOP_TIMEOUT_S / self.period)
+            pipeline.step(k)
+            flags = guard.step(k)
+            if int(pflags[0]) & FLAG_SCALED:
+                flags |= FLAG_SCALED
+            if not virtual and monotonic_ns() > clock.deadline(k + 1):
+                flags |= FLAG_LATE
+            driver.publish(k, k * period_ns, flags, q_ref, qd_ref, qdd_ref)
+            if has_plant:
+                pipeline.step_plant(k)
+            elif not has_feedback:
+                np.copyto(q_meas, q_ref)  # ideal tracking when nothing measures the robot
+                np.copyto(qd_meas, qd_ref)
+            if recorder is not None:
+                recorder.record(k, flags)
+            self._drain_events(k)
+            if k % status_every == 0:
+                self._publish_status(k)
+            if progress_every and k % progress_every == 0 and k:
+                print(f"  {100 * k // n_cycles:3d} % ({k}/{n_cycles} cycles)", file=sys.stderr, flush=True)
+            t_end = monotonic_ns()
+            overrun = (not virtual) and t_end > clock.deadline(k + 1)
+            stats.update(k, lateness, t_end - t_wake, overrun, action)
+            if overrun or action.burst_ended:
+                self._overrun_events(k)
+            if stop_deadline_k is not None:
+                if guard.at_rest:
+                    break
+                if k >= stop_deadline_k:
+                    self._emit({"type": "stop_timeout", "reason": "joints not at rest after the stop timeout"}, k)
+                    break
+            k += 1
+        self.k = k
+        self._publish_status(k)
+        return exit_reason
+
+    def _drain_events(self, k: int) -> None:
+        for ev in self.guard.drain_events():
+            self._emit(ev, k)
+        evs = self.pipeline.drain_events()
+        if evs:
+            for ev in evs:
+                self._emit(ev, k)
+        faults = self.driver.poll_faults()
+        if faults:
+            for ev in faults:
+                self._emit(ev, k)
+                if self._fault is None:
+                    self._fault = ev.get("reason", "driver fault")
+                self.guard.safe_stop(f"driver fault: {ev.get('reason', '')}", k)
+                for gev in self.guard.drain_events():
+                    self._emit(gev, k)
+
+    def _overrun_events(self, k: int) -> None:
+        a = self._action
+        if a.safe_stop:
+            pol = self.stats.policy
+            why = "overrun" if pol == "safe_stop" else f"{self.stats.consecutive} consecutive overruns"
+            self.guard.safe_stop(why, k)
+        if a.burst_ended:
+            self._emit({"type": "overrun_burst", "length": a.burst_ended, "start_k": a.burst_start_k}, k)
+
+    def _publish_status(self, k: int) -> None:
+        if self.link is None:
+            return
+        try:
+            self.last_status = self._status(k)
+            self.link.publish_status(self.last_status)
+        except Exception as exc:  # noqa: BLE001 - telemetry must not stop the loop
+            log.warning("status publish failed: %s", exc)
+
+    def _finish(self, exit_reason: str, started: str, wall: float, rt_results: dict) -> RunResult:
+        cfg = self.cfg
+        cycles = self.k + 1
+        stats = self.stats.summary()
+        counts: dict[str, int] = {}
+        for ev in self.events:
+            counts[ev["type"]] = counts.get(ev["type"], 0) + 1
+        lateness, compute = self.stats.ordered()
+        timing = {"lateness_ns": lateness, "compute_ns": compute}
+        try:
+            text = Path(cfg.source).read_bytes()
+        except OSError:
+            text = cfg.source.encode()
+        meta = {"robot": self.target.name, "joints": list(self.target.joint_names), "period": self.period,
+                "clock": cfg.clock, "paced": self.paced, "seed": cfg.seed, "driver": self.driver_type,
+                "config_sha256": hashlib.sha256(text).hexdigest(), "signals": [s for s, _, _ in self.pipeline.layout]}
+        summary = {
+            "config": cfg.source, "robot": self.target.name, "period": self.period, "clock": cfg.clock,
+            "paced": self.paced, "driver": self.driver_type, "started": started, "wall_s": wall,
+            "cycles": cycles, "sample_time_s": cycles * self.period,
+            "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
+            "final_state": self.guard.state, "fault": self._fault, "stats": stats, "events": counts,
+            "rt_setup": rt_results, "guard": self.guard.status(),
+        }
+        run_dir = record = None
+        if self.record_enabled:
+            run_dir = new_run_dir(self.record_root)
+            record = write_run(run_dir, self.recorder, self.target, self.period_ns, meta, self.events, timing,
+                               timing_in_record=not self.virtual, summary=summary)
+        return RunResult(run_dir=run_dir, record=record, summary=summary, exit_reason=exit_reason)
