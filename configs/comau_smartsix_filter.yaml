@@ -1,7 +1,7 @@
 # Comau Smart SiX 6-1.4: the joint jerk filter on all six axes at 2 ms.
 # Position and velocity limits are rounded from the public Smart SiX data sheet (axis ranges
-# +-170, -85..+155, -170..0 (+ margin), +-210, +-130, +-2700 deg; speeds 140, 160, 170, 450,
-# 375, 550 deg/s); acceleration and jerk limits are assumptions for smooth filtered motion.
+# +-170, -85..+155, -170..0 (+0.2 rad margin), +-210, +-130 deg; axis 6 (+-2700 deg) restricted to
+# +-2 pi here; speeds 140, 160, 170, 450, 375, 550 deg/s); acceleration and jerk limits are assumptions.
 description: Comau Smart SiX, joint jerk filter program, Zenoh on loopback
 target:
   name: comau_smartsix

@@ -1,0 +1,140 @@
+"""Config loading and validation: every error names the file, the key path and the reason."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtcore.config import ConfigError, default_config_path, load_config, load_config_text
+from runtime_helpers import write_config
+
+ROOT = Path(__file__).resolve().parent.parent
+PIPE = """
+period: 0.001
+pipeline:
+  - {type: "rtcore.blocks:JointFilterBlock"}
+"""
+
+
+def test_valid_config_builds_target_arrays(tmp_path):
+    cfg = load_config(write_config(tmp_path, PIPE))
+    t = cfg.target
+    assert t.name == "testbot" and t.joint_names == ("theta1", "theta2")
+    np.testing.assert_array_equal(t.velocity_min, [-6.0, -4.0])
+    np.testing.assert_array_equal(t.velocity_max, [6.0, 6.0])
+    np.testing.assert_array_equal(t.jerk_min, [-3000.0, -2000.0])
+    np.testing.assert_array_equal(t.initial, [0.0, 0.0])
+    assert cfg.period_ns == 1_000_000 and cfg.clock == "sim" and cfg.driver_type == "none"
+    with pytest.raises(ValueError):
+        t.position_min[0] = 3.0  # limits are read-only
+
+
+def _error(tmp_path, body, target=None) -> ConfigError:
+    text = body if target is None else target
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as ei:
+        load_config(path)
+    err = ei.value
+    assert err.source == str(path)
+    assert str(err).startswith(f"{path}: ")
+    return err
+
+
+BASE_TARGET = """
+target:
+  name: r
+  joints:
+    - {name: a, position: [-1, 1], velocity: 1, acceleration: 10, jerk: 100}
+"""
+
+
+@pytest.mark.parametrize("body, key, words", [
+    (BASE_TARGET.replace("name: r", "name: 'r/x'") + PIPE, "target.name", "Zenoh"),
+    (BASE_TARGET.replace("velocity: 1,", "velocity: [0.5, 1],") + PIPE, "target.joints[0].velocity", "min <= 0"),
+    (BASE_TARGET.replace("acceleration: 10", "acceleration: [-1, 0]") + PIPE, "target.joints[0].acceleration",
+     "min < 0 < max"),
+    (BASE_TARGET.replace("jerk: 100", "jerk: -5") + PIPE, "target.joints[0].jerk", "> 0"),
+    (BASE_TARGET.replace("position: [-1, 1]", "position: [1, -1]") + PIPE, "target.joints[0].position", "min must be < max"),
+    (BASE_TARGET.replace("jerk: 100}", "jerk: 100, initial: 2}") + PIPE, "target.joints[0].initial", "outside"),
+    (BASE_TARGET.replace("jerk: 100}", "jerk: 100, colour: red}") + PIPE, "target.joints[0].colour", "unknown key"),
+    (BASE_TARGET + PIPE.replace("0.001", "-1"), "period", "> 0"),
+    (BASE_TARGET + PIPE.replace("0.001", ".nan"), "period", "finite"),
+    (BASE_TARGET + PIPE + "clock: wall\n", "clock", "sim, realtime"),
+    (BASE_TARGET + PIPE.replace('"rtcore.blocks:JointFilterBlock"', '"no colon"'), "pipeline[0].type", "module:Class"),
+    (BASE_TARGET + "period: 0.001\npipeline: []\n", "pipeline", "non-empty"),
+    (BASE_TARGET + PIPE + "scheduler: {margin: 0.002}\n", "scheduler.margin", "shorter than the period"),
+    (BASE_TARGET + PIPE + "scheduler: {overrun: {policy: skip}}\n", "scheduler.overrun.policy", "late, safe_stop"),
+    (BASE_TARGET + PIPE + "driver: {type: ethercat}\n", "driver.type", "zenoh, can, none"),
+    (BASE_TARGET + PIPE + "driver: {type: zenoh, listen: [7447]}\n", "driver.listen", "endpoints"),
+    (BASE_TARGET + PIPE + "driver: {type: zenoh, config: {transport: {nonsense: 1}}}\n", "driver.config",
+     "transport/nonsense"),
+    (BASE_TARGET + PIPE + "driver: {type: can, joints: [{node_id: 0}]}\n", "driver.joints[0].node_id", "[1, 127]"),
+    (BASE_TARGET + PIPE + "driver: {type: can, interface: udp_multicast}\n", "driver.interface", "not allowed"),
+    (BASE_TARGET + PIPE + "can: {bitrate: 5}\n", "can.bitrate", "bit rate"),
+    (BASE_TARGET + PIPE + "commands: [{at: 1.0}]\n", "commands[0].cmd", "missing"),
+    (BASE_TARGET + PIPE + "plant: 3\n", "plant", "mapping"),
+    (BASE_TARGET + PIPE + "colour: red\n", "colour", "unknown key"),
+    (PIPE, "target", "missing"),
+])
+def test_errors_name_key_and_reason(tmp_path, body, key, words):
+    err = _error(tmp_path, body)
+    assert err.key == key, str(err)
+    assert words in err.reason, str(err)
+
+
+def test_yaml_syntax_error_names_line(tmp_path):
+    err = _error(tmp_path, "target: {name: x\nperiod: [\n")
+    assert "line" in err.key and "invalid YAML" in err.reason
+
+
+def test_unreadable_file():
+    with pytest.raises(ConfigError) as ei:
+        load_config("/nonexistent/rtcore.yaml")
+    assert "cannot read" in ei.value.reason
+
+
+def test_scalar_and_pair_limits_and_scripted_commands():
+    cfg = load_config_text(BASE_TARGET + PIPE + """
+commands:
+  - {at: 0.5, cmd: {type: speed, factor: 0.5}}
+  - {at: 0.1, cmd: {type: stop}}
+""", "inline")
+    assert [c.k for c in cfg.commands] == [100, 500]  # sorted by sample index
+    assert cfg.commands[0].payload == b'{"type": "stop"}'
+
+
+def test_driver_params_from_top_level_section():
+    cfg = load_config_text(BASE_TARGET + PIPE + "driver: {type: zenoh, listen: ['tcp/127.0.0.1:9999']}\n"
+                           "can: {channel: bench}\n", "inline")
+    assert cfg.params_for_driver("zenoh") == {"listen": ["tcp/127.0.0.1:9999"]}
+    assert cfg.params_for_driver("can") == {"channel": "bench"}
+    assert cfg.params_for_driver("none") == {}
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "configs").glob("*.yaml")), ids=lambda p: p.name)
+def test_shipped_configs_validate(path):
+    cfg = load_config(path)
+    assert cfg.target.n >= 1
+
+
+def test_embedded_default_is_the_quanser_config():
+    assert default_config_path() == ROOT / "configs" / "quanser_2r.yaml"
+    packaged = ROOT / "rtcore" / "default.yaml"
+    assert packaged.read_text() == (ROOT / "configs" / "quanser_2r.yaml").read_text(), (
+        "rtcore/default.yaml is the packaged copy of configs/quanser_2r.yaml: copy it again")
+
+
+@pytest.mark.parametrize("type_path, words", [
+    ("nonexistent_pkg.blocks:X", "cannot import module 'nonexistent_pkg.blocks'"),
+    ("rtcore.config:NoSuchBlock", "has no attribute 'NoSuchBlock'"),
+    ("rtcore.config:ConfigError", "has no from_config"),
+])
+def test_block_type_errors_name_the_key(type_path, words):
+    from rtcore.runtime import build_pipeline
+
+    cfg = load_config_text(BASE_TARGET + f"period: 0.001\npipeline:\n  - {{type: '{type_path}'}}\n", "inline.yaml")
+    with pytest.raises(ConfigError) as ei:
+        build_pipeline(cfg)
+    assert ei.value.key == "pipeline[0].type" and words in ei.value.reason
