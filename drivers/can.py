@@ -131,10 +131,11 @@ class CanSettings:
     bus_options: dict = field(default_factory=dict)
     joints: tuple[JointMapping, ...] = ()
     tpdo_timeout_cycles: int = 5
-    feedback_wait: float | None = None  # s to wait for TPDOs at the start of a cycle (None: period/2)
+    feedback_wait: float | None = None  # s to wait for TPDOs at the start of a cycle (None: period/2,
+    #                                     50 ms in an unpaced simulation)
     sdo_timeout: float = 0.5
     startup_timeout: float = 2.0
-    emulated_drives: bool = False
+    emulated_drives: bool = False  # parse() default: True on the in-process virtual bus
     telemetry: dict | bool = True  # Zenoh session for status/events/cmd (True: defaults)
 
     @classmethod
@@ -212,7 +213,8 @@ class CanSettings:
                 raise fail(k, f"expected a duration in seconds, got {v!r}")
             return float(v)
 
-        emulated = params.get("emulated_drives", False)
+        # a virtual bus only reaches this process: without emulated drives nobody would answer
+        emulated = params.get("emulated_drives", interface == "virtual")
         if not isinstance(emulated, bool):
             raise fail("emulated_drives", f"expected true or false, got {emulated!r}")
         telemetry = params.get("telemetry", True)
@@ -242,13 +244,18 @@ class CanDriver:
     kind = "can"
     has_feedback = True
 
-    def __init__(self, settings: CanSettings, target, period: float):
+    def __init__(self, settings: CanSettings, target, period: float, lockstep: bool = False):
+        """``lockstep``: an unpaced simulation; wait for the TPDOs (up to 50 ms) instead of half a
+        period, so the measured state does not depend on thread scheduling."""
         self.settings = settings
         self.target = target
         self.period = period
         self.n = target.n
         self.joints = settings.joints
-        self.feedback_wait = settings.feedback_wait if settings.feedback_wait is not None else 0.5 * period
+        if settings.feedback_wait is not None:
+            self.feedback_wait = settings.feedback_wait
+        else:
+            self.feedback_wait = 0.05 if lockstep else 0.5 * period
         self.bus = None
         self.network = None
         self._controlword = CW_ENABLE_OPERATION

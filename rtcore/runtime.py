@@ -135,7 +135,7 @@ class Runtime:
             self.link = ZenohLink(self.target.name, self.target.n,
                                   ZenohSettings.parse(tparams, cfg.source, f"{key}.telemetry"), blocking=self.virtual)
         self._can_settings = settings
-        return CanDriver(settings, self.target, self.period)
+        return CanDriver(settings, self.target, self.period, lockstep=self.virtual)
 
     def _max_stop_time(self) -> float:
         """Upper bound of the time to brake every joint from its velocity limit (for sizing)."""

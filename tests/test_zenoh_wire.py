@@ -1,0 +1,56 @@
+"""joint_ref wire format: the documented byte layout, checked with plain struct offsets."""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+
+from drivers.zenoh import (FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED, JointRefEncoder, decode_joint_ref,
+                           joint_ref_size)
+
+
+@pytest.mark.parametrize("n", [1, 2, 6])
+def test_layout_matches_docs(n):
+    rng = np.random.default_rng(n)
+    q, qd, qdd = rng.normal(size=(3, n))
+    enc = JointRefEncoder(n)
+    buf = bytes(enc.pack(41, 41_000_000, FLAG_SAFE_STOP | FLAG_LATE, q, qd, qdd))
+    assert len(buf) == 32 + 24 * n == joint_ref_size(n)
+    assert buf[0:4] == b"RTJR"
+    assert struct.unpack_from("<H", buf, 4)[0] == 1
+    assert struct.unpack_from("<H", buf, 6)[0] == n
+    assert struct.unpack_from("<Q", buf, 8)[0] == 41
+    assert struct.unpack_from("<q", buf, 16)[0] == 41_000_000
+    assert struct.unpack_from("<I", buf, 24)[0] == 0b101
+    assert struct.unpack_from("<I", buf, 28)[0] == 0
+    for j in range(n):
+        assert struct.unpack_from("<d", buf, 32 + 8 * j)[0] == q[j]
+        assert struct.unpack_from("<d", buf, 32 + 8 * (n + j))[0] == qd[j]
+        assert struct.unpack_from("<d", buf, 32 + 8 * (2 * n + j))[0] == qdd[j]
+    ref = decode_joint_ref(buf)
+    assert (ref.seq, ref.t_ns, ref.n) == (41, 41_000_000, n)
+    assert ref.safe_stop and ref.late and not ref.scaled
+    np.testing.assert_array_equal(ref.q, q)
+    np.testing.assert_array_equal(ref.qd, qd)
+    np.testing.assert_array_equal(ref.qdd, qdd)
+
+
+def test_encoder_reuses_one_buffer():
+    enc = JointRefEncoder(2)
+    a = enc.pack(0, 0, 0, np.zeros(2), np.zeros(2), np.zeros(2))
+    b = enc.pack(1, 1000, FLAG_SCALED, np.ones(2), np.ones(2), np.ones(2))
+    assert a is b and decode_joint_ref(b).seq == 1 and decode_joint_ref(b).scaled
+
+
+@pytest.mark.parametrize("mutate, words", [
+    (lambda b: b[:20], "shorter than"),
+    (lambda b: b"XXXX" + b[4:], "bad magic"),
+    (lambda b: b[:4] + struct.pack("<H", 2) + b[6:], "version 2"),
+    (lambda b: b[:-8], "expected 80"),
+    (lambda b: b[:6] + struct.pack("<H", 3) + b[8:], "n = 3"),
+])
+def test_decode_rejects_malformed(mutate, words):
+    good = bytes(JointRefEncoder(2).pack(0, 0, 0, np.zeros(2), np.zeros(2), np.zeros(2)))
+    with pytest.raises(ValueError, match=words.replace("(", r"\(")):
+        decode_joint_ref(mutate(good))
