@@ -102,7 +102,8 @@ class Recorder:
         }
         rows = self.ring[idx]
         for name, off, length in self.layout:
-            out[name] = rows[:, off:off + length].copy()
+            # the wire flags are "flags"; the pipeline's own flags signal is kept beside them
+            out["pipeline_flags" if name == "flags" else name] = rows[:, off:off + length].copy()
         return out
 
 

@@ -25,8 +25,8 @@ MCL_CURRENT = 1
 MCL_FUTURE = 2
 
 
-def _refused(what: str, reason: str, results: dict) -> None:
-    results[what] = f"refused: {reason}"
+def _refused(key: str, what: str, reason: str, results: dict) -> None:
+    results[key] = f"refused: {reason}"
     msg = f"real-time set-up: {what} refused by the OS ({reason}); the loop runs without it"
     if msg not in _logged_refusals:  # once per process, not once per run
         _logged_refusals.add(msg)
@@ -57,7 +57,7 @@ class RealtimeSetup:
                 self._old_sched = old
                 self.results["sched_fifo"] = f"priority {spec.priority}"
             except (OSError, AttributeError) as exc:
-                _refused(f"SCHED_FIFO priority {spec.priority}", getattr(exc, "strerror", None) or str(exc),
+                _refused("sched_fifo", f"SCHED_FIFO priority {spec.priority}", getattr(exc, "strerror", None) or str(exc),
                          self.results)
         if spec.cpu is not None:
             try:
@@ -66,18 +66,18 @@ class RealtimeSetup:
                 self._old_affinity = old_aff
                 self.results["affinity"] = f"cpu {spec.cpu}"
             except (OSError, AttributeError) as exc:
-                _refused(f"CPU affinity {spec.cpu}", getattr(exc, "strerror", None) or str(exc), self.results)
+                _refused("affinity", f"CPU affinity {spec.cpu}", getattr(exc, "strerror", None) or str(exc), self.results)
         if spec.lock_memory:
             try:
                 libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
                 if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
                     err = ctypes.get_errno()
-                    _refused("mlockall", os.strerror(err), self.results)
+                    _refused("mlockall", "mlockall", os.strerror(err), self.results)
                 else:
                     self._locked = True
                     self.results["mlockall"] = "locked"
             except (OSError, AttributeError) as exc:
-                _refused("mlockall", str(exc), self.results)
+                _refused("mlockall", "mlockall", str(exc), self.results)
         if spec.freeze_gc:
             gc.collect()
             gc.freeze()
