@@ -31,6 +31,10 @@ VERSION = 1
 HEADER = struct.Struct("<4sHHQqII")
 HEADER_SIZE = HEADER.size  # 32
 DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
+# joint_ref travels at Zenoh's real-time priority. Zenoh's default queue of 2 batches per priority
+# (each express message is its own batch) drops under a 1-2 ms scheduling stall of its TX thread;
+# 16 absorbs one without blocking the loop. A config's `config:` passthrough can override it.
+REAL_TIME_QUEUE_BATCHES = 16
 MAX_QUEUED_COMMANDS = 256
 
 
@@ -194,6 +198,7 @@ def make_config(settings: ZenohSettings):
     cfg.insert_json5("scouting/multicast/enabled", json.dumps(bool(settings.multicast_scouting)))
     cfg.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
     cfg.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
+    cfg.insert_json5("transport/link/tx/queue/size/real_time", json.dumps(REAL_TIME_QUEUE_BATCHES))
     for path, value in _leaves("", settings.config):
         if path:
             try:
@@ -239,7 +244,7 @@ class ZenohLink:
         cc = zenoh.CongestionControl.BLOCK if self.blocking else zenoh.CongestionControl.DROP
         s = self.session
         self._pub_ref = s.declare_publisher(key(self.robot, "joint_ref"), congestion_control=cc,
-                                            express=self.settings.express,
+                                            express=self.settings.express, priority=zenoh.Priority.REAL_TIME,
                                             encoding=zenoh.Encoding.APPLICATION_OCTET_STREAM)
         self._pub_status = s.declare_publisher(key(self.robot, "status"), encoding=zenoh.Encoding.APPLICATION_JSON)
         # events are rare and must not be lost to a momentary congestion
