@@ -1,0 +1,453 @@
+"""Discrete-time nonlinear filters of seed chapter 1.
+
+`JerkFilter`: the chain of three integrators (eqs 1.1-1.2) driven by the Algebraic Variable
+Structure Controller (1.9)-(1.23): the best feasible version of any reference under asymmetric,
+online-changeable bounds on velocity, acceleration and jerk, minimum-time and without overshoot.
+`AccelFilter`: the second-order (velocity/acceleration) filter of the seed's [29], the reduced
+system (1.44) with the surfaces (1.48)-(1.51).
+
+Each filter keeps its state and bounds in one preallocated float64 row; the numba kernels update it
+in place, so a step allocates nothing but its returned tuple.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+from numba import njit
+
+from planners._avsc import ALL_SURFACES, S3, S4, S12, S56, _zhat2, avsc
+
+__all__ = [
+    "JerkBounds",
+    "JerkFilter",
+    "JerkFilterBank",
+    "AccelBounds",
+    "AccelFilter",
+    "jerk_filter_step",
+    "accel_filter_step",
+    "JERK_OUT_LEN",
+    "SURFACE_SETS",
+]
+
+# Fig. 1.3 ablation: which sliding surfaces the controller may use
+SURFACE_SETS = {
+    "3": S3,
+    "3,5,6": S3 | S56,
+    "3,4,5,6": S3 | S4 | S56,
+    "all": ALL_SURFACES,
+}
+
+# row layout of a jerk-filter buffer
+_X, _V, _A, _T, _VMIN, _VMAX, _AMIN, _AMAX, _JMIN, _JMAX, _U, _C0, _C1, _C2, _MASK = range(15)
+_JROW = 15
+JERK_OUT_LEN = 8  # out[0:4] = x, v, a, u; out[4:8] scratch (warm start of the box search)
+
+
+def _check_finite(name: str, value: float) -> float:
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class JerkBounds:
+    """Bounds R-, R+, S-, S+, U-, U+ of Definition 1 (v_min <= 0 <= v_max; zero is legal)."""
+
+    v_min: float
+    v_max: float
+    a_min: float
+    a_max: float
+    j_min: float
+    j_max: float
+
+    def __post_init__(self) -> None:
+        for f in ("v_min", "v_max", "a_min", "a_max", "j_min", "j_max"):
+            object.__setattr__(self, f, _check_finite(f, getattr(self, f)))
+        if self.v_min > 0.0:
+            raise ValueError(f"v_min must be <= 0, got {self.v_min}")
+        if self.v_max < 0.0:
+            raise ValueError(f"v_max must be >= 0, got {self.v_max}")
+        if not self.a_min < 0.0:
+            raise ValueError(f"a_min must be < 0, got {self.a_min}")
+        if not self.a_max > 0.0:
+            raise ValueError(f"a_max must be > 0, got {self.a_max}")
+        if not self.j_min < 0.0:
+            raise ValueError(f"j_min must be < 0, got {self.j_min}")
+        if not self.j_max > 0.0:
+            raise ValueError(f"j_max must be > 0, got {self.j_max}")
+
+    def as_tuple(self) -> tuple[float, float, float, float, float, float]:
+        return (self.v_min, self.v_max, self.a_min, self.a_max, self.j_min, self.j_max)
+
+
+@dataclass(frozen=True)
+class AccelBounds:
+    """Velocity and acceleration bounds of the second-order filter."""
+
+    v_min: float
+    v_max: float
+    a_min: float
+    a_max: float
+
+    def __post_init__(self) -> None:
+        for f in ("v_min", "v_max", "a_min", "a_max"):
+            object.__setattr__(self, f, _check_finite(f, getattr(self, f)))
+        if self.v_min > 0.0:
+            raise ValueError(f"v_min must be <= 0, got {self.v_min}")
+        if self.v_max < 0.0:
+            raise ValueError(f"v_max must be >= 0, got {self.v_max}")
+        if not self.a_min < 0.0:
+            raise ValueError(f"a_min must be < 0, got {self.a_min}")
+        if not self.a_max > 0.0:
+            raise ValueError(f"a_max must be > 0, got {self.a_max}")
+
+    def as_tuple(self) -> tuple[float, float, float, float]:
+        return (self.v_min, self.v_max, self.a_min, self.a_max)
+
+
+# ---------------------------------------------------------------- kernels
+
+@njit(cache=True)
+def _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, mask, cache):
+    """One filter step; returns the jerk u_i (eq. 1.9) for state x_i and reference r_i."""
+    y = x - r
+    yd = v - rd
+    ydd = a - rdd
+    t2 = T * T
+    # z = W^-1 y, eq. 1.8
+    z1 = y / (t2 * T) + yd / t2 + ydd / (3.0 * T)
+    z2 = yd / t2 + ydd / (2.0 * T)
+    z3 = ydd / T
+    # equivalent bounds in z, eqs 1.13-1.15 (corrected: S and R against rddot, rdot)
+    z3p = (amax - rdd) / T
+    z3m = (amin - rdd) / T
+    zb3 = -rdd / T
+    zb2p = (vmax - rd) / t2 - rdd / (2.0 * T)
+    zb2m = (vmin - rd) / t2 - rdd / (2.0 * T)
+    zh2p = _zhat2(amax / T, jmin)
+    zh2m = _zhat2(amin / T, jmax)
+    return avsc(z1, z2, z3, zb2p, zb2m, zb3, z3p, z3m, zh2p, zh2m, jmin, jmax, mask, cache)
+
+
+@njit(cache=True)
+def _jerk_row_step(buf, r, rd, rdd):
+    """Steps the filter held in row `buf` (layout _X.._MASK); returns the new (x, v, a).
+
+    A non-finite reference leaves the row untouched and returns NaNs."""
+    if not (math.isfinite(r) and math.isfinite(rd) and math.isfinite(rdd)):
+        return math.nan, math.nan, math.nan
+    T = buf[_T]
+    x = buf[_X]
+    v = buf[_V]
+    a = buf[_A]
+    u = _jerk_core(x, v, a, r, rd, rdd, T, buf[_VMIN], buf[_VMAX], buf[_AMIN], buf[_AMAX],
+                   buf[_JMIN], buf[_JMAX], int(buf[_MASK]), buf[_C0:_C2 + 1])
+    t2 = T * T
+    xn = x + T * v + 0.5 * t2 * a + t2 * T / 6.0 * u
+    vn = v + T * a + 0.5 * t2 * u
+    an = a + T * u
+    buf[_X] = xn
+    buf[_V] = vn
+    buf[_A] = an
+    buf[_U] = u
+    return xn, vn, an
+
+
+@njit(cache=True)
+def _jerk_run(buf, refs, states, jerks):
+    for i in range(refs.shape[0]):
+        xn, vn, an = _jerk_row_step(buf, refs[i, 0], refs[i, 1], refs[i, 2])
+        if xn != xn:
+            return i
+        states[i, 0] = xn
+        states[i, 1] = vn
+        states[i, 2] = an
+        jerks[i] = buf[_U]
+    return -1
+
+
+@njit(cache=True)
+def _bank_step(bufs, r, rd, rdd):
+    n = bufs.shape[0]
+    for k in range(n):
+        if not (math.isfinite(r[k]) and math.isfinite(rd[k]) and math.isfinite(rdd[k])):
+            return k
+    for k in range(n):
+        _jerk_row_step(bufs[k], r[k], rd[k], rdd[k])
+    return -1
+
+
+@njit(cache=True)
+def jerk_filter_step(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, out):
+    """Kernel form for other numba code: writes out[0:4] = x', v', a', u.
+
+    `out` must have JERK_OUT_LEN entries and be reused between calls of one channel: out[4:8]
+    warm-starts the box search (it changes the cost, never the result)."""
+    u = _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, ALL_SURFACES,
+                   out[4:7])
+    t2 = T * T
+    out[0] = x + T * v + 0.5 * t2 * a + t2 * T / 6.0 * u
+    out[1] = v + T * a + 0.5 * t2 * u
+    out[2] = a + T * u
+    out[3] = u
+
+
+# second-order filter ------------------------------------------------------
+
+@njit(cache=True)
+def _accel_core(x, v, r, rd, T, vmin, vmax, amin, amax):
+    """Acceleration command of the second-order filter: (1.51) on the reduced chain (1.44),
+    here with (position, velocity) in the roles of (z2, z3) and the acceleration as command."""
+    y = x - r
+    yd = v - rd
+    w2 = y / (T * T) + yd / (2.0 * T)
+    w3 = yd / T
+    w3p = (vmax - rd) / T
+    w3m = (vmin - rd) / T
+    # braking distances of (1.51) from the velocity bounds relative to the reference
+    hp = _zhat2(w3p, amin) if w3p > 0.0 else 0.0
+    hm = _zhat2(w3m, amax) if w3m < 0.0 else 0.0
+    g = w2
+    if g < hp:
+        g = hp
+    elif g > hm:
+        g = hm
+    k = amin if g <= 0.0 else amax
+    m = math.floor(0.5 + math.sqrt(0.25 + 2.0 * abs(g / k)))
+    sig = -g / m - 0.5 * (m - 1.0) * k
+    if sig > w3p:
+        sig = w3p
+    elif sig < w3m:
+        sig = w3m
+    u = sig - w3
+    if u > amax:
+        u = amax
+    elif u < amin:
+        u = amin
+    return u
+
+
+@njit(cache=True)
+def accel_filter_step(x, v, r, rd, T, vmin, vmax, amin, amax, out):
+    """Kernel form: writes out[0:3] = x', v', a (the acceleration applied over the period)."""
+    u = _accel_core(x, v, r, rd, T, vmin, vmax, amin, amax)
+    out[0] = x + T * v + 0.5 * T * T * u
+    out[1] = v + T * u
+    out[2] = u
+
+
+@njit(cache=True)
+def _accel_row_step(buf, r, rd):
+    if not (math.isfinite(r) and math.isfinite(rd)):
+        return math.nan, math.nan
+    T = buf[2]
+    x = buf[0]
+    v = buf[1]
+    u = _accel_core(x, v, r, rd, T, buf[3], buf[4], buf[5], buf[6])
+    xn = x + T * v + 0.5 * T * T * u
+    vn = v + T * u
+    buf[0] = xn
+    buf[1] = vn
+    buf[7] = u
+    return xn, vn
+
+
+# ---------------------------------------------------------------- Python API
+
+def _check_period(period: float) -> float:
+    T = _check_finite("period", period)
+    if T <= 0.0:
+        raise ValueError(f"period must be > 0, got {period!r}")
+    return T
+
+
+def _check_state(state: Sequence[float], n: int) -> tuple[float, ...]:
+    vals = tuple(float(s) for s in state)
+    if len(vals) != n:
+        raise ValueError(f"state must have {n} entries, got {len(vals)}")
+    for name, s in zip(("x", "xdot", "xddot"), vals):
+        _check_finite(f"state.{name}", s)
+    return vals
+
+
+class JerkFilter:
+    """Third-order filter of seed §1.2: `step(r, r_dot, r_ddot)` maps the reference at sample i to
+    the filter state at sample i+1; `jerk` is the u_i applied over [iT, (i+1)T)."""
+
+    __slots__ = ("_buf", "_bounds", "_surfaces")
+
+    def __init__(self, period: float, bounds: JerkBounds, state: Sequence[float] = (0.0, 0.0, 0.0),
+                 surfaces: str = "all") -> None:
+        if surfaces not in SURFACE_SETS:
+            raise ValueError(f"surfaces must be one of {sorted(SURFACE_SETS)}, got {surfaces!r}")
+        if not isinstance(bounds, JerkBounds):
+            raise ValueError("bounds must be a JerkBounds")
+        x, v, a = _check_state(state, 3)
+        self._buf = np.zeros(_JROW)
+        self._buf[_X:_A + 1] = (x, v, a)
+        self._buf[_T] = _check_period(period)
+        self._buf[_MASK] = SURFACE_SETS[surfaces]
+        self._surfaces = surfaces
+        self.bounds = bounds
+
+    @property
+    def period(self) -> float:
+        return float(self._buf[_T])
+
+    @property
+    def bounds(self) -> JerkBounds:
+        return self._bounds
+
+    @bounds.setter
+    def bounds(self, b: JerkBounds) -> None:
+        if not isinstance(b, JerkBounds):
+            raise ValueError("bounds must be a JerkBounds")
+        self._buf[_VMIN:_JMAX + 1] = b.as_tuple()
+        self._bounds = b
+
+    @property
+    def surfaces(self) -> str:
+        return self._surfaces
+
+    @property
+    def state(self) -> tuple[float, float, float]:
+        b = self._buf
+        return (float(b[_X]), float(b[_V]), float(b[_A]))
+
+    @state.setter
+    def state(self, s: Sequence[float]) -> None:
+        self._buf[_X:_A + 1] = _check_state(s, 3)
+
+    @property
+    def jerk(self) -> float:
+        return float(self._buf[_U])
+
+    def step(self, r: float, r_dot: float = 0.0, r_ddot: float = 0.0) -> tuple[float, float, float]:
+        out = _jerk_row_step(self._buf, r, r_dot, r_ddot)
+        if out[0] != out[0]:
+            raise ValueError(f"reference must be finite, got ({r!r}, {r_dot!r}, {r_ddot!r})")
+        return out
+
+    def run(self, refs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 3) references -> ((n, 3) states at samples 1..n, (n,) jerks). All or nothing."""
+        refs = np.ascontiguousarray(refs, dtype=np.float64)
+        if refs.ndim != 2 or refs.shape[1] != 3:
+            raise ValueError(f"refs must have shape (n, 3), got {refs.shape}")
+        if not np.all(np.isfinite(refs)):
+            bad = int(np.argwhere(~np.isfinite(refs))[0, 0])
+            raise ValueError(f"reference must be finite (row {bad})")
+        states = np.empty((refs.shape[0], 3))
+        jerks = np.empty(refs.shape[0])
+        _jerk_run(self._buf, refs, states, jerks)
+        return states, jerks
+
+
+class JerkFilterBank:
+    """n independent JerkFilters stepped by one call (joints, orientation channels)."""
+
+    def __init__(self, n_channels: int, period: float, bounds: JerkBounds | Iterable[JerkBounds],
+                 states: np.ndarray | Sequence[Sequence[float]] | None = None) -> None:
+        n = int(n_channels)
+        if n < 1:
+            raise ValueError(f"n_channels must be >= 1, got {n_channels!r}")
+        self._bufs = np.zeros((n, _JROW))
+        self._bufs[:, _T] = _check_period(period)
+        self._bufs[:, _MASK] = ALL_SURFACES
+        self.n = n
+        if isinstance(bounds, JerkBounds):
+            bl = [bounds] * n
+        else:
+            bl = list(bounds)
+            if len(bl) != n:
+                raise ValueError(f"bounds must have {n} entries, got {len(bl)}")
+        for i, b in enumerate(bl):
+            self.set_bounds(i, b)
+        if states is not None:
+            st = np.asarray(states, dtype=np.float64)
+            if st.shape != (n, 3):
+                raise ValueError(f"states must have shape ({n}, 3), got {st.shape}")
+            if not np.all(np.isfinite(st)):
+                raise ValueError("states must be finite")
+            self._bufs[:, _X:_A + 1] = st
+        self.x = self._bufs[:, _X]
+        self.v = self._bufs[:, _V]
+        self.a = self._bufs[:, _A]
+        self.jerk = self._bufs[:, _U]
+
+    def set_bounds(self, i: int, b: JerkBounds) -> None:
+        if not isinstance(b, JerkBounds):
+            raise ValueError("bounds must be a JerkBounds")
+        self._bufs[i, _VMIN:_JMAX + 1] = b.as_tuple()
+
+    def set_bounds_arrays(self, vmin, vmax, amin, amax, jmin, jmax) -> None:
+        """Vector form of set_bounds; validates every channel before changing any."""
+        arrs = [np.broadcast_to(np.asarray(a, dtype=np.float64), (self.n,))
+                for a in (vmin, vmax, amin, amax, jmin, jmax)]
+        for i in range(self.n):
+            JerkBounds(*(float(a[i]) for a in arrs))
+        for k, a in enumerate(arrs):
+            self._bufs[:, _VMIN + k] = a
+
+    def bounds(self, i: int) -> JerkBounds:
+        return JerkBounds(*(float(x) for x in self._bufs[i, _VMIN:_JMAX + 1]))
+
+    def set_state(self, i: int, state: Sequence[float]) -> None:
+        self._bufs[i, _X:_A + 1] = _check_state(state, 3)
+
+    def step(self, r, rd, rdd) -> None:
+        """Per-channel references (n,) each; writes x, v, a, jerk in place."""
+        bad = _bank_step(self._bufs, np.asarray(r, dtype=np.float64),
+                         np.asarray(rd, dtype=np.float64), np.asarray(rdd, dtype=np.float64))
+        if bad >= 0:
+            raise ValueError(f"reference of channel {bad} must be finite")
+
+
+class AccelFilter:
+    """Second-order filter ([29] of the seed): `step(r, r_dot)` -> (x, v) at the next sample."""
+
+    __slots__ = ("_buf", "_bounds")
+
+    def __init__(self, period: float, bounds: AccelBounds, state: Sequence[float] = (0.0, 0.0)) -> None:
+        if not isinstance(bounds, AccelBounds):
+            raise ValueError("bounds must be an AccelBounds")
+        self._buf = np.zeros(8)
+        self._buf[0:2] = _check_state(state, 2)
+        self._buf[2] = _check_period(period)
+        self.bounds = bounds
+
+    @property
+    def bounds(self) -> AccelBounds:
+        return self._bounds
+
+    @bounds.setter
+    def bounds(self, b: AccelBounds) -> None:
+        if not isinstance(b, AccelBounds):
+            raise ValueError("bounds must be an AccelBounds")
+        self._buf[3:7] = b.as_tuple()
+        self._bounds = b
+
+    @property
+    def period(self) -> float:
+        return float(self._buf[2])
+
+    @property
+    def state(self) -> tuple[float, float]:
+        return (float(self._buf[0]), float(self._buf[1]))
+
+    @state.setter
+    def state(self, s: Sequence[float]) -> None:
+        self._buf[0:2] = _check_state(s, 2)
+
+    @property
+    def acceleration(self) -> float:
+        return float(self._buf[7])
+
+    def step(self, r: float, r_dot: float = 0.0) -> tuple[float, float]:
+        out = _accel_row_step(self._buf, r, r_dot)
+        if out[0] != out[0]:
+            raise ValueError(f"reference must be finite, got ({r!r}, {r_dot!r})")
+        return out
