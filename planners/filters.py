@@ -187,6 +187,8 @@ def jerk_filter_step(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax,
 
     `out` must have JERK_OUT_LEN entries and be reused between calls of one channel: out[4:8]
     warm-starts the box search (it changes the cost, never the result)."""
+    if out.shape[0] < JERK_OUT_LEN:
+        raise ValueError("jerk_filter_step: out must have JERK_OUT_LEN (8) entries")
     u = _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, ALL_SURFACES,
                    out[4:7])
     t2 = T * T
