@@ -308,7 +308,7 @@ def avsc(z1, z2, z3, zb2p, zb2m, zb3, z3p, z3m, zh2p, zh2m, um, up, mask, cache)
     tau = s - h
     w = -zs / al
     region = 2
-    used4 = (mask & S4) != 0 and w >= 1.0
+    used4 = (mask & S4) != 0 and w > 1e-9
     if used4 and tau + lam >= w:
         # sigma_3 would exceed the acceleration bound: the box W of sigma_4 (Fig. 1.10)
         th = math.floor(w)
