@@ -59,7 +59,7 @@ class JointFilterBlock(Block):
 
     def __init__(self, target: TargetSpec, period: float, waypoints=(), loop: bool = True,
                  bounds_scale: float = 1.0, speed: float = 1.0):
-        from planners.filters import JerkFilterBank
+        from planners.filters import JerkBounds, JerkFilterBank
 
         n = target.n
         self.name = "joint_filter"
@@ -74,7 +74,7 @@ class JointFilterBlock(Block):
         self.base = np.vstack([target.velocity_min, target.velocity_max, target.acceleration_min,
                                target.acceleration_max, target.jerk_min, target.jerk_max]) * bounds_scale
         self.active = self.base.copy()
-        self.bank = JerkFilterBank(n, period, [tuple(self.base[:, i]) for i in range(n)],
+        self.bank = JerkFilterBank(n, period, [JerkBounds(*(float(x) for x in self.base[:, i])) for i in range(n)],
                                    [(float(target.initial[i]), 0.0, 0.0) for i in range(n)])
         self.r = np.zeros(n)
         self.rd = np.zeros(n)

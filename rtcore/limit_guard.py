@@ -91,6 +91,29 @@ def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol):
     return code
 
 
+@njit(cache=True)
+def at_rest(v, a, rest_v, rest_a):
+    for i in range(v.shape[0]):
+        if abs(v[i]) > rest_v[i] or abs(a[i]) > rest_a[i]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def rejoin_status(raw, x, lim, catch_x):
+    """0: the raw reference is unusable (non-finite or outside the position limits);
+    1: usable, the filter has not caught it; 2: caught (positions within ``catch_x``)."""
+    caught = True
+    for i in range(raw.shape[1]):
+        if not (math.isfinite(raw[0, i]) and math.isfinite(raw[1, i]) and math.isfinite(raw[2, i])):
+            return 0
+        if raw[0, i] < lim[PMIN, i] or raw[0, i] > lim[PMAX, i]:
+            return 0
+        if abs(x[i] - raw[0, i]) > catch_x[i]:
+            caught = False
+    return 2 if caught else 1
+
+
 def stopping_position(x: float, v: float, a: float, amin: float, amax: float,
                       jmin: float, jmax: float) -> float:
     """Position where a jerk-limited brake from (x, v, a) comes to rest (continuous time).
@@ -147,7 +170,7 @@ class LimitGuard:
     """
 
     def __init__(self, target: TargetSpec, period: float, tolerance: float = 1e-9):
-        from planners.filters import JerkFilterBank  # the safe stop is the seed's jerk filter
+        from planners.filters import JerkBounds, JerkFilterBank  # the safe stop is the seed's jerk filter
 
         self.target = target
         self.period = period
@@ -163,12 +186,10 @@ class LimitGuard:
         self._zeros = np.zeros(n)
         self.bank = JerkFilterBank(
             n, period,
-            [(float(target.velocity_min[i]), float(target.velocity_max[i]),
-              float(target.acceleration_min[i]), float(target.acceleration_max[i]),
-              float(target.jerk_min[i]), float(target.jerk_max[i])) for i in range(n)],
+            [JerkBounds(float(target.velocity_min[i]), float(target.velocity_max[i]),
+                        float(target.acceleration_min[i]), float(target.acceleration_max[i]),
+                        float(target.jerk_min[i]), float(target.jerk_max[i])) for i in range(n)],
             [(float(target.initial[i]), 0.0, 0.0) for i in range(n)])
-        self.bank.set_bounds_arrays(target.velocity_min, target.velocity_max, target.acceleration_min,
-                                    target.acceleration_max, target.jerk_min, target.jerk_max)
         self._rest_v = 1e-9 * (target.velocity_max - target.velocity_min) + 1e-12
         self._rest_a = 1e-9 * (target.acceleration_max - target.acceleration_min) + 1e-12
         self._catch_x = 1e-9 * (target.position_max - target.position_min) + 1e-12
@@ -246,13 +267,12 @@ class LimitGuard:
         """Check (and if needed replace) the reference in place; return flag bits."""
         self._k = k
         if self.state == RUNNING:
-            code = guard_pass(self.q, self.qd, self.qdd, self.last, self.raw, self.lim,
-                              self.period, self.tolerance)
+            code = guard_pass(self.q, self.qd, self.qdd, self.last, self.q_raw, self.qd_raw, self.qdd_raw,
+                              self.lim, self.period, self.tolerance)
             if code < 0:
-                self._copy_raw()
                 return 0
             self.violations += 1
-            self._copy_raw()
+            self._copy_raw_from_signals()
             self.safe_stop("limit violation", k, **self._describe(code, self.raw))
             self._step_filter_to_stop()
         else:
@@ -262,11 +282,6 @@ class LimitGuard:
             else:
                 self._step_filter_to_stop()
         return FLAG_SAFE_STOP
-
-    def _copy_raw(self) -> None:
-        np.copyto(self.q_raw, self.raw[0])
-        np.copyto(self.qd_raw, self.raw[1])
-        np.copyto(self.qdd_raw, self.raw[2])
 
     def _copy_raw_from_signals(self) -> None:
         np.copyto(self.q_raw, self.q)
@@ -302,22 +317,20 @@ class LimitGuard:
                                  "q": [float(x) for x in self.q]})
 
     def _is_rest(self) -> bool:
-        return bool(np.all(np.abs(self.qd) <= self._rest_v) and np.all(np.abs(self.qdd) <= self._rest_a))
+        return at_rest(self.qd, self.qdd, self._rest_v, self._rest_a)
 
     def _step_rejoin(self, k: int) -> None:
         raw = self.raw
-        lim = self.lim
-        finite = np.isfinite(raw).all()
-        inside = finite and bool(np.all(raw[0] >= lim[PMIN]) and np.all(raw[0] <= lim[PMAX]))
-        if not inside:
+        status = rejoin_status(raw, self.bank.x, self.lim, self._catch_x)
+        if status == 0:
             self.state = RUNNING  # so that safe_stop re-plans from the current state
             self.safe_stop("pipeline reference invalid while rejoining", k)
             self._step_filter_to_stop()
             return
         # Hand back as soon as the pipeline's own reference is a legal continuation of what was
         # published and the filter has caught it.
-        if (check_reference(raw[0], raw[1], raw[2], self.last, lim, self.period, self.tolerance) < 0
-                and np.all(np.abs(self.bank.x - raw[0]) <= self._catch_x)):
+        if status == 2 and check_reference(raw[0], raw[1], raw[2], self.last, self.lim, self.period,
+                                           self.tolerance) < 0:
             self.last[:] = raw
             np.copyto(self.q, raw[0])
             np.copyto(self.qd, raw[1])
