@@ -235,6 +235,8 @@ class LimitGuard:
         t = self.target
         last = self.last
         for i in range(self.n):
+            # the continuous-time brake; the sampled filter may pass it by a few micro-radians in
+            # its last samples and settle back (measured: 3e-6 rad from 5.4 rad/s at T = 1 ms)
             r = stopping_position(float(last[0, i]), float(last[1, i]), float(last[2, i]),
                                   float(t.acceleration_min[i]), float(t.acceleration_max[i]),
                                   float(t.jerk_min[i]), float(t.jerk_max[i]))
@@ -279,6 +281,8 @@ class LimitGuard:
             self._copy_raw_from_signals()
             if self.state == REJOINING:
                 self._step_rejoin(k)
+                if self.state == RUNNING:
+                    return 0  # handed back this cycle: the pipeline's own reference goes out
             else:
                 self._step_filter_to_stop()
         return FLAG_SAFE_STOP
