@@ -48,6 +48,8 @@ def quintic_law(q0, q1, tau, rate, duration, r, rd, rdd):
 class JointFilterBlock(Block):
     """Commanded joint targets (and time laws toward them) through a jerk-filter bank.
 
+    The speed override f scales the velocity bounds and makes time laws run f times slower.
+
     params:
       waypoints: [{q: [n], duration: s?, dwell: s?}, ...]  program played in order (optional)
       loop: true                repeat the program
@@ -160,11 +162,14 @@ class JointFilterBlock(Block):
         self._apply_bounds()
 
     def _apply_bounds(self) -> None:
+        # The speed override scales the velocity bounds only (and the time law's clock). Scaling
+        # the acceleration and jerk bounds too (f^2, f^3) would take away braking capability
+        # while the joint moves: from a = 62 rad/s^2 with jerk cut to f^3 J, the filter cannot
+        # shed the acceleration before the velocity passes the hard limit.
         f = self.speed
         a = self.active
         a[0:2] = self.base[0:2] * f
-        a[2:4] = self.base[2:4] * (f * f)
-        a[4:6] = self.base[4:6] * (f * f * f)
+        a[2:6] = self.base[2:6]
         self.bank.set_bounds_arrays(a[0], a[1], a[2], a[3], a[4], a[5])
         if hasattr(self, "bounds_active"):
             self.bounds_active[:] = a.reshape(-1)

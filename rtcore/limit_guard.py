@@ -316,6 +316,14 @@ class LimitGuard:
         self.bank.step(self.r_stop, self._zeros, self._zeros)
         self._publish_filter()
         if self.state == STOPPING and self._is_rest():
+            # at rest to within 1e-9 of the limits: publish exact zeros from now on (the jerk and
+            # acceleration this implies are of the order of the residue, ~1e-13)
+            self.qd[:] = 0.0
+            self.qdd[:] = 0.0
+            self.last[1:] = 0.0
+            self.bank.v[:] = 0.0
+            self.bank.a[:] = 0.0
+            np.copyto(self.r_stop, self.bank.x)  # hold exactly where it came to rest
             self.state = STOPPED
             self._events.append({"type": "stopped", "k": self._k,
                                  "q": [float(x) for x in self.q]})

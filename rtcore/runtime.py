@@ -262,6 +262,29 @@ class Runtime:
         sig["flags"][:] = 0.0
         self.pipeline.reset()
         self.guard.reset(q0)
+        self._warm_up(q0)
+
+    def _warm_up(self, q0: np.ndarray) -> None:
+        """Step pipeline, guard, plant and recorder once, then reset them all.
+
+        The first call of every numba kernel and of each block's code is far slower than the
+        steady state (dispatch, cache loading); doing it before the clock starts keeps cycle 0
+        on time instead of starting the run with an overrun burst."""
+        sig = self.signals
+        bank = self.pipeline.bank.copy()
+        self.pipeline.step(0)
+        self.guard.step(0)
+        self.pipeline.step_plant(0)
+        if self.recorder is not None:
+            self.recorder.record(0, 0)
+            self.recorder.count = 0
+        self.stats.status_summary()
+        self.guard.drain_events()
+        self.pipeline.drain_events()
+        self.pipeline.bank[:] = bank
+        sig["q_meas"][:] = q0
+        self.pipeline.reset()
+        self.guard.reset(q0)
 
     def close(self) -> None:
         for thing in (self.driver, self.link, self.emulated):

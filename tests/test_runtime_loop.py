@@ -61,12 +61,14 @@ def test_same_config_gives_byte_identical_records(tmp_path):
     assert_within_limits(rec_a)
     assert_ends_at_rest(rec_a)
     np.testing.assert_array_equal(rec_a["seq"], np.arange(len(rec_a["seq"])))
-    # the speed override scales the filter bounds: v by f, a by f^2, j by f^3 (FLAG_SCALED set)
+    # the speed override scales the filter's velocity bounds (FLAG_SCALED set)
     k = 400
     assert rec_a["flags"][k] & 2 and rec_a["scaling"][k, 0] == 0.5
     ba = rec_a["bounds_active"][k].reshape(6, 2)
     np.testing.assert_allclose(ba[1], 0.9 * 6.0 * 0.5)
-    np.testing.assert_allclose(ba[3], 0.9 * 70.0 * 0.25)
+    np.testing.assert_allclose(ba[3], 0.9 * 70.0)
+    assert np.abs(rec_a["qd_ref"][330:800]).max() <= 0.9 * 6.0 * 0.5 + 1e-9
+    assert [e for e in rec_a["events"] if e["type"] == "safe_stop"][0]["reason"] == "stop command"
 
 
 @pytest.mark.parametrize("fault", ["nan", "position", "velocity", "jerk", "step"])
