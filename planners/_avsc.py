@@ -153,12 +153,20 @@ def _b_walk(z1, z2, al, be, h, s):
         if hn < 1.0:
             hn = 1.0
         if sn < hn + 1.0:
+            # tau >= 1: along the lower border of the boxes the way on is diagonal
+            if hn > 1.0 and lam < 0.0:
+                hn = hn - 1.0
             sn = hn + 1.0
         if hn == h and sn == s:
             return h, s, lam, mu, it
         h = hn
         s = sn
     return h, s, lam, mu, -1
+
+
+@njit(cache=True, inline="always")
+def _in_box(lam, mu, it):
+    return it >= 0 and -1e-6 <= lam <= 1.000001 and -1e-6 <= mu <= 1.000001
 
 
 @njit(cache=True)
@@ -290,13 +298,13 @@ def avsc(z1, z2, z3, zb2p, zb2m, zb3, z3p, z3m, zh2p, zh2m, um, up, mask, cache)
         zs = z3m
     if cache[0] == eta and cache[1] >= 1.0:
         h, s, lam, mu, it = _b_walk(z1, z2, al, be, cache[1], cache[2])
-        if it < 0:
+        if not _in_box(lam, mu, it):
             h0, s0 = _b_guess(z1, z2, al, be)
             h, s, lam, mu, it = _b_walk(z1, z2, al, be, h0, s0)
     else:
         h0, s0 = _b_guess(z1, z2, al, be)
         h, s, lam, mu, it = _b_walk(z1, z2, al, be, h0, s0)
-    if it < 0 or lam < -1e-6 or lam > 1.000001 or mu < -1e-6 or mu > 1.000001:
+    if not _in_box(lam, mu, it):
         # rounding put a state that slides along the border on the wrong side of it
         eta = -eta
         al, be = be, al
