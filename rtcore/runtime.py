@@ -15,6 +15,7 @@ the next one starts at once against its own absolute deadline.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import hashlib
 import logging
 import math
@@ -96,7 +97,13 @@ class Runtime:
         self.stats = CycleStats(cap if self.n_cycles is not None else min(keep, 600_000), cfg.scheduler,
                                 status_window=max(1, int(round(1.0 / self.period))))
         self._action = OverrunAction()
-        self.rt_setup = RealtimeSetup(cfg.scheduler) if cfg.clock == "realtime" else None
+        if cfg.clock == "realtime":
+            self.rt_setup = RealtimeSetup(cfg.scheduler)
+        elif self.paced:  # a paced simulation keeps wall-clock deadlines: at least keep the GC out
+            self.rt_setup = RealtimeSetup(dataclasses.replace(cfg.scheduler, priority=None, cpu=None,
+                                                              lock_memory=False))
+        else:
+            self.rt_setup = None
 
         self._commands: collections.deque[bytes] = collections.deque()
         self._scripted = list(cfg.commands)

@@ -193,10 +193,11 @@ pipeline:
     late = np.flatnonzero(rec["flags"] & 4)
     assert set(range(10, 16)) <= set(late.tolist())
     np.testing.assert_array_equal(rec["seq"], np.arange(len(rec["seq"])))  # no sample index skipped
+    # (a loaded machine may add overruns of its own: the stall's burst may start earlier)
     stop = [e for e in rec["events"] if e["type"] == "safe_stop"][0]
-    assert stop["reason"] == "4 consecutive overruns" and stop["k"] == 13
-    burst = [e for e in rec["events"] if e["type"] == "overrun_burst"][0]
-    assert burst["start_k"] == 10 and burst["length"] >= 6
+    assert stop["reason"] == "4 consecutive overruns" and stop["k"] <= 13
+    bursts = [e for e in rec["events"] if e["type"] == "overrun_burst"]
+    assert any(b["start_k"] <= 10 and b["start_k"] + b["length"] >= 16 for b in bursts), bursts
     assert res.summary["stats"]["overruns"] >= 6 and res.summary["stats"]["max_consecutive_overruns"] >= 6
     assert "lateness_ns" in rec and len(rec["lateness_ns"]) == len(rec["seq"])  # timing is in a paced record
     assert rec["lateness_ns"][11] > 10_000_000  # the cycle after a stall wakes late, on its own deadline

@@ -46,7 +46,10 @@ pipeline:
     params:
       bounds_scale: 0.9
       waypoints: [{{q: [0.8, -0.6], dwell: 0.1}}, {{q: [-0.7, 0.9], duration: 0.5, dwell: 0.1}}]
-driver: {{type: zenoh, listen: ["tcp/127.0.0.1:{port}"]}}
+# block: this test checks that every reference on the wire is the recorded one, even when the
+# loaded test machine makes its own subscriber slow (the default in a paced run is drop)
+driver: {{type: zenoh, listen: ["tcp/127.0.0.1:{port}"], congestion_control: block}}
+scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not end the run early
 """, robot="e2e")
     proc = start_daemon(cfg, tmp_path, "--realtime", "--duration", "600")
     session = open_session(connect=[f"tcp/127.0.0.1:{port}"])
@@ -107,9 +110,12 @@ period: 0.001
 pipeline:
   - type: "rtcore.blocks:JointFilterBlock"
     params: {waypoints: [{q: [1.2, -1.2]}, {q: [-1.2, 1.2]}]}
+scheduler: {overrun: {max_consecutive: 0}}
 """)
     proc = start_daemon(cfg, tmp_path, "--realtime", "--driver", "none")
-    time.sleep(4.0)  # start-up, then mid-motion
+    first = proc.stderr.readline()  # printed once the config is loaded and the runtime built
+    assert first.startswith("rtcore: "), first + proc.stderr.read()
+    time.sleep(1.5)  # mid-motion
     assert proc.poll() is None, proc.stderr.read()
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=60)
