@@ -125,4 +125,5 @@ scheduler: {overrun: {max_consecutive: 0}}
     assert np.all(rec["qd_ref"][-1] == 0.0) and rec["flags"][-1] & 1
     stop = [e for e in rec["events"] if e["type"] == "safe_stop"][-1]
     assert stop["reason"] == "exit: SIGTERM"
-    assert len(rec["seq"]) > 500
+    k = stop["k"]
+    assert k > 50 and np.abs(rec["qd_ref"][k - 1]).max() > 0.1  # it was moving: a real deceleration
