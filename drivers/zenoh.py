@@ -240,7 +240,13 @@ class ZenohLink:
     def open(self) -> None:
         import zenoh
 
-        self.session = zenoh.open(make_config(self.settings))
+        from drivers.base import DriverError
+
+        try:
+            self.session = zenoh.open(make_config(self.settings))
+        except Exception as exc:  # zenoh.ZError, e.g. the listen port is taken
+            raise DriverError(f"cannot open the Zenoh session (listen {list(self.settings.listen)}, connect "
+                              f"{list(self.settings.connect)}): {exc}") from exc
         cc = zenoh.CongestionControl.BLOCK if self.blocking else zenoh.CongestionControl.DROP
         s = self.session
         self._pub_ref = s.declare_publisher(key(self.robot, "joint_ref"), congestion_control=cc,

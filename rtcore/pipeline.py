@@ -16,6 +16,7 @@ from rtcore.config import ConfigError, TargetSpec, TypeSpec, resolve_type
 #: Signals every pipeline has, with their length as a function of the joint count.
 STANDARD_SIGNALS = ("q_ref", "qd_ref", "qdd_ref", "q_meas", "qd_meas", "flags")
 FLAG_SCALED = 1 << 1  # bit 1 of the ``flags`` signal: "trajectory being scaled"
+_NO_EVENTS: list[dict] = []  # returned (never mutated) when a cycle has no block events
 
 
 class Block:
@@ -160,13 +161,15 @@ class Pipeline:
             self.plant.step(k)
 
     def drain_events(self) -> list[dict]:
-        out: list[dict] = []
+        out: list[dict] | None = None
         for block in self._event_sources:
             evs = block.events()
             if evs:
+                if out is None:
+                    out = []
                 for ev in evs:
                     out.append({"source": block.name, **ev})
-        return out
+        return out if out is not None else _NO_EVENTS
 
     def status(self) -> dict:
         return {block.name: block.status() for block in self._status_sources}

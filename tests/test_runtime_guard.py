@@ -1,0 +1,116 @@
+"""LimitGuard pieces: the reference check, the brake's rest point, the safe stop itself."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from rtcore.config import load_config_text
+from rtcore.limit_guard import CHECKS, LimitGuard, check_reference, stopping_position
+from runtime_helpers import QUANSER_TARGET
+
+TARGET = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: 'a.b:C'}]\n", "g").target
+T = 0.001
+
+
+def lim():
+    t = TARGET
+    return np.vstack([t.position_min, t.position_max, t.velocity_min, t.velocity_max, t.acceleration_min,
+                      t.acceleration_max, t.jerk_min, t.jerk_max])
+
+
+def code_of(q, qd, qdd, last):
+    return check_reference(np.array(q, float), np.array(qd, float), np.array(qdd, float),
+                           np.array(last, float), lim(), T, 1e-9)
+
+
+REST = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+
+
+def test_a_consistent_reference_passes():
+    # one exact integration step at the jerk limit from rest
+    u = 3000.0
+    q, qd, qdd = u * T ** 3 / 6, u * T ** 2 / 2, u * T
+    assert code_of([q, 0.0], [qd, 0.0], [qdd, 0.0], REST) == -1
+
+
+@pytest.mark.parametrize("joint, q, qd, qdd, last, check", [
+    (0, [math.nan, 0], [0, 0], [0, 0], REST, "non-finite value"),
+    (1, [0, 0], [0, math.inf], [0, 0], REST, "non-finite value"),
+    (0, [1.5 + 1e-6, 0], [0, 0], [0, 0], [[1.5, 0], [0, 0], [0, 0]], "position"),
+    (1, [0, 0], [0, -4.0 - 1e-6], [0, 0], [[0, 0], [0, -4.0], [0, 0]], "velocity"),  # asymmetric: -4
+    (1, [0, 0], [0, 0], [0, -50.0 - 1e-5], [[0, 0], [0, 0], [0, -50.0]], "acceleration"),
+    (0, [0, 0], [0, 0], [3.0001, 0], REST, "jerk"),
+    (1, [0, 0], [0, 0], [0, -2.0001], REST, "jerk"),  # j_min of joint 2 is -2000
+    (0, [0.01, 0], [0, 0], [0, 0], REST, "position step (finite-difference velocity)"),
+    (0, [0, 0], [0.1, 0], [0, 0], REST, "velocity step (finite-difference acceleration)"),  # 100 > 70 + TJ/2
+])
+def test_each_check_names_joint_and_kind(joint, q, qd, qdd, last, check):
+    code = code_of(q, qd, qdd, last)
+    assert code >= 0 and divmod(code, 8) == (joint, CHECKS.index(check))
+
+
+def test_limits_themselves_pass():
+    last = [[1.5, -1.5], [6.0, -4.0], [0.0, 0.0]]
+    assert code_of([1.5, -1.5], [6.0, -4.0], [0.0, 0.0], last) == -1
+
+
+@pytest.mark.parametrize("v, D, J", [(5.4, 70.0, 3000.0), (0.5, 70.0, 3000.0), (2.4, 10.0, 100.0),
+                                     (0.01, 10.0, 100.0)])
+def test_rest_point_matches_closed_forms(v, D, J):
+    # symmetric jerk, a = 0: trapezoid d = v (v / D + D / J) / 2 when v >= D^2 / J, else
+    # triangle d = v sqrt(v / J)
+    d = v * (v / D + D / J) / 2 if v >= D * D / J else v * math.sqrt(v / J)
+    assert stopping_position(0.3, v, 0.0, -D, D, -J, J) == pytest.approx(0.3 + d, rel=1e-12)
+    assert stopping_position(0.3, -v, 0.0, -D, D, -J, J) == pytest.approx(0.3 - d, rel=1e-12)
+
+
+@settings(max_examples=300, deadline=None, database=None)
+@given(v=st.floats(-6, 6), a=st.floats(-70, 70), x=st.floats(-1, 1))
+def test_rest_point_is_mirror_symmetric(v, a, x):
+    r = stopping_position(x, v, a, -50.0, 70.0, -2000.0, 3000.0)
+    m = stopping_position(-x, -v, -a, -70.0, 50.0, -3000.0, 2000.0)
+    assert r == pytest.approx(-m, rel=1e-9, abs=1e-12)
+    # braking never ends behind a point the motion must pass anyway
+    if v > 0 and a >= 0:
+        assert r >= x + v * v / (2 * 50.0) * 0.999
+    if v == 0 and a == 0:
+        assert r == x
+
+
+@settings(max_examples=60, deadline=None, database=None)
+@given(v=st.floats(-4.0, 6.0), a=st.floats(-50.0, 70.0))
+def test_safe_stop_from_any_admissible_state_rests_within_limits(v, a):
+    """Start the guard's brake from a random admissible state of joint 2 (asymmetric bounds) and
+    check every sample of the stop by finite differences, and that it comes to rest.
+
+    Admissible: the acceleration can be brought to 0 before the velocity leaves its bounds (at
+    v = 6 with a > 0 no jerk-limited reference can stay within the velocity limit)."""
+    assume(v + (a * a / (2 * 2000.0) if a > 0 else 0.0) <= 6.0 - 2e-3)
+    assume(v - (a * a / (2 * 3000.0) if a < 0 else 0.0) >= -4.0 + 2e-3)
+    guard = LimitGuard(TARGET, T)
+    sig = {k: np.zeros(2) for k in ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")}
+    guard.bind(sig)
+    guard.reset(np.zeros(2))
+    guard.last[:, 1] = (0.0, v, a)
+    guard.safe_stop("test")
+    hist = [guard.last.copy()]
+    for k in range(3000):
+        guard.step(k)
+        hist.append(np.vstack([sig["q_ref"], sig["qd_ref"], sig["qdd_ref"]]))
+        if guard.at_rest:
+            break
+    assert guard.at_rest
+    h = np.array(hist)[:, :, 1]  # joint 2
+    assert np.all(h[:, 1] >= -4.0 - 1e-9) and np.all(h[:, 1] <= 6.0 + 1e-9)
+    assert np.all(h[:, 2] >= -50.0 - 1e-9) and np.all(h[:, 2] <= 70.0 + 1e-9)
+    jerk = np.diff(h[:, 2]) / T
+    assert jerk.min() >= -2000.0 * (1 + 1e-9) and jerk.max() <= 3000.0 * (1 + 1e-9)
+    # it rests where it was aimed (the continuous rest point), give or take the last samples
+    assert h[-1, 0] == pytest.approx(guard.r_stop[1], abs=1e-9)
+    assert abs(h[-1, 0] - stopping_position(0.0, v, a, -50.0, 70.0, -2000.0, 3000.0)) <= 1e-9
+    if v > 0.5:  # a real deceleration never runs backwards by more than micro-radians
+        assert h[:, 0].max() - h[-1, 0] <= 1e-5
