@@ -7,6 +7,7 @@ happens entirely at load: the loop never meets a malformed setting.
 from __future__ import annotations
 
 import importlib
+import json
 import math
 import re
 from dataclasses import dataclass, field
@@ -359,7 +360,6 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     if not isinstance(cmds_raw, list):
         raise ctx.fail("commands", f"expected a list of {{at, cmd}}, got {_typename(cmds_raw)}")
     commands = []
-    import json as _json
     for i, c in enumerate(cmds_raw):
         ck = f"commands[{i}]"
         c = ctx.mapping(c, ck)
@@ -368,7 +368,7 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
         if "cmd" not in c:
             raise ctx.fail(f"{ck}.cmd", "missing")
         try:
-            payload = _json.dumps(c["cmd"], allow_nan=False).encode()
+            payload = json.dumps(c["cmd"], allow_nan=False).encode()
         except (TypeError, ValueError) as exc:
             raise ctx.fail(f"{ck}.cmd", f"not JSON-encodable: {exc}") from exc
         commands.append(ScriptedCommand(k=int(round(at / period)), payload=payload))
