@@ -1,0 +1,631 @@
+"""Joint-space trajectory scaling system (seed chapter 2).
+
+A longitudinal time-law u_d(t) drives a joint path q_d = f(u). Every cycle the bound estimator
+turns the joint limits (velocity, acceleration, jerk; eqs. 2.3-2.5 -> 2.30-2.32) and the motor
+voltage / voltage-rate limits (eqs. 2.1-2.2 through the IDC terms a1..a3, b1..b3 of eqs.
+2.21-2.29) into equivalent longitudinal bounds R+-, S+-, U+- (Table 2.1, eqs. 2.33-2.35); the
+local bound scaling (Algorithm 1) and the global factor psi (Algorithm 2 + PI eq. 2.36) shrink
+R+-; the chapter-1 jerk filter on u then yields the feasible u(t), and the path gives the joint
+references. See docs/derivations_ch2.md for the corrected Table 2.1 and the discretisation.
+
+Hot path: `tss_cycle`, numba nopython on preallocated arrays (no allocation per cycle).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+try:
+    from planners.filters import jerk_filter_step
+except ImportError:  # TODO(quanser): remove once planners/filters.py is merged from main
+    jerk_filter_step = None
+from planners.joint_paths import (
+    CyclicRampTimeLaw,
+    FourierPath,
+    cyclic_ramp_eval,
+    fourier_path_eval,
+    make_path,
+)
+from planners.quanser_model import DecoupledModel, IDCGains
+
+BIG = 1.0e12  # stands for the infinite bounds of Table 2.1 (f_i' = 0 or b_1i = 0)
+# Smallest bound magnitudes handed to the filter, which needs a_min < 0 < a_max, j_min < 0 < j_max.
+S_FLOOR = 1.0e-6
+U_FLOOR = 1.0e-6
+
+# Rows of the limit array `lim` (10, n).
+QD_MIN, QD_MAX, QDD_MIN, QDD_MAX, QDDD_MIN, QDDD_MAX, V_MIN, V_MAX, VD_MIN, VD_MAX = range(10)
+# Entries of the parameter array `par`.
+(P_T, P_ALPHA, P_BETA, P_KP, P_KV, P_KI, P_SBAR, P_UBAR, P_UTIL, P_LOCAL, P_GLOBAL, P_DYN,
+ P_CYCLE, P_MOVE, P_KPSI_P, P_KPSI_I, P_PSI_MIN, P_PSI_MAX, P_PREDICT) = range(19)
+N_PAR = 19
+# Entries of the state array `st`.
+(S_U, S_UD, S_UDD, S_JERK, S_PSI, S_EPREV, S_ETILDE, S_EBAR, S_CYCLE, S_NINFEAS, S_NLOCAL,
+ S_NCYCLES) = range(12)
+N_ST = 12
+# Entries of the bound output `bnd`: raw estimator bounds, then the bounds given to the filter.
+(B_RM, B_RP, B_SM, B_SP, B_UM, B_UP, B_RTM, B_RTP, B_SFM, B_SFP, B_UFM, B_UFP, B_INFEAS,
+ B_LOCAL) = range(14)
+N_BND = 14
+
+
+@njit(cache=True, nogil=True)
+def longitudinal_interval(coef, offset, lo, hi, out, idx):
+    """The set of x with lo <= coef * x + offset <= hi, as out[idx], out[idx+1] (Table 2.1:
+    bounds swap when coef < 0; coef = 0 leaves x unconstrained, +-infinity)."""
+    if coef > 0.0:
+        out[idx] = (lo - offset) / coef
+        out[idx + 1] = (hi - offset) / coef
+    elif coef < 0.0:
+        out[idx] = (hi - offset) / coef
+        out[idx + 1] = (lo - offset) / coef
+    else:
+        out[idx] = -BIG
+        out[idx + 1] = BIG
+
+
+@njit(cache=True, nogil=True)
+def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev, w1, w2, tmp,
+                    out):
+    """Equivalent longitudinal bounds (eqs. 2.28-2.35, Table 2.1) for the next filter step.
+
+    The filter state (u, ud, udd) is at sample k; the filter will place (ud, udd) at sample k+1
+    and apply a constant jerk over [k, k+1]. So R and S are evaluated at the predicted state of
+    sample k+1 and U at the predicted mid-interval state (prediction with the last jerk;
+    par[P_PREDICT] = 0 evaluates everything at sample k, as the seed's continuous-time form).
+    meas rows: q_hat, qd_hat, qdd_hat (Kalman) and the controller's integral of e.
+    Writes out[0:6] = R-, R+, S-, S+, U-, U+.
+    """
+    T = par[P_T]
+    alpha = par[P_ALPHA]
+    beta = par[P_BETA]
+    kp = par[P_KP]
+    kv = par[P_KV]
+    ki = par[P_KI]
+    dyn = par[P_DYN] != 0.0
+    if par[P_PREDICT] != 0.0:
+        u1 = u + T * ud + 0.5 * T * T * udd + T * T * T / 6.0 * jerk_prev
+        ud1 = ud + T * udd + 0.5 * T * T * jerk_prev
+        h = 0.5 * T
+        um = u + h * ud + 0.5 * h * h * udd + h * h * h / 6.0 * jerk_prev
+        udm = ud + h * udd + 0.5 * h * h * jerk_prev
+        uddm = udd + h * jerk_prev
+    else:
+        u1 = u
+        ud1 = ud
+        um = u
+        udm = ud
+        uddm = udd
+    fourier_path_eval(p_off, p_om, p_a, p_b, u1, w1)
+    fourier_path_eval(p_off, p_om, p_a, p_b, um, w2)
+    r_lo = -BIG
+    r_hi = BIG
+    s_lo = -BIG
+    s_hi = BIG
+    j_lo = -BIG
+    j_hi = BIG
+    n = p_off.shape[0]
+    for i in range(n):
+        f1 = w1[1, i]
+        f2 = w1[2, i]
+        # zeta_i: joint velocity, eq. 2.30
+        longitudinal_interval(f1, 0.0, lim[QD_MIN, i], lim[QD_MAX, i], tmp, 0)
+        # mu_i: joint acceleration, eq. 2.31
+        longitudinal_interval(f1, f2 * ud1 * ud1, lim[QDD_MIN, i], lim[QDD_MAX, i], tmp, 2)
+        g1 = w2[1, i]
+        g2 = w2[2, i]
+        g3 = w2[3, i]
+        # sigma_i: joint jerk, eq. 2.32
+        longitudinal_interval(g1, g3 * udm * udm * udm + 3.0 * g2 * udm * uddm,
+                              lim[QDDD_MIN, i], lim[QDDD_MAX, i], tmp, 4)
+        r_lo = max(r_lo, tmp[0])
+        r_hi = min(r_hi, tmp[1])
+        s_lo = max(s_lo, tmp[2])
+        s_hi = min(s_hi, tmp[3])
+        j_lo = max(j_lo, tmp[4])
+        j_hi = min(j_hi, tmp[5])
+        if dyn:
+            q_hat = meas[0, i]
+            qd_hat = meas[1, i]
+            qdd_hat = meas[2, i]
+            e_int = meas[3, i]
+            # beta_i: voltage, eqs. 2.21, 2.23-2.25, 2.28 (IDC of eq. 2.19, e = q_d - q_hat)
+            e = w1[0, i] - q_hat
+            ed = f1 * ud1 - qd_hat
+            a1 = alpha * f1
+            a2 = alpha * f2 * ud1 * ud1
+            a3 = beta * qd_hat + alpha * (kp * e + kv * ed + ki * (e_int + T * e))
+            longitudinal_interval(a1, a2 + a3, lim[V_MIN, i], lim[V_MAX, i], tmp, 6)
+            # gamma_i: voltage rate, eqs. 2.22, 2.26-2.27, 2.29 (H, C, g constant or zero here)
+            em = w2[0, i] - q_hat
+            edm = g1 * udm - qd_hat
+            eddm = g2 * udm * udm + g1 * uddm - qdd_hat
+            b1 = alpha * g1
+            b2 = alpha * (g3 * udm * udm * udm + 3.0 * g2 * udm * uddm)
+            b3 = beta * qdd_hat + alpha * (kp * edm + kv * eddm + ki * em)
+            longitudinal_interval(b1, b2 + b3, lim[VD_MIN, i], lim[VD_MAX, i], tmp, 8)
+            s_lo = max(s_lo, tmp[6])
+            s_hi = min(s_hi, tmp[7])
+            j_lo = max(j_lo, tmp[8])
+            j_hi = min(j_hi, tmp[9])
+    out[0] = r_lo
+    out[1] = r_hi
+    out[2] = s_lo
+    out[3] = s_hi
+    out[4] = j_lo
+    out[5] = j_hi
+
+
+@njit(cache=True, nogil=True)
+def local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde, out):
+    """Algorithm 1: zero R+ (R-) while moving forward (backward) if S-, U+ or U- (S+, U-, U+)
+    come closer to zero than the thresholds S-bar, U-bar, U-tilde. Writes out[0:2] = R-, R+ and
+    returns 1 if a bound was cut."""
+    cut = 0
+    out[0] = r_lo
+    out[1] = r_hi
+    if ud > 0.0 and (abs(s_lo) < s_bar or j_hi < u_bar or abs(j_lo) < u_tilde):
+        out[1] = 0.0
+        cut = 1
+    if ud < 0.0 and (s_hi < s_bar or abs(j_lo) < u_bar or j_hi < u_tilde):
+        out[0] = 0.0
+        cut = 1
+    return cut
+
+
+@njit(cache=True, nogil=True)
+def global_scaling_errors(ud, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde):
+    """Per-sample terms of Algorithm 2: (jerk-bound margin, acceleration-bound margin)."""
+    if ud > 0.0:
+        e_u = min(j_hi - u_bar, abs(j_lo) - u_tilde)
+    else:
+        e_u = min(abs(j_lo) - u_bar, j_hi - u_tilde)
+    e_s = min(s_hi - s_bar, abs(s_lo) - s_bar)
+    return e_u, e_s
+
+
+@njit(cache=True, nogil=True)
+def global_scaling_update(psi_prev, e_j, e_prev, kp, ki, period, psi_min, psi_max):
+    """Discrete PI of eq. 2.36 in velocity form, psi_j = psi_{j-1} + K_P e_j + (K_I T - K_P) e_{j-1},
+    clamped to [psi_min, psi_max]; clamping the state itself is the anti-windup."""
+    psi = psi_prev + kp * e_j + (ki * period - kp) * e_prev
+    return min(max(psi, psi_min), psi_max)
+
+
+@njit(cache=True, nogil=True)
+def period_error(e_tilde, e_bar):
+    """Last line of Algorithm 2: e = [sign(e_bar) & sign(e_tilde)] |e_bar e_tilde|, read as
+    '+ if both margins are positive, - otherwise'."""
+    mag = abs(e_bar * e_tilde)
+    if e_bar > 0.0 and e_tilde > 0.0:
+        return mag
+    return -mag
+
+
+@njit(cache=True, nogil=True)
+def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fout, bnd, uvec,
+              q_ref, qd_ref, qdd_ref):
+    """One TSS cycle at sample k: time-law, bound estimator, Algorithms 1-2, psi, jerk filter on
+    u, path evaluation. Returns 1 when a period of the time-law has just ended (psi updated)."""
+    T = par[P_T]
+    t = k * T
+    cyc = cyclic_ramp_eval(t, par[P_CYCLE], par[P_MOVE], tl)
+    period_done = 0
+    if cyc != st[S_CYCLE]:
+        # A period of the cyclic time-law ended: global scaling update (Algorithm 2 + eq. 2.36).
+        if par[P_GLOBAL] != 0.0:
+            e_j = period_error(st[S_ETILDE], st[S_EBAR])
+            st[S_PSI] = global_scaling_update(st[S_PSI], e_j, st[S_EPREV], par[P_KPSI_P],
+                                              par[P_KPSI_I], par[P_CYCLE], par[P_PSI_MIN],
+                                              par[P_PSI_MAX])
+            st[S_EPREV] = e_j
+        st[S_ETILDE] = np.inf
+        st[S_EBAR] = np.inf
+        st[S_CYCLE] = cyc
+        st[S_NCYCLES] += 1.0
+        period_done = 1
+    u = st[S_U]
+    ud = st[S_UD]
+    udd = st[S_UDD]
+    estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, st[S_JERK], w1, w2, tmp,
+                    bnd)
+    r_lo = bnd[B_RM]
+    r_hi = bnd[B_RP]
+    s_lo = bnd[B_SM]
+    s_hi = bnd[B_SP]
+    j_lo = bnd[B_UM]
+    j_hi = bnd[B_UP]
+    e_u, e_s = global_scaling_errors(ud, s_lo, s_hi, j_lo, j_hi, par[P_SBAR], par[P_UBAR],
+                                     par[P_UTIL])
+    st[S_ETILDE] = min(st[S_ETILDE], e_u)
+    st[S_EBAR] = min(st[S_EBAR], e_s)
+    cut = 0
+    if par[P_LOCAL] != 0.0:
+        cut = local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, par[P_SBAR],
+                                  par[P_UBAR], par[P_UTIL], tmp)
+        r_lo = tmp[0]
+        r_hi = tmp[1]
+    psi = st[S_PSI]
+    r_lo *= psi
+    r_hi *= psi
+    # The filter needs v_min <= 0 <= v_max, a_min < 0 < a_max, j_min < 0 < j_max: an interval
+    # that collapsed or flipped (feasibility lost, seed §2.4) is widened to the nearest valid one.
+    infeas = 0
+    if r_lo > 0.0:
+        r_lo = 0.0
+        infeas = 1
+    if r_hi < 0.0:
+        r_hi = 0.0
+        infeas = 1
+    if s_lo > -S_FLOOR:
+        s_lo = -S_FLOOR
+        infeas = 1
+    if s_hi < S_FLOOR:
+        s_hi = S_FLOOR
+        infeas = 1
+    if j_lo > -U_FLOOR:
+        j_lo = -U_FLOOR
+        infeas = 1
+    if j_hi < U_FLOOR:
+        j_hi = U_FLOOR
+        infeas = 1
+    bnd[B_RTM] = r_lo
+    bnd[B_RTP] = r_hi
+    bnd[B_SFM] = s_lo
+    bnd[B_SFP] = s_hi
+    bnd[B_UFM] = j_lo
+    bnd[B_UFP] = j_hi
+    bnd[B_INFEAS] = infeas
+    bnd[B_LOCAL] = cut
+    st[S_NINFEAS] += infeas
+    st[S_NLOCAL] += cut
+    jerk_filter_step(u, ud, udd, tl[0], tl[1], tl[2], T, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi,
+                     fout)
+    st[S_U] = fout[0]
+    st[S_UD] = fout[1]
+    st[S_UDD] = fout[2]
+    st[S_JERK] = fout[3]
+    uvec[0] = tl[0]
+    uvec[1] = fout[0]
+    uvec[2] = fout[1]
+    uvec[3] = fout[2]
+    uvec[4] = fout[3]
+    fourier_path_eval(p_off, p_om, p_a, p_b, fout[0], w1)
+    for i in range(p_off.shape[0]):
+        q_ref[i] = w1[0, i]
+        qd_ref[i] = w1[1, i] * fout[1]
+        qdd_ref[i] = w1[2, i] * fout[1] * fout[1] + w1[1, i] * fout[2]
+    return period_done
+
+
+# --------------------------------------------------------------------------------------------
+# Python side: configuration, state arrays, the pipeline Block.
+
+FLAG_SCALED = 1 << 1  # bit 1 of the `flags` signal: "trajectory being scaled" (BRIEF)
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Per-joint limits (arrays of length n): eqs. 2.1-2.5. Voltage entries are the motor
+    feeding voltage and its rate (the generalized force of the voltage-driven model 2.18)."""
+
+    qd_min: np.ndarray
+    qd_max: np.ndarray
+    qdd_min: np.ndarray
+    qdd_max: np.ndarray
+    qddd_min: np.ndarray
+    qddd_max: np.ndarray
+    v_min: np.ndarray
+    v_max: np.ndarray
+    vd_min: np.ndarray
+    vd_max: np.ndarray
+
+    @classmethod
+    def symmetric(cls, n, qd, qdd, qddd, v, vd) -> "JointLimits":
+        one = np.ones(n)
+        return cls(-qd * one, qd * one, -qdd * one, qdd * one, -qddd * one, qddd * one,
+                   -v * one, v * one, -vd * one, vd * one)
+
+    def as_array(self) -> np.ndarray:
+        rows = (self.qd_min, self.qd_max, self.qdd_min, self.qdd_max, self.qddd_min,
+                self.qddd_max, self.v_min, self.v_max, self.vd_min, self.vd_max)
+        lim = np.ascontiguousarray(np.vstack([np.asarray(r, dtype=float) for r in rows]))
+        if not np.isfinite(lim).all():
+            raise ValueError("joint limits must be finite")
+        for lo, hi, what in ((0, 1, "velocity"), (2, 3, "acceleration"), (4, 5, "jerk"),
+                             (6, 7, "voltage"), (8, 9, "voltage rate")):
+            if not ((lim[lo] < 0.0).all() and (lim[hi] > 0.0).all()):
+                raise ValueError(f"{what} limits need min < 0 < max for every joint")
+        return lim
+
+
+@dataclass(frozen=True)
+class ScalingSettings:
+    """Thresholds of Algorithm 1 (seed §2.5: S-bar 15, U-bar 500, U-tilde 20) and the PI of
+    eq. 2.36 (gains in psi per unit of the Algorithm 2 error)."""
+
+    s_bar: float = 15.0
+    u_bar: float = 500.0
+    u_tilde: float = 20.0
+    local: bool = True
+    global_: bool = True
+    psi0: float = 1.0
+    k_p: float = 2.0e-6
+    k_i: float = 4.0e-6
+    psi_min: float = 0.1
+    psi_max: float = 1.0
+    predict: bool = True
+
+    def __post_init__(self):
+        if not (0.0 < self.psi_min <= self.psi0 <= self.psi_max <= 1.0):
+            raise ValueError("need 0 < psi_min <= psi0 <= psi_max <= 1")
+        if min(self.s_bar, self.u_bar, self.u_tilde) < 0.0:
+            raise ValueError("thresholds S-bar, U-bar, U-tilde must be >= 0")
+
+
+class JointTSS:
+    """The trajectory scaling system of Fig. 2.1 (time-law -> TSS -> path), one instance per
+    pipeline. `model is None` manages the kinematic limits only (no access to the controller)."""
+
+    def __init__(self, path: FourierPath, time_law: CyclicRampTimeLaw, period: float,
+                 limits: JointLimits, model: DecoupledModel | None, gains: IDCGains | None,
+                 settings: ScalingSettings = ScalingSettings()):
+        if jerk_filter_step is None:
+            raise RuntimeError("planners.filters is not available")
+        self.path = path
+        self.time_law = time_law
+        self.period = float(period)
+        self.limits = limits
+        self.model = model
+        self.gains = gains
+        self.settings = settings
+        n = path.n_joints
+        self.n = n
+        self.lim = limits.as_array()
+        if self.lim.shape != (10, n):
+            raise ValueError(f"limits must be given for the {n} joints of the path")
+        if model is not None and gains is None:
+            raise ValueError("voltage limits need the controller gains (eq. 2.19)")
+        self.par = np.zeros(N_PAR)
+        p = self.par
+        p[P_T] = self.period
+        if model is not None:
+            p[P_ALPHA] = model.alpha
+            p[P_BETA] = model.beta
+            p[P_KP] = gains.kp
+            p[P_KV] = gains.kv
+            p[P_KI] = gains.ki
+            p[P_DYN] = 1.0
+        p[P_SBAR] = settings.s_bar
+        p[P_UBAR] = settings.u_bar
+        p[P_UTIL] = settings.u_tilde
+        p[P_LOCAL] = 1.0 if settings.local else 0.0
+        p[P_GLOBAL] = 1.0 if settings.global_ else 0.0
+        p[P_CYCLE] = time_law.cycle_period
+        p[P_MOVE] = time_law.move_time
+        p[P_KPSI_P] = settings.k_p
+        p[P_KPSI_I] = settings.k_i
+        p[P_PSI_MIN] = settings.psi_min
+        p[P_PSI_MAX] = settings.psi_max
+        p[P_PREDICT] = 1.0 if settings.predict else 0.0
+        self.meas = np.zeros((4, n))
+        self.st = np.zeros(N_ST)
+        self.w1 = np.zeros((4, n))
+        self.w2 = np.zeros((4, n))
+        self.tmp = np.zeros(10)
+        self.tl = np.zeros(3)
+        self.fout = np.zeros(4)
+        self.bnd = np.zeros(N_BND)
+        self.uvec = np.zeros(5)
+        self.q_ref = np.zeros(n)
+        self.qd_ref = np.zeros(n)
+        self.qdd_ref = np.zeros(n)
+        self.reset()
+
+    def reset(self) -> None:
+        self.st[:] = 0.0
+        self.st[S_PSI] = self.settings.psi0
+        self.st[S_ETILDE] = np.inf
+        self.st[S_EBAR] = np.inf
+        self.bnd[:] = 0.0
+        self.uvec[:] = 0.0
+        self.path.evaluate(0.0, self.w1)
+        self.q_ref[:] = self.w1[0]
+        self.qd_ref[:] = 0.0
+        self.qdd_ref[:] = 0.0
+
+    @property
+    def psi(self) -> float:
+        return float(self.st[S_PSI])
+
+    def step(self, k: int) -> int:
+        """One cycle; `self.meas` rows (q_hat, qd_hat, qdd_hat, e_int) must hold the latest
+        controller state. Returns 1 when a time-law period ended (psi updated)."""
+        return tss_cycle(k, self.path.offset, self.path.omega, self.path.a_cos, self.path.b_sin,
+                         self.lim, self.par, self.meas, self.st, self.w1, self.w2, self.tmp,
+                         self.tl, self.fout, self.bnd, self.uvec, self.q_ref, self.qd_ref,
+                         self.qdd_ref)
+
+
+def _limit_pair(target, kind: str, n: int):
+    lo = getattr(target, f"{kind}_min", None)
+    hi = getattr(target, f"{kind}_max", None)
+    if lo is None or hi is None:
+        sym = getattr(target, kind, None)
+        if sym is None:
+            raise ValueError(f"target has no {kind} limits")
+        sym = np.broadcast_to(np.abs(np.asarray(sym, dtype=float)), (n,))
+        return -sym, sym.copy()
+    return (np.broadcast_to(np.asarray(lo, dtype=float), (n,)).copy(),
+            np.broadcast_to(np.asarray(hi, dtype=float), (n,)).copy())
+
+
+def _pair_param(value, what: str, n: int):
+    """A scalar (symmetric) or [min, max] for all joints."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        if not arr > 0.0:
+            raise ValueError(f"{what} must be positive")
+        return -float(arr) * np.ones(n), float(arr) * np.ones(n)
+    if arr.shape == (2,):
+        return arr[0] * np.ones(n), arr[1] * np.ones(n)
+    raise ValueError(f"{what} must be a number or [min, max]")
+
+
+class JointTSSBlock:
+    """Pipeline block of the joint-space TSS (`planners.tss_joint:JointTSSBlock`).
+
+    Reads the controller state the plant (or a driver with access to the controller) publishes:
+    q_hat, qd_meas, qdd_hat, e_int. Writes q_ref, qd_ref, qdd_ref, flags and, for records and
+    plots, tss_u = [u_d, u, udot, uddot, udddot], tss_bounds (raw R-, R+, S-, S+, U-, U+, then
+    those handed to the filter, then infeasible / local-cut flags) and tss_psi.
+    """
+
+    DYNAMIC_INPUTS = ("q_hat", "qd_meas", "qdd_hat", "e_int")
+
+    def __init__(self, tss: JointTSS, name: str = "joint_tss"):
+        self.name = name
+        self.tss = tss
+        n = tss.n
+        self.inputs = self.DYNAMIC_INPUTS if tss.model is not None else ()
+        self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_u": 5,
+                        "tss_bounds": N_BND, "tss_psi": 1}
+        self._events: list[dict] = []
+        self._sig = None
+
+    @classmethod
+    def from_config(cls, params: dict, target, period: float) -> "JointTSSBlock":
+        p = dict(params)
+        known = {"path", "path_params", "time_law", "voltage_limit", "voltage_rate_limit",
+                 "alpha_hat", "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits",
+                 "thresholds", "local_scaling", "global_scaling", "psi0", "pi", "psi_range",
+                 "predict", "name"}
+        unknown = set(p) - known
+        if unknown:
+            raise ValueError(f"unknown params {sorted(unknown)}")
+        path = make_path(str(p.get("path", "path1")), **dict(p.get("path_params", {})))
+        n = path.n_joints
+        tn = getattr(target, "n", None)
+        if tn is not None and tn != n:
+            raise ValueError(f"path {path.name} has {n} joints, target has {tn}")
+        tl = dict(p.get("time_law", {}))
+        bad = set(tl) - {"cycle_period", "move_time"}
+        if bad:
+            raise ValueError(f"time_law: unknown keys {sorted(bad)}")
+        time_law = CyclicRampTimeLaw(float(tl.get("cycle_period", 1.5)),
+                                     float(tl.get("move_time", 0.3)))
+        qd = _limit_pair(target, "velocity", n)
+        qdd = _limit_pair(target, "acceleration", n)
+        qddd = _limit_pair(target, "jerk", n)
+        dynamic = bool(p.get("dynamic_limits", True))
+        v = _pair_param(p.get("voltage_limit", 5.0), "voltage_limit", n)
+        vd = _pair_param(p.get("voltage_rate_limit", 35.0), "voltage_rate_limit", n)
+        limits = JointLimits(qd[0], qd[1], qdd[0], qdd[1], qddd[0], qddd[1], v[0], v[1], vd[0],
+                             vd[1])
+        model = gains = None
+        if dynamic:
+            for key in ("alpha_hat", "beta_hat"):
+                if key not in p:
+                    raise ValueError(f"{key} is required when dynamic_limits is true")
+            model = DecoupledModel(float(p["alpha_hat"]), float(p["beta_hat"]))
+            if "omega_c" in p:
+                gains = IDCGains.triple_pole(float(p["omega_c"]))
+            elif all(k in p for k in ("kp", "kv", "ki")):
+                gains = IDCGains(float(p["kp"]), float(p["kv"]), float(p["ki"]))
+            else:
+                raise ValueError("give omega_c or kp, kv, ki (the plant controller's gains)")
+        th = dict(p.get("thresholds", {}))
+        bad = set(th) - {"S_bar", "U_bar", "U_tilde"}
+        if bad:
+            raise ValueError(f"thresholds: unknown keys {sorted(bad)}")
+        pi = dict(p.get("pi", {}))
+        bad = set(pi) - {"kp", "ki"}
+        if bad:
+            raise ValueError(f"pi: unknown keys {sorted(bad)}")
+        psi_range = p.get("psi_range", [0.1, 1.0])
+        settings = ScalingSettings(
+            s_bar=float(th.get("S_bar", 15.0)), u_bar=float(th.get("U_bar", 500.0)),
+            u_tilde=float(th.get("U_tilde", 20.0)), local=bool(p.get("local_scaling", True)),
+            global_=bool(p.get("global_scaling", True)), psi0=float(p.get("psi0", 1.0)),
+            k_p=float(pi.get("kp", ScalingSettings.k_p)),
+            k_i=float(pi.get("ki", ScalingSettings.k_i)),
+            psi_min=float(psi_range[0]), psi_max=float(psi_range[1]),
+            predict=bool(p.get("predict", True)))
+        tss = JointTSS(path, time_law, period, limits, model, gains, settings)
+        return cls(tss, name=str(p.get("name", "joint_tss")))
+
+    def bind(self, signals: dict[str, np.ndarray]) -> None:
+        self._sig = signals
+        self._in = [signals[k] for k in self.inputs]
+        self._q_ref = signals["q_ref"]
+        self._qd_ref = signals["qd_ref"]
+        self._qdd_ref = signals["qdd_ref"]
+        self._flags = signals["flags"]
+        self._u = signals["tss_u"]
+        self._bnd = signals["tss_bounds"]
+        self._psi = signals["tss_psi"]
+
+    def reset(self) -> None:
+        self.tss.reset()
+        self._events.clear()
+        self._write()
+
+    def step(self, k: int) -> None:
+        tss = self.tss
+        for row, src in enumerate(self._in):
+            tss.meas[row, :] = src
+        done = tss.step(k)
+        if done:
+            self._events.append({"event": "tss_period", "cycle": int(tss.st[S_NCYCLES]),
+                                 "psi": float(tss.st[S_PSI]), "e": float(tss.st[S_EPREV])})
+        self._write()
+
+    def _write(self) -> None:
+        tss = self.tss
+        self._q_ref[:] = tss.q_ref
+        self._qd_ref[:] = tss.qd_ref
+        self._qdd_ref[:] = tss.qdd_ref
+        self._u[:] = tss.uvec
+        self._bnd[:] = tss.bnd
+        self._psi[0] = tss.st[S_PSI]
+        scaled = abs(tss.uvec[0] - tss.uvec[1]) > 1e-9 or tss.bnd[B_LOCAL] != 0.0
+        flags = int(self._flags[0])
+        flags = flags | FLAG_SCALED if scaled else flags & ~FLAG_SCALED
+        self._flags[0] = float(flags)
+
+    def handle_command(self, cmd: dict) -> str | None:
+        kind = cmd.get("type")
+        if kind == "tss_set":
+            s = self.tss
+            for key, value in cmd.items():
+                if key in ("type", "id"):
+                    continue
+                if key == "local_scaling":
+                    s.par[P_LOCAL] = 1.0 if bool(value) else 0.0
+                elif key == "global_scaling":
+                    s.par[P_GLOBAL] = 1.0 if bool(value) else 0.0
+                elif key == "psi":
+                    try:
+                        psi = float(value)
+                    except (TypeError, ValueError):
+                        return f"psi must be a number, got {value!r}"
+                    if not (s.settings.psi_min <= psi <= s.settings.psi_max):
+                        return f"psi {psi} outside [{s.settings.psi_min}, {s.settings.psi_max}]"
+                    s.st[S_PSI] = psi
+                else:
+                    return f"tss_set: unknown key {key!r}"
+            return None
+        return f"block {self.name!r} does not handle {kind!r} commands"
+
+    def status(self) -> dict:
+        st = self.tss.st
+        return {"psi": float(st[S_PSI]), "periods": int(st[S_NCYCLES]),
+                "u": float(st[S_U]), "u_d": float(self.tss.uvec[0]),
+                "infeasible_samples": int(st[S_NINFEAS]), "local_cuts": int(st[S_NLOCAL])}
+
+    def events(self) -> list[dict]:
+        out = self._events[:]
+        self._events.clear()
+        return out
