@@ -159,6 +159,8 @@ class QuanserPlant:
         d.ctrl[:] = self._v_app
         for _ in range(self.substeps):
             mujoco.mj_step(self.model, d)
+        # mj_step leaves xpos at the pre-integration state: refresh kinematics for ee_pos.
+        mujoco.mj_kinematics(self.model, d)
         self._read_encoders()
         self.kalman.step(self._v_app, self._y)
         self._publish()

@@ -55,7 +55,7 @@
     </body>
   </worldbody>
   <equality>
-    <connect name="close_chain" site1="tip3" site2="tip4" solref="0.002 1"/>
+    <connect name="close_chain" site1="tip3" site2="tip4" solref="0.002 1" solimp="0.999 0.9999 0.001"/>
   </equality>
   <actuator>
     <general name="motor1" joint="theta1" gainprm="0.206769" biastype="affine"
