@@ -73,8 +73,9 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
 
     The filter state (u, ud, udd) is at sample k; the filter will place (ud, udd) at sample k+1
     and apply a constant jerk over [k, k+1]. So R and S are evaluated at the predicted state of
-    sample k+1 and U at the predicted mid-interval state (prediction with the last jerk;
-    par[P_PREDICT] = 0 evaluates everything at sample k, as the seed's continuous-time form).
+    sample k+1 and U at the mid-interval state (u and udot predicted with the last jerk, uddot
+    linear in the new jerk); par[P_PREDICT] = 0 evaluates everything at sample k, the seed's
+    continuous-time form.
     meas rows: q_hat, qd_hat, qdd_hat (Kalman) and the controller's integral of e.
     Writes out[0:6] = R-, R+, S-, S+, U-, U+.
     """
@@ -91,13 +92,12 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
         h = 0.5 * T
         um = u + h * ud + 0.5 * h * h * udd + h * h * h / 6.0 * jerk_prev
         udm = ud + h * udd + 0.5 * h * h * jerk_prev
-        uddm = udd + h * jerk_prev
     else:
         u1 = u
         ud1 = ud
+        h = 0.0
         um = u
         udm = ud
-        uddm = udd
     fourier_path_eval(p_off, p_om, p_a, p_b, u1, w1)
     fourier_path_eval(p_off, p_om, p_a, p_b, um, w2)
     r_lo = -BIG
@@ -117,8 +117,10 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
         g1 = w2[1, i]
         g2 = w2[2, i]
         g3 = w2[3, i]
-        # sigma_i: joint jerk, eq. 2.32
-        longitudinal_interval(g1, g3 * udm * udm * udm + 3.0 * g2 * udm * uddm,
+        # sigma_i: joint jerk, eq. 2.32, at mid-interval where uddot = udd + h * jerk, so the
+        # jerk coefficient is f' + 3 h f'' udot (-> f' of Table 2.1 as h -> 0)
+        jc = g1 + 3.0 * h * g2 * udm
+        longitudinal_interval(jc, g3 * udm * udm * udm + 3.0 * g2 * udm * udd,
                               lim[QDDD_MIN, i], lim[QDDD_MAX, i], tmp, 4)
         r_lo = max(r_lo, tmp[0])
         r_hi = min(r_hi, tmp[1])
@@ -138,12 +140,14 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
             a2 = alpha * f2 * ud1 * ud1
             a3 = beta * qd_hat + alpha * (kp * e + kv * ed + ki * (e_int + T * e))
             longitudinal_interval(a1, a2 + a3, lim[V_MIN, i], lim[V_MAX, i], tmp, 6)
-            # gamma_i: voltage rate, eqs. 2.22, 2.26-2.27, 2.29 (H, C, g constant or zero here)
+            # gamma_i: voltage rate, eqs. 2.22, 2.26-2.27, 2.29 (H constant, C = g = 0 here),
+            # at mid-interval like sigma_i: b1 picks up the jerk reaching uddot within the
+            # interval through the feed-forward (3 h f'' udot) and the kv term (h kv f').
             em = w2[0, i] - q_hat
             edm = g1 * udm - qd_hat
-            eddm = g2 * udm * udm + g1 * uddm - qdd_hat
-            b1 = alpha * g1
-            b2 = alpha * (g3 * udm * udm * udm + 3.0 * g2 * udm * uddm)
+            eddm = g2 * udm * udm + g1 * udd - qdd_hat
+            b1 = alpha * (jc + h * kv * g1)
+            b2 = alpha * (g3 * udm * udm * udm + 3.0 * g2 * udm * udd)
             b3 = beta * qdd_hat + alpha * (kp * edm + kv * eddm + ki * em)
             longitudinal_interval(b1, b2 + b3, lim[VD_MIN, i], lim[VD_MAX, i], tmp, 8)
             s_lo = max(s_lo, tmp[6])
@@ -365,6 +369,35 @@ class ScalingSettings:
             raise ValueError("thresholds S-bar, U-bar, U-tilde must be >= 0")
 
 
+def pack_parameters(period: float, model: DecoupledModel | None, gains: IDCGains | None,
+                    settings: ScalingSettings, time_law: CyclicRampTimeLaw) -> np.ndarray:
+    """The flat parameter array `par` read by the kernels."""
+    p = np.zeros(N_PAR)
+    p[P_T] = period
+    if model is not None:
+        if gains is None:
+            raise ValueError("voltage limits need the controller gains (eq. 2.19)")
+        p[P_ALPHA] = model.alpha
+        p[P_BETA] = model.beta
+        p[P_KP] = gains.kp
+        p[P_KV] = gains.kv
+        p[P_KI] = gains.ki
+        p[P_DYN] = 1.0
+    p[P_SBAR] = settings.s_bar
+    p[P_UBAR] = settings.u_bar
+    p[P_UTIL] = settings.u_tilde
+    p[P_LOCAL] = 1.0 if settings.local else 0.0
+    p[P_GLOBAL] = 1.0 if settings.global_ else 0.0
+    p[P_CYCLE] = time_law.cycle_period
+    p[P_MOVE] = time_law.move_time
+    p[P_KPSI_P] = settings.k_p
+    p[P_KPSI_I] = settings.k_i
+    p[P_PSI_MIN] = settings.psi_min
+    p[P_PSI_MAX] = settings.psi_max
+    p[P_PREDICT] = 1.0 if settings.predict else 0.0
+    return p
+
+
 class JointTSS:
     """The trajectory scaling system of Fig. 2.1 (time-law -> TSS -> path), one instance per
     pipeline. `model is None` manages the kinematic limits only (no access to the controller)."""
@@ -388,28 +421,7 @@ class JointTSS:
             raise ValueError(f"limits must be given for the {n} joints of the path")
         if model is not None and gains is None:
             raise ValueError("voltage limits need the controller gains (eq. 2.19)")
-        self.par = np.zeros(N_PAR)
-        p = self.par
-        p[P_T] = self.period
-        if model is not None:
-            p[P_ALPHA] = model.alpha
-            p[P_BETA] = model.beta
-            p[P_KP] = gains.kp
-            p[P_KV] = gains.kv
-            p[P_KI] = gains.ki
-            p[P_DYN] = 1.0
-        p[P_SBAR] = settings.s_bar
-        p[P_UBAR] = settings.u_bar
-        p[P_UTIL] = settings.u_tilde
-        p[P_LOCAL] = 1.0 if settings.local else 0.0
-        p[P_GLOBAL] = 1.0 if settings.global_ else 0.0
-        p[P_CYCLE] = time_law.cycle_period
-        p[P_MOVE] = time_law.move_time
-        p[P_KPSI_P] = settings.k_p
-        p[P_KPSI_I] = settings.k_i
-        p[P_PSI_MIN] = settings.psi_min
-        p[P_PSI_MAX] = settings.psi_max
-        p[P_PREDICT] = 1.0 if settings.predict else 0.0
+        self.par = pack_parameters(self.period, model, gains, settings, time_law)
         self.meas = np.zeros((4, n))
         self.st = np.zeros(N_ST)
         self.w1 = np.zeros((4, n))

@@ -1,0 +1,259 @@
+"""Bound estimator of the joint TSS (eqs. 2.21-2.35, Table 2.1) against brute force.
+
+The reference implementations here are independent of the estimator: joint quantities by the chain
+rule on the path samples, voltages by the controller itself (idc_voltage, eq. 2.19) or by a
+direct continuous-time transcription of eq. 2.19 differentiated numerically.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planners.joint_paths import CyclicRampTimeLaw, path1, path2, path3
+from planners.quanser_model import DecoupledModel, IDCGains, idc_voltage
+from planners.tss_joint import (
+    JointLimits,
+    ScalingSettings,
+    estimate_bounds,
+    global_scaling_update,
+    local_bound_scaling,
+    pack_parameters,
+    period_error,
+)
+
+T = 1e-3
+MODEL = DecoupledModel(0.0181, 0.612)
+GAINS = IDCGains.triple_pole(25.0)
+LIM = JointLimits.symmetric(2, qd=6.0, qdd=70.0, qddd=3000.0, v=5.0, vd=35.0)
+PATHS = [path1(), path2(), path3()]
+
+
+def _par(predict: bool, dyn: bool = True):
+    return pack_parameters(T, MODEL if dyn else None, GAINS if dyn else None,
+                           ScalingSettings(predict=predict), CyclicRampTimeLaw())
+
+
+def _bounds(path, par, meas, u, ud, udd, jprev=0.0):
+    out = np.zeros(6)
+    estimate_bounds(path.offset, path.omega, path.a_cos, path.b_sin, LIM.as_array(), par, meas,
+                    u, ud, udd, jprev, np.zeros((4, 2)), np.zeros((4, 2)), np.zeros(10), out)
+    return out
+
+
+def _random_state(rng, path):
+    u = rng.uniform(0, 1)
+    ud = rng.uniform(-0.5, 2.5)
+    udd = rng.uniform(-30, 30)
+    f = path.evaluate(u)
+    # measured state: near the reference, with tracking errors of a few mrad
+    q_hat = f[0] + rng.normal(0, 3e-3, 2)
+    qd_hat = f[1] * ud + rng.normal(0, 0.05, 2)
+    qdd_hat = f[2] * ud**2 + f[1] * udd + rng.normal(0, 2.0, 2)
+    e_int = rng.normal(0, 2e-5, 2)
+    return u, ud, udd, np.vstack([q_hat, qd_hat, qdd_hat, e_int])
+
+
+def _voltage(path, u, ud, udd, meas):
+    """What the plant's controller will command for references at (u, ud, udd)."""
+    f = path.evaluate(u)
+    v = np.zeros(2)
+    e_int = meas[3].copy()
+    idc_voltage(MODEL.alpha, MODEL.beta, GAINS.kp, GAINS.kv, GAINS.ki, T, f[0], f[1] * ud,
+                f[2] * ud**2 + f[1] * udd, meas[0].copy(), meas[1].copy(), e_int, v)
+    return v
+
+
+def _voltage_rate(path, u, ud, udd, jerk, meas, h=1e-6):
+    """d/dt of the continuous-time IDC (eq. 2.19) along u(t) with constant jerk and the measured
+    state moving with its own estimated derivatives; central difference."""
+    def tau(t):
+        ut = u + ud * t + 0.5 * udd * t * t + jerk * t**3 / 6
+        udt = ud + udd * t + 0.5 * jerk * t * t
+        uddt = udd + jerk * t
+        f = path.evaluate(ut)
+        q_hat = meas[0] + meas[1] * t + 0.5 * meas[2] * t * t
+        qd_hat = meas[1] + meas[2] * t
+        e = f[0] - q_hat
+        ed = f[1] * udt - qd_hat
+        qdd_d = f[2] * udt**2 + f[1] * uddt
+        # int e over [0, t] ~ e(0) t + O(t^2): enough for a derivative at t = 0
+        f0 = path.evaluate(u)
+        ie = meas[3] + T * (f0[0] - meas[0]) + t * (f0[0] - meas[0])
+        return MODEL.alpha * (qdd_d + GAINS.kp * e + GAINS.kv * ed + GAINS.ki * ie) + MODEL.beta * qd_hat
+    return (tau(h) - tau(-h)) / (2 * h)
+
+
+@pytest.mark.parametrize("path", PATHS, ids=lambda p: p.name)
+def test_table_2_1_acceleration_bounds_are_exactly_the_feasible_set(path):
+    """S-, S+ (mu_i and beta_i of Table 2.1, eq. 2.34) = the set of uddot for which every joint
+    acceleration (eq. 2.31) and every commanded voltage (eq. 2.28) is within its limit."""
+    rng = np.random.default_rng(11)
+    par = _par(predict=False)
+    lim = LIM
+    checked = 0
+    for _ in range(60):
+        u, ud, udd, meas = _random_state(rng, path)
+        r_lo, r_hi, s_lo, s_hi, _, _ = _bounds(path, par, meas, u, ud, udd)
+        f = path.evaluate(u)
+        for x in np.linspace(-200, 200, 801):
+            qdd = f[2] * ud**2 + f[1] * x
+            v = _voltage(path, u, ud, x, meas)
+            ok = (np.all(qdd >= lim.qdd_min) and np.all(qdd <= lim.qdd_max)
+                  and np.all(v >= lim.v_min) and np.all(v <= lim.v_max))
+            inside = s_lo <= x <= s_hi
+            margin = min(abs(x - s_lo), abs(x - s_hi))
+            if margin > 1e-6:
+                assert ok == inside, (u, ud, udd, x, s_lo, s_hi)
+                checked += 1
+        # R: joint velocity eq. 2.30
+        for x in np.linspace(-8, 8, 161):
+            ok = np.all(np.abs(f[1] * x) <= 6.0)
+            if min(abs(x - r_lo), abs(x - r_hi)) > 1e-9:
+                assert ok == (r_lo <= x <= r_hi)
+    assert checked > 10000
+
+
+@pytest.mark.parametrize("path", PATHS, ids=lambda p: p.name)
+def test_table_2_1_jerk_bounds_match_numerical_voltage_rate(path):
+    """U-, U+ (sigma_i and gamma_i, eq. 2.35) = the set of udddot for which every joint jerk
+    (eq. 2.32) and the time derivative of the controller's voltage (eq. 2.29, obtained here by
+    numerical differentiation of eq. 2.19, not from eqs. 2.26-2.27) are within limits."""
+    rng = np.random.default_rng(5)
+    par = _par(predict=False)
+    for _ in range(25):
+        u, ud, udd, meas = _random_state(rng, path)
+        _, _, _, _, j_lo, j_hi = _bounds(path, par, meas, u, ud, udd)
+        f = path.evaluate(u)
+        for x in np.linspace(-3000, 3000, 301):
+            qddd = f[3] * ud**3 + 3 * f[2] * ud * udd + f[1] * x
+            vd = _voltage_rate(path, u, ud, udd, x, meas)
+            ok = np.all(np.abs(qddd) <= 3000.0) and np.all(np.abs(vd) <= 35.0)
+            if min(abs(x - j_lo), abs(x - j_hi)) > 0.5:
+                assert ok == (j_lo <= x <= j_hi), (u, ud, udd, x, j_lo, j_hi, vd)
+
+
+@pytest.mark.parametrize("path", PATHS, ids=lambda p: p.name)
+def test_bounds_make_the_next_sample_feasible(path):
+    """Brute force on the discrete step the filter takes: any jerk in [U-, U+] that lands
+    (udot, uddot) of sample k+1 inside [R-, R+] x [S-, S+] gives, at sample k+1, joint velocity,
+    acceleration and commanded voltage within limits (the predicted evaluation point differs from
+    the real one only through the jerk, by O(T^3) in u and O(T^2) in udot)."""
+    rng = np.random.default_rng(7)
+    par = _par(predict=True)
+    hits = 0
+    for _ in range(300):
+        u, ud, udd, meas = _random_state(rng, path)
+        jprev = rng.uniform(-300, 300)
+        r_lo, r_hi, s_lo, s_hi, j_lo, j_hi = _bounds(path, par, meas, u, ud, udd, jprev)
+        if not (j_lo < j_hi and s_lo < s_hi and r_lo < r_hi):
+            continue
+        lo, hi = max(j_lo, -2000.0), min(j_hi, 2000.0)
+        if lo >= hi:
+            continue
+        for j in rng.uniform(lo, hi, 20):
+            u1 = u + T * ud + T * T / 2 * udd + T**3 / 6 * j
+            ud1 = ud + T * udd + T * T / 2 * j
+            udd1 = udd + T * j
+            if not (r_lo <= ud1 <= r_hi and s_lo <= udd1 <= s_hi):
+                continue
+            hits += 1
+            f = path.evaluate(u1)
+            qd = f[1] * ud1
+            qdd = f[2] * ud1**2 + f[1] * udd1
+            v = _voltage(path, u1, ud1, udd1, meas)
+            assert np.all(np.abs(qd) <= 6.0 * (1 + 1e-9))
+            assert np.all(np.abs(qdd) <= 70.0 * (1 + 1e-4))
+            assert np.all(np.abs(v) <= 5.0 * (1 + 1e-4))
+            # jerk at mid-interval (where U was evaluated)
+            h = T / 2
+            um = u + h * ud + h * h / 2 * udd + h**3 / 6 * j
+            udm = ud + h * udd + h * h / 2 * j
+            uddm = udd + h * j
+            g = path.evaluate(um)
+            qddd = g[3] * udm**3 + 3 * g[2] * udm * uddm + g[1] * j
+            assert np.all(np.abs(qddd) <= 3000.0 * (1 + 1e-3))
+    assert hits > 500
+
+
+def test_bounds_are_tight():
+    """Just outside S+ some joint acceleration or voltage limit is violated (the bound is not
+    merely conservative)."""
+    rng = np.random.default_rng(2)
+    par = _par(predict=False)
+    path = path1()
+    for _ in range(50):
+        u, ud, udd, meas = _random_state(rng, path)
+        _, _, s_lo, s_hi, _, _ = _bounds(path, par, meas, u, ud, udd)
+        if s_lo >= s_hi:
+            continue
+        f = path.evaluate(u)
+        for x in (s_hi + 1e-3, s_lo - 1e-3):
+            qdd = f[2] * ud**2 + f[1] * x
+            v = _voltage(path, u, ud, x, meas)
+            assert np.any(np.abs(qdd) > 70.0) or np.any(np.abs(v) > 5.0)
+
+
+def test_kinematic_only_mode_ignores_voltages():
+    path = path1()
+    rng = np.random.default_rng(4)
+    u, ud, udd, meas = _random_state(rng, path)
+    b_dyn = _bounds(path, _par(False, dyn=True), meas, u, ud, udd)
+    b_kin = _bounds(path, _par(False, dyn=False), meas, u, ud, udd)
+    assert b_kin[3] >= b_dyn[3] and b_kin[2] <= b_dyn[2]
+    assert b_kin[5] >= b_dyn[5] and b_kin[4] <= b_dyn[4]
+    f = path.evaluate(u)
+    # kinematic only: S+ is the joint-acceleration bound of Table 2.1 (mu) alone
+    mu_hi = min((70.0 - f[2, i] * ud**2) / f[1, i] if f[1, i] > 0 else (-70.0 - f[2, i] * ud**2) / f[1, i]
+                for i in range(2))
+    assert b_kin[3] == pytest.approx(mu_hi)
+
+
+def test_zero_path_derivative_leaves_that_joint_unconstrained():
+    """Table 2.1, column f_i' = 0: the joint does not constrain u (its velocity is 0 whatever
+    udot is)."""
+    path = path1()
+    par = _par(predict=False, dyn=False)
+    # at u = 0, f_1'(0) = -2 pi a sin(0) = 0 exactly
+    b = _bounds(path, par, np.zeros((4, 2)), 0.0, 1.0, 0.0)
+    f = path.evaluate(0.0)
+    assert f[1, 0] == 0.0
+    assert b[1] == pytest.approx(6.0 / f[1, 1]) and b[0] == pytest.approx(-6.0 / f[1, 1])
+
+
+def test_algorithm_1_local_scaling():
+    out = np.zeros(2)
+    # forward motion, everything far from thresholds: untouched
+    assert local_bound_scaling(1.0, -2.0, 2.0, -50.0, 50.0, -800.0, 800.0, 15.0, 500.0, 20.0, out) == 0
+    assert tuple(out) == (-2.0, 2.0)
+    # forward motion, S- too close to zero -> R+ = 0
+    assert local_bound_scaling(1.0, -2.0, 2.0, -10.0, 50.0, -800.0, 800.0, 15.0, 500.0, 20.0, out) == 1
+    assert tuple(out) == (-2.0, 0.0)
+    # forward motion, U+ below U-bar -> R+ = 0; U- between U-tilde and U-bar is fine forward
+    local_bound_scaling(1.0, -2.0, 2.0, -50.0, 50.0, -100.0, 400.0, 15.0, 500.0, 20.0, out)
+    assert out[1] == 0.0
+    assert local_bound_scaling(1.0, -2.0, 2.0, -50.0, 50.0, -100.0, 800.0, 15.0, 500.0, 20.0, out) == 0
+    # backward motion mirrors it on R-
+    local_bound_scaling(-1.0, -2.0, 2.0, -50.0, 10.0, -800.0, 800.0, 15.0, 500.0, 20.0, out)
+    assert tuple(out) == (0.0, 2.0)
+    # at rest nothing is cut
+    assert local_bound_scaling(0.0, -2.0, 2.0, -1.0, 1.0, -1.0, 1.0, 15.0, 500.0, 20.0, out) == 0
+
+
+def test_algorithm_2_error_sign_and_pi_anti_windup():
+    assert period_error(3.0, 4.0) == 12.0
+    assert period_error(-3.0, 4.0) == -12.0
+    assert period_error(3.0, -4.0) == -12.0
+    assert period_error(-3.0, -4.0) == -12.0  # both margins violated: still decrease psi
+    psi, e_prev = 1.0, 0.0
+    for _ in range(50):  # long violation: psi pinned at 0.1, no integral build-up beyond it
+        e = -1e4
+        psi = global_scaling_update(psi, e, e_prev, 2e-6, 4e-6, 1.5, 0.1, 1.0)
+        e_prev = e
+    assert psi == 0.1
+    # two positive periods raise psi again (a wound-up integrator would need ~50)
+    psi = global_scaling_update(psi, 1e4, e_prev, 2e-6, 4e-6, 1.5, 0.1, 1.0)
+    psi = global_scaling_update(psi, 1e4, 1e4, 2e-6, 4e-6, 1.5, 0.1, 1.0)
+    assert psi > 0.1
+    # eq. 2.36 away from the clamps
+    assert global_scaling_update(0.5, 100.0, 50.0, 1e-3, 2e-3, 1.5, 0.1, 1.0) == pytest.approx(
+        0.5 + 1e-3 * 100.0 + (2e-3 * 1.5 - 1e-3) * 50.0)
