@@ -31,7 +31,7 @@ class QuanserPlant:
 
     def __init__(self, period: float, alpha_hat: float, beta_hat: float, gains: IDCGains,
                  q0=(0.0, 0.0), v_saturation: float = 5.0, encoder_counts: int = 4096,
-                 encoder_noise_std: float = 0.0, kalman_disturbance_psd: float = 1.0e4,
+                 encoder_noise_std: float = 0.0, kalman_disturbance_psd: float = 100.0,
                  seed: int = 0, model_path: str | Path = MODEL_PATH, name: str = "quanser_plant"):
         self.name = name
         self.period = float(period)
@@ -94,8 +94,12 @@ class QuanserPlant:
             raise ValueError("QuanserPlant: give params.omega_c or all of kp, kv, ki")
         if "q0_deg" in p:
             q0 = np.deg2rad(np.asarray(p["q0_deg"], dtype=float))
+        elif "q0" in p:
+            q0 = np.asarray(p["q0"], dtype=float)
+        elif target is not None and getattr(target, "initial", None) is not None:
+            q0 = np.asarray(target.initial, dtype=float)
         else:
-            q0 = np.asarray(p.get("q0", [0.0, 0.0]), dtype=float)
+            q0 = np.zeros(N_JOINTS)
         if q0.shape != (N_JOINTS,):
             raise ValueError("QuanserPlant: q0 / q0_deg must have 2 entries")
         if target is not None and hasattr(target, "velocity"):
@@ -108,7 +112,7 @@ class QuanserPlant:
                    v_saturation=float(p.get("v_saturation", 5.0)),
                    encoder_counts=int(p.get("encoder_counts", 4096)),
                    encoder_noise_std=float(p.get("encoder_noise_std", 0.0)),
-                   kalman_disturbance_psd=float(p.get("kalman_disturbance_psd", 1.0e4)),
+                   kalman_disturbance_psd=float(p.get("kalman_disturbance_psd", 100.0)),
                    seed=int(p.get("seed", 0)), model_path=model_path,
                    name=str(p.get("name", "quanser_plant")))
 

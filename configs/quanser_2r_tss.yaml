@@ -1,0 +1,39 @@
+# Quanser two-DoF closed-chain robot, seed chapter 2: Path 1 (eq. 2.37) scaled online by the
+# joint-space TSS in closed loop with the MuJoCo plant (IDC + Kalman), references on Zenoh.
+# Limits of seed §2.5: 6 rad/s, 70 rad/s^2, 3000 rad/s^3, 5 V, 35 V/s.
+# alpha_hat / beta_hat: identified by benchmarks/identify_quanser.py (least squares on a
+# simulated closed-loop run, as the seed did on the hardware); see docs/quanser.md.
+target:
+  name: quanser_2r
+  joints:
+    - {name: theta1, position: [-1.2, 1.2], velocity: 6.0, acceleration: 70.0, jerk: 3000.0, initial: 0.5759586531581288}
+    - {name: theta2, position: [-1.2, 1.2], velocity: 6.0, acceleration: 70.0, jerk: 3000.0, initial: 0.05235987755982989}
+period: 0.001
+clock: sim
+pipeline:
+  - type: "planners.tss_joint:JointTSSBlock"
+    params:
+      path: path1
+      time_law: {cycle_period: 1.5, move_time: 0.3}   # deliberately unfeasible: 1 rev in 0.3 s
+      voltage_limit: 5.0
+      voltage_rate_limit: 35.0
+      alpha_hat: 0.0180788
+      beta_hat: 0.612516
+      omega_c: 25.0                                    # must equal the plant controller's
+      thresholds: {S_bar: 15.0, U_bar: 500.0, U_tilde: 20.0}
+      local_scaling: true
+      global_scaling: true
+      psi0: 1.0
+      pi: {kp: 2.0e-6, ki: 4.0e-6}
+plant:
+  type: "sim_backends.quanser_mujoco:QuanserPlant"
+  params:
+    alpha_hat: 0.0180788
+    beta_hat: 0.612516
+    omega_c: 25.0
+    v_saturation: 5.0
+    encoder_counts: 4096
+    encoder_noise_std: 0.0
+    kalman_disturbance_psd: 100.0
+    seed: 0
+driver: {type: zenoh, listen: ["tcp/127.0.0.1:7447"]}

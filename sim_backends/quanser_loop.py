@@ -1,0 +1,209 @@
+"""The Quanser closed loop stepped directly (TSS block -> plant), with records and metrics.
+
+Used by the tests and the experiment scripts so they do not depend on the runtime: the same
+blocks, built by their from_config from configs/quanser_2r_tss.yaml, stepped in the runtime's
+order (pipeline blocks, then the plant) for a number of periods.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from planners.quanser_model import QuanserParameters, forward_kinematics
+from planners.tss_joint import (
+    B_INFEAS,
+    B_LOCAL,
+    JointTSSBlock,
+)
+from sim_backends.quanser_mujoco import QuanserPlant, make_signals
+
+CONFIG_PATH = Path(__file__).resolve().parents[1] / "configs" / "quanser_2r_tss.yaml"
+RECORDED = ("q_ref", "qd_ref", "qdd_ref", "flags", "tss_u", "tss_bounds", "tss_psi", "v_cmd",
+            "v_applied", "q_true", "qd_true", "q_meas", "qd_meas", "ee_pos")
+
+
+@dataclass(frozen=True)
+class LoopTarget:
+    """The part of rtcore.config.TargetSpec the Quanser blocks read."""
+
+    name: str
+    joint_names: tuple
+    position_min: np.ndarray
+    position_max: np.ndarray
+    velocity_min: np.ndarray
+    velocity_max: np.ndarray
+    acceleration_min: np.ndarray
+    acceleration_max: np.ndarray
+    jerk_min: np.ndarray
+    jerk_max: np.ndarray
+    initial: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return len(self.joint_names)
+
+
+def _pair(v):
+    a = np.asarray(v, dtype=float)
+    return (-abs(float(a)), abs(float(a))) if a.ndim == 0 else (float(a[0]), float(a[1]))
+
+
+def target_from_raw(raw: dict) -> LoopTarget:
+    cols = {k: [] for k in ("p", "v", "a", "j")}
+    names, init = [], []
+    for j in raw["joints"]:
+        names.append(j["name"])
+        cols["p"].append(_pair(j["position"]))
+        cols["v"].append(_pair(j["velocity"]))
+        cols["a"].append(_pair(j["acceleration"]))
+        cols["j"].append(_pair(j["jerk"]))
+        init.append(float(j.get("initial", 0.0)))
+    arr = {k: np.array(v) for k, v in cols.items()}
+    return LoopTarget(raw["name"], tuple(names), arr["p"][:, 0], arr["p"][:, 1], arr["v"][:, 0],
+                      arr["v"][:, 1], arr["a"][:, 0], arr["a"][:, 1], arr["j"][:, 0],
+                      arr["j"][:, 1], np.array(init))
+
+
+def load_config(path: Path = CONFIG_PATH) -> dict:
+    with open(path) as fh:
+        return yaml.safe_load(fh)
+
+
+def _merge(base: dict, over: dict | None) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in (over or {}).items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+class QuanserLoop:
+    """TSS block + Quanser plant on one set of signals."""
+
+    def __init__(self, tss_params: dict | None = None, plant_params: dict | None = None,
+                 config: dict | None = None, target_override: dict | None = None):
+        raw = copy.deepcopy(config) if config is not None else load_config()
+        if target_override:
+            for j in raw["target"]["joints"]:
+                j.update(target_override)
+        self.config = raw
+        self.period = float(raw["period"])
+        self.target = target_from_raw(raw["target"])
+        tss_raw = _merge(raw["pipeline"][0]["params"], tss_params)
+        plant_raw = _merge(raw["plant"]["params"], plant_params)
+        if "path" in tss_raw and "q0" not in plant_raw:
+            # start the robot where the path starts
+            from planners.joint_paths import make_path
+            f0 = make_path(str(tss_raw["path"]), **dict(tss_raw.get("path_params", {}))).evaluate(0.0)[0]
+            plant_raw["q0"] = [float(x) for x in f0]
+        self.tss = JointTSSBlock.from_config(tss_raw, self.target, self.period)
+        self.plant = QuanserPlant.from_config(plant_raw, self.target, self.period)
+        self.signals = make_signals([self.tss, self.plant], {"q_meas": 2, "qd_meas": 2})
+        self.tss.bind(self.signals)
+        self.plant.bind(self.signals)
+        self.reset()
+
+    def reset(self) -> None:
+        self.plant.reset()
+        self.tss.reset()
+        self.k = 0
+
+    @property
+    def cycle_period(self) -> float:
+        return self.tss.tss.time_law.cycle_period
+
+    def run(self, n_steps: int, record=RECORDED) -> dict[str, np.ndarray]:
+        rec = {key: np.zeros((n_steps, self.signals[key].size)) for key in record}
+        views = [(rec[key], self.signals[key]) for key in record]
+        tss, plant = self.tss, self.plant
+        for i in range(n_steps):
+            k = self.k
+            tss.step(k)
+            plant.step(k)
+            for dst, src in views:
+                dst[i] = src
+            self.k += 1
+        rec["t"] = (np.arange(n_steps) + self.k - n_steps + 1) * self.period
+        return rec
+
+    def run_periods(self, periods: int, record=RECORDED) -> dict[str, np.ndarray]:
+        return self.run(int(round(periods * self.cycle_period / self.period)), record)
+
+
+def excess(values: np.ndarray, lo, hi, rel_tol: float = 0.0):
+    """(samples over a limit, worst excess as a fraction of the limit); values (n, m)."""
+    lo = np.broadcast_to(np.asarray(lo, dtype=float), values.shape[1:])
+    hi = np.broadcast_to(np.asarray(hi, dtype=float), values.shape[1:])
+    over = np.maximum(values - hi * (1 + rel_tol), 0.0) / np.abs(hi)
+    under = np.maximum(lo * (1 + rel_tol) - values, 0.0) / np.abs(lo)
+    frac = np.maximum(over, under).max(axis=1) if values.ndim > 1 else np.maximum(over, under)
+    bad = frac > 0.0
+    worst = float(np.max(np.maximum(values - hi, lo - values) / np.abs(hi))) if values.size else 0.0
+    return int(bad.sum()), max(worst, 0.0)
+
+
+def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int = 0) -> dict:
+    """Metrics of a run: limit checks on the published references by finite differences
+    (independent of the estimator), voltage and voltage-rate excess, psi, delay recovery,
+    end-effector tracking errors."""
+    T = loop.period
+    lim = loop.tss.tss.limits
+    q = rec["q_ref"]
+    fd_v = np.diff(q, axis=0) / T
+    fd_a = np.diff(q, 2, axis=0) / T**2
+    fd_j = np.diff(q, 3, axis=0) / T**3
+    v = rec["v_cmd"]
+    vd = np.diff(v, axis=0) / T
+    out = {}
+    out["fd_velocity"] = excess(fd_v, lim.qd_min, lim.qd_max)
+    out["fd_acceleration"] = excess(fd_a, lim.qdd_min, lim.qdd_max)
+    out["fd_jerk"] = excess(fd_j, lim.qddd_min, lim.qddd_max)
+    out["ref_velocity"] = excess(rec["qd_ref"], lim.qd_min, lim.qd_max)
+    out["ref_acceleration"] = excess(rec["qdd_ref"], lim.qdd_min, lim.qdd_max)
+    out["voltage"] = excess(v, lim.v_min, lim.v_max)
+    out["voltage_rate"] = excess(vd, lim.vd_min, lim.vd_max)
+    # a 5 ms slope (noise of a 1 ms difference of quantized feedback dominates the raw rate)
+    vd5 = (v[5:] - v[:-5]) / (5 * T)
+    out["voltage_rate_5ms"] = excess(vd5, lim.vd_min, lim.vd_max)
+    out["max_abs"] = {"fd_velocity": float(np.abs(fd_v).max()), "fd_acceleration": float(np.abs(fd_a).max()),
+                      "fd_jerk": float(np.abs(fd_j).max()), "voltage": float(np.abs(v).max()),
+                      "voltage_rate": float(np.abs(vd).max())}
+    out["psi_final"] = float(rec["tss_psi"][-1, 0])
+    u_d = rec["tss_u"][:, 0]
+    u = rec["tss_u"][:, 1]
+    t = rec["t"]
+    Tc = loop.cycle_period
+    steps_per = int(round(Tc / T))
+    n_per = len(t) // steps_per
+    end_lag, max_lag, move_times = [], [], []
+    move = loop.tss.tss.time_law.move_time
+    for j in range(n_per):
+        sl = slice(j * steps_per, (j + 1) * steps_per)
+        lag = u_d[sl] - u[sl]
+        end_lag.append(float(lag[-1]))
+        max_lag.append(float(lag.max()))
+        # time for u to traverse this period's unit of path (rest-to-rest)
+        target = np.floor(u_d[sl][-1] + 1e-9)
+        done = np.nonzero(u[sl] >= target - 1e-6)[0]
+        move_times.append(float(t[sl][done[0]] - j * Tc) if done.size else float("nan"))
+    out["lag_end_of_period"] = end_lag
+    out["lag_max"] = max_lag
+    out["move_time_nominal"] = move
+    out["move_times"] = move_times
+    ee_ref = forward_kinematics(q, QuanserParameters().link_length)
+    err = np.linalg.norm(rec["ee_pos"] - ee_ref, axis=1)
+    s0 = skip_periods * steps_per
+    out["ee_rms"] = float(np.sqrt(np.mean(err[s0:] ** 2)))
+    out["ee_max"] = float(err[s0:].max())
+    out["infeasible_samples"] = int(rec["tss_bounds"][:, B_INFEAS].sum())
+    out["local_cuts"] = int(rec["tss_bounds"][:, B_LOCAL].sum())
+    out["psi_per_period"] = [float(rec["tss_psi"][min((j + 1) * steps_per, len(t) - 1), 0])
+                             for j in range(n_per)]
+    out["finite"] = bool(np.isfinite(q).all() and np.isfinite(v).all())
+    return out
