@@ -18,9 +18,14 @@ import numpy as np
 from numba import njit
 
 try:
+    from planners import filters as _filters
     from planners.filters import jerk_filter_step
 except ImportError:  # TODO(quanser): remove once planners/filters.py is merged from main
+    _filters = None
     jerk_filter_step = None
+
+# jerk_filter_step writes out[0:4] and may keep warm-start scratch after it, reused per channel.
+FILTER_OUT_LEN = max(8, int(getattr(_filters, "JERK_OUT_LEN", 8)))
 from planners.joint_paths import (
     CyclicRampTimeLaw,
     FourierPath,
@@ -39,8 +44,8 @@ U_FLOOR = 1.0e-6
 QD_MIN, QD_MAX, QDD_MIN, QDD_MAX, QDDD_MIN, QDDD_MAX, V_MIN, V_MAX, VD_MIN, VD_MAX = range(10)
 # Entries of the parameter array `par`.
 (P_T, P_ALPHA, P_BETA, P_KP, P_KV, P_KI, P_SBAR, P_UBAR, P_UTIL, P_LOCAL, P_GLOBAL, P_DYN,
- P_CYCLE, P_MOVE, P_KPSI_P, P_KPSI_I, P_PSI_MIN, P_PSI_MAX, P_PREDICT) = range(19)
-N_PAR = 19
+ P_CYCLE, P_MOVE, P_KPSI_P, P_KPSI_I, P_PSI_MIN, P_PSI_MAX, P_PREDICT, P_VRATE_DISCRETE) = range(20)
+N_PAR = 20
 # Entries of the state array `st`.
 (S_U, S_UD, S_UDD, S_JERK, S_PSI, S_EPREV, S_ETILDE, S_EBAR, S_CYCLE, S_NINFEAS, S_NLOCAL,
  S_NCYCLES) = range(12)
@@ -76,7 +81,13 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
     sample k+1 and U at the mid-interval state (u and udot predicted with the last jerk, uddot
     linear in the new jerk); par[P_PREDICT] = 0 evaluates everything at sample k, the seed's
     continuous-time form.
-    meas rows: q_hat, qd_hat, qdd_hat (Kalman) and the controller's integral of e.
+    meas rows: q_hat, qd_hat, qdd_hat (Kalman), the controller's integral of e (after its last
+    update) and the voltage it commanded last (v_{k-1}).
+
+    Voltage rate: par[P_VRATE_DISCRETE] = 1 bounds the controller's own difference
+    (v_k - v_{k-1}) / T, v_k being affine in the new jerk through uddot, udot of sample k+1
+    (the discrete-time form of eq. 2.22, exact up to O(T^3) in u); 0 uses the continuous-time
+    b1, b2, b3 of eqs. 2.26-2.27 at mid-interval, with the Kalman acceleration in b3.
     Writes out[0:6] = R-, R+, S-, S+, U-, U+.
     """
     T = par[P_T]
@@ -86,6 +97,7 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
     kv = par[P_KV]
     ki = par[P_KI]
     dyn = par[P_DYN] != 0.0
+    discrete_rate = par[P_VRATE_DISCRETE] != 0.0
     if par[P_PREDICT] != 0.0:
         u1 = u + T * ud + 0.5 * T * T * udd + T * T * T / 6.0 * jerk_prev
         ud1 = ud + T * udd + 0.5 * T * T * jerk_prev
@@ -140,16 +152,27 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
             a2 = alpha * f2 * ud1 * ud1
             a3 = beta * qd_hat + alpha * (kp * e + kv * ed + ki * (e_int + T * e))
             longitudinal_interval(a1, a2 + a3, lim[V_MIN, i], lim[V_MAX, i], tmp, 6)
-            # gamma_i: voltage rate, eqs. 2.22, 2.26-2.27, 2.29 (H constant, C = g = 0 here),
-            # at mid-interval like sigma_i: b1 picks up the jerk reaching uddot within the
-            # interval through the feed-forward (3 h f'' udot) and the kv term (h kv f').
-            em = w2[0, i] - q_hat
-            edm = g1 * udm - qd_hat
-            eddm = g2 * udm * udm + g1 * udd - qdd_hat
-            b1 = alpha * (jc + h * kv * g1)
-            b2 = alpha * (g3 * udm * udm * udm + 3.0 * g2 * udm * udd)
-            b3 = beta * qdd_hat + alpha * (kp * edm + kv * eddm + ki * em)
-            longitudinal_interval(b1, b2 + b3, lim[VD_MIN, i], lim[VD_MAX, i], tmp, 8)
+            if discrete_rate:
+                # gamma_i from v_k(j) ~ V0 + V1 j: the jerk j of [k, k+1] reaches
+                # uddot_{k+1} = udd + T j (through a1) and udot_{k+1} = udot0 + T^2/2 j (through a2
+                # and the kv term of a3); the j^2 T^4 term is dropped.
+                ud0 = ud + T * udd
+                v0 = (alpha * (f1 * udd + f2 * ud0 * ud0) + beta * qd_hat
+                      + alpha * (kp * e + kv * (f1 * ud0 - qd_hat) + ki * (e_int + T * e)))
+                v1 = alpha * (f1 * T + f2 * ud0 * T * T + 0.5 * kv * f1 * T * T)
+                longitudinal_interval(v1 / T, (v0 - meas[4, i]) / T, lim[VD_MIN, i],
+                                      lim[VD_MAX, i], tmp, 8)
+            else:
+                # gamma_i: voltage rate, eqs. 2.22, 2.26-2.27, 2.29 (H constant, C = g = 0 here),
+                # at mid-interval like sigma_i: b1 picks up the jerk reaching uddot within the
+                # interval through the feed-forward (3 h f'' udot) and the kv term (h kv f').
+                em = w2[0, i] - q_hat
+                edm = g1 * udm - qd_hat
+                eddm = g2 * udm * udm + g1 * udd - qdd_hat
+                b1 = alpha * (jc + h * kv * g1)
+                b2 = alpha * (g3 * udm * udm * udm + 3.0 * g2 * udm * udd)
+                b3 = beta * qdd_hat + alpha * (kp * edm + kv * eddm + ki * em)
+                longitudinal_interval(b1, b2 + b3, lim[VD_MIN, i], lim[VD_MAX, i], tmp, 8)
             s_lo = max(s_lo, tmp[6])
             s_hi = min(s_hi, tmp[7])
             j_lo = max(j_lo, tmp[8])
@@ -361,8 +384,11 @@ class ScalingSettings:
     psi_min: float = 0.1
     psi_max: float = 1.0
     predict: bool = True
+    voltage_rate_form: str = "discrete"  # "discrete" (controller's own difference) | "continuous"
 
     def __post_init__(self):
+        if self.voltage_rate_form not in ("discrete", "continuous"):
+            raise ValueError("voltage_rate_form must be 'discrete' or 'continuous'")
         if not (0.0 < self.psi_min <= self.psi0 <= self.psi_max <= 1.0):
             raise ValueError("need 0 < psi_min <= psi0 <= psi_max <= 1")
         if min(self.s_bar, self.u_bar, self.u_tilde) < 0.0:
@@ -395,6 +421,7 @@ def pack_parameters(period: float, model: DecoupledModel | None, gains: IDCGains
     p[P_PSI_MIN] = settings.psi_min
     p[P_PSI_MAX] = settings.psi_max
     p[P_PREDICT] = 1.0 if settings.predict else 0.0
+    p[P_VRATE_DISCRETE] = 1.0 if settings.voltage_rate_form == "discrete" else 0.0
     return p
 
 
@@ -422,13 +449,13 @@ class JointTSS:
         if model is not None and gains is None:
             raise ValueError("voltage limits need the controller gains (eq. 2.19)")
         self.par = pack_parameters(self.period, model, gains, settings, time_law)
-        self.meas = np.zeros((4, n))
+        self.meas = np.zeros((5, n))
         self.st = np.zeros(N_ST)
         self.w1 = np.zeros((4, n))
         self.w2 = np.zeros((4, n))
         self.tmp = np.zeros(10)
         self.tl = np.zeros(3)
-        self.fout = np.zeros(4)
+        self.fout = np.zeros(FILTER_OUT_LEN)
         self.bnd = np.zeros(N_BND)
         self.uvec = np.zeros(5)
         self.q_ref = np.zeros(n)
@@ -443,6 +470,7 @@ class JointTSS:
         self.st[S_EBAR] = np.inf
         self.bnd[:] = 0.0
         self.uvec[:] = 0.0
+        self.fout[:] = 0.0
         self.path.evaluate(0.0, self.w1)
         self.q_ref[:] = self.w1[0]
         self.qd_ref[:] = 0.0
@@ -453,7 +481,7 @@ class JointTSS:
         return float(self.st[S_PSI])
 
     def step(self, k: int) -> int:
-        """One cycle; `self.meas` rows (q_hat, qd_hat, qdd_hat, e_int) must hold the latest
+        """One cycle; `self.meas` rows (q_hat, qd_hat, qdd_hat, e_int, v_cmd) must hold the latest
         controller state. Returns 1 when a time-law period ended (psi updated)."""
         return tss_cycle(k, self.path.offset, self.path.omega, self.path.a_cos, self.path.b_sin,
                          self.lim, self.par, self.meas, self.st, self.w1, self.w2, self.tmp,
@@ -490,12 +518,12 @@ class JointTSSBlock:
     """Pipeline block of the joint-space TSS (`planners.tss_joint:JointTSSBlock`).
 
     Reads the controller state the plant (or a driver with access to the controller) publishes:
-    q_hat, qd_meas, qdd_hat, e_int. Writes q_ref, qd_ref, qdd_ref, flags and, for records and
+    q_hat, qd_meas, qdd_hat, e_int and the last commanded voltage v_cmd. Writes q_ref, qd_ref, qdd_ref, flags and, for records and
     plots, tss_u = [u_d, u, udot, uddot, udddot], tss_bounds (raw R-, R+, S-, S+, U-, U+, then
     those handed to the filter, then infeasible / local-cut flags) and tss_psi.
     """
 
-    DYNAMIC_INPUTS = ("q_hat", "qd_meas", "qdd_hat", "e_int")
+    DYNAMIC_INPUTS = ("q_hat", "qd_meas", "qdd_hat", "e_int", "v_cmd")
 
     def __init__(self, tss: JointTSS, name: str = "joint_tss"):
         self.name = name
@@ -513,7 +541,7 @@ class JointTSSBlock:
         known = {"path", "path_params", "time_law", "voltage_limit", "voltage_rate_limit",
                  "alpha_hat", "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits",
                  "thresholds", "local_scaling", "global_scaling", "psi0", "pi", "psi_range",
-                 "predict", "name"}
+                 "predict", "voltage_rate_form", "name"}
         unknown = set(p) - known
         if unknown:
             raise ValueError(f"unknown params {sorted(unknown)}")
@@ -564,7 +592,8 @@ class JointTSSBlock:
             k_p=float(pi.get("kp", ScalingSettings.k_p)),
             k_i=float(pi.get("ki", ScalingSettings.k_i)),
             psi_min=float(psi_range[0]), psi_max=float(psi_range[1]),
-            predict=bool(p.get("predict", True)))
+            predict=bool(p.get("predict", True)),
+            voltage_rate_form=str(p.get("voltage_rate_form", "discrete")))
         tss = JointTSS(path, time_law, period, limits, model, gains, settings)
         return cls(tss, name=str(p.get("name", "joint_tss")))
 

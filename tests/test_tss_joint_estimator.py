@@ -28,9 +28,10 @@ LIM = JointLimits.symmetric(2, qd=6.0, qdd=70.0, qddd=3000.0, v=5.0, vd=35.0)
 PATHS = [path1(), path2(), path3()]
 
 
-def _par(predict: bool, dyn: bool = True):
+def _par(predict: bool, dyn: bool = True, rate: str = "continuous"):
     return pack_parameters(T, MODEL if dyn else None, GAINS if dyn else None,
-                           ScalingSettings(predict=predict), CyclicRampTimeLaw())
+                           ScalingSettings(predict=predict, voltage_rate_form=rate),
+                           CyclicRampTimeLaw())
 
 
 def _bounds(path, par, meas, u, ud, udd, jprev=0.0):
@@ -50,7 +51,10 @@ def _random_state(rng, path):
     qd_hat = f[1] * ud + rng.normal(0, 0.05, 2)
     qdd_hat = f[2] * ud**2 + f[1] * udd + rng.normal(0, 2.0, 2)
     e_int = rng.normal(0, 2e-5, 2)
-    return u, ud, udd, np.vstack([q_hat, qd_hat, qdd_hat, e_int])
+    meas = np.vstack([q_hat, qd_hat, qdd_hat, e_int, np.zeros(2)])
+    # the voltage commanded one sample earlier: the controller at the current references
+    meas[4] = _voltage(path, u, ud, udd, meas) + rng.normal(0, 0.01, 2)
+    return u, ud, udd, meas
 
 
 def _voltage(path, u, ud, udd, meas):
@@ -139,7 +143,7 @@ def test_bounds_make_the_next_sample_feasible(path):
     acceleration and commanded voltage within limits (the predicted evaluation point differs from
     the real one only through the jerk, by O(T^3) in u and O(T^2) in udot)."""
     rng = np.random.default_rng(7)
-    par = _par(predict=True)
+    par = _par(predict=True, rate="discrete")
     hits = 0
     for _ in range(300):
         u, ud, udd, meas = _random_state(rng, path)
@@ -164,6 +168,8 @@ def test_bounds_make_the_next_sample_feasible(path):
             assert np.all(np.abs(qd) <= 6.0 * (1 + 1e-9))
             assert np.all(np.abs(qdd) <= 70.0 * (1 + 1e-4))
             assert np.all(np.abs(v) <= 5.0 * (1 + 1e-4))
+            # the controller's own voltage difference (discrete form of eq. 2.22)
+            assert np.all(np.abs(v - meas[4]) / T <= 35.0 * (1 + 1e-3))
             # jerk at mid-interval (where U was evaluated)
             h = T / 2
             um = u + h * ud + h * h / 2 * udd + h**3 / 6 * j
@@ -173,6 +179,35 @@ def test_bounds_make_the_next_sample_feasible(path):
             qddd = g[3] * udm**3 + 3 * g[2] * udm * uddm + g[1] * j
             assert np.all(np.abs(qddd) <= 3000.0 * (1 + 1e-3))
     assert hits > 500
+
+
+@pytest.mark.parametrize("path", PATHS, ids=lambda p: p.name)
+def test_discrete_voltage_rate_bound_is_the_controllers_difference(path):
+    """Discrete form: U-, U+ = the jerks for which the controller's next voltage minus its last
+    one, over T, is within the rate limit (together with the joint-jerk bound)."""
+    rng = np.random.default_rng(9)
+    par = _par(predict=True, rate="discrete")
+    checked = 0
+    for _ in range(40):
+        u, ud, udd, meas = _random_state(rng, path)
+        f0 = path.evaluate(u)
+        _, _, _, _, j_lo, j_hi = _bounds(path, par, meas, u, ud, udd, 0.0)
+        for j in np.linspace(-3000, 3000, 601):
+            u1 = u + T * ud + T * T / 2 * udd + T**3 / 6 * j
+            ud1 = ud + T * udd + T * T / 2 * j
+            udd1 = udd + T * j
+            rate = (_voltage(path, u1, ud1, udd1, meas) - meas[4]) / T
+            h = T / 2
+            um = u + h * ud + h * h / 2 * udd
+            udm = ud + h * udd
+            g = path.evaluate(um)
+            qddd = g[3] * udm**3 + 3 * g[2] * udm * (udd + h * j) + g[1] * j
+            ok = np.all(np.abs(rate) <= 35.0) and np.all(np.abs(qddd) <= 3000.0)
+            if min(abs(j - j_lo), abs(j - j_hi)) > 1.0:
+                assert ok == (j_lo <= j <= j_hi), (j, j_lo, j_hi, rate)
+                checked += 1
+        assert f0 is not None
+    assert checked > 10000
 
 
 def test_bounds_are_tight():
