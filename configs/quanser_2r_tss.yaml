@@ -24,7 +24,7 @@ pipeline:
       local_scaling: true
       global_scaling: true
       psi0: 1.0
-      pi: {kp: 2.0e-6, ki: 4.0e-6}
+      pi: {kp: 0.02, ki: 0.04}
 plant:
   type: "sim_backends.quanser_mujoco:QuanserPlant"
   params:

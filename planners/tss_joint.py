@@ -24,8 +24,10 @@ except ImportError:  # TODO(quanser): remove once planners/filters.py is merged 
     _filters = None
     jerk_filter_step = None
 
-# jerk_filter_step writes out[0:4] and may keep warm-start scratch after it, reused per channel.
+# jerk_filter_step writes out[0:4] and may keep warm-start scratch after it, reused per channel;
+# fout[8:20] is this module's scratch for the estimator's two sets of bounds.
 FILTER_OUT_LEN = max(8, int(getattr(_filters, "JERK_OUT_LEN", 8)))
+assert FILTER_OUT_LEN <= 8, "filter scratch would overlap the estimator scratch in fout"
 from planners.joint_paths import (
     CyclicRampTimeLaw,
     FourierPath,
@@ -44,16 +46,18 @@ U_FLOOR = 1.0e-6
 QD_MIN, QD_MAX, QDD_MIN, QDD_MAX, QDDD_MIN, QDDD_MAX, V_MIN, V_MAX, VD_MIN, VD_MAX = range(10)
 # Entries of the parameter array `par`.
 (P_T, P_ALPHA, P_BETA, P_KP, P_KV, P_KI, P_SBAR, P_UBAR, P_UTIL, P_LOCAL, P_GLOBAL, P_DYN,
- P_CYCLE, P_MOVE, P_KPSI_P, P_KPSI_I, P_PSI_MIN, P_PSI_MAX, P_PREDICT, P_VRATE_DISCRETE) = range(20)
-N_PAR = 20
+ P_CYCLE, P_MOVE, P_KPSI_P, P_KPSI_I, P_PSI_MIN, P_PSI_MAX, P_PREDICT, P_VRATE_DISCRETE,
+ P_ENORM, P_MVC) = range(22)
+N_PAR = 22
 # Entries of the state array `st`.
 (S_U, S_UD, S_UDD, S_JERK, S_PSI, S_EPREV, S_ETILDE, S_EBAR, S_CYCLE, S_NINFEAS, S_NLOCAL,
  S_NCYCLES) = range(12)
 N_ST = 12
-# Entries of the bound output `bnd`: raw estimator bounds, then the bounds given to the filter.
+# Entries of the bound output `bnd`: raw estimator bounds, the bounds given to the filter, the
+# infeasible / local-cut flags, then the kinematic-only bounds (joint limits alone).
 (B_RM, B_RP, B_SM, B_SP, B_UM, B_UP, B_RTM, B_RTP, B_SFM, B_SFP, B_UFM, B_UFP, B_INFEAS,
- B_LOCAL) = range(14)
-N_BND = 14
+ B_LOCAL, B_KRM, B_KRP, B_KSM, B_KSP, B_KUM, B_KUP) = range(20)
+N_BND = 20
 
 
 @njit(cache=True, nogil=True)
@@ -69,6 +73,49 @@ def longitudinal_interval(coef, offset, lo, hi, out, idx):
     else:
         out[idx] = -BIG
         out[idx + 1] = BIG
+
+
+@njit(cache=True, nogil=True)
+def acceleration_velocity_limit(w, lim):
+    """Largest udot^2 for which the joint-acceleration intervals mu_i (eq. 2.31) of all joints
+    still intersect: mu_i(x) = [A_i + B_i x, C_i + D_i x], x = udot^2. Table 2.1 leaves a joint
+    with f_i' = 0 unconstrained, but its acceleration is then f_i'' udot^2 whatever uddot is: that
+    case (and its neighbourhood, through the pairwise conditions) bounds udot instead."""
+    n = w.shape[1]
+    x_max = BIG
+    for i in range(n):
+        f1 = w[1, i]
+        f2 = w[2, i]
+        if f1 == 0.0:
+            if f2 > 0.0:
+                x_max = min(x_max, lim[QDD_MAX, i] / f2)
+            elif f2 < 0.0:
+                x_max = min(x_max, lim[QDD_MIN, i] / f2)
+            continue
+        if f1 > 0.0:
+            a_i = lim[QDD_MIN, i] / f1
+            c_i = lim[QDD_MAX, i] / f1
+        else:
+            a_i = lim[QDD_MAX, i] / f1
+            c_i = lim[QDD_MIN, i] / f1
+        b_i = -f2 / f1
+        for j in range(n):
+            if j == i:
+                continue
+            g1 = w[1, j]
+            g2 = w[2, j]
+            if g1 == 0.0:
+                continue
+            if g1 > 0.0:
+                c_j = lim[QDD_MAX, j] / g1
+            else:
+                c_j = lim[QDD_MIN, j] / g1
+            d_j = -g2 / g1
+            # lower edge of i <= upper edge of j:  (b_i - d_j) x <= c_j - a_i
+            slope = b_i - d_j
+            if slope > 0.0:
+                x_max = min(x_max, (c_j - a_i) / slope)
+    return max(x_max, 0.0)
 
 
 @njit(cache=True, nogil=True)
@@ -88,7 +135,8 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
     (v_k - v_{k-1}) / T, v_k being affine in the new jerk through uddot, udot of sample k+1
     (the discrete-time form of eq. 2.22, exact up to O(T^3) in u); 0 uses the continuous-time
     b1, b2, b3 of eqs. 2.26-2.27 at mid-interval, with the Kalman acceleration in b3.
-    Writes out[0:6] = R-, R+, S-, S+, U-, U+.
+    Writes out[0:6] = R-, R+, S-, S+, U-, U+ and out[6:12] the same from the joint limits
+    alone (the fallback when the voltage bounds make an interval empty).
     """
     T = par[P_T]
     alpha = par[P_ALPHA]
@@ -118,6 +166,10 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
     s_hi = BIG
     j_lo = -BIG
     j_hi = BIG
+    ks_lo = -BIG
+    ks_hi = BIG
+    kj_lo = -BIG
+    kj_hi = BIG
     n = p_off.shape[0]
     for i in range(n):
         f1 = w1[1, i]
@@ -140,6 +192,10 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
         s_hi = min(s_hi, tmp[3])
         j_lo = max(j_lo, tmp[4])
         j_hi = min(j_hi, tmp[5])
+        ks_lo = max(ks_lo, tmp[2])
+        ks_hi = min(ks_hi, tmp[3])
+        kj_lo = max(kj_lo, tmp[4])
+        kj_hi = min(kj_hi, tmp[5])
         if dyn:
             q_hat = meas[0, i]
             qd_hat = meas[1, i]
@@ -177,12 +233,22 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
             s_hi = min(s_hi, tmp[7])
             j_lo = max(j_lo, tmp[8])
             j_hi = min(j_hi, tmp[9])
+    if par[P_MVC] != 0.0:
+        r_mvc = np.sqrt(acceleration_velocity_limit(w1, lim))
+        r_lo = max(r_lo, -r_mvc)
+        r_hi = min(r_hi, r_mvc)
     out[0] = r_lo
     out[1] = r_hi
     out[2] = s_lo
     out[3] = s_hi
     out[4] = j_lo
     out[5] = j_hi
+    out[6] = r_lo
+    out[7] = r_hi
+    out[8] = ks_lo
+    out[9] = ks_hi
+    out[10] = kj_lo
+    out[11] = kj_hi
 
 
 @njit(cache=True, nogil=True)
@@ -243,7 +309,8 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     if cyc != st[S_CYCLE]:
         # A period of the cyclic time-law ended: global scaling update (Algorithm 2 + eq. 2.36).
         if par[P_GLOBAL] != 0.0:
-            e_j = period_error(st[S_ETILDE], st[S_EBAR])
+            e_j = period_error(st[S_ETILDE], st[S_EBAR]) / par[P_ENORM]
+            e_j = min(max(e_j, -1.0), 1.0)
             st[S_PSI] = global_scaling_update(st[S_PSI], e_j, st[S_EPREV], par[P_KPSI_P],
                                               par[P_KPSI_I], par[P_CYCLE], par[P_PSI_MIN],
                                               par[P_PSI_MAX])
@@ -257,7 +324,10 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     ud = st[S_UD]
     udd = st[S_UDD]
     estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, st[S_JERK], w1, w2, tmp,
-                    bnd)
+                    fout[8:20])
+    for i in range(6):
+        bnd[i] = fout[8 + i]
+        bnd[B_KRM + i] = fout[14 + i]
     r_lo = bnd[B_RM]
     r_hi = bnd[B_RP]
     s_lo = bnd[B_SM]
@@ -277,9 +347,24 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     psi = st[S_PSI]
     r_lo *= psi
     r_hi *= psi
-    # The filter needs v_min <= 0 <= v_max, a_min < 0 < a_max, j_min < 0 < j_max: an interval
-    # that collapsed or flipped (feasibility lost, seed §2.4) is widened to the nearest valid one.
+    # The filter needs v_min <= 0 <= v_max, a_min < 0 < a_max, j_min < 0 < j_max. When
+    # feasibility is lost (seed §2.4) an interval may be empty: the voltage bounds are then
+    # dropped for this sample and the joint limits alone are used (they only depend on the
+    # reference, the voltage ones on the measured state); an interval excluding zero is widened
+    # to contain it. (Clamping an empty interval to a tiny one freezes uddot and lets u run away.)
     infeas = 0
+    if s_lo > s_hi:
+        s_lo = bnd[B_KSM]
+        s_hi = bnd[B_KSP]
+        infeas = 1
+        if s_lo > s_hi:
+            s_lo, s_hi = s_hi, s_lo
+    if j_lo > j_hi:
+        j_lo = bnd[B_KUM]
+        j_hi = bnd[B_KUP]
+        infeas = 1
+        if j_lo > j_hi:
+            j_lo, j_hi = j_hi, j_lo
     if r_lo > 0.0:
         r_lo = 0.0
         infeas = 1
@@ -371,7 +456,8 @@ class JointLimits:
 @dataclass(frozen=True)
 class ScalingSettings:
     """Thresholds of Algorithm 1 (seed §2.5: S-bar 15, U-bar 500, U-tilde 20) and the PI of
-    eq. 2.36 (gains in psi per unit of the Algorithm 2 error)."""
+    eq. 2.36 (gains in psi per unit of the normalised Algorithm 2 error e / (S-bar U-bar),
+    clipped to [-1, 1]; the sample time of the PI is the time-law period)."""
 
     s_bar: float = 15.0
     u_bar: float = 500.0
@@ -379,12 +465,13 @@ class ScalingSettings:
     local: bool = True
     global_: bool = True
     psi0: float = 1.0
-    k_p: float = 2.0e-6
-    k_i: float = 4.0e-6
+    k_p: float = 0.02
+    k_i: float = 0.04
     psi_min: float = 0.1
     psi_max: float = 1.0
     predict: bool = True
     voltage_rate_form: str = "discrete"  # "discrete" (controller's own difference) | "continuous"
+    acceleration_velocity_limit: bool = True  # bound udot where mu_i cannot intersect
 
     def __post_init__(self):
         if self.voltage_rate_form not in ("discrete", "continuous"):
@@ -422,6 +509,10 @@ def pack_parameters(period: float, model: DecoupledModel | None, gains: IDCGains
     p[P_PSI_MAX] = settings.psi_max
     p[P_PREDICT] = 1.0 if settings.predict else 0.0
     p[P_VRATE_DISCRETE] = 1.0 if settings.voltage_rate_form == "discrete" else 0.0
+    # Algorithm 2's error is a product of two margins; it is fed to the PI normalised by
+    # S-bar * U-bar and clipped to [-1, 1] (docs/derivations_ch2.md).
+    p[P_ENORM] = max(settings.s_bar * settings.u_bar, 1e-9)
+    p[P_MVC] = 1.0 if settings.acceleration_velocity_limit else 0.0
     return p
 
 
@@ -455,7 +546,7 @@ class JointTSS:
         self.w2 = np.zeros((4, n))
         self.tmp = np.zeros(10)
         self.tl = np.zeros(3)
-        self.fout = np.zeros(FILTER_OUT_LEN)
+        self.fout = np.zeros(20)
         self.bnd = np.zeros(N_BND)
         self.uvec = np.zeros(5)
         self.q_ref = np.zeros(n)
@@ -541,7 +632,7 @@ class JointTSSBlock:
         known = {"path", "path_params", "time_law", "voltage_limit", "voltage_rate_limit",
                  "alpha_hat", "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits",
                  "thresholds", "local_scaling", "global_scaling", "psi0", "pi", "psi_range",
-                 "predict", "voltage_rate_form", "name"}
+                 "predict", "voltage_rate_form", "acceleration_velocity_limit", "name"}
         unknown = set(p) - known
         if unknown:
             raise ValueError(f"unknown params {sorted(unknown)}")
@@ -593,7 +684,8 @@ class JointTSSBlock:
             k_i=float(pi.get("ki", ScalingSettings.k_i)),
             psi_min=float(psi_range[0]), psi_max=float(psi_range[1]),
             predict=bool(p.get("predict", True)),
-            voltage_rate_form=str(p.get("voltage_rate_form", "discrete")))
+            voltage_rate_form=str(p.get("voltage_rate_form", "discrete")),
+            acceleration_velocity_limit=bool(p.get("acceleration_velocity_limit", True)))
         tss = JointTSS(path, time_law, period, limits, model, gains, settings)
         return cls(tss, name=str(p.get("name", "joint_tss")))
 

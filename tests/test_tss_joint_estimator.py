@@ -35,10 +35,10 @@ def _par(predict: bool, dyn: bool = True, rate: str = "continuous"):
 
 
 def _bounds(path, par, meas, u, ud, udd, jprev=0.0):
-    out = np.zeros(6)
+    out = np.zeros(12)
     estimate_bounds(path.offset, path.omega, path.a_cos, path.b_sin, LIM.as_array(), par, meas,
                     u, ud, udd, jprev, np.zeros((4, 2)), np.zeros((4, 2)), np.zeros(10), out)
-    return out
+    return out[:6]
 
 
 def _random_state(rng, path):
