@@ -129,6 +129,53 @@ def cyclic_ramp_eval(t, cycle_period, move_time, out):
     return int(j)
 
 
+@njit(cache=True, nogil=True)
+def cyclic_sine_eval(t, cycle_period, depth, out):
+    """Cyclic time-law with a sinusoidal speed: one unit of u per cycle,
+    udot_d = (1 - depth cos(2 pi tau / Tc)) / Tc, so it slows to (1 - depth)/Tc at every cycle
+    boundary and peaks at (1 + depth)/Tc mid-cycle. Writes u_d, udot_d, uddot_d; returns the
+    cycle index."""
+    j = np.floor(t / cycle_period)
+    tau = t - j * cycle_period
+    w = 2.0 * np.pi / cycle_period
+    out[0] = j + tau / cycle_period - depth / (2.0 * np.pi) * np.sin(w * tau)
+    out[1] = (1.0 - depth * np.cos(w * tau)) / cycle_period
+    out[2] = depth * w * np.sin(w * tau) / cycle_period
+    return int(j)
+
+
+@njit(cache=True, nogil=True)
+def time_law_eval(kind, t, cycle_period, param, out):
+    """kind 0: cyclic ramp (param = move_time); kind 1: cyclic sine (param = depth)."""
+    if kind == 1:
+        return cyclic_sine_eval(t, cycle_period, param, out)
+    return cyclic_ramp_eval(t, cycle_period, param, out)
+
+
+@dataclass(frozen=True)
+class CyclicSineTimeLaw:
+    """u_d(t) with a periodic speed (1 - depth cos(2 pi t / Tc)) / Tc: the peak speed
+    (1 + depth)/Tc is deliberately unfeasible, the slow phase lets the TSS recover the delay."""
+
+    cycle_period: float = 0.8
+    depth: float = 1.0
+    kind: int = 1
+
+    def __post_init__(self):
+        if not (self.cycle_period > 0.0 and 0.0 <= self.depth <= 1.0):
+            raise ValueError("sine time law needs cycle_period > 0 and 0 <= depth <= 1")
+
+    @property
+    def param(self) -> float:
+        return self.depth
+
+    def evaluate(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
+        if out is None:
+            out = np.empty(3)
+        cyclic_sine_eval(float(t), self.cycle_period, self.depth, out)
+        return out
+
+
 @dataclass(frozen=True)
 class CyclicRampTimeLaw:
     """u_d(t): a ramp of slope 1/move_time for move_time seconds, then a rest, every
@@ -137,13 +184,35 @@ class CyclicRampTimeLaw:
 
     cycle_period: float = 1.5
     move_time: float = 0.3
+    kind: int = 0
 
     def __post_init__(self):
         if not (0.0 < self.move_time <= self.cycle_period):
             raise ValueError("time law needs 0 < move_time <= cycle_period")
+
+    @property
+    def param(self) -> float:
+        return self.move_time
 
     def evaluate(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
         if out is None:
             out = np.empty(3)
         cyclic_ramp_eval(float(t), self.cycle_period, self.move_time, out)
         return out
+
+
+def make_time_law(spec: dict):
+    """{kind: ramp, cycle_period, move_time} or {kind: sine, cycle_period, depth}."""
+    spec = dict(spec)
+    kind = spec.pop("kind", "ramp")
+    if kind == "ramp":
+        bad = set(spec) - {"cycle_period", "move_time"}
+        if bad:
+            raise ValueError(f"time_law: unknown keys {sorted(bad)}")
+        return CyclicRampTimeLaw(float(spec.get("cycle_period", 1.5)), float(spec.get("move_time", 0.3)))
+    if kind == "sine":
+        bad = set(spec) - {"cycle_period", "depth"}
+        if bad:
+            raise ValueError(f"time_law: unknown keys {sorted(bad)}")
+        return CyclicSineTimeLaw(float(spec.get("cycle_period", 0.8)), float(spec.get("depth", 1.0)))
+    raise ValueError(f"time_law.kind must be 'ramp' or 'sine', got {kind!r}")

@@ -31,9 +31,10 @@ assert FILTER_OUT_LEN <= 8, "filter scratch would overlap the estimator scratch 
 from planners.joint_paths import (
     CyclicRampTimeLaw,
     FourierPath,
-    cyclic_ramp_eval,
     fourier_path_eval,
     make_path,
+    make_time_law,
+    time_law_eval,
 )
 from planners.quanser_model import DecoupledModel, IDCGains
 
@@ -47,8 +48,8 @@ QD_MIN, QD_MAX, QDD_MIN, QDD_MAX, QDDD_MIN, QDDD_MAX, V_MIN, V_MAX, VD_MIN, VD_M
 # Entries of the parameter array `par`.
 (P_T, P_ALPHA, P_BETA, P_KP, P_KV, P_KI, P_SBAR, P_UBAR, P_UTIL, P_LOCAL, P_GLOBAL, P_DYN,
  P_CYCLE, P_MOVE, P_KPSI_P, P_KPSI_I, P_PSI_MIN, P_PSI_MAX, P_PREDICT, P_VRATE_DISCRETE,
- P_ENORM, P_MVC) = range(22)
-N_PAR = 22
+ P_ENORM, P_MVC, P_TLKIND) = range(23)
+N_PAR = 23
 # Entries of the state array `st`.
 (S_U, S_UD, S_UDD, S_JERK, S_PSI, S_EPREV, S_ETILDE, S_EBAR, S_CYCLE, S_NINFEAS, S_NLOCAL,
  S_NCYCLES) = range(12)
@@ -304,7 +305,7 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     u, path evaluation. Returns 1 when a period of the time-law has just ended (psi updated)."""
     T = par[P_T]
     t = k * T
-    cyc = cyclic_ramp_eval(t, par[P_CYCLE], par[P_MOVE], tl)
+    cyc = time_law_eval(int(par[P_TLKIND]), t, par[P_CYCLE], par[P_MOVE], tl)
     period_done = 0
     if cyc != st[S_CYCLE]:
         # A period of the cyclic time-law ended: global scaling update (Algorithm 2 + eq. 2.36).
@@ -502,7 +503,8 @@ def pack_parameters(period: float, model: DecoupledModel | None, gains: IDCGains
     p[P_LOCAL] = 1.0 if settings.local else 0.0
     p[P_GLOBAL] = 1.0 if settings.global_ else 0.0
     p[P_CYCLE] = time_law.cycle_period
-    p[P_MOVE] = time_law.move_time
+    p[P_MOVE] = time_law.param
+    p[P_TLKIND] = float(time_law.kind)
     p[P_KPSI_P] = settings.k_p
     p[P_KPSI_I] = settings.k_i
     p[P_PSI_MIN] = settings.psi_min
@@ -641,12 +643,7 @@ class JointTSSBlock:
         tn = getattr(target, "n", None)
         if tn is not None and tn != n:
             raise ValueError(f"path {path.name} has {n} joints, target has {tn}")
-        tl = dict(p.get("time_law", {}))
-        bad = set(tl) - {"cycle_period", "move_time"}
-        if bad:
-            raise ValueError(f"time_law: unknown keys {sorted(bad)}")
-        time_law = CyclicRampTimeLaw(float(tl.get("cycle_period", 1.5)),
-                                     float(tl.get("move_time", 0.3)))
+        time_law = make_time_law(dict(p.get("time_law", {})))
         qd = _limit_pair(target, "velocity", n)
         qdd = _limit_pair(target, "acceleration", n)
         qddd = _limit_pair(target, "jerk", n)

@@ -76,7 +76,7 @@ def load_config(path: Path = CONFIG_PATH) -> dict:
 def _merge(base: dict, over: dict | None) -> dict:
     out = copy.deepcopy(base)
     for k, v in (over or {}).items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
+        if isinstance(v, dict) and isinstance(out.get(k), dict) and k != "time_law":
             out[k] = _merge(out[k], v)
         else:
             out[k] = v
@@ -182,7 +182,7 @@ def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int =
     steps_per = int(round(Tc / T))
     n_per = len(t) // steps_per
     end_lag, max_lag, move_times = [], [], []
-    move = loop.tss.tss.time_law.move_time
+    move = getattr(loop.tss.tss.time_law, "move_time", Tc)
     for j in range(n_per):
         sl = slice(j * steps_per, (j + 1) * steps_per)
         lag = u_d[sl] - u[sl]
