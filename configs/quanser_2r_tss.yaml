@@ -14,17 +14,17 @@ pipeline:
   - type: "planners.tss_joint:JointTSSBlock"
     params:
       path: path1
-      time_law: {cycle_period: 1.5, move_time: 0.3}   # deliberately unfeasible: 1 rev in 0.3 s
+      time_law: {kind: ramp, cycle_period: 2.0, move_time: 0.3}  # deliberately unfeasible: 1 rev in 0.3 s
       voltage_limit: 5.0
       voltage_rate_limit: 35.0
       alpha_hat: 0.0180788
       beta_hat: 0.612516
       omega_c: 25.0                                    # must equal the plant controller's
-      thresholds: {S_bar: 15.0, U_bar: 500.0, U_tilde: 20.0}
+      thresholds: {S_bar: 15.0, U_bar: 300.0, U_tilde: 20.0}  # seed: U_bar 500, see docs/quanser.md
       local_scaling: true
       global_scaling: true
-      psi0: 1.0
-      pi: {kp: 0.02, ki: 0.04}
+      psi0: 0.5
+      pi: {kp: 0.01, ki: 0.02}
 plant:
   type: "sim_backends.quanser_mujoco:QuanserPlant"
   params:

@@ -168,6 +168,9 @@ def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int =
     out["ref_acceleration"] = excess(rec["qdd_ref"], lim.qdd_min, lim.qdd_max)
     out["voltage"] = excess(v, lim.v_min, lim.v_max)
     out["voltage_rate"] = excess(vd, lim.vd_min, lim.vd_max)
+    # over by more than 1 %: the strict count includes samples riding the bound, where the
+    # dropped O(T^3) terms of the discrete bound leave ~0.1 % excess
+    out["voltage_rate_over_1pct"] = excess(vd, lim.vd_min, lim.vd_max, rel_tol=0.01)
     # a 5 ms slope (noise of a 1 ms difference of quantized feedback dominates the raw rate)
     vd5 = (v[5:] - v[:-5]) / (5 * T)
     out["voltage_rate_5ms"] = excess(vd5, lim.vd_min, lim.vd_max)

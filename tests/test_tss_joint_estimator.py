@@ -95,7 +95,7 @@ def test_table_2_1_acceleration_bounds_are_exactly_the_feasible_set(path):
     par = _par(predict=False)
     lim = LIM
     checked = 0
-    for _ in range(60):
+    for trial in range(60):
         u, ud, udd, meas = _random_state(rng, path)
         r_lo, r_hi, s_lo, s_hi, _, _ = _bounds(path, par, meas, u, ud, udd)
         f = path.evaluate(u)
@@ -109,11 +109,17 @@ def test_table_2_1_acceleration_bounds_are_exactly_the_feasible_set(path):
             if margin > 1e-6:
                 assert ok == inside, (u, ud, udd, x, s_lo, s_hi)
                 checked += 1
-        # R: joint velocity eq. 2.30
-        for x in np.linspace(-8, 8, 161):
+        # R: joint velocity (eq. 2.30) and, at that udot, some uddot keeping every joint
+        # acceleration within limits (brute force over a fine uddot grid)
+        if trial >= 12:
+            continue
+        grid = np.linspace(-400, 400, 8001)
+        for x in np.linspace(-8, 8, 81):
             ok = np.all(np.abs(f[1] * x) <= 6.0)
-            if min(abs(x - r_lo), abs(x - r_hi)) > 1e-9:
-                assert ok == (r_lo <= x <= r_hi)
+            qdd = f[2][None, :] * x * x + f[1][None, :] * grid[:, None]
+            ok = ok and bool(np.any(np.all(np.abs(qdd) <= 70.0, axis=1)))
+            if min(abs(x - r_lo), abs(x - r_hi)) > 1e-2:
+                assert ok == (r_lo <= x <= r_hi), (x, r_lo, r_hi)
     assert checked > 10000
 
 
@@ -243,16 +249,20 @@ def test_kinematic_only_mode_ignores_voltages():
     assert b_kin[3] == pytest.approx(mu_hi)
 
 
-def test_zero_path_derivative_leaves_that_joint_unconstrained():
-    """Table 2.1, column f_i' = 0: the joint does not constrain u (its velocity is 0 whatever
-    udot is)."""
+def test_zero_path_derivative_column():
+    """Table 2.1, column f_i' = 0: the joint leaves uddot and udddot unconstrained, but its
+    acceleration is then f_i'' udot^2 whatever uddot is, which bounds udot instead."""
     path = path1()
     par = _par(predict=False, dyn=False)
     # at u = 0, f_1'(0) = -2 pi a sin(0) = 0 exactly
-    b = _bounds(path, par, np.zeros((4, 2)), 0.0, 1.0, 0.0)
+    b = _bounds(path, par, np.zeros((5, 2)), 0.0, 1.0, 0.0)
     f = path.evaluate(0.0)
     assert f[1, 0] == 0.0
-    assert b[1] == pytest.approx(6.0 / f[1, 1]) and b[0] == pytest.approx(-6.0 / f[1, 1])
+    r_expected = min(6.0 / abs(f[1, 1]), np.sqrt(70.0 / abs(f[2, 0])))
+    assert b[1] == pytest.approx(r_expected) and b[0] == pytest.approx(-r_expected)
+    # uddot: only joint 2 constrains it
+    s_hi = (70.0 - f[2, 1] * 1.0) / f[1, 1]
+    assert b[3] == pytest.approx(s_hi)
 
 
 def test_algorithm_1_local_scaling():

@@ -1,0 +1,157 @@
+"""Quanser 2R closed loop (TSS block -> MuJoCo plant), short runs of the experiment of seed §2.5.
+
+Limits are checked on the published references by finite differences, independently of the
+estimator; voltages are those the plant's controller commanded.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planners.tss_joint import FLAG_SCALED, JointTSSBlock
+from sim_backends.quanser_loop import QuanserLoop, load_config, summarize, target_from_raw
+
+T = 1e-3
+QD, QDD, QDDD, V, VD = 6.0, 70.0, 3000.0, 5.0, 35.0
+
+
+def _fd(q):
+    return (np.diff(q, 1, axis=0) / T, np.diff(q, 2, axis=0) / T**2, np.diff(q, 3, axis=0) / T**3)
+
+
+def _kinematic_violations(q):
+    v, a, j = _fd(q)
+    # Tolerances: velocity and acceleration are bounded at the samples the filter places, so a
+    # first/second difference (an average over the interval) stays within them up to rounding;
+    # the third difference averages the continuous jerk over three intervals (O(T) spread).
+    return (int(np.sum(np.abs(v) > QD * (1 + 1e-9))), int(np.sum(np.abs(a) > QDD * (1 + 1e-6))),
+            int(np.sum(np.abs(j) > QDDD * (1 + 1e-3))))
+
+
+_RUNS: dict = {}
+
+
+def _run(key, periods, **tss):
+    if key not in _RUNS:
+        loop = QuanserLoop(tss_params=tss.get("tss"), plant_params=tss.get("plant"))
+        rec = loop.run_periods(periods)
+        _RUNS[key] = (loop, rec)
+    return _RUNS[key]
+
+
+@pytest.mark.parametrize("path", ["path1", "path2", "path3"])
+def test_full_system_references_within_joint_limits_at_every_sample(path):
+    loop, rec = _run(("full", path), 3, tss={"path": path})
+    assert np.isfinite(rec["q_ref"]).all()
+    assert _kinematic_violations(rec["q_ref"]) == (0, 0, 0)
+    # the published derivatives agree with the finite differences of the positions
+    v, a, _ = _fd(rec["q_ref"])
+    assert np.max(np.abs(v - 0.5 * (rec["qd_ref"][1:] + rec["qd_ref"][:-1]))) < 0.05
+    # ... and the scaling was active (the nominal time-law is unfeasible)
+    assert np.max(rec["tss_u"][:, 0] - rec["tss_u"][:, 1]) > 0.3
+
+
+def test_both_scalings_off_lose_feasibility_where_the_full_system_holds():
+    """Seed §2.5: without the two bound-scaling mechanisms feasibility is lost."""
+    _, full = _run(("full", "path1"), 3, tss={"path": "path1"})
+    _, off = _run(("off", "path1"), 3, tss={"path": "path1", "local_scaling": False,
+                                            "global_scaling": False, "psi0": 1.0})
+    kin_full = _kinematic_violations(full["q_ref"])
+    kin_off = _kinematic_violations(off["q_ref"])
+    assert kin_full == (0, 0, 0)
+    assert kin_off[0] > 50 and kin_off[1] > 50
+    vr_full = np.sum(np.abs(np.diff(full["v_cmd"], axis=0) / T) > VD * 1.01)
+    vr_off = np.sum(np.abs(np.diff(off["v_cmd"], axis=0) / T) > VD * 1.01)
+    assert vr_off > 10 * max(vr_full, 1)
+    assert np.max(np.abs(off["v_cmd"])) > V  # the amplifier saturates
+    assert np.max(np.abs(full["v_cmd"])) <= V * (1 + 1e-3)
+
+
+def test_voltage_excess_is_counted_and_isolated():
+    loop, rec = _run(("full", "path1"), 3, tss={"path": "path1"})
+    s = summarize(loop, rec)
+    n_v, worst_v = s["voltage"]
+    n_vr, worst_vr = s["voltage_rate_over_1pct"]
+    assert n_v == 0 or worst_v < 1e-3
+    # the rate bound is the controller's own difference: excess only on the samples where the
+    # bounds were infeasible (seed §2.4), a small fraction of the run
+    assert n_vr < 0.02 * len(rec["t"])
+    assert s["infeasible_samples"] < 0.03 * len(rec["t"])
+
+
+def test_delay_is_recovered_every_period():
+    loop, rec = _run(("full", "path1"), 3, tss={"path": "path1"})
+    s = summarize(loop, rec)
+    # scaled: u fell behind u_d by a large part of a revolution during the move ...
+    assert min(s["lag_max"]) > 0.3
+    # ... and caught up before the next period starts (u = u_d, at rest)
+    assert max(abs(x) for x in s["lag_end_of_period"]) < 1e-6
+    steps = int(round(loop.cycle_period / T))
+    for j in range(3):
+        assert abs(rec["tss_u"][(j + 1) * steps - 1, 2]) < 1e-6
+
+
+def test_psi_is_updated_once_per_period_within_its_range():
+    loop, rec = _run(("full", "path1"), 3, tss={"path": "path1"})
+    psi = rec["tss_psi"][:, 0]
+    assert np.all((psi >= 0.1) & (psi <= 1.0))
+    changes = np.nonzero(np.diff(psi))[0] + 1
+    steps = int(round(loop.cycle_period / T))
+    # psi changes only at the cycle that starts a period (row i = cycle k = i, t = j Tc)
+    assert len(changes) >= 1
+    assert all(c % steps == 0 for c in changes)
+
+
+@pytest.mark.parametrize("factor", [0.7, 1.3])
+def test_alpha_beta_perturbed_30_percent_keeps_reference_limits(factor):
+    cfg = load_config()
+    a = cfg["plant"]["params"]["alpha_hat"] * factor
+    b = cfg["plant"]["params"]["beta_hat"] * factor
+    loop, rec = _run(("pert", factor), 2, tss={"path": "path1", "alpha_hat": a, "beta_hat": b},
+                     plant={"alpha_hat": a, "beta_hat": b})
+    assert _kinematic_violations(rec["q_ref"]) == (0, 0, 0)
+    s = summarize(loop, rec)
+    assert s["ee_max"] < 5e-3  # the IDC still tracks (seed: ~1e-3 m peak)
+
+
+def test_replay_is_byte_identical():
+    def once():
+        loop = QuanserLoop(tss_params={"path": "path2"}, plant_params={"encoder_noise_std": 2e-4})
+        rec = loop.run(1500)
+        return b"".join(rec[k].tobytes() for k in ("q_ref", "v_cmd", "tss_u", "tss_psi"))
+
+    assert once() == once()
+
+
+def test_block_contract_commands_status_events_flags():
+    loop = QuanserLoop(tss_params={"path": "path1"})
+    blk = loop.tss
+    assert blk.handle_command({"type": "tss_set", "psi": 0.6}) is None
+    assert blk.status()["psi"] == pytest.approx(0.6)
+    assert blk.handle_command({"type": "tss_set", "psi": 3.0}) is not None
+    assert blk.handle_command({"type": "tss_set", "bogus": 1}) is not None
+    assert blk.handle_command({"type": "nope"}) is not None
+    rec = loop.run(int(round(loop.cycle_period / T)) + 5)
+    events = blk.events()
+    assert [e["event"] for e in events] == ["tss_period"]
+    assert blk.events() == []
+    flags = rec["flags"][:, 0].astype(int)
+    assert np.any(flags & FLAG_SCALED) and np.any(~flags & FLAG_SCALED)
+
+
+def test_from_config_rejects_bad_params():
+    cfg = load_config()
+    target = target_from_raw(cfg["target"])
+    good = cfg["pipeline"][0]["params"]
+    with pytest.raises(ValueError, match="unknown params"):
+        JointTSSBlock.from_config({**good, "speed": 3}, target, T)
+    bad = dict(good)
+    del bad["alpha_hat"]
+    with pytest.raises(ValueError, match="alpha_hat"):
+        JointTSSBlock.from_config(bad, target, T)
+    with pytest.raises(ValueError, match="path"):
+        JointTSSBlock.from_config({**good, "path": "path9"}, target, T)
+    with pytest.raises(ValueError, match="psi"):
+        JointTSSBlock.from_config({**good, "psi0": 0.01}, target, T)
+    with pytest.raises(ValueError, match="time_law"):
+        JointTSSBlock.from_config({**good, "time_law": {"kind": "jump"}}, target, T)
