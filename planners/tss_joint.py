@@ -17,17 +17,12 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-try:
-    from planners import filters as _filters
-    from planners.filters import jerk_filter_step
-except ImportError:  # TODO(quanser): remove once planners/filters.py is merged from main
-    _filters = None
-    jerk_filter_step = None
+from planners.filters import JERK_OUT_LEN, jerk_filter_step
 
-# jerk_filter_step writes out[0:4] and may keep warm-start scratch after it, reused per channel;
-# fout[8:20] is this module's scratch for the estimator's two sets of bounds.
-FILTER_OUT_LEN = max(8, int(getattr(_filters, "JERK_OUT_LEN", 8)))
-assert FILTER_OUT_LEN <= 8, "filter scratch would overlap the estimator scratch in fout"
+# jerk_filter_step writes out[0:4] and keeps warm-start scratch up to JERK_OUT_LEN, reused per
+# channel; fout[8:20] is this module's scratch for the estimator's two sets of bounds.
+if JERK_OUT_LEN > 8:
+    raise ImportError("planners.filters scratch would overlap the TSS scratch in fout")
 from planners.joint_paths import (
     CyclicRampTimeLaw,
     FourierPath,
@@ -525,8 +520,6 @@ class JointTSS:
     def __init__(self, path: FourierPath, time_law: CyclicRampTimeLaw, period: float,
                  limits: JointLimits, model: DecoupledModel | None, gains: IDCGains | None,
                  settings: ScalingSettings = ScalingSettings()):
-        if jerk_filter_step is None:
-            raise RuntimeError("planners.filters is not available")
         self.path = path
         self.time_law = time_law
         self.period = float(period)
