@@ -14,7 +14,7 @@ pipeline:
   - type: "planners.tss_joint:JointTSSBlock"
     params:
       path: path1
-      time_law: {kind: ramp, cycle_period: 2.0, move_time: 0.3}  # deliberately unfeasible: 1 rev in 0.3 s
+      time_law: {kind: bump, cycle_period: 2.0, move_time: 1.0}  # 1 rev in 1 s, peak 2/s: unfeasible
       voltage_limit: 5.0
       voltage_rate_limit: 35.0
       alpha_hat: 0.0180788

@@ -145,11 +145,56 @@ def cyclic_sine_eval(t, cycle_period, depth, out):
 
 
 @njit(cache=True, nogil=True)
+def cyclic_bump_eval(t, cycle_period, move_time, out):
+    """Cyclic rest-to-rest time-law: one unit of u in move_time with the speed bump
+    udot_d = (1 - cos(2 pi tau / Tm)) / Tm (peak 2 / Tm), then rest until the cycle ends."""
+    j = np.floor(t / cycle_period)
+    tau = t - j * cycle_period
+    if tau < move_time:
+        w = 2.0 * np.pi / move_time
+        out[0] = j + tau / move_time - np.sin(w * tau) / (2.0 * np.pi)
+        out[1] = (1.0 - np.cos(w * tau)) / move_time
+        out[2] = w * np.sin(w * tau) / move_time
+    else:
+        out[0] = j + 1.0
+        out[1] = 0.0
+        out[2] = 0.0
+    return int(j)
+
+
+@njit(cache=True, nogil=True)
 def time_law_eval(kind, t, cycle_period, param, out):
-    """kind 0: cyclic ramp (param = move_time); kind 1: cyclic sine (param = depth)."""
+    """kind 0: cyclic ramp (param = move_time); 1: cyclic sine (param = depth); 2: cyclic
+    speed bump + rest (param = move_time)."""
     if kind == 1:
         return cyclic_sine_eval(t, cycle_period, param, out)
+    if kind == 2:
+        return cyclic_bump_eval(t, cycle_period, param, out)
     return cyclic_ramp_eval(t, cycle_period, param, out)
+
+
+@dataclass(frozen=True)
+class CyclicBumpTimeLaw:
+    """Rest-to-rest cycles: one revolution in move_time with a smooth speed bump peaking at
+    2 / move_time (deliberately unfeasible), then a rest in which the TSS recovers its delay."""
+
+    cycle_period: float = 2.0
+    move_time: float = 1.0
+    kind: int = 2
+
+    def __post_init__(self):
+        if not (0.0 < self.move_time <= self.cycle_period):
+            raise ValueError("time law needs 0 < move_time <= cycle_period")
+
+    @property
+    def param(self) -> float:
+        return self.move_time
+
+    def evaluate(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
+        if out is None:
+            out = np.empty(3)
+        cyclic_bump_eval(float(t), self.cycle_period, self.move_time, out)
+        return out
 
 
 @dataclass(frozen=True)
@@ -202,9 +247,14 @@ class CyclicRampTimeLaw:
 
 
 def make_time_law(spec: dict):
-    """{kind: ramp, cycle_period, move_time} or {kind: sine, cycle_period, depth}."""
+    """{kind: ramp | bump, cycle_period, move_time} or {kind: sine, cycle_period, depth}."""
     spec = dict(spec)
     kind = spec.pop("kind", "ramp")
+    if kind == "bump":
+        bad = set(spec) - {"cycle_period", "move_time"}
+        if bad:
+            raise ValueError(f"time_law: unknown keys {sorted(bad)}")
+        return CyclicBumpTimeLaw(float(spec.get("cycle_period", 2.0)), float(spec.get("move_time", 1.0)))
     if kind == "ramp":
         bad = set(spec) - {"cycle_period", "move_time"}
         if bad:
@@ -215,4 +265,4 @@ def make_time_law(spec: dict):
         if bad:
             raise ValueError(f"time_law: unknown keys {sorted(bad)}")
         return CyclicSineTimeLaw(float(spec.get("cycle_period", 0.8)), float(spec.get("depth", 1.0)))
-    raise ValueError(f"time_law.kind must be 'ramp' or 'sine', got {kind!r}")
+    raise ValueError(f"time_law.kind must be 'ramp', 'bump' or 'sine', got {kind!r}")

@@ -43,8 +43,8 @@ QD_MIN, QD_MAX, QDD_MIN, QDD_MAX, QDDD_MIN, QDDD_MAX, V_MIN, V_MAX, VD_MIN, VD_M
 # Entries of the parameter array `par`.
 (P_T, P_ALPHA, P_BETA, P_KP, P_KV, P_KI, P_SBAR, P_UBAR, P_UTIL, P_LOCAL, P_GLOBAL, P_DYN,
  P_CYCLE, P_MOVE, P_KPSI_P, P_KPSI_I, P_PSI_MIN, P_PSI_MAX, P_PREDICT, P_VRATE_DISCRETE,
- P_ENORM, P_MVC, P_TLKIND) = range(23)
-N_PAR = 23
+ P_ENORM, P_MVC, P_TLKIND, P_MONO) = range(24)
+N_PAR = 24
 # Entries of the state array `st`.
 (S_U, S_UD, S_UDD, S_JERK, S_PSI, S_EPREV, S_ETILDE, S_EBAR, S_CYCLE, S_NINFEAS, S_NLOCAL,
  S_NCYCLES) = range(12)
@@ -343,6 +343,13 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     psi = st[S_PSI]
     r_lo *= psi
     r_hi *= psi
+    if par[P_MONO] != 0.0 and cut != 0:
+        # the time-law is monotonic (eq. 2.7): a stop requested by Algorithm 1 must not
+        # undershoot into backward motion (R- = 0 while R+ is cut, and vice versa)
+        if ud > 0.0:
+            r_lo = 0.0
+        elif ud < 0.0:
+            r_hi = 0.0
     # The filter needs v_min <= 0 <= v_max, a_min < 0 < a_max, j_min < 0 < j_max. When
     # feasibility is lost (seed §2.4) an interval may be empty: the voltage bounds are then
     # dropped for this sample and the joint limits alone are used (they only depend on the
@@ -468,6 +475,7 @@ class ScalingSettings:
     predict: bool = True
     voltage_rate_form: str = "discrete"  # "discrete" (controller's own difference) | "continuous"
     acceleration_velocity_limit: bool = True  # bound udot where mu_i cannot intersect
+    monotonic: bool = True  # Algorithm 1 stops without reversing (R- = 0 while R+ is cut)
 
     def __post_init__(self):
         if self.voltage_rate_form not in ("discrete", "continuous"):
@@ -510,6 +518,7 @@ def pack_parameters(period: float, model: DecoupledModel | None, gains: IDCGains
     # S-bar * U-bar and clipped to [-1, 1] (docs/derivations_ch2.md).
     p[P_ENORM] = max(settings.s_bar * settings.u_bar, 1e-9)
     p[P_MVC] = 1.0 if settings.acceleration_velocity_limit else 0.0
+    p[P_MONO] = 1.0 if settings.monotonic else 0.0
     return p
 
 
@@ -627,7 +636,8 @@ class JointTSSBlock:
         known = {"path", "path_params", "time_law", "voltage_limit", "voltage_rate_limit",
                  "alpha_hat", "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits",
                  "thresholds", "local_scaling", "global_scaling", "psi0", "pi", "psi_range",
-                 "predict", "voltage_rate_form", "acceleration_velocity_limit", "name"}
+                 "predict", "voltage_rate_form", "acceleration_velocity_limit", "monotonic",
+                 "name"}
         unknown = set(p) - known
         if unknown:
             raise ValueError(f"unknown params {sorted(unknown)}")
@@ -675,7 +685,8 @@ class JointTSSBlock:
             psi_min=float(psi_range[0]), psi_max=float(psi_range[1]),
             predict=bool(p.get("predict", True)),
             voltage_rate_form=str(p.get("voltage_rate_form", "discrete")),
-            acceleration_velocity_limit=bool(p.get("acceleration_velocity_limit", True)))
+            acceleration_velocity_limit=bool(p.get("acceleration_velocity_limit", True)),
+            monotonic=bool(p.get("monotonic", True)))
         tss = JointTSS(path, time_law, period, limits, model, gains, settings)
         return cls(tss, name=str(p.get("name", "joint_tss")))
 
