@@ -161,9 +161,15 @@ def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int =
     v = rec["v_cmd"]
     vd = np.diff(v, axis=0) / T
     out = {}
-    out["fd_velocity"] = excess(fd_v, lim.qd_min, lim.qd_max)
-    out["fd_acceleration"] = excess(fd_a, lim.qdd_min, lim.qdd_max)
-    out["fd_jerk"] = excess(fd_j, lim.qddd_min, lim.qddd_max)
+    # Counts with the tolerances of the tests (tests/test_quanser_closed_loop.py): rounding for
+    # the first and second differences, 0.1 % for the third (it averages the continuous jerk
+    # over three intervals); the worst excess is reported without tolerance.
+    out["fd_velocity"] = (excess(fd_v, lim.qd_min, lim.qd_max, 1e-9)[0],
+                          excess(fd_v, lim.qd_min, lim.qd_max)[1])
+    out["fd_acceleration"] = (excess(fd_a, lim.qdd_min, lim.qdd_max, 1e-6)[0],
+                              excess(fd_a, lim.qdd_min, lim.qdd_max)[1])
+    out["fd_jerk"] = (excess(fd_j, lim.qddd_min, lim.qddd_max, 1e-3)[0],
+                      excess(fd_j, lim.qddd_min, lim.qddd_max)[1])
     out["ref_velocity"] = excess(rec["qd_ref"], lim.qd_min, lim.qd_max)
     out["ref_acceleration"] = excess(rec["qdd_ref"], lim.qdd_min, lim.qdd_max)
     out["voltage"] = excess(v, lim.v_min, lim.v_max)
