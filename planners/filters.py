@@ -41,9 +41,11 @@ SURFACE_SETS = {
 }
 
 # row layout of a jerk-filter buffer
-_X, _V, _A, _T, _VMIN, _VMAX, _AMIN, _AMAX, _JMIN, _JMAX, _U, _C0, _C1, _C2, _MASK = range(15)
-_JROW = 15
-JERK_OUT_LEN = 8  # out[0:4] = x, v, a, u; out[4:8] scratch (warm start of the box search)
+(_X, _V, _A, _T, _VMIN, _VMAX, _AMIN, _AMAX, _JMIN, _JMAX, _U, _C0, _C1, _C2, _MASK, _XLO,
+ _VLO) = range(17)
+_JROW = 17
+# out[0:4] = x, v, a, u; out[4:10] scratch (box warm start, low words of position and velocity)
+JERK_OUT_LEN = 10
 
 
 def _check_finite(name: str, value: float) -> float:
@@ -111,11 +113,26 @@ class AccelBounds:
 
 # ---------------------------------------------------------------- kernels
 
+@njit(cache=True, inline="always")
+def _advance_position(x, xlo, dx):
+    """x + dx in compensated (two-word) form. The error coordinates divide y = x - r by T^3
+    and ydot by T^2 (1.8): the rounding of absolute positions and velocities, accumulated over
+    a long transient, would otherwise show up as a spurious error of many ulps at its end."""
+    s = x + dx
+    bb = s - x
+    err = (x - (s - bb)) + (dx - bb)
+    lo = xlo + err
+    hi = s + lo
+    return hi, lo - (hi - s)
+
+
 @njit(cache=True)
-def _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, mask, cache):
-    """One filter step; returns the jerk u_i (eq. 1.9) for state x_i and reference r_i."""
-    y = x - r
-    yd = v - rd
+def _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, mask, cache, xlo,
+               vlo):
+    """One filter step; returns the jerk u_i (eq. 1.9) for state x_i, v_i (+ their low words)
+    and reference r_i."""
+    y = (x - r) + xlo
+    yd = (v - rd) + vlo
     ydd = a - rdd
     t2 = T * T
     # z = W^-1 y, eq. 1.8
@@ -144,12 +161,16 @@ def _jerk_row_step(buf, r, rd, rdd):
     x = buf[_X]
     v = buf[_V]
     a = buf[_A]
+    xlo = buf[_XLO]
+    vlo = buf[_VLO]
     u = _jerk_core(x, v, a, r, rd, rdd, T, buf[_VMIN], buf[_VMAX], buf[_AMIN], buf[_AMAX],
-                   buf[_JMIN], buf[_JMAX], int(buf[_MASK]), buf[_C0:_C2 + 1])
+                   buf[_JMIN], buf[_JMAX], int(buf[_MASK]), buf[_C0:_C2 + 1], xlo, vlo)
     t2 = T * T
-    xn = x + T * v + 0.5 * t2 * a + t2 * T / 6.0 * u
-    vn = v + T * a + 0.5 * t2 * u
+    xn, xlo = _advance_position(x, xlo, T * (v + vlo) + 0.5 * t2 * a + t2 * T / 6.0 * u)
+    vn, vlo = _advance_position(v, vlo, T * a + 0.5 * t2 * u)
     an = a + T * u
+    buf[_XLO] = xlo
+    buf[_VLO] = vlo
     buf[_X] = xn
     buf[_V] = vn
     buf[_A] = an
@@ -188,12 +209,15 @@ def jerk_filter_step(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax,
     `out` must have JERK_OUT_LEN entries and be reused between calls of one channel: out[4:8]
     warm-starts the box search (it changes the cost, never the result)."""
     if out.shape[0] < JERK_OUT_LEN:
-        raise ValueError("jerk_filter_step: out must have JERK_OUT_LEN (8) entries")
+        raise ValueError("jerk_filter_step: out must have JERK_OUT_LEN (10) entries")
+    # the low words belong to the state this `out` produced last
+    xlo = out[7] if x == out[0] else 0.0
+    vlo = out[8] if v == out[1] else 0.0
     u = _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, ALL_SURFACES,
-                   out[4:7])
+                   out[4:7], xlo, vlo)
     t2 = T * T
-    out[0] = x + T * v + 0.5 * t2 * a + t2 * T / 6.0 * u
-    out[1] = v + T * a + 0.5 * t2 * u
+    out[0], out[7] = _advance_position(x, xlo, T * (v + vlo) + 0.5 * t2 * a + t2 * T / 6.0 * u)
+    out[1], out[8] = _advance_position(v, vlo, T * a + 0.5 * t2 * u)
     out[2] = a + T * u
     out[3] = u
 
@@ -323,6 +347,8 @@ class JerkFilter:
     @state.setter
     def state(self, s: Sequence[float]) -> None:
         self._buf[_X:_A + 1] = _check_state(s, 3)
+        self._buf[_XLO] = 0.0
+        self._buf[_VLO] = 0.0
 
     @property
     def jerk(self) -> float:
@@ -399,6 +425,8 @@ class JerkFilterBank:
 
     def set_state(self, i: int, state: Sequence[float]) -> None:
         self._bufs[i, _X:_A + 1] = _check_state(state, 3)
+        self._bufs[i, _XLO] = 0.0
+        self._bufs[i, _VLO] = 0.0
 
     def step(self, r, rd, rdd) -> None:
         """Per-channel references (n,) each; writes x, v, a, jerk in place."""
