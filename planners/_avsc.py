@@ -154,7 +154,7 @@ def _b_walk(z1, z2, al, be, h, s):
             hn = 1.0
         if sn < hn + 1.0:
             # tau >= 1: along the lower border of the boxes the way on is diagonal
-            if hn > 1.0 and lam < 0.0:
+            if hn == h and hn > 1.0 and lam < 0.0:
                 hn = hn - 1.0
             sn = hn + 1.0
         if hn == h and sn == s:
