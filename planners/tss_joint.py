@@ -20,9 +20,9 @@ from numba import njit
 from planners.filters import JERK_OUT_LEN, jerk_filter_step
 
 # jerk_filter_step writes out[0:4] and keeps warm-start scratch up to JERK_OUT_LEN, reused per
-# channel; fout[8:20] is this module's scratch for the estimator's two sets of bounds.
-if JERK_OUT_LEN > 8:
-    raise ImportError("planners.filters scratch would overlap the TSS scratch in fout")
+# channel; the last 12 entries of `fout` are this module's scratch for the estimator's two sets
+# of bounds (the kernel finds them from fout's length, so no constant is frozen into its cache).
+FOUT_LEN = JERK_OUT_LEN + 12
 from planners.joint_paths import (
     CyclicRampTimeLaw,
     FourierPath,
@@ -319,11 +319,12 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     u = st[S_U]
     ud = st[S_UD]
     udd = st[S_UDD]
+    eo = fout.shape[0] - 12
     estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, st[S_JERK], w1, w2, tmp,
-                    fout[8:20])
+                    fout[eo:])
     for i in range(6):
-        bnd[i] = fout[8 + i]
-        bnd[B_KRM + i] = fout[14 + i]
+        bnd[i] = fout[eo + i]
+        bnd[B_KRM + i] = fout[eo + 6 + i]
     r_lo = bnd[B_RM]
     r_hi = bnd[B_RP]
     s_lo = bnd[B_SM]
@@ -550,7 +551,7 @@ class JointTSS:
         self.w2 = np.zeros((4, n))
         self.tmp = np.zeros(10)
         self.tl = np.zeros(3)
-        self.fout = np.zeros(20)
+        self.fout = np.zeros(FOUT_LEN)
         self.bnd = np.zeros(N_BND)
         self.uvec = np.zeros(5)
         self.q_ref = np.zeros(n)
