@@ -734,13 +734,14 @@ class JointTSSBlock:
         kind = cmd.get("type")
         if kind == "tss_set":
             s = self.tss
+            updates = []  # validate everything first: a rejected command changes nothing
             for key, value in cmd.items():
                 if key in ("type", "id"):
                     continue
-                if key == "local_scaling":
-                    s.par[P_LOCAL] = 1.0 if bool(value) else 0.0
-                elif key == "global_scaling":
-                    s.par[P_GLOBAL] = 1.0 if bool(value) else 0.0
+                if key in ("local_scaling", "global_scaling"):
+                    if not isinstance(value, bool):
+                        return f"{key} must be true or false, got {value!r}"
+                    updates.append((P_LOCAL if key == "local_scaling" else P_GLOBAL, value))
                 elif key == "psi":
                     try:
                         psi = float(value)
@@ -748,9 +749,14 @@ class JointTSSBlock:
                         return f"psi must be a number, got {value!r}"
                     if not (s.settings.psi_min <= psi <= s.settings.psi_max):
                         return f"psi {psi} outside [{s.settings.psi_min}, {s.settings.psi_max}]"
-                    s.st[S_PSI] = psi
+                    updates.append((None, psi))
                 else:
                     return f"tss_set: unknown key {key!r}"
+            for idx, value in updates:
+                if idx is None:
+                    s.st[S_PSI] = value
+                else:
+                    s.par[idx] = 1.0 if value else 0.0
             return None
         return f"block {self.name!r} does not handle {kind!r} commands"
 

@@ -133,6 +133,9 @@ def test_block_contract_commands_status_events_flags():
     assert blk.status()["psi"] == pytest.approx(0.6)
     assert blk.handle_command({"type": "tss_set", "psi": 3.0}) is not None
     assert blk.handle_command({"type": "tss_set", "bogus": 1}) is not None
+    # rejected as a whole: psi is not changed by a command with a bad key
+    assert blk.handle_command({"type": "tss_set", "psi": 0.3, "local_scaling": "yes"}) is not None
+    assert blk.status()["psi"] == pytest.approx(0.6)
     assert blk.handle_command({"type": "nope"}) is not None
     rec = loop.run(int(round(loop.cycle_period / T)) + 5)
     events = blk.events()
