@@ -168,7 +168,10 @@ class Pipeline:
                 if out is None:
                     out = []
                 for ev in evs:
-                    out.append({"source": block.name, **ev})
+                    e = {"source": block.name, **ev}
+                    if "type" not in e:  # the event protocol names its kind "type"; accept "event"
+                        e["type"] = str(e.get("event", "block_event"))
+                    out.append(e)
         return out if out is not None else _NO_EVENTS
 
     def status(self) -> dict:

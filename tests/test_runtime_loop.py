@@ -213,3 +213,27 @@ def test_summary_and_status_content(tmp_path):
     st = rt._status(rt.k)
     assert st["state"] == "stopped" and st["bounds"]["velocity"][0] == pytest.approx([-5.4, 5.4])
     json.dumps(st, allow_nan=False)
+
+
+def test_block_events_get_a_type_and_source(tmp_path):
+    from rtcore.pipeline import Block, Pipeline
+
+    class Noisy(Block):
+        name = "noisy"
+        outputs = {}
+
+        def __init__(self):
+            self.pending = [{"event": "tss_period", "psi": 0.5}, {"type": "custom"}]
+
+        def step(self, k):
+            pass
+
+        def events(self):
+            out, self.pending = self.pending, []
+            return out
+
+    cfg = load_config(write_config(tmp_path, "period: 0.001\npipeline: [{type: 'a.b:C'}]\n"))
+    p = Pipeline([Noisy()], cfg.target)
+    assert p.drain_events() == [{"source": "noisy", "event": "tss_period", "psi": 0.5, "type": "tss_period"},
+                                {"source": "noisy", "type": "custom"}]
+    assert p.drain_events() == []
