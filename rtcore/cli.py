@@ -40,7 +40,7 @@ def cmd_run(args) -> int:
     print(f"rtcore: {cfg.source}: {cfg.target.name}, {cfg.target.n} joints, period {cfg.period * 1e3:g} ms, "
           f"{mode}, driver {rt.driver_type}, {dur}", file=sys.stderr, flush=True)
     try:
-        result = rt.run()
+        result = rt.run(on_start=lambda: print("rtcore: loop running", file=sys.stderr, flush=True))
     except DriverError as exc:
         print(f"rtcore: driver error: {exc}", file=sys.stderr)
         return 1

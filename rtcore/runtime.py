@@ -301,7 +301,11 @@ class Runtime:
                 except Exception as exc:  # noqa: BLE001 - best effort at shutdown
                     log.warning("close failed: %s", exc)
 
-    def run(self) -> RunResult:
+    def run(self, on_start=None) -> RunResult:
+        """Open the driver, warm up, run the loop until the exit condition, write the record.
+
+        ``on_start()`` is called right before the first cycle (the CLI logs it)."""
+        self._on_start = on_start
         started = _iso_now()
         wall0 = time.monotonic()
         try:
@@ -338,6 +342,8 @@ class Runtime:
         monotonic_ns = time.monotonic_ns
         stop_deadline_k = None
         exit_reason = "duration"
+        if getattr(self, "_on_start", None) is not None:
+            self._on_start()
         clock.start()
         k = 0
         while True:

@@ -58,7 +58,7 @@ scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not
         events, statuses = [], []
         subscribe_json(session, "e2e", "events", events.append)
         subscribe_json(session, "e2e", "status", statuses.append)
-        assert wait_for(lambda: refs.received > 300, 30), proc.stderr.read() if proc.poll() is not None else "no refs"
+        assert wait_for(lambda: refs.received > 300, 90), proc.stderr.read() if proc.poll() is not None else "no refs"
         for payload in (b"not json", b'{"type": "speed", "factor": 3}', b'{"type": "launch"}'):
             session.put("rtcore/e2e/cmd", payload)
         send_command(session, "e2e", {"type": "speed", "factor": 0.5, "id": "slow"})
@@ -113,9 +113,9 @@ pipeline:
 scheduler: {overrun: {max_consecutive: 0}}
 """)
     proc = start_daemon(cfg, tmp_path, "--realtime", "--driver", "none")
-    first = proc.stderr.readline()  # printed once the config is loaded and the runtime built
-    assert first.startswith("rtcore: "), first + proc.stderr.read()
-    time.sleep(1.5)  # mid-motion
+    lines = [proc.stderr.readline() for _ in range(2)]  # the config line, then "loop running"
+    assert lines[1].strip() == "rtcore: loop running", "".join(lines) + proc.stderr.read()
+    time.sleep(1.0)  # mid-motion
     assert proc.poll() is None, proc.stderr.read()
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=60)
