@@ -91,7 +91,7 @@ def main() -> int:
     if a.role == "sub":
         return subscriber(a.port, a.out, a.expect)
 
-    from drivers.zenoh import ZenohDriver, ZenohLink, ZenohSettings, joint_ref_size, open_session
+    from drivers.zenoh import ZenohDriver, ZenohLink, ZenohSettings, joint_ref_size
     from rtcore.scheduler import RealtimeClock
 
     port = free_port()

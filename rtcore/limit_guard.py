@@ -242,6 +242,7 @@ class LimitGuard:
                                   float(t.jerk_min[i]), float(t.jerk_max[i]))
             self.r_stop[i] = min(max(r, float(t.position_min[i])), float(t.position_max[i]))
         self._load_filter_state()
+        self._warned_own = False
         self.state = STOPPING
         self.reason = reason
         self.stops += 1
