@@ -207,8 +207,8 @@ class JointFilterBlock(Block):
             self.law_tau += self.speed * self.period / self.law_duration
         else:
             np.copyto(self.r, self.goal)
-            self.rd[:] = 0.0
-            self.rdd[:] = 0.0
+            self.rd.fill(0.0)
+            self.rdd.fill(0.0)
         self.bank.step(self.r, self.rd, self.rdd)
         np.copyto(self.q_ref, self.bank.x)
         np.copyto(self.qd_ref, self.bank.v)

@@ -182,6 +182,9 @@ class LimitGuard:
                               target.jerk_min, target.jerk_max]).astype(np.float64)
         self.last = np.zeros((3, n))
         self.raw = np.zeros((3, n))
+        # row views made once: indexing a row in the loop would create a view object per cycle
+        self._last_rows = (self.last[0], self.last[1], self.last[2])
+        self._raw_rows = (self.raw[0], self.raw[1], self.raw[2])
         self.r_stop = np.zeros(n)
         self._zeros = np.zeros(n)
         self.bank = JerkFilterBank(
@@ -292,9 +295,10 @@ class LimitGuard:
         np.copyto(self.q_raw, self.q)
         np.copyto(self.qd_raw, self.qd)
         np.copyto(self.qdd_raw, self.qdd)
-        self.raw[0] = self.q
-        self.raw[1] = self.qd
-        self.raw[2] = self.qdd
+        r0, r1, r2 = self._raw_rows
+        np.copyto(r0, self.q)
+        np.copyto(r1, self.qd)
+        np.copyto(r2, self.qdd)
 
     def _publish_filter(self) -> None:
         b = self.bank
@@ -309,9 +313,10 @@ class LimitGuard:
             self._warned_own = True
             self._events.append({"type": "safe_stop_limit", "k": self._k,
                                  **self._describe(code, np.vstack([self.q, self.qd, self.qdd]))})
-        self.last[0] = self.q
-        self.last[1] = self.qd
-        self.last[2] = self.qdd
+        l0, l1, l2 = self._last_rows
+        np.copyto(l0, self.q)
+        np.copyto(l1, self.qd)
+        np.copyto(l2, self.qdd)
 
     def _step_filter_to_stop(self) -> None:
         self.bank.step(self.r_stop, self._zeros, self._zeros)
@@ -351,7 +356,8 @@ class LimitGuard:
             self.state = RUNNING
             self._events.append({"type": "resumed", "k": k})
             return
-        self.bank.step(raw[0], raw[1], raw[2])
+        r0, r1, r2 = self._raw_rows
+        self.bank.step(r0, r1, r2)
         self._publish_filter()
 
     def _describe(self, code: int, ref: np.ndarray) -> dict:
