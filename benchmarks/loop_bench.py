@@ -8,7 +8,9 @@
    ``margin`` before the deadline then spin), best-effort SCHED_FIFO/affinity/mlockall/GC freeze,
    driver none; lateness = wake-up time - deadline, every cycle.
 
-Prints p50/p99/max of both and the ratio. Exits 2 if cyclictest is missing.
+Prints p50/p99/max of both and the ratio, for all rtcore cycles and for the cycles that actually
+waited (a cycle released while its predecessor was still running past the deadline starts late
+by that overrun, which is compute time, not wake-up latency). Exits 2 if cyclictest is missing.
 
     .venv/bin/python benchmarks/loop_bench.py --duration 60
 """
@@ -60,8 +62,12 @@ def run_rtcore(duration: float, priority: int, cpu: int, margin: float) -> tuple
     cfg = dataclasses.replace(cfg, clock="realtime", scheduler=sched, duration=duration)
     rt = Runtime(cfg, driver="none", record=False)
     result = rt.run()
-    lateness, _ = rt.stats.ordered()
-    return lateness / 1e3, result.summary
+    lateness, compute = rt.stats.ordered()
+    # a cycle whose predecessor ran past this cycle's release did not wait at all: its lateness
+    # is the predecessor's overrun, not a wake-up latency (cyclictest's threads do no work)
+    waited = np.ones(len(lateness), dtype=bool)
+    waited[1:] = lateness[:-1] + compute[:-1] <= cfg.period_ns
+    return lateness / 1e3, waited, result.summary
 
 
 def main() -> int:
@@ -78,13 +84,16 @@ def main() -> int:
         return 2
     print(f"loop_bench: 1 kHz for {a.duration:g} s each, SCHED_FIFO {a.priority}, CPU {a.cpu}", flush=True)
     c50, c99, cmax, cn = run_cyclictest(a.duration, a.priority, a.cpu)
-    lat, summary = run_rtcore(a.duration, a.priority, a.cpu, a.margin)
+    lat, waited, summary = run_rtcore(a.duration, a.priority, a.cpu, a.margin)
     r50, r99, rmax = (float(x) for x in (np.percentile(lat, 50), np.percentile(lat, 99), lat.max()))
-    print(f"{'':28s} {'p50 us':>8s} {'p99 us':>8s} {'max us':>9s} {'cycles':>8s}")
-    print(f"{'cyclictest (sleep)':28s} {c50:8.1f} {c99:8.1f} {cmax:9.1f} {cn:8d}")
-    print(f"{'rtcore loop (sleep+spin)':28s} {r50:8.2f} {r99:8.2f} {rmax:9.1f} {len(lat):8d}")
-    print(f"ratio rtcore/cyclictest: p99 {r99 / max(c99, 1e-9):.3f}, max {rmax / max(cmax, 1e-9):.3f}  "
-          f"(goal: p99 ratio <= 1); rtcore overruns {summary['stats']['overruns']}, "
+    w = lat[waited]
+    w50, w99, wmax = (float(x) for x in (np.percentile(w, 50), np.percentile(w, 99), w.max()))
+    print(f"{'':34s} {'p50 us':>8s} {'p99 us':>8s} {'max us':>9s} {'cycles':>8s}")
+    print(f"{'cyclictest (sleep)':34s} {c50:8.1f} {c99:8.1f} {cmax:9.1f} {cn:8d}")
+    print(f"{'rtcore loop, all cycles':34s} {r50:8.2f} {r99:8.2f} {rmax:9.1f} {len(lat):8d}")
+    print(f"{'rtcore loop, cycles that waited':34s} {w50:8.2f} {w99:8.2f} {wmax:9.1f} {len(w):8d}")
+    print(f"ratio rtcore/cyclictest p99: all cycles {r99 / max(c99, 1e-9):.3f}, cycles that waited "
+          f"{w99 / max(c99, 1e-9):.3f}  (goal: <= 1); rtcore overruns {summary['stats']['overruns']}, "
           f"compute p99 {summary['stats']['compute']['p99_us']:.1f} us; rt set-up {summary['rt_setup']}")
     return 0
 
