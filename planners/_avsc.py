@@ -324,11 +324,16 @@ def avsc(z1, z2, z3, zb2p, zb2m, zb3, z3p, z3m, zh2p, zh2m, um, up, mask, cache)
         hw, mw = _w_start(z1, z2, al, be, th, rh, w, h + mu)
         hw, mw, lw, uw, region = _w_walk(z1, z2, al, be, th, rh, hw, mw)
         if region == 0:
-            sbar = _sigma4_plane(z1, z2, hw, mw - hw, al, be, th, rh)
+            # the plane (1.18) in the box coordinates of W: q3 + beta + lambda*0 - mu*beta
+            sbar = zs - be * (hw - 1.0 + uw)
         elif region == 1:
             sbar = zs
     if region == 2:
-        sbar = _sigma3_plane(z1, z2, h, tau, al, be)
+        # the plane (1.16) in the box coordinates of B: p3 + beta + lambda*ebar3 + mu*etilde3.
+        # Same plane (tests), but free of the cancellation of (1.16)'s large terms, whose
+        # rounding at the switch would grow through the open-loop alpha phase into a landing
+        # residual.
+        sbar = -tau * al - h * be + be - lam * al + mu * (al - be)
     if (mask & S56) != 0:
         # sigma_5 / sigma_6 (1.22)-(1.23) where sigma_3 or sigma_4 would leave [S-, S+]
         if sbar > z3p:

@@ -42,9 +42,9 @@ SURFACE_SETS = {
 
 # row layout of a jerk-filter buffer
 (_X, _V, _A, _T, _VMIN, _VMAX, _AMIN, _AMAX, _JMIN, _JMAX, _U, _C0, _C1, _C2, _MASK, _XLO,
- _VLO) = range(17)
-_JROW = 17
-# out[0:4] = x, v, a, u; out[4:10] scratch (box warm start, low words of position and velocity)
+ _VLO, _ALO) = range(18)
+_JROW = 18
+# out[0:4] = x, v, a, u; out[4:10] scratch (box warm start, low words of x, v, a)
 JERK_OUT_LEN = 10
 
 
@@ -128,12 +128,12 @@ def _advance_position(x, xlo, dx):
 
 @njit(cache=True)
 def _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, mask, cache, xlo,
-               vlo):
-    """One filter step; returns the jerk u_i (eq. 1.9) for state x_i, v_i (+ their low words)
-    and reference r_i."""
+               vlo, alo):
+    """One filter step; returns the jerk u_i (eq. 1.9) for state x_i, v_i, a_i (+ their low
+    words) and reference r_i."""
     y = (x - r) + xlo
     yd = (v - rd) + vlo
-    ydd = a - rdd
+    ydd = (a - rdd) + alo
     t2 = T * T
     # z = W^-1 y, eq. 1.8
     z1 = y / (t2 * T) + yd / t2 + ydd / (3.0 * T)
@@ -163,14 +163,16 @@ def _jerk_row_step(buf, r, rd, rdd):
     a = buf[_A]
     xlo = buf[_XLO]
     vlo = buf[_VLO]
+    alo = buf[_ALO]
     u = _jerk_core(x, v, a, r, rd, rdd, T, buf[_VMIN], buf[_VMAX], buf[_AMIN], buf[_AMAX],
-                   buf[_JMIN], buf[_JMAX], int(buf[_MASK]), buf[_C0:_C2 + 1], xlo, vlo)
+                   buf[_JMIN], buf[_JMAX], int(buf[_MASK]), buf[_C0:_C2 + 1], xlo, vlo, alo)
     t2 = T * T
-    xn, xlo = _advance_position(x, xlo, T * (v + vlo) + 0.5 * t2 * a + t2 * T / 6.0 * u)
-    vn, vlo = _advance_position(v, vlo, T * a + 0.5 * t2 * u)
-    an = a + T * u
+    xn, xlo = _advance_position(x, xlo, T * (v + vlo) + 0.5 * t2 * (a + alo) + t2 * T / 6.0 * u)
+    vn, vlo = _advance_position(v, vlo, T * (a + alo) + 0.5 * t2 * u)
+    an, alo = _advance_position(a, alo, T * u)
     buf[_XLO] = xlo
     buf[_VLO] = vlo
+    buf[_ALO] = alo
     buf[_X] = xn
     buf[_V] = vn
     buf[_A] = an
@@ -213,12 +215,13 @@ def jerk_filter_step(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax,
     # the low words belong to the state this `out` produced last
     xlo = out[7] if x == out[0] else 0.0
     vlo = out[8] if v == out[1] else 0.0
+    alo = out[9] if a == out[2] else 0.0
     u = _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, ALL_SURFACES,
-                   out[4:7], xlo, vlo)
+                   out[4:7], xlo, vlo, alo)
     t2 = T * T
-    out[0], out[7] = _advance_position(x, xlo, T * (v + vlo) + 0.5 * t2 * a + t2 * T / 6.0 * u)
-    out[1], out[8] = _advance_position(v, vlo, T * a + 0.5 * t2 * u)
-    out[2] = a + T * u
+    out[0], out[7] = _advance_position(x, xlo, T * (v + vlo) + 0.5 * t2 * (a + alo) + t2 * T / 6.0 * u)
+    out[1], out[8] = _advance_position(v, vlo, T * (a + alo) + 0.5 * t2 * u)
+    out[2], out[9] = _advance_position(a, alo, T * u)
     out[3] = u
 
 
@@ -349,6 +352,7 @@ class JerkFilter:
         self._buf[_X:_A + 1] = _check_state(s, 3)
         self._buf[_XLO] = 0.0
         self._buf[_VLO] = 0.0
+        self._buf[_ALO] = 0.0
 
     @property
     def jerk(self) -> float:
@@ -427,6 +431,7 @@ class JerkFilterBank:
         self._bufs[i, _X:_A + 1] = _check_state(state, 3)
         self._bufs[i, _XLO] = 0.0
         self._bufs[i, _VLO] = 0.0
+        self._bufs[i, _ALO] = 0.0
 
     def step(self, r, rd, rdd) -> None:
         """Per-channel references (n,) each; writes x, v, a, jerk in place."""
