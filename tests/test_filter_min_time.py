@@ -24,11 +24,15 @@ def JB(b):
 
 
 def horizon(b, r0, x0, T):
-    """Generous run length: several times a rough continuous-time transient estimate."""
+    """Generous run length: several times a rough continuous-time transient estimate (distance
+    and velocity mismatch over the slower relative speed, plus acceleration/jerk ramps)."""
     vmin, vmax, amin, amax, jmin, jmax = b
-    vs, as_, js = min(-vmin, vmax) or max(-vmin, vmax), min(-amin, amax), min(-jmin, jmax)
-    dist = abs(r0[0] - x0[0]) + abs(r0[1] - x0[1]) * 3.0
-    t = dist / max(vs, 1e-3) + 4 * (max(-vmin, vmax) / as_ + max(-amin, amax) / js) + 2.0
+    as_, js = min(-amin, amax), min(-jmin, jmax)
+    rd = r0[1]
+    speed = max(min(vmax - rd, rd - vmin), 0.05 * max(-vmin, vmax))
+    dv = abs(x0[1] - rd) + abs(x0[2]) ** 2 / js
+    gap = abs(r0[0] - x0[0]) + dv * (dv / as_ + as_ / js)
+    t = gap / speed + 4 * (max(-vmin, vmax) / as_ + max(-amin, amax) / js) + 1.0
     return int(math.ceil(3.0 * t / T)) + 200
 
 
@@ -41,7 +45,7 @@ def make_case(rng, kind, T):
         x0 = fc.random_viable_state(rng, b, T)
         r0 = (sign * t_move * (vmax if sign > 0 else -vmin), 0.0, 0.0)
     elif kind in ("ramp", "rest"):
-        rd = rng.uniform(vmin, vmax)
+        rd = vmin + (vmax - vmin) * rng.uniform(0.1, 0.9)  # leaves >= 10 % of the range either way
         # offset such that catching up takes ~t_move at the speed left in that direction
         speed = (vmax - rd) if sign > 0 else (rd - vmin)
         r0 = (sign * t_move * speed, rd, 0.0)
