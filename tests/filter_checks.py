@@ -179,15 +179,22 @@ def brake_dv(a: float, b, T: float) -> float:
     return v
 
 
+ULP_GAIN = 16.0  # position ulps that may show up in v (ulp/T) and a (ulp/T^2): see tracking_errors
+
+
 def tracking_errors(T: float, x0, states, refs, bps) -> np.ndarray:
-    """(n+1,) largest relative tracking error of x_k against R_k (position scaled by
-    max(1, |r|), velocity and acceleration by their bound magnitudes)."""
+    """(n+1,) tracking error of x_k against R_k, normalised so that <= REL_TOL means "on the
+    reference": position relative to max(1, |r|) (issue 2: |x - r| <= 1e-9 relative);
+    velocity and acceleration relative to their bound magnitudes, plus the rounding floor of
+    the filter's coordinates: z = W^-1 (x - r) divides the position error by T^3, so one ulp
+    of |r| legitimately moves v by ~ulp/T and a by ~ulp/T^2 (ULP_GAIN ulps allowed)."""
     X = np.vstack([np.asarray(x0, dtype=float)[None, :], states])
     R = propagate_refs(T, refs)
     b_full = np.vstack([bps[:1], bps])
+    ulp = np.spacing(np.maximum(np.abs(R[:, 0]), np.abs(X[:, 0])))
     sp_ = np.maximum(1.0, np.abs(R[:, 0]))
-    sv = np.maximum(1.0, np.maximum(-b_full[:, 0], b_full[:, 1]))
-    sa = np.maximum(1.0, np.maximum(-b_full[:, 2], b_full[:, 3]))
+    sv = np.maximum(1.0, np.maximum(-b_full[:, 0], b_full[:, 1])) + ULP_GAIN * ulp / T / REL_TOL
+    sa = np.maximum(1.0, np.maximum(-b_full[:, 2], b_full[:, 3])) + ULP_GAIN * ulp / T ** 2 / REL_TOL
     E = np.abs(X - R)
     return np.maximum(np.maximum(E[:, 0] / sp_, E[:, 1] / sv), E[:, 2] / sa)
 
@@ -349,3 +356,22 @@ def regain_time_bound(v: float, a: float, b) -> float:
     ve = max(v - vmax, vmin - v, 0.0) + dv
     tv = ve / am + 2.0 * max(-amin, amax) / j
     return 2.0 * (ta + t0 + tv) + 1.0
+
+
+def transient_time_bound(x0, r, rd, b) -> float:
+    """A generous (not tight) bound on the time to reach a step/ramp reference (r, rd) from x0:
+    cancel the relative velocity and the acceleration at the smaller bounds (with the distance
+    this costs), then cover the remaining gap at the slower relative speed; doubled, plus 1 s.
+    Infinite if the reference cannot be approached from one side (rd on a velocity bound)."""
+    vmin, vmax, amin, amax, jmin, jmax = bounds_array(b)
+    j = min(-jmin, jmax)
+    am = min(-amin, amax)
+    aM = max(-amin, amax)
+    speed = min(vmax - rd, rd - vmin)
+    if speed <= 0.0:
+        return math.inf
+    dv = abs(x0[1] - rd) + x0[2] ** 2 / (2 * j)
+    t_stop = dv / am + 2 * aM / j + abs(x0[2]) / j
+    gap = abs(r - x0[0]) + dv * t_stop
+    t_travel = gap / speed + 2 * speed / am + 4 * aM / j
+    return 2.0 * (t_stop + t_travel) + 1.0

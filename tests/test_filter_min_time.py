@@ -24,19 +24,19 @@ def JB(b):
 
 
 def horizon(b, r0, x0, T):
-    """Generous run length: several times a rough continuous-time transient estimate (distance
-    and velocity mismatch over the slower relative speed, plus acceleration/jerk ramps)."""
-    vmin, vmax, amin, amax, jmin, jmax = b
-    as_, js = min(-amin, amax), min(-jmin, jmax)
-    rd = r0[1]
-    speed = max(min(vmax - rd, rd - vmin), 0.05 * max(-vmin, vmax))
-    dv = abs(x0[1] - rd) + abs(x0[2]) ** 2 / js
-    gap = abs(r0[0] - x0[0]) + dv * (dv / as_ + as_ / js)
-    t = gap / speed + 4 * (max(-vmin, vmax) / as_ + max(-amin, amax) / js) + 1.0
-    return int(math.ceil(3.0 * t / T)) + 200
+    """Run length: fc.transient_time_bound (a generous bound) in samples, plus a tail."""
+    return int(math.ceil(fc.transient_time_bound(x0, r0[0], r0[1], b) / T)) + 200
 
 
-def make_case(rng, kind, T):
+def make_case(rng, kind, T, max_samples=700):
+    """A random case whose rough transient estimate is at most ``max_samples`` (LP size)."""
+    while True:
+        b, x0, r0 = _draw_case(rng, kind, T)
+        if horizon(b, r0, x0, T) / 3.0 <= max_samples:
+            return b, x0, r0
+
+
+def _draw_case(rng, kind, T):
     b = fc.random_bounds(rng)
     vmin, vmax = b[0], b[1]
     t_move = rng.uniform(0.2, 1.5)
@@ -68,13 +68,22 @@ def run_case(T, b, x0, r0):
     return n_f, refs, states, jerks, bps, err
 
 
+def position_settle(T, x0, states, refs):
+    """Settling on the position alone (|x - r| <= 1e-9 max(1, |r|)), reported for comparison;
+    the assertions use the full state, as the LP's terminal condition does."""
+    X = np.vstack([np.asarray(x0, float)[None, :], states])
+    R = fc.propagate_refs(T, refs)
+    return fc.settle_index(np.abs(X[:, 0] - R[:, 0]) / np.maximum(1.0, np.abs(R[:, 0])))
+
+
 def min_time_group(kind, T, n_cases, seed):
     rng = np.random.default_rng(seed)
-    diffs, failures, records = [], [], []
+    diffs, diffs_pos, failures, records = [], [], [], []
     for i in range(n_cases):
         b, x0, r0 = make_case(rng, kind, T)
         n_f, refs, states, jerks, bps, err = run_case(T, b, x0, r0)
-        case = dict(kind=kind, T=T, bounds=b, x0=x0, r0=r0, n_filter=n_f)
+        case = dict(kind=kind, T=T, bounds=b, x0=x0, r0=r0, n_filter=n_f,
+                    n_filter_position_only=position_settle(T, x0, states, refs))
         if n_f is None or n_f > len(states) - 50:
             case["why"] = f"reference not held exactly within {len(states)} samples (last error {err[-1]:.3g})"
             failures.append(case)
@@ -83,6 +92,7 @@ def min_time_group(kind, T, n_cases, seed):
         case.update(n_opt=res.n_opt, oracle_margin=res.margin)
         d = n_f - res.n_opt
         diffs.append(d)
+        diffs_pos.append(case["n_filter_position_only"] - res.n_opt)
         if d > 1:
             case["why"] = f"N_filter - N_opt = {d} > 1"
             failures.append(case)
@@ -97,9 +107,12 @@ def min_time_group(kind, T, n_cases, seed):
                 failures.append(case)
         records.append(case)
     dist = dict(sorted(Counter(diffs).items()))
-    print(f"\n[min-time {kind} T={T}] N_filter - N_opt distribution: {dist} over {len(diffs)} cases")
+    dist_pos = dict(sorted(Counter(diffs_pos).items()))
+    print(f"\n[min-time {kind} T={T}] N_filter - N_opt distribution: {dist} over {len(diffs)} cases "
+          f"(position-only settling: {dist_pos})")
     fc.write_json(f"filter_min_time_{kind}_{int(T * 1e3)}ms.json",
                   dict(kind=kind, period=T, distribution={str(k): v for k, v in dist.items()},
+                       distribution_position_only={str(k): v for k, v in dist_pos.items()},
                        cases=records, failures=failures))
     return failures
 

@@ -16,7 +16,8 @@ import filter_checks as fc
 from planners import ltl
 from planners.filters import JerkBounds, JerkFilter, JerkFilterBank
 
-SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+# derandomize: the same examples on every run (CI is deterministic; failures reproduce).
+SETTINGS = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 LN10 = math.log(10.0)
 
 
@@ -122,12 +123,11 @@ def test_feasible_references_are_tracked_exactly(data, T):
     x0 = data.draw(viable_state_st(b, T))
     rd = b[0] + (b[1] - b[0]) * data.draw(st.floats(0.0, 1.0)) if data.draw(st.booleans()) else 0.0
     r = data.draw(st.floats(-2.0, 2.0))
-    t_need = fc.regain_time_bound(x0[1], x0[2], b)  # time scale of the bounds
     # Both directions must be open: the start state may force an overshoot to come back from.
     speed = max(min(b[1] - rd, rd - b[0]), 0.0)
     assume(speed > 0.05 * max(-b[0], b[1]))
-    duration = 4.0 * (abs(r - x0[0]) / max(speed, 1e-3) + t_need) + 2.0
-    assume(duration < 120.0)
+    duration = fc.transient_time_bound(x0, r, rd, b)
+    assume(duration < 200.0)
     n = int(math.ceil(duration / T))
     k = np.arange(n) * T
     refs = np.column_stack([r + rd * k, np.full(n, rd), np.zeros(n)])
@@ -293,11 +293,11 @@ def test_kernel_equals_filter_step_and_runs_inside_numba():
     """jerk_filter_step is the hot path: same numbers as JerkFilter.step, callable from njit."""
     from numba import njit
 
-    from planners.filters import jerk_filter_step
+    from planners.filters import JERK_OUT_LEN, jerk_filter_step
 
     @njit(cache=False)
     def drive(x0, refs, T, b, out_states):
-        out = np.empty(4)
+        out = np.zeros(JERK_OUT_LEN)
         x, v, a = x0[0], x0[1], x0[2]
         for k in range(refs.shape[0]):
             jerk_filter_step(x, v, a, refs[k, 0], refs[k, 1], refs[k, 2], T,
