@@ -115,7 +115,7 @@ def table_1_2(period: float = 1e-3) -> Scenario:
     law = ltl.sequence([
         (0.0, 6.0, 0.0, 0.0),  # step up 6 m (R+ = 3.1 reached)
         (3.0, 2.0, 1.5, 0.0),  # step down into a 1.5 m/s ramp
-        (6.0, -4.0, 0.0, 0.0),  # large step down: in transit at R- when bounds change at 6.4 s
+        (6.0, -4.0, 0.0, 0.0),  # large step down: braking at S- = -5.1 when S- becomes -3.6 at 6.4 s
         (11.0, -2.0, 0.0, 1.0),  # parabola: r_dot = 1.5 m/s at 12.5 s when R+ drops to 0.65
         (14.0, 0.0, -2.5, 0.0),  # ramp at -2.5 m/s: infeasible once R- = -2 at 16 s
         (18.0, -6.0, 0.0, 0.0),  # final step
@@ -174,11 +174,25 @@ def summarize(sc: Scenario, out: dict) -> dict:
     as_ = np.maximum(-bps[:, 2], bps[:, 3])
     js = np.maximum(-bps[:, 4], bps[:, 5])
     v, a = X[1:, 1], X[1:, 2]
-    viol = {
-        "v": float(np.max(np.maximum(np.maximum(v - bps[:, 1], bps[:, 0] - v), 0) / vs)),
-        "a": float(np.max(np.maximum(np.maximum(a - bps[:, 3], bps[:, 2] - a), 0) / as_)),
-        "j": float(np.max(np.maximum(np.maximum(u - bps[:, 5], bps[:, 4] - u), 0) / js)),
+    per = {
+        "v": np.maximum(np.maximum(v - bps[:, 1], bps[:, 0] - v), 0) / vs,
+        "a": np.maximum(np.maximum(a - bps[:, 3], bps[:, 2] - a), 0) / as_,
+        "j": np.maximum(np.maximum(u - bps[:, 5], bps[:, 4] - u), 0) / js,
     }
+    viol = {k: float(x.max()) for k, x in per.items()}
+    # Regain phases: from a bound change that leaves the state outside the new bounds until
+    # the first sample back inside (the seed's case a); reported apart.
+    outside = np.maximum(per["v"], per["a"]) > 1e-9
+    in_regain = np.zeros(len(outside), dtype=bool)
+    regains = []
+    for k in sorted(sc.schedule()):
+        if k < len(outside) and outside[k]:
+            m = k
+            while m < len(outside) and outside[m]:
+                in_regain[m] = True
+                m += 1
+            regains.append(m - k)
+    viol_out = {k: float(np.where(in_regain, 0.0, x).max()) for k, x in per.items()}
     err = np.abs(X - R)
     scale = np.column_stack([np.maximum(1, np.abs(R[:, 0])), np.full(len(R), max(1.0, vs.max())),
                              np.full(len(R), max(1.0, as_.max()))])
@@ -189,7 +203,8 @@ def summarize(sc: Scenario, out: dict) -> dict:
         bad = np.nonzero(e[lo + 1:hi + 1] > 1e-9)[0]
         k = lo + 1 + (int(bad[-1]) + 1 if bad.size else 0)
         settle.append(None if k > hi else k - lo)
-    return {"settle_samples": settle, "max_violation": viol}
+    return {"settle_samples": settle, "max_violation": viol, "max_violation_outside_regain": viol_out,
+            "regain_samples": regains}
 
 
 def plot_runs(sc: Scenario, runs: dict[str, dict], path: Path) -> None:
@@ -247,9 +262,11 @@ def main(out_dir: str | Path = "runs") -> int:
         print(f"{sc.title}")
         for v, r in runs.items():
             s = summarize(sc, r)
-            mv = s["max_violation"]
-            print(f"  surfaces={v:8s} settling samples per reference segment: {s['settle_samples']}  "
-                  f"max violation (relative) v={mv['v']:.3g} a={mv['a']:.3g} j={mv['j']:.3g}")
+            mv, mo = s["max_violation"], s["max_violation_outside_regain"]
+            print(f"  surfaces={v:8s} settling samples per reference segment: {s['settle_samples']}")
+            print(f"    max bound violation (relative): v={mo['v']:.3g} a={mo['a']:.3g} j={mo['j']:.3g}"
+                  + (f"; regains after tightening took {s['regain_samples']} samples "
+                     f"(violation there up to v={mv['v']:.3g} a={mv['a']:.3g})" if s["regain_samples"] else ""))
         print(f"  -> {path}")
     return 0
 

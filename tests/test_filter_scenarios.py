@@ -81,6 +81,16 @@ def test_fig_1_3_sigma4_restores_acceleration_optimality(fig13):
     assert n56 is not None and n56 >= n34
 
 
+def test_fig_1_3_sigma56_alone_overshoots(fig13):
+    """The seed's point for sigma_4: with sigma_5/6 only (dashed in Fig. 1.3) the acceleration
+    bound holds but the transient overshoots and is slower; sigma_4 removes both."""
+    sc, runs = fig13
+    os56 = fc.overshoot(sc.period, runs["3,5,6"]["x0"], runs["3,5,6"]["states"], runs["3,5,6"]["refs"])
+    os34 = fc.overshoot(sc.period, runs["3,4,5,6"]["x0"], runs["3,4,5,6"]["states"], runs["3,4,5,6"]["refs"])
+    assert os56 > 1e-4, f"sigma_3+5+6 overshoot {os56:.3g} m: the ablation should show it"
+    assert os34 <= 1e-9
+
+
 def test_fig_1_3_more_constraints_never_faster(fig13):
     sc, runs = fig13
     n = {v: fc.settle_index(_analyse(sc, runs[v])[1]) for v in demo.FIG_1_3_SURFACES}
