@@ -184,19 +184,25 @@ ULP_GAIN = 16.0  # position ulps that may show up in v (ulp/T) and a (ulp/T^2): 
 
 def tracking_errors(T: float, x0, states, refs, bps) -> np.ndarray:
     """(n+1,) tracking error of x_k against R_k, normalised so that <= REL_TOL means "on the
-    reference": position relative to max(1, |r|) (issue 2: |x - r| <= 1e-9 relative);
-    velocity and acceleration relative to their bound magnitudes, plus the rounding floor of
-    the filter's coordinates: z = W^-1 (x - r) divides the position error by T^3, so one ulp
-    of |r| legitimately moves v by ~ulp/T and a by ~ulp/T^2 (ULP_GAIN ulps allowed)."""
+    reference":
+    - position: |x - r| <= 1e-9 max(1, |r|) (issue 2);
+    - velocity, acceleration: within 1e-9 of their bound magnitudes, or within a millionth of
+      what one sample of full jerk changes (J T^2, J T: the LP oracle's terminal tolerance), or
+      within the rounding floor of the filter's coordinates (z = W^-1 (x - r) divides the
+      position error by T^3, so ULP_GAIN ulps of |r| may show as ulp/T in v, ulp/T^2 in a),
+      whichever is largest."""
     X = np.vstack([np.asarray(x0, dtype=float)[None, :], states])
     R = propagate_refs(T, refs)
     b_full = np.vstack([bps[:1], bps])
+    J = np.maximum(-b_full[:, 4], b_full[:, 5])
     ulp = np.spacing(np.maximum(np.abs(R[:, 0]), np.abs(X[:, 0])))
-    sp_ = np.maximum(1.0, np.abs(R[:, 0]))
-    sv = np.maximum(1.0, np.maximum(-b_full[:, 0], b_full[:, 1])) + ULP_GAIN * ulp / T / REL_TOL
-    sa = np.maximum(1.0, np.maximum(-b_full[:, 2], b_full[:, 3])) + ULP_GAIN * ulp / T ** 2 / REL_TOL
+    tol_p = REL_TOL * np.maximum(1.0, np.abs(R[:, 0]))
+    tol_v = np.maximum.reduce([REL_TOL * np.maximum(1.0, np.maximum(-b_full[:, 0], b_full[:, 1])),
+                               1e-6 * J * T ** 2, ULP_GAIN * ulp / T])
+    tol_a = np.maximum.reduce([REL_TOL * np.maximum(1.0, np.maximum(-b_full[:, 2], b_full[:, 3])),
+                               1e-6 * J * T, ULP_GAIN * ulp / T ** 2])
     E = np.abs(X - R)
-    return np.maximum(np.maximum(E[:, 0] / sp_, E[:, 1] / sv), E[:, 2] / sa)
+    return REL_TOL * np.maximum(np.maximum(E[:, 0] / tol_p, E[:, 1] / tol_v), E[:, 2] / tol_a)
 
 
 def settle_index(err: np.ndarray, lo: int = 0, hi: int | None = None, tol: float = REL_TOL):

@@ -159,7 +159,8 @@ def test_rest_to_rest_no_overshoot_and_exact_tracking():
     assert n_f is not None
     assert np.all(X[:, 0] <= 2.0 + 1e-9), "overshoot"
     res = accel_min_time(T, b, (0.0, 0.0), (2.0, 0.0), n_hint=n_f)
-    assert res.n_opt <= n_f <= res.n_opt + 1
+    n_opt = res.n_opt
+    assert n_opt <= n_f <= n_opt + 1, f"N_filter {n_f} vs N_opt {n_opt}"
 
 
 GOOD = dict(v_min=-1.0, v_max=1.0, a_min=-2.0, a_max=2.0)

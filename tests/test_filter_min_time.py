@@ -93,18 +93,19 @@ def min_time_group(kind, T, n_cases, seed):
         d = n_f - res.n_opt
         diffs.append(d)
         diffs_pos.append(case["n_filter_position_only"] - res.n_opt)
+        why = []
         if d > 1:
-            case["why"] = f"N_filter - N_opt = {d} > 1"
-            failures.append(case)
+            why.append(f"N_filter - N_opt = {d} > 1")
         elif d < 0:
-            case["why"] = f"filter faster than the LP optimum by {-d}: oracle or bound check wrong"
-            failures.append(case)
+            why.append(f"filter faster than the LP optimum by {-d}: oracle or bound check wrong")
         if kind == "rest":
             os_ = fc.overshoot(T, x0, states, refs)
             case["overshoot"] = os_
             if os_ > fc.REL_TOL * max(1.0, abs(r0[0])):
-                case["why"] = f"overshoot {os_:.3g} m"
-                failures.append(case)
+                why.append(f"overshoot {os_:.3g} m")
+        if why:
+            case["why"] = "; ".join(why)
+            failures.append(case)
         records.append(case)
     dist = dict(sorted(Counter(diffs).items()))
     dist_pos = dict(sorted(Counter(diffs_pos).items()))
@@ -136,7 +137,8 @@ def test_min_time_seed_bounds_at_1ms():
         n_f, refs, states, jerks, bps, err = run_case(T, b, (0.0, 0.0, 0.0), (D, 0.0, 0.0))
         assert n_f is not None
         res = jerk_min_time(T, b, (0.0, 0.0, 0.0), (D, 0.0, 0.0), n_hint=n_f)
-        assert res.n_opt <= n_f <= res.n_opt + 1, (D, n_f, res.n_opt)
+        n_opt = res.n_opt
+        assert n_opt <= n_f <= n_opt + 1, f"D = {D}: N_filter {n_f} vs N_opt {n_opt}"
         assert fc.overshoot(T, (0, 0, 0), states, refs) <= 1e-9
 
 

@@ -41,7 +41,8 @@ def test_fig_1_3_all_surfaces_feasible_min_time_no_overshoot(fig13):
     b = _bounds_tuple(demo.FIG_1_3_BOUNDS)
     D = float(out["refs"][0, 0])
     res = jerk_min_time(sc.period, b, (0, 0, 0), (D, 0, 0), n_hint=n_f)
-    assert res.n_opt <= n_f <= res.n_opt + 1, (n_f, res.n_opt)
+    n_opt = res.n_opt
+    assert n_opt <= n_f <= n_opt + 1, f"N_filter {n_f} vs N_opt {n_opt}"
 
 
 def test_fig_1_3_sigma3_only_ignores_velocity_and_acceleration(fig13):
@@ -57,7 +58,8 @@ def test_fig_1_3_sigma3_only_ignores_velocity_and_acceleration(fig13):
     jerk_only = (-1e3, 1e3, -1e3, 1e3) + b[4:]
     D = float(out["refs"][0, 0])
     res = jerk_min_time(sc.period, jerk_only, (0, 0, 0), (D, 0, 0), n_hint=n3)
-    assert res.n_opt <= n3 <= res.n_opt + 1, (n3, res.n_opt)
+    n_opt = res.n_opt
+    assert n_opt <= n3 <= n_opt + 1, f"N_filter {n3} vs N_opt {n_opt}"
 
 
 def test_fig_1_3_sigma4_restores_acceleration_optimality(fig13):
@@ -70,15 +72,16 @@ def test_fig_1_3_sigma4_restores_acceleration_optimality(fig13):
     assert viol["v"].max() > 0.01, "without sigma_1/2 the velocity bound is expected to be exceeded here"
     n34 = fc.settle_index(err)
     assert fc.overshoot(sc.period, out["x0"], out["states"], out["refs"]) <= 1e-9
-    b = _bounds_tuple(demo.FIG_1_3_BOUNDS)
-    no_v = (-1e3, 1e3) + b[2:]
-    D = float(out["refs"][0, 0])
-    res = jerk_min_time(sc.period, no_v, (0, 0, 0), (D, 0, 0), n_hint=n34)
-    assert res.n_opt <= n34 <= res.n_opt + 1, (n34, res.n_opt)
     viol56, err56 = _analyse(sc, runs["3,5,6"])
     assert viol56["j"].max() <= fc.REL_TOL and viol56["a"].max() <= fc.REL_TOL
     n56 = fc.settle_index(err56)
     assert n56 is not None and n56 >= n34
+    b = _bounds_tuple(demo.FIG_1_3_BOUNDS)
+    no_v = (-1e3, 1e3) + b[2:]
+    D = float(out["refs"][0, 0])
+    res = jerk_min_time(sc.period, no_v, (0, 0, 0), (D, 0, 0), n_hint=n34)
+    n_opt = res.n_opt
+    assert n_opt <= n34 <= n_opt + 1, f"N_filter {n34} vs N_opt {n_opt}"
 
 
 def test_fig_1_3_sigma56_alone_overshoots(fig13):
@@ -139,8 +142,13 @@ def test_table_1_1_sequence():
     k_ramp = int(sc.law.switch_samples(T)[1])
     X = np.vstack([out["x0"], out["states"]])
     res = jerk_min_time(T, tuple(out["bounds"][k_ramp]), X[k_ramp], tuple(out["refs"][k_ramp]), n_hint=settle[1])
-    assert res.n_opt <= settle[1] <= res.n_opt + 1, (settle[1], res.n_opt)
-    _smoothness(sc, out)
+    n_opt = res.n_opt
+    assert n_opt <= settle[1] <= n_opt + 1, f"ramp transient: N_filter {settle[1]} vs N_opt {n_opt}"
+
+
+def test_table_1_1_jerk_bang_zero_bang():
+    sc = demo.table_1_1()
+    _smoothness(sc, demo.run_scenario(sc))
 
 
 def test_table_1_2_test_case():
