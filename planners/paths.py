@@ -1,0 +1,371 @@
+"""Cartesian tool paths parametrized by arc length s (seed ch. 3, eqs. 3.2-3.4 and 3.24-3.29).
+
+A path is a concatenation of lines and circular arcs with a continuous tangent. The tool
+orientation is either held constant or interpolated on each segment by SLERP proportional to arc
+length (rotation about a fixed base-frame axis at a constant rate per metre). For every s the path
+gives p_T(s), R(s) and, analytically, the generalized velocity per unit speed
+
+    v~_T(s) = [p_T'(s); omega_T(s)],  v~_T'(s),  v~_T''(s)          (eqs. 3.27-3.29)
+
+so that v~ = v~_T(s) s-dot, a~ = v~_T' s-dot^2 + v~_T s-ddot, j~ = v~_T'' s-dot^3 + 3 v~_T' s-dot s-ddot
++ v~_T s-dddot. On a segment omega_T(s) is constant, hence its s-derivatives vanish.
+
+Note: at a line/arc junction the curvature jumps, so v~_T' is discontinuous there (the Cartesian
+acceleration jumps unless s-dot = 0); the bound estimator sees it as a sudden change of bounds.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+LINE = 0
+ARC = 1
+
+# packed segment layout (one row per segment)
+_TYPE, _S0, _LEN = 0, 1, 2
+_P0 = 3        # line start / arc centre (3)
+_U = 6         # line direction / arc e1 (3)
+_E2 = 9        # arc e2 (3)
+_RAD = 12      # arc radius
+_KAPPA = 13    # orientation rate (rad per m of path)
+_W = 14        # orientation rotation axis, base frame (3)
+_R0 = 17       # orientation at the segment start, row-major (9)
+ROW = 26
+
+JUNCTION_TOL = 1e-9
+
+
+@njit(cache=True)
+def _rodrigues_times(wx, wy, wz, th, R0, R):
+    """R = Rot(w, th) R0 for a unit axis w."""
+    c = math.cos(th)
+    s = math.sin(th)
+    v = 1.0 - c
+    A00 = c + wx * wx * v; A01 = wx * wy * v - wz * s; A02 = wx * wz * v + wy * s
+    A10 = wy * wx * v + wz * s; A11 = c + wy * wy * v; A12 = wy * wz * v - wx * s
+    A20 = wz * wx * v - wy * s; A21 = wz * wy * v + wx * s; A22 = c + wz * wz * v
+    for j in range(3):
+        r0 = R0[0, j]; r1 = R0[1, j]; r2 = R0[2, j]
+        R[0, j] = A00 * r0 + A01 * r1 + A02 * r2
+        R[1, j] = A10 * r0 + A11 * r1 + A12 * r2
+        R[2, j] = A20 * r0 + A21 * r1 + A22 * r2
+
+
+@njit(cache=True)
+def path_eval(P, s, p, R, vt, vt1, vt2):
+    """Evaluate the packed path P at arc length s (clamped to [0, length]).
+
+    Writes p (3), R (3,3), v~_T (6), v~_T' (6), v~_T'' (6). Returns the segment index.
+    """
+    nseg = P.shape[0]
+    total = P[nseg - 1, _S0] + P[nseg - 1, _LEN]
+    if s < 0.0:
+        s = 0.0
+    elif s > total:
+        s = total
+    k = 0
+    while k < nseg - 1 and s > P[k, _S0] + P[k, _LEN]:
+        k += 1
+    row = P[k]
+    sig = s - row[_S0]
+    if row[_TYPE] == LINE:
+        for i in range(3):
+            p[i] = row[_P0 + i] + sig * row[_U + i]
+            vt[i] = row[_U + i]
+            vt1[i] = 0.0
+            vt2[i] = 0.0
+    else:
+        r = row[_RAD]
+        th = sig / r
+        c = math.cos(th)
+        sn = math.sin(th)
+        for i in range(3):
+            e1 = row[_U + i]
+            e2 = row[_E2 + i]
+            p[i] = row[_P0 + i] + r * (c * e1 + sn * e2)
+            vt[i] = -sn * e1 + c * e2
+            vt1[i] = -(c * e1 + sn * e2) / r
+            vt2[i] = (sn * e1 - c * e2) / (r * r)
+    kap = row[_KAPPA]
+    wx = row[_W]; wy = row[_W + 1]; wz = row[_W + 2]
+    R0 = row[_R0:_R0 + 9].reshape((3, 3))
+    _rodrigues_times(wx, wy, wz, kap * sig, R0, R)
+    vt[3] = wx * kap; vt[4] = wy * kap; vt[5] = wz * kap
+    for i in range(3, 6):
+        vt1[i] = 0.0
+        vt2[i] = 0.0
+    return k
+
+
+@dataclass(frozen=True)
+class Line:
+    """Straight segment from start to end."""
+
+    start: np.ndarray
+    end: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", _vec3(self.start, "line start"))
+        object.__setattr__(self, "end", _vec3(self.end, "line end"))
+        if self.length < 1e-9:
+            raise ValueError("line: start and end coincide")
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(self.end - self.start))
+
+    def tangent_start(self):
+        return (self.end - self.start) / self.length
+
+    tangent_end = tangent_start
+
+
+@dataclass(frozen=True)
+class Arc:
+    """Circular arc about `center` starting at `start`, turning `angle` rad right-handed about `normal`."""
+
+    center: np.ndarray
+    start: np.ndarray
+    normal: np.ndarray
+    angle: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _vec3(self.center, "arc center"))
+        object.__setattr__(self, "start", _vec3(self.start, "arc start"))
+        n = _vec3(self.normal, "arc normal")
+        if np.linalg.norm(n) < 1e-12:
+            raise ValueError("arc: normal is zero")
+        n = n / np.linalg.norm(n)
+        object.__setattr__(self, "normal", n)
+        r = self.start - self.center
+        if abs(float(r @ n)) > 1e-9 * max(1.0, np.linalg.norm(r)):
+            raise ValueError("arc: start - center is not perpendicular to the normal")
+        if np.linalg.norm(r) < 1e-6:
+            raise ValueError("arc: radius below 1 um")
+        if not (0.0 < abs(self.angle) <= 2 * math.pi):
+            raise ValueError("arc: angle must be in (0, 2 pi] in magnitude")
+        if self.angle < 0:  # same arc, turning about -normal
+            object.__setattr__(self, "normal", -n)
+            object.__setattr__(self, "angle", -float(self.angle))
+
+    @classmethod
+    def tangent_to(cls, start, tangent, normal, radius: float, angle: float) -> "Arc":
+        """Arc leaving `start` along `tangent`, bending about `normal` (tangent continuity by construction)."""
+        t = _vec3(tangent, "arc tangent")
+        n = _vec3(normal, "arc normal")
+        t = t / np.linalg.norm(t)
+        n = n - (n @ t) * t
+        if np.linalg.norm(n) < 1e-12:
+            raise ValueError("arc: normal parallel to the tangent")
+        n = n / np.linalg.norm(n)
+        center = _vec3(start, "arc start") + radius * np.cross(n, t)
+        return cls(center, start, n, angle)
+
+    @property
+    def radius(self) -> float:
+        return float(np.linalg.norm(self.start - self.center))
+
+    @property
+    def length(self) -> float:
+        return self.radius * self.angle
+
+    def _basis(self):
+        e1 = (self.start - self.center) / self.radius
+        e2 = np.cross(self.normal, e1)
+        return e1, e2
+
+    @property
+    def end(self):
+        e1, e2 = self._basis()
+        return self.center + self.radius * (math.cos(self.angle) * e1 + math.sin(self.angle) * e2)
+
+    def tangent_start(self):
+        return self._basis()[1]
+
+    def tangent_end(self):
+        e1, e2 = self._basis()
+        return -math.sin(self.angle) * e1 + math.cos(self.angle) * e2
+
+
+class Path:
+    """Concatenation of Line/Arc segments with continuous position and tangent, plus orientation.
+
+    orientation: one 3x3 rotation (held constant) or a list of len(segments)+1 rotations at the
+    segment boundaries, interpolated by SLERP proportional to arc length on each segment.
+    """
+
+    def __init__(self, segments, orientation):
+        segments = list(segments)
+        if not segments:
+            raise ValueError("path: no segments")
+        for i in range(1, len(segments)):
+            a, b = segments[i - 1], segments[i]
+            gap = float(np.linalg.norm(a.end - b.start))
+            if gap > JUNCTION_TOL:
+                raise ValueError(f"path: segment {i} starts {gap:.3g} m away from the end of segment {i - 1}")
+            kink = float(np.linalg.norm(a.tangent_end() - b.tangent_start()))
+            if kink > 1e-7:
+                raise ValueError(f"path: tangent is discontinuous at the junction of segments {i - 1} and {i} "
+                                 f"(|dt| = {kink:.3g}); insert an arc")
+        if isinstance(orientation, (list, tuple)) and len(orientation) and np.ndim(orientation[0]) == 2:
+            Rs = [_rotation(R, f"orientation {i}") for i, R in enumerate(orientation)]
+            if len(Rs) != len(segments) + 1:
+                raise ValueError(f"path: {len(segments)} segments need {len(segments) + 1} orientations, got {len(Rs)}")
+        else:
+            R = _rotation(orientation, "orientation")
+            Rs = [R] * (len(segments) + 1)
+        self.segments = segments
+        self.orientations = Rs
+        P = np.zeros((len(segments), ROW))
+        s0 = 0.0
+        for i, seg in enumerate(segments):
+            row = P[i]
+            row[_S0] = s0
+            row[_LEN] = seg.length
+            if isinstance(seg, Line):
+                row[_TYPE] = LINE
+                row[_P0:_P0 + 3] = seg.start
+                row[_U:_U + 3] = seg.tangent_start()
+            elif isinstance(seg, Arc):
+                row[_TYPE] = ARC
+                e1, e2 = seg._basis()
+                row[_P0:_P0 + 3] = seg.center
+                row[_U:_U + 3] = e1
+                row[_E2:_E2 + 3] = e2
+                row[_RAD] = seg.radius
+            else:
+                raise TypeError(f"path: segment {i} is {type(seg).__name__}, expected Line or Arc")
+            w, th = _axis_angle(Rs[i + 1] @ Rs[i].T)
+            row[_KAPPA] = th / seg.length
+            row[_W:_W + 3] = w
+            row[_R0:_R0 + 9] = Rs[i].reshape(-1)
+            s0 += seg.length
+        self.packed = P
+        self.length = s0
+        self._p = np.zeros(3)
+        self._R = np.zeros((3, 3))
+        self._vt = np.zeros(6)
+        self._vt1 = np.zeros(6)
+        self._vt2 = np.zeros(6)
+
+    @classmethod
+    def line(cls, start, end, orientation) -> "Path":
+        return cls([Line(start, end)], orientation)
+
+    @classmethod
+    def from_config(cls, spec: dict) -> "Path":
+        """Build from a config mapping: {segments: [{line: {start, end}} | {arc: {...}}], orientation: ...}.
+
+        orientation: a 3x3 matrix, {rpy: [r, p, y]} (fixed axes, R = Rz(y) Ry(p) Rx(r)), or
+        {approach: [ax, ay, az], x_axis: [...]} (tool z axis = approach), or a list of those per boundary.
+        """
+        if not isinstance(spec, dict) or "segments" not in spec:
+            raise ValueError("path: expected a mapping with 'segments' and 'orientation'")
+        segs = []
+        cur = None
+        tan = None
+        for i, item in enumerate(spec["segments"]):
+            if not isinstance(item, dict) or len(item) != 1:
+                raise ValueError(f"path.segments[{i}]: expected one of {{line: ...}} or {{arc: ...}}")
+            kind, args = next(iter(item.items()))
+            if kind == "line":
+                start = args.get("start", cur)
+                if start is None:
+                    raise ValueError(f"path.segments[{i}].line: 'start' missing")
+                seg = Line(start, args["end"])
+            elif kind == "arc":
+                start = args.get("start", cur)
+                if start is None or tan is None and "tangent" not in args:
+                    raise ValueError(f"path.segments[{i}].arc: needs a previous segment or 'start' and 'tangent'")
+                seg = Arc.tangent_to(start, args.get("tangent", tan), args["normal"], float(args["radius"]),
+                                     float(args["angle"]))
+            else:
+                raise ValueError(f"path.segments[{i}]: unknown segment type {kind!r}")
+            segs.append(seg)
+            cur = seg.end
+            tan = seg.tangent_end()
+        ori = spec.get("orientation")
+        if ori is None:
+            raise ValueError("path: 'orientation' missing")
+        if isinstance(ori, list) and ori and isinstance(ori[0], dict):
+            ori = [orientation_from_config(o) for o in ori]
+        else:
+            ori = orientation_from_config(ori)
+        return cls(segs, ori)
+
+    def evaluate(self, s: float):
+        """(p, R, v~_T, v~_T', v~_T'') at arc length s, copies."""
+        path_eval(self.packed, float(s), self._p, self._R, self._vt, self._vt1, self._vt2)
+        return self._p.copy(), self._R.copy(), self._vt.copy(), self._vt1.copy(), self._vt2.copy()
+
+    def position(self, s: float) -> np.ndarray:
+        return self.evaluate(s)[0]
+
+
+def orientation_from_config(o) -> np.ndarray:
+    if isinstance(o, dict):
+        if "rpy" in o:
+            r, p, y = (float(v) for v in o["rpy"])
+            return _rz(y) @ _ry(p) @ _rx(r)
+        if "approach" in o:
+            z = _vec3(o["approach"], "approach")
+            x = _vec3(o.get("x_axis", [0.0, 0.0, -1.0]), "x_axis")
+            z = z / np.linalg.norm(z)
+            x = x - (x @ z) * z
+            if np.linalg.norm(x) < 1e-9:
+                raise ValueError("orientation: x_axis parallel to approach")
+            x = x / np.linalg.norm(x)
+            return np.column_stack([x, np.cross(z, x), z])
+        raise ValueError("orientation: expected 'rpy' or 'approach'")
+    return _rotation(o, "orientation")
+
+
+def _vec3(v, what: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{what}: expected 3 finite numbers, got {v!r}")
+    return a
+
+
+def _rotation(R, what: str) -> np.ndarray:
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise ValueError(f"{what}: expected a 3x3 rotation matrix")
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
+        raise ValueError(f"{what}: not a rotation matrix (R^T R != I or det < 0)")
+    return R
+
+
+def _axis_angle(E: np.ndarray) -> tuple[np.ndarray, float]:
+    c = max(-1.0, min(1.0, 0.5 * (np.trace(E) - 1.0)))
+    v = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+    s = float(np.linalg.norm(v))
+    th = math.atan2(s, c)
+    if th < 1e-12:
+        return np.array([0.0, 0.0, 1.0]), 0.0
+    if th > math.pi - 1e-6:
+        w = np.sqrt(np.maximum(0.0, (np.diag(E) + 1.0) / 2.0))
+        i = int(np.argmax(w))
+        for j in range(3):
+            if j != i:
+                w[j] = math.copysign(w[j], E[i, j] + E[j, i])
+        return w / np.linalg.norm(w), th
+    return v / s, th
+
+
+def _rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]], dtype=float)
+
+
+def _ry(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], dtype=float)
+
+
+def _rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], dtype=float)
