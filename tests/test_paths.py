@@ -1,0 +1,91 @@
+"""planners.paths: arc-length parametrization and analytic v~_T, v~_T', v~_T'' (eqs. 3.27-3.29)."""
+import math
+
+import numpy as np
+import pytest
+
+from planners.paths import Arc, Line, Path, orientation_from_config
+
+R0 = orientation_from_config({"approach": [0, 1, 0], "x_axis": [0, 0, -1]})
+R1 = orientation_from_config({"rpy": [0.3, -0.2, 1.0]})
+
+
+def _omega_fd(path, s, h):
+    _, Ra, *_ = path.evaluate(s - h)
+    _, Rb, *_ = path.evaluate(s + h)
+    W = (Rb - Ra) / (2 * h) @ path.evaluate(s)[1].T   # S(omega) = R' R^T (eq. 3.25)
+    return np.array([W[2, 1], W[0, 2], W[1, 0]])
+
+
+def _mixed_path():
+    l1 = Line([0.3, 0.7, 1.2], [0.1, 0.7, 1.2])
+    a1 = Arc.tangent_to(l1.end, l1.tangent_end(), [0, 1, 0.3], 0.08, 2.0)
+    l2 = Line(a1.end, a1.end + 0.15 * a1.tangent_end())
+    return Path([l1, a1, l2], [R0, R1, R1, R0])
+
+
+def test_arc_length_parametrization():
+    path = _mixed_path()
+    s = np.linspace(0, path.length, 4001)
+    p = np.array([path.evaluate(x)[0] for x in s])
+    chord = np.linalg.norm(np.diff(p, axis=0), axis=1).sum()
+    assert abs(chord - path.length) < 1e-5
+    assert abs(path.length - (0.2 + 0.08 * 2.0 + 0.15)) < 1e-12
+    for x in s[::50]:
+        vt = path.evaluate(x)[2]
+        assert abs(np.linalg.norm(vt[:3]) - 1.0) < 1e-12   # unit tangent: |dp/ds| = 1
+
+
+def test_analytic_derivatives_against_finite_differences():
+    path = _mixed_path()
+    h = 1e-5
+    junctions = np.cumsum([seg.length for seg in path.segments])
+    for x in np.linspace(0.01, path.length - 0.01, 97):
+        if np.min(np.abs(junctions - x)) < 10 * h:
+            continue
+        p, R, vt, vt1, vt2 = path.evaluate(x)
+        pa, pb = path.evaluate(x - h)[0], path.evaluate(x + h)[0]
+        assert np.allclose(vt[:3], (pb - pa) / (2 * h), atol=1e-8)
+        va, vb = path.evaluate(x - h)[2], path.evaluate(x + h)[2]
+        assert np.allclose(vt1, (vb - va) / (2 * h), atol=1e-5)
+        v1a, v1b = path.evaluate(x - h)[3], path.evaluate(x + h)[3]
+        assert np.allclose(vt2, (v1b - v1a) / (2 * h), atol=1e-3)
+        assert np.allclose(vt[3:], _omega_fd(path, x, h), atol=1e-7)
+
+
+def test_slerp_reaches_keyframes_and_constant_rate():
+    path = _mixed_path()
+    bounds = np.concatenate([[0.0], np.cumsum([seg.length for seg in path.segments])])
+    for Rk, sk in zip(path.orientations, bounds):
+        assert np.allclose(path.evaluate(sk)[1], Rk, atol=1e-12)
+    # on segment 0 (R0 -> R1) the angular velocity per metre is constant
+    w = [path.evaluate(x)[2][3:] for x in np.linspace(0.0, 0.19, 7)]
+    assert np.allclose(w, w[0], atol=1e-12) and np.linalg.norm(w[0]) > 0
+
+
+def test_constant_orientation_line():
+    path = Path.line([0, 0, 0], [1, 1, 0], R0)
+    p, R, vt, vt1, vt2 = path.evaluate(0.5)
+    assert np.allclose(R, R0) and np.allclose(vt[3:], 0) and np.allclose(vt1, 0) and np.allclose(vt2, 0)
+    assert np.allclose(vt[:3], [1 / math.sqrt(2), 1 / math.sqrt(2), 0])
+
+
+def test_refuses_kinks_and_gaps():
+    with pytest.raises(ValueError, match="tangent is discontinuous"):
+        Path([Line([0, 0, 0], [1, 0, 0]), Line([1, 0, 0], [1, 1, 0])], R0)
+    with pytest.raises(ValueError, match="starts"):
+        Path([Line([0, 0, 0], [1, 0, 0]), Line([1.1, 0, 0], [2, 0, 0])], R0)
+    with pytest.raises(ValueError, match="rotation"):
+        Path.line([0, 0, 0], [1, 0, 0], np.diag([1.0, 1.0, -1.0]))
+    with pytest.raises(ValueError, match="coincide"):
+        Line([0, 0, 0], [0, 0, 0])
+
+
+def test_from_config():
+    spec = {"segments": [{"line": {"start": [0.3, 0.8, 1.2], "end": [0.1, 0.8, 1.2]}},
+                         {"arc": {"normal": [0, 1, 0], "radius": 0.05, "angle": 1.0}}],
+            "orientation": {"approach": [0, 1, 0], "x_axis": [0, 0, -1]}}
+    path = Path.from_config(spec)
+    assert abs(path.length - (0.2 + 0.05)) < 1e-12
+    with pytest.raises(ValueError, match="unknown segment"):
+        Path.from_config({"segments": [{"spline": {}}], "orientation": {"rpy": [0, 0, 0]}})
