@@ -314,3 +314,283 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q,
     state[1] = sd_new
     state[2] = sdd_new
     return ST_OK
+
+
+@njit(cache=True)
+def tss_run(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q, n_max, settle,
+            Q, QD, QDD, ST, BND, FLG, PP, diag,
+            Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c, ah, bh,
+            vt, Rd, Rn, pn, raw, shaped, fout):
+    """Run tss_cycle toward the constant reference ref until rest at ref[0] (or n_max samples).
+
+    Records per sample k: Q/QD/QDD published references, ST = (s, sd, sdd) of sample k, BND the
+    bounds handed to the filter, FLG the diag flags, PP the desired position p(s_k).
+    Returns (samples written, status of the last cycle).
+    """
+    rest = 0
+    for k in range(n_max):
+        s = state[0]
+        sd = state[1]
+        sdd = state[2]
+        st = tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q,
+                       Q[k], QD[k], QDD[k], PP[k], diag,
+                       Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c,
+                       ah, bh, vt, Rd, Rn, pn, raw, shaped, fout)
+        if st != ST_OK:
+            return k, st
+        ST[k, 0] = s
+        ST[k, 1] = sd
+        ST[k, 2] = sdd if int(prm[P_MODE]) != MODE_ACCEL else state[2]
+        for i in range(6):
+            BND[k, i] = diag[i]
+        FLG[k] = diag[D_FLAGS]
+        if abs(s - ref[0]) < 1e-12 and abs(sd) < 1e-12 and abs(sdd) < 1e-12:
+            rest += 1
+            if rest >= settle:
+                return k + 1, ST_OK
+        else:
+            rest = 0
+    return n_max, ST_OK
+
+
+# ----------------------------------------------------------------------------- limits and checks
+def _pairs(value, n: int, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """A limit given as scalar (symmetric), n values (symmetric), [min, max] or n [min, max] pairs."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        lo, hi = -np.full(n, abs(float(a))), np.full(n, abs(float(a)))
+    elif a.shape == (n,):
+        lo, hi = -np.abs(a), np.abs(a)
+    elif a.shape == (2,) and n != 2:
+        lo, hi = np.full(n, a[0]), np.full(n, a[1])
+    elif a.shape == (n, 2):
+        lo, hi = a[:, 0].copy(), a[:, 1].copy()
+    else:
+        raise ValueError(f"{what}: expected a scalar, {n} values or [min, max] pairs, got shape {a.shape}")
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise ValueError(f"{what}: limits must be finite")
+    if np.any(lo >= 0) or np.any(hi <= 0):
+        raise ValueError(f"{what}: need min < 0 < max for every axis")
+    return lo, hi
+
+
+@dataclass
+class ScalingLimits:
+    """All limits of ch. 3: joint (eqs. 3.12-3.14), Cartesian (3.9-3.11), longitudinal (3.15-3.17)."""
+
+    joint: np.ndarray          # (6, n) rows qd-, qd+, qdd-, qdd+, qddd-, qddd+
+    cartesian: np.ndarray      # (6, 6) rows v-, v+, a-, a+, j-, j+ ; columns vx vy vz wx wy wz
+    longitudinal: np.ndarray   # (6,) sd-, sd+, sdd-, sdd+, sddd-, sddd+
+    position: np.ndarray | None = None  # (2, n) joint range, checked before motion
+
+    @classmethod
+    def table_3_2(cls) -> "ScalingLimits":
+        """Seed Table 3.2 and §3.4 longitudinal limits (Comau Smart SiX experiments)."""
+        n = 6
+        j = np.zeros((6, n))
+        j[0], j[1] = _pairs([10, 10, 10, 7.5, 10, 9], n, "joint velocity")
+        j[2], j[3] = _pairs(100.0, n, "joint acceleration")
+        j[4], j[5] = _pairs(4000.0, n, "joint jerk")
+        c = np.zeros((6, 6))
+        c[0], c[1] = _pairs([0.4, 0.4, 0.4, 10, 10, 10], 6, "Cartesian velocity")
+        c[2], c[3] = _pairs([5, 5, 5, 100, 100, 100], 6, "Cartesian acceleration")
+        c[4], c[5] = _pairs([400, 400, 400, 1000, 1000, 1000], 6, "Cartesian jerk")
+        long = np.array([-0.4, 0.4, -15.0, 15.0, -1000.0, 1000.0])
+        return cls(j, c, long)
+
+    def scaled(self, margin: float) -> "ScalingLimits":
+        """Joint and Cartesian limits times margin (the estimator's safety factor)."""
+        return ScalingLimits(self.joint * margin, self.cartesian * margin, self.longitudinal.copy(),
+                             self.position)
+
+
+class PathRefused(ValueError):
+    """The path cannot be executed: outside the workspace, out of joint range, or through a singularity."""
+
+
+@dataclass
+class PathCheck:
+    s: np.ndarray
+    q: np.ndarray
+    min_abs_q5: float
+    max_condition: float
+    q_start: np.ndarray = field(repr=False, default=None)
+
+
+def check_path(kin: ArmKinematics, path: Path, q_seed, ds: float = 5e-4, position_limits=None,
+               max_condition: float = 1e7, q5_index: int = 4) -> PathCheck:
+    """Refuse, before any motion, a path that leaves the workspace, the joint range, or crosses a
+    singular configuration (J not invertible, or det J changing sign between samples).
+
+    The path is marched with Newton IK warm-started from the previous sample (the same branch the
+    TSS will follow), subdividing a step when Newton does not converge.
+    """
+    p0, R0, *_ = path.evaluate(0.0)
+    try:
+        q = kin.ik_cold(p0, R0, np.asarray(q_seed, dtype=float))
+    except ValueError as exc:
+        raise PathRefused(f"path start {np.round(p0, 4).tolist()} is outside the workspace: {exc}") from None
+    lower, upper = (kin.lower, kin.upper) if position_limits is None else position_limits
+    n_steps = max(2, int(math.ceil(path.length / ds)))
+    s_grid = np.linspace(0.0, path.length, n_steps + 1)
+    qs = np.zeros((len(s_grid), kin.n))
+    det_sign = 0.0
+    min_q5 = INF
+    max_cond = 0.0
+    s_prev = 0.0
+    for i, s in enumerate(s_grid):
+        if i > 0:
+            q = _march_ik(kin, path, s_prev, s, q)
+        qs[i] = q
+        s_prev = s
+        J = kin.jacobian(q)
+        sv = np.linalg.svd(J, compute_uv=False)
+        cond = sv[0] / sv[-1] if sv[-1] > 0 else INF
+        det = float(np.linalg.det(J))
+        p = path.position(s)
+        if cond > max_condition:
+            raise PathRefused(f"path passes through a singular configuration near s = {s:.4f} m, "
+                              f"p = {np.round(p, 4).tolist()} (cond J = {cond:.3g}, q5 = {q[q5_index]:.2e} rad)")
+        if det_sign != 0.0 and np.sign(det) != det_sign:
+            raise PathRefused(f"path crosses a singular configuration between s = {s_grid[i - 1]:.4f} and "
+                              f"{s:.4f} m (det J changes sign), p = {np.round(p, 4).tolist()}")
+        det_sign = np.sign(det)
+        bad = np.nonzero((q < lower) | (q > upper))[0]
+        if bad.size:
+            j = int(bad[0])
+            raise PathRefused(f"path leaves the range of joint {j + 1} at s = {s:.4f} m "
+                              f"(q = {q[j]:.4f} rad, range [{lower[j]:.4f}, {upper[j]:.4f}])")
+        min_q5 = min(min_q5, abs(q[q5_index]))
+        max_cond = max(max_cond, cond)
+    return PathCheck(s_grid, qs, min_q5, max_cond, qs[0].copy())
+
+
+def _march_ik(kin, path, s0, s1, q):
+    """IK at s1 warm-started from q at s0, subdividing the step when Newton fails."""
+    stack = [(s0, s1)]
+    depth = 0
+    while stack:
+        a, b = stack.pop()
+        p, R, *_ = path.evaluate(b)
+        try:
+            q = kin.ik(p, R, q, max_iter=12)
+            continue
+        except ValueError:
+            pass
+        if b - a < 1e-7 or depth > 200:
+            J = kin.jacobian(q)
+            sv = np.linalg.svd(J, compute_uv=False)
+            if sv[-1] < 1e-6 * sv[0]:
+                raise PathRefused(f"path passes through a singular configuration near s = {a:.4f} m, "
+                                  f"p = {np.round(p, 4).tolist()} (cond J = {sv[0] / sv[-1]:.3g})") from None
+            raise PathRefused(f"path leaves the workspace near s = {b:.4f} m, p = {np.round(p, 4).tolist()}")
+        depth += 1
+        m = 0.5 * (a + b)
+        stack.append((m, b))
+        stack.append((a, m))
+    return q
+
+
+# ----------------------------------------------------------------------------- python driver
+class CartesianTSS:
+    """Cartesian trajectory scaling system for one path (JC-TSS, AC-TSS or nominal time-law).
+
+    step(r, rd, rdd) advances one period and returns the status; the published reference of the
+    sample is in q_ref/qd_ref/qdd_ref, the time-law state in state, the filter bounds in bounds.
+    """
+
+    def __init__(self, kin: ArmKinematics, path: Path, limits: ScalingLimits, period: float,
+                 mode: str = "jerk", q_seed=None, margin: float = 1.0, singularity: dict | None = None,
+                 local_scaling: dict | None = None, predict: bool = True, check: PathCheck | None = None):
+        if mode not in MODES:
+            raise ValueError(f"mode {mode!r}: expected one of jerk, accel, none")
+        if not (0.0 < margin <= 1.0):
+            raise ValueError(f"margin {margin}: expected 0 < margin <= 1")
+        if (MODES[mode] == MODE_JERK and jerk_filter_step is None) or (MODES[mode] == MODE_ACCEL and accel_filter_step is None):
+            raise RuntimeError("planners.filters is not available")
+        self.kin = kin
+        self.path = path
+        self.limits = limits
+        self.period = float(period)
+        self.mode = mode
+        if check is None:
+            if q_seed is None:
+                raise ValueError("q_seed is needed to choose the IK branch of the path")
+            check = check_path(kin, path, q_seed, position_limits=limits.position)
+        self.check = check
+        eff = limits.scaled(margin)
+        self._jl = np.ascontiguousarray(eff.joint)
+        self._cl = np.ascontiguousarray(eff.cartesian)
+        self._ll = np.ascontiguousarray(eff.longitudinal)
+        prm = np.zeros(N_PARAMS)
+        prm[P_T] = self.period
+        prm[P_MODE] = MODES[mode]
+        sing = {"joint": 5, "q_bar": 0.1, "v_R": 0.4} if singularity is None else singularity
+        if sing:
+            prm[P_USE_PSI] = 1.0
+            prm[P_Q5] = int(sing.get("joint", 5)) - 1
+            prm[P_Q5BAR] = float(sing.get("q_bar", 0.1))
+            prm[P_VR] = float(sing.get("v_R", 0.4))
+            if prm[P_Q5BAR] <= 0 or prm[P_VR] <= 0:
+                raise ValueError("singularity: q_bar and v_R must be > 0")
+        else:
+            prm[P_Q5] = 4
+        if local_scaling:
+            prm[P_LOCAL] = 1.0
+            prm[P_SBAR] = float(local_scaling.get("S_bar", 0.0))
+            prm[P_UBAR] = float(local_scaling.get("U_bar", 0.0))
+            prm[P_UTILDE] = float(local_scaling.get("U_tilde", 0.0))
+        prm[P_EPS_A] = 1e-9 * max(1.0, abs(self._ll[3]))
+        prm[P_EPS_J] = 1e-9 * max(1.0, abs(self._ll[5]))
+        prm[P_PREDICT] = 1.0 if predict else 0.0
+        self.prm = prm
+        self.work = CycleWork(kin.n)
+        self.state = np.zeros(3)
+        self.ref = np.zeros(3)
+        self.q = np.zeros(kin.n)
+        self.q_ref = np.zeros(kin.n)
+        self.qd_ref = np.zeros(kin.n)
+        self.qdd_ref = np.zeros(kin.n)
+        self.p_ref = np.zeros(3)
+        self.diag = np.zeros(N_DIAG)
+        self.reset()
+
+    def reset(self, s0: float = 0.0):
+        self.state[:] = (s0, 0.0, 0.0)
+        i = int(np.argmin(np.abs(self.check.s - s0)))
+        self.q[:] = self.check.q[i]
+        p, R, *_ = self.path.evaluate(s0)
+        self.q[:] = self.kin.ik(p, R, self.q)
+        self.q_ref[:] = self.q
+        self.qd_ref[:] = 0.0
+        self.qdd_ref[:] = 0.0
+        self.p_ref[:] = p
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return self.diag[0:6]
+
+    def step(self, r: float, rd: float = 0.0, rdd: float = 0.0) -> int:
+        self.ref[0] = r
+        self.ref[1] = rd
+        self.ref[2] = rdd
+        c = self.kin.chain
+        return tss_cycle(self.path.packed, c.fix_R, c.fix_p, c.tool_R, c.tool_p, self._jl, self._cl, self._ll,
+                         self.prm, self.state, self.ref, self.q, self.q_ref, self.qd_ref, self.qdd_ref,
+                         self.p_ref, self.diag, *self.work.args())
+
+    def run_to(self, s_target: float, max_time: float = 60.0, settle: int = 5) -> dict:
+        """Step-reference run (s_d = s_target, sd_d = sdd_d = 0) until rest; returns recorded arrays."""
+        n_max = int(math.ceil(max_time / self.period))
+        n = self.kin.n
+        Q = np.zeros((n_max, n)); QD = np.zeros((n_max, n)); QDD = np.zeros((n_max, n))
+        ST = np.zeros((n_max, 3)); BND = np.zeros((n_max, 6)); FLG = np.zeros(n_max); PP = np.zeros((n_max, 3))
+        ref = np.array([float(s_target), 0.0, 0.0])
+        c = self.kin.chain
+        k, status = tss_run(self.path.packed, c.fix_R, c.fix_p, c.tool_R, c.tool_p, self._jl, self._cl, self._ll,
+                            self.prm, self.state, ref, self.q, n_max, settle, Q, QD, QDD, ST, BND, FLG, PP,
+                            self.diag, *self.work.args())
+        return {"q": Q[:k], "qd": QD[:k], "qdd": QDD[:k], "state": ST[:k], "bounds": BND[:k],
+                "flags": FLG[:k].astype(np.int64), "p": PP[:k], "status": int(status),
+                "reached": bool(k > 0 and abs(ST[k - 1, 0] - s_target) < 1e-9 and status == ST_OK),
+                "period": self.period}

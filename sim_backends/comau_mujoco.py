@@ -1,0 +1,136 @@
+"""MuJoCo plant of the Comau Smart SiX 6-1.4: stiff joint position servos (the commercial controller).
+
+The seed's TSS runs without access to the robot's control loops: it publishes joint references
+every 2 ms and the commercial controller tracks them. Here each joint has a decentralized PD
+position servo with velocity feed-forward and model-based gravity/bias compensation (no
+acceleration feed-forward, as the seed's controller is a black box), computed at every physics
+step of 0.5 ms from the reference interpolated within the period:
+
+    q_des(tau) = q_ref + qd_ref tau + qdd_ref tau^2 / 2,   tau in [0, period)
+    torque = I_j w_j^2 (q_des - q) + 2 zeta I_j w_j (qd_des - qd) + bias(q, qd)
+
+with I_j the joint-space inertia (rotor + links) at the start pose. Bandwidths w_j are
+assumptions (docs/comau.md). Block contract: reads q_ref/qd_ref/qdd_ref, advances exactly one
+period, writes q_meas, qd_meas and tcp_meas (flange position from the encoders via FK).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+DEFAULT_MODEL = Path(__file__).resolve().parent / "models" / "comau_smartsix.xml"
+DEFAULT_BANDWIDTH_HZ = (6.0, 6.0, 6.0, 10.0, 10.0, 10.0)
+
+
+class ComauPlant:
+    """Rigid 6R arm in MuJoCo tracking published joint references with stiff PD servos."""
+
+    inputs = ("q_ref", "qd_ref", "qdd_ref")
+
+    def __init__(self, period: float = 0.002, model_path: str | Path = DEFAULT_MODEL,
+                 bandwidth_hz=DEFAULT_BANDWIDTH_HZ, damping_ratio: float = 1.0,
+                 bias_compensation: bool = True, accel_feedforward: bool = False,
+                 q0=None, name: str = "comau_plant"):
+        self.name = name
+        self.model_path = Path(model_path)
+        if not self.model_path.is_file():
+            raise FileNotFoundError(f"MuJoCo model not found: {self.model_path}")
+        self.model = mujoco.MjModel.from_xml_path(str(self.model_path))
+        self.data = mujoco.MjData(self.model)
+        self.n = self.model.nq
+        dt = float(self.model.opt.timestep)
+        self.period = float(period)
+        self.substeps = int(round(self.period / dt))
+        if self.substeps < 1 or abs(self.substeps * dt - self.period) > 1e-12:
+            raise ValueError(f"period {period} s is not a multiple of the model timestep {dt} s")
+        bw = np.broadcast_to(np.asarray(bandwidth_hz, dtype=float), (self.n,)).copy()
+        if np.any(bw <= 0):
+            raise ValueError("bandwidth_hz must be > 0")
+        self.omega = 2 * np.pi * bw
+        self.zeta = float(damping_ratio)
+        self.bias_compensation = bool(bias_compensation)
+        self.accel_feedforward = bool(accel_feedforward)
+        self.q0 = None if q0 is None else np.asarray(q0, dtype=float).copy()
+        self.site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "flange")
+        self.effort = self.model.actuator_ctrlrange[:, 1].copy()
+        self.outputs = {"q_meas": self.n, "qd_meas": self.n, "tcp_meas": 3}
+        self._M = np.zeros((self.n, self.n))
+        self.kp = np.zeros(self.n)
+        self.kd = np.zeros(self.n)
+        self._tau = np.zeros(self.n)
+        self._started = False
+        self._sig = None
+
+    @classmethod
+    def from_config(cls, params: dict, target, period: float) -> "ComauPlant":
+        params = dict(params or {})
+        known = {"model", "bandwidth_hz", "damping_ratio", "bias_compensation", "accel_feedforward", "q0", "name"}
+        unknown = set(params) - known
+        if unknown:
+            raise ValueError(f"ComauPlant params: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
+        return cls(period=period, model_path=params.get("model", DEFAULT_MODEL),
+                   bandwidth_hz=params.get("bandwidth_hz", DEFAULT_BANDWIDTH_HZ),
+                   damping_ratio=params.get("damping_ratio", 1.0),
+                   bias_compensation=params.get("bias_compensation", True),
+                   accel_feedforward=params.get("accel_feedforward", False),
+                   q0=params.get("q0"), name=params.get("name", "comau_plant"))
+
+    def bind(self, signals: dict) -> None:
+        self._sig = signals
+        self._q_ref = signals["q_ref"]
+        self._qd_ref = signals["qd_ref"]
+        self._qdd_ref = signals["qdd_ref"]
+        self._q_meas = signals["q_meas"]
+        self._qd_meas = signals["qd_meas"]
+        self._tcp = signals["tcp_meas"]
+
+    def reset(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self._started = False
+        if self.q0 is not None:
+            self._start_at(self.q0, np.zeros(self.n))
+
+    def _start_at(self, q, qd) -> None:
+        self.data.qpos[:] = q
+        self.data.qvel[:] = qd
+        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_fullM(self.model, self._M, self.data.qM)
+        inertia = np.diag(self._M).copy()
+        self.kp[:] = inertia * self.omega**2
+        self.kd[:] = 2.0 * self.zeta * inertia * self.omega
+        self._started = True
+        self._publish()
+
+    def _publish(self) -> None:
+        if self._sig is None:
+            return
+        self._q_meas[:] = self.data.qpos
+        self._qd_meas[:] = self.data.qvel
+        self._tcp[:] = self.data.site_xpos[self.site]
+
+    def step(self, k: int) -> None:
+        q_ref, qd_ref, qdd_ref = self._q_ref, self._qd_ref, self._qdd_ref
+        if not self._started:  # the arm stands at the first published reference
+            self._start_at(q_ref, np.zeros(self.n))
+        dt = self.model.opt.timestep
+        d = self.data
+        for j in range(self.substeps):
+            tau = j * dt
+            e = q_ref + qd_ref * tau + 0.5 * qdd_ref * tau * tau - d.qpos
+            ed = qd_ref + qdd_ref * tau - d.qvel
+            np.multiply(self.kp, e, out=self._tau)
+            self._tau += self.kd * ed
+            if self.bias_compensation:
+                self._tau += d.qfrc_bias
+            if self.accel_feedforward:
+                mujoco.mj_fullM(self.model, self._M, d.qM)
+                self._tau += self._M @ qdd_ref
+            np.clip(self._tau, -self.effort, self.effort, out=self._tau)
+            d.ctrl[:] = self._tau
+            mujoco.mj_step(self.model, d)
+        self._publish()
+
+    def status(self) -> dict:
+        return {"time": float(self.data.time)}
