@@ -594,3 +594,261 @@ class CartesianTSS:
                 "flags": FLG[:k].astype(np.int64), "p": PP[:k], "status": int(status),
                 "reached": bool(k > 0 and abs(ST[k - 1, 0] - s_target) < 1e-9 and status == ST_OK),
                 "period": self.period}
+
+
+# ----------------------------------------------------------------------------- pipeline block
+FLAG_SCALED_BIT = 1 << 1   # flags[0] bit 1: "trajectory being scaled" (BRIEF runtime contract)
+_PARAM_KEYS = {"mode", "path", "q_seed", "cartesian_limits", "longitudinal_limits", "singularity",
+               "local_scaling", "margin", "time_law", "urdf", "tool_frame", "predict", "name"}
+
+
+def _limits_from_target(target, n: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Joint limits (6, n) and position range (2, n) from a TargetSpec (duck-typed), or Table 3.2."""
+    base = ScalingLimits.table_3_2().joint.copy()
+    if target is None:
+        return base, None
+    out = np.zeros((6, n))
+    for r, attr in enumerate(("velocity", "acceleration", "jerk")):
+        lo_attr, hi_attr = getattr(target, f"{attr}_min", None), getattr(target, f"{attr}_max", None)
+        if lo_attr is not None and hi_attr is not None:
+            lo, hi = np.asarray(lo_attr, dtype=float), np.asarray(hi_attr, dtype=float)
+        else:
+            val = getattr(target, attr, None)
+            if val is None:
+                raise ValueError(f"target: joint {attr} limits missing")
+            lo, hi = _pairs(val, n, f"target joint {attr}")
+        out[2 * r], out[2 * r + 1] = np.broadcast_to(lo, (n,)), np.broadcast_to(hi, (n,))
+    pos = getattr(target, "position", None)
+    if pos is not None:
+        pos = np.asarray(pos, dtype=float)
+        pos = pos.T if pos.shape == (n, 2) else pos
+        if pos.shape != (2, n):
+            raise ValueError(f"target: joint position limits must be {n} [min, max] pairs")
+    return out, pos
+
+
+def _cart_limits(spec: dict | None) -> np.ndarray:
+    c = ScalingLimits.table_3_2().cartesian.copy()
+    if not spec:
+        return c
+    for r, key in enumerate(("velocity", "acceleration", "jerk")):
+        if key in spec:
+            c[2 * r], c[2 * r + 1] = _pairs(spec[key], 6, f"cartesian_limits.{key}")
+    unknown = set(spec) - {"velocity", "acceleration", "jerk"}
+    if unknown:
+        raise ValueError(f"cartesian_limits: unknown key(s) {sorted(unknown)}")
+    return c
+
+
+def _long_limits(spec: dict | None) -> np.ndarray:
+    ll = ScalingLimits.table_3_2().longitudinal.copy()
+    if not spec:
+        return ll
+    for r, key in enumerate(("velocity", "acceleration", "jerk")):
+        if key in spec:
+            lo, hi = _pairs(spec[key], 1, f"longitudinal_limits.{key}")
+            ll[2 * r], ll[2 * r + 1] = lo[0], hi[0]
+    unknown = set(spec) - {"velocity", "acceleration", "jerk"}
+    if unknown:
+        raise ValueError(f"longitudinal_limits: unknown key(s) {sorted(unknown)}")
+    return ll
+
+
+class CartesianTSSBlock:
+    """Pipeline block: Cartesian path + time-law -> TSS -> joint references (BRIEF Block contract).
+
+    Time-laws: ``step`` (s_d = s_f once, the §3.4 experiment) or ``cycle`` (back and forth along the
+    path with a dwell at each end). Commands: {"cmd": "stop"} (come to rest on the path),
+    {"cmd": "resume"}, {"cmd": "goto", "s": metres}, {"cmd": "speed", "scale": 0 < f <= 1}.
+    A run-time failure (IK/Jacobian) switches to a joint-space jerk-limited stop and emits an event;
+    a non-finite reference is never written.
+    """
+
+    inputs: tuple = ()
+
+    def __init__(self, tss: CartesianTSS, time_law: dict | None = None, name: str = "cartesian_tss"):
+        self.name = name
+        self.tss = tss
+        n = tss.kin.n
+        self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_state": 3,
+                        "tss_bounds": 6, "tcp_ref": 3}
+        tl = dict(time_law or {"type": "cycle", "dwell": 0.5})
+        kind = tl.get("type", "cycle")
+        if kind not in ("step", "cycle"):
+            raise ValueError(f"time_law.type {kind!r}: expected 'step' or 'cycle'")
+        self.cyclic = kind == "cycle"
+        self.dwell_samples = int(round(float(tl.get("dwell", 0.5)) / tss.period))
+        if self.dwell_samples < 0:
+            raise ValueError("time_law.dwell must be >= 0")
+        self._sig = None
+        self._events: list[dict] = []
+        self._ll_nominal = tss._ll.copy()
+        self._stop_bank = None
+        self.reset()
+
+    @classmethod
+    def from_config(cls, params: dict, target, period: float) -> "CartesianTSSBlock":
+        params = dict(params or {})
+        unknown = set(params) - _PARAM_KEYS
+        if unknown:
+            raise ValueError(f"CartesianTSSBlock params: unknown key(s) {sorted(unknown)}; known: {sorted(_PARAM_KEYS)}")
+        if "path" not in params:
+            raise ValueError("CartesianTSSBlock params: 'path' missing")
+        if "q_seed" not in params:
+            raise ValueError("CartesianTSSBlock params: 'q_seed' missing (selects the IK branch)")
+        from planners.kinematics import DEFAULT_URDF
+
+        kin = ArmKinematics(params.get("urdf", DEFAULT_URDF), params.get("tool_frame", "flange"))
+        jl, pos = _limits_from_target(target, kin.n)
+        limits = ScalingLimits(jl, _cart_limits(params.get("cartesian_limits")),
+                               _long_limits(params.get("longitudinal_limits")), pos)
+        path = Path.from_config(params["path"])
+        sing = params.get("singularity", {"joint": 5, "q_bar": 0.1, "v_R": 0.4})
+        tss = CartesianTSS(kin, path, limits, period, mode=params.get("mode", "jerk"),
+                           q_seed=params["q_seed"], margin=float(params.get("margin", 1.0)),
+                           singularity=sing if sing else {}, local_scaling=params.get("local_scaling"),
+                           predict=bool(params.get("predict", True)))
+        return cls(tss, params.get("time_law"), params.get("name", "cartesian_tss"))
+
+    # ---- contract ----------------------------------------------------------------------------
+    def bind(self, signals: dict) -> None:
+        self._sig = signals
+        self._q = signals["q_ref"]
+        self._qd = signals["qd_ref"]
+        self._qdd = signals["qdd_ref"]
+        self._flags = signals["flags"]
+        self._state = signals["tss_state"]
+        self._bounds = signals["tss_bounds"]
+        self._tcp = signals["tcp_ref"]
+        self._write()
+
+    def reset(self) -> None:
+        self.tss.reset(0.0)
+        self.target = self.tss.path.length
+        self.held = False
+        self._hold_target = 0.0
+        self.faulted = None
+        self.scale = 1.0
+        self._dwell = 0
+        self._apply_scale()
+        self._events.clear()
+        if self._sig is not None:
+            self._write()
+
+    def _apply_scale(self):
+        ll = self._ll_nominal.copy()
+        ll[0:2] *= self.scale
+        self.tss._ll[:] = ll
+
+    def _write(self):
+        t = self.tss
+        self._q[:] = t.q_ref
+        self._qd[:] = t.qd_ref
+        self._qdd[:] = t.qdd_ref
+        self._state[:] = t.state
+        self._bounds[:] = t.bounds
+        self._tcp[:] = t.p_ref
+        scaled = int(t.diag[D_FLAGS]) & FLAG_VEL_SCALED and abs(t.state[1]) > 0
+        self._flags[0] = float(FLAG_SCALED_BIT if scaled else 0)
+
+    def step(self, k: int) -> None:
+        if self.faulted is not None:
+            self._step_stop()
+            return
+        t = self.tss
+        L = t.path.length
+        if self.cyclic and not self.held:
+            at_rest = abs(t.state[0] - self.target) < 1e-9 and abs(t.state[1]) < 1e-9 and abs(t.state[2]) < 1e-9
+            if at_rest:
+                self._dwell += 1
+                if self._dwell > self.dwell_samples:
+                    self.target = 0.0 if self.target > 0.5 * L else L
+                    self._dwell = 0
+        r = self._hold_target if self.held else self.target
+        status = t.step(r)
+        if status != ST_OK:
+            reason = {ST_IK_FAILED: "inverse kinematics failed", ST_SINGULAR: "singular Jacobian",
+                      ST_NONFINITE: "non-finite value"}.get(status, f"status {status}")
+            self._enter_stop(reason)
+            self._step_stop()
+            return
+        self._write()
+
+    # ---- run-time fault: joint-space jerk-limited stop ---------------------------------------
+    def _enter_stop(self, reason: str):
+        from planners.filters import JerkFilterBank
+
+        t = self.tss
+        self.faulted = reason
+        n = t.kin.n
+        jl = t.limits.joint
+        q, qd, qdd = t.q_ref.copy(), t.qd_ref.copy(), t.qdd_ref.copy()
+        bounds = (jl[0], jl[1], jl[2], jl[3], jl[4], jl[5])
+        self._stop_bank = JerkFilterBank(n, t.period, bounds,
+                                         np.column_stack([q, qd, qdd]))
+        amax = np.minimum(-jl[2], jl[3])
+        # stop where a constant-deceleration stop would end: the filter then needs no overshoot
+        self._stop_target = q + 0.5 * qd * np.abs(qd) / amax
+        self._zeros = np.zeros(n)
+        self._events.append({"event": "tss_fault", "block": self.name, "reason": reason,
+                             "s": float(t.state[0]), "action": "joint-space stop"})
+
+    def _step_stop(self):
+        b = self._stop_bank
+        b.step(self._stop_target, self._zeros, self._zeros)
+        if np.all(np.isfinite(b.x)) and np.all(np.isfinite(b.v)) and np.all(np.isfinite(b.a)):
+            self._q[:] = b.x
+            self._qd[:] = b.v
+            self._qdd[:] = b.a
+        self._flags[0] = float(FLAG_SCALED_BIT)
+
+    # ---- commands / status / events ----------------------------------------------------------
+    def handle_command(self, cmd: dict) -> str | None:
+        if not isinstance(cmd, dict) or "cmd" not in cmd:
+            return "expected a mapping with 'cmd'"
+        c = cmd["cmd"]
+        if self.faulted is not None and c != "status":
+            return f"faulted ({self.faulted}): reset the pipeline first"
+        if c == "stop":
+            if not self.held:
+                # rest where a stop at the longitudinal deceleration would end: no backing up
+                sd = float(self.tss.state[1])
+                stop = float(self.tss.state[0]) + 0.5 * sd * abs(sd) / max(1e-9, -self.tss._ll[2])
+                self._hold_target = min(max(stop, 0.0), self.tss.path.length)
+            self.held = True
+            return None
+        if c == "resume":
+            self.held = False
+            return None
+        if c == "goto":
+            try:
+                s = float(cmd["s"])
+            except (KeyError, TypeError, ValueError):
+                return "goto: 's' (metres along the path) missing or not a number"
+            if not (0.0 <= s <= self.tss.path.length) or not math.isfinite(s):
+                return f"goto: s = {cmd.get('s')!r} outside [0, {self.tss.path.length:.6g}] m"
+            self.target = s
+            self.cyclic = False
+            self.held = False
+            return None
+        if c == "speed":
+            try:
+                f = float(cmd["scale"])
+            except (KeyError, TypeError, ValueError):
+                return "speed: 'scale' missing or not a number"
+            if not (0.0 < f <= 1.0):
+                return f"speed: scale {f} outside (0, 1]"
+            self.scale = f
+            self._apply_scale()
+            return None
+        return f"unknown command {c!r} (stop, resume, goto, speed)"
+
+    def status(self) -> dict:
+        t = self.tss
+        return {"mode": t.mode, "s": float(t.state[0]), "s_dot": float(t.state[1]),
+                "target": float(self.target), "held": self.held, "faulted": self.faulted,
+                "R+": float(t.diag[1]), "psi": float(t.diag[6]), "q5": float(t.diag[8])}
+
+    def events(self) -> list[dict]:
+        ev, self._events = self._events, []
+        return ev
