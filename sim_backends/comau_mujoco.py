@@ -96,7 +96,7 @@ class ComauPlant:
         self.data.qpos[:] = q
         self.data.qvel[:] = qd
         mujoco.mj_forward(self.model, self.data)
-        mujoco.mj_fullM(self.model, self._M, self.data.qM)
+        mujoco.mj_fullM(self.model, self.data, self._M)
         inertia = np.diag(self._M).copy()
         self.kp[:] = inertia * self.omega**2
         self.kd[:] = 2.0 * self.zeta * inertia * self.omega
@@ -125,7 +125,7 @@ class ComauPlant:
             if self.bias_compensation:
                 self._tau += d.qfrc_bias
             if self.accel_feedforward:
-                mujoco.mj_fullM(self.model, self._M, d.qM)
+                mujoco.mj_fullM(self.model, d, self._M)
                 self._tau += self._M @ qdd_ref
             np.clip(self._tau, -self.effort, self.effort, out=self._tau)
             d.ctrl[:] = self._tau
