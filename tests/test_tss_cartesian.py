@@ -1,0 +1,196 @@
+"""JC-TSS / AC-TSS on the Comau model: limits at every published sample (independent check),
+exact path following, refusal of bad paths, run-time faults, Block contract, closed loop."""
+import importlib.util
+import math
+from pathlib import Path as FsPath
+
+import numpy as np
+import pytest
+import yaml
+
+from planners.paths import Path
+from planners.tss_cartesian import (CartesianTSS, CartesianTSSBlock, PathRefused, ScalingLimits,
+                                    check_path)
+
+ROOT = FsPath(__file__).resolve().parent.parent
+_spec = importlib.util.spec_from_file_location("comau_experiments", ROOT / "benchmarks" / "comau_experiments.py")
+X = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(X)
+
+
+@pytest.fixture(scope="module")
+def env():
+    kin, p_sing, q_sing, q_seed = X.setup()
+    path = X.seed_line(p_sing)
+    chk = check_path(kin, path, q_seed)
+    return kin, p_sing, q_seed, path, chk
+
+
+@pytest.fixture(scope="module")
+def runs(env):
+    kin, p_sing, q_seed, path, chk = env
+    lim = ScalingLimits.table_3_2()
+    return {m: X.run(kin, path, m, chk, lim) for m in ("jerk", "accel", "none")}
+
+
+@pytest.mark.parametrize("mode", ["jerk", "accel"])
+def test_seed_line_all_limits_hold_and_path_is_exact(env, runs, mode):
+    kin, _, _, path, _ = env
+    res = runs[mode]
+    rep = X.check_references(kin, path, res, ScalingLimits.table_3_2(), check_jerk=(mode == "jerk"))
+    assert rep["reached"], "the TSS must reach s_f"
+    assert abs(res["state"][-1, 0] - path.length) < 1e-9
+    assert rep["path_error_max"] <= 1e-9
+    bad = {k: v for k, v in rep.items() if isinstance(v, dict) and v["violations"]}
+    assert rep["violations_total"] == 0, bad
+    # the scaling was actually needed: the wrist joints reach their velocity limit region
+    assert rep["joint_velocity"]["max_ratio"] > 0.8
+    # R- = 0: no backward motion
+    assert np.all(np.diff(res["state"][:, 0]) >= -1e-12)
+    assert np.all(np.isfinite(res["q"])) and np.all(np.isfinite(res["qd"])) and np.all(np.isfinite(res["qdd"]))
+
+
+def test_published_derivatives_are_consistent(env, runs):
+    """qd_ref, qdd_ref agree with finite differences of q_ref (the references are one trajectory)."""
+    res = runs["jerk"]
+    T = res["period"]
+    q, qd, qdd = res["q"], res["qd"], res["qdd"]
+    fd1 = (q[2:] - q[:-2]) / (2 * T)
+    scale = np.abs(qd).max()
+    assert np.abs(fd1 - qd[1:-1]).max() < 0.02 * scale
+    fd2 = (q[2:] - 2 * q[1:-1] + q[:-2]) / T**2
+    assert np.abs(fd2 - qdd[1:-1]).max() < 0.05 * np.abs(qdd).max()
+
+
+def test_nominal_time_law_violates_wrist_velocity(env, runs):
+    kin, _, _, path, _ = env
+    rep = X.check_references(kin, path, runs["none"], ScalingLimits.table_3_2())
+    assert rep["joint_velocity"]["violations"] > 0
+    assert rep["joint_velocity"]["worst_axis"] in (4, 6)
+    assert rep["joint_velocity"]["max_ratio"] > 1.5
+    # longitudinal-only limits: the TSSs are slower than the nominal law
+    assert len(runs["none"]["q"]) < len(runs["jerk"]["q"])
+
+
+def test_jc_tss_is_smoother_than_ac_tss(runs):
+    ac, jc = X.chattering(runs["accel"]), X.chattering(runs["jerk"])
+    assert jc["joint4_jerk_max"] <= 4000 * (1 + 1e-9) < ac["joint4_jerk_max"]
+    assert jc["total_variation_sdd"] < ac["total_variation_sdd"]
+
+
+def test_refuses_path_through_singular_point(env):
+    kin, p_sing, q_seed, _, _ = env
+    bad = X.seed_line(p_sing, distance=0.0)
+    with pytest.raises(PathRefused, match="singular"):
+        CartesianTSS(kin, bad, ScalingLimits.table_3_2(), 0.002, q_seed=q_seed)
+
+
+def test_refuses_path_outside_workspace(env):
+    kin, p_sing, q_seed, _, _ = env
+    far = Path.line([0.25, 0.83, p_sing[2] + 0.018], [0.25, 2.5, p_sing[2] + 0.018], X.R_TOOL)
+    with pytest.raises(PathRefused, match="workspace"):
+        CartesianTSS(kin, far, ScalingLimits.table_3_2(), 0.002, q_seed=q_seed)
+
+
+def _block_params():
+    cfg = yaml.safe_load((ROOT / "configs" / "comau_smartsix_tss.yaml").read_text())
+    return cfg, cfg["pipeline"][0]["params"]
+
+
+def _bind(block, extra=()):
+    sig = {k: np.zeros(n) for k, n in block.outputs.items()}
+    for name, n in extra:
+        sig[name] = np.zeros(n)
+    block.bind(sig)
+    return sig
+
+
+def test_from_config_rejects_bad_params():
+    cfg, params = _block_params()
+    with pytest.raises(ValueError, match="unknown key"):
+        CartesianTSSBlock.from_config({**params, "speeed": 1}, None, 0.002)
+    with pytest.raises(ValueError, match="q_seed"):
+        CartesianTSSBlock.from_config({k: v for k, v in params.items() if k != "q_seed"}, None, 0.002)
+    with pytest.raises(ValueError, match="mode"):
+        CartesianTSSBlock.from_config({**params, "mode": "fast"}, None, 0.002)
+    sing = {**params, "path": {**params["path"], "segments": [
+        {"line": {"start": [0.25, 0.83, 1.166726], "end": [-0.25, 0.83, 1.166726]}}]}}
+    with pytest.raises(PathRefused, match="singular"):
+        CartesianTSSBlock.from_config(sing, None, 0.002)
+
+
+def test_block_cycles_back_and_forth_and_handles_commands():
+    _, params = _block_params()
+    blk = CartesianTSSBlock.from_config({**params, "time_law": {"type": "cycle", "dwell": 0.05}}, None, 0.002)
+    sig = _bind(blk)
+    L = blk.tss.path.length
+    s_hist = []
+    for k in range(6000):
+        blk.step(k)
+        s_hist.append(sig["tss_state"][0])
+        assert np.all(np.isfinite(sig["q_ref"]))
+    s_hist = np.array(s_hist)
+    ends = np.sum(np.abs(np.diff((s_hist > 0.5 * L).astype(int))))
+    assert s_hist.max() > L - 1e-9 and ends >= 2      # reached the far end and came back
+    assert blk.handle_command({"cmd": "warp"}) is not None
+    assert blk.handle_command({"cmd": "speed", "scale": 2.0}) is not None
+    assert blk.handle_command({"cmd": "goto", "s": 9.0}) is not None
+    assert blk.handle_command({"cmd": "goto", "s": 0.1}) is None
+    for k in range(3000):
+        blk.step(k)
+    assert abs(sig["tss_state"][0] - 0.1) < 1e-9 and abs(sig["tss_state"][1]) < 1e-9
+    assert blk.handle_command({"cmd": "goto", "s": 0.4}) is None
+    for k in range(50):
+        blk.step(k)
+    assert blk.handle_command({"cmd": "stop"}) is None
+    for k in range(1000):
+        blk.step(k)
+    assert abs(sig["tss_state"][1]) < 1e-9 and sig["tss_state"][0] < 0.4
+    st = blk.status()
+    assert st["held"] and st["faulted"] is None
+
+
+def test_run_time_fault_stops_within_limits_and_emits_event():
+    """IK made to fail mid-motion (path data corrupted at run time): joint-space stop, event, no NaN."""
+    _, params = _block_params()
+    blk = CartesianTSSBlock.from_config({**params, "time_law": {"type": "step"}}, None, 0.002)
+    sig = _bind(blk)
+    T = 0.002
+    q_pub = []
+    for k in range(400):
+        if k == 150:
+            blk.tss.path.packed[0, 4] += 3.0   # the line now lies 3 m away: unreachable
+        blk.step(k)
+        q_pub.append(sig["q_ref"].copy())
+        assert np.all(np.isfinite(sig["q_ref"])) and np.all(np.isfinite(sig["qd_ref"]))
+    ev = blk.events()
+    assert any(e["event"] == "tss_fault" for e in ev)
+    assert blk.events() == []                      # drained
+    q_pub = np.array(q_pub)
+    lim = ScalingLimits.table_3_2().joint
+    for order, (lo, hi) in ((1, (lim[0], lim[1])), (2, (lim[2], lim[3])), (3, (lim[4], lim[5]))):
+        d = np.diff(q_pub, order, axis=0) / T**order
+        assert np.all(d <= hi * (1 + 1e-6) + 1e-9) and np.all(d >= lo * (1 + 1e-6) - 1e-9), order
+    assert np.abs(sig["qd_ref"]).max() < 1e-6                      # at rest
+    assert blk.handle_command({"cmd": "resume"}) is not None       # rejected while faulted
+
+
+def test_closed_loop_with_mujoco_plant():
+    from sim_backends.comau_mujoco import ComauPlant
+
+    cfg, params = _block_params()
+    blk = CartesianTSSBlock.from_config({**params, "time_law": {"type": "step"}}, None, 0.002)
+    plant = ComauPlant.from_config(cfg["plant"]["params"], None, 0.002)
+    sig = _bind(blk, [("q_meas", 6), ("qd_meas", 6), ("tcp_meas", 3)])
+    plant.bind(sig)
+    plant.reset()
+    errs = []
+    for k in range(2500):
+        blk.step(k)
+        p_ref = sig["tcp_ref"].copy()
+        plant.step(k)
+        errs.append(np.linalg.norm(sig["tcp_meas"] - p_ref))
+    assert abs(sig["tss_state"][0] - blk.tss.path.length) < 1e-9
+    # the servo tracks the scaled trajectory to a few mm at worst, and settles at the end
+    assert max(errs) < 5e-3
+    assert errs[-1] < 1e-4
