@@ -27,11 +27,7 @@ from planners.kinematics import (IK_OK, ArmKinematics, chain_fk, chain_jacobian,
                                  path_terms)
 from planners.paths import Path, path_eval
 
-try:  # the filters land on main separately (planners/filters.py); kernels below compile against them
-    from planners.filters import accel_filter_step, jerk_filter_step
-except ImportError:  # pragma: no cover - only until the filter module exists
-    accel_filter_step = None
-    jerk_filter_step = None
+from planners.filters import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
 
 INF = math.inf
 
@@ -212,7 +208,8 @@ class CycleWork:
         self.ah = np.zeros(n); self.bh = np.zeros(n)
         self.vt = np.zeros((6, 6))     # rows: vt, vt1, vt2 at s_k; vt, vt1, vt2 at the predicted s_k+1
         self.Rd = np.zeros((3, 3)); self.Rn = np.zeros((3, 3)); self.pn = np.zeros(3)
-        self.raw = np.zeros(6); self.shaped = np.zeros(7); self.fout = np.zeros(4)
+        self.raw = np.zeros(6); self.shaped = np.zeros(7)
+        self.fout = np.zeros(JERK_OUT_LEN)  # out[4:8] warm-starts the filter: one per loop
 
     def args(self):
         return (self.Rw, self.pw, self.RT, self.pT, self.J, self.LU, self.piv, self.J1, self.J2,
@@ -506,8 +503,6 @@ class CartesianTSS:
             raise ValueError(f"mode {mode!r}: expected one of jerk, accel, none")
         if not (0.0 < margin <= 1.0):
             raise ValueError(f"margin {margin}: expected 0 < margin <= 1")
-        if (MODES[mode] == MODE_JERK and jerk_filter_step is None) or (MODES[mode] == MODE_ACCEL and accel_filter_step is None):
-            raise RuntimeError("planners.filters is not available")
         self.kin = kin
         self.path = path
         self.limits = limits
@@ -776,16 +771,15 @@ class CartesianTSSBlock:
 
     # ---- run-time fault: joint-space jerk-limited stop ---------------------------------------
     def _enter_stop(self, reason: str):
-        from planners.filters import JerkFilterBank
+        from planners.filters import JerkBounds, JerkFilterBank
 
         t = self.tss
         self.faulted = reason
         n = t.kin.n
         jl = t.limits.joint
         q, qd, qdd = t.q_ref.copy(), t.qd_ref.copy(), t.qdd_ref.copy()
-        bounds = (jl[0], jl[1], jl[2], jl[3], jl[4], jl[5])
-        self._stop_bank = JerkFilterBank(n, t.period, bounds,
-                                         np.column_stack([q, qd, qdd]))
+        bounds = [JerkBounds(*(float(jl[r, i]) for r in range(6))) for i in range(n)]
+        self._stop_bank = JerkFilterBank(n, t.period, bounds, np.column_stack([q, qd, qdd]))
         amax = np.minimum(-jl[2], jl[3])
         # stop where a constant-deceleration stop would end: the filter then needs no overshoot
         self._stop_target = q + 0.5 * qd * np.abs(qd) / amax
