@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from planners.paths import Path
-from planners.tss_cartesian import (CartesianTSS, CartesianTSSBlock, PathRefused, ScalingLimits,
-                                    check_path)
+from planners.tss_cartesian import (FLAG_PSI, FLAG_VEL_SCALED, CartesianTSS, CartesianTSSBlock,
+                                    PathRefused, ScalingLimits, check_path)
 
 ROOT = FsPath(__file__).resolve().parent.parent
 _spec = importlib.util.spec_from_file_location("comau_experiments", ROOT / "benchmarks" / "comau_experiments.py")
@@ -43,8 +43,8 @@ def test_seed_line_all_limits_hold_and_path_is_exact(env, runs, mode):
     assert rep["path_error_max"] <= 1e-9
     bad = {k: v for k, v in rep.items() if isinstance(v, dict) and v["violations"]}
     assert rep["violations_total"] == 0, bad
-    # the scaling was actually needed: the wrist joints reach their velocity limit region
-    assert rep["joint_velocity"]["max_ratio"] > 0.8
+    # the scaling acted: the singularity downscaling (eq. 3.49) was engaged near the singular point
+    assert np.any(res["flags"] & FLAG_PSI) and np.any(res["flags"] & FLAG_VEL_SCALED)
     # R- = 0: no backward motion
     assert np.all(np.diff(res["state"][:, 0]) >= -1e-12)
     assert np.all(np.isfinite(res["q"])) and np.all(np.isfinite(res["qd"])) and np.all(np.isfinite(res["qdd"]))
