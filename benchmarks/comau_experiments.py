@@ -79,8 +79,16 @@ def limits_for_speed(v: float) -> ScalingLimits:
     return lim
 
 
-def run(kin, path, mode, check, limits, margin=MARGIN, max_time=60.0, r_minus_zero=True):
-    tss = CartesianTSS(kin, path, limits, PERIOD, mode=mode, margin=margin, check=check)
+def run(kin, path, mode, check, limits, margin=MARGIN, max_time=60.0, r_minus_zero=True, **kw):
+    tss = CartesianTSS(kin, path, limits, PERIOD, mode=mode, margin=margin, check=check, **kw)
+    if mode == "none":
+        # nominal time-law ("commercial planner"): jerk-limited s-curve within the longitudinal
+        # limits and the linear Cartesian ones (|p'| = 1), blind to the joint limits
+        lin = limits.cartesian[:, :3]
+        tss._ll[2] = max(tss._ll[2], lin[2].max())
+        tss._ll[3] = min(tss._ll[3], lin[3].min())
+        tss._ll[4] = max(tss._ll[4], lin[4].max())
+        tss._ll[5] = min(tss._ll[5], lin[5].min())
     if r_minus_zero:  # §3.4: R- = 0, no backward motion
         tss._ll[0] = 0.0
     res = tss.run_to(path.length, max_time=max_time)
@@ -124,17 +132,21 @@ def check_references(kin, path, res, limits: ScalingLimits, check_jerk=True, rto
     v1 = np.hstack([np.diff(P, axis=0) / T, W])
     v2 = np.diff(v1, axis=0) / T
     v3 = np.diff(v1, 2, axis=0) / T**2
-    items = [("joint_velocity", d1, jl[0], jl[1]), ("joint_acceleration", d2, jl[2], jl[3]),
-             ("cartesian_velocity", v1, cl[0], cl[1]), ("cartesian_acceleration", v2, cl[2], cl[3])]
+    # Cartesian values come from FK of references that are exact to IK_EXACT (m, rad): a k-th
+    # difference quotient can carry 2^k IK_EXACT / T^k of that; joint values are exact.
+    IK_EXACT = 1e-10
+    items = [("joint_velocity", d1, jl[0], jl[1], 0.0), ("joint_acceleration", d2, jl[2], jl[3], 0.0),
+             ("cartesian_velocity", v1, cl[0], cl[1], 2 * IK_EXACT / T),
+             ("cartesian_acceleration", v2, cl[2], cl[3], 4 * IK_EXACT / T**2)]
     if check_jerk:
-        items += [("joint_jerk", d3, jl[4], jl[5]), ("cartesian_jerk", v3, cl[4], cl[5])]
+        items += [("joint_jerk", d3, jl[4], jl[5], 0.0), ("cartesian_jerk", v3, cl[4], cl[5], 8 * IK_EXACT / T**3)]
     total = 0
-    for name, x, lo, hi in items:
+    for name, x, lo, hi, noise in items:
         if len(x) == 0:
             out[name] = {"violations": 0, "max_ratio": 0.0}
             continue
         ratio = np.maximum(x / hi, x / lo)            # lo < 0 < hi: ratio > 1 means a violation
-        viol = ratio > 1.0 + rtol
+        viol = (x > hi * (1 + rtol) + noise) | (x < lo * (1 + rtol) - noise)
         out[name] = {"violations": int(viol.sum()), "max_ratio": float(ratio.max()),
                      "worst_axis": int(np.argmax(ratio.max(axis=0))) + 1,
                      "per_axis_max_ratio": [float(v) for v in ratio.max(axis=0)]}
@@ -194,30 +206,52 @@ def chattering(res):
 
 
 # ----------------------------------------------------------------------------- scan (Figs 3.7-3.8)
-def line_feasible(kin, path, mode, q_seed, limits):
-    try:
-        chk = check_path(kin, path, q_seed)
-    except PathRefused:
-        return False, None
+def line_feasible(kin, path, mode, q_seed, limits, check_cache=None, key=None):
+    """Feasible = accepted by the pre-check, reaches s_f, no limit violated at any published sample
+    (independent check; jerk only for the JC-TSS), reference path error <= 1e-9 m."""
+    if check_cache is not None and key in check_cache:
+        chk = check_cache[key]
+    else:
+        try:
+            chk = check_path(kin, path, q_seed, ds=2e-3)
+        except PathRefused:
+            chk = None
+        if check_cache is not None:
+            check_cache[key] = chk
+    if chk is None:
+        return False
     res = run(kin, path, mode, chk, limits, max_time=120.0)
     if not res["reached"]:
-        return False, res
+        return False
     rep = check_references(kin, path, res, limits, check_jerk=(mode == "jerk"))
-    return rep["violations_total"] == 0 and rep["path_error_max"] <= 1e-9, res
+    return rep["violations_total"] == 0 and rep["path_error_max"] <= 1e-9
 
 
-def scan_direction(kin, p_sing, q_seed, mode, slope, speed, d_start=0.15, step=1e-3):
-    """Distance of the last feasible line when approaching the singular point 1 mm at a time."""
+def scan_direction(kin, p_sing, q_seed, mode, slope, speed, d_start=0.200, coarse=0.010, step=0.001,
+                   cache=None):
+    """Distance of the last feasible line approaching the singular point (Fig. 3.7).
+
+    Lines are 1 mm apart; to keep the run short the approach first moves in 10 mm strides and
+    then walks the last stride 1 mm at a time (feasibility is taken as monotone within a stride).
+    Returns None when not even the line at d_start is feasible.
+    """
     limits = limits_for_speed(speed)
-    last = None
-    n = int(round(d_start / step))
-    for i in range(n, 0, -1):
+    cache = {} if cache is None else cache
+    mm = lambda d: int(round(d / step))
+
+    def ok(i):
         d = i * step
-        ok, _ = line_feasible(kin, scan_line(p_sing, slope, d), mode, q_seed, limits)
-        if not ok:
-            break
-        last = d
-    return last
+        return line_feasible(kin, scan_line(p_sing, slope, d), mode, q_seed, limits, cache, (slope, i))
+
+    i = mm(d_start)
+    if not ok(i):
+        return None
+    stride = mm(coarse)
+    while i - stride >= 1 and ok(i - stride):
+        i -= stride
+    while i - 1 >= 1 and ok(i - 1):
+        i -= 1
+    return i * step
 
 
 # ----------------------------------------------------------------------------- figures
@@ -334,6 +368,23 @@ def main(argv=None) -> int:
             if key in rep:
                 print(f"    {key:24s} violations {rep[key]['violations']:5d}  max ratio {rep[key]['max_ratio']:.4f} "
                       f"(axis {rep[key]['worst_axis']})")
+    # ablation: what the singularity downscaling (3.48-3.49), the prediction and the margin buy
+    abl = []
+    for psi in (True, False):
+        for predict in (True, False):
+            for margin in (1.0, MARGIN):
+                for mode in ("accel", "jerk"):
+                    r = run(kin, path, mode, chk, limits, margin=margin, predict=predict,
+                            singularity=None if psi else {})
+                    rep = check_references(kin, path, r, limits, check_jerk=(mode == "jerk"))
+                    worst = max((v["max_ratio"] for v in rep.values() if isinstance(v, dict)), default=0.0)
+                    abl.append({"psi": psi, "predict": predict, "margin": margin, "mode": mode,
+                                "violations": rep["violations_total"], "worst_ratio": worst,
+                                "duration_s": len(r["q"]) * PERIOD})
+    summary["ablation"] = abl
+    for a in abl:
+        print(f"ablation psi={a['psi']!s:5s} predict={a['predict']!s:5s} margin={a['margin']:.2f} {LABEL[a['mode']]}: "
+              f"violations {a['violations']:4d}, worst ratio {a['worst_ratio']:.3f}, {a['duration_s']:.3f} s")
     results["tracking"] = {}
     for mode in ("accel", "jerk"):
         err, _ = closed_loop(kin, results[mode])
@@ -349,10 +400,11 @@ def main(argv=None) -> int:
         speeds = (0.4,) if args.quick else SPEEDS
         scan = {}
         ts = time.perf_counter()
+        cache = {}
         for v in speeds:
             for m in slopes:
                 for mode in METHODS:
-                    d = scan_direction(kin, p_sing, q_seed, mode, m, v)
+                    d = scan_direction(kin, p_sing, q_seed, mode, m, v, cache=cache)
                     scan[f"{mode}|{m}@{v}"] = d
                 print(f"scan v={v} m={m}: " + ", ".join(f"{LABEL[x]} {scan[f'{x}|{m}@{v}'] * 1e3 if scan[f'{x}|{m}@{v}'] else float('nan'):.0f} mm" for x in METHODS), flush=True)
         summary["scan"] = scan
@@ -386,6 +438,14 @@ def markdown(summary) -> str:
     L += ["", "## Jerk chattering", "", "| | AC-TSS | JC-TSS |", "|---|---|---|"]
     for k in summary["accel"]["chattering"]:
         L.append(f"| {k} | {summary['accel']['chattering'][k]:.4g} | {summary['jerk']['chattering'][k]:.4g} |")
+    if "ablation" in summary:
+        L += ["", "## Ablation on the §3.4 line (violating samples / worst value-to-limit ratio)", "",
+              "| eq. 3.49 downscaling | prediction to k+1 | margin | AC-TSS | JC-TSS |", "|---|---|---|---|---|"]
+        ab = summary["ablation"]
+        for i in range(0, len(ab), 2):
+            a, j = ab[i], ab[i + 1]
+            L.append(f"| {a['psi']} | {a['predict']} | {a['margin']:.2f} | {a['violations']} / {a['worst_ratio']:.3f} "
+                     f"| {j['violations']} / {j['worst_ratio']:.3f} |")
     if "scan" in summary:
         L += ["", "## Scan: distance of the last feasible line [mm] (cf. Fig. 3.8)", "",
               "| v [m/s] | slope m | no TSS | AC-TSS | JC-TSS |", "|---|---|---|---|---|"]

@@ -194,3 +194,16 @@ def test_closed_loop_with_mujoco_plant():
     # the servo tracks the scaled trajectory to a few mm at worst, and settles at the end
     assert max(errs) < 5e-3
     assert errs[-1] < 1e-4
+
+
+def test_scan_small_version(env):
+    """Figs 3.7-3.8 in miniature: at 0.4 m/s a horizontal line 1 cm from the singular point is
+    infeasible without TSS and feasible with both TSSs; the 1 mm line is refused or infeasible."""
+    kin, p_sing, q_seed, _, _ = env
+    lim = X.limits_for_speed(0.4)
+    line = X.scan_line(p_sing, 0.0, 0.010)
+    assert not X.line_feasible(kin, line, "none", q_seed, lim)
+    assert X.line_feasible(kin, line, "accel", q_seed, lim)
+    assert X.line_feasible(kin, line, "jerk", q_seed, lim)
+    d = X.scan_direction(kin, p_sing, q_seed, "jerk", 0.0, 0.4, d_start=0.012, coarse=0.005)
+    assert d is not None and 0.001 < d <= 0.010
