@@ -449,7 +449,8 @@ def markdown(summary) -> str:
     if "scan" in summary:
         L += ["", "## Scan: distance of the last feasible line [mm] (cf. Fig. 3.8)", "",
               "| v [m/s] | slope m | no TSS | AC-TSS | JC-TSS |", "|---|---|---|---|---|"]
-        keys = sorted({k.split("|")[1] for k in summary["scan"]}, key=lambda s: (-float(s.split("@")[1]), s))
+        present = {k.split("|")[1] for k in summary["scan"]}
+        keys = [f"{m}@{v}" for v in SPEEDS for m in SLOPES if f"{m}@{v}" in present]
         for k in keys:
             m, v = k.split("@")
             vals = []
