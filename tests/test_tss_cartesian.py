@@ -207,3 +207,22 @@ def test_scan_small_version(env):
     assert X.line_feasible(kin, line, "jerk", q_seed, lim)
     d = X.scan_direction(kin, p_sing, q_seed, "jerk", 0.0, 0.4, d_start=0.012, coarse=0.005)
     assert d is not None and 0.001 < d <= 0.010
+
+
+def test_from_config_takes_joint_limits_from_the_target():
+    """Joint limits come from the TargetSpec (duck-typed: arrays, scalars or [min, max] pairs)."""
+    from types import SimpleNamespace
+
+    _, params = _block_params()
+    n = 6
+    target = SimpleNamespace(name="comau_smartsix", joint_names=[f"joint_{i + 1}" for i in range(n)],
+                             position=np.array([[-3.0, 3.0]] * n), velocity=np.array([5.0] * n),
+                             acceleration=50.0, jerk=np.array([[-2000.0, 2000.0]] * n))
+    blk = CartesianTSSBlock.from_config(params, target, 0.002)
+    jl = blk.tss.limits.joint
+    assert np.allclose(jl[1], 5.0) and np.allclose(jl[0], -5.0)
+    assert np.allclose(jl[3], 50.0) and np.allclose(jl[5], 2000.0) and np.allclose(jl[4], -2000.0)
+    # a joint range that excludes the path is refused before motion, naming the joint
+    narrow = SimpleNamespace(**{**target.__dict__, "position": np.array([[-0.5, 0.5]] * n)})
+    with pytest.raises(PathRefused, match="range of joint"):
+        CartesianTSSBlock.from_config(params, narrow, 0.002)
