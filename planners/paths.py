@@ -55,22 +55,7 @@ def _rodrigues_times(wx, wy, wz, th, R0, R):
 
 
 @njit(cache=True)
-def path_eval(P, s, p, R, vt, vt1, vt2):
-    """Evaluate the packed path P at arc length s (clamped to [0, length]).
-
-    Writes p (3), R (3,3), v~_T (6), v~_T' (6), v~_T'' (6). Returns the segment index.
-    """
-    nseg = P.shape[0]
-    total = P[nseg - 1, _S0] + P[nseg - 1, _LEN]
-    if s < 0.0:
-        s = 0.0
-    elif s > total:
-        s = total
-    k = 0
-    while k < nseg - 1 and s > P[k, _S0] + P[k, _LEN]:
-        k += 1
-    row = P[k]
-    sig = s - row[_S0]
+def _segment_eval(row, sig, p, R, vt, vt1, vt2):
     if row[_TYPE] == LINE:
         for i in range(3):
             p[i] = row[_P0 + i] + sig * row[_U + i]
@@ -97,6 +82,41 @@ def path_eval(P, s, p, R, vt, vt1, vt2):
     for i in range(3, 6):
         vt1[i] = 0.0
         vt2[i] = 0.0
+
+
+@njit(cache=True)
+def path_eval(P, s, p, R, vt, vt1, vt2):
+    """Evaluate the packed path P at arc length s.
+
+    Writes p (3), R (3,3), v~_T (6), v~_T' (6), v~_T'' (6); returns the segment index. Outside
+    [0, length] the path continues along its end tangent with the end orientation (index -1 before
+    the start, nseg after the end), so that a time-law that overshoots an end by a little still
+    gets consistent references; the TSS flags it.
+    """
+    nseg = P.shape[0]
+    total = P[nseg - 1, _S0] + P[nseg - 1, _LEN]
+    if s < 0.0:
+        _segment_eval(P[0], 0.0, p, R, vt, vt1, vt2)
+        for i in range(3):
+            p[i] += s * vt[i]
+        for i in range(6):
+            vt1[i] = 0.0
+            vt2[i] = 0.0
+        vt[3] = 0.0; vt[4] = 0.0; vt[5] = 0.0
+        return -1
+    if s > total:
+        _segment_eval(P[nseg - 1], P[nseg - 1, _LEN], p, R, vt, vt1, vt2)
+        for i in range(3):
+            p[i] += (s - total) * vt[i]
+        for i in range(6):
+            vt1[i] = 0.0
+            vt2[i] = 0.0
+        vt[3] = 0.0; vt[4] = 0.0; vt[5] = 0.0
+        return nseg
+    k = 0
+    while k < nseg - 1 and s > P[k, _S0] + P[k, _LEN]:
+        k += 1
+    _segment_eval(P[k], s - P[k, _S0], p, R, vt, vt1, vt2)
     return k
 
 
@@ -193,8 +213,11 @@ class Arc:
 class Path:
     """Concatenation of Line/Arc segments with continuous position and tangent, plus orientation.
 
-    orientation: one 3x3 rotation (held constant) or a list of len(segments)+1 rotations at the
-    segment boundaries, interpolated by SLERP proportional to arc length on each segment.
+    orientation: one 3x3 rotation (held constant); a pair ``("slerp", R_start, R_end)`` for one
+    SLERP proportional to arc length over the whole path; or a list of len(segments)+1 rotations
+    at the segment boundaries, SLERP on each segment. In the last form the orientation rate (rad/m)
+    must agree at every junction: a jump of omega_T(s) would need an infinite angular acceleration
+    at any speed other than zero, so it is refused.
     """
 
     def __init__(self, segments, orientation):
@@ -210,7 +233,19 @@ class Path:
             if kink > 1e-7:
                 raise ValueError(f"path: tangent is discontinuous at the junction of segments {i - 1} and {i} "
                                  f"(|dt| = {kink:.3g}); insert an arc")
-        if isinstance(orientation, (list, tuple)) and len(orientation) and np.ndim(orientation[0]) == 2:
+        if isinstance(orientation, tuple) and len(orientation) == 3 and isinstance(orientation[0], str):
+            if orientation[0] != "slerp":
+                raise ValueError(f"path: unknown orientation law {orientation[0]!r}")
+            Ra = _rotation(orientation[1], "orientation start")
+            Rb = _rotation(orientation[2], "orientation end")
+            w, th = _axis_angle(Rb @ Ra.T)
+            total = sum(seg.length for seg in segments)
+            Rs = [Ra]
+            acc = 0.0
+            for seg in segments:
+                acc += seg.length
+                Rs.append(_axis_rot(w, th * acc / total) @ Ra)
+        elif isinstance(orientation, (list, tuple)) and len(orientation) and np.ndim(orientation[0]) == 2:
             Rs = [_rotation(R, f"orientation {i}") for i, R in enumerate(orientation)]
             if len(Rs) != len(segments) + 1:
                 raise ValueError(f"path: {len(segments)} segments need {len(segments) + 1} orientations, got {len(Rs)}")
@@ -243,6 +278,13 @@ class Path:
             row[_W:_W + 3] = w
             row[_R0:_R0 + 9] = Rs[i].reshape(-1)
             s0 += seg.length
+        for i in range(1, len(segments)):
+            wa = P[i - 1, _KAPPA] * P[i - 1, _W:_W + 3]
+            wb = P[i, _KAPPA] * P[i, _W:_W + 3]
+            if np.linalg.norm(wa - wb) > 1e-9:
+                raise ValueError(f"path: the orientation rate jumps at the junction of segments {i - 1} and {i} "
+                                 f"({np.linalg.norm(wa - wb):.3g} rad/m); use one SLERP over the whole path "
+                                 f"(\"slerp\", R_start, R_end) or matching keyframes")
         self.packed = P
         self.length = s0
         self._p = np.zeros(3)
@@ -260,7 +302,8 @@ class Path:
         """Build from a config mapping: {segments: [{line: {start, end}} | {arc: {...}}], orientation: ...}.
 
         orientation: a 3x3 matrix, {rpy: [r, p, y]} (fixed axes, R = Rz(y) Ry(p) Rx(r)), or
-        {approach: [ax, ay, az], x_axis: [...]} (tool z axis = approach), or a list of those per boundary.
+        {approach: [ax, ay, az], x_axis: [...]} (tool z axis = approach); {slerp: [o_start, o_end]}
+        for one SLERP over the whole path; or a list of those per segment boundary.
         """
         if not isinstance(spec, dict) or "segments" not in spec:
             raise ValueError("path: expected a mapping with 'segments' and 'orientation'")
@@ -290,14 +333,17 @@ class Path:
         ori = spec.get("orientation")
         if ori is None:
             raise ValueError("path: 'orientation' missing")
-        if isinstance(ori, list) and ori and isinstance(ori[0], dict):
+        if isinstance(ori, dict) and "slerp" in ori:
+            a, b = ori["slerp"]
+            ori = ("slerp", orientation_from_config(a), orientation_from_config(b))
+        elif isinstance(ori, list) and ori and isinstance(ori[0], dict):
             ori = [orientation_from_config(o) for o in ori]
         else:
             ori = orientation_from_config(ori)
         return cls(segs, ori)
 
     def evaluate(self, s: float):
-        """(p, R, v~_T, v~_T', v~_T'') at arc length s, copies."""
+        """(p, R, v~_T, v~_T', v~_T'') at arc length s, copies (outside [0, length]: end tangents)."""
         path_eval(self.packed, float(s), self._p, self._R, self._vt, self._vt1, self._vt2)
         return self._p.copy(), self._R.copy(), self._vt.copy(), self._vt1.copy(), self._vt2.copy()
 
@@ -354,6 +400,11 @@ def _axis_angle(E: np.ndarray) -> tuple[np.ndarray, float]:
                 w[j] = math.copysign(w[j], E[i, j] + E[j, i])
         return w / np.linalg.norm(w), th
     return v / s, th
+
+
+def _axis_rot(w, th):
+    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]], dtype=float)
+    return np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * K @ K
 
 
 def _rx(a):

@@ -49,6 +49,9 @@ FLAG_VEL_SCALED = 4      # joint/Cartesian/singularity bounds tighter than the l
 FLAG_PSI = 8             # eq. 3.49 downscaling active
 FLAG_LOCAL = 16          # §2.4.1 local scaling set R+- to zero
 FLAG_UNCONTROLLABLE = 32  # a constraint with zero coefficient is violated by the drift term alone
+FLAG_TERMINAL = 64       # braking toward a rest target: S, U intersected with the target's bounds
+FLAG_OUTSIDE = 128       # s left [0, length] (overshoot): references follow the end tangent
+TERMINAL_MARGIN = 0.9    # target bounds used while braking to rest, relative to the true ones
 
 # parameter vector layout
 P_T, P_MODE, P_Q5BAR, P_VR, P_USE_PSI, P_LOCAL, P_SBAR, P_UBAR, P_UTILDE, P_EPS_A, P_EPS_J, P_Q5, P_PREDICT = range(13)
@@ -218,7 +221,7 @@ class CycleWork:
 
 
 @njit(cache=True)
-def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q,
+def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, q,
               q_ref, qd_ref, qdd_ref, p_out, diag,
               Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c, ah, bh,
               vt, Rd, Rn, pn, raw, shaped, fout):
@@ -229,7 +232,10 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q,
     3. bounds for the next state: the filter constrains (sd, sdd) at k+1 and the jerk on [k, k+1],
        so a, b are extrapolated to s_k+1 ~ s + sd T + sdd T^2/2 (a' = b, b' = c) and evaluated with
        sd_k+1 ~ sd + sdd T (JC-TSS);
-    4. eqs. 3.48-3.49 downscaling (and §2.4.1 if enabled), filter step toward ref = (r, rd, rdd);
+    4. when braking toward a rest target r (term = bounds at (r, s-dot = 0), see
+       terminal_bounds), S and U are intersected with the target's own bounds, so that bounds
+       tightening along the path during the stop cannot make the filter overshoot the end;
+       eqs. 3.48-3.49 downscaling (and §2.4.1 if enabled), filter step toward ref = (r, rd, rdd);
     5. reference published for sample k: q_k, a sd_k, a sdd + b sd^2 (AC-TSS: sdd of the step just
        taken, the acceleration that holds on [k, k+1]).
     Returns a status code; on failure nothing is published and the state is left unchanged.
@@ -270,6 +276,24 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q,
         bad = False
     else:
         bad = equivalent_bounds(ah, bh, c, vt[3], vt[4], vt[5], sdn, sdd, jl, cl, ll, use_jerk, raw)
+    terminal = False
+    if mode != MODE_NONE and term[1] != 0.0 and ref[1] == 0.0 and ref[2] == 0.0 and ref[0] == term[0]:
+        dist = ref[0] - s
+        if dist * sd > 0.0:
+            A = -raw[2] if sd > 0.0 else raw[3]
+            if A > 0.0:
+                db = sd * sd / (2.0 * A) + abs(sd) * T
+                if use_jerk:
+                    Jb = min(-raw[4], raw[5])
+                    if Jb > 0.0:
+                        db += abs(sd) * A / (2.0 * Jb)
+                if abs(dist) <= 2.0 * db + 1e-9:
+                    terminal = True
+                    raw[2] = max(raw[2], term[2])
+                    raw[3] = min(raw[3], term[3])
+                    if use_jerk:
+                        raw[4] = max(raw[4], term[4])
+                        raw[5] = min(raw[5], term[5])
     diag[D_SRAW_M] = raw[2]
     diag[D_SRAW_P] = raw[3]
     if mode == MODE_NONE:
@@ -281,6 +305,11 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q,
         flags = shape_bounds(raw, sd, q[q5i] + a[q5i] * ds, prm, use_jerk, ll[0], ll[1], shaped)
     if bad:
         flags |= FLAG_UNCONTROLLABLE
+    if terminal:
+        flags |= FLAG_TERMINAL
+    L = P[P.shape[0] - 1, 1] + P[P.shape[0] - 1, 2]
+    if s < 0.0 or s > L:
+        flags |= FLAG_OUTSIDE
     diag[D_FLAGS] = flags
     diag[D_PSI] = shaped[6]
     for i in range(6):
@@ -314,7 +343,7 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q,
 
 
 @njit(cache=True)
-def tss_run(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q, n_max, settle,
+def tss_run(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, q, n_max, settle,
             Q, QD, QDD, ST, BND, FLG, PP, diag,
             Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c, ah, bh,
             vt, Rd, Rn, pn, raw, shaped, fout):
@@ -329,7 +358,7 @@ def tss_run(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q, n_m
         s = state[0]
         sd = state[1]
         sdd = state[2]
-        st = tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, q,
+        st = tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, q,
                        Q[k], QD[k], QDD[k], PP[k], diag,
                        Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c,
                        ah, bh, vt, Rd, Rn, pn, raw, shaped, fout)
@@ -548,7 +577,27 @@ class CartesianTSS:
         self.qdd_ref = np.zeros(kin.n)
         self.p_ref = np.zeros(3)
         self.diag = np.zeros(N_DIAG)
+        self.term = np.zeros(6)
         self.reset()
+
+    def terminal_bounds(self, r: float) -> np.ndarray:
+        """Bounds at the rest target r (s-dot = s-ddot = 0): [r, valid, S-, S+, U-, U+] for tss_cycle."""
+        r = float(r)
+        if self.term[1] != 0.0 and self.term[0] == r:
+            return self.term
+        i = int(np.argmin(np.abs(self.check.s - r)))
+        p, R, vt, vt1, vt2 = self.path.evaluate(r)
+        q = self.kin.ik(p, R, self.check.q[i])
+        a, b, c, det = self.kin.path_terms(q, vt, vt1, vt2)
+        out = np.zeros(6)
+        equivalent_bounds(a, b, c, vt, vt1, vt2, 0.0, 0.0, self._jl, self._cl, self._ll,
+                          MODES[self.mode] == MODE_JERK, out)
+        # TERMINAL_MARGIN makes the (constant) target bounds the binding ones during the stop as long
+        # as the bounds along the way are within that factor: the filter's stopping plan then stays
+        # valid and it does not overshoot the end of the path
+        k = TERMINAL_MARGIN
+        self.term[:] = (r, 1.0 if det != 0.0 else 0.0, k * out[2], k * out[3], k * out[4], k * out[5])
+        return self.term
 
     def reset(self, s0: float = 0.0):
         self.state[:] = (s0, 0.0, 0.0)
@@ -569,9 +618,11 @@ class CartesianTSS:
         self.ref[0] = r
         self.ref[1] = rd
         self.ref[2] = rdd
+        if rd == 0.0 and rdd == 0.0 and (self.term[0] != r or self.term[1] == 0.0) and 0.0 <= r <= self.path.length:
+            self.terminal_bounds(r)   # once per new rest target
         c = self.kin.chain
         return tss_cycle(self.path.packed, c.fix_R, c.fix_p, c.tool_R, c.tool_p, self._jl, self._cl, self._ll,
-                         self.prm, self.state, self.ref, self.q, self.q_ref, self.qd_ref, self.qdd_ref,
+                         self.prm, self.state, self.ref, self.term, self.q, self.q_ref, self.qd_ref, self.qdd_ref,
                          self.p_ref, self.diag, *self.work.args())
 
     def run_to(self, s_target: float, max_time: float = 60.0, settle: int = 5) -> dict:
@@ -581,9 +632,10 @@ class CartesianTSS:
         Q = np.zeros((n_max, n)); QD = np.zeros((n_max, n)); QDD = np.zeros((n_max, n))
         ST = np.zeros((n_max, 3)); BND = np.zeros((n_max, 6)); FLG = np.zeros(n_max); PP = np.zeros((n_max, 3))
         ref = np.array([float(s_target), 0.0, 0.0])
+        self.terminal_bounds(s_target)
         c = self.kin.chain
         k, status = tss_run(self.path.packed, c.fix_R, c.fix_p, c.tool_R, c.tool_p, self._jl, self._cl, self._ll,
-                            self.prm, self.state, ref, self.q, n_max, settle, Q, QD, QDD, ST, BND, FLG, PP,
+                            self.prm, self.state, ref, self.term, self.q, n_max, settle, Q, QD, QDD, ST, BND, FLG, PP,
                             self.diag, *self.work.args())
         return {"q": Q[:k], "qd": QD[:k], "qdd": QDD[:k], "state": ST[:k], "bounds": BND[:k],
                 "flags": FLG[:k].astype(np.int64), "p": PP[:k], "status": int(status),

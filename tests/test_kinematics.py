@@ -74,7 +74,7 @@ def _paths(kin, q_sing):
     l1 = Line([0.2, 0.75, z], [0.05, 0.75, z])
     arc = Arc.tangent_to(l1.end, l1.tangent_end(), [0, 1, 0], 0.1, math.pi / 2)
     R1 = orientation_from_config({"approach": [0.2, 1, 0.1], "x_axis": [0, 0, -1]})
-    curved = Path([l1, arc], [R_APPROACH_Y, R_APPROACH_Y, R1])
+    curved = Path([l1, arc], ("slerp", R_APPROACH_Y, R1))
     return line, curved
 
 

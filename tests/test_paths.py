@@ -21,7 +21,7 @@ def _mixed_path():
     l1 = Line([0.3, 0.7, 1.2], [0.1, 0.7, 1.2])
     a1 = Arc.tangent_to(l1.end, l1.tangent_end(), [0, 1, 0.3], 0.08, 2.0)
     l2 = Line(a1.end, a1.end + 0.15 * a1.tangent_end())
-    return Path([l1, a1, l2], [R0, R1, R1, R0])
+    return Path([l1, a1, l2], ("slerp", R0, R1))
 
 
 def test_arc_length_parametrization():
@@ -53,14 +53,29 @@ def test_analytic_derivatives_against_finite_differences():
         assert np.allclose(vt[3:], _omega_fd(path, x, h), atol=1e-7)
 
 
-def test_slerp_reaches_keyframes_and_constant_rate():
+def test_slerp_over_the_whole_path():
     path = _mixed_path()
-    bounds = np.concatenate([[0.0], np.cumsum([seg.length for seg in path.segments])])
-    for Rk, sk in zip(path.orientations, bounds):
-        assert np.allclose(path.evaluate(sk)[1], Rk, atol=1e-12)
-    # on segment 0 (R0 -> R1) the angular velocity per metre is constant
-    w = [path.evaluate(x)[2][3:] for x in np.linspace(0.0, 0.19, 7)]
+    assert np.allclose(path.evaluate(0.0)[1], R0, atol=1e-12)
+    assert np.allclose(path.evaluate(path.length)[1], R1, atol=1e-12)
+    # one rotation axis at one rate: omega_T is the same everywhere, also across the junctions
+    w = [path.evaluate(x)[2][3:] for x in np.linspace(0.0, path.length, 23)]
     assert np.allclose(w, w[0], atol=1e-12) and np.linalg.norm(w[0]) > 0
+    _, th = __import__("planners.paths", fromlist=["_axis_angle"])._axis_angle(R1 @ R0.T)
+    assert abs(np.linalg.norm(w[0]) - th / path.length) < 1e-12
+
+
+def test_per_segment_keyframes_and_rate_jumps():
+    l1 = Line([0.3, 0.7, 1.2], [0.1, 0.7, 1.2])
+    l2 = Line([0.1, 0.7, 1.2], [-0.1, 0.7, 1.2])
+    with pytest.raises(ValueError, match="orientation rate jumps"):
+        Path([l1, l2], [R0, R1, R1])    # R1 held on the second segment: omega_T jumps to 0
+    from planners.paths import _axis_angle, _axis_rot
+
+    w, th = _axis_angle(R1 @ R0.T)
+    Rmid = _axis_rot(w, th / 2) @ R0     # same rate on both equal-length segments: accepted
+    path = Path([l1, l2], [R0, Rmid, R1])
+    for Rk, sk in zip(path.orientations, (0.0, l1.length, path.length)):
+        assert np.allclose(path.evaluate(sk)[1], Rk, atol=1e-12)
 
 
 def test_constant_orientation_line():
@@ -89,3 +104,15 @@ def test_from_config():
     assert abs(path.length - (0.2 + 0.05)) < 1e-12
     with pytest.raises(ValueError, match="unknown segment"):
         Path.from_config({"segments": [{"spline": {}}], "orientation": {"rpy": [0, 0, 0]}})
+
+
+def test_continues_along_end_tangents_outside_the_path():
+    path = _mixed_path()
+    L = path.length
+    p_end, R_end, vt_end, *_ = path.evaluate(L)
+    p, R, vt, vt1, vt2 = path.evaluate(L + 0.01)
+    assert np.allclose(p, p_end + 0.01 * vt_end[:3]) and np.allclose(R, R_end)
+    assert np.allclose(vt[:3], vt_end[:3]) and np.allclose(vt[3:], 0) and np.allclose(vt1, 0) and np.allclose(vt2, 0)
+    p0, R0_, vt0, *_ = path.evaluate(0.0)
+    p, R, vt, *_ = path.evaluate(-0.02)
+    assert np.allclose(p, p0 - 0.02 * vt0[:3]) and np.allclose(R, R0_)

@@ -226,3 +226,59 @@ def test_from_config_takes_joint_limits_from_the_target():
     narrow = SimpleNamespace(**{**target.__dict__, "position": np.array([[-0.5, 0.5]] * n)})
     with pytest.raises(PathRefused, match="range of joint"):
         CartesianTSSBlock.from_config(params, narrow, 0.002)
+
+
+def _record_block(blk, n_steps):
+    sig = _bind(blk)
+    rec = {"q": [], "qd": [], "qdd": [], "state": [], "p": []}
+    for k in range(n_steps):
+        blk.step(k)
+        rec["q"].append(sig["q_ref"].copy())
+        rec["qd"].append(sig["qd_ref"].copy())
+        rec["qdd"].append(sig["qdd_ref"].copy())
+        rec["state"].append(sig["tss_state"].copy())
+        rec["p"].append(sig["tcp_ref"].copy())
+    res = {k: np.array(v) for k, v in rec.items()}
+    # tss_state is written after the step (sample k+1); the published q_ref belongs to sample k
+    res["state"] = np.vstack([[0.0, 0.0, 0.0], res["state"][:-1]])
+    res["period"] = blk.tss.period
+    res["reached"] = True
+    return res
+
+
+def test_cyclic_demo_keeps_limits_in_both_directions(env):
+    """Two traversals back and forth (R- downscaled when s-dot < 0): limits hold at every sample."""
+    kin = env[0]
+    _, params = _block_params()
+    blk = CartesianTSSBlock.from_config({**params, "time_law": {"type": "cycle", "dwell": 0.1}}, None, 0.002)
+    res = _record_block(blk, 4200)
+    s = res["state"][:, 0]
+    assert s.max() > blk.tss.path.length - 1e-9 and np.sum(np.diff(s) < -1e-6) > 100   # went back
+    rep = X.check_references(kin, blk.tss.path, res, ScalingLimits.table_3_2())
+    assert rep["violations_total"] == 0, {k: v for k, v in rep.items() if isinstance(v, dict) and v["violations"]}
+    assert rep["path_error_max"] <= 1e-9
+
+
+def test_curved_path_with_slerp_orientation(env):
+    """Line + tangent arc with SLERP orientation: JC-TSS keeps joint and Cartesian (incl. angular)
+    limits at every sample and follows the path exactly."""
+    import math
+
+    from planners.paths import Arc, Line, orientation_from_config
+
+    kin, p_sing, q_seed, _, _ = env
+    z = p_sing[2] + 0.05
+    l1 = Line([0.25, 0.80, z], [0.05, 0.80, z])
+    # radius 0.2 m: the curvature jump at the junction (5 1/m) keeps the discrete Cartesian jerk
+    # 0.4^2 * 5 / T = 400 m/s^3 within its limit at full speed (see docs/comau.md, known limits)
+    arc = Arc.tangent_to(l1.end, l1.tangent_end(), [0, 0, 1], 0.2, math.pi / 3)
+    R1 = orientation_from_config({"approach": [0.3, 1.0, -0.2], "x_axis": [0, 0, -1]})
+    path = Path([l1, arc], ("slerp", X.R_TOOL, R1))
+    lim = ScalingLimits.table_3_2()
+    chk = check_path(kin, path, q_seed)
+    res = X.run(kin, path, "jerk", chk, lim)
+    rep = X.check_references(kin, path, res, lim)
+    assert rep["reached"] and rep["path_error_max"] <= 1e-9
+    assert rep["violations_total"] == 0, {k: v for k, v in rep.items() if isinstance(v, dict) and v["violations"]}
+    # the orientation really moves, so the angular limits are exercised
+    assert max(rep["cartesian_velocity"]["per_axis_max_ratio"][3:]) > 0.01
