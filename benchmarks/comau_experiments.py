@@ -193,7 +193,8 @@ def chattering(res):
     T = res["period"]
     sdd = res["state"][:, 2]
     dsdd = np.diff(sdd)
-    reversals = int(np.sum(np.sign(dsdd[1:]) * np.sign(dsdd[:-1]) < 0))
+    moving = dsdd[np.abs(dsdd) > 1e-6]          # ignore round-off while s-ddot is constant
+    reversals = int(np.sum(np.sign(moving[1:]) * np.sign(moving[:-1]) < 0))
     q = res["q"]
     d3 = np.diff(q, 3, axis=0) / T**3
     return {"total_variation_sdd": float(np.sum(np.abs(dsdd))),

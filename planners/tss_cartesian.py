@@ -52,6 +52,8 @@ FLAG_UNCONTROLLABLE = 32  # a constraint with zero coefficient is violated by th
 FLAG_TERMINAL = 64       # braking toward a rest target: S, U intersected with the target's bounds
 FLAG_OUTSIDE = 128       # s left [0, length] (overshoot): references follow the end tangent
 TERMINAL_MARGIN = 0.9    # target bounds used while braking to rest, relative to the true ones
+FLAG_JUNCTION = 256      # speed capped ahead of a curvature jump (segment junction)
+JUNCTION_MARGIN = 0.9
 
 # parameter vector layout
 P_T, P_MODE, P_Q5BAR, P_VR, P_USE_PSI, P_LOCAL, P_SBAR, P_UBAR, P_UTILDE, P_EPS_A, P_EPS_J, P_Q5, P_PREDICT = range(13)
@@ -221,7 +223,7 @@ class CycleWork:
 
 
 @njit(cache=True)
-def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, q,
+def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, junc, q,
               q_ref, qd_ref, qdd_ref, p_out, diag,
               Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c, ah, bh,
               vt, Rd, Rn, pn, raw, shaped, fout):
@@ -294,6 +296,27 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term
                     if use_jerk:
                         raw[4] = max(raw[4], term[4])
                         raw[5] = min(raw[5], term[5])
+    # curvature jumps at segment junctions (JC-TSS): approach each one no faster than its speed
+    # junc[j, 1], along a braking curve with half the available deceleration and jerk
+    junction = False
+    if use_jerk:
+        for j in range(junc.shape[0]):
+            d = junc[j, 0] - s if sd >= 0.0 else s - junc[j, 0]
+            if d < 0.0:
+                continue
+            A = 0.5 * (-raw[2] if sd >= 0.0 else raw[3])
+            Jb = 0.5 * min(-raw[4], raw[5])
+            if A <= 0.0 or Jb <= 0.0:
+                continue
+            vj = junc[j, 1]
+            room = d - abs(sd) * T - vj * A / Jb
+            V = math.sqrt(vj * vj + 2.0 * A * room) if room > 0.0 else vj
+            if sd >= 0.0 and V < raw[1]:
+                raw[1] = V
+                junction = True
+            elif sd < 0.0 and -V > raw[0]:
+                raw[0] = -V
+                junction = True
     diag[D_SRAW_M] = raw[2]
     diag[D_SRAW_P] = raw[3]
     if mode == MODE_NONE:
@@ -307,6 +330,8 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term
         flags |= FLAG_UNCONTROLLABLE
     if terminal:
         flags |= FLAG_TERMINAL
+    if junction:
+        flags |= FLAG_JUNCTION | FLAG_VEL_SCALED
     L = P[P.shape[0] - 1, 1] + P[P.shape[0] - 1, 2]
     if s < 0.0 or s > L:
         flags |= FLAG_OUTSIDE
@@ -343,7 +368,7 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term
 
 
 @njit(cache=True)
-def tss_run(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, q, n_max, settle,
+def tss_run(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, junc, q, n_max, settle,
             Q, QD, QDD, ST, BND, FLG, PP, diag,
             Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c, ah, bh,
             vt, Rd, Rn, pn, raw, shaped, fout):
@@ -358,7 +383,7 @@ def tss_run(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, 
         s = state[0]
         sd = state[1]
         sdd = state[2]
-        st = tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, q,
+        st = tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, junc, q,
                        Q[k], QD[k], QDD[k], PP[k], diag,
                        Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c,
                        ah, bh, vt, Rd, Rn, pn, raw, shaped, fout)
@@ -578,7 +603,37 @@ class CartesianTSS:
         self.p_ref = np.zeros(3)
         self.diag = np.zeros(N_DIAG)
         self.term = np.zeros(6)
+        self.junctions = self._junction_speeds()
         self.reset()
+
+    def _junction_speeds(self) -> np.ndarray:
+        """(s_j, admissible speed) at each segment junction where the curvature jumps.
+
+        The jump of v~_T' by D makes q'' jump by J^-1 D (a and J' are continuous), so at speed sd the
+        acceleration jumps by (J^-1 D) sd^2 and the Cartesian one by D sd^2 within one period:
+        a finite difference of the published references sees a jerk ~ D sd^2 / T. The speed keeps
+        that within JUNCTION_MARGIN of the joint and Cartesian jerk limits.
+        """
+        P = self.path.packed
+        rows = []
+        p = np.zeros(3); R = np.zeros((3, 3)); vt = np.zeros(6); v1a = np.zeros(6); v1b = np.zeros(6); v2 = np.zeros(6)
+        from planners.paths import _segment_eval
+
+        for j in range(1, P.shape[0]):
+            _segment_eval(P[j - 1], P[j - 1, 2], p, R, vt, v1a, v2)
+            _segment_eval(P[j], 0.0, p, R, vt, v1b, v2)
+            D = v1b - v1a
+            if np.abs(D).max() < 1e-12:
+                continue
+            s_j = P[j, 1]
+            i = int(np.argmin(np.abs(self.check.s - s_j)))
+            q = self.kin.ik(p, R, self.check.q[i])
+            db = np.linalg.solve(self.kin.jacobian(q), D)
+            jmax_j = np.minimum(-self._jl[4], self._jl[5])
+            jmax_c = np.minimum(-self._cl[4], self._cl[5])
+            ratio = max(float(np.max(np.abs(db) / jmax_j)), float(np.max(np.abs(D) / jmax_c)))
+            rows.append((s_j, math.sqrt(JUNCTION_MARGIN * self.period / ratio)))
+        return np.array(rows, dtype=float).reshape(-1, 2)
 
     def terminal_bounds(self, r: float) -> np.ndarray:
         """Bounds at the rest target r (s-dot = s-ddot = 0): [r, valid, S-, S+, U-, U+] for tss_cycle."""
@@ -622,7 +677,7 @@ class CartesianTSS:
             self.terminal_bounds(r)   # once per new rest target
         c = self.kin.chain
         return tss_cycle(self.path.packed, c.fix_R, c.fix_p, c.tool_R, c.tool_p, self._jl, self._cl, self._ll,
-                         self.prm, self.state, self.ref, self.term, self.q, self.q_ref, self.qd_ref, self.qdd_ref,
+                         self.prm, self.state, self.ref, self.term, self.junctions, self.q, self.q_ref, self.qd_ref, self.qdd_ref,
                          self.p_ref, self.diag, *self.work.args())
 
     def run_to(self, s_target: float, max_time: float = 60.0, settle: int = 5) -> dict:
@@ -635,7 +690,7 @@ class CartesianTSS:
         self.terminal_bounds(s_target)
         c = self.kin.chain
         k, status = tss_run(self.path.packed, c.fix_R, c.fix_p, c.tool_R, c.tool_p, self._jl, self._cl, self._ll,
-                            self.prm, self.state, ref, self.term, self.q, n_max, settle, Q, QD, QDD, ST, BND, FLG, PP,
+                            self.prm, self.state, ref, self.term, self.junctions, self.q, n_max, settle, Q, QD, QDD, ST, BND, FLG, PP,
                             self.diag, *self.work.args())
         return {"q": Q[:k], "qd": QD[:k], "qdd": QDD[:k], "state": ST[:k], "bounds": BND[:k],
                 "flags": FLG[:k].astype(np.int64), "p": PP[:k], "status": int(status),
