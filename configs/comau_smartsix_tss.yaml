@@ -3,13 +3,13 @@
 # Singular point of this model (approach +y): (0, 0.83, 1.166726) -> line at z = 1.184726 (docs/comau.md).
 target:
   name: comau_smartsix
-  joints:
-    - {name: joint_1, position: [-2.967060, 2.967060], velocity: 10.0, acceleration: 100.0, jerk: 4000.0}
-    - {name: joint_2, position: [-1.483530, 2.705260], velocity: 10.0, acceleration: 100.0, jerk: 4000.0}
-    - {name: joint_3, position: [-2.967060, 2.967060], velocity: 10.0, acceleration: 100.0, jerk: 4000.0}
-    - {name: joint_4, position: [-3.665191, 3.665191], velocity: 7.5, acceleration: 100.0, jerk: 4000.0}
-    - {name: joint_5, position: [-2.268928, 2.268928], velocity: 10.0, acceleration: 100.0, jerk: 4000.0}
-    - {name: joint_6, position: [-12.566371, 12.566371], velocity: 9.0, acceleration: 100.0, jerk: 4000.0}
+  joints:                        # initial = IK of the path start (the block checks it)
+    - {name: joint_1, position: [-2.967060, 2.967060], velocity: 10.0, acceleration: 100.0, jerk: 4000.0, initial: -1.242935869}
+    - {name: joint_2, position: [-1.483530, 2.705260], velocity: 10.0, acceleration: 100.0, jerk: 4000.0, initial: -0.029706221}
+    - {name: joint_3, position: [-2.967060, 2.967060], velocity: 10.0, acceleration: 100.0, jerk: 4000.0, initial: -1.577286065}
+    - {name: joint_4, position: [-3.665191, 3.665191], velocity: 7.5, acceleration: 100.0, jerk: 4000.0, initial: -1.502651675}
+    - {name: joint_5, position: [-2.268928, 2.268928], velocity: 10.0, acceleration: 100.0, jerk: 4000.0, initial: 0.328651839}
+    - {name: joint_6, position: [-12.566371, 12.566371], velocity: 9.0, acceleration: 100.0, jerk: 4000.0, initial: 1.498811162}
 period: 0.002
 clock: realtime
 pipeline:

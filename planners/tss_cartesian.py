@@ -567,6 +567,7 @@ class CartesianTSS:
                 raise ValueError("q_seed is needed to choose the IK branch of the path")
             check = check_path(kin, path, q_seed, position_limits=limits.position)
         self.check = check
+        self.margin = float(margin)
         eff = limits.scaled(margin)
         self._jl = np.ascontiguousarray(eff.joint)
         self._cl = np.ascontiguousarray(eff.cartesian)
@@ -720,12 +721,15 @@ def _limits_from_target(target, n: int) -> tuple[np.ndarray, np.ndarray | None]:
                 raise ValueError(f"target: joint {attr} limits missing")
             lo, hi = _pairs(val, n, f"target joint {attr}")
         out[2 * r], out[2 * r + 1] = np.broadcast_to(lo, (n,)), np.broadcast_to(hi, (n,))
-    pos = getattr(target, "position", None)
-    if pos is not None:
-        pos = np.asarray(pos, dtype=float)
-        pos = pos.T if pos.shape == (n, 2) else pos
-        if pos.shape != (2, n):
-            raise ValueError(f"target: joint position limits must be {n} [min, max] pairs")
+    if getattr(target, "position_min", None) is not None and getattr(target, "position_max", None) is not None:
+        pos = np.vstack([np.asarray(target.position_min, dtype=float), np.asarray(target.position_max, dtype=float)])
+    else:
+        pos = getattr(target, "position", None)
+        if pos is not None:
+            pos = np.asarray(pos, dtype=float)
+            pos = pos.T if pos.shape == (n, 2) else pos
+    if pos is not None and pos.shape != (2, n):
+        raise ValueError(f"target: joint position limits must be {n} [min, max] pairs")
     return out, pos
 
 
@@ -810,6 +814,16 @@ class CartesianTSSBlock:
                            q_seed=params["q_seed"], margin=float(params.get("margin", 1.0)),
                            singularity=sing if sing else {}, local_scaling=params.get("local_scaling"),
                            predict=bool(params.get("predict", True)))
+        init = getattr(target, "initial", None)
+        if init is not None:
+            # the runtime starts the robot (and q_ref) at the target's initial configuration: it
+            # must be the path start, or the first published reference would jump
+            gap = np.abs(np.asarray(init, dtype=float) - tss.q_ref)
+            if gap.max() > 1e-3:
+                j = int(np.argmax(gap))
+                raise ValueError(f"target joints[{j}].initial = {float(init[j]):.6f} rad is not the path start "
+                                 f"q = {tss.q_ref[j]:.6f} rad; set the joints' initial to "
+                                 f"{np.round(tss.q_ref, 6).tolist()}")
         return cls(tss, params.get("time_law"), params.get("name", "cartesian_tss"))
 
     # ---- contract ----------------------------------------------------------------------------
@@ -891,7 +905,7 @@ class CartesianTSSBlock:
         # stop where a constant-deceleration stop would end: the filter then needs no overshoot
         self._stop_target = q + 0.5 * qd * np.abs(qd) / amax
         self._zeros = np.zeros(n)
-        self._events.append({"event": "tss_fault", "block": self.name, "reason": reason,
+        self._events.append({"type": "tss_fault", "block": self.name, "reason": reason,
                              "s": float(t.state[0]), "action": "joint-space stop"})
 
     def _step_stop(self):
@@ -905,11 +919,64 @@ class CartesianTSSBlock:
 
     # ---- commands / status / events ----------------------------------------------------------
     def handle_command(self, cmd: dict) -> str | None:
-        if not isinstance(cmd, dict) or "cmd" not in cmd:
-            return "expected a mapping with 'cmd'"
-        c = cmd["cmd"]
-        if self.faulted is not None and c != "status":
+        """Runtime commands (rtcore.commands, already validated): ``target`` with
+        ``params: {"s": metres}`` (go to that arc length and rest) or ``params: {"cycle": true}``
+        (back to the cyclic time-law); ``speed`` (``factor`` scales the longitudinal speed limit);
+        ``bounds`` (joint velocity/acceleration/jerk [min, max] per joint, within the configured
+        limits; ``reset`` restores them). ``stop``/``resume`` hold/release the time-law on the path
+        when a harness sends them to the block directly (the runtime handles them itself)."""
+        if not isinstance(cmd, dict) or "type" not in cmd:
+            return "expected a command mapping with 'type'"
+        c = cmd["type"]
+        if self.faulted is not None:
             return f"faulted ({self.faulted}): reset the pipeline first"
+        if c == "target":
+            params = cmd.get("params") or {}
+            if params.get("cycle") is True and set(params) == {"cycle"}:
+                self.cyclic = True
+                self.held = False
+                return None
+            if set(params) != {"s"}:
+                return "target: this block moves along its path; give params {'s': metres} or {'cycle': true}"
+            try:
+                s = float(params["s"])
+            except (TypeError, ValueError):
+                return "target: params.s must be a number"
+            if not math.isfinite(s) or not (0.0 <= s <= self.tss.path.length):
+                return f"target: s = {params['s']!r} outside [0, {self.tss.path.length:.6g}] m"
+            self.target = s
+            self.cyclic = False
+            self.held = False
+            return None
+        if c == "speed":
+            try:
+                f = float(cmd["factor"])
+            except (KeyError, TypeError, ValueError):
+                return "speed: 'factor' missing or not a number"
+            if not (0.0 < f <= 1.0):
+                return f"speed: factor {f} outside (0, 1]"
+            self.scale = f
+            self._apply_scale()
+            return None
+        if c == "bounds":
+            base = self.tss.limits.joint * self.tss.margin
+            jl = self.tss._jl
+            if cmd.get("reset"):
+                jl[:] = base
+            for row, key in ((0, "velocity"), (2, "acceleration"), (4, "jerk")):
+                if key not in cmd:
+                    continue
+                pairs = np.asarray(cmd[key], dtype=float)
+                if pairs.shape != (self.tss.kin.n, 2):
+                    return f"bounds.{key}: expected {self.tss.kin.n} [min, max] pairs"
+                lo, hi = pairs[:, 0] * self.tss.margin, pairs[:, 1] * self.tss.margin
+                if np.any(lo < base[row] - 1e-12) or np.any(hi > base[row + 1] + 1e-12) or np.any(lo > hi):
+                    return f"bounds.{key}: outside the configured limits"
+                if key != "velocity" and (np.any(lo >= 0) or np.any(hi <= 0)):
+                    return f"bounds.{key}: need min < 0 < max"
+                jl[row], jl[row + 1] = lo, hi
+            self.tss.term[1] = 0.0   # terminal bounds depend on the joint limits
+            return None
         if c == "stop":
             if not self.held:
                 # rest where a stop at the longitudinal deceleration would end: no backing up
@@ -921,28 +988,7 @@ class CartesianTSSBlock:
         if c == "resume":
             self.held = False
             return None
-        if c == "goto":
-            try:
-                s = float(cmd["s"])
-            except (KeyError, TypeError, ValueError):
-                return "goto: 's' (metres along the path) missing or not a number"
-            if not (0.0 <= s <= self.tss.path.length) or not math.isfinite(s):
-                return f"goto: s = {cmd.get('s')!r} outside [0, {self.tss.path.length:.6g}] m"
-            self.target = s
-            self.cyclic = False
-            self.held = False
-            return None
-        if c == "speed":
-            try:
-                f = float(cmd["scale"])
-            except (KeyError, TypeError, ValueError):
-                return "speed: 'scale' missing or not a number"
-            if not (0.0 < f <= 1.0):
-                return f"speed: scale {f} outside (0, 1]"
-            self.scale = f
-            self._apply_scale()
-            return None
-        return f"unknown command {c!r} (stop, resume, goto, speed)"
+        return f"unsupported command {c!r} (target with params.s, speed, bounds)"
 
     def status(self) -> dict:
         t = self.tss

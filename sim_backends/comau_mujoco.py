@@ -70,12 +70,15 @@ class ComauPlant:
         unknown = set(params) - known
         if unknown:
             raise ValueError(f"ComauPlant params: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
+        q0 = params.get("q0")
+        if q0 is None and getattr(target, "initial", None) is not None:
+            q0 = np.asarray(target.initial, dtype=float)   # the runtime's initial measured state
         return cls(period=period, model_path=params.get("model", DEFAULT_MODEL),
                    bandwidth_hz=params.get("bandwidth_hz", DEFAULT_BANDWIDTH_HZ),
                    damping_ratio=params.get("damping_ratio", 1.0),
                    bias_compensation=params.get("bias_compensation", True),
                    accel_feedforward=params.get("accel_feedforward", False),
-                   q0=params.get("q0"), name=params.get("name", "comau_plant"))
+                   q0=q0, name=params.get("name", "comau_plant"))
 
     def bind(self, signals: dict) -> None:
         self._sig = signals

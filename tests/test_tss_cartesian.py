@@ -132,20 +132,26 @@ def test_block_cycles_back_and_forth_and_handles_commands():
     s_hist = np.array(s_hist)
     ends = np.sum(np.abs(np.diff((s_hist > 0.5 * L).astype(int))))
     assert s_hist.max() > L - 1e-9 and ends >= 2      # reached the far end and came back
-    assert blk.handle_command({"cmd": "warp"}) is not None
-    assert blk.handle_command({"cmd": "speed", "scale": 2.0}) is not None
-    assert blk.handle_command({"cmd": "goto", "s": 9.0}) is not None
-    assert blk.handle_command({"cmd": "goto", "s": 0.1}) is None
+    assert blk.handle_command({"type": "warp"}) is not None
+    assert blk.handle_command({"type": "speed", "factor": 2.0}) is not None
+    assert blk.handle_command({"type": "target", "q": [0.0] * 6}) is not None          # needs params.s
+    assert blk.handle_command({"type": "target", "q": [0.0] * 6, "params": {"s": 9.0}}) is not None
+    assert blk.handle_command({"type": "bounds", "velocity": [[-20.0, 20.0]] * 6}) is not None  # beyond limits
+    assert blk.handle_command({"type": "target", "q": [0.0] * 6, "params": {"s": 0.1}}) is None
     for k in range(3000):
         blk.step(k)
     assert abs(sig["tss_state"][0] - 0.1) < 1e-9 and abs(sig["tss_state"][1]) < 1e-9
-    assert blk.handle_command({"cmd": "goto", "s": 0.4}) is None
-    for k in range(50):
+    assert blk.handle_command({"type": "speed", "factor": 0.5}) is None
+    assert blk.handle_command({"type": "target", "q": [0.0] * 6, "params": {"s": 0.4}}) is None
+    vmax = 0.0
+    for k in range(400):
         blk.step(k)
-    assert blk.handle_command({"cmd": "stop"}) is None
+        vmax = max(vmax, abs(sig["tss_state"][1]))
+    assert 0.1 < vmax <= 0.2 + 1e-9                              # speed factor 0.5 of 0.4 m/s
+    assert blk.handle_command({"type": "stop"}) is None
     for k in range(1000):
         blk.step(k)
-    assert abs(sig["tss_state"][1]) < 1e-9 and sig["tss_state"][0] < 0.4
+    assert abs(sig["tss_state"][1]) < 1e-9 and sig["tss_state"][0] <= 0.4 + 1e-9
     st = blk.status()
     assert st["held"] and st["faulted"] is None
 
@@ -164,7 +170,7 @@ def test_run_time_fault_stops_within_limits_and_emits_event():
         q_pub.append(sig["q_ref"].copy())
         assert np.all(np.isfinite(sig["q_ref"])) and np.all(np.isfinite(sig["qd_ref"]))
     ev = blk.events()
-    assert any(e["event"] == "tss_fault" for e in ev)
+    assert any(e["type"] == "tss_fault" for e in ev)
     assert blk.events() == []                      # drained
     q_pub = np.array(q_pub)
     lim = ScalingLimits.table_3_2().joint
@@ -172,7 +178,7 @@ def test_run_time_fault_stops_within_limits_and_emits_event():
         d = np.diff(q_pub, order, axis=0) / T**order
         assert np.all(d <= hi * (1 + 1e-6) + 1e-9) and np.all(d >= lo * (1 + 1e-6) - 1e-9), order
     assert np.abs(sig["qd_ref"]).max() < 1e-6                      # at rest
-    assert blk.handle_command({"cmd": "resume"}) is not None       # rejected while faulted
+    assert blk.handle_command({"type": "resume"}) is not None      # rejected while faulted
 
 
 def test_closed_loop_with_mujoco_plant():
@@ -218,6 +224,18 @@ def test_from_config_takes_joint_limits_from_the_target():
     target = SimpleNamespace(name="comau_smartsix", joint_names=[f"joint_{i + 1}" for i in range(n)],
                              position=np.array([[-3.0, 3.0]] * n), velocity=np.array([5.0] * n),
                              acceleration=50.0, jerk=np.array([[-2000.0, 2000.0]] * n))
+    # rtcore.config.TargetSpec layout: *_min / *_max arrays and the initial configuration
+    cfg, _ = _block_params()
+    init = np.array([j["initial"] for j in cfg["target"]["joints"]])
+    spec = SimpleNamespace(name="comau_smartsix", joint_names=tuple(f"joint_{i + 1}" for i in range(n)),
+                           position_min=np.full(n, -3.0), position_max=np.full(n, 3.0),
+                           velocity_min=np.full(n, -6.0), velocity_max=np.full(n, 6.0),
+                           acceleration_min=np.full(n, -60.0), acceleration_max=np.full(n, 60.0),
+                           jerk_min=np.full(n, -3000.0), jerk_max=np.full(n, 3000.0), initial=init)
+    blk = CartesianTSSBlock.from_config(params, spec, 0.002)
+    assert np.allclose(blk.tss.limits.joint[1], 6.0) and np.allclose(blk.tss.limits.joint[4], -3000.0)
+    with pytest.raises(ValueError, match="initial"):
+        CartesianTSSBlock.from_config(params, SimpleNamespace(**{**spec.__dict__, "initial": np.zeros(n)}), 0.002)
     blk = CartesianTSSBlock.from_config(params, target, 0.002)
     jl = blk.tss.limits.joint
     assert np.allclose(jl[1], 5.0) and np.allclose(jl[0], -5.0)
