@@ -333,7 +333,7 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term
     if junction:
         flags |= FLAG_JUNCTION | FLAG_VEL_SCALED
     L = P[P.shape[0] - 1, 1] + P[P.shape[0] - 1, 2]
-    if s < 0.0 or s > L:
+    if s < -1e-12 or s > L + 1e-12:   # beyond round-off of the filter's arrival
         flags |= FLAG_OUTSIDE
     diag[D_FLAGS] = flags
     diag[D_PSI] = shaped[6]
