@@ -157,3 +157,31 @@ def test_shaped_bounds_always_admissible_for_the_filter(seed):
         else:
             assert abs(Rm - psi * raw[0]) < 1e-15 and Rp == raw[1]
     assert bool(flags & FLAG_S_CONFLICT) == bool(raw[2] > raw[3])
+
+
+def test_local_scaling_algorithm_1():
+    """§2.4.1 Algorithm 1: R+ = 0 when moving forward with |S-| < S_bar, U+ < U_bar or |U-| < U_tilde;
+    mirrored for backward motion."""
+    from planners.tss_cartesian import FLAG_LOCAL, P_LOCAL, P_SBAR, P_UBAR, P_UTILDE
+
+    prm = np.zeros(N_PARAMS)
+    prm[P_LOCAL] = 1.0
+    prm[P_SBAR], prm[P_UBAR], prm[P_UTILDE] = 1.0, 50.0, 50.0
+    prm[P_EPS_A] = 1e-9
+    prm[P_EPS_J] = 1e-9
+    out = np.zeros(7)
+    wide = np.array([-0.4, 0.4, -5.0, 5.0, -400.0, 400.0])
+    assert not shape_bounds(wide, 0.2, 1.0, prm, True, -0.4, 0.4, out) & FLAG_LOCAL and out[1] == 0.4
+    for i, v in ((2, -0.5), (5, 10.0), (4, -10.0)):       # |S-| small, U+ small, |U-| small
+        raw = wide.copy()
+        raw[i] = v
+        flags = shape_bounds(raw, 0.2, 1.0, prm, True, -0.4, 0.4, out)
+        assert flags & FLAG_LOCAL and out[1] == 0.0 and out[0] == -0.4
+    raw = wide.copy()
+    raw[3] = 0.5                                            # backward motion, S+ small
+    flags = shape_bounds(raw, -0.2, 1.0, prm, True, -0.4, 0.4, out)
+    assert flags & FLAG_LOCAL and out[0] == 0.0 and out[1] == 0.4
+    # the AC-TSS has no jerk bounds: only the S thresholds apply
+    raw = wide.copy()
+    raw[5] = 10.0
+    assert not shape_bounds(raw, 0.2, 1.0, prm, False, -0.4, 0.4, out) & FLAG_LOCAL
