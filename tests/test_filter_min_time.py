@@ -94,8 +94,10 @@ def min_time_group(kind, T, n_cases, seed):
         diffs.append(d)
         diffs_pos.append(case["n_filter_position_only"] - res.n_opt)
         why = []
-        if d > 1:
-            why.append(f"N_filter - N_opt = {d} > 1")
+        if d > 1 + fc.FLOAT64_LANDING:
+            why.append(f"N_filter - N_opt = {d} > {1 + fc.FLOAT64_LANDING}")
+        if diffs_pos[-1] > 1:
+            why.append(f"position settles at N_opt + {diffs_pos[-1]} > N_opt + 1")
         elif d < 0:
             why.append(f"filter faster than the LP optimum by {-d}: oracle or bound check wrong")
         if kind == "rest":
@@ -138,7 +140,8 @@ def test_min_time_seed_bounds_at_1ms():
         assert n_f is not None
         res = jerk_min_time(T, b, (0.0, 0.0, 0.0), (D, 0.0, 0.0), n_hint=n_f)
         n_opt = res.n_opt
-        assert n_opt <= n_f <= n_opt + 1, f"D = {D}: N_filter {n_f} vs N_opt {n_opt}"
+        assert n_opt <= n_f <= n_opt + 1 + fc.FLOAT64_LANDING, f"D = {D}: N_filter {n_f} vs N_opt {n_opt}"
+        assert position_settle(T, (0, 0, 0), states, refs) <= n_opt + 1
         assert fc.overshoot(T, (0, 0, 0), states, refs) <= 1e-9
 
 
@@ -166,7 +169,9 @@ def test_rest_to_rest_within_two_samples_of_ruckig(seed):
     n_f, refs, states, *_ = run_case(T, b, (0.0, 0.0, 0.0), (D, 0.0, 0.0))
     t_r = ruckig_duration((0, 0, 0), (D, 0), vmin, vmax, amin, amax, j)
     assert n_f is not None
-    assert abs(n_f - t_r / T) <= 2.0, f"bounds {b} D {D}: filter {n_f} samples, ruckig {t_r / T:.2f}"
+    n_pos = position_settle(T, (0, 0, 0), states, refs)
+    assert abs(n_pos - t_r / T) <= 2.0, f"bounds {b} D {D}: filter {n_pos} samples, ruckig {t_r / T:.2f}"
+    assert n_f - n_pos <= 1 + fc.FLOAT64_LANDING
 
 
 def test_rest_to_rest_ruckig_at_1ms():

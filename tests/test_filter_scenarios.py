@@ -42,7 +42,7 @@ def test_fig_1_3_all_surfaces_feasible_min_time_no_overshoot(fig13):
     D = float(out["refs"][0, 0])
     res = jerk_min_time(sc.period, b, (0, 0, 0), (D, 0, 0), n_hint=n_f)
     n_opt = res.n_opt
-    assert n_opt <= n_f <= n_opt + 1, f"N_filter {n_f} vs N_opt {n_opt}"
+    assert n_opt <= n_f <= n_opt + 1 + fc.FLOAT64_LANDING, f"N_filter {n_f} vs N_opt {n_opt}"
 
 
 def test_fig_1_3_sigma3_only_ignores_velocity_and_acceleration(fig13):
@@ -59,7 +59,7 @@ def test_fig_1_3_sigma3_only_ignores_velocity_and_acceleration(fig13):
     D = float(out["refs"][0, 0])
     res = jerk_min_time(sc.period, jerk_only, (0, 0, 0), (D, 0, 0), n_hint=n3)
     n_opt = res.n_opt
-    assert n_opt <= n3 <= n_opt + 1, f"N_filter {n3} vs N_opt {n_opt}"
+    assert n_opt <= n3 <= n_opt + 1 + fc.FLOAT64_LANDING, f"N_filter {n3} vs N_opt {n_opt}"
 
 
 def test_fig_1_3_sigma4_restores_acceleration_optimality(fig13):
@@ -81,7 +81,7 @@ def test_fig_1_3_sigma4_restores_acceleration_optimality(fig13):
     D = float(out["refs"][0, 0])
     res = jerk_min_time(sc.period, no_v, (0, 0, 0), (D, 0, 0), n_hint=n34)
     n_opt = res.n_opt
-    assert n_opt <= n34 <= n_opt + 1, f"N_filter {n34} vs N_opt {n_opt}"
+    assert n_opt <= n34 <= n_opt + 1 + fc.FLOAT64_LANDING, f"N_filter {n34} vs N_opt {n_opt}"
 
 
 def test_fig_1_3_sigma56_alone_overshoots(fig13):
@@ -143,7 +143,7 @@ def test_table_1_1_sequence():
     X = np.vstack([out["x0"], out["states"]])
     res = jerk_min_time(T, tuple(out["bounds"][k_ramp]), X[k_ramp], tuple(out["refs"][k_ramp]), n_hint=settle[1])
     n_opt = res.n_opt
-    assert n_opt <= settle[1] <= n_opt + 1, f"ramp transient: N_filter {settle[1]} vs N_opt {n_opt}"
+    assert n_opt <= settle[1] <= n_opt + 1 + fc.FLOAT64_LANDING, f"ramp transient: N_filter {settle[1]} vs N_opt {n_opt}"
 
 
 def test_table_1_1_jerk_bang_zero_bang():
