@@ -4,7 +4,7 @@ The time-law s(t) along a Cartesian path is filtered so that joint, Cartesian an
 velocity/acceleration(/jerk) limits hold at every sample:
 
 - bound estimator: the joint limits through a(s), b(s), c(s) (eqs. 3.36-3.38), the Cartesian
-  limits through v~_T, v~_T', v~_T'' (eqs. 3.39-3.41, corrected: see docs/derivations_ch3.md) and
+  limits through v~_T, v~_T', v~_T'' (eqs. 3.39-3.41, corrected: see docs/derivations.md (chapter 3)) and
   the longitudinal limits directly, intersected into [R-, R+], [S-, S+], [U-, U+] (eqs. 3.42-3.47,
   Table 3.1 re-derived);
 - singularity-aware downscaling of R+- from |q5| (eqs. 3.48-3.49), and optionally the local

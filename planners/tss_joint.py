@@ -6,7 +6,7 @@ voltage / voltage-rate limits (eqs. 2.1-2.2 through the IDC terms a1..a3, b1..b3
 2.21-2.29) into equivalent longitudinal bounds R+-, S+-, U+- (Table 2.1, eqs. 2.33-2.35); the
 local bound scaling (Algorithm 1) and the global factor psi (Algorithm 2 + PI eq. 2.36) shrink
 R+-; the chapter-1 jerk filter on u then yields the feasible u(t), and the path gives the joint
-references. See docs/derivations_ch2.md for the corrected Table 2.1 and the discretisation.
+references. See docs/derivations.md (chapter 2) for the corrected Table 2.1 and the discretisation.
 
 Hot path: `tss_cycle`, numba nopython on preallocated arrays (no allocation per cycle).
 """
@@ -516,7 +516,7 @@ def pack_parameters(period: float, model: DecoupledModel | None, gains: IDCGains
     p[P_PREDICT] = 1.0 if settings.predict else 0.0
     p[P_VRATE_DISCRETE] = 1.0 if settings.voltage_rate_form == "discrete" else 0.0
     # Algorithm 2's error is a product of two margins; it is fed to the PI normalised by
-    # S-bar * U-bar and clipped to [-1, 1] (docs/derivations_ch2.md).
+    # S-bar * U-bar and clipped to [-1, 1] (docs/derivations.md (chapter 2)).
     p[P_ENORM] = max(settings.s_bar * settings.u_bar, 1e-9)
     p[P_MVC] = 1.0 if settings.acceleration_velocity_limit else 0.0
     p[P_MONO] = 1.0 if settings.monotonic else 0.0
