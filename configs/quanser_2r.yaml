@@ -1,7 +1,7 @@
 # Quanser two-DoF closed-chain planar robot (seed ch. 2, section 2.5): joint limits of the
 # experiments (6 rad/s, 70 rad/s^2, 3e3 rad/s^3). Position range and start are assumptions.
-# For now the pipeline is the joint jerk filter playing a small program; the Quanser work replaces
-# it with the TSS and a MuJoCo plant. `rtcore run` without a config runs this file.
+# The pipeline is only the joint jerk filter playing a small program (the embedded default,
+# configs/quanser_2r_tss.yaml, runs the TSS with the MuJoCo plant on the same target).
 description: Quanser 2R, joint jerk filter program, Zenoh on loopback
 target:
   name: quanser_2r

@@ -436,10 +436,13 @@ def load_config(path: str | Path) -> RunConfig:
     return load_config_text(text, str(path))
 
 
+DEFAULT_CONFIG = "quanser_2r_tss.yaml"  # the Quanser target in simulation: TSS + MuJoCo plant
+
+
 def default_config_path() -> Path:
-    """The embedded default: ``configs/quanser_2r.yaml`` of a source checkout, else the copy
+    """The embedded default: ``configs/quanser_2r_tss.yaml`` of a source checkout, else the copy
     packaged as ``rtcore/default.yaml``."""
-    repo = Path(__file__).resolve().parent.parent / "configs" / "quanser_2r.yaml"
+    repo = Path(__file__).resolve().parent.parent / "configs" / DEFAULT_CONFIG
     if repo.is_file():
         return repo
     return Path(__file__).resolve().parent / "default.yaml"

@@ -1,25 +1,39 @@
-# Quanser two-DoF closed-chain planar robot (seed ch. 2, section 2.5): joint limits of the
-# experiments (6 rad/s, 70 rad/s^2, 3e3 rad/s^3). Position range and start are assumptions.
-# For now the pipeline is the joint jerk filter playing a small program; the Quanser work replaces
-# it with the TSS and a MuJoCo plant. `rtcore run` without a config runs this file.
-description: Quanser 2R, joint jerk filter program, Zenoh on loopback
+# Quanser two-DoF closed-chain robot, seed chapter 2: Path 1 (eq. 2.37) scaled online by the
+# joint-space TSS in closed loop with the MuJoCo plant (IDC + Kalman), references on Zenoh.
+# Limits of seed §2.5: 6 rad/s, 70 rad/s^2, 3000 rad/s^3, 5 V, 35 V/s.
+# alpha_hat / beta_hat: identified by benchmarks/identify_quanser.py (least squares on a
+# simulated closed-loop run, as the seed did on the hardware); see docs/quanser.md.
 target:
   name: quanser_2r
   joints:
-    - {name: theta1, position: [-1.5, 1.5], velocity: 6.0, acceleration: 70.0, jerk: 3000.0, initial: 0.0}
-    - {name: theta2, position: [-1.5, 1.5], velocity: 6.0, acceleration: 70.0, jerk: 3000.0, initial: 0.0}
+    - {name: theta1, position: [-1.2, 1.2], velocity: 6.0, acceleration: 70.0, jerk: 3000.0, initial: 0.5759586531581288}
+    - {name: theta2, position: [-1.2, 1.2], velocity: 6.0, acceleration: 70.0, jerk: 3000.0, initial: 0.05235987755982989}
 period: 0.001
 clock: sim
-duration: 10.0
 pipeline:
-  - type: "rtcore.blocks:JointFilterBlock"
+  - type: "planners.tss_joint:JointTSSBlock"
     params:
-      bounds_scale: 0.9          # keep a margin below the hard limits the LimitGuard enforces
-      loop: true
-      waypoints:
-        - {q: [0.8, -0.6], dwell: 0.2}                 # time-optimal within the bounds
-        - {q: [-0.7, 0.9], duration: 0.8, dwell: 0.2}  # quintic time law, filtered
-        - {q: [0.0, 0.0], dwell: 0.3}
-driver:
-  type: zenoh
-  listen: ["tcp/127.0.0.1:7447"]
+      path: path1
+      time_law: {kind: bump, cycle_period: 2.0, move_time: 1.0}  # 1 rev in 1 s, peak 2/s: unfeasible
+      voltage_limit: 5.0
+      voltage_rate_limit: 35.0
+      alpha_hat: 0.0180788
+      beta_hat: 0.612516
+      omega_c: 25.0                                    # must equal the plant controller's
+      thresholds: {S_bar: 15.0, U_bar: 300.0, U_tilde: 20.0}  # seed: U_bar 500, see docs/quanser.md
+      local_scaling: true
+      global_scaling: true
+      psi0: 0.5
+      pi: {kp: 0.01, ki: 0.02}
+plant:
+  type: "sim_backends.quanser_mujoco:QuanserPlant"
+  params:
+    alpha_hat: 0.0180788
+    beta_hat: 0.612516
+    omega_c: 25.0
+    v_saturation: 5.0
+    encoder_counts: 4096
+    encoder_noise_std: 0.0
+    kalman_disturbance_psd: 100.0
+    seed: 0
+driver: {type: zenoh, listen: ["tcp/127.0.0.1:7447"]}

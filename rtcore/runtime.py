@@ -37,7 +37,8 @@ from rtcore.scheduler import CycleStats, OverrunAction, RealtimeSetup, make_cloc
 
 log = logging.getLogger("rtcore.runtime")
 MAX_COMMANDS_PER_CYCLE = 8
-STOP_TIMEOUT_S = 60.0  # sample time allowed for the final safe stop before giving up
+STOP_TIMEOUT_S = 60.0
+UNPACED_DEFAULT_DURATION_S = 10.0  # sample time allowed for the final safe stop before giving up
 
 
 @dataclass
@@ -73,6 +74,10 @@ class Runtime:
         self.period_ns = cfg.period_ns
         self.driver_type = driver or cfg.driver_type
         self.duration = duration if duration is not None else cfg.duration
+        if self.duration is None and cfg.clock == "sim" and not realtime:
+            # an unpaced simulation has nothing to wait for: without a duration it would spin
+            # until a signal; run a demo-length span instead (paced and real-time runs go on)
+            self.duration = UNPACED_DEFAULT_DURATION_S
         self.n_cycles = None if self.duration is None else int(round(self.duration / self.period))
         self.paced = realtime or cfg.clock == "realtime"
         self.clock = make_clock(cfg.clock, self.period_ns, int(cfg.scheduler.margin * 1e9), self.paced)

@@ -120,10 +120,11 @@ def test_shipped_configs_validate(path):
 
 
 def test_embedded_default_is_the_quanser_config():
-    assert default_config_path() == ROOT / "configs" / "quanser_2r.yaml"
+    assert default_config_path() == ROOT / "configs" / "quanser_2r_tss.yaml"
     packaged = ROOT / "rtcore" / "default.yaml"
-    assert packaged.read_text() == (ROOT / "configs" / "quanser_2r.yaml").read_text(), (
-        "rtcore/default.yaml is the packaged copy of configs/quanser_2r.yaml: copy it again")
+    assert packaged.read_text() == (ROOT / "configs" / "quanser_2r_tss.yaml").read_text(), (
+        "rtcore/default.yaml is the packaged copy of configs/quanser_2r_tss.yaml: copy it again")
+    assert load_config(packaged).target.name == "quanser_2r"
 
 
 @pytest.mark.parametrize("type_path, words", [
