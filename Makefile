@@ -32,8 +32,8 @@ test: $(TSTAMP)
 bench: $(TSTAMP)
 	$(BIN)/python benchmarks/filter_bench.py
 
-figures: $(STAMP)
-	$(BIN)/rtcore figures
+figures: $(STAMP)  ## the seed's chapter-1 figures into runs/filter_demo/
+	$(BIN)/rtcore filter-demo
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
