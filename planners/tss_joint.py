@@ -638,7 +638,7 @@ class JointTSSBlock:
                  "alpha_hat", "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits",
                  "thresholds", "local_scaling", "global_scaling", "psi0", "pi", "psi_range",
                  "predict", "voltage_rate_form", "acceleration_velocity_limit", "monotonic",
-                 "name"}
+                 "limit_margin", "name"}
         unknown = set(p) - known
         if unknown:
             raise ValueError(f"unknown params {sorted(unknown)}")
@@ -648,9 +648,15 @@ class JointTSSBlock:
         if tn is not None and tn != n:
             raise ValueError(f"path {path.name} has {n} joints, target has {tn}")
         time_law = make_time_law(dict(p.get("time_law", {})))
-        qd = _limit_pair(target, "velocity", n)
-        qdd = _limit_pair(target, "acceleration", n)
-        qddd = _limit_pair(target, "jerk", n)
+        # The estimator bounds the continuous-time joint quantities of the next sample; the
+        # LimitGuard checks the published samples (jerk by differences of accelerations) against
+        # the hard limits to 1e-9. A small margin keeps the two apart.
+        margin = float(p.get("limit_margin", 0.999))
+        if not 0.5 <= margin <= 1.0:
+            raise ValueError(f"limit_margin must be in [0.5, 1], got {margin}")
+        qd = tuple(margin * x for x in _limit_pair(target, "velocity", n))
+        qdd = tuple(margin * x for x in _limit_pair(target, "acceleration", n))
+        qddd = tuple(margin * x for x in _limit_pair(target, "jerk", n))
         dynamic = bool(p.get("dynamic_limits", True))
         v = _pair_param(p.get("voltage_limit", 5.0), "voltage_limit", n)
         vd = _pair_param(p.get("voltage_rate_limit", 35.0), "voltage_rate_limit", n)

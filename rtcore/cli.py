@@ -52,6 +52,9 @@ def cmd_run(args) -> int:
           f"{result.summary['wall_s']:.2f} s wall; exit: {result.exit_reason}; final state "
           f"{result.summary['final_state']}; lateness p99 {st['lateness']['p99_us']:.1f} us, compute p99 "
           f"{st['compute']['p99_us']:.1f} us, overruns {st['overruns']}", file=sys.stderr)
+    for name, st_block in (result.summary.get("blocks") or {}).items():
+        if st_block:
+            print(f"rtcore: {name} {json.dumps(st_block, sort_keys=True)}", file=sys.stderr)
     if result.summary["events"]:
         print(f"rtcore: events {json.dumps(result.summary['events'], sort_keys=True)}", file=sys.stderr)
     if result.record is not None:

@@ -457,7 +457,7 @@ class Runtime:
             "cycles": cycles, "sample_time_s": cycles * self.period,
             "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
             "final_state": self.guard.state, "fault": self._fault, "stats": stats, "events": counts,
-            "rt_setup": rt_results, "guard": self.guard.status(),
+            "rt_setup": rt_results, "guard": self.guard.status(), "blocks": self.pipeline.status(),
         }
         run_dir = record = None
         if self.record_enabled:

@@ -141,6 +141,10 @@ class QuanserPlant:
         self._v_cmd[:] = 0.0
         self._v_app[:] = 0.0
         self._nonfinite_refs = 0
+        self._v_peak = 0.0        # largest |v_cmd| (V) and |v_cmd - v_cmd_prev| / T (V/s) so far
+        self._vrate_peak = 0.0
+        self._v_prev0 = 0.0
+        self._v_prev1 = 0.0
         self._read_encoders()
         self.kalman.reset(self._y)
         self._publish()
@@ -159,6 +163,14 @@ class QuanserPlant:
             self._nonfinite_refs += 1
             self._v_cmd[:] = 0.0
         np.clip(self._v_cmd, -self.v_saturation, self.v_saturation, out=self._v_app)
+        v0 = float(self._v_cmd[0])
+        v1 = float(self._v_cmd[1])
+        if k > 0:
+            self._vrate_peak = max(self._vrate_peak, abs(v0 - self._v_prev0) / self.period,
+                                   abs(v1 - self._v_prev1) / self.period)
+        self._v_peak = max(self._v_peak, abs(v0), abs(v1))
+        self._v_prev0 = v0
+        self._v_prev1 = v1
         d = self.data
         d.ctrl[:] = self._v_app
         for _ in range(self.substeps):
@@ -171,7 +183,8 @@ class QuanserPlant:
 
     def status(self) -> dict:
         return {"nonfinite_refs": self._nonfinite_refs,
-                "v_applied": [float(v) for v in self._v_app]}
+                "v_applied": [float(v) for v in self._v_app],
+                "v_cmd_peak": self._v_peak, "v_cmd_rate_peak": self._vrate_peak}
 
     # -- internals ---------------------------------------------------------------------------
     def _read_encoders(self) -> None:
