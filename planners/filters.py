@@ -435,8 +435,12 @@ class JerkFilterBank:
 
     def step(self, r, rd, rdd) -> None:
         """Per-channel references (n,) each; writes x, v, a, jerk in place."""
-        bad = _bank_step(self._bufs, np.asarray(r, dtype=np.float64),
-                         np.asarray(rd, dtype=np.float64), np.asarray(rdd, dtype=np.float64))
+        nd = np.ndarray
+        if not (type(r) is nd and type(rd) is nd and type(rdd) is nd):
+            r, rd, rdd = (np.asarray(a, dtype=np.float64) for a in (r, rd, rdd))
+        if r.shape[0] < self.n or rd.shape[0] < self.n or rdd.shape[0] < self.n:
+            raise ValueError(f"references need {self.n} entries")
+        bad = _bank_step(self._bufs, r, rd, rdd)
         if bad >= 0:
             raise ValueError(f"reference of channel {bad} must be finite")
 
