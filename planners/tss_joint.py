@@ -251,14 +251,18 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
 def local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde, out):
     """Algorithm 1: zero R+ (R-) while moving forward (backward) if S-, U+ or U- (S+, U-, U+)
     come closer to zero than the thresholds S-bar, U-bar, U-tilde. Writes out[0:2] = R-, R+ and
-    returns 1 if a bound was cut."""
+    returns 1 if a bound was cut.
+
+    The margins are signed: the seed's |S-| and |U-| presume S- < 0 and U- < 0; once the
+    voltage-rate bound makes U- > 0 (the jerk must be positive, which the filter cannot be told)
+    |U-| is large again and the printed test would not fire (docs/derivations_ch2.md)."""
     cut = 0
     out[0] = r_lo
     out[1] = r_hi
-    if ud > 0.0 and (abs(s_lo) < s_bar or j_hi < u_bar or abs(j_lo) < u_tilde):
+    if ud > 0.0 and (-s_lo < s_bar or j_hi < u_bar or -j_lo < u_tilde):
         out[1] = 0.0
         cut = 1
-    if ud < 0.0 and (s_hi < s_bar or abs(j_lo) < u_bar or j_hi < u_tilde):
+    if ud < 0.0 and (s_hi < s_bar or -j_lo < u_bar or j_hi < u_tilde):
         out[0] = 0.0
         cut = 1
     return cut
@@ -266,12 +270,13 @@ def local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_
 
 @njit(cache=True, nogil=True)
 def global_scaling_errors(ud, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde):
-    """Per-sample terms of Algorithm 2: (jerk-bound margin, acceleration-bound margin)."""
+    """Per-sample terms of Algorithm 2: (jerk-bound margin, acceleration-bound margin), signed
+    like Algorithm 1 (-U-, -S- instead of |U-|, |S-|)."""
     if ud > 0.0:
-        e_u = min(j_hi - u_bar, abs(j_lo) - u_tilde)
+        e_u = min(j_hi - u_bar, -j_lo - u_tilde)
     else:
-        e_u = min(abs(j_lo) - u_bar, j_hi - u_tilde)
-    e_s = min(s_hi - s_bar, abs(s_lo) - s_bar)
+        e_u = min(-j_lo - u_bar, j_hi - u_tilde)
+    e_s = min(s_hi - s_bar, -s_lo - s_bar)
     return e_u, e_s
 
 
@@ -333,8 +338,11 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     j_hi = bnd[B_UP]
     e_u, e_s = global_scaling_errors(ud, s_lo, s_hi, j_lo, j_hi, par[P_SBAR], par[P_UBAR],
                                      par[P_UTIL])
-    st[S_ETILDE] = min(st[S_ETILDE], e_u)
-    st[S_EBAR] = min(st[S_EBAR], e_s)
+    if ud != 0.0:
+        # At rest psi scales nothing (R~ = psi R bounds udot only), so a margin there would move
+        # psi without any effect on it: the rests of a rest-to-rest law drove psi to drift.
+        st[S_ETILDE] = min(st[S_ETILDE], e_u)
+        st[S_EBAR] = min(st[S_EBAR], e_s)
     cut = 0
     if par[P_LOCAL] != 0.0:
         cut = local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, par[P_SBAR],
