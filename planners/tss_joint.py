@@ -33,6 +33,8 @@ from planners.joint_paths import (
 )
 from planners.quanser_model import DecoupledModel, IDCGains
 
+# Algorithm 2 counts a sample when udot >= PSI_ACTIVE psi R+ (the scaled bound holds udot).
+PSI_ACTIVE = 0.9
 BIG = 1.0e12  # stands for the infinite bounds of Table 2.1 (f_i' = 0 or b_1i = 0)
 # Smallest bound magnitudes handed to the filter, which needs a_min < 0 < a_max, j_min < 0 < j_max.
 S_FLOOR = 1.0e-6
@@ -299,6 +301,17 @@ def period_error(e_tilde, e_bar):
 
 
 @njit(cache=True, nogil=True)
+def period_error_normalized(e_tilde, e_bar, s_bar, u_bar):
+    """The PI input of eq. 2.36: the smaller of the two margins of Algorithm 2, each relative to
+    its threshold, min(e_bar / S-bar, e_tilde / U-bar), clipped to [-1, 1]. Negative as soon as
+    one margin is (the '&' of the last line of Algorithm 2), but, unlike |e_bar e_tilde|, not
+    cancelled when the other margin is ~0 -- which it is on every period where Algorithm 1
+    chops R+ on S-bar (docs/derivations_ch2.md). +1 when no sample was counted."""
+    e = min(e_bar / max(s_bar, 1e-9), e_tilde / max(u_bar, 1e-9))
+    return min(max(e, -1.0), 1.0)
+
+
+@njit(cache=True, nogil=True)
 def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fout, bnd, uvec,
               q_ref, qd_ref, qdd_ref):
     """One TSS cycle at sample k: time-law, bound estimator, Algorithms 1-2, psi, jerk filter on
@@ -310,8 +323,7 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     if cyc != st[S_CYCLE]:
         # A period of the cyclic time-law ended: global scaling update (Algorithm 2 + eq. 2.36).
         if par[P_GLOBAL] != 0.0:
-            e_j = period_error(st[S_ETILDE], st[S_EBAR]) / par[P_ENORM]
-            e_j = min(max(e_j, -1.0), 1.0)
+            e_j = period_error_normalized(st[S_ETILDE], st[S_EBAR], par[P_SBAR], par[P_UBAR])
             st[S_PSI] = global_scaling_update(st[S_PSI], e_j, st[S_EPREV], par[P_KPSI_P],
                                               par[P_KPSI_I], par[P_CYCLE], par[P_PSI_MIN],
                                               par[P_PSI_MAX])
@@ -338,9 +350,13 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     j_hi = bnd[B_UP]
     e_u, e_s = global_scaling_errors(ud, s_lo, s_hi, j_lo, j_hi, par[P_SBAR], par[P_UBAR],
                                      par[P_UTIL])
-    if ud != 0.0:
-        # At rest psi scales nothing (R~ = psi R bounds udot only), so a margin there would move
-        # psi without any effect on it: the rests of a rest-to-rest law drove psi to drift.
+    psi_now = st[S_PSI]
+    if ((ud > 0.0 and ud >= PSI_ACTIVE * psi_now * r_hi)
+            or (ud < 0.0 and par[P_MONO] == 0.0 and ud <= PSI_ACTIVE * psi_now * r_lo)):
+        # Only the samples whose margins psi acts on, i.e. where the scaled velocity bound
+        # psi R+- holds udot: at rest, while braking onto a rest target or creeping backward
+        # at a stop (monotonic law, eq. 2.7) the margins do not depend on psi, and counting
+        # them drove psi down period after period whatever its value (docs/derivations_ch2.md).
         st[S_ETILDE] = min(st[S_ETILDE], e_u)
         st[S_EBAR] = min(st[S_EBAR], e_s)
     cut = 0
@@ -485,12 +501,17 @@ class ScalingSettings:
     voltage_rate_form: str = "discrete"  # "discrete" (controller's own difference) | "continuous"
     acceleration_velocity_limit: bool = True  # bound udot where mu_i cannot intersect
     monotonic: bool = True  # Algorithm 1 stops without reversing (R- = 0 while R+ is cut)
+    # share of the voltage-rate limit left to the back-EMF term beta qdd (0 = off): bounds the
+    # joint accelerations the estimator allows by rate_share * taudot / beta-hat
+    rate_share: float = 0.0
 
     def __post_init__(self):
         if self.voltage_rate_form not in ("discrete", "continuous"):
             raise ValueError("voltage_rate_form must be 'discrete' or 'continuous'")
         if not (0.0 < self.psi_min <= self.psi0 <= self.psi_max <= 1.0):
             raise ValueError("need 0 < psi_min <= psi0 <= psi_max <= 1")
+        if not (0.0 <= self.rate_share <= 1.0):
+            raise ValueError("rate_share must be in [0, 1]")
         if min(self.s_bar, self.u_bar, self.u_tilde) < 0.0:
             raise ValueError("thresholds S-bar, U-bar, U-tilde must be >= 0")
 
@@ -552,6 +573,15 @@ class JointTSS:
             raise ValueError(f"limits must be given for the {n} joints of the path")
         if model is not None and gains is None:
             raise ValueError("voltage limits need the controller gains (eq. 2.19)")
+        # The estimator's joint-acceleration rows: the joint limits, tightened so that the
+        # back-EMF part beta qdd of the voltage rate (v' = alpha qddd + beta qdd in tracking)
+        # takes at most `rate_share` of the rate limit; the rest stays for alpha qddd, i.e. a
+        # zero jerk stays admissible (U- < 0 < U+) with a margin (docs/derivations_ch2.md).
+        self.lim_est = self.lim.copy()
+        if model is not None and model.beta > 0.0 and settings.rate_share > 0.0:
+            share = settings.rate_share / model.beta
+            self.lim_est[QDD_MIN] = np.maximum(self.lim[QDD_MIN], share * self.lim[VD_MIN])
+            self.lim_est[QDD_MAX] = np.minimum(self.lim[QDD_MAX], share * self.lim[VD_MAX])
         self.par = pack_parameters(self.period, model, gains, settings, time_law)
         self.meas = np.zeros((5, n))
         self.st = np.zeros(N_ST)
@@ -588,7 +618,7 @@ class JointTSS:
         """One cycle; `self.meas` rows (q_hat, qd_hat, qdd_hat, e_int, v_cmd) must hold the latest
         controller state. Returns 1 when a time-law period ended (psi updated)."""
         return tss_cycle(k, self.path.offset, self.path.omega, self.path.a_cos, self.path.b_sin,
-                         self.lim, self.par, self.meas, self.st, self.w1, self.w2, self.tmp,
+                         self.lim_est, self.par, self.meas, self.st, self.w1, self.w2, self.tmp,
                          self.tl, self.fout, self.bnd, self.uvec, self.q_ref, self.qd_ref,
                          self.qdd_ref)
 
@@ -646,7 +676,7 @@ class JointTSSBlock:
                  "alpha_hat", "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits",
                  "thresholds", "local_scaling", "global_scaling", "psi0", "pi", "psi_range",
                  "predict", "voltage_rate_form", "acceleration_velocity_limit", "monotonic",
-                 "name"}
+                 "rate_share", "name"}
         unknown = set(p) - known
         if unknown:
             raise ValueError(f"unknown params {sorted(unknown)}")
@@ -695,7 +725,8 @@ class JointTSSBlock:
             predict=bool(p.get("predict", True)),
             voltage_rate_form=str(p.get("voltage_rate_form", "discrete")),
             acceleration_velocity_limit=bool(p.get("acceleration_velocity_limit", True)),
-            monotonic=bool(p.get("monotonic", True)))
+            monotonic=bool(p.get("monotonic", True)),
+            rate_share=float(p.get("rate_share", ScalingSettings.rate_share)))
         tss = JointTSS(path, time_law, period, limits, model, gains, settings)
         return cls(tss, name=str(p.get("name", "joint_tss")))
 
