@@ -388,9 +388,18 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
         if s_lo > s_hi:
             s_lo, s_hi = s_hi, s_lo
     if j_lo > j_hi:
-        j_lo = bnd[B_KUM]
-        j_hi = bnd[B_KUP]
+        # The joints' jerk intervals do not meet. If they all lie on one side of zero, keep
+        # the span between them on that side (within the joint-jerk limits; widened to zero
+        # below): the filter then cannot push the jerk the wrong way, the least-violating
+        # choice. Otherwise the joint-limit interval.
         infeas = 1
+        if j_hi > 0.0:
+            j_lo, j_hi = j_hi, min(j_lo, bnd[B_KUP])
+        elif j_lo < 0.0:
+            j_lo, j_hi = max(j_hi, bnd[B_KUM]), j_lo
+        else:
+            j_lo = bnd[B_KUM]
+            j_hi = bnd[B_KUP]
         if j_lo > j_hi:
             j_lo, j_hi = j_hi, j_lo
     if r_lo > 0.0:
