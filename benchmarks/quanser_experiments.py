@@ -51,7 +51,9 @@ def row(path, variant, s):
         "v_over": s["voltage"][0], "v_worst": round(s["voltage"][1], 4),
         "vrate_over": s["voltage_rate"][0], "vrate_over_1pct": s["voltage_rate_over_1pct"][0],
         "vrate_worst": round(s["voltage_rate"][1], 4),
-        "psi_final": round(s["psi_final"], 3),
+        "psi_final": round(s["psi_final"], 3), "psi_last5_range": round(s["psi_last5_range"], 4),
+        "jerk_sign_changes_per_period": round(s["jerk_sign_changes_per_period"], 1),
+        "cut_toggles_per_period": round(s["local_cut_toggles_per_period"], 1),
         "lag_end_max": round(max(abs(x) for x in s["lag_end_of_period"]), 6),
         "move_time_last": round(float(np.nanmean(s["move_times"][-3:])), 3),
         "ee_rms_mm": round(1e3 * s["ee_rms"], 3), "ee_max_mm": round(1e3 * s["ee_max"], 3),
@@ -152,7 +154,8 @@ def psi_figure(psi_hist: dict, out: Path):
 
 def markdown(rows):
     cols = ["path", "variant", "fd_v/a/j_over", "fd_worst", "v_over", "v_worst", "vrate_over",
-            "vrate_over_1pct", "vrate_worst", "psi_final", "lag_end_max", "move_time_last",
+            "vrate_over_1pct", "vrate_worst", "psi_final", "psi_last5_range",
+            "jerk_sign_changes_per_period", "cut_toggles_per_period", "lag_end_max", "move_time_last",
             "ee_rms_mm", "ee_max_mm", "infeasible", "local_cuts"]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:

@@ -214,5 +214,16 @@ def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int =
     out["local_cuts"] = int(rec["tss_bounds"][:, B_LOCAL].sum())
     out["psi_per_period"] = [float(rec["tss_psi"][min((j + 1) * steps_per, len(t) - 1), 0])
                              for j in range(n_per)]
+    # chattering: sign changes of the joint-jerk references (third differences, |j| > 1 rad/s^3
+    # so rounding around zero is not counted), per period, the larger of the joints
+    changes = []
+    for col in range(fd_j.shape[1]):
+        sg = np.sign(fd_j[:, col])[np.abs(fd_j[:, col]) > 1.0]
+        changes.append(int(np.sum(sg[1:] != sg[:-1])))
+    out["jerk_sign_changes_per_period"] = max(changes) / max(n_per, 1)
+    loc = rec["tss_bounds"][:, B_LOCAL]
+    out["local_cut_toggles_per_period"] = int(np.sum(loc[1:] != loc[:-1])) / max(n_per, 1)
+    last = out["psi_per_period"][-5:]
+    out["psi_last5_range"] = float(max(last) - min(last)) if last else float("nan")
     out["finite"] = bool(np.isfinite(q).all() and np.isfinite(v).all())
     return out
