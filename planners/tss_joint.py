@@ -42,6 +42,9 @@ U_FLOOR = 1.0e-6
 
 # Rows of the limit array `lim` (10, n).
 QD_MIN, QD_MAX, QDD_MIN, QDD_MAX, QDDD_MIN, QDDD_MAX, V_MIN, V_MAX, VD_MIN, VD_MAX = range(10)
+# Two more rows of the estimator's copy (12, n): the joint accelerations at which the back-EMF
+# part beta qdd of the voltage rate takes `rate_share` of its limit (zero rows = unused).
+LIM_QDD_VR_MIN, LIM_QDD_VR_MAX = 10, 11
 # Entries of the parameter array `par`.
 (P_T, P_ALPHA, P_BETA, P_KP, P_KV, P_KI, P_SBAR, P_UBAR, P_UTIL, P_LOCAL, P_GLOBAL, P_DYN,
  P_CYCLE, P_MOVE, P_KPSI_P, P_KPSI_I, P_PSI_MIN, P_PSI_MAX, P_PREDICT, P_VRATE_DISCRETE,
@@ -74,11 +77,13 @@ def longitudinal_interval(coef, offset, lo, hi, out, idx):
 
 
 @njit(cache=True, nogil=True)
-def acceleration_velocity_limit(w, lim):
+def acceleration_velocity_limit(w, lim, row_lo=2, row_hi=3):
     """Largest udot^2 for which the joint-acceleration intervals mu_i (eq. 2.31) of all joints
     still intersect: mu_i(x) = [A_i + B_i x, C_i + D_i x], x = udot^2. Table 2.1 leaves a joint
     with f_i' = 0 unconstrained, but its acceleration is then f_i'' udot^2 whatever uddot is: that
-    case (and its neighbourhood, through the pairwise conditions) bounds udot instead."""
+    case (and its neighbourhood, through the pairwise conditions) bounds udot instead.
+    row_lo, row_hi: the rows of `lim` holding the acceleration bounds (QDD_MIN, QDD_MAX, or the
+    voltage-rate accelerations LIM_QDD_VR_MIN, LIM_QDD_VR_MAX)."""
     n = w.shape[1]
     x_max = BIG
     for i in range(n):
@@ -86,16 +91,16 @@ def acceleration_velocity_limit(w, lim):
         f2 = w[2, i]
         if f1 == 0.0:
             if f2 > 0.0:
-                x_max = min(x_max, lim[QDD_MAX, i] / f2)
+                x_max = min(x_max, lim[row_hi, i] / f2)
             elif f2 < 0.0:
-                x_max = min(x_max, lim[QDD_MIN, i] / f2)
+                x_max = min(x_max, lim[row_lo, i] / f2)
             continue
         if f1 > 0.0:
-            a_i = lim[QDD_MIN, i] / f1
-            c_i = lim[QDD_MAX, i] / f1
+            a_i = lim[row_lo, i] / f1
+            c_i = lim[row_hi, i] / f1
         else:
-            a_i = lim[QDD_MAX, i] / f1
-            c_i = lim[QDD_MIN, i] / f1
+            a_i = lim[row_hi, i] / f1
+            c_i = lim[row_lo, i] / f1
         b_i = -f2 / f1
         for j in range(n):
             if j == i:
@@ -105,9 +110,9 @@ def acceleration_velocity_limit(w, lim):
             if g1 == 0.0:
                 continue
             if g1 > 0.0:
-                c_j = lim[QDD_MAX, j] / g1
+                c_j = lim[row_hi, j] / g1
             else:
-                c_j = lim[QDD_MIN, j] / g1
+                c_j = lim[row_lo, j] / g1
             d_j = -g2 / g1
             # lower edge of i <= upper edge of j:  (b_i - d_j) x <= c_j - a_i
             slope = b_i - d_j
@@ -232,7 +237,14 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
             j_lo = max(j_lo, tmp[8])
             j_hi = min(j_hi, tmp[9])
     if par[P_MVC] != 0.0:
-        r_mvc = np.sqrt(acceleration_velocity_limit(w1, lim))
+        x_mvc = acceleration_velocity_limit(w1, lim, QDD_MIN, QDD_MAX)
+        if dyn and lim.shape[0] > LIM_QDD_VR_MAX and lim[LIM_QDD_VR_MAX, 0] > 0.0:
+            # the same where a joint's voltage rate is out of the jerk's reach: near f_i' = 0
+            # it is ~ beta f_i'' udot^2 + alpha f_i^(3) udot^3, which only udot can keep within
+            # the rate limit (docs/derivations_ch2.md)
+            x_mvc = min(x_mvc, acceleration_velocity_limit(w1, lim, LIM_QDD_VR_MIN,
+                                                           LIM_QDD_VR_MAX))
+        r_mvc = np.sqrt(x_mvc)
         r_lo = max(r_lo, -r_mvc)
         r_hi = min(r_hi, r_mvc)
     out[0] = r_lo
@@ -510,8 +522,8 @@ class ScalingSettings:
     voltage_rate_form: str = "discrete"  # "discrete" (controller's own difference) | "continuous"
     acceleration_velocity_limit: bool = True  # bound udot where mu_i cannot intersect
     monotonic: bool = True  # Algorithm 1 stops without reversing (R- = 0 while R+ is cut)
-    # share of the voltage-rate limit left to the back-EMF term beta qdd (0 = off): bounds the
-    # joint accelerations the estimator allows by rate_share * taudot / beta-hat
+    # share of the voltage-rate limit the back-EMF term beta qdd may take where the jerk cannot
+    # reach a joint's voltage rate (f_i' ~ 0): bounds udot there (0 = off)
     rate_share: float = 0.0
 
     def __post_init__(self):
@@ -582,15 +594,17 @@ class JointTSS:
             raise ValueError(f"limits must be given for the {n} joints of the path")
         if model is not None and gains is None:
             raise ValueError("voltage limits need the controller gains (eq. 2.19)")
-        # The estimator's joint-acceleration rows: the joint limits, tightened so that the
-        # back-EMF part beta qdd of the voltage rate (v' = alpha qddd + beta qdd in tracking)
-        # takes at most `rate_share` of the rate limit; the rest stays for alpha qddd, i.e. a
-        # zero jerk stays admissible (U- < 0 < U+) with a margin (docs/derivations_ch2.md).
-        self.lim_est = self.lim.copy()
+        # The estimator's copy of the limits, with two extra rows: the joint accelerations at
+        # which the back-EMF part beta qdd of the voltage rate (v' = alpha qddd + beta qdd while
+        # tracking) takes `rate_share` of the rate limit. They bound udot where a joint's
+        # voltage rate is out of the jerk's reach (f_i' ~ 0), as the joint accelerations do
+        # (acceleration_velocity_limit; docs/derivations_ch2.md).
+        self.lim_est = np.zeros((12, n))
+        self.lim_est[:10] = self.lim
         if model is not None and model.beta > 0.0 and settings.rate_share > 0.0:
             share = settings.rate_share / model.beta
-            self.lim_est[QDD_MIN] = np.maximum(self.lim[QDD_MIN], share * self.lim[VD_MIN])
-            self.lim_est[QDD_MAX] = np.minimum(self.lim[QDD_MAX], share * self.lim[VD_MAX])
+            self.lim_est[LIM_QDD_VR_MIN] = share * self.lim[VD_MIN]
+            self.lim_est[LIM_QDD_VR_MAX] = share * self.lim[VD_MAX]
         self.par = pack_parameters(self.period, model, gains, settings, time_law)
         self.meas = np.zeros((5, n))
         self.st = np.zeros(N_ST)

@@ -70,6 +70,45 @@ def test_both_scalings_off_lose_feasibility_where_the_full_system_holds():
         assert np.max(np.abs(full["v_cmd"])) <= V * (1 + 1e-3)
 
 
+def _voltage_rate_excess(rec, rel=0.01):
+    """(samples whose commanded-voltage rate, a 1 ms difference of the recorded v_cmd, exceeds
+    the limit by more than rel, worst excess as a fraction of the limit): independent of the
+    estimator's bounds."""
+    rate = np.abs(np.diff(rec["v_cmd"], axis=0)) / T
+    worst = rate.max(axis=1) / VD - 1.0
+    return int(np.sum(worst > rel)), float(max(worst.max(), 0.0))
+
+
+@pytest.mark.parametrize("path", ["path1", "path2", "path3"])
+def test_voltage_and_voltage_rate_hold_except_isolated_transients(path):
+    """Issue 4 §3: commanded voltages and their rate within limits except isolated transients.
+    Before the signed Algorithm 1-2 margins, Path 3 had ~50 samples per period over the rate
+    limit by more than 1 % (worst x2.6); the one-sided fallback keeps the worst excess small."""
+    _, rec = _run(("full", path), 3, tss={"path": path})
+    assert np.max(np.abs(rec["v_cmd"])) <= V * (1 + 1e-3)
+    n, worst = _voltage_rate_excess(rec)
+    assert n <= 12, n  # at most 4 per 2 s period, of 2000 samples
+    assert worst < 0.25, worst
+
+
+@pytest.mark.parametrize("path, lo, hi", [("path1", 0.3, 0.6), ("path3", 0.12, 0.3)])
+def test_psi_converges_and_the_voltage_rate_then_holds(path, lo, hi):
+    """Algorithm 2 + eq. 2.36 settle psi (no drift, no limit cycle): over the last 4 of 12
+    periods psi varies by < 0.015; on Path 3, once psi has settled, no sample exceeds the
+    rate limit by more than 1 % in the last 6 periods."""
+    loop, rec = _run(("long", path), 12, tss={"path": path})
+    s = summarize(loop, rec)
+    psi = s["psi_per_period"]
+    assert len(psi) == 12
+    assert max(psi[-4:]) - min(psi[-4:]) < 0.015, psi
+    assert lo < psi[-1] < hi, psi
+    if path == "path3":
+        steps = int(round(loop.cycle_period / T))
+        tail = {"v_cmd": rec["v_cmd"][-6 * steps:]}
+        assert _voltage_rate_excess(tail)[0] == 0
+    assert _kinematic_violations(rec["q_ref"]) == (0, 0, 0)
+
+
 def test_voltage_excess_is_counted_and_isolated():
     loop, rec = _run(("full", "path1"), 3, tss={"path": "path1"})
     s = summarize(loop, rec)

@@ -16,9 +16,11 @@ from planners.tss_joint import (
     ScalingSettings,
     estimate_bounds,
     global_scaling_update,
+    global_scaling_errors,
     local_bound_scaling,
     pack_parameters,
     period_error,
+    period_error_normalized,
 )
 
 T = 1e-3
@@ -280,6 +282,13 @@ def test_algorithm_1_local_scaling():
     # backward motion mirrors it on R-
     local_bound_scaling(-1.0, -2.0, 2.0, -50.0, 10.0, -800.0, 800.0, 15.0, 500.0, 20.0, out)
     assert tuple(out) == (0.0, 2.0)
+    # signed margins: U- > 0 (the voltage rate needs a positive jerk, feasibility lost) must cut
+    # although |U-| is far above U-tilde; the same for S- > 0 and, backward, U+ < 0
+    assert local_bound_scaling(1.0, -2.0, 2.0, -50.0, 50.0, 100.0, 800.0, 15.0, 500.0, 20.0, out) == 1
+    assert out[1] == 0.0
+    assert local_bound_scaling(1.0, -2.0, 2.0, 30.0, 50.0, -800.0, 800.0, 15.0, 500.0, 20.0, out) == 1
+    assert local_bound_scaling(-1.0, -2.0, 2.0, -50.0, 50.0, -800.0, -100.0, 15.0, 500.0, 20.0, out) == 1
+    assert out[0] == 0.0
     # at rest nothing is cut
     assert local_bound_scaling(0.0, -2.0, 2.0, -1.0, 1.0, -1.0, 1.0, 15.0, 500.0, 20.0, out) == 0
 
@@ -302,3 +311,20 @@ def test_algorithm_2_error_sign_and_pi_anti_windup():
     # eq. 2.36 away from the clamps
     assert global_scaling_update(0.5, 100.0, 50.0, 1e-3, 2e-3, 1.5, 0.1, 1.0) == pytest.approx(
         0.5 + 1e-3 * 100.0 + (2e-3 * 1.5 - 1e-3) * 50.0)
+
+
+def test_algorithm_2_signed_margins_and_normalised_error():
+    # forward motion: U- = +100 is a violated margin (-U- - U-tilde < 0), not |U-| - U-tilde > 0
+    e_u, e_s = global_scaling_errors(1.0, -50.0, 50.0, 100.0, 800.0, 15.0, 300.0, 20.0)
+    assert e_u == pytest.approx(-120.0)
+    assert e_s == pytest.approx(35.0)
+    e_u, e_s = global_scaling_errors(1.0, 5.0, 50.0, -100.0, 800.0, 15.0, 300.0, 20.0)
+    assert e_s == pytest.approx(-20.0) and e_u == pytest.approx(80.0)
+    # the PI input: min of the margins relative to their thresholds, clipped to [-1, 1]
+    assert period_error_normalized(150.0, 3.0, 15.0, 300.0) == pytest.approx(0.2)
+    assert period_error_normalized(-150.0, 3.0, 15.0, 300.0) == pytest.approx(-0.5)
+    # a margin ~0 does not cancel a violated one (the product |e_bar e_tilde| would be ~0)
+    assert period_error_normalized(-3000.0, -0.01, 15.0, 300.0) == -1.0
+    assert abs(period_error(-3000.0, -0.01)) < 31.0
+    # no sample counted in the period (inf margins): psi may grow
+    assert period_error_normalized(np.inf, np.inf, 15.0, 300.0) == 1.0
