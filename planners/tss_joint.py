@@ -42,9 +42,6 @@ U_FLOOR = 1.0e-6
 
 # Rows of the limit array `lim` (10, n).
 QD_MIN, QD_MAX, QDD_MIN, QDD_MAX, QDDD_MIN, QDDD_MAX, V_MIN, V_MAX, VD_MIN, VD_MAX = range(10)
-# Two more rows of the estimator's copy (12, n): the joint accelerations at which the back-EMF
-# part beta qdd of the voltage rate takes `rate_share` of its limit (zero rows = unused).
-LIM_QDD_VR_MIN, LIM_QDD_VR_MAX = 10, 11
 # Entries of the parameter array `par`.
 (P_T, P_ALPHA, P_BETA, P_KP, P_KV, P_KI, P_SBAR, P_UBAR, P_UTIL, P_LOCAL, P_GLOBAL, P_DYN,
  P_CYCLE, P_MOVE, P_KPSI_P, P_KPSI_I, P_PSI_MIN, P_PSI_MAX, P_PREDICT, P_VRATE_DISCRETE,
@@ -82,8 +79,7 @@ def acceleration_velocity_limit(w, lim, row_lo=2, row_hi=3):
     still intersect: mu_i(x) = [A_i + B_i x, C_i + D_i x], x = udot^2. Table 2.1 leaves a joint
     with f_i' = 0 unconstrained, but its acceleration is then f_i'' udot^2 whatever uddot is: that
     case (and its neighbourhood, through the pairwise conditions) bounds udot instead.
-    row_lo, row_hi: the rows of `lim` holding the acceleration bounds (QDD_MIN, QDD_MAX, or the
-    voltage-rate accelerations LIM_QDD_VR_MIN, LIM_QDD_VR_MAX)."""
+    row_lo, row_hi: the rows of `lim` holding the acceleration bounds (QDD_MIN, QDD_MAX)."""
     n = w.shape[1]
     x_max = BIG
     for i in range(n):
@@ -238,12 +234,6 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
             j_hi = min(j_hi, tmp[9])
     if par[P_MVC] != 0.0:
         x_mvc = acceleration_velocity_limit(w1, lim, QDD_MIN, QDD_MAX)
-        if dyn and lim.shape[0] > LIM_QDD_VR_MAX and lim[LIM_QDD_VR_MAX, 0] > 0.0:
-            # the same where a joint's voltage rate is out of the jerk's reach: near f_i' = 0
-            # it is ~ beta f_i'' udot^2 + alpha f_i^(3) udot^3, which only udot can keep within
-            # the rate limit (docs/derivations_ch2.md)
-            x_mvc = min(x_mvc, acceleration_velocity_limit(w1, lim, LIM_QDD_VR_MIN,
-                                                           LIM_QDD_VR_MAX))
         r_mvc = np.sqrt(x_mvc)
         r_lo = max(r_lo, -r_mvc)
         r_hi = min(r_hi, r_mvc)
@@ -522,17 +512,12 @@ class ScalingSettings:
     voltage_rate_form: str = "discrete"  # "discrete" (controller's own difference) | "continuous"
     acceleration_velocity_limit: bool = True  # bound udot where mu_i cannot intersect
     monotonic: bool = True  # Algorithm 1 stops without reversing (R- = 0 while R+ is cut)
-    # share of the voltage-rate limit the back-EMF term beta qdd may take where the jerk cannot
-    # reach a joint's voltage rate (f_i' ~ 0): bounds udot there (0 = off)
-    rate_share: float = 0.0
 
     def __post_init__(self):
         if self.voltage_rate_form not in ("discrete", "continuous"):
             raise ValueError("voltage_rate_form must be 'discrete' or 'continuous'")
         if not (0.0 < self.psi_min <= self.psi0 <= self.psi_max <= 1.0):
             raise ValueError("need 0 < psi_min <= psi0 <= psi_max <= 1")
-        if not (0.0 <= self.rate_share <= 1.0):
-            raise ValueError("rate_share must be in [0, 1]")
         if min(self.s_bar, self.u_bar, self.u_tilde) < 0.0:
             raise ValueError("thresholds S-bar, U-bar, U-tilde must be >= 0")
 
@@ -594,17 +579,6 @@ class JointTSS:
             raise ValueError(f"limits must be given for the {n} joints of the path")
         if model is not None and gains is None:
             raise ValueError("voltage limits need the controller gains (eq. 2.19)")
-        # The estimator's copy of the limits, with two extra rows: the joint accelerations at
-        # which the back-EMF part beta qdd of the voltage rate (v' = alpha qddd + beta qdd while
-        # tracking) takes `rate_share` of the rate limit. They bound udot where a joint's
-        # voltage rate is out of the jerk's reach (f_i' ~ 0), as the joint accelerations do
-        # (acceleration_velocity_limit; docs/derivations_ch2.md).
-        self.lim_est = np.zeros((12, n))
-        self.lim_est[:10] = self.lim
-        if model is not None and model.beta > 0.0 and settings.rate_share > 0.0:
-            share = settings.rate_share / model.beta
-            self.lim_est[LIM_QDD_VR_MIN] = share * self.lim[VD_MIN]
-            self.lim_est[LIM_QDD_VR_MAX] = share * self.lim[VD_MAX]
         self.par = pack_parameters(self.period, model, gains, settings, time_law)
         self.meas = np.zeros((5, n))
         self.st = np.zeros(N_ST)
@@ -641,7 +615,7 @@ class JointTSS:
         """One cycle; `self.meas` rows (q_hat, qd_hat, qdd_hat, e_int, v_cmd) must hold the latest
         controller state. Returns 1 when a time-law period ended (psi updated)."""
         return tss_cycle(k, self.path.offset, self.path.omega, self.path.a_cos, self.path.b_sin,
-                         self.lim_est, self.par, self.meas, self.st, self.w1, self.w2, self.tmp,
+                         self.lim, self.par, self.meas, self.st, self.w1, self.w2, self.tmp,
                          self.tl, self.fout, self.bnd, self.uvec, self.q_ref, self.qd_ref,
                          self.qdd_ref)
 
@@ -699,7 +673,7 @@ class JointTSSBlock:
                  "alpha_hat", "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits",
                  "thresholds", "local_scaling", "global_scaling", "psi0", "pi", "psi_range",
                  "predict", "voltage_rate_form", "acceleration_velocity_limit", "monotonic",
-                 "rate_share", "name"}
+                 "name"}
         unknown = set(p) - known
         if unknown:
             raise ValueError(f"unknown params {sorted(unknown)}")
@@ -748,8 +722,7 @@ class JointTSSBlock:
             predict=bool(p.get("predict", True)),
             voltage_rate_form=str(p.get("voltage_rate_form", "discrete")),
             acceleration_velocity_limit=bool(p.get("acceleration_velocity_limit", True)),
-            monotonic=bool(p.get("monotonic", True)),
-            rate_share=float(p.get("rate_share", ScalingSettings.rate_share)))
+            monotonic=bool(p.get("monotonic", True)))
         tss = JointTSS(path, time_law, period, limits, model, gains, settings)
         return cls(tss, name=str(p.get("name", "joint_tss")))
 
