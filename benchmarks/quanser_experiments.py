@@ -32,9 +32,25 @@ VARIANTS = {
     "both off": {"local_scaling": False, "global_scaling": False, "psi0": 1.0},
 }
 
+# Path 3 (the critical one): its own time-law, as in the seed ("the same time-law is used for
+# Path 1 and Path 2"). The same deliberately unfeasible move (one revolution in 1 s, peak
+# 2 rev/s) but a 4 s cycle: at the psi where its voltage rate holds (~0.25) a revolution takes
+# ~3 s, so with the 2 s cycle of Paths 1-2 the delay could never be recovered. U-bar 150: U+ at
+# rest is 35 / (alpha f'_max) = 441 on Path 3 (706 on Paths 1-2), U-bar 300 left no margin even
+# at rest. PI gain per period halved (eq. 2.36's K_I T doubles with T).
+PATH_SETTINGS = {
+    "path3": {"time_law": {"kind": "bump", "cycle_period": 4.0, "move_time": 1.0},
+              "thresholds": {"U_bar": 150.0}, "pi": {"kp": 0.01, "ki": 0.01}},
+}
+# Path 3 also with the settings of Paths 1-2 (the previous results' setup), for comparison.
+EXTRA = {"path3": {"full, 2 s cycle (Paths 1-2 settings)": {"__no_path_settings__": True}}}
+
 
 def run(path: str, periods: int, tss: dict | None = None, plant: dict | None = None):
-    loop = QuanserLoop(tss_params={"path": path, **(tss or {})}, plant_params=plant)
+    tss = dict(tss or {})
+    if not tss.pop("__no_path_settings__", False):
+        tss = {**PATH_SETTINGS.get(path, {}), **tss}
+    loop = QuanserLoop(tss_params={"path": path, **tss}, plant_params=plant)
     t0 = time.perf_counter()
     rec = loop.run_periods(periods)
     wall = time.perf_counter() - t0
@@ -182,6 +198,10 @@ def main(argv=None) -> int:
             if name == "full":
                 figures(path, loop, rec, args.out)
                 psi_hist[path] = s["psi_per_period"]
+        for name, over in EXTRA.get(path, {}).items():
+            loop, rec, s, wall = run(path, args.periods, over)
+            rows.append(row(path, name, s))
+            print(f"{path:6s} {name:10s} wall {wall:5.1f}s  {rows[-1]}", flush=True)
         for f in (0.7, 1.3):
             plant = {"alpha_hat": a0 * f, "beta_hat": b0 * f}
             loop, rec, s, wall = run(path, args.periods, plant, plant)
