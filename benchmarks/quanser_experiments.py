@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 from planners.tss_joint import (  # noqa: E402
     B_RM, B_RP, B_RTM, B_RTP, B_SM, B_SP, B_UM, B_UP,
 )
-from sim_backends.quanser_loop import QuanserLoop, load_config, summarize  # noqa: E402
+from sim_backends.quanser_loop import PATH_SETTINGS, QuanserLoop, load_config, summarize  # noqa: E402
 
 T = 1e-3
 VARIANTS = {
@@ -32,16 +32,6 @@ VARIANTS = {
     "both off": {"local_scaling": False, "global_scaling": False, "psi0": 1.0},
 }
 
-# Path 3 (the critical one): its own time-law, as in the seed ("the same time-law is used for
-# Path 1 and Path 2"). The same deliberately unfeasible move (one revolution in 1 s, peak
-# 2 rev/s) but a 4 s cycle: at the psi where its voltage rate holds (~0.25) a revolution takes
-# ~3 s, so with the 2 s cycle of Paths 1-2 the delay could never be recovered. U-bar 150: U+ at
-# rest is 35 / (alpha f'_max) = 441 on Path 3 (706 on Paths 1-2), U-bar 300 left no margin even
-# at rest. PI gain per period halved (eq. 2.36's K_I T doubles with T).
-PATH_SETTINGS = {
-    "path3": {"time_law": {"kind": "bump", "cycle_period": 4.0, "move_time": 1.0},
-              "thresholds": {"U_bar": 150.0}, "pi": {"kp": 0.01, "ki": 0.01}},
-}
 # Path 3 also with the settings of Paths 1-2 (the previous results' setup), for comparison.
 EXTRA = {"path3": {"full, 2 s cycle (Paths 1-2 settings)": {"__no_path_settings__": True}}}
 
@@ -69,6 +59,7 @@ def row(path, variant, s):
         "vrate_worst": round(s["voltage_rate"][1], 4),
         "psi_final": round(s["psi_final"], 3), "psi_last5_range": round(s["psi_last5_range"], 4),
         "jerk_sign_changes_per_period": round(s["jerk_sign_changes_per_period"], 1),
+        "jerk_swings_per_period": round(s["jerk_swings_per_period"], 1),
         "cut_toggles_per_period": round(s["local_cut_toggles_per_period"], 1),
         "lag_end_max": round(max(abs(x) for x in s["lag_end_of_period"]), 6),
         "move_time_last": round(float(np.nanmean(s["move_times"][-3:])), 3),
@@ -171,7 +162,7 @@ def psi_figure(psi_hist: dict, out: Path):
 def markdown(rows):
     cols = ["path", "variant", "fd_v/a/j_over", "fd_worst", "v_over", "v_worst", "vrate_over",
             "vrate_over_1pct", "vrate_worst", "psi_final", "psi_last5_range",
-            "jerk_sign_changes_per_period", "cut_toggles_per_period", "lag_end_max", "move_time_last",
+            "jerk_sign_changes_per_period", "jerk_swings_per_period", "cut_toggles_per_period", "lag_end_max", "move_time_last",
             "ee_rms_mm", "ee_max_mm", "infeasible", "local_cuts"]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:

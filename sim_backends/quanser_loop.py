@@ -26,6 +26,18 @@ RECORDED = ("q_ref", "qd_ref", "qdd_ref", "flags", "tss_u", "tss_bounds", "tss_p
             "v_applied", "q_true", "qd_true", "q_meas", "qd_meas", "ee_pos")
 
 
+# Path 3 (the critical one): its own time-law, as in the seed ("the same time-law is used for
+# Path 1 and Path 2"). The same deliberately unfeasible move (one revolution in 1 s, peak
+# 2 rev/s) but a 4 s cycle: at the psi where its voltage rate holds (~0.25) a revolution takes
+# ~3 s, so with the 2 s cycle of Paths 1-2 the delay could never be recovered. U-bar 150: U+ at
+# rest is 35 / (alpha f'_max) = 441 on Path 3 (706 on Paths 1-2), U-bar 300 left no margin even
+# at rest. PI gain per period halved (eq. 2.36's K_I T doubles with T).
+PATH_SETTINGS = {
+    "path3": {"time_law": {"kind": "bump", "cycle_period": 4.0, "move_time": 1.0},
+              "thresholds": {"U_bar": 150.0}, "pi": {"kp": 0.01, "ki": 0.01}},
+}
+
+
 @dataclass(frozen=True)
 class LoopTarget:
     """The part of rtcore.config.TargetSpec the Quanser blocks read."""
@@ -216,11 +228,16 @@ def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int =
                              for j in range(n_per)]
     # chattering: sign changes of the joint-jerk references (third differences, |j| > 1 rad/s^3
     # so rounding around zero is not counted), per period, the larger of the joints
-    changes = []
-    for col in range(fd_j.shape[1]):
-        sg = np.sign(fd_j[:, col])[np.abs(fd_j[:, col]) > 1.0]
-        changes.append(int(np.sum(sg[1:] != sg[:-1])))
-    out["jerk_sign_changes_per_period"] = max(changes) / max(n_per, 1)
+    # and the large swings: sign changes between samples beyond a third of the jerk limit
+    def sign_changes(threshold):
+        counts = []
+        for col in range(fd_j.shape[1]):
+            sg = np.sign(fd_j[:, col])[np.abs(fd_j[:, col]) > threshold[col]]
+            counts.append(int(np.sum(sg[1:] != sg[:-1])))
+        return max(counts) / max(n_per, 1)
+
+    out["jerk_sign_changes_per_period"] = sign_changes(np.ones(fd_j.shape[1]))
+    out["jerk_swings_per_period"] = sign_changes(np.abs(lim.qddd_max) / 3.0)
     loc = rec["tss_bounds"][:, B_LOCAL]
     out["local_cut_toggles_per_period"] = int(np.sum(loc[1:] != loc[:-1])) / max(n_per, 1)
     last = out["psi_per_period"][-5:]

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from planners.tss_joint import FLAG_SCALED, JointTSSBlock
-from sim_backends.quanser_loop import QuanserLoop, load_config, summarize, target_from_raw
+from sim_backends.quanser_loop import (PATH_SETTINGS, QuanserLoop, load_config, summarize,
+                                       target_from_raw)
 
 T = 1e-3
 QD, QDD, QDDD, V, VD = 6.0, 70.0, 3000.0, 5.0, 35.0
@@ -106,6 +107,21 @@ def test_psi_converges_and_the_voltage_rate_then_holds(path, lo, hi):
         steps = int(round(loop.cycle_period / T))
         tail = {"v_cmd": rec["v_cmd"][-6 * steps:]}
         assert _voltage_rate_excess(tail)[0] == 0
+    assert _kinematic_violations(rec["q_ref"]) == (0, 0, 0)
+
+
+def test_path3_with_its_time_law_recovers_the_delay_and_holds_the_voltage_rate():
+    """Path 3 with its own 4 s cycle (PATH_SETTINGS, docs/quanser.md): psi settles where the
+    voltage rate holds and a revolution still fits in a period, so u catches up with u_d before
+    every period ends (with the 2 s cycle of Paths 1-2 it cannot: ~3 s per revolution)."""
+    loop, rec = _run(("path3 own law", 8), 8, tss={"path": "path3", **PATH_SETTINGS["path3"]})
+    s = summarize(loop, rec)
+    assert min(s["lag_max"]) > 0.1  # scaled
+    assert max(abs(x) for x in s["lag_end_of_period"]) < 1e-6
+    n, worst = _voltage_rate_excess(rec)
+    assert n <= 2 * 8 and worst < 0.25, (n, worst)
+    psi = s["psi_per_period"]
+    assert max(psi[-3:]) - min(psi[-3:]) < 0.02, psi
     assert _kinematic_violations(rec["q_ref"]) == (0, 0, 0)
 
 
