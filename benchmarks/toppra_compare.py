@@ -31,7 +31,7 @@ from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate 
 from toppra.interpolator import AbstractGeometricPath  # noqa: E402
 
 from planners.joint_paths import make_path  # noqa: E402
-from sim_backends.quanser_loop import QuanserLoop, load_config, summarize  # noqa: E402
+from sim_backends.quanser_loop import PATH_SETTINGS, QuanserLoop, load_config, summarize  # noqa: E402
 
 
 class FourierGeometricPath(AbstractGeometricPath):
@@ -119,7 +119,10 @@ def toppra_time(path, qd, qdd, alpha, beta, vmax, n_grid=1001, voltage=True, ite
 
 def tss_time(path_name, periods, relax=False):
     cfg = load_config()
-    tss = {"path": path_name, "time_law": {"kind": "ramp", "cycle_period": 2.0, "move_time": 0.3}}
+    own = {k: v for k, v in PATH_SETTINGS.get(path_name, {}).items() if k != "time_law"}
+    cycle = PATH_SETTINGS.get(path_name, {}).get("time_law", {}).get("cycle_period", 2.0)
+    tss = {"path": path_name, **own,
+           "time_law": {"kind": "ramp", "cycle_period": cycle, "move_time": 0.3}}
     target = None
     if relax:
         tss["voltage_rate_limit"] = 100 * cfg["pipeline"][0]["params"]["voltage_rate_limit"]
