@@ -23,7 +23,7 @@ pipeline:
       thresholds: {S_bar: 15.0, U_bar: 300.0, U_tilde: 20.0}  # seed: U_bar 500, see docs/quanser.md
       local_scaling: true
       global_scaling: true
-      psi0: 0.35
+      psi0: 0.35                                       # psi settles at 0.41 (Path 1), see docs/quanser.md
       pi: {kp: 0.01, ki: 0.02}
 plant:
   type: "sim_backends.quanser_mujoco:QuanserPlant"

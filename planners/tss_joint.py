@@ -74,12 +74,11 @@ def longitudinal_interval(coef, offset, lo, hi, out, idx):
 
 
 @njit(cache=True, nogil=True)
-def acceleration_velocity_limit(w, lim, row_lo=2, row_hi=3):
+def acceleration_velocity_limit(w, lim):
     """Largest udot^2 for which the joint-acceleration intervals mu_i (eq. 2.31) of all joints
     still intersect: mu_i(x) = [A_i + B_i x, C_i + D_i x], x = udot^2. Table 2.1 leaves a joint
     with f_i' = 0 unconstrained, but its acceleration is then f_i'' udot^2 whatever uddot is: that
-    case (and its neighbourhood, through the pairwise conditions) bounds udot instead.
-    row_lo, row_hi: the rows of `lim` holding the acceleration bounds (QDD_MIN, QDD_MAX)."""
+    case (and its neighbourhood, through the pairwise conditions) bounds udot instead."""
     n = w.shape[1]
     x_max = BIG
     for i in range(n):
@@ -87,16 +86,16 @@ def acceleration_velocity_limit(w, lim, row_lo=2, row_hi=3):
         f2 = w[2, i]
         if f1 == 0.0:
             if f2 > 0.0:
-                x_max = min(x_max, lim[row_hi, i] / f2)
+                x_max = min(x_max, lim[QDD_MAX, i] / f2)
             elif f2 < 0.0:
-                x_max = min(x_max, lim[row_lo, i] / f2)
+                x_max = min(x_max, lim[QDD_MIN, i] / f2)
             continue
         if f1 > 0.0:
-            a_i = lim[row_lo, i] / f1
-            c_i = lim[row_hi, i] / f1
+            a_i = lim[QDD_MIN, i] / f1
+            c_i = lim[QDD_MAX, i] / f1
         else:
-            a_i = lim[row_hi, i] / f1
-            c_i = lim[row_lo, i] / f1
+            a_i = lim[QDD_MAX, i] / f1
+            c_i = lim[QDD_MIN, i] / f1
         b_i = -f2 / f1
         for j in range(n):
             if j == i:
@@ -106,9 +105,9 @@ def acceleration_velocity_limit(w, lim, row_lo=2, row_hi=3):
             if g1 == 0.0:
                 continue
             if g1 > 0.0:
-                c_j = lim[row_hi, j] / g1
+                c_j = lim[QDD_MAX, j] / g1
             else:
-                c_j = lim[row_lo, j] / g1
+                c_j = lim[QDD_MIN, j] / g1
             d_j = -g2 / g1
             # lower edge of i <= upper edge of j:  (b_i - d_j) x <= c_j - a_i
             slope = b_i - d_j
@@ -233,8 +232,7 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
             j_lo = max(j_lo, tmp[8])
             j_hi = min(j_hi, tmp[9])
     if par[P_MVC] != 0.0:
-        x_mvc = acceleration_velocity_limit(w1, lim, QDD_MIN, QDD_MAX)
-        r_mvc = np.sqrt(x_mvc)
+        r_mvc = np.sqrt(acceleration_velocity_limit(w1, lim))
         r_lo = max(r_lo, -r_mvc)
         r_hi = min(r_hi, r_mvc)
     out[0] = r_lo
@@ -495,8 +493,9 @@ class JointLimits:
 @dataclass(frozen=True)
 class ScalingSettings:
     """Thresholds of Algorithm 1 (seed §2.5: S-bar 15, U-bar 500, U-tilde 20) and the PI of
-    eq. 2.36 (gains in psi per unit of the normalised Algorithm 2 error e / (S-bar U-bar),
-    clipped to [-1, 1]; the sample time of the PI is the time-law period)."""
+    eq. 2.36 (gains in psi per unit of the normalised Algorithm 2 error
+    min(e_bar / S-bar, e_tilde / U-bar), clipped to [-1, 1]; the sample time of the PI is the
+    time-law period)."""
 
     s_bar: float = 15.0
     u_bar: float = 500.0
@@ -550,8 +549,7 @@ def pack_parameters(period: float, model: DecoupledModel | None, gains: IDCGains
     p[P_PSI_MAX] = settings.psi_max
     p[P_PREDICT] = 1.0 if settings.predict else 0.0
     p[P_VRATE_DISCRETE] = 1.0 if settings.voltage_rate_form == "discrete" else 0.0
-    # Algorithm 2's error is a product of two margins; it is fed to the PI normalised by
-    # S-bar * U-bar and clipped to [-1, 1] (docs/derivations_ch2.md).
+    # unused since the PI input is period_error_normalized (kept: the layout of `par` is fixed)
     p[P_ENORM] = max(settings.s_bar * settings.u_bar, 1e-9)
     p[P_MVC] = 1.0 if settings.acceleration_velocity_limit else 0.0
     p[P_MONO] = 1.0 if settings.monotonic else 0.0
