@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 from planners.tss_joint import (  # noqa: E402
     B_RM, B_RP, B_RTM, B_RTP, B_SM, B_SP, B_UM, B_UP,
 )
-from sim_backends.quanser_loop import QuanserLoop, load_config, summarize  # noqa: E402
+from sim_backends.quanser_loop import PATH_SETTINGS, QuanserLoop, load_config, summarize  # noqa: E402
 
 T = 1e-3
 VARIANTS = {
@@ -32,9 +32,15 @@ VARIANTS = {
     "both off": {"local_scaling": False, "global_scaling": False, "psi0": 1.0},
 }
 
+# Path 3 also with the settings of Paths 1-2 (the previous results' setup), for comparison.
+EXTRA = {"path3": {"full, 2 s cycle (Paths 1-2 settings)": {"__no_path_settings__": True}}}
+
 
 def run(path: str, periods: int, tss: dict | None = None, plant: dict | None = None):
-    loop = QuanserLoop(tss_params={"path": path, **(tss or {})}, plant_params=plant)
+    tss = dict(tss or {})
+    if not tss.pop("__no_path_settings__", False):
+        tss = {**PATH_SETTINGS.get(path, {}), **tss}
+    loop = QuanserLoop(tss_params={"path": path, **tss}, plant_params=plant)
     t0 = time.perf_counter()
     rec = loop.run_periods(periods)
     wall = time.perf_counter() - t0
@@ -51,7 +57,10 @@ def row(path, variant, s):
         "v_over": s["voltage"][0], "v_worst": round(s["voltage"][1], 4),
         "vrate_over": s["voltage_rate"][0], "vrate_over_1pct": s["voltage_rate_over_1pct"][0],
         "vrate_worst": round(s["voltage_rate"][1], 4),
-        "psi_final": round(s["psi_final"], 3),
+        "psi_final": round(s["psi_final"], 3), "psi_last5_range": round(s["psi_last5_range"], 4),
+        "jerk_sign_changes_per_period": round(s["jerk_sign_changes_per_period"], 1),
+        "jerk_swings_per_period": round(s["jerk_swings_per_period"], 1),
+        "cut_toggles_per_period": round(s["local_cut_toggles_per_period"], 1),
         "lag_end_max": round(max(abs(x) for x in s["lag_end_of_period"]), 6),
         "move_time_last": round(float(np.nanmean(s["move_times"][-3:])), 3),
         "ee_rms_mm": round(1e3 * s["ee_rms"], 3), "ee_max_mm": round(1e3 * s["ee_max"], 3),
@@ -152,7 +161,8 @@ def psi_figure(psi_hist: dict, out: Path):
 
 def markdown(rows):
     cols = ["path", "variant", "fd_v/a/j_over", "fd_worst", "v_over", "v_worst", "vrate_over",
-            "vrate_over_1pct", "vrate_worst", "psi_final", "lag_end_max", "move_time_last",
+            "vrate_over_1pct", "vrate_worst", "psi_final", "psi_last5_range",
+            "jerk_sign_changes_per_period", "jerk_swings_per_period", "cut_toggles_per_period", "lag_end_max", "move_time_last",
             "ee_rms_mm", "ee_max_mm", "infeasible", "local_cuts"]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
@@ -179,6 +189,10 @@ def main(argv=None) -> int:
             if name == "full":
                 figures(path, loop, rec, args.out)
                 psi_hist[path] = s["psi_per_period"]
+        for name, over in EXTRA.get(path, {}).items():
+            loop, rec, s, wall = run(path, args.periods, over)
+            rows.append(row(path, name, s))
+            print(f"{path:6s} {name:10s} wall {wall:5.1f}s  {rows[-1]}", flush=True)
         for f in (0.7, 1.3):
             plant = {"alpha_hat": a0 * f, "beta_hat": b0 * f}
             loop, rec, s, wall = run(path, args.periods, plant, plant)

@@ -33,6 +33,8 @@ from planners.joint_paths import (
 )
 from planners.quanser_model import DecoupledModel, IDCGains
 
+# Algorithm 2 counts a sample when udot >= PSI_ACTIVE psi R+ (the scaled bound holds udot).
+PSI_ACTIVE = 0.9
 BIG = 1.0e12  # stands for the infinite bounds of Table 2.1 (f_i' = 0 or b_1i = 0)
 # Smallest bound magnitudes handed to the filter, which needs a_min < 0 < a_max, j_min < 0 < j_max.
 S_FLOOR = 1.0e-6
@@ -251,14 +253,18 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
 def local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde, out):
     """Algorithm 1: zero R+ (R-) while moving forward (backward) if S-, U+ or U- (S+, U-, U+)
     come closer to zero than the thresholds S-bar, U-bar, U-tilde. Writes out[0:2] = R-, R+ and
-    returns 1 if a bound was cut."""
+    returns 1 if a bound was cut.
+
+    The margins are signed: the seed's |S-| and |U-| presume S- < 0 and U- < 0; once the
+    voltage-rate bound makes U- > 0 (the jerk must be positive, which the filter cannot be told)
+    |U-| is large again and the printed test would not fire (docs/derivations.md, chapter 2)."""
     cut = 0
     out[0] = r_lo
     out[1] = r_hi
-    if ud > 0.0 and (abs(s_lo) < s_bar or j_hi < u_bar or abs(j_lo) < u_tilde):
+    if ud > 0.0 and (-s_lo < s_bar or j_hi < u_bar or -j_lo < u_tilde):
         out[1] = 0.0
         cut = 1
-    if ud < 0.0 and (s_hi < s_bar or abs(j_lo) < u_bar or j_hi < u_tilde):
+    if ud < 0.0 and (s_hi < s_bar or -j_lo < u_bar or j_hi < u_tilde):
         out[0] = 0.0
         cut = 1
     return cut
@@ -266,12 +272,13 @@ def local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_
 
 @njit(cache=True, nogil=True)
 def global_scaling_errors(ud, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde):
-    """Per-sample terms of Algorithm 2: (jerk-bound margin, acceleration-bound margin)."""
+    """Per-sample terms of Algorithm 2: (jerk-bound margin, acceleration-bound margin), signed
+    like Algorithm 1 (-U-, -S- instead of |U-|, |S-|)."""
     if ud > 0.0:
-        e_u = min(j_hi - u_bar, abs(j_lo) - u_tilde)
+        e_u = min(j_hi - u_bar, -j_lo - u_tilde)
     else:
-        e_u = min(abs(j_lo) - u_bar, j_hi - u_tilde)
-    e_s = min(s_hi - s_bar, abs(s_lo) - s_bar)
+        e_u = min(-j_lo - u_bar, j_hi - u_tilde)
+    e_s = min(s_hi - s_bar, -s_lo - s_bar)
     return e_u, e_s
 
 
@@ -294,6 +301,17 @@ def period_error(e_tilde, e_bar):
 
 
 @njit(cache=True, nogil=True)
+def period_error_normalized(e_tilde, e_bar, s_bar, u_bar):
+    """The PI input of eq. 2.36: the smaller of the two margins of Algorithm 2, each relative to
+    its threshold, min(e_bar / S-bar, e_tilde / U-bar), clipped to [-1, 1]. Negative as soon as
+    one margin is (the '&' of the last line of Algorithm 2), but, unlike |e_bar e_tilde|, not
+    cancelled when the other margin is ~0 -- which it is on every period where Algorithm 1
+    chops R+ on S-bar (docs/derivations.md, chapter 2). +1 when no sample was counted."""
+    e = min(e_bar / max(s_bar, 1e-9), e_tilde / max(u_bar, 1e-9))
+    return min(max(e, -1.0), 1.0)
+
+
+@njit(cache=True, nogil=True)
 def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fout, bnd, uvec,
               q_ref, qd_ref, qdd_ref):
     """One TSS cycle at sample k: time-law, bound estimator, Algorithms 1-2, psi, jerk filter on
@@ -305,8 +323,7 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     if cyc != st[S_CYCLE]:
         # A period of the cyclic time-law ended: global scaling update (Algorithm 2 + eq. 2.36).
         if par[P_GLOBAL] != 0.0:
-            e_j = period_error(st[S_ETILDE], st[S_EBAR]) / par[P_ENORM]
-            e_j = min(max(e_j, -1.0), 1.0)
+            e_j = period_error_normalized(st[S_ETILDE], st[S_EBAR], par[P_SBAR], par[P_UBAR])
             st[S_PSI] = global_scaling_update(st[S_PSI], e_j, st[S_EPREV], par[P_KPSI_P],
                                               par[P_KPSI_I], par[P_CYCLE], par[P_PSI_MIN],
                                               par[P_PSI_MAX])
@@ -333,8 +350,15 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     j_hi = bnd[B_UP]
     e_u, e_s = global_scaling_errors(ud, s_lo, s_hi, j_lo, j_hi, par[P_SBAR], par[P_UBAR],
                                      par[P_UTIL])
-    st[S_ETILDE] = min(st[S_ETILDE], e_u)
-    st[S_EBAR] = min(st[S_EBAR], e_s)
+    psi_now = st[S_PSI]
+    if ((ud > 0.0 and ud >= PSI_ACTIVE * psi_now * r_hi)
+            or (ud < 0.0 and par[P_MONO] == 0.0 and ud <= PSI_ACTIVE * psi_now * r_lo)):
+        # Only the samples whose margins psi acts on, i.e. where the scaled velocity bound
+        # psi R+- holds udot: at rest, while braking onto a rest target or creeping backward
+        # at a stop (monotonic law, eq. 2.7) the margins do not depend on psi, and counting
+        # them drove psi down period after period whatever its value (docs/derivations.md, chapter 2).
+        st[S_ETILDE] = min(st[S_ETILDE], e_u)
+        st[S_EBAR] = min(st[S_EBAR], e_s)
     cut = 0
     if par[P_LOCAL] != 0.0:
         cut = local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, par[P_SBAR],
@@ -364,9 +388,18 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
         if s_lo > s_hi:
             s_lo, s_hi = s_hi, s_lo
     if j_lo > j_hi:
-        j_lo = bnd[B_KUM]
-        j_hi = bnd[B_KUP]
+        # The joints' jerk intervals do not meet. If they all lie on one side of zero, keep
+        # the span between them on that side (within the joint-jerk limits; widened to zero
+        # below): the filter then cannot push the jerk the wrong way, the least-violating
+        # choice. Otherwise the joint-limit interval.
         infeas = 1
+        if j_hi > 0.0:
+            j_lo, j_hi = j_hi, min(j_lo, bnd[B_KUP])
+        elif j_lo < 0.0:
+            j_lo, j_hi = max(j_hi, bnd[B_KUM]), j_lo
+        else:
+            j_lo = bnd[B_KUM]
+            j_hi = bnd[B_KUP]
         if j_lo > j_hi:
             j_lo, j_hi = j_hi, j_lo
     if r_lo > 0.0:
@@ -460,8 +493,9 @@ class JointLimits:
 @dataclass(frozen=True)
 class ScalingSettings:
     """Thresholds of Algorithm 1 (seed §2.5: S-bar 15, U-bar 500, U-tilde 20) and the PI of
-    eq. 2.36 (gains in psi per unit of the normalised Algorithm 2 error e / (S-bar U-bar),
-    clipped to [-1, 1]; the sample time of the PI is the time-law period)."""
+    eq. 2.36 (gains in psi per unit of the normalised Algorithm 2 error
+    min(e_bar / S-bar, e_tilde / U-bar), clipped to [-1, 1]; the sample time of the PI is the
+    time-law period)."""
 
     s_bar: float = 15.0
     u_bar: float = 500.0
@@ -515,8 +549,7 @@ def pack_parameters(period: float, model: DecoupledModel | None, gains: IDCGains
     p[P_PSI_MAX] = settings.psi_max
     p[P_PREDICT] = 1.0 if settings.predict else 0.0
     p[P_VRATE_DISCRETE] = 1.0 if settings.voltage_rate_form == "discrete" else 0.0
-    # Algorithm 2's error is a product of two margins; it is fed to the PI normalised by
-    # S-bar * U-bar and clipped to [-1, 1] (docs/derivations.md (chapter 2)).
+    # unused since the PI input is period_error_normalized (kept: the layout of `par` is fixed)
     p[P_ENORM] = max(settings.s_bar * settings.u_bar, 1e-9)
     p[P_MVC] = 1.0 if settings.acceleration_velocity_limit else 0.0
     p[P_MONO] = 1.0 if settings.monotonic else 0.0

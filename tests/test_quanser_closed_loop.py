@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from planners.tss_joint import FLAG_SCALED, JointTSSBlock
-from sim_backends.quanser_loop import QuanserLoop, load_config, summarize, target_from_raw
+from sim_backends.quanser_loop import (PATH_SETTINGS, QuanserLoop, load_config, summarize,
+                                       target_from_raw)
 
 T = 1e-3
 QD, QDD, QDDD, V, VD = 6.0, 70.0, 3000.0, 5.0, 35.0
@@ -68,6 +69,60 @@ def test_both_scalings_off_lose_feasibility_where_the_full_system_holds():
     assert vr_off > 10 * max(vr_full, 1)
     for full in (full1, full3):
         assert np.max(np.abs(full["v_cmd"])) <= V * (1 + 1e-3)
+
+
+def _voltage_rate_excess(rec, rel=0.01):
+    """(samples whose commanded-voltage rate, a 1 ms difference of the recorded v_cmd, exceeds
+    the limit by more than rel, worst excess as a fraction of the limit): independent of the
+    estimator's bounds."""
+    rate = np.abs(np.diff(rec["v_cmd"], axis=0)) / T
+    worst = rate.max(axis=1) / VD - 1.0
+    return int(np.sum(worst > rel)), float(max(worst.max(), 0.0))
+
+
+@pytest.mark.parametrize("path", ["path1", "path2", "path3"])
+def test_voltage_and_voltage_rate_hold_except_isolated_transients(path):
+    """Issue 4 §3: commanded voltages and their rate within limits except isolated transients.
+    Before the signed Algorithm 1-2 margins, Path 3 had ~50 samples per period over the rate
+    limit by more than 1 % (worst x2.6); the one-sided fallback keeps the worst excess small."""
+    _, rec = _run(("full", path), 3, tss={"path": path})
+    assert np.max(np.abs(rec["v_cmd"])) <= V * (1 + 1e-3)
+    n, worst = _voltage_rate_excess(rec)
+    assert n <= 12, n  # at most 4 per 2 s period, of 2000 samples
+    assert worst < 0.25, worst
+
+
+@pytest.mark.parametrize("path, lo, hi", [("path1", 0.3, 0.6), ("path3", 0.12, 0.3)])
+def test_psi_converges_and_the_voltage_rate_then_holds(path, lo, hi):
+    """Algorithm 2 + eq. 2.36 settle psi (no drift, no limit cycle): over the last 4 of 12
+    periods psi varies by < 0.015; on Path 3, once psi has settled, no sample exceeds the
+    rate limit by more than 1 % in the last 6 periods."""
+    loop, rec = _run(("long", path), 12, tss={"path": path})
+    s = summarize(loop, rec)
+    psi = s["psi_per_period"]
+    assert len(psi) == 12
+    assert max(psi[-4:]) - min(psi[-4:]) < 0.015, psi
+    assert lo < psi[-1] < hi, psi
+    if path == "path3":
+        steps = int(round(loop.cycle_period / T))
+        tail = {"v_cmd": rec["v_cmd"][-6 * steps:]}
+        assert _voltage_rate_excess(tail)[0] == 0
+    assert _kinematic_violations(rec["q_ref"]) == (0, 0, 0)
+
+
+def test_path3_with_its_time_law_recovers_the_delay_and_holds_the_voltage_rate():
+    """Path 3 with its own 4 s cycle (PATH_SETTINGS, docs/quanser.md): psi settles where the
+    voltage rate holds and a revolution still fits in a period, so u catches up with u_d before
+    every period ends (with the 2 s cycle of Paths 1-2 it cannot: ~3 s per revolution)."""
+    loop, rec = _run(("path3 own law", 8), 8, tss={"path": "path3", **PATH_SETTINGS["path3"]})
+    s = summarize(loop, rec)
+    assert min(s["lag_max"]) > 0.1  # scaled
+    assert max(abs(x) for x in s["lag_end_of_period"]) < 1e-6
+    n, worst = _voltage_rate_excess(rec)
+    assert n <= 2 * 8 and worst < 0.25, (n, worst)
+    psi = s["psi_per_period"]
+    assert max(psi[-3:]) - min(psi[-3:]) < 0.02, psi
+    assert _kinematic_violations(rec["q_ref"]) == (0, 0, 0)
 
 
 def test_voltage_excess_is_counted_and_isolated():
