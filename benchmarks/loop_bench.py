@@ -3,8 +3,8 @@
 
 1. ``cyclictest`` for the duration: one thread, 1000 us interval, same priority and CPU as below,
    histogram mode (1 us buckets) for p50/p99 and its reported maximum.
-2. The rtcore daemon loop for the same duration: the embedded default config (Quanser target,
-   joint jerk-filter pipeline, LimitGuard) on the real-time clock (absolute deadlines, sleep to
+2. The rtcore daemon loop for the same duration: `configs/quanser_2r.yaml` (Quanser target,
+   joint jerk-filter pipeline, LimitGuard; `--config` for another) on the real-time clock (absolute deadlines, sleep to
    ``margin`` before the deadline then spin), best-effort SCHED_FIFO/affinity/mlockall/GC freeze,
    driver none; lateness = wake-up time - deadline, every cycle.
 
@@ -51,13 +51,14 @@ def run_cyclictest(duration: float, priority: int, cpu: int) -> tuple[float, flo
     return p50, p99, float(max_lat), int(total)
 
 
-def run_rtcore(duration: float, priority: int, cpu: int, margin: float) -> tuple[np.ndarray, dict]:
+def run_rtcore(duration: float, priority: int, cpu: int, margin: float,
+               config_path: str | None = None) -> tuple[np.ndarray, dict]:
     import dataclasses
 
-    from rtcore.config import default_config_path, load_config
+    from rtcore.config import load_config
     from rtcore.runtime import Runtime
 
-    cfg = load_config(default_config_path())
+    cfg = load_config(config_path or (Path(__file__).resolve().parent.parent / "configs" / "quanser_2r.yaml"))
     sched = dataclasses.replace(cfg.scheduler, priority=priority, cpu=cpu, margin=margin)
     cfg = dataclasses.replace(cfg, clock="realtime", scheduler=sched, duration=duration)
     rt = Runtime(cfg, driver="none", record=False)
@@ -75,7 +76,8 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=60.0, help="seconds for each of the two runs (default 60)")
     ap.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority for both")
     ap.add_argument("--cpu", type=int, default=1, help="CPU both are pinned to")
-    ap.add_argument("--margin", type=float, default=2e-4, help="rtcore spin margin before the deadline (s)")
+    ap.add_argument("--margin", type=float, default=5e-4, help="rtcore spin margin before the deadline (s)")
+    ap.add_argument("--config", default=None, help="rtcore config (default configs/quanser_2r.yaml)")
     a = ap.parse_args()
     if shutil.which("cyclictest") is None:
         print("loop_bench: cyclictest not found. It is part of Debian's rt-tests:\n"
@@ -84,7 +86,7 @@ def main() -> int:
         return 2
     print(f"loop_bench: 1 kHz for {a.duration:g} s each, SCHED_FIFO {a.priority}, CPU {a.cpu}", flush=True)
     c50, c99, cmax, cn = run_cyclictest(a.duration, a.priority, a.cpu)
-    lat, waited, summary = run_rtcore(a.duration, a.priority, a.cpu, a.margin)
+    lat, waited, summary = run_rtcore(a.duration, a.priority, a.cpu, a.margin, a.config)
     r50, r99, rmax = (float(x) for x in (np.percentile(lat, 50), np.percentile(lat, 99), lat.max()))
     w = lat[waited]
     w50, w99, wmax = (float(x) for x in (np.percentile(w, 50), np.percentile(w, 99), w.max()))

@@ -77,7 +77,7 @@ class TypeSpec:
 
 @dataclass(frozen=True)
 class SchedulerSpec:
-    margin: float = 2.0e-4
+    margin: float = 5.0e-4
     priority: int | None = None
     cpu: int | None = None
     lock_memory: bool = True
@@ -321,7 +321,7 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
 
     sch_raw = ctx.mapping(raw.get("scheduler", {}) or {}, "scheduler")
     ctx.unknown_keys(sch_raw, {"margin", "priority", "cpu", "lock_memory", "freeze_gc", "overrun"}, "scheduler")
-    margin = ctx.number(sch_raw.get("margin", 2.0e-4), "scheduler.margin", nonneg=True)
+    margin = ctx.number(sch_raw.get("margin", 5.0e-4), "scheduler.margin", nonneg=True)
     if margin >= period:
         raise ctx.fail("scheduler.margin", f"spin margin {margin} must be shorter than the period {period}")
     priority = sch_raw.get("priority")

@@ -119,7 +119,7 @@ class SimClock:
 
     virtual = True
 
-    def __init__(self, period_ns: int, pace: bool = False, margin_ns: int = 200_000):
+    def __init__(self, period_ns: int, pace: bool = False, margin_ns: int = 500_000):
         self.period_ns = period_ns
         self.pace = pace
         self.margin_ns = margin_ns
@@ -147,7 +147,7 @@ class RealtimeClock(SimClock):
 
     virtual = False
 
-    def __init__(self, period_ns: int, margin_ns: int = 200_000):
+    def __init__(self, period_ns: int, margin_ns: int = 500_000):
         super().__init__(period_ns, pace=True, margin_ns=margin_ns)
 
 
