@@ -18,7 +18,7 @@ from typing import Iterable, Sequence
 import numpy as np
 from numba import njit
 
-from planners._avsc import ALL_SURFACES, S3, S4, S12, S56, _zhat2, avsc
+from planners._avsc import ALL_SURFACES, S3, S4, S56, _zhat2, avsc
 
 __all__ = [
     "JerkBounds",

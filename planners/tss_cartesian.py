@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from planners.kinematics import (IK_OK, ArmKinematics, chain_fk, chain_jacobian, ik_newton,
+from planners.kinematics import (IK_OK, ArmKinematics, ik_newton,
                                  path_terms)
 from planners.paths import Path, path_eval
 

@@ -265,6 +265,11 @@ def parse_target(ctx: _Ctx, raw: Any, key: str = "target") -> TargetSpec:
     )
 
 
+def target_from_mapping(raw: Any, source: str = "<target>") -> TargetSpec:
+    """A TargetSpec from the `target:` mapping of a config (same checks and errors)."""
+    return parse_target(_Ctx(source), raw)
+
+
 def _type_spec(ctx: _Ctx, raw: Any, key: str) -> TypeSpec:
     raw = ctx.mapping(raw, key)
     ctx.unknown_keys(raw, {"type", "params", "name"}, key)

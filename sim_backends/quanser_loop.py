@@ -7,7 +7,6 @@ order (pipeline blocks, then the plant) for a number of periods.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -38,46 +37,11 @@ PATH_SETTINGS = {
 }
 
 
-@dataclass(frozen=True)
-class LoopTarget:
-    """The part of rtcore.config.TargetSpec the Quanser blocks read."""
+def target_from_raw(raw: dict):
+    """The config's `target:` mapping as rtcore.config.TargetSpec."""
+    from rtcore.config import target_from_mapping
 
-    name: str
-    joint_names: tuple
-    position_min: np.ndarray
-    position_max: np.ndarray
-    velocity_min: np.ndarray
-    velocity_max: np.ndarray
-    acceleration_min: np.ndarray
-    acceleration_max: np.ndarray
-    jerk_min: np.ndarray
-    jerk_max: np.ndarray
-    initial: np.ndarray
-
-    @property
-    def n(self) -> int:
-        return len(self.joint_names)
-
-
-def _pair(v):
-    a = np.asarray(v, dtype=float)
-    return (-abs(float(a)), abs(float(a))) if a.ndim == 0 else (float(a[0]), float(a[1]))
-
-
-def target_from_raw(raw: dict) -> LoopTarget:
-    cols = {k: [] for k in ("p", "v", "a", "j")}
-    names, init = [], []
-    for j in raw["joints"]:
-        names.append(j["name"])
-        cols["p"].append(_pair(j["position"]))
-        cols["v"].append(_pair(j["velocity"]))
-        cols["a"].append(_pair(j["acceleration"]))
-        cols["j"].append(_pair(j["jerk"]))
-        init.append(float(j.get("initial", 0.0)))
-    arr = {k: np.array(v) for k, v in cols.items()}
-    return LoopTarget(raw["name"], tuple(names), arr["p"][:, 0], arr["p"][:, 1], arr["v"][:, 0],
-                      arr["v"][:, 1], arr["a"][:, 0], arr["a"][:, 1], arr["j"][:, 0],
-                      arr["j"][:, 1], np.array(init))
+    return target_from_mapping(raw, "<quanser_loop>")
 
 
 def load_config(path: Path = CONFIG_PATH) -> dict:
