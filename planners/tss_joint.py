@@ -45,8 +45,8 @@ QD_MIN, QD_MAX, QDD_MIN, QDD_MAX, QDDD_MIN, QDDD_MAX, V_MIN, V_MAX, VD_MIN, VD_M
 # Entries of the parameter array `par`.
 (P_T, P_ALPHA, P_BETA, P_KP, P_KV, P_KI, P_SBAR, P_UBAR, P_UTIL, P_LOCAL, P_GLOBAL, P_DYN,
  P_CYCLE, P_MOVE, P_KPSI_P, P_KPSI_I, P_PSI_MIN, P_PSI_MAX, P_PREDICT, P_VRATE_DISCRETE,
- P_ENORM, P_MVC, P_TLKIND, P_MONO) = range(24)
-N_PAR = 24
+ P_ENORM, P_MVC, P_TLKIND, P_MONO, P_SPEED) = range(25)
+N_PAR = 25
 # Entries of the state array `st`.
 (S_U, S_UD, S_UDD, S_JERK, S_PSI, S_EPREV, S_ETILDE, S_EBAR, S_CYCLE, S_NINFEAS, S_NLOCAL,
  S_NCYCLES) = range(12)
@@ -365,7 +365,8 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
                                   par[P_UBAR], par[P_UTIL], tmp)
         r_lo = tmp[0]
         r_hi = tmp[1]
-    psi = st[S_PSI]
+    # global scaling and the operator's speed override both scale the velocity bound of u
+    psi = st[S_PSI] * par[P_SPEED]
     r_lo *= psi
     r_hi *= psi
     if par[P_MONO] != 0.0 and cut != 0:
@@ -553,6 +554,7 @@ def pack_parameters(period: float, model: DecoupledModel | None, gains: IDCGains
     p[P_ENORM] = max(settings.s_bar * settings.u_bar, 1e-9)
     p[P_MVC] = 1.0 if settings.acceleration_velocity_limit else 0.0
     p[P_MONO] = 1.0 if settings.monotonic else 0.0
+    p[P_SPEED] = 1.0
     return p
 
 
@@ -771,6 +773,17 @@ class JointTSSBlock:
 
     def handle_command(self, cmd: dict) -> str | None:
         kind = cmd.get("type")
+        if kind == "speed":
+            # the speed override scales the longitudinal velocity bound (with psi); the delay
+            # it accumulates is recovered when it is lifted, as any other scaling
+            try:
+                f = float(cmd.get("factor"))
+            except (TypeError, ValueError):
+                return f"speed factor must be a number, got {cmd.get('factor')!r}"
+            if not (0.0 < f <= 1.0) or f != f:
+                return f"speed factor must be in (0, 1], got {f}"
+            self.tss.par[P_SPEED] = f
+            return None
         if kind == "tss_set":
             s = self.tss
             updates = []  # validate everything first: a rejected command changes nothing
@@ -801,7 +814,8 @@ class JointTSSBlock:
 
     def status(self) -> dict:
         st = self.tss.st
-        return {"psi": float(st[S_PSI]), "periods": int(st[S_NCYCLES]),
+        return {"psi": float(st[S_PSI]), "speed": float(self.tss.par[P_SPEED]),
+                "periods": int(st[S_NCYCLES]),
                 "u": float(st[S_U]), "u_d": float(self.tss.uvec[0]),
                 "infeasible_samples": int(st[S_NINFEAS]), "local_cuts": int(st[S_NLOCAL])}
 

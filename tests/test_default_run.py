@@ -30,3 +30,27 @@ def test_default_config_runs_without_guard_stop(tmp_path):
         assert np.all(x >= lo - tol * np.abs(lo)) and np.all(x <= hi + tol * np.abs(hi)), name
     jerk = np.diff(rec["qdd_ref"], axis=0) / cfg.period
     assert np.all(jerk >= tg.jerk_min * (1 + tol)) and np.all(jerk <= tg.jerk_max * (1 + tol))
+
+
+def test_speed_override_slows_the_scaled_time_law(tmp_path):
+    """A `speed` command scales the TSS's velocity bound: u advances slower, no rejection."""
+    from rtcore.config import load_config_text
+
+    text = default_config_path().read_text()
+    u_end = {}
+    for factor in (None, 0.5):
+        extra = "" if factor is None else f"commands:\n  - {{at: 0.0, cmd: {{type: speed, factor: {factor}}}}}\n"
+        cfg = load_config_text(text + "\n" + extra, source="<speed test>")
+        rt = Runtime(cfg, driver="none", duration=1.5, record_dir=str(tmp_path / str(factor)), record=True,
+                     progress=False)
+        s = rt.run().summary
+        assert "command_rejected" not in s["events"], s["events"]
+        rec = rt.recorder.arrays(cfg.period_ns)
+        u = rec["tss_u"]
+        k = int(round(1.0 / cfg.period))
+        u_end[factor] = float(u[k, 1])
+        if factor is not None:
+            assert s["blocks"]["joint_tss"]["speed"] == factor
+            # the filter's velocity bound for u is the override times psi times the estimate
+            assert np.max(u[:k, 2]) <= factor * 1.0 * np.max(rec["tss_bounds"][:k, 1]) + 1e-9
+    assert 0.0 < u_end[0.5] < 0.75 * u_end[None], u_end
