@@ -32,6 +32,7 @@ plant:
     beta_hat: 0.612516
     omega_c: 25.0
     v_saturation: 5.0
+    voltage_rate_limit: 35.0                            # counted for the run summary only
     encoder_counts: 4096
     encoder_noise_std: 0.0
     kalman_disturbance_psd: 100.0

@@ -52,6 +52,9 @@ def cmd_run(args) -> int:
           f"{result.summary['wall_s']:.2f} s wall; exit: {result.exit_reason}; final state "
           f"{result.summary['final_state']}; lateness p99 {st['lateness']['p99_us']:.1f} us, compute p99 "
           f"{st['compute']['p99_us']:.1f} us, overruns {st['overruns']}", file=sys.stderr)
+    g = result.summary.get("guard") or {}
+    print(f"rtcore: limit guard: {g.get('violations', 0)} references refused, {g.get('stops', 0)} safe stops"
+          f" ({g.get('reason')})", file=sys.stderr)
     for name, st_block in (result.summary.get("blocks") or {}).items():
         if st_block:
             print(f"rtcore: {name} {json.dumps(st_block, sort_keys=True)}", file=sys.stderr)

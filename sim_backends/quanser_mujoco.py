@@ -32,8 +32,11 @@ class QuanserPlant:
     def __init__(self, period: float, alpha_hat: float, beta_hat: float, gains: IDCGains,
                  q0=(0.0, 0.0), v_saturation: float = 5.0, encoder_counts: int = 4096,
                  encoder_noise_std: float = 0.0, kalman_disturbance_psd: float = 100.0,
-                 seed: int = 0, model_path: str | Path = MODEL_PATH, name: str = "quanser_plant"):
+                 seed: int = 0, model_path: str | Path = MODEL_PATH, name: str = "quanser_plant",
+                 voltage_rate_limit: float | None = None):
         self.name = name
+        # only counted for the run summary; the controller itself knows no rate limit
+        self.voltage_rate_limit = None if voltage_rate_limit is None else float(voltage_rate_limit)
         self.period = float(period)
         self.alpha_hat = float(alpha_hat)
         self.beta_hat = float(beta_hat)
@@ -79,7 +82,7 @@ class QuanserPlant:
         p = dict(params)
         known = {"alpha_hat", "beta_hat", "omega_c", "kp", "kv", "ki", "q0", "q0_deg",
                  "v_saturation", "encoder_counts", "encoder_noise_std", "kalman_disturbance_psd",
-                 "seed", "model", "name"}
+                 "seed", "model", "name", "voltage_rate_limit"}
         unknown = set(p) - known
         if unknown:
             raise ValueError(f"QuanserPlant: unknown params {sorted(unknown)}")
@@ -114,7 +117,9 @@ class QuanserPlant:
                    encoder_noise_std=float(p.get("encoder_noise_std", 0.0)),
                    kalman_disturbance_psd=float(p.get("kalman_disturbance_psd", 100.0)),
                    seed=int(p.get("seed", 0)), model_path=model_path,
-                   name=str(p.get("name", "quanser_plant")))
+                   name=str(p.get("name", "quanser_plant")),
+                   voltage_rate_limit=(None if p.get("voltage_rate_limit") is None
+                                       else float(p["voltage_rate_limit"])))
 
     def bind(self, signals: dict[str, np.ndarray]) -> None:
         for key in self.inputs:
@@ -143,6 +148,11 @@ class QuanserPlant:
         self._nonfinite_refs = 0
         self._v_peak = 0.0        # largest |v_cmd| (V) and |v_cmd - v_cmd_prev| / T (V/s) so far
         self._vrate_peak = 0.0
+        self._v_over = 0          # samples over the amplifier limit / over the rate limit by > 1 %
+        self._vrate_over = 0
+        self._err_sq = 0.0        # joint tracking error of the true position against q_ref
+        self._err_peak = 0.0
+        self._n = 0
         self._v_prev0 = 0.0
         self._v_prev1 = 0.0
         self._read_encoders()
@@ -166,9 +176,20 @@ class QuanserPlant:
         v0 = float(self._v_cmd[0])
         v1 = float(self._v_cmd[1])
         if k > 0:
-            self._vrate_peak = max(self._vrate_peak, abs(v0 - self._v_prev0) / self.period,
-                                   abs(v1 - self._v_prev1) / self.period)
-        self._v_peak = max(self._v_peak, abs(v0), abs(v1))
+            r = max(abs(v0 - self._v_prev0), abs(v1 - self._v_prev1)) / self.period
+            self._vrate_peak = max(self._vrate_peak, r)
+            if self.voltage_rate_limit is not None and r > 1.01 * self.voltage_rate_limit:
+                self._vrate_over += 1
+        vm = max(abs(v0), abs(v1))
+        self._v_peak = max(self._v_peak, vm)
+        if vm > self.v_saturation:
+            self._v_over += 1
+        qt = self.data.qpos
+        e0 = abs(float(self._q_ref[0]) - float(qt[self.qadr[0]]))
+        e1 = abs(float(self._q_ref[1]) - float(qt[self.qadr[1]]))
+        self._err_sq += e0 * e0 + e1 * e1
+        self._err_peak = max(self._err_peak, e0, e1)
+        self._n += 1
         self._v_prev0 = v0
         self._v_prev1 = v1
         d = self.data
@@ -184,7 +205,10 @@ class QuanserPlant:
     def status(self) -> dict:
         return {"nonfinite_refs": self._nonfinite_refs,
                 "v_applied": [float(v) for v in self._v_app],
-                "v_cmd_peak": self._v_peak, "v_cmd_rate_peak": self._vrate_peak}
+                "v_cmd_peak": self._v_peak, "v_cmd_rate_peak": self._vrate_peak,
+                "v_cmd_over": self._v_over, "v_cmd_rate_over_1pct": self._vrate_over,
+                "joint_error_rms": math.sqrt(self._err_sq / (2 * self._n)) if self._n else 0.0,
+                "joint_error_peak": self._err_peak}
 
     # -- internals ---------------------------------------------------------------------------
     def _read_encoders(self) -> None:
