@@ -327,8 +327,9 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     sch_raw = ctx.mapping(raw.get("scheduler", {}) or {}, "scheduler")
     ctx.unknown_keys(sch_raw, {"margin", "priority", "cpu", "lock_memory", "freeze_gc", "overrun"}, "scheduler")
     margin = ctx.number(sch_raw.get("margin", 5.0e-4), "scheduler.margin", nonneg=True)
-    if margin >= period:
-        raise ctx.fail("scheduler.margin", f"spin margin {margin} must be shorter than the period {period}")
+    if margin > period:
+        # margin = period: never sleep, spin the whole period (keeps the core out of idle states)
+        raise ctx.fail("scheduler.margin", f"spin margin {margin} must not exceed the period {period}")
     priority = sch_raw.get("priority")
     if priority is not None:
         priority = ctx.integer(priority, "scheduler.priority", lo=0)

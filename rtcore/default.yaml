@@ -10,6 +10,10 @@ target:
     - {name: theta2, position: [-1.2, 1.2], velocity: 6.0, acceleration: 70.0, jerk: 3000.0, initial: 0.05235987755982989}
 period: 0.001
 clock: sim
+# paced runs (--realtime) spin the whole period instead of sleeping: on this class of machine a
+# sleeping core comes back cold (compute p50 37 -> 180-250 us), and 60 s at 1 kHz then overruns
+# ~600 times; spinning: 3 overruns, compute p99 283 us. Costs one busy core.
+scheduler: {margin: 0.001}
 pipeline:
   - type: "planners.tss_joint:JointTSSBlock"
     params:
