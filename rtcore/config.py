@@ -333,6 +333,10 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     priority = sch_raw.get("priority")
     if priority is not None:
         priority = ctx.integer(priority, "scheduler.priority", lo=0)
+    if priority is not None and margin >= period:
+        raise ctx.fail("scheduler.margin", "spinning the whole period under SCHED_FIFO is throttled by the "
+                       "kernel (sched_rt_runtime_us: the task is stopped ~50 ms every second); use a margin "
+                       "shorter than the period, or no priority")
     cpu = sch_raw.get("cpu")
     if cpu is not None:
         cpu = ctx.integer(cpu, "scheduler.cpu", lo=0)

@@ -65,6 +65,7 @@ target:
     (BASE_TARGET + PIPE.replace('"rtcore.blocks:JointFilterBlock"', '"no colon"'), "pipeline[0].type", "module:Class"),
     (BASE_TARGET + "period: 0.001\npipeline: []\n", "pipeline", "non-empty"),
     (BASE_TARGET + PIPE + "scheduler: {margin: 0.002}\n", "scheduler.margin", "must not exceed the period"),
+    (BASE_TARGET + PIPE + "scheduler: {margin: 0.001, priority: 80}\n", "scheduler.margin", "throttled"),
     (BASE_TARGET + PIPE + "scheduler: {overrun: {policy: skip}}\n", "scheduler.overrun.policy", "late, safe_stop"),
     (BASE_TARGET + PIPE + "driver: {type: ethercat}\n", "driver.type", "zenoh, can, none"),
     (BASE_TARGET + PIPE + "driver: {type: zenoh, listen: [7447]}\n", "driver.listen", "endpoints"),
