@@ -59,7 +59,8 @@ def run_rtcore(duration: float, priority: int, cpu: int, margin: float,
     from rtcore.runtime import Runtime
 
     cfg = load_config(config_path or (Path(__file__).resolve().parent.parent / "configs" / "quanser_2r.yaml"))
-    sched = dataclasses.replace(cfg.scheduler, priority=priority, cpu=cpu, margin=margin)
+    # priority 0: SCHED_OTHER (needed with margin = period, which SCHED_FIFO throttles)
+    sched = dataclasses.replace(cfg.scheduler, priority=priority or None, cpu=cpu, margin=margin)
     cfg = dataclasses.replace(cfg, clock="realtime", scheduler=sched, duration=duration)
     rt = Runtime(cfg, driver="none", record=False)
     result = rt.run()
