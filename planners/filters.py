@@ -55,6 +55,23 @@ def _check_finite(name: str, value: float) -> float:
     return v
 
 
+# sign rule of each bound (Definition 1): velocity bounds may be zero (the TSS brakes with
+# R+ = 0 and forbids backward motion with R- = 0), the others must be strictly signed
+_SIGN_RULES = {"v_min": ("<=", lambda x: x <= 0.0), "v_max": (">=", lambda x: x >= 0.0),
+               "a_min": ("<", lambda x: x < 0.0), "a_max": (">", lambda x: x > 0.0),
+               "j_min": ("<", lambda x: x < 0.0), "j_max": (">", lambda x: x > 0.0)}
+
+
+def _check_bounds(obj, fields: tuple[str, ...]) -> None:
+    """Finite bounds with the signs of Definition 1; ValueError names the field."""
+    for f in fields:
+        object.__setattr__(obj, f, _check_finite(f, getattr(obj, f)))
+    for f in fields:
+        op, ok = _SIGN_RULES[f]
+        if not ok(getattr(obj, f)):
+            raise ValueError(f"{f} must be {op} 0, got {getattr(obj, f)}")
+
+
 @dataclass(frozen=True)
 class JerkBounds:
     """Bounds R-, R+, S-, S+, U-, U+ of Definition 1 (v_min <= 0 <= v_max; zero is legal)."""
@@ -67,20 +84,7 @@ class JerkBounds:
     j_max: float
 
     def __post_init__(self) -> None:
-        for f in ("v_min", "v_max", "a_min", "a_max", "j_min", "j_max"):
-            object.__setattr__(self, f, _check_finite(f, getattr(self, f)))
-        if self.v_min > 0.0:
-            raise ValueError(f"v_min must be <= 0, got {self.v_min}")
-        if self.v_max < 0.0:
-            raise ValueError(f"v_max must be >= 0, got {self.v_max}")
-        if not self.a_min < 0.0:
-            raise ValueError(f"a_min must be < 0, got {self.a_min}")
-        if not self.a_max > 0.0:
-            raise ValueError(f"a_max must be > 0, got {self.a_max}")
-        if not self.j_min < 0.0:
-            raise ValueError(f"j_min must be < 0, got {self.j_min}")
-        if not self.j_max > 0.0:
-            raise ValueError(f"j_max must be > 0, got {self.j_max}")
+        _check_bounds(self, ("v_min", "v_max", "a_min", "a_max", "j_min", "j_max"))
 
     def as_tuple(self) -> tuple[float, float, float, float, float, float]:
         return (self.v_min, self.v_max, self.a_min, self.a_max, self.j_min, self.j_max)
@@ -96,16 +100,7 @@ class AccelBounds:
     a_max: float
 
     def __post_init__(self) -> None:
-        for f in ("v_min", "v_max", "a_min", "a_max"):
-            object.__setattr__(self, f, _check_finite(f, getattr(self, f)))
-        if self.v_min > 0.0:
-            raise ValueError(f"v_min must be <= 0, got {self.v_min}")
-        if self.v_max < 0.0:
-            raise ValueError(f"v_max must be >= 0, got {self.v_max}")
-        if not self.a_min < 0.0:
-            raise ValueError(f"a_min must be < 0, got {self.a_min}")
-        if not self.a_max > 0.0:
-            raise ValueError(f"a_max must be > 0, got {self.a_max}")
+        _check_bounds(self, ("v_min", "v_max", "a_min", "a_max"))
 
     def as_tuple(self) -> tuple[float, float, float, float]:
         return (self.v_min, self.v_max, self.a_min, self.a_max)

@@ -173,8 +173,18 @@ def time_law_eval(kind, t, cycle_period, param, out):
     return cyclic_ramp_eval(t, cycle_period, param, out)
 
 
+class _CyclicTimeLaw:
+    """u_d(t) and its two derivatives from the kernel of the law's kind (time_law_eval)."""
+
+    def evaluate(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
+        if out is None:
+            out = np.empty(3)
+        time_law_eval(self.kind, float(t), self.cycle_period, self.param, out)
+        return out
+
+
 @dataclass(frozen=True)
-class CyclicBumpTimeLaw:
+class CyclicBumpTimeLaw(_CyclicTimeLaw):
     """Rest-to-rest cycles: one revolution in move_time with a smooth speed bump peaking at
     2 / move_time (deliberately unfeasible), then a rest in which the TSS recovers its delay."""
 
@@ -190,15 +200,10 @@ class CyclicBumpTimeLaw:
     def param(self) -> float:
         return self.move_time
 
-    def evaluate(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
-        if out is None:
-            out = np.empty(3)
-        cyclic_bump_eval(float(t), self.cycle_period, self.move_time, out)
-        return out
 
 
 @dataclass(frozen=True)
-class CyclicSineTimeLaw:
+class CyclicSineTimeLaw(_CyclicTimeLaw):
     """u_d(t) with a periodic speed (1 - depth cos(2 pi t / Tc)) / Tc: the peak speed
     (1 + depth)/Tc is deliberately unfeasible, the slow phase lets the TSS recover the delay."""
 
@@ -214,15 +219,10 @@ class CyclicSineTimeLaw:
     def param(self) -> float:
         return self.depth
 
-    def evaluate(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
-        if out is None:
-            out = np.empty(3)
-        cyclic_sine_eval(float(t), self.cycle_period, self.depth, out)
-        return out
 
 
 @dataclass(frozen=True)
-class CyclicRampTimeLaw:
+class CyclicRampTimeLaw(_CyclicTimeLaw):
     """u_d(t): a ramp of slope 1/move_time for move_time seconds, then a rest, every
     cycle_period seconds. Deliberately unfeasible: the speed jumps (seed §2.5, 'user unaware of
     the limits')."""
@@ -239,11 +239,6 @@ class CyclicRampTimeLaw:
     def param(self) -> float:
         return self.move_time
 
-    def evaluate(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
-        if out is None:
-            out = np.empty(3)
-        cyclic_ramp_eval(float(t), self.cycle_period, self.move_time, out)
-        return out
 
 
 def make_time_law(spec: dict):
