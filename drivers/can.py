@@ -255,7 +255,9 @@ class CanDriver:
         if settings.feedback_wait is not None:
             self.feedback_wait = settings.feedback_wait
         else:
-            self.feedback_wait = 0.05 if lockstep else 0.5 * period
+            # lockstep (simulated time): wait long, so a busy machine cannot make a measurement
+            # stale and the run stays deterministic; a real period: half of it
+            self.feedback_wait = 1.0 if lockstep else 0.5 * period
         self.bus = None
         self.network = None
         self._controlword = CW_ENABLE_OPERATION

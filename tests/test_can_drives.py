@@ -23,9 +23,10 @@ def channel() -> str:
 
 
 def make(ch, interface="virtual", initial=(1000, -2000), **kw):
-    # lockstep: wait up to 50 ms for the TPDOs, so a busy machine cannot make a measurement stale
+    # lockstep: wait up to 1 s for the TPDOs (they normally come in well under 1 ms), so a busy
+    # machine cannot make a measurement stale; the fault test sets its own short wait
     params = {"interface": interface, "channel": ch, "emulated_drives": False, "telemetry": False,
-              "feedback_wait": 0.05,
+              "feedback_wait": 1.0,
               "joints": [{"node_id": 3, "counts_per_rad": 10000.0, "offset": 500},
                          {"node_id": 4, "counts_per_rad": 20000.0, "direction": -1}]}
     params.update(kw)
