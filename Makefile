@@ -7,7 +7,7 @@ TSTAMP  := $(VENV)/.installed-test
 # numba's on-disk cache lives in the source tree's __pycache__; keep CI predictable.
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba-cache
 
-.PHONY: run test bench figures venv clean
+.PHONY: run test lint bench figures venv clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -26,7 +26,10 @@ venv: $(STAMP)
 run: $(STAMP)
 	$(BIN)/rtcore run $(ARGS)
 
-test: $(TSTAMP)
+lint: $(TSTAMP)
+	$(BIN)/ruff check .
+
+test: $(TSTAMP) lint
 	$(BIN)/python -m pytest -n 2 -q $(PYTEST_ARGS)
 
 bench: $(TSTAMP)

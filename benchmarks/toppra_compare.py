@@ -24,7 +24,6 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import toppra  # noqa: E402
 import toppra.algorithm as ta  # noqa: E402
 import toppra.constraint as tc  # noqa: E402
 from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate  # noqa: E402

@@ -79,7 +79,7 @@ def main(argv=None) -> int:
                     ("peer: pinocchio Jacobians+FK", peer)):
         a, b, c = pct(x)
         print(f"{name:34s} {a:8.2f} {b:8.2f} {c:8.1f}          {a / p50p:6.2f}")
-    print(f"targets (seed, C on Core2 Duo): JC-TSS p50 <= 49 us, p99 <= 153 us; AC-TSS p50 <= 35 us")
+    print("targets (seed, C on Core2 Duo): JC-TSS p50 <= 49 us, p99 <= 153 us; AC-TSS p50 <= 35 us")
     print(f"JC-TSS p50 {'meets' if pct(jc)[0] <= 49 else 'misses'} 49 us, p99 {'meets' if pct(jc)[1] <= 153 else 'misses'} 153 us; "
           f"AC-TSS p50 {'meets' if pct(ac)[0] <= 35 else 'misses'} 35 us")
     return 0

@@ -18,11 +18,6 @@ import numpy as np
 from numba import njit
 
 from planners.filters import JERK_OUT_LEN, jerk_filter_step
-
-# jerk_filter_step writes out[0:4] and keeps warm-start scratch up to JERK_OUT_LEN, reused per
-# channel; the last 12 entries of `fout` are this module's scratch for the estimator's two sets
-# of bounds (the kernel finds them from fout's length, so no constant is frozen into its cache).
-FOUT_LEN = JERK_OUT_LEN + 12
 from planners.joint_paths import (
     CyclicRampTimeLaw,
     FourierPath,
@@ -32,6 +27,11 @@ from planners.joint_paths import (
     time_law_eval,
 )
 from planners.quanser_model import DecoupledModel, IDCGains
+
+# jerk_filter_step writes out[0:4] and keeps warm-start scratch up to JERK_OUT_LEN, reused per
+# channel; the last 12 entries of `fout` are this module's scratch for the estimator's two sets
+# of bounds (the kernel finds them from fout's length, so no constant is frozen into its cache).
+FOUT_LEN = JERK_OUT_LEN + 12
 
 # Algorithm 2 counts a sample when udot >= PSI_ACTIVE psi R+ (the scaled bound holds udot).
 PSI_ACTIVE = 0.9
@@ -92,10 +92,8 @@ def acceleration_velocity_limit(w, lim):
             continue
         if f1 > 0.0:
             a_i = lim[QDD_MIN, i] / f1
-            c_i = lim[QDD_MAX, i] / f1
         else:
             a_i = lim[QDD_MAX, i] / f1
-            c_i = lim[QDD_MIN, i] / f1
         b_i = -f2 / f1
         for j in range(n):
             if j == i:

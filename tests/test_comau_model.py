@@ -1,5 +1,4 @@
 """Checked facts of the Comau Smart SiX model (shared/facts.md) on the generated URDF and MJCF."""
-import math
 
 import mujoco
 import numpy as np

@@ -131,8 +131,8 @@ def test_table_1_1_sequence():
     sc = demo.table_1_1()
     out = demo.run_scenario(sc)
     T = sc.period
-    regains = fc.check_changes(T, out["x0"], out["states"], out["jerks"], out["bounds"], list(sc.schedule()),
-                               context="Table 1.1")
+    fc.check_changes(T, out["x0"], out["states"], out["jerks"], out["bounds"], list(sc.schedule()),
+                     context="Table 1.1")
     k12 = int(round(1.2 / T))
     err = fc.tracking_errors(T, out["x0"], out["states"], out["refs"], out["bounds"])
     assert err[k12] > 1e-3, "test premise: the bounds change in the middle of the first transient"

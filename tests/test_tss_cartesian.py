@@ -280,7 +280,6 @@ def test_cyclic_demo_keeps_limits_in_both_directions(env):
 def test_curved_path_with_slerp_orientation(env):
     """Line + tangent arc with SLERP orientation: JC-TSS keeps joint and Cartesian (incl. angular)
     limits at every sample and follows the path exactly."""
-    import math
 
     from planners.paths import Arc, Line, orientation_from_config
 

@@ -11,7 +11,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from drivers.zenoh import JointRefSubscriber, open_session, send_command, subscribe_json
 from rtcore.recording import load_record
