@@ -27,15 +27,14 @@ from planners.joint_paths import (
     time_law_eval,
 )
 from planners.quanser_model import DecoupledModel, IDCGains
+from planners.tss.constraints.joint_limits import BIG, acceleration_velocity_limit, joint_limit_bounds
+from planners.tss.constraints.motor_voltage import motor_voltage_bounds
+from planners.tss.scaling import (global_scaling_errors, global_scaling_update, local_bound_scaling,
+                                  period_error)
 
-# jerk_filter_step writes out[0:4] and keeps warm-start scratch up to JERK_OUT_LEN, reused per
-# channel; the last 12 entries of `fout` are this module's scratch for the estimator's two sets
-# of bounds (the kernel finds them from fout's length, so no constant is frozen into its cache).
-FOUT_LEN = JERK_OUT_LEN + 12
 
 # Algorithm 2 counts a sample when udot >= PSI_ACTIVE psi R+ (the scaled bound holds udot).
 PSI_ACTIVE = 0.9
-BIG = 1.0e12  # stands for the infinite bounds of Table 2.1 (f_i' = 0 or b_1i = 0)
 # Smallest bound magnitudes handed to the filter, which needs a_min < 0 < a_max, j_min < 0 < j_max.
 S_FLOOR = 1.0e-6
 U_FLOOR = 1.0e-6
@@ -59,63 +58,7 @@ N_BND = 20
 
 
 @njit(cache=True, nogil=True)
-def longitudinal_interval(coef, offset, lo, hi, out, idx):
-    """The set of x with lo <= coef * x + offset <= hi, as out[idx], out[idx+1] (Table 2.1:
-    bounds swap when coef < 0; coef = 0 leaves x unconstrained, +-infinity)."""
-    if coef > 0.0:
-        out[idx] = (lo - offset) / coef
-        out[idx + 1] = (hi - offset) / coef
-    elif coef < 0.0:
-        out[idx] = (hi - offset) / coef
-        out[idx + 1] = (lo - offset) / coef
-    else:
-        out[idx] = -BIG
-        out[idx + 1] = BIG
-
-
-@njit(cache=True, nogil=True)
-def acceleration_velocity_limit(w, lim):
-    """Largest udot^2 for which the joint-acceleration intervals mu_i (eq. 2.31) of all joints
-    still intersect: mu_i(x) = [A_i + B_i x, C_i + D_i x], x = udot^2. Table 2.1 leaves a joint
-    with f_i' = 0 unconstrained, but its acceleration is then f_i'' udot^2 whatever uddot is: that
-    case (and its neighbourhood, through the pairwise conditions) bounds udot instead."""
-    n = w.shape[1]
-    x_max = BIG
-    for i in range(n):
-        f1 = w[1, i]
-        f2 = w[2, i]
-        if f1 == 0.0:
-            if f2 > 0.0:
-                x_max = min(x_max, lim[QDD_MAX, i] / f2)
-            elif f2 < 0.0:
-                x_max = min(x_max, lim[QDD_MIN, i] / f2)
-            continue
-        if f1 > 0.0:
-            a_i = lim[QDD_MIN, i] / f1
-        else:
-            a_i = lim[QDD_MAX, i] / f1
-        b_i = -f2 / f1
-        for j in range(n):
-            if j == i:
-                continue
-            g1 = w[1, j]
-            g2 = w[2, j]
-            if g1 == 0.0:
-                continue
-            if g1 > 0.0:
-                c_j = lim[QDD_MAX, j] / g1
-            else:
-                c_j = lim[QDD_MIN, j] / g1
-            d_j = -g2 / g1
-            # lower edge of i <= upper edge of j:  (b_i - d_j) x <= c_j - a_i
-            slope = b_i - d_j
-            if slope > 0.0:
-                x_max = min(x_max, (c_j - a_i) / slope)
-    return max(x_max, 0.0)
-
-
-@njit(cache=True, nogil=True)
-def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev, w1, w2, tmp,
+def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev, w1, w2, rows,
                     out):
     """Equivalent longitudinal bounds (eqs. 2.28-2.35, Table 2.1) for the next filter step.
 
@@ -135,13 +78,6 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
     alone (the fallback when the voltage bounds make an interval empty).
     """
     T = par[P_T]
-    alpha = par[P_ALPHA]
-    beta = par[P_BETA]
-    kp = par[P_KP]
-    kv = par[P_KV]
-    ki = par[P_KI]
-    dyn = par[P_DYN] != 0.0
-    discrete_rate = par[P_VRATE_DISCRETE] != 0.0
     if par[P_PREDICT] != 0.0:
         u1 = u + T * ud + 0.5 * T * T * udd + T * T * T / 6.0 * jerk_prev
         ud1 = ud + T * udd + 0.5 * T * T * jerk_prev
@@ -156,161 +92,33 @@ def estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, jerk_prev
         udm = ud
     fourier_path_eval(p_off, p_om, p_a, p_b, u1, w1)
     fourier_path_eval(p_off, p_om, p_a, p_b, um, w2)
-    r_lo = -BIG
-    r_hi = BIG
-    s_lo = -BIG
-    s_hi = BIG
-    j_lo = -BIG
-    j_hi = BIG
-    ks_lo = -BIG
-    ks_hi = BIG
-    kj_lo = -BIG
-    kj_hi = BIG
     n = p_off.shape[0]
     for i in range(n):
-        f1 = w1[1, i]
-        f2 = w1[2, i]
-        # zeta_i: joint velocity, eq. 2.30
-        longitudinal_interval(f1, 0.0, lim[QD_MIN, i], lim[QD_MAX, i], tmp, 0)
-        # mu_i: joint acceleration, eq. 2.31
-        longitudinal_interval(f1, f2 * ud1 * ud1, lim[QDD_MIN, i], lim[QDD_MAX, i], tmp, 2)
-        g1 = w2[1, i]
-        g2 = w2[2, i]
-        g3 = w2[3, i]
-        # sigma_i: joint jerk, eq. 2.32, at mid-interval where uddot = udd + h * jerk, so the
-        # jerk coefficient is f' + 3 h f'' udot (-> f' of Table 2.1 as h -> 0)
-        jc = g1 + 3.0 * h * g2 * udm
-        longitudinal_interval(jc, g3 * udm * udm * udm + 3.0 * g2 * udm * udd,
-                              lim[QDDD_MIN, i], lim[QDDD_MAX, i], tmp, 4)
-        r_lo = max(r_lo, tmp[0])
-        r_hi = min(r_hi, tmp[1])
-        s_lo = max(s_lo, tmp[2])
-        s_hi = min(s_hi, tmp[3])
-        j_lo = max(j_lo, tmp[4])
-        j_hi = min(j_hi, tmp[5])
-        ks_lo = max(ks_lo, tmp[2])
-        ks_hi = min(ks_hi, tmp[3])
-        kj_lo = max(kj_lo, tmp[4])
-        kj_hi = min(kj_hi, tmp[5])
-        if dyn:
-            q_hat = meas[0, i]
-            qd_hat = meas[1, i]
-            qdd_hat = meas[2, i]
-            e_int = meas[3, i]
-            # beta_i: voltage, eqs. 2.21, 2.23-2.25, 2.28 (IDC of eq. 2.19, e = q_d - q_hat)
-            e = w1[0, i] - q_hat
-            ed = f1 * ud1 - qd_hat
-            a1 = alpha * f1
-            a2 = alpha * f2 * ud1 * ud1
-            a3 = beta * qd_hat + alpha * (kp * e + kv * ed + ki * (e_int + T * e))
-            longitudinal_interval(a1, a2 + a3, lim[V_MIN, i], lim[V_MAX, i], tmp, 6)
-            if discrete_rate:
-                # gamma_i from v_k(j) ~ V0 + V1 j: the jerk j of [k, k+1] reaches
-                # uddot_{k+1} = udd + T j (through a1) and udot_{k+1} = udot0 + T^2/2 j (through a2
-                # and the kv term of a3); the j^2 T^4 term is dropped.
-                ud0 = ud + T * udd
-                v0 = (alpha * (f1 * udd + f2 * ud0 * ud0) + beta * qd_hat
-                      + alpha * (kp * e + kv * (f1 * ud0 - qd_hat) + ki * (e_int + T * e)))
-                v1 = alpha * (f1 * T + f2 * ud0 * T * T + 0.5 * kv * f1 * T * T)
-                longitudinal_interval(v1 / T, (v0 - meas[4, i]) / T, lim[VD_MIN, i],
-                                      lim[VD_MAX, i], tmp, 8)
-            else:
-                # gamma_i: voltage rate, eqs. 2.22, 2.26-2.27, 2.29 (H constant, C = g = 0 here),
-                # at mid-interval like sigma_i: b1 picks up the jerk reaching uddot within the
-                # interval through the feed-forward (3 h f'' udot) and the kv term (h kv f').
-                em = w2[0, i] - q_hat
-                edm = g1 * udm - qd_hat
-                eddm = g2 * udm * udm + g1 * udd - qdd_hat
-                b1 = alpha * (jc + h * kv * g1)
-                b2 = alpha * (g3 * udm * udm * udm + 3.0 * g2 * udm * udd)
-                b3 = beta * qdd_hat + alpha * (kp * edm + kv * eddm + ki * em)
-                longitudinal_interval(b1, b2 + b3, lim[VD_MIN, i], lim[VD_MAX, i], tmp, 8)
-            s_lo = max(s_lo, tmp[6])
-            s_hi = min(s_hi, tmp[7])
-            j_lo = max(j_lo, tmp[8])
-            j_hi = min(j_hi, tmp[9])
+        rows[0, i] = w1[2, i] * ud1 * ud1
+        # joint jerk (eq. 2.32) at mid-interval where uddot = udd + h * jerk, so the jerk
+        # coefficient is f' + 3 h f'' udot (-> f' of Table 2.1 as h -> 0)
+        rows[1, i] = w2[1, i] + 3.0 * h * w2[2, i] * udm
+        rows[2, i] = w2[3, i] * udm * udm * udm + 3.0 * w2[2, i] * udm * udd
+    for j in range(6, 12):
+        out[j] = BIG if j % 2 else -BIG
+    kin = out[6:12]
+    joint_limit_bounds(w1[1], w1[1], rows[0], rows[1], rows[2], lim, True, kin)
+    for j in range(6):
+        out[j] = kin[j]
+    if par[P_DYN] != 0.0:
+        motor_voltage_bounds(w1, w2, meas, lim[V_MIN:], T, par[P_ALPHA], par[P_BETA], par[P_KP],
+                             par[P_KV], par[P_KI], par[P_VRATE_DISCRETE] != 0.0, ud, udd, ud1, udm,
+                             h, out)
     if par[P_MVC] != 0.0:
-        r_mvc = np.sqrt(acceleration_velocity_limit(w1, lim))
-        r_lo = max(r_lo, -r_mvc)
-        r_hi = min(r_hi, r_mvc)
-    out[0] = r_lo
-    out[1] = r_hi
-    out[2] = s_lo
-    out[3] = s_hi
-    out[4] = j_lo
-    out[5] = j_hi
-    out[6] = r_lo
-    out[7] = r_hi
-    out[8] = ks_lo
-    out[9] = ks_hi
-    out[10] = kj_lo
-    out[11] = kj_hi
+        r_mvc = np.sqrt(acceleration_velocity_limit(w1[1], w1[2], lim))
+        out[0] = max(out[0], -r_mvc)
+        out[1] = min(out[1], r_mvc)
+        out[6] = out[0]
+        out[7] = out[1]
 
 
 @njit(cache=True, nogil=True)
-def local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde, out):
-    """Algorithm 1: zero R+ (R-) while moving forward (backward) if S-, U+ or U- (S+, U-, U+)
-    come closer to zero than the thresholds S-bar, U-bar, U-tilde. Writes out[0:2] = R-, R+ and
-    returns 1 if a bound was cut.
-
-    The margins are signed: the seed's |S-| and |U-| presume S- < 0 and U- < 0; once the
-    voltage-rate bound makes U- > 0 (the jerk must be positive, which the filter cannot be told)
-    |U-| is large again and the printed test would not fire (docs/derivations.md, chapter 2)."""
-    cut = 0
-    out[0] = r_lo
-    out[1] = r_hi
-    if ud > 0.0 and (-s_lo < s_bar or j_hi < u_bar or -j_lo < u_tilde):
-        out[1] = 0.0
-        cut = 1
-    if ud < 0.0 and (s_hi < s_bar or -j_lo < u_bar or j_hi < u_tilde):
-        out[0] = 0.0
-        cut = 1
-    return cut
-
-
-@njit(cache=True, nogil=True)
-def global_scaling_errors(ud, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde):
-    """Per-sample terms of Algorithm 2: (jerk-bound margin, acceleration-bound margin), signed
-    like Algorithm 1 (-U-, -S- instead of |U-|, |S-|)."""
-    if ud > 0.0:
-        e_u = min(j_hi - u_bar, -j_lo - u_tilde)
-    else:
-        e_u = min(-j_lo - u_bar, j_hi - u_tilde)
-    e_s = min(s_hi - s_bar, -s_lo - s_bar)
-    return e_u, e_s
-
-
-@njit(cache=True, nogil=True)
-def global_scaling_update(psi_prev, e_j, e_prev, kp, ki, period, psi_min, psi_max):
-    """Discrete PI of eq. 2.36 in velocity form, psi_j = psi_{j-1} + K_P e_j + (K_I T - K_P) e_{j-1},
-    clamped to [psi_min, psi_max]; clamping the state itself is the anti-windup."""
-    psi = psi_prev + kp * e_j + (ki * period - kp) * e_prev
-    return min(max(psi, psi_min), psi_max)
-
-
-@njit(cache=True, nogil=True)
-def period_error(e_tilde, e_bar):
-    """Last line of Algorithm 2: e = [sign(e_bar) & sign(e_tilde)] |e_bar e_tilde|, read as
-    '+ if both margins are positive, - otherwise'."""
-    mag = abs(e_bar * e_tilde)
-    if e_bar > 0.0 and e_tilde > 0.0:
-        return mag
-    return -mag
-
-
-@njit(cache=True, nogil=True)
-def period_error_normalized(e_tilde, e_bar, s_bar, u_bar):
-    """The PI input of eq. 2.36: the smaller of the two margins of Algorithm 2, each relative to
-    its threshold, min(e_bar / S-bar, e_tilde / U-bar), clipped to [-1, 1]. Negative as soon as
-    one margin is (the '&' of the last line of Algorithm 2), but, unlike |e_bar e_tilde|, not
-    cancelled when the other margin is ~0 -- which it is on every period where Algorithm 1
-    chops R+ on S-bar (docs/derivations.md, chapter 2). +1 when no sample was counted."""
-    e = min(e_bar / max(s_bar, 1e-9), e_tilde / max(u_bar, 1e-9))
-    return min(max(e, -1.0), 1.0)
-
-
-@njit(cache=True, nogil=True)
-def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fout, bnd, uvec,
+def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, rows, tl, fout, est, bnd, uvec,
               q_ref, qd_ref, qdd_ref):
     """One TSS cycle at sample k: time-law, bound estimator, Algorithms 1-2, psi, jerk filter on
     u, path evaluation. Returns 1 when a period of the time-law has just ended (psi updated)."""
@@ -321,7 +129,7 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     if cyc != st[S_CYCLE]:
         # A period of the cyclic time-law ended: global scaling update (Algorithm 2 + eq. 2.36).
         if par[P_GLOBAL] != 0.0:
-            e_j = period_error_normalized(st[S_ETILDE], st[S_EBAR], par[P_SBAR], par[P_UBAR])
+            e_j = period_error(st[S_ETILDE], st[S_EBAR], par[P_SBAR], par[P_UBAR])
             st[S_PSI] = global_scaling_update(st[S_PSI], e_j, st[S_EPREV], par[P_KPSI_P],
                                               par[P_KPSI_I], par[P_CYCLE], par[P_PSI_MIN],
                                               par[P_PSI_MAX])
@@ -334,12 +142,11 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     u = st[S_U]
     ud = st[S_UD]
     udd = st[S_UDD]
-    eo = fout.shape[0] - 12
-    estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, st[S_JERK], w1, w2, tmp,
-                    fout[eo:])
+    estimate_bounds(p_off, p_om, p_a, p_b, lim, par, meas, u, ud, udd, st[S_JERK], w1, w2, rows,
+                    est)
     for i in range(6):
-        bnd[i] = fout[eo + i]
-        bnd[B_KRM + i] = fout[eo + 6 + i]
+        bnd[i] = est[i]
+        bnd[B_KRM + i] = est[6 + i]
     r_lo = bnd[B_RM]
     r_hi = bnd[B_RP]
     s_lo = bnd[B_SM]
@@ -357,17 +164,15 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
         # them drove psi down period after period whatever its value (docs/derivations.md, chapter 2).
         st[S_ETILDE] = min(st[S_ETILDE], e_u)
         st[S_EBAR] = min(st[S_EBAR], e_s)
-    cut = 0
+    cut = False
     if par[P_LOCAL] != 0.0:
-        cut = local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, par[P_SBAR],
-                                  par[P_UBAR], par[P_UTIL], tmp)
-        r_lo = tmp[0]
-        r_hi = tmp[1]
+        r_lo, r_hi, cut = local_bound_scaling(ud, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, par[P_SBAR],
+                                              par[P_UBAR], par[P_UTIL], True)
     # global scaling and the operator's speed override both scale the velocity bound of u
     psi = st[S_PSI] * par[P_SPEED]
     r_lo *= psi
     r_hi *= psi
-    if par[P_MONO] != 0.0 and cut != 0:
+    if par[P_MONO] != 0.0 and cut:
         # the time-law is monotonic (eq. 2.7): a stop requested by Algorithm 1 must not
         # undershoot into backward motion (R- = 0 while R+ is cut, and vice versa)
         if ud > 0.0:
@@ -426,9 +231,9 @@ def tss_cycle(k, p_off, p_om, p_a, p_b, lim, par, meas, st, w1, w2, tmp, tl, fou
     bnd[B_UFM] = j_lo
     bnd[B_UFP] = j_hi
     bnd[B_INFEAS] = infeas
-    bnd[B_LOCAL] = cut
+    bnd[B_LOCAL] = 1.0 if cut else 0.0
     st[S_NINFEAS] += infeas
-    st[S_NLOCAL] += cut
+    st[S_NLOCAL] += 1.0 if cut else 0.0
     jerk_filter_step(u, ud, udd, tl[0], tl[1], tl[2], T, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi,
                      fout)
     st[S_U] = fout[0]
@@ -582,9 +387,10 @@ class JointTSS:
         self.st = np.zeros(N_ST)
         self.w1 = np.zeros((4, n))
         self.w2 = np.zeros((4, n))
-        self.tmp = np.zeros(10)
+        self.rows = np.zeros((3, n))  # joint-limit rows of the estimator
+        self.est = np.zeros(12)  # estimator bounds: all constraints, then the path-only ones
         self.tl = np.zeros(3)
-        self.fout = np.zeros(FOUT_LEN)
+        self.fout = np.zeros(JERK_OUT_LEN)  # filter output; out[4:] warm-starts its box search
         self.bnd = np.zeros(N_BND)
         self.uvec = np.zeros(5)
         self.q_ref = np.zeros(n)
@@ -613,8 +419,8 @@ class JointTSS:
         """One cycle; `self.meas` rows (q_hat, qd_hat, qdd_hat, e_int, v_cmd) must hold the latest
         controller state. Returns 1 when a time-law period ended (psi updated)."""
         return tss_cycle(k, self.path.offset, self.path.omega, self.path.a_cos, self.path.b_sin,
-                         self.lim, self.par, self.meas, self.st, self.w1, self.w2, self.tmp,
-                         self.tl, self.fout, self.bnd, self.uvec, self.q_ref, self.qd_ref,
+                         self.lim, self.par, self.meas, self.st, self.w1, self.w2, self.rows,
+                         self.tl, self.fout, self.est, self.bnd, self.uvec, self.q_ref, self.qd_ref,
                          self.qdd_ref)
 
 

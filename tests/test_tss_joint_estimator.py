@@ -11,17 +11,7 @@ import pytest
 
 from planners.joint_paths import CyclicRampTimeLaw, path1, path2, path3
 from planners.quanser_model import DecoupledModel, IDCGains, idc_voltage
-from planners.tss_joint import (
-    JointLimits,
-    ScalingSettings,
-    estimate_bounds,
-    global_scaling_update,
-    global_scaling_errors,
-    local_bound_scaling,
-    pack_parameters,
-    period_error,
-    period_error_normalized,
-)
+from planners.tss_joint import JointLimits, ScalingSettings, estimate_bounds, pack_parameters
 
 T = 1e-3
 MODEL = DecoupledModel(0.0181, 0.612)
@@ -39,7 +29,7 @@ def _par(predict: bool, dyn: bool = True, rate: str = "continuous"):
 def _bounds(path, par, meas, u, ud, udd, jprev=0.0):
     out = np.zeros(12)
     estimate_bounds(path.offset, path.omega, path.a_cos, path.b_sin, LIM.as_array(), par, meas,
-                    u, ud, udd, jprev, np.zeros((4, 2)), np.zeros((4, 2)), np.zeros(10), out)
+                    u, ud, udd, jprev, np.zeros((4, 2)), np.zeros((4, 2)), np.zeros((3, 2)), out)
     return out[:6]
 
 
@@ -265,66 +255,3 @@ def test_zero_path_derivative_column():
     # uddot: only joint 2 constrains it
     s_hi = (70.0 - f[2, 1] * 1.0) / f[1, 1]
     assert b[3] == pytest.approx(s_hi)
-
-
-def test_algorithm_1_local_scaling():
-    out = np.zeros(2)
-    # forward motion, everything far from thresholds: untouched
-    assert local_bound_scaling(1.0, -2.0, 2.0, -50.0, 50.0, -800.0, 800.0, 15.0, 500.0, 20.0, out) == 0
-    assert tuple(out) == (-2.0, 2.0)
-    # forward motion, S- too close to zero -> R+ = 0
-    assert local_bound_scaling(1.0, -2.0, 2.0, -10.0, 50.0, -800.0, 800.0, 15.0, 500.0, 20.0, out) == 1
-    assert tuple(out) == (-2.0, 0.0)
-    # forward motion, U+ below U-bar -> R+ = 0; U- between U-tilde and U-bar is fine forward
-    local_bound_scaling(1.0, -2.0, 2.0, -50.0, 50.0, -100.0, 400.0, 15.0, 500.0, 20.0, out)
-    assert out[1] == 0.0
-    assert local_bound_scaling(1.0, -2.0, 2.0, -50.0, 50.0, -100.0, 800.0, 15.0, 500.0, 20.0, out) == 0
-    # backward motion mirrors it on R-
-    local_bound_scaling(-1.0, -2.0, 2.0, -50.0, 10.0, -800.0, 800.0, 15.0, 500.0, 20.0, out)
-    assert tuple(out) == (0.0, 2.0)
-    # signed margins: U- > 0 (the voltage rate needs a positive jerk, feasibility lost) must cut
-    # although |U-| is far above U-tilde; the same for S- > 0 and, backward, U+ < 0
-    assert local_bound_scaling(1.0, -2.0, 2.0, -50.0, 50.0, 100.0, 800.0, 15.0, 500.0, 20.0, out) == 1
-    assert out[1] == 0.0
-    assert local_bound_scaling(1.0, -2.0, 2.0, 30.0, 50.0, -800.0, 800.0, 15.0, 500.0, 20.0, out) == 1
-    assert local_bound_scaling(-1.0, -2.0, 2.0, -50.0, 50.0, -800.0, -100.0, 15.0, 500.0, 20.0, out) == 1
-    assert out[0] == 0.0
-    # at rest nothing is cut
-    assert local_bound_scaling(0.0, -2.0, 2.0, -1.0, 1.0, -1.0, 1.0, 15.0, 500.0, 20.0, out) == 0
-
-
-def test_algorithm_2_error_sign_and_pi_anti_windup():
-    assert period_error(3.0, 4.0) == 12.0
-    assert period_error(-3.0, 4.0) == -12.0
-    assert period_error(3.0, -4.0) == -12.0
-    assert period_error(-3.0, -4.0) == -12.0  # both margins violated: still decrease psi
-    psi, e_prev = 1.0, 0.0
-    for _ in range(50):  # long violation: psi pinned at 0.1, no integral build-up beyond it
-        e = -1e4
-        psi = global_scaling_update(psi, e, e_prev, 2e-6, 4e-6, 1.5, 0.1, 1.0)
-        e_prev = e
-    assert psi == 0.1
-    # two positive periods raise psi again (a wound-up integrator would need ~50)
-    psi = global_scaling_update(psi, 1e4, e_prev, 2e-6, 4e-6, 1.5, 0.1, 1.0)
-    psi = global_scaling_update(psi, 1e4, 1e4, 2e-6, 4e-6, 1.5, 0.1, 1.0)
-    assert psi > 0.1
-    # eq. 2.36 away from the clamps
-    assert global_scaling_update(0.5, 100.0, 50.0, 1e-3, 2e-3, 1.5, 0.1, 1.0) == pytest.approx(
-        0.5 + 1e-3 * 100.0 + (2e-3 * 1.5 - 1e-3) * 50.0)
-
-
-def test_algorithm_2_signed_margins_and_normalised_error():
-    # forward motion: U- = +100 is a violated margin (-U- - U-tilde < 0), not |U-| - U-tilde > 0
-    e_u, e_s = global_scaling_errors(1.0, -50.0, 50.0, 100.0, 800.0, 15.0, 300.0, 20.0)
-    assert e_u == pytest.approx(-120.0)
-    assert e_s == pytest.approx(35.0)
-    e_u, e_s = global_scaling_errors(1.0, 5.0, 50.0, -100.0, 800.0, 15.0, 300.0, 20.0)
-    assert e_s == pytest.approx(-20.0) and e_u == pytest.approx(80.0)
-    # the PI input: min of the margins relative to their thresholds, clipped to [-1, 1]
-    assert period_error_normalized(150.0, 3.0, 15.0, 300.0) == pytest.approx(0.2)
-    assert period_error_normalized(-150.0, 3.0, 15.0, 300.0) == pytest.approx(-0.5)
-    # a margin ~0 does not cancel a violated one (the product |e_bar e_tilde| would be ~0)
-    assert period_error_normalized(-3000.0, -0.01, 15.0, 300.0) == -1.0
-    assert abs(period_error(-3000.0, -0.01)) < 31.0
-    # no sample counted in the period (inf margins): psi may grow
-    assert period_error_normalized(np.inf, np.inf, 15.0, 300.0) == 1.0

@@ -1,0 +1,30 @@
+"""Cartesian velocity, acceleration and jerk limits as longitudinal bounds (eqs. 3.39-3.41).
+
+v~ = v~_T s-dot, a~ = v~_T s-ddot + v~_T' s-dot^2, j~ = v~_T s-dddot + 3 v~_T' s-dot s-ddot +
+v~_T'' s-dot^3, one row per Cartesian axis (vx vy vz wx wy wz; corrected forms in
+docs/derivations.md, chapter 3).
+"""
+from __future__ import annotations
+
+from numba import njit
+
+from planners.tss.interval import affine_interval
+
+
+@njit(cache=True, nogil=True)
+def cartesian_limit_bounds(vt, vt1, vt2, sd, sdd, cl, use_jerk, out):
+    """Intersect out = [R-, R+, S-, S+, U-, U+] with the Cartesian limits cl (rows v-, v+, a-, a+,
+    j-, j+; one column per axis), v~_T and its s-derivatives vt, vt1, vt2 at (sd, sdd).
+    Returns True when an axis's drift alone breaks its limit."""
+    sd2 = sd * sd
+    sd3 = sd2 * sd
+    bad = False
+    for k in range(6):
+        out[0], out[1], u1 = affine_interval(vt[k], 0.0, cl[0, k], cl[1, k], out[0], out[1])
+        out[2], out[3], u2 = affine_interval(vt[k], vt1[k] * sd2, cl[2, k], cl[3, k], out[2], out[3])
+        bad = bad or u2
+        if use_jerk:
+            out[4], out[5], u3 = affine_interval(vt[k], 3.0 * vt1[k] * sd * sdd + vt2[k] * sd3,
+                                                 cl[4, k], cl[5, k], out[4], out[5])
+            bad = bad or u3
+    return bad

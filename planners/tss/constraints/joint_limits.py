@@ -1,0 +1,75 @@
+"""Joint velocity, acceleration and jerk limits as longitudinal bounds (eqs. 2.30-2.32 = 3.36-3.38).
+
+Along a path q(s) the joint motion is affine in the longitudinal quantities:
+q-dot = q' s-dot, q-ddot = q' s-ddot + q'' s-dot^2, q-dddot = q' s-dddot + 3 q'' s-dot s-ddot +
+q''' s-dot^3. The path module evaluates the coefficients and drifts of those three rows (at the
+state the filter will reach, see the path modules); this constraint intersects them with the
+joint limits. The same code serves the joint-space TSS (q' = f'(u)) and the Cartesian TSS
+(q' = a(s) = J^-1 v~_T).
+"""
+from __future__ import annotations
+
+from numba import njit
+
+from planners.tss.interval import affine_interval
+
+BIG = 1.0e12  # stands for an unbounded longitudinal quantity
+
+
+@njit(cache=True, nogil=True)
+def joint_limit_bounds(vel_coef, acc_coef, acc_drift, jerk_coef, jerk_drift, lim, use_jerk, out):
+    """Intersect out = [R-, R+, S-, S+, U-, U+] with the joint limits lim (rows qd-, qd+, qdd-,
+    qdd+, qddd-, qddd+; one column per joint): eqs. 2.30-2.32 / 3.36-3.38. The jerk rows only
+    when use_jerk. Returns True when a joint's drift alone breaks its limit (coef ~ 0)."""
+    bad = False
+    for i in range(vel_coef.shape[0]):
+        out[0], out[1], u1 = affine_interval(vel_coef[i], 0.0, lim[0, i], lim[1, i], out[0], out[1])
+        out[2], out[3], u2 = affine_interval(acc_coef[i], acc_drift[i], lim[2, i], lim[3, i],
+                                             out[2], out[3])
+        bad = bad or u2
+        if use_jerk:
+            out[4], out[5], u3 = affine_interval(jerk_coef[i], jerk_drift[i], lim[4, i], lim[5, i],
+                                                 out[4], out[5])
+            bad = bad or u3
+    return bad
+
+
+@njit(cache=True, nogil=True)
+def acceleration_velocity_limit(d1, d2, lim):
+    """Largest s-dot^2 for which the joint-acceleration intervals (eq. 2.31) of all joints still
+    intersect: mu_i(x) = [A_i + B_i x, C_i + D_i x], x = s-dot^2, d1 = q', d2 = q''. Table 2.1
+    leaves a joint with q_i' = 0 unconstrained, but its acceleration is then q_i'' s-dot^2 whatever
+    s-ddot is: that case (and its neighbourhood, through the pairwise conditions) bounds s-dot."""
+    n = d1.shape[0]
+    x_max = BIG
+    for i in range(n):
+        f1 = d1[i]
+        f2 = d2[i]
+        if f1 == 0.0:
+            if f2 > 0.0:
+                x_max = min(x_max, lim[3, i] / f2)
+            elif f2 < 0.0:
+                x_max = min(x_max, lim[2, i] / f2)
+            continue
+        if f1 > 0.0:
+            a_i = lim[2, i] / f1
+        else:
+            a_i = lim[3, i] / f1
+        b_i = -f2 / f1
+        for j in range(n):
+            if j == i:
+                continue
+            g1 = d1[j]
+            g2 = d2[j]
+            if g1 == 0.0:
+                continue
+            if g1 > 0.0:
+                c_j = lim[3, j] / g1
+            else:
+                c_j = lim[2, j] / g1
+            d_j = -g2 / g1
+            # lower edge of i <= upper edge of j:  (b_i - d_j) x <= c_j - a_i
+            slope = b_i - d_j
+            if slope > 0.0:
+                x_max = min(x_max, (c_j - a_i) / slope)
+    return max(x_max, 0.0)
