@@ -28,6 +28,10 @@ from planners.kinematics import (IK_OK, ArmKinematics, ik_newton,
 from planners.paths import Path, path_eval
 
 from planners.filters import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
+from planners.tss.constraints.cartesian_limits import cartesian_limit_bounds
+from planners.tss.constraints.joint_limits import joint_limit_bounds
+from planners.tss.constraints.singularity import singularity_factor
+from planners.tss.scaling import local_bound_scaling
 
 INF = math.inf
 
@@ -64,83 +68,27 @@ N_DIAG = 16
 
 
 # ----------------------------------------------------------------------------- bound estimator
-@njit(cache=True, inline="always")
-def _ratio_interval(coef, drift, lo, hi, cur_lo, cur_hi):
-    """Intersect [cur_lo, cur_hi] with {x : lo <= coef x + drift <= hi} (Table 3.1, re-derived).
-
-    coef > 0: x in [(lo - drift)/coef, (hi - drift)/coef]; coef < 0: the ends swap; coef = 0: no
-    restriction (the constraint does not depend on x). Returns (lo', hi', uncontrollable).
-    """
-    if coef > 1e-12:
-        l = (lo - drift) / coef
-        h = (hi - drift) / coef
-    elif coef < -1e-12:
-        l = (hi - drift) / coef
-        h = (lo - drift) / coef
-    else:
-        return cur_lo, cur_hi, (drift < lo or drift > hi)
-    if l > cur_lo:
-        cur_lo = l
-    if h < cur_hi:
-        cur_hi = h
-    return cur_lo, cur_hi, False
-
-
 @njit(cache=True)
-def equivalent_bounds(a, b, c, vt, vt1, vt2, sd, sdd, jl, cl, ll, use_jerk, out):
+def equivalent_bounds(a, b, c, vt, vt1, vt2, sd, sdd, jl, cl, ll, use_jerk, rows, out):
     """Equivalent longitudinal bounds [R-, R+], [S-, S+], [U-, U+] (eqs. 3.36-3.47, Table 3.1).
 
     a, b, c: joint path terms (n); vt, vt1, vt2: v~_T and its s-derivatives (6); sd, sdd: the state
     the bounds are evaluated for; jl (6, n) joint limits rows [qd-, qd+, qdd-, qdd+, qddd-, qddd+];
     cl (6, 6) Cartesian limits rows [v-, v+, a-, a+, j-, j+]; ll (6,) longitudinal
-    [sd-, sd+, sdd-, sdd+, sddd-, sddd+]. Writes out[0:6] = R-, R+, S-, S+, U-, U+ (unclamped);
-    returns True if a zero-coefficient constraint is violated by its drift term alone.
+    [sd-, sd+, sdd-, sdd+, sddd-, sddd+]; rows (2, n) scratch. Writes out[0:6] = R-, R+, S-, S+,
+    U-, U+ (unclamped); returns True if a zero-coefficient constraint is violated by its drift
+    term alone.
     """
-    Rm = ll[0]; Rp = ll[1]
-    Sm = ll[2]; Sp = ll[3]
-    Um = ll[4]; Up = ll[5]
+    for i in range(6):
+        out[i] = ll[i]
     sd2 = sd * sd
     sd3 = sd2 * sd
-    bad = False
-    n = a.shape[0]
-    for i in range(n):
-        # (3.36) qd_i = a_i sd
-        Rm, Rp, u = _ratio_interval(a[i], 0.0, jl[0, i], jl[1, i], Rm, Rp)
-        # (3.37) qdd_i = a_i sdd + b_i sd^2
-        Sm, Sp, u2 = _ratio_interval(a[i], b[i] * sd2, jl[2, i], jl[3, i], Sm, Sp)
-        bad = bad or u2
-        if use_jerk:
-            # (3.38) qddd_i = a_i sddd + 3 b_i sd sdd + c_i sd^3
-            Um, Up, u3 = _ratio_interval(a[i], 3.0 * b[i] * sd * sdd + c[i] * sd3, jl[4, i], jl[5, i], Um, Up)
-            bad = bad or u3
-    for k in range(6):
-        # (3.39) v~_k = v~_Tk sd
-        Rm, Rp, u = _ratio_interval(vt[k], 0.0, cl[0, k], cl[1, k], Rm, Rp)
-        # (3.40) a~_k = v~_Tk sdd + v~'_Tk sd^2
-        Sm, Sp, u2 = _ratio_interval(vt[k], vt1[k] * sd2, cl[2, k], cl[3, k], Sm, Sp)
-        bad = bad or u2
-        if use_jerk:
-            # (3.41) j~_k = v~_Tk sddd + 3 v~'_Tk sd sdd + v~''_Tk sd^3
-            Um, Up, u3 = _ratio_interval(vt[k], 3.0 * vt1[k] * sd * sdd + vt2[k] * sd3, cl[4, k], cl[5, k], Um, Up)
-            bad = bad or u3
-    out[0] = Rm; out[1] = Rp
-    out[2] = Sm; out[3] = Sp
-    out[4] = Um; out[5] = Up
-    return bad
-
-
-@njit(cache=True, inline="always")
-def singularity_factor(q5, sd, q5bar, vR):
-    """psi of eq. 3.49: sat[1 + |sd|/v_R (|q5|/q5bar - 1)] if |q5| < q5bar, else 1."""
-    aq = abs(q5)
-    if aq >= q5bar:
-        return 1.0
-    psi = 1.0 + abs(sd) / vR * (aq / q5bar - 1.0)
-    if psi < 0.0:
-        return 0.0
-    if psi > 1.0:
-        return 1.0
-    return psi
+    for i in range(a.shape[0]):
+        rows[0, i] = b[i] * sd2
+        rows[1, i] = 3.0 * b[i] * sd * sdd + c[i] * sd3
+    bad = joint_limit_bounds(a, a, rows[0], a, rows[1], jl, use_jerk, out)
+    bad_c = cartesian_limit_bounds(vt, vt1, vt2, sd, sdd, cl, use_jerk, out)
+    return bad or bad_c
 
 
 @njit(cache=True)
@@ -170,12 +118,9 @@ def shape_bounds(raw, sd, q5, prm, use_jerk, lsd_min, lsd_max, out):
     else:
         out[6] = 1.0
     if prm[P_LOCAL] != 0.0:
-        sbar = prm[P_SBAR]; ubar = prm[P_UBAR]; util = prm[P_UTILDE]
-        if sd > 0.0 and (abs(Sm) < sbar or (use_jerk and (Up < ubar or abs(Um) < util))):
-            Rp = 0.0
-            flags |= FLAG_LOCAL
-        if sd < 0.0 and (Sp < sbar or (use_jerk and (abs(Um) < ubar or Up < util))):
-            Rm = 0.0
+        Rm, Rp, cut = local_bound_scaling(sd, Rm, Rp, Sm, Sp, Um, Up, prm[P_SBAR], prm[P_UBAR],
+                                          prm[P_UTILDE], use_jerk)
+        if cut:
             flags |= FLAG_LOCAL
     if Rm > 0.0:
         Rm = 0.0
@@ -215,18 +160,20 @@ class CycleWork:
         self.Rd = np.zeros((3, 3)); self.Rn = np.zeros((3, 3)); self.pn = np.zeros(3)
         self.raw = np.zeros(6); self.shaped = np.zeros(7)
         self.fout = np.zeros(JERK_OUT_LEN)  # out[4:8] warm-starts the filter: one per loop
+        self.rows = np.zeros((2, n))        # joint-limit rows of the bound estimator
 
     def args(self):
         return (self.Rw, self.pw, self.RT, self.pT, self.J, self.LU, self.piv, self.J1, self.J2,
                 self.zd, self.vp, self.vT, self.zdd, self.ap, self.aT, self.e, self.dq, self.a, self.b,
-                self.c, self.ah, self.bh, self.vt, self.Rd, self.Rn, self.pn, self.raw, self.shaped, self.fout)
+                self.c, self.ah, self.bh, self.vt, self.Rd, self.Rn, self.pn, self.raw, self.shaped, self.fout,
+                self.rows)
 
 
 @njit(cache=True)
 def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, junc, q,
               q_ref, qd_ref, qdd_ref, p_out, diag,
               Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c, ah, bh,
-              vt, Rd, Rn, pn, raw, shaped, fout):
+              vt, Rd, Rn, pn, raw, shaped, fout, rows):
     """One sample of the Cartesian TSS; state = (s, sd, sdd) at sample k, updated to k+1.
 
     1. path at s_k; Newton IK warm-started from q (the previous sample) -> q_k (in q);
@@ -277,7 +224,7 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term
             raw[i] = ll[i]
         bad = False
     else:
-        bad = equivalent_bounds(ah, bh, c, vt[3], vt[4], vt[5], sdn, sdd, jl, cl, ll, use_jerk, raw)
+        bad = equivalent_bounds(ah, bh, c, vt[3], vt[4], vt[5], sdn, sdd, jl, cl, ll, use_jerk, rows, raw)
     terminal = False
     if mode != MODE_NONE and term[1] != 0.0 and ref[1] == 0.0 and ref[2] == 0.0 and ref[0] == term[0]:
         dist = ref[0] - s
@@ -371,7 +318,7 @@ def tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term
 def tss_run(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, junc, q, n_max, settle,
             Q, QD, QDD, ST, BND, FLG, PP, diag,
             Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c, ah, bh,
-            vt, Rd, Rn, pn, raw, shaped, fout):
+            vt, Rd, Rn, pn, raw, shaped, fout, rows):
     """Run tss_cycle toward the constant reference ref until rest at ref[0] (or n_max samples).
 
     Records per sample k: Q/QD/QDD published references, ST = (s, sd, sdd) of sample k, BND the
@@ -386,7 +333,7 @@ def tss_run(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, 
         st = tss_cycle(P, fix_R, fix_p, tool_R, tool_p, jl, cl, ll, prm, state, ref, term, junc, q,
                        Q[k], QD[k], QDD[k], PP[k], diag,
                        Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, e, dq, a, b, c,
-                       ah, bh, vt, Rd, Rn, pn, raw, shaped, fout)
+                       ah, bh, vt, Rd, Rn, pn, raw, shaped, fout, rows)
         if st != ST_OK:
             return k, st
         ST[k, 0] = s
@@ -647,7 +594,7 @@ class CartesianTSS:
         a, b, c, det = self.kin.path_terms(q, vt, vt1, vt2)
         out = np.zeros(6)
         equivalent_bounds(a, b, c, vt, vt1, vt2, 0.0, 0.0, self._jl, self._cl, self._ll,
-                          MODES[self.mode] == MODE_JERK, out)
+                          MODES[self.mode] == MODE_JERK, np.zeros((2, self.kin.n)), out)
         # TERMINAL_MARGIN makes the (constant) target bounds the binding ones during the stop as long
         # as the bounds along the way are within that factor: the filter's stopping plan then stays
         # valid and it does not overshoot the end of the path

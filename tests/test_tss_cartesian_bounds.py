@@ -72,7 +72,7 @@ def test_intervals_are_exactly_the_feasible_sets(seed):
     sd = rng.uniform(-0.5, 0.5)
     sdd = rng.uniform(-3, 3)
     out = np.zeros(6)
-    bad = equivalent_bounds(a, b, c, vt, vt1, vt2, sd, sdd, jl, cl, ll, True, out)
+    bad = equivalent_bounds(a, b, c, vt, vt1, vt2, sd, sdd, jl, cl, ll, True, np.zeros((2, 6)), out)
     assert bad == _uncontrollable(a, b, c, vt, vt1, vt2, sd, sdd, jl, cl, ll)
     Rm, Rp, Sm, Sp, Um, Up = out
     # the velocity interval always contains 0 (limits have min < 0 < max)
@@ -96,7 +96,7 @@ def test_zero_coefficient_constraints_do_not_bound():
     jl, cl, ll = _limits(np.random.default_rng(0))
     z = np.zeros(6)
     out = np.zeros(6)
-    bad = equivalent_bounds(z, z, z, z, z, z, 0.3, 1.0, jl, cl, ll, True, out)
+    bad = equivalent_bounds(z, z, z, z, z, z, 0.3, 1.0, jl, cl, ll, True, np.zeros((2, 6)), out)
     assert not bad
     assert np.allclose(out, ll)   # only the longitudinal limits remain
 
@@ -107,7 +107,7 @@ def test_zero_coefficient_with_violating_drift_is_reported():
     b = np.zeros(6)
     b[2] = 1e6  # q''_3 sd^2 alone exceeds the joint-3 acceleration limit while a_3 = 0
     out = np.zeros(6)
-    assert equivalent_bounds(z, b, z, z, z, z, 0.3, 0.0, jl, cl, ll, True, out)
+    assert equivalent_bounds(z, b, z, z, z, z, 0.3, 0.0, jl, cl, ll, True, np.zeros((2, 6)), out)
 
 
 def test_table_3_2_limits():
@@ -185,3 +185,27 @@ def test_local_scaling_algorithm_1():
     raw = wide.copy()
     raw[5] = 10.0
     assert not shape_bounds(raw, 0.2, 1.0, prm, False, -0.4, 0.4, out) & FLAG_LOCAL
+
+
+def test_local_scaling_signed_margins():
+    """Bounds that exclude zero (S- > 0: the filter must accelerate; U- > 0: it must jerk upward)
+    are the closest a margin can come: Algorithm 1 cuts R+ there. The seed's |S-|, |U-| read them
+    as wide margins and did not (the Cartesian TSS had that form; the joint TSS had the fix)."""
+    from planners.tss_cartesian import FLAG_LOCAL, P_LOCAL, P_SBAR, P_UBAR, P_UTILDE
+
+    prm = np.zeros(N_PARAMS)
+    prm[P_LOCAL] = 1.0
+    prm[P_SBAR], prm[P_UBAR], prm[P_UTILDE] = 1.0, 50.0, 50.0
+    prm[P_EPS_A] = 1e-9
+    prm[P_EPS_J] = 1e-9
+    out = np.zeros(7)
+    for i, v in ((4, 100.0), (2, 3.0)):                     # U- = +100, S- = +3, moving forward
+        raw = np.array([-0.4, 0.4, -5.0, 5.0, -400.0, 400.0])
+        raw[i] = v
+        flags = shape_bounds(raw, 0.2, 1.0, prm, True, -0.4, 0.4, out)
+        assert flags & FLAG_LOCAL and out[1] == 0.0, f"raw[{i}] = {v} must cut R+"
+    for i, v in ((5, -100.0), (3, -3.0)):                   # U+ < 0, S+ < 0, moving backward
+        raw = np.array([-0.4, 0.4, -5.0, 5.0, -400.0, 400.0])
+        raw[i] = v
+        flags = shape_bounds(raw, -0.2, 1.0, prm, True, -0.4, 0.4, out)
+        assert flags & FLAG_LOCAL and out[0] == 0.0, f"raw[{i}] = {v} must cut R-"
