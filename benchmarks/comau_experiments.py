@@ -31,7 +31,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from planners.kinematics import ArmKinematics, wrist_singular_configuration  # noqa: E402
-from planners.paths import Path, orientation_from_config  # noqa: E402
+from planners.paths.cartesian import Path, orientation_from_config  # noqa: E402
 from planners.tss_cartesian import (CartesianTSS, PathRefused, ScalingLimits,  # noqa: E402
                                     check_path)
 

@@ -29,12 +29,12 @@ import toppra.constraint as tc  # noqa: E402
 from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate  # noqa: E402
 from toppra.interpolator import AbstractGeometricPath  # noqa: E402
 
-from planners.joint_paths import make_path  # noqa: E402
+from planners.paths.joint import make_path  # noqa: E402
 from sim_backends.quanser_loop import PATH_SETTINGS, QuanserLoop, load_config, summarize  # noqa: E402
 
 
 class FourierGeometricPath(AbstractGeometricPath):
-    """One period of a planners.joint_paths path with its analytic derivatives."""
+    """One period of a planners.paths.joint path with its analytic derivatives."""
 
     def __init__(self, path):
         self._path = path

@@ -15,7 +15,7 @@ clock: sim
 # ~600 times; spinning: 3 overruns, compute p99 283 us. Costs one busy core.
 scheduler: {margin: 0.001}
 pipeline:
-  - type: "planners.tss_joint:JointTSSBlock"
+  - type: "planners.tss:JointTSSBlock"
     params:
       path: path1
       time_law: {kind: bump, cycle_period: 2.0, move_time: 1.0}  # 1 rev in 1 s, peak 2/s: unfeasible

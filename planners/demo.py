@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planners import ltl
+from planners.time_laws import piecewise as ltl
 
 BOUND_FIELDS = ("v_min", "v_max", "a_min", "a_max", "j_min", "j_max")
 

@@ -25,7 +25,7 @@ from numba import njit
 
 from planners.kinematics import (IK_OK, ArmKinematics, ik_newton,
                                  path_terms)
-from planners.paths import Path, path_eval
+from planners.paths.cartesian import Path, path_eval
 
 from planners.filters import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
 from planners.tss.constraints.cartesian_limits import cartesian_limit_bounds
@@ -565,7 +565,7 @@ class CartesianTSS:
         P = self.path.packed
         rows = []
         p = np.zeros(3); R = np.zeros((3, 3)); vt = np.zeros(6); v1a = np.zeros(6); v1b = np.zeros(6); v2 = np.zeros(6)
-        from planners.paths import _segment_eval
+        from planners.paths.cartesian import _segment_eval
 
         for j in range(1, P.shape[0]):
             _segment_eval(P[j - 1], P[j - 1, 2], p, R, vt, v1a, v2)

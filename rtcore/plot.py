@@ -112,7 +112,7 @@ def _tss_voltage_limits(record: Path) -> tuple[float | None, float | None]:
 
 def _plot_joint_tss(plt, rec, t, period, out: Path, record: Path) -> list[Path]:
     """Figs. 2.7-2.9 of the seed from a joint-TSS record."""
-    from planners.tss_joint import B_RTM, B_RTP, B_SFM, B_SFP, B_UFM, B_UFP
+    from planners.tss.joint_block import B_RTM, B_RTP, B_SFM, B_SFP, B_UFM, B_UFP
 
     u = rec["tss_u"]
     bnd = rec["tss_bounds"]

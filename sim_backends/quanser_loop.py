@@ -13,7 +13,7 @@ import numpy as np
 import yaml
 
 from planners.quanser_model import QuanserParameters, forward_kinematics
-from planners.tss_joint import (
+from planners.tss.joint_block import (
     B_INFEAS,
     B_LOCAL,
     JointTSSBlock,
@@ -75,7 +75,7 @@ class QuanserLoop:
         plant_raw = _merge(raw["plant"]["params"], plant_params)
         if "path" in tss_raw and "q0" not in plant_raw:
             # start the robot where the path starts
-            from planners.joint_paths import make_path
+            from planners.paths.joint import make_path
             f0 = make_path(str(tss_raw["path"]), **dict(tss_raw.get("path_params", {}))).evaluate(0.0)[0]
             plant_raw["q0"] = [float(x) for x in f0]
         self.tss = JointTSSBlock.from_config(tss_raw, self.target, self.period)

@@ -14,7 +14,7 @@ import pytest
 
 import filter_checks as fc
 from oracles import accel_min_time
-from planners import ltl
+from planners.time_laws import piecewise as ltl
 from planners.filters import AccelBounds, AccelFilter
 
 AFIELDS = ("v_min", "v_max", "a_min", "a_max")

@@ -13,7 +13,7 @@ import pytest
 
 import filter_checks as fc
 from oracles import jerk_min_time_to_feasible, jerk_min_time_to_state
-from planners import ltl
+from planners.time_laws import piecewise as ltl
 from planners.filters import JerkBounds, JerkFilter
 
 T = 1e-3

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import filter_checks as fc
-from planners import ltl
+from planners.time_laws import piecewise as ltl
 from planners.filters import JerkBounds, JerkFilter, JerkFilterBank
 
 # derandomize: the same examples on every run (CI is deterministic; failures reproduce).

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planners import ltl
+from planners.time_laws import piecewise as ltl
 
 
 T = 1e-3

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planners.tss_joint import FLAG_SCALED, JointTSSBlock
+from planners.tss.joint_block import FLAG_SCALED, JointTSSBlock
 from sim_backends.quanser_loop import (PATH_SETTINGS, QuanserLoop, load_config, summarize,
                                        target_from_raw)
 

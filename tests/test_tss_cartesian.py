@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from planners.paths import Path
+from planners.paths.cartesian import Path
 from planners.tss_cartesian import (FLAG_PSI, FLAG_VEL_SCALED, CartesianTSS, CartesianTSSBlock,
                                     PathRefused, ScalingLimits, check_path)
 
@@ -281,7 +281,7 @@ def test_curved_path_with_slerp_orientation(env):
     """Line + tangent arc with SLERP orientation: JC-TSS keeps joint and Cartesian (incl. angular)
     limits at every sample and follows the path exactly."""
 
-    from planners.paths import Arc, Line, orientation_from_config
+    from planners.paths.cartesian import Arc, Line, orientation_from_config
 
     kin, p_sing, q_seed, _, _ = env
     z = p_sing[2] + 0.05

@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planners.joint_paths import CyclicRampTimeLaw, path1, path2, path3
+from planners.paths.joint import path1, path2, path3
+from planners.time_laws.cyclic import CyclicRampTimeLaw
 from planners.quanser_model import DecoupledModel, IDCGains, idc_voltage
-from planners.tss_joint import JointLimits, ScalingSettings, estimate_bounds, pack_parameters
+from planners.tss.joint_tss import JointLimits, JointTSS, ScalingSettings
 
 T = 1e-3
 MODEL = DecoupledModel(0.0181, 0.612)
@@ -21,16 +22,25 @@ PATHS = [path1(), path2(), path3()]
 
 
 def _par(predict: bool, dyn: bool = True, rate: str = "continuous"):
-    return pack_parameters(T, MODEL if dyn else None, GAINS if dyn else None,
-                           ScalingSettings(predict=predict, voltage_rate_form=rate),
-                           CyclicRampTimeLaw())
+    """Estimator settings: (predict, voltage limits on?, voltage-rate form)."""
+    return predict, dyn, rate
+
+
+_TSS: dict = {}
 
 
 def _bounds(path, par, meas, u, ud, udd, jprev=0.0):
-    out = np.zeros(12)
-    estimate_bounds(path.offset, path.omega, path.a_cos, path.b_sin, LIM.as_array(), par, meas,
-                    u, ud, udd, jprev, np.zeros((4, 2)), np.zeros((4, 2)), np.zeros((3, 2)), out)
-    return out[:6]
+    """The constraints' bounds of the engine (joint limits, voltage) at the state (u, ud, udd)."""
+    predict, dyn, rate = par
+    key = (path.name, predict, dyn, rate)
+    if key not in _TSS:
+        _TSS[key] = JointTSS(path, CyclicRampTimeLaw(), T, LIM, MODEL if dyn else None,
+                             GAINS if dyn else None,
+                             ScalingSettings(predict=predict, voltage_rate_form=rate))
+    tss = _TSS[key]
+    if tss.meas is not None:
+        tss.meas[:] = meas
+    return tss.evaluate_bounds(u, ud, udd, jprev)
 
 
 def _random_state(rng, path):

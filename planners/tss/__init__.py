@@ -14,3 +14,21 @@ Algorithms 1 and 2 of §2.4 scale them (``scaling``); the chapter-1 filter moves
 - ``scaling``: Algorithm 1 (signed margins), Algorithm 2 with the PI of eq. 2.36, and the sign
   requirements of the filter.
 """
+
+_EXPORTS = {"TrajectoryScaler": "planners.tss.engine", "JointTSS": "planners.tss.joint_tss",
+            "JointLimits": "planners.tss.joint_tss", "ScalingSettings": "planners.tss.joint_tss",
+            "JointTSSBlock": "planners.tss.joint_block"}
+
+
+def __getattr__(name: str):
+    # lazy: the time-law and path modules import planners.tss submodules, and a config naming
+    # one block should not import (and compile) the other
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'planners.tss' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(module), name)
+
+
+__all__ = sorted(_EXPORTS)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from numba import njit
 
+from planners.tss import flags as F
+
 
 @njit(cache=True, nogil=True)
 def local_bound_scaling(sd, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde, use_jerk):
@@ -54,3 +56,101 @@ def period_error(e_tilde, e_bar, s_bar, u_bar):
     chops R+ on S-bar (docs/derivations.md, chapter 2). +1 when no sample was counted."""
     e = min(e_bar / max(s_bar, 1e-9), e_tilde / max(u_bar, 1e-9))
     return min(max(e, -1.0), 1.0)
+
+
+@njit(cache=True, nogil=True)
+def filter_bounds(c, s, b):
+    """From the constraints' bounds b.raw to the filter's b.filt (engine step 4).
+
+    Algorithm 2 collects its margins on the samples psi acts on (where the scaled velocity
+    bound holds s-dot: at rest, braking onto a rest target or creeping backward at a stop the
+    margins do not depend on psi); Algorithm 1 cuts R+-; psi and the operator's speed override
+    scale R+-. The filter needs R- <= 0 <= R+, S- < 0 < S+, U- < 0 < U+: an empty S is replaced
+    by the path-only one (the state-dependent bounds are dropped for the sample: feasibility is
+    lost, seed §2.4), an empty U keeps the span between the one-sided intervals on their side,
+    and an interval excluding zero is widened to the floor (docs/derivations.md, chapter 2)."""
+    sd = s.sd
+    r_lo = b.raw[0]
+    r_hi = b.raw[1]
+    s_lo = b.raw[2]
+    s_hi = b.raw[3]
+    j_lo = b.raw[4]
+    j_hi = b.raw[5]
+    use_jerk = c.mode == 2
+    if s_lo > s_hi:
+        b.flags |= F.S_CONFLICT
+    if use_jerk and j_lo > j_hi:
+        b.flags |= F.U_CONFLICT
+    if r_hi < c.long[1] * (1.0 - 1e-12) or r_lo > c.long[0] * (1.0 - 1e-12):
+        b.flags |= F.VEL_SCALED
+    e_u, e_s = global_scaling_errors(sd, s_lo, s_hi, j_lo, j_hi, c.s_bar, c.u_bar, c.u_tilde)
+    psi_now = s.psi
+    if ((sd > 0.0 and sd >= c.psi_active * psi_now * r_hi)
+            or (sd < 0.0 and c.monotonic == 0 and sd <= c.psi_active * psi_now * r_lo)):
+        s.e_tilde = min(s.e_tilde, e_u)
+        s.e_bar = min(s.e_bar, e_s)
+    cut = False
+    if c.local != 0:
+        r_lo, r_hi, cut = local_bound_scaling(sd, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, c.s_bar,
+                                              c.u_bar, c.u_tilde, use_jerk)
+    psi = s.psi * s.speed
+    r_lo *= psi
+    r_hi *= psi
+    if c.monotonic != 0 and cut:
+        if sd > 0.0:
+            r_lo = 0.0
+        elif sd < 0.0:
+            r_hi = 0.0
+    infeas = False
+    if s_lo > s_hi:
+        s_lo = b.path[2]
+        s_hi = b.path[3]
+        infeas = True
+        if s_lo > s_hi:
+            s_lo, s_hi = s_hi, s_lo
+    if j_lo > j_hi:
+        # If the intervals all lie on one side of zero, keep the span between them on that side
+        # (within the path-only bounds; widened to zero below): the filter then cannot push the
+        # jerk the wrong way, the least-violating choice. Otherwise the path-only interval.
+        infeas = True
+        if j_hi > 0.0:
+            j_lo, j_hi = j_hi, min(j_lo, b.path[5])
+        elif j_lo < 0.0:
+            j_lo, j_hi = max(j_hi, b.path[4]), j_lo
+        else:
+            j_lo = b.path[4]
+            j_hi = b.path[5]
+        if j_lo > j_hi:
+            j_lo, j_hi = j_hi, j_lo
+    if r_lo > 0.0:
+        r_lo = 0.0
+        infeas = True
+    if r_hi < 0.0:
+        r_hi = 0.0
+        infeas = True
+    if s_lo > -c.floor_s:
+        s_lo = -c.floor_s
+        infeas = True
+    if s_hi < c.floor_s:
+        s_hi = c.floor_s
+        infeas = True
+    if j_lo > -c.floor_u:
+        j_lo = -c.floor_u
+        infeas = True
+    if j_hi < c.floor_u:
+        j_hi = c.floor_u
+        infeas = True
+    b.filt[0] = r_lo
+    b.filt[1] = r_hi
+    b.filt[2] = s_lo
+    b.filt[3] = s_hi
+    b.filt[4] = j_lo
+    b.filt[5] = j_hi
+    b.cut = 1 if cut else 0
+    b.infeasible = 1 if infeas else 0
+    if cut:
+        b.flags |= F.LOCAL_CUT
+        s.n_local += 1.0
+    if infeas:
+        b.flags |= F.INFEASIBLE
+        s.n_infeasible += 1.0

@@ -7,8 +7,11 @@ docs/derivations.md, chapter 3).
 from __future__ import annotations
 
 from numba import njit
+from numba.extending import overload
 
+from planners.tss import flags as F
 from planners.tss.interval import affine_interval
+from planners.records import apply_constraint, kind_of, new_record
 
 
 @njit(cache=True, nogil=True)
@@ -28,3 +31,28 @@ def cartesian_limit_bounds(vt, vt1, vt2, sd, sdd, cl, use_jerk, out):
                                                  cl[4, k], cl[5, k], out[4], out[5])
             bad = bad or u3
     return bad
+
+
+KIND = "cartesian_limits"
+
+
+def cartesian_limits_record(cl):
+    """The constraint's record: cl (6, 6) rows v-, v+, a-, a+, j-, j+, columns vx..wz."""
+    rec = new_record([(KIND, "i8"), ("lim", "f8", (6, 6))])
+    rec["lim"][0] = cl
+    return rec
+
+
+@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+def _apply(con, sample, c, s, b):
+    if kind_of(con) != KIND:
+        return None
+
+    def impl(con, sample, c, s, b):
+        vt = sample.vt
+        bad = cartesian_limit_bounds(vt[3], vt[4], vt[5], sample.sd1, s.sdd, con.lim, c.mode == 2,
+                                     b.raw)
+        cartesian_limit_bounds(vt[3], vt[4], vt[5], sample.sd1, s.sdd, con.lim, c.mode == 2, b.path)
+        if bad:
+            b.flags |= F.UNCONTROLLABLE
+    return impl

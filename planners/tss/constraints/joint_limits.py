@@ -9,9 +9,13 @@ joint limits. The same code serves the joint-space TSS (q' = f'(u)) and the Cart
 """
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
+from numba.extending import overload
 
+from planners.tss import flags as F
 from planners.tss.interval import affine_interval
+from planners.records import apply_constraint, kind_of, new_record
 
 BIG = 1.0e12  # stands for an unbounded longitudinal quantity
 
@@ -73,3 +77,37 @@ def acceleration_velocity_limit(d1, d2, lim):
             if slope > 0.0:
                 x_max = min(x_max, (c_j - a_i) / slope)
     return max(x_max, 0.0)
+
+
+KIND = "joint_limits"
+
+
+def joint_limits_record(lim, speed_limit: bool):
+    """The constraint's record: lim (6, n) rows qd-, qd+, qdd-, qdd+, qddd-, qddd+; speed_limit
+    adds the s-dot bound where the joints' acceleration intervals stop intersecting (eq. 2.31)."""
+    rec = new_record([(KIND, "i8"), ("lim", "f8", lim.shape), ("speed_limit", "i8")])
+    rec["lim"][0] = lim
+    rec["speed_limit"] = 1 if speed_limit else 0
+    return rec
+
+
+@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+def _apply(con, sample, c, s, b):
+    if kind_of(con) != KIND:
+        return None
+
+    def impl(con, sample, c, s, b):
+        use_jerk = c.mode == 2
+        bad = joint_limit_bounds(sample.q_s, sample.q_s, sample.acc_drift, sample.jerk_coef,
+                                 sample.jerk_drift, con.lim, use_jerk, b.raw)
+        joint_limit_bounds(sample.q_s, sample.q_s, sample.acc_drift, sample.jerk_coef,
+                           sample.jerk_drift, con.lim, use_jerk, b.path)
+        if bad:
+            b.flags |= F.UNCONTROLLABLE
+        if con.speed_limit != 0:
+            r = np.sqrt(acceleration_velocity_limit(sample.q_s, sample.q_ss, con.lim))
+            b.raw[0] = max(b.raw[0], -r)
+            b.raw[1] = min(b.raw[1], r)
+            b.path[0] = max(b.path[0], -r)
+            b.path[1] = min(b.path[1], r)
+    return impl

@@ -10,8 +10,10 @@ bounds (docs/derivations.md, chapter 2).
 from __future__ import annotations
 
 from numba import njit
+from numba.extending import overload
 
 from planners.tss.interval import affine_interval
+from planners.records import apply_constraint, kind_of, new_record
 
 
 @njit(cache=True, nogil=True)
@@ -67,3 +69,32 @@ def motor_voltage_bounds(w1, w2, meas, vlim, T, alpha, beta, kp, kv, ki, discret
             b2 = alpha * (g3 * udm * udm * udm + 3.0 * g2 * udm * udd)
             b3 = beta * qdd_hat + alpha * (kp * edm + kv * eddm + ki * em)
             out[4], out[5], _ = affine_interval(b1, b2 + b3, vlim[2, i], vlim[3, i], out[4], out[5])
+
+
+KIND = "motor_voltage"
+
+
+def motor_voltage_record(n: int, vlim, alpha, beta, kp, kv, ki, discrete_rate: bool):
+    """The constraint's record: voltage limits vlim (4, n) rows v-, v+, vd-, vd+, the decoupled
+    model (alpha, beta, eq. 2.18), the controller gains (eq. 2.19) and ``meas`` (5, n), which the
+    block refreshes every cycle from the controller state (q_hat, qd_hat, qdd_hat, e_int, v_k-1)."""
+    rec = new_record([(KIND, "i8"), ("vlim", "f8", (4, n)), ("alpha", "f8"), ("beta", "f8"),
+                      ("kp", "f8"), ("kv", "f8"), ("ki", "f8"), ("discrete_rate", "i8"),
+                      ("meas", "f8", (5, n))])
+    rec["vlim"][0] = vlim
+    for name, value in (("alpha", alpha), ("beta", beta), ("kp", kp), ("kv", kv), ("ki", ki)):
+        rec[name] = value
+    rec["discrete_rate"] = 1 if discrete_rate else 0
+    return rec
+
+
+@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+def _apply(con, sample, c, s, b):
+    if kind_of(con) != KIND:
+        return None
+
+    def impl(con, sample, c, s, b):
+        motor_voltage_bounds(sample.d1, sample.d2, con.meas, con.vlim, c.T, con.alpha, con.beta,
+                             con.kp, con.kv, con.ki, con.discrete_rate != 0, s.sd, s.sdd,
+                             sample.sd1, sample.sdm, sample.h, b.raw)
+    return impl

@@ -2,6 +2,10 @@
 from __future__ import annotations
 
 from numba import njit
+from numba.extending import overload
+
+from planners.tss import flags as F
+from planners.records import apply_constraint, kind_of, new_record
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -28,3 +32,32 @@ def downscale_velocity(q5, sd, q5bar, vR, out):
         else:
             out[0] *= psi
     return psi
+
+
+KIND = "singularity"
+
+
+def singularity_record(joint_index: int, q_bar: float, v_R: float):
+    """The constraint's record: the wrist joint (0-based), q5-bar and v_R of eq. 3.49."""
+    if not (q_bar > 0.0 and v_R > 0.0):
+        raise ValueError("singularity: q_bar and v_R must be > 0")
+    rec = new_record([(KIND, "i8"), ("joint", "i8"), ("q_bar", "f8"), ("v_R", "f8")])
+    rec["joint"] = joint_index
+    rec["q_bar"] = q_bar
+    rec["v_R"] = v_R
+    return rec
+
+
+@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+def _apply(con, sample, c, s, b):
+    if kind_of(con) != KIND:
+        return None
+
+    def impl(con, sample, c, s, b):
+        # q5 at the predicted s, the configuration the bounds are for
+        q5 = sample.q[con.joint] + sample.a[con.joint] * sample.ds
+        psi = downscale_velocity(q5, s.sd, con.q_bar, con.v_R, b.raw)
+        b.psi_sing = psi
+        if psi < 1.0:
+            b.flags |= F.SINGULARITY | F.VEL_SCALED
+    return impl

@@ -1,0 +1,217 @@
+"""Pipeline block of the joint-space TSS (config type ``planners.tss:JointTSSBlock``)."""
+from __future__ import annotations
+
+import numpy as np
+
+from planners.paths.joint import make_path
+from planners.quanser_model import DecoupledModel, IDCGains
+from planners.time_laws.cyclic import make_cyclic_law
+from planners.tss.joint_tss import JointLimits, JointTSS, ScalingSettings
+from planners.tss.limits import pair_param, target_limit_pair
+
+FLAG_SCALED = 1 << 1  # bit 1 of the `flags` signal: "trajectory being scaled"
+
+#: Columns of the ``tss_bounds`` signal: the constraints' bounds, those handed to the filter
+#: (after psi, Algorithm 1 and the fallback), the infeasible / local-cut flags, the path-only bounds.
+BOUNDS_COLUMNS = ("R-", "R+", "S-", "S+", "U-", "U+", "R~-", "R~+", "S~-", "S~+", "U~-", "U~+",
+                  "infeasible", "local_cut", "Rk-", "Rk+", "Sk-", "Sk+", "Uk-", "Uk+")
+(B_RM, B_RP, B_SM, B_SP, B_UM, B_UP, B_RTM, B_RTP, B_SFM, B_SFP, B_UFM, B_UFP, B_INFEAS,
+ B_LOCAL, B_KRM, B_KRP, B_KSM, B_KSP, B_KUM, B_KUP) = range(len(BOUNDS_COLUMNS))
+
+_KNOWN = {"path", "path_params", "time_law", "voltage_limit", "voltage_rate_limit", "alpha_hat",
+          "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits", "thresholds",
+          "local_scaling", "global_scaling", "psi0", "pi", "psi_range", "predict",
+          "voltage_rate_form", "acceleration_velocity_limit", "monotonic", "limit_margin", "name"}
+
+
+class JointTSSBlock:
+    """The joint-space TSS in a pipeline.
+
+    Reads the controller state the plant (or a driver with access to the controller) publishes:
+    q_hat, qd_meas, qdd_hat, e_int and the last commanded voltage v_cmd. Writes q_ref, qd_ref,
+    qdd_ref, flags and, for records and plots, tss_u = [u_d, u, udot, uddot, udddot],
+    tss_bounds (columns ``BOUNDS_COLUMNS``) and tss_psi.
+    """
+
+    DYNAMIC_INPUTS = ("q_hat", "qd_meas", "qdd_hat", "e_int", "v_cmd")
+
+    def __init__(self, tss: JointTSS, name: str = "joint_tss"):
+        self.name = name
+        self.tss = tss
+        n = tss.n
+        self.inputs = self.DYNAMIC_INPUTS if tss.model is not None else ()
+        self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_u": 5,
+                        "tss_bounds": len(BOUNDS_COLUMNS), "tss_psi": 1}
+        self._events: list[dict] = []
+        self._sig = None
+        st, bnd = tss.state, tss.bounds
+        # views of the engine's records, taken once: the cycle copies between arrays only
+        self._st = st[0]
+        self._raw, self._filt, self._path = bnd["raw"][0], bnd["filt"][0], bnd["path"][0]
+        self._cut, self._infeas = bnd["cut"], bnd["infeasible"]
+
+    @classmethod
+    def from_config(cls, params: dict, target, period: float) -> "JointTSSBlock":
+        p = dict(params)
+        unknown = set(p) - _KNOWN
+        if unknown:
+            raise ValueError(f"unknown params {sorted(unknown)}")
+        path = make_path(str(p.get("path", "path1")), **dict(p.get("path_params", {})))
+        n = path.n_joints
+        tn = getattr(target, "n", None)
+        if tn is not None and tn != n:
+            raise ValueError(f"path {path.name} has {n} joints, target has {tn}")
+        time_law = make_cyclic_law(dict(p.get("time_law", {})))
+        # The estimator bounds the continuous-time joint quantities of the next sample; the
+        # LimitGuard checks the published samples (jerk by differences of accelerations) against
+        # the hard limits to 1e-9. A small margin keeps the two apart.
+        margin = float(p.get("limit_margin", 0.999))
+        if not 0.5 <= margin <= 1.0:
+            raise ValueError(f"limit_margin must be in [0.5, 1], got {margin}")
+        qd = tuple(margin * x for x in target_limit_pair(target, "velocity", n))
+        qdd = tuple(margin * x for x in target_limit_pair(target, "acceleration", n))
+        qddd = tuple(margin * x for x in target_limit_pair(target, "jerk", n))
+        dynamic = bool(p.get("dynamic_limits", True))
+        v = pair_param(p.get("voltage_limit", 5.0), "voltage_limit", n)
+        vd = pair_param(p.get("voltage_rate_limit", 35.0), "voltage_rate_limit", n)
+        limits = JointLimits(qd[0], qd[1], qdd[0], qdd[1], qddd[0], qddd[1], v[0], v[1], vd[0],
+                             vd[1])
+        model = gains = None
+        if dynamic:
+            for key in ("alpha_hat", "beta_hat"):
+                if key not in p:
+                    raise ValueError(f"{key} is required when dynamic_limits is true")
+            model = DecoupledModel(float(p["alpha_hat"]), float(p["beta_hat"]))
+            if "omega_c" in p:
+                gains = IDCGains.triple_pole(float(p["omega_c"]))
+            elif all(k in p for k in ("kp", "kv", "ki")):
+                gains = IDCGains(float(p["kp"]), float(p["kv"]), float(p["ki"]))
+            else:
+                raise ValueError("give omega_c or kp, kv, ki (the plant controller's gains)")
+        th = dict(p.get("thresholds", {}))
+        bad = set(th) - {"S_bar", "U_bar", "U_tilde"}
+        if bad:
+            raise ValueError(f"thresholds: unknown keys {sorted(bad)}")
+        pi = dict(p.get("pi", {}))
+        bad = set(pi) - {"kp", "ki"}
+        if bad:
+            raise ValueError(f"pi: unknown keys {sorted(bad)}")
+        psi_range = p.get("psi_range", [0.1, 1.0])
+        settings = ScalingSettings(
+            s_bar=float(th.get("S_bar", 15.0)), u_bar=float(th.get("U_bar", 500.0)),
+            u_tilde=float(th.get("U_tilde", 20.0)), local=bool(p.get("local_scaling", True)),
+            global_=bool(p.get("global_scaling", True)), psi0=float(p.get("psi0", 1.0)),
+            k_p=float(pi.get("kp", ScalingSettings.k_p)),
+            k_i=float(pi.get("ki", ScalingSettings.k_i)),
+            psi_min=float(psi_range[0]), psi_max=float(psi_range[1]),
+            predict=bool(p.get("predict", True)),
+            voltage_rate_form=str(p.get("voltage_rate_form", "discrete")),
+            acceleration_velocity_limit=bool(p.get("acceleration_velocity_limit", True)),
+            monotonic=bool(p.get("monotonic", True)))
+        tss = JointTSS(path, time_law, period, limits, model, gains, settings)
+        return cls(tss, name=str(p.get("name", "joint_tss")))
+
+    def bind(self, signals: dict[str, np.ndarray]) -> None:
+        self._sig = signals
+        self._in = [signals[k] for k in self.inputs]
+        self._q_ref = signals["q_ref"]
+        self._qd_ref = signals["qd_ref"]
+        self._qdd_ref = signals["qdd_ref"]
+        self._flags = signals["flags"]
+        self._u = signals["tss_u"]
+        self._bnd = signals["tss_bounds"]
+        self._psi = signals["tss_psi"]
+
+    def reset(self) -> None:
+        self.tss.reset()
+        self._events.clear()
+        self._write()
+
+    def step(self, k: int) -> None:
+        tss = self.tss
+        if tss.meas is not None:
+            for row, src in enumerate(self._in):
+                tss.meas[row, :] = src
+        status, ended = tss.step(k)
+        if ended:
+            st = self._st
+            self._events.append({"event": "tss_period", "cycle": int(st["n_periods"]),
+                                 "psi": float(st["psi"]), "e": float(st["e_prev"])})
+        self._write()
+
+    def _write(self) -> None:
+        tss = self.tss
+        st = self._st
+        self._q_ref[:] = tss.q_ref
+        self._qd_ref[:] = tss.qd_ref
+        self._qdd_ref[:] = tss.qdd_ref
+        u = self._u
+        u[0] = tss.ref[0]
+        u[1] = st["s"]
+        u[2] = st["sd"]
+        u[3] = st["sdd"]
+        u[4] = st["jerk"]
+        b = self._bnd
+        b[0:6] = self._raw
+        b[6:12] = self._filt
+        b[B_INFEAS] = self._infeas[0]
+        b[B_LOCAL] = self._cut[0]
+        b[14:20] = self._path
+        self._psi[0] = st["psi"]
+        scaled = abs(u[0] - u[1]) > 1e-9 or self._cut[0] != 0
+        flags = int(self._flags[0])
+        flags = flags | FLAG_SCALED if scaled else flags & ~FLAG_SCALED
+        self._flags[0] = float(flags)
+
+    def handle_command(self, cmd: dict) -> str | None:
+        kind = cmd.get("type")
+        tss = self.tss
+        if kind == "speed":
+            # the speed override scales the longitudinal velocity bound (with psi); the delay
+            # it accumulates is recovered when it is lifted, as any other scaling
+            try:
+                f = float(cmd.get("factor"))
+            except (TypeError, ValueError):
+                return f"speed factor must be a number, got {cmd.get('factor')!r}"
+            if not (0.0 < f <= 1.0) or f != f:
+                return f"speed factor must be in (0, 1], got {f}"
+            tss.state["speed"] = f
+            return None
+        if kind == "tss_set":
+            updates = []  # validate everything first: a rejected command changes nothing
+            for key, value in cmd.items():
+                if key in ("type", "id"):
+                    continue
+                if key in ("local_scaling", "global_scaling"):
+                    if not isinstance(value, bool):
+                        return f"{key} must be true or false, got {value!r}"
+                    updates.append(("local" if key == "local_scaling" else "global_", value))
+                elif key == "psi":
+                    try:
+                        psi = float(value)
+                    except (TypeError, ValueError):
+                        return f"psi must be a number, got {value!r}"
+                    s = tss.settings
+                    if not (s.psi_min <= psi <= s.psi_max):
+                        return f"psi {psi} outside [{s.psi_min}, {s.psi_max}]"
+                    updates.append(("psi", psi))
+                else:
+                    return f"tss_set: unknown key {key!r}"
+            for key, value in updates:
+                if key == "psi":
+                    tss.state["psi"] = value
+                else:
+                    tss.cfg[key] = 1 if value else 0
+            return None
+        return f"block {self.name!r} does not handle {kind!r} commands"
+
+    def status(self) -> dict:
+        st = self._st
+        return {"psi": float(st["psi"]), "speed": float(st["speed"]),
+                "periods": int(st["n_periods"]), "u": float(st["s"]), "u_d": float(self.tss.ref[0]),
+                "infeasible_samples": int(st["n_infeasible"]), "local_cuts": int(st["n_local"])}
+
+    def events(self) -> list[dict]:
+        out = self._events[:]
+        self._events.clear()
+        return out
