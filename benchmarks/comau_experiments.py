@@ -32,8 +32,8 @@ if str(ROOT) not in sys.path:
 
 from planners.kinematics import ArmKinematics, wrist_singular_configuration  # noqa: E402
 from planners.paths.cartesian import Path, orientation_from_config  # noqa: E402
-from planners.tss_cartesian import (CartesianTSS, PathRefused, ScalingLimits,  # noqa: E402
-                                    check_path)
+from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits  # noqa: E402
+from planners.tss.path_check import PathRefused, check_path  # noqa: E402
 
 PERIOD = 0.002
 SEED_DISTANCE = 0.018          # §3.4: 1.8 cm above the singular point
@@ -85,12 +85,12 @@ def run(kin, path, mode, check, limits, margin=MARGIN, max_time=60.0, r_minus_ze
         # nominal time-law ("commercial planner"): jerk-limited s-curve within the longitudinal
         # limits and the linear Cartesian ones (|p'| = 1), blind to the joint limits
         lin = limits.cartesian[:, :3]
-        tss._ll[2] = max(tss._ll[2], lin[2].max())
-        tss._ll[3] = min(tss._ll[3], lin[3].min())
-        tss._ll[4] = max(tss._ll[4], lin[4].max())
-        tss._ll[5] = min(tss._ll[5], lin[5].min())
+        tss.longitudinal[2] = max(tss.longitudinal[2], lin[2].max())
+        tss.longitudinal[3] = min(tss.longitudinal[3], lin[3].min())
+        tss.longitudinal[4] = max(tss.longitudinal[4], lin[4].max())
+        tss.longitudinal[5] = min(tss.longitudinal[5], lin[5].min())
     if r_minus_zero:  # §3.4: R- = 0, no backward motion
-        tss._ll[0] = 0.0
+        tss.longitudinal[0] = 0.0
     res = tss.run_to(path.length, max_time=max_time)
     res["mode"] = mode
     return res

@@ -22,7 +22,8 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from benchmarks.comau_experiments import PERIOD, setup, seed_line  # noqa: E402
-from planners.tss_cartesian import CartesianTSS, ScalingLimits, check_path  # noqa: E402
+from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits  # noqa: E402
+from planners.tss.path_check import check_path  # noqa: E402
 
 
 def time_tss(kin, path, chk, mode, cycles):
@@ -34,7 +35,7 @@ def time_tss(kin, path, chk, mode, cycles):
     target = path.length
     clock = time.perf_counter_ns
     for k in range(cycles):
-        if abs(tss.state[0] - target) < 1e-9 and abs(tss.state[1]) < 1e-9:
+        if abs(tss.state["s"][0] - target) < 1e-9 and abs(tss.state["sd"][0]) < 1e-9:
             target = 0.0 if target > 0 else path.length
         t0 = clock()
         st = tss.step(target)

@@ -9,8 +9,11 @@ import pytest
 import yaml
 
 from planners.paths.cartesian import Path
-from planners.tss_cartesian import (FLAG_PSI, FLAG_VEL_SCALED, CartesianTSS, CartesianTSSBlock,
-                                    PathRefused, ScalingLimits, check_path)
+from planners.tss.cartesian_block import CartesianTSSBlock
+from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
+from planners.tss.flags import SINGULARITY as FLAG_PSI
+from planners.tss.flags import VEL_SCALED as FLAG_VEL_SCALED
+from planners.tss.path_check import PathRefused, check_path
 
 ROOT = FsPath(__file__).resolve().parent.parent
 _spec = importlib.util.spec_from_file_location("comau_experiments", ROOT / "benchmarks" / "comau_experiments.py")
@@ -165,7 +168,7 @@ def test_run_time_fault_stops_within_limits_and_emits_event():
     q_pub = []
     for k in range(400):
         if k == 150:
-            blk.tss.path.packed[0, 4] += 3.0   # the line now lies 3 m away: unreachable
+            blk.tss.path_record["P"][0][0, 4] += 3.0   # the line now lies 3 m away: unreachable
         blk.step(k)
         q_pub.append(sig["q_ref"].copy())
         assert np.all(np.isfinite(sig["q_ref"])) and np.all(np.isfinite(sig["qd_ref"]))

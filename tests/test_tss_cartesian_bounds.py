@@ -8,9 +8,47 @@ sets, not merely inside them.
 import numpy as np
 import pytest
 
-from planners.tss_cartesian import (FLAG_PSI, FLAG_S_CONFLICT, N_PARAMS, P_EPS_A, P_EPS_J, P_Q5BAR,
-                                    P_USE_PSI, P_VR, ScalingLimits, equivalent_bounds, shape_bounds,
-                                    singularity_factor)
+from planners.tss import flags as F
+from planners.tss.cartesian_tss import ScalingLimits
+from planners.tss.constraints.cartesian_limits import cartesian_limit_bounds
+from planners.tss.constraints.joint_limits import joint_limit_bounds
+from planners.tss.constraints.singularity import downscale_velocity, singularity_factor
+from planners.tss.engine import bounds_record, config_record, state_record
+from planners.tss.scaling import filter_bounds_records
+
+
+def equivalent_bounds(a, b, c, vt, vt1, vt2, sd, sdd, jl, cl, ll, use_jerk, out):
+    """The Cartesian TSS's constraint set (joint then Cartesian limits from the longitudinal
+    ones), as the engine applies it with the rows of planners.tss.cartesian_path."""
+    out[:] = ll
+    bad = joint_limit_bounds(a, a, b * sd * sd, a, 3.0 * b * sd * sdd + c * sd * sd * sd, jl,
+                             use_jerk, out)
+    return cartesian_limit_bounds(vt, vt1, vt2, sd, sdd, cl, use_jerk, out) or bad
+
+
+def shape_bounds(raw, sd, q5=1.0, local=None, use_jerk=True, psi=True, floors=(1e-9, 1e-9)):
+    """The engine's bound shaping for the Cartesian TSS (eq. 3.48 downscaling with q5-bar 0.1,
+    v_R 0.4, then filter_bounds); returns (R-, R+, S-, S+, U-, U+, psi) and the flags."""
+    cfg, st, bnd = config_record(), state_record(), bounds_record()
+    cfg["mode"] = 2 if use_jerk else 1
+    cfg["long"][0] = (-0.4, 0.4, -15.0, 15.0, -1000.0, 1000.0)
+    cfg["floor_s"], cfg["floor_u"] = floors
+    if local:
+        cfg["local"] = 1
+        cfg["s_bar"], cfg["u_bar"], cfg["u_tilde"] = local
+    st["sd"] = sd
+    st["psi"] = 1.0
+    st["speed"] = 1.0
+    b = bnd[0]
+    b["raw"] = raw
+    b["path"] = raw
+    b["psi_sing"] = 1.0
+    if psi:
+        b["psi_sing"] = downscale_velocity(q5, sd, 0.1, 0.4, bnd["raw"][0])
+        if b["psi_sing"] < 1.0:
+            bnd["flags"] |= F.SINGULARITY
+    filter_bounds_records(cfg, st, bnd)
+    return np.append(bnd["filt"][0], bnd["psi_sing"][0]), int(bnd["flags"][0])
 
 
 def _limits(rng):
@@ -72,7 +110,7 @@ def test_intervals_are_exactly_the_feasible_sets(seed):
     sd = rng.uniform(-0.5, 0.5)
     sdd = rng.uniform(-3, 3)
     out = np.zeros(6)
-    bad = equivalent_bounds(a, b, c, vt, vt1, vt2, sd, sdd, jl, cl, ll, True, np.zeros((2, 6)), out)
+    bad = equivalent_bounds(a, b, c, vt, vt1, vt2, sd, sdd, jl, cl, ll, True, out)
     assert bad == _uncontrollable(a, b, c, vt, vt1, vt2, sd, sdd, jl, cl, ll)
     Rm, Rp, Sm, Sp, Um, Up = out
     # the velocity interval always contains 0 (limits have min < 0 < max)
@@ -96,7 +134,7 @@ def test_zero_coefficient_constraints_do_not_bound():
     jl, cl, ll = _limits(np.random.default_rng(0))
     z = np.zeros(6)
     out = np.zeros(6)
-    bad = equivalent_bounds(z, z, z, z, z, z, 0.3, 1.0, jl, cl, ll, True, np.zeros((2, 6)), out)
+    bad = equivalent_bounds(z, z, z, z, z, z, 0.3, 1.0, jl, cl, ll, True, out)
     assert not bad
     assert np.allclose(out, ll)   # only the longitudinal limits remain
 
@@ -107,7 +145,7 @@ def test_zero_coefficient_with_violating_drift_is_reported():
     b = np.zeros(6)
     b[2] = 1e6  # q''_3 sd^2 alone exceeds the joint-3 acceleration limit while a_3 = 0
     out = np.zeros(6)
-    assert equivalent_bounds(z, b, z, z, z, z, 0.3, 0.0, jl, cl, ll, True, np.zeros((2, 6)), out)
+    assert equivalent_bounds(z, b, z, z, z, z, 0.3, 0.0, jl, cl, ll, True, out)
 
 
 def test_table_3_2_limits():
@@ -134,78 +172,60 @@ def test_singularity_factor_eq_3_49():
 @pytest.mark.parametrize("seed", range(20))
 def test_shaped_bounds_always_admissible_for_the_filter(seed):
     rng = np.random.default_rng(100 + seed)
-    prm = np.zeros(N_PARAMS)
-    prm[P_USE_PSI] = 1.0
-    prm[P_Q5BAR] = 0.1
-    prm[P_VR] = 0.4
-    prm[P_EPS_A] = 1e-8
-    prm[P_EPS_J] = 1e-6
     raw = rng.normal(0, 5, 6)
     raw[0] = -abs(raw[0])
     raw[1] = abs(raw[1])
     sd = rng.uniform(-0.4, 0.4)
     q5 = rng.uniform(-0.2, 0.2)
-    out = np.zeros(7)
-    flags = shape_bounds(raw, sd, q5, prm, True, -0.4, 0.4, out)
+    out, flags = shape_bounds(raw, sd, q5, floors=(1e-8, 1e-6))
     Rm, Rp, Sm, Sp, Um, Up, psi = out
     assert Rm <= 0 <= Rp and Sm < 0 < Sp and Um < 0 < Up
     assert 0.0 <= psi <= 1.0
     if abs(q5) < 0.1 and sd != 0:
-        assert flags & FLAG_PSI
+        assert flags & F.SINGULARITY
         if sd >= 0:
             assert abs(Rp - psi * raw[1]) < 1e-15 and Rm == raw[0]
         else:
             assert abs(Rm - psi * raw[0]) < 1e-15 and Rp == raw[1]
-    assert bool(flags & FLAG_S_CONFLICT) == bool(raw[2] > raw[3])
+    assert bool(flags & F.S_CONFLICT) == bool(raw[2] > raw[3])
+    if raw[2] > raw[3]:  # empty S: the filter gets the nearest admissible interval, flagged
+        assert flags & F.INFEASIBLE and Sm <= raw[3] and Sp >= raw[2]
 
 
 def test_local_scaling_algorithm_1():
-    """§2.4.1 Algorithm 1: R+ = 0 when moving forward with |S-| < S_bar, U+ < U_bar or |U-| < U_tilde;
+    """§2.4.1 Algorithm 1: R+ = 0 when moving forward with -S- < S_bar, U+ < U_bar or -U- < U_tilde;
     mirrored for backward motion."""
-    from planners.tss_cartesian import FLAG_LOCAL, P_LOCAL, P_SBAR, P_UBAR, P_UTILDE
-
-    prm = np.zeros(N_PARAMS)
-    prm[P_LOCAL] = 1.0
-    prm[P_SBAR], prm[P_UBAR], prm[P_UTILDE] = 1.0, 50.0, 50.0
-    prm[P_EPS_A] = 1e-9
-    prm[P_EPS_J] = 1e-9
-    out = np.zeros(7)
+    local = (1.0, 50.0, 50.0)
     wide = np.array([-0.4, 0.4, -5.0, 5.0, -400.0, 400.0])
-    assert not shape_bounds(wide, 0.2, 1.0, prm, True, -0.4, 0.4, out) & FLAG_LOCAL and out[1] == 0.4
-    for i, v in ((2, -0.5), (5, 10.0), (4, -10.0)):       # |S-| small, U+ small, |U-| small
+    out, flags = shape_bounds(wide, 0.2, local=local)
+    assert not flags & F.LOCAL_CUT and out[1] == 0.4
+    for i, v in ((2, -0.5), (5, 10.0), (4, -10.0)):       # -S- small, U+ small, -U- small
         raw = wide.copy()
         raw[i] = v
-        flags = shape_bounds(raw, 0.2, 1.0, prm, True, -0.4, 0.4, out)
-        assert flags & FLAG_LOCAL and out[1] == 0.0 and out[0] == -0.4
+        out, flags = shape_bounds(raw, 0.2, local=local)
+        assert flags & F.LOCAL_CUT and out[1] == 0.0 and out[0] == -0.4
     raw = wide.copy()
     raw[3] = 0.5                                            # backward motion, S+ small
-    flags = shape_bounds(raw, -0.2, 1.0, prm, True, -0.4, 0.4, out)
-    assert flags & FLAG_LOCAL and out[0] == 0.0 and out[1] == 0.4
+    out, flags = shape_bounds(raw, -0.2, local=local)
+    assert flags & F.LOCAL_CUT and out[0] == 0.0 and out[1] == 0.4
     # the AC-TSS has no jerk bounds: only the S thresholds apply
     raw = wide.copy()
     raw[5] = 10.0
-    assert not shape_bounds(raw, 0.2, 1.0, prm, False, -0.4, 0.4, out) & FLAG_LOCAL
+    assert not shape_bounds(raw, 0.2, local=local, use_jerk=False)[1] & F.LOCAL_CUT
 
 
 def test_local_scaling_signed_margins():
     """Bounds that exclude zero (S- > 0: the filter must accelerate; U- > 0: it must jerk upward)
     are the closest a margin can come: Algorithm 1 cuts R+ there. The seed's |S-|, |U-| read them
     as wide margins and did not (the Cartesian TSS had that form; the joint TSS had the fix)."""
-    from planners.tss_cartesian import FLAG_LOCAL, P_LOCAL, P_SBAR, P_UBAR, P_UTILDE
-
-    prm = np.zeros(N_PARAMS)
-    prm[P_LOCAL] = 1.0
-    prm[P_SBAR], prm[P_UBAR], prm[P_UTILDE] = 1.0, 50.0, 50.0
-    prm[P_EPS_A] = 1e-9
-    prm[P_EPS_J] = 1e-9
-    out = np.zeros(7)
+    local = (1.0, 50.0, 50.0)
     for i, v in ((4, 100.0), (2, 3.0)):                     # U- = +100, S- = +3, moving forward
         raw = np.array([-0.4, 0.4, -5.0, 5.0, -400.0, 400.0])
         raw[i] = v
-        flags = shape_bounds(raw, 0.2, 1.0, prm, True, -0.4, 0.4, out)
-        assert flags & FLAG_LOCAL and out[1] == 0.0, f"raw[{i}] = {v} must cut R+"
+        out, flags = shape_bounds(raw, 0.2, local=local)
+        assert flags & F.LOCAL_CUT and out[1] == 0.0, f"raw[{i}] = {v} must cut R+"
     for i, v in ((5, -100.0), (3, -3.0)):                   # U+ < 0, S+ < 0, moving backward
         raw = np.array([-0.4, 0.4, -5.0, 5.0, -400.0, 400.0])
         raw[i] = v
-        flags = shape_bounds(raw, -0.2, 1.0, prm, True, -0.4, 0.4, out)
-        assert flags & FLAG_LOCAL and out[0] == 0.0, f"raw[{i}] = {v} must cut R-"
+        out, flags = shape_bounds(raw, -0.2, local=local)
+        assert flags & F.LOCAL_CUT and out[0] == 0.0, f"raw[{i}] = {v} must cut R-"

@@ -17,7 +17,9 @@ Algorithms 1 and 2 of §2.4 scale them (``scaling``); the chapter-1 filter moves
 
 _EXPORTS = {"TrajectoryScaler": "planners.tss.engine", "JointTSS": "planners.tss.joint_tss",
             "JointLimits": "planners.tss.joint_tss", "ScalingSettings": "planners.tss.joint_tss",
-            "JointTSSBlock": "planners.tss.joint_block"}
+            "JointTSSBlock": "planners.tss.joint_block", "CartesianTSS": "planners.tss.cartesian_tss",
+            "ScalingLimits": "planners.tss.cartesian_tss",
+            "CartesianTSSBlock": "planners.tss.cartesian_block"}
 
 
 def __getattr__(name: str):

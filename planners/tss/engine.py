@@ -192,8 +192,8 @@ class TrajectoryScaler:
             raise ValueError("period must be > 0")
         self.period = float(period)
         self.mode = mode
-        self.law = law
-        self.path = path
+        self.law_record = law
+        self.path_record = path
         self.sample = sample
         self.constraints = tuple(constraints)
         cfg = config_record()
@@ -247,7 +247,7 @@ class TrajectoryScaler:
         saved = self.state.copy()
         st = self.state
         st["s"], st["sd"], st["sdd"], st["jerk"] = s, sd, sdd, jerk
-        status = evaluate_bounds(self.path, self.constraints, self.cfg, st, self.sample, self.bounds)
+        status = evaluate_bounds(self.path_record, self.constraints, self.cfg, st, self.sample, self.bounds)
         raw = self.bounds["raw"][0].copy()
         self.state[:] = saved
         if status != OK:
@@ -256,7 +256,7 @@ class TrajectoryScaler:
 
     def step(self, k: int) -> tuple[int, bool]:
         """One cycle at sample k: (status, a time-law period ended)."""
-        return scaling_step(k, self.law, self.path, self.constraints, self.cfg, self.state,
+        return scaling_step(k, self.law_record, self.path_record, self.constraints, self.cfg, self.state,
                             self.sample, self.bounds, self.out)
 
     def run_until_rest(self, n_max: int, settle: int = 5) -> dict:
@@ -264,7 +264,7 @@ class TrajectoryScaler:
         n = self.q_ref.shape[0]
         Q, QD, QDD = np.zeros((n_max, n)), np.zeros((n_max, n)), np.zeros((n_max, n))
         S, BND, FLG = np.zeros((n_max, 3)), np.zeros((n_max, 6)), np.zeros(n_max, dtype=np.int64)
-        k, status = run_until_rest(self.law, self.path, self.constraints, self.cfg, self.state,
+        k, status = run_until_rest(self.law_record, self.path_record, self.constraints, self.cfg, self.state,
                                    self.sample, self.bounds, self.out, n_max, settle, Q, QD, QDD,
                                    S, BND, FLG)
         return {"q": Q[:k], "qd": QD[:k], "qdd": QDD[:k], "state": S[:k], "bounds": BND[:k],

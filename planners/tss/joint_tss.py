@@ -122,7 +122,7 @@ class JointTSS(TrajectoryScaler):
         # Algorithm 1/2 are switched per config (tss_set toggles them at run time)
         self.cfg["local"] = 1 if settings.local else 0
         self.cfg["global_"] = 1 if settings.global_ else 0
-        self.path_def = path
+        self.path = path
         self.time_law = time_law
         self.limits = limits
         self.lim = lim
@@ -134,7 +134,7 @@ class JointTSS(TrajectoryScaler):
 
     def reset(self, s0: float = 0.0, psi0: float | None = None) -> None:
         super().reset(s0, self.settings.psi0 if psi0 is None else psi0)
-        f = self.path_def.evaluate(s0)
+        f = self.path.evaluate(s0)
         self.q_ref[:] = f[0]
         self.qd_ref[:] = 0.0
         self.qdd_ref[:] = 0.0

@@ -154,3 +154,9 @@ def filter_bounds(c, s, b):
     if infeas:
         b.flags |= F.INFEASIBLE
         s.n_infeasible += 1.0
+
+
+@njit(cache=True, nogil=True)
+def filter_bounds_records(cfg, st, bnd):
+    """filter_bounds on the engine's (1,) records (for callers outside numba)."""
+    filter_bounds(cfg[0], st[0], bnd[0])

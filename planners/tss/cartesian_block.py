@@ -1,0 +1,309 @@
+"""Pipeline block of the Cartesian TSS (config type ``planners.tss:CartesianTSSBlock``)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from planners.kinematics import ArmKinematics
+from planners.paths.cartesian import Path
+from planners.tss import flags as F
+from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
+from planners.tss.engine import OK, STATUS_TEXT
+from planners.tss.limits import limit_pairs
+
+FLAG_SCALED_BIT = 1 << 1   # flags[0] bit 1: "trajectory being scaled"
+_PARAM_KEYS = {"mode", "path", "q_seed", "cartesian_limits", "longitudinal_limits", "singularity",
+               "local_scaling", "margin", "time_law", "urdf", "tool_frame", "predict", "name"}
+
+
+def _limits_from_target(target, n: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Joint limits (6, n) and position range (2, n) from a TargetSpec (duck-typed), or Table 3.2."""
+    base = ScalingLimits.table_3_2().joint.copy()
+    if target is None:
+        return base, None
+    out = np.zeros((6, n))
+    for r, attr in enumerate(("velocity", "acceleration", "jerk")):
+        lo_attr, hi_attr = getattr(target, f"{attr}_min", None), getattr(target, f"{attr}_max", None)
+        if lo_attr is not None and hi_attr is not None:
+            lo, hi = np.asarray(lo_attr, dtype=float), np.asarray(hi_attr, dtype=float)
+        else:
+            val = getattr(target, attr, None)
+            if val is None:
+                raise ValueError(f"target: joint {attr} limits missing")
+            lo, hi = limit_pairs(val, n, f"target joint {attr}")
+        out[2 * r], out[2 * r + 1] = np.broadcast_to(lo, (n,)), np.broadcast_to(hi, (n,))
+    if getattr(target, "position_min", None) is not None and getattr(target, "position_max", None) is not None:
+        pos = np.vstack([np.asarray(target.position_min, dtype=float), np.asarray(target.position_max, dtype=float)])
+    else:
+        pos = getattr(target, "position", None)
+        if pos is not None:
+            pos = np.asarray(pos, dtype=float)
+            pos = pos.T if pos.shape == (n, 2) else pos
+    if pos is not None and pos.shape != (2, n):
+        raise ValueError(f"target: joint position limits must be {n} [min, max] pairs")
+    return out, pos
+
+
+def _cart_limits(spec: dict | None) -> np.ndarray:
+    c = ScalingLimits.table_3_2().cartesian.copy()
+    if not spec:
+        return c
+    for r, key in enumerate(("velocity", "acceleration", "jerk")):
+        if key in spec:
+            c[2 * r], c[2 * r + 1] = limit_pairs(spec[key], 6, f"cartesian_limits.{key}")
+    unknown = set(spec) - {"velocity", "acceleration", "jerk"}
+    if unknown:
+        raise ValueError(f"cartesian_limits: unknown key(s) {sorted(unknown)}")
+    return c
+
+
+def _long_limits(spec: dict | None) -> np.ndarray:
+    ll = ScalingLimits.table_3_2().longitudinal.copy()
+    if not spec:
+        return ll
+    for r, key in enumerate(("velocity", "acceleration", "jerk")):
+        if key in spec:
+            lo, hi = limit_pairs(spec[key], 1, f"longitudinal_limits.{key}")
+            ll[2 * r], ll[2 * r + 1] = lo[0], hi[0]
+    unknown = set(spec) - {"velocity", "acceleration", "jerk"}
+    if unknown:
+        raise ValueError(f"longitudinal_limits: unknown key(s) {sorted(unknown)}")
+    return ll
+
+
+class CartesianTSSBlock:
+    """Pipeline block: Cartesian path + time-law -> TSS -> joint references.
+
+    Time-laws: ``step`` (s_d = s_f once, the §3.4 experiment) or ``cycle`` (back and forth along the
+    path with a dwell at each end). Commands: {"cmd": "stop"} (come to rest on the path),
+    {"cmd": "resume"}, {"cmd": "goto", "s": metres}, {"cmd": "speed", "scale": 0 < f <= 1}.
+    A run-time failure (IK/Jacobian) switches to a joint-space jerk-limited stop and emits an event;
+    a non-finite reference is never written.
+    """
+
+    inputs: tuple = ()
+
+    def __init__(self, tss: CartesianTSS, time_law: dict | None = None, name: str = "cartesian_tss"):
+        self.name = name
+        self.tss = tss
+        n = tss.kin.n
+        self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_state": 3,
+                        "tss_bounds": 6, "tcp_ref": 3}
+        tl = dict(time_law or {"type": "cycle", "dwell": 0.5})
+        kind = tl.get("type", "cycle")
+        if kind not in ("step", "cycle"):
+            raise ValueError(f"time_law.type {kind!r}: expected 'step' or 'cycle'")
+        self.cyclic = kind == "cycle"
+        self.dwell_samples = int(round(float(tl.get("dwell", 0.5)) / tss.period))
+        if self.dwell_samples < 0:
+            raise ValueError("time_law.dwell must be >= 0")
+        self._sig = None
+        self._events: list[dict] = []
+        self._stop_bank = None
+        self._st = tss.state[0]
+        self.reset()
+
+    @classmethod
+    def from_config(cls, params: dict, target, period: float) -> "CartesianTSSBlock":
+        params = dict(params or {})
+        unknown = set(params) - _PARAM_KEYS
+        if unknown:
+            raise ValueError(f"CartesianTSSBlock params: unknown key(s) {sorted(unknown)}; known: {sorted(_PARAM_KEYS)}")
+        if "path" not in params:
+            raise ValueError("CartesianTSSBlock params: 'path' missing")
+        if "q_seed" not in params:
+            raise ValueError("CartesianTSSBlock params: 'q_seed' missing (selects the IK branch)")
+        from planners.kinematics import DEFAULT_URDF
+
+        kin = ArmKinematics(params.get("urdf", DEFAULT_URDF), params.get("tool_frame", "flange"))
+        jl, pos = _limits_from_target(target, kin.n)
+        limits = ScalingLimits(jl, _cart_limits(params.get("cartesian_limits")),
+                               _long_limits(params.get("longitudinal_limits")), pos)
+        path = Path.from_config(params["path"])
+        sing = params.get("singularity", {"joint": 5, "q_bar": 0.1, "v_R": 0.4})
+        tss = CartesianTSS(kin, path, limits, period, mode=params.get("mode", "jerk"),
+                           q_seed=params["q_seed"], margin=float(params.get("margin", 1.0)),
+                           singularity=sing if sing else {}, local_scaling=params.get("local_scaling"),
+                           predict=bool(params.get("predict", True)))
+        init = getattr(target, "initial", None)
+        if init is not None:
+            # the runtime starts the robot (and q_ref) at the target's initial configuration: it
+            # must be the path start, or the first published reference would jump
+            gap = np.abs(np.asarray(init, dtype=float) - tss.q_ref)
+            if gap.max() > 1e-3:
+                j = int(np.argmax(gap))
+                raise ValueError(f"target joints[{j}].initial = {float(init[j]):.6f} rad is not the path start "
+                                 f"q = {tss.q_ref[j]:.6f} rad; set the joints' initial to "
+                                 f"{np.round(tss.q_ref, 6).tolist()}")
+        return cls(tss, params.get("time_law"), params.get("name", "cartesian_tss"))
+
+    # ---- contract ----------------------------------------------------------------------------
+    def bind(self, signals: dict) -> None:
+        self._sig = signals
+        self._q = signals["q_ref"]
+        self._qd = signals["qd_ref"]
+        self._qdd = signals["qdd_ref"]
+        self._flags = signals["flags"]
+        self._state = signals["tss_state"]
+        self._bounds = signals["tss_bounds"]
+        self._tcp = signals["tcp_ref"]
+        self._write()
+
+    def reset(self) -> None:
+        self.tss.reset(0.0)
+        self.target = self.tss.path.length
+        self.held = False
+        self._hold_target = 0.0
+        self.faulted = None
+        self._dwell = 0
+        self._events.clear()
+        if self._sig is not None:
+            self._write()
+
+    def _write(self):
+        t = self.tss
+        self._q[:] = t.q_ref
+        self._qd[:] = t.qd_ref
+        self._qdd[:] = t.qdd_ref
+        st = self._st
+        self._state[0] = st["s"]
+        self._state[1] = st["sd"]
+        self._state[2] = st["sdd"]
+        self._bounds[:] = t.bounds_filt
+        self._tcp[:] = t.p_ref
+        scaled = int(t.bounds["flags"][0]) & F.VEL_SCALED and abs(st["sd"]) > 0
+        self._flags[0] = float(FLAG_SCALED_BIT if scaled else 0)
+
+    def step(self, k: int) -> None:
+        if self.faulted is not None:
+            self._step_stop()
+            return
+        t = self.tss
+        L = t.path.length
+        if self.cyclic and not self.held:
+            st = self._st
+            at_rest = abs(st["s"] - self.target) < 1e-9 and abs(st["sd"]) < 1e-9 and abs(st["sdd"]) < 1e-9
+            if at_rest:
+                self._dwell += 1
+                if self._dwell > self.dwell_samples:
+                    self.target = 0.0 if self.target > 0.5 * L else L
+                    self._dwell = 0
+        r = self._hold_target if self.held else self.target
+        status = t.step(r)
+        if status != OK:
+            reason = STATUS_TEXT.get(status, f"status {status}")
+            self._enter_stop(reason)
+            self._step_stop()
+            return
+        self._write()
+
+    # ---- run-time fault: joint-space jerk-limited stop ---------------------------------------
+    def _enter_stop(self, reason: str):
+        from planners.filters import JerkBounds, JerkFilterBank
+
+        t = self.tss
+        self.faulted = reason
+        n = t.kin.n
+        jl = t.limits.joint
+        q, qd, qdd = t.q_ref.copy(), t.qd_ref.copy(), t.qdd_ref.copy()
+        bounds = [JerkBounds(*(float(jl[r, i]) for r in range(6))) for i in range(n)]
+        self._stop_bank = JerkFilterBank(n, t.period, bounds, np.column_stack([q, qd, qdd]))
+        amax = np.minimum(-jl[2], jl[3])
+        # stop where a constant-deceleration stop would end: the filter then needs no overshoot
+        self._stop_target = q + 0.5 * qd * np.abs(qd) / amax
+        self._zeros = np.zeros(n)
+        self._events.append({"type": "tss_fault", "block": self.name, "reason": reason,
+                             "s": float(self._st["s"]), "action": "joint-space stop"})
+
+    def _step_stop(self):
+        b = self._stop_bank
+        b.step(self._stop_target, self._zeros, self._zeros)
+        if np.all(np.isfinite(b.x)) and np.all(np.isfinite(b.v)) and np.all(np.isfinite(b.a)):
+            self._q[:] = b.x
+            self._qd[:] = b.v
+            self._qdd[:] = b.a
+        self._flags[0] = float(FLAG_SCALED_BIT)
+
+    # ---- commands / status / events ----------------------------------------------------------
+    def handle_command(self, cmd: dict) -> str | None:
+        """Runtime commands (rtcore.commands, already validated): ``target`` with
+        ``params: {"s": metres}`` (go to that arc length and rest) or ``params: {"cycle": true}``
+        (back to the cyclic time-law); ``speed`` (``factor`` scales the longitudinal speed limit);
+        ``bounds`` (joint velocity/acceleration/jerk [min, max] per joint, within the configured
+        limits; ``reset`` restores them). ``stop``/``resume`` hold/release the time-law on the path
+        when a harness sends them to the block directly (the runtime handles them itself)."""
+        if not isinstance(cmd, dict) or "type" not in cmd:
+            return "expected a command mapping with 'type'"
+        c = cmd["type"]
+        if self.faulted is not None:
+            return f"faulted ({self.faulted}): reset the pipeline first"
+        if c == "target":
+            params = cmd.get("params") or {}
+            if params.get("cycle") is True and set(params) == {"cycle"}:
+                self.cyclic = True
+                self.held = False
+                return None
+            if set(params) != {"s"}:
+                return "target: this block moves along its path; give params {'s': metres} or {'cycle': true}"
+            try:
+                s = float(params["s"])
+            except (TypeError, ValueError):
+                return "target: params.s must be a number"
+            if not math.isfinite(s) or not (0.0 <= s <= self.tss.path.length):
+                return f"target: s = {params['s']!r} outside [0, {self.tss.path.length:.6g}] m"
+            self.target = s
+            self.cyclic = False
+            self.held = False
+            return None
+        if c == "speed":
+            try:
+                f = float(cmd["factor"])
+            except (KeyError, TypeError, ValueError):
+                return "speed: 'factor' missing or not a number"
+            if not (0.0 < f <= 1.0):
+                return f"speed: factor {f} outside (0, 1]"
+            self.tss.state["speed"] = f
+            return None
+        if c == "bounds":
+            base = self.tss.limits.joint * self.tss.margin
+            jl = self.tss.joint_limits
+            if cmd.get("reset"):
+                jl[:] = base
+            for row, key in ((0, "velocity"), (2, "acceleration"), (4, "jerk")):
+                if key not in cmd:
+                    continue
+                pairs = np.asarray(cmd[key], dtype=float)
+                if pairs.shape != (self.tss.kin.n, 2):
+                    return f"bounds.{key}: expected {self.tss.kin.n} [min, max] pairs"
+                lo, hi = pairs[:, 0] * self.tss.margin, pairs[:, 1] * self.tss.margin
+                if np.any(lo < base[row] - 1e-12) or np.any(hi > base[row + 1] + 1e-12) or np.any(lo > hi):
+                    return f"bounds.{key}: outside the configured limits"
+                if key != "velocity" and (np.any(lo >= 0) or np.any(hi <= 0)):
+                    return f"bounds.{key}: need min < 0 < max"
+                jl[row], jl[row + 1] = lo, hi
+            self.tss.term[1] = 0.0   # terminal bounds depend on the joint limits
+            return None
+        if c == "stop":
+            if not self.held:
+                # rest where a stop at the longitudinal deceleration would end: no backing up
+                sd = float(self._st["sd"])
+                stop = float(self._st["s"]) + 0.5 * sd * abs(sd) / max(1e-9, -self.tss.longitudinal[2])
+                self._hold_target = min(max(stop, 0.0), self.tss.path.length)
+            self.held = True
+            return None
+        if c == "resume":
+            self.held = False
+            return None
+        return f"unsupported command {c!r} (target with params.s, speed, bounds)"
+
+    def status(self) -> dict:
+        t = self.tss
+        return {"mode": t.mode, "s": float(self._st["s"]), "s_dot": float(self._st["sd"]),
+                "target": float(self.target), "held": self.held, "faulted": self.faulted,
+                "R+": float(t.bounds_filt[1]), "psi": float(t.bounds["psi_sing"][0]),
+                "q5": float(t.q_sample[t.q5_index])}
+
+    def events(self) -> list[dict]:
+        ev, self._events = self._events, []
+        return ev

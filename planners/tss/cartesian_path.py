@@ -1,0 +1,129 @@
+"""Cartesian path of the scaling engine (seed ch. 3): tool pose p_T(s), R(s) through the IK.
+
+Per cycle: the path at s_k; Newton IK warm-started from the previous sample (the configuration
+of record, residual <= 1e-10); a, b, c = q', q'', q''' at q_k (eqs. 3.31-3.35). The filter
+constrains (s-dot, s-ddot) at k+1 and the jerk on [k, k+1], so a and b are extrapolated to
+s_k+1 ~ s + s-dot T + s-ddot T^2/2 (a' = b, b' = c), v~_T and its derivatives are evaluated
+there, and the rows use s-dot_k+1 ~ s-dot + s-ddot T (JC-TSS). The references published for
+sample k are q_k, a s-dot_k, a s-ddot + b s-dot_k^2 (AC-TSS: the s-ddot of the step just taken,
+which holds on [k, k+1]).
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+from numba.extending import overload
+
+from planners.kinematics import IK_OK, IK_SINGULAR, ik_newton, path_terms
+from planners.paths.cartesian import path_eval
+from planners.records import kind_of, new_record, path_publish, path_sample
+from planners.tss import flags as F
+
+KIND = "cartesian_path"
+IK_ITERATIONS = 8
+IK_FAILED, SINGULAR, NONFINITE = 1, 2, 3
+
+
+def cartesian_path_record(packed, chain, length: float):
+    """packed: the path's segment table (planners.paths.cartesian.Path.packed); chain: the arm's
+    chain arrays (planners.kinematics.ChainArrays)."""
+    n = chain.fix_p.shape[0]
+    rec = new_record([(KIND, "i8"), ("P", "f8", packed.shape), ("fix_R", "f8", (n, 3, 3)),
+                      ("fix_p", "f8", (n, 3)), ("tool_R", "f8", (3, 3)), ("tool_p", "f8", (3,)),
+                      ("length", "f8")])
+    rec["P"][0] = packed
+    for name in ("fix_R", "fix_p", "tool_R", "tool_p"):
+        rec[name][0] = getattr(chain, name)
+    rec["length"] = length
+    return rec
+
+
+def cartesian_sample_record(n: int):
+    """q: the IK solution at s_k (warm start of the next cycle); a, b, c there; the rows at the
+    predicted s_k+1; vt rows v~_T, v~_T', v~_T'' at s_k then at s_k+1; the chain scratch."""
+    v3 = ("f8", (3,))
+    vn = ("f8", (n,))
+    m6 = ("f8", (6, n))
+    mn3 = ("f8", (n, 3))
+    return new_record([
+        ("q", *vn), ("a", *vn), ("b", *vn), ("c", *vn), ("q_s", *vn), ("q_ss", *vn),
+        ("acc_drift", *vn), ("jerk_coef", *vn), ("jerk_drift", *vn), ("sd1", "f8"), ("ds", "f8"),
+        ("vt", "f8", (6, 6)), ("p", *v3), ("R", "f8", (3, 3)), ("pn", *v3), ("Rn", "f8", (3, 3)),
+        ("det", "f8"), ("ik_err", "f8"),
+        ("Rw", "f8", (n, 3, 3)), ("pw", *mn3), ("RT", "f8", (3, 3)), ("pT", *v3), ("J", *m6),
+        ("LU", *m6), ("piv", "i8", (n,)), ("J1", *m6), ("J2", *m6), ("zd", *mn3), ("vp", *mn3),
+        ("vT", *v3), ("zdd", *mn3), ("ap", *mn3), ("aT", *v3), ("e", "f8", (6,)), ("dq", *vn),
+    ])
+
+
+@njit(cache=True, nogil=True)
+def _sample(p, c, s, w, b):
+    vt = w.vt
+    path_eval(p.P, s.s, w.p, w.R, vt[0], vt[1], vt[2])
+    status, ep, er = ik_newton(p.fix_R, p.fix_p, p.tool_R, p.tool_p, w.p, w.R, w.q, IK_ITERATIONS,
+                               w.Rw, w.pw, w.RT, w.pT, w.LU, w.piv, w.e, w.dq)
+    w.ik_err = ep
+    if status != IK_OK:
+        return SINGULAR if status == IK_SINGULAR else IK_FAILED
+    det = path_terms(p.fix_R, p.fix_p, p.tool_R, p.tool_p, w.q, vt[0], vt[1], vt[2], w.Rw, w.pw,
+                     w.RT, w.pT, w.J, w.LU, w.piv, w.J1, w.J2, w.zd, w.vp, w.vT, w.zdd, w.ap, w.aT,
+                     w.e, w.a, w.b, w.c)
+    w.det = det
+    if det == 0.0:
+        return SINGULAR
+    T = c.T
+    sd = s.sd
+    sdd = s.sdd
+    if c.predict != 0:
+        ds = sd * T + 0.5 * sdd * T * T
+        sdn = sd + sdd * T if c.mode == 2 else sd
+    else:
+        ds = 0.0
+        sdn = sd
+    sd2 = sdn * sdn
+    sd3 = sd2 * sdn
+    for i in range(w.q.shape[0]):
+        ah = w.a[i] + w.b[i] * ds + 0.5 * w.c[i] * ds * ds
+        bh = w.b[i] + w.c[i] * ds
+        w.q_s[i] = ah
+        w.q_ss[i] = bh
+        w.jerk_coef[i] = ah
+        w.acc_drift[i] = bh * sd2
+        w.jerk_drift[i] = 3.0 * bh * sdn * sdd + w.c[i] * sd3
+    w.ds = ds
+    w.sd1 = sdn
+    path_eval(p.P, s.s + ds, w.pn, w.Rn, vt[3], vt[4], vt[5])
+    if s.s < -1e-12 or s.s > p.length + 1e-12:   # beyond round-off of the filter's arrival
+        b.flags |= F.OUTSIDE
+    return 0
+
+
+@njit(cache=True, nogil=True)
+def _publish(c, s, w, o):
+    sd = s.sd
+    sdd = s.fout[2] if c.mode == 1 else s.sdd
+    for i in range(w.q.shape[0]):
+        qd = w.a[i] * sd
+        qdd = w.a[i] * sdd + w.b[i] * sd * sd
+        if not (math.isfinite(qd) and math.isfinite(qdd) and math.isfinite(w.q[i])):
+            return NONFINITE
+    for i in range(w.q.shape[0]):
+        o.q[i] = w.q[i]
+        o.qd[i] = w.a[i] * sd
+        o.qdd[i] = w.a[i] * sdd + w.b[i] * sd * sd
+    return 0
+
+
+@overload(path_sample, jit_options={"cache": True, "nogil": True})
+def _ov_sample(path, c, s, sample, b):
+    if kind_of(path) != KIND:
+        return None
+    return lambda path, c, s, sample, b: _sample(path, c, s, sample, b)
+
+
+@overload(path_publish, jit_options={"cache": True, "nogil": True})
+def _ov_publish(path, c, s, sample, out):
+    if kind_of(path) != KIND:
+        return None
+    return lambda path, c, s, sample, out: _publish(c, s, sample, out)

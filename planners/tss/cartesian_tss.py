@@ -1,0 +1,208 @@
+"""Trajectory scaling in the operational space (seed ch. 3): JC-TSS and AC-TSS on the engine.
+
+The time-law s(t) along a Cartesian path is filtered so that joint (eqs. 3.36-3.38), Cartesian
+(eqs. 3.39-3.41) and longitudinal limits hold at every sample, with the downscaling near the wrist
+singularity (eqs. 3.48-3.49), the target's bounds while braking to rest and speed caps at segment
+junctions; optionally Algorithm 1 of §2.4.1. JC-TSS: the jerk-limited filter of ch. 1 on s;
+AC-TSS: the second-order (velocity/acceleration) filter, the seed's baseline of [50].
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planners.kinematics import ArmKinematics
+from planners.paths.cartesian import Path, _segment_eval
+from planners.records import field
+from planners.time_laws.held import held_reference_record
+from planners.tss.cartesian_path import cartesian_path_record, cartesian_sample_record
+from planners.tss.constraints.cartesian_limits import cartesian_limit_bounds, cartesian_limits_record
+from planners.tss.constraints.joint_limits import joint_limit_bounds, joint_limits_record
+from planners.tss.constraints.junctions import JUNCTION_MARGIN, junctions_record
+from planners.tss.constraints.rest_target import TERMINAL_MARGIN, rest_target_record
+from planners.tss.constraints.singularity import singularity_record
+from planners.tss.engine import MODE_JERK, MODES, OK, TrajectoryScaler
+from planners.tss.limits import limit_pairs
+from planners.tss.path_check import PathCheck, check_path
+
+
+@dataclass
+class ScalingLimits:
+    """All limits of ch. 3: joint (eqs. 3.12-3.14), Cartesian (3.9-3.11), longitudinal (3.15-3.17)."""
+
+    joint: np.ndarray          # (6, n) rows qd-, qd+, qdd-, qdd+, qddd-, qddd+
+    cartesian: np.ndarray      # (6, 6) rows v-, v+, a-, a+, j-, j+ ; columns vx vy vz wx wy wz
+    longitudinal: np.ndarray   # (6,) sd-, sd+, sdd-, sdd+, sddd-, sddd+
+    position: np.ndarray | None = None  # (2, n) joint range, checked before motion
+
+    @classmethod
+    def table_3_2(cls) -> "ScalingLimits":
+        """Seed Table 3.2 and §3.4 longitudinal limits (Comau Smart SiX experiments)."""
+        n = 6
+        j = np.zeros((6, n))
+        j[0], j[1] = limit_pairs([10, 10, 10, 7.5, 10, 9], n, "joint velocity")
+        j[2], j[3] = limit_pairs(100.0, n, "joint acceleration")
+        j[4], j[5] = limit_pairs(4000.0, n, "joint jerk")
+        c = np.zeros((6, 6))
+        c[0], c[1] = limit_pairs([0.4, 0.4, 0.4, 10, 10, 10], 6, "Cartesian velocity")
+        c[2], c[3] = limit_pairs([5, 5, 5, 100, 100, 100], 6, "Cartesian acceleration")
+        c[4], c[5] = limit_pairs([400, 400, 400, 1000, 1000, 1000], 6, "Cartesian jerk")
+        long = np.array([-0.4, 0.4, -15.0, 15.0, -1000.0, 1000.0])
+        return cls(j, c, long)
+
+    def scaled(self, margin: float) -> "ScalingLimits":
+        """Joint and Cartesian limits times margin (the estimator's safety factor)."""
+        return ScalingLimits(self.joint * margin, self.cartesian * margin, self.longitudinal.copy(),
+                             self.position)
+
+
+class CartesianTSS(TrajectoryScaler):
+    """Cartesian trajectory scaling system for one path (JC-TSS, AC-TSS or nominal time-law).
+
+    ``step(r, rd, rdd)`` advances one period toward the reference and returns the status; the
+    published reference of the sample is in q_ref/qd_ref/qdd_ref, the tool position of the
+    sample in ``p_ref``, the filter bounds in ``bounds_filt``."""
+
+    def __init__(self, kin: ArmKinematics, path: Path, limits: ScalingLimits, period: float,
+                 mode: str = "jerk", q_seed=None, margin: float = 1.0, singularity: dict | None = None,
+                 local_scaling: dict | None = None, predict: bool = True, check: PathCheck | None = None):
+        if mode not in MODES:
+            raise ValueError(f"mode {mode!r}: expected one of jerk, accel, none")
+        if not (0.0 < margin <= 1.0):
+            raise ValueError(f"margin {margin}: expected 0 < margin <= 1")
+        self.kin = kin
+        self.limits = limits
+        self.path = path
+        if check is None:
+            if q_seed is None:
+                raise ValueError("q_seed is needed to choose the IK branch of the path")
+            check = check_path(kin, path, q_seed, position_limits=limits.position)
+        self.check = check
+        self.margin = float(margin)
+        self.period = float(period)
+        eff = limits.scaled(margin)
+        n = kin.n
+        joint = joint_limits_record(np.ascontiguousarray(eff.joint), False)
+        rest = rest_target_record()
+        constraints = [joint, cartesian_limits_record(np.ascontiguousarray(eff.cartesian)), rest]
+        junctions = self._junction_speeds(eff)
+        if junctions.shape[0]:
+            constraints.append(junctions_record(junctions))
+        self.junctions = junctions
+        sing = {"joint": 5, "q_bar": 0.1, "v_R": 0.4} if singularity is None else singularity
+        self.q5_index = int(sing.get("joint", 5)) - 1 if sing else 4
+        if sing:
+            constraints.append(singularity_record(self.q5_index, float(sing.get("q_bar", 0.1)),
+                                                  float(sing.get("v_R", 0.4))))
+        local = None
+        if local_scaling:
+            local = {"s_bar": float(local_scaling.get("S_bar", 0.0)),
+                     "u_bar": float(local_scaling.get("U_bar", 0.0)),
+                     "u_tilde": float(local_scaling.get("U_tilde", 0.0))}
+        ll = np.ascontiguousarray(eff.longitudinal)
+        super().__init__(period, n, mode, held_reference_record(),
+                         cartesian_path_record(path.packed, kin.chain, path.length),
+                         cartesian_sample_record(n), constraints, longitudinal=ll, predict=predict,
+                         local=local, floors=(1e-9 * max(1.0, abs(ll[3])), 1e-9 * max(1.0, abs(ll[5]))))
+        self.joint_limits = field(joint, "lim")    # (6, n), writable: the bounds command
+        self.term = field(rest, "term")
+        self.p_ref = field(self.sample, "p")
+        self.q_sample = field(self.sample, "q")
+        self.bounds_filt = field(self.bounds, "filt")
+        self.reset()
+
+    def _junction_speeds(self, eff: ScalingLimits) -> np.ndarray:
+        """(s_j, admissible speed) at each segment junction where the curvature jumps.
+
+        The jump of v~_T' by D makes q'' jump by J^-1 D (a and J' are continuous), so at speed sd the
+        acceleration jumps by (J^-1 D) sd^2 and the Cartesian one by D sd^2 within one period:
+        a finite difference of the published references sees a jerk ~ D sd^2 / T. The speed keeps
+        that within JUNCTION_MARGIN of the joint and Cartesian jerk limits.
+        """
+        P = self.path.packed
+        rows = []
+        p = np.zeros(3)
+        R = np.zeros((3, 3))
+        vt, v1a, v1b, v2 = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6)
+        for j in range(1, P.shape[0]):
+            _segment_eval(P[j - 1], P[j - 1, 2], p, R, vt, v1a, v2)
+            _segment_eval(P[j], 0.0, p, R, vt, v1b, v2)
+            D = v1b - v1a
+            if np.abs(D).max() < 1e-12:
+                continue
+            s_j = P[j, 1]
+            i = int(np.argmin(np.abs(self.check.s - s_j)))
+            q = self.kin.ik(p, R, self.check.q[i])
+            db = np.linalg.solve(self.kin.jacobian(q), D)
+            jmax_j = np.minimum(-eff.joint[4], eff.joint[5])
+            jmax_c = np.minimum(-eff.cartesian[4], eff.cartesian[5])
+            ratio = max(float(np.max(np.abs(db) / jmax_j)), float(np.max(np.abs(D) / jmax_c)))
+            rows.append((s_j, math.sqrt(JUNCTION_MARGIN * self.period / ratio)))
+        return np.array(rows, dtype=float).reshape(-1, 2)
+
+    def bounds_at_rest(self, r: float) -> tuple[np.ndarray, float]:
+        """(R-, R+, S-, S+, U-, U+) at s = r, s-dot = s-ddot = 0, and det J there."""
+        i = int(np.argmin(np.abs(self.check.s - r)))
+        p, R, vt, vt1, vt2 = self.path.evaluate(r)
+        q = self.kin.ik(p, R, self.check.q[i])
+        a, b, c, det = self.kin.path_terms(q, vt, vt1, vt2)
+        out = self.longitudinal.copy()
+        use_jerk = MODES[self.mode] == MODE_JERK
+        joint_limit_bounds(a, a, b * 0.0, a, 3.0 * b * 0.0 * 0.0 + c * 0.0, self.joint_limits,
+                           use_jerk, out)
+        cartesian_limit_bounds(vt, vt1, vt2, 0.0, 0.0, self.cartesian_limits(), use_jerk, out)
+        return out, det
+
+    def cartesian_limits(self) -> np.ndarray:
+        return self.constraints[1]["lim"][0]
+
+    def terminal_bounds(self, r: float) -> np.ndarray:
+        """Bounds at the rest target r (s-dot = s-ddot = 0): [r, valid, S-, S+, U-, U+]."""
+        r = float(r)
+        if self.term[1] != 0.0 and self.term[0] == r:
+            return self.term
+        out, det = self.bounds_at_rest(r)
+        # TERMINAL_MARGIN makes the (constant) target bounds the binding ones during the stop as long
+        # as the bounds along the way are within that factor: the filter's stopping plan then stays
+        # valid and it does not overshoot the end of the path
+        k = TERMINAL_MARGIN
+        self.term[:] = (r, 1.0 if det != 0.0 else 0.0, k * out[2], k * out[3], k * out[4], k * out[5])
+        return self.term
+
+    def reset(self, s0: float = 0.0) -> None:
+        super().reset(s0)
+        i = int(np.argmin(np.abs(self.check.s - s0)))
+        p, R, *_ = self.path.evaluate(s0)
+        q = self.kin.ik(p, R, self.check.q[i])
+        self.q_sample[:] = q
+        self.q_ref[:] = q
+        self.qd_ref[:] = 0.0
+        self.qdd_ref[:] = 0.0
+        self.p_ref[:] = p
+
+    def step(self, r: float, rd: float = 0.0, rdd: float = 0.0) -> int:
+        """One period toward the reference (r, rd, rdd); returns the status (engine.OK = 0)."""
+        ref = self.ref
+        ref[0] = r
+        ref[1] = rd
+        ref[2] = rdd
+        if rd == 0.0 and rdd == 0.0 and (self.term[0] != r or self.term[1] == 0.0) \
+                and 0.0 <= r <= self.path.length:
+            self.terminal_bounds(r)   # once per new rest target
+        status, _ = super().step(0)
+        return status
+
+    def run_to(self, s_target: float, max_time: float = 60.0, settle: int = 5) -> dict:
+        """Step-reference run (s_d = s_target, sd_d = sdd_d = 0) until rest; returns recorded arrays."""
+        n_max = int(math.ceil(max_time / self.period))
+        self.ref[:] = (float(s_target), 0.0, 0.0)
+        self.terminal_bounds(s_target)
+        res = self.run_until_rest(n_max, settle)
+        k = res["q"].shape[0]
+        res["p"] = np.array([self.path.position(s) for s in res["state"][:, 0]]).reshape(-1, 3)
+        res["reached"] = bool(k > 0 and abs(res["state"][k - 1, 0] - s_target) < 1e-9
+                              and res["status"] == OK)
+        res["period"] = self.period
+        return res
