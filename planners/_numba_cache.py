@@ -11,14 +11,15 @@ import hashlib
 import os
 from pathlib import Path
 
-_PACKAGES = ("planners", "rtcore", "sim_backends", "drivers")
+# tests/ too: a test may define a constraint (an overload inlined into the engine's kernels)
+_PACKAGES = ("planners", "rtcore", "sim_backends", "drivers", "tests")
 
 
 def _source_digest(root: Path) -> str:
     h = hashlib.sha256()
     for pkg in _PACKAGES:
-        for path in sorted((root / pkg).glob("*.py")):
-            h.update(path.name.encode())
+        for path in sorted((root / pkg).rglob("*.py")):
+            h.update(str(path.relative_to(root)).encode())
             h.update(path.read_bytes())
     return h.hexdigest()[:16]
 

@@ -9,12 +9,14 @@ from planners.kinematics import ArmKinematics
 from planners.paths.cartesian import Path
 from planners.tss import flags as F
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
+from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import OK, STATUS_TEXT
 from planners.tss.limits import limit_pairs
 
 FLAG_SCALED_BIT = 1 << 1   # flags[0] bit 1: "trajectory being scaled"
 _PARAM_KEYS = {"mode", "path", "q_seed", "cartesian_limits", "longitudinal_limits", "singularity",
-               "local_scaling", "margin", "time_law", "urdf", "tool_frame", "predict", "name"}
+               "local_scaling", "margin", "time_law", "urdf", "tool_frame", "predict", "constraints",
+               "name"}
 
 
 def _limits_from_target(target, n: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -122,10 +124,12 @@ class CartesianTSSBlock:
                                _long_limits(params.get("longitudinal_limits")), pos)
         path = Path.from_config(params["path"])
         sing = params.get("singularity", {"joint": 5, "q_bar": 0.1, "v_R": 0.4})
+        extra = build_constraints(params.get("constraints"),
+                                  ConstraintContext(kin.n, period, "cartesian", target))
         tss = CartesianTSS(kin, path, limits, period, mode=params.get("mode", "jerk"),
                            q_seed=params["q_seed"], margin=float(params.get("margin", 1.0)),
                            singularity=sing if sing else {}, local_scaling=params.get("local_scaling"),
-                           predict=bool(params.get("predict", True)))
+                           predict=bool(params.get("predict", True)), extra_constraints=extra)
         init = getattr(target, "initial", None)
         if init is not None:
             # the runtime starts the robot (and q_ref) at the target's initial configuration: it

@@ -67,7 +67,8 @@ class CartesianTSS(TrajectoryScaler):
 
     def __init__(self, kin: ArmKinematics, path: Path, limits: ScalingLimits, period: float,
                  mode: str = "jerk", q_seed=None, margin: float = 1.0, singularity: dict | None = None,
-                 local_scaling: dict | None = None, predict: bool = True, check: PathCheck | None = None):
+                 local_scaling: dict | None = None, predict: bool = True, check: PathCheck | None = None,
+                 extra_constraints=()):
         if mode not in MODES:
             raise ValueError(f"mode {mode!r}: expected one of jerk, accel, none")
         if not (0.0 < margin <= 1.0):
@@ -96,6 +97,7 @@ class CartesianTSS(TrajectoryScaler):
         if sing:
             constraints.append(singularity_record(self.q5_index, float(sing.get("q_bar", 0.1)),
                                                   float(sing.get("v_R", 0.4))))
+        constraints.extend(extra_constraints)
         local = None
         if local_scaling:
             local = {"s_bar": float(local_scaling.get("S_bar", 0.0)),

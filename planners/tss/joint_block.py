@@ -6,6 +6,7 @@ import numpy as np
 from planners.paths.joint import make_path
 from planners.quanser_model import DecoupledModel, IDCGains
 from planners.time_laws.cyclic import make_cyclic_law
+from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.joint_tss import JointLimits, JointTSS, ScalingSettings
 from planners.tss.limits import pair_param, target_limit_pair
 
@@ -21,7 +22,8 @@ BOUNDS_COLUMNS = ("R-", "R+", "S-", "S+", "U-", "U+", "R~-", "R~+", "S~-", "S~+"
 _KNOWN = {"path", "path_params", "time_law", "voltage_limit", "voltage_rate_limit", "alpha_hat",
           "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits", "thresholds",
           "local_scaling", "global_scaling", "psi0", "pi", "psi_range", "predict",
-          "voltage_rate_form", "acceleration_velocity_limit", "monotonic", "limit_margin", "name"}
+          "voltage_rate_form", "acceleration_velocity_limit", "monotonic", "limit_margin",
+          "constraints", "name"}
 
 
 class JointTSSBlock:
@@ -108,7 +110,8 @@ class JointTSSBlock:
             voltage_rate_form=str(p.get("voltage_rate_form", "discrete")),
             acceleration_velocity_limit=bool(p.get("acceleration_velocity_limit", True)),
             monotonic=bool(p.get("monotonic", True)))
-        tss = JointTSS(path, time_law, period, limits, model, gains, settings)
+        extra = build_constraints(p.get("constraints"), ConstraintContext(n, period, "joint", target))
+        tss = JointTSS(path, time_law, period, limits, model, gains, settings, extra)
         return cls(tss, name=str(p.get("name", "joint_tss")))
 
     def bind(self, signals: dict[str, np.ndarray]) -> None:

@@ -1,0 +1,44 @@
+"""A constraint written outside the engine: a cap on every joint's speed, a fraction of its limit.
+
+It is the whole of what a new constraint needs -- a record whose first field names its kind, a
+factory the config names, and the overload that intersects its interval into the sample's
+bounds (eq. 2.30 with the capped limits: |q_i' s-dot| <= cap_i).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba.extending import overload
+
+from planners.records import apply_constraint, kind_of, new_record
+from planners.tss.interval import affine_interval
+from planners.tss.limits import target_limit_pair
+
+KIND = "speed_cap"
+
+
+def speed_cap(params: dict, context):
+    fraction = float(params["fraction"])
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    lo, hi = target_limit_pair(context.target, "velocity", context.n_joints)
+    rec = new_record([(KIND, "i8"), ("lo", "f8", (context.n_joints,)), ("hi", "f8", (context.n_joints,))])
+    rec["lo"][0] = fraction * lo
+    rec["hi"][0] = fraction * hi
+    return rec
+
+
+@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+def _apply(con, sample, c, s, b):
+    if kind_of(con) != KIND:
+        return None
+
+    def impl(con, sample, c, s, b):
+        for i in range(con.lo.shape[0]):
+            b.raw[0], b.raw[1], _ = affine_interval(sample.q_s[i], 0.0, con.lo[i], con.hi[i],
+                                                    b.raw[0], b.raw[1])
+            b.path[0], b.path[1], _ = affine_interval(sample.q_s[i], 0.0, con.lo[i], con.hi[i],
+                                                      b.path[0], b.path[1])
+    return impl
+
+
+__all__ = ["speed_cap", "np"]
