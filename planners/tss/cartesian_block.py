@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from planners.kinematics import ArmKinematics
 from planners.paths.cartesian import Path
@@ -14,6 +15,29 @@ from planners.tss.engine import OK, STATUS_TEXT
 from planners.tss.limits import limit_pairs
 
 FLAG_SCALED_BIT = 1 << 1   # flags[0] bit 1: "trajectory being scaled"
+
+
+@njit(cache=True, nogil=True)
+def _write_signals(outputs, st, bnd, sample, out):
+    q, qd, qdd, state, bounds, tcp, flags = outputs
+    o = out[0]
+    s = st[0]
+    b = bnd[0]
+    for i in range(q.shape[0]):
+        q[i] = o.q[i]
+        qd[i] = o.qd[i]
+        qdd[i] = o.qdd[i]
+    state[0] = s.s
+    state[1] = s.sd
+    state[2] = s.sdd
+    for i in range(6):
+        bounds[i] = b.filt[i]
+    for i in range(3):
+        tcp[i] = sample[0].p[i]
+    scaled = (b.flags & F.VEL_SCALED) != 0 and abs(s.sd) > 0
+    flags[0] = float(FLAG_SCALED_BIT if scaled else 0)
+
+
 _PARAM_KEYS = {"mode", "path", "q_seed", "cartesian_limits", "longitudinal_limits", "singularity",
                "local_scaling", "margin", "time_law", "urdf", "tool_frame", "predict", "constraints",
                "name"}
@@ -152,6 +176,8 @@ class CartesianTSSBlock:
         self._state = signals["tss_state"]
         self._bounds = signals["tss_bounds"]
         self._tcp = signals["tcp_ref"]
+        self._outputs = (self._q, self._qd, self._qdd, self._state, self._bounds, self._tcp,
+                         self._flags)
         self._write()
 
     def reset(self) -> None:
@@ -167,17 +193,7 @@ class CartesianTSSBlock:
 
     def _write(self):
         t = self.tss
-        self._q[:] = t.q_ref
-        self._qd[:] = t.qd_ref
-        self._qdd[:] = t.qdd_ref
-        st = self._st
-        self._state[0] = st["s"]
-        self._state[1] = st["sd"]
-        self._state[2] = st["sdd"]
-        self._bounds[:] = t.bounds_filt
-        self._tcp[:] = t.p_ref
-        scaled = int(t.bounds["flags"][0]) & F.VEL_SCALED and abs(st["sd"]) > 0
-        self._flags[0] = float(FLAG_SCALED_BIT if scaled else 0)
+        _write_signals(self._outputs, t.state, t.bounds, t.sample, t.out)
 
     def step(self, k: int) -> None:
         if self.faulted is not None:
@@ -186,8 +202,8 @@ class CartesianTSSBlock:
         t = self.tss
         L = t.path.length
         if self.cyclic and not self.held:
-            st = self._st
-            at_rest = abs(st["s"] - self.target) < 1e-9 and abs(st["sd"]) < 1e-9 and abs(st["sdd"]) < 1e-9
+            sig = self._state  # (s, s-dot, s-ddot) as written last cycle
+            at_rest = abs(sig[0] - self.target) < 1e-9 and abs(sig[1]) < 1e-9 and abs(sig[2]) < 1e-9
             if at_rest:
                 self._dwell += 1
                 if self._dwell > self.dwell_samples:

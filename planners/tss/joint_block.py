@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from planners.paths.joint import make_path
 from planners.quanser_model import DecoupledModel, IDCGains
 from planners.time_laws.cyclic import make_cyclic_law
 from planners.tss.constraints import ConstraintContext, build_constraints
+from planners.tss.engine import scaling_step
 from planners.tss.joint_tss import JointLimits, JointTSS, ScalingSettings
 from planners.tss.limits import pair_param, target_limit_pair
 
@@ -18,6 +20,48 @@ BOUNDS_COLUMNS = ("R-", "R+", "S-", "S+", "U-", "U+", "R~-", "R~+", "S~-", "S~+"
                   "infeasible", "local_cut", "Rk-", "Rk+", "Sk-", "Sk+", "Uk-", "Uk+")
 (B_RM, B_RP, B_SM, B_SP, B_UM, B_UP, B_RTM, B_RTP, B_SFM, B_SFP, B_UFM, B_UFP, B_INFEAS,
  B_LOCAL, B_KRM, B_KRP, B_KSM, B_KSP, B_KUM, B_KUP) = range(len(BOUNDS_COLUMNS))
+
+
+
+@njit(cache=True, nogil=True)
+def _cycle(k, inputs, outputs, meas, law, path, constraints, cfg, st, sample, bnd, out):
+    """The block's cycle in one call: controller state in, engine cycle, signals out."""
+    if meas.shape[0] == len(inputs):
+        for row in range(meas.shape[0]):
+            src = inputs[row]
+            for i in range(meas.shape[1]):
+                meas[row, i] = src[i]
+    status, ended = scaling_step(k, law, path, constraints, cfg, st, sample, bnd, out)
+    _write_signals(outputs, st, bnd, out)
+    return status, ended
+
+
+@njit(cache=True, nogil=True)
+def _write_signals(outputs, st, bnd, out):
+    q, qd, qdd, u, bs, psi, flags = outputs
+    o = out[0]
+    s = st[0]
+    b = bnd[0]
+    for i in range(q.shape[0]):
+        q[i] = o.q[i]
+        qd[i] = o.qd[i]
+        qdd[i] = o.qdd[i]
+    u[0] = s.ref[0]
+    u[1] = s.s
+    u[2] = s.sd
+    u[3] = s.sdd
+    u[4] = s.jerk
+    for i in range(6):
+        bs[B_RM + i] = b.raw[i]
+        bs[B_RTM + i] = b.filt[i]
+        bs[B_KRM + i] = b.path[i]
+    bs[B_INFEAS] = b.infeasible
+    bs[B_LOCAL] = b.cut
+    psi[0] = s.psi
+    scaled = abs(u[0] - u[1]) > 1e-9 or b.cut != 0
+    f = int(flags[0])
+    flags[0] = float(f | FLAG_SCALED if scaled else f & ~FLAG_SCALED)
+
 
 _KNOWN = {"path", "path_params", "time_law", "voltage_limit", "voltage_rate_limit", "alpha_hat",
           "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits", "thresholds",
@@ -46,11 +90,7 @@ class JointTSSBlock:
                         "tss_bounds": len(BOUNDS_COLUMNS), "tss_psi": 1}
         self._events: list[dict] = []
         self._sig = None
-        st, bnd = tss.state, tss.bounds
-        # views of the engine's records, taken once: the cycle copies between arrays only
-        self._st = st[0]
-        self._raw, self._filt, self._path = bnd["raw"][0], bnd["filt"][0], bnd["path"][0]
-        self._cut, self._infeas = bnd["cut"], bnd["infeasible"]
+        self._st = tss.state[0]
 
     @classmethod
     def from_config(cls, params: dict, target, period: float) -> "JointTSSBlock":
@@ -124,6 +164,14 @@ class JointTSSBlock:
         self._u = signals["tss_u"]
         self._bnd = signals["tss_bounds"]
         self._psi = signals["tss_psi"]
+        self._outputs = (self._q_ref, self._qd_ref, self._qdd_ref, self._u, self._bnd, self._psi,
+                         self._flags)
+        # without voltage limits nothing is read: an empty meas leaves the inputs alone
+        self._inputs = tuple(self._in) if self._in else (self._flags,)
+        self._meas = self.tss.meas if self.tss.meas is not None else np.zeros((0, self.tss.n))
+        t = self.tss
+        self._records = (t.law_record, t.path_record, t.constraints, t.cfg, t.state, t.sample,
+                         t.bounds, t.out)
 
     def reset(self) -> None:
         self.tss.reset()
@@ -131,40 +179,14 @@ class JointTSSBlock:
         self._write()
 
     def step(self, k: int) -> None:
-        tss = self.tss
-        if tss.meas is not None:
-            for row, src in enumerate(self._in):
-                tss.meas[row, :] = src
-        status, ended = tss.step(k)
+        status, ended = _cycle(k, self._inputs, self._outputs, self._meas, *self._records)
         if ended:
             st = self._st
             self._events.append({"event": "tss_period", "cycle": int(st["n_periods"]),
                                  "psi": float(st["psi"]), "e": float(st["e_prev"])})
-        self._write()
 
     def _write(self) -> None:
-        tss = self.tss
-        st = self._st
-        self._q_ref[:] = tss.q_ref
-        self._qd_ref[:] = tss.qd_ref
-        self._qdd_ref[:] = tss.qdd_ref
-        u = self._u
-        u[0] = tss.ref[0]
-        u[1] = st["s"]
-        u[2] = st["sd"]
-        u[3] = st["sdd"]
-        u[4] = st["jerk"]
-        b = self._bnd
-        b[0:6] = self._raw
-        b[6:12] = self._filt
-        b[B_INFEAS] = self._infeas[0]
-        b[B_LOCAL] = self._cut[0]
-        b[14:20] = self._path
-        self._psi[0] = st["psi"]
-        scaled = abs(u[0] - u[1]) > 1e-9 or self._cut[0] != 0
-        flags = int(self._flags[0])
-        flags = flags | FLAG_SCALED if scaled else flags & ~FLAG_SCALED
-        self._flags[0] = float(flags)
+        _write_signals(self._outputs, self.tss.state, self.tss.bounds, self.tss.out)
 
     def handle_command(self, cmd: dict) -> str | None:
         kind = cmd.get("type")
