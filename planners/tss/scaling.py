@@ -59,6 +59,52 @@ def period_error(e_tilde, e_bar, s_bar, u_bar):
 
 
 @njit(cache=True, nogil=True)
+def admissible_bounds(r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, path, floor_s, floor_u):
+    """The filter needs R- <= 0 <= R+, S- < 0 < S+, U- < 0 < U+ (see filter_bounds); returns the
+    nearest such bounds and whether any was changed (feasibility lost for the sample)."""
+    infeas = False
+    if s_lo > s_hi:
+        s_lo = path[2]
+        s_hi = path[3]
+        infeas = True
+        if s_lo > s_hi:
+            s_lo, s_hi = s_hi, s_lo
+    if j_lo > j_hi:
+        # If the intervals all lie on one side of zero, keep the span between them on that side
+        # (within the path-only bounds; widened to zero below): the filter then cannot push the
+        # jerk the wrong way, the least-violating choice. Otherwise the path-only interval.
+        infeas = True
+        if j_hi > 0.0:
+            j_lo, j_hi = j_hi, min(j_lo, path[5])
+        elif j_lo < 0.0:
+            j_lo, j_hi = max(j_hi, path[4]), j_lo
+        else:
+            j_lo = path[4]
+            j_hi = path[5]
+        if j_lo > j_hi:
+            j_lo, j_hi = j_hi, j_lo
+    if r_lo > 0.0:
+        r_lo = 0.0
+        infeas = True
+    if r_hi < 0.0:
+        r_hi = 0.0
+        infeas = True
+    if s_lo > -floor_s:
+        s_lo = -floor_s
+        infeas = True
+    if s_hi < floor_s:
+        s_hi = floor_s
+        infeas = True
+    if j_lo > -floor_u:
+        j_lo = -floor_u
+        infeas = True
+    if j_hi < floor_u:
+        j_hi = floor_u
+        infeas = True
+    return r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, infeas
+
+
+@njit(cache=True, nogil=True)
 def filter_bounds(c, s, b):
     """From the constraints' bounds b.raw to the filter's b.filt (engine step 4).
 
@@ -101,45 +147,8 @@ def filter_bounds(c, s, b):
             r_lo = 0.0
         elif sd < 0.0:
             r_hi = 0.0
-    infeas = False
-    if s_lo > s_hi:
-        s_lo = b.path[2]
-        s_hi = b.path[3]
-        infeas = True
-        if s_lo > s_hi:
-            s_lo, s_hi = s_hi, s_lo
-    if j_lo > j_hi:
-        # If the intervals all lie on one side of zero, keep the span between them on that side
-        # (within the path-only bounds; widened to zero below): the filter then cannot push the
-        # jerk the wrong way, the least-violating choice. Otherwise the path-only interval.
-        infeas = True
-        if j_hi > 0.0:
-            j_lo, j_hi = j_hi, min(j_lo, b.path[5])
-        elif j_lo < 0.0:
-            j_lo, j_hi = max(j_hi, b.path[4]), j_lo
-        else:
-            j_lo = b.path[4]
-            j_hi = b.path[5]
-        if j_lo > j_hi:
-            j_lo, j_hi = j_hi, j_lo
-    if r_lo > 0.0:
-        r_lo = 0.0
-        infeas = True
-    if r_hi < 0.0:
-        r_hi = 0.0
-        infeas = True
-    if s_lo > -c.floor_s:
-        s_lo = -c.floor_s
-        infeas = True
-    if s_hi < c.floor_s:
-        s_hi = c.floor_s
-        infeas = True
-    if j_lo > -c.floor_u:
-        j_lo = -c.floor_u
-        infeas = True
-    if j_hi < c.floor_u:
-        j_hi = c.floor_u
-        infeas = True
+    r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, infeas = admissible_bounds(
+        r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, b.path, c.floor_s, c.floor_u)
     b.filt[0] = r_lo
     b.filt[1] = r_hi
     b.filt[2] = s_lo
