@@ -1,0 +1,275 @@
+"""Reference solvers and generators for LPs  max c @ x  s.t.  A @ x <= b  (x free).
+
+Reusable by any test of an LP answer (the LP solver's, the SAS's EBE):
+  * `highs_solve`: HiGHS through highspy, tight tolerances; the exact reference
+    (objective to 1e-9 relative, A x <= b + 1e-9), statuses as HiGHS reports them
+    (kUnboundedOrInfeasible is resolved by a feasibility solve);
+  * `osqp_solve`: OSQP with the LP settings of `planners.lp_check` (objective to 1e-5 relative;
+    ADMM: it may miss in a few % of the LPs);
+  * `check_against_highs` / `check_against_osqp`: assertions on (status, objective, x);
+  * generators: `bounded_lp` (box rows plus random rows through a known interior point),
+    `unbounded_lp`, `infeasible_lp`, `degenerate_lp`, `drift` (a perturbed copy).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planners.lp import INFEASIBLE, OPTIMAL, STATUS_NAMES, UNBOUNDED
+from planners.lp_check import OSQP_LP_SETTINGS, osqp_lp_solve
+
+__all__ = [
+    "HIGHS_OPTIONS",
+    "OSQP_LP_SETTINGS",
+    "RefResult",
+    "highs_solve",
+    "HighsWarm",
+    "osqp_solve",
+    "max_violation",
+    "check_against_highs",
+    "check_against_osqp",
+    "bounded_lp",
+    "unbounded_lp",
+    "infeasible_lp",
+    "degenerate_lp",
+    "drift",
+]
+
+HIGHS_OPTIONS = {
+    "output_flag": False,
+    "primal_feasibility_tolerance": 1e-10,
+    "dual_feasibility_tolerance": 1e-10,
+    "presolve": "off",
+    "solver": "simplex",
+}
+
+OBJ_RTOL_HIGHS = 1e-9
+FEAS_TOL = 1e-9
+OBJ_RTOL_OSQP = 1e-5
+
+
+@dataclass
+class RefResult:
+    status: int
+    objective: float
+    x: np.ndarray | None
+    raw_status: str
+
+
+def _highs():
+    import highspy
+
+    h = highspy.Highs()
+    for k, v in HIGHS_OPTIONS.items():
+        h.setOptionValue(k, v)
+    return h
+
+
+def _highs_lp(c, A, b):
+    import highspy
+
+    m, n = A.shape
+    lp = highspy.HighsLp()
+    lp.num_col_ = n
+    lp.num_row_ = m
+    lp.sense_ = highspy.ObjSense.kMaximize
+    lp.col_cost_ = np.asarray(c, dtype=float)
+    lp.col_lower_ = np.full(n, -highspy.kHighsInf)
+    lp.col_upper_ = np.full(n, highspy.kHighsInf)
+    lp.row_lower_ = np.full(m, -highspy.kHighsInf)
+    lp.row_upper_ = np.asarray(b, dtype=float)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.arange(0, m * n + 1, m, dtype=np.int32)
+    lp.a_matrix_.index_ = np.tile(np.arange(m, dtype=np.int32), n)
+    lp.a_matrix_.value_ = np.asarray(A, dtype=float).T.ravel()
+    lp.a_matrix_.num_col_ = n
+    lp.a_matrix_.num_row_ = m
+    return lp
+
+
+def _map_highs(h, c):
+    import highspy
+
+    ms = h.getModelStatus()
+    S = highspy.HighsModelStatus
+    if ms == S.kOptimal:
+        x = np.array(h.getSolution().col_value, dtype=float)
+        return RefResult(OPTIMAL, float(np.dot(c, x)), x, h.modelStatusToString(ms))
+    if ms == S.kInfeasible:
+        return RefResult(INFEASIBLE, -math.inf, None, h.modelStatusToString(ms))
+    if ms == S.kUnbounded:
+        return RefResult(UNBOUNDED, math.inf, None, h.modelStatusToString(ms))
+    return RefResult(-99, math.nan, None, h.modelStatusToString(ms))
+
+
+def highs_solve(c, A, b) -> RefResult:
+    """HiGHS (dual simplex, no presolve, tolerances 1e-10) on max c @ x, A @ x <= b, x free."""
+    import highspy
+
+    c = np.asarray(c, dtype=float)
+    A = np.asarray(A, dtype=float)
+    b = np.asarray(b, dtype=float)
+    h = _highs()
+    h.passModel(_highs_lp(c, A, b))
+    h.run()
+    r = _map_highs(h, c)
+    if h.getModelStatus() == highspy.HighsModelStatus.kUnboundedOrInfeasible:
+        # HiGHS reports INFEASIBLE when P has no point: decide with a feasibility solve
+        h2 = _highs()
+        h2.passModel(_highs_lp(np.zeros_like(c), A, b))
+        h2.run()
+        feas = h2.getModelStatus() == highspy.HighsModelStatus.kOptimal
+        r = RefResult(UNBOUNDED if feas else INFEASIBLE, math.inf if feas else -math.inf, None,
+                      "Unbounded or infeasible -> " + h2.modelStatusToString(h2.getModelStatus()))
+    return r
+
+
+class HighsWarm:
+    """A kept HiGHS model for LP sequences, warm-started with the previous basis (getBasis/setBasis)."""
+
+    def __init__(self):
+        self.h = _highs()
+        self.basis = None
+        self.lp = None
+
+    def solve(self, c, A, b) -> RefResult:
+        if self.lp is None:
+            self.lp = _highs_lp(c, A, b)
+        else:
+            self.lp.col_cost_ = c
+            self.lp.row_upper_ = b
+            self.lp.a_matrix_.value_ = A.T.ravel()
+        self.h.passModel(self.lp)
+        if self.basis is not None:
+            self.h.setBasis(self.basis)
+        self.h.run()
+        self.basis = self.h.getBasis()
+        return _map_highs(self.h, c)
+
+
+def osqp_solve(c, A, b, **settings) -> RefResult:
+    """OSQP with `planners.lp_check.OSQP_LP_SETTINGS` (adaptive_rho off, polishing, eps 1e-7)."""
+    r = osqp_lp_solve(c, A, b, **settings)
+    return RefResult(r.status, r.objective, r.x, r.osqp_status)
+
+
+def max_violation(A, b, x) -> float:
+    """max(0, max(A x - b)) — 0 for a feasible x."""
+    return float(max(0.0, np.max(A @ x - b)))
+
+
+def _status_name(s):
+    return STATUS_NAMES.get(s, str(s))
+
+
+def check_against_highs(status, objective, x, c, A, b, ref: RefResult | None = None, *,
+                        rtol: float = OBJ_RTOL_HIGHS, feas_tol: float = FEAS_TOL) -> RefResult:
+    """Assert the answer (status, objective, x) matches HiGHS's: same status; if optimal, objective
+    to rtol relative (of max(1, |obj|)), c @ x = objective and A x <= b + feas_tol."""
+    ref = highs_solve(c, A, b) if ref is None else ref
+    assert status == ref.status, (f"status {_status_name(status)} but HiGHS says {ref.raw_status} "
+                                  f"({_status_name(ref.status)})")
+    if status == OPTIMAL:
+        assert np.all(np.isfinite(x)), f"non-finite x {x}"
+        scale = max(1.0, abs(ref.objective))
+        assert abs(objective - ref.objective) <= rtol * scale, (objective, ref.objective)
+        assert abs(float(np.dot(c, x)) - objective) <= rtol * scale
+        viol = max_violation(A, b, x)
+        assert viol <= feas_tol, f"A x <= b violated by {viol:.3e}"
+    return ref
+
+
+def check_against_osqp(status, objective, c, A, b, *, rtol: float = OBJ_RTOL_OSQP) -> tuple[bool, RefResult]:
+    """(agree, OSQP's result): same status and, if optimal, objective to rtol relative. No assertion
+    (ADMM misses a few % of LPs): callers count agreements."""
+    ref = osqp_solve(c, A, b)
+    if ref.status != status:
+        return False, ref
+    if status == OPTIMAL:
+        return abs(objective - ref.objective) <= rtol * max(1.0, abs(objective)), ref
+    return True, ref
+
+
+# ---------------------------------------------------------------------------------------------
+# generators
+# ---------------------------------------------------------------------------------------------
+
+def bounded_lp(rng, n=13, m=210, n_box=None, box=10.0, slack_scale=1.0):
+    """A feasible bounded LP: box rows |x_k| <= box (2n rows, or n_box of them if given) plus random
+    rows a_j @ x <= a_j @ x0 + s_j through a known interior point x0 (s_j > 0). Returns c, A, b, x0."""
+    x0 = rng.uniform(-0.5 * box, 0.5 * box, n)
+    rows = []
+    rhs = []
+    for k in range(n):
+        e = np.zeros(n)
+        e[k] = 1.0
+        rows += [e, -e]
+        rhs += [box, box]
+    nb = len(rows) if n_box is None else n_box
+    rows, rhs = rows[:nb], rhs[:nb]
+    k = m - len(rows)
+    R = rng.normal(size=(k, n))
+    R /= np.linalg.norm(R, axis=1, keepdims=True)
+    s = rng.uniform(0.05, 1.0, k) * slack_scale * box
+    A = np.vstack([np.array(rows).reshape(-1, n), R])
+    b = np.concatenate([np.array(rhs), R @ x0 + s])
+    perm = rng.permutation(m)
+    c = rng.normal(size=n)
+    return c, np.ascontiguousarray(A[perm]), np.ascontiguousarray(b[perm]), x0
+
+
+def unbounded_lp(rng, n=13, m=210):
+    """Feasible (through x0) but unbounded: every row satisfies a_j @ d <= 0 for a direction d with c @ d > 0."""
+    d = rng.normal(size=n)
+    d /= np.linalg.norm(d)
+    A = rng.normal(size=(m, n))
+    A -= np.maximum(A @ d, 0.0)[:, None] * d[None, :]   # now A d <= 0
+    A -= 0.1 * d[None, :]                                # strictly
+    x0 = rng.normal(size=n)
+    b = A @ x0 + rng.uniform(0.1, 1.0, m)
+    c = d + 0.3 * rng.normal(size=n)
+    c += (0.5 - c @ d) * d                               # c @ d = 0.5 > 0
+    return c, A, b
+
+
+def infeasible_lp(rng, n=13, m=210, bounded=True):
+    """Infeasible: a bounded feasible LP plus two contradicting rows a @ x <= -1 - a @ ... (a x <= t, -a x <= -t - 1)."""
+    c, A, b, x0 = bounded_lp(rng, n, m - 2) if bounded else (rng.normal(size=n), rng.normal(size=(m - 2, n)),
+                                                              rng.uniform(1, 2, m - 2), None)
+    a = rng.normal(size=n)
+    t = rng.normal()
+    A = np.vstack([A, a, -a])
+    b = np.concatenate([b, [t, -t - 1.0]])
+    perm = rng.permutation(m)
+    return c, np.ascontiguousarray(A[perm]), np.ascontiguousarray(b[perm])
+
+
+def degenerate_lp(rng, n=13, m=210, extra_active=8, zero_multipliers=0):
+    """A bounded LP whose optimal vertex x* has n + extra_active active rows (primal degenerate),
+    with c inside the cone of the first n active rows; zero_multipliers of them get a zero
+    multiplier (dual degenerate: c on a face of that cone). Returns c, A, b, x*, objective."""
+    xs = rng.normal(size=n)
+    # active rows: n independent rows + extra ones in the cone spanned by them (still tight at x*)
+    G = rng.normal(size=(n, n))
+    G /= np.linalg.norm(G, axis=1, keepdims=True)
+    lam = rng.uniform(0.1, 1.0, n)
+    lam[:zero_multipliers] = 0.0
+    c = G.T @ lam
+    extra = rng.uniform(0.0, 1.0, (extra_active, n)) @ G
+    act = np.vstack([G, extra])
+    k = m - act.shape[0]
+    R = rng.normal(size=(k, n))
+    R /= np.linalg.norm(R, axis=1, keepdims=True)
+    A = np.vstack([act, R])
+    b = np.concatenate([act @ xs, R @ xs + rng.uniform(0.1, 1.0, k)])
+    perm = rng.permutation(m)
+    return c, np.ascontiguousarray(A[perm]), np.ascontiguousarray(b[perm]), xs, float(c @ xs)
+
+
+def drift(rng, c, A, b, scale=1e-4):
+    """A copy perturbed by relative noise `scale` (what consecutive EBE samples look like)."""
+    return (c * (1.0 + scale * rng.normal(size=c.shape)),
+            A * (1.0 + scale * rng.normal(size=A.shape)),
+            b + scale * (1.0 + np.abs(b)) * rng.normal(size=b.shape))
