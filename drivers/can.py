@@ -9,6 +9,20 @@ SYNC with their TPDO, read at the start of the next cycle as the measured joint 
 
 Faults (bus error on send, missing TPDO for N consecutive cycles, fault bit in a statusword,
 EMCY frame) are reported once each through ``poll_faults``; the runtime makes them a safe stop.
+A silent drive costs the cycle's feedback wait once: from then on the cycle waits only for the
+drives that answer, so a simulated-time run declares it lost within ``tpdo_timeout_cycles``.
+
+Drive-side watchdogs, written by SDO at start-up: the master produces a heartbeat (COB-ID
+700h + ``master_node_id``, state operational) from the cycle itself, and each drive consumes it
+(1016h) with ``heartbeat_timeout``; on a loss the drive acts as 6007h (abort connection option)
+says, a fault runs the 605Eh fault reaction, a quick stop the 605Ah option with 6085h. A killed
+or hung daemon therefore stops the drives within the consumer time.
+
+``request_reset`` (the ``reset`` command) clears latched faults over the next cycles: rising edge
+of controlword bit 7, then shutdown -> switch on -> enable operation, with every target position
+held at the drive's measured position; the outcome is a ``fault_reset`` or ``fault_reset_failed``
+event. ``stop_category: 1`` makes a safe stop a CiA 402 quick stop (the drive brakes on its
+605Ah/6085h ramp, then disables); ``reset`` re-enables afterwards.
 
 Bus load (``rtcore check``): bits per cycle of n RPDOs (6 data bytes), one SYNC (0 bytes) and n
 TPDOs (6 bytes), standard 11-bit frames with worst-case bit stuffing, over the period.
@@ -24,6 +38,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from drivers.base import FLAG_SAFE_STOP
 
 SYNC_COB_ID = 0x080
 EMCY_BASE = 0x080
@@ -45,8 +61,17 @@ CW_SWITCH_ON = 0x0007
 CW_ENABLE_OPERATION = 0x000F
 CW_FAULT_RESET = 0x0080
 CW_DISABLE_VOLTAGE = 0x0000
+CW_QUICK_STOP = 0x000B  # enable voltage + switch on, quick stop bit (2) low
+
+HEARTBEAT_CONSUMER = 0x1016
+ABORT_CONNECTION = 0x6007
+QUICK_STOP_OPTION = 0x605A
+FAULT_REACTION = 0x605E
+QUICK_STOP_DECELERATION = 0x6085
+NMT_OPERATIONAL = 0x05
 
 SW_FAULT = 1 << 3
+SW_QUICK_STOP = 1 << 5
 SW_STATE_MASK = 0x006F
 SW_SWITCH_ON_DISABLED = 0x0040
 SW_READY_TO_SWITCH_ON = 0x0021
@@ -137,6 +162,15 @@ class CanSettings:
     startup_timeout: float = 2.0
     emulated_drives: bool = False  # parse() default: True on the in-process virtual bus
     telemetry: dict | bool = True  # Zenoh session for status/events/cmd (True: defaults)
+    master_node_id: int = 127  # heartbeat producer id of the master (700h + id)
+    heartbeat_period: float = 0.05  # s between master heartbeats (0: no heartbeat, no consumer)
+    heartbeat_timeout: float = 0.3  # consumer time written to each drive's 1016h
+    abort_connection: int = 1  # 6007h on heartbeat loss: 0 none, 1 fault, 2 disable voltage, 3 quick stop
+    fault_reaction: int = 2  # 605Eh: 0 disable drive, 1 slow-down ramp, 2 quick-stop ramp
+    stop_category: int = 2  # 2: the guard brakes through CSP, drives stay enabled; 1: quick stop, disable
+    quick_stop_option: int = 2  # 605Ah: 2 = quick-stop ramp, then switch on disabled
+    quick_stop_deceleration: tuple[float, ...] | None = None  # rad/s² per joint (6085h); None: the limit
+    reset_timeout: float = 0.5  # s of cycles a fault reset may take before it is declared failed
 
     @classmethod
     def parse(cls, params: dict, target, source: str = "<config>", key_path: str = "can") -> "CanSettings":
@@ -146,7 +180,10 @@ class CanSettings:
             return ConfigError(source, f"{key_path}.{k}", reason)
 
         allowed = {"interface", "channel", "bitrate", "bus_options", "joints", "tpdo_timeout_cycles",
-                   "feedback_wait", "sdo_timeout", "startup_timeout", "emulated_drives", "telemetry"}
+                   "feedback_wait", "sdo_timeout", "startup_timeout", "emulated_drives", "telemetry",
+                   "master_node_id", "heartbeat_period", "heartbeat_timeout", "abort_connection",
+                   "fault_reaction", "stop_category", "quick_stop_option", "quick_stop_deceleration",
+                   "reset_timeout"}
         for k in params:
             if k not in allowed:
                 raise fail(k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
@@ -223,10 +260,42 @@ class CanSettings:
         if isinstance(telemetry, dict):
             from drivers.zenoh import ZenohSettings
             ZenohSettings.parse(telemetry, source, f"{key_path}.telemetry")
+        master = params.get("master_node_id", 127)
+        if isinstance(master, bool) or not isinstance(master, int) or not 1 <= master <= 127:
+            raise fail("master_node_id", f"expected a node id in [1, 127], got {master!r}")
+        if master in [m.node_id for m in joints]:
+            raise fail("master_node_id", f"{master} is also a drive's node id")
+        hb_period, hb_timeout = seconds("heartbeat_period", 0.05), seconds("heartbeat_timeout", 0.3)
+        if hb_period > 0 and not hb_period < hb_timeout <= 65.535:
+            raise fail("heartbeat_timeout", f"the consumer time must exceed the heartbeat period {hb_period} s "
+                       f"and fit 1016h (<= 65.535 s), got {hb_timeout}")
+
+        def option(k: str, default: int, codes, meaning: str) -> int:
+            v = params.get(k, default)
+            if isinstance(v, bool) or v not in codes:
+                raise fail(k, f"expected one of {list(codes)} ({meaning}), got {v!r}")
+            return v
+
+        abort = option("abort_connection", 1, range(4), "6007h: 0 none, 1 fault, 2 disable voltage, 3 quick stop")
+        reaction = option("fault_reaction", 2, range(3), "605Eh: 0 disable drive, 1 slow-down ramp, 2 quick-stop ramp")
+        category = option("stop_category", 2, (1, 2), "IEC 60204-1 stop category of a safe stop")
+        qs_option = option("quick_stop_option", 2, (1, 2, 5, 6),
+                           "605Ah: 1/2 ramp then disable, 5/6 ramp and stay in quick stop")
+        qs_dec = params.get("quick_stop_deceleration")
+        if qs_dec is not None:
+            if not isinstance(qs_dec, list):
+                qs_dec = [qs_dec] * n
+            if len(qs_dec) != n or not all(not isinstance(d, bool) and isinstance(d, (int, float))
+                                           and math.isfinite(d) and d > 0 for d in qs_dec):
+                raise fail("quick_stop_deceleration", f"expected a positive rad/s² (or one per joint), got {qs_dec!r}")
+            qs_dec = tuple(float(d) for d in qs_dec)
         return cls(interface=interface, channel=channel, bitrate=bitrate, bus_options=dict(opts), joints=joints,
                    tpdo_timeout_cycles=tmo, feedback_wait=seconds("feedback_wait", None, True),
                    sdo_timeout=seconds("sdo_timeout", 0.5), startup_timeout=seconds("startup_timeout", 2.0),
-                   emulated_drives=emulated, telemetry=telemetry)
+                   emulated_drives=emulated, telemetry=telemetry, master_node_id=master,
+                   heartbeat_period=hb_period, heartbeat_timeout=hb_timeout, abort_connection=abort,
+                   fault_reaction=reaction, stop_category=category, quick_stop_option=qs_option,
+                   quick_stop_deceleration=qs_dec, reset_timeout=seconds("reset_timeout", 0.5))
 
     def open_bus(self):
         import can
@@ -260,7 +329,6 @@ class CanDriver:
             self.feedback_wait = 1.0 if lockstep else 0.5 * period
         self.bus = None
         self.network = None
-        self._controlword = CW_ENABLE_OPERATION
         self._faults: collections.deque[dict] = collections.deque()
         self._no_faults: list[dict] = []
         self._reported: set[str] = set()
@@ -273,6 +341,13 @@ class CanDriver:
         self._missing = [0] * self.n
         self._q_prev = np.zeros(self.n)
         self._initial: np.ndarray | None = None
+        self._expected = [True] * self.n  # drives the cycle waits for (a silent one drops out)
+        self._cw = [CW_ENABLE_OPERATION] * self.n
+        self._next_heartbeat = 0.0
+        self._heartbeat = None
+        self._reset: dict | None = None
+        self.quick_stopped = False
+        self._last_emcy: list[int | None] = [None] * self.n
         self._index_of = {TPDO1_BASE + m.node_id: i for i, m in enumerate(self.joints)}
         self._emcy_of = {EMCY_BASE + m.node_id: i for i, m in enumerate(self.joints)}
         self._rpdo: list[Any] = []
@@ -303,6 +378,8 @@ class CanDriver:
         self._rpdo = [can.Message(arbitration_id=RPDO1_BASE + m.node_id, is_extended_id=False,
                                   data=bytearray(PDO_BYTES)) for m in self.joints]
         self._sync = can.Message(arbitration_id=SYNC_COB_ID, is_extended_id=False, data=bytearray())
+        self._heartbeat = can.Message(arbitration_id=NMT_BOOTUP_BASE + s.master_node_id, is_extended_id=False,
+                                      data=bytearray([NMT_OPERATIONAL]))
         try:
             self._configure_drives()
             self._enable_drives()
@@ -323,9 +400,15 @@ class CanDriver:
             node.sdo.RESPONSE_TIMEOUT = self.settings.sdo_timeout
             nodes.append(node)
             node.nmt.state = "PRE-OPERATIONAL"
-        u8, u16, u32, i8, i32 = (struct.Struct(f) for f in ("<B", "<H", "<I", "<b", "<i"))
-        for m, node in zip(self.joints, nodes):
+        u8, u16, u32, i8, i16, i32 = (struct.Struct(f) for f in ("<B", "<H", "<I", "<b", "<h", "<i"))
+        s = self.settings
+        t = self.target
+        hb_ms = int(round(s.heartbeat_timeout * 1e3)) if s.heartbeat_period > 0 else 0
+        for i, (m, node) in enumerate(zip(self.joints, nodes)):
             nid = m.node_id
+            dec = (s.quick_stop_deceleration[i] if s.quick_stop_deceleration is not None
+                   else min(-float(t.acceleration_min[i]), float(t.acceleration_max[i])))
+            dec_counts = int(min(max(round(dec * m.counts_per_rad), 1), 0xFFFF_FFFF))
             writes = [
                 (MODES_OF_OPERATION, 0, i8.pack(MODE_CSP), "mode of operation = CSP"),
                 (INTERPOLATION_PERIOD, 1, u8.pack(period_ms), "interpolation period value"),
@@ -346,6 +429,13 @@ class CanDriver:
                 (0x1A00, 0, u8.pack(2), "TPDO1 mapping count"),
                 (0x1800, 2, u8.pack(1), "TPDO1 every SYNC"),
                 (0x1800, 1, u32.pack(TPDO1_BASE + nid), "TPDO1 enable"),
+                # drive-side reactions: what the drive does on its own when the master is gone
+                (ABORT_CONNECTION, 0, i16.pack(s.abort_connection), "abort connection option code"),
+                (FAULT_REACTION, 0, i16.pack(s.fault_reaction), "fault reaction option code"),
+                (QUICK_STOP_OPTION, 0, i16.pack(s.quick_stop_option), "quick stop option code"),
+                (QUICK_STOP_DECELERATION, 0, u32.pack(dec_counts), "quick stop deceleration"),
+                (HEARTBEAT_CONSUMER, 1, u32.pack((s.master_node_id << 16) | hb_ms if hb_ms else 0),
+                 "heartbeat consumer time"),
             ]
             for index, sub, data, what in writes:
                 try:
@@ -356,7 +446,6 @@ class CanDriver:
                 counts = i32.unpack(node.sdo.upload(POSITION_ACTUAL, 0))[0]
             except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as exc:
                 raise DriverError(f"node {nid}: SDO read of position actual 0x6064 failed: {exc}") from exc
-            i = self.joints.index(m)
             self._counts[i] = counts
         self._initial = np.array([m.to_rad(c) for m, c in zip(self.joints, self._counts)])
         self._q_prev[:] = self._initial
@@ -397,7 +486,6 @@ class CanDriver:
             else:
                 cw = CW_ENABLE_OPERATION
             self._exchange(cw, counts)
-        self._controlword = CW_ENABLE_OPERATION
         self._fresh = [False] * self.n
 
     def initial_position(self) -> np.ndarray | None:
@@ -406,9 +494,32 @@ class CanDriver:
     # cycle ---------------------------------------------------------------------------------
     def _begin_sync(self) -> None:
         with self._lock:
-            self._pending = self.n
+            self._pending = sum(self._expected)
             self._fresh = [False] * self.n
             self._arrived.clear()
+            if self._pending == 0:
+                self._arrived.set()
+
+    def _send_heartbeat(self, now: float) -> None:
+        """Master heartbeat, sent from the cycle: a hung loop stops it as a dead process does."""
+        if now >= self._next_heartbeat and self._heartbeat is not None:
+            self._next_heartbeat = now + self.settings.heartbeat_period
+            self.bus.send(self._heartbeat)
+
+    def _wait_feedback(self) -> None:
+        hb = self.settings.heartbeat_period
+        if hb <= 0 or self.feedback_wait <= hb:
+            self._arrived.wait(self.feedback_wait)
+            return
+        end = time.monotonic() + self.feedback_wait
+        while not self._arrived.wait(hb):  # a long lockstep wait must not starve the consumers
+            now = time.monotonic()
+            try:
+                self._send_heartbeat(now)
+            except Exception:  # noqa: BLE001 - a bus error is reported by publish
+                pass
+            if now >= end:
+                break
 
     def _on_tpdo(self, can_id: int, data, timestamp: float) -> None:
         i = self._index_of.get(can_id)
@@ -420,9 +531,10 @@ class CanDriver:
             self._counts[i] = counts
             if not self._fresh[i]:
                 self._fresh[i] = True
-                self._pending -= 1
-                if self._pending <= 0:
-                    self._arrived.set()
+                if self._expected[i]:
+                    self._pending -= 1
+                    if self._pending <= 0:
+                        self._arrived.set()
         self.tpdos += 1
 
     def _on_emcy(self, can_id: int, data, timestamp: float) -> None:
@@ -432,6 +544,7 @@ class CanDriver:
         code, register = struct.unpack_from("<HB", data, 0)
         if code == 0:  # "error reset or no error"
             return
+        self._last_emcy[i] = code
         self._fault(f"emcy:{i}:{code}", {"reason": f"EMCY 0x{code:04X} (error register 0x{register:02X}) "
                                                    f"from node {self.joints[i].node_id}",
                                          "joint": self.target.joint_names[i]})
@@ -449,11 +562,13 @@ class CanDriver:
             qd_meas[:] = 0.0
             return True
         if not self._arrived.is_set() and self.feedback_wait > 0:
-            self._arrived.wait(self.feedback_wait)
+            self._wait_feedback()
+        watch_state = self._reset is None and not self.quick_stopped
         with self._lock:
             for i, m in enumerate(self.joints):
                 if self._fresh[i]:
                     self._missing[i] = 0
+                    self._expected[i] = True
                     q = m.to_rad(self._counts[i])
                     qd_meas[i] = (q - self._q_prev[i]) / self.period
                     q_meas[i] = q
@@ -463,12 +578,13 @@ class CanDriver:
                         self._fault(f"fault:{i}", {"reason": f"drive fault bit in statusword 0x{status:04X} "
                                                              f"of node {m.node_id}",
                                                    "joint": self.target.joint_names[i]})
-                    elif (status & SW_STATE_MASK) != SW_OPERATION_ENABLED:
+                    elif watch_state and (status & SW_STATE_MASK) != SW_OPERATION_ENABLED:
                         self._fault(f"state:{i}", {"reason": f"node {m.node_id} left operation enabled "
                                                              f"(statusword 0x{status:04X})",
                                                    "joint": self.target.joint_names[i]})
                 else:
                     self._missing[i] += 1
+                    self._expected[i] = False  # late once: wait no more for it until it answers
                     q_meas[i] = self._q_prev[i]
                     qd_meas[i] = 0.0
                     if self._missing[i] >= self.settings.tpdo_timeout_cycles:
@@ -480,17 +596,111 @@ class CanDriver:
     def publish(self, seq: int, t_ns: int, flags: int, q, qd, qdd) -> None:
         import can
 
-        cw = self._controlword
+        if self._reset is not None:
+            self._reset_step()
+        elif flags & FLAG_SAFE_STOP and self.settings.stop_category == 1 and not self.quick_stopped:
+            self._quick_stop()
+        cw = self._cw
         try:
             for i, m in enumerate(self.joints):
-                PDO_PAYLOAD.pack_into(self._rpdo[i].data, 0, cw, m.to_counts(q[i]))
+                c = m.to_counts(q[i]) if cw[i] == CW_ENABLE_OPERATION and self._reset is None else self._counts[i]
+                PDO_PAYLOAD.pack_into(self._rpdo[i].data, 0, cw[i], c)
                 self.bus.send(self._rpdo[i])
             self._begin_sync()
             self.bus.send(self._sync)
+            if self._heartbeat is not None and self.settings.heartbeat_period > 0:
+                self._send_heartbeat(time.monotonic())
         except (can.CanError, OSError, ValueError, AttributeError) as exc:
             self.send_errors += 1
             self._fault("bus", {"reason": f"CAN bus error on send: {exc}"})
         self.cycles += 1
+
+    # category-1 stop and fault reset ------------------------------------------------------
+    def _quick_stop(self) -> None:
+        self.quick_stopped = True
+        for i in range(self.n):
+            self._cw[i] = CW_QUICK_STOP
+        self._faults.append({"type": "quick_stop", "driver": "can",
+                             "reason": f"stop category 1: CiA 402 quick stop (605Ah = {self.settings.quick_stop_option}), "
+                                       "the drives brake on their own ramp and disable"})
+
+    def resume_blocker(self) -> str | None:
+        """Why ``resume`` cannot hand the drives back now, or None."""
+        if self._reset is not None:
+            return "a fault reset is running"
+        if self.quick_stopped:
+            return "drives quick-stopped and disabled (stop category 1): send reset to re-enable them"
+        return None
+
+    def needs_reset(self) -> bool:
+        return self.quick_stopped or any(s & SW_FAULT or (s & SW_STATE_MASK) != SW_OPERATION_ENABLED
+                                         for s in self._status)
+
+    def request_reset(self) -> str | None:
+        """Start a fault reset over the next cycles; the reason it cannot start, or None."""
+        if self._reset is not None:
+            return "a fault reset is already running"
+        if self.bus is None or self.send_errors:
+            return "the CAN bus failed (send errors): restart the daemon"
+        for i, m in enumerate(self.joints):
+            if self._missing[i] > 0:
+                return f"node {m.node_id} is not answering (no TPDO for {self._missing[i]} cycles)"
+        limit = self.cycles + max(10, int(round(self.settings.reset_timeout / self.period)))
+        self._reset = {"deadline": limit, "edge": [0] * self.n, "edge_at": [0] * self.n}
+        return None
+
+    def _end_reset(self, ok: bool, reason: str = "") -> None:
+        self._reset = None
+        for i in range(self.n):
+            self._cw[i] = CW_ENABLE_OPERATION
+        if ok:
+            self.quick_stopped = False
+            self._reported.clear()
+            self._last_emcy = [None] * self.n
+            q = [m.to_rad(c) for m, c in zip(self.joints, self._counts)]
+            self._faults.append({"type": "fault_reset", "driver": "can", "q": q})
+        else:
+            self._faults.append({"type": "fault_reset_failed", "driver": "can", "reason": reason})
+
+    def _reset_step(self) -> None:
+        """One cycle of the reset: statuswords are those answering the previous SYNC."""
+        r = self._reset
+        done = True
+        for i, m in enumerate(self.joints):
+            if self._missing[i] > 0:
+                self._end_reset(False, f"node {m.node_id} stopped answering during the fault reset")
+                return
+            sw = self._status[i]
+            state = sw & SW_STATE_MASK
+            if sw & SW_FAULT:
+                done = False
+                if r["edge"][i] == 0:  # bit 7 low first, so the next cycle is a rising edge
+                    self._cw[i] = CW_DISABLE_VOLTAGE
+                    r["edge"][i] = 1
+                elif r["edge"][i] == 1:
+                    self._cw[i] = CW_FAULT_RESET
+                    r["edge"][i] = 2
+                    r["edge_at"][i] = self.cycles
+                elif self.cycles - r["edge_at"][i] >= 3:
+                    emcy = self._last_emcy[i]
+                    cause = f" (last EMCY 0x{emcy:04X})" if emcy is not None else ""
+                    self._end_reset(False, f"node {m.node_id} is still in fault after the fault-reset edge: "
+                                           f"the cause is present{cause}")
+                    return
+            elif (sw & 0x4F) == SW_SWITCH_ON_DISABLED:
+                self._cw[i], done = CW_SHUTDOWN, False
+            elif state == SW_READY_TO_SWITCH_ON:
+                self._cw[i], done = CW_SWITCH_ON, False
+            elif state == SW_OPERATION_ENABLED:
+                self._cw[i] = CW_ENABLE_OPERATION
+            else:  # switched on, quick stop active (605Ah 5/6): enable operation
+                self._cw[i], done = CW_ENABLE_OPERATION, False
+        if done and all(self._fresh):
+            self._end_reset(True)
+            return
+        if self.cycles >= r["deadline"]:
+            desc = ", ".join(f"node {m.node_id}: statusword 0x{s:04X}" for m, s in zip(self.joints, self._status))
+            self._end_reset(False, f"drives not enabled after {self.settings.reset_timeout:g} s ({desc})")
 
     def poll_faults(self) -> list[dict]:
         if not self._faults:
@@ -515,6 +725,8 @@ class CanDriver:
                     self.bus.send(msg)
                 self.bus.send(self._sync)
                 for node in getattr(self, "_nodes", []):
+                    # an orderly end: the heartbeat stops on purpose, so no drive should react
+                    node.sdo.download(HEARTBEAT_CONSUMER, 1, bytes(4))
                     node.nmt.state = "PRE-OPERATIONAL"
         except Exception:  # noqa: BLE001 - the bus may be the thing that failed
             pass

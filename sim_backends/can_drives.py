@@ -13,8 +13,17 @@ interpolation period 60C2h. What the emulation does, as a drive would:
   voltage, quick stop, fault reset on the rising edge of bit 7).
 - CSP: at each SYNC, the target received before it is applied (the position follows it exactly
   unless the step exceeds the following error window: fault), then the TPDO is sent.
-- Fault injection: ``inject_fault("fault")`` (fault state + EMCY), ``"silence"`` (no TPDOs),
-  ``"clear"``.
+- Stopping ramps in drive time (one interpolation period per SYNC; wall time when the SYNCs stop):
+  quick stop (controlword bit 2 low) reacts as 605Ah says (0 disable, 1/2 slow-down/quick-stop
+  ramp then switch on disabled, 5/6 ramp and stay in quick stop active); a fault runs the fault
+  reaction of 605Eh (0 disable, 1/2 ramp) before the fault state. Ramps use 6084h/6085h.
+- Heartbeat consumer (1016h): monitoring starts with the first heartbeat of the configured node;
+  a gap longer than the consumer time sends EMCY 8130h and acts as 6007h says (0 none, 1 fault,
+  2 disable voltage, 3 quick stop).
+- Fault reset (rising edge of bit 7) leaves the fault state only when the cause is gone.
+- Fault injection: ``inject_fault("fault")`` (fault state + EMCY, cleared by a fault reset),
+  ``"fault_cause"`` (same, but the cause stays until ``"clear"``), ``"silence"`` (no TPDOs),
+  ``"clear"`` (cause gone, TPDOs again).
 
 Run standalone for a HIL set-up on SocketCAN::
 
@@ -48,6 +57,9 @@ _STATUSWORD = {
     OPERATION_ENABLED: 0x0037, QUICK_STOP_ACTIVE: 0x0017, FAULT_REACTION: 0x001F, FAULT: 0x0008,
 }
 SW_REMOTE = 1 << 9
+EMCY_HEARTBEAT = 0x8130  # CiA 301: life guard or heartbeat error
+WATCHDOG_TICK_S = 0.002
+OPTION_CODES = {0x6007: range(0, 4), 0x605A: range(0, 9), 0x605E: range(0, 3)}
 SW_TARGET_FOLLOWED = 1 << 12  # CSP: "drive follows the command value"
 SW_FOLLOWING_ERROR = 1 << 13
 
@@ -73,6 +85,15 @@ def drive_object_dictionary(node_id: int) -> ObjectDictionary:
     od.add_object(_var("Device type", 0x1000, 0, dt.UNSIGNED32, "ro", 0x0002_0192))  # CiA 402 servo
     od.add_object(_var("Error register", 0x1001, 0, dt.UNSIGNED8, "ro", 0))
     od.add_object(_var("Producer heartbeat time", 0x1017, 0, dt.UNSIGNED16, "rw", 0))
+    hb = ODRecord("Consumer heartbeat time", 0x1016)
+    hb.add_member(_var("Highest sub-index", 0x1016, 0, dt.UNSIGNED8, "ro", 1))
+    hb.add_member(_var("Consumer heartbeat time 1", 0x1016, 1, dt.UNSIGNED32, "rw", 0))
+    od.add_object(hb)
+    od.add_object(_var("Abort connection option code", 0x6007, 0, dt.INTEGER16, "rw", 1))
+    od.add_object(_var("Quick stop option code", 0x605A, 0, dt.INTEGER16, "rw", 2))
+    od.add_object(_var("Fault reaction option code", 0x605E, 0, dt.INTEGER16, "rw", 2))
+    od.add_object(_var("Profile deceleration", 0x6084, 0, dt.UNSIGNED32, "rw", 1_000_000))
+    od.add_object(_var("Quick stop deceleration", 0x6085, 0, dt.UNSIGNED32, "rw", 1_000_000))
     for p in range(4):
         for comm_base, map_base, cob_base, kind in ((0x1400, 0x1600, 0x200, "RPDO"), (0x1800, 0x1A00, 0x180, "TPDO")):
             cob = (cob_base + 0x100 * p + node_id) | (0x8000_0000 if p else 0)
@@ -113,10 +134,28 @@ class EmulatedDrive:
         self.mode = 0
         self.position = int(initial_counts)
         self.target = int(initial_counts)
+        self.velocity = 0.0  # counts/s, of the last CSP step or of the stopping ramp
+        self._position_f = float(initial_counts)
         self.controlword = 0
         self.following_error_window = 0xFFFF_FFFF
         self.silent = False
         self.following_error = False
+        self.fault_cause: int | None = None  # EMCY code of a cause that a fault reset cannot clear
+        self.last_emcy: int | None = None
+        self.abort_connection = 1
+        self.quick_stop_option = 2
+        self.fault_reaction = 2
+        self.profile_deceleration = 1_000_000
+        self.quick_stop_deceleration = 1_000_000
+        self.interpolation_period = 1e-3
+        self._ramp: tuple[float, int] | None = None  # (deceleration counts/s², state at rest)
+        self.heartbeat_node = 0
+        self.heartbeat_time = 0.0
+        self._heartbeat_last: float | None = None
+        self._subscribed_heartbeat = 0
+        self.heartbeat_events = 0
+        self._last_sync = 0.0
+        self._last_ramp_tick = 0.0
         self._rpdo_latched: bytes | None = None
         self._rpdo_map: list[tuple[int, int, int]] = []
         self._tpdo_map: list[tuple[int, int, int]] = []
@@ -146,6 +185,7 @@ class EmulatedDrive:
             self._tpdo_cob = 0
             self._rpdo_map = []
             self._tpdo_map = []
+            self._set_heartbeat_consumer(0)
             self.state = SWITCH_ON_DISABLED if self.state in (NOT_READY, SWITCH_ON_DISABLED) else self.state
             self.node.nmt._state = 0
             self.network.send_message(0x700 + self.node_id, [0])  # boot-up
@@ -199,8 +239,53 @@ class EmulatedDrive:
             out.append((entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF))
         return out
 
+    # --- heartbeat consumer (CiA 301 1016h) ------------------------------------------------
+    def _set_heartbeat_consumer(self, entry: int) -> None:
+        if self._subscribed_heartbeat:
+            self.network.unsubscribe(self._subscribed_heartbeat, self._on_heartbeat)
+            self._subscribed_heartbeat = 0
+        self.heartbeat_node = (entry >> 16) & 0x7F
+        self.heartbeat_time = (entry & 0xFFFF) * 1e-3
+        self._heartbeat_last = None  # monitoring starts with the first heartbeat received
+        if self.heartbeat_node and self.heartbeat_time > 0:
+            self._subscribed_heartbeat = 0x700 + self.heartbeat_node
+            self.network.subscribe(self._subscribed_heartbeat, self._on_heartbeat)
+
+    def _on_heartbeat(self, can_id, data, timestamp) -> None:
+        self._heartbeat_last = time.monotonic()
+
+    def watchdog(self, now: float) -> None:
+        """Heartbeat consumer and the drive's own clock when the SYNCs stop (group thread)."""
+        with self._lock:
+            last = self._heartbeat_last
+            if last is not None and self.heartbeat_time > 0 and now - last > self.heartbeat_time:
+                self._heartbeat_last = None  # one event per loss; re-armed by the next heartbeat
+                self.heartbeat_events += 1
+                self._heartbeat_lost()
+            if self._ramp is not None and now - self._last_sync > 3 * self.interpolation_period:
+                # no SYNC: the drive's control loop keeps braking in its own time
+                dt = now - max(self._last_ramp_tick, self._last_sync)
+                if dt > 0:
+                    self._ramp_step(dt)
+                    self._last_ramp_tick = now
+
+    def _heartbeat_lost(self) -> None:
+        action = self.abort_connection
+        if action == 1 and self.state not in (FAULT, FAULT_REACTION):
+            self._enter_fault(EMCY_HEARTBEAT)
+            return
+        self._emcy(EMCY_HEARTBEAT)
+        if action == 2:
+            self._disable_voltage()
+        elif action == 3 and self.state == OPERATION_ENABLED:
+            self._quick_stop()
+
     # --- SDO -----------------------------------------------------------------------------
     def _on_sdo_write(self, index, subindex, od, data) -> None:
+        with self._lock:
+            self._sdo_write(index, subindex, bytes(data))
+
+    def _sdo_write(self, index: int, subindex: int, data: bytes) -> None:
         if 0x1600 <= index <= 0x1603 or 0x1A00 <= index <= 0x1A03:
             comm = (0x1400 if index < 0x1A00 else 0x1800) + (index & 0xF)
             if not self._raw(comm, 1) & 0x8000_0000:
@@ -219,17 +304,37 @@ class EmulatedDrive:
                     raise SdoAbortedError(0x06040042)  # mapped objects exceed the PDO length
             elif self._raw(index, 0) != 0:
                 raise SdoAbortedError(ABORT_DEVICE_STATE)  # sub 0 must be 0 while mapping
+        elif index == 0x1016:
+            self._set_heartbeat_consumer(struct.unpack("<I", data)[0])
         elif index == 0x6040:
-            self._apply_controlword(struct.unpack("<H", bytes(data))[0])
+            self._apply_controlword(struct.unpack("<H", data)[0])
         elif index == 0x6060:
-            mode = struct.unpack("<b", bytes(data))[0]
+            mode = struct.unpack("<b", data)[0]
             if mode != 8:
                 raise SdoAbortedError(ABORT_VALUE_RANGE)  # this drive emulates CSP only
             self.mode = mode
+        elif index in (0x6007, 0x605A, 0x605E):
+            code = struct.unpack("<h", data)[0]
+            if code not in OPTION_CODES[index]:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
+            setattr(self, {0x6007: "abort_connection", 0x605A: "quick_stop_option",
+                           0x605E: "fault_reaction"}[index], code)
+        elif index in (0x6084, 0x6085):
+            dec = struct.unpack("<I", data)[0]
+            if dec == 0:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
+            setattr(self, "profile_deceleration" if index == 0x6084 else "quick_stop_deceleration", dec)
+        elif index == 0x60C2:
+            value, exp = self._raw(0x60C2, 1), self._raw(0x60C2, 2)
+            if subindex == 1:
+                value = data[0]
+            else:
+                exp = struct.unpack("<b", data)[0]
+            self.interpolation_period = value * 10.0 ** exp
         elif index == 0x607A:
-            self.target = struct.unpack("<i", bytes(data))[0]
+            self.target = struct.unpack("<i", data)[0]
         elif index == 0x6065:
-            self.following_error_window = struct.unpack("<I", bytes(data))[0]
+            self.following_error_window = struct.unpack("<I", data)[0]
 
     def _on_sdo_read(self, index, subindex, od):
         if index == 0x6041:
@@ -258,15 +363,20 @@ class EmulatedDrive:
         prev = self.controlword
         self.controlword = cw
         s = self.state
+        if s == FAULT_REACTION:
+            return  # the drive finishes its fault reaction first
         if s == FAULT:
-            if cw & 0x80 and not prev & 0x80:
+            if cw & 0x80 and not prev & 0x80 and self.fault_cause is None:
                 self.state = SWITCH_ON_DISABLED
                 self.following_error = False
             return
         if (cw & 0x02) == 0:  # disable voltage
-            self.state = SWITCH_ON_DISABLED
+            self._disable_voltage()
         elif (cw & 0x06) == 0x02:  # quick stop
-            self.state = QUICK_STOP_ACTIVE if s == OPERATION_ENABLED else SWITCH_ON_DISABLED
+            if s == OPERATION_ENABLED:
+                self._quick_stop()
+            elif s != QUICK_STOP_ACTIVE:
+                self.state = SWITCH_ON_DISABLED
         elif (cw & 0x87) == 0x06:  # shutdown
             if s in (SWITCH_ON_DISABLED, SWITCHED_ON, OPERATION_ENABLED, READY_TO_SWITCH_ON):
                 self.state = READY_TO_SWITCH_ON
@@ -274,25 +384,82 @@ class EmulatedDrive:
             if s in (READY_TO_SWITCH_ON, OPERATION_ENABLED, SWITCHED_ON):
                 self.state = SWITCHED_ON
         elif (cw & 0x8F) == 0x0F:  # enable operation
-            if s in (SWITCHED_ON, QUICK_STOP_ACTIVE, OPERATION_ENABLED):
+            # from quick stop active only once at rest and with an option that stays there (5-8)
+            if s in (SWITCHED_ON, OPERATION_ENABLED) or (s == QUICK_STOP_ACTIVE and self._ramp is None):
+                if s != OPERATION_ENABLED:
+                    self.target = self.position  # no jump when the power stage comes on
                 self.state = OPERATION_ENABLED
-                self.target = self.position  # no jump when the power stage comes on
+
+    def _disable_voltage(self) -> None:
+        self.state = SWITCH_ON_DISABLED
+        self._ramp = None
+        self.velocity = 0.0  # the power stage is off: the emulation holds where it was
+
+    def _quick_stop(self) -> None:
+        """605Ah: 0 disable; 1/5 slow-down ramp, 2/6 quick-stop ramp; 1-4 end switch on disabled."""
+        opt = self.quick_stop_option
+        if opt == 0:
+            self._disable_voltage()
+            return
+        dec = self.profile_deceleration if opt in (1, 5) else self.quick_stop_deceleration
+        self.state = QUICK_STOP_ACTIVE
+        self._start_ramp(dec, SWITCH_ON_DISABLED if opt <= 4 else QUICK_STOP_ACTIVE)
+
+    def _start_ramp(self, deceleration: float, then: int) -> None:
+        self._ramp = (float(deceleration), then)
+        self._position_f = float(self.position)
+        self._last_ramp_tick = time.monotonic()
+        if self.velocity == 0.0:
+            self._ramp_step(0.0)
+
+    def _ramp_step(self, dt: float) -> None:
+        dec, then = self._ramp
+        v = self.velocity
+        dv = dec * dt
+        v_new = 0.0 if abs(v) <= dv else v - dv * (1.0 if v > 0 else -1.0)
+        self._position_f += 0.5 * (v + v_new) * dt
+        self.position = int(round(self._position_f))
+        self.velocity = v_new
+        if v_new == 0.0:
+            self._ramp = None
+            self.target = self.position
+            self.state = then
 
     def inject_fault(self, kind: str = "fault") -> None:
-        """``fault``: fault state and EMCY 0xFF00; ``silence``: stop TPDOs; ``clear``: undo silence."""
+        """``fault``: fault + EMCY FF00h (a fault reset clears it); ``fault_cause``: the same with a
+        cause that stays until ``clear``; ``silence``: stop TPDOs; ``clear``: cause gone, TPDOs on."""
         with self._lock:
             if kind == "fault":
+                self._enter_fault(0xFF00)
+            elif kind == "fault_cause":
+                self.fault_cause = 0xFF00
                 self._enter_fault(0xFF00)
             elif kind == "silence":
                 self.silent = True
             elif kind == "clear":
                 self.silent = False
+                self.fault_cause = None
             else:
-                raise ValueError(f"unknown fault kind {kind!r} (fault, silence, clear)")
+                raise ValueError(f"unknown fault kind {kind!r} (fault, fault_cause, silence, clear)")
+
+    def _emcy(self, code: int) -> None:
+        self.last_emcy = code
+        self.node.emcy.send(code, 0x01)
 
     def _enter_fault(self, code: int) -> None:
-        self.state = FAULT
-        self.node.emcy.send(code, 0x01)
+        """605Eh: 0 disable (fault at once); 1 slow-down ramp, 2 quick-stop ramp, then fault."""
+        self._emcy(code)
+        if self.state in (FAULT, FAULT_REACTION):
+            return
+        moving = self.state in (OPERATION_ENABLED, QUICK_STOP_ACTIVE)
+        if moving and self.fault_reaction in (1, 2):
+            self.state = FAULT_REACTION
+            dec = self.profile_deceleration if self.fault_reaction == 1 else self.quick_stop_deceleration
+            self._start_ramp(dec, FAULT)
+        else:
+            self._ramp = None
+            self.velocity = 0.0
+            self.state = FAULT
 
     # --- PDOs ----------------------------------------------------------------------------
     def _on_rpdo(self, can_id, data, timestamp) -> None:
@@ -307,15 +474,21 @@ class EmulatedDrive:
             return
         with self._lock:
             self.syncs += 1
+            self._last_sync = time.monotonic()
             if self._rpdo_latched is not None:
                 self._apply_rpdo(self._rpdo_latched)
                 self._rpdo_latched = None
-            if self.state == OPERATION_ENABLED and self.mode == 8:
+            if self._ramp is not None:
+                self._ramp_step(self.interpolation_period)
+            elif self.state == OPERATION_ENABLED and self.mode == 8:
                 if abs(self.target - self.position) > self.following_error_window:
                     self.following_error = True
                     self._enter_fault(0x8611)  # following error
                 else:
+                    self.velocity = (self.target - self.position) / self.interpolation_period
                     self.position = self.target
+            else:
+                self.velocity = 0.0
             self._sync_count += 1
             if self._tpdo_cob and not self.silent and self._sync_count % self._tpdo_every == 0:
                 self.network.send_message(self._tpdo_cob, self._encode_tpdo())
@@ -359,11 +532,22 @@ class EmulatedDriveGroup:
         self.drives = {nid: EmulatedDrive(nid, c) for nid, c in zip(node_ids, initial_counts)}
         for drive in self.drives.values():
             drive.attach(self.network)
+        self._running = True
+        self._watchdog = threading.Thread(target=self._watch, name="can-drives-watchdog", daemon=True)
+        self._watchdog.start()
+
+    def _watch(self) -> None:
+        while self._running:
+            now = time.monotonic()
+            for drive in self.drives.values():
+                drive.watchdog(now)
+            time.sleep(WATCHDOG_TICK_S)
 
     def __getitem__(self, node_id: int) -> EmulatedDrive:
         return self.drives[node_id]
 
     def close(self) -> None:
+        self._running = False
         try:
             self.network.disconnect()
         except Exception:  # noqa: BLE001 - closing
