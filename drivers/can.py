@@ -69,6 +69,8 @@ QUICK_STOP_OPTION = 0x605A
 FAULT_REACTION = 0x605E
 QUICK_STOP_DECELERATION = 0x6085
 NMT_OPERATIONAL = 0x05
+HEARTBEAT_TIMEOUT = 0.3
+LOCKSTEP_HEARTBEAT_TIMEOUT = 2.0
 
 SW_FAULT = 1 << 3
 SW_QUICK_STOP = 1 << 5
@@ -164,7 +166,8 @@ class CanSettings:
     telemetry: dict | bool = True  # Zenoh session for status/events/cmd (True: defaults)
     master_node_id: int = 127  # heartbeat producer id of the master (700h + id)
     heartbeat_period: float = 0.05  # s between master heartbeats (0: no heartbeat, no consumer)
-    heartbeat_timeout: float = 0.3  # consumer time written to each drive's 1016h
+    heartbeat_timeout: float | None = None  # consumer time for each drive's 1016h (None: 0.3 s; 2 s in
+    #                                          an unpaced simulation, where wall-clock gaps mean nothing)
     abort_connection: int = 1  # 6007h on heartbeat loss: 0 none, 1 fault, 2 disable voltage, 3 quick stop
     fault_reaction: int = 2  # 605Eh: 0 disable drive, 1 slow-down ramp, 2 quick-stop ramp
     stop_category: int = 2  # 2: the guard brakes through CSP, drives stay enabled; 1: quick stop, disable
@@ -265,8 +268,8 @@ class CanSettings:
             raise fail("master_node_id", f"expected a node id in [1, 127], got {master!r}")
         if master in [m.node_id for m in joints]:
             raise fail("master_node_id", f"{master} is also a drive's node id")
-        hb_period, hb_timeout = seconds("heartbeat_period", 0.05), seconds("heartbeat_timeout", 0.3)
-        if hb_period > 0 and not hb_period < hb_timeout <= 65.535:
+        hb_period, hb_timeout = seconds("heartbeat_period", 0.05), seconds("heartbeat_timeout", None, True)
+        if hb_period > 0 and hb_timeout is not None and not hb_period < hb_timeout <= 65.535:
             raise fail("heartbeat_timeout", f"the consumer time must exceed the heartbeat period {hb_period} s "
                        f"and fit 1016h (<= 65.535 s), got {hb_timeout}")
 
@@ -327,6 +330,11 @@ class CanDriver:
             # lockstep (simulated time): wait long, so a busy machine cannot make a measurement
             # stale and the run stays deterministic; a real period: half of it
             self.feedback_wait = 1.0 if lockstep else 0.5 * period
+        if settings.heartbeat_timeout is not None:
+            self.heartbeat_timeout = settings.heartbeat_timeout
+        else:
+            self.heartbeat_timeout = max(LOCKSTEP_HEARTBEAT_TIMEOUT if lockstep else HEARTBEAT_TIMEOUT,
+                                         3 * settings.heartbeat_period)
         self.bus = None
         self.network = None
         self._faults: collections.deque[dict] = collections.deque()
@@ -347,6 +355,7 @@ class CanDriver:
         self._heartbeat = None
         self._reset: dict | None = None
         self.quick_stopped = False
+        self._stopping = False
         self._last_emcy: list[int | None] = [None] * self.n
         self._index_of = {TPDO1_BASE + m.node_id: i for i, m in enumerate(self.joints)}
         self._emcy_of = {EMCY_BASE + m.node_id: i for i, m in enumerate(self.joints)}
@@ -403,7 +412,7 @@ class CanDriver:
         u8, u16, u32, i8, i16, i32 = (struct.Struct(f) for f in ("<B", "<H", "<I", "<b", "<h", "<i"))
         s = self.settings
         t = self.target
-        hb_ms = int(round(s.heartbeat_timeout * 1e3)) if s.heartbeat_period > 0 else 0
+        hb_ms = int(round(self.heartbeat_timeout * 1e3)) if s.heartbeat_period > 0 else 0
         for i, (m, node) in enumerate(zip(self.joints, nodes)):
             nid = m.node_id
             dec = (s.quick_stop_deceleration[i] if s.quick_stop_deceleration is not None
@@ -598,8 +607,9 @@ class CanDriver:
 
         if self._reset is not None:
             self._reset_step()
-        elif flags & FLAG_SAFE_STOP and self.settings.stop_category == 1 and not self.quick_stopped:
-            self._quick_stop()
+        elif flags & FLAG_SAFE_STOP and not self._stopping and self.settings.stop_category == 1:
+            self._quick_stop()  # on the edge: a stop held across a reset must not quick-stop again
+        self._stopping = bool(flags & FLAG_SAFE_STOP)
         cw = self._cw
         try:
             for i, m in enumerate(self.joints):

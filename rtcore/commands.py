@@ -15,6 +15,7 @@ Commands (``id`` optional everywhere, a string of <= 64 chars or an integer, ech
   (all joints) or a list of n items, each a number, ``[min, max]``, ``{"min", "max"}`` or null
   (= that joint's configured limit). Normalized to ``[[min, max]] * n`` per kind given.
 - ``{"type": "stop"}`` safe stop; ``{"type": "resume"}`` rejoin the planned trajectory.
+- ``{"type": "reset"}`` clear a latched driver fault once stopped (CAN: CiA 402 fault reset).
 """
 from __future__ import annotations
 
@@ -26,13 +27,14 @@ from rtcore.config import TargetSpec
 
 MAX_PAYLOAD_BYTES = 16384
 MAX_ID_LENGTH = 64
-COMMAND_TYPES = ("target", "speed", "bounds", "stop", "resume")
+COMMAND_TYPES = ("target", "speed", "bounds", "stop", "resume", "reset")
 _ALLOWED_KEYS = {
     "target": {"type", "id", "q", "duration", "params"},
     "speed": {"type", "id", "factor"},
     "bounds": {"type", "id", "velocity", "acceleration", "jerk", "reset"},
     "stop": {"type", "id"},
     "resume": {"type", "id"},
+    "reset": {"type", "id"},
 }
 _BOUND_KINDS = ("velocity", "acceleration", "jerk")
 

@@ -202,7 +202,10 @@ class Runtime:
             elif self._fault is not None:
                 reason = f"driver fault: {self._fault}"
             else:
-                reason = self.guard.resume()
+                blocker = getattr(self.driver, "resume_blocker", None)
+                reason = (blocker() if blocker is not None else None) or self.guard.resume()
+        elif ctype == "reset":
+            reason = self._fault_reset()
         else:
             try:
                 reason = self.pipeline.handle_command(cmd)
@@ -213,6 +216,34 @@ class Runtime:
         else:
             self._emit({"type": "command_rejected", "command": ctype, "reason": reason, "id": cmd.get("id"),
                         "origin": origin}, k)
+
+    def _fault_reset(self) -> str | None:
+        """Start clearing a latched driver fault; the reason it cannot, or None (outcome: event)."""
+        if self._exit_reason is not None:
+            return f"shutting down ({self._exit_reason})"
+        request = getattr(self.driver, "request_reset", None)
+        needs = getattr(self.driver, "needs_reset", None)
+        if self._fault is None and not (needs is not None and needs()):
+            return "no fault to reset"
+        if request is None:
+            return f"the {self.driver.kind} driver has no fault reset: restart the daemon"
+        if not self.guard.at_rest:
+            return f"joints not at rest yet (guard {self.guard.state}): reset once stopped"
+        reason = request()
+        if reason is None:
+            # the drives are re-enabled at their measured positions: hold the reference there
+            self._hold_guard_at(self.signals["q_meas"])
+        return reason
+
+    def _hold_guard_at(self, q: np.ndarray) -> None:
+        """Move the stopped guard's rest point to ``q`` (at rest), so nothing jumps on re-enable."""
+        g = self.guard
+        g.last[0, :] = q
+        g.last[1:, :] = 0.0
+        g.r_stop[:] = q
+        g.bank.x[:] = q
+        g.bank.v[:] = 0.0
+        g.bank.a[:] = 0.0
 
     def _poll_commands(self, k: int) -> None:
         while self._scripted and self._scripted[0].k <= k:
@@ -411,6 +442,12 @@ class Runtime:
         if faults:
             for ev in faults:
                 self._emit(ev, k)
+                if ev["type"] == "fault_reset":
+                    self._fault = None
+                    self._hold_guard_at(np.asarray(ev["q"], dtype=np.float64))
+                    continue
+                if ev["type"] != "driver_fault":
+                    continue
                 if self._fault is None:
                     self._fault = ev.get("reason", "driver fault")
                 self.guard.safe_stop(f"driver fault: {ev.get('reason', '')}", k)
