@@ -341,7 +341,9 @@ class CanDriver:
         self._no_faults: list[dict] = []
         self._reported: set[str] = set()
         self._lock = threading.Lock()
-        self._arrived = threading.Event()
+        self._arrived = threading.Event()  # every expected drive answered
+        self._all_arrived = threading.Event()  # every drive answered
+        self._unanswered = 0
         self._pending = 0
         self._status = [0] * self.n
         self._counts = [0] * self.n
@@ -504,8 +506,10 @@ class CanDriver:
     def _begin_sync(self) -> None:
         with self._lock:
             self._pending = sum(self._expected)
+            self._unanswered = self.n
             self._fresh = [False] * self.n
             self._arrived.clear()
+            self._all_arrived.clear()
             if self._pending == 0:
                 self._arrived.set()
 
@@ -540,6 +544,9 @@ class CanDriver:
             self._counts[i] = counts
             if not self._fresh[i]:
                 self._fresh[i] = True
+                self._unanswered -= 1
+                if self._unanswered <= 0:
+                    self._all_arrived.set()
                 if self._expected[i]:
                     self._pending -= 1
                     if self._pending <= 0:
@@ -572,6 +579,9 @@ class CanDriver:
             return True
         if not self._arrived.is_set() and self.feedback_wait > 0:
             self._wait_feedback()
+        if not self._all_arrived.is_set():
+            # a drive that missed a cycle gets a short wait, not the lockstep's long one
+            self._all_arrived.wait(min(self.feedback_wait, 0.5 * self.period))
         watch_state = self._reset is None and not self.quick_stopped
         with self._lock:
             for i, m in enumerate(self.joints):
