@@ -114,6 +114,7 @@ class RunConfig:
     driver_type: str
     driver_params: dict[str, Any]
     sections: dict[str, Any] = field(default_factory=dict)  # raw top-level sections (zenoh:, can:)
+    restart: Any = None  # rtcore.restart.RestartSpec (defaults when None)
 
     @property
     def period_ns(self) -> int:
@@ -306,7 +307,7 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     ctx = _Ctx(source)
     raw = ctx.mapping(raw, "")
     allowed = {"target", "period", "clock", "seed", "duration", "scheduler", "guard", "status",
-               "record", "commands", "pipeline", "plant", "driver", "zenoh", "can", "description"}
+               "record", "commands", "pipeline", "plant", "driver", "zenoh", "can", "description", "restart"}
     ctx.unknown_keys(raw, allowed, "")
     if "target" not in raw:
         raise ctx.fail("target", "missing")
@@ -366,6 +367,18 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     if not isinstance(rec_dir, str) or not rec_dir:
         raise ctx.fail("record.dir", f"expected a directory path, got {rec_dir!r}")
 
+    from rtcore.restart import RestartSpec
+
+    rs = ctx.mapping(raw.get("restart", {}) or {}, "restart")
+    ctx.unknown_keys(rs, {"state_file", "tolerance", "joint_state_timeout"}, "restart")
+    state_file = rs.get("state_file")
+    if state_file is not None and (not isinstance(state_file, str) or not state_file):
+        raise ctx.fail("restart.state_file", f"expected a file path, got {state_file!r}")
+    restart = RestartSpec(state_file=state_file,
+                          tolerance=ctx.number(rs.get("tolerance", 0.02), "restart.tolerance", nonneg=True),
+                          joint_state_timeout=ctx.number(rs.get("joint_state_timeout", 0.3),
+                                                         "restart.joint_state_timeout", nonneg=True))
+
     cmds_raw = raw.get("commands", []) or []
     if not isinstance(cmds_raw, list):
         raise ctx.fail("commands", f"expected a list of {{at, cmd}}, got {_typename(cmds_raw)}")
@@ -405,7 +418,7 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
         record_dir=rec_dir,
         record_keep_seconds=ctx.number(rec.get("keep_seconds", 120.0), "record.keep_seconds", positive=True),
         commands=tuple(commands), pipeline=pipeline, plant=plant_spec,
-        driver_type=driver_type, driver_params=driver_params, sections=sections,
+        driver_type=driver_type, driver_params=driver_params, sections=sections, restart=restart,
     )
     # Driver params are validated by the driver's own parser so a typo fails at load.
     for dtype in {driver_type} | set(sections):

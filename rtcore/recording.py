@@ -6,12 +6,23 @@ deterministic content for a simulation run (references, measured state, flags, l
 with sample indices; no wall-clock timestamps, fixed zip member dates), so two runs of the same
 config are byte-identical. Wall-clock timing of a simulation run goes to ``timing.npz``; for a
 real-time run the per-cycle lateness and compute time are part of the record.
+
+While the run goes on, a :class:`JournalWriter` thread appends the ring's new rows to
+``journal-NNNNN.rtj`` and the new events to ``events.jsonl`` every half second (flushed and
+fsynced), so a killed process loses at most that much; ``load_record`` reads a journal when no
+``record.npz`` was written. A journal segment is a header (``RTJOURNAL`` + version byte, u32
+length, JSON: period, signal layout, limits, meta) and then little-endian float64 rows
+``[seq, flags, bank...]``; a segment holds one ring's worth of rows and only the last two
+segments are kept, so the disk use is bounded like the ring. At a normal end ``record.npz`` is
+written from the ring (same bytes as before) and the journal is removed.
 """
 from __future__ import annotations
 
 import io
 import json
 import os
+import struct
+import threading
 import time
 import zipfile
 from pathlib import Path
@@ -138,10 +149,175 @@ def write_run(run_dir: Path, recorder: Recorder | None, target, period_ns: int, 
     return record_path
 
 
+JOURNAL_MAGIC = b"RTJOURNAL\x01"
+JOURNAL_FLUSH_S = 0.5
+_U32 = struct.Struct("<I")
+
+
+def journal_header(layout, width: int, period_ns: int, target, meta: dict) -> bytes:
+    head = {"period_ns": int(period_ns), "width": int(width), "layout": [list(x) for x in layout], "meta": meta,
+            "target": {k: v.tolist() for k, v in target_arrays(target).items()}}
+    body = json.dumps(head, sort_keys=True, allow_nan=False).encode()
+    return JOURNAL_MAGIC + _U32.pack(len(body)) + body
+
+
+class JournalWriter:
+    """Background thread: appends the recorder's new rows and the new events every half second.
+
+    The loop only fills the ring (row k is complete before ``recorder.count`` becomes k + 1); this
+    thread copies rows [written, count) out of it, so it never blocks the loop. ``on_flush(row)``
+    gets the newest bank row after each flush (the runtime persists the last reference with it).
+    """
+
+    def __init__(self, run_dir: Path | None, recorder: Recorder, header: bytes, events: list,
+                 on_flush=None, interval: float = JOURNAL_FLUSH_S):
+        self.run_dir = run_dir
+        self.recorder = recorder
+        self.header = header
+        self.events = events
+        self.on_flush = on_flush
+        self.interval = interval
+        self.written = 0
+        self.events_written = 0
+        self.segment_rows = recorder.capacity
+        self._segment = -1
+        self._file = None
+        self._events_file = None
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, name="rtcore-journal", daemon=True)
+        self.error: str | None = None
+
+    def start(self) -> None:
+        if self.run_dir is not None:
+            self._events_file = open(self.run_dir / "events.jsonl", "ab")
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval):
+            self.flush()
+
+    def _open_segment(self, index: int) -> None:
+        if self._file is not None:
+            self._file.close()
+        self._segment = index
+        self._file = open(self.run_dir / f"journal-{index:05d}.rtj", "wb")
+        self._file.write(self.header)
+        old = self.run_dir / f"journal-{index - 2:05d}.rtj"
+        if index >= 2 and old.exists():
+            old.unlink()  # older than a ring's worth of rows: the record would not keep them either
+
+    def flush(self) -> None:
+        with self._lock:
+            try:
+                self._flush()
+            except Exception as exc:  # noqa: BLE001 - a full disk must not stop the loop
+                self.error = f"{type(exc).__name__}: {exc}"
+
+    def _flush(self) -> None:
+        rec = self.recorder
+        count = rec.count
+        start = max(self.written, count - rec.capacity + 1)  # rows already overwritten are gone
+        if count > start and self.run_dir is not None:
+            while start < count:
+                seg = start // self.segment_rows
+                if seg != self._segment:
+                    self._open_segment(seg)
+                end = min(count, (seg + 1) * self.segment_rows)
+                seq = np.arange(start, end)
+                idx = seq % rec.capacity
+                rows = np.empty((end - start, rec.ring.shape[1] + 2), dtype="<f8")
+                rows[:, 0] = seq
+                rows[:, 1] = rec.flags[idx]
+                rows[:, 2:] = rec.ring[idx]
+                self._file.write(rows.tobytes())
+                start = end
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        if self._events_file is not None and len(self.events) > self.events_written:
+            new = self.events[self.events_written:]
+            self._events_file.write(b"".join(json.dumps(e, sort_keys=True, default=str).encode() + b"\n"
+                                             for e in new))
+            self._events_file.flush()
+            os.fsync(self._events_file.fileno())
+            self.events_written += len(new)
+        self.written = count
+        if self.on_flush is not None and count > 0:
+            self.on_flush(rec.ring[(count - 1) % rec.capacity].copy(), count - 1)
+
+    def close(self, remove: bool = False) -> None:
+        """Stop the thread after a last flush; ``remove``: delete the journal (record.npz written)."""
+        if not self._stop.is_set():
+            self._stop.set()
+            if self._thread.is_alive():
+                self._thread.join()
+            self.flush()
+        for f in (self._file, self._events_file):
+            if f is not None:
+                f.close()
+        self._file = self._events_file = None
+        if remove and self.run_dir is not None:
+            for p in self.run_dir.glob("journal-*.rtj"):
+                p.unlink()
+            (self.run_dir / "events.jsonl").unlink(missing_ok=True)
+
+
+def load_journal(run_dir: str | Path) -> dict:
+    """A record's arrays from the journal of a run that did not end normally (kill -9, crash).
+
+    Rows after the last whole row, or after a gap in ``seq``, are dropped; so is a partial last
+    event line."""
+    run_dir = Path(run_dir)
+    segments = sorted(run_dir.glob("journal-*.rtj"))
+    if not segments:
+        raise FileNotFoundError(f"{run_dir}: neither record.npz nor a journal (journal-*.rtj)")
+    head = None
+    chunks = []
+    for seg in segments:
+        data = seg.read_bytes()
+        if not data.startswith(JOURNAL_MAGIC) or len(data) < len(JOURNAL_MAGIC) + 4:
+            raise ValueError(f"{seg}: not an rtcore journal")
+        (n,) = _U32.unpack_from(data, len(JOURNAL_MAGIC))
+        body_at = len(JOURNAL_MAGIC) + 4
+        head = json.loads(data[body_at:body_at + n])
+        row_bytes = 8 * (head["width"] + 2)
+        payload = data[body_at + n:]
+        whole = len(payload) // row_bytes
+        chunks.append(np.frombuffer(payload[:whole * row_bytes], dtype="<f8").reshape(whole, head["width"] + 2))
+    rows = np.concatenate(chunks) if chunks else np.zeros((0, head["width"] + 2))
+    seq = rows[:, 0].astype(np.int64)
+    if len(seq):
+        gaps = np.nonzero(np.diff(seq) != 1)[0]
+        if len(gaps):  # keep the newest contiguous run
+            rows, seq = rows[gaps[-1] + 1:], seq[gaps[-1] + 1:]
+    period_ns = int(head["period_ns"])
+    out: dict = {"seq": seq.astype(np.uint64), "t": seq.astype(np.float64) * (period_ns * 1e-9),
+                 "t_ns": seq * np.int64(period_ns), "flags": rows[:, 1].astype(np.uint32)}
+    for name, off, length in head["layout"]:
+        out["pipeline_flags" if name == "flags" else name] = rows[:, 2 + off:2 + off + length].copy()
+    for k, v in head["target"].items():
+        out[k] = np.array(v)
+    events = []
+    ev_path = run_dir / "events.jsonl"
+    if ev_path.exists():
+        for line in ev_path.read_bytes().split(b"\n"):
+            try:
+                events.append(json.loads(line))
+            except ValueError:
+                pass  # an empty or partial last line
+    out["events"] = events
+    out["meta"] = dict(head["meta"], journal=True)
+    return out
+
+
 def load_record(path: str | Path) -> dict:
-    """Arrays of a record (and of timing.npz next to it), with ``events`` and ``meta`` decoded."""
+    """Arrays of a record (and of timing.npz next to it), with ``events`` and ``meta`` decoded.
+
+    A run directory without ``record.npz`` (the process was killed) is read from its journal."""
     path = Path(path)
     if path.is_dir():
+        if not (path / "record.npz").exists() and any(path.glob("journal-*.rtj")):
+            return load_journal(path)
         path = path / "record.npz"
     with np.load(path, allow_pickle=False) as z:
         out = {k: z[k] for k in z.files}

@@ -32,7 +32,9 @@ from rtcore.commands import command_id, decode_command
 from rtcore.config import ConfigError, RunConfig
 from rtcore.limit_guard import LimitGuard
 from rtcore.pipeline import Pipeline, build_block
-from rtcore.recording import Recorder, new_run_dir, write_run
+from rtcore.recording import JournalWriter, Recorder, journal_header, new_run_dir, write_run
+from rtcore.restart import (RestartSpec, check_start, load_last_reference, query_joint_state,
+                            save_last_reference, state_path)
 from rtcore.scheduler import CycleStats, OverrunAction, RealtimeSetup, make_clock
 
 log = logging.getLogger("rtcore.runtime")
@@ -98,7 +100,17 @@ class Runtime:
         self._stop_margin = int(math.ceil(self._max_stop_time() / self.period)) + 10
         keep = int(cfg.record_keep_seconds / self.period)
         cap = keep if self.n_cycles is None else min(keep, self.n_cycles + self._stop_margin)
-        self.recorder = Recorder(self.pipeline.layout, self.pipeline.bank, cap) if self.record_enabled else None
+        self.restart = cfg.restart or RestartSpec()
+        # a real robot behind the driver: persist the last reference for the next start
+        self.persist = self.driver_type in ("zenoh", "can")
+        self.state_file = state_path(self.restart, self.record_root, self.target.name)
+        ring_cap = cap if self.record_enabled else int(round(2.0 / self.period)) + 1
+        self._ring = (Recorder(self.pipeline.layout, self.pipeline.bank, ring_cap)
+                      if self.record_enabled or self.persist else None)
+        self.recorder = self._ring if self.record_enabled else None
+        self.run_dir: Path | None = None
+        self._journal: JournalWriter | None = None
+        self.start_source = "config initial position"
         self.stats = CycleStats(cap if self.n_cycles is not None else min(keep, 600_000), cfg.scheduler,
                                 status_window=max(1, int(round(1.0 / self.period))))
         self._action = OverrunAction()
@@ -275,10 +287,28 @@ class Runtime:
         }
 
     # run ---------------------------------------------------------------------------------------
+    def _robot_state(self):
+        """Where the robot is: measured by the driver, reported downstream, or persisted."""
+        from rtcore.restart import RobotState
+
+        q = self.driver.initial_position()
+        if q is not None:
+            return RobotState(np.asarray(q, dtype=np.float64), "position measured by the drives")
+        if self.driver_type == "zenoh" and self.link is not None and self.restart.joint_state_timeout > 0:
+            st = query_joint_state(self.link.session, self.target.name, self.target.n, self.restart.joint_state_timeout)
+            if st is not None:
+                return st
+        if self.persist:
+            return load_last_reference(self.state_file, self.target.name, self.target.joint_names)
+        return None
+
     def _initial_state(self) -> np.ndarray:
-        q0 = self.driver.initial_position()
-        if q0 is None:
+        state = self._robot_state()
+        if state is None:
             q0 = self.target.initial.copy()
+        else:
+            q0 = check_start(self.target.initial, state, self.target.joint_names, self.restart.tolerance)
+            self.start_source = state.source
         t = self.target
         if np.any(q0 < t.position_min) or np.any(q0 > t.position_max):
             raise DriverError(f"measured start position {q0.tolist()} is outside the position limits")
@@ -306,6 +336,32 @@ class Runtime:
         self.pipeline.reset()
         self.guard.reset(q0)
         self._warm_up(q0)
+        if self._ring is not None:
+            if self.record_enabled:
+                self.run_dir = new_run_dir(self.record_root)
+            header = journal_header(self.pipeline.layout, self.pipeline.bank.shape[0], self.period_ns, self.target,
+                                    self._meta())
+            self._journal = JournalWriter(self.run_dir, self._ring, header, self.events,
+                                          on_flush=self._persist_reference if self.persist else None)
+
+    def _persist_reference(self, row: np.ndarray, seq: int, exit_reason: str | None = None) -> None:
+        off = {name: (o, n) for name, o, n in self.pipeline.layout}
+        (qo, n), (vo, _) = off["q_ref"], off["qd_ref"]
+        try:
+            save_last_reference(self.state_file, self.target.name, self.target.joint_names, row[qo:qo + n],
+                                row[vo:vo + n], seq, seq * self.period, exit_reason)
+        except OSError as exc:
+            log.warning("cannot persist the last reference to %s: %s", self.state_file, exc)
+
+    def _meta(self) -> dict:
+        cfg = self.cfg
+        try:
+            text = Path(cfg.source).read_bytes()
+        except OSError:
+            text = cfg.source.encode()
+        return {"robot": self.target.name, "joints": list(self.target.joint_names), "period": self.period,
+                "clock": cfg.clock, "paced": self.paced, "seed": cfg.seed, "driver": self.driver_type,
+                "config_sha256": hashlib.sha256(text).hexdigest(), "signals": [s for s, _, _ in self.pipeline.layout]}
 
     def _warm_up(self, q0: np.ndarray) -> None:
         """Step pipeline, guard, plant and recorder once, then reset them all.
@@ -318,9 +374,9 @@ class Runtime:
         self.pipeline.step(0)
         self.guard.step(0)
         self.pipeline.step_plant(0)
-        if self.recorder is not None:
-            self.recorder.record(0, 0)
-            self.recorder.count = 0
+        if self._ring is not None:
+            self._ring.record(0, 0)
+            self._ring.count = 0
         self.stats.status_summary()
         self.guard.drain_events()
         self.pipeline.drain_events()
@@ -350,14 +406,20 @@ class Runtime:
             self.close()
             raise
         rt_results: dict = {}
+        if self._journal is not None:
+            self._journal.start()
+        finished = False
         try:
             if self.rt_setup is not None:
                 rt_results = self.rt_setup.apply()
             exit_reason = self._loop()
+            finished = True
         finally:
             if self.rt_setup is not None:
                 self.rt_setup.restore()
             self.close()
+            if not finished and self._journal is not None:
+                self._journal.close()  # the journal stays: readable like a killed run's
         wall = time.monotonic() - wall0
         return self._finish(exit_reason, started, wall, rt_results)
 
@@ -366,7 +428,7 @@ class Runtime:
         q_ref, qd_ref, qdd_ref = sig["q_ref"], sig["qd_ref"], sig["qdd_ref"]
         q_meas, qd_meas, pflags = sig["q_meas"], sig["qd_meas"], sig["flags"]
         driver, guard, pipeline, clock, stats = self.driver, self.guard, self.pipeline, self.clock, self.stats
-        recorder = self.recorder
+        recorder = self._ring
         action = self._action
         period_ns = self.period_ns
         has_feedback = driver.has_feedback
@@ -481,13 +543,12 @@ class Runtime:
             counts[ev["type"]] = counts.get(ev["type"], 0) + 1
         lateness, compute = self.stats.ordered()
         timing = {"lateness_ns": lateness, "compute_ns": compute}
-        try:
-            text = Path(cfg.source).read_bytes()
-        except OSError:
-            text = cfg.source.encode()
-        meta = {"robot": self.target.name, "joints": list(self.target.joint_names), "period": self.period,
-                "clock": cfg.clock, "paced": self.paced, "seed": cfg.seed, "driver": self.driver_type,
-                "config_sha256": hashlib.sha256(text).hexdigest(), "signals": [s for s, _, _ in self.pipeline.layout]}
+        meta = self._meta()
+        if self._journal is not None:
+            self._journal.close()
+            if self.persist and self._ring.count:
+                row = self._ring.ring[(self._ring.count - 1) % self._ring.capacity]
+                self._persist_reference(row, self._ring.count - 1, exit_reason)
         summary = {
             "config": cfg.source, "robot": self.target.name, "period": self.period, "clock": cfg.clock,
             "paced": self.paced, "driver": self.driver_type, "started": started, "wall_s": wall,
@@ -495,10 +556,13 @@ class Runtime:
             "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
             "final_state": self.guard.state, "fault": self._fault, "stats": stats, "events": counts,
             "rt_setup": rt_results, "guard": self.guard.status(), "blocks": self.pipeline.status(),
+            "start": self.start_source,
         }
         run_dir = record = None
         if self.record_enabled:
-            run_dir = new_run_dir(self.record_root)
+            run_dir = self.run_dir or new_run_dir(self.record_root)
             record = write_run(run_dir, self.recorder, self.target, self.period_ns, meta, self.events, timing,
                                timing_in_record=not self.virtual, summary=summary)
+            if self._journal is not None:
+                self._journal.close(remove=True)  # record.npz holds it all now
         return RunResult(run_dir=run_dir, record=record, summary=summary, exit_reason=exit_reason)
