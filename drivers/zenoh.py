@@ -19,6 +19,7 @@ import collections
 import json
 import struct
 import threading
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -170,12 +171,20 @@ class ZenohSettings:
         cfile = params.get("config_file")
         if cfile is not None and not isinstance(cfile, str):
             raise fail("config_file", f"expected a path, got {cfile!r}")
-        settings = cls(mode=mode, listen=endpoints("listen", DEFAULT_LISTEN), connect=endpoints("connect", ()),
+        if cfile and not Path(cfile).is_absolute() and Path(source).is_file():
+            cfile = str(Path(source).resolve().parent / cfile)  # relative to the YAML file
+        # with a Zenoh config file, its endpoints stand unless the YAML names some
+        settings = cls(mode=mode, listen=endpoints("listen", () if cfile else DEFAULT_LISTEN),
+                       connect=endpoints("connect", ()),
                        multicast_scouting=params.get("multicast_scouting", False), congestion_control=cc,
                        express=params.get("express", True), config=dict(extra), config_file=cfile,
                        telemetry=params.get("telemetry", True))
+        from drivers.zenoh_config import ZenohConfigError
+
         try:
             make_config(settings)
+        except ZenohConfigError as exc:
+            raise fail("config_file", str(exc)) from exc
         except Exception as exc:  # zenoh raises ZError for bad settings
             raise fail("config", f"rejected by Zenoh: {exc}") from exc
         return settings
@@ -193,12 +202,20 @@ def make_config(settings: ZenohSettings):
     """A ``zenoh.Config``: defaults (or ``config_file``), then ours, then the passthrough leaves."""
     import zenoh
 
-    cfg = zenoh.Config.from_file(settings.config_file) if settings.config_file else zenoh.Config()
-    cfg.insert_json5("mode", json.dumps(settings.mode))
-    cfg.insert_json5("scouting/multicast/enabled", json.dumps(bool(settings.multicast_scouting)))
-    cfg.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
-    cfg.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
-    cfg.insert_json5("transport/link/tx/queue/size/real_time", json.dumps(REAL_TIME_QUEUE_BATCHES))
+    if settings.config_file:
+        # the user's file wins over rtcore's defaults; endpoints named in the YAML are added
+        from drivers.zenoh_config import load_zenoh_config
+
+        overrides = {k: list(v) for k, v in (("listen/endpoints", settings.listen),
+                                              ("connect/endpoints", settings.connect)) if v}
+        cfg = load_zenoh_config(settings.config_file, overrides=overrides)
+    else:
+        cfg = zenoh.Config()
+        cfg.insert_json5("mode", json.dumps(settings.mode))
+        cfg.insert_json5("scouting/multicast/enabled", json.dumps(bool(settings.multicast_scouting)))
+        cfg.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
+        cfg.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
+        cfg.insert_json5("transport/link/tx/queue/size/real_time", json.dumps(REAL_TIME_QUEUE_BATCHES))
     for path, value in _leaves("", settings.config):
         if path:
             try:

@@ -1,0 +1,140 @@
+"""Who may command: mutual TLS and Zenoh access control on loopback with real sessions.
+
+The daemon (a `rtcore run` process) uses configs/zenoh/daemon.json5; the operator and viewer
+sessions here use operator.json5 / viewer.json5, all with TEST-ONLY certificates made for the
+test by configs/zenoh/make_test_certs.py (openssl)."""
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from drivers.zenoh import JointRefSubscriber, subscribe_json
+from drivers.zenoh_config import ZenohConfigError, load_zenoh_config, zenoh_config_dict
+from rtcore.recording import load_record
+from runtime_helpers import free_port, write_config
+
+ROOT = Path(__file__).resolve().parent.parent
+ZENOH_DIR = ROOT / "configs" / "zenoh"
+ACL_TRACE = "zenoh::net::routing::interceptor::access_control=trace"
+
+
+def make_certs(out: Path) -> None:
+    if shutil.which("openssl") is None:
+        pytest.skip("the openssl command-line tool is needed to make the test certificates")
+    spec = importlib.util.spec_from_file_location("make_test_certs", ZENOH_DIR / "make_test_certs.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod.make_test_certs(out)
+
+
+@pytest.fixture
+def zenoh_dir(tmp_path):
+    d = tmp_path / "zenoh"
+    d.mkdir()
+    for f in ("daemon.json5", "operator.json5", "viewer.json5"):
+        shutil.copy(ZENOH_DIR / f, d / f)
+    make_certs(d / "certs")
+    return d
+
+
+def wait_for(pred, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return pred()
+
+
+def test_only_the_operator_commands_viewers_read_and_a_denied_put_is_traced(tmp_path, zenoh_dir):
+    import zenoh
+
+    port = free_port()
+    endpoint = f"tls/127.0.0.1:{port}"
+    cfg = write_config(tmp_path, f"""
+period: 0.001
+pipeline:
+  - type: "rtcore.blocks:JointFilterBlock"
+    params: {{loop: true, waypoints: [{{q: [0.5, -0.5], dwell: 0.2}}, {{q: [-0.5, 0.5], dwell: 0.2}}]}}
+driver: {{type: zenoh, config_file: zenoh/daemon.json5, listen: ["{endpoint}"]}}
+scheduler: {{overrun: {{max_consecutive: 0}}}}
+""", robot="secure")
+    log = tmp_path / "daemon.log"  # rtcore's stderr
+    trace_log = tmp_path / "zenoh.log"  # Zenoh's log goes to stdout
+    env = dict(os.environ, PYTHONPATH=f"{ROOT}:{ROOT / 'tests'}", RUST_LOG=f"warn,{ACL_TRACE}")
+    with open(log, "w") as err, open(trace_log, "w") as out:
+        proc = subprocess.Popen([sys.executable, "-m", "rtcore.cli", "run", str(cfg), "--realtime", "--duration", "600",
+                                 "--record", str(tmp_path / "runs"), "-q"], stdout=out, stderr=err,
+                                text=True, env=env, cwd=tmp_path)
+    connect = {"connect/endpoints": [endpoint]}
+    sessions = []
+    try:
+        # connect once the daemon listens (a peer does not retry a refused connect at open)
+        assert wait_for(lambda: "loop running" in log.read_text() or proc.poll() is not None, 90)
+        assert proc.poll() is None, log.read_text()[-3000:]
+        viewer = zenoh.open(load_zenoh_config(zenoh_dir / "viewer.json5", overrides=connect))
+        operator = zenoh.open(load_zenoh_config(zenoh_dir / "operator.json5", overrides=connect))
+        sessions += [viewer, operator]
+        viewer_zid = str(viewer.info.zid())
+        refs = JointRefSubscriber(viewer, "secure")
+        events: list[dict] = []
+        subscribe_json(viewer, "secure", "events", events.append)
+        assert wait_for(lambda: refs.received > 100, 60), log.read_text()[-3000:]  # a viewer reads
+
+        # a session with the CA but no client certificate: mutual TLS refuses it
+        anon_doc = zenoh_config_dict(zenoh_dir / "viewer.json5", overrides=connect)
+        for k in ("connect_certificate", "connect_private_key"):
+            del anon_doc["transport"]["link"]["tls"][k]
+        anon = zenoh.open(zenoh.Config.from_json5(json.dumps(anon_doc)))
+        sessions.append(anon)
+        anon_refs = JointRefSubscriber(anon, "secure")
+
+        viewer.put("rtcore/secure/cmd", json.dumps({"type": "speed", "factor": 0.5, "id": "from-viewer"}))
+        anon.put("rtcore/secure/cmd", json.dumps({"type": "speed", "factor": 0.5, "id": "from-anon"}))
+        operator.put("rtcore/secure/cmd", json.dumps({"type": "speed", "factor": 0.25, "id": "from-operator"}))
+        assert wait_for(lambda: any(e.get("id") == "from-operator" for e in events), 20), events
+        time.sleep(1.0)  # the other two would have been applied at the same cycle boundary
+        assert anon_refs.received == 0
+    finally:
+        for s in sessions:
+            s.close()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    assert proc.returncode == 0, log.read_text()[-3000:]
+    rec = load_record(next((tmp_path / "runs").glob("*/record.npz")))
+    ids = {e.get("id"): e["type"] for e in rec["events"] if e["type"].startswith("command_")}
+    assert ids == {"from-operator": "command_accepted"}
+    # the daemon side: Zenoh's access-control trace names the identity and the denied message
+    trace = trace_log.read_text()
+    denied = [ln for ln in trace.splitlines() if "unauthorized to Put (ingress) on rtcore/secure/cmd" in ln]
+    # (the first check names the certificate, later ones the cached verdict by Zenoh id)
+    assert any("CertCommonName(viewer)" in ln for ln in denied), denied[:3]
+    assert all("CertCommonName(viewer)" in ln or viewer_zid in ln for ln in denied), denied[:3]
+    assert any("CertCommonName(operator)" in ln and "is authorized to Put (ingress) on rtcore/secure/cmd" in ln
+               for ln in trace.splitlines())
+
+
+def test_user_zenoh_file_keeps_its_keys_and_gets_rtcore_defaults_elsewhere(tmp_path):
+    f = tmp_path / "z.json5"
+    f.write_text('{ mode: "client", // a comment\n connect: { endpoints: ["tcp/127.0.0.1:1"] }, }')
+    doc = zenoh_config_dict(f)
+    assert doc["mode"] == "client"  # the file's choice stands
+    assert doc["scouting"]["multicast"]["enabled"] is False  # rtcore's default fills the gap
+    f.write_text('{ scouting: { multicast: { enabled: true } } }')
+    assert zenoh_config_dict(f)["scouting"]["multicast"]["enabled"] is True
+    f.write_text('{ transport: { link: { tls: { root_ca_certificate: "certs/none.pem" } } } }')
+    with pytest.raises(ZenohConfigError) as ei:
+        zenoh_config_dict(f)
+    assert ei.value.key == "transport/link/tls/root_ca_certificate" and str(tmp_path / "certs") in ei.value.reason
+    f.write_text("{ mode: ")
+    with pytest.raises(ZenohConfigError, match="not valid JSON5"):
+        zenoh_config_dict(f)
