@@ -25,7 +25,7 @@ PROGRAM = """
 period: 0.001
 pipeline:
   - type: "rtcore.blocks:JointFilterBlock"
-    params: {{speed: 0.3, waypoints: [{{q: [1.2, -1.2]}}, {{q: [-1.2, 1.2]}}]}}
+    params: {{speed: 0.1, loop: false, waypoints: [{{q: [1.2, -1.2]}}]}}  # mid-motion when killed
 driver: {{type: zenoh, listen: ["tcp/127.0.0.1:{port}"], congestion_control: block}}
 scheduler: {{overrun: {{max_consecutive: 0}}}}
 restart: {{tolerance: 0.01, joint_state_timeout: 0.2}}
@@ -83,6 +83,7 @@ def test_kill_9_leaves_a_readable_journal_and_the_restart_checks_the_last_refere
     assert state["exit"] is None and state["seq"] >= last_seq - 1000
     np.testing.assert_array_equal(state["q"], wire[state["seq"]])
     assert np.abs(state["q"]).max() > 0.1  # it had moved away from the initial position 0
+    assert np.abs(state["qd"]).max() > 0.1  # and was moving when killed
 
     # same config again: its initial position (0, 0) is far from where the robot was left
     again = rtcore(cfg, tmp_path, "--duration", "0.2")
