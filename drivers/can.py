@@ -9,8 +9,9 @@ SYNC with their TPDO, read at the start of the next cycle as the measured joint 
 
 Faults (bus error on send, missing TPDO for N consecutive cycles, fault bit in a statusword,
 EMCY frame) are reported once each through ``poll_faults``; the runtime makes them a safe stop.
-A silent drive costs the cycle's feedback wait once: from then on the cycle waits only for the
-drives that answer, so a simulated-time run declares it lost within ``tpdo_timeout_cycles``.
+A silent drive costs the cycle's feedback wait once: from then on the cycle waits for the drives
+that answer and at most 5 ms more for it, so a simulated-time run declares it lost within
+``tpdo_timeout_cycles`` cycles instead of stalling 1 s per cycle.
 
 Drive-side watchdogs, written by SDO at start-up: the master produces a heartbeat (COB-ID
 700h + ``master_node_id``, state operational) from the cycle itself, and each drive consumes it
@@ -70,6 +71,7 @@ FAULT_REACTION = 0x605E
 QUICK_STOP_DECELERATION = 0x6085
 NMT_OPERATIONAL = 0x05
 HEARTBEAT_TIMEOUT = 0.3
+STRAGGLER_WAIT_S = 0.005  # longest wait per cycle for a drive that already missed one
 LOCKSTEP_HEARTBEAT_TIMEOUT = 2.0
 
 SW_FAULT = 1 << 3
@@ -581,7 +583,7 @@ class CanDriver:
             self._wait_feedback()
         if not self._all_arrived.is_set():
             # a drive that missed a cycle gets a short wait, not the lockstep's long one
-            self._all_arrived.wait(min(self.feedback_wait, 0.5 * self.period))
+            self._all_arrived.wait(min(self.feedback_wait, max(0.5 * self.period, STRAGGLER_WAIT_S)))
         watch_state = self._reset is None and not self.quick_stopped
         with self._lock:
             for i, m in enumerate(self.joints):

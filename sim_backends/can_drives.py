@@ -262,12 +262,15 @@ class EmulatedDrive:
                 self._heartbeat_last = None  # one event per loss; re-armed by the next heartbeat
                 self.heartbeat_events += 1
                 self._heartbeat_lost()
-            if self._ramp is not None and now - self._last_sync > 3 * self.interpolation_period:
-                # no SYNC: the drive's control loop keeps braking in its own time
-                dt = now - max(self._last_ramp_tick, self._last_sync)
-                if dt > 0:
-                    self._ramp_step(dt)
-                    self._last_ramp_tick = now
+            if now - self._last_sync > 3 * self.interpolation_period:
+                if self._ramp is not None:
+                    # no SYNC: the drive's control loop keeps braking in its own time
+                    dt = now - max(self._last_ramp_tick, self._last_sync)
+                    if dt > 0:
+                        self._ramp_step(dt)
+                        self._last_ramp_tick = now
+                else:
+                    self.velocity = 0.0  # CSP without new targets: the position loop holds the last one
 
     def _heartbeat_lost(self) -> None:
         action = self.abort_connection

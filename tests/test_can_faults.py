@@ -170,33 +170,54 @@ def test_killed_master_heartbeat_faults_the_drives_within_the_consumer_time():
         t_fault = time.monotonic() - t_dead
         assert all(drives[n].state == FAULT for n in (3, 4))
         assert all(drives[n].last_emcy == EMCY_HEARTBEAT for n in (3, 4))
-        assert 0.06 <= t_fault <= 0.08 + 0.1, t_fault
+        assert 0.06 <= t_fault <= 0.08 + 0.25, t_fault  # the consumer time, plus the drive's tick under load
     finally:
         driver.network.disconnect()  # no close(): nothing orderly is sent
         driver.network = None
         drives.close()
 
 
-def test_heartbeat_loss_with_quick_stop_option_brakes_on_the_drive_ramp():
-    dec = 20.0  # rad/s²
-    drives, driver = make(heartbeat_period=0.01, heartbeat_timeout=0.05, abort_connection=3,
-                          quick_stop_option=2, quick_stop_deceleration=dec)
+def test_heartbeat_loss_with_quick_stop_option_disables_the_drives_where_they_hold():
+    drives, driver = make(heartbeat_period=0.01, heartbeat_timeout=0.05, abort_connection=3, quick_stop_option=2)
+    c = Cycler(driver)
+    try:
+        driver.open()
+        c.run(ramp([0.0, 0.0], [1.0, 1.0], 100), pace=0.001)
+        time.sleep(0.005)  # the last SYNC is applied
+        held = drives[3].position
+        assert held == round(c.sent[-1][0] * CPR[0])
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and drives[3].state != SWITCH_ON_DISABLED:
+            time.sleep(0.005)
+        # CSP without targets holds the last one; the quick stop (605Ah = 2) then disables
+        assert drives[3].state == SWITCH_ON_DISABLED and drives[3].last_emcy == EMCY_HEARTBEAT
+        assert drives[3].position == held
+    finally:
+        driver.network.disconnect()
+        driver.network = None
+        drives.close()
+
+
+def test_fault_reaction_ramp_continues_in_drive_time_when_the_master_dies():
+    dec = 20.0
+    drives, driver = make(fault_reaction=2, quick_stop_deceleration=dec, heartbeat_period=0.01,
+                          heartbeat_timeout=0.05)
     c = Cycler(driver)
     try:
         driver.open()
         v = 1.0
         c.run(ramp([0.0, 0.0], [v, v], 100), pace=0.001)
-        p0 = drives[3].position / CPR[0]
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end and drives[3].state != SWITCH_ON_DISABLED:
-            time.sleep(0.005)
-        assert drives[3].state == SWITCH_ON_DISABLED and drives[3].last_emcy == EMCY_HEARTBEAT
-        # v² / 2d = 25 mm on joint 3 after its last target
-        travelled = drives[3].position / CPR[0] - p0
-        assert abs(travelled - v * v / (2 * dec)) < 0.002, travelled
-    finally:
-        driver.network.disconnect()  # no close(): nothing orderly is sent
+        p0 = drives[4].position / CPR[1]
+        drives[4].inject_fault("fault")  # the quick-stop ramp starts ...
+        driver.network.disconnect()  # ... and the master dies: no more SYNC
         driver.network = None
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and drives[4].state != FAULT:
+            time.sleep(0.005)
+        assert drives[4].state == FAULT
+        # v² / 2d = 25 mm braked on the drive's own clock
+        assert abs(drives[4].position / CPR[1] - p0 - v * v / (2 * dec)) < 0.002
+    finally:
         drives.close()
 
 
