@@ -78,6 +78,10 @@ def test_kill_9_leaves_a_readable_journal_and_the_restart_checks_the_last_refere
     common = [s for s in range(len(seq)) if s in wire]
     assert len(common) > 1000
     np.testing.assert_array_equal(rec["q_ref"][common], np.array([wire[s] for s in common]))
+    from rtcore.plot import plot_record
+
+    plots = plot_record(run_dirs[0], tmp_path / "plots")  # rtcore plot reads the journal too
+    assert plots and all(p.stat().st_size > 1000 for p in plots)
     # the persisted last reference is one that was published
     state = json.loads((tmp_path / "runs" / "restart.last_ref.json").read_text())
     assert state["exit"] is None and state["seq"] >= last_seq - 1000
