@@ -29,4 +29,11 @@ driver:
     - {node_id: 1, counts_per_rad: 166886.05, offset: 0, direction: 1}
     - {node_id: 2, counts_per_rad: 166886.05, offset: 0, direction: -1}
   tpdo_timeout_cycles: 5
+  # drive-side watchdogs and reactions (docs/runtime.md): the drives watch the master's heartbeat
+  # and fault (6007h = 1, then the 605Eh quick-stop ramp) if the daemon dies or hangs
+  heartbeat_period: 0.05
+  heartbeat_timeout: 0.3
+  abort_connection: 1
+  fault_reaction: 2
+  stop_category: 2          # 1: a safe stop is a CiA 402 quick stop (605Ah), then the drives disable
   telemetry: {listen: ["tcp/127.0.0.1:7447"]}

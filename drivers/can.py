@@ -734,7 +734,8 @@ class CanDriver:
 
     def status(self) -> dict:
         return {"kind": "can", "cycles": self.cycles, "tpdos": self.tpdos, "send_errors": self.send_errors,
-                "statuswords": [f"0x{s:04X}" for s in self._status]}
+                "statuswords": [f"0x{s:04X}" for s in self._status], "quick_stopped": self.quick_stopped,
+                "resetting": self._reset is not None}
 
     def close(self) -> None:
         if self.network is None:
