@@ -32,7 +32,7 @@ driver:
   # drive-side watchdogs and reactions (docs/runtime.md): the drives watch the master's heartbeat
   # and fault (6007h = 1, then the 605Eh quick-stop ramp) if the daemon dies or hangs
   heartbeat_period: 0.05
-  heartbeat_timeout: 0.3
+  # heartbeat_timeout: 0.3  (the default; 2 s in an unpaced simulation, where wall-clock gaps mean nothing)
   abort_connection: 1
   fault_reaction: 2
   stop_category: 2          # 1: a safe stop is a CiA 402 quick stop (605Ah), then the drives disable
