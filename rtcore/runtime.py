@@ -101,8 +101,9 @@ class Runtime:
         keep = int(cfg.record_keep_seconds / self.period)
         cap = keep if self.n_cycles is None else min(keep, self.n_cycles + self._stop_margin)
         self.restart = cfg.restart or RestartSpec()
-        # a real robot behind the driver: persist the last reference for the next start
-        self.persist = self.driver_type in ("zenoh", "can")
+        # a robot may follow only a paced run: persist its last reference for the next start (an
+        # unpaced simulation outruns any robot, so its references say nothing about one)
+        self.persist = self.driver_type in ("zenoh", "can") and self.paced
         self.state_file = state_path(self.restart, self.record_root, self.target.name)
         ring_cap = cap if self.record_enabled else int(round(2.0 / self.period)) + 1
         self._ring = (Recorder(self.pipeline.layout, self.pipeline.bank, ring_cap)

@@ -90,7 +90,7 @@ def test_kill_9_leaves_a_readable_journal_and_the_restart_checks_the_last_refere
     assert np.abs(state["qd"]).max() > 0.1  # and was moving when killed
 
     # same config again: its initial position (0, 0) is far from where the robot was left
-    again = rtcore(cfg, tmp_path, "--duration", "0.2")
+    again = rtcore(cfg, tmp_path, "--realtime", "--duration", "0.2")
     out, err = again.communicate(timeout=60)
     assert again.returncode == 1, err
     far = int(np.argmax(np.abs(state["q"])))
@@ -102,7 +102,7 @@ def test_kill_9_leaves_a_readable_journal_and_the_restart_checks_the_last_refere
     # a config that starts where the robot is: accepted, and the first reference is that state
     port2 = free_port()
     ok_cfg = with_initial(tmp_path, "here.yaml", np.array(state["q"]) + 0.004, port2)
-    ok = rtcore(ok_cfg, tmp_path, "--duration", "0.2")
+    ok = rtcore(ok_cfg, tmp_path, "--realtime", "--duration", "0.2")
     out, err = ok.communicate(timeout=60)
     assert ok.returncode == 0, err
     rec2 = load_record(Path(out.strip().splitlines()[-1]))
