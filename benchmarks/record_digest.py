@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rtcore.config import load_config
+from rtcore.config import ConfigError, load_config
 from rtcore.recording import load_record
 from rtcore.runtime import Runtime
 
@@ -49,7 +49,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     configs = args.configs or sorted((ROOT / "configs").glob("*.yaml"))
     for path in configs:
-        total, parts = digest(path, args.duration)
+        try:
+            total, parts = digest(path, args.duration)
+        except ConfigError as exc:  # e.g. the secure config before its certificates exist
+            print(f"{'skipped':16s}  {path.name}: {exc}")
+            continue
         print(f"{total}  {path.name}")
         if args.verbose:
             for name, h in parts.items():
