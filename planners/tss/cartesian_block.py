@@ -128,6 +128,7 @@ class CartesianTSSBlock:
         self._events: list[dict] = []
         self._stop_bank = None
         self._st = tss.state[0]
+        self._hold = tss.state["hold"]
         self.reset()
 
     @classmethod
@@ -183,8 +184,6 @@ class CartesianTSSBlock:
     def reset(self) -> None:
         self.tss.reset(0.0)
         self.target = self.tss.path.length
-        self.held = False
-        self._hold_target = 0.0
         self.faulted = None
         self._dwell = 0
         self._events.clear()
@@ -209,8 +208,7 @@ class CartesianTSSBlock:
                 if self._dwell > self.dwell_samples:
                     self.target = 0.0 if self.target > 0.5 * L else L
                     self._dwell = 0
-        r = self._hold_target if self.held else self.target
-        status = t.step(r)
+        status = t.step(self.target)
         if status != OK:
             reason = STATUS_TEXT.get(status, f"status {status}")
             self._enter_stop(reason)
@@ -251,8 +249,8 @@ class CartesianTSSBlock:
         ``params: {"s": metres}`` (go to that arc length and rest) or ``params: {"cycle": true}``
         (back to the cyclic time-law); ``speed`` (``factor`` scales the longitudinal speed limit);
         ``bounds`` (joint velocity/acceleration/jerk [min, max] per joint, within the configured
-        limits; ``reset`` restores them). ``stop``/``resume`` hold/release the time-law on the path
-        when a harness sends them to the block directly (the runtime handles them itself)."""
+        limits; ``reset`` restores them). ``stop``/``resume`` are the controlled stop below, when a
+        harness sends them to the block directly (the runtime calls controlled_stop/resume)."""
         if not isinstance(cmd, dict) or "type" not in cmd:
             return "expected a command mapping with 'type'"
         c = cmd["type"]
@@ -262,7 +260,6 @@ class CartesianTSSBlock:
             params = cmd.get("params") or {}
             if params.get("cycle") is True and set(params) == {"cycle"}:
                 self.cyclic = True
-                self.held = False
                 return None
             if set(params) != {"s"}:
                 return "target: this block moves along its path; give params {'s': metres} or {'cycle': true}"
@@ -274,7 +271,6 @@ class CartesianTSSBlock:
                 return f"target: s = {params['s']!r} outside [0, {self.tss.path.length:.6g}] m"
             self.target = s
             self.cyclic = False
-            self.held = False
             return None
         if c == "speed":
             try:
@@ -305,17 +301,36 @@ class CartesianTSSBlock:
             self.tss.term[1] = 0.0   # terminal bounds depend on the joint limits
             return None
         if c == "stop":
-            if not self.held:
-                # rest where a stop at the longitudinal deceleration would end: no backing up
-                sd = float(self._st["sd"])
-                stop = float(self._st["s"]) + 0.5 * sd * abs(sd) / max(1e-9, -self.tss.longitudinal[2])
-                self._hold_target = min(max(stop, 0.0), self.tss.path.length)
-            self.held = True
+            self.controlled_stop("stop command")
             return None
         if c == "resume":
-            self.held = False
-            return None
+            return self.resume()
         return f"unsupported command {c!r} (target with params.s, speed, bounds)"
+
+    # controlled stop (the runtime's stop protocol, rtcore.pipeline): category 2, on the path
+    @property
+    def held(self) -> bool:
+        return bool(self._hold[0])
+
+    def controlled_stop(self, reason: str) -> bool:
+        """Brake s to rest along the path within the joint, Cartesian and longitudinal bounds
+        (R+- = 0, the target waits): the flange stays on the programmed path. Not after a fault
+        (the joint-space stop is already running)."""
+        if self.faulted is not None:
+            return False
+        self._hold[0] = 1
+        return True
+
+    def at_rest(self) -> bool:
+        st = self._st
+        return self.held and abs(st["sd"]) < 1e-9 and abs(st["sdd"]) < 1e-6
+
+    def resume(self) -> str | None:
+        """Continue from rest toward the target (the filter state is continuous)."""
+        if self.faulted is not None:
+            return f"faulted ({self.faulted}): the block stopped in joint space"
+        self._hold[0] = 0
+        return None
 
     def status(self) -> dict:
         t = self.tss

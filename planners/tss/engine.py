@@ -54,7 +54,7 @@ def state_record():
         ("psi", "f8"), ("speed", "f8"), ("e_prev", "f8"), ("e_tilde", "f8"), ("e_bar", "f8"),
         ("period", "f8"), ("n_periods", "f8"), ("n_infeasible", "f8"), ("n_local", "f8"),
         ("fout", "f8", (JERK_OUT_LEN,)),  # filter output s', sd', sdd', jerk; [4:] warm start
-        ("law", "f8", (4,)),              # time-law scratch (dwell counter, target, ...)
+        ("hold", "i8"),                   # a controlled stop: R+- = 0, the reference waits
     ])
 
 
@@ -106,11 +106,13 @@ def scaling_step(k, law, path, constraints, cfg, st, sample, bnd, out):
     c = cfg[0]
     s = st[0]
     b = bnd[0]
-    period = law_reference(law[0], k * c.T, s)
     ended = False
-    if period != s.period:
-        _period_update(c, s, period)
-        ended = True
+    if s.hold == 0:
+        # during a controlled stop the reference waits where it is (Algorithm 2 with it)
+        period = law_reference(law[0], k * c.T, s)
+        if period != s.period:
+            _period_update(c, s, period)
+            ended = True
     status = evaluate_bounds(path, constraints, cfg, st, sample, bnd)
     if status != OK:
         return status, ended

@@ -188,6 +188,23 @@ class JointTSSBlock:
     def _write(self) -> None:
         _write_signals(self._outputs, self.tss.state, self.tss.bounds, self.tss.out)
 
+    # controlled stop (the runtime's stop protocol, rtcore.pipeline): category 2, on the path
+    def controlled_stop(self, reason: str) -> bool:
+        """Brake u to rest along the path within the active bounds (R+- = 0, the reference
+        waits): the joint references stay on the path (q = f(u)) and within the limits."""
+        self._st["hold"] = 1
+        return True
+
+    def at_rest(self) -> bool:
+        st = self._st
+        return st["hold"] != 0 and abs(st["sd"]) < 1e-9 and abs(st["sdd"]) < 1e-6
+
+    def resume(self) -> str | None:
+        """Continue from rest: the same filter state, so q, q-dot, q-ddot are continuous; the
+        delay accumulated during the stop is recovered like any other scaling."""
+        self._st["hold"] = 0
+        return None
+
     def handle_command(self, cmd: dict) -> str | None:
         kind = cmd.get("type")
         tss = self.tss

@@ -111,7 +111,7 @@ def filter_bounds(c, s, b):
     Algorithm 2 collects its margins on the samples psi acts on (where the scaled velocity
     bound holds s-dot: at rest, braking onto a rest target or creeping backward at a stop the
     margins do not depend on psi); Algorithm 1 cuts R+-; psi and the operator's speed override
-    scale R+-. The filter needs R- <= 0 <= R+, S- < 0 < S+, U- < 0 < U+: an empty S is replaced
+    scale R+-; a controlled stop (``s.hold``) sets both to zero. The filter needs R- <= 0 <= R+, S- < 0 < S+, U- < 0 < U+: an empty S is replaced
     by the path-only one (the state-dependent bounds are dropped for the sample: feasibility is
     lost, seed §2.4), an empty U keeps the span between the one-sided intervals on their side,
     and an interval excluding zero is widened to the floor (docs/derivations.md, chapter 2)."""
@@ -142,6 +142,11 @@ def filter_bounds(c, s, b):
     psi = s.psi * s.speed
     r_lo *= psi
     r_hi *= psi
+    if s.hold != 0:
+        # a controlled stop (category 2, on the path): the filter brings s-dot to zero within the
+        # acceleration and jerk bounds of the constraints, as for a stop of Algorithm 1
+        r_lo = 0.0
+        r_hi = 0.0
     if c.monotonic != 0 and cut:
         if sd > 0.0:
             r_lo = 0.0
