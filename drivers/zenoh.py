@@ -1,7 +1,9 @@
 """Zenoh driver: joint references, status, events and commands on ``rtcore/<robot>/...``.
 
 Keys: ``joint_ref`` (binary, every cycle), ``status`` (JSON, about 10 Hz), ``events`` (JSON, one
-per event), ``cmd`` (JSON commands in). The ``joint_ref`` payload (docs/wire-format.md) is
+per event), ``cmd`` (JSON commands in: a queryable that answers each command once the loop has
+applied it; a plain put is still accepted, unanswered), ``info`` (queryable: config, period,
+state, endpoints) and the liveliness token ``alive`` (discovery: ``rtcore list``). The ``joint_ref`` payload (docs/wire-format.md) is
 little-endian::
 
     0  4s  magic b"RTJR"      4  u16 version = 1     6  u16 n joints
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import collections
 import json
+import queue
 import struct
 import threading
 from dataclasses import dataclass, field
@@ -36,6 +39,8 @@ DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
 # 16 absorbs one without blocking the loop. A config's `config:` passthrough can override it.
 REAL_TIME_QUEUE_BATCHES = 16
 MAX_QUEUED_COMMANDS = 256
+# same bound as the decoder's; checked on the Zenoh thread before the payload is copied
+MAX_COMMAND_BYTES = 16384
 
 
 def joint_ref_size(n: int) -> int:
@@ -131,6 +136,8 @@ class ZenohSettings:
     config: dict = field(default_factory=dict)
     config_file: str | None = None
     telemetry: bool = True  # for a CAN driver: open a Zenoh session for status/events/cmd
+    ros2: dict | None = None  # rmw_zenoh JointState publishing (drivers/ros2.py parses it)
+    explicit: frozenset = frozenset()  # keys the config gave (a config_file wins over our defaults)
 
     @classmethod
     def parse(cls, params: dict, source: str = "<config>", key_path: str = "zenoh") -> "ZenohSettings":
@@ -140,7 +147,7 @@ class ZenohSettings:
             return ConfigError(source, f"{key_path}.{k}", reason)
 
         allowed = {"mode", "listen", "connect", "multicast_scouting", "congestion_control", "express",
-                   "config", "config_file", "telemetry"}
+                   "config", "config_file", "telemetry", "ros2"}
         for k in params:
             if k not in allowed:
                 raise fail(k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
@@ -170,10 +177,15 @@ class ZenohSettings:
         cfile = params.get("config_file")
         if cfile is not None and not isinstance(cfile, str):
             raise fail("config_file", f"expected a path, got {cfile!r}")
+        ros2 = params.get("ros2")
+        if ros2 is not None:
+            from drivers.ros2 import Ros2Settings
+
+            Ros2Settings.parse(ros2, source, f"{key_path}.ros2")  # errors name the key now, not at open
         settings = cls(mode=mode, listen=endpoints("listen", DEFAULT_LISTEN), connect=endpoints("connect", ()),
                        multicast_scouting=params.get("multicast_scouting", False), congestion_control=cc,
                        express=params.get("express", True), config=dict(extra), config_file=cfile,
-                       telemetry=params.get("telemetry", True))
+                       telemetry=params.get("telemetry", True), ros2=ros2, explicit=frozenset(params))
         try:
             make_config(settings)
         except Exception as exc:  # zenoh raises ZError for bad settings
@@ -189,15 +201,35 @@ def _leaves(prefix: str, value: Any):
         yield prefix, value
 
 
+def file_settings(path: str) -> set[str]:
+    """The ``a/b/c`` paths a Zenoh JSON5 config file sets (to let them win over rtcore's defaults)."""
+    import json5
+
+    with open(path, encoding="utf-8") as fh:
+        data = json5.load(fh)
+    return {p for p, _ in _leaves("", data)} | {p.rsplit("/", 1)[0] for p, _ in _leaves("", data) if "/" in p}
+
+
 def make_config(settings: ZenohSettings):
-    """A ``zenoh.Config``: defaults (or ``config_file``), then ours, then the passthrough leaves."""
+    """A ``zenoh.Config``: defaults (or ``config_file``), then ours, then the passthrough leaves.
+
+    With a ``config_file``, what the file sets wins over rtcore's defaults (mode, endpoints,
+    multicast scouting) unless the rtcore config gave that key itself; multicast scouting stays
+    off unless the file turns it on."""
     import zenoh
 
     cfg = zenoh.Config.from_file(settings.config_file) if settings.config_file else zenoh.Config()
-    cfg.insert_json5("mode", json.dumps(settings.mode))
-    cfg.insert_json5("scouting/multicast/enabled", json.dumps(bool(settings.multicast_scouting)))
-    cfg.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
-    cfg.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
+    in_file = file_settings(settings.config_file) if settings.config_file else set()
+
+    def ours(path: str, key_name: str, value) -> None:
+        if path in in_file and key_name not in settings.explicit:
+            return
+        cfg.insert_json5(path, json.dumps(value))
+
+    ours("mode", "mode", settings.mode)
+    ours("scouting/multicast/enabled", "multicast_scouting", bool(settings.multicast_scouting))
+    ours("listen/endpoints", "listen", list(settings.listen))
+    ours("connect/endpoints", "connect", list(settings.connect))
     cfg.insert_json5("transport/link/tx/queue/size/real_time", json.dumps(REAL_TIME_QUEUE_BATCHES))
     for path, value in _leaves("", settings.config):
         if path:
@@ -209,19 +241,29 @@ def make_config(settings: ZenohSettings):
 
 
 def open_session(listen: list[str] | tuple[str, ...] = (), connect: list[str] | tuple[str, ...] = (),
-                 mode: str = "peer", config: dict | None = None):
-    """Open a Zenoh session with multicast scouting off and explicit endpoints (user helper)."""
+                 mode: str = "peer", config: dict | None = None, config_file: str | None = None):
+    """Open a Zenoh session with multicast scouting off and explicit endpoints (user helper).
+
+    With ``config_file`` (a Zenoh JSON5 file), the given endpoints still apply when non-empty."""
     import zenoh
 
+    explicit = {"mode"} if mode != "peer" else set()
+    if listen or not config_file:
+        explicit.add("listen")
+    if connect or not config_file:
+        explicit.add("connect")
     return zenoh.open(make_config(ZenohSettings(mode=mode, listen=tuple(listen), connect=tuple(connect),
-                                                config=dict(config or {}))))
+                                                config=dict(config or {}), config_file=config_file,
+                                                explicit=frozenset(explicit))))
 
 
 class ZenohLink:
-    """One session serving a robot's topics: joint_ref/status/events out, cmd in.
+    """One session serving a robot's topics: joint_ref/status/events out, cmd in, info, alive.
 
     Commands arrive on Zenoh's callback thread and are queued (bounded) for the loop, which
-    drains them at a cycle boundary: the loop never waits on the network.
+    drains them at a cycle boundary: the loop never waits on the network. A command that came as
+    a query is answered by a reply thread once the loop has applied it (``answer``), because
+    ``Query.reply`` costs 20-90 us here, too much for the loop.
     """
 
     def __init__(self, robot: str, n: int, settings: ZenohSettings, blocking: bool = False):
@@ -230,12 +272,18 @@ class ZenohLink:
         self.settings = settings
         cc = settings.congestion_control
         self.blocking = blocking if cc == "auto" else cc == "block"
-        self.commands: collections.deque[bytes] = collections.deque()
+        # items: (payload or None, origin, query or None, reason refused before decoding or None)
+        self.commands: collections.deque[tuple] = collections.deque()
         self.dropped_commands = 0
+        self.oversized_commands = 0
         self._lock = threading.Lock()
         self.session = None
         self.encoder = JointRefEncoder(n)
         self.sent = 0
+        self.info_provider: Callable[[], dict] | None = None
+        self._replies: queue.SimpleQueue = queue.SimpleQueue()
+        self._reply_thread: threading.Thread | None = None
+        self.zid = ""
 
     def open(self) -> None:
         import zenoh
@@ -249,6 +297,7 @@ class ZenohLink:
                               f"{list(self.settings.connect)}): {exc}") from exc
         cc = zenoh.CongestionControl.BLOCK if self.blocking else zenoh.CongestionControl.DROP
         s = self.session
+        self.zid = str(s.zid())
         self._pub_ref = s.declare_publisher(key(self.robot, "joint_ref"), congestion_control=cc,
                                             express=self.settings.express, priority=zenoh.Priority.REAL_TIME,
                                             encoding=zenoh.Encoding.APPLICATION_OCTET_STREAM)
@@ -256,15 +305,82 @@ class ZenohLink:
         # events are rare and must not be lost to a momentary congestion
         self._pub_events = s.declare_publisher(key(self.robot, "events"), encoding=zenoh.Encoding.APPLICATION_JSON,
                                                congestion_control=zenoh.CongestionControl.BLOCK)
-        self._sub_cmd = s.declare_subscriber(key(self.robot, "cmd"), self._on_command)
+        self._sub_cmd = s.declare_subscriber(key(self.robot, "cmd"), self._on_put)
+        self._q_cmd = s.declare_queryable(key(self.robot, "cmd"), self._on_query, complete=True)
+        self._q_info = s.declare_queryable(key(self.robot, "info"), self._on_info, complete=True)
+        self._reply_thread = threading.Thread(target=self._reply_loop, name=f"rtcore-{self.robot}-replies",
+                                              daemon=True)
+        self._reply_thread.start()
+        self._alive = None
 
-    def _on_command(self, sample) -> None:
-        payload = sample.payload.to_bytes()
+    def announce(self) -> None:
+        """Declare the ``alive`` token: called when the loop starts, so that ``rtcore send`` waits
+        for a loop that will apply its command within the sender's timeout."""
+        if self.session is not None and self._alive is None:
+            self._alive = self.session.liveliness().declare_token(key(self.robot, "alive"))
+
+    @staticmethod
+    def _origin(kind: str, source_info) -> str:
+        """``query``/``put``, plus the sender's Zenoh id when it set source info."""
+        if source_info is None or source_info.source_id is None:
+            return f"zenoh {kind}"
+        sid = source_info.source_id
+        return f"zenoh {kind} from {sid.zid}/{sid.eid} sn {source_info.source_sn}"
+
+    def _enqueue(self, payload_zbytes, origin: str, query) -> None:
         if len(self.commands) >= MAX_QUEUED_COMMANDS:
             with self._lock:
                 self.dropped_commands += 1
+            if query is not None:
+                self._replies.put((query, {"type": "command_rejected", "reason": "command queue full (dropped)",
+                                           "id": None, "seq": None}))
             return
-        self.commands.append(payload)
+        if payload_zbytes is None:
+            self.commands.append((None, origin, query, "empty query: the command is the query payload"))
+            return
+        size = len(payload_zbytes)
+        if size > MAX_COMMAND_BYTES:  # refused without copying the bytes
+            with self._lock:
+                self.oversized_commands += 1
+            self.commands.append((None, origin, query, f"payload of {size} bytes exceeds {MAX_COMMAND_BYTES}"))
+            return
+        self.commands.append((payload_zbytes.to_bytes(), origin, query, None))
+
+    def _on_put(self, sample) -> None:
+        self._enqueue(sample.payload, self._origin("put", sample.source_info), None)
+
+    def _on_query(self, query) -> None:
+        self._enqueue(query.payload, self._origin("query", query.source_info), query)
+
+    def _on_info(self, query) -> None:
+        info = {"robot": self.robot, "zid": self.zid, "endpoints": self.locators()}
+        if self.info_provider is not None:
+            try:
+                info.update(self.info_provider())
+            except Exception as exc:  # noqa: BLE001 - a half-built runtime still answers
+                info["error"] = str(exc)
+        try:
+            query.reply(query.key_expr, json.dumps(info, allow_nan=False, default=_json_default))
+        except Exception:  # noqa: BLE001 - the querier may be gone
+            pass
+
+    def answer(self, query, event: dict) -> None:
+        """Hand the reply to a command query to the reply thread (loop side: one queue put)."""
+        self._replies.put((query, event))
+
+    def _reply_loop(self) -> None:
+        while True:
+            item = self._replies.get()
+            if item is None:
+                return
+            query, ev = item
+            try:
+                query.reply(query.key_expr, json.dumps(command_reply(self.robot, ev), allow_nan=False,
+                                                       default=_json_default))
+            except Exception:  # noqa: BLE001 - the querier timed out or left
+                pass
+            finally:
+                query.drop()
 
     def publish_joint_ref(self, seq: int, t_ns: int, flags: int, q, qd, qdd) -> None:
         self._pub_ref.put(self.encoder.pack(seq, t_ns, flags, q, qd, qdd))
@@ -276,20 +392,50 @@ class ZenohLink:
     def publish_event(self, event: dict) -> None:
         self._pub_events.put(json.dumps(event, allow_nan=False, default=_json_default))
 
+    def has_subscribers(self) -> bool:
+        """Whether any subscriber matches ``joint_ref`` (Zenoh matching status)."""
+        try:
+            return bool(self._pub_ref.matching_status.matching)
+        except Exception:  # noqa: BLE001 - closed
+            return False
+
     def locators(self) -> list[str]:
         return list(self.settings.listen)
 
     def close(self) -> None:
         if self.session is not None:
-            for ent in ("_sub_cmd", "_pub_ref", "_pub_status", "_pub_events"):
+            if self._reply_thread is not None:
+                self._replies.put(None)
+                self._reply_thread.join(timeout=2.0)
+                self._reply_thread = None
+            for ent in ("_alive", "_q_info", "_q_cmd", "_sub_cmd", "_pub_ref", "_pub_status", "_pub_events"):
                 obj = getattr(self, ent, None)
                 if obj is not None:
                     try:
                         obj.undeclare()
                     except Exception:  # noqa: BLE001 - closing anyway
                         pass
+            # commands never applied: the sender is told instead of waiting for its timeout
+            while self.commands:
+                _, _, query, _ = self.commands.popleft()
+                if query is not None:
+                    try:
+                        query.reply(query.key_expr, json.dumps(command_reply(
+                            self.robot, {"type": "command_rejected", "reason": "daemon closing", "id": None,
+                                         "seq": None})))
+                    except Exception:  # noqa: BLE001
+                        pass
+                    query.drop()
             self.session.close()
             self.session = None
+
+
+def command_reply(robot: str, event: dict) -> dict:
+    """The answer to a command query, from the event the loop emitted for it."""
+    accepted = event.get("type") == "command_accepted"
+    return {"robot": robot, "accepted": accepted, "command": event.get("command"), "id": event.get("id"),
+            "reason": None if accepted else event.get("reason"), "event_seq": event.get("seq"),
+            "k": event.get("k"), "t": event.get("t")}
 
 
 def _json_default(obj: Any):
@@ -406,3 +552,62 @@ def send_command(session, robot: str, command: dict | str | bytes) -> None:
     if isinstance(command, dict):
         command = json.dumps(command)
     session.put(key(robot, "cmd"), command)
+
+
+def alive_robots(session, timeout: float = 1.0) -> list[str]:
+    """Robots whose daemon holds a ``rtcore/<robot>/alive`` liveliness token, sorted."""
+    robots = set()
+    for reply in session.liveliness().get("rtcore/*/alive", timeout=timeout):
+        if reply.ok is not None:
+            parts = str(reply.ok.key_expr).split("/")
+            if len(parts) == 3:
+                robots.add(parts[1])
+    return sorted(robots)
+
+
+def wait_for_robot(session, robot: str, timeout: float) -> tuple[bool, list[str]]:
+    """Poll the liveliness tokens until ``robot`` is alive or ``timeout`` passes; (found, all alive)."""
+    import time
+
+    end = time.monotonic() + timeout
+    while True:
+        robots = alive_robots(session, timeout=min(0.5, max(0.05, end - time.monotonic())))
+        if robot in robots or time.monotonic() >= end:
+            return robot in robots, robots
+        time.sleep(0.05)
+
+
+def robot_info(session, robot: str, timeout: float = 1.0) -> dict | None:
+    """The daemon's answer on ``rtcore/<robot>/info`` (config, period, state, endpoints), or None."""
+    for reply in session.get(key(robot, "info"), timeout=timeout):
+        if reply.ok is not None:
+            try:
+                return json.loads(reply.ok.payload.to_bytes())
+            except ValueError:
+                return None
+    return None
+
+
+def query_command(session, robot: str, command: dict | str | bytes, timeout: float = 2.0) -> dict | None:
+    """Send one command as a query on ``rtcore/<robot>/cmd``; the daemon's answer, or None.
+
+    The answer (``command_reply``) comes after the loop applied the command: ``accepted``,
+    ``reason``, ``id`` and the ``event_seq`` of the event it emitted. The query carries source
+    info (this session's id) so the daemon's event names where the command came from.
+    """
+    import zenoh
+
+    if isinstance(command, dict):
+        command = json.dumps(command)
+    querier = session.declare_querier(key(robot, "cmd"), timeout=timeout)
+    try:
+        source = zenoh.SourceInfo(querier.id, 0)
+        for reply in querier.get(payload=command, source_info=source):
+            if reply.ok is not None:
+                try:
+                    return json.loads(reply.ok.payload.to_bytes())
+                except ValueError:
+                    return None
+    finally:
+        querier.undeclare()
+    return None

@@ -1,4 +1,9 @@
-"""rtcore command-line interface: run, check, echo, send, plot, filter-demo."""
+"""rtcore: real-time trajectory planning daemon and its tools.
+
+Commands: run (the daemon), list (running robots), echo (references, events, status), send (one
+command, answered), check (validate a config), plot (figures of a record), export (MCAP / CSV of a
+record), filter-demo. Exit codes: 0 ok, 1 failed or command rejected, 2 bad input, 3 no daemon.
+"""
 from __future__ import annotations
 
 import argparse
@@ -8,7 +13,20 @@ import logging
 import signal
 import sys
 import threading
-import time
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+EXIT_NO_DAEMON = 3
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("rtcore")
+    except Exception:  # noqa: BLE001 - running from a plain checkout
+        from rtcore import __version__
+
+        return __version__
 
 
 def _load(path: str | None):
@@ -17,19 +35,78 @@ def _load(path: str | None):
     return load_config(path if path else default_config_path())
 
 
+def _positive_float(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not x > 0 or x != x or x == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return x
+
+
+def _positive_int(text: str) -> int:
+    try:
+        x = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if x < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return x
+
+
+def _session(args):
+    from drivers.zenoh import open_session
+
+    return open_session(listen=args.listen or [], connect=args.connect or [], config_file=args.zenoh_config)
+
+
+def _via(args) -> str:
+    parts = []
+    if args.connect:
+        parts.append("connect " + ", ".join(args.connect))
+    if args.listen:
+        parts.append("listen " + ", ".join(args.listen))
+    if args.zenoh_config:
+        parts.append(f"config {args.zenoh_config}")
+    return "; ".join(parts) or "no endpoints"
+
+
+def _not_running(prog: str, robot: str, robots: list[str], args) -> int:
+    known = ", ".join(robots) if robots else "none"
+    print(f"rtcore {prog}: no robot {robot!r} is running ({_via(args)}); running: {known}", file=sys.stderr)
+    return EXIT_NO_DAEMON
+
+
+# -------------------------------------------------------------------------------------------
+# run
+
+
 def cmd_run(args) -> int:
     from drivers.base import DriverError
     from rtcore.config import ConfigError
+    from rtcore.console import Console, summary_lines
     from rtcore.runtime import Runtime
 
+    overrides: dict = {}
+    if args.listen is not None:
+        overrides["listen"] = args.listen
+    if args.connect is not None:
+        overrides["connect"] = args.connect
+    if args.zenoh_config is not None:
+        overrides["config_file"] = args.zenoh_config
     try:
         cfg = _load(args.config)
         rt = Runtime(cfg, driver=args.driver, realtime=args.realtime, duration=args.duration,
                      record_dir=args.record, record=False if args.no_record else None,
-                     progress=not args.quiet)
+                     progress=not args.quiet and not (args.realtime or cfg.clock == "realtime"),
+                     zenoh_overrides=overrides)
     except ConfigError as exc:
         print(f"rtcore: config error: {exc}", file=sys.stderr)
         return 2
+    console = None
+    if not args.quiet:
+        console = Console(rt, heartbeat_s=1.0 if rt.paced else None, verbose=args.verbose)
 
     def on_signal(signum, frame):
         rt.request_exit(signal.Signals(signum).name)
@@ -37,33 +114,44 @@ def cmd_run(args) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     mode = "sim" if rt.virtual else ("sim, paced" if cfg.clock == "sim" else "realtime")
     dur = f"{rt.duration:g} s" if rt.duration is not None else "until SIGINT/SIGTERM"
-    print(f"rtcore: {cfg.source}: {cfg.target.name}, {cfg.target.n} joints, period {cfg.period * 1e3:g} ms, "
-          f"{mode}, driver {rt.driver_type}, {dur}", file=sys.stderr, flush=True)
+    if not args.quiet:
+        print(f"rtcore: {cfg.source}: {cfg.target.name}, {cfg.target.n} joints, period {cfg.period * 1e3:g} ms, "
+              f"{mode}, driver {rt.driver_type}, {dur}", file=sys.stderr, flush=True)
+
+    def on_start():
+        if console is not None:
+            console.start()
+            where = f" on {', '.join(rt.link.locators())}" if rt.link is not None else ""
+            print(f"rtcore: loop running{where}; Ctrl-C stops safely", file=sys.stderr, flush=True)
+
     try:
-        result = rt.run(on_start=lambda: print("rtcore: loop running", file=sys.stderr, flush=True))
+        result = rt.run(on_start=on_start)
     except DriverError as exc:
         print(f"rtcore: driver error: {exc}", file=sys.stderr)
         return 1
     finally:
+        if console is not None:
+            console.stop()
         for s, h in old.items():
             signal.signal(s, h)
-    st = result.summary["stats"]
-    print(f"rtcore: {result.summary['cycles']} cycles ({result.summary['sample_time_s']:.3f} s sample time) in "
-          f"{result.summary['wall_s']:.2f} s wall; exit: {result.exit_reason}; final state "
-          f"{result.summary['final_state']}; lateness p99 {st['lateness']['p99_us']:.1f} us, compute p99 "
-          f"{st['compute']['p99_us']:.1f} us, overruns {st['overruns']}", file=sys.stderr)
-    g = result.summary.get("guard") or {}
-    print(f"rtcore: limit guard: {g.get('violations', 0)} references refused, {g.get('stops', 0)} safe stops"
-          f" ({g.get('reason')})", file=sys.stderr)
-    for name, st_block in (result.summary.get("blocks") or {}).items():
-        if st_block:
-            print(f"rtcore: {name} {json.dumps(st_block, sort_keys=True)}", file=sys.stderr)
-    if result.summary["events"]:
-        print(f"rtcore: events {json.dumps(result.summary['events'], sort_keys=True)}", file=sys.stderr)
-    if result.record is not None:
-        print(f"rtcore: record {result.record}", file=sys.stderr)
+    if result.record is not None and args.record_format == "mcap":
+        from rtcore.mcap_record import export_mcap
+
+        mcap_path = export_mcap(result.record, result.record.with_suffix(".mcap"))
+        if not args.quiet:
+            print(f"rtcore: MCAP record {mcap_path}", file=sys.stderr)
+    if not args.quiet:
+        for line in summary_lines(result.summary, rt.events):
+            print(f"rtcore: {line}", file=sys.stderr)
+        if result.record is not None:
+            print(f"rtcore: record {result.record}", file=sys.stderr)
+    if result.run_dir is not None:
         print(str(result.run_dir))
     return 0
+
+
+# -------------------------------------------------------------------------------------------
+# check
 
 
 def cmd_check(args) -> int:
@@ -100,67 +188,174 @@ def cmd_check(args) -> int:
     return status
 
 
+# -------------------------------------------------------------------------------------------
+# list / echo / send
+
+
+def cmd_list(args) -> int:
+    from drivers.zenoh import alive_robots, robot_info
+
+    session = _session(args)
+    try:
+        robots = []
+        import time
+
+        end = time.monotonic() + args.timeout
+        while not robots and time.monotonic() < end:  # the session may still be connecting
+            robots = alive_robots(session, timeout=min(0.5, args.timeout))
+        if not robots:
+            print(f"rtcore list: no rtcore daemon answered within {args.timeout:g} s ({_via(args)})", file=sys.stderr)
+            return EXIT_NO_DAEMON
+        rows = [("ROBOT", "STATE", "T [s]", "PERIOD", "DRIVER", "CONFIG", "ENDPOINTS")]
+        for robot in robots:
+            info = robot_info(session, robot, timeout=args.timeout) or {}
+            rows.append((robot, str(info.get("state", "?")) + (f" (exiting: {info['exiting']})"
+                                                                if info.get("exiting") else ""),
+                         f"{info['t']:.3f}" if isinstance(info.get("t"), (int, float)) else "?",
+                         f"{info['period'] * 1e3:g} ms" if info.get("period") else "?",
+                         str(info.get("driver", "?")), str(info.get("config", "?")),
+                         ", ".join(info.get("endpoints") or []) or "-"))
+        widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+        for r in rows:
+            print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+        return 0
+    finally:
+        session.close()
+
+
 def _fmt_vec(v) -> str:
     return "[" + ", ".join(f"{x:+.5f}" for x in v) + "]"
 
 
+def status_line(st: dict) -> str:
+    """``echo --status``: one compact line per status message."""
+    from rtcore.console import speed_and_psi
+
+    stats = st.get("stats") or {}
+    speed, psi = speed_and_psi(st)
+    cols = [f"t {st.get('t', 0.0):.3f}", f"state {st.get('state')}"]
+    if speed is not None:
+        cols.append(f"speed {speed:.2f}")
+    if psi is not None:
+        cols.append(f"psi {psi:.3f}")
+    cols.append(f"overruns {stats.get('overruns', 0)}")
+    for which in ("lateness", "compute"):
+        p = stats.get(which) or {}
+        cols.append(f"{which} p99 {p.get('p99_us', 0.0):.0f} us")
+    g = st.get("guard") or {}
+    cols.append(f"refused {g.get('violations', 0)}")
+    cols.append(f"cmds dropped {st.get('commands_dropped', 0)}")
+    if st.get("fault"):
+        cols.append(f"fault {st['fault']}")
+    return "status " + " | ".join(cols)
+
+
 def cmd_echo(args) -> int:
-    from drivers.zenoh import JointRefSubscriber, open_session, subscribe_json
+    import zenoh
 
-    session = open_session(connect=args.connect, listen=args.listen)
-    lock = threading.Lock()
-    count = [0]
-    done = threading.Event()
+    from drivers.zenoh import JointRefSubscriber, robot_info, subscribe_json, wait_for_robot
 
-    def out(line: str) -> None:
-        with lock:
-            print(line, flush=True)
-
-    def on_ref(ref):
-        count[0] += 1
-        if (ref.seq % args.every) == 0:
-            fl = "".join(c for c, b in (("S", ref.safe_stop), ("s", ref.scaled), ("L", ref.late)) if b) or "-"
-            out(f"ref seq {ref.seq} t {ref.t_ns / 1e9:.3f} s flags {fl} q {_fmt_vec(ref.q)} "
-                f"qd {_fmt_vec(ref.qd)} qdd {_fmt_vec(ref.qdd)}")
-        if args.count and count[0] >= args.count:
-            done.set()
-
-    subs = []
-    if not args.no_refs:
-        subs.append(JointRefSubscriber(session, args.robot, callback=on_ref))
-    subs.append(subscribe_json(session, args.robot, "events", lambda ev: out(f"event {json.dumps(ev)}")))
-    if args.status:
-        subs.append(subscribe_json(session, args.robot, "status", lambda st: out(f"status {json.dumps(st)}")))
-    print(f"rtcore echo: rtcore/{args.robot}/* via {', '.join(args.connect) or 'listen ' + ', '.join(args.listen)}"
-          f" (Ctrl-C to stop)", file=sys.stderr, flush=True)
+    session = _session(args)
     try:
-        done.wait(args.duration if args.duration else None)
-    except KeyboardInterrupt:
-        pass
+        found, robots = wait_for_robot(session, args.robot, args.wait)
+        if not found:
+            return _not_running("echo", args.robot, robots, args)
+        info = robot_info(session, args.robot) or {}
+        lock = threading.Lock()
+        count = [0]
+        done = threading.Event()
+        gone = [False]
+        out_stream = sys.stdout
+
+        def out(line: str, stream=None) -> None:
+            with lock:
+                print(line, file=stream or out_stream, flush=True)
+
+        if args.csv:
+            names = info.get("joints") or []
+            cols = ["seq", "t", "flags"] + [f"{p}_{n}" for p in ("q", "qd", "qdd") for n in names]
+            out(",".join(cols))
+
+        def on_ref(ref):
+            if args.count and count[0] >= args.count:
+                return
+            count[0] += 1
+            if (ref.seq % args.every) == 0:
+                if args.csv:
+                    vals = [f"{x:.17g}" for x in (*ref.q, *ref.qd, *ref.qdd)]
+                    out(",".join([str(ref.seq), f"{ref.t_ns / 1e9:.9f}", str(ref.flags), *vals]))
+                else:
+                    fl = "".join(c for c, b in (("S", ref.safe_stop), ("s", ref.scaled), ("L", ref.late)) if b) or "-"
+                    out(f"ref seq {ref.seq} t {ref.t_ns / 1e9:.3f} s flags {fl} q {_fmt_vec(ref.q)} "
+                        f"qd {_fmt_vec(ref.qd)} qdd {_fmt_vec(ref.qdd)}")
+            if args.count and count[0] >= args.count:
+                done.set()
+
+        def on_alive(sample):
+            if sample.kind == zenoh.SampleKind.DELETE:
+                gone[0] = True
+                done.set()
+
+        subs = []
+        if not args.no_refs:
+            subs.append(JointRefSubscriber(session, args.robot, callback=on_ref))
+        ev_stream = sys.stderr if args.csv else None
+        subs.append(subscribe_json(session, args.robot, "events",
+                                   lambda ev: out(f"event {json.dumps(ev)}", ev_stream)))
+        if args.status:
+            subs.append(subscribe_json(session, args.robot, "status", lambda st: out(status_line(st), ev_stream)))
+        subs.append(session.liveliness().declare_subscriber(f"rtcore/{args.robot}/alive", on_alive))
+        print(f"rtcore echo: {args.robot} ({info.get('config', '?')}, period "
+              f"{(info.get('period') or 0) * 1e3:g} ms, state {info.get('state', '?')}) via {_via(args)}"
+              f" (Ctrl-C to stop)", file=sys.stderr, flush=True)
+        try:
+            done.wait(args.duration if args.duration else None)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            lost = subs[0].lost if not args.no_refs else 0
+            for s in subs:
+                (s.close if hasattr(s, "close") else s.undeclare)()
+        if gone[0]:
+            print(f"rtcore echo: {args.robot} stopped (its liveliness token went away)", file=sys.stderr)
+        if not args.no_refs:
+            print(f"rtcore echo: {count[0]} references, {lost} lost (seq gaps)", file=sys.stderr)
+        return 0
     finally:
-        lost = subs[0].lost if not args.no_refs else 0
-        for s in subs:
-            (s.close if hasattr(s, "close") else s.undeclare)()
         session.close()
-    if not args.no_refs:
-        print(f"rtcore echo: {count[0]} references, {lost} lost (seq gaps)", file=sys.stderr)
-    return 0
 
 
 def cmd_send(args) -> int:
-    from drivers.zenoh import open_session, send_command
+    from drivers.zenoh import query_command, wait_for_robot
 
     try:
         json.loads(args.command)
     except ValueError as exc:
         print(f"rtcore send: not JSON: {exc}", file=sys.stderr)
         return 2
-    session = open_session(connect=args.connect, listen=[])
-    time.sleep(args.wait)  # let the session reach the daemon before the put
-    send_command(session, args.robot, args.command)
-    time.sleep(0.1)
-    session.close()
-    return 0
+    session = _session(args)
+    try:
+        found, robots = wait_for_robot(session, args.robot, args.timeout)
+        if not found:
+            return _not_running("send", args.robot, robots, args)
+        answer = query_command(session, args.robot, args.command, timeout=args.timeout)
+    finally:
+        session.close()
+    if answer is None:
+        print(f"rtcore send: {args.robot} did not answer within {args.timeout:g} s", file=sys.stderr)
+        return EXIT_NO_DAEMON
+    what = answer.get("command") or "command"
+    ident = f" (id {answer['id']!r})" if answer.get("id") is not None else ""
+    where = f"event {answer.get('event_seq')} at t {answer.get('t', 0.0):.3f} s"
+    if answer.get("accepted"):
+        print(f"{args.robot}: {what}{ident} accepted; {where}")
+        return 0
+    print(f"{args.robot}: {what}{ident} REJECTED: {answer.get('reason')}; {where}")
+    return 1
+
+
+# -------------------------------------------------------------------------------------------
+# records
 
 
 def cmd_plot(args) -> int:
@@ -168,6 +363,26 @@ def cmd_plot(args) -> int:
 
     for path in plot_record(args.record, args.out):
         print(path)
+    return 0
+
+
+def cmd_export(args) -> int:
+    from pathlib import Path
+
+    if not (args.mcap or args.csv):
+        print("rtcore export: choose --mcap and/or --csv", file=sys.stderr)
+        return 2
+    record = Path(args.record)
+    if record.is_dir():
+        record = record / "record.npz"
+    if args.mcap:
+        from rtcore.mcap_record import export_mcap
+
+        print(export_mcap(record, Path(args.out or record.parent) / (record.stem + ".mcap")))
+    if args.csv:
+        from rtcore.mcap_record import export_csv
+
+        print(export_csv(record, Path(args.out or record.parent) / (record.stem + ".csv")))
     return 0
 
 
@@ -180,56 +395,149 @@ def cmd_filter_demo(args) -> int:
     return demo_main(args.out)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="rtcore", description=__doc__)
-    parser.add_argument("-v", "--verbose", action="store_true", help="log events and set-up details")
-    sub = parser.add_subparsers(dest="cmd", required=True)
+# -------------------------------------------------------------------------------------------
+# parser
 
-    p = sub.add_parser("run", help="run a config (default: the embedded configs/quanser_2r.yaml)")
-    p.add_argument("config", nargs="?", help="YAML config (default: embedded quanser_2r)")
-    p.add_argument("--duration", type=float, help="seconds of sample time (default: config, else until a signal)")
-    p.add_argument("--realtime", action="store_true", help="pace a sim clock to wall time")
-    p.add_argument("--driver", choices=("zenoh", "can", "none"), help="override the config's driver")
-    p.add_argument("--record", metavar="DIR", help="runs directory (a <stamp>/ run is created in it)")
-    p.add_argument("--no-record", action="store_true", help="write no record")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Appends ``(default: X)`` to every option with a non-empty default not already named."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS) or not action.option_strings:
+            return text
+        d = action.default
+        shown = " ".join(d) if isinstance(d, list) else d
+        return f"{text} (default: {shown})"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from rtcore.config import DEFAULT_CONFIG
+
+    verbose = argparse.ArgumentParser(add_help=False)
+    verbose.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                         help="log set-up details, events as JSON, tracebacks on errors (default: off)")
+
+    def net(client: bool) -> argparse.ArgumentParser:
+        p = argparse.ArgumentParser(add_help=False)
+        if client:
+            p.add_argument("--connect", nargs="*", metavar="ENDPOINT", default=[DEFAULT_ENDPOINT],
+                           help="Zenoh endpoints to connect to")
+            p.add_argument("--listen", nargs="*", metavar="ENDPOINT", default=[],
+                           help="Zenoh endpoints to listen on (default: none)")
+        else:
+            p.add_argument("--listen", nargs="*", metavar="ENDPOINT",
+                           help="override the driver's Zenoh listen endpoints (default: the config's, "
+                                f"else {DEFAULT_ENDPOINT})")
+            p.add_argument("--connect", nargs="*", metavar="ENDPOINT",
+                           help="override the driver's Zenoh connect endpoints, e.g. a router "
+                                "(default: the config's, else none)")
+        p.add_argument("--zenoh-config", metavar="FILE",
+                       help="a Zenoh JSON5 config file (TLS, access control ...); rtcore still turns multicast "
+                            "scouting off unless the file sets it (default: none)")
+        return p
+
+    parser = argparse.ArgumentParser(prog="rtcore", description=__doc__, formatter_class=_Formatter,
+                                     parents=[verbose])
+    parser.set_defaults(verbose=False)
+    parser.add_argument("--version", action="version", version=f"rtcore {_version()}")
+    sub = parser.add_subparsers(dest="cmd", metavar="COMMAND")
+
+    def add(name: str, help_text: str, parents=()):
+        return sub.add_parser(name, help=help_text, description=help_text, formatter_class=_Formatter,
+                              parents=[verbose, *parents])
+
+    p = add("run", f"run a config (default: the embedded configs/{DEFAULT_CONFIG})", [net(False)])
+    p.add_argument("config", nargs="?", help=f"YAML config (default: the embedded configs/{DEFAULT_CONFIG})")
+    p.add_argument("--duration", type=_positive_float, metavar="S",
+                   help="seconds of sample time, > 0 (default: the config's; else 10 s for an unpaced "
+                        "simulation and until SIGINT/SIGTERM otherwise)")
+    p.add_argument("--realtime", action="store_true", help="pace a sim clock to wall time (default: off)")
+    p.add_argument("--driver", choices=("zenoh", "can", "none"), help="override the config's driver "
+                   "(default: the config's)")
+    p.add_argument("--record", metavar="DIR", help="runs directory; a <stamp>/ run is created in it "
+                   "(default: the config's record.dir, else runs)")
+    p.add_argument("--no-record", action="store_true", help="write no record (default: write one)")
+    p.add_argument("--record-format", choices=("npz", "mcap"), default="npz",
+                   help="npz, or mcap: record.npz plus record.mcap (ROS 2 JointState, TSS signals, events; "
+                        "for Foxglove / PlotJuggler)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="print nothing but errors and the run directory (default: heartbeat, events, summary)")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("check", help="validate a config without running it (includes CAN bus load)")
-    p.add_argument("config")
+    p = add("check", "validate a config without running it (includes CAN bus load)")
+    p.add_argument("config", help="YAML config")
     p.set_defaults(func=cmd_check)
 
-    p = sub.add_parser("echo", help="print a robot's references and events (Zenoh)")
-    p.add_argument("robot")
-    p.add_argument("--connect", nargs="*", default=["tcp/127.0.0.1:7447"], help="endpoints to connect to")
-    p.add_argument("--listen", nargs="*", default=[], help="endpoints to listen on")
-    p.add_argument("--every", type=int, default=100, help="print every Nth reference (by seq)")
-    p.add_argument("--count", type=int, default=0, help="stop after N references")
-    p.add_argument("--duration", type=float, default=0.0, help="stop after S seconds")
-    p.add_argument("--status", action="store_true", help="also print status messages")
-    p.add_argument("--no-refs", action="store_true", help="events (and status) only")
+    p = add("list", "list the running robots (Zenoh liveliness): config, period, state, endpoints", [net(True)])
+    p.add_argument("--timeout", type=_positive_float, default=1.0, metavar="S", help="seconds to wait for answers")
+    p.set_defaults(func=cmd_list)
+
+    p = add("echo", "print a robot's references and events (Zenoh)", [net(True)])
+    p.add_argument("robot", help="robot name (target.name of its config; see rtcore list)")
+    p.add_argument("--every", type=_positive_int, default=100, metavar="N", help="print every Nth reference (by seq)")
+    p.add_argument("--count", type=int, default=0, metavar="N", help="stop after N references (default: 0 = never)")
+    p.add_argument("--duration", type=_positive_float, metavar="S", help="stop after S seconds (default: never)")
+    p.add_argument("--wait", type=_positive_float, default=3.0, metavar="S",
+                   help="seconds to wait for the robot to appear before giving up (exit 3)")
+    p.add_argument("--status", action="store_true", help="also print one line per status message (default: off)")
+    p.add_argument("--csv", action="store_true",
+                   help="references as CSV on stdout (header with the joint names; events/status to stderr) "
+                        "(default: off)")
+    p.add_argument("--no-refs", action="store_true", help="events (and status) only (default: off)")
     p.set_defaults(func=cmd_echo)
 
-    p = sub.add_parser("send", help="send one JSON command to rtcore/<robot>/cmd")
-    p.add_argument("robot")
+    p = add("send", "send one JSON command to rtcore/<robot>/cmd and print the answer "
+                    "(exit 0 accepted, 1 rejected, 3 no daemon answered)", [net(True)])
+    p.add_argument("robot", help="robot name (see rtcore list)")
     p.add_argument("command", help='e.g. \'{"type": "speed", "factor": 0.5}\'')
-    p.add_argument("--connect", nargs="*", default=["tcp/127.0.0.1:7447"])
-    p.add_argument("--wait", type=float, default=0.5, help="seconds to wait for the connection")
+    p.add_argument("--timeout", type=_positive_float, default=3.0, metavar="S",
+                   help="seconds to wait for the robot and its answer")
     p.set_defaults(func=cmd_send)
 
-    p = sub.add_parser("plot", help="PNG figures of a record (references vs bounds, timing)")
+    p = add("plot", "PNG figures of a record (references vs bounds, TSS, timing)")
     p.add_argument("record", help="record.npz or its run directory")
-    p.add_argument("--out", help="output directory (default: next to the record)")
+    p.add_argument("--out", metavar="DIR", help="output directory (default: next to the record)")
     p.set_defaults(func=cmd_plot)
 
-    p = sub.add_parser("filter-demo", help="the jerk filter demo (planners.demo)")
-    p.add_argument("--out", default="runs", help="output directory")
-    p.set_defaults(func=cmd_filter_demo)
+    p = add("export", "write a record as MCAP (ROS 2 JointState, TSS signals, events) and/or CSV")
+    p.add_argument("record", help="record.npz or its run directory")
+    p.add_argument("--mcap", action="store_true", help="write <record>.mcap (default: off)")
+    p.add_argument("--csv", action="store_true", help="write <record>.csv, one row per cycle (default: off)")
+    p.add_argument("--out", metavar="DIR", help="output directory (default: next to the record)")
+    p.set_defaults(func=cmd_export)
 
+    p = add("filter-demo", "the jerk filter demo (planners.demo)")
+    p.add_argument("--out", default="runs", metavar="DIR", help="output directory")
+    p.set_defaults(func=cmd_filter_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
+    if args.cmd is None:
+        parser.print_help()
+        return 0
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    return args.func(args)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # noqa: BLE001 - a one-line error for users; -v shows the traceback
+        if args.verbose:
+            raise
+        print(f"rtcore {args.cmd}: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    msg = text[0] if text else ""
+    if isinstance(exc, FileNotFoundError) and exc.filename:
+        msg = f"no such file: {exc.filename}"
+    return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
 
 
 if __name__ == "__main__":

@@ -67,7 +67,7 @@ class Runtime:
 
     def __init__(self, cfg: RunConfig, *, driver: str | None = None, realtime: bool = False,
                  duration: float | None = None, record_dir: str | None = None, record: bool | None = None,
-                 progress: bool = False):
+                 progress: bool = False, zenoh_overrides: dict | None = None):
         self.cfg = cfg
         self.target = cfg.target
         self.period = cfg.period
@@ -85,6 +85,11 @@ class Runtime:
         self.progress = progress
         self.record_enabled = cfg.record_enabled if record is None else record
         self.record_root = record_dir or cfg.record_dir
+        self.zenoh_overrides = dict(zenoh_overrides or {})  # CLI --listen/--connect/--zenoh-config
+        self.on_event = None  # callable(event), any thread-safe sink (the console); called in the loop
+        self.want_status = False  # build the status every ~100 ms even without a Zenoh link
+        self.warm_up_s = 0.0
+        self._dropped_reported = 0
 
         self.pipeline = build_pipeline(cfg)
         self.signals = self.pipeline.signals
@@ -131,8 +136,10 @@ class Runtime:
         from drivers.zenoh import ZenohDriver, ZenohLink, ZenohSettings
 
         if self.driver_type == "zenoh":
-            self.link = ZenohLink(self.target.name, self.target.n, ZenohSettings.parse(params, cfg.source, key),
+            self.link = ZenohLink(self.target.name, self.target.n,
+                                  ZenohSettings.parse(self._zenoh_params(params), cfg.source, key),
                                   blocking=self.virtual)
+            self.link.info_provider = self.info
             return ZenohDriver(self.link)
         from drivers.can import CanDriver, CanSettings, check_bus_load
 
@@ -145,9 +152,22 @@ class Runtime:
         if settings.telemetry is not False:
             tparams = settings.telemetry if isinstance(settings.telemetry, dict) else cfg.params_for_driver("zenoh")
             self.link = ZenohLink(self.target.name, self.target.n,
-                                  ZenohSettings.parse(tparams, cfg.source, f"{key}.telemetry"), blocking=self.virtual)
+                                  ZenohSettings.parse(self._zenoh_params(tparams), cfg.source,
+                                                      f"{key}.telemetry"), blocking=self.virtual)
+            self.link.info_provider = self.info
         self._can_settings = settings
         return CanDriver(settings, self.target, self.period, lockstep=self.virtual)
+
+    def _zenoh_params(self, params: dict) -> dict:
+        """The config's Zenoh section with the CLI overrides; a ``--zenoh-config`` file given on the
+        command line wins over the config's endpoints (not over ``--listen``/``--connect``)."""
+        over = self.zenoh_overrides
+        merged = {**params, **over}
+        if "config_file" in over:
+            for k in ("listen", "connect", "mode"):
+                if k not in over:
+                    merged.pop(k, None)
+        return merged
 
     def _max_stop_time(self) -> float:
         """Upper bound of the time to brake every joint from its velocity limit (for sizing)."""
@@ -170,28 +190,41 @@ class Runtime:
             if self._exit_reason is None:
                 self._exit_reason = reason
 
+    def info(self) -> dict:
+        """What ``rtcore list`` shows (answered on Zenoh's thread: reads, never writes)."""
+        st = self.last_status
+        return {"config": self.cfg.source, "period": self.period, "joints": list(self.target.joint_names),
+                "driver": self.driver_type, "clock": self.cfg.clock, "paced": self.paced,
+                "state": st.get("state", self.guard.state), "t": st.get("t", 0.0), "exiting": self._exit_reason}
+
     # events ----------------------------------------------------------------------------------
-    def _emit(self, event: dict, k: int) -> None:
+    def _emit(self, event: dict, k: int) -> dict:
         ev = {"seq": self._event_seq, "k": k, "t": k * self.period}
         ev.update(event)
         self._event_seq += 1
         self.events.append(ev)
         log.info("event %s", ev)
+        if self.on_event is not None:
+            self.on_event(ev)
         if self.link is not None:
             try:
                 self.link.publish_event(ev)
             except Exception as exc:  # noqa: BLE001 - telemetry must not stop the loop
                 log.warning("event publish failed: %s", exc)
+        return ev
 
     # commands --------------------------------------------------------------------------------
-    def _apply_command(self, payload: bytes, k: int, origin: str) -> None:
+    def _apply_command(self, payload: bytes | None, k: int, origin: str, refused: str | None = None) -> dict:
+        """Apply one command; return the event it emitted (the reply to a query is built from it)."""
+        if refused is not None:  # refused by the link before decoding (size, empty query)
+            return self._emit({"type": "command_rejected", "reason": refused, "id": None, "origin": origin}, k)
         try:
             cmd, reason = decode_command(payload, self.target)
         except Exception as exc:  # noqa: BLE001 - a decoder bug must not stop the loop
             cmd, reason = None, f"internal decoder error: {type(exc).__name__}"
         if cmd is None:
-            self._emit({"type": "command_rejected", "reason": reason, "id": command_id(payload), "origin": origin}, k)
-            return
+            return self._emit({"type": "command_rejected", "reason": reason, "id": command_id(payload),
+                               "origin": origin}, k)
         ctype = cmd["type"]
         if ctype == "stop":
             self.guard.safe_stop("stop command", k)
@@ -209,21 +242,26 @@ class Runtime:
             except Exception as exc:  # noqa: BLE001 - a block bug rejects its command, not the loop
                 reason = f"block error: {type(exc).__name__}: {exc}"
         if reason is None:
-            self._emit({"type": "command_accepted", "command": ctype, "id": cmd.get("id"), "origin": origin}, k)
-        else:
-            self._emit({"type": "command_rejected", "command": ctype, "reason": reason, "id": cmd.get("id"),
-                        "origin": origin}, k)
+            return self._emit({"type": "command_accepted", "command": ctype, "id": cmd.get("id"), "origin": origin}, k)
+        return self._emit({"type": "command_rejected", "command": ctype, "reason": reason, "id": cmd.get("id"),
+                           "origin": origin}, k)
 
     def _poll_commands(self, k: int) -> None:
         while self._scripted and self._scripted[0].k <= k:
             self._apply_command(self._scripted.pop(0).payload, k, "config")
-        for queue, origin in ((self._commands, "local"), (self.link.commands if self.link else None, "zenoh")):
-            if not queue:
-                continue
+        for _ in range(MAX_COMMANDS_PER_CYCLE):
+            if not self._commands:
+                break
+            self._apply_command(self._commands.popleft(), k, "local")
+        link = self.link
+        if link is not None:
             for _ in range(MAX_COMMANDS_PER_CYCLE):
-                if not queue:
+                if not link.commands:
                     break
-                self._apply_command(queue.popleft(), k, origin)
+                payload, origin, query, refused = link.commands.popleft()
+                ev = self._apply_command(payload, k, origin, refused)
+                if query is not None:
+                    link.answer(query, ev)  # one queue put; the reply thread sends it
 
     # status ----------------------------------------------------------------------------------
     def _status(self, k: int) -> dict:
@@ -241,6 +279,8 @@ class Runtime:
             "scaling": scaling, "bounds": bounds if bounds is not None else self.target.limits_dict(),
             "guard": self.guard.status(), "driver": self.driver.status(), "blocks": blocks,
             "commands_dropped": self.link.dropped_commands if self.link else 0,
+            "commands_oversized": self.link.oversized_commands if self.link else 0,
+            "subscribers": self.link.has_subscribers() if self.link else False,
         }
 
     # run ---------------------------------------------------------------------------------------
@@ -274,7 +314,9 @@ class Runtime:
         sig["flags"][:] = 0.0
         self.pipeline.reset()
         self.guard.reset(q0)
+        t0 = time.perf_counter()
         self._warm_up(q0)
+        self.warm_up_s = time.perf_counter() - t0
 
     def _warm_up(self, q0: np.ndarray) -> None:
         """Step pipeline, guard, plant and recorder once, then reset them all.
@@ -347,6 +389,8 @@ class Runtime:
         monotonic_ns = time.monotonic_ns
         stop_deadline_k = None
         exit_reason = "duration"
+        if self.link is not None:
+            self.link.announce()
         if getattr(self, "_on_start", None) is not None:
             self._on_start()
         clock.start()
@@ -427,11 +471,17 @@ class Runtime:
             self._emit({"type": "overrun_burst", "length": a.burst_ended, "start_k": a.burst_start_k}, k)
 
     def _publish_status(self, k: int) -> None:
-        if self.link is None:
+        if self.link is None and not self.want_status:
             return
         try:
             self.last_status = self._status(k)
-            self.link.publish_status(self.last_status)
+            dropped = self.last_status["commands_dropped"]
+            if dropped > self._dropped_reported:
+                self._emit({"type": "commands_dropped", "count": dropped - self._dropped_reported,
+                            "total": dropped, "reason": "command queue full"}, k)
+                self._dropped_reported = dropped
+            if self.link is not None:
+                self.link.publish_status(self.last_status)
         except Exception as exc:  # noqa: BLE001 - telemetry must not stop the loop
             log.warning("status publish failed: %s", exc)
 
@@ -458,6 +508,8 @@ class Runtime:
             "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
             "final_state": self.guard.state, "fault": self._fault, "stats": stats, "events": counts,
             "rt_setup": rt_results, "guard": self.guard.status(), "blocks": self.pipeline.status(),
+            "warm_up_s": self.warm_up_s,
+            "commands_dropped": self.link.dropped_commands if self.link else 0,
         }
         run_dir = record = None
         if self.record_enabled:

@@ -65,6 +65,7 @@ def test_echo_prints_decoded_references_and_events(capsys):
     port = free_port()
     link = ZenohLink("echo", 2, ZenohSettings.parse({"listen": [f"tcp/127.0.0.1:{port}"]}), blocking=True)
     link.open()
+    link.announce()  # what the runtime does when its loop starts: echo waits for the token
     stop = threading.Event()
 
     def publish():

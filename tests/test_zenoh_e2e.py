@@ -20,10 +20,10 @@ from runtime_helpers import free_port, write_config
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def start_daemon(cfg: Path, tmp_path: Path, *args: str) -> subprocess.Popen:
+def start_daemon(cfg: Path, tmp_path: Path, *args: str, quiet: bool = True) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=f"{ROOT}:{ROOT / 'tests'}")
     return subprocess.Popen([sys.executable, "-m", "rtcore.cli", "run", str(cfg), "--record", str(tmp_path / "runs"),
-                             "-q", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                             *(["-q"] if quiet else []), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                             cwd=tmp_path)
 
 
@@ -91,7 +91,7 @@ scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not
     assert_within_limits(rec)
     rejected = [e for e in events if e["type"] == "command_rejected"]
     accepted = [e for e in events if e["type"] == "command_accepted"]
-    assert len(rejected) == 3 and all(e["reason"] and e["origin"] == "zenoh" for e in rejected)
+    assert len(rejected) == 3 and all(e["reason"] and e["origin"] == "zenoh put" for e in rejected)
     assert {e["id"] for e in accepted} == {"slow", "t1"}
     stop = [e for e in events if e["type"] == "safe_stop"]
     assert stop and stop[-1]["reason"] == "exit: SIGINT"
@@ -111,9 +111,9 @@ pipeline:
     params: {waypoints: [{q: [1.2, -1.2]}, {q: [-1.2, 1.2]}]}
 scheduler: {overrun: {max_consecutive: 0}}
 """)
-    proc = start_daemon(cfg, tmp_path, "--realtime", "--driver", "none")
+    proc = start_daemon(cfg, tmp_path, "--realtime", "--driver", "none", quiet=False)
     lines = [proc.stderr.readline() for _ in range(2)]  # the config line, then "loop running"
-    assert lines[1].strip() == "rtcore: loop running", "".join(lines) + proc.stderr.read()
+    assert lines[1].startswith("rtcore: loop running"), "".join(lines) + proc.stderr.read()
     time.sleep(1.0)  # mid-motion
     assert proc.poll() is None, proc.stderr.read()
     proc.send_signal(signal.SIGTERM)

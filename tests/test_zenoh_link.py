@@ -64,7 +64,9 @@ def test_link_topics_over_loopback():
         np.testing.assert_array_equal(refs.refs[-1].qdd, np.full(3, 2 * 0.001 * (n_msgs - 1)))
         assert events == [{"type": "safe_stop", "k": 3}]
         assert statuses[0]["scaling"] == 0.5
-        assert json.loads(link.commands.popleft()) == {"type": "stop", "id": 1}
+        payload, origin, query, refused = link.commands.popleft()
+        assert json.loads(payload) == {"type": "stop", "id": 1} and query is None and refused is None
+        assert origin.startswith("zenoh put")
     finally:
         peer.close()
         link.close()
