@@ -178,6 +178,8 @@ class ZenohSettings:
         if cfile is not None and not isinstance(cfile, str):
             raise fail("config_file", f"expected a path, got {cfile!r}")
         ros2 = params.get("ros2")
+        if ros2 is False:
+            ros2 = None
         if ros2 is not None:
             from drivers.ros2 import Ros2Settings
 

@@ -97,6 +97,7 @@ class Runtime:
         self.guard.bind(self.signals)
 
         self.link = None
+        self.ros2 = None  # drivers.ros2.Ros2JointStates when the Zenoh section has ros2:
         self.emulated = None
         self.driver = self._make_driver()
 
@@ -305,6 +306,8 @@ class Runtime:
             self.link.open()
         self.driver.open()
         sig = self.signals
+        if self.link is not None and self.link.settings.ros2 is not None:
+            self._open_ros2(sig)
         q0 = self._initial_state()
         sig["q_meas"][:] = q0
         sig["qd_meas"][:] = 0.0
@@ -340,8 +343,17 @@ class Runtime:
         self.pipeline.reset()
         self.guard.reset(q0)
 
+    def _open_ros2(self, sig) -> None:
+        from drivers.ros2 import Ros2JointStates, Ros2Settings
+
+        measured = self.pipeline.plant is not None or self.driver.has_feedback
+        self.ros2 = Ros2JointStates(self.link.session, self.link.zid, self.target.name, list(self.target.joint_names),
+                                    Ros2Settings.parse(self.link.settings.ros2, self.cfg.source),
+                                    sig["q_ref"], sig["qd_ref"], sig["q_meas"] if measured else None,
+                                    sig["qd_meas"] if measured else None)
+
     def close(self) -> None:
-        for thing in (self.driver, self.link, self.emulated):
+        for thing in (self.ros2, self.driver, self.link, self.emulated):
             if thing is not None:
                 try:
                     thing.close()
@@ -378,6 +390,7 @@ class Runtime:
         q_meas, qd_meas, pflags = sig["q_meas"], sig["qd_meas"], sig["flags"]
         driver, guard, pipeline, clock, stats = self.driver, self.guard, self.pipeline, self.clock, self.stats
         recorder = self.recorder
+        ros2 = self.ros2
         action = self._action
         period_ns = self.period_ns
         has_feedback = driver.has_feedback
@@ -416,6 +429,8 @@ class Runtime:
             if not virtual and monotonic_ns() > clock.deadline(k + 1):
                 flags |= FLAG_LATE
             driver.publish(k, k * period_ns, flags, q_ref, qd_ref, qdd_ref)
+            if ros2 is not None:
+                ros2.publish(k)
             if has_plant:
                 pipeline.step_plant(k)
             elif not has_feedback:
