@@ -167,11 +167,12 @@ def test_console_heartbeat_safe_stop_and_resume(tmp_path):
     with Daemon(tmp_path, console=True) as d:
         s = open_session(connect=[d.endpoint])
         try:
-            time.sleep(1.2)
+            assert wait_for(lambda: d.out.getvalue().count(" | ") >= 2, 20)  # a heartbeat or two
             assert query_command(s, "opsbot", {"type": "stop"}, timeout=5)["accepted"]
             assert wait_for(lambda: d.rt.guard.state == "stopped", 10)
             assert query_command(s, "opsbot", {"type": "resume"}, timeout=5)["accepted"]
-            time.sleep(0.6)
+            assert wait_for(lambda: any(e["type"] == "resumed" for e in d.rt.events), 20)
+            time.sleep(0.3)  # the printer thread drains every 50 ms
         finally:
             s.close()
     text = d.out.getvalue()
