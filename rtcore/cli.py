@@ -296,6 +296,9 @@ def cmd_echo(args) -> int:
                 gone[0] = True
                 done.set()
 
+        print(f"rtcore echo: {args.robot} ({info.get('config', '?')}, period "
+              f"{(info.get('period') or 0) * 1e3:g} ms, state {info.get('state', '?')}) via {_via(args)}"
+              f" (Ctrl-C to stop)", file=sys.stderr, flush=True)
         subs = []
         if not args.no_refs:
             subs.append(JointRefSubscriber(session, args.robot, callback=on_ref))
@@ -305,9 +308,6 @@ def cmd_echo(args) -> int:
         if args.status:
             subs.append(subscribe_json(session, args.robot, "status", lambda st: out(status_line(st), ev_stream)))
         subs.append(session.liveliness().declare_subscriber(f"rtcore/{args.robot}/alive", on_alive))
-        print(f"rtcore echo: {args.robot} ({info.get('config', '?')}, period "
-              f"{(info.get('period') or 0) * 1e3:g} ms, state {info.get('state', '?')}) via {_via(args)}"
-              f" (Ctrl-C to stop)", file=sys.stderr, flush=True)
         try:
             done.wait(args.duration if args.duration else None)
         except KeyboardInterrupt:

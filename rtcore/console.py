@@ -54,6 +54,17 @@ def format_event(ev: dict, robot: str) -> str | None:
     return None
 
 
+def format_bursts(bursts: list[dict], span_s: float) -> str:
+    """One line for the overrun bursts of the last ``span_s`` seconds."""
+    cycles = sum(int(b.get("length", 0)) for b in bursts)
+    longest = max(int(b.get("length", 0)) for b in bursts)
+    t0, t1 = bursts[0].get("t", 0.0), bursts[-1].get("t", 0.0)
+    if len(bursts) == 1:
+        return f"t {t1:.3f} s: overrun burst of {cycles} cycles from cycle {bursts[0].get('start_k')}"
+    return (f"t {t0:.3f}-{t1:.3f} s: {len(bursts)} overrun bursts, {cycles} late cycles, longest {longest} "
+            f"(in {span_s:.1f} s of wall time; -v lists each)")
+
+
 def _id(ev: dict) -> str:
     return f" (id {ev['id']!r})" if ev.get("id") is not None else ""
 
@@ -100,7 +111,10 @@ def format_heartbeat(status: dict) -> str:
 
 
 class Console:
-    """Printer thread: events as they come, a heartbeat every ``heartbeat_s`` of wall time."""
+    """Printer thread: events as they come, a heartbeat every ``heartbeat_s`` of wall time.
+
+    Overrun bursts are summed into one line per second (a loaded machine has dozens a second);
+    ``verbose`` prints every event as JSON instead."""
 
     def __init__(self, runtime, stream=None, heartbeat_s: float | None = 1.0, verbose: bool = False):
         self.rt = runtime
@@ -110,6 +124,8 @@ class Console:
         self.events: queue.SimpleQueue = queue.SimpleQueue()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._bursts: list[dict] = []
+        self._bursts_since = time.monotonic()
         runtime.on_event = self.events.put
         runtime.want_status = heartbeat_s is not None
 
@@ -121,7 +137,7 @@ class Console:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
-        self._drain()
+        self._drain(flush=True)
 
     def _print(self, line: str) -> None:
         try:
@@ -129,18 +145,28 @@ class Console:
         except (OSError, ValueError):  # closed pipe: keep the daemon running
             pass
 
-    def _drain(self) -> None:
+    def _drain(self, flush: bool = False) -> None:
         robot = self.rt.target.name
         while True:
             try:
                 ev = self.events.get_nowait()
             except queue.Empty:
-                return
-            line = format_event(ev, robot)
+                break
             if self.verbose:
                 self._print(f"rtcore: event {json.dumps(ev, default=str, sort_keys=True)}")
-            elif line is not None:
+                continue
+            if ev.get("type") == "overrun_burst":
+                self._bursts.append(ev)
+                continue
+            line = format_event(ev, robot)
+            if line is not None:
                 self._print(f"rtcore: {line}")
+        now = time.monotonic()
+        if self._bursts and (flush or now - self._bursts_since >= 1.0):
+            self._print(f"rtcore: {format_bursts(self._bursts, now - self._bursts_since)}")
+            self._bursts = []
+        if not self._bursts:
+            self._bursts_since = now
 
     def _run(self) -> None:
         next_beat = time.monotonic() + (self.heartbeat_s or 0.0)

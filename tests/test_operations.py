@@ -247,3 +247,23 @@ def test_zenoh_config_file_and_endpoint_overrides(tmp_path):
     f.write_text('{ listen: { endpoints: ["tcp/127.0.0.1:17004"] } }')
     rt = Runtime(c, zenoh_overrides={"config_file": str(f)})
     assert json.loads(make_config(rt.link.settings).get_json("listen/endpoints")) == ["tcp/127.0.0.1:17004"]
+
+
+def test_console_sums_overrun_bursts_into_one_line():
+    class FakeRuntime:
+        target = type("Target", (), {"name": "r"})
+        on_event = None
+        want_status = False
+        last_status: dict = {}
+
+    out = io.StringIO()
+    console = Console(FakeRuntime(), stream=out, heartbeat_s=None)
+    for i in range(50):
+        console.events.put({"type": "overrun_burst", "length": 3 + (i == 7), "start_k": 10 * i, "t": 0.01 * i})
+    console.events.put({"type": "safe_stop", "t": 0.6, "reason": "10 consecutive overruns"})
+    console._drain(flush=True)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 2
+    assert lines[0] == ("rtcore: t 0.600 s: SAFE STOP, cause: 10 consecutive overruns; resume with: "
+                        "rtcore send r '{\"type\": \"resume\"}'")
+    assert "50 overrun bursts, 151 late cycles, longest 4" in lines[1]
