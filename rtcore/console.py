@@ -130,6 +130,7 @@ class Console:
         runtime.want_status = heartbeat_s is not None
 
     def start(self) -> None:
+        self._bursts_since = time.monotonic()  # not from construction: the warm-up comes between
         self._thread = threading.Thread(target=self._run, name="rtcore-console", daemon=True)
         self._thread.start()
 

@@ -267,3 +267,16 @@ def test_console_sums_overrun_bursts_into_one_line():
     assert lines[0] == ("rtcore: t 0.600 s: SAFE STOP, cause: 10 consecutive overruns; resume with: "
                         "rtcore send r '{\"type\": \"resume\"}'")
     assert "50 overrun bursts, 151 late cycles, longest 4" in lines[1]
+
+
+def test_user_docs_cite_the_thesis_by_title_and_show_the_transcript():
+    root = Path(__file__).resolve().parent.parent
+    for doc in [root / "README.md", *sorted((root / "docs").glob("*.md"))]:
+        text = doc.read_text()
+        assert "../shared" not in text and "/work/shared" not in text, doc.name
+    readme = " ".join((root / "README.md").read_text().split())
+    assert "Real-time trajectory planning for systems subject to high order kinematic" in readme
+    ops = (root / "docs" / "operations.md").read_text()
+    for shown in ("$ rtcore list", "accepted; event", "REJECTED", "[exit 1]", "no robot 'quanser2r' is running",
+                  "[exit 3]", "SAFE STOP, cause: stop command", "resumed, rejoining the planned trajectory"):
+        assert shown in ops, shown
