@@ -215,6 +215,10 @@ class Ros2JointStates:
         if meas is not None and meas.matching:
             meas.send(self._q_meas, self._qd_meas, self._time_ns())
 
+    def subscribed(self) -> list[str]:
+        """Topics with at least one matching subscriber (Zenoh matching status)."""
+        return [t.name for t in (self.reference, self.measured) if t is not None and t.matching]
+
     def topics(self) -> list[str]:
         return [t.name for t in (self.reference, self.measured) if t is not None]
 

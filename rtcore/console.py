@@ -102,7 +102,8 @@ def format_heartbeat(status: dict) -> str:
     parts.append(f"overruns {st.get('overruns', 0)}")
     if late is not None and comp is not None:
         parts.append(f"late p99 {late:.0f} us, compute p99 {comp:.0f} us")
-    parts.append("subscribers " + ("yes" if status.get("subscribers") else "none"))
+    subs = (["joint_ref"] if status.get("subscribers") else []) + list(status.get("ros2_subscribed") or [])
+    parts.append("subscribers: " + (", ".join(subs) if subs else "none"))
     if status.get("commands_dropped"):
         parts.append(f"commands dropped {status['commands_dropped']}")
     if status.get("exiting"):

@@ -282,6 +282,7 @@ class Runtime:
             "commands_dropped": self.link.dropped_commands if self.link else 0,
             "commands_oversized": self.link.oversized_commands if self.link else 0,
             "subscribers": self.link.has_subscribers() if self.link else False,
+            "ros2_subscribed": self.ros2.subscribed() if self.ros2 is not None else [],
         }
 
     # run ---------------------------------------------------------------------------------------

@@ -280,3 +280,14 @@ def test_user_docs_cite_the_thesis_by_title_and_show_the_transcript():
     for shown in ("$ rtcore list", "accepted; event", "REJECTED", "[exit 1]", "no robot 'quanser2r' is running",
                   "[exit 3]", "SAFE STOP, cause: stop command", "resumed, rejoining the planned trajectory"):
         assert shown in ops, shown
+
+
+def test_heartbeat_names_what_is_subscribed():
+    from rtcore.console import format_heartbeat
+
+    st = {"t": 2.0, "state": "running", "stats": {"overruns": 3}, "subscribers": True,
+          "ros2_subscribed": ["/r/joint_states"], "blocks": {"joint_tss": {"speed": 0.5, "psi": 0.41}}}
+    line = format_heartbeat(st)
+    assert "speed 0.50" in line and "ψ 0.410" in line and "overruns 3" in line
+    assert "subscribers: joint_ref, /r/joint_states" in line
+    assert "subscribers: none" in format_heartbeat({"t": 0.0, "state": "running"})

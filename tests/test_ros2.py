@@ -91,13 +91,21 @@ def test_an_independent_rmw_zenoh_client_reads_joint_states(tmp_path):
         while not rt.last_status and time.monotonic() < end:
             time.sleep(0.05)
         wall0 = time.time_ns()
-        proc = subprocess.run([sys.executable, str(ROOT / "tests" / "ros2_sdk_client.py"), str(port), "2.0", *topics],
-                              capture_output=True, text=True, env=env, timeout=60)
+        client = subprocess.Popen([sys.executable, str(ROOT / "tests" / "ros2_sdk_client.py"), str(port), "2.0",
+                                   *topics], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        end = time.monotonic() + 30
+        while set(rt.last_status.get("ros2_subscribed", [])) != set(topics) and time.monotonic() < end \
+                and client.poll() is None:
+            time.sleep(0.02)
+        subscribed = list(rt.last_status.get("ros2_subscribed", []))  # what the heartbeat reports
+        out, err = client.communicate(timeout=60)
+        proc = subprocess.CompletedProcess(client.args, client.returncode, out, err)
         wall1 = time.time_ns()
     finally:
         rt.request_exit("test")
         th.join(60)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    assert sorted(subscribed) == sorted(topics)
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     listed = {name: types for name, types in got["topics"]}
     for t in topics:
