@@ -143,7 +143,7 @@ class JointStateTemplate:
 
 class _Topic:
     def __init__(self, session, link_zid: str, settings: Ros2Settings, robot: str, suffix: str, entity_id: int,
-                 names: list[str], thash: str):
+                 names: list[str], thash: str, blocking: bool = False):
         import zenoh
 
         self.name = f"/{robot}/{suffix}"
@@ -155,8 +155,9 @@ class _Topic:
         self.seq = 0
         self.matching = False
         self.sent = 0
+        cc = zenoh.CongestionControl.BLOCK if blocking else zenoh.CongestionControl.DROP
         self.publisher = session.declare_publisher(self.key, encoding=zenoh.Encoding.APPLICATION_CDR,
-                                                   congestion_control=zenoh.CongestionControl.DROP)
+                                                   congestion_control=cc)
         self._listener = self.publisher.declare_matching_listener(self._on_matching)
         self.matching = bool(self.publisher.matching_status.matching)
         self.token = session.liveliness().declare_token(
@@ -188,21 +189,23 @@ class Ros2JointStates:
 
     ``publish(k)`` is called by the loop right after the reference is published; it reads the
     bound signal views, so the loop passes nothing. Costs one branch per topic without subscribers.
+    ``blocking``: as ``joint_ref``, an unpaced simulation waits for slow subscribers (none lost).
     """
 
     def __init__(self, session, zid: str, robot: str, names: list[str], settings: Ros2Settings,
-                 q_ref, qd_ref, q_meas=None, qd_meas=None):
+                 q_ref, qd_ref, q_meas=None, qd_meas=None, blocking: bool = False):
         self.settings = settings
         self.robot = robot
         self.type_hash = type_hash(settings.distro)
         self.every = settings.every
         self._node_token = session.liveliness().declare_token(
             node_token(settings.domain, zid, f"/{robot}", settings.node))
-        self.reference = _Topic(session, zid, settings, robot, "joint_states", FIRST_ENTITY_ID, names, self.type_hash)
+        self.reference = _Topic(session, zid, settings, robot, "joint_states", FIRST_ENTITY_ID, names, self.type_hash,
+                                blocking)
         self.measured = None
         if settings.measured and q_meas is not None:
             self.measured = _Topic(session, zid, settings, robot, "joint_states_measured", FIRST_ENTITY_ID + 1, names,
-                                   self.type_hash)
+                                   self.type_hash, blocking)
         self._q_ref, self._qd_ref, self._q_meas, self._qd_meas = q_ref, qd_ref, q_meas, qd_meas
         self._time_ns = time.time_ns
 

@@ -173,6 +173,16 @@ def cmd_check(args) -> int:
     print(f"  pipeline: {' -> '.join(b.name for b in pipeline.blocks)} -> limit_guard"
           + (f"; plant: {pipeline.plant.name}" if pipeline.plant is not None else ""))
     print(f"  signals: {', '.join(f'{s}[{n}]' for s, _, n in pipeline.layout)}")
+    zparams = cfg.params_for_driver("zenoh") if cfg.driver_type == "zenoh" else None
+    if zparams and zparams.get("ros2") not in (None, False):
+        from drivers.ros2 import Ros2Settings, topic_key, type_hash
+
+        r2 = Ros2Settings.parse(zparams["ros2"], cfg.source, "driver.ros2")
+        topics = [f"/{t.name}/joint_states"] + ([f"/{t.name}/joint_states_measured"]
+                                                if r2.measured and pipeline.plant is not None else [])
+        print(f"  ros2 (rmw_zenoh, {r2.distro}, domain {r2.domain}, node /{t.name}/{r2.node}, every "
+              f"{r2.every} cycles): {', '.join(topics)}")
+        print(f"    key {topic_key(r2.domain, topics[0], type_hash(r2.distro))}")
     status = 0
     can_params = cfg.params_for_driver("can") if (cfg.driver_type == "can" or "can" in cfg.sections) else None
     if can_params is not None:

@@ -351,7 +351,7 @@ class Runtime:
         self.ros2 = Ros2JointStates(self.link.session, self.link.zid, self.target.name, list(self.target.joint_names),
                                     Ros2Settings.parse(self.link.settings.ros2, self.cfg.source),
                                     sig["q_ref"], sig["qd_ref"], sig["q_meas"] if measured else None,
-                                    sig["qd_meas"] if measured else None)
+                                    sig["qd_meas"] if measured else None, blocking=self.link.blocking)
 
     def close(self) -> None:
         for thing in (self.ros2, self.driver, self.link, self.emulated):

@@ -38,14 +38,15 @@ def test_key_expressions_and_tokens_follow_the_rmw_zenoh_design():
     assert parts[9:12] == ["%r%joint_states", DDS_TYPE, JAZZY_HASH] and len(parts) == 13
 
 
+@pytest.mark.parametrize("distro", ["jazzy", "humble"])
 @pytest.mark.parametrize("names", [["theta1", "theta2"], ["a"], [f"joint_{i}" for i in range(6)], ["ab", "c", "def"]])
-def test_template_bytes_equal_rosbags_serialization(names):
+def test_template_bytes_equal_rosbags_serialization(names, distro):
     from rosbags.typesys import Stores, get_typestore
 
-    ts = get_typestore(Stores.ROS2_JAZZY)
+    ts = get_typestore(Stores.ROS2_JAZZY if distro == "jazzy" else Stores.ROS2_HUMBLE)
     js, hdr, stamp = (ts.types[t] for t in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header",
                                             "builtin_interfaces/msg/Time"))
-    tpl = JointStateTemplate(names, "jazzy")
+    tpl = JointStateTemplate(names, distro)
     rng = np.random.default_rng(len(names))
     for _ in range(20):
         q, qd = rng.normal(size=len(names)), rng.normal(size=len(names)) * 1e3
@@ -68,9 +69,16 @@ def test_ros2_settings_errors_name_the_key():
         assert f"driver.ros2.{key}" in str(ex.value)
 
 
-def test_the_embedded_default_publishes_ros2_on_domain_0():
+def test_the_embedded_default_publishes_ros2_on_domain_0(capsys):
+    from rtcore.cli import main
+
     cfg = load_config(default_config_path())
     assert cfg.params_for_driver("zenoh")["ros2"] == {"domain": 0, "every": 10}
+    assert main(["check", str(default_config_path())]) == 0
+    out = capsys.readouterr().out
+    assert "ros2 (rmw_zenoh, jazzy, domain 0, node /quanser_2r/rtcore, every 10 cycles): " \
+           "/quanser_2r/joint_states, /quanser_2r/joint_states_measured" in out
+    assert f"key 0/quanser_2r/joint_states/{DDS_TYPE}/{JAZZY_HASH}" in out
 
 
 def test_an_independent_rmw_zenoh_client_reads_joint_states(tmp_path):
