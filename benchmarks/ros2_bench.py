@@ -96,6 +96,7 @@ def run_once(duration: float, ros2_params: dict) -> tuple[np.ndarray, np.ndarray
     endpoint = f"tcp/127.0.0.1:{port}"
     rt = Runtime(cfg, duration=duration, record=False, zenoh_overrides={"listen": [endpoint]})
     rt.link.settings = dataclasses.replace(rt.link.settings, ros2={**rt.link.settings.ros2, **ros2_params})
+    rt.link.blocking = False  # as in a paced or real-time run: congestion drops, the loop never waits
     proc = wrapper = None
     orig_open = rt.open
 

@@ -43,6 +43,6 @@ plant:
     seed: 0
 # ROS 2 (rmw_zenoh, domain 0): sensor_msgs/JointState on /quanser_2r/joint_states (reference) and
 # /quanser_2r/joint_states_measured (plant) at 100 Hz (every 10th cycle). Every cycle (every: 1)
-# adds ~35 us p50 to a cycle on this 2-core machine (Zenoh's I/O threads), every 10th +3 us:
+# adds ~40 us p50 to a cycle on this 2-core machine (Zenoh's I/O threads), every 10th +3 us:
 # benchmarks/ros2_bench.py. The full-rate stream is rtcore/quanser_2r/joint_ref.
 driver: {type: zenoh, listen: ["tcp/127.0.0.1:7447"], ros2: {domain: 0, every: 10}}
