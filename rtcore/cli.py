@@ -55,16 +55,25 @@ def _positive_int(text: str) -> int:
     return x
 
 
+def client_endpoints(args) -> tuple[list[str], list[str]]:
+    """(listen, connect) of a client command: the options, else the --zenoh-config file's, else
+    connect to the default endpoint (an empty list leaves the key to the file)."""
+    connect = args.connect if args.connect is not None else ([] if args.zenoh_config else [DEFAULT_ENDPOINT])
+    return list(args.listen or []), list(connect)
+
+
 def _session(args):
     from drivers.zenoh import open_session
 
-    return open_session(listen=args.listen or [], connect=args.connect or [], config_file=args.zenoh_config)
+    listen, connect = client_endpoints(args)
+    return open_session(listen=listen, connect=connect, config_file=args.zenoh_config)
 
 
 def _via(args) -> str:
     parts = []
-    if args.connect:
-        parts.append("connect " + ", ".join(args.connect))
+    _, connect = client_endpoints(args)
+    if connect:
+        parts.append("connect " + ", ".join(connect))
     if args.listen:
         parts.append("listen " + ", ".join(args.listen))
     if args.zenoh_config:
@@ -431,8 +440,9 @@ def build_parser() -> argparse.ArgumentParser:
     def net(client: bool) -> argparse.ArgumentParser:
         p = argparse.ArgumentParser(add_help=False)
         if client:
-            p.add_argument("--connect", nargs="*", metavar="ENDPOINT", default=[DEFAULT_ENDPOINT],
-                           help="Zenoh endpoints to connect to")
+            p.add_argument("--connect", nargs="*", metavar="ENDPOINT",
+                           help=f"Zenoh endpoints to connect to (default: {DEFAULT_ENDPOINT}, or those of "
+                                "the --zenoh-config file)")
             p.add_argument("--listen", nargs="*", metavar="ENDPOINT", default=[],
                            help="Zenoh endpoints to listen on (default: none)")
         else:

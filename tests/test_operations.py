@@ -291,3 +291,20 @@ def test_heartbeat_names_what_is_subscribed():
     assert "speed 0.50" in line and "ψ 0.410" in line and "overruns 3" in line
     assert "subscribers: joint_ref, /r/joint_states" in line
     assert "subscribers: none" in format_heartbeat({"t": 0.0, "state": "running"})
+
+
+def test_a_zenoh_config_file_keeps_its_endpoints_on_client_commands(tmp_path):
+    from rtcore.cli import client_endpoints
+
+    f = tmp_path / "tls.json5"
+    f.write_text('{ connect: { endpoints: ["tls/127.0.0.1:17447"] } }')
+    parser = build_parser()
+    args = parser.parse_args(["send", "r", "{}", "--zenoh-config", str(f)])
+    listen, connect = client_endpoints(args)
+    assert connect == []  # left to the file
+    cfg = make_config(ZenohSettings(listen=tuple(listen), connect=tuple(connect), config_file=str(f),
+                                    explicit=frozenset({"listen"})))
+    assert json.loads(cfg.get_json("connect/endpoints")) == ["tls/127.0.0.1:17447"]
+    assert client_endpoints(parser.parse_args(["send", "r", "{}"]))[1] == ["tcp/127.0.0.1:7447"]
+    assert client_endpoints(parser.parse_args(["send", "r", "{}", "--zenoh-config", str(f), "--connect",
+                                               "tcp/127.0.0.1:1"]))[1] == ["tcp/127.0.0.1:1"]
