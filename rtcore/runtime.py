@@ -442,7 +442,7 @@ class Runtime:
             self._drain_events(k)
             if k % status_every == 0:
                 self._publish_status(k)
-            if progress_every and k % progress_every == 0 and k:
+            if progress_every and k % progress_every == 0 and 0 < k <= n_cycles:  # not while braking after the end
                 print(f"  {100 * k // n_cycles:3d} % ({k}/{n_cycles} cycles)", file=sys.stderr, flush=True)
             t_end = monotonic_ns()
             overrun = (not virtual) and t_end > clock.deadline(k + 1)
