@@ -45,7 +45,7 @@ class Daemon:
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         cfg = load_config(write_config(tmp_path, FILTER.format(port=self.port), robot=robot))
-        self.rt = Runtime(cfg, realtime=True, duration=120.0, record=False)
+        self.rt = Runtime(cfg, realtime=True, duration=120.0, record=False, record_dir=str(tmp_path))
         self.out = io.StringIO()
         self.console = Console(self.rt, stream=self.out, heartbeat_s=0.5) if console else None
         self.result = None
