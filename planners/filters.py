@@ -373,14 +373,37 @@ class JerkFilter:
         return states, jerks
 
 
+_SYNC_MODES = {False: 0, True: 1, "time": 1, "phase": 2}
+
+
 class JerkFilterBank:
-    """n independent JerkFilters stepped by one call (joints, orientation channels)."""
+    """n JerkFilters stepped by one call (joints, orientation channels).
+
+    ``synchronize``: False (independent channels), True / "time" (every move toward targets at
+    rest ends at the same sample, in the slowest channel's own minimum time; straight in joint
+    space when that costs no time) or "phase" (moves from rest follow the straight line in
+    joint space; moves from motion as "time"). See planners.sync; ``horizon`` caps, in samples,
+    how far ahead a plan simulates a channel."""
 
     def __init__(self, n_channels: int, period: float, bounds: JerkBounds | Iterable[JerkBounds],
-                 states: np.ndarray | Sequence[Sequence[float]] | None = None) -> None:
+                 states: np.ndarray | Sequence[Sequence[float]] | None = None,
+                 synchronize: bool | str = False, horizon: int = 200_000) -> None:
         n = int(n_channels)
         if n < 1:
             raise ValueError(f"n_channels must be >= 1, got {n_channels!r}")
+        if not any(synchronize is k or (isinstance(k, str) and synchronize == k) for k in _SYNC_MODES):
+            raise ValueError(f"synchronize must be False, True, 'time' or 'phase', got {synchronize!r}")
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+            raise ValueError(f"horizon must be a positive number of samples, got {horizon!r}")
+        self._sync = _SYNC_MODES[synchronize]
+        self._horizon = int(horizon)
+        self._base = np.zeros((n, 6))
+        if self._sync:
+            from planners.sync import sync_bank_step, work_arrays
+
+            self._sync_step = sync_bank_step
+            self._goal = np.full(n, np.nan)
+            self._work = work_arrays(n)
         self._bufs = np.zeros((n, _JROW))
         self._bufs[:, _T] = _check_period(period)
         self._bufs[:, _MASK] = ALL_SURFACES
@@ -408,7 +431,9 @@ class JerkFilterBank:
     def set_bounds(self, i: int, b: JerkBounds) -> None:
         if not isinstance(b, JerkBounds):
             raise ValueError("bounds must be a JerkBounds")
-        self._bufs[i, _VMIN:_JMAX + 1] = b.as_tuple()
+        self._base[i] = b.as_tuple()
+        self._bufs[i, _VMIN:_JMAX + 1] = self._base[i]
+        self.resync()
 
     def set_bounds_arrays(self, vmin, vmax, amin, amax, jmin, jmax) -> None:
         """Vector form of set_bounds; validates every channel before changing any."""
@@ -417,9 +442,16 @@ class JerkFilterBank:
         for i in range(self.n):
             JerkBounds(*(float(a[i]) for a in arrs))
         for k, a in enumerate(arrs):
-            self._bufs[:, _VMIN + k] = a
+            self._base[:, k] = a
+        self._bufs[:, _VMIN:_JMAX + 1] = self._base
+        self.resync()
 
     def bounds(self, i: int) -> JerkBounds:
+        """The bounds set for channel i (a synchronized move may use a scaled share of them)."""
+        return JerkBounds(*(float(x) for x in self._base[i]))
+
+    def active_bounds(self, i: int) -> JerkBounds:
+        """The bounds channel i's filter uses now."""
         return JerkBounds(*(float(x) for x in self._bufs[i, _VMIN:_JMAX + 1]))
 
     def set_state(self, i: int, state: Sequence[float]) -> None:
@@ -427,15 +459,47 @@ class JerkFilterBank:
         self._bufs[i, _XLO] = 0.0
         self._bufs[i, _VLO] = 0.0
         self._bufs[i, _ALO] = 0.0
+        self.resync()
+
+    @property
+    def synchronize(self) -> bool | str:
+        return {0: False, 1: "time", 2: "phase"}[self._sync]
+
+    def resync(self) -> None:
+        """Plan the current move again at the next step (after writing x, v, a directly)."""
+        if self._sync:
+            self._work[5][4] = 1.0
+
+    def sync_status(self) -> dict:
+        """What the last synchronization plan did: kind ("time", "line", "unsynchronized", or
+        "none" while tracking moving references), the common arrival (samples from the plan,
+        None when not simulated), per-channel own and planned arrivals and scale factors, and
+        the plan's cost (simulations, simulated samples)."""
+        if not self._sync:
+            raise ValueError("sync_status: the bank is not synchronized")
+        from planners.sync import MODE_NAMES
+
+        info, st = self._work[4], self._work[5]
+        opt = lambda x: None if x < 0 else int(x)  # noqa: E731
+        return {"kind": MODE_NAMES[int(st[0])], "arrival": opt(st[1]),
+                "own_arrival": [opt(x) for x in info[:, 0]], "planned_arrival": [opt(x) for x in info[:, 1]],
+                "lambda": info[:, 2].tolist(), "mu": info[:, 3].tolist(),
+                "simulations": int(st[2]), "simulated_samples": int(st[3])}
 
     def step(self, r, rd, rdd) -> None:
-        """Per-channel references (n,) each; writes x, v, a, jerk in place."""
+        """Per-channel references (n,) each; writes x, v, a, jerk in place. Synchronized: a
+        change of the targets r (with rd = rdd = 0) plans the move (planners.sync)."""
         nd = np.ndarray
         if not (type(r) is nd and type(rd) is nd and type(rdd) is nd):
             r, rd, rdd = (np.asarray(a, dtype=np.float64) for a in (r, rd, rdd))
         if r.shape[0] < self.n or rd.shape[0] < self.n or rdd.shape[0] < self.n:
             raise ValueError(f"references need {self.n} entries")
-        bad = _bank_step(self._bufs, r, rd, rdd)
+        if self._sync:
+            scratch, b6, sig, still, info, status = self._work
+            bad = self._sync_step(self._bufs, self._base, self._goal, r, rd, rdd, self._sync, self._horizon,
+                                  scratch, b6, sig, still, info, status)
+        else:
+            bad = _bank_step(self._bufs, r, rd, rdd)
         if bad >= 0:
             raise ValueError(f"reference of channel {bad} must be finite")
 

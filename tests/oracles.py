@@ -34,6 +34,7 @@ __all__ = [
     "accel_min_time",
     "jerk_min_time_to_feasible",
     "jerk_min_time_to_state",
+    "jerk_can_stop_short",
     "simulate_jerk",
     "simulate_accel",
 ]
@@ -313,6 +314,30 @@ def jerk_min_time_to_state(period, bounds, x0, v_target, a_target=0.0, *, n_max:
         return s <= tol
 
     return _search(decide, n_max, None, "bisect")
+
+
+def jerk_can_stop_short(period, bounds, x0, r, n: int, margin: float) -> bool:
+    """Whether some jerk sequence within the bounds brings x0 to rest (v = a = 0) at sample n at
+    least ``margin`` short of the target r, without crossing r on the way. From such a state any
+    later arrival is possible without overshoot (creep the rest of the way)."""
+    e0, w_lo, w_hi, lo0, hi0, J, (sp_, _, _) = _jerk_problem(period, bounds, x0, (float(r), 0.0, 0.0))
+    side = -1.0 if e0[0] < 0 else 1.0
+    m = margin / sp_
+
+    def lo(k):
+        b = lo0(k)
+        if side > 0:
+            b = np.concatenate([[m if k == n else 0.0], b[1:]])
+        return b
+
+    def hi(k):
+        b = hi0(k)
+        if side < 0:
+            b = np.concatenate([[-m if k == n else 0.0], b[1:]])
+        return b
+
+    s, _, _ = _solve(_AD3, _BD3, e0, w_lo, w_hi, lo, hi, n, components=(1, 2))
+    return s <= 1e-6
 
 
 # ----------------------------------------------------------------------------------------------
