@@ -23,7 +23,7 @@ or a bound changes, `sync_plan` decides them from the current state:
 
 The planned runs are the runs that follow (same kernel, same row, same float operations), so
 arrival, bounds and overshoot are verified before they are committed. Cost per plan: at most
-n + 1 + 2 * MAX_ITER * (n - 1) simulations of at most 2 N + 8 samples each (measured in
+n + 1 + 3 * MAX_ITER * (n - 1) simulations of at most 2 N + 8 samples each (measured in
 benchmarks/sync_bench.py); nothing is allocated.
 """
 from __future__ import annotations

@@ -55,12 +55,15 @@ class JointFilterBlock(Block):
       loop: true                repeat the program
       bounds_scale: 1.0         fraction of the target's limits used as the default bounds
       speed: 1.0                initial speed override in (0, 1]
+      synchronize: true         joints of a target move arrive together: true = straight line in
+                                joint space from rest, time-synchronized from motion; "time";
+                                false = each joint on its own (planners.sync)
     """
 
     inputs: tuple[str, ...] = ()
 
     def __init__(self, target: TargetSpec, period: float, waypoints=(), loop: bool = True,
-                 bounds_scale: float = 1.0, speed: float = 1.0):
+                 bounds_scale: float = 1.0, speed: float = 1.0, synchronize: bool | str = True):
         from planners.filters import JerkBounds, JerkFilterBank
 
         n = target.n
@@ -77,7 +80,8 @@ class JointFilterBlock(Block):
                                target.acceleration_max, target.jerk_min, target.jerk_max]) * bounds_scale
         self.active = self.base.copy()
         self.bank = JerkFilterBank(n, period, [JerkBounds(*(float(x) for x in self.base[:, i])) for i in range(n)],
-                                   [(float(target.initial[i]), 0.0, 0.0) for i in range(n)])
+                                   [(float(target.initial[i]), 0.0, 0.0) for i in range(n)],
+                                   synchronize="phase" if synchronize is True else synchronize)
         self.r = np.zeros(n)
         self.rd = np.zeros(n)
         self.rdd = np.zeros(n)
@@ -98,7 +102,7 @@ class JointFilterBlock(Block):
 
     @classmethod
     def from_config(cls, params: dict, target: TargetSpec, period: float) -> "JointFilterBlock":
-        allowed = {"waypoints", "loop", "bounds_scale", "speed"}
+        allowed = {"waypoints", "loop", "bounds_scale", "speed", "synchronize"}
         extra = set(params) - allowed
         if extra:
             raise ValueError(f"unknown parameter {sorted(extra)[0]!r} (allowed: {', '.join(sorted(allowed))})")
@@ -135,7 +139,10 @@ class JointFilterBlock(Block):
         loop = params.get("loop", True)
         if not isinstance(loop, bool):
             raise ValueError("loop must be true or false")
-        return cls(target, period, program, loop, float(scale), float(speed))
+        sync = params.get("synchronize", True)
+        if not (sync is True or sync is False or sync == "time"):
+            raise ValueError(f"synchronize must be true, false or time, got {sync!r}")
+        return cls(target, period, program, loop, float(scale), float(speed), sync)
 
     # --- wiring ---------------------------------------------------------------------------
     def bind(self, signals: dict[str, np.ndarray]) -> None:
