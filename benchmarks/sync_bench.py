@@ -117,8 +117,8 @@ def main(argv=None) -> int:
 
     bounds, targets, changes, n_cycles = bounds_and_schedule(args.moves)
     clock = time.perf_counter_ns
-    ov = np.array([-(clock() - clock()) for _ in range(20000)])
-    overhead = float(np.median(-ov))
+    pairs = [(clock(), clock()) for _ in range(20000)]
+    overhead = float(np.median([b - a for a, b in pairs]))
     contenders = {
         "bank6 (independent)": lambda: run_bank(bounds, targets, changes, n_cycles, False),
         "bank6 synchronize=time": lambda: run_bank(bounds, targets, changes, n_cycles, "time"),
