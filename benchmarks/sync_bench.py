@@ -9,7 +9,8 @@ has ended (1200 cycles: a plan from rest). Contenders:
   - ruckig.Ruckig(6, T).update with Synchronization.Time (same bounds; symmetric jerk, ruckig's
     model), the new target given on the change cycle (ruckig recomputes then).
 Every cycle is timed on its own (time.perf_counter_ns, overhead measured and subtracted);
-p50/p99 are reported separately for steady cycles and for target-change cycles, with the plan's
+p50/p99 are reported separately for steady cycles and for target-change cycles (also split into
+changes from rest and mid-move), with the plan's
 own cost figures (simulations, simulated samples) and ratios measured in this run.
 
     .venv/bin/python benchmarks/sync_bench.py [--moves N] [--json runs/sync_bench.json]
@@ -129,6 +130,7 @@ def main(argv=None) -> int:
         run()
     steady = {k: [] for k in contenders}
     change = {k: [] for k in contenders}
+    from_rest = np.arange(len(changes)) % 2 == 0  # move m lasts SEGMENTS[m % 2]: odd moves end at rest
     sims = {k: [] for k in contenders}
     samples = {k: [] for k in contenders}
     for _ in range(args.rounds):
@@ -136,22 +138,27 @@ def main(argv=None) -> int:
             ns, is_change, s, smp = run()
             us = np.maximum(ns - overhead, 0.0) / 1e3
             steady[name].append(us[~is_change])
-            change[name].append(us[is_change])
+            change[name].append(us[is_change])  # in the order of `changes`
             sims[name] += s
             samples[name] += smp
     stats = {}
     print(f"sync benchmark: {N_CH} joints, T = {T * 1e3:g} ms, {args.moves} target changes x {args.rounds} rounds "
           f"({n_cycles} cycles each), timer overhead {overhead:.0f} ns subtracted; python "
           f"{platform.python_version()} on {platform.machine()}")
-    print(f"{'contender':32s} {'steady p50':>10s} {'p99':>8s} {'change p50':>11s} {'p99':>9s} {'max':>9s}  us")
+    print(f"{'contender':32s} {'steady p50':>10s} {'p99':>8s} {'change p50':>11s} {'p99':>9s} {'max':>9s} "
+          f"{'rest p50':>9s} {'moving p50':>10s}  us")
     for name in contenders:
         s = pct(np.concatenate(steady[name]))
         c = pct(np.concatenate(change[name]))
-        stats[name] = {"steady": dict(zip(("p50", "p99", "max"), s)), "change": dict(zip(("p50", "p99", "max"), c))}
+        cr = pct(np.concatenate([x[from_rest] for x in change[name]]))
+        cm = pct(np.concatenate([x[~from_rest] for x in change[name]]))
+        stats[name] = {"steady": dict(zip(("p50", "p99", "max"), s)), "change": dict(zip(("p50", "p99", "max"), c)),
+                       "change_from_rest": dict(zip(("p50", "p99", "max"), cr)),
+                       "change_mid_move": dict(zip(("p50", "p99", "max"), cm))}
         if sims[name]:
             stats[name]["plan_simulations"] = dict(zip(("p50", "p99", "max"), pct(np.array(sims[name], float))))
             stats[name]["plan_simulated_samples"] = dict(zip(("p50", "p99", "max"), pct(np.array(samples[name], float))))
-        print(f"{name:32s} {s[0]:10.2f} {s[1]:8.2f} {c[0]:11.1f} {c[1]:9.1f} {c[2]:9.1f}")
+        print(f"{name:32s} {s[0]:10.2f} {s[1]:8.2f} {c[0]:11.1f} {c[1]:9.1f} {c[2]:9.1f} {cr[0]:9.1f} {cm[0]:10.1f}")
     for name in contenders:
         if "plan_simulations" in stats[name]:
             a, b = stats[name]["plan_simulations"], stats[name]["plan_simulated_samples"]
@@ -165,6 +172,8 @@ def main(argv=None) -> int:
         "time/ruckig change p50": tsync["change"]["p50"] / rk["change"]["p50"],
         "time/ruckig change p99": tsync["change"]["p99"] / rk["change"]["p99"],
         "phase/ruckig change p50": psync["change"]["p50"] / rk["change"]["p50"],
+        "phase/ruckig change from rest p50": psync["change_from_rest"]["p50"] / rk["change_from_rest"]["p50"],
+        "time/ruckig change mid-move p50": tsync["change_mid_move"]["p50"] / rk["change_mid_move"]["p50"],
         "phase/independent change p50": psync["change"]["p50"] / plain["change"]["p50"],
     }
     for k, v in ratios.items():

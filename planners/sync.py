@@ -7,12 +7,12 @@ or a bound changes, `sync_plan` decides them from the current state:
 1. N_i, the arrival sample of channel i under its own bounds, by running the filter's kernel
    ahead on a scratch copy of its row (the filter is minimum-time, so N_i is its own optimum
    within one sample, seed §1.3-1.4); N = max N_i, the slowest channel (leader) keeps its bounds.
-2. At rest, the straight-line plan: the bounds of the path parameter sigma in
+2. At rest (or moving along the segment to the target), the straight-line plan: the bounds of the path parameter sigma in
    x_i = x_i0 + D_i sigma are the intersection over channels of b_i / D_i, and channel i gets
    D_i times them. All channels then follow one scaled profile (the filter is homogeneous of
    degree one in the error and the bounds), so the joint path is the straight segment. Mode
    "time" takes it only when it costs no time (its arrival is <= N); mode "phase" always takes
-   it at rest, without simulating.
+   it there, without simulating.
 3. Otherwise each faster channel gets lambda * b_i (all of v, a, j by one factor) with lambda
    found by safeguarded log-log regula falsi on its simulated arrival (N_i(lambda) ~ lambda^-p,
    p in [1/3, 1] at rest: jerk-, acceleration- or velocity-limited). A factor whose run would
@@ -271,6 +271,34 @@ def _line_bounds(bufs, base, r, still, sig):
 
 
 @njit(cache=True)
+def _collinear(bufs, base, r, still):
+    """Whether every channel's velocity and acceleration are the same multiple of its remaining
+    displacement D_i (a straight-line move in progress, e.g. when a speed override re-plans it):
+    then the straight-line plan continues it on the same segment."""
+    m = -1
+    dm = 0.0
+    for i in range(bufs.shape[0]):
+        d = (r[i] - bufs[i, _X]) - bufs[i, _XLO]
+        if not still[i] and abs(d) > dm:
+            dm = abs(d)
+            m = i
+    if m < 0:
+        return False
+    d_m = (r[m] - bufs[m, _X]) - bufs[m, _XLO]
+    rv = (bufs[m, _V] + bufs[m, _VLO]) / d_m
+    ra = (bufs[m, _A] + bufs[m, _ALO]) / d_m
+    for i in range(bufs.shape[0]):
+        if still[i]:
+            continue
+        tx, tv, ta = on_target_tolerances(r[i], bufs[i, _X], base[i, 0], base[i, 1], base[i, 2], base[i, 3],
+                                          base[i, 4], base[i, 5], bufs[i, _T])
+        d = (r[i] - bufs[i, _X]) - bufs[i, _XLO]
+        if abs(bufs[i, _V] + bufs[i, _VLO] - rv * d) > tv or abs(bufs[i, _A] + bufs[i, _ALO] - ra * d) > ta:
+            return False
+    return True
+
+
+@njit(cache=True)
 def _line_channel(bufs, base, r, i, sig, out):
     """Channel i's share of the sigma bounds, clamped into its own bounds against rounding."""
     d = (r[i] - bufs[i, _X]) - bufs[i, _XLO]
@@ -317,7 +345,8 @@ def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status)
         status[0] = PLAN_LINE if at_rest else PLAN_TIME
         status[1] = 0.0
         return
-    if mode == SYNC_PHASE and at_rest:
+    on_line = at_rest or _collinear(bufs, base, r, still)
+    if mode == SYNC_PHASE and on_line:
         if _line_bounds(bufs, base, r, still, sig):
             for i in range(n):
                 if not still[i]:
@@ -349,7 +378,7 @@ def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status)
             N = a
             lead = i
     status[1] = N
-    if at_rest and _line_bounds(bufs, base, r, still, sig):
+    if on_line and _line_bounds(bufs, base, r, still, sig):
         _line_channel(bufs, base, r, lead, sig, b6)
         a, over, viol = _arrive(bufs[lead], scratch, r[lead], b6, base[lead], N + 1, False, False,
                                 False, status)

@@ -230,7 +230,7 @@ def test_speed_override_mid_move_resynchronizes():
     slow = [(b[0] * 0.8, b[1] * 0.8) + b[2:] for b in bounds]
     bank.set_bounds_arrays(*np.array(slow).T)
     states, jerks, refs, X0, plans = run_bank(bank, targets, 600)
-    assert plans[0]["kind"] == "time"
+    assert plans[0]["kind"] in ("time", "line")  # "line" when the move in progress is one
     settle = channel_checks(T, slow, X0, states, jerks, refs)
     assert None not in settle and abs(settle[0] - settle[1]) <= 1, settle
 
@@ -320,3 +320,41 @@ def test_duration_against_ruckig_time_synchronization(moving):
         n_pos = max(fc.settle_index(fc.position_errors(T, X0[i], states[i], refs[i])) for i in range(3))
         t_r = ruckig_time_sync(x0, targets, bounds, T)
         assert abs(n_pos - t_r / T) <= 2.0, f"case {case}: bank {n_pos} samples, ruckig {t_r / T:.2f}"
+
+
+def test_speed_override_mid_move_keeps_the_straight_line_in_phase_mode():
+    """A bound change during a straight-line move (velocity bounds halved, then restored): the
+    state moves along the segment, so the plan stays the line (no simulation) and the whole
+    path stays on the segment, every channel within the bounds in force."""
+    T = 1e-3
+    bounds = [(-6.0, 6.0, -70.0, 70.0, -3000.0, 3000.0), (-4.0, 6.0, -50.0, 70.0, -2000.0, 3000.0),
+              (-3.0, 2.0, -40.0, 30.0, -900.0, 1500.0)]
+    x0 = np.array([[0.8, 0.0, 0.0], [-0.6, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    targets = np.array([-0.7, 0.9, 0.5])
+    bank = JerkFilterBank(3, T, [JB(b) for b in bounds], x0, synchronize="phase")
+    z = np.zeros(3)
+    half = [(b[0] * 0.5, b[1] * 0.5) + b[2:] for b in bounds]
+    path, kinds, sims = [], [], []
+    for k in range(1500):
+        if k in (120, 260):
+            bank.set_bounds_arrays(*np.array(half if k == 120 else bounds).T)
+        bank.step(targets, z, z)
+        if k in (0, 120, 260):
+            kinds.append(bank.sync_status()["kind"])
+            sims.append(bank.sync_status()["simulations"])
+        path.append(np.column_stack([bank.x, bank.v, bank.a]).copy())
+    assert kinds == ["line"] * 3 and sims == [0, 0, 0]
+    states = np.array(path).transpose(1, 0, 2)
+    assert line_deviation(x0[:, 0], states, targets) < 1e-6
+    jerks = np.vstack([np.zeros(1500)] * 3)  # only the recomputed jerk is checked below
+    for i in range(3):
+        for lo, hi, b in ((0, 120, bounds[i]), (120, 260, half[i]), (260, 1500, bounds[i])):
+            bps = np.tile(np.asarray(b, float), (hi - lo, 1))
+            start = x0[i] if lo == 0 else states[i, lo - 1]
+            viol = fc.violations(T, start, states[i, lo:hi], jerks[i, lo:hi], bps)
+            assert viol["j"].max() <= fc.REL_TOL and viol["a"].max() <= fc.REL_TOL
+            if lo != 120:  # halving the velocity bound mid-move is the seed's case a (regain)
+                assert viol["v"].max() <= fc.REL_TOL
+    settle = [fc.settle_index(fc.position_errors(T, x0[i], states[i], np.tile([targets[i], 0, 0], (1500, 1))))
+              for i in range(3)]
+    assert max(settle) - min(settle) <= 1 and max(settle) < 1400, settle

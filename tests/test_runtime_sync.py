@@ -83,3 +83,24 @@ def test_without_synchronization_the_joints_arrive_apart(tmp_path):
 def test_synchronize_option_is_validated(tmp_path):
     with pytest.raises(ValueError, match="synchronize must be true, false or time"):
         run(tmp_path, "synchronize: phase-ish")
+
+
+def test_speed_override_mid_move_keeps_the_line(tmp_path):
+    """A speed override during a move re-plans it from the motion along the segment: the path
+    stays on it (and the joints still arrive together), within the limits."""
+    body = PROGRAM.format(sync="") + """
+commands:
+  - {at: 0.45, cmd: {type: speed, factor: 0.5}}
+  - {at: 0.95, cmd: {type: speed, factor: 1.0}}
+"""
+    cfg = load_config(write_config(tmp_path, body))
+    rec = load_record(Runtime(cfg, record_dir=str(tmp_path / "runs")).run().record)
+    assert_within_limits(rec)
+    assert rec["scaling"][500, 0] == 0.5
+    moved_during = 0
+    for lo, hi, q0, q1 in segments(rec):
+        dev, arr = deviation_and_arrivals(rec, lo, hi, q0, q1)
+        assert dev < 1e-6, f"move {q0} -> {q1}: path deviates {dev:.3g} from the straight line"
+        assert max(arr) - min(arr) <= 1, arr
+        moved_during += lo <= 450 < lo + max(arr) or lo <= 950 < lo + max(arr)
+    assert moved_during >= 1  # the override did hit a move
