@@ -373,7 +373,7 @@ class JerkFilter:
         return states, jerks
 
 
-_SYNC_MODES = {False: 0, True: 1, "time": 1, "phase": 2}
+_SYNC_MODES = {False: 0, True: 1, "time": 1, "phase": 2, "line": 3}
 
 
 class JerkFilterBank:
@@ -382,8 +382,10 @@ class JerkFilterBank:
     ``synchronize``: False (independent channels), True / "time" (every move toward targets at
     rest ends at the same sample, in the slowest channel's own minimum time; straight in joint
     space when that costs no time) or "phase" (moves from rest follow the straight line in
-    joint space; moves from motion as "time"). See planners.sync; ``horizon`` caps, in samples,
-    how far ahead a plan simulates a channel."""
+    joint space, and so do moves re-planned along their segment; other moves from motion as
+    "time") or "line" (as "phase", but other moves unsynchronized: a plan never simulates, so
+    it costs microseconds). See planners.sync; ``horizon`` caps, in samples, how far ahead a plan
+    simulates a channel."""
 
     def __init__(self, n_channels: int, period: float, bounds: JerkBounds | Iterable[JerkBounds],
                  states: np.ndarray | Sequence[Sequence[float]] | None = None,
@@ -392,7 +394,7 @@ class JerkFilterBank:
         if n < 1:
             raise ValueError(f"n_channels must be >= 1, got {n_channels!r}")
         if not any(synchronize is k or (isinstance(k, str) and synchronize == k) for k in _SYNC_MODES):
-            raise ValueError(f"synchronize must be False, True, 'time' or 'phase', got {synchronize!r}")
+            raise ValueError(f"synchronize must be False, True, 'time', 'phase' or 'line', got {synchronize!r}")
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
             raise ValueError(f"horizon must be a positive number of samples, got {horizon!r}")
         self._sync = _SYNC_MODES[synchronize]
@@ -463,7 +465,7 @@ class JerkFilterBank:
 
     @property
     def synchronize(self) -> bool | str:
-        return {0: False, 1: "time", 2: "phase"}[self._sync]
+        return {0: False, 1: "time", 2: "phase", 3: "line"}[self._sync]
 
     def resync(self) -> None:
         """Plan the current move again at the next step (after writing x, v, a directly)."""

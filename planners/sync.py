@@ -11,8 +11,8 @@ or a bound changes, `sync_plan` decides them from the current state:
    x_i = x_i0 + D_i sigma are the intersection over channels of b_i / D_i, and channel i gets
    D_i times them. All channels then follow one scaled profile (the filter is homogeneous of
    degree one in the error and the bounds), so the joint path is the straight segment. Mode
-   "time" takes it only when it costs no time (its arrival is <= N); mode "phase" always takes
-   it there, without simulating.
+   "time" takes it only when it costs no time (its arrival is <= N); modes "phase" and "line"
+   always take it there, without simulating ("line" leaves other moves unsynchronized).
 3. Otherwise each faster channel gets lambda * b_i (all of v, a, j by one factor) with lambda
    found by safeguarded log-log regula falsi on its simulated arrival (N_i(lambda) ~ lambda^-p,
    p in [1/3, 1] at rest: jerk-, acceleration- or velocity-limited). A factor whose run would
@@ -35,18 +35,20 @@ from numba import njit
 
 from planners.filters import _A, _ALO, _JROW, _T, _V, _VLO, _VMIN, _X, _XLO, _jerk_row_step
 
-__all__ = ["SYNC_OFF", "SYNC_TIME", "SYNC_PHASE", "MODE_NAMES", "STATUS_LEN", "INFO_LEN",
+__all__ = ["SYNC_OFF", "SYNC_TIME", "SYNC_PHASE", "SYNC_LINE", "MODE_NAMES", "STATUS_LEN", "INFO_LEN",
            "sync_plan", "sync_bank_step", "on_target_tolerances", "work_arrays"]
 
 # requested modes
 SYNC_OFF = 0
 SYNC_TIME = 1
 SYNC_PHASE = 2
+SYNC_LINE = 3  # straight lines only: never simulates (bounded microseconds per plan)
 # status[0]: what the last plan did
 PLAN_NONE = 0  # base bounds (no plan, or references with velocity/acceleration: tracking)
 PLAN_TIME = 1  # leader's own minimum time, others scaled
 PLAN_LINE = 2  # straight line (common scaled profile)
-PLAN_UNSYNC = 3  # some channel cannot reach its target within the horizon: base bounds
+PLAN_UNSYNC = 3  # base bounds: a channel cannot reach its target within the horizon, or mode
+# "line" away from a straight-line state
 MODE_NAMES = {PLAN_NONE: "none", PLAN_TIME: "time", PLAN_LINE: "line", PLAN_UNSYNC: "unsynchronized"}
 
 # status: [plan kind, common arrival N (-1 unknown), simulations, simulated samples, dirty]
@@ -346,7 +348,7 @@ def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status)
         status[1] = 0.0
         return
     on_line = at_rest or _collinear(bufs, base, r, still)
-    if mode == SYNC_PHASE and on_line:
+    if (mode == SYNC_PHASE or mode == SYNC_LINE) and on_line:
         if _line_bounds(bufs, base, r, still, sig):
             for i in range(n):
                 if not still[i]:
@@ -357,6 +359,9 @@ def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status)
                     info[i, 1] = -1.0
             status[0] = PLAN_LINE
             return
+    if mode == SYNC_LINE:
+        status[0] = PLAN_UNSYNC
+        return
     # own minimum times
     lead = -1
     N = 0

@@ -55,9 +55,12 @@ class JointFilterBlock(Block):
       loop: true                repeat the program
       bounds_scale: 1.0         fraction of the target's limits used as the default bounds
       speed: 1.0                initial speed override in (0, 1]
-      synchronize: true         joints of a target move arrive together: true = straight line in
-                                joint space from rest, time-synchronized from motion; "time";
-                                false = each joint on its own (planners.sync)
+      synchronize: true         target moves from rest (and moves re-planned along their segment,
+                                e.g. by the speed override) follow the straight line in joint space,
+                                all joints arriving together, at microseconds per plan; a new target
+                                mid-move: each joint on its own. "phase" / "time": time-synchronized
+                                from motion too (a plan then costs milliseconds: can overrun the
+                                period). false: each joint on its own (planners.sync)
     """
 
     inputs: tuple[str, ...] = ()
@@ -81,7 +84,7 @@ class JointFilterBlock(Block):
         self.active = self.base.copy()
         self.bank = JerkFilterBank(n, period, [JerkBounds(*(float(x) for x in self.base[:, i])) for i in range(n)],
                                    [(float(target.initial[i]), 0.0, 0.0) for i in range(n)],
-                                   synchronize="phase" if synchronize is True else synchronize)
+                                   synchronize="line" if synchronize is True else synchronize)
         self.r = np.zeros(n)
         self.rd = np.zeros(n)
         self.rdd = np.zeros(n)
@@ -140,8 +143,8 @@ class JointFilterBlock(Block):
         if not isinstance(loop, bool):
             raise ValueError("loop must be true or false")
         sync = params.get("synchronize", True)
-        if not (sync is True or sync is False or sync == "time"):
-            raise ValueError(f"synchronize must be true, false or time, got {sync!r}")
+        if not (sync is True or sync is False or sync in ("time", "phase")):
+            raise ValueError(f"synchronize must be true, false, phase or time, got {sync!r}")
         return cls(target, period, program, loop, float(scale), float(speed), sync)
 
     # --- wiring ---------------------------------------------------------------------------

@@ -358,3 +358,21 @@ def test_speed_override_mid_move_keeps_the_straight_line_in_phase_mode():
     settle = [fc.settle_index(fc.position_errors(T, x0[i], states[i], np.tile([targets[i], 0, 0], (1500, 1))))
               for i in range(3)]
     assert max(settle) - min(settle) <= 1 and max(settle) < 1400, settle
+
+
+def test_line_mode_never_simulates():
+    """"line": the straight line from rest (no simulation); a new target mid-move leaves the
+    channels on their own bounds (as in an unsynchronized bank)."""
+    T = 1e-3
+    bounds = [(-6.0, 6.0, -70.0, 70.0, -3000.0, 3000.0), (-4.0, 6.0, -50.0, 70.0, -2000.0, 3000.0)]
+    x0 = np.array([[0.8, 0.0, 0.0], [-0.6, 0.0, 0.0]])
+    bank = JerkFilterBank(2, T, [JB(b) for b in bounds], x0, synchronize="line")
+    states, jerks, refs, X0, plans = run_bank(bank, np.array([-0.7, 0.9]), 500, {150: np.array([0.2, -1.0])})
+    assert plans[0]["kind"] == "line" and plans[0]["simulations"] == 0
+    assert line_deviation(x0[:, 0], states[:, :150], np.array([-0.7, 0.9])) < 1e-6
+    assert plans[150]["kind"] == "unsynchronized" and plans[150]["simulations"] == 0
+    ref = JerkFilterBank(2, T, [JB(b) for b in bounds], states[:, 149], synchronize="line")
+    ref.step(np.array([0.2, -1.0]), np.zeros(2), np.zeros(2))
+    for i in range(2):
+        assert ref.active_bounds(i) == JB(bounds[i])
+    channel_checks(T, bounds, X0, states, jerks, refs)

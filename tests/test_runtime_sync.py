@@ -81,7 +81,7 @@ def test_without_synchronization_the_joints_arrive_apart(tmp_path):
 
 
 def test_synchronize_option_is_validated(tmp_path):
-    with pytest.raises(ValueError, match="synchronize must be true, false or time"):
+    with pytest.raises(ValueError, match="synchronize must be true, false, phase or time"):
         run(tmp_path, "synchronize: phase-ish")
 
 
@@ -104,3 +104,25 @@ commands:
         assert max(arr) - min(arr) <= 1, arr
         moved_during += lo <= 450 < lo + max(arr) or lo <= 950 < lo + max(arr)
     assert moved_during >= 1  # the override did hit a move
+
+
+def test_phase_option_time_synchronizes_a_target_changed_mid_move(tmp_path):
+    """`synchronize: phase`: a target command mid-move re-plans from the motion; the joints
+    arrive at the new target together (position within 1e-9 at the same sample, within one)."""
+    body = """
+period: 0.001
+duration: 1.2
+pipeline:
+  - type: "rtcore.blocks:JointFilterBlock"
+    params: {synchronize: phase}
+commands:
+  - {at: 0.05, cmd: {type: target, q: [0.8, -0.6]}}
+  - {at: 0.25, cmd: {type: target, q: [-0.5, 0.7]}}
+"""
+    cfg = load_config(write_config(tmp_path, body))
+    rec = load_record(Runtime(cfg, record_dir=str(tmp_path / "runs")).run().record)
+    assert_within_limits(rec)
+    lo = int(np.nonzero(np.all(rec["q_target"] == [-0.5, 0.7], axis=1))[0][0])
+    assert np.abs(rec["qd_ref"][lo - 1]).max() > 0.5  # the change did come mid-move
+    _, arr = deviation_and_arrivals(rec, lo, len(rec["q_ref"]), rec["q_ref"][lo - 1], np.array([-0.5, 0.7]))
+    assert max(arr) < len(rec["q_ref"]) - lo - 10 and max(arr) - min(arr) <= 1, arr
