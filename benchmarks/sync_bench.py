@@ -5,7 +5,8 @@ alternately changed mid-move (after 250 cycles: a plan from a moving state) and 
 has ended (1200 cycles: a plan from rest). Contenders:
   - JerkFilterBank(6).step, independent channels (no synchronization),
   - JerkFilterBank(6, synchronize="time").step,
-  - JerkFilterBank(6, synchronize="phase").step (straight lines from rest),
+  - JerkFilterBank(6, synchronize="phase").step (straight lines from rest, time sync otherwise),
+  - JerkFilterBank(6, synchronize="line").step (straight lines from rest, never simulates),
   - ruckig.Ruckig(6, T).update with Synchronization.Time (same bounds; symmetric jerk, ruckig's
     model), the new target given on the change cycle (ruckig recomputes then).
 Every cycle is timed on its own (time.perf_counter_ns, overhead measured and subtracted);
@@ -124,6 +125,7 @@ def main(argv=None) -> int:
         "bank6 (independent)": lambda: run_bank(bounds, targets, changes, n_cycles, False),
         "bank6 synchronize=time": lambda: run_bank(bounds, targets, changes, n_cycles, "time"),
         "bank6 synchronize=phase": lambda: run_bank(bounds, targets, changes, n_cycles, "phase"),
+        "bank6 synchronize=line": lambda: run_bank(bounds, targets, changes, n_cycles, "line"),
         "ruckig(6) Synchronization.Time": lambda: run_ruckig(bounds, targets, changes, n_cycles),
     }
     for run in contenders.values():  # warm-up: numba cache load / compile, ruckig first calls
@@ -155,7 +157,7 @@ def main(argv=None) -> int:
         stats[name] = {"steady": dict(zip(("p50", "p99", "max"), s)), "change": dict(zip(("p50", "p99", "max"), c)),
                        "change_from_rest": dict(zip(("p50", "p99", "max"), cr)),
                        "change_mid_move": dict(zip(("p50", "p99", "max"), cm))}
-        if sims[name]:
+        if sims[name] and max(sims[name]) > 0:
             stats[name]["plan_simulations"] = dict(zip(("p50", "p99", "max"), pct(np.array(sims[name], float))))
             stats[name]["plan_simulated_samples"] = dict(zip(("p50", "p99", "max"), pct(np.array(samples[name], float))))
         print(f"{name:32s} {s[0]:10.2f} {s[1]:8.2f} {c[0]:11.1f} {c[1]:9.1f} {c[2]:9.1f} {cr[0]:9.1f} {cm[0]:10.1f}")
@@ -164,7 +166,7 @@ def main(argv=None) -> int:
             a, b = stats[name]["plan_simulations"], stats[name]["plan_simulated_samples"]
             print(f"plan cost {name}: simulations p50 {a['p50']:.0f} p99 {a['p99']:.0f} max {a['max']:.0f}; "
                   f"simulated samples p50 {b['p50']:.0f} p99 {b['p99']:.0f} max {b['max']:.0f}")
-    plain, tsync, psync, rk = (stats[k] for k in contenders)
+    plain, tsync, psync, lsync, rk = (stats[k] for k in contenders)
     ratios = {
         "time/independent steady p50": tsync["steady"]["p50"] / plain["steady"]["p50"],
         "time/independent steady p99": tsync["steady"]["p99"] / plain["steady"]["p99"],
@@ -175,6 +177,8 @@ def main(argv=None) -> int:
         "phase/ruckig change from rest p50": psync["change_from_rest"]["p50"] / rk["change_from_rest"]["p50"],
         "time/ruckig change mid-move p50": tsync["change_mid_move"]["p50"] / rk["change_mid_move"]["p50"],
         "phase/independent change p50": psync["change"]["p50"] / plain["change"]["p50"],
+        "line/ruckig change p99": lsync["change"]["p99"] / rk["change"]["p99"],
+        "line/independent change p99": lsync["change"]["p99"] / plain["change"]["p99"],
     }
     for k, v in ratios.items():
         print(f"ratio {k:32s} {v:9.3f}")
