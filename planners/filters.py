@@ -405,7 +405,7 @@ class JerkFilterBank:
 
             self._sync_step = sync_bank_step
             self._goal = np.full(n, np.nan)
-            self._work = work_arrays(n)
+            self._work, self._still, self._info, self._status = work_arrays(n, self._sync, self._horizon)
         self._bufs = np.zeros((n, _JROW))
         self._bufs[:, _T] = _check_period(period)
         self._bufs[:, _MASK] = ALL_SURFACES
@@ -470,7 +470,7 @@ class JerkFilterBank:
     def resync(self) -> None:
         """Plan the current move again at the next step (after writing x, v, a directly)."""
         if self._sync:
-            self._work[5][4] = 1.0
+            self._status[4] = 1.0
 
     def sync_status(self) -> dict:
         """What the last synchronization plan did: kind ("time", "line", "unsynchronized", or
@@ -481,7 +481,7 @@ class JerkFilterBank:
             raise ValueError("sync_status: the bank is not synchronized")
         from planners.sync import MODE_NAMES
 
-        info, st = self._work[4], self._work[5]
+        info, st = self._info, self._status
         opt = lambda x: None if x < 0 else int(x)  # noqa: E731
         return {"kind": MODE_NAMES[int(st[0])], "arrival": opt(st[1]),
                 "own_arrival": [opt(x) for x in info[:, 0]], "planned_arrival": [opt(x) for x in info[:, 1]],
@@ -497,9 +497,8 @@ class JerkFilterBank:
         if r.shape[0] < self.n or rd.shape[0] < self.n or rdd.shape[0] < self.n:
             raise ValueError(f"references need {self.n} entries")
         if self._sync:
-            scratch, b6, sig, still, info, status = self._work
-            bad = self._sync_step(self._bufs, self._base, self._goal, r, rd, rdd, self._sync, self._horizon,
-                                  scratch, b6, sig, still, info, status)
+            bad = self._sync_step(self._bufs, self._base, self._goal, r, rd, rdd, self._work, self._still,
+                                  self._info, self._status)
         else:
             bad = _bank_step(self._bufs, r, rd, rdd)
         if bad >= 0:

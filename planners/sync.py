@@ -51,8 +51,9 @@ PLAN_UNSYNC = 3  # base bounds: a channel cannot reach its target within the hor
 # "line" away from a straight-line state
 MODE_NAMES = {PLAN_NONE: "none", PLAN_TIME: "time", PLAN_LINE: "line", PLAN_UNSYNC: "unsynchronized"}
 
-# status: [plan kind, common arrival N (-1 unknown), simulations, simulated samples, dirty]
-STATUS_LEN = 5
+# status: [plan kind, common arrival N (-1 unknown), simulations, simulated samples, dirty,
+#          requested mode, horizon]
+STATUS_LEN = 7
 # info per channel: [own arrival N_i, planned arrival, lambda, mu]
 INFO_LEN = 4
 
@@ -438,9 +439,10 @@ def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status)
 
 
 @njit(cache=True)
-def sync_bank_step(bufs, base, goal, r, rd, rdd, mode, n_max, scratch, b6, sig, still, info, status):
+def sync_bank_step(bufs, base, goal, r, rd, rdd, work, still, info, status):
     """One synchronized bank step: plans when the targets (or, via status[4], the bounds or
     states) changed; references with velocity or acceleration are tracked with the base bounds.
+    status[5], status[6]: mode and horizon; work holds scratch (_JROW), b6 (6) and sig (6).
     Returns the first channel with a non-finite reference (nothing changed), else -1."""
     n = bufs.shape[0]
     tracking = False
@@ -463,15 +465,18 @@ def sync_bank_step(bufs, base, goal, r, rd, rdd, mode, n_max, scratch, b6, sig, 
     elif changed:
         for i in range(n):
             goal[i] = r[i]
-        sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status)
+        sync_plan(bufs, base, r, int(status[5]), int(status[6]), work[:_JROW], work[_JROW:_JROW + 6],
+                  work[_JROW + 6:_JROW + 12], still, info, status)
         status[4] = 0.0
     for k in range(n):
         _jerk_row_step(bufs[k], r[k], rd[k], rdd[k])
     return -1
 
 
-def work_arrays(n: int):
-    """Preallocated work arrays of sync_bank_step for n channels."""
-    return (np.zeros(_JROW), np.zeros(6), np.zeros(6), np.zeros(n, dtype=np.bool_),
-            np.zeros((n, INFO_LEN)), np.zeros(STATUS_LEN))
+def work_arrays(n: int, mode: int, horizon: int):
+    """Preallocated (work, still, info, status) of sync_bank_step for n channels."""
+    status = np.zeros(STATUS_LEN)
+    status[5] = mode
+    status[6] = horizon
+    return np.zeros(_JROW + 12), np.zeros(n, dtype=np.bool_), np.zeros((n, INFO_LEN)), status
 
