@@ -5,10 +5,12 @@ Every channel keeps its own seed filter (eqs 1.9-1.23); only its bounds change. 
 or a bound changes, `sync_plan` decides them from the current state:
 
 1. N_i, the arrival sample of channel i under its own bounds, by running the filter's kernel
-   ahead on a scratch copy of its row (the filter is minimum-time, so N_i is its own optimum
-   within one sample, seed §1.3-1.4); N = max N_i, the slowest channel (leader) keeps its bounds.
-2. At rest (or moving along the segment to the target), the straight-line plan: the bounds of the path parameter sigma in
-   x_i = x_i0 + D_i sigma are the intersection over channels of b_i / D_i, and channel i gets
+   ahead on a scratch copy of its row (the filter is minimum-time: N_i <= N_opt + 1 of the LP
+   optimum, seed §1.3-1.4, plus the float64 landing sample of docs/filter_testing.md); N = max
+   N_i, the slowest channel (leader) keeps its bounds.
+2. At rest (or moving along the segment to the target), the straight-line plan: the bounds of
+   the path parameter sigma in x_i = x_i0 + D_i sigma are the intersection over channels of
+   b_i / D_i, and channel i gets
    D_i times them. All channels then follow one scaled profile (the filter is homogeneous of
    degree one in the error and the bounds), so the joint path is the straight segment. Mode
    "time" takes it only when it costs no time (its arrival is <= N); modes "phase" and "line"
@@ -320,7 +322,7 @@ def _line_channel(bufs, base, r, i, sig, out):
 def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status):
     """Bounds of every row for a move to targets r (at rest) from the rows' current states.
 
-    mode SYNC_TIME or SYNC_PHASE (module docstring); writes the bounds into the rows, info
+    mode SYNC_TIME, SYNC_PHASE or SYNC_LINE (module docstring); writes the bounds into the rows, info
     (n, INFO_LEN) and status (STATUS_LEN). No allocation: scratch (_JROW,), b6 (6,), sig (6,)
     and still (n,) bool are work arrays."""
     n = bufs.shape[0]
