@@ -127,6 +127,8 @@ def check_sync_move(T, bounds, x0, targets, mode="time", oracle=True, n=None):
         # (b) against the LP oracle of the slowest channel alone
         res = jerk_min_time(T, bounds[lead], x0[lead], (targets[lead], 0.0, 0.0), n_hint=plain[lead][0], n_max=n)
         assert res.n_opt <= max(arr) <= res.n_opt + 1 + fc.FLOAT64_LANDING, (max(arr), res.n_opt)
+        n_pos = max(fc.settle_index(fc.position_errors(T, X0[i], states[i], refs[i])) for i in moving)
+        assert n_pos <= res.n_opt + 1, f"positions settle at {n_pos}, N_opt = {res.n_opt}"
     return settle, plans, states
 
 
