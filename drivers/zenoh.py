@@ -186,8 +186,9 @@ class ZenohSettings:
             from drivers.ros2 import Ros2Settings
 
             Ros2Settings.parse(ros2, source, f"{key_path}.ros2")  # errors name the key now, not at open
-        # with a Zenoh config file, its endpoints stand unless the YAML names some
-        settings = cls(mode=mode, listen=endpoints("listen", () if cfile else DEFAULT_LISTEN),
+        # with a Zenoh config file, its endpoints stand unless the YAML names some; a file that
+        # names none listens where rtcore does by default (loopback, never all interfaces)
+        settings = cls(mode=mode, listen=endpoints("listen", () if _file_listens(cfile) else DEFAULT_LISTEN),
                        connect=endpoints("connect", ()),
                        multicast_scouting=params.get("multicast_scouting", False), congestion_control=cc,
                        express=params.get("express", True), config=dict(extra), config_file=cfile,
@@ -201,6 +202,18 @@ class ZenohSettings:
         except Exception as exc:  # zenoh raises ZError for bad settings
             raise fail("config", f"rejected by Zenoh: {exc}") from exc
         return settings
+
+
+def _file_listens(cfile: str | None) -> bool:
+    """True when a Zenoh config file names its own listen endpoints (unreadable: the loader says why)."""
+    if not cfile:
+        return False
+    from drivers.zenoh_config import ZenohConfigError, has_key, read_json5
+
+    try:
+        return has_key(read_json5(cfile), "listen/endpoints")
+    except ZenohConfigError:
+        return False
 
 
 def _leaves(prefix: str, value: Any):

@@ -302,8 +302,7 @@ def test_a_zenoh_config_file_keeps_its_endpoints_on_client_commands(tmp_path):
     args = parser.parse_args(["send", "r", "{}", "--zenoh-config", str(f)])
     listen, connect = client_endpoints(args)
     assert connect == []  # left to the file
-    cfg = make_config(ZenohSettings(listen=tuple(listen), connect=tuple(connect), config_file=str(f),
-                                    explicit=frozenset({"listen"})))
+    cfg = make_config(ZenohSettings(listen=tuple(listen), connect=tuple(connect), config_file=str(f)))
     assert json.loads(cfg.get_json("connect/endpoints")) == ["tls/127.0.0.1:17447"]
     assert client_endpoints(parser.parse_args(["send", "r", "{}"]))[1] == ["tcp/127.0.0.1:7447"]
     assert client_endpoints(parser.parse_args(["send", "r", "{}", "--zenoh-config", str(f), "--connect",

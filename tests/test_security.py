@@ -73,7 +73,7 @@ scheduler: {{overrun: {{max_consecutive: 0}}}}
     env = dict(os.environ, PYTHONPATH=f"{ROOT}:{ROOT / 'tests'}", RUST_LOG=f"warn,{ACL_TRACE}")
     with open(log, "w") as err, open(trace_log, "w") as out:
         proc = subprocess.Popen([sys.executable, "-m", "rtcore.cli", "run", str(cfg), "--realtime", "--duration", "600",
-                                 "--record", str(tmp_path / "runs"), "-q"], stdout=out, stderr=err,
+                                 "--record", str(tmp_path / "runs")], stdout=out, stderr=err,
                                 text=True, env=env, cwd=tmp_path)
     connect = {"connect/endpoints": [endpoint]}
     sessions = []
