@@ -2,18 +2,25 @@
 
 Every cycle it checks the pipeline's reference (``q_ref``, ``qd_ref``, ``qdd_ref``) against the
 target's hard joint limits: finiteness, position, velocity, acceleration, the jerk implied by
-consecutive accelerations, and the consistency of consecutive samples (finite differences of
-position and velocity). A reference that fails is never published: the guard switches to a safe
-stop, a jerk-limited filter bank (planners.filters.JerkFilterBank, eq. 1.x of the seed) started
-from the last published state and driven to the stopping point, so every joint comes to rest
-within the limits. ``resume`` makes the same filter rejoin the pipeline's reference, and the guard
-hands control back once the filter has caught it.
+consecutive accelerations, the consistency of consecutive samples (finite differences of position
+and velocity against the integration of the last published state), and viability: the guard's own
+stop started from this sample must stay within the position and velocity limits. A reference that
+fails is never published: the guard switches to its safe stop from the last published sample,
+which passed the same viability check one cycle earlier, so braking always starts in time.
 
-Finite-difference margins. The planners integrate exactly (x' = x + T v + T^2 a / 2 + T^3 u / 6),
-so a reference that respects |v| <= V, |a| <= A, |u| <= J satisfies
-(x' - x) / T = v + T a / 2 + T^2 u / 6, i.e. within [v_min - T A / 2 - T^2 J / 6, v_max + ...], and
-(v' - v) / T = a + T u / 2 within [a_min - T J / 2, a_max + T J / 2]. Those are the consistency
-windows checked here.
+The safe stop is the seed's jerk filter (planners.filters, ch. 1, eqs 1.1-1.23) run with the hard
+bounds toward the continuous jerk-limited rest point (``brake``), clamped to the position limits.
+Viability is decided on that very stop: a closed-form bound for monotone brakes far from the
+limits, else an exact simulation of the filter's stop (``stop_in_limits``), the same kernel the
+stop runs. ``resume`` makes the filter rejoin the pipeline's reference; control is handed back at
+the first pipeline sample that is a legal continuation of the last published one.
+
+Consistency windows. A reference with piecewise jerk u(t) in [J-, J+] over one period satisfies
+x' = x + T v + T^2 a / 2 + int_0^T (T-s)^2 / 2 u ds and v' = v + T a + int_0^T (T-s) u ds, with
+int_0^T u ds = a' - a. Against the constant-jerk prediction u = (a' - a) / T the residuals are at
+most (J+ - J-) T^3 / 8 in position and (J+ - J-) T^2 / 4 in velocity (the weight (T-s)^2 / 2,
+resp. T - s, varies over [0, T^2/2], resp. [0, T]; a zero-mean deviation bounded by J+ - J- moves
+the integral by at most a quarter of range times width). Those are the windows checked here.
 """
 from __future__ import annotations
 
@@ -22,59 +29,168 @@ import math
 import numpy as np
 from numba import njit
 
+from planners.filters import JERK_OUT_LEN, jerk_filter_step
 from rtcore.config import TargetSpec
 
 # row indices of the (8, n) limits array
 PMIN, PMAX, VMIN, VMAX, AMIN, AMAX, JMIN, JMAX = range(8)
 CHECKS = ("non-finite value", "position", "velocity", "acceleration", "jerk",
-          "position step (finite-difference velocity)", "velocity step (finite-difference acceleration)")
+          "position step (finite-difference velocity)", "velocity step (finite-difference acceleration)",
+          "stopping distance (the stop from here would pass a position or velocity limit)")
+N_CHECKS = len(CHECKS)
+C_NONFINITE, C_POSITION, C_VELOCITY, C_ACCEL, C_JERK, C_POS_STEP, C_VEL_STEP, C_STOP = range(N_CHECKS)
 
 RUNNING, STOPPING, STOPPED, REJOINING = "running", "stopping", "stopped", "rejoining"
 FLAG_SAFE_STOP = 1 << 0
+MAX_STOP_STEPS = 200_000
+# fast-path margins of the closed-form viability test, as fractions of each joint's range: the
+# exact simulation runs only within them (tests/test_guard_viability.py checks soundness)
+FAST_MARGIN = 0.02
 
 
 @njit(cache=True)
-def check_reference(q, qd, qdd, last, lim, period, tol):
+def brake(x, v, a, amin, amax, jmin, jmax):
+    """Continuous jerk-limited stop from (x, v, a): returns (rest point, monotone).
+
+    Brake with the extreme jerk toward the decelerating side, hold the extreme deceleration if
+    needed, release with the opposite jerk so that v and a reach 0 together. If the state already
+    brakes too hard (v would cross 0 before a returns to 0), release first and brake the reversed
+    motion; ``monotone`` is False then (the positions visited are not within [x, rest])."""
+    monotone = True
+    for _ in range(4):
+        if v == 0.0 and a == 0.0:
+            return x, monotone
+        s = 1.0
+        if v < 0.0 or (v == 0.0 and a < 0.0):
+            s = -1.0
+        # in the mirrored frame v >= 0: decelerate with jd, release with ju, deceleration <= dmax
+        xs, vs, as_ = s * x, s * v, s * a
+        if s > 0:
+            jd, ju, dmax = -jmin, jmax, -amin
+        else:
+            jd, ju, dmax = jmax, -jmin, amax
+        if as_ < 0.0 and vs < as_ * as_ / (2.0 * ju):
+            t = -as_ / ju
+            xs += vs * t + 0.5 * as_ * t * t + ju * t * t * t / 6.0
+            vs += as_ * t + 0.5 * ju * t * t
+            x, v, a = s * xs, s * vs, 0.0
+            monotone = False
+            continue
+        ap = -math.sqrt(max((vs + as_ * as_ / (2.0 * jd)) / (1.0 / (2.0 * jd) + 1.0 / (2.0 * ju)), 0.0))
+        hold = 0.0
+        if ap < -dmax:
+            ap = -dmax
+            hold = (vs + (as_ * as_ - ap * ap) / (2.0 * jd) - ap * ap / (2.0 * ju)) / dmax
+        if ap > as_:  # braking harder than the bound: ramp the deceleration down with ju
+            t1 = (ap - as_) / ju
+            j1 = ju
+        else:
+            t1 = (as_ - ap) / jd
+            j1 = -jd
+        xs += vs * t1 + 0.5 * as_ * t1 * t1 + j1 * t1 * t1 * t1 / 6.0
+        vs += as_ * t1 + 0.5 * j1 * t1 * t1
+        xs += vs * hold + 0.5 * ap * hold * hold
+        vs += ap * hold
+        t3 = -ap / ju
+        xs += vs * t3 + 0.5 * ap * t3 * t3 + ju * t3 * t3 * t3 / 6.0
+        return s * xs, monotone
+    return x, False
+
+
+@njit(cache=True)
+def stop_in_limits(x, v, a, r, T, vmin, vmax, amin, amax, jmin, jmax, pmin, pmax, ep, ev,
+                   rest_v, rest_a, out):
+    """Run the safe stop itself (the jerk filter toward ``r`` with the given bounds) from
+    (x, v, a) until rest; True if every sample stays within [pmin, pmax] and [vmin, vmax] (widened
+    by ep, ev). ``out`` is the filter's JERK_OUT_LEN scratch. No allocation."""
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    n_max = int(((abs(v) + a * a / min(-jmin, jmax)) / min(-amin, amax)
+                 + 2.0 * (max(-amin, amax) + abs(a)) / min(-jmin, jmax)) / T) + 100
+    if n_max > MAX_STOP_STEPS:
+        n_max = MAX_STOP_STEPS
+    for _ in range(n_max):
+        jerk_filter_step(x, v, a, r, 0.0, 0.0, T, vmin, vmax, amin, amax, jmin, jmax, out)
+        x, v, a = out[0], out[1], out[2]
+        if x < pmin - ep or x > pmax + ep or v < vmin - ev or v > vmax + ev:
+            return False
+        if abs(v) <= rest_v and abs(a) <= rest_a:
+            return True
+    return False
+
+
+@njit(cache=True)
+def stop_target(x, v, a, amin, amax, jmin, jmax, pmin, pmax):
+    """Rest point of the safe stop: the continuous brake's, clamped to the position limits."""
+    r, _ = brake(x, v, a, amin, amax, jmin, jmax)
+    return min(max(r, pmin), pmax)
+
+
+@njit(cache=True)
+def viable_joint(x, v, a, T, pmin, pmax, vmin, vmax, amin, amax, jmin, jmax, ep, ev,
+                 rest_v, rest_a, out):
+    """True if the jerk-limited safe stop from (x, v, a) stays within the position and velocity
+    limits. Fast path: a monotone brake whose rest point and peak velocity are farther than
+    FAST_MARGIN of the ranges from the limits; otherwise the exact simulation of the stop."""
+    r, monotone = brake(x, v, a, amin, amax, jmin, jmax)
+    if monotone:
+        vpeak_hi = v + a * a / (-2.0 * jmin) if a > 0.0 else v
+        vpeak_lo = v - a * a / (2.0 * jmax) if a < 0.0 else v
+        mx = FAST_MARGIN * (pmax - pmin)
+        mv = FAST_MARGIN * (vmax - vmin) + 2.0 * max(-amin, amax) * T
+        if (min(x, r) >= pmin + mx and max(x, r) <= pmax - mx
+                and vpeak_hi <= vmax - mv and vpeak_lo >= vmin + mv):
+            return True
+    return stop_in_limits(x, v, a, min(max(r, pmin), pmax), T, vmin, vmax, amin, amax, jmin, jmax,
+                          pmin, pmax, ep, ev, rest_v, rest_a, out)
+
+
+@njit(cache=True)
+def check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out):
     """Check one reference against the limits and the last published state ``last`` (3, n).
 
-    Returns -1 if it passes, else ``8 * joint + check`` (check indexes ``CHECKS``). No allocation.
-    """
+    Returns -1 if it passes, else ``N_CHECKS * joint + check`` (check indexes ``CHECKS``).
+    ``out`` is a JERK_OUT_LEN scratch for the stop simulation. No allocation."""
     n = q.shape[0]
     inv_t = 1.0 / period
+    T = period
     for i in range(n):
         x = q[i]
         v = qd[i]
         a = qdd[i]
         if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(a)):
-            return 8 * i
+            return N_CHECKS * i + C_NONFINITE
         ep = tol * (lim[PMAX, i] - lim[PMIN, i])
         if x < lim[PMIN, i] - ep or x > lim[PMAX, i] + ep:
-            return 8 * i + 1
+            return N_CHECKS * i + C_POSITION
         ev = tol * (lim[VMAX, i] - lim[VMIN, i])
         if v < lim[VMIN, i] - ev or v > lim[VMAX, i] + ev:
-            return 8 * i + 2
+            return N_CHECKS * i + C_VELOCITY
         ea = tol * (lim[AMAX, i] - lim[AMIN, i])
         if a < lim[AMIN, i] - ea or a > lim[AMAX, i] + ea:
-            return 8 * i + 3
-        ej = tol * (lim[JMAX, i] - lim[JMIN, i])
+            return N_CHECKS * i + C_ACCEL
+        dj = lim[JMAX, i] - lim[JMIN, i]
+        ej = tol * dj
         u = (a - last[2, i]) * inv_t
         if u < lim[JMIN, i] - ej or u > lim[JMAX, i] + ej:
-            return 8 * i + 4
-        amax_abs = max(-lim[AMIN, i], lim[AMAX, i])
-        jmax_abs = max(-lim[JMIN, i], lim[JMAX, i])
-        mv = 0.5 * period * amax_abs + period * period * jmax_abs / 6.0 + ev
-        dv = (x - last[0, i]) * inv_t
-        if dv < lim[VMIN, i] - mv or dv > lim[VMAX, i] + mv:
-            return 8 * i + 5
-        ma = 0.5 * period * jmax_abs + ea
-        da = (v - last[1, i]) * inv_t
-        if da < lim[AMIN, i] - ma or da > lim[AMAX, i] + ma:
-            return 8 * i + 6
+            return N_CHECKS * i + C_JERK
+        # residuals against the constant-jerk integration of the last sample (module docstring)
+        x0, v0, a0 = last[0, i], last[1, i], last[2, i]
+        ex = x - (x0 + T * v0 + 0.5 * T * T * a0 + T * T * T * u / 6.0)
+        if abs(ex) > dj * T * T * T / 8.0 + ep:
+            return N_CHECKS * i + C_POS_STEP
+        evr = v - (v0 + T * a0 + 0.5 * T * T * u)
+        if abs(evr) > dj * T * T / 4.0 + ev:
+            return N_CHECKS * i + C_VEL_STEP
+        if not viable_joint(x, v, a, T, lim[PMIN, i], lim[PMAX, i], lim[VMIN, i], lim[VMAX, i],
+                            lim[AMIN, i], lim[AMAX, i], lim[JMIN, i], lim[JMAX, i], ep, ev,
+                            rest_v[i], rest_a[i], out):
+            return N_CHECKS * i + C_STOP
     return -1
 
 
 @njit(cache=True)
-def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol):
+def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol, rest_v, rest_a, out):
     """Hot path: copy the pipeline's reference to the raw signals, check it, and commit it to
     ``last`` when it passes. Returns the check code (-1 = published unchanged)."""
     n = q.shape[0]
@@ -82,7 +198,7 @@ def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol):
         q_raw[i] = q[i]
         qd_raw[i] = qd[i]
         qdd_raw[i] = qdd[i]
-    code = check_reference(q, qd, qdd, last, lim, period, tol)
+    code = check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out)
     if code < 0:
         for i in range(n):
             last[0, i] = q[i]
@@ -100,66 +216,21 @@ def at_rest(v, a, rest_v, rest_a):
 
 
 @njit(cache=True)
-def rejoin_status(raw, x, lim, catch_x):
-    """0: the raw reference is unusable (non-finite or outside the position limits);
-    1: usable, the filter has not caught it; 2: caught (positions within ``catch_x``)."""
-    caught = True
+def rejoin_usable(raw, lim):
+    """False when the raw reference is unusable as a rejoin target (non-finite or outside the
+    position limits)."""
     for i in range(raw.shape[1]):
         if not (math.isfinite(raw[0, i]) and math.isfinite(raw[1, i]) and math.isfinite(raw[2, i])):
-            return 0
+            return False
         if raw[0, i] < lim[PMIN, i] or raw[0, i] > lim[PMAX, i]:
-            return 0
-        if abs(x[i] - raw[0, i]) > catch_x[i]:
-            caught = False
-    return 2 if caught else 1
+            return False
+    return True
 
 
 def stopping_position(x: float, v: float, a: float, amin: float, amax: float,
                       jmin: float, jmax: float) -> float:
-    """Position where a jerk-limited brake from (x, v, a) comes to rest (continuous time).
-
-    Brake with the extreme jerk toward the decelerating side, hold the extreme deceleration if
-    needed, release with the opposite jerk so that v and a reach 0 together. If the state is
-    already braking too hard (v would cross 0 before a returns to 0), release first and brake
-    the reversed motion. Only used to pick the safe stop's rest point; the filter enforces limits.
-    """
-    for _ in range(4):
-        if v == 0.0 and a == 0.0:
-            return x
-        if v < 0.0 or (v == 0.0 and a < 0.0):
-            return -stopping_position(-x, -v, -a, -amax, -amin, -jmax, -jmin)
-        # now v >= 0: decelerate with jerk jmin (<0) down to a_p <= 0, release with jmax (>0)
-        jd, ju, dmax = -jmin, jmax, -amin
-        if a < 0.0 and v < a * a / (2.0 * ju):
-            # releasing at once still overshoots zero velocity: release, then brake the rest
-            t = -a / ju
-            x += v * t + 0.5 * a * t * t + ju * t ** 3 / 6.0
-            v += a * t + 0.5 * ju * t * t
-            a = 0.0
-            continue
-        ap2 = (v + a * a / (2.0 * jd)) / (1.0 / (2.0 * jd) + 1.0 / (2.0 * ju))
-        ap = -math.sqrt(max(ap2, 0.0))
-        hold = 0.0
-        if ap < -dmax:
-            ap = -dmax
-            dv1 = (a * a - ap * ap) / (2.0 * jd)
-            dv3 = -ap * ap / (2.0 * ju)
-            hold = (v + dv1 + dv3) / dmax
-        if ap > a:  # cannot happen for v >= 0 unless a < ap; then ramp up with ju instead
-            t1 = (ap - a) / ju
-            j1 = ju
-        else:
-            t1 = (a - ap) / jd
-            j1 = -jd
-        x += v * t1 + 0.5 * a * t1 * t1 + j1 * t1 ** 3 / 6.0
-        v += a * t1 + 0.5 * j1 * t1 * t1
-        a = ap
-        x += v * hold + 0.5 * a * hold * hold
-        v += a * hold
-        t3 = -a / ju
-        x += v * t3 + 0.5 * a * t3 * t3 + ju * t3 ** 3 / 6.0
-        return x
-    return x
+    """Position where a continuous jerk-limited brake from (x, v, a) comes to rest."""
+    return float(brake(float(x), float(v), float(a), float(amin), float(amax), float(jmin), float(jmax))[0])
 
 
 class LimitGuard:
@@ -187,6 +258,7 @@ class LimitGuard:
         self._raw_rows = (self.raw[0], self.raw[1], self.raw[2])
         self.r_stop = np.zeros(n)
         self._zeros = np.zeros(n)
+        self._out = np.zeros(JERK_OUT_LEN)
         self.bank = JerkFilterBank(
             n, period,
             [JerkBounds(float(target.velocity_min[i]), float(target.velocity_max[i]),
@@ -195,7 +267,6 @@ class LimitGuard:
             [(float(target.initial[i]), 0.0, 0.0) for i in range(n)])
         self._rest_v = 1e-9 * (target.velocity_max - target.velocity_min) + 1e-12
         self._rest_a = 1e-9 * (target.acceleration_max - target.acceleration_min) + 1e-12
-        self._catch_x = 1e-9 * (target.position_max - target.position_min) + 1e-12
         self.state = RUNNING
         self.reason = ""
         self.stops = 0
@@ -230,26 +301,39 @@ class LimitGuard:
     def at_rest(self) -> bool:
         return self.state == STOPPED
 
+    def check(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> int:
+        """The per-cycle check of a candidate next sample against the last published one."""
+        return check_reference(q, qd, qdd, self.last, self.lim, self.period, self.tolerance,
+                               self._rest_v, self._rest_a, self._out)
+
+    def viable(self, i: int, x: float, v: float, a: float, bounds: np.ndarray | None = None) -> bool:
+        """True if the safe stop from (x, v, a) of joint ``i`` stays within its hard position and
+        velocity limits; ``bounds`` (6,) = (vmin, vmax, amin, amax, jmin, jmax) brakes with other
+        acceleration/jerk bounds (a block's active ones) instead of the hard ones."""
+        lim = self.lim
+        b = lim[2:8, i] if bounds is None else bounds
+        ep = self.tolerance * (lim[PMAX, i] - lim[PMIN, i])
+        ev = self.tolerance * (lim[VMAX, i] - lim[VMIN, i])
+        return bool(viable_joint(float(x), float(v), float(a), self.period, lim[PMIN, i], lim[PMAX, i],
+                                 lim[VMIN, i], lim[VMAX, i], b[2], b[3], b[4], b[5], ep, ev,
+                                 self._rest_v[i], self._rest_a[i], self._out))
+
     # requests ------------------------------------------------------------------------------
     def safe_stop(self, reason: str, k: int | None = None, **detail) -> None:
         """Decelerate every joint to rest from the last published state (no-op if stopping)."""
         if self.state in (STOPPING, STOPPED):
             return
-        t = self.target
+        lim = self.lim
         last = self.last
         for i in range(self.n):
-            # the continuous-time brake; the sampled filter may pass it by a few micro-radians in
-            # its last samples and settle back (measured: 3e-6 rad from 5.4 rad/s at T = 1 ms)
-            r = stopping_position(float(last[0, i]), float(last[1, i]), float(last[2, i]),
-                                  float(t.acceleration_min[i]), float(t.acceleration_max[i]),
-                                  float(t.jerk_min[i]), float(t.jerk_max[i]))
-            self.r_stop[i] = min(max(r, float(t.position_min[i])), float(t.position_max[i]))
+            self.r_stop[i] = stop_target(last[0, i], last[1, i], last[2, i], lim[AMIN, i], lim[AMAX, i],
+                                         lim[JMIN, i], lim[JMAX, i], lim[PMIN, i], lim[PMAX, i])
         self._load_filter_state()
         self._warned_own = False
         self.state = STOPPING
         self.reason = reason
         self.stops += 1
-        ev = {"type": "safe_stop", "k": self._k if k is None else k, "reason": reason}
+        ev = {"type": "safe_stop", "stop_kind": "joint", "k": self._k if k is None else k, "reason": reason}
         ev.update(detail)
         self._events.append(ev)
 
@@ -263,10 +347,10 @@ class LimitGuard:
         return None
 
     def _load_filter_state(self) -> None:
-        b = self.bank
-        b.x[:] = self.last[0]
-        b.v[:] = self.last[1]
-        b.a[:] = self.last[2]
+        # the stop must be the very filter run that the viability check simulated: same state,
+        # no low words left from an earlier run
+        for i in range(self.n):
+            self.bank.set_state(i, (float(self.last[0, i]), float(self.last[1, i]), float(self.last[2, i])))
 
     # cycle ---------------------------------------------------------------------------------
     def step(self, k: int) -> int:
@@ -274,7 +358,7 @@ class LimitGuard:
         self._k = k
         if self.state == RUNNING:
             code = guard_pass(self.q, self.qd, self.qdd, self.last, self.q_raw, self.qd_raw, self.qdd_raw,
-                              self.lim, self.period, self.tolerance)
+                              self.lim, self.period, self.tolerance, self._rest_v, self._rest_a, self._out)
             if code < 0:
                 return 0
             self.violations += 1
@@ -305,11 +389,11 @@ class LimitGuard:
         np.copyto(self.q, b.x)
         np.copyto(self.qd, b.v)
         np.copyto(self.qdd, b.a)
-        code = check_reference(self.q, self.qd, self.qdd, self.last, self.lim, self.period,
-                               self.tolerance)
+        code = self.check(self.q, self.qd, self.qdd)
         if code >= 0 and not self._warned_own:
-            # The brake itself leaves the limits only if the position limit is closer than the
-            # stopping distance; a jump back would be worse, so it is published and reported.
+            # The brake itself leaves the limits only if it started from a state that was not
+            # viable (a stop requested from outside); a jump back would be worse, so it is
+            # published and reported.
             self._warned_own = True
             self._events.append({"type": "safe_stop_limit", "k": self._k,
                                  **self._describe(code, np.vstack([self.q, self.qd, self.qdd]))})
@@ -331,7 +415,7 @@ class LimitGuard:
             self.bank.a[:] = 0.0
             np.copyto(self.r_stop, self.bank.x)  # hold exactly where it came to rest
             self.state = STOPPED
-            self._events.append({"type": "stopped", "k": self._k,
+            self._events.append({"type": "stopped", "stop_kind": "joint", "k": self._k,
                                  "q": [float(x) for x in self.q]})
 
     def _is_rest(self) -> bool:
@@ -339,34 +423,47 @@ class LimitGuard:
 
     def _step_rejoin(self, k: int) -> None:
         raw = self.raw
-        status = rejoin_status(raw, self.bank.x, self.lim, self._catch_x)
-        if status == 0:
+        if not rejoin_usable(raw, self.lim):
             self.state = RUNNING  # so that safe_stop re-plans from the current state
             self.safe_stop("pipeline reference invalid while rejoining", k)
             self._step_filter_to_stop()
             return
-        # Hand back as soon as the pipeline's own reference is a legal continuation of what was
-        # published and the filter has caught it.
-        if status == 2 and check_reference(raw[0], raw[1], raw[2], self.last, self.lim, self.period,
-                                           self.tolerance) < 0:
+        # Hand back at the first pipeline sample that is a legal continuation of what was
+        # published (the same check as every running cycle: continuous in q, qd, qdd, viable).
+        r0, r1, r2 = self._raw_rows
+        if self.check(r0, r1, r2) < 0:
             self.last[:] = raw
-            np.copyto(self.q, raw[0])
-            np.copyto(self.qd, raw[1])
-            np.copyto(self.qdd, raw[2])
+            np.copyto(self.q, r0)
+            np.copyto(self.qd, r1)
+            np.copyto(self.qdd, r2)
             self.state = RUNNING
             self._events.append({"type": "resumed", "k": k})
             return
-        r0, r1, r2 = self._raw_rows
         self.bank.step(r0, r1, r2)
-        self._publish_filter()
+        np.copyto(self.q, self.bank.x)
+        np.copyto(self.qd, self.bank.v)
+        np.copyto(self.qdd, self.bank.a)
+        code = self.check(self.q, self.qd, self.qdd)
+        if code >= 0:
+            # chasing the pipeline would lose the ability to stop in time: stop from the last
+            # published sample instead (it was viable)
+            self.state = RUNNING
+            self.safe_stop("rejoin would pass a limit", k, **self._describe(code, np.vstack([self.q, self.qd, self.qdd])))
+            self._step_filter_to_stop()
+            return
+        l0, l1, l2 = self._last_rows
+        np.copyto(l0, self.q)
+        np.copyto(l1, self.qd)
+        np.copyto(l2, self.qdd)
 
     def _describe(self, code: int, ref: np.ndarray) -> dict:
-        joint, check = divmod(code, 8)
+        joint, check = divmod(code, N_CHECKS)
         name = self.target.joint_names[joint]
-        value = {1: ref[0, joint], 2: ref[1, joint], 3: ref[2, joint],
-                 4: (ref[2, joint] - self.last[2, joint]) / self.period,
-                 5: (ref[0, joint] - self.last[0, joint]) / self.period,
-                 6: (ref[1, joint] - self.last[1, joint]) / self.period}.get(check)
+        value = {C_POSITION: ref[0, joint], C_VELOCITY: ref[1, joint], C_ACCEL: ref[2, joint],
+                 C_JERK: (ref[2, joint] - self.last[2, joint]) / self.period,
+                 C_POS_STEP: (ref[0, joint] - self.last[0, joint]) / self.period,
+                 C_VEL_STEP: (ref[1, joint] - self.last[1, joint]) / self.period,
+                 C_STOP: ref[0, joint]}.get(check)
         out = {"joint": name, "check": CHECKS[check]}
         if value is not None and math.isfinite(value):
             out["value"] = float(value)

@@ -9,7 +9,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rtcore.config import load_config_text
-from rtcore.limit_guard import CHECKS, LimitGuard, check_reference, stopping_position
+from rtcore.limit_guard import CHECKS, N_CHECKS, LimitGuard, check_reference, stopping_position
 from runtime_helpers import QUANSER_TARGET
 
 TARGET = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: 'a.b:C'}]\n", "g").target
@@ -24,7 +24,8 @@ def lim():
 
 def code_of(q, qd, qdd, last):
     return check_reference(np.array(q, float), np.array(qd, float), np.array(qdd, float),
-                           np.array(last, float), lim(), T, 1e-9)
+                           np.array(last, float), lim(), T, 1e-9, np.full(2, 1e-9), np.full(2, 1e-9),
+                           np.zeros(10))
 
 
 REST = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
@@ -50,12 +51,15 @@ def test_a_consistent_reference_passes():
 ])
 def test_each_check_names_joint_and_kind(joint, q, qd, qdd, last, check):
     code = code_of(q, qd, qdd, last)
-    assert code >= 0 and divmod(code, 8) == (joint, CHECKS.index(check))
+    assert code >= 0 and divmod(code, N_CHECKS) == (joint, CHECKS.index(check))
 
 
 def test_limits_themselves_pass():
-    last = [[1.5, -1.5], [6.0, -4.0], [0.0, 0.0]]
-    assert code_of([1.5, -1.5], [6.0, -4.0], [0.0, 0.0], last) == -1
+    # at rest on the position limits, and cruising at the velocity limits far from them
+    at_limits = [[1.5, -1.5], [0.0, 0.0], [0.0, 0.0]]
+    assert code_of([1.5, -1.5], [0.0, 0.0], [0.0, 0.0], at_limits) == -1
+    cruising = [[0.0, 0.0], [6.0, -4.0], [0.0, 0.0]]
+    assert code_of([6.0 * T, -4.0 * T], [6.0, -4.0], [0.0, 0.0], cruising) == -1
 
 
 @pytest.mark.parametrize("v, D, J", [(5.4, 70.0, 3000.0), (0.5, 70.0, 3000.0), (2.4, 10.0, 100.0),
