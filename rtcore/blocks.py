@@ -3,7 +3,8 @@
 ``JointFilterBlock``: each joint follows its commanded target, or a time law toward it, through
 the seed's jerk-limited filter (planners.filters.JerkFilterBank, ch. 1): the output respects the
 active velocity/acceleration/jerk bounds whatever the input does. It plays a waypoint program
-from the config and accepts ``target``, ``speed`` and ``bounds`` commands.
+from the config and accepts ``target``, ``speed`` and ``bounds`` commands, and takes the runtime's
+controlled stops (rtcore.pipeline.Block): it brings its own filter to rest and replans on resume.
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from rtcore.config import TargetSpec
+from rtcore.limit_guard import brake, viable_joint
 from rtcore.pipeline import FLAG_SCALED, Block
 
 
@@ -73,9 +75,11 @@ class JointFilterBlock(Block):
         self.loop = loop
         self.program = list(waypoints)
         self.speed = speed
-        self.base = np.vstack([target.velocity_min, target.velocity_max, target.acceleration_min,
-                               target.acceleration_max, target.jerk_min, target.jerk_max]) * bounds_scale
+        self.configured = np.vstack([target.velocity_min, target.velocity_max, target.acceleration_min,
+                                     target.acceleration_max, target.jerk_min, target.jerk_max]) * bounds_scale
+        self.base = self.configured.copy()
         self.active = self.base.copy()
+        self._out = np.zeros(10)  # the stop simulation's filter scratch (JERK_OUT_LEN)
         self.bank = JerkFilterBank(n, period, [JerkBounds(*(float(x) for x in self.base[:, i])) for i in range(n)],
                                    [(float(target.initial[i]), 0.0, 0.0) for i in range(n)])
         self.r = np.zeros(n)
@@ -93,6 +97,8 @@ class JointFilterBlock(Block):
         self.index = -1
         self.dwell_left = 0
         self.reached = True
+        self.stopping = False
+        self._resume_mode = self.mode
         self._events: list[dict] = []
         self._apply_bounds()
 
@@ -158,7 +164,9 @@ class JointFilterBlock(Block):
         self.index = -1
         self.dwell_left = 0
         self.reached = True
+        self.stopping = False
         self.mode = "program" if self.program else "hold"
+        self.base[:] = self.configured
         self._apply_bounds()
 
     def _apply_bounds(self) -> None:
@@ -175,6 +183,63 @@ class JointFilterBlock(Block):
             self.bounds_active[:] = a.reshape(-1)
             self.scaling[0] = f
 
+    def _stoppable_under(self, bounds: np.ndarray) -> str | None:
+        """None if the filter's present state can still stop within the hard position and velocity
+        limits when braking with ``bounds`` (rows vmin, vmax, amin, amax, jmin, jmax); else why."""
+        t = self.target
+        tol = 1e-9
+        for i in range(self.n):
+            x, v, a = float(self.bank.x[i]), float(self.bank.v[i]), float(self.bank.a[i])
+            amin, amax, jmin, jmax = (float(bounds[r, i]) for r in (2, 3, 4, 5))
+            pmin, pmax = float(t.position_min[i]), float(t.position_max[i])
+            vmin, vmax = float(t.velocity_min[i]), float(t.velocity_max[i])
+            rest, monotone = brake(x, v, a, amin, amax, jmin, jmax)
+            # a monotone continuous brake visits [x, rest]; the sampled one goes at least as far,
+            # so this refusal needs no simulation (a bound of 0.001 would make it very long)
+            vpeak = v + a * a / (-2.0 * jmin) if a > 0 else (v - a * a / (2.0 * jmax) if a < 0 else v)
+            hopeless = monotone and not (pmin <= rest <= pmax and vmin <= vpeak <= vmax)
+            if hopeless or not viable_joint(x, v, a, self.period, pmin, pmax, vmin, vmax, amin, amax, jmin, jmax,
+                                            tol * (pmax - pmin), tol * (vmax - vmin), 1e-9 * (vmax - vmin) + 1e-12,
+                                            1e-9 * (amax - amin) + 1e-12, self._out):
+                return (f"refused: joint {t.joint_names[i]!r} at q = {x:.6g}, qd = {v:.6g}, qdd = {a:.6g} "
+                        f"could not stop within its limits (position [{pmin:g}, {pmax:g}], velocity "
+                        f"[{vmin:g}, {vmax:g}]) braking with acceleration [{amin:g}, {amax:g}] and jerk "
+                        f"[{jmin:g}, {jmax:g}] (rest point {rest:.6g})")
+        return None
+
+    # --- controlled stop (rtcore.pipeline.Block protocol) -------------------------------------
+    def controlled_stop(self, reason: str) -> bool:
+        """Bring the filter to rest at its own jerk-limited stopping point (active bounds)."""
+        if not self.stopping:
+            self._resume_mode = self.mode
+            a = self.active
+            for i in range(self.n):
+                r, _ = brake(float(self.bank.x[i]), float(self.bank.v[i]), float(self.bank.a[i]),
+                             float(a[2, i]), float(a[3, i]), float(a[4, i]), float(a[5, i]))
+                self.goal[i] = min(max(r, float(self.target.position_min[i])), float(self.target.position_max[i]))
+            self.law_tau = 1.0
+            self.reached = False
+            self.stopping = True
+        return True
+
+    def at_rest(self) -> bool:
+        return self.stopping and self.reached
+
+    def resume(self) -> str | None:
+        """Replan from the present state: the interrupted waypoint (or commanded target) again."""
+        if not self.stopping:
+            return "not stopped"
+        self.stopping = False
+        self.mode = self._resume_mode
+        if self.mode == "program" and 0 <= self.index < len(self.program):
+            wp = self.program[self.index]
+            self._start(wp["q"], wp["duration"])
+        elif self.mode == "command":
+            self._start(self._command_goal, self._command_duration)
+        else:
+            self.reached = True
+        return None
+
     def _start(self, q, duration: float | None) -> None:
         self.goal[:] = q
         if duration is None:
@@ -188,7 +253,7 @@ class JointFilterBlock(Block):
 
     # --- cycle ----------------------------------------------------------------------------
     def step(self, k: int) -> None:
-        if self.mode == "program" and self.reached:
+        if self.mode == "program" and self.reached and not self.stopping:
             if self.dwell_left > 0:
                 self.dwell_left -= 1
             else:
@@ -218,7 +283,9 @@ class JointFilterBlock(Block):
         if not self.reached and self.law_tau >= 1.0 and settled(self.bank.x, self.bank.v, self.bank.a, self.goal,
                                                                 self.tol_x, self.tol_v, self.tol_a):
             self.reached = True
-            if self.mode == "program":
+            if self.stopping:
+                pass  # the runtime reports the rest of a controlled stop
+            elif self.mode == "program":
                 self.dwell_left = int(round(self.program[self.index]["dwell"] / self.period))
             else:
                 self._events.append({"type": "target_reached", "q": [float(x) for x in self.goal]})
@@ -229,7 +296,11 @@ class JointFilterBlock(Block):
         if kind == "target":
             if "params" in cmd and cmd["params"]:
                 return f"unsupported target params {sorted(cmd['params'])!r}"
+            if self.stopping:
+                return "stopping: resume first"
             self.mode = "command"
+            self._command_goal = list(cmd["q"])
+            self._command_duration = cmd.get("duration")
             self._start(cmd["q"], cmd.get("duration"))
             return None
         if kind == "speed":
@@ -237,12 +308,17 @@ class JointFilterBlock(Block):
             self._apply_bounds()
             return None
         if kind == "bounds":
+            new = self.configured.copy() if cmd.get("reset") else self.base.copy()
             rows = {"velocity": 0, "acceleration": 2, "jerk": 4}
             for key, row in rows.items():
                 if key in cmd:
                     pairs = np.asarray(cmd[key], dtype=np.float64)
-                    self.base[row] = pairs[:, 0]
-                    self.base[row + 1] = pairs[:, 1]
+                    new[row] = pairs[:, 0]
+                    new[row + 1] = pairs[:, 1]
+            reason = self._stoppable_under(new)
+            if reason is not None:
+                return reason
+            self.base[:] = new
             self._apply_bounds()
             return None
         return f"unsupported command {kind!r}"
@@ -250,7 +326,7 @@ class JointFilterBlock(Block):
     def status(self) -> dict:
         a = self.active
         return {
-            "mode": self.mode, "waypoint": self.index, "goal": self.goal.tolist(), "reached": self.reached,
+            "mode": self.mode, "stopping": self.stopping, "waypoint": self.index, "goal": self.goal.tolist(), "reached": self.reached,
             "scaling": self.speed,
             "bounds": {"velocity": np.stack([a[0], a[1]], 1).tolist(),
                        "acceleration": np.stack([a[2], a[3]], 1).tolist(),

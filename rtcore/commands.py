@@ -13,7 +13,10 @@ Commands (``id`` optional everywhere, a string of <= 64 chars or an integer, ech
 - ``{"type": "bounds", "velocity": B?, "acceleration": B?, "jerk": B?, "reset": bool?}`` bound
   override within the configured limits. B is a number s (all joints, [-s, s]), ``{"min", "max"}``
   (all joints) or a list of n items, each a number, ``[min, max]``, ``{"min", "max"}`` or null
-  (= that joint's configured limit). Normalized to ``[[min, max]] * n`` per kind given.
+  (= that joint's configured limit). Normalized to ``[[min, max]] * n`` per kind given;
+  ``{"reset": true}`` alone is normalized to ``{"reset": True}``: each block returns to the bounds
+  of its own configuration (e.g. ``bounds_scale``), not to the hard limits. A block refuses bounds
+  from which its present state could not stop within the hard limits (the reason says why).
 - ``{"type": "stop"}`` safe stop; ``{"type": "resume"}`` rejoin the planned trajectory.
 """
 from __future__ import annotations
@@ -137,9 +140,8 @@ def _decode_bounds(obj: dict, target: TargetSpec) -> dict:
     if reset:
         if out:
             raise _Reject("reset cannot be combined with explicit bounds")
-        for kind in _BOUND_KINDS:
-            lo, hi = _limits(target, kind)
-            out[kind] = [[float(lo[i]), float(hi[i])] for i in range(n)]
+        # back to each block's configured bounds (its margins), which only the block knows
+        return {"reset": True}
     if not out:
         raise _Reject("bounds command names none of velocity, acceleration, jerk (or reset)")
     return out

@@ -26,6 +26,21 @@ class Block:
     signal arrays once; ``step(k)`` reads inputs and writes outputs in place. At ``reset()`` the
     runtime has written the initial measured state into ``q_meas``/``qd_meas`` (and the same
     position into ``q_ref`` with zero ``qd_ref``/``qdd_ref``), so a block may start from there.
+
+    Controlled-stop protocol (optional; IEC 60204-1 stop categories 1 and 2). On a stop (the
+    ``stop`` command, SIGTERM or another exit request, the end of the duration, the overrun
+    policy) the runtime first offers the stop to the pipeline:
+
+    - ``controlled_stop(reason: str) -> bool``: start bringing the block's own plan to rest ON
+      its path within its limits; True if taken. Called again while stopping: stay stopping.
+    - ``at_rest() -> bool``: the stop it took has come to rest.
+    - ``resume() -> str | None``: continue from rest (replan from the present state); None =
+      accepted, else the reason.
+
+    While a block's stop runs, the LimitGuard keeps checking every sample; it takes over with its
+    joint-space safe stop only when the block's stop would violate a limit (events name the stop
+    that ran: ``stop_kind: "path" | "joint"``). A pipeline where no block takes the stop gets the
+    guard's joint-space stop, and ``resume`` then rejoins the pipeline's reference through it.
     """
 
     name: str = ""
@@ -145,6 +160,8 @@ class Pipeline:
         self._event_sources = [b for _, b in members if _overrides(b, "events")]
         self._status_sources = [b for _, b in members if _overrides(b, "status")]
         self._command_sinks = [b for b in self.blocks if _overrides(b, "handle_command")]
+        self._stoppers = [b for b in self.blocks if callable(getattr(b, "controlled_stop", None))]
+        self.stopped_by: list[Any] = []  # blocks that took the present controlled stop
 
     def reset(self) -> None:
         for block in self.blocks:
@@ -190,3 +207,27 @@ class Pipeline:
             else:
                 reasons.append(f"{block.name}: {reason}")
         return None if accepted else "; ".join(reasons)
+
+    # controlled stops (Block docstring) ------------------------------------------------------
+    def controlled_stop(self, reason: str) -> list[str]:
+        """Offer a stop to every block implementing the protocol; names of those that took it."""
+        if not self.stopped_by:
+            self.stopped_by = [b for b in self._stoppers if b.controlled_stop(reason)]
+        return [b.name for b in self.stopped_by]
+
+    def at_rest(self) -> bool:
+        """True when every block that took the controlled stop has come to rest."""
+        return bool(self.stopped_by) and all(b.at_rest() for b in self.stopped_by)
+
+    def resume(self) -> str | None:
+        """Resume every block that took the stop; the reasons of those that refuse (they stay stopped)."""
+        if not self.stopped_by:
+            return "no controlled stop to resume from"
+        reasons, refused = [], []
+        for b in self.stopped_by:
+            r = b.resume()
+            if r is not None:
+                reasons.append(f"{b.name}: {r}")
+                refused.append(b)
+        self.stopped_by = refused
+        return "; ".join(reasons) if reasons else None

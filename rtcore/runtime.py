@@ -115,6 +115,8 @@ class Runtime:
         self._exit_reason: str | None = None
         self._exit_lock = threading.Lock()
         self._fault: str | None = None
+        self._stop_kind: str | None = None  # "path" while a block's controlled stop runs
+        self._path_rest_k: int | None = None
         self.events: list[dict] = []
         self._event_seq = 0
         self._status_every = max(1, int(round(1.0 / (cfg.status_rate * self.period))))
@@ -194,7 +196,7 @@ class Runtime:
             return
         ctype = cmd["type"]
         if ctype == "stop":
-            self.guard.safe_stop("stop command", k)
+            self._request_stop("stop command", k)
             reason = None
         elif ctype == "resume":
             if self._exit_reason is not None:
@@ -202,7 +204,7 @@ class Runtime:
             elif self._fault is not None:
                 reason = f"driver fault: {self._fault}"
             else:
-                reason = self.guard.resume()
+                reason = self._resume(k)
         else:
             try:
                 reason = self.pipeline.handle_command(cmd)
@@ -213,6 +215,62 @@ class Runtime:
         else:
             self._emit({"type": "command_rejected", "command": ctype, "reason": reason, "id": cmd.get("id"),
                         "origin": origin}, k)
+
+    # stops -----------------------------------------------------------------------------------
+    def _request_stop(self, reason: str, k: int) -> None:
+        """Controlled stop: the pipeline's own (on its path) if a block takes it, else the guard's."""
+        if self.guard.active:
+            self.guard.safe_stop(reason, k)  # no-op while the guard already stops
+            return
+        if self._stop_kind == "path":
+            return
+        try:
+            takers = self.pipeline.controlled_stop(reason)
+        except Exception as exc:  # noqa: BLE001 - a block bug falls back to the guard's stop
+            log.warning("controlled_stop failed: %s", exc)
+            takers = []
+        if takers:
+            self._stop_kind = "path"
+            self._path_rest_k = None
+            self._emit({"type": "safe_stop", "stop_kind": "path", "reason": reason, "blocks": takers}, k)
+        else:
+            self.guard.safe_stop(reason, k)
+
+    def _watch_path_stop(self, k: int) -> None:
+        """While a block stops on its path: the guard's fallback, and the moment of rest."""
+        if self.guard.active:
+            # the block's stop would have left the limits: the guard's joint-space stop runs
+            self._stop_kind = None
+            for ev in self.guard.drain_events():
+                if ev.get("type") == "safe_stop":
+                    ev["fallback_from"] = "path"
+                self._emit(ev, k)
+            return
+        if self._path_rest_k is None and self.pipeline.at_rest() and self._ref_at_rest():
+            self._path_rest_k = k
+            self._emit({"type": "stopped", "stop_kind": "path", "q": [float(x) for x in self.signals["q_ref"]]}, k)
+
+    def _ref_at_rest(self) -> bool:
+        g = self.guard
+        return bool(np.all(np.abs(self.signals["qd_ref"]) <= g._rest_v)
+                    and np.all(np.abs(self.signals["qdd_ref"]) <= g._rest_a))
+
+    def _resume(self, k: int) -> str | None:
+        """After a path stop the blocks' resume; after a guard stop the guard's rejoin."""
+        if self.guard.active:
+            reason = self.guard.resume()
+            if reason is None and self.pipeline.stopped_by:
+                self.pipeline.resume()  # the guard rejoins the replanned reference
+            self._stop_kind = None
+            return reason
+        if self._stop_kind == "path":
+            reason = self.pipeline.resume()
+            if reason is None:
+                self._stop_kind = None
+                self._path_rest_k = None
+                self._emit({"type": "resumed", "stop_kind": "path"}, k)
+            return reason
+        return "not stopped"
 
     def _poll_commands(self, k: int) -> None:
         while self._scripted and self._scripted[0].k <= k:
@@ -236,12 +294,17 @@ class Runtime:
                 if "bounds" in st and bounds is None:
                     bounds = st["bounds"]
         return {
-            "robot": self.target.name, "k": k, "t": k * self.period, "state": self.guard.state,
+            "robot": self.target.name, "k": k, "t": k * self.period, "state": self._state_name(),
             "exiting": self._exit_reason, "fault": self._fault, "stats": self.stats.status_summary(),
             "scaling": scaling, "bounds": bounds if bounds is not None else self.target.limits_dict(),
             "guard": self.guard.status(), "driver": self.driver.status(), "blocks": blocks,
             "commands_dropped": self.link.dropped_commands if self.link else 0,
         }
+
+    def _state_name(self) -> str:
+        if self._stop_kind == "path":
+            return "stopped" if self._path_rest_k is not None else "stopping"
+        return self.guard.state
 
     # run ---------------------------------------------------------------------------------------
     def _initial_state(self) -> np.ndarray:
@@ -363,10 +426,12 @@ class Runtime:
                     self.request_exit("duration")
                 if self._exit_reason is not None:
                     exit_reason = self._exit_reason
-                    guard.safe_stop(f"exit: {exit_reason}", k)
+                    self._request_stop(f"exit: {exit_reason}", k)
                     stop_deadline_k = k + int(STOP_TIMEOUT_S / self.period)
             pipeline.step(k)
             flags = guard.step(k)
+            if self._stop_kind == "path":
+                self._watch_path_stop(k)
             if int(pflags[0]) & FLAG_SCALED:
                 flags |= FLAG_SCALED
             if not virtual and monotonic_ns() > clock.deadline(k + 1):
@@ -390,7 +455,7 @@ class Runtime:
             if overrun or action.burst_ended:
                 self._overrun_events(k)
             if stop_deadline_k is not None:
-                if guard.at_rest:
+                if guard.at_rest or (self._stop_kind == "path" and self._path_rest_k is not None):
                     break
                 if k >= stop_deadline_k:
                     self._emit({"type": "stop_timeout", "reason": "joints not at rest after the stop timeout"}, k)
@@ -422,7 +487,7 @@ class Runtime:
         if a.safe_stop:
             pol = self.stats.policy
             why = "overrun" if pol == "safe_stop" else f"{self.stats.consecutive} consecutive overruns"
-            self.guard.safe_stop(why, k)
+            self._request_stop(why, k)
         if a.burst_ended:
             self._emit({"type": "overrun_burst", "length": a.burst_ended, "start_k": a.burst_start_k}, k)
 
@@ -456,7 +521,7 @@ class Runtime:
             "paced": self.paced, "driver": self.driver_type, "started": started, "wall_s": wall,
             "cycles": cycles, "sample_time_s": cycles * self.period,
             "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
-            "final_state": self.guard.state, "fault": self._fault, "stats": stats, "events": counts,
+            "final_state": self._state_name(), "fault": self._fault, "stats": stats, "events": counts,
             "rt_setup": rt_results, "guard": self.guard.status(), "blocks": self.pipeline.status(),
         }
         run_dir = record = None

@@ -41,8 +41,8 @@ def test_valid_commands_are_normalized():
     b = ok('{"type": "bounds", "velocity": 3, "jerk": [{"min": -100, "max": 200}, null]}')
     assert b["velocity"] == [[-3.0, 3.0], [-3.0, 3.0]]
     assert b["jerk"] == [[-100.0, 200.0], [-2000.0, 3000.0]]  # null = the joint's configured limit
-    r = ok('{"type": "bounds", "reset": true}')
-    assert r["acceleration"] == [[-70.0, 70.0], [-50.0, 70.0]]
+    # reset names no bounds: each block returns to its configured ones (its margins)
+    assert ok('{"type": "bounds", "reset": true}') == {"type": "bounds", "reset": True}
 
 
 @pytest.mark.parametrize("payload, words", [
@@ -101,7 +101,7 @@ def _independently_valid(cmd: dict) -> None:
             assert cmd["duration"] > 0
     if cmd["type"] == "bounds":
         kinds = [k for k in ("velocity", "acceleration", "jerk") if k in cmd]
-        assert kinds
+        assert bool(kinds) != bool(cmd.get("reset"))  # explicit bounds, or a reset alone
         for kind in kinds:
             lo_lim, hi_lim = getattr(T, f"{kind}_min"), getattr(T, f"{kind}_max")
             for i, (lo, hi) in enumerate(cmd[kind]):

@@ -118,9 +118,13 @@ commands:
     # micro-radians in its last samples; no real reversal
     assert q[k0:].max() - q[-1] <= 1e-5 and stop_qd.min() >= -0.01
     k_rest = k0 + int(np.argmax(np.abs(stop_qd) < 1e-9))
-    # from v = 5.4 at a = 0, braking at A = 70 with J = 3000 takes v / A + A / J = 0.1005 s
-    t_opt = 5.4 / 70.0 + 70.0 / 3000.0
-    assert (k_rest - k0) * 0.001 <= t_opt + 0.005
+    # the block takes the stop (on its own path, with its own bounds 0.9 A and 0.9 J): from
+    # v = 5.4 at a = 0 braking takes v / A + A / J = 0.109 s
+    stop = [e for e in rec["events"] if e["type"] == "safe_stop"][0]
+    assert stop["stop_kind"] == "path" and stop["blocks"] == ["joint_filter"]
+    A, J = 0.9 * 70.0, 0.9 * 3000.0
+    t_opt = 5.4 / A + A / J
+    assert t_opt - 0.002 <= (k_rest - k0) * 0.001 <= t_opt + 0.005
     assert q.max() <= 1.5
 
 
