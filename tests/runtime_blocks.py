@@ -81,3 +81,51 @@ class SineBlock(Block):
             self.handled.append(cmd)
             return None
         return f"sine block does not take {cmd['type']!r}"
+
+
+class RunawayBlock(Block):
+    """A jerk-limited filter (hard bounds) chasing ``aim`` — a point beyond the position limits —
+    so its reference runs at full speed into the limit and never brakes: only the guard can stop
+    it in time. ``fault_k`` >= 0 replaces the reference from that cycle on by the position
+    ``aim`` itself (a reference outside the limits, e.g. to test the rejoin)."""
+
+    def __init__(self, target, period, aim=(3.0, -3.0), fault_k=-1):
+        from planners.filters import JerkBounds, JerkFilterBank
+
+        self.name = "runaway"
+        self.n = target.n
+        self.period = period
+        self.aim = np.array(aim, dtype=float)
+        self.fault_k = int(fault_k)
+        self.outputs = {"q_ref": self.n, "qd_ref": self.n, "qdd_ref": self.n}
+        self.inputs = ()
+        self.bank = JerkFilterBank(self.n, period, [JerkBounds(
+            float(target.velocity_min[i]), float(target.velocity_max[i]), float(target.acceleration_min[i]),
+            float(target.acceleration_max[i]), float(target.jerk_min[i]), float(target.jerk_max[i]))
+            for i in range(self.n)])
+        self._zeros = np.zeros(self.n)
+
+    @classmethod
+    def from_config(cls, params, target, period):
+        return cls(target, period, **params)
+
+    def bind(self, signals):
+        self.q = signals["q_ref"]
+        self.qd = signals["qd_ref"]
+        self.qdd = signals["qdd_ref"]
+        self.q_meas = signals["q_meas"]
+
+    def reset(self):
+        for i in range(self.n):
+            self.bank.set_state(i, (float(self.q_meas[i]), 0.0, 0.0))
+
+    def step(self, k):
+        if 0 <= self.fault_k <= k:
+            self.q[:] = self.aim
+            self.qd[:] = 0.0
+            self.qdd[:] = 0.0
+            return
+        self.bank.step(self.aim, self._zeros, self._zeros)
+        self.q[:] = self.bank.x
+        self.qd[:] = self.bank.v
+        self.qdd[:] = self.bank.a

@@ -29,3 +29,42 @@ def assert_within_limits(rec: dict, rel: float = 1e-9) -> None:
 
 def assert_ends_at_rest(rec: dict, tol: float = 1e-6) -> None:
     assert np.all(np.abs(rec["qd_ref"][-1]) <= tol) and np.all(np.abs(rec["qdd_ref"][-1]) <= tol)
+
+
+def assert_fd_within_limits(rec: dict, rel: float = 1e-9) -> None:
+    """From the published positions alone: for a piecewise-constant-jerk reference the second
+    difference of q / T^2 is a_k + T (u_k - u_{k-1}) / 6, within the acceleration limits widened by
+    T (J+ - J-) / 6, and the third difference / T^3 = (u_{k-2} + 4 u_{k-1} + u_k) / 6 lies within the
+    jerk limits. A stalled or jumping sample breaks both by orders of magnitude."""
+    T = float(rec["meta"]["period"])
+    q = rec["q_ref"]
+    la, lj = rec["limit_acceleration"], rec["limit_jerk"]
+    dj = lj[:, 1] - lj[:, 0]
+    d2 = np.diff(q, 2, axis=0) / T ** 2
+    d3 = np.diff(q, 3, axis=0) / T ** 3
+    # the rounding of q (|q| ~ 1, eps 2e-16) is amplified by 1/T^2 and 1/T^3 (x4 and x8 terms)
+    e2 = 4 * 2.3e-16 * (np.abs(q).max() + 1) / T ** 2
+    e3 = 8 * 2.3e-16 * (np.abs(q).max() + 1) / T ** 3
+    ma = T * dj / 6 + rel * (la[:, 1] - la[:, 0]) + e2
+    mj = rel * dj + e3
+    assert np.all(d2 >= la[:, 0] - ma) and np.all(d2 <= la[:, 1] + ma), (
+        "second difference", (d2 - la[:, 1]).max(axis=0), (la[:, 0] - d2).max(axis=0))
+    assert np.all(d3 >= lj[:, 0] - mj) and np.all(d3 <= lj[:, 1] + mj), (
+        "third difference", (d3 - lj[:, 1]).max(axis=0), (lj[:, 0] - d3).max(axis=0))
+
+
+def samples_beyond(rec: dict, rel: float = 1e-9) -> int:
+    """Number of published samples with a position, velocity, acceleration or finite-difference
+    jerk beyond the hard limits (for reports; assert_within_limits asserts it is 0)."""
+    T = float(rec["meta"]["period"])
+    bad = np.zeros(len(rec["q_ref"]), dtype=bool)
+    for arr, key in ((rec["q_ref"], "limit_position"), (rec["qd_ref"], "limit_velocity"),
+                     (rec["qdd_ref"], "limit_acceleration")):
+        lo, hi = rec[key][:, 0], rec[key][:, 1]
+        tol = rel * (hi - lo)
+        bad |= np.any((arr < lo - tol) | (arr > hi + tol) | ~np.isfinite(arr), axis=1)
+    lj = rec["limit_jerk"]
+    u = np.diff(rec["qdd_ref"], axis=0) / T
+    tol = rel * (lj[:, 1] - lj[:, 0])
+    bad[1:] |= np.any((u < lj[:, 0] - tol) | (u > lj[:, 1] + tol), axis=1)
+    return int(bad.sum())
