@@ -36,9 +36,13 @@ from rtcore.config import TargetSpec
 PMIN, PMAX, VMIN, VMAX, AMIN, AMAX, JMIN, JMAX = range(8)
 CHECKS = ("non-finite value", "position", "velocity", "acceleration", "jerk",
           "position step (finite-difference velocity)", "velocity step (finite-difference acceleration)",
-          "stopping distance (the stop from here would pass a position or velocity limit)")
+          "stopping distance (the stop from here would pass a position or velocity limit)",
+          "jerk from positions (third difference)")
 N_CHECKS = len(CHECKS)
-C_NONFINITE, C_POSITION, C_VELOCITY, C_ACCEL, C_JERK, C_POS_STEP, C_VEL_STEP, C_STOP = range(N_CHECKS)
+C_NONFINITE, C_POSITION, C_VELOCITY, C_ACCEL, C_JERK, C_POS_STEP, C_VEL_STEP, C_STOP, C_JERK_FD = range(N_CHECKS)
+# rows of the published history ``last`` (5, n): the last sample, and the positions before it
+LX, LV, LA, LX2, LX3 = range(5)
+EPS = 2.220446049250313e-16
 
 RUNNING, STOPPING, STOPPED, REJOINING = "running", "stopping", "stopped", "rejoining"
 FLAG_SAFE_STOP = 1 << 0
@@ -147,7 +151,7 @@ def viable_joint(x, v, a, T, pmin, pmax, vmin, vmax, amin, amax, jmin, jmax, ep,
 
 @njit(cache=True)
 def check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out):
-    """Check one reference against the limits and the last published state ``last`` (3, n).
+    """Check one reference against the limits and the published history ``last`` (5, n).
 
     Returns -1 if it passes, else ``N_CHECKS * joint + check`` (check indexes ``CHECKS``).
     ``out`` is a JERK_OUT_LEN scratch for the stop simulation. No allocation."""
@@ -182,6 +186,13 @@ def check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out):
         evr = v - (v0 + T * a0 + 0.5 * T * T * u)
         if abs(evr) > dj * T * T / 4.0 + ev:
             return N_CHECKS * i + C_VEL_STEP
+        # the third difference of positions is a positive-kernel average of the jerk (a cubic
+        # B-spline of width 3T): within the jerk limits for any reference within them; the
+        # allowance covers the rounding of four positions amplified by 1 / T^3
+        d3 = (x - 3.0 * x0 + 3.0 * last[LX2, i] - last[LX3, i]) * inv_t * inv_t * inv_t
+        e3 = ej + 16.0 * EPS * (abs(x) + 1.0) * inv_t * inv_t * inv_t
+        if d3 < lim[JMIN, i] - e3 or d3 > lim[JMAX, i] + e3:
+            return N_CHECKS * i + C_JERK_FD
         if not viable_joint(x, v, a, T, lim[PMIN, i], lim[PMAX, i], lim[VMIN, i], lim[VMAX, i],
                             lim[AMIN, i], lim[AMAX, i], lim[JMIN, i], lim[JMAX, i], ep, ev,
                             rest_v[i], rest_a[i], out):
@@ -200,11 +211,19 @@ def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol, rest_
         qdd_raw[i] = qdd[i]
     code = check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out)
     if code < 0:
-        for i in range(n):
-            last[0, i] = q[i]
-            last[1, i] = qd[i]
-            last[2, i] = qdd[i]
+        commit(last, q, qd, qdd)
     return code
+
+
+@njit(cache=True)
+def commit(last, q, qd, qdd):
+    """Append a published sample to the history ``last`` (5, n)."""
+    for i in range(q.shape[0]):
+        last[LX3, i] = last[LX2, i]
+        last[LX2, i] = last[LX, i]
+        last[LX, i] = q[i]
+        last[LV, i] = qd[i]
+        last[LA, i] = qdd[i]
 
 
 @njit(cache=True)
@@ -251,11 +270,12 @@ class LimitGuard:
         self.lim = np.vstack([target.position_min, target.position_max, target.velocity_min,
                               target.velocity_max, target.acceleration_min, target.acceleration_max,
                               target.jerk_min, target.jerk_max]).astype(np.float64)
-        self.last = np.zeros((3, n))
+        self.last = np.zeros((5, n))
         self.raw = np.zeros((3, n))
+        self.prev_raw = np.zeros((3, n))
         # row views made once: indexing a row in the loop would create a view object per cycle
-        self._last_rows = (self.last[0], self.last[1], self.last[2])
         self._raw_rows = (self.raw[0], self.raw[1], self.raw[2])
+        self._prev_rows = (self.prev_raw[0], self.prev_raw[1], self.prev_raw[2])
         self.r_stop = np.zeros(n)
         self._zeros = np.zeros(n)
         self._out = np.zeros(JERK_OUT_LEN)
@@ -286,8 +306,8 @@ class LimitGuard:
 
     def reset(self, q0: np.ndarray) -> None:
         """Start at rest at ``q0`` (the initial measured position)."""
-        self.last[0, :] = q0
-        self.last[1:, :] = 0.0
+        self.last[:, :] = q0
+        self.last[LV:LA + 1, :] = 0.0
         self.state = RUNNING
         self.reason = ""
         self._events.clear()
@@ -376,6 +396,7 @@ class LimitGuard:
         return FLAG_SAFE_STOP
 
     def _copy_raw_from_signals(self) -> None:
+        np.copyto(self.prev_raw, self.raw)
         np.copyto(self.q_raw, self.q)
         np.copyto(self.qd_raw, self.qd)
         np.copyto(self.qdd_raw, self.qdd)
@@ -397,10 +418,7 @@ class LimitGuard:
             self._warned_own = True
             self._events.append({"type": "safe_stop_limit", "k": self._k,
                                  **self._describe(code, np.vstack([self.q, self.qd, self.qdd]))})
-        l0, l1, l2 = self._last_rows
-        np.copyto(l0, self.q)
-        np.copyto(l1, self.qd)
-        np.copyto(l2, self.qdd)
+        commit(self.last, self.q, self.qd, self.qdd)
 
     def _step_filter_to_stop(self) -> None:
         self.bank.step(self.r_stop, self._zeros, self._zeros)
@@ -410,7 +428,7 @@ class LimitGuard:
             # acceleration this implies are of the order of the residue, ~1e-13)
             self.qd[:] = 0.0
             self.qdd[:] = 0.0
-            self.last[1:] = 0.0
+            self.last[LV:LA + 1] = 0.0
             self.bank.v[:] = 0.0
             self.bank.a[:] = 0.0
             np.copyto(self.r_stop, self.bank.x)  # hold exactly where it came to rest
@@ -423,7 +441,7 @@ class LimitGuard:
 
     def _step_rejoin(self, k: int) -> None:
         raw = self.raw
-        if not rejoin_usable(raw, self.lim):
+        if not (rejoin_usable(raw, self.lim) and rejoin_usable(self.prev_raw, self.lim)):
             self.state = RUNNING  # so that safe_stop re-plans from the current state
             self.safe_stop("pipeline reference invalid while rejoining", k)
             self._step_filter_to_stop()
@@ -432,14 +450,18 @@ class LimitGuard:
         # published (the same check as every running cycle: continuous in q, qd, qdd, viable).
         r0, r1, r2 = self._raw_rows
         if self.check(r0, r1, r2) < 0:
-            self.last[:] = raw
+            commit(self.last, r0, r1, r2)
             np.copyto(self.q, r0)
             np.copyto(self.qd, r1)
             np.copyto(self.qdd, r2)
             self.state = RUNNING
             self._events.append({"type": "resumed", "k": k})
             return
-        self.bank.step(r0, r1, r2)
+        # the filter's state after a step with reference sample k-1 is its estimate of sample k
+        # (eq. 1.9 drives x_k - r_k to zero): chase the previous raw sample, so that once caught
+        # the filter's output is the pipeline's present one and the next raw sample continues it
+        p0, p1, p2 = self._prev_rows
+        self.bank.step(p0, p1, p2)
         np.copyto(self.q, self.bank.x)
         np.copyto(self.qd, self.bank.v)
         np.copyto(self.qdd, self.bank.a)
@@ -451,10 +473,7 @@ class LimitGuard:
             self.safe_stop("rejoin would pass a limit", k, **self._describe(code, np.vstack([self.q, self.qd, self.qdd])))
             self._step_filter_to_stop()
             return
-        l0, l1, l2 = self._last_rows
-        np.copyto(l0, self.q)
-        np.copyto(l1, self.qd)
-        np.copyto(l2, self.qdd)
+        commit(self.last, self.q, self.qd, self.qdd)
 
     def _describe(self, code: int, ref: np.ndarray) -> dict:
         joint, check = divmod(code, N_CHECKS)
@@ -463,6 +482,8 @@ class LimitGuard:
                  C_JERK: (ref[2, joint] - self.last[2, joint]) / self.period,
                  C_POS_STEP: (ref[0, joint] - self.last[0, joint]) / self.period,
                  C_VEL_STEP: (ref[1, joint] - self.last[1, joint]) / self.period,
+                 C_JERK_FD: (ref[0, joint] - 3 * self.last[LX, joint] + 3 * self.last[LX2, joint]
+                             - self.last[LX3, joint]) / self.period ** 3,
                  C_STOP: ref[0, joint]}.get(check)
         out = {"joint": name, "check": CHECKS[check]}
         if value is not None and math.isfinite(value):

@@ -23,6 +23,7 @@ from rtcore.recording import load_record
 from rtcore.runtime import Runtime
 from runtime_checks import assert_fd_within_limits, assert_within_limits, samples_beyond
 from runtime_helpers import QUANSER_TARGET, write_config
+from test_runtime_guard import history
 
 ROOT = Path(__file__).resolve().parents[1]
 QUANSER = ROOT / "configs" / "quanser_2r.yaml"
@@ -117,7 +118,7 @@ def brute_force_stop(x: float, v: float, a: float, joint: int) -> tuple[bool, np
     sig = {k: np.zeros(2) for k in ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")}
     g.bind(sig)
     g.reset(np.zeros(2))
-    g.last[:, joint] = (x, v, a)
+    g.last[:, joint] = history([[x], [v], [a]])[:, 0]
     g.safe_stop("test")
     hist = []
     for k in range(5000):
@@ -184,7 +185,7 @@ LIM = np.vstack([TARGET.position_min, TARGET.position_max, TARGET.velocity_min, 
 
 
 def code(q, qd, qdd, last):
-    return check_reference(np.array(q, float), np.array(qd, float), np.array(qdd, float), np.array(last, float),
+    return check_reference(np.array(q, float), np.array(qd, float), np.array(qdd, float), history(last),
                            LIM, T, 1e-9, np.full(2, 1e-9), np.full(2, 1e-9), np.zeros(10))
 
 

@@ -22,9 +22,16 @@ def lim():
                       t.acceleration_max, t.jerk_min, t.jerk_max])
 
 
+def history(last) -> np.ndarray:
+    """The guard's (5, n) history from a last sample (x, v, a): the two positions before it on
+    the constant-acceleration motion through it (jerk 0)."""
+    x, v, a = (np.array(r, float) for r in last)
+    return np.vstack([x, v, a, x - T * v + T * T * a / 2, x - 2 * T * v + 2 * T * T * a])
+
+
 def code_of(q, qd, qdd, last):
     return check_reference(np.array(q, float), np.array(qd, float), np.array(qdd, float),
-                           np.array(last, float), lim(), T, 1e-9, np.full(2, 1e-9), np.full(2, 1e-9),
+                           history(last), lim(), T, 1e-9, np.full(2, 1e-9), np.full(2, 1e-9),
                            np.zeros(10))
 
 
@@ -99,9 +106,10 @@ def test_safe_stop_from_any_admissible_state_rests_within_limits(v, a):
     sig = {k: np.zeros(2) for k in ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")}
     guard.bind(sig)
     guard.reset(np.zeros(2))
-    guard.last[:, 1] = (0.0, v, a)
+    guard.last[:3, 1] = (0.0, v, a)
+    guard.last[3:, 1] = (-T * v + T * T * a / 2, -2 * T * v + 2 * T * T * a)
     guard.safe_stop("test")
-    hist = [guard.last.copy()]
+    hist = [guard.last[:3].copy()]
     for k in range(3000):
         guard.step(k)
         hist.append(np.vstack([sig["q_ref"], sig["qd_ref"], sig["qdd_ref"]]))
