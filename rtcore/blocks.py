@@ -284,7 +284,13 @@ class JointFilterBlock(Block):
                                                                 self.tol_x, self.tol_v, self.tol_a):
             self.reached = True
             if self.stopping:
-                pass  # the runtime reports the rest of a controlled stop
+                # at rest to within 1e-9 of the ranges: hold exactly here with exact zeros (the
+                # residue, ~1e-19, is far inside the guard's windows)
+                np.copyto(self.goal, self.bank.x)
+                self.bank.v[:] = 0.0
+                self.bank.a[:] = 0.0
+                self.qd_ref[:] = 0.0
+                self.qdd_ref[:] = 0.0
             elif self.mode == "program":
                 self.dwell_left = int(round(self.program[self.index]["dwell"] / self.period))
             else:

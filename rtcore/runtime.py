@@ -28,15 +28,19 @@ from pathlib import Path
 import numpy as np
 
 from drivers.base import FLAG_LATE, FLAG_SCALED, DriverError, NullDriver
-from rtcore.commands import command_id, decode_command
+from rtcore.commands import MAX_PAYLOAD_BYTES, command_id, decode_command
 from rtcore.config import ConfigError, RunConfig
-from rtcore.limit_guard import LimitGuard
+from rtcore.limit_guard import FLAG_SAFE_STOP, LimitGuard
 from rtcore.pipeline import Pipeline, build_block
 from rtcore.recording import Recorder, new_run_dir, write_run
 from rtcore.scheduler import CycleStats, OverrunAction, RealtimeSetup, make_clock
 
 log = logging.getLogger("rtcore.runtime")
 MAX_COMMANDS_PER_CYCLE = 8
+EVENT_RING = 10_000  # events kept for the record (the oldest go first; counts cover them all)
+REPEAT_INTERVAL_S = 1.0  # at most one event per rejection reason (and for drops) per second
+MAX_REASONS = 256  # distinct rejection reasons counted separately; the rest as "other reasons"
+MAX_LOCAL_QUEUE = 1024  # commands queued by submit_command (another thread) before dropping
 STOP_TIMEOUT_S = 60.0
 UNPACED_DEFAULT_DURATION_S = 10.0  # sample time allowed for the final safe stop before giving up
 
@@ -117,7 +121,14 @@ class Runtime:
         self._fault: str | None = None
         self._stop_kind: str | None = None  # "path" while a block's controlled stop runs
         self._path_rest_k: int | None = None
-        self.events: list[dict] = []
+        self.events: collections.deque[dict] = collections.deque(maxlen=EVENT_RING)
+        self.event_counts: dict[str, int] = {}
+        # reason -> [total, suppressed since its last event, k of its last event]
+        self.rejections: dict[str, list] = {}
+        self.local_dropped = 0
+        self._dropped_reported = 0
+        self._dropped_event_k: int | None = None
+        self._repeat_cycles = max(1, int(round(REPEAT_INTERVAL_S / self.period)))
         self._event_seq = 0
         self._status_every = max(1, int(round(1.0 / (cfg.status_rate * self.period))))
         self.k = 0
@@ -162,6 +173,12 @@ class Runtime:
     # thread-safe requests ------------------------------------------------------------------
     def submit_command(self, payload: bytes | str) -> None:
         """Queue one JSON command (any thread); applied at the next cycle boundary."""
+        if len(self._commands) >= MAX_LOCAL_QUEUE:
+            self.local_dropped += 1
+            return
+        if len(payload) > MAX_PAYLOAD_BYTES:  # refuse before copying (the decoder names it)
+            self._commands.append(len(payload))
+            return
         if isinstance(payload, str):
             payload = payload.encode()
         self._commands.append(bytes(payload))
@@ -178,6 +195,8 @@ class Runtime:
         ev.update(event)
         self._event_seq += 1
         self.events.append(ev)
+        t = ev.get("type", "")
+        self.event_counts[t] = self.event_counts.get(t, 0) + 1
         log.info("event %s", ev)
         if self.link is not None:
             try:
@@ -186,13 +205,54 @@ class Runtime:
                 log.warning("event publish failed: %s", exc)
 
     # commands --------------------------------------------------------------------------------
-    def _apply_command(self, payload: bytes, k: int, origin: str) -> None:
+    def _reject(self, event: dict, k: int) -> None:
+        """One ``command_rejected`` event per reason per second; repeats are counted and reported
+        with the next event of that reason (``count`` = rejections it stands for)."""
+        key = event["reason"]
+        entry = self.rejections.get(key)
+        if entry is None:
+            if len(self.rejections) >= MAX_REASONS:
+                key = "other reasons"
+                entry = self.rejections.get(key)
+            if entry is None:
+                entry = self.rejections[key] = [0, 0, None]
+        entry[0] += 1
+        if entry[2] is not None and k - entry[2] < self._repeat_cycles:
+            entry[1] += 1
+            return
+        event["count"] = entry[1] + 1
+        event["total"] = entry[0]
+        entry[1] = 0
+        entry[2] = k
+        self._emit(event, k)
+
+    def _flush_repeats(self, k: int, force: bool = False) -> None:
+        """Report rejections and dropped commands counted but not yet in an event."""
+        for key, entry in self.rejections.items():
+            if entry[1] and (force or k - entry[2] >= self._repeat_cycles):
+                self._emit({"type": "command_rejected", "reason": key, "count": entry[1], "total": entry[0],
+                            "repeated": True}, k)
+                entry[1] = 0
+                entry[2] = k
+        dropped = self.local_dropped + (self.link.dropped_commands if self.link is not None else 0)
+        if dropped > self._dropped_reported and (
+                force or self._dropped_event_k is None or k - self._dropped_event_k >= self._repeat_cycles):
+            self._emit({"type": "commands_dropped", "count": dropped - self._dropped_reported, "total": dropped,
+                        "reason": "command queue full"}, k)
+            self._dropped_reported = dropped
+            self._dropped_event_k = k
+
+    def _apply_command(self, payload: bytes | int, k: int, origin: str) -> None:
+        if isinstance(payload, int):  # submit_command refused it by size, before copying
+            self._reject({"type": "command_rejected", "reason": f"payload of {payload} bytes exceeds "
+                          f"{MAX_PAYLOAD_BYTES}", "id": None, "origin": origin}, k)
+            return
         try:
             cmd, reason = decode_command(payload, self.target)
         except Exception as exc:  # noqa: BLE001 - a decoder bug must not stop the loop
             cmd, reason = None, f"internal decoder error: {type(exc).__name__}"
         if cmd is None:
-            self._emit({"type": "command_rejected", "reason": reason, "id": command_id(payload), "origin": origin}, k)
+            self._reject({"type": "command_rejected", "reason": reason, "id": command_id(payload), "origin": origin}, k)
             return
         ctype = cmd["type"]
         if ctype == "stop":
@@ -213,8 +273,8 @@ class Runtime:
         if reason is None:
             self._emit({"type": "command_accepted", "command": ctype, "id": cmd.get("id"), "origin": origin}, k)
         else:
-            self._emit({"type": "command_rejected", "command": ctype, "reason": reason, "id": cmd.get("id"),
-                        "origin": origin}, k)
+            self._reject({"type": "command_rejected", "command": ctype, "reason": reason, "id": cmd.get("id"),
+                          "origin": origin}, k)
 
     # stops -----------------------------------------------------------------------------------
     def _request_stop(self, reason: str, k: int) -> None:
@@ -298,7 +358,7 @@ class Runtime:
             "exiting": self._exit_reason, "fault": self._fault, "stats": self.stats.status_summary(),
             "scaling": scaling, "bounds": bounds if bounds is not None else self.target.limits_dict(),
             "guard": self.guard.status(), "driver": self.driver.status(), "blocks": blocks,
-            "commands_dropped": self.link.dropped_commands if self.link else 0,
+            "commands_dropped": self.local_dropped + (self.link.dropped_commands if self.link else 0),
         }
 
     def _state_name(self) -> str:
@@ -432,6 +492,7 @@ class Runtime:
             flags = guard.step(k)
             if self._stop_kind == "path":
                 self._watch_path_stop(k)
+                flags |= FLAG_SAFE_STOP  # a controlled stop is a safe stop, on the path
             if int(pflags[0]) & FLAG_SCALED:
                 flags |= FLAG_SCALED
             if not virtual and monotonic_ns() > clock.deadline(k + 1):
@@ -446,6 +507,7 @@ class Runtime:
                 recorder.record(k, flags)
             self._drain_events(k)
             if k % status_every == 0:
+                self._flush_repeats(k)
                 self._publish_status(k)
             if progress_every and k % progress_every == 0 and k:
                 print(f"  {100 * k // n_cycles:3d} % ({k}/{n_cycles} cycles)", file=sys.stderr, flush=True)
@@ -462,6 +524,7 @@ class Runtime:
                     break
             k += 1
         self.k = k
+        self._flush_repeats(k, force=True)
         self._publish_status(k)
         return exit_reason
 
@@ -504,9 +567,7 @@ class Runtime:
         cfg = self.cfg
         cycles = self.k + 1
         stats = self.stats.summary()
-        counts: dict[str, int] = {}
-        for ev in self.events:
-            counts[ev["type"]] = counts.get(ev["type"], 0) + 1
+        counts = dict(self.event_counts)
         lateness, compute = self.stats.ordered()
         timing = {"lateness_ns": lateness, "compute_ns": compute}
         try:
@@ -523,10 +584,13 @@ class Runtime:
             "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
             "final_state": self._state_name(), "fault": self._fault, "stats": stats, "events": counts,
             "rt_setup": rt_results, "guard": self.guard.status(), "blocks": self.pipeline.status(),
+            "rejections": {key: entry[0] for key, entry in self.rejections.items()},
+            "commands_dropped": self.local_dropped + (self.link.dropped_commands if self.link is not None else 0),
+            "events_kept": len(self.events),
         }
         run_dir = record = None
         if self.record_enabled:
             run_dir = new_run_dir(self.record_root)
-            record = write_run(run_dir, self.recorder, self.target, self.period_ns, meta, self.events, timing,
+            record = write_run(run_dir, self.recorder, self.target, self.period_ns, meta, list(self.events), timing,
                                timing_in_record=not self.virtual, summary=summary)
         return RunResult(run_dir=run_dir, record=record, summary=summary, exit_reason=exit_reason)

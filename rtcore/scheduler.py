@@ -10,11 +10,13 @@ import ctypes
 import ctypes.util
 import gc
 import logging
+import math
 import os
 import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from rtcore.config import SchedulerSpec
 
@@ -170,11 +172,51 @@ class OverrunAction:
     burst_start_k: int = -1
 
 
-class CycleStats:
-    """Per-cycle wake-up lateness and compute time (ns) in a preallocated ring, plus overruns.
+# whole-run timing histogram: bin 0 holds values below 100 ns, then HIST_PER_DECADE log-spaced
+# bins per decade up to 100 s, the last bin everything above (relative resolution 1.2 %)
+HIST_LO_LOG10 = 2.0
+HIST_PER_DECADE = 200
+HIST_BINS = 9 * HIST_PER_DECADE + 2
 
-    ``update`` is on the hot path: scalar stores only. Percentiles are computed on demand, in a
-    preallocated scratch array (``ndarray.partition`` works in place).
+
+@njit(cache=True)
+def hist_add(hist, value_ns):
+    """Count one value (ns) in the log-spaced histogram. No allocation."""
+    if value_ns < 100:
+        hist[0] += 1
+        return
+    i = 1 + int((math.log10(value_ns) - HIST_LO_LOG10) * HIST_PER_DECADE)
+    if i >= hist.shape[0]:
+        i = hist.shape[0] - 1
+    hist[i] += 1
+
+
+@njit(cache=True)
+def hist_quantile(hist, q):
+    """Value (ns) at quantile q: the geometric centre of the bin holding it."""
+    total = 0
+    for i in range(hist.shape[0]):
+        total += hist[i]
+    if total == 0:
+        return 0.0
+    rank = q * (total - 1)
+    seen = 0
+    for i in range(hist.shape[0]):
+        seen += hist[i]
+        if seen > rank:
+            if i == 0:
+                return 50.0
+            return 10.0 ** (HIST_LO_LOG10 + (i - 0.5) / HIST_PER_DECADE)
+    return 10.0 ** (HIST_LO_LOG10 + (hist.shape[0] - 1.5) / HIST_PER_DECADE)
+
+
+class CycleStats:
+    """Per-cycle wake-up lateness and compute time (ns): whole-run streaming statistics (fixed
+    log-spaced histograms, exact maxima), a preallocated ring of the latest cycles (status window,
+    record), and the overrun accounting.
+
+    ``update`` is on the hot path: scalar stores and one numba histogram update per signal. Window
+    percentiles are computed on demand in a preallocated scratch array (``ndarray.partition``).
     """
 
     def __init__(self, capacity: int, spec: SchedulerSpec, status_window: int = 1000):
@@ -182,6 +224,10 @@ class CycleStats:
         self.lateness = np.zeros(self.capacity, dtype=np.int64)
         self.compute = np.zeros(self.capacity, dtype=np.int64)
         self._scratch = np.zeros(self.capacity, dtype=np.int64)
+        self.hist_lateness = np.zeros(HIST_BINS, dtype=np.int64)
+        self.hist_compute = np.zeros(HIST_BINS, dtype=np.int64)
+        self.max_lateness = 0
+        self.max_compute = 0
         self.count = 0
         self.overruns = 0
         self.consecutive = 0
@@ -196,6 +242,12 @@ class CycleStats:
         i = k % self.capacity
         self.lateness[i] = lateness_ns
         self.compute[i] = compute_ns
+        hist_add(self.hist_lateness, lateness_ns)
+        hist_add(self.hist_compute, compute_ns)
+        if lateness_ns > self.max_lateness:
+            self.max_lateness = lateness_ns
+        if compute_ns > self.max_compute:
+            self.max_compute = compute_ns
         self.count += 1
         action.safe_stop = False
         action.burst_ended = 0
@@ -236,13 +288,28 @@ class CycleStats:
         return {"p50_us": float(s[i50]) / 1e3, "p99_us": float(s[i99]) / 1e3,
                 "max_us": float(s[i99:].max()) / 1e3}
 
+    def _run_percentiles(self, hist: np.ndarray, vmax: int) -> dict[str, float]:
+        if self.count == 0:
+            return {"p50_us": 0.0, "p99_us": 0.0, "max_us": 0.0}
+        return {"p50_us": min(hist_quantile(hist, 0.50), vmax) / 1e3,
+                "p99_us": min(hist_quantile(hist, 0.99), vmax) / 1e3, "max_us": vmax / 1e3}
+
     def summary(self, last: int | None = None) -> dict:
-        last = self.capacity if last is None else last
+        """Whole-run statistics (``last=None``: histogram percentiles, 1.2 % resolution, exact
+        maxima) or those of the last ``last`` cycles (exact, from the ring)."""
+        if last is None:
+            lat = self._run_percentiles(self.hist_lateness, self.max_lateness)
+            comp = self._run_percentiles(self.hist_compute, self.max_compute)
+            window = self.count
+        else:
+            lat = self._percentiles(self.lateness, last)
+            comp = self._percentiles(self.compute, last)
+            window = min(self.count, self.capacity, last)
         return {
             "cycles": self.count,
-            "window": min(self.count, self.capacity, last),
-            "lateness": self._percentiles(self.lateness, last),
-            "compute": self._percentiles(self.compute, last),
+            "window": window,
+            "lateness": lat,
+            "compute": comp,
             "overruns": self.overruns,
             "max_consecutive_overruns": self.max_consecutive,
         }
@@ -252,7 +319,7 @@ class CycleStats:
         return self.summary(self.window)
 
     def ordered(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lateness and compute of the recorded cycles in cycle order (copies; end of run)."""
+        """Lateness and compute of the cycles still in the ring, in cycle order (copies; end of run)."""
         m = min(self.count, self.capacity)
         end = self.count % self.capacity
         idx = (np.arange(m) + (end - m)) % self.capacity

@@ -159,9 +159,14 @@ def test_bad_commands_are_rejected_and_change_nothing(tmp_path):
     res = rt.run()
     rec = load_record(res.record)
     rejected = [e for e in rec["events"] if e["type"] == "command_rejected"]
-    assert len(rejected) == 3 * len(garbage) and all(e["reason"] for e in rejected)
-    # commands are drained at most 8 per cycle; the loop kept its sample grid and its plan
-    assert sorted({e["k"] for e in rejected}) == [0, 1, 2]
+    # one event per reason at first sight, the repeats (same reason within 1 s) aggregated
+    first = [e for e in rejected if not e.get("repeated")]
+    assert len(first) == len(garbage) and all(e["reason"] and e["count"] == 1 for e in first)
+    assert sum(e["count"] for e in rejected) == 3 * len(garbage)
+    assert sum(res.summary["rejections"].values()) == 3 * len(garbage)
+    # the seven reasons are first seen in cycle 0 (at most 8 commands are drained per cycle); the
+    # loop kept its sample grid and its plan
+    assert {e["k"] for e in first} == {0}
     np.testing.assert_array_equal(rec["seq"], ref["seq"])
     np.testing.assert_array_equal(rec["q_ref"], ref["q_ref"])
     np.testing.assert_array_equal(rec["qdd_ref"], ref["qdd_ref"])

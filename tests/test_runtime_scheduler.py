@@ -75,10 +75,16 @@ def test_percentiles_match_numpy_including_ring_wrap():
     for k, x in enumerate(data):
         s.update(k, int(x), int(2 * x), False, a)
     last = data[-1000:]
+    # the whole run (2500 cycles, more than the ring holds): histogram percentiles within their
+    # 1.2 % bin resolution, exact maxima
     summ = s.summary()
-    assert summ["lateness"]["max_us"] == last.max() / 1e3
-    assert summ["lateness"]["p50_us"] == pytest.approx(np.percentile(last, 50, method="nearest") / 1e3)
-    assert summ["compute"]["p99_us"] == pytest.approx(np.percentile(2 * last, 99, method="nearest") / 1e3, rel=2e-3)
+    assert summ["window"] == 2500
+    assert summ["lateness"]["max_us"] == data.max() / 1e3
+    assert summ["lateness"]["p50_us"] == pytest.approx(np.percentile(data, 50, method="nearest") / 1e3, rel=6e-3)
+    assert summ["compute"]["p99_us"] == pytest.approx(np.percentile(2 * data, 99, method="nearest") / 1e3, rel=6e-3)
+    ring = s.summary(1000)  # the ring's last 1000 cycles: exact
+    assert ring["lateness"]["max_us"] == last.max() / 1e3
+    assert ring["lateness"]["p50_us"] == pytest.approx(np.percentile(last, 50, method="nearest") / 1e3)
     win = s.status_summary()
     assert win["window"] == 300 and win["lateness"]["max_us"] == data[-300:].max() / 1e3
     lat, comp = s.ordered()
@@ -114,3 +120,18 @@ def test_accepted_realtime_settings_are_restored():
     finally:
         setup.restore()
     assert (os.sched_getscheduler(0), os.sched_getaffinity(0)) == before
+
+
+def test_whole_run_statistics_stay_bounded_and_cover_every_cycle():
+    """A run far longer than the ring: the histogram memory is fixed and the run's p99 reflects
+    a slow phase that the ring has long forgotten."""
+    s = CycleStats(100, _spec(), status_window=50)
+    a = OverrunAction()
+    nbytes = s.hist_lateness.nbytes + s.lateness.nbytes
+    for k in range(20000):
+        s.update(k, 1_000_000 if k < 1000 else 1_000, 10, False, a)  # 5 % of the cycles 1 ms late
+    assert s.hist_lateness.nbytes + s.lateness.nbytes == nbytes
+    run = s.summary()
+    assert run["lateness"]["p99_us"] == pytest.approx(1000.0, rel=6e-3)
+    assert run["lateness"]["p50_us"] == pytest.approx(1.0, rel=6e-3)
+    assert s.status_summary()["lateness"]["p99_us"] == 1.0
