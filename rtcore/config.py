@@ -22,6 +22,9 @@ CLOCKS = ("sim", "realtime")
 OVERRUN_POLICIES = ("late", "safe_stop")
 _ROBOT_NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
 _TYPE_PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+#: packages whose modules a config may name in ``type: "module:Class"`` without an allow-list
+PROJECT_PACKAGES = ("rtcore", "planners", "drivers", "sim_backends")
+_MODULE_NAME = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
 
 
 class ConfigError(ValueError):
@@ -73,6 +76,7 @@ class TypeSpec:
     params: dict[str, Any]
     key: str
     name: str | None = None
+    allowed: tuple[str, ...] = PROJECT_PACKAGES  # importable module roots (``allowed_modules``)
 
 
 @dataclass(frozen=True)
@@ -270,7 +274,7 @@ def target_from_mapping(raw: Any, source: str = "<target>") -> TargetSpec:
     return parse_target(_Ctx(source), raw)
 
 
-def _type_spec(ctx: _Ctx, raw: Any, key: str) -> TypeSpec:
+def _type_spec(ctx: _Ctx, raw: Any, key: str, allowed: tuple[str, ...] = PROJECT_PACKAGES) -> TypeSpec:
     raw = ctx.mapping(raw, key)
     ctx.unknown_keys(raw, {"type", "params", "name"}, key)
     t = raw.get("type")
@@ -283,12 +287,22 @@ def _type_spec(ctx: _Ctx, raw: Any, key: str) -> TypeSpec:
     name = raw.get("name")
     if name is not None and (not isinstance(name, str) or not name):
         raise ctx.fail(f"{key}.name", f"expected a non-empty string, got {name!r}")
-    return TypeSpec(type=t, params=dict(params), key=key, name=name)
+    return TypeSpec(type=t, params=dict(params), key=key, name=name, allowed=allowed)
+
+
+def module_allowed(module_name: str, allowed: tuple[str, ...]) -> bool:
+    """True if ``module_name`` is one of ``allowed`` or inside one of those packages."""
+    return any(module_name == a or module_name.startswith(a + ".") for a in allowed)
 
 
 def resolve_type(spec: TypeSpec, source: str) -> type:
-    """Import ``module:Class``; errors name the key path of the spec."""
+    """Import ``module:Class``; errors name the key path of the spec. Only modules of the project's
+    packages and of the config's ``allowed_modules`` are imported: any other is refused first."""
     module_name, cls_name = spec.type.split(":")
+    if not module_allowed(module_name, spec.allowed):
+        raise ConfigError(source, f"{spec.key}.type", f"module {module_name!r} is not allowed: types come from "
+                          f"the project's packages ({', '.join(PROJECT_PACKAGES)}) or the modules listed in "
+                          f"allowed_modules (not imported)")
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
@@ -306,7 +320,8 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     ctx = _Ctx(source)
     raw = ctx.mapping(raw, "")
     allowed = {"target", "period", "clock", "seed", "duration", "scheduler", "guard", "status",
-               "record", "commands", "pipeline", "plant", "driver", "zenoh", "can", "description"}
+               "record", "commands", "pipeline", "plant", "driver", "zenoh", "can", "description",
+               "allowed_modules"}
     ctx.unknown_keys(raw, allowed, "")
     if "target" not in raw:
         raise ctx.fail("target", "missing")
@@ -387,9 +402,16 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     pipe_raw = raw.get("pipeline")
     if not isinstance(pipe_raw, list) or not pipe_raw:
         raise ctx.fail("pipeline", f"expected a non-empty list of blocks, got {_typename(pipe_raw)}")
-    pipeline = tuple(_type_spec(ctx, b, f"pipeline[{i}]") for i, b in enumerate(pipe_raw))
+    extra_raw = raw.get("allowed_modules", []) or []
+    if not isinstance(extra_raw, list):
+        raise ctx.fail("allowed_modules", f"expected a list of module or package names, got {_typename(extra_raw)}")
+    for i, m in enumerate(extra_raw):
+        if not isinstance(m, str) or not _MODULE_NAME.match(m):
+            raise ctx.fail(f"allowed_modules[{i}]", f"expected a dotted module name, got {m!r}")
+    allowed_modules = PROJECT_PACKAGES + tuple(extra_raw)
+    pipeline = tuple(_type_spec(ctx, b, f"pipeline[{i}]", allowed_modules) for i, b in enumerate(pipe_raw))
     plant = raw.get("plant")
-    plant_spec = _type_spec(ctx, plant, "plant") if plant is not None else None
+    plant_spec = _type_spec(ctx, plant, "plant", allowed_modules) if plant is not None else None
 
     drv = ctx.mapping(raw.get("driver", {"type": "none"}) or {"type": "none"}, "driver")
     driver_type = ctx.choice(drv.get("type", "none"), "driver.type", DRIVER_TYPES)

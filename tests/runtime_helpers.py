@@ -22,7 +22,10 @@ def free_port() -> int:
 
 
 def write_config(tmp_path: Path, body: str, name: str = "cfg.yaml", robot: str = "testbot") -> Path:
-    text = QUANSER_TARGET.format(name=robot) + textwrap.dedent(body)
+    """A config file: the Quanser-like target, ``body``, and the test blocks' module allowed."""
+    body = textwrap.dedent(body)
+    allow = "" if "allowed_modules" in body else "allowed_modules: [runtime_blocks]\n"
+    text = QUANSER_TARGET.format(name=robot) + allow + body
     path = tmp_path / name
     path.write_text(text)
     return path

@@ -129,7 +129,8 @@ def test_embedded_default_is_the_quanser_config():
 
 
 @pytest.mark.parametrize("type_path, words", [
-    ("nonexistent_pkg.blocks:X", "cannot import module 'nonexistent_pkg.blocks'"),
+    ("nonexistent_pkg.blocks:X", "module 'nonexistent_pkg.blocks' is not allowed"),
+    ("rtcore.nonexistent:X", "cannot import module 'rtcore.nonexistent'"),
     ("rtcore.config:NoSuchBlock", "has no attribute 'NoSuchBlock'"),
     ("rtcore.config:ConfigError", "has no from_config"),
 ])
@@ -140,3 +141,39 @@ def test_block_type_errors_name_the_key(type_path, words):
     with pytest.raises(ConfigError) as ei:
         build_pipeline(cfg)
     assert ei.value.key == "pipeline[0].type" and words in ei.value.reason
+
+
+def test_type_outside_the_project_is_refused_without_importing(tmp_path):
+    """``rtcore check`` of a config naming another installed module: refused with file, key and
+    reason, and the module is never imported (a module with import-time side effects)."""
+    import subprocess
+    import sys
+
+    mod = tmp_path / "sidefx_mod.py"
+    flag = tmp_path / "imported.flag"
+    mod.write_text(f"open({str(flag)!r}, 'w').write('x')\nclass B:\n    @classmethod\n"
+                   "    def from_config(cls, p, t, T):\n        return cls()\n")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(BASE_TARGET + "period: 0.001\npipeline:\n  - {type: 'sidefx_mod:B'}\n")
+    env = {"PYTHONPATH": f"{ROOT}:{tmp_path}", "PATH": "/usr/bin:/bin",
+           "NUMBA_CACHE_DIR": __import__("os").environ.get("NUMBA_CACHE_DIR", "/tmp/numba")}
+    out = subprocess.run([sys.executable, "-m", "rtcore.cli", "check", str(cfg)], capture_output=True, text=True,
+                         env=env, timeout=120)
+    assert out.returncode != 0
+    assert str(cfg) in out.stderr and "pipeline[0].type" in out.stderr and "not allowed" in out.stderr
+    assert not flag.exists()
+    # listed in allowed_modules, the same module is imported and built
+    cfg.write_text(BASE_TARGET + "period: 0.001\nallowed_modules: [sidefx_mod]\npipeline:\n  - {type: 'sidefx_mod:B'}\n")
+    from rtcore.config import module_allowed
+
+    assert module_allowed("sidefx_mod", load_config(cfg).pipeline[0].allowed)
+    assert not module_allowed("sidefx_mod_evil", load_config(cfg).pipeline[0].allowed)
+
+
+@pytest.mark.parametrize("value, key", [("runtime_blocks", "allowed_modules"), ([3], "allowed_modules[0]"),
+                                        (["bad name"], "allowed_modules[0]")])
+def test_allowed_modules_is_validated(value, key):
+    with pytest.raises(ConfigError) as ei:
+        load_config_text(BASE_TARGET + f"period: 0.001\nallowed_modules: {value!r}\npipeline:\n"
+                         "  - {type: 'rtcore.blocks:JointFilterBlock'}\n", "inline.yaml")
+    assert ei.value.key == key
