@@ -91,7 +91,7 @@ def test_drive_fault_during_the_run_safe_stops_and_the_loop_keeps_running(tmp_pa
     assert rej and rej[0]["reason"].startswith("driver fault")  # no resume while the fault stands
     assert_within_limits(rec)
     assert_ends_at_rest(rec)
-    assert res.summary["fault"] is not None
+    assert res.summary["fault"] == faults[0]["reason"]  # the first fault latched
 
 
 def test_bus_load_above_90_percent_is_refused(tmp_path):

@@ -18,7 +18,8 @@ def test_comau_tss_over_can_follows_the_references(tmp_path):
     rec = rt.recorder.arrays(cfg.period_ns)
     q_ref, q_meas = rec["q_ref"], rec["q_meas"]
     assert np.ptp(q_ref[:, 0]) > 0.05, "the line must move joint 1"
-    # CSP: the drives report the previous cycle's target, quantised to their counts
-    counts = 166886.05
+    # CSP: the drives report the previous cycle's target, quantised to their counts (read from
+    # the config: each joint's counts_per_rad)
+    counts = np.array([float(j["counts_per_rad"]) for j in cfg.driver_params["joints"]])
     err = np.abs(q_meas[2:] - q_ref[1:-1])
-    assert err.max() <= 1.0 / counts, err.max()
+    assert np.all(err.max(axis=0) <= 1.0 / counts), err.max(axis=0)

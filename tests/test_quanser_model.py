@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-mujoco = pytest.importorskip("mujoco")
+import mujoco  # noqa: E402 - a hard dependency of the Quanser plant
 
 from planners.quanser_model import (  # noqa: E402
     DecoupledModel,
@@ -45,9 +45,8 @@ def _plant(q0=(0.3, -0.2), **kw):
 
 def test_forward_kinematics_matches_mujoco_site_and_chain_stays_closed():
     plant, sig = _plant()
-    rng = np.random.default_rng(3)
     for k in range(400):
-        # random voltage-free references around the start: the IDC moves the linkage
+        # slowly varying references around the start: the IDC moves the linkage
         sig["q_ref"][:] = np.array([0.3, -0.2]) + 0.3 * np.sin(0.01 * k + np.array([0.0, 1.0]))
         sig["qd_ref"][:] = 0.0
         sig["qdd_ref"][:] = 0.0
@@ -56,7 +55,6 @@ def test_forward_kinematics_matches_mujoco_site_and_chain_stays_closed():
         gap = d.site("tip3").xpos - d.site("tip4").xpos
         assert np.linalg.norm(gap) < 1e-5
         assert np.allclose(forward_kinematics(sig["q_true"], P.link_length), sig["ee_pos"], atol=1e-5)
-    assert rng is not None
 
 
 def test_decoupled_model_is_eq_2_17_at_the_origin():

@@ -92,10 +92,14 @@ def test_echo_prints_decoded_references_and_events(capsys):
     assert "0 lost" in out.err
 
 
-def test_filter_demo_is_delegated():
-    import importlib.util
+def test_filter_demo_runs_the_seed_scenarios(tmp_path, capsys):
+    """``rtcore filter-demo`` runs the chapter-1 scenarios (about 5 s) and writes one figure each."""
+    from planners.demo import seed_scenarios
 
-    code = main(["filter-demo", "--out", "/tmp/rtcore-filter-demo-test"]) if importlib.util.find_spec(
-        "planners.demo") is None else None
-    if code is not None:
-        assert code == 1  # reported missing, not a crash
+    assert main(["filter-demo", "--out", str(tmp_path)]) == 0
+    names = {sc.name for sc in seed_scenarios()}
+    figures = {p.stem for p in (tmp_path / "filter_demo").glob("*.png")}
+    assert names and figures == names
+    assert all((tmp_path / "filter_demo" / f"{n}.png").stat().st_size > 10_000 for n in names)
+    out = capsys.readouterr().out
+    assert out.count("settling samples per reference segment") >= len(names)

@@ -115,11 +115,15 @@ def test_accepted_realtime_settings_are_restored():
     before = (os.sched_getscheduler(0), os.sched_getaffinity(0))
     res = setup.apply()
     try:
-        if "sched_fifo" in res and not res["sched_fifo"].startswith("refused"):
-            assert os.sched_getscheduler(0) == os.SCHED_FIFO
+        refused = res.get("sched_fifo", "not attempted")
+        fifo = os.sched_getscheduler(0) == os.SCHED_FIFO
     finally:
         setup.restore()
     assert (os.sched_getscheduler(0), os.sched_getaffinity(0)) == before
+    if refused.startswith("refused"):
+        pytest.skip(f"SCHED_FIFO {refused} on this machine (needs CAP_SYS_NICE or an rtprio limit); "
+                    "the restore of the affinity was checked")
+    assert fifo
 
 
 def test_whole_run_statistics_stay_bounded_and_cover_every_cycle():
