@@ -64,6 +64,12 @@ def test_valid_commands_are_normalized():
     (b'{"type": "target", "q": [0.1, 0.2], "duration": -1}', "duration"),
     (b'{"type": "bounds", "velocity": 7}', "exceeds the configured velocity limits"),
     (b'{"type": "bounds", "velocity": [[-1, 5], [-5, 1]]}', "exceeds"),  # joint 2 min is -4
+    # violations of the upper limit only (the lower side within its limit)
+    (b'{"type": "bounds", "velocity": [[-1, 6.000001], null]}', "exceeds the configured velocity"),
+    (b'{"type": "bounds", "acceleration": {"min": -10, "max": 70.001}}', "exceeds the configured acceleration"),
+    (b'{"type": "bounds", "jerk": [null, [-100, 3000.5]]}', "exceeds the configured jerk"),
+    (b'{"type": "target", "q": [1.5000001, 0.0]}', "outside the position limits"),
+    (b'{"type": "target", "q": [0.0, 1.5000001]}', "outside the position limits"),
     (b'{"type": "bounds", "acceleration": {"min": 0, "max": 5}}', "min < 0 < max"),
     (b'{"type": "bounds"}', "names none"),
     (b'{"type": "bounds", "reset": true, "jerk": 5}', "cannot be combined"),
@@ -157,3 +163,37 @@ def test_fuzz_arbitrary_json(value):
 @given(near_valid)
 def test_fuzz_near_valid_commands(obj):
     _check(json.dumps(obj).encode())
+
+
+KIND_LIMITS = {"velocity": ("velocity_min", "velocity_max"), "acceleration": ("acceleration_min", "acceleration_max"),
+               "jerk": ("jerk_min", "jerk_max")}
+
+
+@fuzz(400)
+@given(kind=st.sampled_from(sorted(KIND_LIMITS)), joint=st.integers(0, 1), lo_frac=st.floats(0.01, 1.0),
+       excess=st.floats(1e-9, 10.0), inside=st.floats(0.0, 0.999))
+def test_fuzz_upper_only_violations(kind, joint, lo_frac, excess, inside):
+    """The lower bound within its limit, the upper one just outside (rejected) or inside
+    (accepted): the upper check is exercised on its own, per joint and kind."""
+    lo_lim = float(getattr(T, KIND_LIMITS[kind][0])[joint])
+    hi_lim = float(getattr(T, KIND_LIMITS[kind][1])[joint])
+    lo = lo_frac * lo_lim
+    item = [None, None]
+    item[joint] = [lo, hi_lim * (1.0 + excess)]
+    reason = rejected(json.dumps({"type": "bounds", kind: item}).encode())
+    assert "exceeds" in reason and repr(T.joint_names[joint]) in reason
+    item[joint] = [lo, max(hi_lim * inside, 1e-6 * hi_lim)]
+    cmd, reason = decode_command(json.dumps({"type": "bounds", kind: item}).encode(), T)
+    assert reason is None and cmd[kind][joint][1] <= hi_lim
+
+
+@fuzz(300)
+@given(joint=st.integers(0, 1), excess=st.floats(1e-9, 5.0), inside=st.floats(-1.0, 1.0))
+def test_fuzz_target_upper_position_violations(joint, excess, inside):
+    q = [0.0, 0.0]
+    hi = float(T.position_max[joint])
+    q[joint] = hi + excess
+    assert "outside the position limits" in rejected(json.dumps({"type": "target", "q": q}).encode())
+    q[joint] = inside * hi
+    cmd, reason = decode_command(json.dumps({"type": "target", "q": q}).encode(), T)
+    assert reason is None and cmd["q"] == q
