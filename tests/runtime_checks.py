@@ -68,3 +68,34 @@ def samples_beyond(rec: dict, rel: float = 1e-9) -> int:
     tol = rel * (lj[:, 1] - lj[:, 0])
     bad[1:] |= np.any((u < lj[:, 0] - tol) | (u > lj[:, 1] + tol), axis=1)
     return int(bad.sum())
+
+
+def fd_violations(rec: dict, rel: float = 1e-9) -> dict[str, int]:
+    """Counts of published samples beyond the hard limits, each judged from the record alone:
+    position, velocity, acceleration as published, and from the positions by finite differences
+    the velocity (window T A / 2 + T^2 J / 6), acceleration (T (J+ - J-) / 6) and jerk (the third
+    difference, rounding allowance only). Zero everywhere for a sound run."""
+    T = float(rec["meta"]["period"])
+    q, qd, qdd = rec["q_ref"], rec["qd_ref"], rec["qdd_ref"]
+    lp, lv, la, lj = (rec[k] for k in ("limit_position", "limit_velocity", "limit_acceleration", "limit_jerk"))
+    amax = np.abs(la).max(axis=1)
+    jmax = np.abs(lj).max(axis=1)
+    dj = lj[:, 1] - lj[:, 0]
+    scale = np.abs(q).max() + 1.0 if len(q) else 1.0
+
+    def beyond(arr, lim, margin):
+        if len(arr) == 0:
+            return 0
+        tol = rel * (lim[:, 1] - lim[:, 0]) + margin
+        bad = (arr < lim[:, 0] - tol) | (arr > lim[:, 1] + tol) | ~np.isfinite(arr)
+        return int(np.any(bad, axis=1).sum())
+
+    return {
+        "position": beyond(q, lp, 0.0),
+        "velocity": beyond(qd, lv, 0.0),
+        "acceleration": beyond(qdd, la, 0.0),
+        "jerk": beyond(np.diff(qdd, axis=0) / T, lj, 0.0),
+        "fd_velocity": beyond(np.diff(q, axis=0) / T, lv, T * amax / 2 + T * T * jmax / 6 + 1e-9),
+        "fd_acceleration": beyond(np.diff(q, 2, axis=0) / T ** 2, la, T * dj / 6 + 4 * 2.3e-16 * scale / T ** 2),
+        "fd_jerk": beyond(np.diff(q, 3, axis=0) / T ** 3, lj, 8 * 2.3e-16 * scale / T ** 3),
+    }
