@@ -1,0 +1,161 @@
+"""Memory and period of a daemon under a flood of invalid commands over Zenoh.
+
+Starts ``rtcore run`` (configs/quanser_2r.yaml's target and pipeline, Zenoh on a free loopback
+port, sim clock paced to wall time, no record) in a subprocess, floods ``rtcore/<robot>/cmd``
+from a real Zenoh publisher here at ``--rate`` invalid commands/s (malformed JSON, unknown types
+with ever new names, bounds beyond the limits, 20 KiB payloads), samples the daemon's RSS every
+second, and prints the RSS curve, its growth after the warm-up, what the daemon reported (events,
+drops) and whether the loop kept its period (sample index against wall time, overruns).
+
+    python benchmarks/command_flood.py                  # 10 minutes at 5000 commands/s
+    python benchmarks/command_flood.py --minutes 0.2    # the short version tests run
+
+Goal: RSS growth < 20 MB over the 10-minute flood.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from drivers.zenoh import open_session, subscribe_json  # noqa: E402
+
+WARM_UP_S = 5.0
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def invalid_payloads(i: int) -> bytes:
+    kind = i % 5
+    if kind == 0:
+        return b'{"type": "speed", "factor": '  # malformed
+    if kind == 1:
+        return json.dumps({"type": f"warp{i}"}).encode()  # a new reason every time
+    if kind == 2:
+        return b'{"type": "bounds", "velocity": 1000}'
+    if kind == 3:
+        return b'{"type": "target", "q": [9, 9]}'
+    return b"x" * 20_000  # beyond the 16 KiB limit
+
+
+def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = True) -> dict:
+    port = _free_port()
+    raw = yaml.safe_load((ROOT / "configs" / "quanser_2r.yaml").read_text())
+    raw["target"]["name"] = robot
+    raw["driver"] = {"type": "zenoh", "listen": [f"tcp/127.0.0.1:{port}"]}
+    raw["scheduler"] = {"overrun": {"max_consecutive": 0}}  # report overruns, do not stop on them
+    raw.pop("duration", None)
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = Path(tmp) / "flood.yaml"
+        cfg.write_text(yaml.safe_dump(raw))
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        duration = minutes * 60.0 + WARM_UP_S + 30.0
+        proc = subprocess.Popen([sys.executable, "-m", "rtcore.cli", "run", str(cfg), "--realtime", "--duration",
+                                 str(duration), "--no-record", "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env=env, cwd=tmp)
+        session = open_session(connect=[f"tcp/127.0.0.1:{port}"])
+        events: list[dict] = []
+        statuses: list[dict] = []
+        subscribe_json(session, robot, "events", events.append)
+        subscribe_json(session, robot, "status", lambda s: statuses.append(s) if len(statuses) < 2 else
+                       statuses.__setitem__(1, s))
+        try:
+            t_end = time.monotonic() + 60.0
+            while not statuses and time.monotonic() < t_end:
+                if proc.poll() is not None:
+                    raise RuntimeError(f"daemon exited: {proc.stderr.read()}")
+                time.sleep(0.05)
+            if not statuses:
+                raise RuntimeError("no status from the daemon within 60 s")
+            first = dict(statuses[0])
+            t0 = time.monotonic()
+            curve: list[tuple[float, float]] = [(0.0, rss_mb(proc.pid))]
+            sent = 0
+            key = f"rtcore/{robot}/cmd"
+            batch = max(1, int(rate / 1000))  # puts per millisecond
+            next_sample = 1.0
+            total_s = WARM_UP_S + minutes * 60.0
+            while True:
+                now = time.monotonic() - t0
+                if now >= total_s:
+                    break
+                target_sent = int(now * rate)
+                while sent < target_sent:
+                    for _ in range(batch):
+                        session.put(key, invalid_payloads(sent))
+                        sent += 1
+                if now >= next_sample:
+                    curve.append((now, rss_mb(proc.pid)))
+                    next_sample += 1.0
+                time.sleep(0.0005)
+            elapsed = time.monotonic() - t0
+            time.sleep(1.5)  # the last aggregated events and a status
+            last = dict(statuses[-1])
+        finally:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+            try:
+                _, err = proc.communicate(timeout=60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                _, err = proc.communicate()
+            session.close()
+    base = next((r for t, r in curve if t >= WARM_UP_S), curve[-1][1])
+    growth = curve[-1][1] - base
+    cycles = int(last["k"]) - int(first["k"])
+    out = {
+        "sent": sent, "rate": sent / elapsed, "curve": curve, "rss_after_warmup_mb": base,
+        "rss_end_mb": curve[-1][1], "growth_mb": growth, "max_growth_mb": max(r for _, r in curve) - base,
+        "events": len(events), "rejection_events": sum(e.get("type") == "command_rejected" for e in events),
+        "rejections_reported": sum(e.get("count", 1) for e in events if e.get("type") == "command_rejected"),
+        "drop_events": sum(e.get("type") == "commands_dropped" for e in events),
+        "dropped": last.get("commands_dropped", 0), "cycles": cycles, "wall_s": elapsed + 1.5,
+        "overruns": last.get("stats", {}).get("overruns"), "daemon_stderr": err[-800:],
+    }
+    if verbose:
+        print(f"flood: {sent} invalid commands in {elapsed:.1f} s ({out['rate']:.0f}/s) at a 1 kHz daemon")
+        print("RSS curve (s, MB):", " ".join(f"{t:.0f}:{r:.1f}" for t, r in curve[::max(1, len(curve) // 40)]))
+        print(f"RSS after {WARM_UP_S:.0f} s warm-up {base:.1f} MB, at the end {curve[-1][1]:.1f} MB: growth "
+              f"{growth:+.2f} MB (max {out['max_growth_mb']:+.2f} MB; goal < 20 MB)")
+        print(f"daemon events received: {out['events']} ({out['rejection_events']} rejection events standing for "
+              f"{out['rejections_reported']} rejections, {out['drop_events']} drop events; {out['dropped']} dropped)")
+        print(f"loop: {cycles} cycles in {out['wall_s']:.1f} s wall ({cycles / out['wall_s']:.0f}/s), "
+              f"overruns {out['overruns']}")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--rate", type=float, default=5000.0, help="invalid commands per second")
+    args = ap.parse_args(argv)
+    out = flood(args.minutes, args.rate)
+    return 0 if out["growth_mb"] < 20.0 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

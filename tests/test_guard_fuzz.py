@@ -1,0 +1,74 @@
+"""Random command sequences (hypothesis) against every config in configs/: no published sample
+beyond the hard limits, judged from the record alone (runtime_checks.fd_violations: position,
+velocity, acceleration, jerk, and the first three finite differences of q).
+
+A few hundred examples in total here (about a minute); benchmarks/guard_fuzz.py runs 10^4.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from benchmarks.guard_fuzz import run_example
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+DURATION = 0.8
+# examples per config: the TSS pipelines cost more per cycle
+EXAMPLES = {"quanser_2r.yaml": 60, "quanser_2r_can.yaml": 40, "comau_smartsix_filter.yaml": 50}
+
+
+def _limit(joint: dict, kind: str) -> float:
+    v = joint[kind]
+    return min(abs(float(v[0])), abs(float(v[1]))) if isinstance(v, list) else float(v)
+
+
+@st.composite
+def command_scripts(draw, target: dict):
+    joints = target["joints"]
+    n = len(joints)
+    kinds = ("velocity", "acceleration", "jerk")
+
+    def bounds():
+        kind = draw(st.sampled_from(kinds))
+        frac = draw(st.floats(10 ** -3.5, 1.0))
+        return {"type": "bounds", kind: [frac * _limit(j, kind) for j in joints]}
+
+    script = []
+    for _ in range(draw(st.integers(1, 8))):
+        at = draw(st.integers(0, int(DURATION * 1000) - 1)) / 1000.0
+        kind = draw(st.sampled_from(("bounds", "reset", "speed", "target", "stop", "resume")))
+        if kind == "bounds":
+            cmd = bounds()
+        elif kind == "reset":
+            cmd = {"type": "bounds", "reset": True}
+        elif kind == "speed":
+            cmd = {"type": "speed", "factor": draw(st.floats(0.02, 1.0))}
+        elif kind == "target":
+            q = [draw(st.floats(*(float(x) for x in joints[i]["position"]))) for i in range(n)]
+            cmd = {"type": "target", "q": q}
+            if draw(st.booleans()):
+                cmd["duration"] = draw(st.floats(0.05, 1.0))
+        else:
+            cmd = {"type": kind}
+        script.append({"at": at, "cmd": cmd})
+    return script
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
+def test_random_command_sequences_never_publish_beyond_the_limits(path, tmp_path):
+    target = yaml.safe_load(path.read_text())["target"]
+
+    @settings(max_examples=EXAMPLES.get(path.name, 25), deadline=None, database=None,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+    @given(script=command_scripts(target))
+    def check(script):
+        r = run_example(path, script, DURATION, str(tmp_path / "runs"))
+        assert sum(r["violations"].values()) == 0, (r["violations"], script)
+        assert r["exit"] == "duration"  # the run went its length, then stopped
+
+    check()
