@@ -212,15 +212,19 @@ class JointFilterBlock(Block):
         """Bring the filter to rest at its own jerk-limited stopping point (active bounds)."""
         if not self.stopping:
             self._resume_mode = self.mode
-            a = self.active
-            for i in range(self.n):
-                r, _ = brake(float(self.bank.x[i]), float(self.bank.v[i]), float(self.bank.a[i]),
-                             float(a[2, i]), float(a[3, i]), float(a[4, i]), float(a[5, i]))
-                self.goal[i] = min(max(r, float(self.target.position_min[i])), float(self.target.position_max[i]))
+            self._aim_stop()
             self.law_tau = 1.0
             self.reached = False
             self.stopping = True
         return True
+
+    def _aim_stop(self) -> None:
+        """Aim the filter at its jerk-limited stopping point under the active bounds."""
+        a = self.active
+        for i in range(self.n):
+            r, _ = brake(float(self.bank.x[i]), float(self.bank.v[i]), float(self.bank.a[i]),
+                         float(a[2, i]), float(a[3, i]), float(a[4, i]), float(a[5, i]))
+            self.goal[i] = min(max(r, float(self.target.position_min[i])), float(self.target.position_max[i]))
 
     def at_rest(self) -> bool:
         return self.stopping and self.reached
@@ -326,6 +330,8 @@ class JointFilterBlock(Block):
                 return reason
             self.base[:] = new
             self._apply_bounds()
+            if self.stopping and not self.reached:
+                self._aim_stop()  # the stopping point moves with the braking bounds
             return None
         return f"unsupported command {kind!r}"
 
