@@ -129,3 +129,35 @@ class RunawayBlock(Block):
         self.q[:] = self.bank.x
         self.qd[:] = self.bank.v
         self.qdd[:] = self.bank.a
+
+
+class BadStopBlock(RunawayBlock):
+    """Claims the controlled stop but keeps running into the limit (a broken path stop): the
+    guard must take over. ``honest=True`` makes it brake its filter at its own stopping point."""
+
+    def __init__(self, target, period, honest=False, **kw):
+        super().__init__(target, period, **kw)
+        self.name = "bad_stop"
+        self.honest = bool(honest)
+        self.stopping = False
+        self.stops: list[str] = []
+        self.resumes = 0
+
+    def controlled_stop(self, reason):
+        from rtcore.limit_guard import brake
+
+        self.stops.append(reason)
+        if self.honest and not self.stopping:
+            b = [self.bank.bounds(i) for i in range(self.n)]
+            self.aim = np.array([brake(float(self.bank.x[i]), float(self.bank.v[i]), float(self.bank.a[i]),
+                                       b[i].a_min, b[i].a_max, b[i].j_min, b[i].j_max)[0] for i in range(self.n)])
+        self.stopping = True
+        return True
+
+    def at_rest(self):
+        return self.stopping and bool(np.all(np.abs(self.bank.v) < 1e-9) and np.all(np.abs(self.bank.a) < 1e-9))
+
+    def resume(self):
+        self.resumes += 1
+        self.stopping = False
+        return None
