@@ -49,7 +49,7 @@ FLAG_SAFE_STOP = 1 << 0
 MAX_STOP_STEPS = 200_000
 # fast-path margins of the closed-form viability test, as fractions of each joint's range: the
 # exact simulation runs only within them (tests/test_guard_viability.py checks soundness)
-FAST_MARGIN = 0.02
+FAST_MARGIN = 0.002
 
 
 @njit(cache=True)
@@ -134,17 +134,22 @@ def stop_target(x, v, a, amin, amax, jmin, jmax, pmin, pmax):
 def viable_joint(x, v, a, T, pmin, pmax, vmin, vmax, amin, amax, jmin, jmax, ep, ev,
                  rest_v, rest_a, out):
     """True if the jerk-limited safe stop from (x, v, a) stays within the position and velocity
-    limits. Fast path: a monotone brake whose rest point and peak velocity are farther than
-    FAST_MARGIN of the ranges from the limits; otherwise the exact simulation of the stop."""
+    limits. Fast path: a monotone brake whose rest point is farther than FAST_MARGIN of the range
+    from the position limits and that only sheds speed (or whose peak velocity is that far from the
+    velocity limits); otherwise the exact simulation of the stop."""
     r, monotone = brake(x, v, a, amin, amax, jmin, jmax)
     if monotone:
-        vpeak_hi = v + a * a / (-2.0 * jmin) if a > 0.0 else v
-        vpeak_lo = v - a * a / (2.0 * jmax) if a < 0.0 else v
         mx = FAST_MARGIN * (pmax - pmin)
-        mv = FAST_MARGIN * (vmax - vmin) + 2.0 * max(-amin, amax) * T
-        if (min(x, r) >= pmin + mx and max(x, r) <= pmax - mx
-                and vpeak_hi <= vmax - mv and vpeak_lo >= vmin + mv):
-            return True
+        if min(x, r) >= pmin + mx and max(x, r) <= pmax - mx:
+            if v * a <= 0.0 and vmin <= v <= vmax:
+                # cruising or already braking: the brake only sheds speed (a joint cruising at
+                # its velocity limit must not cost a simulation every cycle)
+                return True
+            vpeak_hi = v + a * a / (-2.0 * jmin) if a > 0.0 else v
+            vpeak_lo = v - a * a / (2.0 * jmax) if a < 0.0 else v
+            mv = FAST_MARGIN * (vmax - vmin) + 2.0 * max(-amin, amax) * T
+            if vpeak_hi <= vmax - mv and vpeak_lo >= vmin + mv:
+                return True
     return stop_in_limits(x, v, a, min(max(r, pmin), pmax), T, vmin, vmax, amin, amax, jmin, jmax,
                           pmin, pmax, ep, ev, rest_v, rest_a, out)
 

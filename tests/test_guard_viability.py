@@ -170,6 +170,36 @@ def test_fast_path_is_sound_on_a_grid():
     assert checked > 1000
 
 
+@pytest.mark.parametrize("joint, v, a", [(0, 6.0, 0.0), (0, 6.0, -30.0), (1, -4.0, 0.0), (1, -4.0, 40.0),
+                                     (0, -6.0, 0.0), (1, 6.0, -50.0), (0, 5.99, 1.0), (1, -3.99, -1.0)])
+@pytest.mark.parametrize("x", [-1.2, 0.0, 0.9, 1.2])
+def test_viability_at_the_velocity_limits_agrees_with_the_brute_force_stop(joint, v, a, x):
+    """Cruising or braking at the velocity limit is accepted without simulation: the stop itself
+    must then stay within the velocity limit (and agree in every case)."""
+    ok, h = brute_force_stop(x, v, a, joint)
+    assert LimitGuard(TARGET, T).viable(joint, x, v, a) == ok, (x, v, a, h[:, 1].max(), h[:, 1].min())
+
+
+@pytest.mark.parametrize("v, a", [(6.0, 0.0), (5.0, 30.0), (3.0, -60.0), (1.0, 70.0), (0.2, 10.0), (5.9, 5.0)])
+@pytest.mark.parametrize("joint", [0, 1])
+def test_fast_path_edge_is_sound(joint, v, a):
+    """States whose continuous rest point lies just inside the fast path's margin (accepted
+    without simulation): the guard's real stop from there stays within the position limit."""
+    from rtcore.limit_guard import FAST_MARGIN
+
+    t = TARGET
+    lo, hi = float(t.position_min[joint]), float(t.position_max[joint])
+    v = min(v, float(t.velocity_max[joint]))
+    a = min(a, float(t.acceleration_max[joint]))
+    r, monotone = brake(0.0, v, a, float(t.acceleration_min[joint]), float(t.acceleration_max[joint]),
+                        float(t.jerk_min[joint]), float(t.jerk_max[joint]))
+    assert monotone
+    x = hi - FAST_MARGIN * (hi - lo) * (1 + 1e-9) - r
+    ok, h = brute_force_stop(x, v, a, joint)
+    assert ok and h[:, 0].max() <= hi
+    assert LimitGuard(TARGET, T).viable(joint, x, v, a)
+
+
 def test_stop_started_within_braking_distance_still_rests_within_the_limits():
     """A stop requested from a state that can no longer stop in time (only reachable from
     outside the guard): the rest point is clamped to the limit, the joint comes back to it."""
