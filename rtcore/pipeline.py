@@ -217,7 +217,12 @@ class Pipeline:
 
     def at_rest(self) -> bool:
         """True when every block that took the controlled stop has come to rest."""
-        return bool(self.stopped_by) and all(b.at_rest() for b in self.stopped_by)
+        if not self.stopped_by:
+            return False
+        for b in self.stopped_by:  # a plain loop: called every cycle of a stop
+            if not b.at_rest():
+                return False
+        return True
 
     def resume(self) -> str | None:
         """Resume every block that took the stop; the reasons of those that refuse (they stay stopped)."""

@@ -30,7 +30,7 @@ import numpy as np
 from drivers.base import FLAG_LATE, FLAG_SCALED, DriverError, NullDriver
 from rtcore.commands import MAX_PAYLOAD_BYTES, command_id, decode_command
 from rtcore.config import ConfigError, RunConfig
-from rtcore.limit_guard import FLAG_SAFE_STOP, LimitGuard
+from rtcore.limit_guard import FLAG_SAFE_STOP, LimitGuard, at_rest
 from rtcore.pipeline import Pipeline, build_block
 from rtcore.recording import Recorder, new_run_dir, write_run
 from rtcore.scheduler import CycleStats, OverrunAction, RealtimeSetup, make_clock
@@ -312,8 +312,7 @@ class Runtime:
 
     def _ref_at_rest(self) -> bool:
         g = self.guard
-        return bool(np.all(np.abs(self.signals["qd_ref"]) <= g._rest_v)
-                    and np.all(np.abs(self.signals["qdd_ref"]) <= g._rest_a))
+        return at_rest(self.signals["qd_ref"], self.signals["qdd_ref"], g._rest_v, g._rest_a)  # numba, no allocation
 
     def _resume(self, k: int) -> str | None:
         """After a path stop the blocks' resume; after a guard stop the guard's rejoin."""
