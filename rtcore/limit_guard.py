@@ -206,6 +206,40 @@ def check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out):
 
 
 @njit(cache=True)
+def stop_starts_smoothly_all(ref, last, lim, T, tol, out):
+    """stop_starts_smoothly for every joint of a candidate ``ref`` (3, n) after the history ``last``."""
+    inv3 = 1.0 / (T * T * T)
+    for i in range(ref.shape[1]):
+        e3 = tol * (lim[JMAX, i] - lim[JMIN, i]) + 16.0 * EPS * (abs(ref[0, i]) + 1.0) * inv3
+        if not stop_starts_smoothly(ref[0, i], ref[1, i], ref[2, i], last[LX, i], last[LX2, i], T, lim[:, i], e3, out):
+            return False
+    return True
+
+
+@njit(cache=True)
+def stop_starts_smoothly(x, v, a, x1, x2, T, lim_i, e3, out):
+    """True if the first two samples of the safe stop from (x, v, a), after the published positions
+    x2, x1, keep the third difference of positions within the jerk limits. (A sample accepted
+    within the consistency windows can carry a position residual that the stop, integrating from
+    it, turns into a third-difference excess of up to 2 e / T^3 in its first sample and e / T^3 in
+    its second; later samples are the filter's own.)"""
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    r = stop_target(x, v, a, lim_i[AMIN], lim_i[AMAX], lim_i[JMIN], lim_i[JMAX], lim_i[PMIN], lim_i[PMAX])
+    inv3 = 1.0 / (T * T * T)
+    jerk_filter_step(x, v, a, r, 0.0, 0.0, T, lim_i[VMIN], lim_i[VMAX], lim_i[AMIN], lim_i[AMAX],
+                     lim_i[JMIN], lim_i[JMAX], out)
+    s1 = out[0]
+    d3 = (s1 - 3.0 * x + 3.0 * x1 - x2) * inv3
+    if d3 < lim_i[JMIN] - e3 or d3 > lim_i[JMAX] + e3:
+        return False
+    jerk_filter_step(out[0], out[1], out[2], r, 0.0, 0.0, T, lim_i[VMIN], lim_i[VMAX], lim_i[AMIN],
+                     lim_i[AMAX], lim_i[JMIN], lim_i[JMAX], out)
+    d3 = (out[0] - 3.0 * s1 + 3.0 * x - x1) * inv3
+    return lim_i[JMIN] - e3 <= d3 <= lim_i[JMAX] + e3
+
+
+@njit(cache=True)
 def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol, rest_v, rest_a, out):
     """Hot path: copy the pipeline's reference to the raw signals, check it, and commit it to
     ``last`` when it passes. Returns the check code (-1 = published unchanged)."""
@@ -454,7 +488,11 @@ class LimitGuard:
         # Hand back at the first pipeline sample that is a legal continuation of what was
         # published (the same check as every running cycle: continuous in q, qd, qdd, viable).
         r0, r1, r2 = self._raw_rows
-        if self.check(r0, r1, r2) < 0:
+        # ... and from which the guard could stop again without a third-difference jump: a raw
+        # sample the chasing filter has not quite caught carries a position residual that a stop
+        # right after the handover would turn into a jerk beyond the limit
+        if self.check(r0, r1, r2) < 0 and stop_starts_smoothly_all(raw, self.last, self.lim, self.period,
+                                                                      self.tolerance, self._out):
             commit(self.last, r0, r1, r2)
             np.copyto(self.q, r0)
             np.copyto(self.qd, r1)
