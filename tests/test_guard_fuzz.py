@@ -63,7 +63,8 @@ def command_scripts(draw, target: dict):
 def test_random_command_sequences_never_publish_beyond_the_limits(path, tmp_path):
     target = yaml.safe_load(path.read_text())["target"]
 
-    @settings(max_examples=EXAMPLES.get(path.name, 25), deadline=None, database=None,
+    # derandomized: the same examples every run (the benchmark explores with fresh seeds)
+    @settings(max_examples=EXAMPLES.get(path.name, 25), deadline=None, database=None, derandomize=True,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
     @given(script=command_scripts(target))
     def check(script):
@@ -72,3 +73,17 @@ def test_random_command_sequences_never_publish_beyond_the_limits(path, tmp_path
         assert r["exit"] == "duration"  # the run went its length, then stopped
 
     check()
+
+
+def test_a_stop_right_after_a_tss_handover_starts_smoothly(tmp_path):
+    """Found by the fuzzer (comau_smartsix_tss): the guard handed back at a sample its chasing
+    filter had not quite caught, the next TSS sample failed, and the guard's stop from the handover
+    sample had a third difference of q of 5002 rad/s^3 against 4000. Handover now waits for a
+    sample the guard could stop from smoothly."""
+    path = ROOT / "configs" / "comau_smartsix_tss.yaml"
+    script = [{"at": 0.17, "cmd": {"type": "stop"}}, {"at": 0.21, "cmd": {"type": "resume"}},
+              {"at": 0.281, "cmd": {"type": "resume"}}, {"at": 0.516, "cmd": {"type": "speed", "factor": 0.0369}},
+              {"at": 0.585, "cmd": {"type": "stop"}}]
+    r = run_example(path, script, 1.0, str(tmp_path / "runs"))
+    assert sum(r["violations"].values()) == 0, r["violations"]
+    assert r["resumed"] >= 1
