@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from drivers.base import FLAG_LATE, FLAG_SCALED, DriverError, NullDriver
-from rtcore.commands import command_id, decode_command
+from rtcore.commands import MAX_PAYLOAD_BYTES, command_id, decode_command
 from rtcore.config import ConfigError, RunConfig
-from rtcore.limit_guard import LimitGuard
+from rtcore.limit_guard import FLAG_SAFE_STOP, LimitGuard, at_rest
 from rtcore.pipeline import Pipeline, build_block
 from rtcore.recording import JournalWriter, Recorder, journal_header, new_run_dir, write_run
 from rtcore.restart import (RestartSpec, check_start, load_last_reference, query_joint_state,
@@ -39,6 +39,10 @@ from rtcore.scheduler import CycleStats, OverrunAction, RealtimeSetup, make_cloc
 
 log = logging.getLogger("rtcore.runtime")
 MAX_COMMANDS_PER_CYCLE = 8
+EVENT_RING = 10_000  # events kept for the record (the oldest go first; counts cover them all)
+REPEAT_INTERVAL_S = 1.0  # at most one event per rejection reason (and for drops) per second
+MAX_REASONS = 256  # distinct rejection reasons counted separately; the rest as "other reasons"
+MAX_LOCAL_QUEUE = 1024  # commands queued by submit_command (another thread) before dropping
 STOP_TIMEOUT_S = 60.0
 UNPACED_DEFAULT_DURATION_S = 10.0  # sample time allowed for the final safe stop before giving up
 
@@ -134,7 +138,16 @@ class Runtime:
         self._exit_reason: str | None = None
         self._exit_lock = threading.Lock()
         self._fault: str | None = None
-        self.events: list[dict] = []
+        self._stop_kind: str | None = None  # "path" while a block's controlled stop runs
+        self._path_rest_k: int | None = None
+        self.events: collections.deque[dict] = collections.deque(maxlen=EVENT_RING)
+        self.event_counts: dict[str, int] = {}
+        # reason -> [total, suppressed since its last event, k of its last event]
+        self.rejections: dict[str, list] = {}
+        self.local_dropped = 0
+        self._dropped_reported = 0
+        self._dropped_event_k: int | None = None
+        self._repeat_cycles = max(1, int(round(REPEAT_INTERVAL_S / self.period)))
         self._event_seq = 0
         self._status_every = max(1, int(round(1.0 / (cfg.status_rate * self.period))))
         self.k = 0
@@ -194,6 +207,12 @@ class Runtime:
     # thread-safe requests ------------------------------------------------------------------
     def submit_command(self, payload: bytes | str) -> None:
         """Queue one JSON command (any thread); applied at the next cycle boundary."""
+        if len(self._commands) >= MAX_LOCAL_QUEUE:
+            self.local_dropped += 1
+            return
+        if len(payload) > MAX_PAYLOAD_BYTES:  # refuse before copying (the decoder names it)
+            self._commands.append(len(payload))
+            return
         if isinstance(payload, str):
             payload = payload.encode()
         self._commands.append(bytes(payload))
@@ -217,6 +236,8 @@ class Runtime:
         ev.update(event)
         self._event_seq += 1
         self.events.append(ev)
+        t = ev.get("type", "")
+        self.event_counts[t] = self.event_counts.get(t, 0) + 1
         log.info("event %s", ev)
         if self.on_event is not None:
             self.on_event(ev)
@@ -228,20 +249,62 @@ class Runtime:
         return ev
 
     # commands --------------------------------------------------------------------------------
-    def _apply_command(self, payload: bytes | None, k: int, origin: str, refused: str | None = None) -> dict:
-        """Apply one command; return the event it emitted (the reply to a query is built from it)."""
+    def _reject(self, event: dict, k: int) -> dict:
+        """One ``command_rejected`` event per reason per second; repeats are counted and reported
+        with the next event of that reason (``count`` = rejections it stands for)."""
+        key = event["reason"]
+        entry = self.rejections.get(key)
+        if entry is None:
+            if len(self.rejections) >= MAX_REASONS:
+                key = "other reasons"
+                entry = self.rejections.get(key)
+            if entry is None:
+                entry = self.rejections[key] = [0, 0, None]
+        entry[0] += 1
+        if entry[2] is not None and k - entry[2] < self._repeat_cycles:
+            entry[1] += 1
+            event.update(k=k, t=k * self.period)  # not emitted: a querier is still answered
+            return event
+        event["count"] = entry[1] + 1
+        event["total"] = entry[0]
+        entry[1] = 0
+        entry[2] = k
+        return self._emit(event, k)
+
+    def _flush_repeats(self, k: int, force: bool = False) -> None:
+        """Report rejections and dropped commands counted but not yet in an event."""
+        for key, entry in self.rejections.items():
+            if entry[1] and (force or k - entry[2] >= self._repeat_cycles):
+                self._emit({"type": "command_rejected", "reason": key, "count": entry[1], "total": entry[0],
+                            "repeated": True}, k)
+                entry[1] = 0
+                entry[2] = k
+        dropped = self.local_dropped + (self.link.dropped_commands if self.link is not None else 0)
+        if dropped > self._dropped_reported and (
+                force or self._dropped_event_k is None or k - self._dropped_event_k >= self._repeat_cycles):
+            self._emit({"type": "commands_dropped", "count": dropped - self._dropped_reported, "total": dropped,
+                        "reason": "command queue full"}, k)
+            self._dropped_reported = dropped
+            self._dropped_event_k = k
+
+    def _apply_command(self, payload: bytes | int | None, k: int, origin: str,
+                       refused: str | None = None) -> dict:
+        """Apply one command; return its event (the reply to a query is built from it)."""
         if refused is not None:  # refused by the link before decoding (size, empty query)
-            return self._emit({"type": "command_rejected", "reason": refused, "id": None, "origin": origin}, k)
+            return self._reject({"type": "command_rejected", "reason": refused, "id": None, "origin": origin}, k)
+        if isinstance(payload, int):  # submit_command refused it by size, before copying
+            return self._reject({"type": "command_rejected", "reason": f"payload of {payload} bytes exceeds "
+                                 f"{MAX_PAYLOAD_BYTES}", "id": None, "origin": origin}, k)
         try:
             cmd, reason = decode_command(payload, self.target)
         except Exception as exc:  # noqa: BLE001 - a decoder bug must not stop the loop
             cmd, reason = None, f"internal decoder error: {type(exc).__name__}"
         if cmd is None:
-            return self._emit({"type": "command_rejected", "reason": reason, "id": command_id(payload),
-                               "origin": origin}, k)
+            return self._reject({"type": "command_rejected", "reason": reason, "id": command_id(payload),
+                                 "origin": origin}, k)
         ctype = cmd["type"]
         if ctype == "stop":
-            self.guard.safe_stop("stop command", k)
+            self._request_stop("stop command", k)
             reason = None
         elif ctype == "resume":
             if self._exit_reason is not None:
@@ -250,7 +313,7 @@ class Runtime:
                 reason = f"driver fault: {self._fault}"
             else:
                 blocker = getattr(self.driver, "resume_blocker", None)
-                reason = (blocker() if blocker is not None else None) or self.guard.resume()
+                reason = (blocker() if blocker is not None else None) or self._resume(k)
         elif ctype == "reset":
             reason = self._fault_reset()
         else:
@@ -260,8 +323,8 @@ class Runtime:
                 reason = f"block error: {type(exc).__name__}: {exc}"
         if reason is None:
             return self._emit({"type": "command_accepted", "command": ctype, "id": cmd.get("id"), "origin": origin}, k)
-        return self._emit({"type": "command_rejected", "command": ctype, "reason": reason, "id": cmd.get("id"),
-                           "origin": origin}, k)
+        return self._reject({"type": "command_rejected", "command": ctype, "reason": reason, "id": cmd.get("id"),
+                             "origin": origin}, k)
 
     def _fault_reset(self) -> str | None:
         """Start clearing a latched driver fault; the reason it cannot, or None (outcome: event)."""
@@ -291,6 +354,61 @@ class Runtime:
         g.bank.v[:] = 0.0
         g.bank.a[:] = 0.0
 
+    # stops -----------------------------------------------------------------------------------
+    def _request_stop(self, reason: str, k: int) -> None:
+        """Controlled stop: the pipeline's own (on its path) if a block takes it, else the guard's."""
+        if self.guard.active:
+            self.guard.safe_stop(reason, k)  # no-op while the guard already stops
+            return
+        if self._stop_kind == "path":
+            return
+        try:
+            takers = self.pipeline.controlled_stop(reason)
+        except Exception as exc:  # noqa: BLE001 - a block bug falls back to the guard's stop
+            log.warning("controlled_stop failed: %s", exc)
+            takers = []
+        if takers:
+            self._stop_kind = "path"
+            self._path_rest_k = None
+            self._emit({"type": "safe_stop", "stop_kind": "path", "reason": reason, "blocks": takers}, k)
+        else:
+            self.guard.safe_stop(reason, k)
+
+    def _watch_path_stop(self, k: int) -> None:
+        """While a block stops on its path: the guard's fallback, and the moment of rest."""
+        if self.guard.active:
+            # the block's stop would have left the limits: the guard's joint-space stop runs
+            self._stop_kind = None
+            for ev in self.guard.drain_events():
+                if ev.get("type") == "safe_stop":
+                    ev["fallback_from"] = "path"
+                self._emit(ev, k)
+            return
+        if self._path_rest_k is None and self.pipeline.at_rest() and self._ref_at_rest():
+            self._path_rest_k = k
+            self._emit({"type": "stopped", "stop_kind": "path", "q": [float(x) for x in self.signals["q_ref"]]}, k)
+
+    def _ref_at_rest(self) -> bool:
+        g = self.guard
+        return at_rest(self.signals["qd_ref"], self.signals["qdd_ref"], g._rest_v, g._rest_a)  # numba, no allocation
+
+    def _resume(self, k: int) -> str | None:
+        """After a path stop the blocks' resume; after a guard stop the guard's rejoin."""
+        if self.guard.active:
+            reason = self.guard.resume()
+            if reason is None and self.pipeline.stopped_by:
+                self.pipeline.resume()  # the guard rejoins the replanned reference
+            self._stop_kind = None
+            return reason
+        if self._stop_kind == "path":
+            reason = self.pipeline.resume()
+            if reason is None:
+                self._stop_kind = None
+                self._path_rest_k = None
+                self._emit({"type": "resumed", "stop_kind": "path"}, k)
+            return reason
+        return "not stopped"
+
     def _poll_commands(self, k: int) -> None:
         while self._scripted and self._scripted[0].k <= k:
             self._apply_command(self._scripted.pop(0).payload, k, "config")
@@ -319,15 +437,20 @@ class Runtime:
                 if "bounds" in st and bounds is None:
                     bounds = st["bounds"]
         return {
-            "robot": self.target.name, "k": k, "t": k * self.period, "state": self.guard.state,
+            "robot": self.target.name, "k": k, "t": k * self.period, "state": self._state_name(),
             "exiting": self._exit_reason, "fault": self._fault, "stats": self.stats.status_summary(),
             "scaling": scaling, "bounds": bounds if bounds is not None else self.target.limits_dict(),
             "guard": self.guard.status(), "driver": self.driver.status(), "blocks": blocks,
-            "commands_dropped": self.link.dropped_commands if self.link else 0,
+            "commands_dropped": self.local_dropped + (self.link.dropped_commands if self.link else 0),
             "commands_oversized": self.link.oversized_commands if self.link else 0,
             "subscribers": self.link.has_subscribers() if self.link else False,
             "ros2_subscribed": self.ros2.subscribed() if self.ros2 is not None else [],
         }
+
+    def _state_name(self) -> str:
+        if self._stop_kind == "path":
+            return "stopped" if self._path_rest_k is not None else "stopping"
+        return self.guard.state
 
     # run ---------------------------------------------------------------------------------------
     def _robot_state(self):
@@ -515,10 +638,13 @@ class Runtime:
                     self.request_exit("duration")
                 if self._exit_reason is not None:
                     exit_reason = self._exit_reason
-                    guard.safe_stop(f"exit: {exit_reason}", k)
+                    self._request_stop(f"exit: {exit_reason}", k)
                     stop_deadline_k = k + int(STOP_TIMEOUT_S / self.period)
             pipeline.step(k)
             flags = guard.step(k)
+            if self._stop_kind == "path":
+                self._watch_path_stop(k)
+                flags |= FLAG_SAFE_STOP  # a controlled stop is a safe stop, on the path
             if int(pflags[0]) & FLAG_SCALED:
                 flags |= FLAG_SCALED
             if not virtual and monotonic_ns() > clock.deadline(k + 1):
@@ -535,6 +661,7 @@ class Runtime:
                 recorder.record(k, flags)
             self._drain_events(k)
             if k % status_every == 0:
+                self._flush_repeats(k)
                 self._publish_status(k)
             if progress_every and k % progress_every == 0 and 0 < k <= n_cycles:  # not while braking after the end
                 print(f"  {100 * k // n_cycles:3d} % ({k}/{n_cycles} cycles)", file=sys.stderr, flush=True)
@@ -544,13 +671,14 @@ class Runtime:
             if overrun or action.burst_ended:
                 self._overrun_events(k)
             if stop_deadline_k is not None:
-                if guard.at_rest:
+                if guard.at_rest or (self._stop_kind == "path" and self._path_rest_k is not None):
                     break
                 if k >= stop_deadline_k:
                     self._emit({"type": "stop_timeout", "reason": "joints not at rest after the stop timeout"}, k)
                     break
             k += 1
         self.k = k
+        self._flush_repeats(k, force=True)
         self._publish_status(k)
         return exit_reason
 
@@ -582,7 +710,7 @@ class Runtime:
         if a.safe_stop:
             pol = self.stats.policy
             why = "overrun" if pol == "safe_stop" else f"{self.stats.consecutive} consecutive overruns"
-            self.guard.safe_stop(why, k)
+            self._request_stop(why, k)
         if a.burst_ended:
             self._emit({"type": "overrun_burst", "length": a.burst_ended, "start_k": a.burst_start_k}, k)
 
@@ -605,9 +733,7 @@ class Runtime:
         cfg = self.cfg
         cycles = self.k + 1
         stats = self.stats.summary()
-        counts: dict[str, int] = {}
-        for ev in self.events:
-            counts[ev["type"]] = counts.get(ev["type"], 0) + 1
+        counts = dict(self.event_counts)
         lateness, compute = self.stats.ordered()
         timing = {"lateness_ns": lateness, "compute_ns": compute}
         meta = self._meta()
@@ -621,16 +747,18 @@ class Runtime:
             "paced": self.paced, "driver": self.driver_type, "started": started, "wall_s": wall,
             "cycles": cycles, "sample_time_s": cycles * self.period,
             "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
-            "final_state": self.guard.state, "fault": self._fault, "stats": stats, "events": counts,
+            "final_state": self._state_name(), "fault": self._fault, "stats": stats, "events": counts,
             "rt_setup": rt_results, "guard": self.guard.status(), "blocks": self.pipeline.status(),
             "start": self.start_source,
             "warm_up_s": self.warm_up_s,
-            "commands_dropped": self.link.dropped_commands if self.link else 0,
+            "rejections": {key: entry[0] for key, entry in self.rejections.items()},
+            "commands_dropped": self.local_dropped + (self.link.dropped_commands if self.link is not None else 0),
+            "events_kept": len(self.events),
         }
         run_dir = record = None
         if self.record_enabled:
             run_dir = self.run_dir or new_run_dir(self.record_root)
-            record = write_run(run_dir, self.recorder, self.target, self.period_ns, meta, self.events, timing,
+            record = write_run(run_dir, self.recorder, self.target, self.period_ns, meta, list(self.events), timing,
                                timing_in_record=not self.virtual, summary=summary)
             if self._journal is not None:
                 self._journal.close(remove=True)  # record.npz holds it all now

@@ -81,3 +81,83 @@ class SineBlock(Block):
             self.handled.append(cmd)
             return None
         return f"sine block does not take {cmd['type']!r}"
+
+
+class RunawayBlock(Block):
+    """A jerk-limited filter (hard bounds) chasing ``aim`` — a point beyond the position limits —
+    so its reference runs at full speed into the limit and never brakes: only the guard can stop
+    it in time. ``fault_k`` >= 0 replaces the reference from that cycle on by the position
+    ``aim`` itself (a reference outside the limits, e.g. to test the rejoin)."""
+
+    def __init__(self, target, period, aim=(3.0, -3.0), fault_k=-1):
+        from planners.filters import JerkBounds, JerkFilterBank
+
+        self.name = "runaway"
+        self.n = target.n
+        self.period = period
+        self.aim = np.array(aim, dtype=float)
+        self.fault_k = int(fault_k)
+        self.outputs = {"q_ref": self.n, "qd_ref": self.n, "qdd_ref": self.n}
+        self.inputs = ()
+        self.bank = JerkFilterBank(self.n, period, [JerkBounds(
+            float(target.velocity_min[i]), float(target.velocity_max[i]), float(target.acceleration_min[i]),
+            float(target.acceleration_max[i]), float(target.jerk_min[i]), float(target.jerk_max[i]))
+            for i in range(self.n)])
+        self._zeros = np.zeros(self.n)
+
+    @classmethod
+    def from_config(cls, params, target, period):
+        return cls(target, period, **params)
+
+    def bind(self, signals):
+        self.q = signals["q_ref"]
+        self.qd = signals["qd_ref"]
+        self.qdd = signals["qdd_ref"]
+        self.q_meas = signals["q_meas"]
+
+    def reset(self):
+        for i in range(self.n):
+            self.bank.set_state(i, (float(self.q_meas[i]), 0.0, 0.0))
+
+    def step(self, k):
+        if 0 <= self.fault_k <= k:
+            self.q[:] = self.aim
+            self.qd[:] = 0.0
+            self.qdd[:] = 0.0
+            return
+        self.bank.step(self.aim, self._zeros, self._zeros)
+        self.q[:] = self.bank.x
+        self.qd[:] = self.bank.v
+        self.qdd[:] = self.bank.a
+
+
+class BadStopBlock(RunawayBlock):
+    """Claims the controlled stop but keeps running into the limit (a broken path stop): the
+    guard must take over. ``honest=True`` makes it brake its filter at its own stopping point."""
+
+    def __init__(self, target, period, honest=False, **kw):
+        super().__init__(target, period, **kw)
+        self.name = "bad_stop"
+        self.honest = bool(honest)
+        self.stopping = False
+        self.stops: list[str] = []
+        self.resumes = 0
+
+    def controlled_stop(self, reason):
+        from rtcore.limit_guard import brake
+
+        self.stops.append(reason)
+        if self.honest and not self.stopping:
+            b = [self.bank.bounds(i) for i in range(self.n)]
+            self.aim = np.array([brake(float(self.bank.x[i]), float(self.bank.v[i]), float(self.bank.a[i]),
+                                       b[i].a_min, b[i].a_max, b[i].j_min, b[i].j_max)[0] for i in range(self.n)])
+        self.stopping = True
+        return True
+
+    def at_rest(self):
+        return self.stopping and bool(np.all(np.abs(self.bank.v) < 1e-9) and np.all(np.abs(self.bank.a) < 1e-9))
+
+    def resume(self):
+        self.resumes += 1
+        self.stopping = False
+        return None

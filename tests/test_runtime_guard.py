@@ -9,7 +9,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rtcore.config import load_config_text
-from rtcore.limit_guard import CHECKS, LimitGuard, check_reference, stopping_position
+from rtcore.limit_guard import CHECKS, N_CHECKS, LimitGuard, check_reference, stopping_position
 from runtime_helpers import QUANSER_TARGET
 
 TARGET = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: 'a.b:C'}]\n", "g").target
@@ -22,9 +22,17 @@ def lim():
                       t.acceleration_max, t.jerk_min, t.jerk_max])
 
 
+def history(last) -> np.ndarray:
+    """The guard's (5, n) history from a last sample (x, v, a): the two positions before it on
+    the constant-acceleration motion through it (jerk 0)."""
+    x, v, a = (np.array(r, float) for r in last)
+    return np.vstack([x, v, a, x - T * v + T * T * a / 2, x - 2 * T * v + 2 * T * T * a])
+
+
 def code_of(q, qd, qdd, last):
     return check_reference(np.array(q, float), np.array(qd, float), np.array(qdd, float),
-                           np.array(last, float), lim(), T, 1e-9)
+                           history(last), lim(), T, 1e-9, np.full(2, 1e-9), np.full(2, 1e-9),
+                           np.zeros(10))
 
 
 REST = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
@@ -50,12 +58,15 @@ def test_a_consistent_reference_passes():
 ])
 def test_each_check_names_joint_and_kind(joint, q, qd, qdd, last, check):
     code = code_of(q, qd, qdd, last)
-    assert code >= 0 and divmod(code, 8) == (joint, CHECKS.index(check))
+    assert code >= 0 and divmod(code, N_CHECKS) == (joint, CHECKS.index(check))
 
 
 def test_limits_themselves_pass():
-    last = [[1.5, -1.5], [6.0, -4.0], [0.0, 0.0]]
-    assert code_of([1.5, -1.5], [6.0, -4.0], [0.0, 0.0], last) == -1
+    # at rest on the position limits, and cruising at the velocity limits far from them
+    at_limits = [[1.5, -1.5], [0.0, 0.0], [0.0, 0.0]]
+    assert code_of([1.5, -1.5], [0.0, 0.0], [0.0, 0.0], at_limits) == -1
+    cruising = [[0.0, 0.0], [6.0, -4.0], [0.0, 0.0]]
+    assert code_of([6.0 * T, -4.0 * T], [6.0, -4.0], [0.0, 0.0], cruising) == -1
 
 
 @pytest.mark.parametrize("v, D, J", [(5.4, 70.0, 3000.0), (0.5, 70.0, 3000.0), (2.4, 10.0, 100.0),
@@ -95,9 +106,10 @@ def test_safe_stop_from_any_admissible_state_rests_within_limits(v, a):
     sig = {k: np.zeros(2) for k in ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")}
     guard.bind(sig)
     guard.reset(np.zeros(2))
-    guard.last[:, 1] = (0.0, v, a)
+    guard.last[:3, 1] = (0.0, v, a)
+    guard.last[3:, 1] = (-T * v + T * T * a / 2, -2 * T * v + 2 * T * T * a)
     guard.safe_stop("test")
-    hist = [guard.last.copy()]
+    hist = [guard.last[:3].copy()]
     for k in range(3000):
         guard.step(k)
         hist.append(np.vstack([sig["q_ref"], sig["qd_ref"], sig["qdd_ref"]]))

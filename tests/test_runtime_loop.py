@@ -118,9 +118,13 @@ commands:
     # micro-radians in its last samples; no real reversal
     assert q[k0:].max() - q[-1] <= 1e-5 and stop_qd.min() >= -0.01
     k_rest = k0 + int(np.argmax(np.abs(stop_qd) < 1e-9))
-    # from v = 5.4 at a = 0, braking at A = 70 with J = 3000 takes v / A + A / J = 0.1005 s
-    t_opt = 5.4 / 70.0 + 70.0 / 3000.0
-    assert (k_rest - k0) * 0.001 <= t_opt + 0.005
+    # the block takes the stop (on its own path, with its own bounds 0.9 A and 0.9 J): from
+    # v = 5.4 at a = 0 braking takes v / A + A / J = 0.109 s
+    stop = [e for e in rec["events"] if e["type"] == "safe_stop"][0]
+    assert stop["stop_kind"] == "path" and stop["blocks"] == ["joint_filter"]
+    A, J = 0.9 * 70.0, 0.9 * 3000.0
+    t_opt = 5.4 / A + A / J
+    assert t_opt - 0.002 <= (k_rest - k0) * 0.001 <= t_opt + 0.005
     assert q.max() <= 1.5
 
 
@@ -155,9 +159,14 @@ def test_bad_commands_are_rejected_and_change_nothing(tmp_path):
     res = rt.run()
     rec = load_record(res.record)
     rejected = [e for e in rec["events"] if e["type"] == "command_rejected"]
-    assert len(rejected) == 3 * len(garbage) and all(e["reason"] for e in rejected)
-    # commands are drained at most 8 per cycle; the loop kept its sample grid and its plan
-    assert sorted({e["k"] for e in rejected}) == [0, 1, 2]
+    # one event per reason at first sight, the repeats (same reason within 1 s) aggregated
+    first = [e for e in rejected if not e.get("repeated")]
+    assert len(first) == len(garbage) and all(e["reason"] and e["count"] == 1 for e in first)
+    assert sum(e["count"] for e in rejected) == 3 * len(garbage)
+    assert sum(res.summary["rejections"].values()) == 3 * len(garbage)
+    # the seven reasons are first seen in cycle 0 (at most 8 commands are drained per cycle); the
+    # loop kept its sample grid and its plan
+    assert {e["k"] for e in first} == {0}
     np.testing.assert_array_equal(rec["seq"], ref["seq"])
     np.testing.assert_array_equal(rec["q_ref"], ref["q_ref"])
     np.testing.assert_array_equal(rec["qdd_ref"], ref["qdd_ref"])
