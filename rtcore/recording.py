@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import io
 import json
+import queue
 import os
 import struct
 import threading
@@ -169,12 +170,16 @@ class JournalWriter:
     gets the newest bank row after each flush (the runtime persists the last reference with it).
     """
 
-    def __init__(self, run_dir: Path | None, recorder: Recorder, header: bytes, events: list,
+    def __init__(self, run_dir: Path | None, recorder: Recorder, header: bytes, events,
                  on_flush=None, interval: float = JOURNAL_FLUSH_S):
         self.run_dir = run_dir
         self.recorder = recorder
         self.header = header
-        self.events = events
+        # the loop hands events over through a queue (its own event list is a bounded ring that
+        # it keeps appending to while this thread writes)
+        self.events: queue.SimpleQueue = queue.SimpleQueue()
+        for ev in list(events):
+            self.events.put(ev)
         self.on_flush = on_flush
         self.interval = interval
         self.written = 0
@@ -187,6 +192,10 @@ class JournalWriter:
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._run, name="rtcore-journal", daemon=True)
         self.error: str | None = None
+
+    def add_event(self, event: dict) -> None:
+        """Queue one event for the journal (the loop's side: one put)."""
+        self.events.put(event)
 
     def start(self) -> None:
         if self.run_dir is not None:
@@ -234,8 +243,13 @@ class JournalWriter:
                 start = end
             self._file.flush()
             os.fsync(self._file.fileno())
-        if self._events_file is not None and len(self.events) > self.events_written:
-            new = self.events[self.events_written:]
+        new = []
+        while True:
+            try:
+                new.append(self.events.get_nowait())
+            except queue.Empty:
+                break
+        if self._events_file is not None and new:
             self._events_file.write(b"".join(json.dumps(e, sort_keys=True, default=str).encode() + b"\n"
                                              for e in new))
             self._events_file.flush()

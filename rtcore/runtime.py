@@ -236,6 +236,8 @@ class Runtime:
         ev.update(event)
         self._event_seq += 1
         self.events.append(ev)
+        if self._journal is not None:
+            self._journal.add_event(ev)
         t = ev.get("type", "")
         self.event_counts[t] = self.event_counts.get(t, 0) + 1
         log.info("event %s", ev)

@@ -37,3 +37,27 @@ def vcan_available(name: str = "vcan0") -> bool:
 
 VCAN_SKIP_REASON = ("no SocketCAN vcan0 on this machine (no vcan kernel module); on a controller PC: "
                     "modprobe vcan; ip link add dev vcan0 type vcan; ip link set up vcan0")
+
+
+def loadable_config(path, tmp_path):
+    """A shipped config as a file that loads here: the secure one's Zenoh files name certificates
+    that are made, not shipped, so test-only ones are made next to a copy of it (openssl)."""
+    import importlib.util
+    import shutil
+    from pathlib import Path
+
+    import pytest
+
+    path = Path(path)
+    if path.name != "quanser_2r_secure.yaml":
+        return path
+    if shutil.which("openssl") is None:
+        pytest.skip("the openssl command-line tool is needed to make the test certificates")
+    root = path.resolve().parent.parent
+    if not (tmp_path / "zenoh").exists():
+        shutil.copytree(root / "configs" / "zenoh", tmp_path / "zenoh", ignore=shutil.ignore_patterns("certs"))
+        spec = importlib.util.spec_from_file_location("mk", root / "configs" / "zenoh" / "make_test_certs.py")
+        mk = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mk)
+        mk.make_test_certs(tmp_path / "zenoh" / "certs")
+    return Path(shutil.copy(path, tmp_path / path.name))

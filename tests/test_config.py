@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rtcore.config import ConfigError, default_config_path, load_config, load_config_text
-from runtime_helpers import write_config
+from runtime_helpers import loadable_config, write_config
 
 ROOT = Path(__file__).resolve().parent.parent
 PIPE = """
@@ -116,19 +116,7 @@ def test_driver_params_from_top_level_section():
 
 @pytest.mark.parametrize("path", sorted((ROOT / "configs").glob("*.yaml")), ids=lambda p: p.name)
 def test_shipped_configs_validate(path, tmp_path):
-    if path.name == "quanser_2r_secure.yaml":
-        # its Zenoh files name certificates that are made, not shipped: make test-only ones
-        import importlib.util
-        import shutil
-
-        if shutil.which("openssl") is None:
-            pytest.skip("the openssl command-line tool is needed to make the test certificates")
-        shutil.copytree(ROOT / "configs" / "zenoh", tmp_path / "zenoh", ignore=shutil.ignore_patterns("certs"))
-        spec = importlib.util.spec_from_file_location("mk", ROOT / "configs" / "zenoh" / "make_test_certs.py")
-        mk = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mk)
-        mk.make_test_certs(tmp_path / "zenoh" / "certs")
-        path = shutil.copy(path, tmp_path / path.name)
+    path = loadable_config(path, tmp_path)
     cfg = load_config(path)
     assert cfg.target.n >= 1
 

@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from benchmarks.guard_fuzz import run_example
+from runtime_helpers import loadable_config
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
@@ -62,13 +63,14 @@ def command_scripts(draw, target: dict):
 @pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
 def test_random_command_sequences_never_publish_beyond_the_limits(path, tmp_path):
     target = yaml.safe_load(path.read_text())["target"]
+    config = loadable_config(path, tmp_path)
 
     # derandomized: the same examples every run (the benchmark explores with fresh seeds)
     @settings(max_examples=EXAMPLES.get(path.name, 25), deadline=None, database=None, derandomize=True,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
     @given(script=command_scripts(target))
     def check(script):
-        r = run_example(path, script, DURATION, str(tmp_path / "runs"))
+        r = run_example(config, script, DURATION, str(tmp_path / "runs"))
         assert sum(r["violations"].values()) == 0, (r["violations"], script)
         assert r["exit"] == "duration"  # the run went its length, then stopped
 

@@ -167,9 +167,11 @@ def test_console_heartbeat_safe_stop_and_resume(tmp_path):
     with Daemon(tmp_path, console=True) as d:
         s = open_session(connect=[d.endpoint])
         try:
-            assert wait_for(lambda: d.out.getvalue().count(" | ") >= 2, 20)  # a heartbeat or two
+            def beats():
+                return [ln for ln in d.out.getvalue().splitlines() if ln.startswith("rtcore: t ") and " | " in ln]
+            assert wait_for(lambda: len(beats()) >= 2, 20)  # two heartbeats
             assert query_command(s, "opsbot", {"type": "stop"}, timeout=5)["accepted"]
-            assert wait_for(lambda: d.rt.guard.state == "stopped", 10)
+            assert wait_for(lambda: d.rt._state_name() == "stopped", 10)
             assert query_command(s, "opsbot", {"type": "resume"}, timeout=5)["accepted"]
             assert wait_for(lambda: any(e["type"] == "resumed" for e in d.rt.events), 20)
             time.sleep(0.3)  # the printer thread drains every 50 ms

@@ -174,15 +174,14 @@ def test_journal_drops_a_partial_row_and_a_partial_event_line(tmp_path):
     bank = np.zeros(5)
     layout = [("q_ref", 0, 2), ("qd_ref", 2, 2), ("flags", 4, 1)]
     rec = Recorder(layout, bank, capacity=100)
-    events: list[dict] = []
-    w = JournalWriter(tmp_path, rec, journal_header(layout, 5, 1_000_000, target, {"robot": "j"}), events,
+    w = JournalWriter(tmp_path, rec, journal_header(layout, 5, 1_000_000, target, {"robot": "j"}), [],
                       interval=3600)
     w.start()
     for k in range(250):  # 2.5 segments of 100 rows: the oldest one is deleted
         bank[:] = (k, -k, 0.5, 0.25, 0)
         rec.record(k, k % 3)
         if k % 40 == 0:
-            events.append({"type": "tick", "k": k})
+            w.add_event({"type": "tick", "k": k})
             w.flush()
     w.flush()
     segs = sorted(tmp_path.glob("journal-*.rtj"))
