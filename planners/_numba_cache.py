@@ -17,8 +17,9 @@ _PACKAGES = ("planners", "rtcore", "sim_backends", "drivers")
 def _source_digest(root: Path) -> str:
     h = hashlib.sha256()
     for pkg in _PACKAGES:
-        for path in sorted((root / pkg).glob("*.py")):
-            h.update(path.name.encode())
+        # rglob: sub-packages (planners/sas) inline each other's kernels too
+        for path in sorted((root / pkg).rglob("*.py")):
+            h.update(str(path.relative_to(root)).encode())
             h.update(path.read_bytes())
     return h.hexdigest()[:16]
 

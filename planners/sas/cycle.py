@@ -1,0 +1,134 @@
+"""One SAS cycle (seed Fig. 4.1) as two numba kernels around the EBE's LP solve.
+
+``sas_prepare`` (sample k): nominal time-law and path → OS (R̃, ω̃ from Φ_k, Φ̇_k) → IK of (p_T, R̃)
+→ q̇_k = J⁻¹ [v_T; ω̃] → SD (a, b, alarm) → EBE terms (A, q̇_nom, q̈₀, q̃̇±, q̃̈±) → OM (Φ̂) → LP
+arrays. The LP is solved between the kernels (planners.sas.solver). ``sas_finish``: bounds from the
+LP (or the last feasible ones) → NFS (Φ̈_k, then Φ_{k+1}, Φ̇_{k+1}) → q̈_k = q̈₀ + A Φ̈_k (eq. 4.17)
+→ check of the reference against the true joint limits → time-law advanced to k+1.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from planners.filters import jerk_filter_step
+from planners.kinematics import (IK_OK, chain_jacobian, chain_jacobian_dot, ik_newton, lu_factor,
+                                 lu_solve)
+from planners.paths import path_eval
+from planners.sas.detector import alarm, manipulability
+from planners.sas.equivalent_bounds import fill_lp, joint_motion_terms, reduced_bounds, unpack_bounds
+from planners.sas.nfs import nfs_step
+from planners.sas.orientation_modifier import best_direction, modify
+from planners.sas.synthesizer import synthesize
+
+ST_OK = 0
+ST_IK_FAILED = 1
+ST_SINGULAR = 2
+ST_NONFINITE = 3
+
+IK_MAX_ITER = 12
+
+# bits of the value returned by sas_finish (and of the block's flags signal, shifted)
+REF_OK = 0
+REF_VELOCITY = 1      # published joint velocity outside the true limits
+REF_ACCELERATION = 2  # published joint acceleration outside the true limits
+REF_NONFINITE = 4
+
+
+@njit(cache=True)
+def sas_prepare(chain, P, tun, lim, st, sc, lp):
+    """First half of the cycle at the current sample; fills lp.c, lp.A, lp.b. Returns ST_*."""
+    n = st.q.shape[0]
+    s = st.time_law[0]
+    sd = st.time_law[1]
+    sdd = st.time_law[2]
+    path_eval(P, s, st.p_T, st.R_T, sc.vt, sc.vt1, sc.vt2)
+    sd2 = sd * sd
+    for i in range(3):
+        sc.v_T[i] = sc.vt[i] * sd
+        sc.w_T[i] = sc.vt[3 + i] * sd
+        sc.a_T[i] = sc.vt1[i] * sd2 + sc.vt[i] * sdd
+        sc.al_T[i] = sc.vt1[3 + i] * sd2 + sc.vt[3 + i] * sdd
+    # OS with the current Φ, Φ̇ (α̃ is not needed here: q̈ follows from the EBE terms)
+    synthesize(st.R_T, sc.w_T, sc.al_T, st.phi, st.phid, st.phidd, sc.Rphi, sc.Tm, sc.drift,
+               st.R_mod, sc.w_mod, sc.al_mod, sc.RTT)
+    for j in range(n):
+        st.q[j] = st.q_next[j]
+    status, ep, er = ik_newton(chain.fix_R, chain.fix_p, chain.tool_R, chain.tool_p, st.p_T, st.R_mod,
+                               st.q, IK_MAX_ITER, sc.Rw, sc.pw, sc.RT, sc.pT, sc.LU, sc.piv, sc.e, sc.dq)
+    if status != IK_OK:
+        return ST_IK_FAILED
+    chain_jacobian(sc.Rw, sc.pw, sc.pT, sc.J)
+    for i in range(6):
+        for j in range(n):
+            sc.LU[i, j] = sc.J[i, j]
+    if lu_factor(sc.LU, sc.piv) == 0.0:
+        return ST_SINGULAR
+    for i in range(3):
+        sc.rhs[i] = sc.v_T[i]
+        sc.rhs[3 + i] = sc.w_mod[i]
+    lu_solve(sc.LU, sc.piv, sc.rhs, st.qd)
+    # SD, eq. 4.5
+    jv = manipulability(sc.J, st.V, sc.M, sc.B, True)
+    st.inv_j[0] = 1.0 / jv if jv > 0.0 else math.inf
+    on, b = alarm(st.inv_j[0], st.inv_j_prev[0], tun.period, tun.a_bar, tun.b_bar)
+    st.rate[0] = b
+    st.alarm[0] = 1.0 if on else 0.0
+    # EBE terms, eqs. 4.13-4.19
+    chain_jacobian_dot(sc.Rw, sc.pw, sc.pT, st.qd, sc.J1, sc.zd, sc.vp, sc.vT)
+    joint_motion_terms(sc.LU, sc.piv, st.R_T, sc.RTT, sc.v_T, sc.w_T, sc.a_T, sc.al_T, st.phid, sc.drift,
+                       sc.J1, st.qd, sc.rhs, sc.col, sc.Xw, sc.A, sc.qd_nom, sc.qdd0)
+    if st.qdd0_prev[0] != st.qdd0_prev[0]:   # NaN after reset: no drift estimate yet
+        for j in range(n):
+            st.qdd0_prev[j] = sc.qdd0[j]
+    reduced_bounds(sc.qd_nom, sc.qdd0, st.qdd0_prev, tun.period, lim.qd_min, lim.qd_max, lim.qdd_min, lim.qdd_max,
+                   sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi)
+    # OM, eqs. 4.6-4.8
+    best = -1
+    if on:
+        best = best_direction(chain.fix_R, chain.fix_p, chain.tool_R, chain.tool_p, st.q, sc.A, tun.r,
+                              sc.dirs, st.V, sc.q_probe, sc.Rw_p, sc.pw_p, sc.RT_p, sc.pT_p, sc.J_p,
+                              sc.M, sc.B, sc.scores)
+    st.direction[0] = best
+    speed = math.sqrt(sc.v_T[0] * sc.v_T[0] + sc.v_T[1] * sc.v_T[1] + sc.v_T[2] * sc.v_T[2])
+    modify(on, speed, st.inv_j[0], tun.lambda1, tun.lambda2, best, sc.dirs, st.phi_hat)
+    fill_lp(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, lp.c, lp.A, lp.b)
+    return ST_OK
+
+
+@njit(cache=True)
+def sas_finish(tun, ll, true_lim, st, sc, lp, feasible):
+    """Second half: NFS within the LP's bounds (last feasible ones if not feasible), q̈_k, the
+    reference check (REF_* bits against the true limits) and the time-law step to k+1."""
+    n = st.q.shape[0]
+    T = tun.period
+    if feasible:
+        st.lam[0] = unpack_bounds(lp.x, st.vel_min, st.vel_max, st.acc_min, st.acc_max)
+    nfs_step(st.phi, st.phid, st.phi_hat, st.vel_min, st.vel_max, st.acc_min, st.acc_max, T,
+             sc.filt_out, st.phidd)
+    code = REF_OK
+    for j in range(n):
+        st.qdd[j] = sc.qdd0[j] + sc.A[j, 0] * st.phidd[0] + sc.A[j, 1] * st.phidd[1] + sc.A[j, 2] * st.phidd[2]
+        if not (math.isfinite(st.q[j]) and math.isfinite(st.qd[j]) and math.isfinite(st.qdd[j])):
+            code |= REF_NONFINITE
+        if st.qd[j] < true_lim.qd_min[j] or st.qd[j] > true_lim.qd_max[j]:
+            code |= REF_VELOCITY
+        if st.qdd[j] < true_lim.qdd_min[j] or st.qdd[j] > true_lim.qdd_max[j]:
+            code |= REF_ACCELERATION
+        st.q_next[j] = st.q[j] + T * st.qd[j] + 0.5 * T * T * st.qdd[j]
+    st.inv_j_prev[0] = st.inv_j[0]
+    for j in range(n):
+        st.qdd0_prev[j] = sc.qdd0[j]
+    advance_time_law(st, ll, T)
+    return code
+
+
+@njit(cache=True)
+def advance_time_law(st, ll, T):
+    """Nominal time-law: jerk-limited motion of s toward st.target within the longitudinal limits."""
+    jerk_filter_step(st.time_law[0], st.time_law[1], st.time_law[2], st.target[0], 0.0, 0.0, T,
+                     -ll.v_max, ll.v_max, -ll.a_max, ll.a_max, -ll.j_max, ll.j_max, st.time_law_out)
+    st.time_law[0] = st.time_law_out[0]
+    st.time_law[1] = st.time_law_out[1]
+    st.time_law[2] = st.time_law_out[2]

@@ -1,0 +1,127 @@
+"""The SAS as an object: kinematics, path, limits and the preallocated cycle containers.
+
+``SAS.step()`` runs one cycle of seed Fig. 4.1 (planners.sas.cycle) with the LP in between and
+returns a ``CycleResult`` code set; the pipeline block (planners.sas.block) adds the time-law
+commands, events and the fallbacks.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planners.kinematics import ArmKinematics
+from planners.paths import Path
+from planners.sas.cycle import ST_OK, advance_time_law, sas_finish, sas_prepare
+from planners.sas.equivalent_bounds import N_ROWS, N_VARS, nominal_feasible
+from planners.sas.solver import is_optimal, make_solver
+from planners.sas.state import (Chain, JointLimits, TimeLawLimits, Tuning, new_lp, new_scratch,
+                                new_state)
+
+#: seed §4.5
+SEED_TUNING = {"a_bar": 9.0, "b_bar": 7.5, "lambda1": 7.0 / 450.0, "lambda2": 2.0 / 4500.0, "r": 1e-3, "k": 10.0}
+#: re-tuned for this model (docs/sas.md): its a = 1/j is ≈ 11 everywhere on the seed line (ā = 9
+#: would never release the alarm) and ≈ 60-80 at the closest approach (seed ≈ 15), so ā = 20 and
+#: λ1, λ2 at a quarter of the seed's give the seed's ±0.1 rad at 0.4 m/s
+MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2": 1.0 / 9000.0, "r": 1e-3, "k": 10.0}
+
+
+@dataclass
+class CycleResult:
+    status: int          # cycle.ST_*
+    feasible: bool       # the LP had a solution this sample
+    lp_status: int
+    reference: int       # cycle.REF_* bits of the published reference vs the true limits
+
+
+class SAS:
+    """Singularity Avoidance System on one Cartesian path (seed ch. 4)."""
+
+    def __init__(self, kin: ArmKinematics, path: Path, period: float, joint_limits: np.ndarray,
+                 longitudinal: dict, q_seed, tuning: dict | None = None, margin: float = 0.97,
+                 solver: str = "custom", enabled: bool = True):
+        self.kin = kin
+        self.path = path
+        self.period = float(period)
+        jl = np.asarray(joint_limits, dtype=float)
+        if jl.shape != (4, kin.n):
+            raise ValueError(f"joint_limits: expected (4, {kin.n}) [qd_min, qd_max, qdd_min, qdd_max]")
+        if np.any(jl[0] >= 0) or np.any(jl[1] <= 0) or np.any(jl[2] >= 0) or np.any(jl[3] <= 0):
+            raise ValueError("joint limits need min < 0 < max")
+        if not 0.0 < margin <= 1.0:
+            raise ValueError(f"margin {margin}: expected 0 < margin <= 1")
+        self.margin = float(margin)
+        self.true_limits = JointLimits(*(np.ascontiguousarray(r) for r in jl))
+        self.limits = JointLimits(*(np.ascontiguousarray(r * margin) for r in jl))
+        t = dict(MODEL_TUNING)
+        for key, val in (tuning or {}).items():
+            if key not in SEED_TUNING:
+                raise ValueError(f"sas.{key}: unknown (known: {sorted(SEED_TUNING)})")
+            t[key] = float(val)
+            if not math.isfinite(t[key]) or t[key] < 0:
+                raise ValueError(f"sas.{key} = {val!r}: expected a finite number >= 0")
+        if t["r"] <= 0 or t["k"] <= 0:
+            raise ValueError("sas.r and sas.k must be > 0")
+        self.tuning = Tuning(period=self.period, **t)
+        self.enabled = enabled
+        self.ll = TimeLawLimits(float(longitudinal["velocity"]), float(longitudinal["acceleration"]),
+                                float(longitudinal["jerk"]))
+        if min(self.ll) <= 0:
+            raise ValueError("longitudinal_limits: velocity, acceleration and jerk must be > 0")
+        c = kin.chain
+        self.chain = Chain(c.fix_R, c.fix_p, c.tool_R, c.tool_p)
+        self.P = path.packed
+        self.st = new_state(kin.n)
+        self.sc = new_scratch(kin.n)
+        self.lp = new_lp()
+        self.solver = make_solver(solver, N_VARS, N_ROWS)
+        self.solver_name = type(self.solver).__name__
+        p0, R0, *_ = path.evaluate(0.0)
+        self.q_start = kin.ik_cold(p0, R0, np.asarray(q_seed, dtype=float))
+        self.case_counts = np.zeros(5, dtype=np.int64)
+        self.reset()
+
+    def reset(self, s0: float = 0.0) -> None:
+        st = self.st
+        for arr in st:
+            arr[...] = 0.0
+        st.V[:] = np.eye(self.kin.n)
+        st.R_T[:] = np.eye(3)
+        st.R_mod[:] = np.eye(3)
+        st.direction[0] = -1
+        st.qdd0_prev[:] = np.nan
+        st.time_law[0] = s0
+        st.target[0] = s0
+        p0, R0, *_ = self.path.evaluate(s0)
+        st.q_next[:] = self.kin.ik(p0, R0, self.q_start) if s0 else self.q_start
+        # a = 1/j at the start so that b starts at 0
+        st.inv_j_prev[0] = 1.0 / self._manipulability(st.q_next)
+
+    def _manipulability(self, q) -> float:
+        s = np.linalg.svd(self.kin.jacobian(q), compute_uv=False)
+        return float(s[-1] / s[0])
+
+    def step(self) -> CycleResult:
+        st, sc, lp = self.st, self.sc, self.lp
+        status = sas_prepare(self.chain, self.P, self.tuning, self.limits, st, sc, lp)
+        if status != ST_OK:
+            return CycleResult(status, False, -1, 0)
+        if not self.enabled:
+            # nominal orientation: Φ̂ = 0 and bounds never needed (the filter holds Φ = 0)
+            st.phi_hat[:] = 0.0
+            code = sas_finish(self.tuning, self.ll, self.true_limits, st, sc, lp, False)
+            return CycleResult(status, True, 0, code)
+        if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
+            lp_status = self.solver.solve(lp.c, lp.A, lp.b)
+            feasible = is_optimal(self.solver, lp_status)
+            if feasible:
+                lp.x[:] = self.solver.x
+                self.case_counts[int(getattr(self.solver, "case", 0))] += 1
+        else:
+            lp_status, feasible = -2, False   # infeasible at Φ̇ = Φ̈ = 0: no LP needed to know it
+        code = sas_finish(self.tuning, self.ll, self.true_limits, st, sc, lp, feasible)
+        return CycleResult(status, feasible, lp_status, code)
+
+    def advance_time_law_only(self) -> None:
+        advance_time_law(self.st, self.ll, self.period)

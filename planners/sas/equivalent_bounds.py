@@ -1,0 +1,188 @@
+"""Equivalent Bounds Evaluator (EBE) of the SAS, seed §4.4, eqs. 4.13-4.31.
+
+With A = J⁻¹_ω R_T T (eq. 4.14; J⁻¹_ω the last three columns of J⁻¹, eq. 4.13) the joint motion of
+the modified trajectory is affine in Φ̇ and Φ̈:
+
+    q̇ = J⁻¹ v̄_T + A Φ̇                                                     (4.14)
+    q̈ = q̈₀ + A Φ̈,  q̈₀ = J⁻¹ ([a_T; α_T + ω_T × R_T T Φ̇ + R_T Ṫ Φ̇] − J̇ q̇)   (4.17-4.19)
+
+(v̄_T = [v_T; ω_T] the nominal generalized velocity, J̇ at the current q̇; the OCR garbled 4.15-4.19,
+re-derived in docs/derivations.md "Seed ch. 4"). Hence q̃̈± = q̈± − q̈₀.
+
+Discrete time: the bounds handed to the filter at sample k constrain Φ̇ at k+1 (the filter's
+next velocity) and Φ̈ on [k, k+1]. The velocity rows therefore use the predicted
+q̇_{k+1} ≈ q̇_k + T q̈_k = J⁻¹ v̄_T + T q̈₀ + A Φ̇_{k+1}: q̃̇± = q̇± − J⁻¹ v̄_T − T q̈₀.
+
+The LP (4.23)-(4.31) in the form maximize cᵀx s.t. A_lp x ≤ b, x free, 13 variables
+x = [λ, Φ̇⁺, Φ̇⁻, Φ̈⁺, Φ̈⁻] and 210 rows:
+rows 0-5 λ ≤ Γ⁺ᵢ − Γ⁻ᵢ (4.23, Γ = [kΦ̇; Φ̈]), rows 6-17 the signs (4.24-4.27), rows 18-113 the
+8 velocity vertices (4.28-4.29, per vertex 6 upper then 6 lower rows), rows 114-209 the
+acceleration vertices (4.30-4.31). Vertex m takes the + bound of component i when bit 2 − i of m
+is set (the seed's order Φ̇₁ = [−, −, −] … Φ̇₈ = [+, +, +]).
+
+Degeneracy: the max-min optimum is degenerate and a simplex vertex may put a whole acceleration
+width on one side of 0 (Φ̈⁺ = 0 or Φ̈⁻ = 0). The filter then cannot brake in that direction and
+overshoots (on this model: 42° of deviation on the 4.3 cm line). The acceleration sign rows
+(4.25, 4.27) are therefore Φ̈⁺ᵢ ≥ −μ Φ̈⁻ᵢ, −Φ̈⁻ᵢ ≥ μ Φ̈⁺ᵢ (μ = ACC_BALANCE), which imply the
+seed's signs; the velocity rows keep the seed's form (a one-sided velocity box only holds Φ̇).
+"""
+from __future__ import annotations
+
+from numba import njit
+
+from planners.kinematics import lu_solve
+
+N_VARS = 13
+N_ROWS = 210
+# column layout of the LP variable x (the LP's own definition, fixed by the solver interface)
+X_LAMBDA = 0
+X_VEL_MAX = 1
+X_VEL_MIN = 4
+X_ACC_MAX = 7
+X_ACC_MIN = 10
+ROW_WIDTH = 0
+ROW_SIGN = 6
+ROW_VEL = 18
+ROW_ACC = 114
+
+
+@njit(cache=True)
+def joint_motion_terms(LU, piv, R_T, RTT, v_T, w_T, a_T, al_T, phid, drift, J1, qd, rhs, col,
+                       Xw, A, qd_nom, qdd0):
+    """A = J⁻¹_ω R_T T, q̇_nom = J⁻¹ v̄_T and q̈₀ of eqs. 4.14-4.19 at the current sample.
+
+    LU/piv: factors of J; J1 = J̇ at the current q̇ (qd); drift = Ṫ Φ̇; RTT = R_T T(Φ).
+    """
+    n = qd.shape[0]
+    for i in range(3):
+        for r in range(6):
+            col[r] = 0.0
+        col[3 + i] = 1.0
+        lu_solve(LU, piv, col, col)
+        for r in range(n):
+            Xw[r, i] = col[r]
+    for r in range(n):
+        for i in range(3):
+            A[r, i] = Xw[r, 0] * RTT[0, i] + Xw[r, 1] * RTT[1, i] + Xw[r, 2] * RTT[2, i]
+    for i in range(3):
+        rhs[i] = v_T[i]
+        rhs[3 + i] = w_T[i]
+    lu_solve(LU, piv, rhs, qd_nom)
+    # angular part of the Φ̇-dependent drift: ω_T × (R_T T Φ̇) + R_T Ṫ Φ̇
+    wr0 = RTT[0, 0] * phid[0] + RTT[0, 1] * phid[1] + RTT[0, 2] * phid[2]
+    wr1 = RTT[1, 0] * phid[0] + RTT[1, 1] * phid[1] + RTT[1, 2] * phid[2]
+    wr2 = RTT[2, 0] * phid[0] + RTT[2, 1] * phid[1] + RTT[2, 2] * phid[2]
+    rhs[0] = a_T[0]
+    rhs[1] = a_T[1]
+    rhs[2] = a_T[2]
+    rhs[3] = al_T[0] + w_T[1] * wr2 - w_T[2] * wr1
+    rhs[4] = al_T[1] + w_T[2] * wr0 - w_T[0] * wr2
+    rhs[5] = al_T[2] + w_T[0] * wr1 - w_T[1] * wr0
+    for i in range(3):
+        rhs[3 + i] += R_T[i, 0] * drift[0] + R_T[i, 1] * drift[1] + R_T[i, 2] * drift[2]
+    for r in range(6):
+        acc = rhs[r]
+        for j in range(n):
+            acc -= J1[r, j] * qd[j]
+        rhs[r] = acc
+    lu_solve(LU, piv, rhs, qdd0)
+
+
+@njit(cache=True)
+def reduced_bounds(qd_nom, qdd0, qdd0_prev, period, qd_min, qd_max, qdd_min, qdd_max, vel_lo, vel_hi,
+                   acc_lo, acc_hi):
+    """q̃̇± (predicted one period ahead) and q̃̈± of eqs. 4.15-4.16, 4.19.
+
+    Φ̈ is held over the period while q̈₀ drifts: the acceleration rows hold for q̈₀ at k and for
+    its linear extrapolation to k+1 (2 q̈₀ₖ − q̈₀ₖ₋₁), so that the finite-difference acceleration
+    of the published q stays within the limits too.
+    """
+    for j in range(qd_nom.shape[0]):
+        nxt = qd_nom[j] + period * qdd0[j]
+        vel_lo[j] = qd_min[j] - nxt
+        vel_hi[j] = qd_max[j] - nxt
+        ext = 2.0 * qdd0[j] - qdd0_prev[j]
+        hi = qdd0[j] if qdd0[j] > ext else ext
+        lo = qdd0[j] if qdd0[j] < ext else ext
+        acc_lo[j] = qdd_min[j] - lo
+        acc_hi[j] = qdd_max[j] - hi
+
+
+#: each side of an acceleration box is at least this fraction of the other side (see module doc)
+ACC_BALANCE = 0.25
+#: weight of the total box widths in the objective after λ (see fill_lp). 0 = the seed's LP:
+#: 1e-3 was tried on the seed line and gave more infeasible samples at 2.5 cm (docs/sas.md)
+WIDTH_WEIGHT = 0.0
+
+
+@njit(cache=True)
+def fill_lp(A, k, vel_lo, vel_hi, acc_lo, acc_hi, c, A_lp, b):
+    """LP (4.23)-(4.31) into preallocated c (13), A_lp (210, 13), b (210).
+
+    Objective λ + WIDTH_WEIGHT Σᵢ (Γ⁺ᵢ − Γ⁻ᵢ). The seed's max-min optimum is degenerate: a simplex
+    vertex may put a whole width on one side of 0 (e.g. Φ̈⁺ = 0).
+    """
+    n = A.shape[0]
+    c[X_LAMBDA] = 1.0
+    for i in range(3):
+        c[X_VEL_MAX + i] = WIDTH_WEIGHT * k
+        c[X_VEL_MIN + i] = -WIDTH_WEIGHT * k
+        c[X_ACC_MAX + i] = WIDTH_WEIGHT
+        c[X_ACC_MIN + i] = -WIDTH_WEIGHT
+    for r in range(N_ROWS):
+        for i in range(N_VARS):
+            A_lp[r, i] = 0.0
+        b[r] = 0.0
+    for i in range(3):
+        # (4.23): λ − k(Φ̇⁺ − Φ̇⁻) ≤ 0 and λ − (Φ̈⁺ − Φ̈⁻) ≤ 0
+        A_lp[ROW_WIDTH + i, X_LAMBDA] = 1.0
+        A_lp[ROW_WIDTH + i, X_VEL_MAX + i] = -k
+        A_lp[ROW_WIDTH + i, X_VEL_MIN + i] = k
+        A_lp[ROW_WIDTH + 3 + i, X_LAMBDA] = 1.0
+        A_lp[ROW_WIDTH + 3 + i, X_ACC_MAX + i] = -1.0
+        A_lp[ROW_WIDTH + 3 + i, X_ACC_MIN + i] = 1.0
+        # (4.24)-(4.27)
+        A_lp[ROW_SIGN + i, X_VEL_MAX + i] = -1.0
+        # (4.25)/(4.27) strengthened to Φ̈⁺ ≥ −μ Φ̈⁻ and −Φ̈⁻ ≥ μ Φ̈⁺ (ACC_BALANCE, module doc)
+        A_lp[ROW_SIGN + 3 + i, X_ACC_MAX + i] = -1.0
+        A_lp[ROW_SIGN + 3 + i, X_ACC_MIN + i] = -ACC_BALANCE
+        A_lp[ROW_SIGN + 6 + i, X_VEL_MIN + i] = 1.0
+        A_lp[ROW_SIGN + 9 + i, X_ACC_MIN + i] = 1.0
+        A_lp[ROW_SIGN + 9 + i, X_ACC_MAX + i] = ACC_BALANCE
+    for m in range(8):
+        rv = ROW_VEL + 2 * n * m
+        ra = ROW_ACC + 2 * n * m
+        for i in range(3):
+            plus = (m >> (2 - i)) & 1
+            cv = X_VEL_MAX + i if plus else X_VEL_MIN + i
+            ca = X_ACC_MAX + i if plus else X_ACC_MIN + i
+            for j in range(n):
+                A_lp[rv + j, cv] = A[j, i]
+                A_lp[rv + n + j, cv] = -A[j, i]
+                A_lp[ra + j, ca] = A[j, i]
+                A_lp[ra + n + j, ca] = -A[j, i]
+        for j in range(n):
+            b[rv + j] = vel_hi[j]
+            b[rv + n + j] = -vel_lo[j]
+            b[ra + j] = acc_hi[j]
+            b[ra + n + j] = -acc_lo[j]
+
+
+@njit(cache=True)
+def unpack_bounds(x, vel_min, vel_max, acc_min, acc_max):
+    """Φ̇⁻, Φ̇⁺, Φ̈⁻, Φ̈⁺ from the LP solution; returns λ."""
+    for i in range(3):
+        vel_max[i] = x[X_VEL_MAX + i]
+        vel_min[i] = x[X_VEL_MIN + i]
+        acc_max[i] = x[X_ACC_MAX + i]
+        acc_min[i] = x[X_ACC_MIN + i]
+    return x[X_LAMBDA]
+
+
+@njit(cache=True)
+def nominal_feasible(vel_lo, vel_hi, acc_lo, acc_hi):
+    """True when Φ̇ = Φ̈ = 0 satisfies (4.14) and (4.19): the LP then has a solution (λ ≥ 0)."""
+    for j in range(vel_lo.shape[0]):
+        if vel_lo[j] > 0.0 or vel_hi[j] < 0.0 or acc_lo[j] > 0.0 or acc_hi[j] < 0.0:
+            return False
+    return True

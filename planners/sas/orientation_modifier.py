@@ -1,0 +1,81 @@
+"""Orientation Modifier (OM) of the SAS, seed §4.2, eqs. 4.6-4.8.
+
+On alarm, Φ̂ = c(q) d/‖d‖ with c = l(v_T) a(q), l = λ1 ‖v_T‖ + λ2 (eqs. 4.7-4.8), and d the one
+of the 26 directions {−1, 0, 1}³ ∖ 0 whose probe rotation of r rad gives the highest manipulability.
+Without alarm Φ̂ = 0.
+
+As printed, the direction carries the factor r (Φ̂ = r d/‖d‖, then Φ = c Φ̂): with the seed's λ1, λ2
+that gives rotations below 1e-4 rad, while its tuning (±0.1 rad at 0.4 m/s with a ≈ 15) is
+c·d/‖d‖ itself. r is therefore the probe amplitude only (docs/derivations.md, "Seed ch. 4").
+
+Probes are taken at the current (modified) pose: the probe orientation R_T R(Φ + r d̂) with the
+position held is reached from the current q by one Newton step, q + r A d̂ with A = J⁻¹_ω R_T T
+(the EBE's matrix), exact to O(r²); its manipulability is evaluated with the detector's
+warm-started Jacobi. tests/test_sas_modifier.py compares it with the full IK.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from planners.kinematics import chain_fk, chain_jacobian
+from planners.sas.detector import manipulability
+
+
+def _directions() -> np.ndarray:
+    d = [(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1) if (a, b, c) != (0, 0, 0)]
+    d = np.array(d, dtype=float)
+    return d / np.linalg.norm(d, axis=1)[:, None]
+
+
+#: the 26 unit directions d/‖d‖, d ∈ {−1, 0, 1}³ ∖ 0
+DIRECTIONS = _directions()
+
+
+@njit(cache=True)
+def amplitude(speed, inv_j, lambda1, lambda2):
+    """c(q) = l(v_T) a(q), eqs. 4.7-4.8."""
+    return (lambda1 * speed + lambda2) * inv_j
+
+
+@njit(cache=True)
+def best_direction(fix_R, fix_p, tool_R, tool_p, q, A, r, dirs, V, q_probe, Rw, pw, RT, pT, J, M, B, scores):
+    """Index of the direction of highest manipulability after a probe rotation r (eq. 4.6).
+
+    scores[i] receives j(q + r A d_i). V (the eigenvectors at q) warm-starts every probe and is not
+    modified.
+    """
+    n = q.shape[0]
+    best = -1
+    best_j = -1.0
+    for i in range(dirs.shape[0]):
+        d0 = r * dirs[i, 0]
+        d1 = r * dirs[i, 1]
+        d2 = r * dirs[i, 2]
+        for k in range(n):
+            q_probe[k] = q[k] + A[k, 0] * d0 + A[k, 1] * d1 + A[k, 2] * d2
+        chain_fk(fix_R, fix_p, tool_R, tool_p, q_probe, Rw, pw, RT, pT)
+        chain_jacobian(Rw, pw, pT, J)
+        jv = manipulability(J, V, M, B, False)
+        scores[i] = jv
+        if jv > best_j:
+            best_j = jv
+            best = i
+    return best
+
+
+@njit(cache=True)
+def modify(alarm_on, speed, inv_j, lambda1, lambda2, best, dirs, phi_hat):
+    """Φ̂ of eq. 4.6 from the chosen direction (0 without alarm)."""
+    if not alarm_on or best < 0:
+        phi_hat[0] = 0.0
+        phi_hat[1] = 0.0
+        phi_hat[2] = 0.0
+        return
+    c = amplitude(speed, inv_j, lambda1, lambda2)
+    if not math.isfinite(c):
+        c = 0.0
+    for i in range(3):
+        phi_hat[i] = c * dirs[best, i]
