@@ -81,6 +81,10 @@ class SAS:
         self.q_start = kin.ik_cold(p0, R0, np.asarray(q_seed, dtype=float))
         self.case_counts = np.zeros(5, dtype=np.int64)
         self.reset()
+        self.step()          # compile (or load) the kernels now, not on the loop's first cycles
+        self.step()          # (the second one takes the warm-start path)
+        self.case_counts[:] = 0
+        self.reset()
 
     def reset(self, s0: float = 0.0) -> None:
         st = self.st

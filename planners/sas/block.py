@@ -1,0 +1,354 @@
+"""SASBlock: the Singularity Avoidance System as a pipeline block (seed ch. 4, Fig. 4.1).
+
+The position path and the nominal time-law are kept exactly; the tool orientation deviates by
+Φ = (α, β, γ) within the EBE's bounds so that joint velocities and accelerations stay within the
+target's limits. Time-laws: ``cycle`` (back and forth along the path with a dwell at each end) or
+``step`` (to the path end once); the law is a jerk-limited motion of s within
+``longitudinal_limits``.
+
+Fallbacks (docs/sas.md): when the EBE LP has no solution (the nominal motion is infeasible even at
+Φ̇ = Φ̈ = 0) the NFS keeps the last feasible bounds and an event ``sas_lp_infeasible`` says so; if the
+reference would still leave the limits, the block starts a path-consistent stop (the time-law is
+brought to rest along the path; the flange stays on the line) with an event ``sas_stop``. A failure
+of the IK switches to a joint-space jerk-limited stop (event ``sas_fault``). A reference that is not
+finite is never written.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from planners.kinematics import DEFAULT_URDF, ArmKinematics
+from planners.paths import Path
+from planners.sas.cross_check import OSQPCrossCheck
+from planners.sas.cycle import REF_ACCELERATION, REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
+from planners.sas.engine import SAS
+from planners.sas.equivalent_bounds import N_ROWS, N_VARS
+
+FLAG_SCALED_BIT = 1 << 1     # flags bit 1 (runtime contract): trajectory modified
+FLAG_ALARM = 1 << 2          # SD alarm raised
+FLAG_LP_FALLBACK = 1 << 3    # EBE LP infeasible: last feasible bounds in use
+FLAG_STOPPING = 1 << 4       # path-consistent stop in progress
+FLAG_LIMIT = 1 << 5          # the reference reached a joint limit (clipped to it)
+
+_PARAM_KEYS = {"path", "q_seed", "time_law", "longitudinal_limits", "sas", "cross_check", "margin",
+               "solver", "enabled", "urdf", "tool_frame", "name"}
+_REST = 1e-9
+
+
+def _joint_limits(target, n: int) -> np.ndarray:
+    """(4, n) [qd_min, qd_max, qdd_min, qdd_max] from the target (the SAS bounds velocity and
+    acceleration; the guard's jerk limit must admit the NFS's acceleration steps, docs/sas.md)."""
+    if target is None:
+        return np.array([[-10.0] * n, [10.0] * n, [-100.0] * n, [100.0] * n])
+    rows = [getattr(target, a, None) for a in ("velocity_min", "velocity_max", "acceleration_min",
+                                               "acceleration_max")]
+    if any(r is None for r in rows):
+        raise ValueError("target: joint velocity/acceleration limits missing")
+    return np.vstack([np.broadcast_to(np.asarray(r, dtype=float), (n,)) for r in rows])
+
+
+def _longitudinal(spec) -> dict:
+    spec = dict(spec or {"velocity": 0.4, "acceleration": 15.0, "jerk": 1000.0})
+    unknown = set(spec) - {"velocity", "acceleration", "jerk"}
+    if unknown:
+        raise ValueError(f"longitudinal_limits: unknown key(s) {sorted(unknown)}")
+    out = {}
+    for key in ("velocity", "acceleration", "jerk"):
+        if key not in spec:
+            raise ValueError(f"longitudinal_limits.{key} missing")
+        try:
+            v = float(spec[key])
+        except (TypeError, ValueError):
+            raise ValueError(f"longitudinal_limits.{key} = {spec[key]!r}: expected a number") from None
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"longitudinal_limits.{key} = {spec[key]!r}: expected a finite number > 0")
+        out[key] = v
+    return out
+
+
+class SASBlock:
+    """Pipeline block: Cartesian path + nominal time-law → SAS → joint references."""
+
+    inputs: tuple = ()
+
+    def __init__(self, sas: SAS, time_law: dict | None = None, cross_check: dict | None = None,
+                 name: str = "sas"):
+        self.name = name
+        self.sas = sas
+        n = sas.kin.n
+        self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "sas_phi": 6, "sas_bounds": 12,
+                        "sas_alarm": 1, "sas_lp_case": 1, "sas_state": 3, "tcp_ref": 3}
+        tl = dict(time_law or {"type": "cycle", "dwell": 0.5})
+        unknown = set(tl) - {"type", "dwell"}
+        if unknown:
+            raise ValueError(f"time_law: unknown key(s) {sorted(unknown)}")
+        kind = tl.get("type", "cycle")
+        if kind not in ("step", "cycle"):
+            raise ValueError(f"time_law.type {kind!r}: expected 'step' or 'cycle'")
+        self.cyclic_config = kind == "cycle"
+        dwell = float(tl.get("dwell", 0.5))
+        if not (math.isfinite(dwell) and dwell >= 0):
+            raise ValueError("time_law.dwell must be a finite number >= 0")
+        self.dwell_samples = int(round(dwell / sas.period))
+        self.cross = None
+        if cross_check:
+            cc = dict(cross_check)
+            unknown = set(cc) - {"solver", "every", "tolerance"}
+            if unknown:
+                raise ValueError(f"cross_check: unknown key(s) {sorted(unknown)}")
+            if cc.get("solver", "osqp") != "osqp":
+                raise ValueError(f"cross_check.solver {cc.get('solver')!r}: only 'osqp' is supported")
+            self.cross = OSQPCrossCheck(N_VARS, N_ROWS, int(cc.get("every", 100)), float(cc.get("tolerance", 1e-3)))
+        self._sig = None
+        self._events: list[dict] = []
+        self.reset()
+
+    @classmethod
+    def from_config(cls, params: dict, target, period: float) -> "SASBlock":
+        params = dict(params or {})
+        unknown = set(params) - _PARAM_KEYS
+        if unknown:
+            raise ValueError(f"SASBlock params: unknown key(s) {sorted(unknown)}; known: {sorted(_PARAM_KEYS)}")
+        for key in ("path", "q_seed"):
+            if key not in params:
+                raise ValueError(f"SASBlock params: {key!r} missing")
+        kin = ArmKinematics(params.get("urdf", DEFAULT_URDF), params.get("tool_frame", "flange"))
+        path = Path.from_config(params["path"])
+        sas = SAS(kin, path, period, _joint_limits(target, kin.n), _longitudinal(params.get("longitudinal_limits")),
+                  params["q_seed"], tuning=params.get("sas"), margin=float(params.get("margin", 0.97)),
+                  solver=params.get("solver", "custom"), enabled=bool(params.get("enabled", True)))
+        init = getattr(target, "initial", None)
+        if init is not None:
+            gap = np.abs(np.asarray(init, dtype=float) - sas.q_start)
+            if gap.max() > 1e-3:
+                j = int(np.argmax(gap))
+                raise ValueError(f"target joints[{j}].initial = {float(init[j]):.6f} rad is not the path start "
+                                 f"q = {sas.q_start[j]:.6f} rad; set the joints' initial to "
+                                 f"{np.round(sas.q_start, 9).tolist()}")
+        return cls(sas, params.get("time_law"), params.get("cross_check"), params.get("name", "sas"))
+
+    # ---- contract ----------------------------------------------------------------------------
+    def bind(self, signals: dict) -> None:
+        self._sig = signals
+        self._q = signals["q_ref"]
+        self._qd = signals["qd_ref"]
+        self._qdd = signals["qdd_ref"]
+        self._flags = signals["flags"]
+        self._phi = signals["sas_phi"]
+        self._bounds = signals["sas_bounds"]
+        self._alarm = signals["sas_alarm"]
+        self._case = signals["sas_lp_case"]
+        self._state = signals["sas_state"]
+        self._tcp = signals["tcp_ref"]
+        self._write_rest()
+
+    def reset(self) -> None:
+        self.sas.reset(0.0)
+        self.cyclic = self.cyclic_config
+        self.goal = self.sas.path.length
+        self.sas.st.target[0] = self.goal
+        self.stopping = None          # reason of a path-consistent stop in progress
+        self.faulted = None
+        self._dwell = 0
+        self._infeasible_episode = False
+        self.samples = 0
+        self.infeasible = 0
+        self.limit_hits = 0
+        self.max_dev_deg = 0.0
+        self._events.clear()
+        self._stop_bank = None
+        if self._sig is not None:
+            self._write_rest()
+
+    def _write_rest(self):
+        st = self.sas.st
+        self._q[:] = st.q_next
+        self._qd[:] = 0.0
+        self._qdd[:] = 0.0
+        self._state[:] = st.time_law
+        self._flags[0] = 0.0
+
+    def _rest(self) -> bool:
+        tl = self.sas.st.time_law
+        return abs(tl[0] - self.sas.st.target[0]) < _REST and abs(tl[1]) < _REST and abs(tl[2]) < _REST
+
+    def step(self, k: int) -> None:
+        if self.faulted is not None:
+            self._step_joint_stop()
+            return
+        sas = self.sas
+        st = sas.st
+        L = sas.path.length
+        if self.cyclic and self.stopping is None and self._rest():
+            self._dwell += 1
+            if self._dwell > self.dwell_samples:
+                self.goal = 0.0 if self.goal > 0.5 * L else L
+                st.target[0] = self.goal
+                self._dwell = 0
+        self._phi[0:3] = st.phi        # Φ, Φ̇ of this sample (the NFS advances them to k+1)
+        self._phi[3:6] = st.phid
+        self._state[:] = st.time_law
+        res = sas.step()
+        if res.status != ST_OK:
+            self._enter_joint_stop("inverse kinematics failed" if res.status == ST_IK_FAILED else "singular Jacobian")
+            self._step_joint_stop()
+            return
+        self.samples += 1
+        flags = 0
+        if not res.feasible and sas.enabled:
+            self.infeasible += 1
+            flags |= FLAG_LP_FALLBACK
+            if not self._infeasible_episode:
+                self._infeasible_episode = True
+                self._events.append({"type": "sas_lp_infeasible", "s": float(self._state[0]),
+                                     "action": "kept the last feasible bounds"})
+        else:
+            self._infeasible_episode = False
+        if res.reference & REF_NONFINITE:
+            self._enter_joint_stop("non-finite reference")
+            self._step_joint_stop()
+            return
+        q, qd, qdd = st.q, st.qd, st.qdd
+        if res.reference & (REF_VELOCITY | REF_ACCELERATION):
+            # never publish beyond the limits: clip (the stop then brings the motion to rest)
+            self.limit_hits += 1
+            flags |= FLAG_LIMIT
+            tl = sas.true_limits
+            np.clip(qd, tl.qd_min, tl.qd_max, out=qd)
+            np.clip(qdd, tl.qdd_min, tl.qdd_max, out=qdd)
+            if self.stopping is None:
+                self.controlled_stop("reference at a joint limit with the LP infeasible")
+                self._events.append({"type": "sas_stop", "s": float(self._state[0]),
+                                     "reason": "joint limit reached with the LP infeasible",
+                                     "action": "path-consistent stop"})
+        self._q[:] = q
+        self._qd[:] = qd
+        self._qdd[:] = qdd
+        if st.alarm[0]:
+            flags |= FLAG_ALARM
+        if self.stopping is not None:
+            flags |= FLAG_STOPPING
+        if abs(st.phi[0]) + abs(st.phi[1]) + abs(st.phi[2]) > 0.0:
+            flags |= FLAG_SCALED_BIT
+        self._flags[0] = float(flags)
+        self._bounds[0:3] = st.vel_min
+        self._bounds[3:6] = st.vel_max
+        self._bounds[6:9] = st.acc_min
+        self._bounds[9:12] = st.acc_max
+        self._alarm[0] = st.alarm[0]
+        self._case[0] = float(getattr(sas.solver, "case", 0)) if res.feasible else 0.0
+        self._tcp[:] = st.p_T
+        dev = math.degrees(_rotation_angle(st.R_T, st.R_mod))
+        if dev > self.max_dev_deg:
+            self.max_dev_deg = dev
+        if self.cross is not None and res.feasible and sas.enabled:
+            self.cross.offer(k, sas.lp.c, sas.lp.A, sas.lp.b, float(st.lam[0]))
+
+    # ---- controlled stop protocol (runtime) ------------------------------------------------
+    def controlled_stop(self, reason: str) -> bool:
+        """Bring the time-law to rest on the path within the longitudinal limits."""
+        if self.faulted is not None:
+            return False
+        st = self.sas.st
+        s, sd = float(st.time_law[0]), float(st.time_law[1])
+        stop = s + 0.5 * sd * abs(sd) / self.sas.ll.a_max
+        st.target[0] = min(max(stop, 0.0), self.sas.path.length)
+        self.stopping = str(reason)
+        return True
+
+    def at_rest(self) -> bool:
+        if self.faulted is not None:
+            return self._stop_bank is not None and bool(np.all(np.abs(self._qd) < 1e-9))
+        return self.stopping is not None and self._rest()
+
+    def resume(self) -> str | None:
+        if self.faulted is not None:
+            return f"faulted ({self.faulted}): reset the pipeline first"
+        if self.stopping is None:
+            return None
+        if not self._rest():
+            return "still stopping"
+        self.stopping = None
+        self.sas.st.target[0] = self.goal
+        return None
+
+    # ---- run-time fault: joint-space jerk-limited stop ---------------------------------------
+    def _enter_joint_stop(self, reason: str):
+        from planners.filters import JerkBounds, JerkFilterBank
+
+        self.faulted = reason
+        tl = self.sas.true_limits
+        n = self.sas.kin.n
+        jmax = 2.0 * np.maximum(-tl.qdd_min, tl.qdd_max) / self.sas.period
+        bounds = [JerkBounds(float(tl.qd_min[i]), float(tl.qd_max[i]), float(tl.qdd_min[i]), float(tl.qdd_max[i]),
+                             -float(jmax[i]), float(jmax[i])) for i in range(n)]
+        q, qd, qdd = self._q.copy(), self._qd.copy(), self._qdd.copy()
+        self._stop_bank = JerkFilterBank(n, self.sas.period, bounds, np.column_stack([q, qd, qdd]))
+        amax = np.minimum(-tl.qdd_min, tl.qdd_max)
+        self._stop_target = q + 0.5 * qd * np.abs(qd) / amax
+        self._zeros = np.zeros(n)
+        self._events.append({"type": "sas_fault", "reason": reason, "s": float(self._state[0]),
+                             "action": "joint-space stop"})
+
+    def _step_joint_stop(self):
+        b = self._stop_bank
+        b.step(self._stop_target, self._zeros, self._zeros)
+        if np.all(np.isfinite(b.x)) and np.all(np.isfinite(b.v)) and np.all(np.isfinite(b.a)):
+            self._q[:] = b.x
+            self._qd[:] = b.v
+            self._qdd[:] = b.a
+        self._flags[0] = float(FLAG_STOPPING)
+
+    # ---- commands / status / events ----------------------------------------------------------
+    def handle_command(self, cmd: dict) -> str | None:
+        """``target`` with ``params: {"s": metres}`` (go there and rest) or ``{"cycle": true}``."""
+        if not isinstance(cmd, dict) or "type" not in cmd:
+            return "expected a command mapping with 'type'"
+        if self.faulted is not None:
+            return f"faulted ({self.faulted}): reset the pipeline first"
+        if cmd["type"] == "target":
+            params = cmd.get("params") or {}
+            if params.get("cycle") is True and set(params) == {"cycle"}:
+                self.cyclic = True
+                return None
+            if set(params) != {"s"}:
+                return "target: this block moves along its path; give params {'s': metres} or {'cycle': true}"
+            try:
+                s = float(params["s"])
+            except (TypeError, ValueError):
+                return "target: params.s must be a number"
+            if not math.isfinite(s) or not (0.0 <= s <= self.sas.path.length):
+                return f"target: s = {params['s']!r} outside [0, {self.sas.path.length:.6g}] m"
+            if self.stopping is not None:
+                return f"stopping ({self.stopping}): resume first"
+            self.goal = s
+            self.sas.st.target[0] = s
+            self.cyclic = False
+            return None
+        return f"unsupported command {cmd['type']!r} (target with params.s or params.cycle)"
+
+    def status(self) -> dict:
+        st = self.sas.st
+        cases = self.sas.case_counts
+        out = {"s": float(st.time_law[0]), "alarm": bool(st.alarm[0]),
+               "phi_deg": float(math.degrees(math.sqrt(float(st.phi @ st.phi)))),
+               "max_deviation_deg": self.max_dev_deg, "lambda": float(st.lam[0]),
+               "lp_cases": {str(i): int(cases[i]) for i in range(1, 5)}, "lp_infeasible": self.infeasible,
+               "limit_hits": self.limit_hits, "stopping": self.stopping, "faulted": self.faulted,
+               "solver": self.sas.solver_name}
+        if self.cross is not None:
+            out["cross_check"] = self.cross.status()
+        return out
+
+    def events(self) -> list[dict]:
+        ev, self._events = self._events, []
+        if self.cross is not None:
+            ev.extend(self.cross.drain())
+        return ev
+
+
+def _rotation_angle(Ra, Rb) -> float:
+    c = (float(np.vdot(Ra, Rb)) - 1.0) * 0.5      # trace(Raᵀ Rb) without a temporary
+    return math.acos(max(-1.0, min(1.0, c)))
