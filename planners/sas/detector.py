@@ -15,7 +15,7 @@ import math
 from numba import njit
 
 JACOBI_MAX_SWEEPS = 30
-JACOBI_TOL = 1e-15      # off-diagonal mass relative to the trace, squared terms
+JACOBI_TOL = 1e-14      # |B_pq| relative to sqrt(B_pp B_qq): keeps the small eigenvalue's relative accuracy
 
 
 @njit(cache=True)
@@ -35,7 +35,8 @@ def gram(J, M):
 def jacobi_eigenvalues(M, V, B, update_V):
     """Eigenvalues of the symmetric M into diag(B), starting from the orthogonal basis V.
 
-    B = Vᵀ M V, then Jacobi sweeps until the off-diagonal part is below JACOBI_TOL·trace². With
+    B = Vᵀ M V, then Jacobi sweeps until every |B_pq| ≤ JACOBI_TOL·sqrt(B_pp B_qq) (a trace-relative
+    test would leave σ_min with a relative error of order 1/j⁴ times the tolerance). With
     update_V the rotations are accumulated into V (V then holds the eigenvectors). Returns the
     number of sweeps.
     """
@@ -56,14 +57,15 @@ def jacobi_eigenvalues(M, V, B, update_V):
     tr = 0.0
     for i in range(n):
         tr += abs(B[i, i])
-    tol = JACOBI_TOL * tr * tr
+    floor = 1e-300 + 1e-30 * tr * tr
     sweeps = 0
     while sweeps < JACOBI_MAX_SWEEPS:
-        off = 0.0
+        done = True
         for i in range(n):
             for j in range(i + 1, n):
-                off += B[i, j] * B[i, j]
-        if off <= tol:
+                if B[i, j] * B[i, j] > JACOBI_TOL * JACOBI_TOL * abs(B[i, i] * B[j, j]) + floor:
+                    done = False
+        if done:
             break
         sweeps += 1
         for p in range(n - 1):
