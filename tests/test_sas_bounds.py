@@ -1,0 +1,95 @@
+"""Equivalent Bounds Evaluator (eqs. 4.13-4.31): every vertex of the LP's boxes keeps the joints
+within the limits (checked independently through pinocchio's Jacobian and its time variation),
+the LP optimum against scipy's HiGHS from scratch, infeasibility when the nominal motion is."""
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from planners.sas.cycle import sas_finish, sas_prepare
+from planners.sas.equivalent_bounds import N_ROWS, N_VARS, nominal_feasible
+from planners.sas.solver import OPTIMAL, HighsLP
+from planners.sas.synthesizer import synthesize
+from tests.sas_helpers import PERIOD, kinematics, make_sas
+
+
+def _vertices(lo, hi):
+    return np.array([[hi[i] if (m >> (2 - i)) & 1 else lo[i] for i in range(3)] for m in range(8)])
+
+
+def _oracle(c, A, b):
+    res = linprog(-c, A_ub=A, b_ub=b, bounds=[(None, None)] * len(c), method="highs")
+    return res
+
+
+def _independent_joint_motion(kin, st, sc, phid, phidd):
+    """q̇ and q̈ of the modified trajectory for given Φ̇, Φ̈ from pinocchio (eqs. 4.11, 4.12, 4.17)."""
+    q = st.q
+    J = kin.jacobian_pin(q)
+    Jinv = np.linalg.inv(J)
+    out = {k: np.zeros((3, 3)) for k in ("Rphi", "Tm", "Rm", "RTT")}
+    vec = {k: np.zeros(3) for k in ("drift", "w", "al")}
+    synthesize(st.R_T, sc.w_T, sc.al_T, st.phi, phid, phidd, out["Rphi"], out["Tm"], vec["drift"], out["Rm"],
+               vec["w"], vec["al"], out["RTT"])
+    qd = Jinv @ np.r_[sc.v_T, vec["w"]]
+    Jd = kin.jacobian_dot_pin(q, qd)
+    qdd = Jinv @ (np.r_[sc.a_T, vec["al"]] - Jd @ qd)
+    return qd, qdd
+
+
+@pytest.mark.parametrize("distance", [0.025, 0.043])
+def test_every_box_vertex_is_within_the_joint_limits(distance):
+    kin = kinematics()
+    sas = make_sas(distance)
+    st, sc, lp = sas.st, sas.sc, sas.lp
+    st.target[0] = sas.path.length
+    rng = np.random.default_rng(7)
+    lim = sas.limits
+    checked = 0
+    for k in range(1300):
+        if k % 25 == 0 and k > 300:
+            st.phid[:] += rng.uniform(-0.05, 0.05, 3)     # a random (feasible-ish) state of the NFS
+        assert sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, st, sc, lp) == 0
+        feasible = False
+        if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
+            status = sas.solver.solve(lp.c, lp.A, lp.b)
+            feasible = status == OPTIMAL
+            lp.x[:] = sas.solver.x
+        if k % 25 == 0 and k > 300 and feasible:
+            ref = _oracle(lp.c, lp.A, lp.b)
+            assert ref.status == 0
+            assert sas.solver.objective == pytest.approx(-ref.fun, rel=1e-9, abs=1e-9)
+            x = lp.x
+            assert np.all(lp.A @ x <= lp.b + 1e-9 * (1 + np.abs(lp.b)))
+            vmax, vmin, amax, amin = x[1:4], x[4:7], x[7:10], x[10:13]
+            assert np.all(vmax >= -1e-12) and np.all(vmin <= 1e-12) and np.all(amax >= -1e-12) and np.all(amin <= 1e-12)
+            _, qdd0 = _independent_joint_motion(kin, st, sc, st.phid, np.zeros(3))
+            for u in _vertices(amin, amax):
+                _, qdd = _independent_joint_motion(kin, st, sc, st.phid, u)
+                assert np.all(qdd <= lim.qdd_max * (1 + 1e-7)) and np.all(qdd >= lim.qdd_min * (1 + 1e-7)), qdd
+            for w in _vertices(vmin, vmax):
+                # the velocity rows hold for the next sample: q̇_{k+1} ≈ J⁻¹ v̄(Φ̇_{k+1}) + T q̈₀
+                qd, _ = _independent_joint_motion(kin, st, sc, w, np.zeros(3))
+                qd_next = qd + PERIOD * qdd0
+                assert np.all(qd_next <= lim.qd_max * (1 + 1e-7)) and np.all(qd_next >= lim.qd_min * (1 + 1e-7))
+            checked += 1
+        sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, feasible)
+    assert checked >= 30
+
+
+def test_lp_is_infeasible_exactly_when_the_nominal_motion_is():
+    """5 mm from the singular point at 0.4 m/s: the nominal joint velocity leaves the limits,
+    the LP has no solution (HiGHS says so) and nominal_feasible agrees with it sample by sample."""
+    sas = make_sas(0.005, enabled=False)
+    st, sc, lp = sas.st, sas.sc, sas.lp
+    st.target[0] = sas.path.length
+    highs = HighsLP(N_VARS, N_ROWS, warm_start=False)
+    seen = {True: 0, False: 0}
+    for k in range(1200):
+        assert sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, st, sc, lp) == 0
+        if k % 10 == 0:
+            nominal = nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi)
+            status = highs.solve(lp.c, lp.A, lp.b)
+            assert (status == OPTIMAL) == nominal, (k, status)
+            seen[nominal] += 1
+        sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, False)
+    assert seen[True] > 10 and seen[False] > 3
