@@ -7,11 +7,12 @@ target's limits. Time-laws: ``cycle`` (back and forth along the path with a dwel
 ``longitudinal_limits``.
 
 Fallbacks (docs/sas.md): when the EBE LP has no solution (the nominal motion is infeasible even at
-Φ̇ = Φ̈ = 0) the NFS keeps the last feasible bounds and an event ``sas_lp_infeasible`` says so; if the
-reference would still leave the limits, the block starts a path-consistent stop (the time-law is
-brought to rest along the path; the flange stays on the line) with an event ``sas_stop``. A failure
-of the IK switches to a joint-space jerk-limited stop (event ``sas_fault``). A reference that is not
-finite is never written.
+Φ̇ = Φ̈ = 0) the NFS keeps the last feasible bounds, the flag FLAG_LP_FALLBACK is set and the block
+starts a path-consistent stop (the time-law is brought to rest along the path, the flange stays on
+the line; ``stop_on_infeasible: false`` only flags), with an event ``sas_lp_infeasible`` saying
+which. If a reference would still leave the joint limits, it is not published: the block switches
+to a joint-space jerk-limited stop from the last published state (it leaves the path; event
+``sas_fault``), as on an IK failure. The LimitGuard is never what catches it.
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ import numpy as np
 from planners.kinematics import DEFAULT_URDF, ArmKinematics
 from planners.paths import Path
 from planners.sas.cross_check import OSQPCrossCheck
-from planners.sas.cycle import REF_ACCELERATION, REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
+from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
 from planners.sas.engine import SAS
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 
@@ -30,10 +31,10 @@ FLAG_SCALED_BIT = 1 << 1     # flags bit 1 (runtime contract): trajectory modifi
 FLAG_ALARM = 1 << 2          # SD alarm raised
 FLAG_LP_FALLBACK = 1 << 3    # EBE LP infeasible: last feasible bounds in use
 FLAG_STOPPING = 1 << 4       # path-consistent stop in progress
-FLAG_LIMIT = 1 << 5          # the reference reached a joint limit (clipped to it)
+FLAG_JOINT_STOP = 1 << 5     # joint-space stop (fault or a reference that would leave the limits)
 
 _PARAM_KEYS = {"path", "q_seed", "time_law", "longitudinal_limits", "sas", "cross_check", "margin",
-               "solver", "enabled", "urdf", "tool_frame", "name"}
+               "solver", "enabled", "urdf", "tool_frame", "name", "stop_on_infeasible"}
 _REST = 1e-9
 
 
@@ -74,8 +75,9 @@ class SASBlock:
     inputs: tuple = ()
 
     def __init__(self, sas: SAS, time_law: dict | None = None, cross_check: dict | None = None,
-                 name: str = "sas"):
+                 name: str = "sas", stop_on_infeasible: bool = True):
         self.name = name
+        self.stop_on_infeasible = bool(stop_on_infeasible)
         self.sas = sas
         n = sas.kin.n
         self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "sas_phi": 6, "sas_bounds": 12,
@@ -127,7 +129,8 @@ class SASBlock:
                 raise ValueError(f"target joints[{j}].initial = {float(init[j]):.6f} rad is not the path start "
                                  f"q = {sas.q_start[j]:.6f} rad; set the joints' initial to "
                                  f"{np.round(sas.q_start, 9).tolist()}")
-        return cls(sas, params.get("time_law"), params.get("cross_check"), params.get("name", "sas"))
+        return cls(sas, params.get("time_law"), params.get("cross_check"), params.get("name", "sas"),
+                   bool(params.get("stop_on_infeasible", True)))
 
     # ---- contract ----------------------------------------------------------------------------
     def bind(self, signals: dict) -> None:
@@ -202,27 +205,23 @@ class SASBlock:
             flags |= FLAG_LP_FALLBACK
             if not self._infeasible_episode:
                 self._infeasible_episode = True
-                self._events.append({"type": "sas_lp_infeasible", "s": float(self._state[0]),
-                                     "action": "kept the last feasible bounds"})
+                action = "kept the last feasible bounds"
+                if self.stopping is None and self.stop_on_infeasible:
+                    self.controlled_stop("EBE LP infeasible: nominal motion infeasible at this speed")
+                    action += "; path-consistent stop"
+                self._events.append({"type": "sas_lp_infeasible", "s": float(self._state[0]), "action": action})
         else:
             self._infeasible_episode = False
-        if res.reference & REF_NONFINITE:
-            self._enter_joint_stop("non-finite reference")
+        if res.reference:
+            # the reference would leave the limits (or is not finite): never publish it; the last
+            # resort is a joint-space stop from the last published state (it leaves the path)
+            self.limit_hits += 1
+            bad = ("non-finite reference" if res.reference & REF_NONFINITE else
+                   "joint velocity limit" if res.reference & REF_VELOCITY else "joint acceleration limit")
+            self._enter_joint_stop(f"{bad} with the last feasible bounds")
             self._step_joint_stop()
             return
         q, qd, qdd = st.q, st.qd, st.qdd
-        if res.reference & (REF_VELOCITY | REF_ACCELERATION):
-            # never publish beyond the limits: clip (the stop then brings the motion to rest)
-            self.limit_hits += 1
-            flags |= FLAG_LIMIT
-            tl = sas.true_limits
-            np.clip(qd, tl.qd_min, tl.qd_max, out=qd)
-            np.clip(qdd, tl.qdd_min, tl.qdd_max, out=qdd)
-            if self.stopping is None:
-                self.controlled_stop("reference at a joint limit with the LP infeasible")
-                self._events.append({"type": "sas_stop", "s": float(self._state[0]),
-                                     "reason": "joint limit reached with the LP infeasible",
-                                     "action": "path-consistent stop"})
         self._q[:] = q
         self._qd[:] = qd
         self._qdd[:] = qdd
@@ -299,7 +298,7 @@ class SASBlock:
             self._q[:] = b.x
             self._qd[:] = b.v
             self._qdd[:] = b.a
-        self._flags[0] = float(FLAG_STOPPING)
+        self._flags[0] = float(FLAG_STOPPING | FLAG_JOINT_STOP)
 
     # ---- commands / status / events ----------------------------------------------------------
     def handle_command(self, cmd: dict) -> str | None:

@@ -72,7 +72,13 @@ def sas_prepare(chain, P, tun, lim, st, sc, lp):
     # SD, eq. 4.5
     jv = manipulability(sc.J, st.V, sc.M, sc.B, True)
     st.inv_j[0] = 1.0 / jv if jv > 0.0 else math.inf
-    on, b = alarm(st.inv_j[0], st.inv_j_prev[0], tun.period, tun.a_bar, tun.b_bar)
+    raw, b = alarm(st.inv_j[0], st.inv_j_prev[0], tun.period, tun.a_bar, tun.b_bar)
+    # hold the alarm for tun.hold after its last trigger: b flickers around b̄ on the approach
+    if raw:
+        st.alarm_left[0] = tun.hold
+    else:
+        st.alarm_left[0] -= tun.period
+    on = st.alarm_left[0] > 0.0
     st.rate[0] = b
     st.alarm[0] = 1.0 if on else 0.0
     # EBE terms, eqs. 4.13-4.19
@@ -93,7 +99,10 @@ def sas_prepare(chain, P, tun, lim, st, sc, lp):
     st.direction[0] = best
     speed = math.sqrt(sc.v_T[0] * sc.v_T[0] + sc.v_T[1] * sc.v_T[1] + sc.v_T[2] * sc.v_T[2])
     modify(on, speed, st.inv_j[0], tun.lambda1, tun.lambda2, best, sc.dirs, st.phi_hat)
-    fill_lp(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, lp.c, lp.A, lp.b)
+    # restoring the nominal orientation (no alarm): open the velocity box toward Φ̂ = 0
+    for i in range(3):
+        sc.phi_err[i] = 0.0 if on else st.phi_hat[i] - st.phi[i]
+    fill_lp(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, sc.phi_err, lp.c, lp.A, lp.b)
     return ST_OK
 
 

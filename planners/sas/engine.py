@@ -20,11 +20,13 @@ from planners.sas.state import (Chain, JointLimits, TimeLawLimits, Tuning, new_l
                                 new_state)
 
 #: seed §4.5
-SEED_TUNING = {"a_bar": 9.0, "b_bar": 7.5, "lambda1": 7.0 / 450.0, "lambda2": 2.0 / 4500.0, "r": 1e-3, "k": 10.0}
+SEED_TUNING = {"a_bar": 9.0, "b_bar": 7.5, "lambda1": 7.0 / 450.0, "lambda2": 2.0 / 4500.0, "r": 1e-3, "k": 10.0,
+               "hold": 0.0}
 #: re-tuned for this model (docs/sas.md): its a = 1/j is ≈ 11 everywhere on the seed line (ā = 9
 #: would never release the alarm) and ≈ 60-80 at the closest approach (seed ≈ 15), so ā = 20 and
 #: λ1, λ2 at a quarter of the seed's give the seed's ±0.1 rad at 0.4 m/s
-MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2": 1.0 / 9000.0, "r": 1e-3, "k": 10.0}
+MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2": 1.0 / 9000.0, "r": 1e-3, "k": 10.0,
+                "hold": 0.25}
 
 
 @dataclass

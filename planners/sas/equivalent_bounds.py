@@ -110,25 +110,28 @@ def reduced_bounds(qd_nom, qdd0, qdd0_prev, period, qd_min, qd_max, qdd_min, qdd
 
 #: each side of an acceleration box is at least this fraction of the other side (see module doc)
 ACC_BALANCE = 0.25
-#: weight of the total box widths in the objective after λ (see fill_lp). 0 = the seed's LP:
-#: 1e-3 was tried on the seed line and gave more infeasible samples at 2.5 cm (docs/sas.md)
-WIDTH_WEIGHT = 0.0
+#: weight, after λ, of the velocity width on the side toward Φ̂ (see fill_lp)
+WIDTH_WEIGHT = 1e-3
 
 
 @njit(cache=True)
-def fill_lp(A, k, vel_lo, vel_hi, acc_lo, acc_hi, c, A_lp, b):
+def fill_lp(A, k, vel_lo, vel_hi, acc_lo, acc_hi, phi_err, c, A_lp, b):
     """LP (4.23)-(4.31) into preallocated c (13), A_lp (210, 13), b (210).
 
-    Objective λ + WIDTH_WEIGHT Σᵢ (Γ⁺ᵢ − Γ⁻ᵢ). The seed's max-min optimum is degenerate: a simplex
-    vertex may put a whole width on one side of 0 (e.g. Φ̈⁺ = 0).
+    Objective λ + WIDTH_WEIGHT k Σᵢ (Φ̇⁺ᵢ if Φ̂ᵢ > Φᵢ, −Φ̇⁻ᵢ if Φ̂ᵢ < Φᵢ), phi_err = Φ̂ − Φ: the
+    seed's max-min optimum is degenerate and a simplex vertex may leave the velocity box closed on
+    the side Φ must move to (Φ then stays deviated at rest); the small second term breaks the tie
+    toward Φ̂ without trading λ (it would take a 1000:1 exchange rate). The cycle passes
+    phi_err = 0 (the seed's LP) while the alarm is raised: a tie-break toward Φ̂ there was tried
+    and lost feasibility at 2.5 cm (docs/sas.md).
     """
     n = A.shape[0]
     c[X_LAMBDA] = 1.0
     for i in range(3):
-        c[X_VEL_MAX + i] = WIDTH_WEIGHT * k
-        c[X_VEL_MIN + i] = -WIDTH_WEIGHT * k
-        c[X_ACC_MAX + i] = WIDTH_WEIGHT
-        c[X_ACC_MIN + i] = -WIDTH_WEIGHT
+        c[X_VEL_MAX + i] = WIDTH_WEIGHT * k if phi_err[i] > 0.0 else 0.0
+        c[X_VEL_MIN + i] = -WIDTH_WEIGHT * k if phi_err[i] < 0.0 else 0.0
+        c[X_ACC_MAX + i] = 0.0
+        c[X_ACC_MIN + i] = 0.0
     for r in range(N_ROWS):
         for i in range(N_VARS):
             A_lp[r, i] = 0.0

@@ -33,6 +33,7 @@ class Tuning(NamedTuple):
     lambda2: float      # eq. 4.8, rad
     r: float            # probe rotation of the orientation modifier, rad
     k: float            # weight of the velocity widths in (4.23)
+    hold: float         # s the alarm stays raised after its last trigger (not in the seed)
 
 
 class JointLimits(NamedTuple):
@@ -86,6 +87,7 @@ class SASState(NamedTuple):
     inv_j_prev: np.ndarray      # (1,)
     rate: np.ndarray            # (1,) b = |d(1/j)/dt|
     alarm: np.ndarray           # (1,) 1.0 while the detector's alarm is raised
+    alarm_left: np.ndarray      # (1,) s the alarm stays raised without a new trigger
     direction: np.ndarray       # (1,) index into DIRECTIONS of the last choice (-1: none)
     p_T: np.ndarray             # nominal position at the current sample
     R_T: np.ndarray             # nominal orientation
@@ -142,6 +144,7 @@ class SASScratch(NamedTuple):
     pT_p: np.ndarray
     J_p: np.ndarray
     filt_out: np.ndarray
+    phi_err: np.ndarray
 
 
 def new_state(n: int = 6) -> SASState:
@@ -149,7 +152,7 @@ def new_state(n: int = 6) -> SASState:
     return SASState(time_law=z(3), time_law_out=z(JERK_OUT_LEN), target=z(1), phi=z(3), phid=z(3),
                     phidd=z(3), phi_hat=z(3), vel_min=z(3), vel_max=z(3), acc_min=z(3), acc_max=z(3),
                     lam=z(1), q=z(n), qd=z(n), qdd=z(n), q_next=z(n), qdd0_prev=z(n), V=np.eye(n), inv_j=z(1),
-                    inv_j_prev=z(1), rate=z(1), alarm=z(1), direction=np.full(1, -1.0), p_T=z(3),
+                    inv_j_prev=z(1), rate=z(1), alarm=z(1), alarm_left=z(1), direction=np.full(1, -1.0), p_T=z(3),
                     R_T=np.eye(3), R_mod=np.eye(3))
 
 
@@ -163,7 +166,7 @@ def new_scratch(n: int = 6) -> SASScratch:
                       qdd0=z(n), vel_lo=z(n), vel_hi=z(n), acc_lo=z(n), acc_hi=z(n), M=z((n, n)),
                       B=z((n, n)), dirs=DIRECTIONS.copy(), scores=z(len(DIRECTIONS)), q_probe=z(n),
                       Rw_p=z((n, 3, 3)), pw_p=z((n, 3)), RT_p=z((3, 3)), pT_p=z(3), J_p=z((6, n)),
-                      filt_out=z(3))
+                      filt_out=z(3), phi_err=z(3))
 
 
 def new_lp() -> LPArrays:
