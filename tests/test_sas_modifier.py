@@ -2,7 +2,10 @@
 import numpy as np
 import pytest
 
-from planners.sas.orientation_modifier import DIRECTIONS, amplitude, best_direction, modify
+from planners.kinematics import chain_fk, chain_jacobian
+from planners.sas.detector import manipulability
+from planners.sas.orientation_modifier import (DIRECTIONS, amplitude, best_direction, best_direction_linear,
+                                               modify)
 from planners.sas.synthesizer import rpy_matrix, rpy_rate_matrix
 from tests.sas_helpers import R_TOOL, Z_SINGULAR, kinematics
 
@@ -56,6 +59,18 @@ def test_newton_probe_matches_full_ik(x, dz):
     # the probe's manipulability is the IK's to a small fraction of the spread between directions
     assert np.abs(scores - j_ik).max() < 0.02 * spread
     assert best == int(np.argmax(j_ik))
+    # the first-order closed form (the cycle's) gives the same choice and nearly the same scores
+    Rw, pw, RT, pT, Jc = np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((3, 3)), np.zeros(3), np.zeros((6, n))
+    chain_fk(c.fix_R, c.fix_p, c.tool_R, c.tool_p, q, Rw, pw, RT, pT)
+    chain_jacobian(Rw, pw, pT, Jc)
+    V, B = np.eye(6), np.zeros((6, 6))
+    manipulability(Jc, V, np.zeros((6, 6)), B, True)
+    lin = np.zeros(26)
+    best_lin = best_direction_linear(Rw, pw, pT, Jc, np.ascontiguousarray(A), r, DIRECTIONS, V, B, np.zeros((6, n)),
+                                     np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(3), np.zeros(6), np.zeros(6),
+                                     np.zeros(n), np.zeros(3), lin)
+    assert np.abs(lin - j_ik).max() < 0.02 * spread
+    assert best_lin == int(np.argmax(j_ik))
 
 
 def test_amplitude_and_output_eqs_4_6_to_4_8():

@@ -19,7 +19,7 @@ from planners.paths import path_eval
 from planners.sas.detector import alarm, manipulability
 from planners.sas.equivalent_bounds import fill_lp, joint_motion_terms, reduced_bounds, unpack_bounds
 from planners.sas.nfs import nfs_step
-from planners.sas.orientation_modifier import best_direction, modify
+from planners.sas.orientation_modifier import best_direction_linear, modify
 from planners.sas.synthesizer import synthesize
 
 ST_OK = 0
@@ -93,9 +93,8 @@ def sas_prepare(chain, P, tun, lim, st, sc, lp):
     # OM, eqs. 4.6-4.8
     best = -1
     if on:
-        best = best_direction(chain.fix_R, chain.fix_p, chain.tool_R, chain.tool_p, st.q, sc.A, tun.r,
-                              sc.dirs, st.V, sc.q_probe, sc.Rw_p, sc.pw_p, sc.RT_p, sc.pT_p, sc.J_p,
-                              sc.M, sc.B, sc.scores)
+        best = best_direction_linear(sc.Rw, sc.pw, sc.pT, sc.J, sc.A, tun.r, sc.dirs, st.V, sc.B, sc.J_p,
+                                     sc.zd, sc.vp, sc.vT, sc.Jv_lo, sc.Jv_hi, sc.qd_dir, sc.grad, sc.scores)
     st.direction[0] = best
     speed = math.sqrt(sc.v_T[0] * sc.v_T[0] + sc.v_T[1] * sc.v_T[1] + sc.v_T[2] * sc.v_T[2])
     modify(on, speed, st.inv_j[0], tun.lambda1, tun.lambda2, best, sc.dirs, st.phi_hat)

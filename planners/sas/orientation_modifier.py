@@ -10,8 +10,13 @@ c·d/‖d‖ itself. r is therefore the probe amplitude only (docs/derivations.m
 
 Probes are taken at the current (modified) pose: the probe orientation R_T R(Φ + r d̂) with the
 position held is reached from the current q by one Newton step, q + r A d̂ with A = J⁻¹_ω R_T T
-(the EBE's matrix), exact to O(r²); its manipulability is evaluated with the detector's
-warm-started Jacobi. tests/test_sas_modifier.py compares it with the full IK.
+(the EBE's matrix), exact to O(r²). Two evaluations of the 26 probes, both compared with the full
+IK in tests/test_sas_modifier.py:
+
+- ``best_direction``: the manipulability of each probe pose (FK, Jacobian, warm-started Jacobi);
+- ``best_direction_linear`` (used by the cycle, ~25× cheaper): the first-order closed form
+  j(q + r A d̂) ≈ j + r ∇j·d̂, with ∂λ/∂Φᵢ = 2 (J v)ᵀ (∂J/∂Φᵢ) v for the extreme eigenpairs
+  (λ, v) of JᵀJ and ∂J/∂Φᵢ the Jacobian's time derivative at joint velocity A eᵢ.
 """
 from __future__ import annotations
 
@@ -20,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-from planners.kinematics import chain_fk, chain_jacobian
+from planners.kinematics import chain_fk, chain_jacobian, chain_jacobian_dot
 from planners.sas.detector import manipulability
 
 
@@ -79,3 +84,55 @@ def modify(alarm_on, speed, inv_j, lambda1, lambda2, best, dirs, phi_hat):
         c = 0.0
     for i in range(3):
         phi_hat[i] = c * dirs[best, i]
+
+
+@njit(cache=True)
+def best_direction_linear(Rw, pw, pT, J, A, r, dirs, V, B, dJ, zd, vp, vT, Jv_lo, Jv_hi, qd_dir, grad, scores):
+    """First-order closed form of best_direction (module doc); Rw, pw, pT, J at the current q and
+    V, diag(B) the eigenpairs of JᵀJ left by the detector."""
+    n = V.shape[0]
+    lo = 0
+    hi = 0
+    for i in range(n):
+        if B[i, i] < B[lo, lo]:
+            lo = i
+        if B[i, i] > B[hi, hi]:
+            hi = i
+    lam_lo = B[lo, lo]
+    lam_hi = B[hi, hi]
+    if lam_lo <= 0.0 or lam_hi <= 0.0:
+        return -1
+    j0 = math.sqrt(lam_lo / lam_hi)
+    for r6 in range(J.shape[0]):
+        a = 0.0
+        b = 0.0
+        for k in range(n):
+            a += J[r6, k] * V[k, lo]
+            b += J[r6, k] * V[k, hi]
+        Jv_lo[r6] = a
+        Jv_hi[r6] = b
+    for i in range(3):
+        for k in range(n):
+            qd_dir[k] = A[k, i]
+        chain_jacobian_dot(Rw, pw, pT, qd_dir, dJ, zd, vp, vT)
+        d_lo = 0.0
+        d_hi = 0.0
+        for r6 in range(J.shape[0]):
+            a = 0.0
+            b = 0.0
+            for k in range(n):
+                a += dJ[r6, k] * V[k, lo]
+                b += dJ[r6, k] * V[k, hi]
+            d_lo += Jv_lo[r6] * a
+            d_hi += Jv_hi[r6] * b
+        # j = sqrt(λ_lo / λ_hi): ∂j = j (∂λ_lo / λ_lo − ∂λ_hi / λ_hi) / 2, ∂λ = 2 (J v)ᵀ (∂J v)
+        grad[i] = j0 * (d_lo / lam_lo - d_hi / lam_hi)
+    best = -1
+    best_j = -math.inf
+    for m in range(dirs.shape[0]):
+        jv = j0 + r * (grad[0] * dirs[m, 0] + grad[1] * dirs[m, 1] + grad[2] * dirs[m, 2])
+        scores[m] = jv
+        if jv > best_j:
+            best_j = jv
+            best = m
+    return best

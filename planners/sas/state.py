@@ -145,6 +145,10 @@ class SASScratch(NamedTuple):
     J_p: np.ndarray
     filt_out: np.ndarray
     phi_err: np.ndarray
+    Jv_lo: np.ndarray
+    Jv_hi: np.ndarray
+    qd_dir: np.ndarray
+    grad: np.ndarray
 
 
 def new_state(n: int = 6) -> SASState:
@@ -166,7 +170,7 @@ def new_scratch(n: int = 6) -> SASScratch:
                       qdd0=z(n), vel_lo=z(n), vel_hi=z(n), acc_lo=z(n), acc_hi=z(n), M=z((n, n)),
                       B=z((n, n)), dirs=DIRECTIONS.copy(), scores=z(len(DIRECTIONS)), q_probe=z(n),
                       Rw_p=z((n, 3, 3)), pw_p=z((n, 3)), RT_p=z((3, 3)), pT_p=z(3), J_p=z((6, n)),
-                      filt_out=z(3), phi_err=z(3))
+                      filt_out=z(3), phi_err=z(3), Jv_lo=z(6), Jv_hi=z(6), qd_dir=z(n), grad=z(3))
 
 
 def new_lp() -> LPArrays:
