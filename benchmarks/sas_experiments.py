@@ -1,0 +1,169 @@
+"""Seed §4.5 on this model: first test, z scan (Fig. 4.6), warm-start statistics -> runs/sas/.
+
+    python benchmarks/sas_experiments.py [--out runs/sas] [--quick]
+
+- First test (Figs 4.3-4.5): the line y = 0.83, x 0.65 -> -0.2 at 0.4 m/s, 4.3 cm above the
+  model's singular point (the seed's distance; this model stays feasible there even without the
+  SAS) and 2.5 cm above it (where, as in the seed, joints 4 and 6 leave their limits without it):
+  joint 4 with/without the SAS, alpha/beta with the EBE bounds and the OM's alpha-hat/beta-hat.
+- z scan (Fig. 4.6): distances -27 mm ... +43 mm around the singular point at 0.4 m/s (and
+  0.1 m/s): max orientation deviation, feasibility (0 finite-difference violations of joint
+  velocity/acceleration), the precluded band.
+- LP warm-start cases over all runs.
+Feasibility is checked independently of the SAS: finite differences of the published q.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path as FsPath
+
+import numpy as np
+
+ROOT = FsPath(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from tests.sas_helpers import LIMITS, PERIOD, kinematics, make_sas, run_line  # noqa: E402
+
+
+def fd_check(q):
+    d1 = np.diff(q, axis=0) / PERIOD
+    d2 = np.diff(q, 2, axis=0) / PERIOD**2
+    v = (d1 > LIMITS[1] * (1 + 1e-9)) | (d1 < LIMITS[0] * (1 + 1e-9))
+    a = (d2 > LIMITS[3] * (1 + 1e-9)) | (d2 < LIMITS[2] * (1 + 1e-9))
+    return {"velocity_violations": v.sum(axis=0).tolist(), "acceleration_violations": a.sum(axis=0).tolist(),
+            "max_abs_velocity": np.abs(d1).max(axis=0).round(3).tolist(),
+            "max_abs_acceleration": np.abs(d2).max(axis=0).round(2).tolist(),
+            "violations_total": int(v.sum() + a.sum())}
+
+
+def deviation_deg(res):
+    c = (np.einsum("kij,kij->k", res["R_T"], res["R_mod"]) - 1) / 2
+    return np.degrees(np.arccos(np.clip(c, -1, 1)))
+
+
+def one_run(distance, enabled, speed=0.4, n=None):
+    sas = make_sas(distance, enabled=enabled)
+    if speed != 0.4:
+        sas.ll = sas.ll._replace(v_max=speed)
+    n = n or int((sas.path.length / speed + 0.6) / PERIOD)
+    res = run_line(sas, n)
+    kin = kinematics()
+    err = max(float(np.linalg.norm(kin.fk_pin(q)[0] - sas.path.position(s))) for q, s in zip(res["q"][::5], res["s"][::5]))
+    rep = fd_check(res["q"])
+    rep.update({"distance_mm": distance * 1e3, "speed": speed, "sas": enabled,
+                "max_deviation_deg": float(deviation_deg(res).max()),
+                "max_abs_alpha_beta_gamma_deg": np.degrees(np.abs(res["phi"]).max(axis=0)).round(3).tolist(),
+                "lp_infeasible_samples": int((~res["feasible"]).sum()) if enabled else None,
+                "path_error_max_m": err, "cases": sas.case_counts[1:].tolist()})
+    return sas, res, rep
+
+
+def plot_first_test(out, runs, distance):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    (_, off, _), (_, on, _) = runs[distance, False], runs[distance, True]
+    t = np.arange(len(on["q"])) * PERIOD
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for res, style, lab in ((off, "--", "without SAS"), (on, "-", "with SAS")):
+        ax[0].plot(t, res["qd"][:, 3], style, label=lab)
+        ax[1].plot(t, res["qdd"][:, 3], style, label=lab)
+    for a_, lim in ((ax[0], 10.0), (ax[1], 100.0)):
+        a_.axhline(lim, color="k", ls=":")
+        a_.axhline(-lim, color="k", ls=":")
+    ax[0].set_ylabel("joint 4 velocity [rad/s]")
+    ax[1].set_ylabel("joint 4 acceleration [rad/s²]")
+    ax[1].set_xlabel("t [s]")
+    ax[0].legend()
+    fig.suptitle(f"Fig. 4.3 equivalent, line {distance * 100:.1f} cm above the singular point")
+    fig.savefig(out / f"fig4_3_joint4_{int(distance * 1e3)}mm.png", dpi=110)
+    plt.close(fig)
+    for i, name in ((0, "alpha"), (1, "beta")):
+        fig, ax = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        ax[0].plot(t, on["phi"][:, i], label=name)
+        ax[0].plot(t, on["phi_hat"][:, i], "--", label=name + "-hat (OM)")
+        ax[1].plot(t, on["phid"][:, i])
+        ax[1].plot(t, on["bounds"][:, i], ":k")
+        ax[1].plot(t, on["bounds"][:, 3 + i], ":k")
+        ax[2].plot(t, on["phidd"][:, i])
+        ax[2].plot(t, on["bounds"][:, 6 + i], ":k")
+        ax[2].plot(t, on["bounds"][:, 9 + i], ":k")
+        ax[0].set_ylabel(f"{name} [rad]")
+        ax[1].set_ylabel(f"{name}-dot [rad/s]")
+        ax[2].set_ylabel(f"{name}-ddot [rad/s²]")
+        ax[2].set_xlabel("t [s]")
+        ax[0].legend()
+        fig.suptitle(f"Fig. {4.4 + 0.1 * i:.1f} equivalent ({distance * 100:.1f} cm): {name} with the EBE bounds")
+        fig.savefig(out / f"fig4_{4 + i}_{name}_{int(distance * 1e3)}mm.png", dpi=110)
+        plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=str(ROOT / "runs" / "sas"))
+    ap.add_argument("--quick", action="store_true", help="coarser z scan")
+    a = ap.parse_args(argv)
+    out = FsPath(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {"first_test": {}, "z_scan": {}, "cases": [0, 0, 0, 0]}
+    runs = {}
+    for d in (0.043, 0.025):
+        for on in (False, True):
+            runs[d, on] = one_run(d, on)
+            summary["first_test"][f"{d * 1e3:.0f}mm_{'sas' if on else 'nominal'}"] = runs[d, on][2]
+            print(f"first test {d * 1e3:.0f} mm, SAS {'on ' if on else 'off'}: "
+                  f"{runs[d, on][2]['violations_total']} FD violations, max deviation "
+                  f"{runs[d, on][2]['max_deviation_deg']:.2f} deg, path error {runs[d, on][2]['path_error_max_m']:.1e} m")
+        plot_first_test(out, runs, d)
+    step = 10 if a.quick else 5
+    for speed in (0.4, 0.1):
+        rows = []
+        for mm in range(-27, 44, step):
+            for on in (False, True):
+                _, _, rep = one_run(mm * 1e-3, on, speed)
+                rows.append(rep)
+                if on:
+                    summary["cases"] = [x + y for x, y in zip(summary["cases"], rep["cases"])]
+            nom, sas = rows[-2], rows[-1]
+            print(f"  {speed} m/s z {mm:+3d} mm: nominal {nom['violations_total']:4d} viol, SAS "
+                  f"{sas['violations_total']:4d} viol, deviation {sas['max_deviation_deg']:.2f} deg")
+        summary["z_scan"][str(speed)] = rows
+        ok = [r["distance_mm"] for r in rows if r["sas"] and r["violations_total"] == 0]
+        bad = [r["distance_mm"] for r in rows if r["sas"] and r["violations_total"] > 0]
+        summary["z_scan"][f"{speed}_precluded_mm"] = [min(bad), max(bad)] if bad else None
+        summary["z_scan"][f"{speed}_feasible_mm"] = ok
+    tot = sum(summary["cases"])
+    summary["cases_share_percent"] = [round(100 * c / tot, 3) for c in summary["cases"]] if tot else None
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for speed in ("0.4", "0.1"):
+            rows = [r for r in summary["z_scan"][speed] if r["sas"]]
+            z = [r["distance_mm"] for r in rows]
+            dev = [r["max_deviation_deg"] if r["violations_total"] == 0 else np.nan for r in rows]
+            ax.plot(z, dev, "o-", label=f"{speed} m/s (gaps: infeasible)")
+        ax.set_xlabel("line height above the singular point [mm]")
+        ax.set_ylabel("max orientation deviation [deg]")
+        ax.legend()
+        fig.savefig(out / "fig4_6_z_scan.png", dpi=110)
+        plt.close(fig)
+    except ImportError:
+        pass
+    print(f"precluded band 0.4 m/s: {summary['z_scan']['0.4_precluded_mm']} mm; "
+          f"0.1 m/s: {summary['z_scan']['0.1_precluded_mm']} mm")
+    print(f"LP cases 1..4: {summary['cases']} ({summary['cases_share_percent']} %)")
+    print(f"wrote {out}/summary.json and figures")
+
+
+if __name__ == "__main__":
+    main()
