@@ -41,7 +41,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cycles", type=int, default=6000)
     ap.add_argument("--distance", type=float, default=0.025)
-    ap.add_argument("--solver", default="custom")
+    ap.add_argument("--solver", default="custom", help="custom (planners.lp; HiGHS if absent) or highs")
     a = ap.parse_args(argv)
     sas = make_sas(a.distance, solver=a.solver)
     st, sc, lp = sas.st, sas.sc, sas.lp
@@ -59,6 +59,7 @@ def main(argv=None):
     import pinocchio as pin
 
     kin = kinematics()
+    fused = sas._fused is not None
     dwell = 0
     for k in range(n):
         tl = st.time_law
@@ -67,18 +68,23 @@ def main(argv=None):
             if dwell > 250:
                 st.target[0] = 0.0 if st.target[0] > 0.5 * L else L
                 dwell = 0
-        t0 = clock()
-        sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, st, sc, lp)
-        t1 = clock()
-        ok = False
-        if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
-            status = sas.solver.solve(lp.c, lp.A, lp.b)
-            ok = is_optimal(sas.solver, status)
-            if ok:
-                lp.x[:] = sas.solver.x
-        t2 = clock()
-        sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, ok)
-        t3 = clock()
+        if fused:
+            t0 = clock()
+            ok = sas.step().feasible        # one numba kernel, the custom LP inside
+            t1 = t2 = t3 = clock()
+        else:
+            t0 = clock()
+            sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, st, sc, lp)
+            t1 = clock()
+            ok = False
+            if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
+                status = sas.solver.solve(lp.c, lp.A, lp.b)
+                ok = is_optimal(sas.solver, status)
+                if ok:
+                    lp.x[:] = sas.solver.x
+            t2 = clock()
+            sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, ok)
+            t3 = clock()
         t_all[k], t_prep[k], t_lp[k], t_fin[k] = t3 - t0, t1 - t0, t2 - t1, t3 - t2
         alarm[k] = st.alarm[0] > 0
         # the peer on the same configuration, interleaved so that both see the same machine load
@@ -94,10 +100,11 @@ def main(argv=None):
     print(f"SAS on the seed line {a.distance * 100:.1f} cm above the singular point, {n - w} cycles "
           f"(after {w} warm-up cycles), "
           f"solver {sas.solver_name}, {alarm.mean() * 100:.1f} % of cycles with the alarm raised")
-    print(f"  SAS cycle          {_pct(t_all)}")
-    print(f"    prepare (SD/OM/EBE/IK) {_pct(t_prep)}")
-    print(f"    LP                 {_pct(t_lp)}")
-    print(f"    finish (NFS, q-ddot) {_pct(t_fin)}")
+    print(f"  SAS cycle          {_pct(t_all)}" + ("  (one fused numba kernel)" if fused else ""))
+    if not fused:
+        print(f"    prepare (SD/OM/EBE/IK) {_pct(t_prep)}")
+        print(f"    LP                 {_pct(t_lp)}")
+        print(f"    finish (NFS, q-ddot) {_pct(t_fin)}")
     print(f"  alarm cycles       {_pct(t_all[alarm])}")
     print(f"  peer: pinocchio Jacobian + numpy SVD {_pct(t_peer)}")
     print(f"  ratio SAS / peer: p50 {np.percentile(t_all, 50) / np.percentile(t_peer, 50):.2f}, "

@@ -93,3 +93,31 @@ def test_lp_is_infeasible_exactly_when_the_nominal_motion_is():
             seen[nominal] += 1
         sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, False)
     assert seen[True] > 10 and seen[False] > 3
+
+
+def test_custom_lp_solver_matches_highs_on_the_ebe_sequence():
+    """The EBE's LPs along the 2.5 cm line: planners.lp (warm-started) against HiGHS: λ to 1e-9
+    relative, feasibility of its x; statuses agree on the infeasible ones."""
+    from planners.sas.solver import custom_available
+
+    if not custom_available():
+        pytest.skip("planners.lp (the custom LP solver, issue 9) is not on this branch yet")
+    from planners.lp import LPSolver
+
+    sas = make_sas(0.025, solver="highs")
+    st, sc, lp = sas.st, sas.sc, sas.lp
+    st.target[0] = sas.path.length
+    custom = LPSolver(n_vars=N_VARS, n_rows=N_ROWS)
+    compared = 0
+    for k in range(1300):
+        assert sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, st, sc, lp) == 0
+        s_h = sas.solver.solve(lp.c, lp.A, lp.b)
+        s_c = custom.solve(lp.c, lp.A, lp.b)
+        assert (s_h == OPTIMAL) == (s_c == custom.OPTIMAL), k
+        if s_h == OPTIMAL:
+            assert custom.objective == pytest.approx(sas.solver.objective, rel=1e-9, abs=1e-9)
+            assert np.all(lp.A @ custom.x <= lp.b + 1e-9 * (1 + np.abs(lp.b)))
+            lp.x[:] = sas.solver.x
+            compared += 1
+        sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, s_h == OPTIMAL)
+    assert compared > 1000

@@ -79,6 +79,12 @@ class SAS:
         self.lp = new_lp()
         self.solver = make_solver(solver, N_VARS, N_ROWS)
         self.solver_name = type(self.solver).__name__
+        # with the custom solver the whole cycle is one numba kernel (the LP solved inside it)
+        self._fused = None
+        if hasattr(self.solver, "work"):
+            from planners.sas.fused import sas_cycle
+
+            self._fused = sas_cycle
         p0, R0, *_ = path.evaluate(0.0)
         self.q_start = kin.ik_cold(p0, R0, np.asarray(q_seed, dtype=float))
         self.case_counts = np.zeros(5, dtype=np.int64)
@@ -110,6 +116,12 @@ class SAS:
 
     def step(self) -> CycleResult:
         st, sc, lp = self.st, self.sc, self.lp
+        if self._fused is not None and self.enabled:
+            status, feasible, lp_status, code, case = self._fused(
+                self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, st, sc, lp, self.solver.work)
+            if feasible:
+                self.case_counts[case] += 1
+            return CycleResult(status, feasible, lp_status, code)
         status = sas_prepare(self.chain, self.P, self.tuning, self.limits, st, sc, lp)
         if status != ST_OK:
             return CycleResult(status, False, -1, 0)

@@ -1,0 +1,32 @@
+"""The whole SAS cycle in one numba kernel, with the custom LP solver (planners.lp.lp_solve) inside.
+
+Importable only where planners.lp exists; planners.sas.engine falls back to the two-kernel cycle
+with the LP solved from Python (HiGHS) otherwise.
+"""
+from __future__ import annotations
+
+from numba import njit
+
+from planners.lp import I_CASE, OPTIMAL, lp_solve
+from planners.sas.cycle import ST_OK, sas_finish, sas_prepare
+from planners.sas.equivalent_bounds import nominal_feasible
+
+
+@njit(cache=True)
+def sas_cycle(chain, P, tun, lim, true_lim, ll, st, sc, lp, work):
+    """One cycle of seed Fig. 4.1. Returns (status, feasible, lp_status, reference code, LP case)."""
+    status = sas_prepare(chain, P, tun, lim, st, sc, lp)
+    if status != ST_OK:
+        return status, False, -1, 0, 0
+    feasible = False
+    lp_status = -2
+    case = 0
+    if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
+        lp_status = lp_solve(lp.c, lp.A, lp.b, work)
+        if lp_status == OPTIMAL:
+            feasible = True
+            for i in range(lp.x.shape[0]):
+                lp.x[i] = work.x[i]
+            case = work.info[I_CASE]
+    code = sas_finish(tun, ll, true_lim, st, sc, lp, feasible)
+    return status, feasible, lp_status, code, case
