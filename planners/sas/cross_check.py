@@ -65,7 +65,7 @@ class OSQPCrossCheck:
                 prob.setup(sparse.csc_matrix((n, n)), -self._c, sparse.csc_matrix(self._A),
                            np.full(self._b.shape, -np.inf), self._b, verbose=False, adaptive_rho=False,
                            polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=200000)
-                res = prob.solve()
+                res = prob.solve(raise_error=False)
                 lam = float(-res.info.obj_val)
                 ok = res.info.status_val in (1, 2)   # solved / solved inaccurate
                 dis = abs(lam - self._lam) / max(1.0, abs(self._lam)) if ok else float("inf")
