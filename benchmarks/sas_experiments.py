@@ -28,11 +28,11 @@ if str(ROOT) not in sys.path:
 from tests.sas_helpers import LIMITS, PERIOD, kinematics, make_sas, run_line  # noqa: E402
 
 
-def fd_check(q):
+def fd_check(q, limits=LIMITS):
     d1 = np.diff(q, axis=0) / PERIOD
     d2 = np.diff(q, 2, axis=0) / PERIOD**2
-    v = (d1 > LIMITS[1] * (1 + 1e-9)) | (d1 < LIMITS[0] * (1 + 1e-9))
-    a = (d2 > LIMITS[3] * (1 + 1e-9)) | (d2 < LIMITS[2] * (1 + 1e-9))
+    v = (d1 > limits[1] * (1 + 1e-9)) | (d1 < limits[0] * (1 + 1e-9))
+    a = (d2 > limits[3] * (1 + 1e-9)) | (d2 < limits[2] * (1 + 1e-9))
     return {"velocity_violations": v.sum(axis=0).tolist(), "acceleration_violations": a.sum(axis=0).tolist(),
             "max_abs_velocity": np.abs(d1).max(axis=0).round(3).tolist(),
             "max_abs_acceleration": np.abs(d2).max(axis=0).round(2).tolist(),
@@ -59,6 +59,50 @@ def one_run(distance, enabled, speed=0.4, n=None):
                 "lp_infeasible_samples": int((~res["feasible"]).sum()) if enabled else None,
                 "path_error_max_m": err, "cases": sas.case_counts[1:].tolist()})
     return sas, res, rep
+
+
+def table_4_1(distance=0.025):
+    """Table 4.1 in closed loop (MuJoCo plant): horizontal and vertical lines `distance` from the
+    singular point at 0.1/0.2/0.4 m/s with the seed's bounds B1 and B2; path error from the
+    encoders, max |alpha|, |beta|, and the reference's own feasibility."""
+    from planners.paths import Path
+    from sim_backends.comau_mujoco import ComauPlant
+    from tests.sas_helpers import R_TOOL, Z_SINGULAR
+
+    kin = kinematics()
+    bounds = {"B1": (8.0, 40.0), "B2": (10.0, 25.0)}
+    lines = {"horizontal": Path.line([0.65, 0.83, Z_SINGULAR + distance], [-0.2, 0.83, Z_SINGULAR + distance], R_TOOL),
+             "vertical": Path.line([distance, 0.83, Z_SINGULAR + 0.3], [distance, 0.83, Z_SINGULAR - 0.25], R_TOOL)}
+    rows = []
+    for lname, path in lines.items():
+        for speed in (0.1, 0.2, 0.4):
+            for bname, (vb, ab) in bounds.items():
+                lim = np.array([[-vb] * 6, [vb] * 6, [-ab] * 6, [ab] * 6])
+                try:
+                    sas = make_sas(path=path, limits=lim)
+                except ValueError as exc:
+                    rows.append({"line": lname, "speed": speed, "bounds": bname, "error": str(exc)})
+                    continue
+                sas.ll = sas.ll._replace(v_max=speed)
+                res = run_line(sas, int((path.length / speed + 0.6) / PERIOD))
+                plant = ComauPlant(period=PERIOD, q0=res["q"][0])
+                sig = {k: np.zeros(v) for k, v in {"q_ref": 6, "qd_ref": 6, "qdd_ref": 6, "q_meas": 6,
+                                                   "qd_meas": 6, "tcp_meas": 3}.items()}
+                plant.bind(sig)
+                plant.reset()
+                err = 0.0
+                for k in range(len(res["q"]) - 1):
+                    sig["q_ref"][:], sig["qd_ref"][:], sig["qdd_ref"][:] = res["q"][k], res["qd"][k], res["qdd"][k]
+                    plant.step(k)
+                    err = max(err, float(np.linalg.norm(path.position(res["s"][k + 1]) - kin.fk_pin(sig["q_meas"])[0])))
+                rep = fd_check(res["q"], lim)
+                rows.append({"line": lname, "speed": speed, "bounds": bname, "path_error_max_mm": err * 1e3,
+                             "max_abs_alpha_beta_deg": np.degrees(np.abs(res["phi"][:, :2]).max(axis=0)).round(3).tolist(),
+                             "reference_violations": rep["violations_total"],
+                             "lp_infeasible_samples": int((~res["feasible"]).sum())})
+                print(f"  Table 4.1 {lname:10s} {speed} m/s {bname}: path error {err * 1e3:.3f} mm, max |a|,|b| "
+                      f"{rows[-1]['max_abs_alpha_beta_deg']} deg, reference violations {rep['violations_total']}")
+    return rows
 
 
 def plot_first_test(out, runs, distance):
@@ -137,6 +181,8 @@ def main(argv=None):
         bad = [r["distance_mm"] for r in rows if r["sas"] and r["violations_total"] > 0]
         summary["z_scan"][f"{speed}_precluded_mm"] = [min(bad), max(bad)] if bad else None
         summary["z_scan"][f"{speed}_feasible_mm"] = ok
+    if not a.quick:
+        summary["table_4_1"] = table_4_1()
     tot = sum(summary["cases"])
     summary["cases_share_percent"] = [round(100 * c / tot, 3) for c in summary["cases"]] if tot else None
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

@@ -26,11 +26,12 @@ def seed_line(distance: float) -> Path:
     return Path.line([0.65, 0.83, z], [-0.2, 0.83, z], R_TOOL)
 
 
-def make_sas(distance: float = 0.043, enabled: bool = True, solver: str = "highs", **kw):
+def make_sas(distance: float = 0.043, enabled: bool = True, solver: str = "highs", path: Path | None = None,
+             limits: np.ndarray | None = None, **kw):
     from planners.sas.engine import SAS
 
-    return SAS(kinematics(), seed_line(distance), PERIOD, LIMITS, LONGITUDINAL, Q_SEED, enabled=enabled,
-               solver=solver, **kw)
+    return SAS(kinematics(), path if path is not None else seed_line(distance), PERIOD,
+               LIMITS if limits is None else limits, LONGITUDINAL, Q_SEED, enabled=enabled, solver=solver, **kw)
 
 
 def run_line(sas, n: int):
