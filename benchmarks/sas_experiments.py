@@ -105,6 +105,50 @@ def table_4_1(distance=0.025):
     return rows
 
 
+SLOPES = (0.0, -0.5, -1.0, -2.0, -4.0, float("inf"), 4.0, 2.0, 1.0, 0.5)   # Fig. 3.7 / 4.7
+
+
+def direction_scan(speed=0.4, start_mm=60, step_mm=2, half_length=0.25):
+    """Fig. 4.7: per slope, parallel lines in y = 0.83 approaching the singular point 2 mm apart;
+    the closest line with 0 finite-difference violations before feasibility is lost, with and
+    without the SAS."""
+    import math
+
+    from planners.paths import Path
+    from tests.sas_helpers import R_TOOL, Z_SINGULAR
+
+    p_s = np.array([0.0, 0.83, Z_SINGULAR])
+    rows = []
+    for m in SLOPES:
+        if math.isinf(m):
+            d, nrm = np.array([0.0, 0.0, 1.0]), np.array([-1.0, 0.0, 0.0])
+        else:
+            d = np.array([1.0, 0.0, m]) / math.hypot(1.0, m)
+            nrm = np.array([-m, 0.0, 1.0]) / math.hypot(1.0, m)
+        row = {"slope": m}
+        for on in (False, True):
+            closest = None
+            for mm in range(start_mm, -1, -step_mm):
+                c = p_s + mm * 1e-3 * nrm
+                path = Path.line(c + half_length * d, c - half_length * d, R_TOOL)
+                try:
+                    sas = make_sas(path=path, enabled=on)
+                except ValueError:
+                    break
+                sas.ll = sas.ll._replace(v_max=speed)
+                try:
+                    res = run_line(sas, int((path.length / speed + 0.4) / PERIOD))
+                except AssertionError:
+                    break
+                if fd_check(res["q"])["violations_total"]:
+                    break
+                closest = mm
+            row["sas" if on else "nominal"] = closest
+        rows.append(row)
+        print(f"  direction scan slope {m}: closest feasible line nominal {row['nominal']} mm, SAS {row['sas']} mm")
+    return rows
+
+
 def plot_first_test(out, runs, distance):
     import matplotlib
 
@@ -183,6 +227,7 @@ def main(argv=None):
         summary["z_scan"][f"{speed}_feasible_mm"] = ok
     if not a.quick:
         summary["table_4_1"] = table_4_1()
+        summary["direction_scan_0.4"] = direction_scan()
     tot = sum(summary["cases"])
     summary["cases_share_percent"] = [round(100 * c / tot, 3) for c in summary["cases"]] if tot else None
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

@@ -31,10 +31,19 @@ MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2":
 
 @dataclass
 class CycleResult:
-    status: int          # cycle.ST_*
-    feasible: bool       # the LP had a solution this sample
-    lp_status: int
-    reference: int       # cycle.REF_* bits of the published reference vs the true limits
+    """Outcome of the last cycle (one instance per SAS, updated in place: no object per cycle)."""
+
+    status: int = 0          # cycle.ST_*
+    feasible: bool = False   # the LP had a solution this sample
+    lp_status: int = -1
+    reference: int = 0       # cycle.REF_* bits of the published reference vs the true limits
+
+    def set(self, status, feasible, lp_status, reference) -> "CycleResult":
+        self.status = status
+        self.feasible = feasible
+        self.lp_status = lp_status
+        self.reference = reference
+        return self
 
 
 class SAS:
@@ -88,6 +97,7 @@ class SAS:
         p0, R0, *_ = path.evaluate(0.0)
         self.q_start = kin.ik_cold(p0, R0, np.asarray(q_seed, dtype=float))
         self.case_counts = np.zeros(5, dtype=np.int64)
+        self.result = CycleResult()
         self.reset()
         self.step()          # compile (or load) the kernels now, not on the loop's first cycles
         self.step()          # (the second one takes the warm-start path)
@@ -121,15 +131,15 @@ class SAS:
                 self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, st, sc, lp, self.solver.work)
             if feasible:
                 self.case_counts[case] += 1
-            return CycleResult(status, feasible, lp_status, code)
+            return self.result.set(status, feasible, lp_status, code)
         status = sas_prepare(self.chain, self.P, self.tuning, self.limits, st, sc, lp)
         if status != ST_OK:
-            return CycleResult(status, False, -1, 0)
+            return self.result.set(status, False, -1, 0)
         if not self.enabled:
             # nominal orientation: Φ̂ = 0 and bounds never needed (the filter holds Φ = 0)
             st.phi_hat[:] = 0.0
             code = sas_finish(self.tuning, self.ll, self.true_limits, st, sc, lp, False)
-            return CycleResult(status, True, 0, code)
+            return self.result.set(status, True, 0, code)
         if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
             lp_status = self.solver.solve(lp.c, lp.A, lp.b)
             feasible = is_optimal(self.solver, lp_status)
@@ -139,7 +149,7 @@ class SAS:
         else:
             lp_status, feasible = -2, False   # infeasible at Φ̇ = Φ̈ = 0: no LP needed to know it
         code = sas_finish(self.tuning, self.ll, self.true_limits, st, sc, lp, feasible)
-        return CycleResult(status, feasible, lp_status, code)
+        return self.result.set(status, feasible, lp_status, code)
 
     def advance_time_law_only(self) -> None:
         advance_time_law(self.st, self.ll, self.period)
