@@ -65,7 +65,7 @@ def table_4_1(distance=0.025):
     """Table 4.1 in closed loop (MuJoCo plant): horizontal and vertical lines `distance` from the
     singular point at 0.1/0.2/0.4 m/s with the seed's bounds B1 and B2; path error from the
     encoders, max |alpha|, |beta|, and the reference's own feasibility."""
-    from planners.paths import Path
+    from planners.paths.cartesian import Path
     from sim_backends.comau_mujoco import ComauPlant
     from tests.sas_helpers import R_TOOL, Z_SINGULAR
 
@@ -114,7 +114,7 @@ def direction_scan(speed=0.4, start_mm=60, step_mm=2, half_length=0.25):
     without the SAS."""
     import math
 
-    from planners.paths import Path
+    from planners.paths.cartesian import Path
     from tests.sas_helpers import R_TOOL, Z_SINGULAR
 
     p_s = np.array([0.0, 0.83, Z_SINGULAR])

@@ -15,7 +15,7 @@ from numba import njit
 from planners.filters import jerk_filter_step
 from planners.kinematics import (IK_OK, chain_jacobian, chain_jacobian_dot, ik_newton, lu_factor,
                                  lu_solve)
-from planners.paths import path_eval
+from planners.paths.cartesian import path_eval
 from planners.sas.detector import alarm, manipulability
 from planners.sas.equivalent_bounds import fill_lp, joint_motion_terms, reduced_bounds, unpack_bounds
 from planners.sas.nfs import nfs_step
