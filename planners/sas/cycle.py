@@ -98,10 +98,9 @@ def sas_prepare(chain, P, tun, lim, st, sc, lp):
     st.direction[0] = best
     speed = math.sqrt(sc.v_T[0] * sc.v_T[0] + sc.v_T[1] * sc.v_T[1] + sc.v_T[2] * sc.v_T[2])
     modify(on, speed, st.inv_j[0], tun.lambda1, tun.lambda2, best, sc.dirs, st.phi_hat)
-    # restoring the nominal orientation (no alarm): open the velocity box toward Φ̂ = 0
     for i in range(3):
-        sc.phi_err[i] = 0.0 if on else st.phi_hat[i] - st.phi[i]
-    fill_lp(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, sc.phi_err, lp.c, lp.A, lp.b)
+        sc.phi_err[i] = st.phi_hat[i] - st.phi[i]
+    fill_lp(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, sc.phi_err, on, lp.c, lp.A, lp.b)
     return ST_OK
 
 

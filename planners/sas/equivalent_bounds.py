@@ -22,9 +22,11 @@ is set (the seed's order Φ̇₁ = [−, −, −] … Φ̇₈ = [+, +, +]).
 
 Degeneracy: the max-min optimum is degenerate and a simplex vertex may put a whole acceleration
 width on one side of 0 (Φ̈⁺ = 0 or Φ̈⁻ = 0). The filter then cannot brake in that direction and
-overshoots (on this model: 42° of deviation on the 4.3 cm line). The acceleration sign rows
-(4.25, 4.27) are therefore Φ̈⁺ᵢ ≥ −μ Φ̈⁻ᵢ, −Φ̈⁻ᵢ ≥ μ Φ̈⁺ᵢ (μ = ACC_BALANCE), which imply the
-seed's signs; the velocity rows keep the seed's form (a one-sided velocity box only holds Φ̇).
+overshoots (on this model: 42° of deviation on the 4.3 cm line). A velocity box closed on one
+side makes the result depend on which optimal vertex a solver takes (HiGHS and planners.lp opened
+mirror-image boxes and ended 0 vs 148 violating samples apart at 2.5 cm) and can leave Φ deviated
+at rest. The sign rows (4.24-4.27) are therefore Φ⁺ᵢ ≥ −μ Φ⁻ᵢ, −Φ⁻ᵢ ≥ μ Φ⁺ᵢ (μ = VEL_BALANCE for
+Φ̇, ACC_BALANCE for Φ̈), which imply the seed's signs (same 210 rows).
 """
 from __future__ import annotations
 
@@ -108,30 +110,35 @@ def reduced_bounds(qd_nom, qdd0, qdd0_prev, period, qd_min, qd_max, qdd_min, qdd
         acc_hi[j] = qdd_max[j] - hi
 
 
-#: each side of an acceleration box is at least this fraction of the other side (see module doc)
+#: each side of an acceleration / velocity box is at least this fraction of the other side (module doc)
 ACC_BALANCE = 0.25
+VEL_BALANCE = 0.1
 #: weight, after λ, of the velocity width on the side toward Φ̂ (see fill_lp)
 WIDTH_WEIGHT = 1e-3
 
 
 @njit(cache=True)
-def fill_lp(A, k, vel_lo, vel_hi, acc_lo, acc_hi, phi_err, c, A_lp, b):
+def fill_lp(A, k, vel_lo, vel_hi, acc_lo, acc_hi, phi_err, open_all, c, A_lp, b):
     """LP (4.23)-(4.31) into preallocated c (13), A_lp (210, 13), b (210).
 
-    Objective λ + WIDTH_WEIGHT k Σᵢ (Φ̇⁺ᵢ if Φ̂ᵢ > Φᵢ, −Φ̇⁻ᵢ if Φ̂ᵢ < Φᵢ), phi_err = Φ̂ − Φ: the
-    seed's max-min optimum is degenerate and a simplex vertex may leave the velocity box closed on
-    the side Φ must move to (Φ then stays deviated at rest); the small second term breaks the tie
-    toward Φ̂ without trading λ (it would take a 1000:1 exchange rate). The cycle passes
-    phi_err = 0 (the seed's LP) while the alarm is raised: a tie-break toward Φ̂ there was tried
-    and lost feasibility at 2.5 cm (docs/sas.md).
+    Objective λ + WIDTH_WEIGHT × (second term), which breaks the degenerate optimum's ties without
+    trading λ (that would take a 1000:1 exchange rate): with open_all (alarm raised) every width,
+    Σᵢ k(Φ̇⁺ᵢ − Φ̇⁻ᵢ) + (Φ̈⁺ᵢ − Φ̈⁻ᵢ); otherwise (restoring Φ → Φ̂ = 0) the velocity width on the
+    side toward Φ̂, k Σᵢ (Φ̇⁺ᵢ if Φ̂ᵢ > Φᵢ, −Φ̇⁻ᵢ if Φ̂ᵢ < Φᵢ), phi_err = Φ̂ − Φ.
     """
     n = A.shape[0]
     c[X_LAMBDA] = 1.0
     for i in range(3):
-        c[X_VEL_MAX + i] = WIDTH_WEIGHT * k if phi_err[i] > 0.0 else 0.0
-        c[X_VEL_MIN + i] = -WIDTH_WEIGHT * k if phi_err[i] < 0.0 else 0.0
-        c[X_ACC_MAX + i] = 0.0
-        c[X_ACC_MIN + i] = 0.0
+        if open_all:
+            c[X_VEL_MAX + i] = WIDTH_WEIGHT * k
+            c[X_VEL_MIN + i] = -WIDTH_WEIGHT * k
+            c[X_ACC_MAX + i] = WIDTH_WEIGHT
+            c[X_ACC_MIN + i] = -WIDTH_WEIGHT
+        else:
+            c[X_VEL_MAX + i] = WIDTH_WEIGHT * k if phi_err[i] > 0.0 else 0.0
+            c[X_VEL_MIN + i] = -WIDTH_WEIGHT * k if phi_err[i] < 0.0 else 0.0
+            c[X_ACC_MAX + i] = 0.0
+            c[X_ACC_MIN + i] = 0.0
     for r in range(N_ROWS):
         for i in range(N_VARS):
             A_lp[r, i] = 0.0
@@ -146,10 +153,12 @@ def fill_lp(A, k, vel_lo, vel_hi, acc_lo, acc_hi, phi_err, c, A_lp, b):
         A_lp[ROW_WIDTH + 3 + i, X_ACC_MIN + i] = 1.0
         # (4.24)-(4.27)
         A_lp[ROW_SIGN + i, X_VEL_MAX + i] = -1.0
+        A_lp[ROW_SIGN + i, X_VEL_MIN + i] = -VEL_BALANCE
         # (4.25)/(4.27) strengthened to Φ̈⁺ ≥ −μ Φ̈⁻ and −Φ̈⁻ ≥ μ Φ̈⁺ (ACC_BALANCE, module doc)
         A_lp[ROW_SIGN + 3 + i, X_ACC_MAX + i] = -1.0
         A_lp[ROW_SIGN + 3 + i, X_ACC_MIN + i] = -ACC_BALANCE
         A_lp[ROW_SIGN + 6 + i, X_VEL_MIN + i] = 1.0
+        A_lp[ROW_SIGN + 6 + i, X_VEL_MAX + i] = VEL_BALANCE
         A_lp[ROW_SIGN + 9 + i, X_ACC_MIN + i] = 1.0
         A_lp[ROW_SIGN + 9 + i, X_ACC_MAX + i] = ACC_BALANCE
     for m in range(8):
