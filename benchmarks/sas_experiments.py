@@ -44,8 +44,11 @@ def deviation_deg(res):
     return np.degrees(np.arccos(np.clip(c, -1, 1)))
 
 
+SOLVER = "custom"    # planners.lp (HiGHS when absent); --solver highs for the reference
+
+
 def one_run(distance, enabled, speed=0.4, n=None):
-    sas = make_sas(distance, enabled=enabled)
+    sas = make_sas(distance, enabled=enabled, solver=SOLVER)
     if speed != 0.4:
         sas.ll = sas.ll._replace(v_max=speed)
     n = n or int((sas.path.length / speed + 0.6) / PERIOD)
@@ -79,7 +82,7 @@ def table_4_1(distance=0.025):
             for bname, (vb, ab) in bounds.items():
                 lim = np.array([[-vb] * 6, [vb] * 6, [-ab] * 6, [ab] * 6])
                 try:
-                    sas = make_sas(path=path, limits=lim)
+                    sas = make_sas(path=path, limits=lim, solver=SOLVER)
                 except ValueError as exc:
                     rows.append({"line": lname, "speed": speed, "bounds": bname, "error": str(exc)})
                     continue
@@ -132,7 +135,7 @@ def direction_scan(speed=0.4, start_mm=60, step_mm=2, half_length=0.25):
                 c = p_s + mm * 1e-3 * nrm
                 path = Path.line(c + half_length * d, c - half_length * d, R_TOOL)
                 try:
-                    sas = make_sas(path=path, enabled=on)
+                    sas = make_sas(path=path, enabled=on, solver=SOLVER)
                 except ValueError:
                     break
                 sas.ll = sas.ll._replace(v_max=speed)
@@ -195,10 +198,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=str(ROOT / "runs" / "sas"))
     ap.add_argument("--quick", action="store_true", help="coarser z scan")
+    ap.add_argument("--solver", default="custom", help="custom (planners.lp) or highs")
     a = ap.parse_args(argv)
+    global SOLVER
+    SOLVER = a.solver
     out = FsPath(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    summary = {"first_test": {}, "z_scan": {}, "cases": [0, 0, 0, 0]}
+    summary = {"solver": SOLVER, "first_test": {}, "z_scan": {}, "cases": [0, 0, 0, 0]}
     runs = {}
     for d in (0.043, 0.025):
         for on in (False, True):
