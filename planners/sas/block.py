@@ -36,6 +36,9 @@ FLAG_JOINT_STOP = 1 << 5     # joint-space stop (fault or a reference that would
 _PARAM_KEYS = {"path", "q_seed", "time_law", "longitudinal_limits", "sas", "cross_check", "margin",
                "solver", "enabled", "urdf", "tool_frame", "name", "stop_on_infeasible"}
 _REST = 1e-9
+#: jerk of the joint-space stop (rad/s³): the seed's Table 3.2 value; a steeper one would pass the
+#: guard's windows but not the second differences of q
+STOP_JERK = 4000.0
 
 
 def _joint_limits(target, n: int) -> np.ndarray:
@@ -280,7 +283,7 @@ class SASBlock:
         self.faulted = reason
         tl = self.sas.true_limits
         n = self.sas.kin.n
-        jmax = 2.0 * np.maximum(-tl.qdd_min, tl.qdd_max) / self.sas.period
+        jmax = np.full(n, STOP_JERK)
         bounds = [JerkBounds(float(tl.qd_min[i]), float(tl.qd_max[i]), float(tl.qdd_min[i]), float(tl.qdd_max[i]),
                              -float(jmax[i]), float(jmax[i])) for i in range(n)]
         q, qd, qdd = self._q.copy(), self._qd.copy(), self._qdd.copy()
