@@ -30,7 +30,7 @@ def test_osqp_agrees_with_the_lp_and_flags_a_wrong_lambda():
             lp.x[:] = sas.solver.x
             sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, status == OPTIMAL)
             if k in (300, 600, 850) and status == OPTIMAL:
-                cc.offer(k, lp.c, lp.A, lp.b, sas.solver.objective)
+                cc.offer(k, lp.c, lp.A, lp.b, float(lp.c @ lp.x))
                 checked += 1
                 _wait(cc, checked)
         assert checked == 3
@@ -38,7 +38,7 @@ def test_osqp_agrees_with_the_lp_and_flags_a_wrong_lambda():
         assert st_cc["failed"] == 0 and st_cc["max_disagreement"] < 1e-4
         assert cc.drain() == []
         # a wrong λ (as a broken solver would report) becomes an event
-        cc.offer(900, lp.c, lp.A, lp.b, sas.solver.objective * 1.5 + 1.0)
+        cc.offer(900, lp.c, lp.A, lp.b, float(lp.c @ lp.x) * 1.5 + 1.0)
         _wait(cc, checked + 1)
         ev = cc.drain()
         assert len(ev) == 1 and ev[0]["type"] == "sas_cross_check" and ev[0]["disagreement"] > 1e-3

@@ -246,7 +246,7 @@ class SASBlock:
         if dev > self.max_dev_deg:
             self.max_dev_deg = dev
         if self.cross is not None and res.feasible and sas.enabled:
-            self.cross.offer(k, sas.lp.c, sas.lp.A, sas.lp.b, float(st.lam[0]))
+            self.cross.offer(k, sas.lp.c, sas.lp.A, sas.lp.b, float(sas.lp.c @ sas.lp.x))
 
     # ---- controlled stop protocol (runtime) ------------------------------------------------
     def controlled_stop(self, reason: str) -> bool:

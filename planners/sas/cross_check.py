@@ -1,96 +1,123 @@
 """Off-loop cross-check of the EBE LP with OSQP (``cross_check: {solver: osqp, every: N}``).
 
-Every N-th LP is copied into a preallocated slot (only if the worker is idle, so the loop never
-waits) and re-solved on a worker thread with OSQP as a QP with P = 0 and the settings an LP needs
-(adaptive rho off, polishing on, eps 1e-6). The disagreement is |λ_osqp − λ| / max(1, |λ|); the
-largest is reported in the block's status and every one past ``tolerance`` becomes an event.
+Every N-th LP is copied into a preallocated buffer (only if the checker is idle, so the loop never
+waits) and re-solved in a separate process with OSQP as a QP with P = 0 and the settings an LP
+needs (adaptive rho off, polishing on, eps 1e-7). A process, not a thread: OSQP's Python set-up
+holds the GIL for milliseconds at a time, which made the 2 ms loop overrun. The disagreement is
+|obj_osqp − obj| / max(1, |obj|) on the LP objective cᵀx; the largest is reported in the block's
+status and every one past ``tolerance`` becomes an event.
 """
 from __future__ import annotations
 
-import threading
+import multiprocessing
 
 import numpy as np
+
+
+def _worker(conn, n_vars: int, n_rows: int) -> None:
+    """Checker process: receives [sample, objective, c, A, b] buffers, answers with OSQP's result."""
+    import osqp
+    from scipy import sparse
+
+    buf = np.empty(2 + n_vars + n_rows * n_vars + n_rows)
+    while True:
+        try:
+            nbytes = conn.recv_bytes_into(buf)
+        except (EOFError, OSError):
+            return
+        if nbytes == 0:
+            return
+        sample, obj = int(buf[0]), float(buf[1])
+        c = buf[2:2 + n_vars]
+        A = buf[2 + n_vars:2 + n_vars + n_rows * n_vars].reshape(n_rows, n_vars)
+        b = buf[2 + n_vars + n_rows * n_vars:]
+        prob = osqp.OSQP()
+        prob.setup(sparse.csc_matrix((n_vars, n_vars)), -c, sparse.csc_matrix(A), np.full(n_rows, -np.inf), b,
+                   verbose=False, adaptive_rho=False, polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=200000)
+        res = prob.solve(raise_error=False)
+        ok = res.info.status_val in (1, 2)   # solved / solved inaccurate
+        conn.send((sample, obj, float(-res.info.obj_val) if ok else None, str(res.info.status)))
 
 
 class OSQPCrossCheck:
     def __init__(self, n_vars: int, n_rows: int, every: int, tolerance: float = 1e-3):
         if every < 1:
             raise ValueError(f"cross_check.every = {every}: expected >= 1")
-        import osqp  # noqa: F401  (fail at configuration time, not on the worker)
+        import osqp  # noqa: F401  (fail at configuration time, not in the checker)
 
         self.every = int(every)
         self.tolerance = float(tolerance)
-        self._c = np.zeros(n_vars)
-        self._A = np.zeros((n_rows, n_vars))
-        self._b = np.zeros(n_rows)
-        self._lam = 0.0
-        self._sample = 0
+        self.n_vars = n_vars
+        self.n_rows = n_rows
+        self._buf = np.zeros(2 + n_vars + n_rows * n_vars + n_rows)
         self._count = 0
-        self._busy = threading.Event()
-        self._go = threading.Event()
-        self._stop = False
-        self._lock = threading.Lock()
+        self._busy = False
         self.max_disagreement = 0.0
         self.checked = 0
         self.failed = 0
         self._events: list[dict] = []
-        self._thread = threading.Thread(target=self._run, name="sas-osqp-check", daemon=True)
-        self._thread.start()
+        ctx = multiprocessing.get_context("spawn")   # no fork of a process with threads (Zenoh)
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_worker, args=(child, n_vars, n_rows), name="sas-osqp-check", daemon=True)
+        self._proc.start()
+        child.close()
 
-    def offer(self, sample: int, c, A, b, lam: float) -> None:
-        """Called on the loop after each optimal LP: copies every N-th one if the worker is idle."""
+    def offer(self, sample: int, c, A, b, objective: float) -> None:
+        """Called on the loop after an optimal LP: sends every N-th one if the checker is idle."""
         self._count += 1
-        if self._count % self.every or self._busy.is_set():
+        if self._count % self.every:
             return
-        np.copyto(self._c, c)
-        np.copyto(self._A, A)
-        np.copyto(self._b, b)
-        self._lam = float(lam)
-        self._sample = int(sample)
-        self._busy.set()
-        self._go.set()
-
-    def _run(self) -> None:
-        import osqp
-        from scipy import sparse
-
-        while True:
-            self._go.wait()
-            self._go.clear()
-            if self._stop:
+        if self._busy:
+            self._poll()
+            if self._busy:
                 return
-            try:
-                n = self._c.shape[0]
-                prob = osqp.OSQP()
-                prob.setup(sparse.csc_matrix((n, n)), -self._c, sparse.csc_matrix(self._A),
-                           np.full(self._b.shape, -np.inf), self._b, verbose=False, adaptive_rho=False,
-                           polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=200000)
-                res = prob.solve(raise_error=False)
-                lam = float(-res.info.obj_val)
-                ok = res.info.status_val in (1, 2)   # solved / solved inaccurate
-                dis = abs(lam - self._lam) / max(1.0, abs(self._lam)) if ok else float("inf")
-                with self._lock:
-                    self.checked += 1
-                    if not ok:
-                        self.failed += 1
-                    elif dis > self.max_disagreement:
-                        self.max_disagreement = dis
-                    if dis > self.tolerance:
-                        self._events.append({"type": "sas_cross_check", "sample": self._sample,
-                                             "lambda": self._lam, "lambda_osqp": lam if ok else None,
-                                             "disagreement": dis, "osqp_status": res.info.status})
-            finally:
-                self._busy.clear()
+        n, m = self.n_vars, self.n_rows
+        buf = self._buf
+        buf[0] = sample
+        buf[1] = objective
+        buf[2:2 + n] = c
+        buf[2 + n:2 + n + m * n].reshape(m, n)[:] = A
+        buf[2 + n + m * n:] = b
+        try:
+            self._conn.send_bytes(buf)
+        except (BrokenPipeError, OSError):
+            self.failed += 1
+            return
+        self._busy = True
+
+    def _poll(self) -> None:
+        try:
+            while self._conn.poll():
+                sample, obj, obj_osqp, status = self._conn.recv()
+                self._busy = False
+                self.checked += 1
+                if obj_osqp is None:
+                    self.failed += 1
+                    dis = float("inf")
+                else:
+                    dis = abs(obj_osqp - obj) / max(1.0, abs(obj))
+                    self.max_disagreement = max(self.max_disagreement, dis)
+                if dis > self.tolerance:
+                    self._events.append({"type": "sas_cross_check", "sample": sample, "objective": obj,
+                                         "objective_osqp": obj_osqp, "disagreement": dis, "osqp_status": status})
+        except (EOFError, OSError):
+            self._busy = False
 
     def drain(self) -> list[dict]:
-        with self._lock:
-            ev, self._events = self._events, []
+        if self._busy:
+            self._poll()
+        ev, self._events = self._events, []
         return ev
 
     def status(self) -> dict:
-        with self._lock:
-            return {"checked": self.checked, "failed": self.failed, "max_disagreement": self.max_disagreement}
+        self._poll()
+        return {"checked": self.checked, "failed": self.failed, "max_disagreement": self.max_disagreement}
 
     def close(self) -> None:
-        self._stop = True
-        self._go.set()
+        try:
+            self._conn.send_bytes(b"")
+        except (BrokenPipeError, OSError):
+            pass
+        self._proc.join(timeout=2.0)
+        if self._proc.is_alive():
+            self._proc.terminate()
