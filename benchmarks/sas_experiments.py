@@ -1,0 +1,266 @@
+"""Seed §4.5 on this model: first test, z scan (Fig. 4.6), warm-start statistics -> runs/sas/.
+
+    python benchmarks/sas_experiments.py [--out runs/sas] [--quick]
+
+- First test (Figs 4.3-4.5): the line y = 0.83, x 0.65 -> -0.2 at 0.4 m/s, 4.3 cm above the
+  model's singular point (the seed's distance; this model stays feasible there even without the
+  SAS) and 2.5 cm above it (where, as in the seed, joints 4 and 6 leave their limits without it):
+  joint 4 with/without the SAS, alpha/beta with the EBE bounds and the OM's alpha-hat/beta-hat.
+- z scan (Fig. 4.6): distances -27 mm ... +43 mm around the singular point at 0.4 m/s (and
+  0.1 m/s): max orientation deviation, feasibility (0 finite-difference violations of joint
+  velocity/acceleration), the precluded band.
+- LP warm-start cases over all runs.
+Feasibility is checked independently of the SAS: finite differences of the published q.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path as FsPath
+
+import numpy as np
+
+ROOT = FsPath(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from tests.sas_helpers import LIMITS, PERIOD, kinematics, make_sas, run_line  # noqa: E402
+
+
+def fd_check(q, limits=LIMITS):
+    d1 = np.diff(q, axis=0) / PERIOD
+    d2 = np.diff(q, 2, axis=0) / PERIOD**2
+    v = (d1 > limits[1] * (1 + 1e-9)) | (d1 < limits[0] * (1 + 1e-9))
+    a = (d2 > limits[3] * (1 + 1e-9)) | (d2 < limits[2] * (1 + 1e-9))
+    return {"velocity_violations": v.sum(axis=0).tolist(), "acceleration_violations": a.sum(axis=0).tolist(),
+            "max_abs_velocity": np.abs(d1).max(axis=0).round(3).tolist(),
+            "max_abs_acceleration": np.abs(d2).max(axis=0).round(2).tolist(),
+            "violations_total": int(v.sum() + a.sum())}
+
+
+def deviation_deg(res):
+    c = (np.einsum("kij,kij->k", res["R_T"], res["R_mod"]) - 1) / 2
+    return np.degrees(np.arccos(np.clip(c, -1, 1)))
+
+
+SOLVER = "custom"    # planners.lp (HiGHS when absent); --solver highs for the reference
+
+
+def one_run(distance, enabled, speed=0.4, n=None):
+    sas = make_sas(distance, enabled=enabled, solver=SOLVER)
+    if speed != 0.4:
+        sas.ll = sas.ll._replace(v_max=speed)
+    n = n or int((sas.path.length / speed + 0.6) / PERIOD)
+    res = run_line(sas, n)
+    kin = kinematics()
+    err = max(float(np.linalg.norm(kin.fk_pin(q)[0] - sas.path.position(s))) for q, s in zip(res["q"][::5], res["s"][::5]))
+    rep = fd_check(res["q"])
+    rep.update({"distance_mm": distance * 1e3, "speed": speed, "sas": enabled,
+                "max_deviation_deg": float(deviation_deg(res).max()),
+                "max_abs_alpha_beta_gamma_deg": np.degrees(np.abs(res["phi"]).max(axis=0)).round(3).tolist(),
+                "lp_infeasible_samples": int((~res["feasible"]).sum()) if enabled else None,
+                "path_error_max_m": err, "cases": sas.case_counts[1:].tolist()})
+    return sas, res, rep
+
+
+def table_4_1(distance=0.025):
+    """Table 4.1 in closed loop (MuJoCo plant): horizontal and vertical lines `distance` from the
+    singular point at 0.1/0.2/0.4 m/s with the seed's bounds B1 and B2; path error from the
+    encoders, max |alpha|, |beta|, and the reference's own feasibility."""
+    from planners.paths.cartesian import Path
+    from sim_backends.comau_mujoco import ComauPlant
+    from tests.sas_helpers import R_TOOL, Z_SINGULAR
+
+    kin = kinematics()
+    bounds = {"B1": (8.0, 40.0), "B2": (10.0, 25.0)}
+    lines = {"horizontal": Path.line([0.65, 0.83, Z_SINGULAR + distance], [-0.2, 0.83, Z_SINGULAR + distance], R_TOOL),
+             "vertical": Path.line([distance, 0.83, Z_SINGULAR + 0.3], [distance, 0.83, Z_SINGULAR - 0.25], R_TOOL)}
+    rows = []
+    for lname, path in lines.items():
+        for speed in (0.1, 0.2, 0.4):
+            for bname, (vb, ab) in bounds.items():
+                lim = np.array([[-vb] * 6, [vb] * 6, [-ab] * 6, [ab] * 6])
+                try:
+                    sas = make_sas(path=path, limits=lim, solver=SOLVER)
+                except ValueError as exc:
+                    rows.append({"line": lname, "speed": speed, "bounds": bname, "error": str(exc)})
+                    continue
+                sas.ll = sas.ll._replace(v_max=speed)
+                res = run_line(sas, int((path.length / speed + 0.6) / PERIOD))
+                plant = ComauPlant(period=PERIOD, q0=res["q"][0])
+                sig = {k: np.zeros(v) for k, v in {"q_ref": 6, "qd_ref": 6, "qdd_ref": 6, "q_meas": 6,
+                                                   "qd_meas": 6, "tcp_meas": 3}.items()}
+                plant.bind(sig)
+                plant.reset()
+                err = 0.0
+                for k in range(len(res["q"]) - 1):
+                    sig["q_ref"][:], sig["qd_ref"][:], sig["qdd_ref"][:] = res["q"][k], res["qd"][k], res["qdd"][k]
+                    plant.step(k)
+                    err = max(err, float(np.linalg.norm(path.position(res["s"][k + 1]) - kin.fk_pin(sig["q_meas"])[0])))
+                rep = fd_check(res["q"], lim)
+                rows.append({"line": lname, "speed": speed, "bounds": bname, "path_error_max_mm": err * 1e3,
+                             "max_abs_alpha_beta_deg": np.degrees(np.abs(res["phi"][:, :2]).max(axis=0)).round(3).tolist(),
+                             "reference_violations": rep["violations_total"],
+                             "lp_infeasible_samples": int((~res["feasible"]).sum())})
+                print(f"  Table 4.1 {lname:10s} {speed} m/s {bname}: path error {err * 1e3:.3f} mm, max |a|,|b| "
+                      f"{rows[-1]['max_abs_alpha_beta_deg']} deg, reference violations {rep['violations_total']}")
+    return rows
+
+
+SLOPES = (0.0, -0.5, -1.0, -2.0, -4.0, float("inf"), 4.0, 2.0, 1.0, 0.5)   # Fig. 3.7 / 4.7
+
+
+def direction_scan(speed=0.4, start_mm=60, step_mm=2, half_length=0.25):
+    """Fig. 4.7: per slope, parallel lines in y = 0.83 approaching the singular point 2 mm apart;
+    the closest line with 0 finite-difference violations before feasibility is lost, with and
+    without the SAS."""
+    import math
+
+    from planners.paths.cartesian import Path
+    from tests.sas_helpers import R_TOOL, Z_SINGULAR
+
+    p_s = np.array([0.0, 0.83, Z_SINGULAR])
+    rows = []
+    for m in SLOPES:
+        if math.isinf(m):
+            d, nrm = np.array([0.0, 0.0, 1.0]), np.array([-1.0, 0.0, 0.0])
+        else:
+            d = np.array([1.0, 0.0, m]) / math.hypot(1.0, m)
+            nrm = np.array([-m, 0.0, 1.0]) / math.hypot(1.0, m)
+        row = {"slope": m}
+        for on in (False, True):
+            closest = None
+            for mm in range(start_mm, -1, -step_mm):
+                c = p_s + mm * 1e-3 * nrm
+                path = Path.line(c + half_length * d, c - half_length * d, R_TOOL)
+                try:
+                    sas = make_sas(path=path, enabled=on, solver=SOLVER)
+                except ValueError:
+                    break
+                sas.ll = sas.ll._replace(v_max=speed)
+                try:
+                    res = run_line(sas, int((path.length / speed + 0.4) / PERIOD))
+                except AssertionError:
+                    break
+                if fd_check(res["q"])["violations_total"]:
+                    break
+                closest = mm
+            row["sas" if on else "nominal"] = closest
+        rows.append(row)
+        print(f"  direction scan slope {m}: closest feasible line nominal {row['nominal']} mm, SAS {row['sas']} mm")
+    return rows
+
+
+def plot_first_test(out, runs, distance):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    (_, off, _), (_, on, _) = runs[distance, False], runs[distance, True]
+    t = np.arange(len(on["q"])) * PERIOD
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for res, style, lab in ((off, "--", "without SAS"), (on, "-", "with SAS")):
+        ax[0].plot(t, res["qd"][:, 3], style, label=lab)
+        ax[1].plot(t, res["qdd"][:, 3], style, label=lab)
+    for a_, lim in ((ax[0], 10.0), (ax[1], 100.0)):
+        a_.axhline(lim, color="k", ls=":")
+        a_.axhline(-lim, color="k", ls=":")
+    ax[0].set_ylabel("joint 4 velocity [rad/s]")
+    ax[1].set_ylabel("joint 4 acceleration [rad/s²]")
+    ax[1].set_xlabel("t [s]")
+    ax[0].legend()
+    fig.suptitle(f"Fig. 4.3 equivalent, line {distance * 100:.1f} cm above the singular point")
+    fig.savefig(out / f"fig4_3_joint4_{int(distance * 1e3)}mm.png", dpi=110)
+    plt.close(fig)
+    for i, name in ((0, "alpha"), (1, "beta")):
+        fig, ax = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        ax[0].plot(t, on["phi"][:, i], label=name)
+        ax[0].plot(t, on["phi_hat"][:, i], "--", label=name + "-hat (OM)")
+        ax[1].plot(t, on["phid"][:, i])
+        ax[1].plot(t, on["bounds"][:, i], ":k")
+        ax[1].plot(t, on["bounds"][:, 3 + i], ":k")
+        ax[2].plot(t, on["phidd"][:, i])
+        ax[2].plot(t, on["bounds"][:, 6 + i], ":k")
+        ax[2].plot(t, on["bounds"][:, 9 + i], ":k")
+        ax[0].set_ylabel(f"{name} [rad]")
+        ax[1].set_ylabel(f"{name}-dot [rad/s]")
+        ax[2].set_ylabel(f"{name}-ddot [rad/s²]")
+        ax[2].set_xlabel("t [s]")
+        ax[0].legend()
+        fig.suptitle(f"Fig. {4.4 + 0.1 * i:.1f} equivalent ({distance * 100:.1f} cm): {name} with the EBE bounds")
+        fig.savefig(out / f"fig4_{4 + i}_{name}_{int(distance * 1e3)}mm.png", dpi=110)
+        plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=str(ROOT / "runs" / "sas"))
+    ap.add_argument("--quick", action="store_true", help="coarser z scan")
+    ap.add_argument("--solver", default="custom", help="custom (planners.lp) or highs")
+    a = ap.parse_args(argv)
+    global SOLVER
+    SOLVER = a.solver
+    out = FsPath(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {"solver": SOLVER, "first_test": {}, "z_scan": {}, "cases": [0, 0, 0, 0]}
+    runs = {}
+    for d in (0.043, 0.025):
+        for on in (False, True):
+            runs[d, on] = one_run(d, on)
+            summary["first_test"][f"{d * 1e3:.0f}mm_{'sas' if on else 'nominal'}"] = runs[d, on][2]
+            print(f"first test {d * 1e3:.0f} mm, SAS {'on ' if on else 'off'}: "
+                  f"{runs[d, on][2]['violations_total']} FD violations, max deviation "
+                  f"{runs[d, on][2]['max_deviation_deg']:.2f} deg, path error {runs[d, on][2]['path_error_max_m']:.1e} m")
+        plot_first_test(out, runs, d)
+    step = 10 if a.quick else 5
+    for speed in (0.4, 0.1):
+        rows = []
+        for mm in range(-27, 44, step):
+            for on in (False, True):
+                _, _, rep = one_run(mm * 1e-3, on, speed)
+                rows.append(rep)
+                if on:
+                    summary["cases"] = [x + y for x, y in zip(summary["cases"], rep["cases"])]
+            nom, sas = rows[-2], rows[-1]
+            print(f"  {speed} m/s z {mm:+3d} mm: nominal {nom['violations_total']:4d} viol, SAS "
+                  f"{sas['violations_total']:4d} viol, deviation {sas['max_deviation_deg']:.2f} deg")
+        summary["z_scan"][str(speed)] = rows
+        ok = [r["distance_mm"] for r in rows if r["sas"] and r["violations_total"] == 0]
+        bad = [r["distance_mm"] for r in rows if r["sas"] and r["violations_total"] > 0]
+        summary["z_scan"][f"{speed}_precluded_mm"] = [min(bad), max(bad)] if bad else None
+        summary["z_scan"][f"{speed}_feasible_mm"] = ok
+    if not a.quick:
+        summary["table_4_1"] = table_4_1()
+        summary["direction_scan_0.4"] = direction_scan()
+    tot = sum(summary["cases"])
+    summary["cases_share_percent"] = [round(100 * c / tot, 3) for c in summary["cases"]] if tot else None
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for speed in ("0.4", "0.1"):
+            rows = [r for r in summary["z_scan"][speed] if r["sas"]]
+            z = [r["distance_mm"] for r in rows]
+            dev = [r["max_deviation_deg"] if r["violations_total"] == 0 else np.nan for r in rows]
+            ax.plot(z, dev, "o-", label=f"{speed} m/s (gaps: infeasible)")
+        ax.set_xlabel("line height above the singular point [mm]")
+        ax.set_ylabel("max orientation deviation [deg]")
+        ax.legend()
+        fig.savefig(out / "fig4_6_z_scan.png", dpi=110)
+        plt.close(fig)
+    except ImportError:
+        pass
+    print(f"precluded band 0.4 m/s: {summary['z_scan']['0.4_precluded_mm']} mm; "
+          f"0.1 m/s: {summary['z_scan']['0.1_precluded_mm']} mm")
+    print(f"LP cases 1..4: {summary['cases']} ({summary['cases_share_percent']} %)")
+    print(f"wrote {out}/summary.json and figures")
+
+
+if __name__ == "__main__":
+    main()
