@@ -7,16 +7,11 @@ import pytest
 
 from planners.sas import SASBlock
 from rtcore.config import ConfigError, load_config
-from rtcore.limit_guard import check_reference
+from rtcore.limit_guard import LimitGuard
 from tests.sas_helpers import kinematics, seed_line
 
 ROOT = FsPath(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "comau_smartsix_sas.yaml"
-
-
-def _guard_limits(target):
-    return np.vstack([target.position_min, target.position_max, target.velocity_min, target.velocity_max,
-                      target.acceleration_min, target.acceleration_max, target.jerk_min, target.jerk_max])
 
 
 @pytest.fixture(scope="module")
@@ -36,16 +31,20 @@ def _block(cfg, **overrides):
 
 
 def _run(blk, sig, n, target, period, hook=None):
-    lim = _guard_limits(target)
-    last = np.vstack([sig["q_ref"], sig["qd_ref"], sig["qdd_ref"]]).copy()
+    """Step the block with the runtime's LimitGuard behind it: no sample may be refused."""
+    guard = LimitGuard(target, period)
+    n_j = sig["q_ref"].shape[0]
+    for name in ("q_raw", "qd_raw", "qdd_raw"):
+        sig.setdefault(name, np.zeros(n_j))
+    guard.bind(sig)
+    guard.reset(sig["q_ref"].copy())
     rec = {"q": [], "qd": [], "s": [], "flags": [], "events": []}
     for k in range(n):
         if hook:
             hook(k)
         blk.step(k)
-        code = check_reference(sig["q_ref"], sig["qd_ref"], sig["qdd_ref"], last, lim, period, 1e-9)
-        assert code == -1, f"the LimitGuard would refuse sample {k} (code {code})"
-        last[0], last[1], last[2] = sig["q_ref"], sig["qd_ref"], sig["qdd_ref"]
+        guard.step(k)
+        assert guard.state == "running", f"the LimitGuard refused sample {k}: {guard.drain_events()}"
         rec["q"].append(sig["q_ref"].copy())
         rec["qd"].append(sig["qd_ref"].copy())
         rec["s"].append(sig["sas_state"][0])
