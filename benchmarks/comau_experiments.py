@@ -30,8 +30,9 @@ ROOT = FsPath(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from planners.kinematics import ArmKinematics, wrist_singular_configuration  # noqa: E402
-from planners.paths.cartesian import Path, orientation_from_config  # noqa: E402
+from planners.kinematics.arm import ArmKinematics, wrist_singular_configuration  # noqa: E402
+from planners.paths.cartesian import Path  # noqa: E402
+from planners.paths.orientation import orientation_from_config  # noqa: E402
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits  # noqa: E402
 from planners.tss.path_check import PathRefused, check_path  # noqa: E402
 

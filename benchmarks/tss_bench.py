@@ -60,7 +60,7 @@ def time_peers(cycles: int) -> dict[str, np.ndarray]:
     import pinocchio as pin
 
     from planners.filters import JerkBounds, JerkFilter
-    from planners.kinematics import ArmKinematics
+    from planners.kinematics.arm import ArmKinematics
 
     flt = JerkFilter(1e-3, JerkBounds(-2.0, 2.0, -20.0, 20.0, -500.0, 500.0))
     kin = ArmKinematics()

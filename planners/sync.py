@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
-from planners.filters import _A, _ALO, _JROW, _T, _V, _VLO, _VMIN, _X, _XLO, _jerk_row_step
+from planners.filter_kernels import _A, _ALO, _JROW, _T, _V, _VLO, _VMIN, _X, _XLO, _jerk_row_step
 
 __all__ = ["SYNC_OFF", "SYNC_TIME", "SYNC_PHASE", "SYNC_LINE", "MODE_NAMES", "STATUS_LEN", "INFO_LEN",
            "sync_plan", "sync_bank_step", "on_target_tolerances", "work_arrays"]

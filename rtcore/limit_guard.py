@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from planners.filters import JERK_OUT_LEN, jerk_filter_step
+from planners.filter_kernels import JERK_OUT_LEN, jerk_filter_step
 from rtcore.config import TargetSpec
 
 # row indices of the (8, n) limits array

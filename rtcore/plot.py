@@ -189,7 +189,7 @@ def _plot_tcp(plt, rec, t, out: Path, specs: list[dict]) -> Path | None:
     """TCP path error and tool orientation of a 6-joint record (forward kinematics of q, with the
     URDF and tool frame of the run's Cartesian TSS block)."""
     try:
-        from planners.kinematics import DEFAULT_URDF, ArmKinematics
+        from planners.kinematics.arm import DEFAULT_URDF, ArmKinematics
 
         prm = next((b.get("params") or {} for b in specs if str(b.get("type", "")).endswith(":CartesianTSSBlock")), {})
         kin = ArmKinematics(prm.get("urdf", DEFAULT_URDF), prm.get("tool_frame", "flange"))

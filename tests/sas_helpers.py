@@ -5,8 +5,9 @@ import functools
 
 import numpy as np
 
-from planners.kinematics import ArmKinematics
-from planners.paths.cartesian import Path, orientation_from_config
+from planners.kinematics.arm import ArmKinematics
+from planners.paths.cartesian import Path
+from planners.paths.orientation import orientation_from_config
 
 Z_SINGULAR = 1.166726          # the model's wrist singular point, approach +y (docs/comau.md)
 R_TOOL = orientation_from_config({"approach": [0.0, 1.0, 0.0], "x_axis": [0.0, 0.0, -1.0]})

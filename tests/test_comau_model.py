@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from planners.kinematics import ArmKinematics, wrist_singular_configuration
+from planners.kinematics.arm import ArmKinematics, wrist_singular_configuration
 from sim_backends.models import generate_comau as gen
 
 

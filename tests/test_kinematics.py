@@ -4,8 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from planners.kinematics import ArmKinematics, wrist_singular_configuration
-from planners.paths.cartesian import Arc, Line, Path, orientation_from_config
+from planners.kinematics.arm import ArmKinematics, wrist_singular_configuration
+from planners.paths.cartesian import Arc, Line, Path
+from planners.paths.orientation import orientation_from_config
 
 R_APPROACH_Y = orientation_from_config({"approach": [0, 1, 0], "x_axis": [0, 0, -1]})
 

@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from planners.paths.cartesian import Arc, Line, Path, orientation_from_config
+from planners.paths.cartesian import Arc, Line, Path
+from planners.paths.orientation import axis_angle, axis_rotation, orientation_from_config
 
 R0 = orientation_from_config({"approach": [0, 1, 0], "x_axis": [0, 0, -1]})
 R1 = orientation_from_config({"rpy": [0.3, -0.2, 1.0]})
@@ -60,7 +61,7 @@ def test_slerp_over_the_whole_path():
     # one rotation axis at one rate: omega_T is the same everywhere, also across the junctions
     w = [path.evaluate(x)[2][3:] for x in np.linspace(0.0, path.length, 23)]
     assert np.allclose(w, w[0], atol=1e-12) and np.linalg.norm(w[0]) > 0
-    _, th = __import__("planners.paths.cartesian", fromlist=["_axis_angle"])._axis_angle(R1 @ R0.T)
+    _, th = axis_angle(R1 @ R0.T)
     assert abs(np.linalg.norm(w[0]) - th / path.length) < 1e-12
 
 
@@ -69,10 +70,9 @@ def test_per_segment_keyframes_and_rate_jumps():
     l2 = Line([0.1, 0.7, 1.2], [-0.1, 0.7, 1.2])
     with pytest.raises(ValueError, match="orientation rate jumps"):
         Path([l1, l2], [R0, R1, R1])    # R1 held on the second segment: omega_T jumps to 0
-    from planners.paths.cartesian import _axis_angle, _axis_rot
 
-    w, th = _axis_angle(R1 @ R0.T)
-    Rmid = _axis_rot(w, th / 2) @ R0     # same rate on both equal-length segments: accepted
+    w, th = axis_angle(R1 @ R0.T)
+    Rmid = axis_rotation(w, th / 2) @ R0     # same rate on both equal-length segments: accepted
     path = Path([l1, l2], [R0, Rmid, R1])
     for Rk, sk in zip(path.orientations, (0.0, l1.length, path.length)):
         assert np.allclose(path.evaluate(sk)[1], Rk, atol=1e-12)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from planners.kinematics import chain_fk, chain_jacobian
+from planners.kinematics.chain import chain_fk, chain_jacobian
 from planners.sas.detector import manipulability
 from planners.sas.orientation_modifier import (DIRECTIONS, amplitude, best_direction, best_direction_linear,
                                                modify)

@@ -284,7 +284,8 @@ def test_curved_path_with_slerp_orientation(env):
     """Line + tangent arc with SLERP orientation: JC-TSS keeps joint and Cartesian (incl. angular)
     limits at every sample and follows the path exactly."""
 
-    from planners.paths.cartesian import Arc, Line, orientation_from_config
+    from planners.paths.cartesian import Arc, Line
+    from planners.paths.orientation import orientation_from_config
 
     kin, p_sing, q_seed, _, _ = env
     z = p_sing[2] + 0.05

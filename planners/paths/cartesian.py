@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from planners.paths.orientation import axis_angle, axis_rotation, orientation_from_config, rotation_matrix, vec3
+
 LINE = 0
 ARC = 1
 
@@ -128,8 +130,8 @@ class Line:
     end: np.ndarray
 
     def __post_init__(self):
-        object.__setattr__(self, "start", _vec3(self.start, "line start"))
-        object.__setattr__(self, "end", _vec3(self.end, "line end"))
+        object.__setattr__(self, "start", vec3(self.start, "line start"))
+        object.__setattr__(self, "end", vec3(self.end, "line end"))
         if self.length < 1e-9:
             raise ValueError("line: start and end coincide")
 
@@ -153,9 +155,9 @@ class Arc:
     angle: float
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _vec3(self.center, "arc center"))
-        object.__setattr__(self, "start", _vec3(self.start, "arc start"))
-        n = _vec3(self.normal, "arc normal")
+        object.__setattr__(self, "center", vec3(self.center, "arc center"))
+        object.__setattr__(self, "start", vec3(self.start, "arc start"))
+        n = vec3(self.normal, "arc normal")
         if np.linalg.norm(n) < 1e-12:
             raise ValueError("arc: normal is zero")
         n = n / np.linalg.norm(n)
@@ -174,14 +176,14 @@ class Arc:
     @classmethod
     def tangent_to(cls, start, tangent, normal, radius: float, angle: float) -> "Arc":
         """Arc leaving `start` along `tangent`, bending about `normal` (tangent continuity by construction)."""
-        t = _vec3(tangent, "arc tangent")
-        n = _vec3(normal, "arc normal")
+        t = vec3(tangent, "arc tangent")
+        n = vec3(normal, "arc normal")
         t = t / np.linalg.norm(t)
         n = n - (n @ t) * t
         if np.linalg.norm(n) < 1e-12:
             raise ValueError("arc: normal parallel to the tangent")
         n = n / np.linalg.norm(n)
-        center = _vec3(start, "arc start") + radius * np.cross(n, t)
+        center = vec3(start, "arc start") + radius * np.cross(n, t)
         return cls(center, start, n, angle)
 
     @property
@@ -236,21 +238,21 @@ class Path:
         if isinstance(orientation, tuple) and len(orientation) == 3 and isinstance(orientation[0], str):
             if orientation[0] != "slerp":
                 raise ValueError(f"path: unknown orientation law {orientation[0]!r}")
-            Ra = _rotation(orientation[1], "orientation start")
-            Rb = _rotation(orientation[2], "orientation end")
-            w, th = _axis_angle(Rb @ Ra.T)
+            Ra = rotation_matrix(orientation[1], "orientation start")
+            Rb = rotation_matrix(orientation[2], "orientation end")
+            w, th = axis_angle(Rb @ Ra.T)
             total = sum(seg.length for seg in segments)
             Rs = [Ra]
             acc = 0.0
             for seg in segments:
                 acc += seg.length
-                Rs.append(_axis_rot(w, th * acc / total) @ Ra)
+                Rs.append(axis_rotation(w, th * acc / total) @ Ra)
         elif isinstance(orientation, (list, tuple)) and len(orientation) and np.ndim(orientation[0]) == 2:
-            Rs = [_rotation(R, f"orientation {i}") for i, R in enumerate(orientation)]
+            Rs = [rotation_matrix(R, f"orientation {i}") for i, R in enumerate(orientation)]
             if len(Rs) != len(segments) + 1:
                 raise ValueError(f"path: {len(segments)} segments need {len(segments) + 1} orientations, got {len(Rs)}")
         else:
-            R = _rotation(orientation, "orientation")
+            R = rotation_matrix(orientation, "orientation")
             Rs = [R] * (len(segments) + 1)
         self.segments = segments
         self.orientations = Rs
@@ -273,7 +275,7 @@ class Path:
                 row[_RAD] = seg.radius
             else:
                 raise TypeError(f"path: segment {i} is {type(seg).__name__}, expected Line or Arc")
-            w, th = _axis_angle(Rs[i + 1] @ Rs[i].T)
+            w, th = axis_angle(Rs[i + 1] @ Rs[i].T)
             row[_KAPPA] = th / seg.length
             row[_W:_W + 3] = w
             row[_R0:_R0 + 9] = Rs[i].reshape(-1)
@@ -349,74 +351,3 @@ class Path:
 
     def position(self, s: float) -> np.ndarray:
         return self.evaluate(s)[0]
-
-
-def orientation_from_config(o) -> np.ndarray:
-    if isinstance(o, dict):
-        if "rpy" in o:
-            r, p, y = (float(v) for v in o["rpy"])
-            return _rz(y) @ _ry(p) @ _rx(r)
-        if "approach" in o:
-            z = _vec3(o["approach"], "approach")
-            x = _vec3(o.get("x_axis", [0.0, 0.0, -1.0]), "x_axis")
-            z = z / np.linalg.norm(z)
-            x = x - (x @ z) * z
-            if np.linalg.norm(x) < 1e-9:
-                raise ValueError("orientation: x_axis parallel to approach")
-            x = x / np.linalg.norm(x)
-            return np.column_stack([x, np.cross(z, x), z])
-        raise ValueError("orientation: expected 'rpy' or 'approach'")
-    return _rotation(o, "orientation")
-
-
-def _vec3(v, what: str) -> np.ndarray:
-    a = np.asarray(v, dtype=float).reshape(-1)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{what}: expected 3 finite numbers, got {v!r}")
-    return a
-
-
-def _rotation(R, what: str) -> np.ndarray:
-    R = np.asarray(R, dtype=float)
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        raise ValueError(f"{what}: expected a 3x3 rotation matrix")
-    if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
-        raise ValueError(f"{what}: not a rotation matrix (R^T R != I or det < 0)")
-    return R
-
-
-def _axis_angle(E: np.ndarray) -> tuple[np.ndarray, float]:
-    c = max(-1.0, min(1.0, 0.5 * (np.trace(E) - 1.0)))
-    v = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
-    s = float(np.linalg.norm(v))
-    th = math.atan2(s, c)
-    if th < 1e-12:
-        return np.array([0.0, 0.0, 1.0]), 0.0
-    if th > math.pi - 1e-6:
-        w = np.sqrt(np.maximum(0.0, (np.diag(E) + 1.0) / 2.0))
-        i = int(np.argmax(w))
-        for j in range(3):
-            if j != i:
-                w[j] = math.copysign(w[j], E[i, j] + E[j, i])
-        return w / np.linalg.norm(w), th
-    return v / s, th
-
-
-def _axis_rot(w, th):
-    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]], dtype=float)
-    return np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * K @ K
-
-
-def _rx(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]], dtype=float)
-
-
-def _ry(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], dtype=float)
-
-
-def _rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], dtype=float)

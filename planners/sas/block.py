@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from planners.kinematics import DEFAULT_URDF, ArmKinematics
+from planners.kinematics.arm import DEFAULT_URDF, ArmKinematics
 from planners.paths.cartesian import Path
 from planners.sas.cross_check import OSQPCrossCheck
 from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK

@@ -12,9 +12,10 @@ import math
 
 from numba import njit
 
-from planners.filters import jerk_filter_step
-from planners.kinematics import (IK_OK, chain_jacobian, chain_jacobian_dot, ik_newton, lu_factor,
-                                 lu_solve)
+from planners.filter_kernels import jerk_filter_step
+from planners.kinematics.chain import chain_jacobian, chain_jacobian_dot
+from planners.kinematics.ik import IK_OK, ik_newton
+from planners.kinematics.linalg import lu_factor, lu_solve
 from planners.paths.cartesian import path_eval
 from planners.sas.detector import alarm, manipulability
 from planners.sas.equivalent_bounds import fill_lp, joint_motion_terms, reduced_bounds, unpack_bounds

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.kinematics import ArmKinematics
+from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path
 from planners.sas.cycle import ST_OK, advance_time_law, sas_finish, sas_prepare
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS, nominal_feasible

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from planners.kinematics import lu_solve
+from planners.kinematics.linalg import lu_solve
 
 N_VARS = 13
 N_ROWS = 210

@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-from planners.kinematics import chain_fk, chain_jacobian, chain_jacobian_dot
+from planners.kinematics.chain import chain_fk, chain_jacobian, chain_jacobian_dot
 from planners.sas.detector import manipulability
 
 

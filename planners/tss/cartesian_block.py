@@ -6,7 +6,7 @@ import math
 import numpy as np
 from numba import njit
 
-from planners.kinematics import ArmKinematics
+from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path
 from planners.tss import flags as F
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
@@ -141,7 +141,7 @@ class CartesianTSSBlock:
             raise ValueError("CartesianTSSBlock params: 'path' missing")
         if "q_seed" not in params:
             raise ValueError("CartesianTSSBlock params: 'q_seed' missing (selects the IK branch)")
-        from planners.kinematics import DEFAULT_URDF
+        from planners.kinematics.arm import DEFAULT_URDF
 
         kin = ArmKinematics(params.get("urdf", DEFAULT_URDF), params.get("tool_frame", "flange"))
         jl, pos = _limits_from_target(target, kin.n)

@@ -15,7 +15,8 @@ import math
 from numba import njit
 from numba.extending import overload
 
-from planners.kinematics import IK_OK, IK_SINGULAR, ik_newton, path_terms
+from planners.kinematics.chain import path_terms
+from planners.kinematics.ik import IK_OK, IK_SINGULAR, ik_newton
 from planners.paths.cartesian import path_eval
 from planners.records import kind_of, new_record, path_publish, path_sample
 from planners.tss import flags as F
@@ -27,7 +28,7 @@ IK_FAILED, SINGULAR, NONFINITE = 1, 2, 3
 
 def cartesian_path_record(packed, chain, length: float):
     """packed: the path's segment table (planners.paths.cartesian.Path.packed); chain: the arm's
-    chain arrays (planners.kinematics.ChainArrays)."""
+    chain arrays (planners.kinematics.arm.ChainArrays)."""
     n = chain.fix_p.shape[0]
     rec = new_record([(KIND, "i8"), ("P", "f8", packed.shape), ("fix_R", "f8", (n, 3, 3)),
                       ("fix_p", "f8", (n, 3)), ("tool_R", "f8", (3, 3)), ("tool_p", "f8", (3,)),

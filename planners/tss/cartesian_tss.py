@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.kinematics import ArmKinematics
+from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path, _segment_eval
 from planners.records import field
 from planners.time_laws.held import held_reference_record

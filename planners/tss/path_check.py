@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planners.kinematics import ArmKinematics
+from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path
 
 INF = math.inf

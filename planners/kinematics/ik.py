@@ -1,0 +1,105 @@
+"""Inverse kinematics kernels (seed ch. 3): Newton's method warm-started from the previous
+sample, and a damped least-squares cold start.
+
+Newton stops below ``IK_TOL_POS`` / ``IK_TOL_ROT``; the contract to callers is a residual
+<= 1e-10 m and 1e-10 rad (``IK_ACCEPT`` when Newton stalls at round-off).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from planners.kinematics.chain import chain_fk, chain_jacobian
+from planners.kinematics.linalg import lu_factor, lu_solve, rotation_error
+
+# status codes of the kernels
+IK_OK = 0
+IK_NOT_CONVERGED = 1
+IK_SINGULAR = 2
+
+IK_TOL_POS = 1e-11     # m: Newton stops below this (contract: <= 1e-10 m)
+IK_TOL_ROT = 1e-11     # rad
+IK_ACCEPT = 1e-10      # residual accepted when Newton stalls at round-off
+
+
+@njit(cache=True)
+def ik_newton(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter,
+              Rw, pw, RT, pT, J, piv, e, dq):
+    """Newton IK from the warm start q (updated in place). Returns (status, pos_err, rot_err).
+
+    Each step solves J dq = [p_des - p_T; log(R_des R_T^T)] exactly: the path is followed, not
+    approximated (no damping). Stops below IK_TOL_POS / IK_TOL_ROT.
+    """
+    n = q.shape[0]
+    ep = 1e300
+    er = 1e300
+    for it in range(max_iter + 1):
+        chain_fk(fix_R, fix_p, tool_R, tool_p, q, Rw, pw, RT, pT)
+        e[0] = p_des[0] - pT[0]
+        e[1] = p_des[1] - pT[1]
+        e[2] = p_des[2] - pT[2]
+        rotation_error(R_des, RT, e[3:6])
+        ep = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        er = math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
+        if ep <= IK_TOL_POS and er <= IK_TOL_ROT:
+            return IK_OK, ep, er
+        if it == max_iter:
+            break
+        chain_jacobian(Rw, pw, pT, J)
+        if lu_factor(J, piv) == 0.0:
+            return IK_SINGULAR, ep, er
+        lu_solve(J, piv, e, dq)
+        step = 0.0
+        for j in range(n):
+            step += dq[j] * dq[j]
+        if step > 0.25:  # a warm start never needs > 0.5 rad: treat as divergence
+            return IK_NOT_CONVERGED, ep, er
+        for j in range(n):
+            q[j] += dq[j]
+    if ep <= IK_ACCEPT and er <= IK_ACCEPT:
+        return IK_OK, ep, er
+    return IK_NOT_CONVERGED, ep, er
+
+
+@njit(cache=True)
+def ik_damped(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter, lam,
+              Rw, pw, RT, pT, J, piv, e, dq):
+    """Cold-start IK: damped least squares with a bounded step, then the caller polishes with Newton."""
+    n = q.shape[0]
+    A = np.zeros((6, 6))
+    y = np.zeros(6)
+    for it in range(max_iter):
+        chain_fk(fix_R, fix_p, tool_R, tool_p, q, Rw, pw, RT, pT)
+        e[0] = p_des[0] - pT[0]
+        e[1] = p_des[1] - pT[1]
+        e[2] = p_des[2] - pT[2]
+        rotation_error(R_des, RT, e[3:6])
+        nrm = 0.0
+        for i in range(6):
+            nrm += e[i] * e[i]
+        if nrm < 1e-16:
+            return True
+        chain_jacobian(Rw, pw, pT, J)
+        # (J J^T + lam^2 I) y = e ; dq = J^T y
+        for i in range(6):
+            for j in range(6):
+                acc = 0.0
+                for k in range(n):
+                    acc += J[i, k] * J[j, k]
+                A[i, j] = acc + (lam * lam if i == j else 0.0)
+        lu_factor(A, piv)
+        lu_solve(A, piv, e, y)
+        step = 0.0
+        for k in range(n):
+            acc = 0.0
+            for i in range(6):
+                acc += J[i, k] * y[i]
+            dq[k] = acc
+            step += acc * acc
+        step = math.sqrt(step)
+        scale = 1.0 if step < 0.2 else 0.2 / step
+        for k in range(n):
+            q[k] += scale * dq[k]
+    return False
