@@ -21,6 +21,30 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
+def bare_send_cost(n: int, cycles: int) -> np.ndarray:
+    """The peer: ns per cycle of a bare python-can send of the same n + 1 frames on a fresh
+    channel with one listener."""
+    import can
+
+    tx = can.Bus(interface="virtual", channel="can-bench-bare")
+    rx = can.Bus(interface="virtual", channel="can-bench-bare")
+    msgs = [can.Message(arbitration_id=0x200 + i, data=bytearray(6), is_extended_id=False) for i in range(n)]
+    sync = can.Message(arbitration_id=0x80, data=b"", is_extended_id=False)
+    bare = np.zeros(cycles, dtype=np.int64)
+    mono = time.perf_counter_ns
+    for k in range(cycles):
+        t = mono()
+        for m in msgs:
+            tx.send(m)
+        tx.send(sync)
+        bare[k] = mono() - t
+        while rx.recv(0) is not None:
+            pass
+    tx.shutdown()
+    rx.shutdown()
+    return bare
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--drives", type=int, default=6)
@@ -74,24 +98,10 @@ def main() -> int:
     faults = driver.poll_faults()
     driver.close()
     drives.close()
-    # peer: bare python-can send of the same frames on a fresh channel with one listener
-    tx = can.Bus(interface="virtual", channel="can-bench-bare")
-    rx = can.Bus(interface="virtual", channel="can-bench-bare")
-    msgs = [can.Message(arbitration_id=0x200 + i, data=bytearray(6), is_extended_id=False) for i in range(n)]
-    sync = can.Message(arbitration_id=0x80, data=b"", is_extended_id=False)
-    bare = np.zeros(a.cycles, dtype=np.int64)
-    for k in range(a.cycles):
-        t = mono()
-        for m in msgs:
-            tx.send(m)
-        tx.send(sync)
-        bare[k] = mono() - t
-        while rx.recv(0) is not None:
-            pass
+    bare = bare_send_cost(n, a.cycles)
     stop.set()
     th.join()
-    for b in (tx, rx, counter):
-        b.shutdown()
+    counter.shutdown()
     per_cycle = total_frames / a.cycles
     load = bus_load(n, a.period, settings.bitrate)
     c50, c99 = np.percentile(cost, [50, 99]) / 1e3

@@ -62,6 +62,28 @@ def invalid_payloads(i: int) -> bytes:
     return b"x" * 20_000  # beyond the 16 KiB limit
 
 
+def _wait_for_status(proc: subprocess.Popen, statuses: list, timeout: float) -> None:
+    """Until the daemon's first status arrives; raises if it exits or stays silent."""
+    t_end = time.monotonic() + timeout
+    while not statuses and time.monotonic() < t_end:
+        if proc.poll() is not None:
+            raise RuntimeError(f"daemon exited: {proc.stderr.read()}")
+        time.sleep(0.05)
+    if not statuses:
+        raise RuntimeError(f"no status from the daemon within {timeout:g} s")
+
+
+def _print_summary(out: dict, curve: list[tuple[float, float]], base: float, elapsed: float) -> None:
+    print(f"flood: {out['sent']} invalid commands in {elapsed:.1f} s ({out['rate']:.0f}/s) at a 1 kHz daemon")
+    print("RSS curve (s, MB):", " ".join(f"{t:.0f}:{r:.1f}" for t, r in curve[::max(1, len(curve) // 40)]))
+    print(f"RSS after {WARM_UP_S:.0f} s warm-up {base:.1f} MB, at the end {curve[-1][1]:.1f} MB: growth "
+          f"{out['growth_mb']:+.2f} MB (max {out['max_growth_mb']:+.2f} MB; goal < 20 MB)")
+    print(f"daemon events received: {out['events']} ({out['rejection_events']} rejection events standing for "
+          f"{out['rejections_reported']} rejections, {out['drop_events']} drop events; {out['dropped']} dropped)")
+    print(f"loop: {out['cycles']} cycles in {out['wall_s']:.1f} s wall ({out['cycles'] / out['wall_s']:.0f}/s), "
+          f"overruns {out['overruns']}")
+
+
 def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = True) -> dict:
     port = _free_port()
     raw = yaml.safe_load((ROOT / "configs" / "quanser_2r.yaml").read_text())
@@ -84,13 +106,7 @@ def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = Tru
         subscribe_json(session, robot, "status", lambda s: statuses.append(s) if len(statuses) < 2 else
                        statuses.__setitem__(1, s))
         try:
-            t_end = time.monotonic() + 60.0
-            while not statuses and time.monotonic() < t_end:
-                if proc.poll() is not None:
-                    raise RuntimeError(f"daemon exited: {proc.stderr.read()}")
-                time.sleep(0.05)
-            if not statuses:
-                raise RuntimeError("no status from the daemon within 60 s")
+            _wait_for_status(proc, statuses, 60.0)
             first = dict(statuses[0])
             t0 = time.monotonic()
             curve: list[tuple[float, float]] = [(0.0, rss_mb(proc.pid))]
@@ -137,14 +153,7 @@ def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = Tru
         "overruns": last.get("stats", {}).get("overruns"), "daemon_stderr": err[-800:],
     }
     if verbose:
-        print(f"flood: {sent} invalid commands in {elapsed:.1f} s ({out['rate']:.0f}/s) at a 1 kHz daemon")
-        print("RSS curve (s, MB):", " ".join(f"{t:.0f}:{r:.1f}" for t, r in curve[::max(1, len(curve) // 40)]))
-        print(f"RSS after {WARM_UP_S:.0f} s warm-up {base:.1f} MB, at the end {curve[-1][1]:.1f} MB: growth "
-              f"{growth:+.2f} MB (max {out['max_growth_mb']:+.2f} MB; goal < 20 MB)")
-        print(f"daemon events received: {out['events']} ({out['rejection_events']} rejection events standing for "
-              f"{out['rejections_reported']} rejections, {out['drop_events']} drop events; {out['dropped']} dropped)")
-        print(f"loop: {cycles} cycles in {out['wall_s']:.1f} s wall ({cycles / out['wall_s']:.0f}/s), "
-              f"overruns {out['overruns']}")
+        _print_summary(out, curve, base, elapsed)
     return out
 
 

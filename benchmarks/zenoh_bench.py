@@ -79,6 +79,24 @@ def pct(x: np.ndarray) -> tuple[float, float, float]:
     return float(np.percentile(x, 50)), float(np.percentile(x, 99)), float(x.max())
 
 
+def report(r, rt_send: np.ndarray, bare_send: np.ndarray, n_cycles: int) -> int:
+    """Prints the latencies of both paths from the subscriber's receive stamps `r`; 0 if rtcore lost none."""
+    rt_ok = r["rt"] > 0
+    bare_ok = r["bare"] > 0
+    rt_lat = (r["rt"][rt_ok] - rt_send[rt_ok]) / 1e3
+    bare_lat = (r["bare"][bare_ok] - bare_send[bare_ok]) / 1e3
+    rt_lost = n_cycles - int(rt_ok.sum())
+    bare_lost = n_cycles - int(bare_ok.sum())
+    p_rt, p_bare = pct(rt_lat), pct(bare_lat)
+    print(f"{'':22s} {'p50 us':>9s} {'p99 us':>9s} {'max us':>9s} {'lost':>6s}")
+    print(f"{'rtcore joint_ref':22s} {p_rt[0]:9.1f} {p_rt[1]:9.1f} {p_rt[2]:9.1f} {rt_lost:6d}")
+    print(f"{'bare zenoh put':22s} {p_bare[0]:9.1f} {p_bare[1]:9.1f} {p_bare[2]:9.1f} {bare_lost:6d}")
+    print(f"ratio rtcore/bare: p50 {p_rt[0] / p_bare[0]:.2f}, p99 {p_rt[1] / p_bare[1]:.2f}  "
+          f"(goal: p50 ratio <= 1.20, 0 lost); seq gaps seen by the subscriber: {int(r['rt_lost'])}")
+    return 0 if rt_lost == 0 else 1
+
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--duration", type=float, default=60.0, help="seconds (default 60)")
@@ -146,21 +164,7 @@ def main() -> int:
     sub.wait(timeout=30)
     bare_pub.undeclare()
     link.close()
-    r = np.load(out)
-    rt_ok = r["rt"] > 0
-    bare_ok = r["bare"] > 0
-    rt_lat = (r["rt"][rt_ok] - rt_send[rt_ok]) / 1e3
-    bare_lat = (r["bare"][bare_ok] - bare_send[bare_ok]) / 1e3
-    rt_lost = n_cycles - int(rt_ok.sum())
-    bare_lost = n_cycles - int(bare_ok.sum())
-    p_rt, p_bare = pct(rt_lat), pct(bare_lat)
-    print(f"{'':22s} {'p50 us':>9s} {'p99 us':>9s} {'max us':>9s} {'lost':>6s}")
-    print(f"{'rtcore joint_ref':22s} {p_rt[0]:9.1f} {p_rt[1]:9.1f} {p_rt[2]:9.1f} {rt_lost:6d}")
-    print(f"{'bare zenoh put':22s} {p_bare[0]:9.1f} {p_bare[1]:9.1f} {p_bare[2]:9.1f} {bare_lost:6d}")
-    print(f"ratio rtcore/bare: p50 {p_rt[0] / p_bare[0]:.2f}, p99 {p_rt[1] / p_bare[1]:.2f}  "
-          f"(goal: p50 ratio <= 1.20, 0 lost); seq gaps seen by the subscriber: {int(r['rt_lost'])}")
-    return 0 if rt_lost == 0 else 1
-
+    return report(np.load(out), rt_send, bare_send, n_cycles)
 
 if __name__ == "__main__":
     raise SystemExit(main())

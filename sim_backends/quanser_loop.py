@@ -25,12 +25,12 @@ RECORDED = ("q_ref", "qd_ref", "qdd_ref", "flags", "tss_u", "tss_bounds", "tss_p
             "v_applied", "q_true", "qd_true", "q_meas", "qd_meas", "ee_pos")
 
 
-# Path 3 (the critical one): its own time-law, as in the seed ("the same time-law is used for
-# Path 1 and Path 2"). The same deliberately unfeasible move (one revolution in 1 s, peak
-# 2 rev/s) but a 4 s cycle: at the psi where its voltage rate holds (~0.25) a revolution takes
-# ~3 s, so with the 2 s cycle of Paths 1-2 the delay could never be recovered. U-bar 150: U+ at
-# rest is 35 / (alpha f'_max) = 441 on Path 3 (706 on Paths 1-2), U-bar 300 left no margin even
-# at rest. PI gain per period halved (eq. 2.36's K_I T doubles with T).
+# Path 3 (the critical one) has its own time-law, as in the seed ("the same time-law is used for
+# Path 1 and Path 2"): the same deliberately unfeasible move (one revolution in 1 s), but a 4 s
+# cycle, because at the psi where its voltage rate holds (~0.25) a revolution takes ~3 s and a
+# 2 s cycle could never recover the delay. U-bar 150 keeps a margin below U+ at rest
+# (35 / (alpha f'_max) = 441 on Path 3); the PI gains are halved because eq. 2.36's K_I T
+# doubles with the cycle.
 PATH_SETTINGS = {
     "path3": {"time_law": {"kind": "bump", "cycle_period": 4.0, "move_time": 1.0},
               "thresholds": {"U_bar": 150.0}, "pi": {"kp": 0.01, "ki": 0.01}},
@@ -124,10 +124,9 @@ def excess(values: np.ndarray, lo, hi, rel_tol: float = 0.0):
     return int(bad.sum()), max(worst, 0.0)
 
 
-def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int = 0) -> dict:
-    """Metrics of a run: limit checks on the published references by finite differences
-    (independent of the estimator), voltage and voltage-rate excess, psi, delay recovery,
-    end-effector tracking errors."""
+def _limit_metrics(loop: QuanserLoop, rec: dict[str, np.ndarray]) -> dict:
+    """Limit checks of the published references by finite differences (independent of the
+    estimator) and of the commanded voltage and its rate."""
     T = loop.period
     lim = loop.tss.tss.limits
     q = rec["q_ref"]
@@ -159,15 +158,16 @@ def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int =
     out["max_abs"] = {"fd_velocity": float(np.abs(fd_v).max()), "fd_acceleration": float(np.abs(fd_a).max()),
                       "fd_jerk": float(np.abs(fd_j).max()), "voltage": float(np.abs(v).max()),
                       "voltage_rate": float(np.abs(vd).max())}
-    out["psi_final"] = float(rec["tss_psi"][-1, 0])
+    return out
+
+
+def _delay_metrics(loop: QuanserLoop, rec: dict[str, np.ndarray], steps_per: int, n_per: int) -> dict:
+    """Per cycle period: the lag of u behind the time-law and the time of each rest-to-rest move."""
     u_d = rec["tss_u"][:, 0]
     u = rec["tss_u"][:, 1]
     t = rec["t"]
     Tc = loop.cycle_period
-    steps_per = int(round(Tc / T))
-    n_per = len(t) // steps_per
     end_lag, max_lag, move_times = [], [], []
-    move = getattr(loop.tss.tss.time_law, "move_time", Tc)
     for j in range(n_per):
         sl = slice(j * steps_per, (j + 1) * steps_per)
         lag = u_d[sl] - u[sl]
@@ -177,10 +177,33 @@ def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int =
         target = np.floor(u_d[sl][-1] + 1e-9)
         done = np.nonzero(u[sl] >= target - 1e-6)[0]
         move_times.append(float(t[sl][done[0]] - j * Tc) if done.size else float("nan"))
-    out["lag_end_of_period"] = end_lag
-    out["lag_max"] = max_lag
-    out["move_time_nominal"] = move
-    out["move_times"] = move_times
+    return {"lag_end_of_period": end_lag, "lag_max": max_lag,
+            "move_time_nominal": getattr(loop.tss.tss.time_law, "move_time", Tc),
+            "move_times": move_times}
+
+
+def _jerk_sign_changes(fd_j: np.ndarray, threshold: np.ndarray, n_per: int) -> float:
+    """Sign changes per period of the jerk samples beyond `threshold`, the larger of the joints."""
+    counts = []
+    for col in range(fd_j.shape[1]):
+        sg = np.sign(fd_j[:, col])[np.abs(fd_j[:, col]) > threshold[col]]
+        counts.append(int(np.sum(sg[1:] != sg[:-1])))
+    return max(counts) / max(n_per, 1)
+
+
+def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int = 0) -> dict:
+    """Metrics of a run: limit checks on the published references by finite differences
+    (independent of the estimator), voltage and voltage-rate excess, psi, delay recovery,
+    end-effector tracking errors."""
+    T = loop.period
+    q = rec["q_ref"]
+    v = rec["v_cmd"]
+    t = rec["t"]
+    steps_per = int(round(loop.cycle_period / T))
+    n_per = len(t) // steps_per
+    out = _limit_metrics(loop, rec)
+    out["psi_final"] = float(rec["tss_psi"][-1, 0])
+    out.update(_delay_metrics(loop, rec, steps_per, n_per))
     ee_ref = forward_kinematics(q, QuanserParameters().link_length)
     err = np.linalg.norm(rec["ee_pos"] - ee_ref, axis=1)
     s0 = skip_periods * steps_per
@@ -190,18 +213,11 @@ def summarize(loop: QuanserLoop, rec: dict[str, np.ndarray], skip_periods: int =
     out["local_cuts"] = int(rec["tss_bounds"][:, B_LOCAL].sum())
     out["psi_per_period"] = [float(rec["tss_psi"][min((j + 1) * steps_per, len(t) - 1), 0])
                              for j in range(n_per)]
-    # chattering: sign changes of the joint-jerk references (third differences, |j| > 1 rad/s^3
-    # so rounding around zero is not counted), per period, the larger of the joints
-    # and the large swings: sign changes between samples beyond a third of the jerk limit
-    def sign_changes(threshold):
-        counts = []
-        for col in range(fd_j.shape[1]):
-            sg = np.sign(fd_j[:, col])[np.abs(fd_j[:, col]) > threshold[col]]
-            counts.append(int(np.sum(sg[1:] != sg[:-1])))
-        return max(counts) / max(n_per, 1)
-
-    out["jerk_sign_changes_per_period"] = sign_changes(np.ones(fd_j.shape[1]))
-    out["jerk_swings_per_period"] = sign_changes(np.abs(lim.qddd_max) / 3.0)
+    # chattering: sign changes of the joint-jerk references (|j| > 1 rad/s^3, so rounding
+    # around zero is not counted), and the large swings beyond a third of the jerk limit
+    fd_j = np.diff(q, 3, axis=0) / T**3
+    out["jerk_sign_changes_per_period"] = _jerk_sign_changes(fd_j, np.ones(fd_j.shape[1]), n_per)
+    out["jerk_swings_per_period"] = _jerk_sign_changes(fd_j, np.abs(loop.tss.tss.limits.qddd_max) / 3.0, n_per)
     loc = rec["tss_bounds"][:, B_LOCAL]
     out["local_cut_toggles_per_period"] = int(np.sum(loc[1:] != loc[:-1])) / max(n_per, 1)
     last = out["psi_per_period"][-5:]
