@@ -49,11 +49,12 @@ def with_initial(tmp_path: Path, name: str, q, port: int) -> Path:
     return path
 
 
-def test_kill_9_leaves_a_readable_journal_and_the_restart_checks_the_last_reference(tmp_path):
-    port = free_port()
+def test_kill_9_leaves_a_readable_journal_and_the_restart_checks_the_last_reference(tmp_path, zenoh_port,
+                                                                                    zenoh_peer):
+    port = zenoh_port
     cfg = write_config(tmp_path, PROGRAM.format(port=port), robot="restart")
     proc = rtcore(cfg, tmp_path, "--realtime", "--duration", "600")
-    session = open_session(connect=[f"tcp/127.0.0.1:{port}"])
+    session = zenoh_peer(connect=port)
     wire: dict[int, np.ndarray] = {}
     try:
         refs = JointRefSubscriber(session, "restart", callback=lambda r: wire.__setitem__(r.seq, r.q))
@@ -65,7 +66,6 @@ def test_kill_9_leaves_a_readable_journal_and_the_restart_checks_the_last_refere
         proc.wait(10)
         last_seq = max(wire)
     finally:
-        session.close()
         proc.stdout.close()
         proc.stderr.close()
     run_dirs = [d for d in (tmp_path / "runs").iterdir() if d.is_dir()]

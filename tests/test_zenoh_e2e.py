@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.zenoh import JointRefSubscriber, open_session, send_command, subscribe_json
+from drivers.zenoh import JointRefSubscriber, send_command, subscribe_json
 from rtcore.recording import load_record
 from runtime_checks import assert_within_limits
-from runtime_helpers import free_port, write_config
+from runtime_helpers import write_config
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -36,8 +36,8 @@ def wait_for(pred, timeout):
     return pred()
 
 
-def test_daemon_over_zenoh_commands_status_and_sigint(tmp_path):
-    port = free_port()
+def test_daemon_over_zenoh_commands_status_and_sigint(tmp_path, zenoh_port, zenoh_peer):
+    port = zenoh_port
     cfg = write_config(tmp_path, f"""
 period: 0.001
 pipeline:
@@ -51,7 +51,7 @@ driver: {{type: zenoh, listen: ["tcp/127.0.0.1:{port}"], congestion_control: blo
 scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not end the run early
 """, robot="e2e")
     proc = start_daemon(cfg, tmp_path, "--realtime", "--duration", "600")
-    session = open_session(connect=[f"tcp/127.0.0.1:{port}"])
+    session = zenoh_peer(connect=port)
     try:
         refs = JointRefSubscriber(session, "e2e")
         events, statuses = [], []
@@ -73,7 +73,6 @@ scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not
         if proc.poll() is None:
             proc.kill()
         time.sleep(0.2)
-        session.close()
     assert proc.returncode == 0, err
     run_dir = Path(out.strip().splitlines()[-1])
     rec = load_record(run_dir / "record.npz")

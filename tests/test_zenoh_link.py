@@ -7,10 +7,9 @@ import time
 import numpy as np
 import pytest
 
-from drivers.zenoh import (JointRefSubscriber, ZenohLink, ZenohSettings, make_config, open_session, send_command,
+from drivers.zenoh import (JointRefSubscriber, ZenohLink, ZenohSettings, make_config, send_command,
                            subscribe_json)
 from rtcore.config import ConfigError
-from runtime_helpers import free_port
 
 
 def wait_for(pred, timeout=5.0):
@@ -39,11 +38,10 @@ def test_bad_passthrough_key_is_a_config_error():
     assert ei.value.key == "driver.config" and "transport/no_such_setting" in ei.value.reason
 
 
-def test_link_topics_over_loopback():
-    port = free_port()
-    link = ZenohLink("bot", 3, ZenohSettings.parse({"listen": [f"tcp/127.0.0.1:{port}"]}), blocking=True)
+def test_link_topics_over_loopback(zenoh_port, zenoh_peer):
+    link = ZenohLink("bot", 3, ZenohSettings.parse({"listen": [f"tcp/127.0.0.1:{zenoh_port}"]}), blocking=True)
     link.open()
-    peer = open_session(connect=[f"tcp/127.0.0.1:{port}"])
+    peer = zenoh_peer(connect=zenoh_port)
     try:
         refs = JointRefSubscriber(peer, "bot")
         events, statuses = [], []
@@ -68,15 +66,13 @@ def test_link_topics_over_loopback():
         assert json.loads(payload) == {"type": "stop", "id": 1} and query is None and refused is None
         assert origin.startswith("zenoh put")
     finally:
-        peer.close()
         link.close()
 
 
-def test_seq_gaps_are_counted_as_lost():
-    port = free_port()
-    link = ZenohLink("gap", 1, ZenohSettings.parse({"listen": [f"tcp/127.0.0.1:{port}"]}), blocking=True)
+def test_seq_gaps_are_counted_as_lost(zenoh_port, zenoh_peer):
+    link = ZenohLink("gap", 1, ZenohSettings.parse({"listen": [f"tcp/127.0.0.1:{zenoh_port}"]}), blocking=True)
     link.open()
-    peer = open_session(connect=[f"tcp/127.0.0.1:{port}"])
+    peer = zenoh_peer(connect=zenoh_port)
     try:
         refs = JointRefSubscriber(peer, "gap")
         assert wait_for(lambda: len(list(peer.info.peers_zid())) == 1)
@@ -86,5 +82,4 @@ def test_seq_gaps_are_counted_as_lost():
         assert wait_for(lambda: refs.received == 6)
         assert refs.lost == 2 + 3
     finally:
-        peer.close()
         link.close()
