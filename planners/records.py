@@ -9,7 +9,7 @@ are nested array fields.
 Constraints, paths and time laws are records too: the first field's name is the record's kind,
 and the generic functions below are specialised per kind with ``numba.extending.overload`` by the
 module that defines it (``planners/tss/constraints/*.py``, ``planners/tss/*_path.py``,
-``planners/time_laws.py``). The engine iterates its constraint tuple with ``literal_unroll``, so a
+``planners/time_laws/*.py``). The engine iterates its constraint tuple with ``literal_unroll``, so a
 new constraint is one module (its record and its overload) and one config entry.
 """
 from __future__ import annotations

@@ -31,7 +31,7 @@ from rtcore.recording import load_record
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STATUS_EVERY_S = 0.1
 _KIN = ("sdot", "sddot", "sdddot")
-# columns of the joint TSS bound signal, in the order of planners.tss_joint's B_* constants
+# columns of the joint TSS bound signal, in the order of planners.tss.joint_block's B_* constants
 _TSS_BOUNDS_20 = ([f"{d}_{m}_raw" for d in _KIN for m in ("min", "max")]
                   + [f"{d}_{m}" for d in _KIN for m in ("min", "max")] + ["infeasible", "local_cut"]
                   + [f"{d}_{m}_kinematic" for d in _KIN for m in ("min", "max")])

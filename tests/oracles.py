@@ -39,6 +39,7 @@ __all__ = [
     "simulate_accel",
 ]
 
+LINPROG_INFEASIBLE = 2  # scipy.optimize.linprog status: the problem is infeasible
 _HIGHS = {
     "primal_feasibility_tolerance": 1e-9,
     "dual_feasibility_tolerance": 1e-9,
@@ -138,7 +139,7 @@ def _solve(Ad, bd, e0, w_lo, w_hi, lo, hi, n, terminal=True, free_until=0, tail=
     cost = np.zeros(nvar)
     cost[i_s] = 1.0
     res = linprog(cost, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=beq, bounds=bounds, method="highs", options=_HIGHS)
-    if res.status == 2:
+    if res.status == LINPROG_INFEASIBLE:
         return math.inf, None, None
     if res.status != 0:
         raise RuntimeError(f"HiGHS failed at N={n}: status {res.status}: {res.message}")

@@ -1,4 +1,4 @@
-"""Checked facts of the Comau Smart SiX model (shared/facts.md) on the generated URDF and MJCF."""
+"""Checked facts of the Comau Smart SiX model (its modified DH table) on the generated URDF and MJCF."""
 
 import mujoco
 import numpy as np
@@ -20,7 +20,7 @@ def test_generated_files_match_generator():
 
 def test_flange_at_zero_configuration(kin):
     p, R = kin.fk_pin(np.zeros(6))
-    assert np.allclose(p, [0.020, 0.0, 1.782], atol=1e-4)   # facts.md: (0.020, 0, 1.782)
+    assert np.allclose(p, [0.020, 0.0, 1.782], atol=1e-4)   # the checked figure: (0.020, 0, 1.782)
     assert np.allclose(p, [0.020, 0.0, 1.78207], atol=1e-12)  # exact sum of the DH lengths
 
 

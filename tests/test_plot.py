@@ -13,7 +13,7 @@ from rtcore.cli import main  # noqa: E402
 from rtcore.plot import joint_stem, joint_title, unbounded_quantities  # noqa: E402
 from runtime_helpers import write_config  # noqa: E402
 
-CART = "planners.tss_cartesian:CartesianTSSBlock"
+CART = "planners.tss:CartesianTSSBlock"
 
 
 def test_ac_tss_does_not_bound_the_jerk():

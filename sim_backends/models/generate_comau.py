@@ -1,6 +1,6 @@
 """Generate the Comau Smart SiX 6-1.4 URDF (pinocchio) and MJCF (MuJoCo) from its modified DH table.
 
-The kinematic figures are the checked modified-DH table of ``shared/facts.md`` (Craig convention:
+The kinematic figures are the checked modified-DH table ``DH`` below (Craig convention:
 frame i-1 -> i is RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i + offset_i) TransZ(d_i)). Masses,
 inertias, rotor inertias and joint ranges are *assumptions* from public data (see docs/comau.md):
 the seed does not give them and only the kinematics enter the trajectory scaling.
@@ -20,7 +20,8 @@ URDF_PATH = HERE / "comau_smartsix.urdf"
 MJCF_PATH = HERE / "comau_smartsix.xml"
 
 PI = math.pi
-# Modified DH rows (alpha_{i-1}, a_{i-1}, d_i, theta offset), metres / radians — facts.md.
+# Modified DH rows (alpha_{i-1}, a_{i-1}, d_i, theta offset), metres / radians; checked by
+# tests/test_comau_model.py (flange at (0.020, 0, 1.782) m for q = 0, the wrist singularity).
 DH = (
     (PI, 0.0, -0.450, 0.0),
     (PI / 2, 0.150, 0.0, -PI / 2),
