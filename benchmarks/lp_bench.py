@@ -47,7 +47,8 @@ for p in (ROOT, ROOT / "tests"):
 
 from numba import njit  # noqa: E402
 
-from planners.lp import I_CASE, I_COLD, I_ITER, OPTIMAL, LPSolver, lp_solve, make_work  # noqa: E402
+from planners.lp import OPTIMAL, LPSolver, lp_solve, make_work  # noqa: E402
+from planners.lp.layout import I_CASE, I_COLD, I_ITER  # noqa: E402
 from planners.lp_check import OSQPLP  # noqa: E402
 from planners.lp_ebe import N_ROWS, N_VARS, ebe_sequence_arrays  # noqa: E402
 

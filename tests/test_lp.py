@@ -13,9 +13,9 @@ import pytest
 from numba import njit
 
 import lp_oracles as lo
-from planners import lp as lpmod
 from planners.lp import (INFEASIBLE, INVALID_INPUT, ITERATION_LIMIT, OPTIMAL, UNBOUNDED, LPSolver, lp_reset,
                          lp_solve, make_work)
+from planners.lp.layout import I_DEGEN
 from planners.lp_check import OSQPLP, cross_check
 from planners.lp_ebe import N_ROWS, N_VARS, ebe_lp, ebe_sequence_arrays
 
@@ -241,7 +241,7 @@ def test_degenerate_vertices(bland_after):
             st, _ = solve_check(lp, c2, A, b)
             cases[lp.case] += 1
             used_bland += lp.used_bland
-            degenerate += lp.work.info[lpmod.I_DEGEN]
+            degenerate += lp.work.info[I_DEGEN]
             st, _ = solve_check(lp, c, A, b)            # back to the degenerate optimum
             assert lp.objective == pytest.approx(obj, rel=1e-9, abs=1e-9)
             c2, A2, b2 = lo.drift(rng, c, A, b, 1e-6)

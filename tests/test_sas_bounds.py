@@ -98,10 +98,6 @@ def test_lp_is_infeasible_exactly_when_the_nominal_motion_is():
 def test_custom_lp_solver_matches_highs_on_the_ebe_sequence():
     """The EBE's LPs along the 2.5 cm line: planners.lp (warm-started) against HiGHS: λ to 1e-9
     relative, feasibility of its x; statuses agree on the infeasible ones."""
-    from planners.sas.solver import custom_available
-
-    if not custom_available():
-        pytest.skip("planners.lp (the custom LP solver, issue 9) is not on this branch yet")
     from planners.lp import LPSolver
 
     sas = make_sas(0.025, solver="highs")

@@ -40,14 +40,10 @@ SOLVERS = ("highs", "custom")   # HiGHS (highspy) and planners.lp: the LP optimu
 
 @pytest.fixture(scope="module")
 def runs():
-    from planners.sas.solver import custom_available
-
     out = {}
     for d in (0.025, 0.043):
         out[d, False] = (None, run_line(make_sas(d, enabled=False), N))
         for solver in SOLVERS:
-            if solver == "custom" and not custom_available():
-                continue
             sas = make_sas(d, solver=solver)
             out[d, True, solver] = (sas, run_line(sas, N))
     return out
@@ -67,8 +63,6 @@ def test_without_sas_joints_4_and_6_leave_their_limits_at_2_5_cm(runs):
 @pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("distance", [0.025, 0.043])
 def test_with_sas_limits_hold_at_every_sample_and_the_flange_is_on_the_path(runs, distance, solver):
-    if (distance, True, solver) not in runs:
-        pytest.skip("planners.lp (the custom LP solver) is not available")
     sas, res = runs[distance, True, solver]
     kin = kinematics()
     v, a, vmax, amax = _fd_violations(res["q"])
@@ -95,8 +89,6 @@ def test_orientation_settles_on_the_modifier_target_at_rest(runs, solver):
     """At rest after the line (limits kept) Φ stays within the OM's zero-speed amplitude λ2·a
     (l(0) = λ2, eq. 4.8), i.e. the nominal orientation to 0.15°. (It does not settle exactly: with
     the alarm still raised the OM's best direction flips as its gradient vanishes.)"""
-    if (0.043, True, solver) not in runs:
-        pytest.skip("planners.lp (the custom LP solver) is not available")
     sas, _ = runs[0.043, True, solver]
     res = run_line(sas, 600)                  # 1.2 s more at rest at the path end
     v, a, _, _ = _fd_violations(res["q"])

@@ -1,13 +1,14 @@
 """The whole SAS cycle in one numba kernel, with the custom LP solver (planners.lp.lp_solve) inside.
 
-Importable only where planners.lp exists; planners.sas.engine falls back to the two-kernel cycle
-with the LP solved from Python (HiGHS) otherwise.
+planners.sas.engine uses it with the custom solver; with HiGHS the cycle is two kernels with the LP
+solved from Python between them.
 """
 from __future__ import annotations
 
 from numba import njit
 
-from planners.lp import I_CASE, OPTIMAL, lp_solve
+from planners.lp import OPTIMAL, lp_solve
+from planners.lp.layout import I_CASE
 from planners.sas.cycle import ST_OK, sas_finish, sas_prepare
 from planners.sas.equivalent_bounds import nominal_feasible
 

@@ -2,9 +2,8 @@
 
 The interface is planners.lp.LPSolver's (``status = solve(c, A, b)``; ``x``, ``objective``,
 ``iterations``, ``case``; statuses OPTIMAL / INFEASIBLE / UNBOUNDED / ITERATION_LIMIT).
-``make_solver("custom")`` returns that solver when planners.lp is available; ``"highs"`` is a
-HiGHS (highspy) adapter warm-started from the previous basis, used as the reference in tests and
-as the fallback while the custom solver is missing.
+``make_solver("custom")`` returns that solver; ``"highs"`` is a HiGHS (highspy) adapter
+warm-started from the previous basis, used as the reference in tests.
 """
 from __future__ import annotations
 
@@ -151,22 +150,12 @@ class HighsLP:
         return ITERATION_LIMIT
 
 
-def custom_available() -> bool:
-    try:
-        import planners.lp  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 def make_solver(kind: str, n_vars: int, n_rows: int):
-    """``custom`` (planners.lp.LPSolver; HiGHS when planners.lp is not installed) or ``highs``."""
+    """``custom`` (planners.lp.LPSolver) or ``highs``."""
     if kind == "custom":
-        if custom_available():
-            from planners.lp import LPSolver
+        from planners.lp import LPSolver
 
-            return LPSolver(n_vars=n_vars, n_rows=n_rows)
-        kind = "highs"
+        return LPSolver(n_vars=n_vars, n_rows=n_rows)
     if kind == "highs":
         return HighsLP(n_vars, n_rows)
     raise ValueError(f"solver {kind!r}: expected 'custom' or 'highs'")

@@ -1,0 +1,273 @@
+"""``lp_solve``: the seed's four warm-start cases (§4.4), the cold start from an artificial
+basis, the final check of the answer, and the flat-buffer entry point of ``LPSolver``."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import float64, int64, njit
+
+from planners.lp.layout import (F_DUAL_OBJECTIVE, F_MAX_VIOLATION, F_MIN_DUAL, F_OBJECTIVE, INFEASIBLE,
+                                INVALID_INPUT, ITERATION_LIMIT, I_BLAND, I_CASE, I_COLD, I_DEGEN, I_FROZEN,
+                                I_HAVE_BASIS, I_ITER, I_PHASE, I_REFACTORS, I_SINCE_REFACTOR, I_STATUS,
+                                OPTIMAL, P_MAX_ITER, P_PRIMAL_TOL, UNBOUNDED, _ROUNDS, _SINGULAR, _views)
+from planners.lp.basis import (_column, _compute, _dual_feasible, _dual_tol, _finite_inputs, _finite_vec,
+                               _lu_factor, _lu_solves, _min_dual, _pivot, _primal_feasible, _refactor,
+                               _slacks)
+from planners.lp.simplex import _dual_simplex, _primal_simplex
+
+
+@njit(cache=True)
+def _warm_phase1(c, A, b, work):
+    """Case 4 from a real basis: relax the violated rows to b'_j = a_j x (the basis is then
+    P-feasible for (c, A, b')), primal simplex to a D-feasible basis, then restore b.
+
+    Returns OPTIMAL (the basis is D-feasible; x, y, slack recomputed for b), UNBOUNDED (D is
+    infeasible), ITERATION_LIMIT or _SINGULAR.
+    """
+    m = A.shape[0]
+    bs, slack = work.bshift, work.slack
+    tol_p = work.params[P_PRIMAL_TOL]
+    for j in range(m):
+        bs[j] = b[j] - slack[j] if slack[j] < -tol_p else b[j]
+    _compute(c, A, bs, work, False)
+    st = _primal_simplex(c, A, bs, work)
+    if st == OPTIMAL:
+        _compute(c, A, b, work, False)
+    return st
+
+
+@njit(cache=True)
+def _cold_basis(c, A, b, work):
+    """The artificial basis σ_k x_k ≤ M, σ_k = sign(c_k): y = |c| >= 0 (cold phase 1)."""
+    m, n = A.shape
+    for j in range(m + n):
+        work.pos[j] = -1
+    for k in range(n):
+        work.art_sign[k] = -1.0 if c[k] < 0.0 else 1.0
+        work.basis[k] = m + k
+        work.pos[m + k] = k
+        for i in range(n):
+            work.binv[k, i] = 0.0
+        work.binv[k, k] = work.art_sign[k]
+    work.info[I_PHASE] = 1
+    work.info[I_FROZEN] = 0
+    work.info[I_SINCE_REFACTOR] = 0
+    work.info[I_COLD] = 1
+    work.info[I_CASE] = 4
+    _compute(c, A, b, work, True)
+
+
+@njit(cache=True)
+def _drive_out(c, A, b, work):
+    """End of cold phase 1: pivot the zero-level artificial rows out; count the frozen ones."""
+    m, n = A.shape
+    basis, pos, binv, rn = work.basis, work.pos, work.binv, work.rownorm
+    frozen = 0
+    for r in range(n):
+        if basis[r] < m:
+            continue
+        best = 0.0
+        enter = -1
+        for j in range(m):
+            if pos[j] >= 0:
+                continue
+            s = 0.0
+            for k in range(n):
+                s += A[j, k] * binv[k, r]
+            v = abs(s) / rn[j]
+            if v > best:
+                best = v
+                enter = j
+        if enter >= 0 and best > 1e-7:
+            _column(A, work, enter)
+            _pivot(work, r, enter)
+            work.info[I_ITER] += 1
+        else:
+            frozen += 1
+    work.info[I_FROZEN] = frozen
+    work.info[I_PHASE] = 2
+    _compute(c, A, b, work, False)
+
+
+@njit(cache=True)
+def _check(c, A, b, work):
+    """Max violation of A x <= b and min of y (real basic rows) into fout; True if within tolerance."""
+    m, n = A.shape
+    viol = 0.0
+    for j in range(m):
+        if -work.slack[j] > viol:
+            viol = -work.slack[j]
+    ymin = 0.0
+    for i in range(n):
+        if work.basis[i] < m and work.y[i] < ymin:
+            ymin = work.y[i]
+    work.fout[F_MAX_VIOLATION] = viol
+    work.fout[F_MIN_DUAL] = ymin
+    finite = True
+    for k in range(n):
+        if not math.isfinite(work.x[k]):
+            finite = False
+    return finite and viol <= work.params[P_PRIMAL_TOL] and ymin >= -_dual_tol(c, work)
+
+
+@njit(cache=True)
+def _finish(c, A, b, work, status):
+    """Record the status and the objective; x is NaN unless OPTIMAL (which callers have checked)."""
+    info, fout = work.info, work.fout
+    m, n = A.shape
+    info[I_STATUS] = status
+    # a basis without artificial rows is a valid warm start, whatever the status
+    real = True
+    for i in range(n):
+        if work.basis[i] >= m:
+            real = False
+    info[I_HAVE_BASIS] = 1 if real else 0
+    if status == OPTIMAL:
+        obj = 0.0
+        for k in range(n):
+            obj += c[k] * work.x[k]
+        fout[F_OBJECTIVE] = obj
+        dobj = 0.0
+        for i in range(n):
+            if work.basis[i] < m:
+                dobj += b[work.basis[i]] * work.y[i]
+        fout[F_DUAL_OBJECTIVE] = dobj
+    else:
+        for k in range(n):
+            work.x[k] = np.nan
+        if status == INFEASIBLE:
+            fout[F_OBJECTIVE] = -np.inf
+        elif status == UNBOUNDED:
+            fout[F_OBJECTIVE] = np.inf
+        else:
+            fout[F_OBJECTIVE] = np.nan
+        fout[F_DUAL_OBJECTIVE] = np.nan
+    return status
+
+
+@njit(cache=True)
+def _invalid(work):
+    work.info[I_STATUS] = INVALID_INPUT
+    for k in range(work.x.shape[0]):
+        work.x[k] = np.nan
+    work.fout[F_OBJECTIVE] = np.nan
+    return INVALID_INPUT
+
+
+@njit(cache=True)
+def lp_solve(c, A, b, work):
+    """Solve max cᵀx s.t. A x <= b (x free) on its dual, warm-started from work's basis (seed §4.4).
+
+    c (n,), A (m, n), b (m,) float64 with the sizes `work` was made for. Results: work.x,
+    work.fout[F_OBJECTIVE], work.info[I_ITER] (pivots), work.info[I_CASE] (the seed's cases 1..4)
+    and the returned status (OPTIMAL, INFEASIBLE, UNBOUNDED, ITERATION_LIMIT, INVALID_INPUT).
+    Allocates nothing; at most max_iter pivots.
+    """
+    info = work.info
+    n = work.x.shape[0]
+    m = work.slack.shape[0]
+    info[I_ITER] = 0
+    info[I_BLAND] = 0
+    info[I_DEGEN] = 0
+    info[I_REFACTORS] = 0
+    info[I_CASE] = 0
+    info[I_COLD] = 0
+    # c here; A and b through the slacks (a NaN/inf in them makes a slack or x non-finite), or in full
+    if A.shape[0] != m or A.shape[1] != n or c.shape[0] != n or b.shape[0] != m or not _finite_vec(c):
+        return _invalid(work)
+    tol_p = work.params[P_PRIMAL_TOL]
+    tol_d = _dual_tol(c, work)
+    max_iter = int(work.params[P_MAX_ITER])
+    cold = True
+    case = 4
+    smin = 0.0
+    ymin = 0.0
+    if info[I_HAVE_BASIS] != 0 and _lu_factor(A, work):
+        # the two linear systems of the seed: is the previous basis still P-/D-feasible?
+        _lu_solves(c, b, work)
+        smin = _slacks(A, b, work.x, work.slack)
+        if smin == smin and _finite_vec(work.x) and _finite_vec(work.y):
+            pf = smin >= -tol_p
+            ymin = _min_dual(work, m)
+            df = ymin >= -tol_d
+            cold = False
+            info[I_PHASE] = 2
+            info[I_FROZEN] = 0
+            if pf and df:
+                case = 1
+            elif pf:
+                case = 2
+            elif df:
+                case = 3
+        elif not _finite_inputs(c, A, b):
+            return _invalid(work)
+    elif not _finite_inputs(c, A, b):
+        return _invalid(work)
+    info[I_CASE] = case
+    if case == 1:
+        work.fout[F_MAX_VIOLATION] = max(0.0, -smin)
+        work.fout[F_MIN_DUAL] = ymin
+        return _finish(c, A, b, work, OPTIMAL)
+    if not cold and not _refactor(A, work):
+        cold = True
+    if cold:
+        _cold_basis(c, A, b, work)
+    restarts = 0
+    for _round in range(_ROUNDS):
+        if info[I_PHASE] == 1:
+            st = _dual_simplex(c, A, b, work, True)
+            if st == OPTIMAL:
+                tsum = 0.0
+                for i in range(n):
+                    if work.basis[i] >= m:
+                        tsum += work.y[i]
+                if tsum > tol_d:
+                    return _finish(c, A, b, work, UNBOUNDED)
+                _drive_out(c, A, b, work)
+                continue
+        else:
+            pf = _primal_feasible(work, tol_p)
+            df = _dual_feasible(work, m, tol_d)
+            if pf and df:
+                st = OPTIMAL
+            elif pf:
+                st = _primal_simplex(c, A, b, work)
+            elif df:
+                st = _dual_simplex(c, A, b, work, False)
+            elif info[I_FROZEN] == 0:
+                st = _warm_phase1(c, A, b, work)
+                if st == OPTIMAL:
+                    continue           # D-feasible now: phase 2 in the next round
+                if st == UNBOUNDED:
+                    st = _SINGULAR     # D infeasible: let the cold two-phase method decide
+            else:
+                st = _SINGULAR
+        if st == _SINGULAR:
+            restarts += 1
+            if restarts > 2:
+                return _finish(c, A, b, work, ITERATION_LIMIT)
+            _cold_basis(c, A, b, work)
+            continue
+        if st != OPTIMAL:
+            return _finish(c, A, b, work, st)
+        # optimal: verify on a fresh inverse (after pivots), else go on iterating
+        if info[I_SINCE_REFACTOR] > 0:
+            if not _refactor(A, work):
+                restarts += 1
+                if restarts > 2:
+                    return _finish(c, A, b, work, ITERATION_LIMIT)
+                _cold_basis(c, A, b, work)
+                continue
+            _compute(c, A, b, work, False)
+        if _check(c, A, b, work):
+            return _finish(c, A, b, work, OPTIMAL)
+        if info[I_ITER] >= max_iter:
+            break
+    return _finish(c, A, b, work, ITERATION_LIMIT)
+
+
+@njit(int64(float64[::1], float64[:, ::1], float64[::1], float64[::1], int64[::1]), cache=True)
+def _solve_flat(c, A, b, fbuf, ibuf):
+    """`lp_solve` on the workspace held in the two flat buffers (the Python entry point)."""
+    return lp_solve(c, A, b, _views(fbuf, ibuf))
