@@ -25,7 +25,7 @@ or a bound changes, `sync_plan` decides them from the current state:
 
 The planned runs are the runs that follow (same kernel, same row, same float operations), so
 arrival, bounds and overshoot are verified before they are committed. Cost per plan: at most
-n + 1 + 3 * MAX_ITER * (n - 1) simulations of at most 2 N + 8 samples each (measured in
+n + 1 + 3 * MAX_ITER * (n - 1) simulations (``planners.sync_arrival``) of at most 2 N + 8 samples each (measured in
 benchmarks/sync_bench.py); nothing is allocated.
 """
 from __future__ import annotations
@@ -36,9 +36,10 @@ import numpy as np
 from numba import njit
 
 from planners.filter_kernels import _A, _ALO, _JROW, _T, _V, _VLO, _VMIN, _X, _XLO, _jerk_row_step
+from planners.sync_arrival import _arrive, _match, _scaled, _viable_floor, on_target_tolerances
 
 __all__ = ["SYNC_OFF", "SYNC_TIME", "SYNC_PHASE", "SYNC_LINE", "MODE_NAMES", "STATUS_LEN", "INFO_LEN",
-           "sync_plan", "sync_bank_step", "on_target_tolerances", "work_arrays"]
+           "sync_plan", "sync_bank_step", "work_arrays"]
 
 # requested modes
 SYNC_OFF = 0
@@ -58,192 +59,6 @@ MODE_NAMES = {PLAN_NONE: "none", PLAN_TIME: "time", PLAN_LINE: "line", PLAN_UNSY
 STATUS_LEN = 7
 # info per channel: [own arrival N_i, planned arrival, lambda, mu]
 INFO_LEN = 4
-
-MAX_ITER = 24
-CONFIRM = 3  # samples a simulated state must stay on target to count as arrived
-REL_TOL = 1e-9
-_EPS = 2.220446049250313e-16
-
-
-@njit(cache=True)
-def on_target_tolerances(r, x, vmin, vmax, amin, amax, jmin, jmax, T):
-    """"On the target" as docs/filter_testing.md defines it: position within 1e-9 max(1, |r|);
-    velocity and acceleration within 1e-9 of their bounds, a millionth of one full-jerk sample
-    or the rounding floor of z = W^-1 (x - r) (eq. 1.8), whichever is largest."""
-    J = max(-jmin, jmax)
-    ulp = 16.0 * _EPS * max(abs(r), abs(x))
-    tx = REL_TOL * max(1.0, abs(r))
-    tv = max(REL_TOL * max(1.0, max(-vmin, vmax)), 1e-6 * J * T * T, ulp / T)
-    ta = max(REL_TOL * max(1.0, max(-amin, amax)), 1e-6 * J * T, ulp / (T * T))
-    return tx, tv, ta
-
-
-@njit(cache=True)
-def _arrive(src, scratch, r, b6, base, cap, strict, check_os, check_bounds, status):
-    """Runs the filter row `src` (copied to `scratch`) with bounds b6 toward the target r at rest.
-
-    Returns the first sample from which the state stays on target (CONFIRM samples), -1 if not
-    within `cap` samples, -2 if (with `strict`) the run overshoots (check_os) or leaves the base
-    bounds (check_bounds). Also returns whether it overshot and whether it left the bounds."""
-    for c in range(_JROW):
-        scratch[c] = src[c]
-    for c in range(6):
-        scratch[_VMIN + c] = b6[c]
-    T = src[_T]
-    vmin, vmax, amin, amax, jmin, jmax = base[0], base[1], base[2], base[3], base[4], base[5]
-    tx, tv, ta = on_target_tolerances(r, src[_X], vmin, vmax, amin, amax, jmin, jmax, T)
-    e0 = (src[_X] - r) + src[_XLO]
-    s0 = 0.0
-    if e0 > tx:
-        s0 = 1.0
-    elif e0 < -tx:
-        s0 = -1.0
-    vs = REL_TOL * max(-vmin, vmax)
-    as_ = REL_TOL * max(-amin, amax)
-    over = False
-    viol = False
-    first = -1
-    status[2] += 1.0
-    for k in range(1, cap + 1):
-        _jerk_row_step(scratch, r, 0.0, 0.0)
-        e = (scratch[_X] - r) + scratch[_XLO]
-        v = scratch[_V] + scratch[_VLO]
-        a = scratch[_A] + scratch[_ALO]
-        if s0 * e < -tx:
-            over = True
-        if v > vmax + vs or v < vmin - vs or a > amax + as_ or a < amin - as_:
-            viol = True
-        if strict and ((check_os and over) or (check_bounds and viol)):
-            status[3] += k
-            return -2, over, viol
-        if abs(e) <= tx and abs(v) <= tv and abs(a) <= ta:
-            if first < 0:
-                first = k
-            elif k - first >= CONFIRM:
-                status[3] += k
-                return first, over, viol
-        else:
-            first = -1
-    status[3] += cap
-    return first, over, viol
-
-
-@njit(cache=True)
-def _scaled(base, lam, mu, out):
-    """out = bounds with v scaled by lam*mu, a and j by lam."""
-    out[0] = base[0] * lam * mu
-    out[1] = base[1] * lam * mu
-    for c in range(2, 6):
-        out[c] = base[c] * lam
-
-
-@njit(cache=True)
-def _viable(v, a, b6, T):
-    """Whether (v, a) is inside the bounds b6 and braking the acceleration to zero as fast as the
-    jerk bound allows (which minimises every later velocity sample) crosses no velocity bound."""
-    vmin, vmax, amin, amax, jmin, jmax = b6[0], b6[1], b6[2], b6[3], b6[4], b6[5]
-    vt = REL_TOL * max(-vmin, vmax)
-    at = REL_TOL * max(-amin, amax)
-    if v > vmax + vt or v < vmin - vt or a > amax + at or a < amin - at:
-        return False
-    for _ in range(1_000_000):
-        if a == 0.0:
-            break
-        u = max(jmin, -a / T) if a > 0.0 else min(jmax, -a / T)
-        v = v + T * a + 0.5 * T * T * u
-        a = a + T * u
-        if abs(a) < 1e-15:
-            a = 0.0
-        if v > vmax + vt or v < vmin - vt:
-            return False
-    return True
-
-
-@njit(cache=True)
-def _viable_floor(v, a, base, T, b6):
-    """Least lambda in [1e-6, 1] for which (v, a) is viable under lambda * base (viability is
-    monotone in lambda); 2.0 if it is not viable under the base bounds themselves. Below it the
-    scaled filter would first have to regain its bounds, and its arrival stops being monotone
-    in lambda."""
-    _scaled(base, 1.0, 1.0, b6)
-    if not _viable(v, a, b6, T):
-        return 2.0
-    lo = 1e-6
-    _scaled(base, lo, 1.0, b6)
-    if _viable(v, a, b6, T):
-        return lo
-    hi = 1.0
-    for _ in range(40):
-        mid = math.sqrt(lo * hi)
-        _scaled(base, mid, 1.0, b6)
-        if _viable(v, a, b6, T):
-            hi = mid
-        else:
-            lo = mid
-    return hi
-
-
-@njit(cache=True)
-def _match(src, scratch, r, base, n_goal, n_own, check_os, check_bounds, lam_fixed, floor, b6, status):
-    """Factor in [floor, 1] (lambda, or mu with lambda = lam_fixed when lam_fixed > 0) whose
-    simulated arrival is n_goal; returns (factor, arrival, limited): `limited` when the floor, or
-    runs that overshoot or leave the bounds, not slowness, bounded the factor from below.
-    Safeguarded regula falsi on log N(factor) against log factor, from the fast side (factor 1,
-    arrival n_own)."""
-    cap = 2 * n_goal + 8
-    hi = 1.0
-    n_hi = n_own
-    lo = 0.0
-    n_lo = cap
-    limited = False
-    p = 0.5
-    lam_p = 1.0
-    n_p = n_own
-    lg = math.log(max(n_goal, 1))
-    for it in range(MAX_ITER):
-        if lo == 0.0:
-            # extrapolate from the fast side with N ~ factor^-p
-            f = hi * math.exp(-(lg - math.log(max(n_hi, 1))) / p)
-            if f < 1e-3 * hi:
-                f = 1e-3 * hi
-        else:
-            t = (lg - math.log(max(n_hi, 1))) / (math.log(n_lo) - math.log(max(n_hi, 1)))
-            if t < 0.05:
-                t = 0.05
-            elif t > 0.95:
-                t = 0.95
-            f = math.exp(math.log(hi) + t * (math.log(lo) - math.log(hi)))
-        if f <= floor:
-            f = floor
-        if lam_fixed > 0.0:
-            _scaled(base, lam_fixed, f, b6)
-        else:
-            _scaled(base, f, 1.0, b6)
-        a, over, viol = _arrive(src, scratch, r, b6, base, cap, True, check_os, check_bounds, status)
-        if a == n_goal:
-            return f, a, limited
-        if 0 <= a < n_goal:
-            if n_p != a and hi != f:
-                pe = math.log(max(a, 1) / max(n_p, 1)) / math.log(lam_p / f)
-                if pe > 0.2:
-                    p = min(pe, 1.5)
-            lam_p = f
-            n_p = a
-            hi = f
-            n_hi = a
-            if f == floor:
-                return hi, n_hi, True
-        else:
-            lo = f
-            if a == -2:
-                limited = True
-                n_lo = cap
-            else:
-                limited = False
-                n_lo = a if a > n_goal else cap
-        if lo > 0.0 and hi / lo - 1.0 < 1e-12:
-            break
-    return hi, n_hi, limited
 
 
 @njit(cache=True)
@@ -319,19 +134,12 @@ def _line_channel(bufs, base, r, i, sig, out):
 
 
 @njit(cache=True)
-def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status):
-    """Bounds of every row for a move to targets r (at rest) from the rows' current states.
-
-    mode SYNC_TIME, SYNC_PHASE or SYNC_LINE (module docstring); writes the bounds into the rows, info
-    (n, INFO_LEN) and status (STATUS_LEN). No allocation: scratch (_JROW,), b6 (6,), sig (6,)
-    and still (n,) bool are work arrays."""
-    n = bufs.shape[0]
-    status[1] = -1.0
-    status[2] = 0.0
-    status[3] = 0.0
+def _reset_rows(bufs, base, r, info, still):
+    """Base bounds into every row, info reset; still[i]: channel i at rest on its target.
+    Returns (all channels at rest, number of channels to move)."""
     at_rest = True
     n_moving = 0
-    for i in range(n):
+    for i in range(bufs.shape[0]):
         T = bufs[i, _T]
         tx, tv, ta = on_target_tolerances(r[i], bufs[i, _X], base[i, 0], base[i, 1], base[i, 2],
                                           base[i, 3], base[i, 4], base[i, 5], T)
@@ -346,6 +154,73 @@ def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status)
         still[i] = rest_i and abs((bufs[i, _X] - r[i]) + bufs[i, _XLO]) <= tx
         if not still[i]:
             n_moving += 1
+    return at_rest, n_moving
+
+
+@njit(cache=True)
+def _own_arrivals(bufs, base, r, n_max, scratch, still, info, status):
+    """Step 1: every moving channel's arrival under its own bounds (info[:, 0:2]) and whether its
+    unscaled run overshoots or leaves its bounds (info[:, 2:4]). Returns (every channel arrives
+    within n_max samples, leader, N)."""
+    lead = -1
+    N = 0
+    for i in range(bufs.shape[0]):
+        if still[i]:
+            continue
+        a, over, viol = _arrive(bufs[i], scratch, r[i], base[i], base[i], n_max, False, False, False,
+                                status)
+        if a < 0:
+            info[i, 0] = -1.0
+            return False, lead, N
+        info[i, 0] = a
+        info[i, 1] = a
+        # a scaled run may overshoot / leave the bounds only where the unscaled one already does
+        info[i, 2] = 1.0 if over else 0.0
+        info[i, 3] = 1.0 if viol else 0.0
+        if a > N:
+            N = a
+            lead = i
+    return True, lead, N
+
+
+@njit(cache=True)
+def _time_scale_channel(buf, scratch, r_i, base_i, N, n_i, check_os, check_bounds, b6, status):
+    """Step 3 for one faster channel: (scaled, lambda, mu, planned arrival) that bring it to
+    sample N; not scaled while it is regaining its own bounds."""
+    floor = _viable_floor(buf[_V] + buf[_VLO], buf[_A] + buf[_ALO], base_i, buf[_T], b6)
+    if floor > 1.0:
+        # regaining its own bounds (just tightened): left as it is
+        return False, 1.0, 1.0, 0
+    lam, a, limited = _match(buf, scratch, r_i, base_i, N, n_i, check_os, check_bounds, 0.0,
+                             floor, b6, status)
+    mu = 1.0
+    if a < N and limited:
+        # slow the cruise instead, first with the braking capability left by lambda, then with
+        # all of it (a state near its braking limit must keep it to stop short of the target)
+        lam_v = lam
+        for attempt in range(2):
+            mu_t, a_t, limited = _match(buf, scratch, r_i, base_i, N, n_i if attempt else a,
+                                        check_os, check_bounds, lam_v, 1e-6, b6, status)
+            if a_t > a:
+                lam, mu, a = lam_v, mu_t, a_t
+            if a >= N - 1 or lam_v == 1.0:
+                break
+            lam_v = 1.0
+    return True, lam, mu, a
+
+
+@njit(cache=True)
+def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status):
+    """Bounds of every row for a move to targets r (at rest) from the rows' current states.
+
+    mode SYNC_TIME, SYNC_PHASE or SYNC_LINE (module docstring); writes the bounds into the rows, info
+    (n, INFO_LEN) and status (STATUS_LEN). No allocation: scratch (_JROW,), b6 (6,), sig (6,)
+    and still (n,) bool are work arrays."""
+    n = bufs.shape[0]
+    status[1] = -1.0
+    status[2] = 0.0
+    status[3] = 0.0
+    at_rest, n_moving = _reset_rows(bufs, base, r, info, still)
     if n_moving == 0:
         status[0] = PLAN_LINE if at_rest else PLAN_TIME
         status[1] = 0.0
@@ -365,26 +240,10 @@ def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status)
     if mode == SYNC_LINE:
         status[0] = PLAN_UNSYNC
         return
-    # own minimum times
-    lead = -1
-    N = 0
-    for i in range(n):
-        if still[i]:
-            continue
-        a, over, viol = _arrive(bufs[i], scratch, r[i], base[i], base[i], n_max, False, False, False,
-                                status)
-        if a < 0:
-            status[0] = PLAN_UNSYNC
-            info[i, 0] = -1.0
-            return
-        info[i, 0] = a
-        info[i, 1] = a
-        # a scaled run may overshoot / leave the bounds only where the unscaled one already does
-        info[i, 2] = 1.0 if over else 0.0
-        info[i, 3] = 1.0 if viol else 0.0
-        if a > N:
-            N = a
-            lead = i
+    arrives, lead, N = _own_arrivals(bufs, base, r, n_max, scratch, still, info, status)
+    if not arrives:
+        status[0] = PLAN_UNSYNC
+        return
     status[1] = N
     if on_line and _line_bounds(bufs, base, r, still, sig):
         _line_channel(bufs, base, r, lead, sig, b6)
@@ -411,26 +270,10 @@ def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status)
         n_i = int(info[i, 0])
         if i == lead or n_i >= N:
             continue
-        floor = _viable_floor(bufs[i, _V] + bufs[i, _VLO], bufs[i, _A] + bufs[i, _ALO], base[i], bufs[i, _T],
-                              b6)
-        if floor > 1.0:
-            # regaining its own bounds (just tightened): left as it is
+        scaled, lam, mu, a = _time_scale_channel(bufs[i], scratch, r[i], base[i], N, n_i, check_os,
+                                                 check_bounds, b6, status)
+        if not scaled:
             continue
-        lam, a, limited = _match(bufs[i], scratch, r[i], base[i], N, n_i, check_os, check_bounds, 0.0,
-                                 floor, b6, status)
-        mu = 1.0
-        if a < N and limited:
-            # slow the cruise instead, first with the braking capability left by lambda, then with
-            # all of it (a state near its braking limit must keep it to stop short of the target)
-            lam_v = lam
-            for attempt in range(2):
-                mu_t, a_t, limited = _match(bufs[i], scratch, r[i], base[i], N, n_i if attempt else a,
-                                            check_os, check_bounds, lam_v, 1e-6, b6, status)
-                if a_t > a:
-                    lam, mu, a = lam_v, mu_t, a_t
-                if a >= N - 1 or lam_v == 1.0:
-                    break
-                lam_v = 1.0
         _scaled(base[i], lam, mu, b6)
         for c in range(6):
             bufs[i, _VMIN + c] = b6[c]
@@ -481,4 +324,3 @@ def work_arrays(n: int, mode: int, horizon: int):
     status[5] = mode
     status[6] = horizon
     return np.zeros(_JROW + 12), np.zeros(n, dtype=np.bool_), np.zeros((n, INFO_LEN)), status
-
