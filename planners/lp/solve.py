@@ -156,6 +156,64 @@ def _invalid(work):
 
 
 @njit(cache=True)
+def _warm_start_case(c, A, b, work, tol_p, tol_d):
+    """The seed's case (1..4) of the previous basis for the new data, whether the solve starts
+    cold (no basis, or a singular one), P's smallest slack and D's smallest multiplier; case -1
+    on non-finite input."""
+    info = work.info
+    m = work.slack.shape[0]
+    cold = True
+    case = 4
+    smin = 0.0
+    ymin = 0.0
+    if info[I_HAVE_BASIS] != 0 and _lu_factor(A, work):
+        # the two linear systems of the seed: is the previous basis still P-/D-feasible?
+        _lu_solves(c, b, work)
+        smin = _slacks(A, b, work.x, work.slack)
+        if smin == smin and _finite_vec(work.x) and _finite_vec(work.y):
+            pf = smin >= -tol_p
+            ymin = _min_dual(work, m)
+            df = ymin >= -tol_d
+            cold = False
+            info[I_PHASE] = 2
+            info[I_FROZEN] = 0
+            if pf and df:
+                case = 1
+            elif pf:
+                case = 2
+            elif df:
+                case = 3
+        elif not _finite_inputs(c, A, b):
+            case = -1
+    elif not _finite_inputs(c, A, b):
+        case = -1
+    return case, cold, smin, ymin
+
+
+@njit(cache=True)
+def _phase2_round(c, A, b, work, tol_p, tol_d):
+    """One round on a real basis: the method its feasibility calls for (cases 1-4). Returns
+    (status, again); again when phase 1 of case 4 reached a D-feasible basis."""
+    m = work.slack.shape[0]
+    pf = _primal_feasible(work, tol_p)
+    df = _dual_feasible(work, m, tol_d)
+    if pf and df:
+        return OPTIMAL, False
+    if pf:
+        return _primal_simplex(c, A, b, work), False
+    if df:
+        return _dual_simplex(c, A, b, work, False), False
+    if work.info[I_FROZEN] == 0:
+        st = _warm_phase1(c, A, b, work)
+        if st == OPTIMAL:
+            return st, True
+        if st == UNBOUNDED:
+            return _SINGULAR, False    # D infeasible: let the cold two-phase method decide
+        return st, False
+    return _SINGULAR, False
+
+
+@njit(cache=True)
 def lp_solve(c, A, b, work):
     """Solve max cᵀx s.t. A x <= b (x free) on its dual, warm-started from work's basis (seed §4.4).
 
@@ -179,30 +237,8 @@ def lp_solve(c, A, b, work):
     tol_p = work.params[P_PRIMAL_TOL]
     tol_d = _dual_tol(c, work)
     max_iter = int(work.params[P_MAX_ITER])
-    cold = True
-    case = 4
-    smin = 0.0
-    ymin = 0.0
-    if info[I_HAVE_BASIS] != 0 and _lu_factor(A, work):
-        # the two linear systems of the seed: is the previous basis still P-/D-feasible?
-        _lu_solves(c, b, work)
-        smin = _slacks(A, b, work.x, work.slack)
-        if smin == smin and _finite_vec(work.x) and _finite_vec(work.y):
-            pf = smin >= -tol_p
-            ymin = _min_dual(work, m)
-            df = ymin >= -tol_d
-            cold = False
-            info[I_PHASE] = 2
-            info[I_FROZEN] = 0
-            if pf and df:
-                case = 1
-            elif pf:
-                case = 2
-            elif df:
-                case = 3
-        elif not _finite_inputs(c, A, b):
-            return _invalid(work)
-    elif not _finite_inputs(c, A, b):
+    case, cold, smin, ymin = _warm_start_case(c, A, b, work, tol_p, tol_d)
+    if case < 0:
         return _invalid(work)
     info[I_CASE] = case
     if case == 1:
@@ -227,22 +263,9 @@ def lp_solve(c, A, b, work):
                 _drive_out(c, A, b, work)
                 continue
         else:
-            pf = _primal_feasible(work, tol_p)
-            df = _dual_feasible(work, m, tol_d)
-            if pf and df:
-                st = OPTIMAL
-            elif pf:
-                st = _primal_simplex(c, A, b, work)
-            elif df:
-                st = _dual_simplex(c, A, b, work, False)
-            elif info[I_FROZEN] == 0:
-                st = _warm_phase1(c, A, b, work)
-                if st == OPTIMAL:
-                    continue           # D-feasible now: phase 2 in the next round
-                if st == UNBOUNDED:
-                    st = _SINGULAR     # D infeasible: let the cold two-phase method decide
-            else:
-                st = _SINGULAR
+            st, again = _phase2_round(c, A, b, work, tol_p, tol_d)
+            if again:
+                continue               # D-feasible now: phase 2 in the next round
         if st == _SINGULAR:
             restarts += 1
             if restarts > 2:
