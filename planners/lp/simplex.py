@@ -13,6 +13,87 @@ from planners.lp.basis import _column, _compute, _dual_tol, _maybe_refactor, _pi
 
 
 @njit(cache=True)
+def _dual_entering(work, m, lex, bland, tol_p, tol_m):
+    """Pricing of the dual simplex: the non-basic row that enters (most violated per unit norm,
+    M-part first in phase 1; the first violated one under Bland's rule), -1 if none."""
+    slack, slack1, pos, rn = work.slack, work.slack1, work.pos, work.rownorm
+    enter = -1
+    best = 0.0
+    enter_m = False
+    for j in range(m):
+        if pos[j] >= 0:
+            continue
+        is_m = False
+        if lex:
+            sm = slack1[j]
+            if sm < -tol_m:
+                is_m = True
+                v = sm / rn[j]
+            elif sm <= tol_m and slack[j] < -tol_p:
+                v = slack[j] / rn[j]
+            else:
+                continue
+        elif slack[j] < -tol_p:
+            v = slack[j] / rn[j]
+        else:
+            continue
+        if bland:
+            enter = j
+            enter_m = is_m
+            break
+        if enter < 0 or (is_m and not enter_m) or (is_m == enter_m and v < best):
+            enter = j
+            best = v
+            enter_m = is_m
+    return enter, enter_m
+
+
+@njit(cache=True)
+def _dual_leaving(work, m, n, lex, bland, enter_m, tol_piv, tol_m):
+    """Ratio test of the dual simplex on y_B >= 0 along the entering column w: the basic row
+    that leaves (artificial rows first in phase 1, then the largest pivot; the lowest index under
+    Bland's rule), -1 if D has a ray (P infeasible)."""
+    y, w, basis = work.y, work.w, work.basis
+    leave = -1
+    if bland:
+        tmin = np.inf
+        for i in range(n):
+            if w[i] > tol_piv and (lex or basis[i] < m):
+                t = max(y[i], 0.0) / w[i]
+                if t < tmin:
+                    tmin = t
+        for i in range(n):
+            if w[i] > tol_piv and (lex or basis[i] < m):
+                if max(y[i], 0.0) / w[i] <= tmin * (1.0 + 1e-12) + 1e-300:
+                    if leave < 0 or basis[i] < basis[leave]:
+                        leave = i
+    else:
+        tmax = np.inf
+        for i in range(n):
+            if w[i] > tol_piv and (lex or basis[i] < m):
+                t = (max(y[i], 0.0) + tol_m) / w[i]
+                if t < tmax:
+                    tmax = t
+        bestw = 0.0
+        for i in range(n):
+            if w[i] > tol_piv and (lex or basis[i] < m):
+                if max(y[i], 0.0) / w[i] <= tmax:
+                    # artificial rows leave first (phase 1), then the largest pivot
+                    wi = w[i] * (1e3 if basis[i] >= m else 1.0)
+                    if wi > bestw:
+                        bestw = wi
+                        leave = i
+    if leave < 0 and lex and enter_m:
+        # Σ y_art is bounded below, so some artificial w_i > 0: take the largest
+        bestw = 0.0
+        for i in range(n):
+            if basis[i] >= m and w[i] > bestw:
+                bestw = w[i]
+                leave = i
+    return leave
+
+
+@njit(cache=True)
 def _dual_simplex(c, A, b, work, lex):
     """Dual simplex on P = primal simplex on D's tableau; keeps y_B >= 0 (case 3, phases 2).
 
@@ -27,87 +108,22 @@ def _dual_simplex(c, A, b, work, lex):
     tol_m = params[P_DUAL_TOL]
     max_iter = int(params[P_MAX_ITER])
     bland_after = int(params[P_BLAND_AFTER])
-    slack, slack1, y, w, basis, pos, rn = work.slack, work.slack1, work.y, work.w, work.basis, work.pos, work.rownorm
+    y, w = work.y, work.w
     _row_norms(A, work)
     bland = False
     ndeg = 0
     while True:
         # pricing: the entering row (most violated per unit norm; M-part first in phase 1)
-        enter = -1
-        best = 0.0
-        enter_m = False
-        for j in range(m):
-            if pos[j] >= 0:
-                continue
-            is_m = False
-            if lex:
-                sm = slack1[j]
-                if sm < -tol_m:
-                    is_m = True
-                    v = sm / rn[j]
-                elif sm <= tol_m and slack[j] < -tol_p:
-                    v = slack[j] / rn[j]
-                else:
-                    continue
-            elif slack[j] < -tol_p:
-                v = slack[j] / rn[j]
-            else:
-                continue
-            if bland:
-                enter = j
-                enter_m = is_m
-                break
-            if enter < 0 or (is_m and not enter_m) or (is_m == enter_m and v < best):
-                enter = j
-                best = v
-                enter_m = is_m
+        enter, enter_m = _dual_entering(work, m, lex, bland, tol_p, tol_m)
         if enter < 0:
             return OPTIMAL
         if info[I_ITER] >= max_iter:
             return ITERATION_LIMIT
         _column(A, work, enter)
         # ratio test on y_B >= 0 (frozen artificial rows of phase 2 never leave)
-        leave = -1
-        if bland:
-            tmin = np.inf
-            for i in range(n):
-                if w[i] > tol_piv and (lex or basis[i] < m):
-                    t = max(y[i], 0.0) / w[i]
-                    if t < tmin:
-                        tmin = t
-            for i in range(n):
-                if w[i] > tol_piv and (lex or basis[i] < m):
-                    if max(y[i], 0.0) / w[i] <= tmin * (1.0 + 1e-12) + 1e-300:
-                        if leave < 0 or basis[i] < basis[leave]:
-                            leave = i
-        else:
-            tmax = np.inf
-            for i in range(n):
-                if w[i] > tol_piv and (lex or basis[i] < m):
-                    t = (max(y[i], 0.0) + tol_m) / w[i]
-                    if t < tmax:
-                        tmax = t
-            bestw = 0.0
-            for i in range(n):
-                if w[i] > tol_piv and (lex or basis[i] < m):
-                    if max(y[i], 0.0) / w[i] <= tmax:
-                        # artificial rows leave first (phase 1), then the largest pivot
-                        wi = w[i] * (1e3 if basis[i] >= m else 1.0)
-                        if wi > bestw:
-                            bestw = wi
-                            leave = i
+        leave = _dual_leaving(work, m, n, lex, bland, enter_m, tol_piv, tol_m)
         if leave < 0:
-            if lex and enter_m:
-                # Σ y_art is bounded below, so some artificial w_i > 0: take the largest
-                bestw = 0.0
-                for i in range(n):
-                    if basis[i] >= m and w[i] > bestw:
-                        bestw = w[i]
-                        leave = i
-                if leave < 0:
-                    return INFEASIBLE
-            else:
-                return INFEASIBLE
+            return INFEASIBLE
         step = max(y[leave], 0.0) / w[leave]
         _pivot(work, leave, enter)
         info[I_ITER] += 1
@@ -125,6 +141,50 @@ def _dual_simplex(c, A, b, work, lex):
 
 
 @njit(cache=True)
+def _primal_entering(A, work, leave, bland, tol_p, tol_piv):
+    """Ratio test of the primal simplex on s >= 0 along -binv[:, leave] (the tableau row alpha):
+    the row that enters (the largest |alpha_j| among the near-ties; the first tie under Bland's
+    rule), -1 if x can move forever (P unbounded)."""
+    m, n = A.shape
+    slack, pos, binv, alpha = work.slack, work.pos, work.binv, work.alpha
+    for j in range(m):
+        if pos[j] >= 0:
+            alpha[j] = 0.0
+            continue
+        s = 0.0
+        for k in range(n):
+            s += A[j, k] * binv[k, leave]
+        alpha[j] = s
+    enter = -1
+    if bland:
+        tmin = np.inf
+        for j in range(m):
+            if pos[j] < 0 and alpha[j] < -tol_piv:
+                t = max(slack[j], 0.0) / (-alpha[j])
+                if t < tmin:
+                    tmin = t
+        for j in range(m):
+            if pos[j] < 0 and alpha[j] < -tol_piv:
+                if max(slack[j], 0.0) / (-alpha[j]) <= tmin * (1.0 + 1e-12) + 1e-300:
+                    enter = j
+                    break
+    else:
+        tmax = np.inf
+        for j in range(m):
+            if pos[j] < 0 and alpha[j] < -tol_piv:
+                t = (max(slack[j], 0.0) + tol_p) / (-alpha[j])
+                if t < tmax:
+                    tmax = t
+        besta = 0.0
+        for j in range(m):
+            if pos[j] < 0 and alpha[j] < -tol_piv:
+                if max(slack[j], 0.0) / (-alpha[j]) <= tmax and -alpha[j] > besta:
+                    besta = -alpha[j]
+                    enter = j
+    return enter
+
+
+@njit(cache=True)
 def _primal_simplex(c, A, b, work):
     """Primal simplex on P = dual simplex on D's tableau; keeps s >= 0 (case 2, warm phase 1).
 
@@ -137,7 +197,7 @@ def _primal_simplex(c, A, b, work):
     tol_d = _dual_tol(c, work)
     max_iter = int(params[P_MAX_ITER])
     bland_after = int(params[P_BLAND_AFTER])
-    slack, y, basis, pos, binv, alpha = work.slack, work.y, work.basis, work.pos, work.binv, work.alpha
+    slack, y, basis, binv, alpha = work.slack, work.y, work.basis, work.binv, work.alpha
     bland = False
     ndeg = 0
     while True:
@@ -163,40 +223,7 @@ def _primal_simplex(c, A, b, work):
         if info[I_ITER] >= max_iter:
             return ITERATION_LIMIT
         # the tableau row: alpha_j = a_j . binv[:, leave]; x moves along -binv[:, leave]
-        for j in range(m):
-            if pos[j] >= 0:
-                alpha[j] = 0.0
-                continue
-            s = 0.0
-            for k in range(n):
-                s += A[j, k] * binv[k, leave]
-            alpha[j] = s
-        enter = -1
-        if bland:
-            tmin = np.inf
-            for j in range(m):
-                if pos[j] < 0 and alpha[j] < -tol_piv:
-                    t = max(slack[j], 0.0) / (-alpha[j])
-                    if t < tmin:
-                        tmin = t
-            for j in range(m):
-                if pos[j] < 0 and alpha[j] < -tol_piv:
-                    if max(slack[j], 0.0) / (-alpha[j]) <= tmin * (1.0 + 1e-12) + 1e-300:
-                        enter = j
-                        break
-        else:
-            tmax = np.inf
-            for j in range(m):
-                if pos[j] < 0 and alpha[j] < -tol_piv:
-                    t = (max(slack[j], 0.0) + tol_p) / (-alpha[j])
-                    if t < tmax:
-                        tmax = t
-            besta = 0.0
-            for j in range(m):
-                if pos[j] < 0 and alpha[j] < -tol_piv:
-                    if max(slack[j], 0.0) / (-alpha[j]) <= tmax and -alpha[j] > besta:
-                        besta = -alpha[j]
-                        enter = j
+        enter = _primal_entering(A, work, leave, bland, tol_p, tol_piv)
         if enter < 0:
             return UNBOUNDED
         step = max(slack[enter], 0.0) / (-alpha[enter])
