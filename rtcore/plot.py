@@ -89,6 +89,8 @@ def _mark_events(axes, events: list[dict], period: float) -> None:
 
 
 def plot_record(record: str | Path, out_dir: str | Path | None = None) -> list[Path]:
+    """PNG figures of a record (one per joint with its limits, the TSS, the TCP, the timing) in
+    out_dir (default: the record's directory); returns their paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -157,32 +159,37 @@ def plot_record(record: str | Path, out_dir: str | Path | None = None) -> list[P
         if p is not None:
             paths.append(p)
     if "compute_ns" in rec and len(rec["compute_ns"]) > 1:
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-        deadline_us = period * 1e6
-        first = rec["compute_ns"][0] / 1e3
-        for ax, key, label in ((axes[0], "lateness_ns", "wake-up lateness [µs]"),
-                               (axes[1], "compute_ns", "compute per cycle [µs]")):
-            data = rec[key][1:] / 1e3  # cycle 0, the first after the warm-up, is reported apart
-            if data.size and np.any(data > 0):
-                ax.hist(data, bins=100, log=True, color="tab:blue")
-                p50, p99 = np.percentile(data, [50, 99])
-                ax.axvline(deadline_us, color="tab:red", ls="--", lw=1.0, label=f"deadline (period {deadline_us:g} µs)")
-                over = int(np.sum(data > deadline_us))
-                ax.set_title(f"p50 {p50:.1f} µs, p99 {p99:.1f} µs, max {data.max():.1f} µs; {over} beyond the deadline",
-                             fontsize=9)
-                ax.legend(fontsize=8)
-            else:
-                ax.set_title("not measured (simulation clock)", fontsize=9)
-            ax.set_xlabel(label)
-        axes[0].set_ylabel("cycles")
-        fig.suptitle(f"{rec['meta']['robot']} timing: cycles 1..{len(rec['compute_ns']) - 1} "
-                     f"(cycle 0, the first after the warm-up, computed in {first:.0f} µs, left out)", fontsize=10)
-        fig.tight_layout()
-        p = out / "timing.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(_plot_timing(plt, rec, period, out))
     return paths
+
+
+def _plot_timing(plt, rec, period: float, out: Path) -> Path:
+    """Histograms of the wake-up lateness and the compute time per cycle against the deadline."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    deadline_us = period * 1e6
+    first = rec["compute_ns"][0] / 1e3
+    for ax, key, label in ((axes[0], "lateness_ns", "wake-up lateness [µs]"),
+                           (axes[1], "compute_ns", "compute per cycle [µs]")):
+        data = rec[key][1:] / 1e3  # cycle 0, the first after the warm-up, is reported apart
+        if data.size and np.any(data > 0):
+            ax.hist(data, bins=100, log=True, color="tab:blue")
+            p50, p99 = np.percentile(data, [50, 99])
+            ax.axvline(deadline_us, color="tab:red", ls="--", lw=1.0, label=f"deadline (period {deadline_us:g} µs)")
+            over = int(np.sum(data > deadline_us))
+            ax.set_title(f"p50 {p50:.1f} µs, p99 {p99:.1f} µs, max {data.max():.1f} µs; {over} beyond the deadline",
+                         fontsize=9)
+            ax.legend(fontsize=8)
+        else:
+            ax.set_title("not measured (simulation clock)", fontsize=9)
+        ax.set_xlabel(label)
+    axes[0].set_ylabel("cycles")
+    fig.suptitle(f"{rec['meta']['robot']} timing: cycles 1..{len(rec['compute_ns']) - 1} "
+                 f"(cycle 0, the first after the warm-up, computed in {first:.0f} µs, left out)", fontsize=10)
+    fig.tight_layout()
+    p = out / "timing.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
 
 
 def _plot_tcp(plt, rec, t, out: Path, specs: list[dict]) -> Path | None:
