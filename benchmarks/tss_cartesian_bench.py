@@ -23,6 +23,7 @@ if str(ROOT) not in sys.path:
 
 from benchmarks.comau_experiments import PERIOD, setup, seed_line  # noqa: E402
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits  # noqa: E402
+from planners.tss.engine import OK  # noqa: E402
 from planners.tss.path_check import check_path  # noqa: E402
 
 
@@ -40,7 +41,7 @@ def time_tss(kin, path, chk, mode, cycles):
         t0 = clock()
         st = tss.step(target)
         dt[k] = clock() - t0
-        if st != 0:
+        if st != OK:
             raise RuntimeError(f"TSS status {st} at cycle {k}")
     return dt * 1e-3, np.array(tss.q_ref)
 

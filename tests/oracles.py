@@ -39,7 +39,9 @@ __all__ = [
     "simulate_accel",
 ]
 
-LINPROG_INFEASIBLE = 2  # scipy.optimize.linprog status: the problem is infeasible
+# scipy.optimize.linprog statuses
+LINPROG_OPTIMAL = 0
+LINPROG_INFEASIBLE = 2
 _HIGHS = {
     "primal_feasibility_tolerance": 1e-9,
     "dual_feasibility_tolerance": 1e-9,
@@ -141,7 +143,7 @@ def _solve(Ad, bd, e0, w_lo, w_hi, lo, hi, n, terminal=True, free_until=0, tail=
     res = linprog(cost, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=beq, bounds=bounds, method="highs", options=_HIGHS)
     if res.status == LINPROG_INFEASIBLE:
         return math.inf, None, None
-    if res.status != 0:
+    if res.status != LINPROG_OPTIMAL:
         raise RuntimeError(f"HiGHS failed at N={n}: status {res.status}: {res.message}")
     x = res.x
     return float(x[i_s]), x[:nw].copy(), x[nw:nw + ne].reshape(N, m).copy()

@@ -65,13 +65,17 @@ def cyclic_bump_eval(t, cycle_period, move_time, out):
     return int(j)
 
 
+# kinds of time_law_eval
+LAW_RAMP, LAW_SINE, LAW_BUMP = 0, 1, 2
+
+
 @njit(cache=True, nogil=True)
 def time_law_eval(kind, t, cycle_period, param, out):
-    """kind 0: cyclic ramp (param = move_time); 1: cyclic sine (param = depth); 2: cyclic
-    speed bump + rest (param = move_time)."""
-    if kind == 1:
+    """LAW_RAMP: cyclic ramp (param = move_time); LAW_SINE: cyclic sine (param = depth); LAW_BUMP:
+    cyclic speed bump + rest (param = move_time)."""
+    if kind == LAW_SINE:
         return cyclic_sine_eval(t, cycle_period, param, out)
-    if kind == 2:
+    if kind == LAW_BUMP:
         return cyclic_bump_eval(t, cycle_period, param, out)
     return cyclic_ramp_eval(t, cycle_period, param, out)
 
@@ -93,7 +97,7 @@ class CyclicBumpTimeLaw(_CyclicTimeLaw):
 
     cycle_period: float = 2.0
     move_time: float = 1.0
-    kind: int = 2
+    kind: int = LAW_BUMP
 
     def __post_init__(self):
         if not (0.0 < self.move_time <= self.cycle_period):
@@ -112,7 +116,7 @@ class CyclicSineTimeLaw(_CyclicTimeLaw):
 
     cycle_period: float = 0.8
     depth: float = 1.0
-    kind: int = 1
+    kind: int = LAW_SINE
 
     def __post_init__(self):
         if not (self.cycle_period > 0.0 and 0.0 <= self.depth <= 1.0):
@@ -132,7 +136,7 @@ class CyclicRampTimeLaw(_CyclicTimeLaw):
 
     cycle_period: float = 1.5
     move_time: float = 0.3
-    kind: int = 0
+    kind: int = LAW_RAMP
 
     def __post_init__(self):
         if not (0.0 < self.move_time <= self.cycle_period):

@@ -10,6 +10,7 @@ from __future__ import annotations
 from numba.extending import overload
 
 from planners.tss import flags as F
+from planners.tss.engine import MODE_JERK
 from planners.records import apply_constraint, kind_of, new_record
 
 KIND = "rest_target"
@@ -40,7 +41,7 @@ def _apply(con, sample, c, s, b):
         if A <= 0.0:
             return
         db = sd * sd / (2.0 * A) + abs(sd) * c.T
-        if c.mode == 2:
+        if c.mode == MODE_JERK:
             Jb = min(-raw[4], raw[5])
             if Jb > 0.0:
                 db += abs(sd) * A / (2.0 * Jb)
@@ -48,7 +49,7 @@ def _apply(con, sample, c, s, b):
             b.flags |= F.TERMINAL
             raw[2] = max(raw[2], term[2])
             raw[3] = min(raw[3], term[3])
-            if c.mode == 2:
+            if c.mode == MODE_JERK:
                 raw[4] = max(raw[4], term[4])
                 raw[5] = min(raw[5], term[5])
     return impl
