@@ -41,7 +41,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cycles", type=int, default=6000)
     ap.add_argument("--distance", type=float, default=0.025)
-    ap.add_argument("--solver", default="custom", help="custom (planners.lp; HiGHS if absent) or highs")
+    ap.add_argument("--solver", default="custom", help="custom (planners.lp) or highs")
     a = ap.parse_args(argv)
     sas = make_sas(a.distance, solver=a.solver)
     st, sc, lp = sas.st, sas.sc, sas.lp

@@ -44,7 +44,7 @@ def deviation_deg(res):
     return np.degrees(np.arccos(np.clip(c, -1, 1)))
 
 
-SOLVER = "custom"    # planners.lp (HiGHS when absent); --solver highs for the reference
+SOLVER = "custom"    # planners.lp; --solver highs for the reference
 
 
 def one_run(distance, enabled, speed=0.4, n=None):
