@@ -275,7 +275,8 @@ def test_user_docs_cite_the_thesis_by_title_and_show_the_transcript():
     root = Path(__file__).resolve().parent.parent
     for doc in [root / "README.md", *sorted((root / "docs").glob("*.md"))]:
         text = doc.read_text()
-        assert "../shared" not in text and "/work/shared" not in text, doc.name
+        # no path of the machine the docs were written on (the shared notes, a worktree)
+        assert "../shared" not in text and "/work/" not in text, doc.name
     readme = " ".join((root / "README.md").read_text().split())
     assert "Real-time trajectory planning for systems subject to high order kinematic" in readme
     ops = (root / "docs" / "operations.md").read_text()
