@@ -24,6 +24,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ("quanser_2r_tss.yaml", "comau_smartsix_tss.yaml")
+URDF = ROOT / "sim_backends" / "models" / "comau_smartsix.urdf"
 
 
 def time_block(config: Path, cycles: int) -> np.ndarray:
@@ -60,12 +61,13 @@ def time_peers(cycles: int) -> dict[str, np.ndarray]:
     import pinocchio as pin
 
     from planners.filters import JerkBounds, JerkFilter
-    from planners.kinematics.arm import ArmKinematics
 
     flt = JerkFilter(1e-3, JerkBounds(-2.0, 2.0, -20.0, 20.0, -500.0, 500.0))
-    kin = ArmKinematics()
+    # the URDF straight into pinocchio: the peer needs no project module (checkouts may move them)
+    model = pin.buildModelFromUrdf(str(URDF))
+    data = model.createData()
     rng = np.random.default_rng(0)
-    qs = rng.uniform(-1.0, 1.0, (cycles, kin.n))
+    qs = rng.uniform(-1.0, 1.0, (cycles, model.nq))
     out = {"JerkFilter.step": np.zeros(cycles), "pinocchio Jacobians+FK": np.zeros(cycles)}
     clock = time.perf_counter_ns
     for k in range(cycles):
@@ -73,8 +75,8 @@ def time_peers(cycles: int) -> dict[str, np.ndarray]:
         flt.step(0.5 * np.sin(1e-3 * k), 0.0, 0.0)
         out["JerkFilter.step"][k] = clock() - t0
         t0 = clock()
-        pin.computeJointJacobians(kin.model, kin.data, qs[k])
-        pin.updateFramePlacements(kin.model, kin.data)
+        pin.computeJointJacobians(model, data, qs[k])
+        pin.updateFramePlacements(model, data)
         out["pinocchio Jacobians+FK"][k] = clock() - t0
     return out
 
