@@ -12,7 +12,8 @@ from planners.lp.layout import (INFEASIBLE, ITERATION_LIMIT, I_BLAND, I_DEGEN, I
 from planners.lp.basis import _column, _compute, _dual_tol, _maybe_refactor, _pivot, _row_norms
 
 
-@njit(cache=True)
+# inlined into the caller (numba IR), as before the split: no call per pivot or solve
+@njit(cache=True, inline="always")
 def _dual_entering(work, m, lex, bland, tol_p, tol_m):
     """Pricing of the dual simplex: the non-basic row that enters (most violated per unit norm,
     M-part first in phase 1; the first violated one under Bland's rule), -1 if none."""
@@ -48,7 +49,8 @@ def _dual_entering(work, m, lex, bland, tol_p, tol_m):
     return enter, enter_m
 
 
-@njit(cache=True)
+# inlined into the caller (numba IR), as before the split: no call per pivot or solve
+@njit(cache=True, inline="always")
 def _dual_leaving(work, m, n, lex, bland, enter_m, tol_piv, tol_m):
     """Ratio test of the dual simplex on y_B >= 0 along the entering column w: the basic row
     that leaves (artificial rows first in phase 1, then the largest pivot; the lowest index under
@@ -140,7 +142,8 @@ def _dual_simplex(c, A, b, work, lex):
             return _SINGULAR
 
 
-@njit(cache=True)
+# inlined into the caller (numba IR), as before the split: no call per pivot or solve
+@njit(cache=True, inline="always")
 def _primal_entering(A, work, leave, bland, tol_p, tol_piv):
     """Ratio test of the primal simplex on s >= 0 along -binv[:, leave] (the tableau row alpha):
     the row that enters (the largest |alpha_j| among the near-ties; the first tie under Bland's

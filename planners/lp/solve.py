@@ -155,7 +155,8 @@ def _invalid(work):
     return INVALID_INPUT
 
 
-@njit(cache=True)
+# inlined into the caller (numba IR), as before the split: no call per pivot or solve
+@njit(cache=True, inline="always")
 def _warm_start_case(c, A, b, work, tol_p, tol_d):
     """The seed's case (1..4) of the previous basis for the new data, whether the solve starts
     cold (no basis, or a singular one), P's smallest slack and D's smallest multiplier; case -1
@@ -190,7 +191,8 @@ def _warm_start_case(c, A, b, work, tol_p, tol_d):
     return case, cold, smin, ymin
 
 
-@njit(cache=True)
+# inlined into the caller (numba IR), as before the split: no call per pivot or solve
+@njit(cache=True, inline="always")
 def _phase2_round(c, A, b, work, tol_p, tol_d):
     """One round on a real basis: the method its feasibility calls for (cases 1-4). Returns
     (status, again); again when phase 1 of case 4 reached a D-feasible basis."""
