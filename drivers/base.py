@@ -13,9 +13,7 @@ from typing import Protocol
 import numpy as np
 
 # bits of the published ``flags`` word (wire format, docs/wire-format.md)
-FLAG_SAFE_STOP = 1 << 0
-FLAG_SCALED = 1 << 1
-FLAG_LATE = 1 << 2
+from rtcore.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED  # noqa: F401 - the driver protocol's bits
 
 
 class DriverError(RuntimeError):

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from drivers.base import FLAG_SAFE_STOP
+from rtcore.vocabulary import FLAG_SAFE_STOP
 
 SYNC_COB_ID = 0x080
 EMCY_BASE = 0x080

@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from drivers.base import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED  # noqa: F401 - re-exported
+from rtcore.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED  # noqa: F401 - re-exported
 
 MAGIC = b"RTJR"
 VERSION = 1

@@ -15,7 +15,8 @@ from numba import njit
 
 from rtcore.config import TargetSpec
 from rtcore.limit_guard import brake, viable_joint
-from rtcore.pipeline import FLAG_SCALED, Block
+from rtcore.pipeline import Block
+from rtcore.vocabulary import BOUNDS, FLAG_SCALED, SPEED, TARGET
 
 
 @njit(cache=True)
@@ -66,6 +67,7 @@ class JointFilterBlock(Block):
     """
 
     inputs: tuple[str, ...] = ()
+    commands = {"target": TARGET, "speed": SPEED, "bounds": BOUNDS}
 
     def __init__(self, target: TargetSpec, period: float, waypoints=(), loop: bool = True,
                  bounds_scale: float = 1.0, speed: float = 1.0, synchronize: bool | str = True):

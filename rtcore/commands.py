@@ -1,24 +1,26 @@
-"""JSON commands on ``rtcore/<robot>/cmd``: decoding and validation against the target.
+"""JSON commands on ``rtcore/<robot>/cmd``: the vocabulary, decoding and validation.
 
-``decode_command`` never raises on bad input: it returns ``(command, None)`` for a valid command
-(a normalized dict, see below) or ``(None, reason)``. Validation is complete before anything is
+A pipeline admits exactly the commands its blocks declare (``Block.commands``: type ->
+:class:`CommandSpec`) plus the runtime's own (``RUNTIME_COMMANDS``: stop, resume, reset).
+:class:`CommandDecoder` never raises on bad input: ``decode`` returns ``(command, None)`` for a
+valid command (a normalized dict) or ``(None, reason)``. Validation is complete before anything is
 handed to a block, so a rejected command cannot disturb what is already planned.
 
-Commands (``id`` optional everywhere, a string of <= 64 chars or an integer, echoed in events):
+The standard types are decoded (and normalized) here, whichever block takes them:
 
-- ``{"type": "target", "q": [n numbers], "duration": s?, "params": {...}?}`` new time-law target
-  (joint positions within the position limits; ``duration`` > 0 asks for a time law of that length,
-  otherwise the planner goes as fast as the active bounds allow; ``params`` is block-specific).
-- ``{"type": "speed", "factor": f}`` speed override, 0 < f <= 1.
-- ``{"type": "bounds", "velocity": B?, "acceleration": B?, "jerk": B?, "reset": bool?}`` bound
-  override within the configured limits. B is a number s (all joints, [-s, s]), ``{"min", "max"}``
-  (all joints) or a list of n items, each a number, ``[min, max]``, ``{"min", "max"}`` or null
-  (= that joint's configured limit). Normalized to ``[[min, max]] * n`` per kind given;
-  ``{"reset": true}`` alone is normalized to ``{"reset": True}``: each block returns to the bounds
-  of its own configuration (e.g. ``bounds_scale``), not to the hard limits. A block refuses bounds
-  from which its present state could not stop within the hard limits (the reason says why).
-- ``{"type": "stop"}`` safe stop; ``{"type": "resume"}`` rejoin the planned trajectory.
-- ``{"type": "reset"}`` clear a latched driver fault once stopped (CAN: CiA 402 fault reset).
+- ``target``: ``q`` (n joint positions within the position limits), ``duration`` > 0 (a time law
+  of that length; else as fast as the active bounds allow), ``params`` (an object, block-specific:
+  a path block takes ``{"s": metres}`` or ``{"cycle": true}``);
+- ``speed``: ``factor``, 0 < f <= 1;
+- ``bounds``: ``velocity``/``acceleration``/``jerk``, each a number s (all joints, [-s, s]),
+  ``{"min", "max"}`` (all joints) or a list of n items (number, ``[min, max]``, ``{"min", "max"}``
+  or null = that joint's configured limit), normalized to ``[[min, max]] * n``; ``reset`` true
+  returns each block to the bounds of its own configuration (e.g. ``bounds_scale``). A block
+  refuses bounds from which its present state could not stop within the hard limits.
+
+Other types a block declares reach it with their keys checked (names, required ones) and their
+values validated by the block (e.g. ``tss_set`` of the joint TSS). ``id`` (optional everywhere, a
+string of <= 64 chars or an integer) is echoed in the events. docs/runtime.md lists them all.
 """
 from __future__ import annotations
 
@@ -27,18 +29,13 @@ import math
 from typing import Any
 
 from rtcore.config import TargetSpec
+from rtcore.vocabulary import RUNTIME_COMMANDS, STANDARD_COMMANDS, CommandSpec
 
 MAX_PAYLOAD_BYTES = 16384
 MAX_ID_LENGTH = 64
-COMMAND_TYPES = ("target", "speed", "bounds", "stop", "resume", "reset")
-_ALLOWED_KEYS = {
-    "target": {"type", "id", "q", "duration", "params"},
-    "speed": {"type", "id", "factor"},
-    "bounds": {"type", "id", "velocity", "acceleration", "jerk", "reset"},
-    "stop": {"type", "id"},
-    "resume": {"type", "id"},
-    "reset": {"type", "id"},
-}
+
+
+COMMAND_TYPES = tuple(STANDARD_COMMANDS) + tuple(RUNTIME_COMMANDS)
 _BOUND_KINDS = ("velocity", "acceleration", "jerk")
 
 
@@ -150,20 +147,9 @@ def _decode_bounds(obj: dict, target: TargetSpec) -> dict:
 
 
 def _decode_target(obj: dict, target: TargetSpec) -> dict:
-    if "q" not in obj:
-        raise _Reject("target command needs q (joint positions)")
-    q = obj["q"]
-    if not isinstance(q, list) or len(q) != target.n:
-        raise _Reject(f"q must be a list of {target.n} numbers")
-    qs = []
-    for i, v in enumerate(q):
-        x = _finite(v, f"q[{i}]")
-        lo, hi = float(target.position_min[i]), float(target.position_max[i])
-        if not lo <= x <= hi:
-            raise _Reject(f"q[{i}] = {x} outside the position limits [{lo}, {hi}] of joint "
-                          f"{target.joint_names[i]!r}")
-        qs.append(x)
-    out: dict[str, Any] = {"q": qs}
+    out: dict[str, Any] = {}
+    if "q" in obj:
+        out["q"] = _decode_q(obj["q"], target)
     if "duration" in obj and obj["duration"] is not None:
         d = _finite(obj["duration"], "duration")
         if not 0.0 < d <= 86400.0:
@@ -176,8 +162,70 @@ def _decode_target(obj: dict, target: TargetSpec) -> dict:
     return out
 
 
-def decode_command(payload: Any, target: TargetSpec) -> tuple[dict | None, str | None]:
-    """Decode one command payload. Returns ``(command, None)`` or ``(None, reason)``."""
+def _decode_q(q: Any, target: TargetSpec) -> list[float]:
+    if not isinstance(q, list) or len(q) != target.n:
+        raise _Reject(f"q must be a list of {target.n} numbers")
+    qs = []
+    for i, v in enumerate(q):
+        x = _finite(v, f"q[{i}]")
+        lo, hi = float(target.position_min[i]), float(target.position_max[i])
+        if not lo <= x <= hi:
+            raise _Reject(f"q[{i}] = {x} outside the position limits [{lo}, {hi}] of joint "
+                          f"{target.joint_names[i]!r}")
+        qs.append(x)
+    return qs
+
+
+class CommandDecoder:
+    """Decodes commands for one pipeline: the runtime's and those its blocks declare."""
+
+    def __init__(self, target: TargetSpec, accepted: dict[str, CommandSpec] | None = None):
+        self.target = target
+        self.accepted = dict(RUNTIME_COMMANDS)
+        for ctype, spec in (STANDARD_COMMANDS if accepted is None else accepted).items():
+            self.accepted[ctype] = self.accepted[ctype].merged(spec) if ctype in self.accepted else spec
+        self._known = ", ".join(sorted(self.accepted))
+
+    def decode(self, payload: Any) -> tuple[dict | None, str | None]:
+        """Decode one command payload. Returns ``(command, None)`` or ``(None, reason)``."""
+        obj, reason = _parse(payload)
+        if obj is None:
+            return None, reason
+        try:
+            cid = _decode_id(obj)
+            ctype = obj.get("type")
+            if not isinstance(ctype, str):
+                raise _Reject(f"missing command type (one of {self._known})")
+            spec = self.accepted.get(ctype)
+            if spec is None:
+                raise _Reject(f"unknown command type {ctype[:40]!r} (this pipeline takes: {self._known})")
+            extra = sorted(set(obj) - spec.keys - {"type", "id"})
+            if extra:
+                raise _Reject(f"unknown key {extra[0][:40]!r} for a {ctype} command")
+            missing = sorted(spec.required - set(obj))
+            if missing:
+                raise _Reject(f"{ctype} command needs {missing[0]}")
+            cmd: dict[str, Any] = {"type": ctype}
+            if cid is not None:
+                cmd["id"] = cid
+            if ctype == "target":
+                cmd.update(_decode_target(obj, self.target))
+            elif ctype == "speed":
+                f = _finite(obj["factor"], "factor")
+                if not 0.0 < f <= 1.0:
+                    raise _Reject(f"speed factor must be in (0, 1], got {f}")
+                cmd["factor"] = f
+            elif ctype == "bounds":
+                cmd.update(_decode_bounds(obj, self.target))
+            else:
+                cmd.update({k: v for k, v in obj.items() if k not in ("type", "id")})
+            return cmd, None
+        except _Reject as exc:
+            return None, str(exc)
+
+
+def _parse(payload: Any) -> tuple[dict | None, str | None]:
+    """The payload as a JSON object, or the reason it is not one."""
     if isinstance(payload, str):
         payload = payload.encode("utf-8", "surrogatepass")
     if not isinstance(payload, (bytes, bytearray, memoryview)):
@@ -196,36 +244,13 @@ def decode_command(payload: Any, target: TargetSpec) -> tuple[dict | None, str |
         return None, f"malformed JSON: {str(exc)[:120]}"
     if not isinstance(obj, dict):
         return None, f"command must be a JSON object, got {_json_type(obj)}"
-    try:
-        cid = _decode_id(obj)
-    except _Reject as exc:
-        return None, str(exc)
-    try:
-        ctype = obj.get("type")
-        if not isinstance(ctype, str):
-            raise _Reject("missing command type (one of " + ", ".join(COMMAND_TYPES) + ")")
-        if ctype not in COMMAND_TYPES:
-            raise _Reject(f"unknown command type {ctype[:40]!r} (known: {', '.join(COMMAND_TYPES)})")
-        extra = sorted(set(obj) - _ALLOWED_KEYS[ctype])
-        if extra:
-            raise _Reject(f"unknown key {extra[0][:40]!r} for a {ctype} command")
-        cmd: dict[str, Any] = {"type": ctype}
-        if cid is not None:
-            cmd["id"] = cid
-        if ctype == "target":
-            cmd.update(_decode_target(obj, target))
-        elif ctype == "speed":
-            if "factor" not in obj:
-                raise _Reject("speed command needs factor in (0, 1]")
-            f = _finite(obj["factor"], "factor")
-            if not 0.0 < f <= 1.0:
-                raise _Reject(f"speed factor must be in (0, 1], got {f}")
-            cmd["factor"] = f
-        elif ctype == "bounds":
-            cmd.update(_decode_bounds(obj, target))
-        return cmd, None
-    except _Reject as exc:
-        return None, str(exc)
+    return obj, None
+
+
+def decode_command(payload: Any, target: TargetSpec,
+                   accepted: dict[str, CommandSpec] | None = None) -> tuple[dict | None, str | None]:
+    """Decode one payload for a pipeline taking ``accepted`` (default: the standard commands)."""
+    return CommandDecoder(target, accepted).decode(payload)
 
 
 def command_id(payload: Any) -> str | int | None:

@@ -31,6 +31,7 @@ from numba import njit
 
 from planners.filters import JERK_OUT_LEN, jerk_filter_step
 from rtcore.config import TargetSpec
+from rtcore.vocabulary import FLAG_SAFE_STOP
 
 # row indices of the (8, n) limits array
 PMIN, PMAX, VMIN, VMAX, AMIN, AMAX, JMIN, JMAX = range(8)
@@ -45,7 +46,6 @@ LX, LV, LA, LX2, LX3 = range(5)
 EPS = 2.220446049250313e-16
 
 RUNNING, STOPPING, STOPPED, REJOINING = "running", "stopping", "stopped", "rejoining"
-FLAG_SAFE_STOP = 1 << 0
 MAX_STOP_STEPS = 200_000
 # fast-path margins of the closed-form viability test, as fractions of each joint's range: the
 # exact simulation runs only within them (tests/test_guard_viability.py checks soundness)

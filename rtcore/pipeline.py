@@ -12,10 +12,9 @@ from typing import Any, Iterable
 import numpy as np
 
 from rtcore.config import ConfigError, TargetSpec, TypeSpec, resolve_type
+from rtcore.vocabulary import STANDARD_SIGNALS
 
 #: Signals every pipeline has, with their length as a function of the joint count.
-STANDARD_SIGNALS = ("q_ref", "qd_ref", "qdd_ref", "q_meas", "qd_meas", "flags")
-FLAG_SCALED = 1 << 1  # bit 1 of the ``flags`` signal: "trajectory being scaled"
 _NO_EVENTS: list[dict] = []  # returned (never mutated) when a cycle has no block events
 
 
@@ -41,7 +40,14 @@ class Block:
     joint-space safe stop only when the block's stop would violate a limit (events name the stop
     that ran: ``stop_kind: "path" | "joint"``). A pipeline where no block takes the stop gets the
     guard's joint-space stop, and ``resume`` then rejoins the pipeline's reference through it.
+
+    Commands: ``commands`` maps each command type the block takes to its
+    ``rtcore.commands.CommandSpec``; the pipeline admits exactly those (and the runtime's own
+    stop, resume, reset), and ``handle_command`` gets them decoded. Events (``events()``) are
+    dicts whose ``type`` names them (rtcore.events lists every type).
     """
+
+    commands: dict = {}
 
     name: str = ""
     inputs: tuple[str, ...] = ()
@@ -185,14 +191,23 @@ class Pipeline:
                 if out is None:
                     out = []
                 for ev in evs:
-                    e = {"source": block.name, **ev}
-                    if "type" not in e:  # the event protocol names its kind "type"; accept "event"
-                        e["type"] = str(e.get("event", "block_event"))
-                    out.append(e)
+                    out.append({"source": block.name, **ev})
         return out if out is not None else _NO_EVENTS
 
     def status(self) -> dict:
         return {block.name: block.status() for block in self._status_sources}
+
+    def command_specs(self) -> dict:
+        """Every command type a block of the pipeline takes (specs merged per type); a block that
+        handles commands without declaring them is taken to accept the standard ones."""
+        from rtcore.commands import STANDARD_COMMANDS
+
+        out: dict = {}
+        for block in self._command_sinks:
+            specs = getattr(block, "commands", None) or STANDARD_COMMANDS
+            for ctype, spec in specs.items():
+                out[ctype] = out[ctype].merged(spec) if ctype in out else spec
+        return out
 
     def handle_command(self, cmd: dict) -> str | None:
         """Offer ``cmd`` to every block that handles commands: accepted if one accepts."""

@@ -27,10 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.base import FLAG_LATE, FLAG_SCALED, DriverError, NullDriver
-from rtcore.commands import MAX_PAYLOAD_BYTES, command_id, decode_command
+from drivers.base import DriverError, NullDriver
+from rtcore.commands import MAX_PAYLOAD_BYTES, CommandDecoder, command_id
 from rtcore.config import ConfigError, RunConfig
-from rtcore.limit_guard import FLAG_SAFE_STOP, LimitGuard, at_rest
+from rtcore.limit_guard import LimitGuard, at_rest
+from rtcore.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED
 from rtcore.pipeline import Pipeline, build_block
 from rtcore.recording import JournalWriter, Recorder, journal_header, new_run_dir, write_run
 from rtcore.restart import (RestartSpec, check_start, load_last_reference, query_joint_state,
@@ -99,6 +100,7 @@ class Runtime:
 
         self.pipeline = build_pipeline(cfg)
         self.signals = self.pipeline.signals
+        self.decoder = CommandDecoder(self.target, self.pipeline.command_specs())
         self.guard = LimitGuard(self.target, self.period, cfg.guard_tolerance)
         self.guard.bind(self.signals)
 
@@ -298,7 +300,7 @@ class Runtime:
             return self._reject({"type": "command_rejected", "reason": f"payload of {payload} bytes exceeds "
                                  f"{MAX_PAYLOAD_BYTES}", "id": None, "origin": origin}, k)
         try:
-            cmd, reason = decode_command(payload, self.target)
+            cmd, reason = self.decoder.decode(payload)
         except Exception as exc:  # noqa: BLE001 - a decoder bug must not stop the loop
             cmd, reason = None, f"internal decoder error: {type(exc).__name__}"
         if cmd is None:

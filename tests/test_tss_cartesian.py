@@ -151,12 +151,12 @@ def test_block_cycles_back_and_forth_and_handles_commands():
         blk.step(k)
         vmax = max(vmax, abs(sig["tss_state"][1]))
     assert 0.1 < vmax <= 0.2 + 1e-9                              # speed factor 0.5 of 0.4 m/s
-    assert blk.handle_command({"type": "stop"}) is None
+    assert blk.controlled_stop("stop command")
     for k in range(1000):
         blk.step(k)
     assert abs(sig["tss_state"][1]) < 1e-9 and sig["tss_state"][0] <= 0.4 + 1e-9
     st = blk.status()
-    assert st["held"] and st["faulted"] is None
+    assert st["held"] and st["faulted"] is None and blk.at_rest()
 
 
 def test_run_time_fault_stops_within_limits_and_emits_event():
@@ -181,7 +181,8 @@ def test_run_time_fault_stops_within_limits_and_emits_event():
         d = np.diff(q_pub, order, axis=0) / T**order
         assert np.all(d <= hi * (1 + 1e-6) + 1e-9) and np.all(d >= lo * (1 + 1e-6) - 1e-9), order
     assert np.abs(sig["qd_ref"]).max() < 1e-6                      # at rest
-    assert blk.handle_command({"type": "resume"}) is not None      # rejected while faulted
+    assert blk.resume() is not None                                # refused while faulted
+    assert not blk.controlled_stop("stop")                         # the joint-space stop runs
 
 
 def test_closed_loop_with_mujoco_plant():

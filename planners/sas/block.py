@@ -26,12 +26,13 @@ from planners.sas.cross_check import OSQPCrossCheck
 from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
 from planners.sas.engine import SAS
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
+from rtcore.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, PATH_TARGET
 
-FLAG_SCALED_BIT = 1 << 1     # flags bit 1 (runtime contract): trajectory modified
-FLAG_ALARM = 1 << 2          # SD alarm raised
-FLAG_LP_FALLBACK = 1 << 3    # EBE LP infeasible: last feasible bounds in use
-FLAG_STOPPING = 1 << 4       # path-consistent stop in progress
-FLAG_JOINT_STOP = 1 << 5     # joint-space stop (fault or a reference that would leave the limits)
+FLAG_SCALED_BIT = FLAG_SCALED       # the trajectory is modified (published)
+FLAG_ALARM = BLOCK_FLAG_BASE << 0    # SD alarm raised (this block's bits: recorded, not published)
+FLAG_LP_FALLBACK = BLOCK_FLAG_BASE << 1  # EBE LP infeasible: last feasible bounds in use
+FLAG_STOPPING = BLOCK_FLAG_BASE << 2     # path-consistent stop in progress
+FLAG_JOINT_STOP = BLOCK_FLAG_BASE << 3   # joint-space stop (fault or a reference that would leave the limits)
 
 _PARAM_KEYS = {"path", "q_seed", "time_law", "longitudinal_limits", "sas", "cross_check", "margin",
                "solver", "enabled", "urdf", "tool_frame", "name", "stop_on_infeasible"}
@@ -76,6 +77,7 @@ class SASBlock:
     """Pipeline block: Cartesian path + nominal time-law → SAS → joint references."""
 
     inputs: tuple = ()
+    commands = {"target": PATH_TARGET}
 
     def __init__(self, sas: SAS, time_law: dict | None = None, cross_check: dict | None = None,
                  name: str = "sas", stop_on_infeasible: bool = True):

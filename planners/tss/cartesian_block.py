@@ -9,12 +9,12 @@ from numba import njit
 from planners.kinematics import ArmKinematics
 from planners.paths.cartesian import Path
 from planners.tss import flags as F
+from rtcore.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import OK, STATUS_TEXT
 from planners.tss.limits import limit_pairs
 
-FLAG_SCALED_BIT = 1 << 1   # flags[0] bit 1: "trajectory being scaled"
 
 
 @njit(cache=True, nogil=True)
@@ -35,7 +35,7 @@ def _write_signals(outputs, st, bnd, sample, out):
     for i in range(3):
         tcp[i] = sample[0].p[i]
     scaled = (b.flags & F.VEL_SCALED) != 0 and abs(s.sd) > 0
-    flags[0] = float(FLAG_SCALED_BIT if scaled else 0)
+    flags[0] = float(FLAG_SCALED if scaled else 0)
 
 
 _PARAM_KEYS = {"mode", "path", "q_seed", "cartesian_limits", "longitudinal_limits", "singularity",
@@ -102,13 +102,14 @@ class CartesianTSSBlock:
     """Pipeline block: Cartesian path + time-law -> TSS -> joint references.
 
     Time-laws: ``step`` (s_d = s_f once, the §3.4 experiment) or ``cycle`` (back and forth along the
-    path with a dwell at each end). Commands: {"cmd": "stop"} (come to rest on the path),
-    {"cmd": "resume"}, {"cmd": "goto", "s": metres}, {"cmd": "speed", "scale": 0 < f <= 1}.
-    A run-time failure (IK/Jacobian) switches to a joint-space jerk-limited stop and emits an event;
+    path with a dwell at each end). Commands (``commands``): ``target`` with ``params`` ``{"s":
+    metres}`` or ``{"cycle": true}``, ``speed``, ``bounds``; the runtime's stop and resume reach
+    it as the controlled-stop protocol (``controlled_stop``, ``resume``). A run-time failure (IK/Jacobian) switches to a joint-space jerk-limited stop and emits an event;
     a non-finite reference is never written.
     """
 
     inputs: tuple = ()
+    commands = {"target": PATH_TARGET, "speed": SPEED, "bounds": BOUNDS}
 
     def __init__(self, tss: CartesianTSS, time_law: dict | None = None, name: str = "cartesian_tss"):
         self.name = name
@@ -241,7 +242,7 @@ class CartesianTSSBlock:
             self._q[:] = b.x
             self._qd[:] = b.v
             self._qdd[:] = b.a
-        self._flags[0] = float(FLAG_SCALED_BIT)
+        self._flags[0] = float(FLAG_SCALED)
 
     # ---- commands / status / events ----------------------------------------------------------
     def handle_command(self, cmd: dict) -> str | None:
@@ -249,8 +250,7 @@ class CartesianTSSBlock:
         ``params: {"s": metres}`` (go to that arc length and rest) or ``params: {"cycle": true}``
         (back to the cyclic time-law); ``speed`` (``factor`` scales the longitudinal speed limit);
         ``bounds`` (joint velocity/acceleration/jerk [min, max] per joint, within the configured
-        limits; ``reset`` restores them). ``stop``/``resume`` are the controlled stop below, when a
-        harness sends them to the block directly (the runtime calls controlled_stop/resume)."""
+        limits; ``reset`` restores them)."""
         if not isinstance(cmd, dict) or "type" not in cmd:
             return "expected a command mapping with 'type'"
         c = cmd["type"]
@@ -300,11 +300,6 @@ class CartesianTSSBlock:
                 jl[row], jl[row + 1] = lo, hi
             self.tss.term[1] = 0.0   # terminal bounds depend on the joint limits
             return None
-        if c == "stop":
-            self.controlled_stop("stop command")
-            return None
-        if c == "resume":
-            return self.resume()
         return f"unsupported command {c!r} (target with params.s, speed, bounds)"
 
     # controlled stop (the runtime's stop protocol, rtcore.pipeline): category 2, on the path

@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from rtcore.vocabulary import FLAG_SCALED, SPEED, CommandSpec
+
 from planners.paths.joint import make_path
 from planners.quanser_model import DecoupledModel, IDCGains
 from planners.time_laws.cyclic import make_cyclic_law
@@ -11,8 +13,6 @@ from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import scaling_step
 from planners.tss.joint_tss import JointLimits, JointTSS, ScalingSettings
 from planners.tss.limits import pair_param, target_limit_pair
-
-FLAG_SCALED = 1 << 1  # bit 1 of the `flags` signal: "trajectory being scaled"
 
 #: Columns of the ``tss_bounds`` signal: the constraints' bounds, those handed to the filter
 #: (after psi, Algorithm 1 and the fallback), the infeasible / local-cut flags, the path-only bounds.
@@ -80,6 +80,9 @@ class JointTSSBlock:
     """
 
     DYNAMIC_INPUTS = ("q_hat", "qd_meas", "qdd_hat", "e_int", "v_cmd")
+    commands = {"speed": SPEED,
+                "tss_set": CommandSpec.of({"psi", "local_scaling", "global_scaling"},
+                                          doc="set psi, switch Algorithm 1 / 2 on or off")}
 
     def __init__(self, tss: JointTSS, name: str = "joint_tss"):
         self.name = name
@@ -182,7 +185,7 @@ class JointTSSBlock:
         status, ended = _cycle(k, self._inputs, self._outputs, self._meas, *self._records)
         if ended:
             st = self._st
-            self._events.append({"event": "tss_period", "cycle": int(st["n_periods"]),
+            self._events.append({"type": "tss_period", "cycle": int(st["n_periods"]),
                                  "psi": float(st["psi"]), "e": float(st["e_prev"])})
 
     def _write(self) -> None:
