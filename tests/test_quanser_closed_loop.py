@@ -194,7 +194,7 @@ def test_block_contract_commands_status_events_flags():
     assert blk.handle_command({"type": "nope"}) is not None
     rec = loop.run(int(round(loop.cycle_period / T)) + 5)
     events = blk.events()
-    assert [e["event"] for e in events] == ["tss_period"]
+    assert [e["type"] for e in events] == ["tss_period"]
     assert blk.events() == []
     flags = rec["flags"][:, 0].astype(int)
     assert np.any(flags & FLAG_SCALED) and np.any(~flags & FLAG_SCALED)

@@ -224,7 +224,7 @@ def test_summary_and_status_content(tmp_path):
     json.dumps(st, allow_nan=False)
 
 
-def test_block_events_get_a_type_and_source(tmp_path):
+def test_block_events_get_their_source(tmp_path):
     from rtcore.pipeline import Block, Pipeline
 
     class Noisy(Block):
@@ -232,7 +232,7 @@ def test_block_events_get_a_type_and_source(tmp_path):
         outputs = {}
 
         def __init__(self):
-            self.pending = [{"event": "tss_period", "psi": 0.5}, {"type": "custom"}]
+            self.pending = [{"type": "tss_period", "psi": 0.5}, {"type": "custom"}]
 
         def step(self, k):
             pass
@@ -243,6 +243,6 @@ def test_block_events_get_a_type_and_source(tmp_path):
 
     cfg = load_config(write_config(tmp_path, "period: 0.001\npipeline: [{type: 'a.b:C'}]\n"))
     p = Pipeline([Noisy()], cfg.target)
-    assert p.drain_events() == [{"source": "noisy", "event": "tss_period", "psi": 0.5, "type": "tss_period"},
+    assert p.drain_events() == [{"source": "noisy", "type": "tss_period", "psi": 0.5},
                                 {"source": "noisy", "type": "custom"}]
     assert p.drain_events() == []
