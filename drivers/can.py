@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from rtcore.vocabulary import FLAG_SAFE_STOP
+from rtcore.errors import ConfigError
 
 SYNC_COB_ID = 0x080
 EMCY_BASE = 0x080
@@ -179,7 +180,6 @@ class CanSettings:
 
     @classmethod
     def parse(cls, params: dict, target, source: str = "<config>", key_path: str = "can") -> "CanSettings":
-        from rtcore.config import ConfigError
 
         def fail(k: str, reason: str) -> ConfigError:
             return ConfigError(source, f"{key_path}.{k}", reason)

@@ -28,6 +28,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from rtcore.errors import ConfigError
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 DDS_TYPE = "sensor_msgs::msg::dds_::JointState_"
@@ -50,7 +51,6 @@ class Ros2Settings:
 
     @classmethod
     def parse(cls, params, source: str = "<config>", key_path: str = "zenoh.ros2") -> "Ros2Settings":
-        from rtcore.config import ConfigError
 
         if params is True or params is None:
             params = {}

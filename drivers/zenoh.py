@@ -29,6 +29,7 @@ from typing import Any, Callable
 import numpy as np
 
 from rtcore.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED  # noqa: F401 - re-exported
+from rtcore.errors import ConfigError
 
 MAGIC = b"RTJR"
 VERSION = 1
@@ -141,7 +142,6 @@ class ZenohSettings:
 
     @classmethod
     def parse(cls, params: dict, source: str = "<config>", key_path: str = "zenoh") -> "ZenohSettings":
-        from rtcore.config import ConfigError
 
         def fail(k: str, reason: str) -> ConfigError:
             return ConfigError(source, f"{key_path}.{k}", reason)

@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rtcore.errors import ConfigError  # noqa: F401 - the config API raises it (leaf module)
+
 DRIVER_TYPES = ("zenoh", "can", "none")
 CLOCKS = ("sim", "realtime")
 OVERRUN_POLICIES = ("late", "safe_stop")
@@ -25,16 +27,6 @@ _TYPE_PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 #: packages whose modules a config may name in ``type: "module:Class"`` without an allow-list
 PROJECT_PACKAGES = ("rtcore", "planners", "drivers", "sim_backends")
 _MODULE_NAME = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
-
-
-class ConfigError(ValueError):
-    """A configuration is invalid; ``str(err)`` is ``"<file>: <key path>: <reason>"``."""
-
-    def __init__(self, source: str, key: str, reason: str):
-        self.source = source
-        self.key = key
-        self.reason = reason
-        super().__init__(f"{source}: {key or '<root>'}: {reason}")
 
 
 @dataclass(frozen=True)
