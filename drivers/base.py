@@ -8,7 +8,8 @@ beyond what the transport needs. Faults (bus error, missing feedback, drive faul
 """
 from __future__ import annotations
 
-from typing import Protocol
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol
 
 import numpy as np
 
@@ -18,6 +19,20 @@ from rtcore.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED  # noqa: F4
 
 class DriverError(RuntimeError):
     """A driver could not start (the run is refused) or failed irrecoverably."""
+
+
+@dataclass(frozen=True)
+class DriverContext:
+    """What a driver is built with besides its own config section."""
+
+    target: Any                      # rtcore TargetSpec: joint names, limits, initial position
+    period: float
+    source: str                      # config file, for error messages
+    key: str                         # the driver section's key path ("driver", "can", ...)
+    lockstep: bool = False           # an unpaced simulation: wait for feedback deterministically
+    section: Callable[[str], dict] = lambda name: {}       # another driver section's params
+    zenoh_params: Callable[[dict], dict] = lambda p: p     # a Zenoh section with the CLI overrides
+    info_provider: Callable[[], dict] | None = None        # the daemon's `info` answer
 
 
 class Driver(Protocol):
@@ -49,6 +64,19 @@ class NullDriver:
 
     kind = "none"
     has_feedback = False
+    link = None
+
+    @classmethod
+    def validate(cls, params: dict, ctx: DriverContext) -> None:
+        if params:
+            from rtcore.errors import ConfigError
+
+            raise ConfigError(ctx.source, f"{ctx.key}.{next(iter(params))}", "driver 'none' takes no parameters")
+
+    @classmethod
+    def from_config(cls, params: dict, ctx: DriverContext) -> "NullDriver":
+        cls.validate(params, ctx)
+        return cls()
     _no_faults: list[dict] = []
 
     def open(self) -> None:

@@ -30,6 +30,8 @@ TPDOs (6 bytes), standard 11-bit frames with worst-case bit stuffing, over the p
 """
 from __future__ import annotations
 
+import logging
+
 import collections
 import math
 import struct
@@ -42,6 +44,8 @@ import numpy as np
 
 from rtcore.vocabulary import FLAG_SAFE_STOP
 from rtcore.errors import ConfigError
+
+log = logging.getLogger("rtcore.drivers.can")
 
 SYNC_COB_ID = 0x080
 EMCY_BASE = 0x080
@@ -318,6 +322,36 @@ class CanDriver:
     kind = "can"
     has_feedback = True
 
+    link = None  # the telemetry link (status, events, commands on Zenoh), if configured
+
+    @property
+    def wants_emulator(self) -> bool:
+        """Run against emulated drives (the config's ``emulator``) on the same bus."""
+        return self.settings.emulated_drives
+
+    @classmethod
+    def validate(cls, params: dict, ctx) -> CanSettings:
+        return CanSettings.parse(params, ctx.target, ctx.source, ctx.key)
+
+    @classmethod
+    def from_config(cls, params: dict, ctx) -> "CanDriver":
+        """The driver; a cycle the bus cannot carry is refused (``rtcore check`` reports the load)."""
+        settings = cls.validate(params, ctx)
+        verdict, msg = check_bus_load(ctx.target.n, ctx.period, settings.bitrate)
+        if verdict == "refuse":
+            raise ConfigError(ctx.source, f"{ctx.key}.bitrate", msg)
+        if verdict == "warn":
+            log.warning(msg)
+        driver = cls(settings, ctx.target, ctx.period, lockstep=ctx.lockstep)
+        if settings.telemetry is not False:
+            from drivers.zenoh import ZenohLink, ZenohSettings
+
+            tparams = settings.telemetry if isinstance(settings.telemetry, dict) else ctx.section("zenoh")
+            zs = ZenohSettings.parse(ctx.zenoh_params(tparams), ctx.source, f"{ctx.key}.telemetry")
+            driver.link = ZenohLink(ctx.target.name, ctx.target.n, zs, blocking=ctx.lockstep)
+            driver.link.info_provider = ctx.info_provider
+        return driver
+
     def __init__(self, settings: CanSettings, target, period: float, lockstep: bool = False):
         """``lockstep``: an unpaced simulation; wait for the TPDOs (up to 50 ms) instead of half a
         period, so the measured state does not depend on thread scheduling."""
@@ -371,6 +405,8 @@ class CanDriver:
 
     # start-up ------------------------------------------------------------------------------
     def open(self) -> None:
+        if self.link is not None:
+            self.link.open()
         import can
         import canopen
 
@@ -738,6 +774,8 @@ class CanDriver:
                 "resetting": self._reset is not None}
 
     def close(self) -> None:
+        if self.link is not None:
+            self.link.close()
         if self.network is None:
             return
         try:

@@ -465,8 +465,18 @@ class ZenohDriver:
         self._fault: list[dict] = []
         self._failed = False
 
+    @classmethod
+    def validate(cls, params: dict, ctx) -> ZenohSettings:
+        return ZenohSettings.parse(ctx.zenoh_params(params), ctx.source, ctx.key)
+
+    @classmethod
+    def from_config(cls, params: dict, ctx) -> "ZenohDriver":
+        link = ZenohLink(ctx.target.name, ctx.target.n, cls.validate(params, ctx), blocking=ctx.lockstep)
+        link.info_provider = ctx.info_provider
+        return cls(link)
+
     def open(self) -> None:
-        pass  # the link is opened by the runtime (it also carries status/events/cmd)
+        self.link.open()  # it also carries status, events and commands
 
     def read_feedback(self, q_meas, qd_meas) -> bool:
         return False
@@ -492,7 +502,7 @@ class ZenohDriver:
         return {"kind": "zenoh", "sent": self.link.sent}
 
     def close(self) -> None:
-        pass
+        self.link.close()
 
 
 # ---------------------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ import logging
 import signal
 import sys
 import threading
+from drivers import BACKENDS
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 EXIT_NO_DAEMON = 3
@@ -473,7 +474,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seconds of sample time, > 0 (default: the config's; else 10 s for an unpaced "
                         "simulation and until SIGINT/SIGTERM otherwise)")
     p.add_argument("--realtime", action="store_true", help="pace a sim clock to wall time (default: off)")
-    p.add_argument("--driver", choices=("zenoh", "can", "none"), help="override the config's driver "
+    p.add_argument("--driver", choices=tuple(BACKENDS), help="override the config's driver "
                    "(default: the config's)")
     p.add_argument("--record", metavar="DIR", help="runs directory; a <stamp>/ run is created in it "
                    "(default: the config's record.dir, else runs)")

@@ -17,15 +17,17 @@ from typing import Any
 import numpy as np
 import yaml
 
+from drivers import BACKENDS
 from rtcore.errors import ConfigError  # noqa: F401 - the config API raises it (leaf module)
 
-DRIVER_TYPES = ("zenoh", "can", "none")
 CLOCKS = ("sim", "realtime")
 OVERRUN_POLICIES = ("late", "safe_stop")
 _ROBOT_NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
 _TYPE_PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 #: packages whose modules a config may name in ``type: "module:Class"`` without an allow-list
 PROJECT_PACKAGES = ("rtcore", "planners", "drivers", "sim_backends")
+#: what a CAN driver with ``emulated_drives`` (default on the virtual bus) runs against
+DEFAULT_EMULATOR = "sim_backends.can_drives:EmulatedDriveGroup"
 _MODULE_NAME = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
 
 
@@ -111,6 +113,9 @@ class RunConfig:
     driver_params: dict[str, Any]
     sections: dict[str, Any] = field(default_factory=dict)  # raw top-level sections (zenoh:, can:)
     restart: Any = None  # rtcore.restart.RestartSpec (defaults when None)
+    #: the simulated hardware a driver may ask for (CAN: emulated CiA 402 drives on the virtual
+    #: bus), declared like a plant: ``emulator: {type: "module:Class"}``
+    emulator: TypeSpec | None = None
 
     @property
     def period_ns(self) -> int:
@@ -288,9 +293,11 @@ def module_allowed(module_name: str, allowed: tuple[str, ...]) -> bool:
     return any(module_name == a or module_name.startswith(a + ".") for a in allowed)
 
 
-def resolve_type(spec: TypeSpec, source: str) -> type:
+def resolve_type(spec: TypeSpec, source: str, factory: str = "from_config",
+                 signature: str = "(params, target, period)") -> type:
     """Import ``module:Class``; errors name the key path of the spec. Only modules of the project's
-    packages and of the config's ``allowed_modules`` are imported: any other is refused first."""
+    packages and of the config's ``allowed_modules`` are imported: any other is refused first.
+    The class must have the classmethod ``factory`` (blocks and plants: from_config)."""
     module_name, cls_name = spec.type.split(":")
     if not module_allowed(module_name, spec.allowed):
         raise ConfigError(source, f"{spec.key}.type", f"module {module_name!r} is not allowed: types come from "
@@ -303,8 +310,8 @@ def resolve_type(spec: TypeSpec, source: str) -> type:
     cls = getattr(module, cls_name, None)
     if cls is None:
         raise ConfigError(source, f"{spec.key}.type", f"module {module_name!r} has no attribute {cls_name!r}")
-    if not callable(getattr(cls, "from_config", None)):
-        raise ConfigError(source, f"{spec.key}.type", f"{spec.type} has no from_config(params, target, period)")
+    if not callable(getattr(cls, factory, None)):
+        raise ConfigError(source, f"{spec.key}.type", f"{spec.type} has no {factory}{signature}")
     return cls
 
 
@@ -314,7 +321,7 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     raw = ctx.mapping(raw, "")
     allowed = {"target", "period", "clock", "seed", "duration", "scheduler", "guard", "status",
                "record", "commands", "pipeline", "plant", "driver", "zenoh", "can", "description", "restart",
-               "allowed_modules"}
+               "allowed_modules", "emulator"}
     ctx.unknown_keys(raw, allowed, "")
     if "target" not in raw:
         raise ctx.fail("target", "missing")
@@ -417,9 +424,11 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     pipeline = tuple(_type_spec(ctx, b, f"pipeline[{i}]", allowed_modules) for i, b in enumerate(pipe_raw))
     plant = raw.get("plant")
     plant_spec = _type_spec(ctx, plant, "plant", allowed_modules) if plant is not None else None
+    emulator = raw.get("emulator", {"type": DEFAULT_EMULATOR})
+    emulator_spec = _type_spec(ctx, emulator, "emulator", allowed_modules)
 
     drv = ctx.mapping(raw.get("driver", {"type": "none"}) or {"type": "none"}, "driver")
-    driver_type = ctx.choice(drv.get("type", "none"), "driver.type", DRIVER_TYPES)
+    driver_type = ctx.choice(drv.get("type", "none"), "driver.type", tuple(BACKENDS))
     driver_params = {k: v for k, v in drv.items() if k != "type"}
     sections = {}
     for sec in ("zenoh", "can"):
@@ -433,6 +442,7 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
         record_keep_seconds=ctx.number(rec.get("keep_seconds", 120.0), "record.keep_seconds", positive=True),
         commands=tuple(commands), pipeline=pipeline, plant=plant_spec,
         driver_type=driver_type, driver_params=driver_params, sections=sections, restart=restart,
+        emulator=emulator_spec,
     )
     # Driver params are validated by the driver's own parser so a typo fails at load.
     for dtype in {driver_type} | set(sections):
@@ -441,17 +451,13 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
 
 
 def validate_driver_params(cfg: RunConfig, driver_type: str) -> None:
-    """Check the params of ``driver_type`` (raises ConfigError naming the key)."""
+    """Check the params of ``driver_type`` with the driver's own parser (ConfigError names the key)."""
+    from drivers import driver_class
+    from drivers.base import DriverContext
+
     key = "driver" if driver_type == cfg.driver_type else driver_type
-    params = cfg.params_for_driver(driver_type)
-    if driver_type == "zenoh":
-        from drivers.zenoh import ZenohSettings
-        ZenohSettings.parse(params, cfg.source, key)
-    elif driver_type == "can":
-        from drivers.can import CanSettings
-        CanSettings.parse(params, cfg.target, cfg.source, key)
-    elif params:
-        raise ConfigError(cfg.source, f"{key}.{next(iter(params))}", "driver 'none' takes no parameters")
+    ctx = DriverContext(cfg.target, cfg.period, cfg.source, key, section=cfg.params_for_driver)
+    driver_class(driver_type).validate(cfg.params_for_driver(driver_type), ctx)
 
 
 def load_config_text(text: str, source: str = "<string>") -> RunConfig:

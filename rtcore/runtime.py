@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.base import DriverError, NullDriver
+from drivers.base import DriverError
 from rtcore.commands import MAX_PAYLOAD_BYTES, CommandDecoder, command_id
-from rtcore.config import ConfigError, RunConfig
+from rtcore.config import RunConfig, resolve_type
 from rtcore.limit_guard import LimitGuard, at_rest
 from rtcore.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED
 from rtcore.pipeline import Pipeline, build_block
@@ -157,35 +157,18 @@ class Runtime:
 
     # construction helpers ------------------------------------------------------------------
     def _make_driver(self):
+        """The config's driver (or ``--driver``) from the registry; it owns its links."""
+        from drivers import make_driver
+        from drivers.base import DriverContext
+
         cfg = self.cfg
-        params = cfg.params_for_driver(self.driver_type)
         key = "driver" if self.driver_type == cfg.driver_type else self.driver_type
-        if self.driver_type == "none":
-            return NullDriver()
-        from drivers.zenoh import ZenohDriver, ZenohLink, ZenohSettings
-
-        if self.driver_type == "zenoh":
-            self.link = ZenohLink(self.target.name, self.target.n,
-                                  ZenohSettings.parse(self._zenoh_params(params), cfg.source, key),
-                                  blocking=self.virtual)
-            self.link.info_provider = self.info
-            return ZenohDriver(self.link)
-        from drivers.can import CanDriver, CanSettings, check_bus_load
-
-        settings = CanSettings.parse(params, self.target, cfg.source, key)
-        verdict, msg = check_bus_load(self.target.n, self.period, settings.bitrate)
-        if verdict == "refuse":
-            raise ConfigError(cfg.source, f"{key}.bitrate", msg)
-        if verdict == "warn":
-            log.warning(msg)
-        if settings.telemetry is not False:
-            tparams = settings.telemetry if isinstance(settings.telemetry, dict) else cfg.params_for_driver("zenoh")
-            self.link = ZenohLink(self.target.name, self.target.n,
-                                  ZenohSettings.parse(self._zenoh_params(tparams), cfg.source,
-                                                      f"{key}.telemetry"), blocking=self.virtual)
-            self.link.info_provider = self.info
-        self._can_settings = settings
-        return CanDriver(settings, self.target, self.period, lockstep=self.virtual)
+        ctx = DriverContext(self.target, self.period, cfg.source, key, lockstep=self.virtual,
+                            section=cfg.params_for_driver, zenoh_params=self._zenoh_params,
+                            info_provider=self.info)
+        driver = make_driver(self.driver_type, cfg.params_for_driver(self.driver_type), ctx)
+        self.link = driver.link
+        return driver
 
     def _zenoh_params(self, params: dict) -> dict:
         """The config's Zenoh section with the CLI overrides; a ``--zenoh-config`` file given on the
@@ -485,16 +468,11 @@ class Runtime:
         return q0
 
     def open(self) -> None:
-        if self.driver_type == "can" and self._can_settings.emulated_drives:
-            from sim_backends.can_drives import EmulatedDriveGroup
-
-            s = self._can_settings
-            self.emulated = EmulatedDriveGroup([m.node_id for m in s.joints], s.interface, s.channel,
-                                               [m.to_counts(float(q)) for m, q in zip(s.joints, self.target.initial)],
-                                               s.bitrate, s.bus_options)
-        if self.link is not None:
-            self.link.open()
-        self.driver.open()
+        if getattr(self.driver, "wants_emulator", False):
+            # the config declares the simulated hardware (like a plant): the runtime imports none
+            cls = resolve_type(self.cfg.emulator, self.cfg.source, "for_driver", "(driver, target)")
+            self.emulated = cls.for_driver(self.driver, self.target)
+        self.driver.open()  # it opens the links it owns
         sig = self.signals
         if self.link is not None and self.link.settings.ros2 is not None:
             self._open_ros2(sig)
@@ -569,7 +547,7 @@ class Runtime:
                                     sig["qd_meas"] if measured else None, blocking=self.link.blocking)
 
     def close(self) -> None:
-        for thing in (self.ros2, self.driver, self.link, self.emulated):
+        for thing in (self.ros2, self.driver, self.emulated):  # a driver closes its links
             if thing is not None:
                 try:
                     thing.close()

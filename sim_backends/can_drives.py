@@ -521,6 +521,14 @@ class EmulatedDrive:
 class EmulatedDriveGroup:
     """Several emulated drives sharing one bus connection (and one canopen notifier thread)."""
 
+    @classmethod
+    def for_driver(cls, driver, target) -> "EmulatedDriveGroup":
+        """The drives a CAN driver's settings name, at the target's initial position."""
+        s = driver.settings
+        return cls([m.node_id for m in s.joints], s.interface, s.channel,
+                   [m.to_counts(float(q)) for m, q in zip(s.joints, target.initial)], s.bitrate,
+                   s.bus_options)
+
     def __init__(self, node_ids, interface: str = "virtual", channel: str = "rtcore",
                  initial_counts=None, bitrate: int = 1_000_000, bus_options: dict | None = None):
         import can
