@@ -200,8 +200,8 @@ class CartesianTSSBlock:
             self._step_stop()
             return
         t = self.tss
-        L = t.path.length
-        if self.cyclic and not self.held:
+        L = t.length
+        if self.cyclic and not self._hold[0]:
             sig = self._state  # (s, s-dot, s-ddot) as written last cycle
             at_rest = abs(sig[0] - self.target) < 1e-9 and abs(sig[1]) < 1e-9 and abs(sig[2]) < 1e-9
             if at_rest:

@@ -23,7 +23,7 @@ from planners.tss.constraints.joint_limits import joint_limit_bounds, joint_limi
 from planners.tss.constraints.junctions import JUNCTION_MARGIN, junctions_record
 from planners.tss.constraints.rest_target import TERMINAL_MARGIN, rest_target_record
 from planners.tss.constraints.singularity import singularity_record
-from planners.tss.engine import MODE_JERK, MODES, OK, TrajectoryScaler
+from planners.tss.engine import MODE_JERK, MODES, OK, TrajectoryScaler, scaling_step
 from planners.tss.limits import limit_pairs
 from planners.tss.path_check import PathCheck, check_path
 
@@ -113,6 +113,9 @@ class CartesianTSS(TrajectoryScaler):
         self.p_ref = field(self.sample, "p")
         self.q_sample = field(self.sample, "q")
         self.bounds_filt = field(self.bounds, "filt")
+        self.length = float(path.length)
+        self._args = (self.law_record, self.path_record, self.constraints, self.cfg, self.state,
+                      self.sample, self.bounds, self.out)
         self.reset()
 
     def _junction_speeds(self, eff: ScalingLimits) -> np.ndarray:
@@ -190,11 +193,10 @@ class CartesianTSS(TrajectoryScaler):
         ref[0] = r
         ref[1] = rd
         ref[2] = rdd
-        if rd == 0.0 and rdd == 0.0 and (self.term[0] != r or self.term[1] == 0.0) \
-                and 0.0 <= r <= self.path.length:
+        term = self.term
+        if rd == 0.0 and rdd == 0.0 and (term[0] != r or term[1] == 0.0) and 0.0 <= r <= self.length:
             self.terminal_bounds(r)   # once per new rest target
-        status, _ = super().step(0)
-        return status
+        return scaling_step(0, *self._args)[0]
 
     def run_to(self, s_target: float, max_time: float = 60.0, settle: int = 5) -> dict:
         """Step-reference run (s_d = s_target, sd_d = sdd_d = 0) until rest; returns recorded arrays."""
