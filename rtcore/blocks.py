@@ -15,6 +15,7 @@ from numba import njit
 
 from rtcore.config import TargetSpec
 from rtcore.limit_guard import brake, viable_joint
+from planners.time_laws.moves import quintic_law
 from rtcore.pipeline import Block
 from rtcore.vocabulary import BOUNDS, FLAG_SCALED, SPEED, TARGET
 
@@ -26,26 +27,6 @@ def settled(x, v, a, r, tol_x, tol_v, tol_a):
         if abs(x[i] - r[i]) > tol_x[i] or abs(v[i]) > tol_v[i] or abs(a[i]) > tol_a[i]:
             return False
     return True
-
-
-@njit(cache=True)
-def quintic_law(q0, q1, tau, rate, duration, r, rd, rdd):
-    """Rest-to-rest quintic time law s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 from q0 to q1.
-
-    ``rate`` is the speed override (time runs at rate x real time), so velocities scale by rate
-    and accelerations by rate^2.
-    """
-    if tau >= 1.0:
-        tau = 1.0
-    t2 = tau * tau
-    s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
-    ds = 30.0 * t2 * (1.0 - 2.0 * tau + t2) * rate / duration
-    dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2) * rate * rate / (duration * duration)
-    for i in range(q0.shape[0]):
-        d = q1[i] - q0[i]
-        r[i] = q0[i] + d * s
-        rd[i] = d * ds
-        rdd[i] = d * dds
 
 
 class JointFilterBlock(Block):

@@ -8,6 +8,7 @@ from numba import njit
 
 from planners.kinematics import ArmKinematics
 from planners.paths.cartesian import Path
+from planners.time_laws.shuttle import ShuttleLaw
 from planners.tss import flags as F
 from rtcore.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
@@ -117,14 +118,7 @@ class CartesianTSSBlock:
         n = tss.kin.n
         self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_state": 3,
                         "tss_bounds": 6, "tcp_ref": 3}
-        tl = dict(time_law or {"type": "cycle", "dwell": 0.5})
-        kind = tl.get("type", "cycle")
-        if kind not in ("step", "cycle"):
-            raise ValueError(f"time_law.type {kind!r}: expected 'step' or 'cycle'")
-        self.cyclic = kind == "cycle"
-        self.dwell_samples = int(round(float(tl.get("dwell", 0.5)) / tss.period))
-        if self.dwell_samples < 0:
-            raise ValueError("time_law.dwell must be >= 0")
+        self.law = ShuttleLaw.from_config(time_law, tss.length, tss.period)
         self._sig = None
         self._events: list[dict] = []
         self._stop_bank = None
@@ -184,9 +178,8 @@ class CartesianTSSBlock:
 
     def reset(self) -> None:
         self.tss.reset(0.0)
-        self.target = self.tss.path.length
+        self.law.reset()
         self.faulted = None
-        self._dwell = 0
         self._events.clear()
         if self._sig is not None:
             self._write()
@@ -200,16 +193,11 @@ class CartesianTSSBlock:
             self._step_stop()
             return
         t = self.tss
-        L = t.length
-        if self.cyclic and not self._hold[0]:
+        law = self.law
+        if not self._hold[0]:
             sig = self._state  # (s, s-dot, s-ddot) as written last cycle
-            at_rest = abs(sig[0] - self.target) < 1e-9 and abs(sig[1]) < 1e-9 and abs(sig[2]) < 1e-9
-            if at_rest:
-                self._dwell += 1
-                if self._dwell > self.dwell_samples:
-                    self.target = 0.0 if self.target > 0.5 * L else L
-                    self._dwell = 0
-        status = t.step(self.target)
+            law.update(sig[0], sig[1], sig[2])
+        status = t.step(law.target)
         if status != OK:
             reason = STATUS_TEXT.get(status, f"status {status}")
             self._enter_stop(reason)
@@ -259,7 +247,7 @@ class CartesianTSSBlock:
         if c == "target":
             params = cmd.get("params") or {}
             if params.get("cycle") is True and set(params) == {"cycle"}:
-                self.cyclic = True
+                self.law.cyclic = True
                 return None
             if set(params) != {"s"}:
                 return "target: this block moves along its path; give params {'s': metres} or {'cycle': true}"
@@ -269,8 +257,8 @@ class CartesianTSSBlock:
                 return "target: params.s must be a number"
             if not math.isfinite(s) or not (0.0 <= s <= self.tss.path.length):
                 return f"target: s = {params['s']!r} outside [0, {self.tss.path.length:.6g}] m"
-            self.target = s
-            self.cyclic = False
+            self.law.target = s
+            self.law.cyclic = False
             return None
         if c == "speed":
             try:
@@ -330,7 +318,7 @@ class CartesianTSSBlock:
     def status(self) -> dict:
         t = self.tss
         return {"mode": t.mode, "s": float(self._st["s"]), "s_dot": float(self._st["sd"]),
-                "target": float(self.target), "held": self.held, "faulted": self.faulted,
+                "target": float(self.law.target), "held": self.held, "faulted": self.faulted,
                 "R+": float(t.bounds_filt[1]), "psi": float(t.bounds["psi_sing"][0]),
                 "q5": float(t.q_sample[t.q5_index])}
 

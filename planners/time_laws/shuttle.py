@@ -1,0 +1,38 @@
+"""Rest targets along a path: one end (``step``, the §3.4 experiment) or back and forth with a
+dwell at each end (``cycle``, the demo of the Cartesian configs); the scaling engine turns the
+target into a feasible time-law."""
+from __future__ import annotations
+
+
+class ShuttleLaw:
+    """The rest target of a path of length L: L once (``cyclic=False``), or L and 0 in turn, each
+    held ``dwell_samples`` after the time-law came to rest on it."""
+
+    def __init__(self, length: float, cyclic: bool, dwell_samples: int):
+        if dwell_samples < 0:
+            raise ValueError("time_law.dwell must be >= 0")
+        self.length = float(length)
+        self.cyclic = cyclic
+        self.dwell_samples = int(dwell_samples)
+        self.reset()
+
+    @classmethod
+    def from_config(cls, spec: dict | None, length: float, period: float) -> "ShuttleLaw":
+        spec = dict(spec or {"type": "cycle", "dwell": 0.5})
+        kind = spec.get("type", "cycle")
+        if kind not in ("step", "cycle"):
+            raise ValueError(f"time_law.type {kind!r}: expected 'step' or 'cycle'")
+        return cls(length, kind == "cycle", int(round(float(spec.get("dwell", 0.5)) / period)))
+
+    def reset(self) -> None:
+        self.target = self.length
+        self._dwell = 0
+
+    def update(self, s: float, sd: float, sdd: float) -> float:
+        """The target for the next cycle given the time-law state (s, s-dot, s-ddot) now."""
+        if self.cyclic and abs(s - self.target) < 1e-9 and abs(sd) < 1e-9 and abs(sdd) < 1e-9:
+            self._dwell += 1
+            if self._dwell > self.dwell_samples:
+                self.target = 0.0 if self.target > 0.5 * self.length else self.length
+                self._dwell = 0
+        return self.target
