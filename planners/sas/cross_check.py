@@ -36,7 +36,10 @@ def _worker(conn, n_vars: int, n_rows: int) -> None:
                    verbose=False, adaptive_rho=False, polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=200000)
         res = prob.solve(raise_error=False)
         ok = res.info.status_val in (1, 2)   # solved / solved inaccurate
-        conn.send((sample, obj, float(-res.info.obj_val) if ok else None, str(res.info.status)))
+        try:
+            conn.send((sample, obj, float(-res.info.obj_val) if ok else None, str(res.info.status)))
+        except (BrokenPipeError, EOFError, OSError):
+            return  # the daemon closed its end (end of run): nothing to report to
 
 
 class OSQPCrossCheck:
