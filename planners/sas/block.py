@@ -22,6 +22,7 @@ import numpy as np
 
 from planners.kinematics import DEFAULT_URDF, ArmKinematics
 from planners.paths.cartesian import Path
+from planners.time_laws.shuttle import path_target
 from planners.sas.cross_check import OSQPCrossCheck
 from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
 from planners.sas.engine import SAS
@@ -313,18 +314,12 @@ class SASBlock:
         if self.faulted is not None:
             return f"faulted ({self.faulted}): reset the pipeline first"
         if cmd["type"] == "target":
-            params = cmd.get("params") or {}
-            if params.get("cycle") is True and set(params) == {"cycle"}:
+            s, reason = path_target(cmd.get("params"), self.sas.path.length)
+            if reason is not None:
+                return reason
+            if s is None:
                 self.cyclic = True
                 return None
-            if set(params) != {"s"}:
-                return "target: this block moves along its path; give params {'s': metres} or {'cycle': true}"
-            try:
-                s = float(params["s"])
-            except (TypeError, ValueError):
-                return "target: params.s must be a number"
-            if not math.isfinite(s) or not (0.0 <= s <= self.sas.path.length):
-                return f"target: s = {params['s']!r} outside [0, {self.sas.path.length:.6g}] m"
             if self.stopping is not None:
                 return f"stopping ({self.stopping}): resume first"
             self.goal = s

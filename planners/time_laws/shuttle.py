@@ -36,3 +36,22 @@ class ShuttleLaw:
                 self.target = 0.0 if self.target > 0.5 * self.length else self.length
                 self._dwell = 0
         return self.target
+
+
+def path_target(params, length: float) -> tuple[float | None, str | None]:
+    """A path block's ``target`` command params: ``{"s": metres}`` -> (s, None), ``{"cycle":
+    true}`` -> (None, None) (back to the cyclic law), anything else -> (None, reason)."""
+    import math
+
+    params = params or {}
+    if params.get("cycle") is True and set(params) == {"cycle"}:
+        return None, None
+    if set(params) != {"s"}:
+        return None, "target: this block moves along its path; give params {'s': metres} or {'cycle': true}"
+    try:
+        s = float(params["s"])
+    except (TypeError, ValueError):
+        return None, "target: params.s must be a number"
+    if not math.isfinite(s) or not (0.0 <= s <= length):
+        return None, f"target: s = {params['s']!r} outside [0, {length:.6g}] m"
+    return s, None

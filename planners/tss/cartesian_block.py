@@ -1,14 +1,13 @@
 """Pipeline block of the Cartesian TSS (config type ``planners.tss:CartesianTSSBlock``)."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit
 
 from planners.kinematics import ArmKinematics
 from planners.paths.cartesian import Path
-from planners.time_laws.shuttle import ShuttleLaw
+from planners.time_laws.shuttle import ShuttleLaw, path_target
 from planners.tss import flags as F
 from rtcore.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
@@ -245,20 +244,14 @@ class CartesianTSSBlock:
         if self.faulted is not None:
             return f"faulted ({self.faulted}): reset the pipeline first"
         if c == "target":
-            params = cmd.get("params") or {}
-            if params.get("cycle") is True and set(params) == {"cycle"}:
+            s, reason = path_target(cmd.get("params"), self.tss.length)
+            if reason is not None:
+                return reason
+            if s is None:
                 self.law.cyclic = True
-                return None
-            if set(params) != {"s"}:
-                return "target: this block moves along its path; give params {'s': metres} or {'cycle': true}"
-            try:
-                s = float(params["s"])
-            except (TypeError, ValueError):
-                return "target: params.s must be a number"
-            if not math.isfinite(s) or not (0.0 <= s <= self.tss.path.length):
-                return f"target: s = {params['s']!r} outside [0, {self.tss.path.length:.6g}] m"
-            self.law.target = s
-            self.law.cyclic = False
+            else:
+                self.law.target = s
+                self.law.cyclic = False
             return None
         if c == "speed":
             try:
