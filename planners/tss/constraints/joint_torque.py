@@ -7,9 +7,8 @@ Along a path q(s), with q' = dq/ds, q'' = d2q/ds2 (the rows the paths already ev
     tau = a_tau(s) s-ddot + b_tau(s) s-dot^2 + c_tau(s)                        (toppra's form)
     a_tau = M(q) q',  b_tau = M(q) q'' + C(q, q') q' = RNEA(q, q', q'') - g(q),  c_tau = g(q)
 
-so |tau_i| <= tau_max_i is an interval of s-ddot (S, Table 2.1 form) and, where the intervals of
-all joints stop intersecting, a bound on s-dot (the maximum-velocity curve: the R bound, like eq.
-2.31 for accelerations). The torque rate is
+so |tau_i| <= tau_max_i is an interval of s-ddot (S, Table 2.1 form) and a bound on s-dot (R):
+the speed at which s-ddot = 0 still keeps every torque within its limit. The torque rate is
 
     tau-dot = M(q) q-dddot + (d/dt RNEA at fixed q-ddot) = M(q) (q' s-dddot + j_drift) + D(q, q-dot, q-ddot)
 
@@ -29,7 +28,7 @@ from planners.dynamics import ChainDynamics, rnea_at_pose
 from planners.kinematics import DEFAULT_URDF, ArmKinematics, chain_fk
 from planners.records import apply_constraint, kind_of, new_record
 from planners.tss import flags as F
-from planners.tss.interval import ZERO_COEF, affine_interval
+from planners.tss.interval import affine_interval
 
 KIND = "joint_torque"
 BIG = 1.0e12
@@ -75,33 +74,21 @@ def torque_rate_terms(con, q, qd, qdd, jerk_coef, jerk_drift):
 
 
 @njit(cache=True, nogil=True)
-def torque_velocity_limit(ta, tb, tc, lo, hi):
-    """Largest s-dot^2 = x for which the s-ddot intervals of all joints intersect,
-    lo_i <= ta_i s-ddot + tb_i x + tc_i <= hi_i (the maximum-velocity curve; a joint with
-    ta_i ~ 0 bounds x by itself)."""
-    n = ta.shape[0]
+def cruise_speed_limit(tb, tc, lo, hi):
+    """Largest s-dot^2 = x at which s-ddot = 0 keeps every joint within its limits,
+    lo_i <= tb_i x + tc_i <= hi_i. The filter needs S- < 0 < S+ (planners/tss/scaling.py), so
+    this, not the maximum-velocity curve (where the S intervals shrink to a point), is the
+    s-dot bound. A lower end (x > 0 needed where gravity alone breaks a limit) has no place in
+    the engine's bounds and is left out; negative when no x >= 0 is feasible."""
     x_max = BIG
-    for i in range(n):
-        ai = ta[i]
-        if abs(ai) <= ZERO_COEF:
-            if tb[i] > 0.0:
-                x_max = min(x_max, (hi[i] - tc[i]) / tb[i])
-            elif tb[i] < 0.0:
-                x_max = min(x_max, (lo[i] - tc[i]) / tb[i])
-            continue
-        # lower edge of joint i: A_i + B_i x
-        A_i = ((lo[i] if ai > 0.0 else hi[i]) - tc[i]) / ai
-        B_i = -tb[i] / ai
-        for j in range(n):
-            aj = ta[j]
-            if j == i or abs(aj) <= ZERO_COEF:
-                continue
-            C_j = ((hi[j] if aj > 0.0 else lo[j]) - tc[j]) / aj
-            D_j = -tb[j] / aj
-            slope = B_i - D_j
-            if slope > 0.0:
-                x_max = min(x_max, (C_j - A_i) / slope)
-    return max(x_max, 0.0)
+    for i in range(tb.shape[0]):
+        if tb[i] > 0.0:
+            x_max = min(x_max, (hi[i] - tc[i]) / tb[i])
+        elif tb[i] < 0.0:
+            x_max = min(x_max, (lo[i] - tc[i]) / tb[i])
+        elif tc[i] < lo[i] or tc[i] > hi[i]:
+            return -1.0
+    return x_max
 
 
 @njit(cache=True, nogil=True)
@@ -114,7 +101,9 @@ def torque_bounds(con, sd, out):
         drift = con.tb[i] * sd * sd + con.tc[i]
         out[2], out[3], u = affine_interval(con.ta[i], drift, con.lo[i], con.hi[i], out[2], out[3])
         bad = bad or u
-    r = np.sqrt(torque_velocity_limit(con.ta, con.tb, con.tc, con.lo, con.hi))
+    x = cruise_speed_limit(con.tb, con.tc, con.lo, con.hi)
+    bad = bad or x < 0.0
+    r = np.sqrt(max(x, 0.0))
     out[0] = max(out[0], -r)
     out[1] = min(out[1], r)
     return bad
@@ -231,8 +220,10 @@ def _positive_vector(params, key, n):
 def joint_torque(params: dict, context):
     """Config factory: params {limit: [N m per joint], rate_limit: [N m/s] (optional),
     urdf: path (default: the Comau model), armature: [kg m^2] (reflected rotor inertias; default
-    the model's), fd_step: s (optional)}."""
-    known = {"limit", "rate_limit", "urdf", "armature", "fd_step"}
+    the model's), fd_step: s (optional), margin: the fraction of the limits the planner uses
+    (default 1; the bounds are exact at the predicted state, the published sample differs from it
+    by the jerk the filter then picks, O(T^2))}."""
+    known = {"limit", "rate_limit", "urdf", "armature", "fd_step", "margin"}
     unknown = set(params) - known
     if unknown:
         raise ValueError(f"unknown key(s) {sorted(unknown)}; expected {sorted(known)}")
@@ -249,7 +240,11 @@ def joint_torque(params: dict, context):
     limit = _positive_vector(params, "limit", n)
     rate = _positive_vector(params, "rate_limit", n) if params.get("rate_limit") is not None else None
     dyn = ChainDynamics.from_kinematics(kin, params.get("armature"))
+    margin = float(params.get("margin", 1.0))
+    if not 0.5 <= margin <= 1.0:
+        raise ValueError(f"margin: expected a fraction in [0.5, 1], got {margin}")
     fd_step = float(params.get("fd_step", FD_STEP))
     if not 0.0 < fd_step < 1e-2:
         raise ValueError(f"fd_step: expected a step in (0, 0.01) s, got {fd_step}")
-    return joint_torque_record(kin, dyn, limit, rate, fd_step)
+    return joint_torque_record(kin, dyn, margin * limit, None if rate is None else margin * rate,
+                               fd_step)

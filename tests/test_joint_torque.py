@@ -1,0 +1,183 @@
+"""Joint torque and torque-rate limits in the scaling engine (planners/tss/constraints/joint_torque.py).
+
+Oracles independent of the constraint: pinocchio's rnea / crba / computeGeneralizedGravity on the
+URDF (with the same rotor inertias as pinocchio armature), and central differences of the
+published positions of a run (q-dot, q-ddot by finite differences, then pinocchio's RNEA).
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numba import njit
+
+pin = pytest.importorskip("pinocchio")
+
+from planners.dynamics import ChainDynamics, rnea  # noqa: E402
+from planners.kinematics import ArmKinematics  # noqa: E402
+from planners.tss.constraints import ConstraintContext, build_constraints  # noqa: E402
+from planners.tss.constraints.joint_torque import (  # noqa: E402
+    joint_torque_record, torque_bounds, torque_rate_terms, torque_terms)
+
+ROOT = Path(__file__).resolve().parent.parent
+ARMATURE = np.array([3.0, 3.0, 1.5, 0.3, 0.3, 0.1])   # the MuJoCo plant's (docs/comau.md)
+CON_TYPE = "planners.tss.constraints.joint_torque:joint_torque"
+
+
+@pytest.fixture(scope="module")
+def arm():
+    kin = ArmKinematics()
+    dyn = ChainDynamics.from_kinematics(kin, ARMATURE)
+    model = kin.model.copy()
+    model.armature[:] = ARMATURE
+    return kin, dyn, model, model.createData()
+
+
+@njit(cache=True)
+def _s_interval(rec, q, qs, qss, sd, out):
+    torque_terms(rec[0], q, qs, qss)
+    return torque_bounds(rec[0], sd, out)
+
+
+@njit(cache=True)
+def _rate_terms(rec, q, qd, qdd, jc, jd):
+    torque_rate_terms(rec[0], q, qd, qdd, jc, jd)
+
+
+def _unbounded():
+    return np.array([-1e12, 1e12, -1e12, 1e12, -1e12, 1e12])
+
+
+def test_rnea_mass_matrix_and_gravity_match_pinocchio(arm):
+    kin, dyn, model, data = arm
+    c = kin.chain
+    n = kin.n
+    Rw, pw, RT, pT = np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((3, 3)), np.zeros(3)
+    work, tau, zero = np.zeros((n, 12)), np.zeros(n), np.zeros(n)
+    args = (c.fix_R, c.fix_p, c.tool_R, c.tool_p, dyn.mass, dyn.com, dyn.inertia, dyn.armature,
+            dyn.gravity)
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        q, qd, qdd = rng.uniform(-3, 3, (3, n))
+        rnea(*args, True, q, qd, qdd, Rw, pw, RT, pT, work, tau)
+        assert np.max(np.abs(tau - pin.rnea(model, data, q, qd, qdd))) < 1e-9
+        rnea(*args, True, q, zero, zero, Rw, pw, RT, pT, work, tau)
+        assert np.max(np.abs(tau - pin.computeGeneralizedGravity(model, data, q))) < 1e-9
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        for j in range(n):
+            rnea(*args, False, q, zero, np.eye(n)[j], Rw, pw, RT, pT, work, tau)
+            assert np.max(np.abs(tau - M[:, j])) < 1e-9
+
+
+def test_the_s_interval_is_exactly_the_feasible_set(arm):
+    """Random states: s-ddot just inside either end keeps every |tau_i| <= limit (pinocchio RNEA
+    at q-dot = q' s-dot, q-ddot = q' s-ddot + q'' s-dot^2); just outside, some joint breaks it.
+    Below the R bound s-ddot = 0 is feasible, above it it is not."""
+    kin, dyn, model, data = arm
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(100):
+        q = rng.uniform(-2, 2, 6)
+        qs, qss = rng.uniform(-1, 1, (2, 6))
+        sd = rng.uniform(0.0, 1.0)
+        base = pin.rnea(model, data, q, qs * sd, qss * sd * sd)
+        limit = np.abs(base) + rng.uniform(1.0, 50.0, 6)   # feasible at s-ddot = 0
+        rec = joint_torque_record(kin, dyn, limit)
+        out = _unbounded()
+        assert not _s_interval(rec, q, qs, qss, sd, out)
+        lo, hi = out[2], out[3]
+        assert lo < 0.0 < hi
+        tau = lambda x: pin.rnea(model, data, q, qs * sd, qs * x + qss * sd * sd)  # noqa: E731
+        d = 1e-7 * max(1.0, hi - lo)
+        for inside in (lo + d, hi - d):
+            assert np.all(np.abs(tau(inside)) <= limit)
+        for outside in (lo - d, hi + d):
+            assert np.any(np.abs(tau(outside)) > limit)
+        r = out[1]
+        if r < 1e6:
+            checked += 1
+            # the R bound: the speed up to which s-ddot = 0 keeps every torque within its limit
+            for factor, feasible in ((1 - 1e-6, True), (1 + 1e-6, False)):
+                s1 = r * factor
+                t0 = pin.rnea(model, data, q, qs * s1, qss * s1 * s1)
+                assert bool(np.all(np.abs(t0) <= limit)) == feasible, (factor, r)
+    assert checked > 10   # the R bound was exercised
+
+
+def test_the_torque_rate_is_the_derivative_of_rnea_along_a_trajectory(arm):
+    """tau-dot = rc s-dddot + rd against a central difference of pinocchio's RNEA along a cubic
+    joint trajectory (jerk_coef = q''' direction, s-dddot = 1)."""
+    kin, dyn, model, data = arm
+    rec = joint_torque_record(kin, dyn, np.full(6, 1e3), np.full(6, 1e4))
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q, qd, qdd, qddd = rng.uniform(-2, 2, (4, 6))
+        _rate_terms(rec, q, qd, qdd, qddd, np.zeros(6))
+        rate = rec["rc"][0] + rec["rd"][0]
+
+        def tau(t):
+            return pin.rnea(model, data, q + qd * t + qdd * t * t / 2 + qddd * t ** 3 / 6,
+                            qd + qdd * t + qddd * t * t / 2, qdd + qddd * t)
+
+        h = 1e-4
+        fd = (tau(h) - tau(-h)) / (2 * h)
+        assert np.max(np.abs(rate - fd)) < 1e-5 * max(1.0, np.max(np.abs(fd)))
+
+
+def _comau_run(extra, tmp_path, seconds=1.9):
+    from rtcore.config import load_config
+    from rtcore.runtime import Runtime
+
+    cfg = load_config(ROOT / "configs" / "comau_smartsix_tss.yaml")
+    spec = cfg.pipeline[0]
+    params = {**spec.params, "constraints": extra} if extra else dict(spec.params)
+    cfg = dataclasses.replace(cfg, pipeline=[dataclasses.replace(spec, params=params)], clock="sim")
+    res = Runtime(cfg, driver="none", duration=seconds, record_dir=str(tmp_path), record=True).run()
+    rec = np.load(res.record)
+    planned = (rec["flags"].astype(int) & 1) == 0     # before the runtime's stop at the end
+    return rec["q_ref"][planned], rec["tcp_ref"][planned], cfg.period
+
+
+def _fd_torques(model, data, q, T):
+    qd = (q[2:] - q[:-2]) / (2 * T)
+    qdd = (q[2:] - 2 * q[1:-1] + q[:-2]) / (T * T)
+    return np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(q[1:-1], qd, qdd)])
+
+
+def test_comau_line_holds_the_torque_limits_that_the_free_run_breaks(arm, tmp_path):
+    """The §3.4 line (JC-TSS): J1 (no gravity), J2 (gravity + inertia) and J4 limited below what
+    the kinematic limits allow. 0 samples over the limits by finite differences of the published
+    q and pinocchio's RNEA; the same run without the constraint exceeds them."""
+    _, _, model, data = arm
+    limit = np.array([60.0, 170.0, 1000.0, 12.0, 1000.0, 1000.0])
+    con = [{"type": CON_TYPE, "params": {"limit": limit.tolist(), "armature": ARMATURE.tolist(),
+                                         "margin": 0.995}}]
+    q_free, _, T = _comau_run(None, tmp_path / "free")
+    q, tcp, _ = _comau_run(con, tmp_path / "torque")
+    tau_free = np.abs(_fd_torques(model, data, q_free, T)) / limit
+    tau = np.abs(_fd_torques(model, data, q, T)) / limit
+    assert np.max(tau_free[:, [0, 1, 3]], axis=0).min() > 1.15     # premise: the limits bind
+    assert int(np.sum(np.any(tau > 1.0, axis=1))) == 0, np.max(tau, axis=0)
+    assert np.max(tau[:, [0, 1, 3]], axis=0).min() > 0.95           # and the run uses them
+    assert q.shape[0] > 900                                          # the move is in the check
+    # the flange stays on the line (the constraint slows, it does not deform)
+    assert np.max(np.abs(tcp[:, 1:3] - [0.83, 1.184726])) < 1e-9
+
+
+def test_bad_parameters_are_refused_with_their_key():
+    ctx = ConstraintContext(6, 2e-3, "cartesian")
+    cases = [({}, "limit: required"),
+             ({"limit": [1, 2, 3]}, "limit: expected 6"),
+             ({"limit": [100] * 6, "rate_limit": [0] * 6}, "rate_limit: expected 6"),
+             ({"limit": [100] * 6, "urdf": "/no/such.urdf"}, "urdf: robot model not found"),
+             ({"limit": [100] * 6, "armature": [-1] * 6}, "armature"),
+             ({"limit": [100] * 6, "payload": 3}, "unknown key")]
+    for params, match in cases:
+        with pytest.raises(ValueError, match=r"constraints\[0\]\.params: " + match):
+            build_constraints([{"type": CON_TYPE, "params": params}], ctx)
+    with pytest.raises(ValueError, match="the model has 6 joints, the block 2"):
+        build_constraints([{"type": CON_TYPE, "params": {"limit": [1, 1]}}],
+                          ConstraintContext(2, 1e-3, "joint"))
