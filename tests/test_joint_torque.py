@@ -149,19 +149,31 @@ def _fd_torques(model, data, q, T):
 
 def test_comau_line_holds_the_torque_limits_that_the_free_run_breaks(arm, tmp_path):
     """The §3.4 line (JC-TSS): J1 (no gravity), J2 (gravity + inertia) and J4 limited below what
-    the kinematic limits allow. 0 samples over the limits by finite differences of the published
-    q and pinocchio's RNEA; the same run without the constraint exceeds them."""
+    the kinematic limits allow, J1 and J2 also in torque rate. 0 samples over the limits by finite
+    differences of the published q and pinocchio's RNEA; the same run with limits that never bind
+    (the same constraint types: one compilation of the engine) exceeds them."""
     _, _, model, data = arm
     limit = np.array([60.0, 170.0, 1000.0, 12.0, 1000.0, 1000.0])
-    con = [{"type": CON_TYPE, "params": {"limit": limit.tolist(), "armature": ARMATURE.tolist(),
-                                         "margin": 0.995}}]
-    q_free, _, T = _comau_run(None, tmp_path / "free")
-    q, tcp, _ = _comau_run(con, tmp_path / "torque")
-    tau_free = np.abs(_fd_torques(model, data, q_free, T)) / limit
-    tau = np.abs(_fd_torques(model, data, q, T)) / limit
+    rate_limit = np.array([4000.0, 2000.0, 1e6, 1e6, 1e6, 1e6])
+
+    def entry(lim, rate):
+        return [{"type": CON_TYPE, "params": {"limit": lim.tolist(), "rate_limit": rate.tolist(),
+                                              "armature": ARMATURE.tolist(), "margin": 0.995}}]
+
+    q_free, _, T = _comau_run(entry(np.full(6, 1e9), np.full(6, 1e9)), tmp_path / "free")
+    q, tcp, _ = _comau_run(entry(limit, rate_limit), tmp_path / "torque")
+    tau_free = _fd_torques(model, data, q_free, T)
+    tau = _fd_torques(model, data, q, T)
+    rate_free = np.abs(tau_free[2:] - tau_free[:-2]) / (2 * T) / rate_limit
+    rate = np.abs(tau[2:] - tau[:-2]) / (2 * T) / rate_limit
+    tau_free = np.abs(tau_free) / limit
+    tau = np.abs(tau) / limit
     assert np.max(tau_free[:, [0, 1, 3]], axis=0).min() > 1.15     # premise: the limits bind
+    assert np.max(rate_free[:, [0, 1]], axis=0).min() > 1.5
     assert int(np.sum(np.any(tau > 1.0, axis=1))) == 0, np.max(tau, axis=0)
+    assert int(np.sum(np.any(rate > 1.0, axis=1))) == 0, np.max(rate, axis=0)
     assert np.max(tau[:, [0, 1, 3]], axis=0).min() > 0.95           # and the run uses them
+    assert np.max(rate[:, 0]) > 0.95
     assert q.shape[0] > 900                                          # the move is in the check
     # the flange stays on the line (the constraint slows, it does not deform)
     assert np.max(np.abs(tcp[:, 1:3] - [0.83, 1.184726])) < 1e-9
