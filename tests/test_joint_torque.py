@@ -193,3 +193,40 @@ def test_bad_parameters_are_refused_with_their_key():
     with pytest.raises(ValueError, match="the model has 6 joints, the block 2"):
         build_constraints([{"type": CON_TYPE, "params": {"limit": [1, 1]}}],
                           ConstraintContext(2, 1e-3, "joint"))
+
+
+def test_the_joint_tss_gets_the_same_intervals_at_its_predicted_sample(arm):
+    """Joint TSS (q = f(u), a Fourier path on the Comau): the engine's S bounds are the torque
+    interval at the sample the filter will reach, u_k+1 = u + T u-dot + T^2/2 u-ddot + T^3/6 j
+    (joint_path.py), checked by pinocchio's RNEA just inside and outside its ends."""
+    from planners.paths.joint import FourierPath
+    from planners.time_laws.cyclic import CyclicRampTimeLaw
+    from planners.tss.joint_tss import JointLimits, JointTSS
+
+    _, _, model, data = arm
+    n, T = 6, 2e-3
+    q0 = np.array([-1.243, -0.030, -1.577, -1.503, 0.329, 1.499])
+    path = FourierPath("comau_swing", q0, np.full((n, 1), 2 * np.pi), np.zeros((n, 1)),
+                       np.array([[0.6], [0.3], [0.3], [0.5], [0.3], [0.5]]))
+    limit = np.array([300.0, 400.0, 400.0, 60.0, 60.0, 30.0])
+    con = build_constraints([{"type": CON_TYPE, "params": {"limit": limit.tolist(),
+                                                           "armature": ARMATURE.tolist()}}],
+                            ConstraintContext(n, T, "joint"))
+    loose = JointLimits.symmetric(n, qd=1e6, qdd=1e7, qddd=1e9, v=1e9, vd=1e9)
+    tss = JointTSS(path, CyclicRampTimeLaw(), T, loose, None, None, extra_constraints=con)
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(30):
+        u, ud, udd, j = rng.uniform(0, 1), rng.uniform(0, 0.3), rng.uniform(-1, 1), rng.uniform(-5, 5)
+        lo, hi = tss.evaluate_bounds(u, ud, udd, j)[2:4]
+        u1 = u + T * ud + T * T / 2 * udd + T ** 3 / 6 * j
+        ud1 = ud + T * udd + T * T / 2 * j
+        f = path.evaluate(u1)
+        tau = lambda x: pin.rnea(model, data, f[0], f[1] * ud1, f[1] * x + f[2] * ud1 ** 2)  # noqa: E731
+        if lo > hi:
+            continue
+        d = 1e-7 * max(1.0, hi - lo)
+        assert np.all(np.abs(tau(lo + d)) <= limit) and np.all(np.abs(tau(hi - d)) <= limit)
+        assert np.any(np.abs(tau(lo - d)) > limit) and np.any(np.abs(tau(hi + d)) > limit)
+        checked += 1
+    assert checked >= 20
