@@ -32,7 +32,7 @@ class ComauPlant:
     def __init__(self, period: float = 0.002, model_path: str | Path = DEFAULT_MODEL,
                  bandwidth_hz=DEFAULT_BANDWIDTH_HZ, damping_ratio: float = 1.0,
                  bias_compensation: bool = True, accel_feedforward: bool = False,
-                 q0=None, name: str = "comau_plant"):
+                 q0=None, name: str = "comau_plant", torque_limit=None):
         self.name = name
         self.model_path = Path(model_path)
         if not self.model_path.is_file():
@@ -55,6 +55,16 @@ class ComauPlant:
         self.q0 = None if q0 is None else np.asarray(q0, dtype=float).copy()
         self.site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "flange")
         self.effort = self.model.actuator_ctrlrange[:, 1].copy()
+        if torque_limit is not None:
+            # the drives' peak torque (the planner's joint_torque limits): the servo saturates there
+            lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (self.n,))
+            if not np.all(np.isfinite(lim)) or np.any(lim <= 0):
+                raise ValueError(f"torque_limit: expected {self.n} values > 0, got {torque_limit!r}")
+            self.effort = np.minimum(self.effort, lim)
+            self.model.actuator_forcerange[:, 0] = -self.effort
+            self.model.actuator_forcerange[:, 1] = self.effort
+            self.model.actuator_forcelimited[:] = 1
+        self.saturated = np.zeros(self.n, dtype=np.int64)   # physics steps at the effort limit, per joint
         self.outputs = {"q_meas": self.n, "qd_meas": self.n, "tcp_meas": 3}
         self._M = np.zeros((self.n, self.n))
         self.kp = np.zeros(self.n)
@@ -66,7 +76,8 @@ class ComauPlant:
     @classmethod
     def from_config(cls, params: dict, target, period: float) -> "ComauPlant":
         params = dict(params or {})
-        known = {"model", "bandwidth_hz", "damping_ratio", "bias_compensation", "accel_feedforward", "q0", "name"}
+        known = {"model", "bandwidth_hz", "damping_ratio", "bias_compensation", "accel_feedforward", "q0", "name",
+                 "torque_limit"}
         unknown = set(params) - known
         if unknown:
             raise ValueError(f"ComauPlant params: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -78,7 +89,8 @@ class ComauPlant:
                    damping_ratio=params.get("damping_ratio", 1.0),
                    bias_compensation=params.get("bias_compensation", True),
                    accel_feedforward=params.get("accel_feedforward", False),
-                   q0=q0, name=params.get("name", "comau_plant"))
+                   q0=q0, name=params.get("name", "comau_plant"),
+                   torque_limit=params.get("torque_limit"))
 
     def bind(self, signals: dict) -> None:
         self._sig = signals
@@ -92,6 +104,7 @@ class ComauPlant:
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)
         self._started = False
+        self.saturated[:] = 0
         if self.q0 is not None:
             self._start_at(self.q0, np.zeros(self.n))
 
@@ -130,10 +143,11 @@ class ComauPlant:
             if self.accel_feedforward:
                 mujoco.mj_fullM(self.model, d, self._M)
                 self._tau += self._M @ qdd_ref
+            self.saturated += np.abs(self._tau) >= self.effort
             np.clip(self._tau, -self.effort, self.effort, out=self._tau)
             d.ctrl[:] = self._tau
             mujoco.mj_step(self.model, d)
         self._publish()
 
     def status(self) -> dict:
-        return {"time": float(self.data.time)}
+        return {"time": float(self.data.time), "saturated_steps": self.saturated.tolist()}

@@ -75,7 +75,7 @@ def test_rnea_mass_matrix_and_gravity_match_pinocchio(arm):
 def test_the_s_interval_is_exactly_the_feasible_set(arm):
     """Random states: s-ddot just inside either end keeps every |tau_i| <= limit (pinocchio RNEA
     at q-dot = q' s-dot, q-ddot = q' s-ddot + q'' s-dot^2); just outside, some joint breaks it.
-    Below the R bound s-ddot = 0 is feasible, above it it is not."""
+    Below the R bound the s-ddot band [-brake, brake] is feasible, above it it is not."""
     kin, dyn, model, data = arm
     rng = np.random.default_rng(5)
     checked = 0
@@ -84,8 +84,12 @@ def test_the_s_interval_is_exactly_the_feasible_set(arm):
         qs, qss = rng.uniform(-1, 1, (2, 6))
         sd = rng.uniform(0.0, 1.0)
         base = pin.rnea(model, data, q, qs * sd, qss * sd * sd)
-        limit = np.abs(base) + rng.uniform(1.0, 50.0, 6)   # feasible at s-ddot = 0
-        rec = joint_torque_record(kin, dyn, limit)
+        brake = 0.3
+        slope = pin.rnea(model, data, q, qs * sd, qs + qss * sd * sd) - base   # d tau / d s-ddot
+        # the band [-brake, brake] feasible at this s-dot: the feasible s-dot^2 are an interval
+        # through sd^2, and the R bound is its upper end
+        limit = np.abs(base) + brake * np.abs(slope) + rng.uniform(1.0, 50.0, 6)
+        rec = joint_torque_record(kin, dyn, limit, brake=brake)
         out = _unbounded()
         assert not _s_interval(rec, q, qs, qss, sd, out)
         lo, hi = out[2], out[3]
@@ -98,12 +102,15 @@ def test_the_s_interval_is_exactly_the_feasible_set(arm):
             assert np.any(np.abs(tau(outside)) > limit)
         r = out[1]
         if r < 1e6:
+            assert r >= sd
             checked += 1
-            # the R bound: the speed up to which s-ddot = 0 keeps every torque within its limit
+            # the R bound: the speed up to which every s-ddot in [-brake, brake] keeps every
+            # torque within its limit (tau is affine in s-ddot: the band's ends suffice)
             for factor, feasible in ((1 - 1e-6, True), (1 + 1e-6, False)):
                 s1 = r * factor
-                t0 = pin.rnea(model, data, q, qs * s1, qss * s1 * s1)
-                assert bool(np.all(np.abs(t0) <= limit)) == feasible, (factor, r)
+                ok = all(np.all(np.abs(pin.rnea(model, data, q, qs * s1, qs * x + qss * s1 * s1))
+                                <= limit) for x in (-brake, brake))
+                assert ok == feasible, (factor, r)
     assert checked > 10   # the R bound was exercised
 
 
@@ -172,7 +179,9 @@ def test_comau_line_holds_the_torque_limits_that_the_free_run_breaks(arm, tmp_pa
     assert np.max(rate_free[:, [0, 1]], axis=0).min() > 1.5
     assert int(np.sum(np.any(tau > 1.0, axis=1))) == 0, np.max(tau, axis=0)
     assert int(np.sum(np.any(rate > 1.0, axis=1))) == 0, np.max(rate, axis=0)
-    assert np.max(tau[:, [0, 1, 3]], axis=0).min() > 0.95           # and the run uses them
+    assert np.max(tau[:, [0, 1]], axis=0).min() > 0.95              # and the run uses them
+    # J4 peaks near the wrist singularity, where the s-dot bound keeps a braking band (1 m/s^2)
+    assert np.max(tau[:, 3]) > 0.7
     assert np.max(rate[:, 0]) > 0.95
     assert q.shape[0] > 900                                          # the move is in the check
     # the flange stays on the line (the constraint slows, it does not deform)

@@ -7,14 +7,17 @@ Along a path q(s), with q' = dq/ds, q'' = d2q/ds2 (the rows the paths already ev
     tau = a_tau(s) s-ddot + b_tau(s) s-dot^2 + c_tau(s)                        (toppra's form)
     a_tau = M(q) q',  b_tau = M(q) q'' + C(q, q') q' = RNEA(q, q', q'') - g(q),  c_tau = g(q)
 
-so |tau_i| <= tau_max_i is an interval of s-ddot (S, Table 2.1 form) and a bound on s-dot (R):
-the speed at which s-ddot = 0 still keeps every torque within its limit. The torque rate is
+so |tau_i| <= tau_max_i is an interval of s-ddot (S: eq. 2.28 and the beta rows of Table 2.1
+with a^_1 = a_tau, a^_2 = b_tau s-dot^2, a^_3 = c_tau, the limits of eq. 2.1) and a bound on
+s-dot (R): the speed at which every s-ddot in [-brake, brake] keeps every torque within its
+limit. The torque rate is
 
     tau-dot = M(q) q-dddot + (d/dt RNEA at fixed q-ddot) = M(q) (q' s-dddot + j_drift) + D(q, q-dot, q-ddot)
 
 with q-dddot = q' s-dddot + 3 q'' s-dot s-ddot + q''' s-dot^3 (the jerk row of eq. 2.32 / 3.38);
 D = dRNEA/dq q-dot + dRNEA/dq-dot q-ddot is a central difference of RNEA along (q-dot, q-ddot)
-(step ``fd_step`` seconds), so |tau-dot_i| <= rate_max_i is an interval of s-dddot (U).
+(step ``fd_step`` seconds), so |tau-dot_i| <= rate_max_i is an interval of s-dddot (U: eq. 2.29
+and the gamma rows of Table 2.1, b^_1 = M q', the limits of eq. 2.2).
 Everything is evaluated where the path module evaluates its joint rows (the predicted next
 sample for S and R, the jerk rows' point for U), with the numba RNEA of ``planners.dynamics``.
 """
@@ -32,6 +35,7 @@ from planners.tss.interval import affine_interval
 
 KIND = "joint_torque"
 BIG = 1.0e12
+BRAKE = 1.0        # path units/s^2 (m/s^2 on a Cartesian path): s-ddot band the s-dot bound keeps
 FD_STEP = 1.0e-5   # s: central-difference step of D; error O(FD_STEP^2), round-off ~1e-8 N m/s
 
 
@@ -74,19 +78,24 @@ def torque_rate_terms(con, q, qd, qdd, jerk_coef, jerk_drift):
 
 
 @njit(cache=True, nogil=True)
-def cruise_speed_limit(tb, tc, lo, hi):
-    """Largest s-dot^2 = x at which s-ddot = 0 keeps every joint within its limits,
-    lo_i <= tb_i x + tc_i <= hi_i. The filter needs S- < 0 < S+ (planners/tss/scaling.py), so
-    this, not the maximum-velocity curve (where the S intervals shrink to a point), is the
-    s-dot bound. A lower end (x > 0 needed where gravity alone breaks a limit) has no place in
-    the engine's bounds and is left out; negative when no x >= 0 is feasible."""
+def cruise_speed_limit(ta, tb, tc, lo, hi, brake):
+    """Largest s-dot^2 = x at which every s-ddot in [-brake, brake] keeps every joint within its
+    limits, lo_i <= ta_i s-ddot + tb_i x + tc_i <= hi_i (the worst end of the band for each
+    joint). The filter needs S- < 0 < S+ (planners/tss/scaling.py) and a stop needs S- well below
+    zero: at the maximum-velocity curve the S intervals shrink to a point, and a path where the
+    torque leaves no deceleration could not be left. A lower end (x > 0 needed where gravity
+    alone breaks a limit) has no place in the engine's bounds and is left out; negative when no
+    x >= 0 is feasible."""
     x_max = BIG
     for i in range(tb.shape[0]):
+        band = abs(ta[i]) * brake
+        top = hi[i] - band - tc[i]
+        bottom = lo[i] + band - tc[i]
         if tb[i] > 0.0:
-            x_max = min(x_max, (hi[i] - tc[i]) / tb[i])
+            x_max = min(x_max, top / tb[i])
         elif tb[i] < 0.0:
-            x_max = min(x_max, (lo[i] - tc[i]) / tb[i])
-        elif tc[i] < lo[i] or tc[i] > hi[i]:
+            x_max = min(x_max, bottom / tb[i])
+        elif top < 0.0 or bottom > 0.0:
             return -1.0
     return x_max
 
@@ -101,9 +110,8 @@ def torque_bounds(con, sd, out):
         drift = con.tb[i] * sd * sd + con.tc[i]
         out[2], out[3], u = affine_interval(con.ta[i], drift, con.lo[i], con.hi[i], out[2], out[3])
         bad = bad or u
-    x = cruise_speed_limit(con.tb, con.tc, con.lo, con.hi)
-    bad = bad or x < 0.0
-    r = np.sqrt(max(x, 0.0))
+    x = cruise_speed_limit(con.ta, con.tb, con.tc, con.lo, con.hi, con.brake)
+    r = np.sqrt(max(x, 0.0))   # no speed keeps the band: brake (R = 0), not a flag of its own
     out[0] = max(out[0], -r)
     out[1] = min(out[1], r)
     return bad
@@ -178,7 +186,7 @@ def _apply(con, sample, c, s, b):
 
 
 def joint_torque_record(kin: ArmKinematics, dyn: ChainDynamics, limit, rate_limit=None,
-                        fd_step: float = FD_STEP):
+                        fd_step: float = FD_STEP, brake: float = 0.0):
     """The constraint's record: the chain (kin.chain) and its inertias (dyn), |tau| <= limit
     (n,), |tau-dot| <= rate_limit (n,) when given, and the kernels' scratch."""
     n = kin.n
@@ -187,7 +195,7 @@ def joint_torque_record(kin: ArmKinematics, dyn: ChainDynamics, limit, rate_limi
         (KIND, "i8"), ("fix_R", "f8", (n, 3, 3)), ("fix_p", "f8", (n, 3)), ("tool_R", "f8", (3, 3)),
         ("tool_p", "f8", (3,)), ("mass", *vn), ("com", "f8", (n, 3)), ("inertia", "f8", (n, 3, 3)),
         ("armature", *vn), ("gravity", "f8", (3,)), ("lo", *vn), ("hi", *vn), ("rate_max", *vn),
-        ("use_rate", "i8"), ("fd_step", "f8"),
+        ("use_rate", "i8"), ("fd_step", "f8"), ("brake", "f8"),
         ("Rw", "f8", (n, 3, 3)), ("pw", "f8", (n, 3)), ("RT", "f8", (3, 3)), ("pT", "f8", (3,)),
         ("work", "f8", (n, 12)), ("zero", *vn), ("qp", *vn), ("qv", *vn), ("qa", *vn), ("qe", *vn),
         ("qde", *vn), ("tp", *vn), ("ta", *vn), ("tb", *vn), ("tc", *vn), ("rc", *vn), ("rd", *vn),
@@ -203,6 +211,7 @@ def joint_torque_record(kin: ArmKinematics, dyn: ChainDynamics, limit, rate_limi
         rec["rate_max"][0] = np.asarray(rate_limit, dtype=float)
         rec["use_rate"] = 1
     rec["fd_step"] = fd_step
+    rec["brake"] = brake
     return rec
 
 
@@ -222,8 +231,9 @@ def joint_torque(params: dict, context):
     urdf: path (default: the Comau model), armature: [kg m^2] (reflected rotor inertias; default
     the model's), fd_step: s (optional), margin: the fraction of the limits the planner uses
     (default 1; the bounds are exact at the predicted state, the published sample differs from it
-    by the jerk the filter then picks, O(T^2))}."""
-    known = {"limit", "rate_limit", "urdf", "armature", "fd_step", "margin"}
+    by the jerk the filter then picks, O(T^2)), brake: the s-ddot band [-brake, brake] the s-dot
+    bound keeps feasible (default 1 path unit/s^2)}."""
+    known = {"limit", "rate_limit", "urdf", "armature", "fd_step", "margin", "brake"}
     unknown = set(params) - known
     if unknown:
         raise ValueError(f"unknown key(s) {sorted(unknown)}; expected {sorted(known)}")
@@ -246,5 +256,8 @@ def joint_torque(params: dict, context):
     fd_step = float(params.get("fd_step", FD_STEP))
     if not 0.0 < fd_step < 1e-2:
         raise ValueError(f"fd_step: expected a step in (0, 0.01) s, got {fd_step}")
+    brake = float(params.get("brake", BRAKE))
+    if not (np.isfinite(brake) and brake >= 0.0):
+        raise ValueError(f"brake: expected a path acceleration >= 0, got {brake}")
     return joint_torque_record(kin, dyn, margin * limit, None if rate is None else margin * rate,
-                               fd_step)
+                               fd_step, brake)
