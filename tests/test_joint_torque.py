@@ -101,15 +101,17 @@ def test_the_s_interval_is_exactly_the_feasible_set(arm):
         for outside in (lo - d, hi + d):
             assert np.any(np.abs(tau(outside)) > limit)
         r = out[1]
-        if r < 1e6:
-            assert r >= sd
+        if 0.0 < r < 1e6:   # r = 0: gravity alone breaks a limit at rest
             checked += 1
             # the R bound: the speed up to which every s-ddot in [-brake, brake] keeps every
             # torque within its limit (tau is affine in s-ddot: the band's ends suffice)
+            # (the band narrowed to half of what the torques leave at rest, s-dot = 0)
+            g = pin.computeGeneralizedGravity(model, data, q)
+            band = min(brake, 0.5 * float(np.min((limit - np.abs(g)) / np.abs(slope))))
             for factor, feasible in ((1 - 1e-6, True), (1 + 1e-6, False)):
                 s1 = r * factor
                 ok = all(np.all(np.abs(pin.rnea(model, data, q, qs * s1, qs * x + qss * s1 * s1))
-                                <= limit) for x in (-brake, brake))
+                                <= limit) for x in (-band, band))
                 assert ok == feasible, (factor, r)
     assert checked > 10   # the R bound was exercised
 

@@ -79,24 +79,26 @@ def torque_rate_terms(con, q, qd, qdd, jerk_coef, jerk_drift):
 
 @njit(cache=True, nogil=True)
 def cruise_speed_limit(ta, tb, tc, lo, hi, brake):
-    """Largest s-dot^2 = x at which every s-ddot in [-brake, brake] keeps every joint within its
+    """Largest s-dot^2 = x at which every s-ddot in [-band, band] keeps every joint within its
     limits, lo_i <= ta_i s-ddot + tb_i x + tc_i <= hi_i (the worst end of the band for each
-    joint). The filter needs S- < 0 < S+ (planners/tss/scaling.py) and a stop needs S- well below
-    zero: at the maximum-velocity curve the S intervals shrink to a point, and a path where the
-    torque leaves no deceleration could not be left. A lower end (x > 0 needed where gravity
-    alone breaks a limit) has no place in the engine's bounds and is left out; negative when no
-    x >= 0 is feasible."""
+    joint), band = min(brake, half of what the torques leave at rest). The filter needs
+    S- < 0 < S+ (planners/tss/scaling.py) and a stop needs S- well below zero: at the
+    maximum-velocity curve the S intervals shrink to a point; a band wider than the one at rest
+    would stall the path. A lower end (x > 0 needed where gravity alone breaks a limit) has no
+    place in the engine's bounds and is left out; negative when no x >= 0 is feasible."""
+    band = brake
+    for i in range(tb.shape[0]):
+        if tc[i] < lo[i] or tc[i] > hi[i]:
+            return -1.0
+        if abs(ta[i]) > 0.0:
+            band = min(band, 0.5 * min(hi[i] - tc[i], tc[i] - lo[i]) / abs(ta[i]))
     x_max = BIG
     for i in range(tb.shape[0]):
-        band = abs(ta[i]) * brake
-        top = hi[i] - band - tc[i]
-        bottom = lo[i] + band - tc[i]
+        room = abs(ta[i]) * band
         if tb[i] > 0.0:
-            x_max = min(x_max, top / tb[i])
+            x_max = min(x_max, (hi[i] - room - tc[i]) / tb[i])
         elif tb[i] < 0.0:
-            x_max = min(x_max, bottom / tb[i])
-        elif top < 0.0 or bottom > 0.0:
-            return -1.0
+            x_max = min(x_max, (lo[i] + room - tc[i]) / tb[i])
     return x_max
 
 
@@ -232,7 +234,8 @@ def joint_torque(params: dict, context):
     the model's), fd_step: s (optional), margin: the fraction of the limits the planner uses
     (default 1; the bounds are exact at the predicted state, the published sample differs from it
     by the jerk the filter then picks, O(T^2)), brake: the s-ddot band [-brake, brake] the s-dot
-    bound keeps feasible (default 1 path unit/s^2)}."""
+    bound keeps feasible, narrowed to half of what the torques leave at rest (default 1 path
+    unit/s^2)}."""
     known = {"limit", "rate_limit", "urdf", "armature", "fd_step", "margin", "brake"}
     unknown = set(params) - known
     if unknown:
