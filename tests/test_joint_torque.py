@@ -241,3 +241,25 @@ def test_the_joint_tss_gets_the_same_intervals_at_its_predicted_sample(arm):
         assert np.any(np.abs(tau(lo - d)) > limit) and np.any(np.abs(tau(hi + d)) > limit)
         checked += 1
     assert checked >= 20
+
+
+def test_the_mujoco_plant_saturates_at_its_torque_limit():
+    """ComauPlant(torque_limit=...): the applied actuator force never exceeds the limit, the
+    saturated physics steps are counted, and a bad limit is refused."""
+    from sim_backends.comau_mujoco import ComauPlant
+
+    limit = np.array([5.0, 5.0, 5.0, 1.0, 1.0, 1.0])
+    q0 = np.array([-1.243, -0.030, -1.577, -1.503, 0.329, 1.499])
+    plant = ComauPlant(q0=q0, torque_limit=limit)
+    n = plant.n
+    sig = {"q_ref": q0.copy(), "qd_ref": np.zeros(n), "qdd_ref": np.zeros(n), "q_meas": np.zeros(n),
+           "qd_meas": np.zeros(n), "tcp_meas": np.zeros(3)}
+    plant.bind(sig)
+    plant.reset()
+    sig["q_ref"][:] = q0 + 0.2            # far: every servo asks for more than the limit
+    for k in range(5):
+        plant.step(k)
+        assert np.all(np.abs(plant.data.actuator_force) <= limit + 1e-12)
+    assert np.all(np.asarray(plant.status()["saturated_steps"]) == 5 * plant.substeps)
+    with pytest.raises(ValueError, match="torque_limit"):
+        ComauPlant(torque_limit=[1.0, -1.0, 1.0, 1.0, 1.0, 1.0])
