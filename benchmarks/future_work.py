@@ -12,7 +12,7 @@ Section ``torque`` -- joint torque limits in the Cartesian TSS on the seed §3.4
    limits: TSS time / TOPP-RA time;
 4. the MuJoCo plant with the drives' torque saturated at the same limits (ComauPlant
    ``torque_limit``): saturated physics steps and tracking error, without and with the constraint
-   (planned at 99.5 % of the limits, and at 90 %: headroom for the servo's feedback).
+   (planned at 99.5 % of the limits, and at 95 %: headroom for the servo's feedback).
 
     python benchmarks/future_work.py [--section torque] [--out runs/future]
 """
@@ -37,7 +37,7 @@ MARGIN = 0.995
 CON_TYPE = "planners.tss.constraints.joint_torque:joint_torque"
 
 
-SERVO_HEADROOM = 0.9   # planner margin that leaves the plant's feedback 10 % of the peak torque
+SERVO_HEADROOM = 0.95   # planner margin that leaves the plant's feedback 5 % of the peak torque
 
 
 def _constraint(limit=TORQUE_LIMIT, margin=MARGIN):
@@ -179,6 +179,11 @@ def plant_side_by_side(cfg, tmp: Path, seconds=2.2):
         out = rt.run()
         rec = np.load(out.record)
         planned = (rec["flags"].astype(int) & 1) == 0
+        events = json.loads(bytes(rec["events_json"]).decode())
+        faults = [e for e in events if e.get("type") == "tss_fault" or e.get("reason") == "limit violation"]
+        if not planned.any() or faults:
+            res[name] = {"failed": faults[:2] or "no planned sample recorded"}
+            continue
         e_q = np.abs(rec["q_meas"][planned] - rec["q_ref"][planned])
         e_tcp = np.linalg.norm(rec["tcp_meas"][planned] - rec["tcp_ref"][planned], axis=1)
         res[name] = {"saturated_steps": rt.pipeline.plant.status()["saturated_steps"],
@@ -225,6 +230,9 @@ def main(argv=None):
     print(f"TOPP-RA time: kinematic {t['kinematic']:.3f} s, with torque {t['torque']:.3f} s;"
           f" TSS / TOPP-RA: {r['kinematic']:.3f}, {r['torque']:.3f}")
     for name, p in result["plant"].items():
+        if "failed" in p:
+            print(f"plant {name:7s} FAILED: {p['failed']}")
+            continue
         print(f"plant {name:7s} saturated steps {p['saturated_steps']}  max joint error (mrad) "
               f"{p['max_joint_error_mrad']}  TCP error max {p['max_tcp_error_mm']:.3f} mm, "
               f"rms {p['rms_tcp_error_mm']:.3f} mm")
