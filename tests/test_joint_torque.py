@@ -118,14 +118,16 @@ def test_the_s_interval_is_exactly_the_feasible_set(arm):
 
 def test_the_torque_rate_is_the_derivative_of_rnea_along_a_trajectory(arm):
     """tau-dot = rc s-dddot + rd against a central difference of pinocchio's RNEA along a cubic
-    joint trajectory (jerk_coef = q''' direction, s-dddot = 1)."""
+    joint trajectory whose jerk is jerk_coef s-dddot + jerk_drift."""
     kin, dyn, model, data = arm
     rec = joint_torque_record(kin, dyn, np.full(6, 1e3), np.full(6, 1e4))
     rng = np.random.default_rng(3)
     for _ in range(20):
-        q, qd, qdd, qddd = rng.uniform(-2, 2, (4, 6))
-        _rate_terms(rec, q, qd, qdd, qddd, np.zeros(6))
-        rate = rec["rc"][0] + rec["rd"][0]
+        q, qd, qdd, jc, jd = rng.uniform(-2, 2, (5, 6))
+        sddd = rng.uniform(-3, 3)
+        qddd = jc * sddd + jd
+        _rate_terms(rec, q, qd, qdd, jc, jd)
+        rate = rec["rc"][0] * sddd + rec["rd"][0]
 
         def tau(t):
             return pin.rnea(model, data, q + qd * t + qdd * t * t / 2 + qddd * t ** 3 / 6,
