@@ -1,20 +1,20 @@
 """Pipeline block of the Cartesian TSS (config type ``planners.tss:CartesianTSSBlock``)."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit
 
 from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path
+from planners.time_laws.shuttle import ShuttleLaw, path_target
 from planners.tss import flags as F
+from rtcore.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import OK, STATUS_TEXT
 from planners.tss.limits import limit_pairs
 
-FLAG_SCALED_BIT = 1 << 1   # flags[0] bit 1: "trajectory being scaled"
 
 
 @njit(cache=True, nogil=True)
@@ -35,7 +35,7 @@ def _write_signals(outputs, st, bnd, sample, out):
     for i in range(3):
         tcp[i] = sample[0].p[i]
     scaled = (b.flags & F.VEL_SCALED) != 0 and abs(s.sd) > 0
-    flags[0] = float(FLAG_SCALED_BIT if scaled else 0)
+    flags[0] = float(FLAG_SCALED if scaled else 0)
 
 
 _PARAM_KEYS = {"mode", "path", "q_seed", "cartesian_limits", "longitudinal_limits", "singularity",
@@ -102,13 +102,14 @@ class CartesianTSSBlock:
     """Pipeline block: Cartesian path + time-law -> TSS -> joint references.
 
     Time-laws: ``step`` (s_d = s_f once, the §3.4 experiment) or ``cycle`` (back and forth along the
-    path with a dwell at each end). Commands: {"cmd": "stop"} (come to rest on the path),
-    {"cmd": "resume"}, {"cmd": "goto", "s": metres}, {"cmd": "speed", "scale": 0 < f <= 1}.
-    A run-time failure (IK/Jacobian) switches to a joint-space jerk-limited stop and emits an event;
+    path with a dwell at each end). Commands (``commands``): ``target`` with ``params`` ``{"s":
+    metres}`` or ``{"cycle": true}``, ``speed``, ``bounds``; the runtime's stop and resume reach
+    it as the controlled-stop protocol (``controlled_stop``, ``resume``). A run-time failure (IK/Jacobian) switches to a joint-space jerk-limited stop and emits an event;
     a non-finite reference is never written.
     """
 
     inputs: tuple = ()
+    commands = {"target": PATH_TARGET, "speed": SPEED, "bounds": BOUNDS}
 
     def __init__(self, tss: CartesianTSS, time_law: dict | None = None, name: str = "cartesian_tss"):
         self.name = name
@@ -116,14 +117,7 @@ class CartesianTSSBlock:
         n = tss.kin.n
         self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_state": 3,
                         "tss_bounds": 6, "tcp_ref": 3}
-        tl = dict(time_law or {"type": "cycle", "dwell": 0.5})
-        kind = tl.get("type", "cycle")
-        if kind not in ("step", "cycle"):
-            raise ValueError(f"time_law.type {kind!r}: expected 'step' or 'cycle'")
-        self.cyclic = kind == "cycle"
-        self.dwell_samples = int(round(float(tl.get("dwell", 0.5)) / tss.period))
-        if self.dwell_samples < 0:
-            raise ValueError("time_law.dwell must be >= 0")
+        self.law = ShuttleLaw.from_config(time_law, tss.length, tss.period)
         self._sig = None
         self._events: list[dict] = []
         self._stop_bank = None
@@ -183,9 +177,8 @@ class CartesianTSSBlock:
 
     def reset(self) -> None:
         self.tss.reset(0.0)
-        self.target = self.tss.path.length
+        self.law.reset()
         self.faulted = None
-        self._dwell = 0
         self._events.clear()
         if self._sig is not None:
             self._write()
@@ -199,16 +192,11 @@ class CartesianTSSBlock:
             self._step_stop()
             return
         t = self.tss
-        L = t.path.length
-        if self.cyclic and not self.held:
+        law = self.law
+        if not self._hold[0]:
             sig = self._state  # (s, s-dot, s-ddot) as written last cycle
-            at_rest = abs(sig[0] - self.target) < 1e-9 and abs(sig[1]) < 1e-9 and abs(sig[2]) < 1e-9
-            if at_rest:
-                self._dwell += 1
-                if self._dwell > self.dwell_samples:
-                    self.target = 0.0 if self.target > 0.5 * L else L
-                    self._dwell = 0
-        status = t.step(self.target)
+            law.update(sig[0], sig[1], sig[2])
+        status = t.step(law.target)
         if status != OK:
             reason = STATUS_TEXT.get(status, f"status {status}")
             self._enter_stop(reason)
@@ -241,7 +229,7 @@ class CartesianTSSBlock:
             self._q[:] = b.x
             self._qd[:] = b.v
             self._qdd[:] = b.a
-        self._flags[0] = float(FLAG_SCALED_BIT)
+        self._flags[0] = float(FLAG_SCALED)
 
     # ---- commands / status / events ----------------------------------------------------------
     def handle_command(self, cmd: dict) -> str | None:
@@ -249,28 +237,21 @@ class CartesianTSSBlock:
         ``params: {"s": metres}`` (go to that arc length and rest) or ``params: {"cycle": true}``
         (back to the cyclic time-law); ``speed`` (``factor`` scales the longitudinal speed limit);
         ``bounds`` (joint velocity/acceleration/jerk [min, max] per joint, within the configured
-        limits; ``reset`` restores them). ``stop``/``resume`` are the controlled stop below, when a
-        harness sends them to the block directly (the runtime calls controlled_stop/resume)."""
+        limits; ``reset`` restores them)."""
         if not isinstance(cmd, dict) or "type" not in cmd:
             return "expected a command mapping with 'type'"
         c = cmd["type"]
         if self.faulted is not None:
             return f"faulted ({self.faulted}): reset the pipeline first"
         if c == "target":
-            params = cmd.get("params") or {}
-            if params.get("cycle") is True and set(params) == {"cycle"}:
-                self.cyclic = True
-                return None
-            if set(params) != {"s"}:
-                return "target: this block moves along its path; give params {'s': metres} or {'cycle': true}"
-            try:
-                s = float(params["s"])
-            except (TypeError, ValueError):
-                return "target: params.s must be a number"
-            if not math.isfinite(s) or not (0.0 <= s <= self.tss.path.length):
-                return f"target: s = {params['s']!r} outside [0, {self.tss.path.length:.6g}] m"
-            self.target = s
-            self.cyclic = False
+            s, reason = path_target(cmd.get("params"), self.tss.length)
+            if reason is not None:
+                return reason
+            if s is None:
+                self.law.cyclic = True
+            else:
+                self.law.target = s
+                self.law.cyclic = False
             return None
         if c == "speed":
             try:
@@ -300,11 +281,6 @@ class CartesianTSSBlock:
                 jl[row], jl[row + 1] = lo, hi
             self.tss.term[1] = 0.0   # terminal bounds depend on the joint limits
             return None
-        if c == "stop":
-            self.controlled_stop("stop command")
-            return None
-        if c == "resume":
-            return self.resume()
         return f"unsupported command {c!r} (target with params.s, speed, bounds)"
 
     # controlled stop (the runtime's stop protocol, rtcore.pipeline): category 2, on the path
@@ -335,7 +311,7 @@ class CartesianTSSBlock:
     def status(self) -> dict:
         t = self.tss
         return {"mode": t.mode, "s": float(self._st["s"]), "s_dot": float(self._st["sd"]),
-                "target": float(self.target), "held": self.held, "faulted": self.faulted,
+                "target": float(self.law.target), "held": self.held, "faulted": self.faulted,
                 "R+": float(t.bounds_filt[1]), "psi": float(t.bounds["psi_sing"][0]),
                 "q5": float(t.q_sample[t.q5_index])}
 
