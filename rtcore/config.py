@@ -315,30 +315,7 @@ def resolve_type(spec: TypeSpec, source: str, factory: str = "from_config",
     return cls
 
 
-def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
-    """Validate a parsed YAML document into a :class:`RunConfig`."""
-    ctx = _Ctx(source)
-    raw = ctx.mapping(raw, "")
-    allowed = {"target", "period", "clock", "seed", "duration", "scheduler", "guard", "status",
-               "record", "commands", "pipeline", "plant", "driver", "zenoh", "can", "description", "restart",
-               "allowed_modules", "emulator"}
-    ctx.unknown_keys(raw, allowed, "")
-    if "target" not in raw:
-        raise ctx.fail("target", "missing")
-    target = parse_target(ctx, raw["target"])
-    if "period" not in raw:
-        raise ctx.fail("period", "missing (cycle period in seconds, e.g. 0.001)")
-    period = ctx.number(raw["period"], "period", positive=True)
-    if not 1e-5 <= period <= 1.0:
-        raise ctx.fail("period", f"must be within [1e-5, 1] s, got {period}")
-    if abs(period * 1e9 - round(period * 1e9)) > 1e-3:
-        raise ctx.fail("period", f"must be a whole number of nanoseconds, got {period}")
-    clock = ctx.choice(raw.get("clock", "sim"), "clock", CLOCKS)
-    seed = ctx.integer(raw.get("seed", 0), "seed", lo=0)
-    duration = raw.get("duration")
-    if duration is not None:
-        duration = ctx.number(duration, "duration", positive=True)
-
+def _parse_scheduler(ctx: _Ctx, raw: dict, period: float) -> SchedulerSpec:
     sch_raw = ctx.mapping(raw.get("scheduler", {}) or {}, "scheduler")
     ctx.unknown_keys(sch_raw, {"margin", "priority", "cpu", "lock_memory", "freeze_gc", "overrun"}, "scheduler")
     margin = ctx.number(sch_raw.get("margin", 5.0e-4), "scheduler.margin", nonneg=True)
@@ -364,23 +341,10 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
         overrun_policy=ctx.choice(ov.get("policy", "late"), "scheduler.overrun.policy", OVERRUN_POLICIES),
         max_consecutive_overruns=ctx.integer(ov.get("max_consecutive", 10), "scheduler.overrun.max_consecutive", lo=0),
     )
+    return scheduler
 
-    guard = ctx.mapping(raw.get("guard", {}) or {}, "guard")
-    ctx.unknown_keys(guard, {"tolerance"}, "guard")
-    tol = ctx.number(guard.get("tolerance", 1e-9), "guard.tolerance", nonneg=True)
-    if tol > 0.1:
-        raise ctx.fail("guard.tolerance", f"relative tolerance above 10 % defeats the guard, got {tol}")
 
-    status = ctx.mapping(raw.get("status", {}) or {}, "status")
-    ctx.unknown_keys(status, {"rate"}, "status")
-    status_rate = ctx.number(status.get("rate", 10.0), "status.rate", positive=True)
-
-    rec = ctx.mapping(raw.get("record", {}) or {}, "record")
-    ctx.unknown_keys(rec, {"enabled", "dir", "keep_seconds"}, "record")
-    rec_dir = rec.get("dir", "runs")
-    if not isinstance(rec_dir, str) or not rec_dir:
-        raise ctx.fail("record.dir", f"expected a directory path, got {rec_dir!r}")
-
+def _parse_restart(ctx: _Ctx, raw: dict):
     from rtcore.restart import RestartSpec
 
     rs = ctx.mapping(raw.get("restart", {}) or {}, "restart")
@@ -392,7 +356,10 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
                           tolerance=ctx.number(rs.get("tolerance", 0.02), "restart.tolerance", nonneg=True),
                           joint_state_timeout=ctx.number(rs.get("joint_state_timeout", 0.3),
                                                          "restart.joint_state_timeout", nonneg=True))
+    return restart
 
+
+def _parse_commands(ctx: _Ctx, raw: dict, period: float) -> list:
     cmds_raw = raw.get("commands", []) or []
     if not isinstance(cmds_raw, list):
         raise ctx.fail("commands", f"expected a list of {{at, cmd}}, got {_typename(cmds_raw)}")
@@ -410,10 +377,10 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
             raise ctx.fail(f"{ck}.cmd", f"not JSON-encodable: {exc}") from exc
         commands.append(ScriptedCommand(k=int(round(at / period)), payload=payload))
     commands.sort(key=lambda c: c.k)
+    return commands
 
-    pipe_raw = raw.get("pipeline")
-    if not isinstance(pipe_raw, list) or not pipe_raw:
-        raise ctx.fail("pipeline", f"expected a non-empty list of blocks, got {_typename(pipe_raw)}")
+
+def _parse_allowed_modules(ctx: _Ctx, raw: dict) -> tuple[str, ...]:
     extra_raw = raw.get("allowed_modules", []) or []
     if not isinstance(extra_raw, list):
         raise ctx.fail("allowed_modules", f"expected a list of module or package names, got {_typename(extra_raw)}")
@@ -421,6 +388,59 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
         if not isinstance(m, str) or not _MODULE_NAME.match(m):
             raise ctx.fail(f"allowed_modules[{i}]", f"expected a dotted module name, got {m!r}")
     allowed_modules = PROJECT_PACKAGES + tuple(extra_raw)
+    return allowed_modules
+
+
+def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
+    """Validate a parsed YAML document into a :class:`RunConfig`."""
+    ctx = _Ctx(source)
+    raw = ctx.mapping(raw, "")
+    allowed = {"target", "period", "clock", "seed", "duration", "scheduler", "guard", "status",
+               "record", "commands", "pipeline", "plant", "driver", "zenoh", "can", "description", "restart",
+               "allowed_modules", "emulator"}
+    ctx.unknown_keys(raw, allowed, "")
+    if "target" not in raw:
+        raise ctx.fail("target", "missing")
+    target = parse_target(ctx, raw["target"])
+    if "period" not in raw:
+        raise ctx.fail("period", "missing (cycle period in seconds, e.g. 0.001)")
+    period = ctx.number(raw["period"], "period", positive=True)
+    if not 1e-5 <= period <= 1.0:
+        raise ctx.fail("period", f"must be within [1e-5, 1] s, got {period}")
+    if abs(period * 1e9 - round(period * 1e9)) > 1e-3:
+        raise ctx.fail("period", f"must be a whole number of nanoseconds, got {period}")
+    clock = ctx.choice(raw.get("clock", "sim"), "clock", CLOCKS)
+    seed = ctx.integer(raw.get("seed", 0), "seed", lo=0)
+    duration = raw.get("duration")
+    if duration is not None:
+        duration = ctx.number(duration, "duration", positive=True)
+
+    scheduler = _parse_scheduler(ctx, raw, period)
+
+    guard = ctx.mapping(raw.get("guard", {}) or {}, "guard")
+    ctx.unknown_keys(guard, {"tolerance"}, "guard")
+    tol = ctx.number(guard.get("tolerance", 1e-9), "guard.tolerance", nonneg=True)
+    if tol > 0.1:
+        raise ctx.fail("guard.tolerance", f"relative tolerance above 10 % defeats the guard, got {tol}")
+
+    status = ctx.mapping(raw.get("status", {}) or {}, "status")
+    ctx.unknown_keys(status, {"rate"}, "status")
+    status_rate = ctx.number(status.get("rate", 10.0), "status.rate", positive=True)
+
+    rec = ctx.mapping(raw.get("record", {}) or {}, "record")
+    ctx.unknown_keys(rec, {"enabled", "dir", "keep_seconds"}, "record")
+    rec_dir = rec.get("dir", "runs")
+    if not isinstance(rec_dir, str) or not rec_dir:
+        raise ctx.fail("record.dir", f"expected a directory path, got {rec_dir!r}")
+
+    restart = _parse_restart(ctx, raw)
+
+    commands = _parse_commands(ctx, raw, period)
+
+    pipe_raw = raw.get("pipeline")
+    if not isinstance(pipe_raw, list) or not pipe_raw:
+        raise ctx.fail("pipeline", f"expected a non-empty list of blocks, got {_typename(pipe_raw)}")
+    allowed_modules = _parse_allowed_modules(ctx, raw)
     pipeline = tuple(_type_spec(ctx, b, f"pipeline[{i}]", allowed_modules) for i, b in enumerate(pipe_raw))
     plant = raw.get("plant")
     plant_spec = _type_spec(ctx, plant, "plant", allowed_modules) if plant is not None else None
