@@ -23,6 +23,7 @@ import numpy as np
 from planners.kinematics.arm import DEFAULT_URDF, ArmKinematics
 from planners.paths.cartesian import Path
 from planners.time_laws.shuttle import path_target
+from planners.tss.limits import target_limit_pair
 from planners.sas.cross_check import OSQPCrossCheck
 from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
 from planners.sas.engine import SAS
@@ -48,11 +49,7 @@ def _joint_limits(target, n: int) -> np.ndarray:
     acceleration; the guard's jerk limit must admit the NFS's acceleration steps, docs/sas.md)."""
     if target is None:
         return np.array([[-10.0] * n, [10.0] * n, [-100.0] * n, [100.0] * n])
-    rows = [getattr(target, a, None) for a in ("velocity_min", "velocity_max", "acceleration_min",
-                                               "acceleration_max")]
-    if any(r is None for r in rows):
-        raise ValueError("target: joint velocity/acceleration limits missing")
-    return np.vstack([np.broadcast_to(np.asarray(r, dtype=float), (n,)) for r in rows])
+    return np.vstack([*target_limit_pair(target, "velocity", n), *target_limit_pair(target, "acceleration", n)])
 
 
 def _longitudinal(spec) -> dict:

@@ -13,7 +13,7 @@ from rtcore.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import OK, STATUS_TEXT
-from planners.tss.limits import limit_pairs
+from planners.tss.limits import limit_pairs, target_limit_pair
 
 
 
@@ -50,15 +50,7 @@ def _limits_from_target(target, n: int) -> tuple[np.ndarray, np.ndarray | None]:
         return base, None
     out = np.zeros((6, n))
     for r, attr in enumerate(("velocity", "acceleration", "jerk")):
-        lo_attr, hi_attr = getattr(target, f"{attr}_min", None), getattr(target, f"{attr}_max", None)
-        if lo_attr is not None and hi_attr is not None:
-            lo, hi = np.asarray(lo_attr, dtype=float), np.asarray(hi_attr, dtype=float)
-        else:
-            val = getattr(target, attr, None)
-            if val is None:
-                raise ValueError(f"target: joint {attr} limits missing")
-            lo, hi = limit_pairs(val, n, f"target joint {attr}")
-        out[2 * r], out[2 * r + 1] = np.broadcast_to(lo, (n,)), np.broadcast_to(hi, (n,))
+        out[2 * r], out[2 * r + 1] = target_limit_pair(target, attr, n)
     if getattr(target, "position_min", None) is not None and getattr(target, "position_max", None) is not None:
         pos = np.vstack([np.asarray(target.position_min, dtype=float), np.asarray(target.position_max, dtype=float)])
     else:
