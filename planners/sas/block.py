@@ -23,6 +23,7 @@ import numpy as np
 from planners.kinematics.arm import DEFAULT_URDF, ArmKinematics
 from planners.paths.cartesian import Path
 from planners.time_laws.shuttle import path_target
+from planners.tss.path_check import check_initial_at_path_start
 from planners.tss.limits import target_limit_pair
 from planners.sas.cross_check import OSQPCrossCheck
 from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
@@ -124,14 +125,7 @@ class SASBlock:
         sas = SAS(kin, path, period, _joint_limits(target, kin.n), _longitudinal(params.get("longitudinal_limits")),
                   params["q_seed"], tuning=params.get("sas"), margin=float(params.get("margin", 0.97)),
                   solver=params.get("solver", "custom"), enabled=bool(params.get("enabled", True)))
-        init = getattr(target, "initial", None)
-        if init is not None:
-            gap = np.abs(np.asarray(init, dtype=float) - sas.q_start)
-            if gap.max() > 1e-3:
-                j = int(np.argmax(gap))
-                raise ValueError(f"target joints[{j}].initial = {float(init[j]):.6f} rad is not the path start "
-                                 f"q = {sas.q_start[j]:.6f} rad; set the joints' initial to "
-                                 f"{np.round(sas.q_start, 9).tolist()}")
+        check_initial_at_path_start(target, sas.q_start)
         return cls(sas, params.get("time_law"), params.get("cross_check"), params.get("name", "sas"),
                    bool(params.get("stop_on_infeasible", True)))
 

@@ -13,6 +13,7 @@ from rtcore.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import OK, STATUS_TEXT
+from planners.tss.path_check import check_initial_at_path_start
 from planners.tss.limits import limit_pairs, target_limit_pair
 
 
@@ -141,16 +142,7 @@ class CartesianTSSBlock:
                            q_seed=params["q_seed"], margin=float(params.get("margin", 1.0)),
                            singularity=sing if sing else {}, local_scaling=params.get("local_scaling"),
                            predict=bool(params.get("predict", True)), extra_constraints=extra)
-        init = getattr(target, "initial", None)
-        if init is not None:
-            # the runtime starts the robot (and q_ref) at the target's initial configuration: it
-            # must be the path start, or the first published reference would jump
-            gap = np.abs(np.asarray(init, dtype=float) - tss.q_ref)
-            if gap.max() > 1e-3:
-                j = int(np.argmax(gap))
-                raise ValueError(f"target joints[{j}].initial = {float(init[j]):.6f} rad is not the path start "
-                                 f"q = {tss.q_ref[j]:.6f} rad; set the joints' initial to "
-                                 f"{np.round(tss.q_ref, 6).tolist()}")
+        check_initial_at_path_start(target, tss.q_ref)
         return cls(tss, params.get("time_law"), params.get("name", "cartesian_tss"))
 
     # ---- contract ----------------------------------------------------------------------------

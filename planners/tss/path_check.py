@@ -102,3 +102,18 @@ def _march_ik(kin, path, s0, s1, q):
         stack.append((m, b))
         stack.append((a, m))
     return q
+
+
+def check_initial_at_path_start(target, q_start, tol: float = 1e-3) -> None:
+    """The runtime starts the robot (and q_ref) at the target's initial configuration: it must be
+    the path start, or the first published reference would jump. ValueError names the joint."""
+    init = getattr(target, "initial", None)
+    if init is None:
+        return
+    q_start = np.asarray(q_start, dtype=float)
+    gap = np.abs(np.asarray(init, dtype=float) - q_start)
+    if gap.max() > tol:
+        j = int(np.argmax(gap))
+        raise ValueError(f"target joints[{j}].initial = {float(init[j]):.6f} rad is not the path start "
+                         f"q = {q_start[j]:.6f} rad; set the joints' initial to "
+                         f"{np.round(q_start, 9).tolist()}")
