@@ -89,3 +89,16 @@ def test_a_stop_right_after_a_tss_handover_starts_smoothly(tmp_path):
     r = run_example(path, script, 1.0, str(tmp_path / "runs"))
     assert sum(r["violations"].values()) == 0, r["violations"]
     assert r["resumed"] >= 1
+
+
+def test_a_guard_stop_from_a_tss_sample_at_its_jerk_bound_keeps_the_third_difference(tmp_path):
+    """Found by the fuzzer (comau_smartsix_tss): a path stop near the wrist singularity, a resume,
+    the TSS's joint-4 jerk past the limit (-4001.7 rad/s^3): the guard stopped from the last
+    accepted sample, whose position residual (inside the consistency windows) made the stop's
+    first third difference of q -4011 rad/s^3 against 4000. The stop now narrows its first jerks."""
+    path = ROOT / "configs" / "comau_smartsix_tss.yaml"
+    script = [{"at": 0.561, "cmd": {"type": "stop"}}, {"at": 0.874, "cmd": {"type": "speed", "factor": 0.9144}},
+              {"at": 0.91, "cmd": {"type": "resume"}}]
+    r = run_example(path, script, 1.0, str(tmp_path / "runs"))
+    assert r["stops_joint"] >= 1  # the scenario still reaches the guard's own stop
+    assert sum(r["violations"].values()) == 0, r["violations"]

@@ -264,3 +264,48 @@ def test_stopping_math_matches_the_trapezoid_closed_form():
     assert viable_joint(0.0, v, 0.0, T, -1.5, r + 1e-5, -6.0, 6.0, -A, A, -J, J, 3e-9, 1.2e-8, 1e-9, 1e-9, out)
     assert not viable_joint(0.0, v, 0.0, T, -1.5, r - 1e-4, -6.0, 6.0, -A, A, -J, J, 3e-9, 1.2e-8, 1e-9, 1e-9, out)
     assert math.isfinite(r)
+
+
+# --- the stop from a sample accepted within the windows ---------------------------------------
+
+@settings(max_examples=200, deadline=None, database=None)
+@given(joint=st.integers(0, 1), u_hist=st.floats(-0.99, 0.99), u_cand=st.floats(-0.99, 0.99),
+       fx=st.floats(-0.95, 0.95), fv=st.floats(-0.95, 0.95), v0=st.floats(-3.0, 3.0), a0=st.floats(-40.0, 40.0))
+def test_the_stop_after_a_residual_keeps_the_third_difference(joint, u_hist, u_cand, fx, fv, v0, a0):
+    """Found by the fuzzer (comau_smartsix_tss): a TSS sample accepted with a position residual
+    inside the consistency windows, then the guard's stop from it had a third difference of q of
+    4011 rad/s^3 against 4000. Whatever the residual, the published positions (history, the
+    accepted or refused candidate, the stop) keep every third difference within the jerk limits."""
+    t = TARGET
+    jmin, jmax = float(t.jerk_min[joint]), float(t.jerk_max[joint])
+    uh = u_hist * (jmax if u_hist > 0 else -jmin)
+    uc = u_cand * (jmax if u_cand > 0 else -jmin)
+    # an exact history at jerk uh through (0, v0, a0)
+    xs = [0.0]
+    x, v, a = 0.0, v0, a0
+    for _ in range(2):  # integrate backward with the same jerk
+        a_p = a - T * uh
+        v_p = v - T * a_p - T * T * uh / 2
+        x_p = x - T * v_p - T * T * a_p / 2 - T ** 3 * uh / 6
+        xs.insert(0, x_p)
+        x, v, a = x_p, v_p, a_p
+    g = LimitGuard(TARGET, T)
+    sig = {k: np.zeros(2) for k in ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")}
+    g.bind(sig)
+    g.reset(np.zeros(2))
+    g.last[:, joint] = [xs[2], v0, a0, xs[1], xs[0]]
+    dj = jmax - jmin
+    a1 = a0 + T * uc
+    sig["q_ref"][joint] = T * v0 + T * T * a0 / 2 + T ** 3 * uc / 6 + fx * dj * T ** 3 / 8
+    sig["qd_ref"][joint] = v0 + T * a0 + T * T * uc / 2 + fv * dj * T * T / 4
+    sig["qdd_ref"][joint] = a1
+    q = list(xs)
+    g.step(0)
+    q.append(float(sig["q_ref"][joint]))
+    g.safe_stop("test")
+    for k in range(1, 40):
+        g.step(k)
+        q.append(float(sig["q_ref"][joint]))
+    d3 = np.diff(np.array(q), 3) / T ** 3
+    allowance = 16 * 2.3e-16 * 2.0 / T ** 3 + 1e-9 * dj
+    assert d3.min() >= jmin - allowance and d3.max() <= jmax + allowance, (d3.min(), d3.max())
