@@ -381,12 +381,15 @@ class LimitGuard:
         self._out = np.zeros(JERK_OUT_LEN)
         self._clamped = np.zeros(self.n, dtype=np.bool_)
         self._stop_steps = 0
-        self.bank = JerkFilterBank(
-            n, period,
-            [JerkBounds(float(target.velocity_min[i]), float(target.velocity_max[i]),
-                        float(target.acceleration_min[i]), float(target.acceleration_max[i]),
-                        float(target.jerk_min[i]), float(target.jerk_max[i])) for i in range(n)],
-            [(float(target.initial[i]), 0.0, 0.0) for i in range(n)])
+        hard = [JerkBounds(float(target.velocity_min[i]), float(target.velocity_max[i]),
+                           float(target.acceleration_min[i]), float(target.acceleration_max[i]),
+                           float(target.jerk_min[i]), float(target.jerk_max[i])) for i in range(n)]
+        initial = [(float(target.initial[i]), 0.0, 0.0) for i in range(n)]
+        # the stop: independent channels, exactly the filter run the viability check simulates
+        self.bank = JerkFilterBank(n, period, hard, initial)
+        # the rejoin: a move from rest to a pipeline reference at rest is a straight line in joint
+        # space (planners.sync "line"); a moving reference is tracked channel by channel
+        self.chase = JerkFilterBank(n, period, hard, initial, synchronize="line")
         self._rest_v = 1e-9 * (target.velocity_max - target.velocity_min) + 1e-12
         self._rest_a = 1e-9 * (target.acceleration_max - target.acceleration_min) + 1e-12
         self.state = RUNNING
@@ -460,11 +463,22 @@ class LimitGuard:
         ev.update(detail)
         self._events.append(ev)
 
+    def hold_at(self, q: np.ndarray) -> None:
+        """Move the rest point of a stopped guard to ``q`` (at rest, with a history at rest there),
+        e.g. drives re-enabled at their measured positions."""
+        self.last[:, :] = q
+        self.last[LV:LA + 1, :] = 0.0
+        np.copyto(self.r_stop, self.last[LX])
+        for i in range(self.n):
+            self.bank.set_state(i, (float(q[i]), 0.0, 0.0))
+
     def resume(self) -> str | None:
         if self.state == RUNNING:
             return "not stopped"
         if self.state == REJOINING:
             return "already rejoining"
+        for i in range(self.n):
+            self.chase.set_state(i, (float(self.last[LX, i]), float(self.last[LV, i]), float(self.last[LA, i])))
         self.state = REJOINING
         self.reason = ""
         return None
@@ -572,10 +586,11 @@ class LimitGuard:
         # (eq. 1.9 drives x_k - r_k to zero): chase the previous raw sample, so that once caught
         # the filter's output is the pipeline's present one and the next raw sample continues it
         p0, p1, p2 = self._prev_rows
-        self.bank.step(p0, p1, p2)
-        np.copyto(self.q, self.bank.x)
-        np.copyto(self.qd, self.bank.v)
-        np.copyto(self.qdd, self.bank.a)
+        c = self.chase
+        c.step(p0, p1, p2)
+        np.copyto(self.q, c.x)
+        np.copyto(self.qd, c.v)
+        np.copyto(self.qdd, c.a)
         code = self.check(self.q, self.qd, self.qdd)
         if code >= 0:
             # chasing the pipeline would lose the ability to stop in time: stop from the last

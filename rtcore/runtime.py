@@ -333,13 +333,7 @@ class Runtime:
 
     def _hold_guard_at(self, q: np.ndarray) -> None:
         """Move the stopped guard's rest point to ``q`` (at rest), so nothing jumps on re-enable."""
-        g = self.guard
-        g.last[0, :] = q
-        g.last[1:, :] = 0.0
-        g.r_stop[:] = q
-        g.bank.x[:] = q
-        g.bank.v[:] = 0.0
-        g.bank.a[:] = 0.0
+        self.guard.hold_at(q)
 
     # stops -----------------------------------------------------------------------------------
     def _request_stop(self, reason: str, k: int) -> None:
