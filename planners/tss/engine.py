@@ -59,8 +59,9 @@ def state_record():
 
 
 def bounds_record():
-    """Bounds of one sample: all constraints (raw), path-only ones, those given to the filter."""
-    return new_record([("raw", "f8", (6,)), ("path", "f8", (6,)), ("filt", "f8", (6,)),
+    """Bounds of one sample: all constraints (raw), path-only ones, the kinematic ones (hard: joint
+    and Cartesian limits with the longitudinal ones), those given to the filter."""
+    return new_record([("raw", "f8", (6,)), ("path", "f8", (6,)), ("hard", "f8", (6,)), ("filt", "f8", (6,)),
                        ("flags", "i8"), ("psi_sing", "f8"), ("cut", "i8"), ("infeasible", "i8")])
 
 
@@ -93,6 +94,7 @@ def evaluate_bounds(path, constraints, cfg, st, sample, bnd):
     for i in range(6):
         b.raw[i] = c.long[i]
         b.path[i] = c.long[i]
+        b.hard[i] = c.long[i]
     if c.mode != MODE_NONE:
         for con in literal_unroll(constraints):
             apply_constraint(con[0], sample[0], c, s, b)

@@ -27,3 +27,14 @@ def affine_interval(coef, drift, lo, hi, cur_lo, cur_hi):
     if b < cur_hi:
         cur_hi = b
     return cur_lo, cur_hi, False
+
+
+@njit(cache=True, nogil=True)
+def intersect_bounds(out, other):
+    """out = out ∩ other for bounds (R-, R+, S-, S+, U-, U+); min and max are exact, so the
+    result does not depend on the order the intervals came in."""
+    for i in range(0, 6, 2):
+        if other[i] > out[i]:
+            out[i] = other[i]
+        if other[i + 1] < out[i + 1]:
+            out[i + 1] = other[i + 1]

@@ -7,8 +7,11 @@ again there, so the printed test would not fire (docs/derivations.md, chapter 2)
 """
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
+from planners.braking import brake
 from planners.tss import flags as F
 
 
@@ -105,6 +108,59 @@ def admissible_bounds(r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, path, floor_s, floor_u
 
 
 @njit(cache=True, nogil=True)
+def rest_overrun(c, s, s_lo, s_hi, j_lo, j_hi):
+    """How far beyond its rest target (reference (r, 0, 0)) the time-law would come to rest,
+    braking from (s, s-dot, s-ddot) with (S, U) as they are: the continuous stop of
+    planners.braking (v^2 / 2A for the acceleration-limited filter); inf without braking."""
+    ref = s.ref
+    sd = s.sd
+    sgn = 1.0 if sd > 0.0 else -1.0
+    A = -s_lo if sd > 0.0 else s_hi
+    if A <= 0.0:
+        return math.inf
+    if c.mode == 2:
+        if j_lo >= 0.0 or j_hi <= 0.0:
+            return math.inf
+        rest, _ = brake(s.s, sd, s.sdd, s_lo, s_hi, j_lo, j_hi)
+    else:
+        rest = s.s + sgn * sd * sd / (2.0 * A)
+    return sgn * (rest - ref[0])
+
+
+@njit(cache=True, nogil=True)
+def terminal_braking(c, s, b, s_lo, s_hi, j_lo, j_hi):
+    """The rest target (the path end, a stop point) is not passed: when the constraints leave too
+    little deceleration to stop there (the continuous stop would pass it by more than one period
+    of travel), the braking side of S is widened to the least deceleration that stops at the
+    target (bisection on it, jerk within the kinematic limits), at most the kinematic limits
+    (``b.hard``). Returns (S-, S+, U-, U+, widened)."""
+    ref = s.ref
+    sd = s.sd
+    if ref[1] != 0.0 or ref[2] != 0.0 or sd == 0.0:
+        return s_lo, s_hi, j_lo, j_hi, False
+    if rest_overrun(c, s, s_lo, s_hi, j_lo, j_hi) <= abs(sd) * c.T:
+        return s_lo, s_hi, j_lo, j_hi, False
+    h = b.hard
+    j_lo = min(j_lo, h[4])
+    j_hi = max(j_hi, h[5])
+    lo = -s_lo if sd > 0.0 else s_hi       # deceleration that passes (may be <= 0)
+    hi = -h[2] if sd > 0.0 else h[3]       # the most the kinematic limits allow
+    if lo < hi and rest_overrun(c, s, -hi if sd > 0.0 else s_lo, hi if sd < 0.0 else s_hi, j_lo, j_hi) < 0.0:
+        lo = max(lo, 0.0)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if rest_overrun(c, s, -mid if sd > 0.0 else s_lo, mid if sd < 0.0 else s_hi, j_lo, j_hi) > 0.0:
+                lo = mid
+            else:
+                hi = mid
+    if sd > 0.0:
+        s_lo = min(s_lo, -hi)
+    else:
+        s_hi = max(s_hi, hi)
+    return s_lo, s_hi, j_lo, j_hi, True
+
+
+@njit(cache=True, nogil=True)
 def filter_bounds(c, s, b):
     """From the constraints' bounds b.raw to the filter's b.filt (engine step 4).
 
@@ -152,6 +208,11 @@ def filter_bounds(c, s, b):
             r_lo = 0.0
         elif sd < 0.0:
             r_hi = 0.0
+    if s_lo <= s_hi:
+        # dynamic constraints (torque, voltage) may leave too little braking to stop at the end
+        s_lo, s_hi, j_lo, j_hi, widened = terminal_braking(c, s, b, s_lo, s_hi, j_lo, j_hi)
+        if widened:
+            b.flags |= F.TERMINAL | F.INFEASIBLE
     r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, infeas = admissible_bounds(
         r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, b.path, c.floor_s, c.floor_u)
     b.filt[0] = r_lo

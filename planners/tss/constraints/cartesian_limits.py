@@ -10,7 +10,7 @@ from numba import njit
 from numba.extending import overload
 
 from planners.tss import flags as F
-from planners.tss.interval import affine_interval
+from planners.tss.interval import affine_interval, intersect_bounds
 from planners.records import apply_constraint, kind_of, new_record
 
 
@@ -51,8 +51,9 @@ def _apply(con, sample, c, s, b):
     def impl(con, sample, c, s, b):
         vt = sample.vt
         bad = cartesian_limit_bounds(vt[3], vt[4], vt[5], sample.sd1, s.sdd, con.lim, c.mode == 2,
-                                     b.raw)
-        cartesian_limit_bounds(vt[3], vt[4], vt[5], sample.sd1, s.sdd, con.lim, c.mode == 2, b.path)
+                                     b.hard)
+        intersect_bounds(b.raw, b.hard)
+        intersect_bounds(b.path, b.hard)
         if bad:
             b.flags |= F.UNCONTROLLABLE
     return impl

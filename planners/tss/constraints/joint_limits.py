@@ -14,7 +14,7 @@ from numba import njit
 from numba.extending import overload
 
 from planners.tss import flags as F
-from planners.tss.interval import affine_interval
+from planners.tss.interval import affine_interval, intersect_bounds
 from planners.records import apply_constraint, kind_of, new_record
 
 BIG = 1.0e12  # stands for an unbounded longitudinal quantity
@@ -99,15 +99,13 @@ def _apply(con, sample, c, s, b):
     def impl(con, sample, c, s, b):
         use_jerk = c.mode == 2
         bad = joint_limit_bounds(sample.q_s, sample.q_s, sample.acc_drift, sample.jerk_coef,
-                                 sample.jerk_drift, con.lim, use_jerk, b.raw)
-        joint_limit_bounds(sample.q_s, sample.q_s, sample.acc_drift, sample.jerk_coef,
-                           sample.jerk_drift, con.lim, use_jerk, b.path)
+                                 sample.jerk_drift, con.lim, use_jerk, b.hard)
         if bad:
             b.flags |= F.UNCONTROLLABLE
         if con.speed_limit != 0:
             r = np.sqrt(acceleration_velocity_limit(sample.q_s, sample.q_ss, con.lim))
-            b.raw[0] = max(b.raw[0], -r)
-            b.raw[1] = min(b.raw[1], r)
-            b.path[0] = max(b.path[0], -r)
-            b.path[1] = min(b.path[1], r)
+            b.hard[0] = max(b.hard[0], -r)
+            b.hard[1] = min(b.hard[1], r)
+        intersect_bounds(b.raw, b.hard)
+        intersect_bounds(b.path, b.hard)
     return impl
