@@ -130,26 +130,25 @@ def rest_overrun(c, s, s_lo, s_hi, j_lo, j_hi):
 @njit(cache=True, nogil=True)
 def terminal_braking(c, s, b, s_lo, s_hi, j_lo, j_hi):
     """The rest target (the path end, a stop point) is not passed: when the constraints leave too
-    little deceleration to stop there (the continuous stop would pass it by more than one period
-    of travel), the braking side of S is widened to the least deceleration that stops at the
-    target (bisection on it, jerk within the kinematic limits), at most the kinematic limits
-    (``b.hard``). Returns (S-, S+, U-, U+, widened)."""
+    little deceleration to stop there (the continuous stop, jerk within the kinematic limits,
+    would pass it by more than one period of travel), the braking side of S is widened to the
+    least deceleration that stops at the target (bisection), at most the kinematic limits
+    (``b.hard``). The jerk bounds are the constraints' (a rate limit that oscillates with the
+    state must not trigger it). Returns (S-, S+, widened)."""
     ref = s.ref
     sd = s.sd
     if ref[1] != 0.0 or ref[2] != 0.0 or sd == 0.0:
-        return s_lo, s_hi, j_lo, j_hi, False
-    if rest_overrun(c, s, s_lo, s_hi, j_lo, j_hi) <= abs(sd) * c.T:
-        return s_lo, s_hi, j_lo, j_hi, False
+        return s_lo, s_hi, False
     h = b.hard
-    j_lo = min(j_lo, h[4])
-    j_hi = max(j_hi, h[5])
-    lo = -s_lo if sd > 0.0 else s_hi       # deceleration that passes (may be <= 0)
+    if rest_overrun(c, s, s_lo, s_hi, h[4], h[5]) <= abs(sd) * c.T:
+        return s_lo, s_hi, False
+    lo = -s_lo if sd > 0.0 else s_hi       # a deceleration that passes (may be <= 0)
     hi = -h[2] if sd > 0.0 else h[3]       # the most the kinematic limits allow
-    if lo < hi and rest_overrun(c, s, -hi if sd > 0.0 else s_lo, hi if sd < 0.0 else s_hi, j_lo, j_hi) < 0.0:
+    if lo < hi and rest_overrun(c, s, -hi if sd > 0.0 else s_lo, hi if sd < 0.0 else s_hi, h[4], h[5]) < 0.0:
         lo = max(lo, 0.0)
         for _ in range(40):
             mid = 0.5 * (lo + hi)
-            if rest_overrun(c, s, -mid if sd > 0.0 else s_lo, mid if sd < 0.0 else s_hi, j_lo, j_hi) > 0.0:
+            if rest_overrun(c, s, -mid if sd > 0.0 else s_lo, mid if sd < 0.0 else s_hi, h[4], h[5]) > 0.0:
                 lo = mid
             else:
                 hi = mid
@@ -157,7 +156,7 @@ def terminal_braking(c, s, b, s_lo, s_hi, j_lo, j_hi):
         s_lo = min(s_lo, -hi)
     else:
         s_hi = max(s_hi, hi)
-    return s_lo, s_hi, j_lo, j_hi, True
+    return s_lo, s_hi, True
 
 
 @njit(cache=True, nogil=True)
@@ -210,7 +209,7 @@ def filter_bounds(c, s, b):
             r_hi = 0.0
     if s_lo <= s_hi:
         # dynamic constraints (torque, voltage) may leave too little braking to stop at the end
-        s_lo, s_hi, j_lo, j_hi, widened = terminal_braking(c, s, b, s_lo, s_hi, j_lo, j_hi)
+        s_lo, s_hi, widened = terminal_braking(c, s, b, s_lo, s_hi, j_lo, j_hi)
         if widened:
             b.flags |= F.TERMINAL | F.INFEASIBLE
     r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, infeas = admissible_bounds(
