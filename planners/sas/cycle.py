@@ -99,6 +99,7 @@ def sas_prepare(chain, P, tun, lim, st, sc, lp):
     st.direction[0] = best
     speed = math.sqrt(sc.v_T[0] * sc.v_T[0] + sc.v_T[1] * sc.v_T[1] + sc.v_T[2] * sc.v_T[2])
     modify(on, speed, st.inv_j[0], tun.lambda1, tun.lambda2, best, sc.dirs, st.phi_hat)
+    cap_deviation(st.phi_hat, tun.max_dev)
     for i in range(3):
         sc.phi_err[i] = st.phi_hat[i] - st.phi[i]
     fill_lp(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, sc.phi_err, on, lp.c, lp.A, lp.b)
@@ -109,6 +110,14 @@ def sas_prepare(chain, P, tun, lim, st, sc, lp):
 def sas_finish(tun, ll, true_lim, st, sc, lp, feasible):
     """Second half: NFS within the LP's bounds (last feasible ones if not feasible), q̈_k, the
     reference check (REF_* bits against the true limits) and the time-law step to k+1."""
+    code = sas_orientation_step(tun, true_lim, st, sc, lp, feasible)
+    advance_time_law(st, ll, tun.period)
+    return code
+
+
+@njit(cache=True)
+def sas_orientation_step(tun, true_lim, st, sc, lp, feasible):
+    """sas_finish without the time-law step: NFS, q̈_k = q̈₀ + A Φ̈_k, the reference check, q_next."""
     n = st.q.shape[0]
     T = tun.period
     if feasible:
@@ -128,8 +137,18 @@ def sas_finish(tun, ll, true_lim, st, sc, lp, feasible):
     st.inv_j_prev[0] = st.inv_j[0]
     for j in range(n):
         st.qdd0_prev[j] = sc.qdd0[j]
-    advance_time_law(st, ll, T)
     return code
+
+
+@njit(cache=True)
+def cap_deviation(phi_hat, cap):
+    """‖Φ̂‖ ≤ cap (the hybrid's orientation cap; cap = inf, the plain SAS, leaves Φ̂ as it is)."""
+    nrm = math.sqrt(phi_hat[0] * phi_hat[0] + phi_hat[1] * phi_hat[1] + phi_hat[2] * phi_hat[2])
+    if nrm > cap:
+        k = cap / nrm
+        phi_hat[0] *= k
+        phi_hat[1] *= k
+        phi_hat[2] *= k
 
 
 @njit(cache=True)

@@ -13,11 +13,12 @@ import numpy as np
 
 from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path
-from planners.sas.cycle import ST_OK, advance_time_law, sas_finish, sas_prepare
+from planners.sas.cycle import ST_OK, advance_time_law, sas_finish, sas_orientation_step, sas_prepare
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS, nominal_feasible
 from planners.sas.solver import is_optimal, make_solver
-from planners.sas.state import (Chain, JointLimits, TimeLawLimits, Tuning, new_lp, new_scratch,
-                                new_state)
+from planners.sas.hybrid import hybrid_time_law, sas_cycle_hybrid
+from planners.sas.state import (Chain, HybridParams, JointLimits, TimeLawLimits, Tuning, new_hybrid_state, new_lp,
+                                new_scratch, new_state)
 
 #: seed §4.5
 SEED_TUNING = {"a_bar": 9.0, "b_bar": 7.5, "lambda1": 7.0 / 450.0, "lambda2": 2.0 / 4500.0, "r": 1e-3, "k": 10.0,
@@ -27,6 +28,40 @@ SEED_TUNING = {"a_bar": 9.0, "b_bar": 7.5, "lambda1": 7.0 / 450.0, "lambda2": 2.
 #: λ1, λ2 at a quarter of the seed's give the seed's ±0.1 rad at 0.4 m/s
 MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2": 1.0 / 9000.0, "r": 1e-3, "k": 10.0,
                 "hold": 0.25}
+
+
+#: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS")
+HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.9, "q_bar": 0.0, "v_R": 0.4}
+
+
+def hybrid_params(spec, ll: TimeLawLimits):
+    """(HybridParams or None, Φ̂ cap in rad) from the ``hybrid`` option (None/False: off)."""
+    if spec is None or spec is False:
+        return None, math.inf
+    if spec is True:
+        spec = {}
+    if not isinstance(spec, dict):
+        raise ValueError(f"hybrid = {spec!r}: expected a mapping, true or false")
+    unknown = set(spec) - set(HYBRID_DEFAULTS)
+    if unknown:
+        raise ValueError(f"hybrid: unknown key(s) {sorted(unknown)} (known: {sorted(HYBRID_DEFAULTS)})")
+    h = dict(HYBRID_DEFAULTS)
+    for key, val in spec.items():
+        try:
+            h[key] = float(val)
+        except (TypeError, ValueError):
+            raise ValueError(f"hybrid.{key} = {val!r}: expected a number") from None
+        if not math.isfinite(h[key]) or h[key] < 0:
+            raise ValueError(f"hybrid.{key} = {val!r}: expected a finite number >= 0")
+    if not 0.0 < h["max_deviation_deg"] <= 90.0:
+        raise ValueError(f"hybrid.max_deviation_deg = {h['max_deviation_deg']}: expected 0 < value <= 90")
+    if not 0.0 < h["share"] < 1.0:
+        raise ValueError(f"hybrid.share = {h['share']}: expected 0 < share < 1 (the rest is the LP's room)")
+    if h["v_R"] <= 0.0:
+        raise ValueError("hybrid.v_R must be > 0")
+    hp = HybridParams(share=h["share"], q_bar=h["q_bar"], v_R=h["v_R"], floor_s=1e-9 * max(1.0, ll.a_max),
+                      floor_u=1e-9 * max(1.0, ll.j_max))
+    return hp, math.radians(h["max_deviation_deg"])
 
 
 @dataclass
@@ -51,7 +86,7 @@ class SAS:
 
     def __init__(self, kin: ArmKinematics, path: Path, period: float, joint_limits: np.ndarray,
                  longitudinal: dict, q_seed, tuning: dict | None = None, margin: float = 0.97,
-                 solver: str = "custom", enabled: bool = True):
+                 solver: str = "custom", enabled: bool = True, hybrid: dict | None = None):
         self.kin = kin
         self.path = path
         self.period = float(period)
@@ -74,12 +109,15 @@ class SAS:
                 raise ValueError(f"sas.{key} = {val!r}: expected a finite number >= 0")
         if t["r"] <= 0 or t["k"] <= 0:
             raise ValueError("sas.r and sas.k must be > 0")
-        self.tuning = Tuning(period=self.period, **t)
         self.enabled = enabled
         self.ll = TimeLawLimits(float(longitudinal["velocity"]), float(longitudinal["acceleration"]),
                                 float(longitudinal["jerk"]))
         if min(self.ll) <= 0:
             raise ValueError("longitudinal_limits: velocity, acceleration and jerk must be > 0")
+        self.hybrid, max_dev = hybrid_params(hybrid, self.ll)
+        self.tuning = Tuning(period=self.period, **t, max_dev=max_dev)
+        self.hs = new_hybrid_state(kin.n)
+        self.hybrid_flags = 0
         c = kin.chain
         self.chain = Chain(c.fix_R, c.fix_p, c.tool_R, c.tool_p)
         self.P = path.packed
@@ -119,6 +157,8 @@ class SAS:
         st.q_next[:] = self.kin.ik(p0, R0, self.q_start) if s0 else self.q_start
         # a = 1/j at the start so that b starts at 0
         st.inv_j_prev[0] = 1.0 / self._manipulability(st.q_next)
+        self.hs.a_prev[:] = np.nan
+        self.hs.d_prev[:] = np.nan
 
     def _manipulability(self, q) -> float:
         s = np.linalg.svd(self.kin.jacobian(q), compute_uv=False)
@@ -126,6 +166,8 @@ class SAS:
 
     def step(self) -> CycleResult:
         st, sc, lp = self.st, self.sc, self.lp
+        if self.hybrid is not None:
+            return self._step_hybrid()
         if self._fused is not None and self.enabled:
             status, feasible, lp_status, code, case = self._fused(
                 self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, st, sc, lp, self.solver.work)
@@ -149,6 +191,33 @@ class SAS:
         else:
             lp_status, feasible = -2, False   # infeasible at Φ̇ = Φ̈ = 0: no LP needed to know it
         code = sas_finish(self.tuning, self.ll, self.true_limits, st, sc, lp, feasible)
+        return self.result.set(status, feasible, lp_status, code)
+
+    def _step_hybrid(self) -> CycleResult:
+        st, sc, lp = self.st, self.sc, self.lp
+        if self._fused is not None and self.enabled:
+            status, feasible, lp_status, code, case, self.hybrid_flags = sas_cycle_hybrid(
+                self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, self.hybrid, st, sc, lp,
+                self.solver.work, self.hs)
+            if feasible:
+                self.case_counts[case] += 1
+            return self.result.set(status, feasible, lp_status, code)
+        status = sas_prepare(self.chain, self.P, self.tuning, self.limits, st, sc, lp)
+        if status != ST_OK:
+            return self.result.set(status, False, -1, 0)
+        feasible, lp_status = not self.enabled, 0
+        if not self.enabled:
+            st.phi_hat[:] = 0.0
+        elif nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
+            lp_status = self.solver.solve(lp.c, lp.A, lp.b)
+            feasible = is_optimal(self.solver, lp_status)
+            if feasible:
+                lp.x[:] = self.solver.x
+                self.case_counts[int(getattr(self.solver, "case", 0))] += 1
+        else:
+            lp_status = -2
+        code = sas_orientation_step(self.tuning, self.true_limits, st, sc, lp, feasible and self.enabled)
+        self.hybrid_flags = hybrid_time_law(self.hybrid, self.limits, self.ll, st, sc, self.hs, self.period)
         return self.result.set(status, feasible, lp_status, code)
 
     def advance_time_law_only(self) -> None:

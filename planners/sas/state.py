@@ -5,6 +5,7 @@ the state in place and a cycle allocates nothing. Mutable scalars are 1-element 
 """
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -34,6 +35,7 @@ class Tuning(NamedTuple):
     r: float            # probe rotation of the orientation modifier, rad
     k: float            # weight of the velocity widths in (4.23)
     hold: float         # s the alarm stays raised after its last trigger (not in the seed)
+    max_dev: float = math.inf   # cap on ‖Φ̂‖, rad (the hybrid's; inf: the plain SAS)
 
 
 class JointLimits(NamedTuple):
@@ -51,6 +53,41 @@ class TimeLawLimits(NamedTuple):
     v_max: float
     a_max: float
     j_max: float
+
+
+class HybridParams(NamedTuple):
+    """Hybrid SAS + TSS (planners.sas.hybrid): how the joint limits are shared and the downscaling."""
+
+    share: float        # fraction of the limits a ṡ and q̈₀ may use (the rest is the LP's room for Φ̇, Φ̈)
+    q_bar: float        # eq. 3.49 wrist threshold, rad (0: no downscaling)
+    v_R: float          # eq. 3.49 speed, m/s
+    floor_s: float      # the filter's sign floors (planners.tss.scaling.admissible_bounds)
+    floor_u: float
+
+
+class HybridState(NamedTuple):
+    """Arrays of the hybrid time-law step (persisting: a_prev, d_prev; the rest scratch/outputs)."""
+
+    a: np.ndarray           # q' = J⁻¹ ṽ_T at sample k
+    d: np.ndarray           # q̈₀ − q' s̈ at sample k (everything of q̈₀ but the s̈ term)
+    a_prev: np.ndarray      # the same at k − 1 (NaN after reset: no extrapolation yet)
+    d_prev: np.ndarray
+    a_next: np.ndarray      # extrapolated to k + 1
+    d_next: np.ndarray
+    lim_share: np.ndarray   # (6, n) rows for joint_limit_bounds: the shared limits
+    lim_full: np.ndarray    # (6, n) velocity rows of the full limits less A Φ̇_{k+1}
+    zero: np.ndarray        # (n,) zeros
+    rhs: np.ndarray         # (6,)
+    programmed: np.ndarray  # (6,) [−v, v, −a, a, −j, j] of the programmed time-law
+    bounds: np.ndarray      # (6,) R±, S±, U± handed to the filter this sample
+    flags: np.ndarray       # (1,) bit 0 ṡ bound below the programmed speed, bit 1 bounds not admissible
+
+
+def new_hybrid_state(n: int = 6) -> HybridState:
+    z = np.zeros
+    return HybridState(a=z(n), d=z(n), a_prev=np.full(n, np.nan), d_prev=np.full(n, np.nan), a_next=z(n),
+                       d_next=z(n), lim_share=z((6, n)), lim_full=z((6, n)), zero=z(n), rhs=z(6),
+                       programmed=z(6), bounds=z(6), flags=z(1))
 
 
 class LPArrays(NamedTuple):

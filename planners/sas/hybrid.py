@@ -1,0 +1,132 @@
+"""Hybrid SAS + TSS: the orientation change first, a longitudinal slow-down for what it cannot absorb.
+
+The SAS cycle (planners.sas.cycle) runs unchanged up to the NFS step; the time-law step then no
+longer filters s within the fixed longitudinal limits but within the TSS's joint-limit bounds
+(planners.tss.constraints.joint_limits, eqs. 3.36-3.37) of the orientation-modified motion
+(docs/derivations.md, "Hybrid SAS + TSS"):
+
+    q̇ = a ṡ + A Φ̇,   q̈ = a s̈ + d + A Φ̈,   a = J⁻¹ ṽ_T,  d = q̈₀ − a s̈
+
+(A, q̈₀ of the EBE, eqs. 4.14-4.19, at the modified pose). The rows, extrapolated to k + 1 where
+the filter's next state lives, are
+
+- a ṡ ∈ share·[q̇⁻, q̇⁺] and a s̈ + d ∈ share·[q̈⁻, q̈⁺]: Φ̇ = Φ̈ = 0 stays admissible, so the EBE LP
+  keeps a solution (its sign rows need 0 in the box) with the rest of the limits for Φ̇, Φ̈;
+- a ṡ + A Φ̇_{k+1} ∈ [q̇⁻, q̇⁺]: the orientation rate the NFS has just chosen is taken first;
+
+intersected with the programmed [−v, v], [−a, a], [−j, j] and optionally downscaled near the
+wrist singularity (eqs. 3.48-3.49), then made admissible for the jerk filter
+(planners.tss.scaling.admissible_bounds). Where the limits allow the programmed motion the
+bounds are the programmed ones: the time-law returns to the programmed speed, and the OM, whose
+alarm drops, to the nominal orientation. ‖Φ̂‖ is capped at Tuning.max_dev (planners.sas.cycle).
+"""
+from __future__ import annotations
+
+from numba import njit
+
+from planners.filter_kernels import jerk_filter_step
+from planners.kinematics.linalg import lu_solve
+from planners.lp import OPTIMAL, lp_solve
+from planners.lp.layout import I_CASE
+from planners.sas.cycle import ST_OK, sas_orientation_step, sas_prepare
+from planners.sas.equivalent_bounds import nominal_feasible
+from planners.tss.constraints.joint_limits import BIG, joint_limit_bounds
+from planners.tss.constraints.singularity import downscale_velocity
+from planners.tss.scaling import admissible_bounds
+
+WRIST = 4           # joint 5, the wrist joint of eq. 3.49
+SCALED = 1          # HybridState.flags: the ṡ bound is below the programmed speed
+NOT_ADMISSIBLE = 2  # the joint rows left no admissible interval (admissible_bounds changed one)
+
+
+@njit(cache=True)
+def hybrid_limits(hp, lim, st, sc, hs):
+    """a, d at sample k, their extrapolation to k + 1 and the two limit tables of the module doc."""
+    n = st.q.shape[0]
+    for i in range(6):
+        hs.rhs[i] = sc.vt[i]
+    lu_solve(sc.LU, sc.piv, hs.rhs, hs.a)     # sc.LU: J at the published q_k (sas_prepare)
+    sdd = st.time_law[2]
+    for j in range(n):
+        hs.d[j] = sc.qdd0[j] - hs.a[j] * sdd
+    if hs.a_prev[0] != hs.a_prev[0]:          # NaN after reset
+        for j in range(n):
+            hs.a_prev[j] = hs.a[j]
+            hs.d_prev[j] = hs.d[j]
+    for j in range(n):
+        hs.a_next[j] = 2.0 * hs.a[j] - hs.a_prev[j]
+        hs.d_next[j] = 2.0 * hs.d[j] - hs.d_prev[j]
+        hs.a_prev[j] = hs.a[j]
+        hs.d_prev[j] = hs.d[j]
+        hs.lim_share[0, j] = hp.share * lim.qd_min[j]
+        hs.lim_share[1, j] = hp.share * lim.qd_max[j]
+        hs.lim_share[2, j] = hp.share * lim.qdd_min[j]
+        hs.lim_share[3, j] = hp.share * lim.qdd_max[j]
+        w = sc.A[j, 0] * st.phid[0] + sc.A[j, 1] * st.phid[1] + sc.A[j, 2] * st.phid[2]   # A Φ̇_{k+1}
+        hs.lim_full[0, j] = lim.qd_min[j] - w
+        hs.lim_full[1, j] = lim.qd_max[j] - w
+        hs.lim_full[2, j] = -BIG
+        hs.lim_full[3, j] = BIG
+
+
+@njit(cache=True)
+def hybrid_time_law(hp, lim, ll, st, sc, hs, T):
+    """The time-law step to k + 1 within the hybrid bounds (module doc); returns HybridState.flags."""
+    hybrid_limits(hp, lim, st, sc, hs)
+    b = hs.bounds
+    p = hs.programmed
+    p[0] = -ll.v_max
+    p[1] = ll.v_max
+    p[2] = -ll.a_max
+    p[3] = ll.a_max
+    p[4] = -ll.j_max
+    p[5] = ll.j_max
+    for i in range(6):
+        b[i] = p[i]
+    joint_limit_bounds(hs.a_next, hs.a_next, hs.d_next, hs.a_next, hs.zero, hs.lim_share, False, b)
+    joint_limit_bounds(hs.a_next, hs.a_next, hs.zero, hs.a_next, hs.zero, hs.lim_full, False, b)
+    if hp.q_bar > 0.0:
+        downscale_velocity(st.q[WRIST] + T * st.qd[WRIST], st.time_law[1], hp.q_bar, hp.v_R, b)
+    flags = 0
+    if b[1] < ll.v_max * (1.0 - 1e-12) or b[0] > -ll.v_max * (1.0 - 1e-12):
+        flags |= SCALED
+    r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, infeas = admissible_bounds(b[0], b[1], b[2], b[3], b[4], b[5], p,
+                                                                   hp.floor_s, hp.floor_u)
+    if infeas:
+        flags |= NOT_ADMISSIBLE
+    b[0] = r_lo
+    b[1] = r_hi
+    b[2] = s_lo
+    b[3] = s_hi
+    b[4] = j_lo
+    b[5] = j_hi
+    tl = st.time_law
+    jerk_filter_step(tl[0], tl[1], tl[2], st.target[0], 0.0, 0.0, T, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi,
+                     st.time_law_out)
+    tl[0] = st.time_law_out[0]
+    tl[1] = st.time_law_out[1]
+    tl[2] = st.time_law_out[2]
+    hs.flags[0] = flags
+    return flags
+
+
+@njit(cache=True)
+def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs):
+    """planners.sas.fused.sas_cycle with the hybrid time-law step. Returns (status, feasible,
+    lp_status, reference code, LP case, hybrid flags)."""
+    status = sas_prepare(chain, P, tun, lim, st, sc, lp)
+    if status != ST_OK:
+        return status, False, -1, 0, 0, 0
+    feasible = False
+    lp_status = -2
+    case = 0
+    if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
+        lp_status = lp_solve(lp.c, lp.A, lp.b, work)
+        if lp_status == OPTIMAL:
+            feasible = True
+            for i in range(lp.x.shape[0]):
+                lp.x[i] = work.x[i]
+            case = work.info[I_CASE]
+    code = sas_orientation_step(tun, true_lim, st, sc, lp, feasible)
+    flags = hybrid_time_law(hp, lim, ll, st, sc, hs, tun.period)
+    return status, feasible, lp_status, code, case, flags
