@@ -40,6 +40,16 @@ REF_NONFINITE = 4
 @njit(cache=True)
 def sas_prepare(chain, P, tun, lim, st, sc, lp):
     """First half of the cycle at the current sample; fills lp.c, lp.A, lp.b. Returns ST_*."""
+    status = sas_sense(chain, P, tun, lim, st, sc)
+    if status != ST_OK:
+        return status
+    sas_lp_arrays(tun, st, sc, lp)
+    return ST_OK
+
+
+@njit(cache=True)
+def sas_sense(chain, P, tun, lim, st, sc):
+    """sas_prepare up to the OM's direction (st.direction): time-law, path, OS, IK, SD, EBE terms."""
     n = st.q.shape[0]
     s = st.time_law[0]
     sd = st.time_law[1]
@@ -97,13 +107,20 @@ def sas_prepare(chain, P, tun, lim, st, sc, lp):
         best = best_direction_linear(sc.Rw, sc.pw, sc.pT, sc.J, sc.A, tun.r, sc.dirs, st.V, sc.B, sc.J_p,
                                      sc.zd, sc.vp, sc.vT, sc.Jv_lo, sc.Jv_hi, sc.qd_dir, sc.grad, sc.scores)
     st.direction[0] = best
-    speed = math.sqrt(sc.v_T[0] * sc.v_T[0] + sc.v_T[1] * sc.v_T[1] + sc.v_T[2] * sc.v_T[2])
+    return ST_OK
+
+
+@njit(cache=True)
+def sas_lp_arrays(tun, st, sc, lp):
+    """sas_prepare from the OM's direction on: Φ̂ (eq. 4.6, capped at tun.max_dev), the LP arrays."""
+    on = st.alarm[0] > 0.0
+    best = int(st.direction[0])
+    speed = om_speed(tun, st, sc)
     modify(on, speed, st.inv_j[0], tun.lambda1, tun.lambda2, best, sc.dirs, st.phi_hat)
     cap_deviation(st.phi_hat, tun.max_dev)
     for i in range(3):
         sc.phi_err[i] = st.phi_hat[i] - st.phi[i]
     fill_lp(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, sc.phi_err, on, lp.c, lp.A, lp.b)
-    return ST_OK
 
 
 @njit(cache=True)
@@ -138,6 +155,16 @@ def sas_orientation_step(tun, true_lim, st, sc, lp, feasible):
     for j in range(n):
         st.qdd0_prev[j] = sc.qdd0[j]
     return code
+
+
+@njit(cache=True)
+def om_speed(tun, st, sc):
+    """‖v_T‖ for the OM's amplitude (eq. 4.8); the hybrid uses the programmed speed while the
+    time-law is under way (its slow-down must not shrink the orientation change that avoids it)."""
+    speed = math.sqrt(sc.v_T[0] * sc.v_T[0] + sc.v_T[1] * sc.v_T[1] + sc.v_T[2] * sc.v_T[2])
+    if tun.om_speed > 0.0 and abs(st.target[0] - st.time_law[0]) > 1e-9 and speed < tun.om_speed:
+        speed = tun.om_speed
+    return speed
 
 
 @njit(cache=True)

@@ -16,7 +16,9 @@ from planners.paths.cartesian import Path
 from planners.sas.cycle import ST_OK, advance_time_law, sas_finish, sas_orientation_step, sas_prepare
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS, nominal_feasible
 from planners.sas.solver import is_optimal, make_solver
-from planners.sas.hybrid import hybrid_time_law, sas_cycle_hybrid
+from planners.sas.hybrid import hybrid_prepare, hybrid_time_law, sas_cycle_hybrid
+from planners.sas.lookahead import new_lookahead
+from planners.sas.orientation_modifier import DIRECTIONS
 from planners.sas.state import (Chain, HybridParams, JointLimits, TimeLawLimits, Tuning, new_hybrid_state, new_lp,
                                 new_scratch, new_state)
 
@@ -31,13 +33,14 @@ MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2":
 
 
 #: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS")
-HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.9, "q_bar": 0.0, "v_R": 0.4}
+HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.9, "q_bar": 0.0, "v_R": 0.4, "lookahead": 0.2,
+                   "lookahead_points": 8, "brake": 1.0}
 
 
-def hybrid_params(spec, ll: TimeLawLimits):
+def hybrid_params(spec, ll: TimeLawLimits, length: float):
     """(HybridParams or None, Φ̂ cap in rad) from the ``hybrid`` option (None/False: off)."""
     if spec is None or spec is False:
-        return None, math.inf
+        return None, math.inf, 1
     if spec is True:
         spec = {}
     if not isinstance(spec, dict):
@@ -59,9 +62,13 @@ def hybrid_params(spec, ll: TimeLawLimits):
         raise ValueError(f"hybrid.share = {h['share']}: expected 0 < share < 1 (the rest is the LP's room)")
     if h["v_R"] <= 0.0:
         raise ValueError("hybrid.v_R must be > 0")
+    points = int(h["lookahead_points"])
+    if points != h["lookahead_points"] or not 1 <= points <= 16:
+        raise ValueError(f"hybrid.lookahead_points = {h['lookahead_points']}: expected an integer 1..16")
     hp = HybridParams(share=h["share"], q_bar=h["q_bar"], v_R=h["v_R"], floor_s=1e-9 * max(1.0, ll.a_max),
-                      floor_u=1e-9 * max(1.0, ll.j_max))
-    return hp, math.radians(h["max_deviation_deg"])
+                      floor_u=1e-9 * max(1.0, ll.j_max), lookahead=h["lookahead"], length=float(length),
+                      brake=h["brake"])
+    return hp, math.radians(h["max_deviation_deg"]), points
 
 
 @dataclass
@@ -114,9 +121,11 @@ class SAS:
                                 float(longitudinal["jerk"]))
         if min(self.ll) <= 0:
             raise ValueError("longitudinal_limits: velocity, acceleration and jerk must be > 0")
-        self.hybrid, max_dev = hybrid_params(hybrid, self.ll)
-        self.tuning = Tuning(period=self.period, **t, max_dev=max_dev)
+        self.hybrid, max_dev, points = hybrid_params(hybrid, self.ll, path.length)
+        self.tuning = Tuning(period=self.period, **t, max_dev=max_dev,
+                             om_speed=self.ll.v_max if self.hybrid is not None else 0.0)
         self.hs = new_hybrid_state(kin.n)
+        self.la = new_lookahead(points, kin.n, len(DIRECTIONS))
         self.hybrid_flags = 0
         c = kin.chain
         self.chain = Chain(c.fix_R, c.fix_p, c.tool_R, c.tool_p)
@@ -142,6 +151,14 @@ class SAS:
         self.case_counts[:] = 0
         self.reset()
 
+    def set_programmed_speed(self, v: float) -> None:
+        """Programmed (longitudinal) speed of the time-law; the hybrid's OM amplitude follows it."""
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"programmed speed {v!r}: expected a finite number > 0")
+        self.ll = self.ll._replace(v_max=float(v))
+        if self.hybrid is not None:
+            self.tuning = self.tuning._replace(om_speed=float(v))
+
     def reset(self, s0: float = 0.0) -> None:
         st = self.st
         for arr in st:
@@ -159,6 +176,24 @@ class SAS:
         st.inv_j_prev[0] = 1.0 / self._manipulability(st.q_next)
         self.hs.a_prev[:] = np.nan
         self.hs.d_prev[:] = np.nan
+        self._reset_lookahead(s0)
+
+    def _reset_lookahead(self, s0: float) -> None:
+        """Warm starts of the look-ahead poses: the IK of each at the nominal orientation."""
+        la, hp = self.la, self.hybrid
+        if hp is None:
+            return
+        q = self.st.q_next.copy()
+        la.V[:] = np.eye(self.kin.n)
+        K = la.q.shape[0]
+        for i in range(K):
+            s = min(s0 + hp.lookahead * (i + 1) / K, self.path.length)
+            p, R, *_ = self.path.evaluate(s)
+            try:
+                q = self.kin.ik(p, R, q)
+            except ValueError:
+                pass
+            la.q[i] = q
 
     def _manipulability(self, q) -> float:
         s = np.linalg.svd(self.kin.jacobian(q), compute_uv=False)
@@ -198,11 +233,11 @@ class SAS:
         if self._fused is not None and self.enabled:
             status, feasible, lp_status, code, case, self.hybrid_flags = sas_cycle_hybrid(
                 self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, self.hybrid, st, sc, lp,
-                self.solver.work, self.hs)
+                self.solver.work, self.hs, self.la)
             if feasible:
                 self.case_counts[case] += 1
             return self.result.set(status, feasible, lp_status, code)
-        status = sas_prepare(self.chain, self.P, self.tuning, self.limits, st, sc, lp)
+        status = hybrid_prepare(self.chain, self.P, self.tuning, self.limits, self.hybrid, st, sc, lp, self.la)
         if status != ST_OK:
             return self.result.set(status, False, -1, 0)
         feasible, lp_status = not self.enabled, 0
@@ -217,7 +252,8 @@ class SAS:
         else:
             lp_status = -2
         code = sas_orientation_step(self.tuning, self.true_limits, st, sc, lp, feasible and self.enabled)
-        self.hybrid_flags = hybrid_time_law(self.hybrid, self.limits, self.ll, st, sc, self.hs, self.period)
+        self.hybrid_flags = hybrid_time_law(self.hybrid, self.limits, self.ll, st, sc, self.hs, self.la,
+                                             self.period)
         return self.result.set(status, feasible, lp_status, code)
 
     def advance_time_law_only(self) -> None:

@@ -22,14 +22,18 @@ alarm drops, to the nominal orientation. ‖Φ̂‖ is capped at Tuning.max_dev 
 """
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
 from planners.filter_kernels import jerk_filter_step
 from planners.kinematics.linalg import lu_solve
 from planners.lp import OPTIMAL, lp_solve
 from planners.lp.layout import I_CASE
-from planners.sas.cycle import ST_OK, sas_orientation_step, sas_prepare
+from planners.sas.cycle import ST_OK, om_speed, sas_lp_arrays, sas_orientation_step, sas_sense
 from planners.sas.equivalent_bounds import nominal_feasible
+from planners.sas.lookahead import best_direction_ahead
+from planners.sas.orientation_modifier import amplitude
 from planners.tss.constraints.joint_limits import BIG, joint_limit_bounds
 from planners.tss.constraints.singularity import downscale_velocity
 from planners.tss.scaling import admissible_bounds
@@ -70,7 +74,34 @@ def hybrid_limits(hp, lim, st, sc, hs):
 
 
 @njit(cache=True)
-def hybrid_time_law(hp, lim, ll, st, sc, hs, T):
+def braking_cap(hp, lim, st, la, b):
+    """|ṡ| ≤ min_i sqrt(R_i² + 2 β Δ_i): the speed from which the time-law can still brake at β
+    (hp.brake) to R_i = share·min_j q̇_lim,j/|a_ij| at the look-ahead pose i, Δ_i ahead
+    (docs/derivations.md, "Hybrid SAS + TSS"); R_i = 0 where that pose's IK failed."""
+    n = st.q.shape[0]
+    cap = BIG
+    for i in range(la.ok.shape[0]):
+        if la.ok[i] < 0.0:
+            continue
+        r = 0.0
+        if la.ok[i] > 0.0:
+            r = BIG
+            for j in range(n):
+                lim_j = min(-lim.qd_min[j], lim.qd_max[j]) * hp.share
+                aj = abs(la.a[i, j])
+                if aj * r > lim_j:
+                    r = lim_j / aj
+        v = math.sqrt(r * r + 2.0 * hp.brake * la.dist[i])
+        if v < cap:
+            cap = v
+    if b[1] > cap:
+        b[1] = cap
+    if b[0] < -cap:
+        b[0] = -cap
+
+
+@njit(cache=True)
+def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T):
     """The time-law step to k + 1 within the hybrid bounds (module doc); returns HybridState.flags."""
     hybrid_limits(hp, lim, st, sc, hs)
     b = hs.bounds
@@ -85,6 +116,8 @@ def hybrid_time_law(hp, lim, ll, st, sc, hs, T):
         b[i] = p[i]
     joint_limit_bounds(hs.a_next, hs.a_next, hs.d_next, hs.a_next, hs.zero, hs.lim_share, False, b)
     joint_limit_bounds(hs.a_next, hs.a_next, hs.zero, hs.a_next, hs.zero, hs.lim_full, False, b)
+    if hp.brake > 0.0:
+        braking_cap(hp, lim, st, la, b)
     if hp.q_bar > 0.0:
         downscale_velocity(st.q[WRIST] + T * st.qd[WRIST], st.time_law[1], hp.q_bar, hp.v_R, b)
     flags = 0
@@ -111,10 +144,28 @@ def hybrid_time_law(hp, lim, ll, st, sc, hs, T):
 
 
 @njit(cache=True)
-def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs):
+def hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
+    """sas_prepare with the OM's direction chosen over the look-ahead poses (planners.sas.lookahead)."""
+    status = sas_sense(chain, P, tun, lim, st, sc)
+    if status != ST_OK:
+        return status
+    for i in range(la.ok.shape[0]):
+        la.ok[i] = -1.0
+    if hp.lookahead > 0.0 and st.alarm[0] > 0.0 and st.direction[0] >= 0.0:
+        forward = st.target[0] >= st.time_law[0]
+        c = min(amplitude(om_speed(tun, st, sc), st.inv_j[0], tun.lambda1, tun.lambda2), tun.max_dev)
+        st.direction[0] = best_direction_ahead(chain, P, hp.length, st.time_law[0], forward, hp.lookahead, tun.r,
+                                               sc.dirs, 1.0 / st.inv_j[0], sc.grad, sc.Rphi, sc.Tm, st.q, st.phi,
+                                               c, la, sc.scores)
+    sas_lp_arrays(tun, st, sc, lp)
+    return ST_OK
+
+
+@njit(cache=True)
+def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs, la):
     """planners.sas.fused.sas_cycle with the hybrid time-law step. Returns (status, feasible,
     lp_status, reference code, LP case, hybrid flags)."""
-    status = sas_prepare(chain, P, tun, lim, st, sc, lp)
+    status = hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la)
     if status != ST_OK:
         return status, False, -1, 0, 0, 0
     feasible = False
@@ -128,5 +179,5 @@ def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs)
                 lp.x[i] = work.x[i]
             case = work.info[I_CASE]
     code = sas_orientation_step(tun, true_lim, st, sc, lp, feasible)
-    flags = hybrid_time_law(hp, lim, ll, st, sc, hs, tun.period)
+    flags = hybrid_time_law(hp, lim, ll, st, sc, hs, la, tun.period)
     return status, feasible, lp_status, code, case, flags

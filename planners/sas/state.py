@@ -36,6 +36,7 @@ class Tuning(NamedTuple):
     k: float            # weight of the velocity widths in (4.23)
     hold: float         # s the alarm stays raised after its last trigger (not in the seed)
     max_dev: float = math.inf   # cap on ‖Φ̂‖, rad (the hybrid's; inf: the plain SAS)
+    om_speed: float = 0.0       # the OM's amplitude uses max(‖v_T‖, om_speed) (the hybrid: the programmed speed)
 
 
 class JointLimits(NamedTuple):
@@ -63,6 +64,9 @@ class HybridParams(NamedTuple):
     v_R: float          # eq. 3.49 speed, m/s
     floor_s: float      # the filter's sign floors (planners.tss.scaling.admissible_bounds)
     floor_u: float
+    lookahead: float    # m of path ahead the OM's direction is scored over (0: the seed's OM)
+    length: float       # path length
+    brake: float        # m/s² the braking cap plans with (0: no cap; planners.sas.hybrid.braking_cap)
 
 
 class HybridState(NamedTuple):

@@ -1,0 +1,167 @@
+"""Look-ahead direction choice of the hybrid's orientation modifier (not in the seed).
+
+The OM (eq. 4.6) takes the direction of steepest ascent of j at the current pose. On a line
+through the singular point that is a tilt which moves the singular point along the line (α here:
+the approach turns in the plane of the line): j rises where the flange is and falls where it
+will be, and the line still crosses a singular configuration (docs/sas.md, "Hybrid SAS + TSS").
+With a look-ahead the hybrid scores each of the 26 directions by the smallest first-order
+manipulability, at the orientation Φ̂ = c d̂ the OM would then ask for (c of eq. 4.7 within the
+cap), over the current pose and K poses ahead on the path:
+
+    score(d̂) = min_i [ j_i + ∇_Φ j_i · (c d̂ − Φ) ],   i = 0 … K,
+
+∇_Φ j_i as in orientation_modifier.best_direction_linear at the IK of (p_T(s + i D / K), R_T R(Φ)),
+each warm-started from its own previous solution. A pose whose IK fails is left out.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from planners.kinematics.chain import chain_jacobian
+from planners.kinematics.ik import IK_OK, ik_newton
+from planners.kinematics.linalg import lu_factor, lu_solve
+from planners.paths.cartesian import path_eval
+from planners.sas.detector import manipulability
+from planners.sas.orientation_modifier import best_direction_linear
+
+LA_IK_ITER = 6
+
+
+class LookAhead(NamedTuple):
+    """Per look-ahead pose (K rows) the persistent IK and eigenvector warm starts, plus scratch."""
+
+    q: np.ndarray       # (K, n)
+    V: np.ndarray       # (K, n, n)
+    j: np.ndarray       # (K + 1,) manipulability at the current pose and the K poses ahead
+    grad: np.ndarray    # (K + 1, 3) ∇_Φ j there
+    a: np.ndarray       # (K, n) q' = J⁻¹ ṽ_T at the poses ahead (the hybrid's braking cap)
+    ok: np.ndarray      # (K,) 1.0 evaluated this cycle, 0.0 IK failed or singular, -1.0 not evaluated
+    dist: np.ndarray    # (K,) path distance of each pose ahead
+    p: np.ndarray
+    R: np.ndarray
+    Rm: np.ndarray
+    RTT: np.ndarray
+    vt: np.ndarray
+    vt1: np.ndarray
+    vt2: np.ndarray
+    Rw: np.ndarray
+    pw: np.ndarray
+    RT: np.ndarray
+    pT: np.ndarray
+    J: np.ndarray
+    LU: np.ndarray
+    piv: np.ndarray
+    e: np.ndarray
+    dq: np.ndarray
+    col: np.ndarray
+    A: np.ndarray
+    M: np.ndarray
+    B: np.ndarray
+    dJ: np.ndarray
+    zd: np.ndarray
+    vp: np.ndarray
+    vT: np.ndarray
+    Jv_lo: np.ndarray
+    Jv_hi: np.ndarray
+    qd_dir: np.ndarray
+    g: np.ndarray
+    scores: np.ndarray
+
+
+def new_lookahead(k: int, n: int = 6, n_dirs: int = 26) -> LookAhead:
+    z = np.zeros
+    return LookAhead(q=z((k, n)), V=np.tile(np.eye(n), (k, 1, 1)), j=z(k + 1), grad=z((k + 1, 3)), a=z((k, n)),
+                     ok=np.full(k, -1.0), dist=z(k),
+                     p=z(3), R=z((3, 3)), Rm=z((3, 3)), RTT=z((3, 3)), vt=z(6), vt1=z(6), vt2=z(6),
+                     Rw=z((n, 3, 3)), pw=z((n, 3)), RT=z((3, 3)), pT=z(3), J=z((6, n)), LU=z((6, n)),
+                     piv=np.zeros(n, dtype=np.int64), e=z(6), dq=z(n), col=z(6), A=z((n, 3)), M=z((n, n)),
+                     B=z((n, n)), dJ=z((6, n)), zd=z((n, 3)), vp=z((n, 3)), vT=z(3), Jv_lo=z(6), Jv_hi=z(6),
+                     qd_dir=z(n), g=z(3), scores=z(n_dirs))
+
+
+@njit(cache=True)
+def _pose_gradient(chain, P, s, Rphi, Tm, r, dirs, la, i):
+    """j and ∇_Φ j at the look-ahead pose i (path point s, orientation R_T(s) R(Φ)); False on failure."""
+    n = la.q.shape[1]
+    path_eval(P, s, la.p, la.R, la.vt, la.vt1, la.vt2)
+    for a in range(3):
+        for b in range(3):
+            la.Rm[a, b] = la.R[a, 0] * Rphi[0, b] + la.R[a, 1] * Rphi[1, b] + la.R[a, 2] * Rphi[2, b]
+            la.RTT[a, b] = la.R[a, 0] * Tm[0, b] + la.R[a, 1] * Tm[1, b] + la.R[a, 2] * Tm[2, b]
+    q = la.q[i]
+    status, ep, er = ik_newton(chain.fix_R, chain.fix_p, chain.tool_R, chain.tool_p, la.p, la.Rm, q, LA_IK_ITER,
+                               la.Rw, la.pw, la.RT, la.pT, la.LU, la.piv, la.e, la.dq)
+    if status != IK_OK:
+        return False
+    chain_jacobian(la.Rw, la.pw, la.pT, la.J)
+    for a in range(6):
+        for b in range(n):
+            la.LU[a, b] = la.J[a, b]
+    if lu_factor(la.LU, la.piv) == 0.0:
+        return False
+    for c in range(3):       # A = J⁻¹_ω R_T T (eq. 4.14) at this pose; J⁻¹ e_{3+c} into M[:, c]
+        for a in range(6):
+            la.col[a] = 0.0
+        la.col[3 + c] = 1.0
+        lu_solve(la.LU, la.piv, la.col, la.col)
+        for a in range(n):
+            la.M[a, c] = la.col[a]
+    for a in range(n):
+        for c in range(3):
+            la.A[a, c] = la.M[a, 0] * la.RTT[0, c] + la.M[a, 1] * la.RTT[1, c] + la.M[a, 2] * la.RTT[2, c]
+    lu_solve(la.LU, la.piv, la.vt, la.col)
+    for a in range(n):
+        la.a[i, a] = la.col[a]
+    V = la.V[i]
+    jv = manipulability(la.J, V, la.M, la.B, True)
+    if not jv > 0.0:
+        return False
+    best_direction_linear(la.Rw, la.pw, la.pT, la.J, la.A, r, dirs, V, la.B, la.dJ, la.zd, la.vp, la.vT,
+                          la.Jv_lo, la.Jv_hi, la.qd_dir, la.g, la.scores)
+    la.j[i + 1] = jv
+    for c in range(3):
+        la.grad[i + 1, c] = la.g[c]
+    return True
+
+
+@njit(cache=True)
+def best_direction_ahead(chain, P, length, s, forward, distance, r, dirs, j0, grad0, Rphi, Tm, q_now, phi, c, la,
+                         scores):
+    """Index of the direction of largest min_i [j_i + ∇j_i · (c d̂ − Φ)] (module doc); -1 if none."""
+    K = la.q.shape[0]
+    la.j[0] = j0
+    for c in range(3):
+        la.grad[0, c] = grad0[c]
+    for i in range(K):
+        si = s + (distance * (i + 1)) / K if forward else s - (distance * (i + 1)) / K
+        la.j[i + 1] = -1.0
+        la.ok[i] = -1.0
+        la.dist[i] = (distance * (i + 1)) / K
+        if si < 0.0 or si > length:
+            continue
+        la.ok[i] = 1.0
+        if not _pose_gradient(chain, P, si, Rphi, Tm, r, dirs, la, i):
+            la.ok[i] = 0.0
+            for a in range(q_now.shape[0]):     # restart from the current configuration next cycle
+                la.q[i, a] = q_now[a]
+    best = -1
+    best_score = -math.inf
+    for m in range(dirs.shape[0]):
+        sc = math.inf
+        for i in range(K + 1):
+            if la.j[i] < 0.0:
+                continue
+            v = la.j[i]
+            for a in range(3):
+                v += la.grad[i, a] * (c * dirs[m, a] - phi[a])
+            if v < sc:
+                sc = v
+        scores[m] = sc
+        if sc > best_score:
+            best_score = sc
+            best = m
+    return best
