@@ -59,3 +59,68 @@ def run_line(sas, n: int):
         out["R_T"].append(st.R_T.copy())
         out["R_mod"].append(st.R_mod.copy())
     return {k: np.array(v) for k, v in out.items()}
+
+
+def scan_line(slope: float, distance: float, half_length: float = 0.25) -> Path:
+    """Fig. 4.7 line in y = 0.83 with dz/dx = slope, `distance` from the singular point (normal (−m, 0, 1))."""
+    import math
+
+    p_s = np.array([0.0, 0.83, Z_SINGULAR])
+    if math.isinf(slope):
+        d, nrm = np.array([0.0, 0.0, 1.0]), np.array([-1.0, 0.0, 0.0])
+    else:
+        d = np.array([1.0, 0.0, slope]) / math.hypot(1.0, slope)
+        nrm = np.array([-slope, 0.0, 1.0]) / math.hypot(1.0, slope)
+    c = p_s + distance * nrm
+    return Path.line(c + half_length * d, c - half_length * d, R_TOOL)
+
+
+def programmed_arrival(length: float, v: float, a: float = LONGITUDINAL["acceleration"],
+                       j: float = LONGITUDINAL["jerk"], T: float = PERIOD) -> float:
+    """Time at which the programmed time-law (jerk-limited s within fixed limits, from rest) is at
+    rest at the path end: what the time lost is measured against."""
+    from planners.filter_kernels import JERK_OUT_LEN, jerk_filter_step
+
+    out = np.zeros(JERK_OUT_LEN)
+    s = sd = sdd = 0.0
+    for k in range(200000):
+        if abs(s - length) < 1e-9 and abs(sd) < 1e-9 and abs(sdd) < 1e-9:
+            return k * T
+        jerk_filter_step(s, sd, sdd, length, 0.0, 0.0, T, -v, v, -a, a, -j, j, out)
+        s, sd, sdd = out[0], out[1], out[2]
+    raise AssertionError("programmed time-law did not arrive")
+
+
+def arrival(res, length: float, T: float = PERIOD) -> float | None:
+    """First sample time from which s stays at the path end (None if never)."""
+    at_end = np.abs(res["s"] - length) < 1e-9
+    if not at_end[-1]:
+        return None
+    k = len(at_end) - int(np.argmin(at_end[::-1]))
+    return k * T
+
+
+def independent_check(res, path, limits=LIMITS, T: float = PERIOD) -> dict:
+    """Checks of a run that do not use the SAS's code: finite differences of the published q
+    against the limits, pinocchio FK of q: distance to the path's line and rotation angle from
+    the nominal orientation."""
+    q = res["q"]
+    d1 = np.diff(q, axis=0) / T
+    d2 = np.diff(q, 2, axis=0) / T**2
+    vmax = np.minimum(-limits[0], limits[1])
+    amax = np.minimum(-limits[2], limits[3])
+    kin = kinematics()
+    p0 = path.position(0.0)
+    u = path.position(path.length) - p0
+    u = u / np.linalg.norm(u)
+    R_nom = path.evaluate(0.0)[1]
+    dist, ang = 0.0, 0.0
+    for qk in q:
+        p, R = kin.fk_pin(qk)
+        e = p - p0
+        dist = max(dist, float(np.linalg.norm(e - (e @ u) * u)))
+        c = (np.trace(R_nom.T @ R) - 1.0) / 2.0
+        ang = max(ang, float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))))
+    return {"qd_over_limit": float(np.max(np.abs(d1) / vmax)), "qdd_over_limit": float(np.max(np.abs(d2) / amax)),
+            "violations": int(np.sum(np.abs(d1) > vmax * (1 + 1e-9)) + np.sum(np.abs(d2) > amax * (1 + 1e-9))),
+            "line_distance_m": dist, "max_deviation_deg": ang}

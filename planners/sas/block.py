@@ -10,7 +10,8 @@ Fallbacks (docs/sas.md): when the EBE LP has no solution (the nominal motion is 
 Φ̇ = Φ̈ = 0) the NFS keeps the last feasible bounds, the flag FLAG_LP_FALLBACK is set and the block
 starts a path-consistent stop (the time-law is brought to rest along the path, the flange stays on
 the line; ``stop_on_infeasible: false`` only flags), with an event ``sas_lp_infeasible`` saying
-which. If a reference would still leave the joint limits, it is not published: the block switches
+which. With ``hybrid`` (planners.sas.hybrid) it does not stop: the time-law slows down within the
+joint-limit bounds of the modified motion. If a reference would still leave the joint limits, it is not published: the block switches
 to a joint-space jerk-limited stop from the last published state (it leaves the path; event
 ``sas_fault``), as on an IK failure. The LimitGuard is never what catches it.
 """
@@ -29,6 +30,7 @@ from planners.sas.cross_check import OSQPCrossCheck
 from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
 from planners.sas.engine import SAS
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
+from planners.sas.hybrid import SCALED as HYBRID_SCALED
 from rtcore.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, PATH_TARGET
 
 FLAG_SCALED_BIT = FLAG_SCALED       # the trajectory is modified (published)
@@ -38,7 +40,7 @@ FLAG_STOPPING = BLOCK_FLAG_BASE << 2     # path-consistent stop in progress
 FLAG_JOINT_STOP = BLOCK_FLAG_BASE << 3   # joint-space stop (fault or a reference that would leave the limits)
 
 _PARAM_KEYS = {"path", "q_seed", "time_law", "longitudinal_limits", "sas", "cross_check", "margin",
-               "solver", "enabled", "urdf", "tool_frame", "name", "stop_on_infeasible"}
+               "solver", "enabled", "urdf", "tool_frame", "name", "stop_on_infeasible", "hybrid"}
 _REST = 1e-9
 #: jerk of the joint-space stop (rad/s³): the seed's Table 3.2 value; a steeper one would pass the
 #: guard's windows but not the second differences of q
@@ -124,7 +126,8 @@ class SASBlock:
         path = Path.from_config(params["path"])
         sas = SAS(kin, path, period, _joint_limits(target, kin.n), _longitudinal(params.get("longitudinal_limits")),
                   params["q_seed"], tuning=params.get("sas"), margin=float(params.get("margin", 0.97)),
-                  solver=params.get("solver", "custom"), enabled=bool(params.get("enabled", True)))
+                  solver=params.get("solver", "custom"), enabled=bool(params.get("enabled", True)),
+                  hybrid=params.get("hybrid"))
         check_initial_at_path_start(target, sas.q_start)
         return cls(sas, params.get("time_law"), params.get("cross_check"), params.get("name", "sas"),
                    bool(params.get("stop_on_infeasible", True)))
@@ -203,7 +206,9 @@ class SASBlock:
             if not self._infeasible_episode:
                 self._infeasible_episode = True
                 action = "kept the last feasible bounds"
-                if self.stopping is None and self.stop_on_infeasible:
+                if sas.hybrid is not None:
+                    action += "; the hybrid time-law slows down"
+                elif self.stopping is None and self.stop_on_infeasible:
                     self.controlled_stop("EBE LP infeasible: nominal motion infeasible at this speed")
                     action += "; path-consistent stop"
                 self._events.append({"type": "sas_lp_infeasible", "s": float(self._state[0]), "action": action})
@@ -226,7 +231,7 @@ class SASBlock:
             flags |= FLAG_ALARM
         if self.stopping is not None:
             flags |= FLAG_STOPPING
-        if abs(st.phi[0]) + abs(st.phi[1]) + abs(st.phi[2]) > 0.0:
+        if abs(st.phi[0]) + abs(st.phi[1]) + abs(st.phi[2]) > 0.0 or sas.hybrid_flags & HYBRID_SCALED:
             flags |= FLAG_SCALED_BIT
         self._flags[0] = float(flags)
         self._bounds[0:3] = st.vel_min

@@ -1,0 +1,108 @@
+"""Hybrid SAS + TSS (planners.sas.hybrid): a line through the singular point itself.
+
+Every check is independent of the planner: finite differences of the published q against the
+joint limits, pinocchio FK of q for the flange's distance to the line and its rotation from the
+nominal orientation, the programmed time-law's own arrival for the time lost.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planners.sas.block import SASBlock
+from tests.sas_helpers import (LIMITS, PERIOD, arrival, independent_check, make_sas, programmed_arrival, run_line,
+                               scan_line)
+
+CAP_DEG = 6.0
+
+
+def _run(path, speed, **kw):
+    sas = make_sas(path=path, solver="custom", **kw)
+    sas.set_programmed_speed(speed)
+    res = run_line(sas, int((path.length / speed + 1.5) / PERIOD))
+    return sas, res
+
+
+@pytest.fixture(scope="module")
+def singular_line():
+    return scan_line(0.0, 0.0)      # slope 0, through (0, 0.83, Z_SINGULAR)
+
+
+def test_nominal_and_plain_sas_fail_through_the_singular_point(singular_line):
+    for enabled in (False, True):
+        try:
+            _, res = _run(singular_line, 0.4, enabled=enabled)
+        except AssertionError:       # IK failure at the singular configuration
+            continue
+        assert independent_check(res, singular_line)["violations"] > 0
+
+
+def test_hybrid_passes_through_the_singular_point_at_0_4(singular_line):
+    sas, res = _run(singular_line, 0.4, hybrid={"max_deviation_deg": CAP_DEG})
+    chk = independent_check(res, singular_line)
+    assert chk["violations"] == 0, chk
+    assert chk["qd_over_limit"] <= 1.0 and chk["qdd_over_limit"] <= 1.0
+    assert chk["line_distance_m"] <= 1e-6
+    assert chk["max_deviation_deg"] <= CAP_DEG
+    t = arrival(res, singular_line.length)
+    assert t is not None, "path not completed"
+    lost = t - programmed_arrival(singular_line.length, 0.4)
+    assert np.isfinite(lost) and lost >= 0.0
+    assert np.allclose(res["phi"][-1], 0.0, atol=1e-9), "orientation not restored at the end"
+
+
+def test_hybrid_slows_down_where_the_orientation_is_not_enough(singular_line):
+    """At 0.8 m/s the capped orientation change does not suffice: the time-law slows down (time
+    lost > 0) and returns to the programmed speed after the singular point."""
+    sas, res = _run(singular_line, 0.8, hybrid={"max_deviation_deg": CAP_DEG})
+    chk = independent_check(res, singular_line)
+    assert chk["violations"] == 0, chk
+    assert chk["line_distance_m"] <= 1e-6
+    t = arrival(res, singular_line.length)
+    assert t is not None
+    lost = t - programmed_arrival(singular_line.length, 0.8)
+    assert 0.0 < lost < 1.0
+    sd = np.diff(res["s"]) / PERIOD
+    mid = np.nonzero(res["s"][:-1] > 0.5 * singular_line.length)[0]
+    assert sd[: mid[0]].min() < 0.75, "no slow-down before the singular point"
+    after = mid[res["s"][mid] > 0.4]
+    assert sd[after].max() == pytest.approx(0.8, abs=1e-6), "speed not back to the programmed one"
+
+
+def test_hybrid_off_is_the_plain_sas():
+    """hybrid off (absent or false): the same q to the bit, the programmed time-law, no cap."""
+    path = scan_line(0.0, 0.025)
+    a = run_line(make_sas(path=path, solver="custom"), 700)
+    b = run_line(make_sas(path=path, solver="custom", hybrid=False), 700)
+    assert np.array_equal(a["q"], b["q"]) and np.array_equal(a["s"], b["s"])
+    s_prog = [0.0]
+    from planners.filter_kernels import JERK_OUT_LEN, jerk_filter_step
+
+    out, x = np.zeros(JERK_OUT_LEN), np.zeros(3)
+    for _ in range(len(a["s"]) - 1):
+        jerk_filter_step(x[0], x[1], x[2], path.length, 0.0, 0.0, PERIOD, -0.4, 0.4, -15.0, 15.0, -1000.0, 1000.0, out)
+        x[:] = out[:3]
+        s_prog.append(x[0])
+    assert np.array_equal(a["s"], np.array(s_prog))
+
+
+def test_hybrid_option_errors_name_the_key():
+    for bad, word in (({"shar": 0.5}, "shar"), ({"share": 1.0}, "share"), ({"max_deviation_deg": -1}, "max_deviation_deg"),
+                      ("yes", "hybrid")):
+        with pytest.raises(ValueError, match=word):
+            make_sas(path=scan_line(0.0, 0.05), solver="custom", hybrid=bad)
+
+
+def test_block_with_hybrid_slows_down_instead_of_stopping(singular_line):
+    sas = make_sas(path=singular_line, solver="custom", hybrid={})
+    block = SASBlock(sas, time_law={"type": "step"})
+    sig = {k: np.zeros(v) for k, v in block.outputs.items()}
+    block.bind(sig)
+    q = []
+    for k in range(int(1.6 / PERIOD)):
+        block.step(k)
+        q.append(sig["q_ref"].copy())
+    assert block.faulted is None and block.stopping is None
+    assert abs(sas.st.time_law[0] - singular_line.length) < 1e-9
+    res = {"q": np.array(q)}
+    assert independent_check(res, singular_line, LIMITS)["violations"] == 0
