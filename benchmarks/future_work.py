@@ -14,7 +14,11 @@ Section ``torque`` -- joint torque limits in the Cartesian TSS on the seed §3.4
    ``torque_limit``): saturated physics steps and tracking error, without and with the constraint
    (planned at 99.5 % of the limits, and at 95 %: headroom for the servo's feedback).
 
-    python benchmarks/future_work.py [--section torque] [--out runs/future]
+Section ``hybrid`` -- the hybrid SAS + TSS (benchmarks/hybrid_experiments.py): the Fig. 4.7
+scan for no TSS / TSS / SAS / hybrid, the line through the singular point itself, the cost per
+cycle against the plain SAS (``--quick``: scan speeds 0.4 and 0.1 m/s only).
+
+    python benchmarks/future_work.py [--section torque|hybrid|all] [--quick] [--out runs/future]
 """
 from __future__ import annotations
 
@@ -211,11 +215,23 @@ def torque_section(out: Path) -> dict:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--section", default="torque", choices=["torque"])
+    ap.add_argument("--section", default="torque", choices=["torque", "hybrid", "all"])
+    ap.add_argument("--quick", action="store_true", help="hybrid: scan 0.4 and 0.1 m/s only")
     ap.add_argument("--out", default=str(ROOT / "runs" / "future"))
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.section in ("torque", "all"):
+        torque_main(out)
+    if args.section in ("hybrid", "all"):
+        from benchmarks.hybrid_experiments import hybrid_section
+
+        result = hybrid_section(out, args.quick, log=lambda m: print(m, flush=True))
+        (out / "hybrid.json").write_text(json.dumps(result, indent=2, default=float))
+        print(f"written: {out / 'hybrid.json'}, {out / 'hybrid_singular_line.png'}")
+
+
+def torque_main(out: Path):
     result = torque_section(out)
     (out / "torque.json").write_text(json.dumps(result, indent=2))
     c = result["cycle_cost"]
@@ -237,6 +253,8 @@ def main(argv=None):
               f"{p['max_joint_error_mrad']}  TCP error max {p['max_tcp_error_mm']:.3f} mm, "
               f"rms {p['rms_tcp_error_mm']:.3f} mm")
     print(f"written: {out / 'torque.json'}")
+
+
 
 
 if __name__ == "__main__":
