@@ -1,0 +1,39 @@
+# Comau Smart SiX 6-1.4: a line THROUGH the model's wrist singular point (0, 0.83, 1.166726) at a
+# programmed 0.4 m/s, with the hybrid SAS + TSS (docs/sas.md "Hybrid SAS + TSS", docs/future-work.md):
+# the tool orientation deviates first (at most 6 degrees), the time-law slows down only where that
+# is not enough, and both return to the programmed ones after the singular point. Neither the
+# nominal motion nor the plain SAS nor the JC-TSS can run this line. Back and forth with a 0.5 s
+# dwell, closed loop with MuJoCo at 2 ms; joint limits of seed §4.5 (+-10 rad/s, +-100 rad/s^2; the
+# jerk limit admits the NFS's acceleration steps, as in comau_smartsix_sas.yaml).
+target:
+  name: comau_smartsix
+  joints:                        # initial = IK of the path start (the block checks it)
+    - {name: joint_1, position: [-2.967060, 2.967060], velocity: 10.0, acceleration: 100.0, jerk: 100000.0, initial: -1.242935869}
+    - {name: joint_2, position: [-1.483530, 2.705260], velocity: 10.0, acceleration: 100.0, jerk: 100000.0, initial: -0.036092925}
+    - {name: joint_3, position: [-2.967060, 2.967060], velocity: 10.0, acceleration: 100.0, jerk: 100000.0, initial: -1.611353158}
+    - {name: joint_4, position: [-3.665191, 3.665191], velocity: 10.0, acceleration: 100.0, jerk: 100000.0, initial: -1.583919414}
+    - {name: joint_5, position: [-2.268928, 2.268928], velocity: 10.0, acceleration: 100.0, jerk: 100000.0, initial: 0.327889749}
+    - {name: joint_6, position: [-12.566371, 12.566371], velocity: 10.0, acceleration: 100.0, jerk: 100000.0, initial: 1.584657811}
+period: 0.002
+clock: realtime
+pipeline:
+  - type: "planners.sas:SASBlock"
+    params:
+      path:
+        segments:
+          - line: {start: [0.25, 0.83, 1.166726], end: [-0.25, 0.83, 1.166726]}
+        orientation: {approach: [0.0, 1.0, 0.0], x_axis: [0.0, 0.0, -1.0]}
+      q_seed: [-1.243, -0.036, -1.611, -1.584, 0.328, 1.585]
+      time_law: {type: cycle, dwell: 0.5}
+      longitudinal_limits: {velocity: 0.4, acceleration: 15.0, jerk: 1000.0}
+      sas: {a_bar: 20.0, b_bar: 7.5, lambda1: 0.0038888889, lambda2: 0.00011111111, r: 0.001, k: 10.0, hold: 0.25}
+      hybrid: {max_deviation_deg: 6.0}
+      margin: 0.97
+plant:
+  type: "sim_backends.comau_mujoco:ComauPlant"
+  params:
+    bandwidth_hz: [6.0, 6.0, 6.0, 10.0, 10.0, 10.0]
+    damping_ratio: 1.0
+driver:
+  type: zenoh
+  listen: ["tcp/127.0.0.1:7447"]
