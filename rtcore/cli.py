@@ -431,45 +431,37 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
         return f"{text} (default: {shown})"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from rtcore.config import DEFAULT_CONFIG
+def _verbose_parent() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                   help="log set-up details, events as JSON, tracebacks on errors (default: off)")
+    return p
 
-    verbose = argparse.ArgumentParser(add_help=False)
-    verbose.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
-                         help="log set-up details, events as JSON, tracebacks on errors (default: off)")
 
-    def net(client: bool) -> argparse.ArgumentParser:
-        p = argparse.ArgumentParser(add_help=False)
-        if client:
-            p.add_argument("--connect", nargs="*", metavar="ENDPOINT",
-                           help=f"Zenoh endpoints to connect to (default: {DEFAULT_ENDPOINT}, or those of "
-                                "the --zenoh-config file)")
-            p.add_argument("--listen", nargs="*", metavar="ENDPOINT", default=[],
-                           help="Zenoh endpoints to listen on (default: none)")
-        else:
-            p.add_argument("--listen", nargs="*", metavar="ENDPOINT",
-                           help="override the driver's Zenoh listen endpoints (default: the config's, "
-                                f"else {DEFAULT_ENDPOINT})")
-            p.add_argument("--connect", nargs="*", metavar="ENDPOINT",
-                           help="override the driver's Zenoh connect endpoints, e.g. a router "
-                                "(default: the config's, else none)")
-        p.add_argument("--zenoh-config", metavar="FILE",
-                       help="a Zenoh JSON5 config file (TLS, access control ...); rtcore still turns multicast "
-                            "scouting off unless the file sets it (default: none)")
-        return p
+def _net_parent(client: bool) -> argparse.ArgumentParser:
+    """Zenoh endpoint options: a client's (list/echo/send) or overrides of the daemon's (run)."""
+    p = argparse.ArgumentParser(add_help=False)
+    if client:
+        p.add_argument("--connect", nargs="*", metavar="ENDPOINT",
+                       help=f"Zenoh endpoints to connect to (default: {DEFAULT_ENDPOINT}, or those of "
+                            "the --zenoh-config file)")
+        p.add_argument("--listen", nargs="*", metavar="ENDPOINT", default=[],
+                       help="Zenoh endpoints to listen on (default: none)")
+    else:
+        p.add_argument("--listen", nargs="*", metavar="ENDPOINT",
+                       help="override the driver's Zenoh listen endpoints (default: the config's, "
+                            f"else {DEFAULT_ENDPOINT})")
+        p.add_argument("--connect", nargs="*", metavar="ENDPOINT",
+                       help="override the driver's Zenoh connect endpoints, e.g. a router "
+                            "(default: the config's, else none)")
+    p.add_argument("--zenoh-config", metavar="FILE",
+                   help="a Zenoh JSON5 config file (TLS, access control ...); rtcore still turns multicast "
+                        "scouting off unless the file sets it (default: none)")
+    return p
 
-    parser = argparse.ArgumentParser(prog="rtcore", description=__doc__, formatter_class=_Formatter,
-                                     parents=[verbose])
-    parser.set_defaults(verbose=False)
-    parser.add_argument("--version", action="version", version=f"rtcore {_version()}")
-    sub = parser.add_subparsers(dest="cmd", metavar="COMMAND")
 
-    def add(name: str, help_text: str, parents=()):
-        return sub.add_parser(name, help=help_text, description=help_text, formatter_class=_Formatter,
-                              parents=[verbose, *parents])
-
-    p = add("run", f"run a config (default: the embedded configs/{DEFAULT_CONFIG})", [net(False)])
-    p.add_argument("config", nargs="?", help=f"YAML config (default: the embedded configs/{DEFAULT_CONFIG})")
+def _run_arguments(p: argparse.ArgumentParser, default_config: str) -> None:
+    p.add_argument("config", nargs="?", help=f"YAML config (default: the embedded configs/{default_config})")
     p.add_argument("--duration", type=_positive_float, metavar="S",
                    help="seconds of sample time, > 0 (default: the config's; else 10 s for an unpaced "
                         "simulation and until SIGINT/SIGTERM otherwise)")
@@ -486,15 +478,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print nothing but errors and the run directory (default: heartbeat, events, summary)")
     p.set_defaults(func=cmd_run)
 
-    p = add("check", "validate a config without running it (includes CAN bus load)")
+
+def _check_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="YAML config")
     p.set_defaults(func=cmd_check)
 
-    p = add("list", "list the running robots (Zenoh liveliness): config, period, state, endpoints", [net(True)])
+
+def _list_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=_positive_float, default=1.0, metavar="S", help="seconds to wait for answers")
     p.set_defaults(func=cmd_list)
 
-    p = add("echo", "print a robot's references and events (Zenoh)", [net(True)])
+
+def _echo_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", help="robot name (target.name of its config; see rtcore list)")
     p.add_argument("--every", type=_positive_int, default=100, metavar="N", help="print every Nth reference (by seq)")
     p.add_argument("--count", type=int, default=0, metavar="N", help="stop after N references (default: 0 = never)")
@@ -508,29 +503,59 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-refs", action="store_true", help="events (and status) only (default: off)")
     p.set_defaults(func=cmd_echo)
 
-    p = add("send", "send one JSON command to rtcore/<robot>/cmd and print the answer "
-                    "(exit 0 accepted, 1 rejected, 3 no daemon answered)", [net(True)])
+
+def _send_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", help="robot name (see rtcore list)")
     p.add_argument("command", help='e.g. \'{"type": "speed", "factor": 0.5}\'')
     p.add_argument("--timeout", type=_positive_float, default=3.0, metavar="S",
                    help="seconds to wait for the robot and its answer")
     p.set_defaults(func=cmd_send)
 
-    p = add("plot", "PNG figures of a record (references vs bounds, TSS, timing)")
+
+def _plot_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("record", help="record.npz or its run directory")
     p.add_argument("--out", metavar="DIR", help="output directory (default: next to the record)")
     p.set_defaults(func=cmd_plot)
 
-    p = add("export", "write a record as MCAP (ROS 2 JointState, TSS signals, events) and/or CSV")
+
+def _export_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("record", help="record.npz or its run directory")
     p.add_argument("--mcap", action="store_true", help="write <record>.mcap (default: off)")
     p.add_argument("--csv", action="store_true", help="write <record>.csv, one row per cycle (default: off)")
     p.add_argument("--out", metavar="DIR", help="output directory (default: next to the record)")
     p.set_defaults(func=cmd_export)
 
-    p = add("filter-demo", "the jerk filter demo (planners.demo)")
+
+def _filter_demo_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="runs", metavar="DIR", help="output directory")
     p.set_defaults(func=cmd_filter_demo)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from rtcore.config import DEFAULT_CONFIG
+
+    verbose = _verbose_parent()
+    parser = argparse.ArgumentParser(prog="rtcore", description=__doc__, formatter_class=_Formatter,
+                                     parents=[verbose])
+    parser.set_defaults(verbose=False)
+    parser.add_argument("--version", action="version", version=f"rtcore {_version()}")
+    sub = parser.add_subparsers(dest="cmd", metavar="COMMAND")
+
+    def add(name: str, help_text: str, parents=()):
+        return sub.add_parser(name, help=help_text, description=help_text, formatter_class=_Formatter,
+                              parents=[verbose, *parents])
+
+    _run_arguments(add("run", f"run a config (default: the embedded configs/{DEFAULT_CONFIG})",
+                       [_net_parent(client=False)]), DEFAULT_CONFIG)
+    _check_arguments(add("check", "validate a config without running it (includes CAN bus load)"))
+    _list_arguments(add("list", "list the running robots (Zenoh liveliness): config, period, state, endpoints",
+                        [_net_parent(client=True)]))
+    _echo_arguments(add("echo", "print a robot's references and events (Zenoh)", [_net_parent(client=True)]))
+    _send_arguments(add("send", "send one JSON command to rtcore/<robot>/cmd and print the answer "
+                                "(exit 0 accepted, 1 rejected, 3 no daemon answered)", [_net_parent(client=True)]))
+    _plot_arguments(add("plot", "PNG figures of a record (references vs bounds, TSS, timing)"))
+    _export_arguments(add("export", "write a record as MCAP (ROS 2 JointState, TSS signals, events) and/or CSV"))
+    _filter_demo_arguments(add("filter-demo", "the jerk filter demo (planners.demo)"))
     return parser
 
 
