@@ -80,15 +80,7 @@ class Runtime:
         self.period = cfg.period
         self.period_ns = cfg.period_ns
         self.driver_type = driver or cfg.driver_type
-        self.duration = duration if duration is not None else cfg.duration
-        if self.duration is None and cfg.clock == "sim" and not realtime:
-            # an unpaced simulation has nothing to wait for: without a duration it would spin
-            # until a signal; run a demo-length span instead (paced and real-time runs go on)
-            self.duration = UNPACED_DEFAULT_DURATION_S
-        self.n_cycles = None if self.duration is None else int(round(self.duration / self.period))
-        self.paced = realtime or cfg.clock == "realtime"
-        self.clock = make_clock(cfg.clock, self.period_ns, int(cfg.scheduler.margin * 1e9), self.paced)
-        self.virtual = cfg.clock == "sim" and not self.paced  # wall time plays no part in the loop
+        self._init_clock(duration, realtime)
         self.progress = progress
         self.record_enabled = cfg.record_enabled if record is None else record
         self.record_root = record_dir or cfg.record_dir
@@ -96,7 +88,6 @@ class Runtime:
         self.on_event = None  # callable(event), any thread-safe sink (the console); called in the loop
         self.want_status = False  # build the status every ~100 ms even without a Zenoh link
         self.warm_up_s = 0.0
-        self._dropped_reported = 0
 
         self.pipeline = build_pipeline(cfg)
         self.signals = self.pipeline.signals
@@ -109,6 +100,27 @@ class Runtime:
         self.emulated = None
         self.driver = self._make_driver()
 
+        self._init_recording()
+        self.rt_setup = self._realtime_setup()
+        self._init_command_state()
+
+    # construction helpers ------------------------------------------------------------------
+    def _init_clock(self, duration: float | None, realtime: bool) -> None:
+        """Duration, cycle count and clock: paced (wall-clock deadlines) or virtual (lockstep)."""
+        cfg = self.cfg
+        self.duration = duration if duration is not None else cfg.duration
+        if self.duration is None and cfg.clock == "sim" and not realtime:
+            # an unpaced simulation has nothing to wait for: without a duration it would spin
+            # until a signal; run a demo-length span instead (paced and real-time runs go on)
+            self.duration = UNPACED_DEFAULT_DURATION_S
+        self.n_cycles = None if self.duration is None else int(round(self.duration / self.period))
+        self.paced = realtime or cfg.clock == "realtime"
+        self.clock = make_clock(cfg.clock, self.period_ns, int(cfg.scheduler.margin * 1e9), self.paced)
+        self.virtual = cfg.clock == "sim" and not self.paced  # wall time plays no part in the loop
+
+    def _init_recording(self) -> None:
+        """Record ring, restart persistence and cycle statistics, sized to the run (plus its stop)."""
+        cfg = self.cfg
         self._stop_margin = int(math.ceil(self._max_stop_time() / self.period)) + 10
         keep = int(cfg.record_keep_seconds / self.period)
         cap = keep if self.n_cycles is None else min(keep, self.n_cycles + self._stop_margin)
@@ -127,14 +139,20 @@ class Runtime:
         self.stats = CycleStats(cap if self.n_cycles is not None else min(keep, 600_000), cfg.scheduler,
                                 status_window=max(1, int(round(1.0 / self.period))))
         self._action = OverrunAction()
-        if cfg.clock == "realtime":
-            self.rt_setup = RealtimeSetup(cfg.scheduler)
-        elif self.paced:  # a paced simulation keeps wall-clock deadlines: at least keep the GC out
-            self.rt_setup = RealtimeSetup(dataclasses.replace(cfg.scheduler, priority=None, cpu=None,
-                                                              lock_memory=False))
-        else:
-            self.rt_setup = None
 
+    def _realtime_setup(self) -> RealtimeSetup | None:
+        """Scheduler settings applied around the loop; a paced simulation keeps wall-clock
+        deadlines, so it at least keeps the GC out (no priority, CPU pinning or memory lock)."""
+        cfg = self.cfg
+        if cfg.clock == "realtime":
+            return RealtimeSetup(cfg.scheduler)
+        if self.paced:
+            return RealtimeSetup(dataclasses.replace(cfg.scheduler, priority=None, cpu=None, lock_memory=False))
+        return None
+
+    def _init_command_state(self) -> None:
+        """Command queues, stop/exit state, event ring and the rejection/drop counters."""
+        cfg = self.cfg
         self._commands: collections.deque[bytes] = collections.deque()
         self._scripted = list(cfg.commands)
         self._exit_reason: str | None = None
@@ -155,7 +173,6 @@ class Runtime:
         self.k = 0
         self.last_status: dict = {}
 
-    # construction helpers ------------------------------------------------------------------
     def _make_driver(self):
         """The config's driver (or ``--driver``) from the registry; it owns its links."""
         from drivers import make_driver
