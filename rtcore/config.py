@@ -285,7 +285,34 @@ def _type_spec(ctx: _Ctx, raw: Any, key: str, allowed: tuple[str, ...] = PROJECT
     name = raw.get("name")
     if name is not None and (not isinstance(name, str) or not name):
         raise ctx.fail(f"{key}.name", f"expected a non-empty string, got {name!r}")
-    return TypeSpec(type=t, params=dict(params), key=key, name=name, allowed=allowed)
+    spec = TypeSpec(type=t, params=dict(params), key=key, name=name, allowed=allowed)
+    _check_constraint_types(ctx, spec)
+    return spec
+
+
+def _check_constraint_types(ctx: _Ctx, spec: TypeSpec) -> None:
+    """The entries of a block's ``constraints: [{type: "module:factory", params}]`` (the TSS
+    blocks import each factory when they are built) obey the allow-list of ``type:``: checked
+    here, at load, so a refused module is never imported. A malformed list or entry is left to the
+    block, which reports it without importing anything."""
+    entries = spec.params.get("constraints")
+    if not isinstance(entries, list):
+        return
+    for j, entry in enumerate(entries):
+        if not isinstance(entry, dict) or "type" not in entry:
+            continue
+        key = f"{spec.key}.params.constraints[{j}].type"
+        t = entry["type"]
+        if not isinstance(t, str) or not _TYPE_PATH.match(t):
+            raise ctx.fail(key, f"expected 'module:factory' (dotted module path), got {t!r}")
+        module_name = t.split(":")[0]
+        if not module_allowed(module_name, spec.allowed):
+            raise ctx.fail(key, _not_allowed(module_name))
+
+
+def _not_allowed(module_name: str) -> str:
+    return (f"module {module_name!r} is not allowed: types come from the project's packages "
+            f"({', '.join(PROJECT_PACKAGES)}) or the modules listed in allowed_modules (not imported)")
 
 
 def module_allowed(module_name: str, allowed: tuple[str, ...]) -> bool:
@@ -300,9 +327,7 @@ def resolve_type(spec: TypeSpec, source: str, factory: str = "from_config",
     The class must have the classmethod ``factory`` (blocks and plants: from_config)."""
     module_name, cls_name = spec.type.split(":")
     if not module_allowed(module_name, spec.allowed):
-        raise ConfigError(source, f"{spec.key}.type", f"module {module_name!r} is not allowed: types come from "
-                          f"the project's packages ({', '.join(PROJECT_PACKAGES)}) or the modules listed in "
-                          f"allowed_modules (not imported)")
+        raise ConfigError(source, f"{spec.key}.type", _not_allowed(module_name))
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:

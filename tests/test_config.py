@@ -178,3 +178,61 @@ def test_allowed_modules_is_validated(value, key):
         load_config_text(BASE_TARGET + f"period: 0.001\nallowed_modules: {value!r}\npipeline:\n"
                          "  - {type: 'rtcore.blocks:JointFilterBlock'}\n", "inline.yaml")
     assert ei.value.key == key
+
+
+def _tss_config_with_constraints(tmp_path, constraints, allowed_modules=None) -> Path:
+    import yaml
+
+    raw = yaml.safe_load((ROOT / "configs" / "quanser_2r_tss.yaml").read_text())
+    raw["pipeline"][0]["params"]["constraints"] = constraints
+    if allowed_modules is not None:
+        raw["allowed_modules"] = allowed_modules
+    path = tmp_path / "tss.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def test_constraint_type_outside_the_project_is_refused_at_load_without_importing(tmp_path, monkeypatch):
+    """A TSS block's ``constraints: [{type: ...}]`` obeys the same allow-list as ``type:``: refused
+    at load with file, key and reason, the module never imported (its import writes a flag);
+    listed in allowed_modules, the same module is imported when the block is built."""
+    import sys
+
+    from rtcore.runtime import build_pipeline
+
+    flag = tmp_path / "imported.flag"
+    (tmp_path / "sidefx_constraint.py").write_text(
+        f"open({str(flag)!r}, 'w').write('x')\nfrom speed_cap_constraint import speed_cap\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    entry = {"type": "sidefx_constraint:speed_cap", "params": {"fraction": 0.5}}
+    path = _tss_config_with_constraints(tmp_path, [entry])
+    with pytest.raises(ConfigError) as ei:
+        load_config(path)
+    assert ei.value.source == str(path) and ei.value.key == "pipeline[0].params.constraints[0].type"
+    assert "'sidefx_constraint' is not allowed" in ei.value.reason
+    assert not flag.exists() and "sidefx_constraint" not in sys.modules
+    # a malformed type path is refused at load too, with the entry's key
+    with pytest.raises(ConfigError) as ei:
+        load_config(_tss_config_with_constraints(tmp_path, [{"type": "no colon"}]))
+    assert ei.value.key == "pipeline[0].params.constraints[0].type" and "module:factory" in ei.value.reason
+
+    cfg = load_config(_tss_config_with_constraints(tmp_path, [entry], ["sidefx_constraint"]))
+    kinds = [rec.dtype.names[0] for rec in build_pipeline(cfg).blocks[0].tss.constraints]
+    assert flag.exists() and "speed_cap" in kinds
+    sys.modules.pop("sidefx_constraint", None)
+
+
+def test_project_and_allowed_constraint_modules_load(tmp_path):
+    """The project's own constraint factories need no allow-list; a test module listed in
+    allowed_modules (tests/speed_cap_constraint.py) loads and is built into the block."""
+    from rtcore.runtime import build_pipeline
+
+    torque = {"type": "planners.tss.constraints.joint_torque:joint_torque", "params": {"limit": [1.0, 1.0]}}
+    cfg = load_config(_tss_config_with_constraints(tmp_path, [torque]))
+    assert cfg.pipeline[0].params["constraints"] == [torque]
+    cap = {"type": "speed_cap_constraint:speed_cap", "params": {"fraction": 0.5}}
+    with pytest.raises(ConfigError, match=r"constraints\[0\]\.type.*not allowed"):
+        load_config(_tss_config_with_constraints(tmp_path, [cap]))
+    cfg = load_config(_tss_config_with_constraints(tmp_path, [cap], ["speed_cap_constraint"]))
+    kinds = [rec.dtype.names[0] for rec in build_pipeline(cfg).blocks[0].tss.constraints]
+    assert "speed_cap" in kinds
