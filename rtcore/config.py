@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +18,8 @@ import yaml
 
 from drivers import BACKENDS
 from rtcore.errors import ConfigError  # noqa: F401 - the config API raises it (leaf module)
+from rtcore.limits import CONTAINS_ZERO, RANGE, STRADDLES_ZERO, limit_pair, number
+from rtcore.limits import typename as _typename
 
 CLOCKS = ("sim", "realtime")
 OVERRUN_POLICIES = ("late", "safe_stop")
@@ -150,16 +151,7 @@ class _Ctx:
         return value
 
     def number(self, value: Any, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, f"expected a number, got {_typename(value)}")
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.fail(key, f"must be finite, got {x}")
-        if positive and not x > 0:
-            raise self.fail(key, f"must be > 0, got {x}")
-        if nonneg and x < 0:
-            raise self.fail(key, f"must be >= 0, got {x}")
-        return x
+        return number(value, key, positive=positive, nonneg=nonneg, fail=self.fail)
 
     def integer(self, value: Any, key: str, *, lo: int | None = None, hi: int | None = None) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -187,29 +179,13 @@ class _Ctx:
             raise self.fail(where, f"unknown key (allowed: {', '.join(sorted(allowed))})")
 
 
-def _typename(value: Any) -> str:
-    return "null" if value is None else type(value).__name__
+_LIMIT_SIGN = {"position": RANGE, "velocity": CONTAINS_ZERO, "acceleration": STRADDLES_ZERO,
+               "jerk": STRADDLES_ZERO}
 
 
 def _limit_pair(ctx: _Ctx, value: Any, key: str, *, kind: str) -> tuple[float, float]:
-    """A scalar s (symmetric, [-s, s]) or a [min, max] pair."""
-    if isinstance(value, (list, tuple)):
-        if len(value) != 2:
-            raise ctx.fail(key, f"expected a number or [min, max], got a list of {len(value)}")
-        lo = ctx.number(value[0], f"{key}[0]")
-        hi = ctx.number(value[1], f"{key}[1]")
-    else:
-        s = ctx.number(value, key, positive=True)
-        lo, hi = -s, s
-    if kind == "position":
-        if not lo < hi:
-            raise ctx.fail(key, f"min must be < max, got [{lo}, {hi}]")
-    elif kind == "velocity":
-        if not (lo <= 0.0 <= hi and lo < hi):
-            raise ctx.fail(key, f"need min <= 0 <= max and min < max, got [{lo}, {hi}]")
-    elif not (lo < 0.0 < hi):
-        raise ctx.fail(key, f"need min < 0 < max, got [{lo}, {hi}]")
-    return lo, hi
+    """A joint's limit of ``kind``: a scalar s (symmetric, [-s, s]) or a [min, max] pair."""
+    return limit_pair(value, key, sign=_LIMIT_SIGN[kind], fail=ctx.fail)
 
 
 def parse_target(ctx: _Ctx, raw: Any, key: str = "target") -> TargetSpec:

@@ -236,3 +236,20 @@ def test_project_and_allowed_constraint_modules_load(tmp_path):
     cfg = load_config(_tss_config_with_constraints(tmp_path, [cap], ["speed_cap_constraint"]))
     kinds = [rec.dtype.names[0] for rec in build_pipeline(cfg).blocks[0].tss.constraints]
     assert "speed_cap" in kinds
+
+
+@pytest.mark.parametrize("limit, reason", [("[-1, 0]", "need min < 0 < max, got [-1.0, 0.0]"),
+                                           ("-5", "must be > 0, got -5.0"),
+                                           ("[-1, 2, 3]", "expected a number or [min, max], got a list of 3")])
+def test_a_bad_limit_reads_the_same_in_the_target_and_in_a_planners_params(tmp_path, limit, reason):
+    """One parser (rtcore.limits): a target's jerk limit and a planner's Cartesian limit refuse
+    the same value with the same reason; the target's error names the file and the key."""
+    import yaml
+
+    from planners.tss.limits import limit_pairs
+
+    err = _error(tmp_path, BASE_TARGET.replace("jerk: 100", f"jerk: {limit}") + PIPE)
+    assert err.key == "target.joints[0].jerk" and err.reason == reason
+    with pytest.raises(ValueError) as ei:
+        limit_pairs([yaml.safe_load(limit)] * 6, 6, "cartesian_limits.jerk")
+    assert str(ei.value) == f"cartesian_limits.jerk[0]: {reason}"

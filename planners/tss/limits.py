@@ -1,43 +1,20 @@
-"""Limits from configs and targets for the scaling engine: one parser for every limit.
-
-A limit is given as a scalar (symmetric, all axes), n values (symmetric per axis), [min, max]
-(all axes) or n [min, max] pairs; every parsed limit is finite with min < 0 < max.
+"""Limits of the scaling engine from its configs and targets, parsed by ``rtcore.limits`` (the
+one parser of every limit, also the target's): a number (symmetric, all axes), n limits (each a
+number or [min, max]) or one [min, max] for all axes; every limit is finite with min < 0 < max.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from rtcore.limits import limit_pair, limit_pairs
 
-def limit_pairs(value, n: int, what: str) -> tuple[np.ndarray, np.ndarray]:
-    """(min, max) arrays of length n from any accepted form; ValueError naming `what`."""
-    a = np.asarray(value, dtype=float)
-    if a.ndim == 0:
-        lo, hi = -np.full(n, abs(float(a))), np.full(n, abs(float(a)))
-    elif a.shape == (n,):
-        lo, hi = -np.abs(a), np.abs(a)
-    elif a.shape == (2,) and n != 2:
-        lo, hi = np.full(n, a[0]), np.full(n, a[1])
-    elif a.shape == (n, 2):
-        lo, hi = a[:, 0].copy(), a[:, 1].copy()
-    else:
-        raise ValueError(f"{what}: expected a scalar, {n} values or [min, max] pairs, got shape {a.shape}")
-    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-        raise ValueError(f"{what}: limits must be finite")
-    if np.any(lo >= 0) or np.any(hi <= 0):
-        raise ValueError(f"{what}: need min < 0 < max for every axis")
-    return lo, hi
+__all__ = ["limit_pairs", "pair_param", "target_limit_pair"]
 
 
 def pair_param(value, what: str, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """A scalar (symmetric) or [min, max] for all joints (voltage limits of the joint TSS)."""
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        if not arr > 0.0:
-            raise ValueError(f"{what} must be positive")
-        return -float(arr) * np.ones(n), float(arr) * np.ones(n)
-    if arr.shape == (2,):
-        return arr[0] * np.ones(n), arr[1] * np.ones(n)
-    raise ValueError(f"{what} must be a number or [min, max]")
+    """One number (symmetric) or [min, max] for all joints (voltage limits of the joint TSS)."""
+    lo, hi = limit_pair(value, what)
+    return np.full(n, lo), np.full(n, hi)
 
 
 def target_limit_pair(target, kind: str, n: int) -> tuple[np.ndarray, np.ndarray]:
