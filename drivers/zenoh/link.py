@@ -1,0 +1,209 @@
+"""The robot's topics on one Zenoh session (``ZenohLink``): joint_ref, status, events out;
+commands in (queued for the loop, each answered once applied); info; the liveliness token.
+"""
+from __future__ import annotations
+
+import collections
+import json
+import queue
+import threading
+from typing import Any, Callable
+
+import numpy as np
+
+from drivers.zenoh.session import ZenohSettings, make_config
+from drivers.zenoh.wire import JointRefEncoder, key
+
+
+MAX_QUEUED_COMMANDS = 256
+# same bound as the decoder's; checked on the Zenoh thread before the payload is copied
+MAX_COMMAND_BYTES = 16384
+
+
+class ZenohLink:
+    """One session serving a robot's topics: joint_ref/status/events out, cmd in, info, alive.
+
+    Commands arrive on Zenoh's callback thread and are queued (bounded) for the loop, which
+    drains them at a cycle boundary: the loop never waits on the network. A command that came as
+    a query is answered by a reply thread once the loop has applied it (``answer``), because
+    ``Query.reply`` costs 20-90 us here, too much for the loop.
+    """
+
+    def __init__(self, robot: str, n: int, settings: ZenohSettings, blocking: bool = False):
+        self.robot = robot
+        self.n = n
+        self.settings = settings
+        cc = settings.congestion_control
+        self.blocking = blocking if cc == "auto" else cc == "block"
+        # items: (payload or None, origin, query or None, reason refused before decoding or None)
+        self.commands: collections.deque[tuple] = collections.deque()
+        self.dropped_commands = 0
+        self.oversized_commands = 0
+        self._lock = threading.Lock()
+        self.session = None
+        self.encoder = JointRefEncoder(n)
+        self.sent = 0
+        self.info_provider: Callable[[], dict] | None = None
+        self._replies: queue.SimpleQueue = queue.SimpleQueue()
+        self._reply_thread: threading.Thread | None = None
+        self.zid = ""
+
+    def open(self) -> None:
+        import zenoh
+
+        from drivers.base import DriverError
+
+        try:
+            self.session = zenoh.open(make_config(self.settings))
+        except Exception as exc:  # zenoh.ZError, e.g. the listen port is taken
+            raise DriverError(f"cannot open the Zenoh session (listen {list(self.settings.listen)}, connect "
+                              f"{list(self.settings.connect)}): {exc}") from exc
+        cc = zenoh.CongestionControl.BLOCK if self.blocking else zenoh.CongestionControl.DROP
+        s = self.session
+        self.zid = str(s.zid())
+        self._pub_ref = s.declare_publisher(key(self.robot, "joint_ref"), congestion_control=cc,
+                                            express=self.settings.express, priority=zenoh.Priority.REAL_TIME,
+                                            encoding=zenoh.Encoding.APPLICATION_OCTET_STREAM)
+        self._pub_status = s.declare_publisher(key(self.robot, "status"), encoding=zenoh.Encoding.APPLICATION_JSON)
+        # events are rare and must not be lost to a momentary congestion
+        self._pub_events = s.declare_publisher(key(self.robot, "events"), encoding=zenoh.Encoding.APPLICATION_JSON,
+                                               congestion_control=zenoh.CongestionControl.BLOCK)
+        self._sub_cmd = s.declare_subscriber(key(self.robot, "cmd"), self._on_put)
+        self._q_cmd = s.declare_queryable(key(self.robot, "cmd"), self._on_query, complete=True)
+        self._q_info = s.declare_queryable(key(self.robot, "info"), self._on_info, complete=True)
+        self._reply_thread = threading.Thread(target=self._reply_loop, name=f"rtcore-{self.robot}-replies",
+                                              daemon=True)
+        self._reply_thread.start()
+        self._alive = None
+
+    def announce(self) -> None:
+        """Declare the ``alive`` token: called when the loop starts, so that ``rtcore send`` waits
+        for a loop that will apply its command within the sender's timeout."""
+        if self.session is not None and self._alive is None:
+            self._alive = self.session.liveliness().declare_token(key(self.robot, "alive"))
+
+    @staticmethod
+    def _origin(kind: str, source_info) -> str:
+        """``query``/``put``, plus the sender's Zenoh id when it set source info."""
+        if source_info is None or source_info.source_id is None:
+            return f"zenoh {kind}"
+        sid = source_info.source_id
+        return f"zenoh {kind} from {sid.zid}/{sid.eid} sn {source_info.source_sn}"
+
+    def _enqueue(self, payload_zbytes, origin: str, query) -> None:
+        if len(self.commands) >= MAX_QUEUED_COMMANDS:
+            with self._lock:
+                self.dropped_commands += 1
+            if query is not None:
+                self._replies.put((query, {"type": "command_rejected", "reason": "command queue full (dropped)",
+                                           "id": None, "seq": None}))
+            return
+        if payload_zbytes is None:
+            self.commands.append((None, origin, query, "empty query: the command is the query payload"))
+            return
+        size = len(payload_zbytes)
+        if size > MAX_COMMAND_BYTES:  # refused without copying the bytes
+            with self._lock:
+                self.oversized_commands += 1
+            self.commands.append((None, origin, query, f"payload of {size} bytes exceeds {MAX_COMMAND_BYTES}"))
+            return
+        self.commands.append((payload_zbytes.to_bytes(), origin, query, None))
+
+    def _on_put(self, sample) -> None:
+        self._enqueue(sample.payload, self._origin("put", sample.source_info), None)
+
+    def _on_query(self, query) -> None:
+        self._enqueue(query.payload, self._origin("query", query.source_info), query)
+
+    def _on_info(self, query) -> None:
+        info = {"robot": self.robot, "zid": self.zid, "endpoints": self.locators()}
+        if self.info_provider is not None:
+            try:
+                info.update(self.info_provider())
+            except Exception as exc:  # noqa: BLE001 - a half-built runtime still answers
+                info["error"] = str(exc)
+        try:
+            query.reply(query.key_expr, json.dumps(info, allow_nan=False, default=_json_default))
+        except Exception:  # noqa: BLE001 - the querier may be gone
+            pass
+
+    def answer(self, query, event: dict) -> None:
+        """Hand the reply to a command query to the reply thread (loop side: one queue put)."""
+        self._replies.put((query, event))
+
+    def _reply_loop(self) -> None:
+        while True:
+            item = self._replies.get()
+            if item is None:
+                return
+            query, ev = item
+            try:
+                query.reply(query.key_expr, json.dumps(command_reply(self.robot, ev), allow_nan=False,
+                                                       default=_json_default))
+            except Exception:  # noqa: BLE001 - the querier timed out or left
+                pass
+            finally:
+                query.drop()
+
+    def publish_joint_ref(self, seq: int, t_ns: int, flags: int, q, qd, qdd) -> None:
+        self._pub_ref.put(self.encoder.pack(seq, t_ns, flags, q, qd, qdd))
+        self.sent += 1
+
+    def publish_status(self, status: dict) -> None:
+        self._pub_status.put(json.dumps(status, allow_nan=False, default=_json_default))
+
+    def publish_event(self, event: dict) -> None:
+        self._pub_events.put(json.dumps(event, allow_nan=False, default=_json_default))
+
+    def has_subscribers(self) -> bool:
+        """Whether any subscriber matches ``joint_ref`` (Zenoh matching status)."""
+        try:
+            return bool(self._pub_ref.matching_status.matching)
+        except Exception:  # noqa: BLE001 - closed
+            return False
+
+    def locators(self) -> list[str]:
+        return list(self.settings.listen)
+
+    def close(self) -> None:
+        if self.session is not None:
+            if self._reply_thread is not None:
+                self._replies.put(None)
+                self._reply_thread.join(timeout=2.0)
+                self._reply_thread = None
+            for ent in ("_alive", "_q_info", "_q_cmd", "_sub_cmd", "_pub_ref", "_pub_status", "_pub_events"):
+                obj = getattr(self, ent, None)
+                if obj is not None:
+                    try:
+                        obj.undeclare()
+                    except Exception:  # noqa: BLE001 - closing anyway
+                        pass
+            # commands never applied: the sender is told instead of waiting for its timeout
+            while self.commands:
+                _, _, query, _ = self.commands.popleft()
+                if query is not None:
+                    try:
+                        query.reply(query.key_expr, json.dumps(command_reply(
+                            self.robot, {"type": "command_rejected", "reason": "daemon closing", "id": None,
+                                         "seq": None})))
+                    except Exception:  # noqa: BLE001
+                        pass
+                    query.drop()
+            self.session.close()
+            self.session = None
+
+
+def command_reply(robot: str, event: dict) -> dict:
+    """The answer to a command query, from the event the loop emitted for it."""
+    accepted = event.get("type") == "command_accepted"
+    return {"robot": robot, "accepted": accepted, "command": event.get("command"), "id": event.get("id"),
+            "reason": None if accepted else event.get("reason"), "event_seq": event.get("seq"),
+            "k": event.get("k"), "t": event.get("t")}
+
+
+def _json_default(obj: Any):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    raise TypeError(f"not JSON-serializable: {type(obj).__name__}")

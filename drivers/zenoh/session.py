@@ -1,0 +1,156 @@
+"""Zenoh session settings of a config (``zenoh:`` / ``driver:`` / a CAN driver's ``telemetry:``)
+and opening sessions: peer mode, multicast scouting off, explicit endpoints, a config file's
+settings winning over rtcore's defaults.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from dataclasses import dataclass, field
+from typing import Any
+
+from rtcore.errors import ConfigError
+
+
+DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
+# joint_ref travels at Zenoh's real-time priority. Zenoh's default queue of 2 batches per priority
+# (each express message is its own batch) drops under a 1-2 ms scheduling stall of its TX thread;
+# 16 absorbs one without blocking the loop. A config's `config:` passthrough can override it.
+REAL_TIME_QUEUE_BATCHES = 16
+
+
+@dataclass(frozen=True)
+class ZenohSettings:
+    mode: str = "peer"
+    listen: tuple[str, ...] = DEFAULT_LISTEN
+    connect: tuple[str, ...] = ()
+    multicast_scouting: bool = False
+    congestion_control: str = "auto"  # auto: block in an unpaced simulation, drop otherwise
+    express: bool = True
+    config: dict = field(default_factory=dict)
+    config_file: str | None = None
+    telemetry: bool = True  # for a CAN driver: open a Zenoh session for status/events/cmd
+    ros2: dict | None = None  # rmw_zenoh JointState publishing (drivers/ros2.py parses it)
+
+    @classmethod
+    def parse(cls, params: dict, source: str = "<config>", key_path: str = "zenoh") -> "ZenohSettings":
+
+        def fail(k: str, reason: str) -> ConfigError:
+            return ConfigError(source, f"{key_path}.{k}", reason)
+
+        allowed = {"mode", "listen", "connect", "multicast_scouting", "congestion_control", "express",
+                   "config", "config_file", "telemetry", "ros2"}
+        for k in params:
+            if k not in allowed:
+                raise fail(k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+        mode = params.get("mode", "peer")
+        if mode not in ("peer", "client", "router"):
+            raise fail("mode", f"must be peer, client or router; got {mode!r}")
+
+        def endpoints(k: str, default: tuple[str, ...]) -> tuple[str, ...]:
+            v = params.get(k, list(default))
+            if v is None:
+                return ()
+            if isinstance(v, str):
+                v = [v]
+            if not isinstance(v, list) or not all(isinstance(e, str) and "/" in e for e in v):
+                raise fail(k, f"expected a list of endpoints like 'tcp/127.0.0.1:7447', got {v!r}")
+            return tuple(v)
+
+        cc = params.get("congestion_control", "auto")
+        if cc not in ("auto", "drop", "block"):
+            raise fail("congestion_control", f"must be auto, drop or block; got {cc!r}")
+        for b in ("multicast_scouting", "express", "telemetry"):
+            if b in params and not isinstance(params[b], bool):
+                raise fail(b, f"expected true or false, got {params[b]!r}")
+        extra = params.get("config", {}) or {}
+        if not isinstance(extra, dict):
+            raise fail("config", "expected a mapping of Zenoh settings (passed through to zenoh.Config)")
+        cfile = params.get("config_file")
+        if cfile is not None and not isinstance(cfile, str):
+            raise fail("config_file", f"expected a path, got {cfile!r}")
+        if cfile and not Path(cfile).is_absolute() and Path(source).is_file():
+            cfile = str(Path(source).resolve().parent / cfile)  # relative to the YAML file
+        ros2 = params.get("ros2")
+        if ros2 is False:
+            ros2 = None
+        if ros2 is not None:
+            from drivers.ros2 import Ros2Settings
+
+            Ros2Settings.parse(ros2, source, f"{key_path}.ros2")  # errors name the key now, not at open
+        # with a Zenoh config file, its endpoints stand unless the YAML names some; a file that
+        # names none listens where rtcore does by default (loopback, never all interfaces)
+        settings = cls(mode=mode, listen=endpoints("listen", () if _file_listens(cfile) else DEFAULT_LISTEN),
+                       connect=endpoints("connect", ()),
+                       multicast_scouting=params.get("multicast_scouting", False), congestion_control=cc,
+                       express=params.get("express", True), config=dict(extra), config_file=cfile,
+                       telemetry=params.get("telemetry", True), ros2=ros2)
+        from drivers.zenoh_config import ZenohConfigError
+
+        try:
+            make_config(settings)
+        except ZenohConfigError as exc:
+            raise fail("config_file", str(exc)) from exc
+        except Exception as exc:  # zenoh raises ZError for bad settings
+            raise fail("config", f"rejected by Zenoh: {exc}") from exc
+        return settings
+
+
+def _file_listens(cfile: str | None) -> bool:
+    """True when a Zenoh config file names its own listen endpoints (unreadable: the loader says why)."""
+    if not cfile:
+        return False
+    from drivers.zenoh_config import ZenohConfigError, has_key, read_json5
+
+    try:
+        return has_key(read_json5(cfile), "listen/endpoints")
+    except ZenohConfigError:
+        return False
+
+
+def _leaves(prefix: str, value: Any):
+    if isinstance(value, dict) and value:
+        for k, v in value.items():
+            yield from _leaves(f"{prefix}/{k}" if prefix else str(k), v)
+    else:
+        yield prefix, value
+
+
+def make_config(settings: ZenohSettings):
+    """A ``zenoh.Config``: rtcore's defaults (or a ``config_file``, whose settings win over them,
+    drivers.zenoh_config), then the passthrough leaves. Multicast scouting stays off unless the
+    file turns it on; endpoints named in the YAML are added to the file's."""
+    import zenoh
+
+    if settings.config_file:
+        # the user's file wins over rtcore's defaults; endpoints named in the YAML are added
+        from drivers.zenoh_config import load_zenoh_config
+
+        overrides = {k: list(v) for k, v in (("listen/endpoints", settings.listen),
+                                              ("connect/endpoints", settings.connect)) if v}
+        cfg = load_zenoh_config(settings.config_file, overrides=overrides)
+    else:
+        cfg = zenoh.Config()
+        cfg.insert_json5("mode", json.dumps(settings.mode))
+        cfg.insert_json5("scouting/multicast/enabled", json.dumps(bool(settings.multicast_scouting)))
+        cfg.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
+        cfg.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
+        cfg.insert_json5("transport/link/tx/queue/size/real_time", json.dumps(REAL_TIME_QUEUE_BATCHES))
+    for path, value in _leaves("", settings.config):
+        if path:
+            try:
+                cfg.insert_json5(path, json.dumps(value))
+            except Exception as exc:  # zenoh.ZError does not say which key
+                raise ValueError(f"Zenoh setting {path!r}: {exc}") from exc
+    return cfg
+
+
+def open_session(listen: list[str] | tuple[str, ...] = (), connect: list[str] | tuple[str, ...] = (),
+                 mode: str = "peer", config: dict | None = None, config_file: str | None = None):
+    """Open a Zenoh session with multicast scouting off and explicit endpoints (user helper).
+
+    With ``config_file`` (a Zenoh JSON5 file), the given endpoints still apply when non-empty."""
+    import zenoh
+
+    return zenoh.open(make_config(ZenohSettings(mode=mode, listen=tuple(listen), connect=tuple(connect),
+                                                config=dict(config or {}), config_file=config_file)))
