@@ -12,7 +12,7 @@ from planners.tss import flags as F
 from rtcore.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
-from planners.tss.engine import OK, STATUS_TEXT
+from planners.tss.engine import OK, STATUS_TEXT, copy_references
 from planners.tss.path_check import check_initial_at_path_start
 from planners.tss.limits import limit_pairs, target_limit_pair
 
@@ -21,13 +21,9 @@ from planners.tss.limits import limit_pairs, target_limit_pair
 @njit(cache=True, nogil=True)
 def _write_signals(outputs, st, bnd, sample, out):
     q, qd, qdd, state, bounds, tcp, flags = outputs
-    o = out[0]
+    copy_references(out, q, qd, qdd)
     s = st[0]
     b = bnd[0]
-    for i in range(q.shape[0]):
-        q[i] = o.q[i]
-        qd[i] = o.qd[i]
-        qdd[i] = o.qdd[i]
     state[0] = s.s
     state[1] = s.sd
     state[2] = s.sdd

@@ -141,6 +141,16 @@ def scaling_step(k, law, path, constraints, cfg, st, sample, bnd, out):
 
 
 @njit(cache=True, nogil=True)
+def copy_references(out, q, qd, qdd):
+    """The cycle's joint references (the ``out`` record) into a block's q, qd, qdd signals."""
+    o = out[0]
+    for i in range(q.shape[0]):
+        q[i] = o.q[i]
+        qd[i] = o.qd[i]
+        qdd[i] = o.qdd[i]
+
+
+@njit(cache=True, nogil=True)
 def run_until_rest(law, path, constraints, cfg, st, sample, bnd, out, n_max, settle, Q, QD, QDD,
                    S, BND, FLG):
     """scaling_step from sample 0 until the time-law state rests at its reference for `settle`

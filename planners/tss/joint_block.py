@@ -10,7 +10,7 @@ from planners.paths.joint import make_path
 from planners.quanser_model import DecoupledModel, IDCGains
 from planners.time_laws.cyclic import make_cyclic_law
 from planners.tss.constraints import ConstraintContext, build_constraints
-from planners.tss.engine import scaling_step
+from planners.tss.engine import copy_references, scaling_step
 from planners.tss.joint_tss import JointLimits, JointTSS, ScalingSettings
 from planners.tss.limits import pair_param, target_limit_pair
 
@@ -39,13 +39,9 @@ def _cycle(k, inputs, outputs, meas, law, path, constraints, cfg, st, sample, bn
 @njit(cache=True, nogil=True)
 def _write_signals(outputs, st, bnd, out):
     q, qd, qdd, u, bs, psi, flags = outputs
-    o = out[0]
+    copy_references(out, q, qd, qdd)
     s = st[0]
     b = bnd[0]
-    for i in range(q.shape[0]):
-        q[i] = o.q[i]
-        qd[i] = o.qd[i]
-        qdd[i] = o.qdd[i]
     u[0] = s.ref[0]
     u[1] = s.s
     u[2] = s.sd
