@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +18,8 @@ import yaml
 
 from drivers import BACKENDS
 from rtcore.errors import ConfigError  # noqa: F401 - the config API raises it (leaf module)
+from rtcore.limits import CONTAINS_ZERO, RANGE, STRADDLES_ZERO, limit_pair, number
+from rtcore.limits import typename as _typename
 
 CLOCKS = ("sim", "realtime")
 OVERRUN_POLICIES = ("late", "safe_stop")
@@ -150,16 +151,7 @@ class _Ctx:
         return value
 
     def number(self, value: Any, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, f"expected a number, got {_typename(value)}")
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.fail(key, f"must be finite, got {x}")
-        if positive and not x > 0:
-            raise self.fail(key, f"must be > 0, got {x}")
-        if nonneg and x < 0:
-            raise self.fail(key, f"must be >= 0, got {x}")
-        return x
+        return number(value, key, positive=positive, nonneg=nonneg, fail=self.fail)
 
     def integer(self, value: Any, key: str, *, lo: int | None = None, hi: int | None = None) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -187,29 +179,13 @@ class _Ctx:
             raise self.fail(where, f"unknown key (allowed: {', '.join(sorted(allowed))})")
 
 
-def _typename(value: Any) -> str:
-    return "null" if value is None else type(value).__name__
+_LIMIT_SIGN = {"position": RANGE, "velocity": CONTAINS_ZERO, "acceleration": STRADDLES_ZERO,
+               "jerk": STRADDLES_ZERO}
 
 
 def _limit_pair(ctx: _Ctx, value: Any, key: str, *, kind: str) -> tuple[float, float]:
-    """A scalar s (symmetric, [-s, s]) or a [min, max] pair."""
-    if isinstance(value, (list, tuple)):
-        if len(value) != 2:
-            raise ctx.fail(key, f"expected a number or [min, max], got a list of {len(value)}")
-        lo = ctx.number(value[0], f"{key}[0]")
-        hi = ctx.number(value[1], f"{key}[1]")
-    else:
-        s = ctx.number(value, key, positive=True)
-        lo, hi = -s, s
-    if kind == "position":
-        if not lo < hi:
-            raise ctx.fail(key, f"min must be < max, got [{lo}, {hi}]")
-    elif kind == "velocity":
-        if not (lo <= 0.0 <= hi and lo < hi):
-            raise ctx.fail(key, f"need min <= 0 <= max and min < max, got [{lo}, {hi}]")
-    elif not (lo < 0.0 < hi):
-        raise ctx.fail(key, f"need min < 0 < max, got [{lo}, {hi}]")
-    return lo, hi
+    """A joint's limit of ``kind``: a scalar s (symmetric, [-s, s]) or a [min, max] pair."""
+    return limit_pair(value, key, sign=_LIMIT_SIGN[kind], fail=ctx.fail)
 
 
 def parse_target(ctx: _Ctx, raw: Any, key: str = "target") -> TargetSpec:
@@ -285,7 +261,34 @@ def _type_spec(ctx: _Ctx, raw: Any, key: str, allowed: tuple[str, ...] = PROJECT
     name = raw.get("name")
     if name is not None and (not isinstance(name, str) or not name):
         raise ctx.fail(f"{key}.name", f"expected a non-empty string, got {name!r}")
-    return TypeSpec(type=t, params=dict(params), key=key, name=name, allowed=allowed)
+    spec = TypeSpec(type=t, params=dict(params), key=key, name=name, allowed=allowed)
+    _check_constraint_types(ctx, spec)
+    return spec
+
+
+def _check_constraint_types(ctx: _Ctx, spec: TypeSpec) -> None:
+    """The entries of a block's ``constraints: [{type: "module:factory", params}]`` (the TSS
+    blocks import each factory when they are built) obey the allow-list of ``type:``: checked
+    here, at load, so a refused module is never imported. A malformed list or entry is left to the
+    block, which reports it without importing anything."""
+    entries = spec.params.get("constraints")
+    if not isinstance(entries, list):
+        return
+    for j, entry in enumerate(entries):
+        if not isinstance(entry, dict) or "type" not in entry:
+            continue
+        key = f"{spec.key}.params.constraints[{j}].type"
+        t = entry["type"]
+        if not isinstance(t, str) or not _TYPE_PATH.match(t):
+            raise ctx.fail(key, f"expected 'module:factory' (dotted module path), got {t!r}")
+        module_name = t.split(":")[0]
+        if not module_allowed(module_name, spec.allowed):
+            raise ctx.fail(key, _not_allowed(module_name))
+
+
+def _not_allowed(module_name: str) -> str:
+    return (f"module {module_name!r} is not allowed: types come from the project's packages "
+            f"({', '.join(PROJECT_PACKAGES)}) or the modules listed in allowed_modules (not imported)")
 
 
 def module_allowed(module_name: str, allowed: tuple[str, ...]) -> bool:
@@ -300,9 +303,7 @@ def resolve_type(spec: TypeSpec, source: str, factory: str = "from_config",
     The class must have the classmethod ``factory`` (blocks and plants: from_config)."""
     module_name, cls_name = spec.type.split(":")
     if not module_allowed(module_name, spec.allowed):
-        raise ConfigError(source, f"{spec.key}.type", f"module {module_name!r} is not allowed: types come from "
-                          f"the project's packages ({', '.join(PROJECT_PACKAGES)}) or the modules listed in "
-                          f"allowed_modules (not imported)")
+        raise ConfigError(source, f"{spec.key}.type", _not_allowed(module_name))
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:

@@ -178,3 +178,78 @@ def test_allowed_modules_is_validated(value, key):
         load_config_text(BASE_TARGET + f"period: 0.001\nallowed_modules: {value!r}\npipeline:\n"
                          "  - {type: 'rtcore.blocks:JointFilterBlock'}\n", "inline.yaml")
     assert ei.value.key == key
+
+
+def _tss_config_with_constraints(tmp_path, constraints, allowed_modules=None) -> Path:
+    import yaml
+
+    raw = yaml.safe_load((ROOT / "configs" / "quanser_2r_tss.yaml").read_text())
+    raw["pipeline"][0]["params"]["constraints"] = constraints
+    if allowed_modules is not None:
+        raw["allowed_modules"] = allowed_modules
+    path = tmp_path / "tss.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def test_constraint_type_outside_the_project_is_refused_at_load_without_importing(tmp_path, monkeypatch):
+    """A TSS block's ``constraints: [{type: ...}]`` obeys the same allow-list as ``type:``: refused
+    at load with file, key and reason, the module never imported (its import writes a flag);
+    listed in allowed_modules, the same module is imported when the block is built."""
+    import sys
+
+    from rtcore.runtime import build_pipeline
+
+    flag = tmp_path / "imported.flag"
+    (tmp_path / "sidefx_constraint.py").write_text(
+        f"open({str(flag)!r}, 'w').write('x')\nfrom speed_cap_constraint import speed_cap\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    entry = {"type": "sidefx_constraint:speed_cap", "params": {"fraction": 0.5}}
+    path = _tss_config_with_constraints(tmp_path, [entry])
+    with pytest.raises(ConfigError) as ei:
+        load_config(path)
+    assert ei.value.source == str(path) and ei.value.key == "pipeline[0].params.constraints[0].type"
+    assert "'sidefx_constraint' is not allowed" in ei.value.reason
+    assert not flag.exists() and "sidefx_constraint" not in sys.modules
+    # a malformed type path is refused at load too, with the entry's key
+    with pytest.raises(ConfigError) as ei:
+        load_config(_tss_config_with_constraints(tmp_path, [{"type": "no colon"}]))
+    assert ei.value.key == "pipeline[0].params.constraints[0].type" and "module:factory" in ei.value.reason
+
+    cfg = load_config(_tss_config_with_constraints(tmp_path, [entry], ["sidefx_constraint"]))
+    kinds = [rec.dtype.names[0] for rec in build_pipeline(cfg).blocks[0].tss.constraints]
+    assert flag.exists() and "speed_cap" in kinds
+    sys.modules.pop("sidefx_constraint", None)
+
+
+def test_project_and_allowed_constraint_modules_load(tmp_path):
+    """The project's own constraint factories need no allow-list; a test module listed in
+    allowed_modules (tests/speed_cap_constraint.py) loads and is built into the block."""
+    from rtcore.runtime import build_pipeline
+
+    torque = {"type": "planners.tss.constraints.joint_torque:joint_torque", "params": {"limit": [1.0, 1.0]}}
+    cfg = load_config(_tss_config_with_constraints(tmp_path, [torque]))
+    assert cfg.pipeline[0].params["constraints"] == [torque]
+    cap = {"type": "speed_cap_constraint:speed_cap", "params": {"fraction": 0.5}}
+    with pytest.raises(ConfigError, match=r"constraints\[0\]\.type.*not allowed"):
+        load_config(_tss_config_with_constraints(tmp_path, [cap]))
+    cfg = load_config(_tss_config_with_constraints(tmp_path, [cap], ["speed_cap_constraint"]))
+    kinds = [rec.dtype.names[0] for rec in build_pipeline(cfg).blocks[0].tss.constraints]
+    assert "speed_cap" in kinds
+
+
+@pytest.mark.parametrize("limit, reason", [("[-1, 0]", "need min < 0 < max, got [-1.0, 0.0]"),
+                                           ("-5", "must be > 0, got -5.0"),
+                                           ("[-1, 2, 3]", "expected a number or [min, max], got a list of 3")])
+def test_a_bad_limit_reads_the_same_in_the_target_and_in_a_planners_params(tmp_path, limit, reason):
+    """One parser (rtcore.limits): a target's jerk limit and a planner's Cartesian limit refuse
+    the same value with the same reason; the target's error names the file and the key."""
+    import yaml
+
+    from planners.tss.limits import limit_pairs
+
+    err = _error(tmp_path, BASE_TARGET.replace("jerk: 100", f"jerk: {limit}") + PIPE)
+    assert err.key == "target.joints[0].jerk" and err.reason == reason
+    with pytest.raises(ValueError) as ei:
+        limit_pairs([yaml.safe_load(limit)] * 6, 6, "cartesian_limits.jerk")
+    assert str(ei.value) == f"cartesian_limits.jerk[0]: {reason}"
