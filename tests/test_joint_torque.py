@@ -267,13 +267,14 @@ def test_the_mujoco_plant_saturates_at_its_torque_limit():
         ComauPlant(torque_limit=[1.0, -1.0, 1.0, 1.0, 1.0, 1.0])
 
 
-@pytest.mark.parametrize("stop_at", [None, 1.9])
-def test_a_torque_limit_gravity_nearly_uses_up_does_not_run_past_the_path_end(tmp_path, stop_at):
+@pytest.mark.parametrize("stop_at, overrun", [(None, None), (1.9, None), (None, 0.0), (1.9, 0.0)])
+def test_a_torque_limit_gravity_nearly_uses_up_does_not_run_past_the_path_end(tmp_path, stop_at, overrun):
     """Found on the §3.4 line with the limits above at a 0.9 planner margin: near the line's end
     J2's gravity torque leaves almost no braking torque, the time-law could not stop (S- = 0) and
-    coasted on, the flange 0.64 m beyond the programmed end until the IK failed. The end is a
-    rest target the engine does not pass: it brakes with the least deceleration that stops there
-    (within the kinematic limits). With and without a controlled stop late in the move."""
+    coasted on, the flange 0.64 m beyond the programmed end until the IK failed. A rest target is
+    not run past by more than ``stop_overrun`` (default 5 mm): beyond it the engine brakes with the
+    least deceleration that stops there, within the kinematic limits (the torque limit gives way).
+    With and without a controlled stop late in the move, with the default and with 0."""
     import yaml
 
     from rtcore.config import load_config_text
@@ -285,12 +286,15 @@ def test_a_torque_limit_gravity_nearly_uses_up_does_not_run_past_the_path_end(tm
         {"type": CON_TYPE, "params": {"limit": [60, 170, 1000, 12, 1000, 1000],
                                       "rate_limit": [4000, 2000, 1e6, 1e6, 1e6, 1e6],
                                       "armature": ARMATURE.tolist(), "margin": 0.9}}]
+    if overrun is not None:
+        raw["pipeline"][0]["params"]["stop_overrun"] = overrun
     raw["clock"] = "sim"
     raw["commands"] = [] if stop_at is None else [{"at": stop_at, "cmd": {"type": "stop"}}]
     cfg = load_config_text(yaml.safe_dump(raw), str(path))
     res = Runtime(cfg, driver="none", duration=2.6, record_dir=str(tmp_path), record=True).run()
     rec = np.load(res.record, allow_pickle=True)
     x = rec["tcp_ref"][:, 0]
-    assert x.min() >= -0.25 - 1e-4 and x.max() <= 0.25 + 1e-4, (x.min(), x.max())
+    allowed = (0.005 if overrun is None else overrun) + 1e-4   # + the filter's last periods
+    assert x.min() >= -0.25 - allowed and x.max() <= 0.25 + allowed, (x.min(), x.max())
     assert np.max(np.abs(rec["tcp_ref"][:, 1:3] - [0.83, 1.184726])) < 1e-9
     assert rec["t"][-1] < 3.0   # the run's end stop completed (it never did while coasting)

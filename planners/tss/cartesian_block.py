@@ -1,6 +1,8 @@
 """Pipeline block of the Cartesian TSS (config type ``planners.tss:CartesianTSSBlock``)."""
 from __future__ import annotations
 
+import math
+
 
 import numpy as np
 from numba import njit
@@ -36,7 +38,7 @@ def _write_signals(outputs, st, bnd, sample, out):
 
 
 _PARAM_KEYS = {"mode", "path", "q_seed", "cartesian_limits", "longitudinal_limits", "singularity",
-               "local_scaling", "margin", "time_law", "urdf", "tool_frame", "predict", "constraints",
+               "local_scaling", "margin", "time_law", "urdf", "tool_frame", "predict", "constraints", "stop_overrun",
                "name"}
 
 
@@ -85,6 +87,16 @@ def _long_limits(spec: dict | None) -> np.ndarray:
     if unknown:
         raise ValueError(f"longitudinal_limits: unknown key(s) {sorted(unknown)}")
     return ll
+
+
+def _overrun(value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"stop_overrun = {value!r}: expected a distance in m") from None
+    if not (math.isfinite(v) and v >= 0.0):
+        raise ValueError(f"stop_overrun = {value!r}: expected a finite distance >= 0 (m)")
+    return v
 
 
 class CartesianTSSBlock:
@@ -137,7 +149,8 @@ class CartesianTSSBlock:
         tss = CartesianTSS(kin, path, limits, period, mode=params.get("mode", "jerk"),
                            q_seed=params["q_seed"], margin=float(params.get("margin", 1.0)),
                            singularity=sing if sing else {}, local_scaling=params.get("local_scaling"),
-                           predict=bool(params.get("predict", True)), extra_constraints=extra)
+                           predict=bool(params.get("predict", True)), extra_constraints=extra,
+                           stop_overrun=_overrun(params.get("stop_overrun", 0.005)))
         check_initial_at_path_start(target, tss.q_ref)
         return cls(tss, params.get("time_law"), params.get("name", "cartesian_tss"))
 

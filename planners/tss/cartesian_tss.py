@@ -68,7 +68,7 @@ class CartesianTSS(TrajectoryScaler):
     def __init__(self, kin: ArmKinematics, path: Path, limits: ScalingLimits, period: float,
                  mode: str = "jerk", q_seed=None, margin: float = 1.0, singularity: dict | None = None,
                  local_scaling: dict | None = None, predict: bool = True, check: PathCheck | None = None,
-                 extra_constraints=()):
+                 extra_constraints=(), stop_overrun: float = 0.005):
         if mode not in MODES:
             raise ValueError(f"mode {mode!r}: expected one of jerk, accel, none")
         if not (0.0 < margin <= 1.0):
@@ -107,7 +107,8 @@ class CartesianTSS(TrajectoryScaler):
         super().__init__(period, n, mode, held_reference_record(),
                          cartesian_path_record(path.packed, kin.chain, path.length),
                          cartesian_sample_record(n), constraints, longitudinal=ll, predict=predict,
-                         local=local, floors=(1e-9 * max(1.0, abs(ll[3])), 1e-9 * max(1.0, abs(ll[5]))))
+                         local=local, floors=(1e-9 * max(1.0, abs(ll[3])), 1e-9 * max(1.0, abs(ll[5]))),
+                         overrun=stop_overrun)
         self.joint_limits = field(joint, "lim")    # (6, n), writable: the bounds command
         self.term = field(rest, "term")
         self.p_ref = field(self.sample, "p")

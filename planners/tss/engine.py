@@ -44,6 +44,7 @@ def config_record():
         ("psi_max", "f8"), ("psi_active", "f8"), ("pi_period", "f8"),
         ("monotonic", "i8"),         # eq. 2.7: a stop of Algorithm 1 does not reverse
         ("floor_s", "f8"), ("floor_u", "f8"),  # smallest |S|, |U| handed to the filter
+        ("overrun", "f8"),           # how far dynamic constraints may push a stop past its target
     ])
 
 
@@ -199,7 +200,7 @@ class TrajectoryScaler:
     def __init__(self, period: float, n_joints: int, mode: str, law: np.ndarray, path: np.ndarray,
                  sample: np.ndarray, constraints, *, longitudinal=None, predict: bool = True,
                  local: dict | None = None, global_: dict | None = None, monotonic: bool = False,
-                 floors: tuple[float, float] = (1e-6, 1e-6)):
+                 floors: tuple[float, float] = (1e-6, 1e-6), overrun: float = 0.0):
         if mode not in MODES:
             raise ValueError(f"mode {mode!r}: expected one of jerk, accel, none")
         if not period > 0.0:
@@ -227,6 +228,9 @@ class TrajectoryScaler:
         c["psi_active"] = 0.9  # Algorithm 2 counts a sample when s-dot >= 0.9 psi R+
         c["monotonic"] = 1 if monotonic else 0
         c["floor_s"], c["floor_u"] = floors
+        if not overrun >= 0.0:
+            raise ValueError(f"overrun must be >= 0, got {overrun!r}")
+        c["overrun"] = overrun
         self.cfg = cfg
         self.state = state_record()
         self.bounds = bounds_record()

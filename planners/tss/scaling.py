@@ -129,26 +129,30 @@ def rest_overrun(c, s, s_lo, s_hi, j_lo, j_hi):
 
 @njit(cache=True, nogil=True)
 def terminal_braking(c, s, b, s_lo, s_hi, j_lo, j_hi):
-    """The rest target (the path end, a stop point) is not passed: when the constraints leave too
+    """A rest target (the path end, a stop point) is not run past: when the constraints leave too
     little deceleration to stop there (the continuous stop, jerk within the kinematic limits,
-    would pass it by more than one period of travel), the braking side of S is widened to the
-    least deceleration that stops at the target (bisection), at most the kinematic limits
-    (``b.hard``). The jerk bounds are the constraints' (a rate limit that oscillates with the
+    would pass it by more than ``c.overrun`` plus two periods of travel), the braking side of S
+    is widened to the least deceleration that stops within ``c.overrun`` (bisection), at most the
+    kinematic limits (``b.hard``). The jerk bounds are the constraints' (a rate limit that oscillates with the
     state must not trigger it). Returns (S-, S+, widened)."""
     ref = s.ref
     sd = s.sd
     if ref[1] != 0.0 or ref[2] != 0.0 or sd == 0.0:
         return s_lo, s_hi, False
     h = b.hard
-    if rest_overrun(c, s, s_lo, s_hi, h[4], h[5]) <= abs(sd) * c.T:
+    # the continuous stop is the discrete filter's to within a couple of periods of travel; the
+    # dynamic constraints may push the stop c.overrun further before they give way
+    tol = c.overrun + 2.0 * abs(sd) * c.T + abs(s.sdd) * c.T * c.T
+    if rest_overrun(c, s, s_lo, s_hi, h[4], h[5]) <= tol:
         return s_lo, s_hi, False
     lo = -s_lo if sd > 0.0 else s_hi       # a deceleration that passes (may be <= 0)
     hi = -h[2] if sd > 0.0 else h[3]       # the most the kinematic limits allow
-    if lo < hi and rest_overrun(c, s, -hi if sd > 0.0 else s_lo, hi if sd < 0.0 else s_hi, h[4], h[5]) < 0.0:
+    # stop where the allowance ends: the least deceleration that rests at target + c.overrun
+    if lo < hi and rest_overrun(c, s, -hi if sd > 0.0 else s_lo, hi if sd < 0.0 else s_hi, h[4], h[5]) < c.overrun:
         lo = max(lo, 0.0)
         for _ in range(40):
             mid = 0.5 * (lo + hi)
-            if rest_overrun(c, s, -mid if sd > 0.0 else s_lo, mid if sd < 0.0 else s_hi, h[4], h[5]) > 0.0:
+            if rest_overrun(c, s, -mid if sd > 0.0 else s_lo, mid if sd < 0.0 else s_hi, h[4], h[5]) > c.overrun:
                 lo = mid
             else:
                 hi = mid
