@@ -29,6 +29,7 @@ from rtcore.config import load_config_text  # noqa: E402
 from rtcore.recording import load_record  # noqa: E402
 from rtcore.runtime import Runtime  # noqa: E402
 from runtime_checks import fd_violations  # noqa: E402
+from runtime_helpers import loadable_config  # noqa: E402
 
 KINDS = ("bounds", "speed", "target", "stop", "resume")
 
@@ -103,9 +104,10 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(args.seed)
     per = max(1, args.examples // len(paths))
     total_bad = 0
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, tempfile.TemporaryDirectory() as certs:
         for path in paths:
             target = yaml.safe_load(path.read_text())["target"]
+            path = loadable_config(path, Path(certs))  # the secure config's test certificates
             agg: dict = {"examples": 0, "samples": 0, "bad_examples": 0, "stops_path": 0, "stops_joint": 0,
                          "fallbacks": 0, "resumed": 0, "rejected": 0}
             viol: dict[str, int] = {}

@@ -501,11 +501,9 @@ class LimitGuard:
         self._stop_steps += 1
         self._publish_filter()
         if self.state == STOPPING and self._is_rest():
-            # at rest to within 1e-9 of the limits: publish exact zeros from now on (the jerk and
-            # acceleration this implies are of the order of the residue, ~1e-13)
-            self.qd[:] = 0.0
-            self.qdd[:] = 0.0
-            self.last[LV:LA + 1] = 0.0
+            # at rest to within 1e-9 of the limits: exact zeros from the next sample on. This one
+            # goes out as the filter made it: zeroing its acceleration here would add the residue
+            # over one period to a last braking jerk that may be at its limit.
             self.bank.v[:] = 0.0
             self.bank.a[:] = 0.0
             np.copyto(self.r_stop, self.bank.x)  # hold exactly where it came to rest

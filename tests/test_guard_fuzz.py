@@ -102,3 +102,16 @@ def test_a_guard_stop_from_a_tss_sample_at_its_jerk_bound_keeps_the_third_differ
     r = run_example(path, script, 1.0, str(tmp_path / "runs"))
     assert r["stops_joint"] >= 1  # the scenario still reaches the guard's own stop
     assert sum(r["violations"].values()) == 0, r["violations"]
+
+
+def test_the_guard_comes_to_rest_without_a_last_jerk_beyond_the_limit(tmp_path):
+    """Found by the 10^4-example fuzz (comau_smartsix_tss): a guard stop whose last braking step
+    runs at the jerk limit left q-ddot ~4e-8 rad/s^2; zeroing it in the same sample made that step's
+    jerk -4000.00002 rad/s^3 against 4000 (beyond the rounding allowance). Zeros start one sample
+    later now."""
+    path = ROOT / "configs" / "comau_smartsix_tss.yaml"
+    script = [{"at": 0.144, "cmd": {"type": "bounds", "jerk": [8.851253021844887] * 6}},
+              {"at": 0.985, "cmd": {"type": "resume"}}]
+    r = run_example(path, script, 1.0, str(tmp_path / "runs"))
+    assert r["stops_joint"] >= 1
+    assert sum(r["violations"].values()) == 0, r["violations"]
