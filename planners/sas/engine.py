@@ -217,14 +217,7 @@ class SAS:
             st.phi_hat[:] = 0.0
             code = sas_finish(self.tuning, self.ll, self.true_limits, st, sc, lp, False)
             return self.result.set(status, True, 0, code)
-        if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
-            lp_status = self.solver.solve(lp.c, lp.A, lp.b)
-            feasible = is_optimal(self.solver, lp_status)
-            if feasible:
-                lp.x[:] = self.solver.x
-                self.case_counts[int(getattr(self.solver, "case", 0))] += 1
-        else:
-            lp_status, feasible = -2, False   # infeasible at Φ̇ = Φ̈ = 0: no LP needed to know it
+        feasible, lp_status = self._solve_lp()
         code = sas_finish(self.tuning, self.ll, self.true_limits, st, sc, lp, feasible)
         return self.result.set(status, feasible, lp_status, code)
 
@@ -243,18 +236,25 @@ class SAS:
         feasible, lp_status = not self.enabled, 0
         if not self.enabled:
             st.phi_hat[:] = 0.0
-        elif nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
-            lp_status = self.solver.solve(lp.c, lp.A, lp.b)
-            feasible = is_optimal(self.solver, lp_status)
-            if feasible:
-                lp.x[:] = self.solver.x
-                self.case_counts[int(getattr(self.solver, "case", 0))] += 1
         else:
-            lp_status = -2
+            feasible, lp_status = self._solve_lp()
         code = sas_orientation_step(self.tuning, self.true_limits, st, sc, lp, feasible and self.enabled)
         self.hybrid_flags = hybrid_time_law(self.hybrid, self.limits, self.ll, st, sc, self.hs, self.la,
                                              self.period)
         return self.result.set(status, feasible, lp_status, code)
+
+    def _solve_lp(self) -> tuple[bool, int]:
+        """The EBE's LP by the solver object (HiGHS, or the custom one unfused); status -2 when the
+        nominal motion is infeasible at Φ̇ = Φ̈ = 0 (no LP needed to know it)."""
+        sc, lp = self.sc, self.lp
+        if not nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
+            return False, -2
+        lp_status = self.solver.solve(lp.c, lp.A, lp.b)
+        feasible = is_optimal(self.solver, lp_status)
+        if feasible:
+            lp.x[:] = self.solver.x
+            self.case_counts[int(getattr(self.solver, "case", 0))] += 1
+        return feasible, lp_status
 
     def advance_time_law_only(self) -> None:
         advance_time_law(self.st, self.ll, self.period)

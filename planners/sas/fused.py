@@ -19,15 +19,20 @@ def sas_cycle(chain, P, tun, lim, true_lim, ll, st, sc, lp, work):
     status = sas_prepare(chain, P, tun, lim, st, sc, lp)
     if status != ST_OK:
         return status, False, -1, 0, 0
-    feasible = False
-    lp_status = -2
-    case = 0
-    if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
-        lp_status = lp_solve(lp.c, lp.A, lp.b, work)
-        if lp_status == OPTIMAL:
-            feasible = True
-            for i in range(lp.x.shape[0]):
-                lp.x[i] = work.x[i]
-            case = work.info[I_CASE]
+    feasible, lp_status, case = solve_ebe_lp(sc, lp, work)
     code = sas_finish(tun, ll, true_lim, st, sc, lp, feasible)
     return status, feasible, lp_status, code, case
+
+
+@njit(cache=True)
+def solve_ebe_lp(sc, lp, work):
+    """The EBE's LP (eqs. 4.20-4.31) by planners.lp, skipped when the nominal motion is already
+    infeasible at Φ̇ = Φ̈ = 0 (status -2). Returns (feasible, LP status, case of the warm start)."""
+    if not nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
+        return False, -2, 0
+    lp_status = lp_solve(lp.c, lp.A, lp.b, work)
+    if lp_status != OPTIMAL:
+        return False, lp_status, 0
+    for i in range(lp.x.shape[0]):
+        lp.x[i] = work.x[i]
+    return True, lp_status, work.info[I_CASE]

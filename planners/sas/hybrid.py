@@ -28,10 +28,8 @@ from numba import njit
 
 from planners.filter_kernels import jerk_filter_step
 from planners.kinematics.linalg import lu_solve
-from planners.lp import OPTIMAL, lp_solve
-from planners.lp.layout import I_CASE
 from planners.sas.cycle import ST_OK, om_speed, sas_lp_arrays, sas_orientation_step, sas_sense
-from planners.sas.equivalent_bounds import nominal_feasible
+from planners.sas.fused import solve_ebe_lp
 from planners.sas.lookahead import best_direction_ahead
 from planners.sas.orientation_modifier import amplitude
 from planners.tss.constraints.joint_limits import BIG, joint_limit_bounds
@@ -168,16 +166,7 @@ def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs,
     status = hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la)
     if status != ST_OK:
         return status, False, -1, 0, 0, 0
-    feasible = False
-    lp_status = -2
-    case = 0
-    if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
-        lp_status = lp_solve(lp.c, lp.A, lp.b, work)
-        if lp_status == OPTIMAL:
-            feasible = True
-            for i in range(lp.x.shape[0]):
-                lp.x[i] = work.x[i]
-            case = work.info[I_CASE]
+    feasible, lp_status, case = solve_ebe_lp(sc, lp, work)
     code = sas_orientation_step(tun, true_lim, st, sc, lp, feasible)
     flags = hybrid_time_law(hp, lim, ll, st, sc, hs, la, tun.period)
     return status, feasible, lp_status, code, case, flags
