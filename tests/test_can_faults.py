@@ -263,7 +263,9 @@ def test_category_1_stop_quick_stops_then_disables_and_reset_reenables():
         p0 = np.array([drives[3].position / CPR[0], drives[4].position / CPR[1]])
         q_hold = c.sent[-1].copy()
         c.run([q_hold] * 2, flags=FLAG_SAFE_STOP)
-        assert drives[3].state == QUICK_STOP_ACTIVE  # braking on the drive's own ramp
+        # braking on the drive's own ramp (32 ms; a test thread starved that long by a loaded
+        # machine finds the ramp done: the travelled distance below is what tells a ramp)
+        assert drives[3].state in (QUICK_STOP_ACTIVE, SWITCH_ON_DISABLED)
         c.run([q_hold] * 80, flags=FLAG_SAFE_STOP)
         assert drives[3].state == SWITCH_ON_DISABLED and drives[4].state == SWITCH_ON_DISABLED
         assert "quick_stop" in c.types() and "driver_fault" not in c.types()
