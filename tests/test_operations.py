@@ -297,7 +297,7 @@ def test_heartbeat_names_what_is_subscribed():
 
 
 def test_a_zenoh_config_file_keeps_its_endpoints_on_client_commands(tmp_path):
-    from rtcore.cli import client_endpoints
+    from rtcore.client import client_endpoints
 
     f = tmp_path / "tls.json5"
     f.write_text('{ connect: { endpoints: ["tls/127.0.0.1:17447"] } }')
