@@ -298,3 +298,19 @@ def test_a_torque_limit_gravity_nearly_uses_up_does_not_run_past_the_path_end(tm
     assert x.min() >= -0.25 - allowed and x.max() <= 0.25 + allowed, (x.min(), x.max())
     assert np.max(np.abs(rec["tcp_ref"][:, 1:3] - [0.83, 1.184726])) < 1e-9
     assert rec["t"][-1] < 3.0   # the run's end stop completed (it never did while coasting)
+
+
+@pytest.mark.parametrize("value, match", [(-0.001, "finite distance >= 0"), ("far", "expected a distance"),
+                                          (float("inf"), "finite distance >= 0")])
+def test_a_bad_stop_overrun_is_refused_with_its_key(value, match, tmp_path):
+    import yaml
+
+    from rtcore.config import ConfigError, load_config_text
+
+    path = ROOT / "configs" / "comau_smartsix_tss.yaml"
+    raw = yaml.safe_load(path.read_text())
+    raw["pipeline"][0]["params"]["stop_overrun"] = value
+    from rtcore.runtime import Runtime
+
+    with pytest.raises((ConfigError, ValueError), match="stop_overrun.*" + match):
+        Runtime(load_config_text(yaml.safe_dump(raw), str(path)), driver="none", record_dir=str(tmp_path))
