@@ -128,6 +128,8 @@ def test_lp_infeasible_falls_back_without_the_guard(cfg):
     ({"sas": {"a_bar": 20, "zeta": 1}}, "sas.zeta"),
     ({"sas": {"k": -1}}, "sas.k"),
     ({"longitudinal_limits": {"velocity": 0.4, "acceleration": 15.0}}, "longitudinal_limits.jerk"),
+    ({"longitudinal_limits": {"velocity": [-0.2, 0.4], "acceleration": 15.0, "jerk": 1000.0}}, "symmetric"),
+    ({"longitudinal_limits": {"velocity": -0.4, "acceleration": 15.0, "jerk": 1000.0}}, "longitudinal_limits.velocity"),
     ({"time_law": {"type": "sine"}}, "time_law.type"),
     ({"cross_check": {"solver": "gurobi", "every": 10}}, "cross_check.solver"),
 ])

@@ -77,6 +77,19 @@ def _basis_matrix(A, work):
     return scale
 
 
+@njit(cache=True, inline="always")
+def _partial_pivot(lu, col):
+    """Row of the largest |entry| of column ``col`` on or below the diagonal, and that entry."""
+    p = col
+    big = abs(lu[col, col])
+    for i in range(col + 1, lu.shape[0]):
+        v = abs(lu[i, col])
+        if v > big:
+            big = v
+            p = i
+    return p, big
+
+
 @njit(cache=True)
 def _lu_factor(A, work):
     """P A_B = L U in work.lu (unit L below the diagonal), interchanges in work.piv; False if singular."""
@@ -84,13 +97,7 @@ def _lu_factor(A, work):
     n = lu.shape[0]
     tol = work.params[P_SINGULAR_TOL] * _basis_matrix(A, work)
     for col in range(n):
-        p = col
-        big = abs(lu[col, col])
-        for i in range(col + 1, n):
-            v = abs(lu[i, col])
-            if v > big:
-                big = v
-                p = i
+        p, big = _partial_pivot(lu, col)
         if not big > tol:
             return False
         piv[col] = p
@@ -165,13 +172,7 @@ def _refactor(A, work):
             binv[i, j] = 0.0
         binv[i, i] = 1.0
     for col in range(n):
-        p = col
-        big = abs(lu[col, col])
-        for i in range(col + 1, n):
-            v = abs(lu[i, col])
-            if v > big:
-                big = v
-                p = i
+        p, big = _partial_pivot(lu, col)
         if not big > tol:
             return False
         if p != col:

@@ -129,14 +129,7 @@ def _dual_simplex(c, A, b, work, lex):
         step = max(y[leave], 0.0) / w[leave]
         _pivot(work, leave, enter)
         info[I_ITER] += 1
-        if step <= 1e-12:
-            ndeg += 1
-            info[I_DEGEN] += 1
-            if ndeg >= bland_after and not bland:
-                bland = True
-                info[I_BLAND] = 1
-        else:
-            ndeg = 0
+        ndeg, bland = _count_degenerate(step, ndeg, bland, bland_after, info)
         _compute(c, A, b, work, lex)
         if not _maybe_refactor(c, A, b, work, lex):
             return _SINGULAR
@@ -233,14 +226,21 @@ def _primal_simplex(c, A, b, work):
         _column(A, work, enter)
         _pivot(work, leave, enter)
         info[I_ITER] += 1
-        if step <= 1e-12:
-            ndeg += 1
-            info[I_DEGEN] += 1
-            if ndeg >= bland_after and not bland:
-                bland = True
-                info[I_BLAND] = 1
-        else:
-            ndeg = 0
+        ndeg, bland = _count_degenerate(step, ndeg, bland, bland_after, info)
         _compute(c, A, b, work, False)
         if not _maybe_refactor(c, A, b, work, False):
             return _SINGULAR
+
+
+@njit(cache=True, inline="always")
+def _count_degenerate(step, ndeg, bland, bland_after, info):
+    """A pivot of zero step is degenerate; after ``bland_after`` in a row, Bland's rule for good
+    (anti-cycling). Returns (degenerate pivots in a row, Bland's rule on)."""
+    if step > 1e-12:
+        return 0, bland
+    ndeg += 1
+    info[I_DEGEN] += 1
+    if ndeg >= bland_after and not bland:
+        bland = True
+        info[I_BLAND] = 1
+    return ndeg, bland

@@ -25,7 +25,7 @@ from planners.kinematics.arm import DEFAULT_URDF, ArmKinematics
 from planners.paths.cartesian import Path
 from planners.time_laws.shuttle import path_target
 from planners.tss.path_check import check_initial_at_path_start
-from planners.tss.limits import target_limit_pair
+from planners.tss.limits import longitudinal_limits, target_limit_pair
 from planners.sas.cross_check import OSQPCrossCheck
 from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
 from planners.sas.engine import SAS
@@ -55,23 +55,17 @@ def _joint_limits(target, n: int) -> np.ndarray:
     return np.vstack([*target_limit_pair(target, "velocity", n), *target_limit_pair(target, "acceleration", n)])
 
 
+#: the SAS time-law's default (seed §4.5): 0.4 m/s, 15 m/s^2, 1000 m/s^3
+LONGITUDINAL_DEFAULT = np.array([-0.4, 0.4, -15.0, 15.0, -1000.0, 1000.0])
+
+
 def _longitudinal(spec) -> dict:
-    spec = dict(spec or {"velocity": 0.4, "acceleration": 15.0, "jerk": 1000.0})
-    unknown = set(spec) - {"velocity", "acceleration", "jerk"}
-    if unknown:
-        raise ValueError(f"longitudinal_limits: unknown key(s) {sorted(unknown)}")
-    out = {}
-    for key in ("velocity", "acceleration", "jerk"):
-        if key not in spec:
-            raise ValueError(f"longitudinal_limits.{key} missing")
-        try:
-            v = float(spec[key])
-        except (TypeError, ValueError):
-            raise ValueError(f"longitudinal_limits.{key} = {spec[key]!r}: expected a number") from None
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"longitudinal_limits.{key} = {spec[key]!r}: expected a finite number > 0")
-        out[key] = v
-    return out
+    """The time-law's bounds (planners.tss.limits, the one parser); the SAS's jerk-limited
+    time-law brakes and accelerates alike, so they must be symmetric."""
+    ll = longitudinal_limits(spec, LONGITUDINAL_DEFAULT, required=True)
+    if np.any(ll[0::2] != -ll[1::2]):
+        raise ValueError(f"longitudinal_limits: the SAS time-law needs symmetric limits, got {spec!r}")
+    return {"velocity": float(ll[1]), "acceleration": float(ll[3]), "jerk": float(ll[5])}
 
 
 class SASBlock:

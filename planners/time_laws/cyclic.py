@@ -90,14 +90,8 @@ class _CyclicTimeLaw:
         return out
 
 
-@dataclass(frozen=True)
-class CyclicBumpTimeLaw(_CyclicTimeLaw):
-    """Rest-to-rest cycles: one revolution in move_time with a smooth speed bump peaking at
-    2 / move_time (deliberately unfeasible), then a rest in which the TSS recovers its delay."""
-
-    cycle_period: float = 2.0
-    move_time: float = 1.0
-    kind: int = LAW_BUMP
+class _MoveThenRest(_CyclicTimeLaw):
+    """A cyclic law that moves for move_time, then rests until the cycle_period ends."""
 
     def __post_init__(self):
         if not (0.0 < self.move_time <= self.cycle_period):
@@ -107,6 +101,15 @@ class CyclicBumpTimeLaw(_CyclicTimeLaw):
     def param(self) -> float:
         return self.move_time
 
+
+@dataclass(frozen=True)
+class CyclicBumpTimeLaw(_MoveThenRest):
+    """Rest-to-rest cycles: one revolution in move_time with a smooth speed bump peaking at
+    2 / move_time (deliberately unfeasible), then a rest in which the TSS recovers its delay."""
+
+    cycle_period: float = 2.0
+    move_time: float = 1.0
+    kind: int = LAW_BUMP
 
 
 @dataclass(frozen=True)
@@ -127,9 +130,8 @@ class CyclicSineTimeLaw(_CyclicTimeLaw):
         return self.depth
 
 
-
 @dataclass(frozen=True)
-class CyclicRampTimeLaw(_CyclicTimeLaw):
+class CyclicRampTimeLaw(_MoveThenRest):
     """u_d(t): a ramp of slope 1/move_time for move_time seconds, then a rest, every
     cycle_period seconds. Deliberately unfeasible: the speed jumps (seed §2.5, 'user unaware of
     the limits')."""
@@ -137,14 +139,6 @@ class CyclicRampTimeLaw(_CyclicTimeLaw):
     cycle_period: float = 1.5
     move_time: float = 0.3
     kind: int = LAW_RAMP
-
-    def __post_init__(self):
-        if not (0.0 < self.move_time <= self.cycle_period):
-            raise ValueError("time law needs 0 < move_time <= cycle_period")
-
-    @property
-    def param(self) -> float:
-        return self.move_time
 
 
 

@@ -16,7 +16,7 @@ from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import OK, STATUS_TEXT, copy_references
 from planners.tss.path_check import check_initial_at_path_start
-from planners.tss.limits import limit_pairs, target_limit_pair
+from planners.tss.limits import limit_pairs, longitudinal_limits, target_limit_pair
 
 
 
@@ -75,20 +75,6 @@ def _cart_limits(spec: dict | None) -> np.ndarray:
     return c
 
 
-def _long_limits(spec: dict | None) -> np.ndarray:
-    ll = ScalingLimits.table_3_2().longitudinal.copy()
-    if not spec:
-        return ll
-    for r, key in enumerate(("velocity", "acceleration", "jerk")):
-        if key in spec:
-            lo, hi = limit_pairs(spec[key], 1, f"longitudinal_limits.{key}")
-            ll[2 * r], ll[2 * r + 1] = lo[0], hi[0]
-    unknown = set(spec) - {"velocity", "acceleration", "jerk"}
-    if unknown:
-        raise ValueError(f"longitudinal_limits: unknown key(s) {sorted(unknown)}")
-    return ll
-
-
 def _overrun(value) -> float:
     try:
         v = float(value)
@@ -141,7 +127,7 @@ class CartesianTSSBlock:
         kin = ArmKinematics(params.get("urdf", DEFAULT_URDF), params.get("tool_frame", "flange"))
         jl, pos = _limits_from_target(target, kin.n)
         limits = ScalingLimits(jl, _cart_limits(params.get("cartesian_limits")),
-                               _long_limits(params.get("longitudinal_limits")), pos)
+                               longitudinal_limits(params.get("longitudinal_limits"), ScalingLimits.table_3_2().longitudinal), pos)
         path = Path.from_config(params["path"])
         sing = params.get("singularity", {"joint": 5, "q_bar": 0.1, "v_R": 0.4})
         extra = build_constraints(params.get("constraints"),

@@ -8,7 +8,7 @@ import numpy as np
 
 from rtcore.limits import limit_pair, limit_pairs
 
-__all__ = ["limit_pairs", "pair_param", "target_limit_pair"]
+__all__ = ["limit_pairs", "longitudinal_limits", "pair_param", "target_limit_pair"]
 
 
 def pair_param(value, what: str, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -29,3 +29,27 @@ def target_limit_pair(target, kind: str, n: int) -> tuple[np.ndarray, np.ndarray
         return limit_pairs(sym, n, f"target joint {kind}")
     return (np.broadcast_to(np.asarray(lo, dtype=float), (n,)).copy(),
             np.broadcast_to(np.asarray(hi, dtype=float), (n,)).copy())
+
+
+LONGITUDINAL_KEYS = ("velocity", "acceleration", "jerk")
+
+
+def longitudinal_limits(spec: dict | None, default: np.ndarray, required: bool = False) -> np.ndarray:
+    """``longitudinal_limits: {velocity, acceleration, jerk}`` of a path block as (6,) (min, max)
+    pairs of s-dot, s-ddot, s-dddot; keys not given keep ``default`` (``required``: each given
+    key must be there once the mapping is)."""
+    out = np.array(default, dtype=float)
+    if not spec:
+        return out
+    if not isinstance(spec, dict):
+        raise ValueError(f"longitudinal_limits: expected a mapping of {list(LONGITUDINAL_KEYS)}, got {spec!r}")
+    unknown = set(spec) - set(LONGITUDINAL_KEYS)
+    if unknown:
+        raise ValueError(f"longitudinal_limits: unknown key(s) {sorted(unknown)}")
+    for r, key in enumerate(LONGITUDINAL_KEYS):
+        if key in spec:
+            lo, hi = limit_pairs(spec[key], 1, f"longitudinal_limits.{key}")
+            out[2 * r], out[2 * r + 1] = lo[0], hi[0]
+        elif required:
+            raise ValueError(f"longitudinal_limits.{key} missing")
+    return out
