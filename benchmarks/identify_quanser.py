@@ -24,7 +24,7 @@ from scipy.signal import savgol_filter
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from planners.quanser_model import IDCGains, QuanserParameters  # noqa: E402
+from rtcore.contracts.quanser import IDCGains, QuanserParameters  # noqa: E402
 from sim_backends.quanser_mujoco import QuanserPlant, make_signals  # noqa: E402
 
 # Rough a-priori guesses (what a datasheet without load data gives): half the true inertia.

@@ -11,7 +11,7 @@ solves LPs [k, k+block) in turn, with its own warm chain) so machine drift hits 
   numba    the kernel lp_solve in a numba loop (timed by clock_gettime through ctypes);
   daqp     daqp 0.11 Model, H = 0, settings {"eps_prox": -1} set before setup, update + solve;
   highs    highspy, passModel + setBasis(previous basis) + run (presolve off);
-  osqp     OSQP kept model (planners.lp_check.OSQPLP: update + solve; adaptive_rho off, polishing,
+  osqp     OSQP kept model (planners.lp.osqp_check.OSQPLP: update + solve; adaptive_rho off, polishing,
            eps 1e-7), every --osqp-every-th EBE LP and at most every 30th random LP (0.1-0.3 s each).
 Per solver: p50/p99/max of the wall time per call (µs) — per LP the minimum over --replays replays
 of the whole sequence (fresh solvers, the same deterministic warm chains: filters the preemption
@@ -49,7 +49,7 @@ from numba import njit  # noqa: E402
 
 from planners.lp import OPTIMAL, LPSolver, lp_solve, make_work  # noqa: E402
 from planners.lp.layout import I_CASE, I_COLD, I_ITER  # noqa: E402
-from planners.lp_check import OSQPLP  # noqa: E402
+from planners.lp.osqp_check import OSQPLP  # noqa: E402
 from planners.lp_ebe import N_ROWS, N_VARS, ebe_sequence_arrays  # noqa: E402
 
 RTOL = {"highs": 1e-9, "daqp": 1e-6, "osqp": 1e-5, "numba": 0.0}

@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 from planners.tss.joint_block import (  # noqa: E402
     B_RM, B_RP, B_RTM, B_RTP, B_SM, B_SP, B_UM, B_UP,
 )
-from sim_backends.quanser_loop import PATH_SETTINGS, QuanserLoop, load_config, summarize  # noqa: E402
+from rtcore.quanser_loop import PATH_SETTINGS, QuanserLoop, load_config, summarize  # noqa: E402
 
 T = 1e-3
 VARIANTS = {

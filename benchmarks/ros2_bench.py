@@ -103,7 +103,7 @@ def run_once(duration: float, ros2_params: dict) -> tuple[np.ndarray, np.ndarray
     def open_then_subscribe():
         nonlocal proc, wrapper
         orig_open()
-        rt.ros2 = wrapper = _Alternating(rt.ros2, int(duration / rt.period) + 1)
+        rt.driver._ros2 = wrapper = _Alternating(rt.driver._ros2, int(duration / rt.period) + 1)
         proc = subscriber_process(endpoint, "0/quanser_2r/**")
         time.sleep(1.0)  # declarations reach the publisher: matching status true before cycle 0
 
@@ -121,7 +121,7 @@ def run_once(duration: float, ros2_params: dict) -> tuple[np.ndarray, np.ndarray
 
 
 def publish_call_cost(n_calls: int) -> np.ndarray:
-    from drivers.ros2 import Ros2JointStates, Ros2Settings
+    from drivers.zenoh.ros2 import Ros2JointStates, Ros2Settings
     from drivers.zenoh import open_session
 
     port = free_port()

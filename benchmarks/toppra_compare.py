@@ -30,7 +30,7 @@ from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate 
 from toppra.interpolator import AbstractGeometricPath  # noqa: E402
 
 from planners.paths.joint import make_path  # noqa: E402
-from sim_backends.quanser_loop import PATH_SETTINGS, QuanserLoop, load_config, summarize  # noqa: E402
+from rtcore.quanser_loop import PATH_SETTINGS, QuanserLoop, load_config, summarize  # noqa: E402
 
 
 class FourierGeometricPath(AbstractGeometricPath):

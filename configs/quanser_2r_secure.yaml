@@ -14,7 +14,7 @@ target:
 period: 0.001
 clock: sim
 pipeline:
-  - type: "rtcore.blocks:JointFilterBlock"
+  - type: "planners.filters.block:JointFilterBlock"
     params:
       bounds_scale: 0.9
       loop: true

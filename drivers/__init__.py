@@ -1,25 +1,24 @@
-"""Drivers that publish joint references, behind one protocol (drivers.base.Driver).
+"""Drivers that publish joint references, behind one base class (rtcore.contracts.driver.Driver).
 
-``BACKENDS`` maps a config's ``driver.type`` to its class (as python-can's interfaces): a driver
-class builds itself with ``from_config(params, ctx)`` (``drivers.base.DriverContext``), checks its
-parameters with ``validate(params, ctx)``, and opens and closes everything it owns (the Zenoh
-link that also carries status, events and commands; a CAN driver's telemetry link).
+Drivers are registered by name in :data:`rtcore.contracts.registry.DRIVERS` (as python-can's
+interfaces): a config's ``driver.type`` names one; the class builds itself with
+``from_config(params, ctx)``, checks its parameters with ``validate(params, ctx)``, and opens and
+closes everything it owns (the Zenoh link that also carries status, events and commands, its
+ROS 2 bridge; a CAN driver's telemetry link).
 """
 from __future__ import annotations
 
-import importlib
+from rtcore.contracts import registry
 
-BACKENDS: dict[str, str] = {
-    "zenoh": "drivers.zenoh:ZenohDriver",
-    "can": "drivers.can:CanDriver",
-    "none": "drivers.base:NullDriver",
-}
+#: ``driver.type`` -> ``module:Class`` (the registry's driver table)
+BACKENDS: dict[str, str] = {name: kind.path for name, kind in registry.DRIVERS.items()}
 
 
 def driver_class(name: str):
     """The driver class registered as ``name`` (KeyError for an unknown name)."""
-    module, cls = BACKENDS[name].split(":")
-    return getattr(importlib.import_module(module), cls)
+    if name not in registry.DRIVERS:
+        raise KeyError(name)
+    return registry.resolve(name, "driver", "<drivers>", "driver.type")
 
 
 def make_driver(name: str, params: dict, ctx):

@@ -2,4 +2,4 @@
 
 __version__ = "0.1.0"
 
-from planners import _numba_cache  # noqa: F401,E402  (before any cached kernel compiles)
+from rtcore.contracts import kernels as _kernels  # noqa: F401,E402  (the cache, before any kernel compiles)

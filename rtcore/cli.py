@@ -150,7 +150,7 @@ def cmd_check(args) -> int:
     print(f"  signals: {', '.join(f'{s}[{n}]' for s, _, n in pipeline.layout)}")
     zparams = cfg.params_for_driver("zenoh") if cfg.driver_type == "zenoh" else None
     if zparams and zparams.get("ros2") not in (None, False):
-        from drivers.ros2 import Ros2Settings, topic_key, type_hash
+        from drivers.zenoh.ros2 import Ros2Settings, topic_key, type_hash
 
         r2 = Ros2Settings.parse(zparams["ros2"], cfg.source, "driver.ros2")
         topics = [f"/{t.name}/joint_states"] + ([f"/{t.name}/joint_states_measured"]

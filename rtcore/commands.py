@@ -29,7 +29,7 @@ import math
 from typing import Any
 
 from rtcore.config import TargetSpec
-from rtcore.vocabulary import RUNTIME_COMMANDS, STANDARD_COMMANDS, CommandSpec
+from rtcore.contracts.vocabulary import RUNTIME_COMMANDS, STANDARD_COMMANDS, CommandSpec
 
 MAX_PAYLOAD_BYTES = 16384
 MAX_ID_LENGTH = 64

@@ -6,72 +6,53 @@ happens entirely at load: the loop never meets a malformed setting.
 """
 from __future__ import annotations
 
-import importlib
 import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
-from drivers import BACKENDS
-from rtcore.errors import ConfigError  # noqa: F401 - the config API raises it (leaf module)
-from rtcore.limits import CONTAINS_ZERO, RANGE, STRADDLES_ZERO, limit_pair, number
-from rtcore.limits import typename as _typename
+from rtcore.contracts import registry
+from rtcore.contracts.errors import ConfigError  # noqa: F401 - the config API raises it
+from rtcore.contracts.limits import number
+from rtcore.contracts.limits import typename as _typename
+from rtcore.contracts.registry import PROJECT_PACKAGES, module_allowed  # noqa: F401 - re-exported
+from rtcore.contracts.target import TargetSpec, parse_target as _parse_target  # noqa: F401 - re-exported
 
 CLOCKS = ("sim", "realtime")
 OVERRUN_POLICIES = ("late", "safe_stop")
-_ROBOT_NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
-_TYPE_PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
-#: packages whose modules a config may name in ``type: "module:Class"`` without an allow-list
-PROJECT_PACKAGES = ("rtcore", "planners", "drivers", "sim_backends")
 #: what a CAN driver with ``emulated_drives`` (default on the virtual bus) runs against
-DEFAULT_EMULATOR = "sim_backends.can_drives:EmulatedDriveGroup"
+DEFAULT_EMULATOR = "cia402_drives"
 _MODULE_NAME = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
 
 
 @dataclass(frozen=True)
-class TargetSpec:
-    """The robot: joint names and hard joint limits (SI units), one array entry per joint."""
-
-    name: str
-    joint_names: tuple[str, ...]
-    position_min: np.ndarray
-    position_max: np.ndarray
-    velocity_min: np.ndarray
-    velocity_max: np.ndarray
-    acceleration_min: np.ndarray
-    acceleration_max: np.ndarray
-    jerk_min: np.ndarray
-    jerk_max: np.ndarray
-    initial: np.ndarray
-
-    @property
-    def n(self) -> int:
-        return len(self.joint_names)
-
-    def limits_dict(self) -> dict[str, list[list[float]]]:
-        """JSON-able per-joint [min, max] limits (status topic, summary)."""
-        pairs = {
-            "position": (self.position_min, self.position_max),
-            "velocity": (self.velocity_min, self.velocity_max),
-            "acceleration": (self.acceleration_min, self.acceleration_max),
-            "jerk": (self.jerk_min, self.jerk_max),
-        }
-        return {k: [[float(lo[i]), float(hi[i])] for i in range(self.n)] for k, (lo, hi) in pairs.items()}
-
-
-@dataclass(frozen=True)
 class TypeSpec:
-    """A block or plant named by ``module:Class`` with its params and its key path in the file."""
+    """A block, plant or emulator named by its registered kind (or an allowed ``module:Class``),
+    with its params and its key path in the file."""
 
     type: str
     params: dict[str, Any]
     key: str
     name: str | None = None
     allowed: tuple[str, ...] = PROJECT_PACKAGES  # importable module roots (``allowed_modules``)
+    table: str = "block"  # the registry table the kind is looked up in
+
+    @property
+    def deprecation(self) -> str | None:
+        """The message when the spec names an old ``module:Class`` of a registered kind."""
+        return registry.deprecation(self.type)
+
+
+@dataclass(frozen=True)
+class RestartSpec:
+    """``restart:``: where the last published reference is persisted and how far a start may be."""
+
+    state_file: str | None = None  # None: <record.dir>/<robot>.last_ref.json
+    tolerance: float = 0.02  # rad (or m) per joint
+    joint_state_timeout: float = 0.3  # s to wait for a downstream controller's answer
 
 
 @dataclass(frozen=True)
@@ -113,7 +94,7 @@ class RunConfig:
     driver_type: str
     driver_params: dict[str, Any]
     sections: dict[str, Any] = field(default_factory=dict)  # raw top-level sections (zenoh:, can:)
-    restart: Any = None  # rtcore.restart.RestartSpec (defaults when None)
+    restart: RestartSpec = field(default_factory=RestartSpec)
     #: the simulated hardware a driver may ask for (CAN: emulated CiA 402 drives on the virtual
     #: bus), declared like a plant: ``emulator: {type: "module:Class"}``
     emulator: TypeSpec | None = None
@@ -179,81 +160,23 @@ class _Ctx:
             raise self.fail(where, f"unknown key (allowed: {', '.join(sorted(allowed))})")
 
 
-_LIMIT_SIGN = {"position": RANGE, "velocity": CONTAINS_ZERO, "acceleration": STRADDLES_ZERO,
-               "jerk": STRADDLES_ZERO}
-
-
-def _limit_pair(ctx: _Ctx, value: Any, key: str, *, kind: str) -> tuple[float, float]:
-    """A joint's limit of ``kind``: a scalar s (symmetric, [-s, s]) or a [min, max] pair."""
-    return limit_pair(value, key, sign=_LIMIT_SIGN[kind], fail=ctx.fail)
-
-
 def parse_target(ctx: _Ctx, raw: Any, key: str = "target") -> TargetSpec:
-    raw = ctx.mapping(raw, key)
-    ctx.unknown_keys(raw, {"name", "joints"}, key)
-    if "name" not in raw:
-        raise ctx.fail(f"{key}.name", "missing (the robot name used in Zenoh keys rtcore/<name>/...)")
-    name = raw["name"]
-    if not isinstance(name, str) or not _ROBOT_NAME.match(name):
-        raise ctx.fail(f"{key}.name", f"must match [A-Za-z0-9_-]+ (it is a Zenoh key chunk), got {name!r}")
-    joints = raw.get("joints")
-    if not isinstance(joints, list) or not joints:
-        raise ctx.fail(f"{key}.joints", f"expected a non-empty list of joints, got {_typename(joints)}")
-    if len(joints) > 64:
-        raise ctx.fail(f"{key}.joints", f"at most 64 joints, got {len(joints)}")
-    names: list[str] = []
-    cols: dict[str, list[float]] = {k: [] for k in (
-        "pmin", "pmax", "vmin", "vmax", "amin", "amax", "jmin", "jmax", "init")}
-    for i, j in enumerate(joints):
-        jk = f"{key}.joints[{i}]"
-        j = ctx.mapping(j, jk)
-        ctx.unknown_keys(j, {"name", "position", "velocity", "acceleration", "jerk", "initial"}, jk)
-        for req in ("name", "position", "velocity", "acceleration", "jerk"):
-            if req not in j:
-                raise ctx.fail(f"{jk}.{req}", "missing")
-        jn = j["name"]
-        if not isinstance(jn, str) or not jn:
-            raise ctx.fail(f"{jk}.name", f"expected a non-empty string, got {jn!r}")
-        if jn in names:
-            raise ctx.fail(f"{jk}.name", f"duplicate joint name {jn!r}")
-        names.append(jn)
-        if not isinstance(j["position"], (list, tuple)):
-            raise ctx.fail(f"{jk}.position", f"expected [min, max], got {_typename(j['position'])}")
-        pmin, pmax = _limit_pair(ctx, j["position"], f"{jk}.position", kind="position")
-        vmin, vmax = _limit_pair(ctx, j["velocity"], f"{jk}.velocity", kind="velocity")
-        amin, amax = _limit_pair(ctx, j["acceleration"], f"{jk}.acceleration", kind="acceleration")
-        jmin, jmax = _limit_pair(ctx, j["jerk"], f"{jk}.jerk", kind="jerk")
-        if "initial" in j:
-            init = ctx.number(j["initial"], f"{jk}.initial")
-            if not pmin <= init <= pmax:
-                raise ctx.fail(f"{jk}.initial", f"{init} outside position limits [{pmin}, {pmax}]")
-        else:
-            init = 0.0 if pmin <= 0.0 <= pmax else 0.5 * (pmin + pmax)
-        for col, val in zip(cols, (pmin, pmax, vmin, vmax, amin, amax, jmin, jmax, init)):
-            cols[col].append(val)
-    arr = {k: np.array(v, dtype=np.float64) for k, v in cols.items()}
-    for a in arr.values():
-        a.setflags(write=False)
-    return TargetSpec(
-        name=name, joint_names=tuple(names),
-        position_min=arr["pmin"], position_max=arr["pmax"],
-        velocity_min=arr["vmin"], velocity_max=arr["vmax"],
-        acceleration_min=arr["amin"], acceleration_max=arr["amax"],
-        jerk_min=arr["jmin"], jerk_max=arr["jmax"], initial=arr["init"],
-    )
+    return _parse_target(raw, ctx.source, key)
 
 
 def target_from_mapping(raw: Any, source: str = "<target>") -> TargetSpec:
     """A TargetSpec from the `target:` mapping of a config (same checks and errors)."""
-    return parse_target(_Ctx(source), raw)
+    return _parse_target(raw, source)
 
 
-def _type_spec(ctx: _Ctx, raw: Any, key: str, allowed: tuple[str, ...] = PROJECT_PACKAGES) -> TypeSpec:
+def _type_spec(ctx: _Ctx, raw: Any, key: str, allowed: tuple[str, ...] = PROJECT_PACKAGES,
+               table: str = "block") -> TypeSpec:
     raw = ctx.mapping(raw, key)
     ctx.unknown_keys(raw, {"type", "params", "name"}, key)
     t = raw.get("type")
-    if not isinstance(t, str) or not _TYPE_PATH.match(t):
-        raise ctx.fail(f"{key}.type", f"expected 'module:Class' (dotted module path), got {t!r}")
+    reason = registry.check_name(t, table, allowed)
+    if reason is not None:
+        raise ctx.fail(f"{key}.type", reason)
     params = raw.get("params", {})
     if params is None:
         params = {}
@@ -261,7 +184,7 @@ def _type_spec(ctx: _Ctx, raw: Any, key: str, allowed: tuple[str, ...] = PROJECT
     name = raw.get("name")
     if name is not None and (not isinstance(name, str) or not name):
         raise ctx.fail(f"{key}.name", f"expected a non-empty string, got {name!r}")
-    spec = TypeSpec(type=t, params=dict(params), key=key, name=name, allowed=allowed)
+    spec = TypeSpec(type=t, params=dict(params), key=key, name=name, allowed=allowed, table=table)
     _check_constraint_types(ctx, spec)
     return spec
 
@@ -277,43 +200,17 @@ def _check_constraint_types(ctx: _Ctx, spec: TypeSpec) -> None:
     for j, entry in enumerate(entries):
         if not isinstance(entry, dict) or "type" not in entry:
             continue
-        key = f"{spec.key}.params.constraints[{j}].type"
-        t = entry["type"]
-        if not isinstance(t, str) or not _TYPE_PATH.match(t):
-            raise ctx.fail(key, f"expected 'module:factory' (dotted module path), got {t!r}")
-        module_name = t.split(":")[0]
-        if not module_allowed(module_name, spec.allowed):
-            raise ctx.fail(key, _not_allowed(module_name))
-
-
-def _not_allowed(module_name: str) -> str:
-    return (f"module {module_name!r} is not allowed: types come from the project's packages "
-            f"({', '.join(PROJECT_PACKAGES)}) or the modules listed in allowed_modules (not imported)")
-
-
-def module_allowed(module_name: str, allowed: tuple[str, ...]) -> bool:
-    """True if ``module_name`` is one of ``allowed`` or inside one of those packages."""
-    return any(module_name == a or module_name.startswith(a + ".") for a in allowed)
+        reason = registry.check_name(entry["type"], "constraint", spec.allowed)
+        if reason is not None:
+            raise ctx.fail(f"{spec.key}.params.constraints[{j}].type", reason)
 
 
 def resolve_type(spec: TypeSpec, source: str, factory: str = "from_config",
                  signature: str = "(params, target, period)") -> type:
-    """Import ``module:Class``; errors name the key path of the spec. Only modules of the project's
-    packages and of the config's ``allowed_modules`` are imported: any other is refused first.
-    The class must have the classmethod ``factory`` (blocks and plants: from_config)."""
-    module_name, cls_name = spec.type.split(":")
-    if not module_allowed(module_name, spec.allowed):
-        raise ConfigError(source, f"{spec.key}.type", _not_allowed(module_name))
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ConfigError(source, f"{spec.key}.type", f"cannot import module {module_name!r}: {exc}") from exc
-    cls = getattr(module, cls_name, None)
-    if cls is None:
-        raise ConfigError(source, f"{spec.key}.type", f"module {module_name!r} has no attribute {cls_name!r}")
-    if not callable(getattr(cls, factory, None)):
-        raise ConfigError(source, f"{spec.key}.type", f"{spec.type} has no {factory}{signature}")
-    return cls
+    """Import the spec's kind (or allowed ``module:Class``); errors name its key path. Only the
+    project's packages and the config's ``allowed_modules`` are imported: any other is refused
+    first. The class must have the classmethod ``factory`` (blocks and plants: from_config)."""
+    return registry.resolve(spec.type, spec.table, source, f"{spec.key}.type", spec.allowed, factory, signature)
 
 
 def _parse_scheduler(ctx: _Ctx, raw: dict, period: float) -> SchedulerSpec:
@@ -345,9 +242,7 @@ def _parse_scheduler(ctx: _Ctx, raw: dict, period: float) -> SchedulerSpec:
     return scheduler
 
 
-def _parse_restart(ctx: _Ctx, raw: dict):
-    from rtcore.restart import RestartSpec
-
+def _parse_restart(ctx: _Ctx, raw: dict) -> RestartSpec:
     rs = ctx.mapping(raw.get("restart", {}) or {}, "restart")
     ctx.unknown_keys(rs, {"state_file", "tolerance", "joint_state_timeout"}, "restart")
     state_file = rs.get("state_file")
@@ -444,12 +339,12 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     allowed_modules = _parse_allowed_modules(ctx, raw)
     pipeline = tuple(_type_spec(ctx, b, f"pipeline[{i}]", allowed_modules) for i, b in enumerate(pipe_raw))
     plant = raw.get("plant")
-    plant_spec = _type_spec(ctx, plant, "plant", allowed_modules) if plant is not None else None
+    plant_spec = _type_spec(ctx, plant, "plant", allowed_modules, "plant") if plant is not None else None
     emulator = raw.get("emulator", {"type": DEFAULT_EMULATOR})
-    emulator_spec = _type_spec(ctx, emulator, "emulator", allowed_modules)
+    emulator_spec = _type_spec(ctx, emulator, "emulator", allowed_modules, "emulator")
 
     drv = ctx.mapping(raw.get("driver", {"type": "none"}) or {"type": "none"}, "driver")
-    driver_type = ctx.choice(drv.get("type", "none"), "driver.type", tuple(BACKENDS))
+    driver_type = ctx.choice(drv.get("type", "none"), "driver.type", tuple(registry.DRIVERS))
     driver_params = {k: v for k, v in drv.items() if k != "type"}
     sections = {}
     for sec in ("zenoh", "can"):
@@ -473,12 +368,12 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
 
 def validate_driver_params(cfg: RunConfig, driver_type: str) -> None:
     """Check the params of ``driver_type`` with the driver's own parser (ConfigError names the key)."""
-    from drivers import driver_class
-    from drivers.base import DriverContext
+    from rtcore.contracts.driver import DriverContext
 
     key = "driver" if driver_type == cfg.driver_type else driver_type
     ctx = DriverContext(cfg.target, cfg.period, cfg.source, key, section=cfg.params_for_driver)
-    driver_class(driver_type).validate(cfg.params_for_driver(driver_type), ctx)
+    cls = registry.resolve(driver_type, "driver", cfg.source, f"{key}.type")
+    cls.validate(cfg.params_for_driver(driver_type), ctx)
 
 
 def load_config_text(text: str, source: str = "<string>") -> RunConfig:

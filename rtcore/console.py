@@ -12,46 +12,18 @@ import sys
 import threading
 import time
 
-EXIT_STOP_PREFIX = "exit: "
+from rtcore.contracts.events import sentence
+from rtcore.limit_guard import EXIT_STOP_PREFIX
 
-
-def _resume_hint(robot: str) -> str:
-    return f"resume with: rtcore send {robot} '{{\"type\": \"resume\"}}'"
 
 
 def format_event(ev: dict, robot: str) -> str | None:
-    """One sentence per event; None for an event not worth a line (verbose prints it as JSON)."""
-    t = f"t {ev.get('t', 0.0):.3f} s"
-    typ = ev.get("type")
-    if typ == "safe_stop":
-        reason = str(ev.get("reason", ""))
-        if reason.startswith(EXIT_STOP_PREFIX):
-            return f"{t}: stopping to end the run ({reason[len(EXIT_STOP_PREFIX):]}): braking to rest"
-        return f"{t}: SAFE STOP, cause: {reason}; {_resume_hint(robot)}"
-    if typ == "stopped":
-        return f"{t}: at rest (q {_vec(ev.get('q'))})"
-    if typ == "resumed":
-        return f"{t}: resumed, rejoining the planned trajectory"
-    if typ == "command_accepted":
-        return f"{t}: command {ev.get('command')}{_id(ev)} accepted ({ev.get('origin')})"
-    if typ == "command_rejected":
-        what = f" {ev['command']}" if ev.get("command") else ""
-        return f"{t}: command{what}{_id(ev)} REJECTED: {ev.get('reason')} ({ev.get('origin')})"
-    if typ == "commands_dropped":
-        return f"{t}: {ev.get('count')} commands DROPPED (queue full; {ev.get('total')} in total)"
-    if typ == "overrun_burst":
-        return f"{t}: overrun burst of {ev.get('length')} cycles from cycle {ev.get('start_k')}"
-    if typ == "driver_fault":
-        return f"{t}: DRIVER FAULT ({ev.get('driver')}): {ev.get('reason')}; {_resume_hint(robot)} once cleared"
-    if typ == "stop_timeout":
-        return f"{t}: joints not at rest after the stop timeout; ending the run"
-    if typ == "safe_stop_limit":
-        return f"{t}: the safe stop itself meets a limit: {ev.get('reason', json.dumps(ev, default=str))}"
-    if typ == "target_reached":
-        return f"{t}: target reached (q {_vec(ev.get('q'))})"
-    if typ == "tss_fault":
-        return f"{t}: TSS fault in {ev.get('block')}: {ev.get('reason')} ({ev.get('action')})"
-    return None
+    """One sentence per event, from its type's own (rtcore.contracts.events); None for a quiet or
+    unknown type (verbose prints it as JSON)."""
+    line = sentence(ev)
+    if line is None:
+        return None
+    return f"t {ev.get('t', 0.0):.3f} s: {line.replace('<robot>', robot)}"
 
 
 def format_bursts(bursts: list[dict], span_s: float) -> str:
@@ -63,16 +35,6 @@ def format_bursts(bursts: list[dict], span_s: float) -> str:
         return f"t {t1:.3f} s: overrun burst of {cycles} cycles from cycle {bursts[0].get('start_k')}"
     return (f"t {t0:.3f}-{t1:.3f} s: {len(bursts)} overrun bursts, {cycles} late cycles, longest {longest} "
             f"(in {span_s:.1f} s of wall time; -v lists each)")
-
-
-def _id(ev: dict) -> str:
-    return f" (id {ev['id']!r})" if ev.get("id") is not None else ""
-
-
-def _vec(v) -> str:
-    if not v:
-        return "-"
-    return "[" + ", ".join(f"{x:+.3f}" for x in v) + "]"
 
 
 def speed_and_psi(status: dict) -> tuple[float | None, float | None]:

@@ -12,74 +12,12 @@ from typing import Any, Iterable
 import numpy as np
 
 from rtcore.config import ConfigError, TargetSpec, TypeSpec, resolve_type
-from rtcore.vocabulary import STANDARD_SIGNALS
+from rtcore.contracts.block import Block, overrides
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.vocabulary import STANDARD_SIGNALS
 
-#: Signals every pipeline has, with their length as a function of the joint count.
+__all__ = ["Block", "Pipeline", "build_block"]
 _NO_EVENTS: list[dict] = []  # returned (never mutated) when a cycle has no block events
-
-
-class Block:
-    """Base class of pipeline blocks and simulation plants (duck typing is enough).
-
-    A block knows its inputs and outputs, never the driver or the clock. ``bind`` hands it the
-    signal arrays once; ``step(k)`` reads inputs and writes outputs in place. At ``reset()`` the
-    runtime has written the initial measured state into ``q_meas``/``qd_meas`` (and the same
-    position into ``q_ref`` with zero ``qd_ref``/``qdd_ref``), so a block may start from there.
-
-    Controlled-stop protocol (optional; IEC 60204-1 stop categories 1 and 2). On a stop (the
-    ``stop`` command, SIGTERM or another exit request, the end of the duration, the overrun
-    policy) the runtime first offers the stop to the pipeline:
-
-    - ``controlled_stop(reason: str) -> bool``: start bringing the block's own plan to rest ON
-      its path within its limits; True if taken. Called again while stopping: stay stopping.
-    - ``at_rest() -> bool``: the stop it took has come to rest.
-    - ``resume() -> str | None``: continue from rest (replan from the present state); None =
-      accepted, else the reason.
-
-    While a block's stop runs, the LimitGuard keeps checking every sample; it takes over with its
-    joint-space safe stop only when the block's stop would violate a limit (events name the stop
-    that ran: ``stop_kind: "path" | "joint"``). A pipeline where no block takes the stop gets the
-    guard's joint-space stop, and ``resume`` then rejoins the pipeline's reference through it.
-
-    Commands: ``commands`` maps each command type the block takes to its
-    ``rtcore.commands.CommandSpec``; the pipeline admits exactly those (and the runtime's own
-    stop, resume, reset), and ``handle_command`` gets them decoded. Events (``events()``) are
-    dicts whose ``type`` names them (rtcore.events lists every type).
-    """
-
-    commands: dict = {}
-
-    name: str = ""
-    inputs: tuple[str, ...] = ()
-    outputs: dict[str, int] = {}
-
-    @classmethod
-    def from_config(cls, params: dict, target: TargetSpec, period: float) -> "Block":
-        raise NotImplementedError(f"{cls.__name__}.from_config")
-
-    def bind(self, signals: dict[str, np.ndarray]) -> None:
-        self.signals = signals
-
-    def reset(self) -> None:
-        pass
-
-    def step(self, k: int) -> None:
-        raise NotImplementedError
-
-    def handle_command(self, cmd: dict) -> str | None:
-        return f"block {self.name!r} does not handle {cmd.get('type')!r} commands"
-
-    def status(self) -> dict:
-        return {}
-
-    def events(self) -> list[dict]:
-        return []
-
-
-def _overrides(obj: Any, method: str) -> bool:
-    """True when ``obj`` defines ``method`` itself (not Block's default)."""
-    fn = getattr(type(obj), method, None)
-    return fn is not None and fn is not getattr(Block, method, None)
 
 
 def _default_name(cls: type) -> str:
@@ -93,12 +31,13 @@ def build_block(spec: TypeSpec, target: TargetSpec, period: float, source: str) 
         block = cls.from_config(dict(spec.params), target, period)
     except ConfigError:
         raise
-    except (ValueError, TypeError, KeyError, IndexError) as exc:
+    except ParamError as exc:
+        raise exc.within(source, f"{spec.key}.params") from exc
+    except (ValueError, TypeError, KeyError, IndexError) as exc:  # blocks not yet raising ParamError
         reason = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         raise ConfigError(source, f"{spec.key}.params", f"{spec.type}: {reason}") from exc
-    for attr in ("inputs", "outputs", "bind", "step"):
-        if not hasattr(block, attr):
-            raise ConfigError(source, f"{spec.key}.type", f"{spec.type} is not a block (no {attr!r})")
+    if not isinstance(block, Block):
+        raise ConfigError(source, f"{spec.key}.type", f"{spec.type} is not a block (rtcore.contracts.Block)")
     if spec.name:
         block.name = spec.name
     elif not getattr(block, "name", ""):
@@ -163,10 +102,10 @@ class Pipeline:
             sig: self.bank[off:off + length] for sig, off, length in self.layout}
         for _, block in members:
             block.bind(self.signals)
-        self._event_sources = [b for _, b in members if _overrides(b, "events")]
-        self._status_sources = [b for _, b in members if _overrides(b, "status")]
-        self._command_sinks = [b for b in self.blocks if _overrides(b, "handle_command")]
-        self._stoppers = [b for b in self.blocks if callable(getattr(b, "controlled_stop", None))]
+        self._event_sources = [b for _, b in members if overrides(b, "events")]
+        self._status_sources = [b for _, b in members if overrides(b, "status")]
+        self._command_sinks = [b for b in self.blocks if overrides(b, "handle_command")]
+        self._stoppers = [b for b in self.blocks if b.takes_stop]
         self.stopped_by: list[Any] = []  # blocks that took the present controlled stop
 
     def reset(self) -> None:

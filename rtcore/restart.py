@@ -11,33 +11,17 @@ starts from that state, so the first reference continues where the robot is.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from drivers.base import DriverError
+from rtcore.config import RestartSpec  # noqa: F401 - re-exported
+from rtcore.contracts.driver import RobotState, StartRefused  # noqa: F401 - re-exported
 
-JOINT_STATE_TOPIC = "joint_state"
-
-
-class StartRefused(DriverError):
-    """The config's initial position does not match where the robot is."""
-
-
-@dataclass(frozen=True)
-class RestartSpec:
-    state_file: str | None = None  # None: <record.dir>/<robot>.last_ref.json
-    tolerance: float = 0.02  # rad (or m) per joint
-    joint_state_timeout: float = 0.3  # s to wait for a downstream controller's answer
-
-
-@dataclass(frozen=True)
-class RobotState:
-    q: np.ndarray
-    source: str  # how it was obtained, for the refusal message
+log = logging.getLogger("rtcore.runtime")
 
 
 def state_path(spec: RestartSpec, record_root: str | Path, robot: str) -> Path:
@@ -74,30 +58,6 @@ def load_last_reference(path: Path, robot: str, joints) -> RobotState | None:
     return RobotState(q, f"last reference persisted in {path} at {doc.get('written')}, seq {doc.get('seq')}, {how}")
 
 
-def query_joint_state(session, robot: str, n: int, timeout: float) -> RobotState | None:
-    """Ask a downstream controller for the measured joint state (Zenoh get; None if no answer)."""
-    from drivers.zenoh import decode_joint_ref, key
-
-    k = key(robot, JOINT_STATE_TOPIC)
-    try:
-        replies = session.get(k, timeout=timeout)
-        for reply in replies:
-            if reply.ok is None:
-                continue
-            try:
-                ref = decode_joint_ref(reply.ok.payload.to_bytes())
-            except ValueError as exc:
-                raise StartRefused(f"the answer on {k} is not a joint_ref payload: {exc}") from exc
-            if ref.n != n or not np.all(np.isfinite(ref.q)):
-                raise StartRefused(f"the answer on {k} has {ref.n} joints or non-finite positions (expected {n})")
-            return RobotState(ref.q.copy(), f"joint state reported on {k}")
-    except StartRefused:
-        raise
-    except Exception:  # noqa: BLE001 - no controller, or the session cannot query: fall back
-        return None
-    return None
-
-
 def check_start(initial: np.ndarray, state: RobotState, names, tolerance: float) -> np.ndarray:
     """The start position (the robot's), or StartRefused naming every joint beyond ``tolerance``."""
     d = np.abs(np.asarray(initial) - state.q)
@@ -109,3 +69,44 @@ def check_start(initial: np.ndarray, state: RobotState, names, tolerance: float)
                            f"{tolerance:g} from the {state.source}: {detail}. Move the robot to the initial "
                            "position, or set target.joints[].initial to where it is.")
     return state.q.copy()
+
+
+def robot_state(driver, persisted: Path | None, target) -> RobotState | None:
+    """Where the robot is: measured by the drives or reported by its controller (the driver's
+    ``start_state``), else the persisted last reference (``persisted``: its file, when the run
+    persists one), else None."""
+    state = driver.start_state()
+    if state is not None:
+        return state
+    if persisted is not None:
+        return load_last_reference(persisted, target.name, target.joint_names)
+    return None
+
+
+def start_position(target, state: RobotState | None, tolerance: float) -> tuple[np.ndarray, str]:
+    """The run's first position and where it came from (the config, or the robot's state)."""
+    if state is None:
+        return target.initial.copy(), "config initial position"
+    q0 = check_start(target.initial, state, target.joint_names, tolerance)
+    if np.any(q0 < target.position_min) or np.any(q0 > target.position_max):
+        raise StartRefused(f"measured start position {q0.tolist()} is outside the position limits")
+    return q0, state.source
+
+
+class ReferencePersistence:
+    """Writes the last published reference (a row of the signal bank) to the state file."""
+
+    def __init__(self, path: Path, target, layout, period: float):
+        self.path = path
+        self.target = target
+        self.period = period
+        off = {name: (o, n) for name, o, n in layout}
+        self._q, self._qd = off["q_ref"], off["qd_ref"]
+
+    def save(self, row: np.ndarray, seq: int, exit_reason: str | None = None) -> None:
+        (qo, n), (vo, _) = self._q, self._qd
+        try:
+            save_last_reference(self.path, self.target.name, self.target.joint_names, row[qo:qo + n],
+                                row[vo:vo + n], seq, seq * self.period, exit_reason)
+        except OSError as exc:
+            log.warning("cannot persist the last reference to %s: %s", self.path, exc)

@@ -1,3 +1,3 @@
 """Simulation backends: MuJoCo plants, emulated CAN drives."""
 
-from planners import _numba_cache  # noqa: F401,E402  (before any cached kernel compiles)
+from rtcore.contracts import kernels as _kernels  # noqa: F401,E402  (the cache, before any kernel compiles)

@@ -19,12 +19,13 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from rtcore.contracts.block import Block
 
 DEFAULT_MODEL = Path(__file__).resolve().parent / "models" / "comau_smartsix.xml"
 DEFAULT_BANDWIDTH_HZ = (6.0, 6.0, 6.0, 10.0, 10.0, 10.0)
 
 
-class ComauPlant:
+class ComauPlant(Block):
     """Rigid 6R arm in MuJoCo tracking published joint references with stiff PD servos."""
 
     inputs = ("q_ref", "qd_ref", "qdd_ref")

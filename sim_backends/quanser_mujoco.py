@@ -1,7 +1,7 @@
 """QuanserPlant: the Quanser two-DoF robot closed loop in MuJoCo (seed §2.1-2.2, Fig. 2.1).
 
 A pipeline Block stepped after the driver publishes. Each step it
-  1. runs the inverse-dynamics controller (eq. 2.19, planners.quanser_model.idc_voltage) on the
+  1. runs the inverse-dynamics controller (eq. 2.19, rtcore.contracts.quanser.idc_voltage) on the
      published references and the current Kalman estimate -> commanded voltages v_cmd,
   2. saturates them to the amplifier limit (the real hardware clips; v_cmd keeps the demand),
   3. advances MuJoCo by exactly one period (model timestep substeps),
@@ -17,14 +17,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from planners.quanser_model import IDCGains, idc_voltage
+from rtcore.contracts.quanser import IDCGains, idc_voltage
 from sim_backends.quanser_kalman import KalmanVelocityEstimator
+from rtcore.contracts.block import Block
 
 MODEL_PATH = Path(__file__).resolve().parent / "models" / "quanser_2r.xml"
 N_JOINTS = 2
 
 
-class QuanserPlant:
+class QuanserPlant(Block):
     """MuJoCo Quanser 2R with its voltage-driven IDC, encoders and Kalman filter."""
 
     inputs = ("q_ref", "qd_ref", "qdd_ref")

@@ -4,7 +4,7 @@ Reusable by any test of an LP answer (the LP solver's, the SAS's EBE):
   * `highs_solve`: HiGHS through highspy, tight tolerances; the exact reference
     (objective to 1e-9 relative, A x <= b + 1e-9), statuses as HiGHS reports them
     (kUnboundedOrInfeasible is resolved by a feasibility solve);
-  * `osqp_solve`: OSQP with the LP settings of `planners.lp_check` (objective to 1e-5 relative;
+  * `osqp_solve`: OSQP with the LP settings of `planners.lp.osqp_check` (objective to 1e-5 relative;
     ADMM: it may miss in a few % of the LPs);
   * `check_against_highs` / `check_against_osqp`: assertions on (status, objective, x);
   * generators: `bounded_lp` (box rows plus random rows through a known interior point),
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.lp import INFEASIBLE, OPTIMAL, STATUS_NAMES, UNBOUNDED
-from planners.lp_check import OSQP_LP_SETTINGS, osqp_lp_solve
+from planners.lp.osqp_check import OSQP_LP_SETTINGS, osqp_lp_solve
 
 __all__ = [
     "HIGHS_OPTIONS",
@@ -150,7 +150,7 @@ class HighsWarm:
 
 
 def osqp_solve(c, A, b, **settings) -> RefResult:
-    """OSQP with `planners.lp_check.OSQP_LP_SETTINGS` (adaptive_rho off, polishing, eps 1e-7)."""
+    """OSQP with `planners.lp.osqp_check.OSQP_LP_SETTINGS` (adaptive_rho off, polishing, eps 1e-7)."""
     r = osqp_lp_solve(c, A, b, **settings)
     return RefResult(r.status, r.objective, r.x, r.osqp_status)
 

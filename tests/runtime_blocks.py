@@ -135,6 +135,8 @@ class BadStopBlock(RunawayBlock):
     """Claims the controlled stop but keeps running into the limit (a broken path stop): the
     guard must take over. ``honest=True`` makes it brake its filter at its own stopping point."""
 
+    takes_stop = True
+
     def __init__(self, target, period, honest=False, **kw):
         super().__init__(target, period, **kw)
         self.name = "bad_stop"
@@ -144,7 +146,7 @@ class BadStopBlock(RunawayBlock):
         self.resumes = 0
 
     def controlled_stop(self, reason):
-        from rtcore.limit_guard import brake
+        from planners.braking import brake
 
         self.stops.append(reason)
         if self.honest and not self.stopping:

@@ -79,7 +79,7 @@ def programmed_arrival(length: float, v: float, a: float = LONGITUDINAL["acceler
                        j: float = LONGITUDINAL["jerk"], T: float = PERIOD) -> float:
     """Time at which the programmed time-law (jerk-limited s within fixed limits, from rest) is at
     rest at the path end: what the time lost is measured against."""
-    from planners.filter_kernels import JERK_OUT_LEN, jerk_filter_step
+    from planners.filters.kernels import JERK_OUT_LEN, jerk_filter_step
 
     out = np.zeros(JERK_OUT_LEN)
     s = sd = sdd = 0.0

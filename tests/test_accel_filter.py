@@ -193,7 +193,7 @@ def test_non_finite_reference_raises_and_leaves_state_unchanged(bad):
 
 
 def test_kernel_equals_filter_step():
-    from planners.filter_kernels import accel_filter_step
+    from planners.filters.kernels import accel_filter_step
 
     T = 1e-3
     f = AccelFilter(T, AccelBounds(**GOOD), state=(0.0, 0.0))

@@ -13,7 +13,7 @@ from rtcore.config import load_config_text
 from runtime_helpers import QUANSER_TARGET, VCAN_SKIP_REASON, vcan_available
 from sim_backends.can_drives import (FAULT, OPERATION_ENABLED, SWITCH_ON_DISABLED, EmulatedDriveGroup)
 
-TARGET = load_config_text(QUANSER_TARGET.format(name="can") + "period: 0.001\npipeline: [{type: 'x.y:Z'}]\n",
+TARGET = load_config_text(QUANSER_TARGET.format(name="can") + "period: 0.001\npipeline: [{type: joint_filter}]\n",
                           "t").target
 _channels = itertools.count()
 

@@ -14,7 +14,7 @@ from runtime_helpers import QUANSER_TARGET
 from sim_backends.can_drives import (EMCY_HEARTBEAT, FAULT, OPERATION_ENABLED, QUICK_STOP_ACTIVE,
                                      SWITCH_ON_DISABLED, EmulatedDriveGroup)
 
-TARGET = load_config_text(QUANSER_TARGET.format(name="can") + "period: 0.001\npipeline: [{type: 'x.y:Z'}]\n",
+TARGET = load_config_text(QUANSER_TARGET.format(name="can") + "period: 0.001\npipeline: [{type: joint_filter}]\n",
                           "t").target
 CPR = (10000.0, 20000.0)
 _channels = itertools.count()
@@ -302,7 +302,7 @@ def test_reset_command_in_the_daemon_refuses_then_clears_the_fault_and_resume_ha
 period: 0.001
 duration: 30.0
 pipeline:
-  - type: "rtcore.blocks:JointFilterBlock"
+  - type: "planners.filters.block:JointFilterBlock"
     params:
       bounds_scale: 0.9
       waypoints: [{{q: [0.8, -0.6], dwell: 0.1}}, {{q: [-0.7, 0.9], duration: 0.4}}]

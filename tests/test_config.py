@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PIPE = """
 period: 0.001
 pipeline:
-  - {type: "rtcore.blocks:JointFilterBlock"}
+  - {type: "planners.filters.block:JointFilterBlock"}
 """
 
 
@@ -62,7 +62,7 @@ target:
     (BASE_TARGET + PIPE.replace("0.001", "-1"), "period", "> 0"),
     (BASE_TARGET + PIPE.replace("0.001", ".nan"), "period", "finite"),
     (BASE_TARGET + PIPE + "clock: wall\n", "clock", "sim, realtime"),
-    (BASE_TARGET + PIPE.replace('"rtcore.blocks:JointFilterBlock"', '"no colon"'), "pipeline[0].type", "module:Class"),
+    (BASE_TARGET + PIPE.replace('"planners.filters.block:JointFilterBlock"', '"no colon"'), "pipeline[0].type", "module:Class"),
     (BASE_TARGET + "period: 0.001\npipeline: []\n", "pipeline", "non-empty"),
     (BASE_TARGET + PIPE + "scheduler: {margin: 0.002}\n", "scheduler.margin", "must not exceed the period"),
     (BASE_TARGET + PIPE + "scheduler: {margin: 0.001, priority: 80}\n", "scheduler.margin", "throttled"),
@@ -129,8 +129,15 @@ def test_embedded_default_is_the_quanser_config():
     assert load_config(packaged).target.name == "quanser_2r"
 
 
+def test_a_type_outside_the_allow_list_is_refused_at_load():
+    with pytest.raises(ConfigError) as ei:
+        load_config_text(BASE_TARGET + "period: 0.001\npipeline:\n  - {type: 'nonexistent_pkg.blocks:X'}\n", "inline.yaml")
+    assert ei.value.key == "pipeline[0].type" and "module 'nonexistent_pkg.blocks' is not allowed" in ei.value.reason
+    with pytest.raises(ConfigError, match=r"unknown block kind 'joint_tsss'.*kinds: joint_filter, joint_tss"):
+        load_config_text(BASE_TARGET + "period: 0.001\npipeline:\n  - {type: joint_tsss}\n", "inline.yaml")
+
+
 @pytest.mark.parametrize("type_path, words", [
-    ("nonexistent_pkg.blocks:X", "module 'nonexistent_pkg.blocks' is not allowed"),
     ("rtcore.nonexistent:X", "cannot import module 'rtcore.nonexistent'"),
     ("rtcore.config:NoSuchBlock", "has no attribute 'NoSuchBlock'"),
     ("rtcore.config:ConfigError", "has no from_config"),
@@ -176,7 +183,7 @@ def test_type_outside_the_project_is_refused_without_importing(tmp_path):
 def test_allowed_modules_is_validated(value, key):
     with pytest.raises(ConfigError) as ei:
         load_config_text(BASE_TARGET + f"period: 0.001\nallowed_modules: {value!r}\npipeline:\n"
-                         "  - {type: 'rtcore.blocks:JointFilterBlock'}\n", "inline.yaml")
+                         "  - {type: 'planners.filters.block:JointFilterBlock'}\n", "inline.yaml")
     assert ei.value.key == key
 
 
@@ -242,7 +249,7 @@ def test_project_and_allowed_constraint_modules_load(tmp_path):
                                            ("-5", "must be > 0, got -5.0"),
                                            ("[-1, 2, 3]", "expected a number or [min, max], got a list of 3")])
 def test_a_bad_limit_reads_the_same_in_the_target_and_in_a_planners_params(tmp_path, limit, reason):
-    """One parser (rtcore.limits): a target's jerk limit and a planner's Cartesian limit refuse
+    """One parser (rtcore.contracts.limits): a target's jerk limit and a planner's Cartesian limit refuse
     the same value with the same reason; the target's error names the file and the key."""
     import yaml
 

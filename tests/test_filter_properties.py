@@ -293,7 +293,7 @@ def test_kernel_equals_filter_step_and_runs_inside_numba():
     """jerk_filter_step is the hot path: same numbers as JerkFilter.step, callable from njit."""
     from numba import njit
 
-    from planners.filter_kernels import JERK_OUT_LEN, jerk_filter_step
+    from planners.filters.kernels import JERK_OUT_LEN, jerk_filter_step
 
     @njit(cache=False)
     def drive(x0, refs, T, b, out_states):

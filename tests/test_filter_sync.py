@@ -1,4 +1,4 @@
-"""Synchronized jerk-filter bank (planners.sync, issue 11 item 3).
+"""Synchronized jerk-filter bank (planners.filters.sync, issue 11 item 3).
 
 Every run is checked channel by channel with the independent checks of filter_checks (bounds on
 finite differences of the published states, integrator consistency, "on target" criterion):

@@ -18,7 +18,7 @@ from runtime_helpers import write_config
 
 PIPELINES = {
     "sine (guard rejoin)": '  - {type: "runtime_blocks:SineBlock", params: {amp: 0.6, freq: 0.7}}\n',
-    "joint filter (path stop)": """  - type: "rtcore.blocks:JointFilterBlock"
+    "joint filter (path stop)": """  - type: "planners.filters.block:JointFilterBlock"
     params:
       bounds_scale: 0.9
       waypoints:
@@ -97,7 +97,7 @@ def test_the_return_to_a_reference_at_rest_is_a_straight_joint_line():
     from runtime_helpers import QUANSER_TARGET
 
     T = 0.001
-    target = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: 'a.b:C'}]\n",
+    target = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: joint_filter}]\n",
                               "g").target
     g = LimitGuard(target, T)
     sig = {k: np.zeros(2) for k in ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")}
@@ -142,7 +142,7 @@ def test_holding_at_a_measured_position_keeps_a_history_at_rest_there():
     from rtcore.limit_guard import LimitGuard
     from runtime_helpers import QUANSER_TARGET
 
-    target = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: 'a.b:C'}]\n",
+    target = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: joint_filter}]\n",
                               "g").target
     g = LimitGuard(target, 0.001)
     sig = {k: np.zeros(2) for k in ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")}

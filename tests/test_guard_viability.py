@@ -107,7 +107,7 @@ pipeline:
 
 # --- viability against a brute-force simulation of the guard's own stop ------------------------
 
-TARGET = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: 'a.b:C'}]\n", "g").target
+TARGET = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: joint_filter}]\n", "g").target
 T = 0.001
 
 

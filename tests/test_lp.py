@@ -16,7 +16,7 @@ import lp_oracles as lo
 from planners.lp import (INFEASIBLE, INVALID_INPUT, ITERATION_LIMIT, OPTIMAL, UNBOUNDED, LPSolver, lp_reset,
                          lp_solve, make_work)
 from planners.lp.layout import I_DEGEN
-from planners.lp_check import OSQPLP, cross_check
+from planners.lp.osqp_check import OSQPLP, cross_check
 from planners.lp_ebe import N_ROWS, N_VARS, ebe_lp, ebe_sequence_arrays
 
 
@@ -470,7 +470,7 @@ def test_kernels_do_not_allocate():
 
 
 # ---------------------------------------------------------------------------------------------
-# OSQP cross-check (planners.lp_check)
+# OSQP cross-check (planners.lp.osqp_check)
 # ---------------------------------------------------------------------------------------------
 
 def test_osqp_cross_check_on_ebe():

@@ -22,7 +22,7 @@ from runtime_helpers import free_port, write_config
 FILTER = """
 period: 0.001
 pipeline:
-  - type: "rtcore.blocks:JointFilterBlock"
+  - type: "planners.filters.block:JointFilterBlock"
     params: {{waypoints: [{{q: [0.8, -0.6], dwell: 0.2}}, {{q: [-0.7, 0.9], dwell: 0.2}}]}}
 driver: {{type: zenoh, listen: ["tcp/127.0.0.1:{port}"]}}
 scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not stop the run
@@ -188,7 +188,7 @@ def test_console_heartbeat_safe_stop_and_resume(tmp_path):
 def test_summary_is_sentences_and_a_duration_exit_is_no_safe_stop(tmp_path, capsys):
     p = write_config(tmp_path, """
 period: 0.001
-pipeline: [{type: "rtcore.blocks:JointFilterBlock", params: {waypoints: [{q: [0.5, 0.5]}]}}]
+pipeline: [{type: "planners.filters.block:JointFilterBlock", params: {waypoints: [{q: [0.5, 0.5]}]}}]
 """)
     assert main(["run", str(p), "--duration", "0.3", "--record", str(tmp_path / "runs")]) == 0
     err = capsys.readouterr().err
@@ -223,7 +223,7 @@ def test_cli_help_version_defaults_and_one_line_errors(tmp_path, capsys):
             text = fmt._get_help_string(action)
             assert text and "default" in text, f"rtcore {name} {action.option_strings}: {text!r}"
     assert f"configs/{DEFAULT_CONFIG}" in sub.choices["run"].format_help()
-    cfg = write_config(tmp_path, "period: 0.001\npipeline: [{type: 'rtcore.blocks:JointFilterBlock'}]\n")
+    cfg = write_config(tmp_path, "period: 0.001\npipeline: [{type: 'planners.filters.block:JointFilterBlock'}]\n")
     assert main(["check", str(cfg), "-v"]) == 0  # -v after the subcommand
     capsys.readouterr()
     assert main(["plot", str(tmp_path / "missing")]) == 1

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from planners.tss.joint_block import FLAG_SCALED, JointTSSBlock
-from sim_backends.quanser_loop import (PATH_SETTINGS, QuanserLoop, load_config, summarize,
+from rtcore.quanser_loop import (PATH_SETTINGS, QuanserLoop, load_config, summarize,
                                        target_from_raw)
 
 T = 1e-3

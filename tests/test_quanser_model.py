@@ -6,7 +6,7 @@ import pytest
 
 import mujoco  # noqa: E402 - a hard dependency of the Quanser plant
 
-from planners.quanser_model import (  # noqa: E402
+from rtcore.contracts.quanser import (  # noqa: E402
     DecoupledModel,
     IDCGains,
     QuanserParameters,

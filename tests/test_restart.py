@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PROGRAM = """
 period: 0.001
 pipeline:
-  - type: "rtcore.blocks:JointFilterBlock"
+  - type: "planners.filters.block:JointFilterBlock"
     params: {{speed: 0.1, loop: false, waypoints: [{{q: [1.2, -1.2]}}]}}  # mid-motion when killed
 driver: {{type: zenoh, listen: ["tcp/127.0.0.1:{port}"], congestion_control: block}}
 scheduler: {{overrun: {{max_consecutive: 0}}}}
@@ -122,7 +122,7 @@ def test_start_takes_the_joint_state_of_a_downstream_controller(tmp_path):
     body = f"""
 period: 0.001
 duration: 0.05
-pipeline: [{{type: "rtcore.blocks:JointFilterBlock"}}]
+pipeline: [{{type: "planners.filters.block:JointFilterBlock"}}]
 driver: {{type: zenoh, listen: [], connect: ["tcp/127.0.0.1:{port}"]}}
 restart: {{tolerance: 0.05, joint_state_timeout: 1.0}}
 """
@@ -151,7 +151,7 @@ def test_start_is_refused_when_the_drives_are_far_from_the_initial_position(tmp_
     cfg = load_config(write_config(tmp_path, """
 period: 0.001
 duration: 0.05
-pipeline: [{type: "rtcore.blocks:JointFilterBlock"}]
+pipeline: [{type: "planners.filters.block:JointFilterBlock"}]
 driver: {type: can, channel: restart-far, emulated_drives: false, telemetry: false,
          joints: [{node_id: 1, counts_per_rad: 1000.0}, {node_id: 2, counts_per_rad: 1000.0}]}
 """))
@@ -170,7 +170,7 @@ def test_journal_drops_a_partial_row_and_a_partial_event_line(tmp_path):
     from runtime_helpers import QUANSER_TARGET
     from rtcore.config import load_config_text
 
-    target = load_config_text(QUANSER_TARGET.format(name="j") + "period: 0.001\npipeline: [{type: 'a.b:C'}]\n").target
+    target = load_config_text(QUANSER_TARGET.format(name="j") + "period: 0.001\npipeline: [{type: joint_filter}]\n").target
     bank = np.zeros(5)
     layout = [("q_ref", 0, 2), ("qd_ref", 2, 2), ("flags", 4, 1)]
     rec = Recorder(layout, bank, capacity=100)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drivers.ros2 import (DDS_TYPE, JointStateTemplate, Ros2Settings, node_token, publisher_token, topic_key,
+from drivers.zenoh.ros2 import (DDS_TYPE, JointStateTemplate, Ros2Settings, node_token, publisher_token, topic_key,
                           type_hash)
 from rtcore.config import ConfigError, default_config_path, load_config
 from rtcore.recording import load_record

@@ -16,7 +16,7 @@ from rtcore.commands import COMMAND_TYPES, MAX_PAYLOAD_BYTES, command_id, decode
 from rtcore.config import load_config_text
 from runtime_helpers import QUANSER_TARGET
 
-CFG = load_config_text(QUANSER_TARGET.format(name="fuzz") + "period: 0.001\npipeline: [{type: 'x.y:Z'}]\n", "fuzz")
+CFG = load_config_text(QUANSER_TARGET.format(name="fuzz") + "period: 0.001\npipeline: [{type: joint_filter}]\n", "fuzz")
 T = CFG.target
 
 

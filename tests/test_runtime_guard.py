@@ -12,7 +12,7 @@ from rtcore.config import load_config_text
 from rtcore.limit_guard import CHECKS, N_CHECKS, LimitGuard, check_reference, stopping_position
 from runtime_helpers import QUANSER_TARGET
 
-TARGET = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: 'a.b:C'}]\n", "g").target
+TARGET = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: joint_filter}]\n", "g").target
 T = 0.001
 
 

@@ -17,7 +17,7 @@ FILTER = """
 period: 0.001
 seed: 3
 pipeline:
-  - type: "rtcore.blocks:JointFilterBlock"
+  - type: "planners.filters.block:JointFilterBlock"
     params:
       bounds_scale: 0.9
       waypoints:
@@ -103,7 +103,7 @@ def test_safe_stop_from_full_speed_is_monotone_and_near_time_optimal(tmp_path):
 period: 0.001
 duration: 1.0
 pipeline:
-  - type: "rtcore.blocks:JointFilterBlock"
+  - type: "planners.filters.block:JointFilterBlock"
     params: {bounds_scale: 0.9, waypoints: [{q: [1.45, 0.0]}], loop: false}
 commands:
   - {at: 0.22, cmd: {type: stop}}
@@ -219,7 +219,7 @@ def test_summary_and_status_content(tmp_path):
     assert s["exit"] == "duration" and s["cycles"] == len(rec["seq"]) and s["final_state"] == "stopped"
     for key in ("lateness", "compute"):
         assert set(s["stats"][key]) == {"p50_us", "p99_us", "max_us"}
-    st = rt._status(rt.k)
+    st = rt.status.build(rt.k)
     assert st["state"] == "stopped" and st["bounds"]["velocity"][0] == pytest.approx([-5.4, 5.4])
     json.dumps(st, allow_nan=False)
 
@@ -241,7 +241,7 @@ def test_block_events_get_their_source(tmp_path):
             out, self.pending = self.pending, []
             return out
 
-    cfg = load_config(write_config(tmp_path, "period: 0.001\npipeline: [{type: 'a.b:C'}]\n"))
+    cfg = load_config(write_config(tmp_path, "period: 0.001\npipeline: [{type: joint_filter}]\n"))
     p = Pipeline([Noisy()], cfg.target)
     assert p.drain_events() == [{"source": "noisy", "type": "tss_period", "psi": 0.5},
                                 {"source": "noisy", "type": "custom"}]

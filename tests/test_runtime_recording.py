@@ -35,7 +35,7 @@ def test_recorder_ring_keeps_the_last_samples_in_order(tmp_path):
     np.testing.assert_array_equal(arr["q_ref"][:, 0], np.arange(7, 12))
     np.testing.assert_array_equal(arr["flags"], np.arange(7, 12) % 4)
     np.testing.assert_allclose(arr["t"], np.arange(7, 12) * 0.002)
-    target = load_config_text(QUANSER_TARGET.format(name="r") + "period: 0.002\npipeline: [{type: 'a.b:C'}]\n").target
+    target = load_config_text(QUANSER_TARGET.format(name="r") + "period: 0.002\npipeline: [{type: joint_filter}]\n").target
     path = write_run(tmp_path, rec, target, 2_000_000, {"period": 0.002, "robot": "r"}, [{"type": "x", "k": 1}],
                      {"compute_ns": np.arange(5)}, timing_in_record=False, summary={})
     loaded = load_record(path)

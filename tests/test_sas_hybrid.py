@@ -76,7 +76,7 @@ def test_hybrid_off_is_the_plain_sas():
     b = run_line(make_sas(path=path, solver="custom", hybrid=False), 700)
     assert np.array_equal(a["q"], b["q"]) and np.array_equal(a["s"], b["s"])
     s_prog = [0.0]
-    from planners.filter_kernels import JERK_OUT_LEN, jerk_filter_step
+    from planners.filters.kernels import JERK_OUT_LEN, jerk_filter_step
 
     out, x = np.zeros(JERK_OUT_LEN), np.zeros(3)
     for _ in range(len(a["s"]) - 1):

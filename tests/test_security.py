@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from drivers.zenoh import JointRefSubscriber, subscribe_json
-from drivers.zenoh_config import ZenohConfigError, load_zenoh_config, zenoh_config_dict
+from drivers.zenoh.config_file import ZenohConfigError, load_zenoh_config, zenoh_config_dict
 from rtcore.recording import load_record
 from runtime_helpers import free_port, write_config
 
@@ -63,7 +63,7 @@ def test_only_the_operator_commands_viewers_read_and_a_denied_put_is_traced(tmp_
     cfg = write_config(tmp_path, f"""
 period: 0.001
 pipeline:
-  - type: "rtcore.blocks:JointFilterBlock"
+  - type: "planners.filters.block:JointFilterBlock"
     params: {{loop: true, waypoints: [{{q: [0.5, -0.5], dwell: 0.2}}, {{q: [-0.5, 0.5], dwell: 0.2}}]}}
 driver: {{type: zenoh, config_file: zenoh/daemon.json5, listen: ["{endpoint}"]}}
 scheduler: {{overrun: {{max_consecutive: 0}}}}

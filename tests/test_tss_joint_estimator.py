@@ -11,7 +11,7 @@ import pytest
 
 from planners.paths.joint import path1, path2, path3
 from planners.time_laws.cyclic import CyclicRampTimeLaw
-from planners.quanser_model import DecoupledModel, IDCGains, idc_voltage
+from rtcore.contracts.quanser import DecoupledModel, IDCGains, idc_voltage
 from planners.tss.joint_tss import JointLimits, JointTSS, ScalingSettings
 
 T = 1e-3

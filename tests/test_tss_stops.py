@@ -15,7 +15,7 @@ import yaml
 
 from planners.tss.cartesian_block import CartesianTSSBlock
 from planners.tss.cartesian_tss import ScalingLimits
-from sim_backends.quanser_loop import QuanserLoop
+from rtcore.quanser_loop import QuanserLoop
 
 ROOT = Path(__file__).resolve().parent.parent
 _spec = importlib.util.spec_from_file_location("comau_experiments", ROOT / "benchmarks" / "comau_experiments.py")

@@ -8,16 +8,28 @@ import pytest
 
 from planners.sas import SASBlock
 from planners.tss import CartesianTSSBlock, JointTSSBlock
-from rtcore.blocks import JointFilterBlock
+from planners.filters.block import JointFilterBlock
 from rtcore.commands import CommandDecoder
-from rtcore.vocabulary import EVENTS, RUNTIME_COMMANDS, STANDARD_COMMANDS
+from rtcore.contracts.events import registered
+from rtcore.contracts.vocabulary import RUNTIME_COMMANDS, STANDARD_COMMANDS
 from runtime_helpers import QUANSER_TARGET
 
 ROOT = Path(__file__).resolve().parent.parent
-BLOCKS = {"rtcore.blocks:JointFilterBlock": JointFilterBlock, "planners.tss:JointTSSBlock": JointTSSBlock,
-          "planners.tss:CartesianTSSBlock": CartesianTSSBlock, "planners.sas:SASBlock": SASBlock}
-# "type" keys in source dicts that are not events: command types, config values
-NOT_EVENTS = set(STANDARD_COMMANDS) | set(RUNTIME_COMMANDS) | {"tss_set", "none", "cycle", "step", "zenoh", "can"}
+BLOCKS = {"joint_filter": JointFilterBlock, "joint_tss": JointTSSBlock, "cartesian_tss": CartesianTSSBlock,
+          "sas": SASBlock}
+PACKAGES = ("rtcore", "planners", "drivers", "sim_backends")
+
+
+def _all_event_types() -> dict:
+    """Every event type declared by any module of the product (each imported once)."""
+    import importlib
+
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            if path.name == "__main__.py" or "models" in path.parts:
+                continue
+            importlib.import_module(".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__"))
+    return registered()
 
 
 def _table_rows(text: str, header: str) -> dict[str, str]:
@@ -47,25 +59,35 @@ def test_wire_format_doc_lists_every_command_and_event():
         documented |= set(re.findall(r'"type": "(\w+)"', example))
     taken = set(RUNTIME_COMMANDS).union(*(set(cls.commands) for cls in BLOCKS.values()))
     assert documented == taken
-    events = {k.strip("`") for k in _table_rows(text, "| type | fields |")}
-    assert events == set(EVENTS), f"docs only: {sorted(events - set(EVENTS))}, code only: {sorted(set(EVENTS) - events)}"
+    events = {k.strip("`"): v for k, v in _table_rows(text, "| type | fields |").items()}
+    declared = _all_event_types()
+    assert set(events) == set(declared), (f"docs only: {sorted(set(events) - set(declared))}, "
+                                          f"code only: {sorted(set(declared) - set(events))}")
 
 
-def test_every_event_the_code_emits_is_in_the_vocabulary():
-    emitted = set()
-    for pkg in ("rtcore", "planners", "drivers", "sim_backends"):
+def test_no_event_is_built_by_hand():
+    """Events are built by their EventType (the module that emits one declares it): a literal
+    ``{"type": "<an event>"`` in product code bypasses the declaration."""
+    declared = set(_all_event_types())
+    for pkg in PACKAGES:
         for path in (ROOT / pkg).rglob("*.py"):
-            emitted |= set(re.findall(r'\{"type": "(\w+)"', path.read_text()))
-            emitted |= set(re.findall(r'"type": "(\w+)", "(?:reason|source|block|driver)"', path.read_text()))
-    unknown = emitted - NOT_EVENTS - set(EVENTS)
-    assert not unknown, f"emitted but not in rtcore.vocabulary.EVENTS: {sorted(unknown)}"
+            literal = set(re.findall(r'\{"type": "(\w+)"', path.read_text())) & declared
+            assert not literal - {"command_rejected"} or path.name == "link.py", (path, literal)
+
+
+def test_every_event_type_has_a_sentence_for_the_console():
+    from rtcore.console import format_event
+
+    for name, et in _all_event_types().items():
+        line = format_event(et(reason="r", q=[0.0], s=0.0), "robot")
+        assert et.quiet or (line and "<robot>" not in line), name
 
 
 @pytest.fixture(scope="module")
 def target():
     from rtcore.config import load_config_text
 
-    return load_config_text(QUANSER_TARGET.format(name="v") + "period: 0.001\npipeline: [{type: 'a.b:C'}]\n").target
+    return load_config_text(QUANSER_TARGET.format(name="v") + "period: 0.001\npipeline: [{type: joint_filter}]\n").target
 
 
 def test_a_pipeline_admits_exactly_what_its_blocks_declare(target):

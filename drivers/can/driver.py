@@ -21,8 +21,12 @@ from drivers.can.recovery import DriveRecovery
 from drivers.can.sdo import configure_drives, release_drives
 from drivers.can.settings import CanSettings
 from drivers.can.telemetry import telemetry_link
-from rtcore.errors import ConfigError
-from rtcore.vocabulary import FLAG_SAFE_STOP
+from rtcore.contracts.driver import Driver, DriverError, RobotState
+from rtcore.contracts.errors import ConfigError
+from rtcore.contracts.vocabulary import FLAG_SAFE_STOP
+from rtcore.contracts.driver import DRIVER_FAULT
+
+
 
 log = logging.getLogger("rtcore.drivers.can")
 
@@ -31,13 +35,15 @@ STRAGGLER_WAIT_S = 0.005  # longest wait per cycle for a drive that already miss
 LOCKSTEP_HEARTBEAT_TIMEOUT = 2.0
 
 
-class CanDriver(DriveRecovery):
+class CanDriver(DriveRecovery, Driver):
     """Master side of a CSP cycle: RPDO per drive, SYNC, TPDO feedback."""
 
     kind = "can"
     has_feedback = True
 
     link = None  # the telemetry link (status, events, commands on Zenoh), if configured
+    source = "<config>"
+    _ros2 = None
 
     @property
     def wants_emulator(self) -> bool:
@@ -59,6 +65,7 @@ class CanDriver(DriveRecovery):
             log.warning(msg)
         driver = cls(settings, ctx.target, ctx.period, lockstep=ctx.lockstep)
         driver.link = telemetry_link(settings.telemetry, ctx)
+        driver.source = ctx.source
         return driver
 
     def __init__(self, settings: CanSettings, target, period: float, lockstep: bool = False):
@@ -119,8 +126,6 @@ class CanDriver(DriveRecovery):
         import can
         import canopen
 
-        from drivers.base import DriverError
-
         s = self.settings
         try:
             self.bus = s.open_bus()
@@ -162,8 +167,6 @@ class CanDriver(DriveRecovery):
         return self._arrived.wait(max(self.settings.sdo_timeout, 5 * self.period))
 
     def _enable_drives(self) -> None:
-        from drivers.base import DriverError
-
         counts = list(self._counts)
         deadline = time.monotonic() + self.settings.startup_timeout
         fault_edge = False
@@ -179,6 +182,15 @@ class CanDriver(DriveRecovery):
 
     def initial_position(self) -> np.ndarray | None:
         return None if self._initial is None else self._initial.copy()
+
+    def start_state(self) -> RobotState | None:
+        """The drives' position actual values read at start-up (6064h)."""
+        q = self.initial_position()
+        return None if q is None else RobotState(q, "position measured by the drives", qd=np.zeros_like(q))
+
+    def bind(self, signals, measured: bool) -> None:
+        if self.link is not None:
+            self._ros2 = self.link.open_ros2(self.target.joint_names, signals, True, self.source)
 
     # cycle ---------------------------------------------------------------------------------
     def _begin_sync(self) -> None:
@@ -247,7 +259,7 @@ class CanDriver(DriveRecovery):
         if tag in self._reported:
             return
         self._reported.add(tag)
-        self._faults.append({"type": "driver_fault", "driver": "can", **detail})
+        self._faults.append(DRIVER_FAULT(driver="can", **detail))
 
     def read_feedback(self, q_meas: np.ndarray, qd_meas: np.ndarray) -> bool:
         """Measured state from the TPDOs answering the previous cycle's SYNC."""
@@ -312,6 +324,8 @@ class CanDriver(DriveRecovery):
             self.send_errors += 1
             self._fault("bus", {"reason": f"CAN bus error on send: {exc}"})
         self.cycles += 1
+        if self._ros2 is not None:
+            self._ros2.publish(seq)
 
     def poll_faults(self) -> list[dict]:
         if not self._faults:

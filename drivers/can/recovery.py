@@ -10,6 +10,14 @@ concept.
 from __future__ import annotations
 
 from drivers.can.cia402 import CW_ENABLE_OPERATION, CW_QUICK_STOP, SW_FAULT, fault_reset_step, operation_enabled
+from rtcore.contracts.events import EventType, vector
+
+QUICK_STOP = EventType("quick_stop", "CiA 402 quick stop sent (stop category 1)", "driver, reason",
+                       lambda ev: f"quick stop: {ev.get('reason')}")
+FAULT_RESET = EventType("fault_reset", "the drives' faults were cleared; they hold their measured positions", "driver, q",
+                        lambda ev: f"fault reset done: the drives are enabled at q {vector(ev.get('q'))}")
+FAULT_RESET_FAILED = EventType("fault_reset_failed", "a fault reset did not complete", "driver, reason",
+                               lambda ev: f"FAULT RESET FAILED: {ev.get('reason')}")
 
 
 class DriveRecovery:
@@ -19,9 +27,9 @@ class DriveRecovery:
         self.quick_stopped = True
         for i in range(self.n):
             self._cw[i] = CW_QUICK_STOP
-        self._faults.append({"type": "quick_stop", "driver": "can",
-                             "reason": f"stop category 1: CiA 402 quick stop (605Ah = {self.settings.quick_stop_option}), "
-                                       "the drives brake on their own ramp and disable"})
+        self._faults.append(QUICK_STOP(driver="can",
+                                       reason=f"stop category 1: CiA 402 quick stop (605Ah = {self.settings.quick_stop_option}), "
+                                       "the drives brake on their own ramp and disable"))
 
     def resume_blocker(self) -> str | None:
         """Why ``resume`` cannot hand the drives back now, or None."""
@@ -56,9 +64,9 @@ class DriveRecovery:
             self._reported.clear()
             self._last_emcy = [None] * self.n
             q = [m.to_rad(c) for m, c in zip(self.joints, self._counts)]
-            self._faults.append({"type": "fault_reset", "driver": "can", "q": q})
+            self._faults.append(FAULT_RESET(driver="can", q=q))
         else:
-            self._faults.append({"type": "fault_reset_failed", "driver": "can", "reason": reason})
+            self._faults.append(FAULT_RESET_FAILED(driver="can", reason=reason))
 
     def _reset_step(self) -> None:
         """One cycle of the reset: statuswords are those answering the previous SYNC."""

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 from drivers.can.cia402 import INT32_MAX, INT32_MIN
 from drivers.can.telemetry import check_telemetry
-from rtcore.errors import ConfigError
+from rtcore.contracts.errors import ConfigError
 
 
 @dataclass(frozen=True)

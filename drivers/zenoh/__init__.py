@@ -17,7 +17,7 @@ setting (TLS, access control) through ``config:`` or ``config_file:``.
 
 Modules: ``wire`` (the payload, key expressions), ``session`` (settings, opening sessions),
 ``link`` (``ZenohLink``), ``driver`` (``ZenohDriver``), ``client`` (helpers for users and tests);
-the names below are the package's API. Zenoh config files: ``drivers.zenoh_config``.
+the names below are the package's API. Zenoh config files: ``drivers.zenoh.config_file``.
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ from drivers.zenoh.link import MAX_COMMAND_BYTES, MAX_QUEUED_COMMANDS, ZenohLink
 from drivers.zenoh.session import DEFAULT_LISTEN, REAL_TIME_QUEUE_BATCHES, ZenohSettings, make_config, open_session
 from drivers.zenoh.wire import (HEADER, HEADER_SIZE, MAGIC, VERSION, JointRef, JointRefEncoder, decode_joint_ref,
                                 joint_ref_size, key)
-from rtcore.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED
+from rtcore.contracts.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED
 
 __all__ = ["DEFAULT_LISTEN", "FLAG_LATE", "FLAG_SAFE_STOP", "FLAG_SCALED", "HEADER", "HEADER_SIZE", "MAGIC",
            "MAX_COMMAND_BYTES", "MAX_QUEUED_COMMANDS", "REAL_TIME_QUEUE_BATCHES", "VERSION", "JointRef",

@@ -12,7 +12,11 @@ from typing import Any, Callable
 import numpy as np
 
 from drivers.zenoh.session import ZenohSettings, make_config
-from drivers.zenoh.wire import JointRefEncoder, key
+from drivers.zenoh.wire import JointRefEncoder, decode_joint_ref, key
+from rtcore.contracts.driver import RobotState, StartRefused
+
+#: where a downstream controller answers with the measured joint state (joint_ref wire format)
+JOINT_STATE_TOPIC = "joint_state"
 
 
 MAX_QUEUED_COMMANDS = 256
@@ -37,6 +41,7 @@ class ZenohLink:
         self.blocking = blocking if cc == "auto" else cc == "block"
         # items: (payload or None, origin, query or None, reason refused before decoding or None)
         self.commands: collections.deque[tuple] = collections.deque()
+        self.ros2 = None  # drivers.zenoh.ros2.Ros2JointStates once open_ros2 made it
         self.dropped_commands = 0
         self.oversized_commands = 0
         self._lock = threading.Lock()
@@ -165,7 +170,52 @@ class ZenohLink:
     def locators(self) -> list[str]:
         return list(self.settings.listen)
 
+    # the ROS 2 side channel and the start state -----------------------------------------------
+    def open_ros2(self, joint_names, signals: dict, measured: bool, source: str):
+        """Publish JointState over rmw_zenoh from the bound signals when the settings ask for it
+        (``ros2:``); returns the bridge (``publish(k)`` after each reference) or None."""
+        if self.settings.ros2 is None or self.session is None:
+            return None
+        from drivers.zenoh.ros2 import Ros2JointStates, Ros2Settings
+
+        self.ros2 = Ros2JointStates(self.session, self.zid, self.robot, list(joint_names),
+                                    Ros2Settings.parse(self.settings.ros2, source), signals["q_ref"],
+                                    signals["qd_ref"], signals["q_meas"] if measured else None,
+                                    signals["qd_meas"] if measured else None, blocking=self.blocking)
+        return self.ros2
+
+    def query_joint_state(self, timeout: float) -> RobotState | None:
+        """Ask a downstream controller for the measured joint state on ``rtcore/<robot>/joint_state``
+        (a Zenoh get); None when nobody answers within ``timeout``."""
+        if self.session is None or timeout <= 0:
+            return None
+        k = key(self.robot, JOINT_STATE_TOPIC)
+        try:
+            replies = self.session.get(k, timeout=timeout)
+            for reply in replies:
+                if reply.ok is None:
+                    continue
+                try:
+                    ref = decode_joint_ref(reply.ok.payload.to_bytes())
+                except ValueError as exc:
+                    raise StartRefused(f"the answer on {k} is not a joint_ref payload: {exc}") from exc
+                if ref.n != self.n or not (np.all(np.isfinite(ref.q)) and np.all(np.isfinite(ref.qd))):
+                    raise StartRefused(f"the answer on {k} has {ref.n} joints or non-finite values "
+                                       f"(expected {self.n})")
+                return RobotState(ref.q.copy(), f"joint state reported on {k}", qd=ref.qd.copy())
+        except StartRefused:
+            raise
+        except Exception:  # noqa: BLE001 - no controller, or the session cannot query: fall back
+            return None
+        return None
+
     def close(self) -> None:
+        if self.ros2 is not None:
+            try:
+                self.ros2.close()
+            except Exception:  # noqa: BLE001 - closing anyway
+                pass
+            self.ros2 = None
         if self.session is not None:
             if self._reply_thread is not None:
                 self._replies.put(None)

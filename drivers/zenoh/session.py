@@ -9,7 +9,7 @@ from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any
 
-from rtcore.errors import ConfigError
+from rtcore.contracts.errors import ConfigError
 
 
 DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
@@ -30,7 +30,7 @@ class ZenohSettings:
     config: dict = field(default_factory=dict)
     config_file: str | None = None
     telemetry: bool = True  # for a CAN driver: open a Zenoh session for status/events/cmd
-    ros2: dict | None = None  # rmw_zenoh JointState publishing (drivers/ros2.py parses it)
+    ros2: dict | None = None  # rmw_zenoh JointState publishing (drivers/zenoh/ros2.py parses it)
 
     @classmethod
     def parse(cls, params: dict, source: str = "<config>", key_path: str = "zenoh") -> "ZenohSettings":
@@ -75,7 +75,7 @@ class ZenohSettings:
         if ros2 is False:
             ros2 = None
         if ros2 is not None:
-            from drivers.ros2 import Ros2Settings
+            from drivers.zenoh.ros2 import Ros2Settings
 
             Ros2Settings.parse(ros2, source, f"{key_path}.ros2")  # errors name the key now, not at open
         # with a Zenoh config file, its endpoints stand unless the YAML names some; a file that
@@ -85,7 +85,7 @@ class ZenohSettings:
                        multicast_scouting=params.get("multicast_scouting", False), congestion_control=cc,
                        express=params.get("express", True), config=dict(extra), config_file=cfile,
                        telemetry=params.get("telemetry", True), ros2=ros2)
-        from drivers.zenoh_config import ZenohConfigError
+        from drivers.zenoh.config_file import ZenohConfigError
 
         try:
             make_config(settings)
@@ -100,7 +100,7 @@ def _file_listens(cfile: str | None) -> bool:
     """True when a Zenoh config file names its own listen endpoints (unreadable: the loader says why)."""
     if not cfile:
         return False
-    from drivers.zenoh_config import ZenohConfigError, has_key, read_json5
+    from drivers.zenoh.config_file import ZenohConfigError, has_key, read_json5
 
     try:
         return has_key(read_json5(cfile), "listen/endpoints")
@@ -118,13 +118,13 @@ def _leaves(prefix: str, value: Any):
 
 def make_config(settings: ZenohSettings):
     """A ``zenoh.Config``: rtcore's defaults (or a ``config_file``, whose settings win over them,
-    drivers.zenoh_config), then the passthrough leaves. Multicast scouting stays off unless the
+    drivers.zenoh.config_file), then the passthrough leaves. Multicast scouting stays off unless the
     file turns it on; endpoints named in the YAML are added to the file's."""
     import zenoh
 
     if settings.config_file:
         # the user's file wins over rtcore's defaults; endpoints named in the YAML are added
-        from drivers.zenoh_config import load_zenoh_config
+        from drivers.zenoh.config_file import load_zenoh_config
 
         overrides = {k: list(v) for k, v in (("listen/endpoints", settings.listen),
                                               ("connect/endpoints", settings.connect)) if v}

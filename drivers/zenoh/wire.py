@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rtcore.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED
+from rtcore.contracts.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED
 
 
 MAGIC = b"RTJR"

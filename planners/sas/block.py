@@ -31,7 +31,15 @@ from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
 from planners.sas.engine import SAS
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.hybrid import SCALED as HYBRID_SCALED
-from rtcore.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, PATH_TARGET
+from rtcore.contracts.block import Block
+from rtcore.contracts.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, PATH_TARGET
+from rtcore.contracts.events import EventType
+
+SAS_LP_INFEASIBLE = EventType("sas_lp_infeasible", "the EBE LP had no solution; the last feasible bounds are kept",
+                              "s, action", lambda ev: f"SAS: EBE LP infeasible at s = {ev.get('s', 0.0):.4f} m "
+                                                      f"({ev.get('action')})")
+SAS_FAULT = EventType("sas_fault", "the SAS lost its path: joint-space stop", "reason, s, action",
+                      lambda ev: f"SAS fault: {ev.get('reason')} ({ev.get('action')})")
 
 FLAG_SCALED_BIT = FLAG_SCALED       # the trajectory is modified (published)
 FLAG_ALARM = BLOCK_FLAG_BASE << 0    # SD alarm raised (this block's bits: recorded, not published)
@@ -68,8 +76,10 @@ def _longitudinal(spec) -> dict:
     return {"velocity": float(ll[1]), "acceleration": float(ll[3]), "jerk": float(ll[5])}
 
 
-class SASBlock:
+class SASBlock(Block):
     """Pipeline block: Cartesian path + nominal time-law → SAS → joint references."""
+
+    takes_stop = True
 
     inputs: tuple = ()
     commands = {"target": PATH_TARGET}
@@ -205,7 +215,7 @@ class SASBlock:
                 elif self.stopping is None and self.stop_on_infeasible:
                     self.controlled_stop("EBE LP infeasible: nominal motion infeasible at this speed")
                     action += "; path-consistent stop"
-                self._events.append({"type": "sas_lp_infeasible", "s": float(self._state[0]), "action": action})
+                self._events.append(SAS_LP_INFEASIBLE(s=float(self._state[0]), action=action))
         else:
             self._infeasible_episode = False
         if res.reference:
@@ -284,8 +294,7 @@ class SASBlock:
         amax = np.minimum(-tl.qdd_min, tl.qdd_max)
         self._stop_target = q + 0.5 * qd * np.abs(qd) / amax
         self._zeros = np.zeros(n)
-        self._events.append({"type": "sas_fault", "reason": reason, "s": float(self._state[0]),
-                             "action": "joint-space stop"})
+        self._events.append(SAS_FAULT(reason=reason, s=float(self._state[0]), action="joint-space stop"))
 
     def _step_joint_stop(self):
         b = self._stop_bank

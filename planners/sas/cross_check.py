@@ -12,6 +12,10 @@ from __future__ import annotations
 import multiprocessing
 
 import numpy as np
+from rtcore.contracts.events import EventType
+
+SAS_CROSS_CHECK = EventType("sas_cross_check", "OSQP disagreed with the custom LP beyond tolerance",
+                            "sample, objective, objective_osqp, disagreement, osqp_status", quiet=True)
 
 
 def _worker(conn, n_vars: int, n_rows: int) -> None:
@@ -101,8 +105,8 @@ class OSQPCrossCheck:
                     dis = abs(obj_osqp - obj) / max(1.0, abs(obj))
                     self.max_disagreement = max(self.max_disagreement, dis)
                 if dis > self.tolerance:
-                    self._events.append({"type": "sas_cross_check", "sample": sample, "objective": obj,
-                                         "objective_osqp": obj_osqp, "disagreement": dis, "osqp_status": status})
+                    self._events.append(SAS_CROSS_CHECK(sample=sample, objective=obj, objective_osqp=obj_osqp,
+                                                         disagreement=dis, osqp_status=status))
         except (EOFError, OSError):
             self._busy = False
 

@@ -12,7 +12,7 @@ import math
 
 from numba import njit
 
-from planners.filter_kernels import jerk_filter_step
+from planners.filters.kernels import jerk_filter_step
 from planners.kinematics.chain import chain_jacobian, chain_jacobian_dot
 from planners.kinematics.ik import IK_OK, ik_newton
 from planners.kinematics.linalg import lu_factor, lu_solve

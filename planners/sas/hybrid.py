@@ -26,7 +26,7 @@ import math
 
 from numba import njit
 
-from planners.filter_kernels import jerk_filter_step
+from planners.filters.kernels import jerk_filter_step
 from planners.kinematics.linalg import lu_solve
 from planners.sas.cycle import ST_OK, om_speed, sas_lp_arrays, sas_orientation_step, sas_sense
 from planners.sas.fused import solve_ebe_lp

@@ -1,6 +1,6 @@
 """Nonlinear Filtering System (NFS) of the SAS, seed §4.1 and §4.4.
 
-Three independent second-order filters (the seed's [29], `planners.filter_kernels.accel_filter_step`),
+Three independent second-order filters (the seed's [29], `planners.filters.kernels.accel_filter_step`),
 one per RPY component, track Φ̂ from the orientation modifier within the EBE's asymmetric bounds
 Φ̇⁻ ≤ Φ̇ ≤ Φ̇⁺, Φ̈⁻ ≤ Φ̈ ≤ Φ̈⁺ (eqs. 4.3-4.4), which change every sample.
 """
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from planners.filter_kernels import accel_filter_step
+from planners.filters.kernels import accel_filter_step
 
 #: the filter divides by its acceleration bounds; a zero bound from a degenerate LP vertex is
 #: replaced by this (rad/s², far below any effect on the joints)

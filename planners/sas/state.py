@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from planners.filter_kernels import JERK_OUT_LEN
+from planners.filters.kernels import JERK_OUT_LEN
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.orientation_modifier import DIRECTIONS
 
@@ -107,7 +107,7 @@ class SASState(NamedTuple):
     """Everything that persists from one sample to the next."""
 
     time_law: np.ndarray        # (s, ṡ, s̈) of the nominal time-law at the current sample
-    time_law_out: np.ndarray    # jerk-filter scratch (planners.filter_kernels.jerk_filter_step)
+    time_law_out: np.ndarray    # jerk-filter scratch (planners.filters.kernels.jerk_filter_step)
     target: np.ndarray          # (1,) arc length the time-law is driven to
     phi: np.ndarray             # Φ = (α, β, γ) at the current sample
     phid: np.ndarray            # Φ̇

@@ -11,12 +11,18 @@ from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path
 from planners.time_laws.shuttle import ShuttleLaw, path_target
 from planners.tss import flags as F
-from rtcore.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
+from rtcore.contracts.block import Block
+from rtcore.contracts.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import OK, STATUS_TEXT, copy_references
 from planners.tss.path_check import check_initial_at_path_start
 from planners.tss.limits import limit_pairs, longitudinal_limits, target_limit_pair
+from rtcore.contracts.events import EventType
+
+TSS_FAULT = EventType("tss_fault", "the Cartesian TSS lost its path (IK failure): joint-space stop",
+                      "block, reason, s, action",
+                      lambda ev: f"TSS fault in {ev.get('block')}: {ev.get('reason')} ({ev.get('action')})")
 
 
 
@@ -85,7 +91,7 @@ def _overrun(value) -> float:
     return v
 
 
-class CartesianTSSBlock:
+class CartesianTSSBlock(Block):
     """Pipeline block: Cartesian path + time-law -> TSS -> joint references.
 
     Time-laws: ``step`` (s_d = s_f once, the §3.4 experiment) or ``cycle`` (back and forth along the
@@ -94,6 +100,8 @@ class CartesianTSSBlock:
     it as the controlled-stop protocol (``controlled_stop``, ``resume``). A run-time failure (IK/Jacobian) switches to a joint-space jerk-limited stop and emits an event;
     a non-finite reference is never written.
     """
+
+    takes_stop = True
 
     inputs: tuple = ()
     commands = {"target": PATH_TARGET, "speed": SPEED, "bounds": BOUNDS}
@@ -198,8 +206,7 @@ class CartesianTSSBlock:
         # stop where a constant-deceleration stop would end: the filter then needs no overshoot
         self._stop_target = q + 0.5 * qd * np.abs(qd) / amax
         self._zeros = np.zeros(n)
-        self._events.append({"type": "tss_fault", "block": self.name, "reason": reason,
-                             "s": float(self._st["s"]), "action": "joint-space stop"})
+        self._events.append(TSS_FAULT(block=self.name, reason=reason, s=float(self._st["s"]), action="joint-space stop"))
 
     def _step_stop(self):
         b = self._stop_bank

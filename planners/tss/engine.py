@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import literal_unroll, njit
 
-from planners.filter_kernels import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
+from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
 from planners.records import (apply_constraint, field, law_reference, new_record,
                                       path_publish, path_sample)
 from planners.tss.scaling import filter_bounds, period_error, global_scaling_update

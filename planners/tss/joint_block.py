@@ -4,15 +4,20 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rtcore.vocabulary import FLAG_SCALED, SPEED, CommandSpec
+from rtcore.contracts.block import Block
+from rtcore.contracts.vocabulary import FLAG_SCALED, SPEED, CommandSpec
 
 from planners.paths.joint import make_path
-from planners.quanser_model import DecoupledModel, IDCGains
+from rtcore.contracts.quanser import DecoupledModel, IDCGains
 from planners.time_laws.cyclic import make_cyclic_law
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import copy_references, scaling_step
 from planners.tss.joint_tss import JointLimits, JointTSS, ScalingSettings
 from planners.tss.limits import pair_param, target_limit_pair
+from rtcore.contracts.events import EventType
+
+TSS_PERIOD = EventType("tss_period", "a cycle of the path ended: Algorithm 2 updated psi (eq. 2.36)", "cycle, psi, e",
+                       quiet=True)
 
 #: Columns of the ``tss_bounds`` signal: the constraints' bounds, those handed to the filter
 #: (after psi, Algorithm 1 and the fallback), the infeasible / local-cut flags, the path-only bounds.
@@ -66,7 +71,7 @@ _KNOWN = {"path", "path_params", "time_law", "voltage_limit", "voltage_rate_limi
           "constraints", "name"}
 
 
-class JointTSSBlock:
+class JointTSSBlock(Block):
     """The joint-space TSS in a pipeline.
 
     Reads the controller state the plant (or a driver with access to the controller) publishes:
@@ -74,6 +79,8 @@ class JointTSSBlock:
     qdd_ref, flags and, for records and plots, tss_u = [u_d, u, udot, uddot, udddot],
     tss_bounds (columns ``BOUNDS_COLUMNS``) and tss_psi.
     """
+
+    takes_stop = True
 
     DYNAMIC_INPUTS = ("q_hat", "qd_meas", "qdd_hat", "e_int", "v_cmd")
     commands = {"speed": SPEED,
@@ -181,8 +188,7 @@ class JointTSSBlock:
         status, ended = _cycle(k, self._inputs, self._outputs, self._meas, *self._records)
         if ended:
             st = self._st
-            self._events.append({"type": "tss_period", "cycle": int(st["n_periods"]),
-                                 "psi": float(st["psi"]), "e": float(st["e_prev"])})
+            self._events.append(TSS_PERIOD(cycle=int(st["n_periods"]), psi=float(st["psi"]), e=float(st["e_prev"])))
 
     def _write(self) -> None:
         _write_signals(self._outputs, self.tss.state, self.tss.bounds, self.tss.out)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.paths.joint import FourierPath
-from planners.quanser_model import DecoupledModel, IDCGains
+from rtcore.contracts.quanser import DecoupledModel, IDCGains
 from planners.time_laws.cyclic import cyclic_law_record
 from planners.tss.constraints.joint_limits import joint_limits_record
 from planners.tss.constraints.motor_voltage import motor_voltage_record

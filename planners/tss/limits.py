@@ -1,4 +1,4 @@
-"""Limits of the scaling engine from its configs and targets, parsed by ``rtcore.limits`` (the
+"""Limits of the scaling engine from its configs and targets, parsed by ``rtcore.contracts.limits`` (the
 one parser of every limit, also the target's): a number (symmetric, all axes), n limits (each a
 number or [min, max]) or one [min, max] for all axes; every limit is finite with min < 0 < max.
 """
@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rtcore.limits import limit_pair, limit_pairs
+from rtcore.contracts.limits import limit_pair, limit_pairs
 
 __all__ = ["limit_pairs", "longitudinal_limits", "pair_param", "target_limit_pair"]
 

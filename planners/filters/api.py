@@ -7,7 +7,7 @@ online-changeable bounds on velocity, acceleration and jerk, minimum-time and wi
 system (1.44) with the surfaces (1.48)-(1.51).
 
 Each filter keeps its state and bounds in one preallocated float64 row; the numba kernels of
-``planners.filter_kernels`` update it in place, so a step allocates nothing but its returned tuple.
+``planners.filters.kernels`` update it in place, so a step allocates nothing but its returned tuple.
 """
 from __future__ import annotations
 
@@ -17,11 +17,11 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from planners._avsc import ALL_SURFACES, S3, S4, S56
-from planners.filter_kernels import (_A, _ALO, _JMAX, _JROW, _MASK, _T, _U, _V, _VLO, _VMIN, _X, _XLO,
+from planners.filters.avsc import ALL_SURFACES, S3, S4, S56
+from planners.filters.kernels import (_A, _ALO, _JMAX, _JROW, _MASK, _T, _U, _V, _VLO, _VMIN, _X, _XLO,
                                      _accel_row_step, _bank_step, _jerk_row_step, _jerk_run)
 # the kernel forms are documented as part of this module's API (README)
-from planners.filter_kernels import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
+from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
 
 __all__ = [
     "JerkBounds",
@@ -206,7 +206,7 @@ class JerkFilterBank:
     space when that costs no time) or "phase" (moves from rest follow the straight line in
     joint space, and so do moves re-planned along their segment; other moves from motion as
     "time") or "line" (as "phase", but other moves unsynchronized: a plan never simulates, so
-    it costs microseconds). See planners.sync; ``horizon`` caps, in samples, how far ahead a plan
+    it costs microseconds). See planners.filters.sync; ``horizon`` caps, in samples, how far ahead a plan
     simulates a channel."""
 
     def __init__(self, n_channels: int, period: float, bounds: JerkBounds | Iterable[JerkBounds],
@@ -223,7 +223,7 @@ class JerkFilterBank:
         self._horizon = int(horizon)
         self._base = np.zeros((n, 6))
         if self._sync:
-            from planners.sync import sync_bank_step, work_arrays
+            from planners.filters.sync import sync_bank_step, work_arrays
 
             self._sync_step = sync_bank_step
             self._goal = np.full(n, np.nan)
@@ -301,7 +301,7 @@ class JerkFilterBank:
         the plan's cost (simulations, simulated samples)."""
         if not self._sync:
             raise ValueError("sync_status: the bank is not synchronized")
-        from planners.sync import MODE_NAMES
+        from planners.filters.sync import MODE_NAMES
 
         info, st = self._info, self._status
         opt = lambda x: None if x < 0 else int(x)  # noqa: E731
@@ -312,7 +312,7 @@ class JerkFilterBank:
 
     def step(self, r, rd, rdd) -> None:
         """Per-channel references (n,) each; writes x, v, a, jerk in place. Synchronized: a
-        change of the targets r (with rd = rdd = 0) plans the move (planners.sync)."""
+        change of the targets r (with rd = rdd = 0) plans the move (planners.filters.sync)."""
         nd = np.ndarray
         if not (type(r) is nd and type(rd) is nd and type(rdd) is nd):
             r, rd, rdd = (np.asarray(a, dtype=np.float64) for a in (r, rd, rdd))

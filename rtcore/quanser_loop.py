@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from planners.quanser_model import QuanserParameters, forward_kinematics
+from rtcore.contracts.quanser import QuanserParameters, forward_kinematics
 from planners.tss.joint_block import (
     B_INFEAS,
     B_LOCAL,

@@ -1,0 +1,131 @@
+"""The one jit decorator of rtcore's kernels, and the cache every entry point shares.
+
+``@kernel`` is ``numba.njit`` with the project's one option set (nopython, cached, GIL released);
+``@kernel(inline=True)`` asks numba to inline a small helper into its callers (a compile-time
+choice, the arithmetic is the same).
+
+Numba validates a cached kernel against its own source file only; a kernel that inlines one from
+another module (the scaling engine inlines every constraint's overload) would keep running the old
+code after that module changed. The cache therefore lives in a directory keyed by a hash of every
+source a config may load: the project's packages, ``tests/`` (test constraints), and the modules a
+config allows (``allowed_modules``, :func:`cover`). Every kernel made with ``@kernel`` is rekeyed
+when that set grows, so an edited extension never runs stale compiled code.
+
+The base directory is ``$NUMBA_CACHE_DIR``, else ``<venv>/numba-cache`` inside a virtual
+environment (the one ``make`` fills and the installed ``rtcore`` uses), else
+``~/.cache/rtcore/numba``.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+import numba
+
+ROOT = Path(__file__).resolve().parents[2]
+_PACKAGES = ("planners", "rtcore", "sim_backends", "drivers", "tests")
+OPTIONS = {"cache": True, "nogil": True}
+
+_dispatchers: list = []
+_extra_files: dict[str, Path] = {}
+
+
+def base_dir() -> Path:
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    if env:
+        return Path(env)
+    if sys.prefix != sys.base_prefix:
+        return Path(sys.prefix) / "numba-cache"
+    return Path.home() / ".cache" / "rtcore" / "numba"
+
+
+def _hash_files(h, files) -> None:
+    for path in files:
+        rel = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+        h.update(str(rel).encode())
+        try:
+            h.update(path.read_bytes())
+        except OSError:
+            h.update(b"<unreadable>")
+
+
+_project: str | None = None
+
+
+def _project_digest() -> str:
+    global _project
+    if _project is None:
+        h = hashlib.sha256()
+        for pkg in _PACKAGES:
+            _hash_files(h, sorted((ROOT / pkg).rglob("*.py")))
+        _project = h.hexdigest()
+    return _project
+
+
+def cache_dir() -> str:
+    """The cache directory for the sources covered so far."""
+    h = hashlib.sha256(_project_digest().encode())
+    _hash_files(h, [_extra_files[k] for k in sorted(_extra_files)])
+    return str(base_dir() / h.hexdigest()[:16])
+
+
+def _configure() -> str:
+    from numba.core import config
+
+    config.CACHE_DIR = cache_dir()
+    return config.CACHE_DIR
+
+
+def _module_files(name: str) -> list[Path]:
+    """Source files of module or package ``name`` without importing it (none if not found)."""
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return []
+    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+        return []
+    origin = Path(spec.origin)
+    if spec.submodule_search_locations:
+        return sorted(origin.parent.rglob("*.py"))
+    return [origin]
+
+
+def cover(modules) -> str:
+    """Key the cache by the sources of ``modules`` too (a config's ``allowed_modules``); kernels
+    made before are rekeyed. Returns the cache directory."""
+    added = False
+    for name in modules:
+        root = name.split(".")[0]
+        if root in _PACKAGES:
+            continue
+        for path in _module_files(name):
+            if str(path) not in _extra_files and not str(path).startswith(str(ROOT / "tests")):
+                _extra_files[str(path)] = path
+                added = True
+    if added:
+        _configure()
+        for disp in _dispatchers:
+            disp.enable_caching()
+    from numba.core import config
+
+    return config.CACHE_DIR
+
+
+def kernel(fn=None, *, inline: bool = False):
+    """``numba.njit`` with the project's options; ``inline=True`` for small helpers."""
+    opts = dict(OPTIONS)
+    if inline:
+        opts["inline"] = "always"
+
+    def wrap(f):
+        disp = numba.njit(**opts)(f)
+        _dispatchers.append(disp)
+        return disp
+
+    return wrap if fn is None else wrap(fn)
+
+
+CACHE_DIR = _configure()

@@ -1,0 +1,52 @@
+"""The words every part of rtcore shares: flag bits, standard signals and command types.
+
+Events are typed apart (:mod:`rtcore.contracts.events`), each by the module that emits it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable
+
+# -- bits of the published ``flags`` (joint_ref wire format, CAN, records) ---------------------
+FLAG_SAFE_STOP = 1 << 0   # the LimitGuard's (or a block's controlled) stop is running
+FLAG_SCALED = 1 << 1      # the planner is slowing (or modifying) the programmed trajectory
+FLAG_LATE = 1 << 2        # the cycle published after its deadline
+#: Bits a block may use in its own ``flags`` signal (recorded, never published) start here.
+BLOCK_FLAG_BASE = 1 << 8
+
+#: Signals every pipeline has (length n joints, ``flags`` length 1).
+STANDARD_SIGNALS = ("q_ref", "qd_ref", "qdd_ref", "q_meas", "qd_meas", "flags")
+
+
+@dataclass(frozen=True)
+class CommandSpec:
+    """A command type: the keys it may carry besides ``type`` and ``id``, those it must carry,
+    and one line for the docs."""
+
+    keys: frozenset = frozenset()
+    required: frozenset = frozenset()
+    doc: str = ""
+
+    @classmethod
+    def of(cls, keys: Iterable[str] = (), required: Iterable[str] = (), doc: str = "") -> "CommandSpec":
+        return cls(frozenset(keys) | frozenset(required), frozenset(required), doc)
+
+    def merged(self, other: "CommandSpec") -> "CommandSpec":
+        """Two blocks taking one type: any key either takes, required only where both require it."""
+        return CommandSpec(self.keys | other.keys, self.required & other.required, self.doc or other.doc)
+
+
+#: Handled by the runtime itself (the guard, the stop protocol, the driver).
+RUNTIME_COMMANDS: dict[str, CommandSpec] = {
+    "stop": CommandSpec.of(doc="controlled stop: on the path by the block that takes it, else the guard's"),
+    "resume": CommandSpec.of(doc="continue after a stop (the block replans, or the guard rejoins)"),
+    "reset": CommandSpec.of(doc="once stopped, clear a latched driver fault (CAN: CiA 402 fault reset)"),
+}
+#: The standard block commands (decoded by rtcore.commands whichever block takes them).
+TARGET = CommandSpec.of({"duration", "params"}, {"q"}, "new target: joint positions, optional duration")
+SPEED = CommandSpec.of(required={"factor"}, doc="speed override, 0 < factor <= 1")
+BOUNDS = CommandSpec.of({"velocity", "acceleration", "jerk", "reset"},
+                        doc="bound override within the configured limits, or reset")
+PATH_TARGET = CommandSpec.of(required={"params"},
+                             doc="path blocks: params {s: metres} (go there and rest) or {cycle: true}")
+STANDARD_COMMANDS: dict[str, CommandSpec] = {"target": TARGET, "speed": SPEED, "bounds": BOUNDS}

@@ -1,0 +1,95 @@
+"""What a run keeps: the signal ring, the journal while it runs, the record and summary at the end,
+and the persisted last reference a restart starts from.
+
+The ring is sized to the run plus its final stop (at most ``record.keep_seconds``). A run that
+persists (a paced run with a robot behind its driver) keeps a short ring even without a record,
+because the journal thread takes the last reference from it.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+
+import numpy as np
+
+from rtcore.recording import JournalWriter, Recorder, journal_header, new_run_dir, write_run
+from rtcore.restart import ReferencePersistence, state_path
+
+
+def max_stop_time(target) -> float:
+    """Upper bound of the time to brake every joint from its velocity limit (for sizing)."""
+    t = target
+    vmax = np.maximum(-t.velocity_min, t.velocity_max)
+    dec = np.minimum(-t.acceleration_min, t.acceleration_max)
+    jerk = np.minimum(-t.jerk_min, t.jerk_max)
+    return float(np.max(vmax / dec + 2.0 * np.maximum(-t.acceleration_min, t.acceleration_max) / jerk)) * 2 + 1.0
+
+
+class RunRecord:
+    """The ring, the journal, the persisted reference and the final artefacts of one run."""
+
+    def __init__(self, rt, enabled: bool, root: str, persist: bool):
+        cfg = rt.cfg
+        self.rt = rt
+        self.enabled = enabled
+        self.root = root
+        stop_margin = int(math.ceil(max_stop_time(rt.target) / rt.period)) + 10
+        keep = int(cfg.record_keep_seconds / rt.period)
+        self.capacity = keep if rt.n_cycles is None else min(keep, rt.n_cycles + stop_margin)
+        self.keep = keep
+        self.state_file = state_path(cfg.restart, root, rt.target.name)
+        self.persistence = (ReferencePersistence(self.state_file, rt.target, rt.pipeline.layout, rt.period)
+                            if persist else None)
+        ring_cap = self.capacity if enabled else int(round(2.0 / rt.period)) + 1
+        self.ring = Recorder(rt.pipeline.layout, rt.pipeline.bank, ring_cap) if enabled or persist else None
+        self.run_dir: Path | None = None
+        self.journal: JournalWriter | None = None
+
+    def meta(self) -> dict:
+        rt, cfg = self.rt, self.rt.cfg
+        try:
+            text = Path(cfg.source).read_bytes()
+        except OSError:
+            text = cfg.source.encode()
+        return {"robot": rt.target.name, "joints": list(rt.target.joint_names), "period": rt.period,
+                "clock": cfg.clock, "paced": rt.paced, "seed": cfg.seed, "driver": rt.driver_type,
+                "config_sha256": hashlib.sha256(text).hexdigest(), "signals": [s for s, _, _ in rt.pipeline.layout]}
+
+    def open(self) -> None:
+        """The run directory and the journal (before the first cycle)."""
+        if self.ring is None:
+            return
+        rt = self.rt
+        if self.enabled:
+            self.run_dir = new_run_dir(self.root)
+        header = journal_header(rt.pipeline.layout, rt.pipeline.bank.shape[0], rt.period_ns, rt.target, self.meta())
+        on_flush = self.persistence.save if self.persistence is not None else None
+        self.journal = JournalWriter(self.run_dir, self.ring, header, rt.events.events, on_flush=on_flush)
+        rt.events.journal = self.journal
+
+    def start(self) -> None:
+        if self.journal is not None:
+            self.journal.start()
+
+    def abort(self) -> None:
+        """The run failed: the journal stays, readable like a killed run's."""
+        if self.journal is not None:
+            self.journal.close()
+
+    def finish(self, exit_reason: str, summary: dict, timing: dict) -> tuple[Path | None, Path | None]:
+        """Close the journal, persist the last reference, write the record and summary."""
+        rt = self.rt
+        if self.journal is not None:
+            self.journal.close()
+            if self.persistence is not None and self.ring.count:
+                row = self.ring.ring[(self.ring.count - 1) % self.ring.capacity]
+                self.persistence.save(row, self.ring.count - 1, exit_reason)
+        if not self.enabled:
+            return None, None
+        run_dir = self.run_dir or new_run_dir(self.root)
+        record = write_run(run_dir, self.ring, rt.target, rt.period_ns, self.meta(), list(rt.events.events), timing,
+                           timing_in_record=not rt.virtual, summary=summary)
+        if self.journal is not None:
+            self.journal.close(remove=True)  # record.npz holds it all now
+        return run_dir, record
