@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from planners import _avsc as K
+from planners.filters import avsc as K
 from planners.filters import JerkBounds, JerkFilter
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planners import _avsc as K
+from planners.filters import avsc as K
 
 AD = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
 BD = np.ones(3)
