@@ -16,7 +16,7 @@ period: 0.002
 clock: sim
 duration: 12.0
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params:
       bounds_scale: 0.9
       waypoints:

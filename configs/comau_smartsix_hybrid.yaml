@@ -17,7 +17,7 @@ target:
 period: 0.002
 clock: realtime
 pipeline:
-  - type: "planners.sas:SASBlock"
+  - type: sas
     params:
       path:
         segments:
@@ -30,7 +30,7 @@ pipeline:
       hybrid: {max_deviation_deg: 6.0}
       margin: 0.97
 plant:
-  type: "sim_backends.comau_mujoco:ComauPlant"
+  type: comau_mujoco
   params:
     bandwidth_hz: [6.0, 6.0, 6.0, 10.0, 10.0, 10.0]
     damping_ratio: 1.0

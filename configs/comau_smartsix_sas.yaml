@@ -18,7 +18,7 @@ target:
 period: 0.002
 clock: realtime
 pipeline:
-  - type: "planners.sas:SASBlock"
+  - type: sas
     params:
       path:
         segments:
@@ -31,7 +31,7 @@ pipeline:
       margin: 0.97                  # EBE safety factor on the joint limits (the checks use the full ones)
       cross_check: {solver: osqp, every: 250}
 plant:
-  type: "sim_backends.comau_mujoco:ComauPlant"
+  type: comau_mujoco
   params:
     bandwidth_hz: [6.0, 6.0, 6.0, 10.0, 10.0, 10.0]
     damping_ratio: 1.0

@@ -13,7 +13,7 @@ target:
 period: 0.002
 clock: realtime
 pipeline:
-  - type: "planners.tss:CartesianTSSBlock"
+  - type: cartesian_tss
     params:
       mode: jerk                      # jerk = JC-TSS, accel = AC-TSS, none = nominal time-law
       path:
@@ -30,7 +30,7 @@ pipeline:
       margin: 0.97                    # estimator safety factor on joint/Cartesian limits
       time_law: {type: cycle, dwell: 0.5}
 plant:
-  type: "sim_backends.comau_mujoco:ComauPlant"
+  type: comau_mujoco
   params:
     bandwidth_hz: [6.0, 6.0, 6.0, 10.0, 10.0, 10.0]
     damping_ratio: 1.0

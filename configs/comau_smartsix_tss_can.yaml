@@ -16,7 +16,7 @@ target:
 period: 0.002
 clock: sim
 pipeline:
-  - type: "planners.tss:CartesianTSSBlock"
+  - type: cartesian_tss
     params:
       mode: jerk                      # jerk = JC-TSS, accel = AC-TSS, none = nominal time-law
       path:

@@ -12,7 +12,7 @@ period: 0.001
 clock: sim
 duration: 10.0
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params:
       bounds_scale: 0.9          # keep a margin below the hard limits the LimitGuard enforces
       loop: true

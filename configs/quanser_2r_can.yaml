@@ -12,7 +12,7 @@ period: 0.001
 clock: sim
 duration: 5.0
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params:
       bounds_scale: 0.9
       waypoints:

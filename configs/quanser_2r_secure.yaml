@@ -14,7 +14,7 @@ target:
 period: 0.001
 clock: sim
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params:
       bounds_scale: 0.9
       loop: true

@@ -72,6 +72,8 @@ def cmd_run(args) -> int:
         overrides["config_file"] = args.zenoh_config
     try:
         cfg = _load(args.config)
+        for msg in cfg.deprecations:
+            print(f"rtcore: {msg}", file=sys.stderr)
         rt = Runtime(cfg, driver=args.driver, realtime=args.realtime, duration=args.duration,
                      record_dir=args.record, record=False if args.no_record else None,
                      progress=not args.quiet and not (args.realtime or cfg.clock == "realtime"),
@@ -134,8 +136,18 @@ def cmd_check(args) -> int:
     from rtcore.limit_guard import LimitGuard
     from rtcore.runtime import build_pipeline
 
+    if args.kinds:
+        from rtcore.contracts.registry import kinds_text
+
+        print(kinds_text())
+        return 0
+    if args.config is None:
+        print("rtcore check: give a config (or --kinds)", file=sys.stderr)
+        return 2
     try:
         cfg = _load(args.config)
+        for msg in cfg.deprecations:
+            print(f"rtcore check: {msg}", file=sys.stderr)
         pipeline = build_pipeline(cfg)
         LimitGuard(cfg.target, cfg.period, cfg.guard_tolerance)
         validate_driver_params(cfg, cfg.driver_type)
@@ -279,7 +291,10 @@ def _run_arguments(p: argparse.ArgumentParser, default_config: str) -> None:
 
 
 def _check_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("config", help="YAML config")
+    p.add_argument("config", nargs="?", help="YAML config")
+    p.add_argument("--kinds", action="store_true",
+                   help="list the block, plant, emulator, driver and constraint kinds a config may name "
+                        "(default: check the config)")
     p.set_defaults(func=cmd_check)
 
 

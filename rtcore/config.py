@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import json
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from rtcore.contracts import registry
+from rtcore.contracts import kernels, registry
 from rtcore.contracts.errors import ConfigError  # noqa: F401 - the config API raises it
 from rtcore.contracts.limits import number
 from rtcore.contracts.limits import typename as _typename
@@ -96,8 +97,14 @@ class RunConfig:
     sections: dict[str, Any] = field(default_factory=dict)  # raw top-level sections (zenoh:, can:)
     restart: RestartSpec = field(default_factory=RestartSpec)
     #: the simulated hardware a driver may ask for (CAN: emulated CiA 402 drives on the virtual
-    #: bus), declared like a plant: ``emulator: {type: "module:Class"}``
+    #: bus), declared like a plant: ``emulator: {type: cia402_drives}``
     emulator: TypeSpec | None = None
+
+    @property
+    def deprecations(self) -> list[str]:
+        """``"<file>: <key>: <message>"`` for every type named by an old ``module:Class`` path."""
+        specs = [*self.pipeline, self.plant, self.emulator]
+        return [f"{self.source}: {s.key}.type: {s.deprecation}" for s in specs if s is not None and s.deprecation]
 
     @property
     def period_ns(self) -> int:
@@ -363,6 +370,10 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     # Driver params are validated by the driver's own parser so a typo fails at load.
     for dtype in {driver_type} | set(sections):
         validate_driver_params(cfg, dtype)
+    for msg in cfg.deprecations:
+        warnings.warn(msg, DeprecationWarning, stacklevel=2)
+    # kernels that inline an allowed module's code are cached under a key covering its source
+    kernels.cover(allowed_modules[len(PROJECT_PACKAGES):])
     return cfg
 
 

@@ -15,7 +15,7 @@ clock: sim
 # ~600 times; spinning: 3 overruns, compute p99 283 us. Costs one busy core.
 scheduler: {margin: 0.001}
 pipeline:
-  - type: "planners.tss:JointTSSBlock"
+  - type: joint_tss
     params:
       path: path1
       time_law: {kind: bump, cycle_period: 2.0, move_time: 1.0}  # 1 rev in 1 s, peak 2/s: unfeasible
@@ -30,7 +30,7 @@ pipeline:
       psi0: 0.35                                       # psi settles at 0.41 (Path 1), see docs/quanser.md
       pi: {kp: 0.01, ki: 0.02}
 plant:
-  type: "sim_backends.quanser_mujoco:QuanserPlant"
+  type: quanser_mujoco
   params:
     alpha_hat: 0.0180788
     beta_hat: 0.612516

@@ -50,8 +50,8 @@ def _safe_stop_line(ev: dict) -> str:
     reason = str(ev.get("reason", ""))
     if reason.startswith(EXIT_STOP_PREFIX):
         return f"stopping to end the run ({reason[len(EXIT_STOP_PREFIX):]}): braking to rest"
-    where = "on the path" if ev.get("stop_kind") == "path" else "in joint space"
-    return f"SAFE STOP {where}, cause: {reason}; resume with: rtcore send <robot> '{{\"type\": \"resume\"}}'"
+    where = " on the path" if ev.get("stop_kind") == "path" else ""
+    return f"SAFE STOP{where}, cause: {reason}; resume with: rtcore send <robot> '{{\"type\": \"resume\"}}'"
 
 
 SAFE_STOP = EventType("safe_stop", "a stop started (on the path by a block, or the guard's in joint space)",

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rtcore.contracts import registry
 from rtcore.recording import load_record
 
 
@@ -64,7 +65,7 @@ def unbounded_quantities(specs: list[dict]) -> dict[str, str]:
     """Quantities a pipeline does not bound -> why (the AC-TSS bounds velocity and acceleration)."""
     out = {}
     for blk in specs:
-        if str(blk.get("type", "")).endswith(":CartesianTSSBlock"):
+        if registry.path_of(str(blk.get("type", "")), "block").endswith(":CartesianTSSBlock"):
             mode = str((blk.get("params") or {}).get("mode", "jerk"))
             if mode in ("accel", "ac"):
                 out["jerk"] = "not bounded by AC-TSS"

@@ -24,7 +24,7 @@ def can_config(tmp_path, duration=1.5, interface="virtual", channel=None, extra=
 period: 0.001
 duration: {duration}
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params:
       bounds_scale: 0.9
       waypoints: [{{q: [0.8, -0.6], dwell: 0.1}}, {{q: [-0.7, 0.9], duration: 0.4}}]
@@ -98,7 +98,7 @@ def test_bus_load_above_90_percent_is_refused(tmp_path):
     six = "\n".join(f"    - {{name: j{i}, position: [-1, 1], velocity: 1, acceleration: 10, jerk: 100}}" for i in range(6))
     path = tmp_path / "six.yaml"
     path.write_text(f"target:\n  name: six\n  joints:\n{six}\nperiod: 0.001\n"
-                    "pipeline: [{type: 'planners.filters.block:JointFilterBlock'}]\n"
+                    "pipeline: [{type: joint_filter}]\n"
                     "driver: {type: can, channel: six, telemetry: false}\n")
     with pytest.raises(ConfigError) as ei:
         Runtime(load_config(path), record=False)

@@ -302,7 +302,7 @@ def test_reset_command_in_the_daemon_refuses_then_clears_the_fault_and_resume_ha
 period: 0.001
 duration: 30.0
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params:
       bounds_scale: 0.9
       waypoints: [{{q: [0.8, -0.6], dwell: 0.1}}, {{q: [-0.7, 0.9], duration: 0.4}}]

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PIPE = """
 period: 0.001
 pipeline:
-  - {type: "planners.filters.block:JointFilterBlock"}
+  - {type: joint_filter}
 """
 
 
@@ -62,7 +62,7 @@ target:
     (BASE_TARGET + PIPE.replace("0.001", "-1"), "period", "> 0"),
     (BASE_TARGET + PIPE.replace("0.001", ".nan"), "period", "finite"),
     (BASE_TARGET + PIPE + "clock: wall\n", "clock", "sim, realtime"),
-    (BASE_TARGET + PIPE.replace('"planners.filters.block:JointFilterBlock"', '"no colon"'), "pipeline[0].type", "module:Class"),
+    (BASE_TARGET + PIPE.replace('joint_filter', '"no colon"'), "pipeline[0].type", "module:Class"),
     (BASE_TARGET + "period: 0.001\npipeline: []\n", "pipeline", "non-empty"),
     (BASE_TARGET + PIPE + "scheduler: {margin: 0.002}\n", "scheduler.margin", "must not exceed the period"),
     (BASE_TARGET + PIPE + "scheduler: {margin: 0.001, priority: 80}\n", "scheduler.margin", "throttled"),
@@ -183,7 +183,7 @@ def test_type_outside_the_project_is_refused_without_importing(tmp_path):
 def test_allowed_modules_is_validated(value, key):
     with pytest.raises(ConfigError) as ei:
         load_config_text(BASE_TARGET + f"period: 0.001\nallowed_modules: {value!r}\npipeline:\n"
-                         "  - {type: 'planners.filters.block:JointFilterBlock'}\n", "inline.yaml")
+                         "  - {type: joint_filter}\n", "inline.yaml")
     assert ei.value.key == key
 
 

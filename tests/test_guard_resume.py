@@ -18,7 +18,7 @@ from runtime_helpers import write_config
 
 PIPELINES = {
     "sine (guard rejoin)": '  - {type: "runtime_blocks:SineBlock", params: {amp: 0.6, freq: 0.7}}\n',
-    "joint filter (path stop)": """  - type: "planners.filters.block:JointFilterBlock"
+    "joint filter (path stop)": """  - type: joint_filter
     params:
       bounds_scale: 0.9
       waypoints:

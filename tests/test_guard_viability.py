@@ -185,7 +185,7 @@ def test_viability_at_the_velocity_limits_agrees_with_the_brute_force_stop(joint
 def test_fast_path_edge_is_sound(joint, v, a):
     """States whose continuous rest point lies just inside the fast path's margin (accepted
     without simulation): the guard's real stop from there stays within the position limit."""
-    from rtcore.limit_guard import FAST_MARGIN
+    from planners.filters.viability import FAST_MARGIN
 
     t = TARGET
     lo, hi = float(t.position_min[joint]), float(t.position_max[joint])

@@ -137,7 +137,7 @@ def test_export_is_deterministic_and_csv_equals_the_npz(tss_run, tmp_path, capsy
 def test_no_measured_channel_without_a_measurement(tmp_path, capsys):
     p = write_config(tmp_path, """
 period: 0.001
-pipeline: [{type: "planners.filters.block:JointFilterBlock", params: {waypoints: [{q: [0.5, 0.5]}]}}]
+pipeline: [{type: joint_filter, params: {waypoints: [{q: [0.5, 0.5]}]}}]
 """)
     assert main(["run", str(p), "--duration", "0.1", "--record", str(tmp_path / "runs"), "--record-format", "mcap",
                  "-q"]) == 0

@@ -22,7 +22,7 @@ from runtime_helpers import free_port, write_config
 FILTER = """
 period: 0.001
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params: {{waypoints: [{{q: [0.8, -0.6], dwell: 0.2}}, {{q: [-0.7, 0.9], dwell: 0.2}}]}}
 driver: {{type: zenoh, listen: ["tcp/127.0.0.1:{port}"]}}
 scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not stop the run
@@ -180,7 +180,7 @@ def test_console_heartbeat_safe_stop_and_resume(tmp_path):
     text = d.out.getvalue()
     beats = [ln for ln in text.splitlines() if ln.startswith("rtcore: t ") and "|" in ln]
     assert len(beats) >= 2 and any("running" in b and "overruns" in b for b in beats)
-    assert "SAFE STOP, cause: stop command; resume with: rtcore send opsbot '{\"type\": \"resume\"}'" in text
+    assert "SAFE STOP on the path, cause: stop command; resume with: rtcore send opsbot '{\"type\": \"resume\"}'" in text
     assert "resumed, rejoining the planned trajectory" in text
     assert "stopping to end the run (test)" in text  # the exit stop is not called a safe stop
 
@@ -188,7 +188,7 @@ def test_console_heartbeat_safe_stop_and_resume(tmp_path):
 def test_summary_is_sentences_and_a_duration_exit_is_no_safe_stop(tmp_path, capsys):
     p = write_config(tmp_path, """
 period: 0.001
-pipeline: [{type: "planners.filters.block:JointFilterBlock", params: {waypoints: [{q: [0.5, 0.5]}]}}]
+pipeline: [{type: joint_filter, params: {waypoints: [{q: [0.5, 0.5]}]}}]
 """)
     assert main(["run", str(p), "--duration", "0.3", "--record", str(tmp_path / "runs")]) == 0
     err = capsys.readouterr().err
@@ -223,7 +223,7 @@ def test_cli_help_version_defaults_and_one_line_errors(tmp_path, capsys):
             text = fmt._get_help_string(action)
             assert text and "default" in text, f"rtcore {name} {action.option_strings}: {text!r}"
     assert f"configs/{DEFAULT_CONFIG}" in sub.choices["run"].format_help()
-    cfg = write_config(tmp_path, "period: 0.001\npipeline: [{type: 'planners.filters.block:JointFilterBlock'}]\n")
+    cfg = write_config(tmp_path, "period: 0.001\npipeline: [{type: joint_filter}]\n")
     assert main(["check", str(cfg), "-v"]) == 0  # -v after the subcommand
     capsys.readouterr()
     assert main(["plot", str(tmp_path / "missing")]) == 1
@@ -281,7 +281,7 @@ def test_user_docs_cite_the_thesis_by_title_and_show_the_transcript():
     assert "Real-time trajectory planning for systems subject to high order kinematic" in readme
     ops = (root / "docs" / "operations.md").read_text()
     for shown in ("$ rtcore list", "accepted; event", "REJECTED", "[exit 1]", "no robot 'quanser2r' is running",
-                  "[exit 3]", "SAFE STOP, cause: stop command", "resumed, rejoining the planned trajectory"):
+                  "[exit 3]", "SAFE STOP on the path, cause: stop command", "resumed, rejoining the planned trajectory"):
         assert shown in ops, shown
 
 

@@ -13,7 +13,7 @@ from rtcore.cli import main  # noqa: E402
 from rtcore.plot import joint_stem, joint_title, unbounded_quantities  # noqa: E402
 from runtime_helpers import write_config  # noqa: E402
 
-CART = "planners.tss:CartesianTSSBlock"
+CART = "cartesian_tss"
 
 
 def test_ac_tss_does_not_bound_the_jerk():
@@ -33,7 +33,7 @@ def test_no_doubled_words_in_file_names_and_titles():
 def test_plot_marks_events_limits_and_the_deadline(tmp_path, capsys, monkeypatch):
     p = write_config(tmp_path, """
 period: 0.001
-pipeline: [{type: "planners.filters.block:JointFilterBlock", params: {waypoints: [{q: [0.5, 0.5]}]}}]
+pipeline: [{type: joint_filter, params: {waypoints: [{q: [0.5, 0.5]}]}}]
 commands:
   - {at: 0.05, cmd: {type: speed, factor: 0.5, id: slow}}
   - {at: 0.08, cmd: {type: speed, factor: 7}}

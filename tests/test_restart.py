@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PROGRAM = """
 period: 0.001
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params: {{speed: 0.1, loop: false, waypoints: [{{q: [1.2, -1.2]}}]}}  # mid-motion when killed
 driver: {{type: zenoh, listen: ["tcp/127.0.0.1:{port}"], congestion_control: block}}
 scheduler: {{overrun: {{max_consecutive: 0}}}}
@@ -122,7 +122,7 @@ def test_start_takes_the_joint_state_of_a_downstream_controller(tmp_path):
     body = f"""
 period: 0.001
 duration: 0.05
-pipeline: [{{type: "planners.filters.block:JointFilterBlock"}}]
+pipeline: [{{type: joint_filter}}]
 driver: {{type: zenoh, listen: [], connect: ["tcp/127.0.0.1:{port}"]}}
 restart: {{tolerance: 0.05, joint_state_timeout: 1.0}}
 """
@@ -151,7 +151,7 @@ def test_start_is_refused_when_the_drives_are_far_from_the_initial_position(tmp_
     cfg = load_config(write_config(tmp_path, """
 period: 0.001
 duration: 0.05
-pipeline: [{type: "planners.filters.block:JointFilterBlock"}]
+pipeline: [{type: joint_filter}]
 driver: {type: can, channel: restart-far, emulated_drives: false, telemetry: false,
          joints: [{node_id: 1, counts_per_rad: 1000.0}, {node_id: 2, counts_per_rad: 1000.0}]}
 """))

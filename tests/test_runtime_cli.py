@@ -29,7 +29,7 @@ def test_check_refuses_a_can_bus_above_90_percent(tmp_path, capsys):
     for period, code, verdict in ((0.001, 1, "REFUSE"), (0.002, 0, "WARN"), (0.004, 0, "OK")):
         p = tmp_path / f"six{period}.yaml"
         p.write_text(f"target:\n  name: six\n  joints:\n{six}\nperiod: {period}\n"
-                     "pipeline: [{type: 'planners.filters.block:JointFilterBlock'}]\n"
+                     "pipeline: [{type: joint_filter}]\n"
                      "driver: {type: can, channel: six, telemetry: false}\n")
         assert main(["check", str(p)]) == code
         assert f"  {verdict}: CAN bus load" in capsys.readouterr().out
@@ -39,17 +39,17 @@ def test_check_reports_file_key_and_reason(tmp_path, capsys):
     p = write_config(tmp_path, """
 period: 0.001
 pipeline:
-  - {type: "planners.filters.block:JointFilterBlock", params: {bounds_scale: 3}}
+  - {type: joint_filter, params: {bounds_scale: 3}}
 """)
     assert main(["check", str(p)]) == 2
     err = capsys.readouterr().err
-    assert f"{p}: pipeline[0].params: planners.filters.block:JointFilterBlock: bounds_scale must be in (0, 1]" in err
+    assert f"{p}: pipeline[0].params: joint_filter: bounds_scale must be in (0, 1]" in err
 
 
 def test_run_and_plot(tmp_path, capsys):
     p = write_config(tmp_path, """
 period: 0.001
-pipeline: [{type: "planners.filters.block:JointFilterBlock", params: {waypoints: [{q: [0.5, 0.5]}]}}]
+pipeline: [{type: joint_filter, params: {waypoints: [{q: [0.5, 0.5]}]}}]
 """)
     assert main(["run", str(p), "--duration", "0.3", "--record", str(tmp_path / "runs"), "-q"]) == 0
     run_dir = Path(capsys.readouterr().out.strip().splitlines()[-1])

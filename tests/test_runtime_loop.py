@@ -17,7 +17,7 @@ FILTER = """
 period: 0.001
 seed: 3
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params:
       bounds_scale: 0.9
       waypoints:
@@ -103,7 +103,7 @@ def test_safe_stop_from_full_speed_is_monotone_and_near_time_optimal(tmp_path):
 period: 0.001
 duration: 1.0
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params: {bounds_scale: 0.9, waypoints: [{q: [1.45, 0.0]}], loop: false}
 commands:
   - {at: 0.22, cmd: {type: stop}}

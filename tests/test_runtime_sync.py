@@ -16,7 +16,7 @@ PROGRAM = """
 period: 0.001
 duration: 1.8
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params:
       {sync}
       loop: false
@@ -113,7 +113,7 @@ def test_phase_option_time_synchronizes_a_target_changed_mid_move(tmp_path):
 period: 0.001
 duration: 1.2
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params: {synchronize: phase}
 commands:
   - {at: 0.05, cmd: {type: target, q: [0.8, -0.6]}}

@@ -63,7 +63,7 @@ def test_only_the_operator_commands_viewers_read_and_a_denied_put_is_traced(tmp_
     cfg = write_config(tmp_path, f"""
 period: 0.001
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params: {{loop: true, waypoints: [{{q: [0.5, -0.5], dwell: 0.2}}, {{q: [-0.5, 0.5], dwell: 0.2}}]}}
 driver: {{type: zenoh, config_file: zenoh/daemon.json5, listen: ["{endpoint}"]}}
 scheduler: {{overrun: {{max_consecutive: 0}}}}

@@ -41,7 +41,7 @@ def test_daemon_over_zenoh_commands_status_and_sigint(tmp_path, zenoh_port, zeno
     cfg = write_config(tmp_path, f"""
 period: 0.001
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params:
       bounds_scale: 0.9
       waypoints: [{{q: [0.8, -0.6], dwell: 0.1}}, {{q: [-0.7, 0.9], duration: 0.5, dwell: 0.1}}]
@@ -106,7 +106,7 @@ def test_sigterm_safe_stop_writes_the_record(tmp_path):
     cfg = write_config(tmp_path, """
 period: 0.001
 pipeline:
-  - type: "planners.filters.block:JointFilterBlock"
+  - type: joint_filter
     params: {waypoints: [{q: [1.2, -1.2]}, {q: [-1.2, 1.2]}]}
 scheduler: {overrun: {max_consecutive: 0}}
 """)
