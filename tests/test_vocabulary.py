@@ -11,7 +11,7 @@ from planners.tss import CartesianTSSBlock, JointTSSBlock
 from planners.filters.block import JointFilterBlock
 from rtcore.commands import CommandDecoder
 from rtcore.contracts.events import registered
-from rtcore.contracts.vocabulary import RUNTIME_COMMANDS, STANDARD_COMMANDS
+from rtcore.contracts.vocabulary import RUNTIME_COMMANDS
 from runtime_helpers import QUANSER_TARGET
 
 ROOT = Path(__file__).resolve().parent.parent
