@@ -33,6 +33,13 @@ def _load(path: str | None):
     return load_config(path if path else default_config_path())
 
 
+def _fraction(text: str) -> float:
+    x = _positive_float(text)
+    if x > 1.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1] (a fraction of the joint limits), got {text}")
+    return x
+
+
 def _positive_float(text: str) -> float:
     try:
         x = float(text)
@@ -77,7 +84,7 @@ def cmd_run(args) -> int:
         rt = Runtime(cfg, driver=args.driver, realtime=args.realtime, duration=args.duration,
                      record_dir=args.record, record=False if args.no_record else None,
                      progress=not args.quiet and not (args.realtime or cfg.clock == "realtime"),
-                     zenoh_overrides=overrides)
+                     zenoh_overrides=overrides, approach=args.approach)
     except ConfigError as exc:
         print(f"rtcore: config error: {exc}", file=sys.stderr)
         return 2
@@ -282,6 +289,10 @@ def _run_arguments(p: argparse.ArgumentParser, default_config: str) -> None:
     p.add_argument("--record", metavar="DIR", help="runs directory; a <stamp>/ run is created in it "
                    "(default: the config's record.dir, else runs)")
     p.add_argument("--no-record", action="store_true", help="write no record (default: write one)")
+    p.add_argument("--approach", nargs="?", const=0.2, type=_fraction, metavar="SCALE",
+                   help="when the robot is farther than restart.tolerance from the initial position, move it "
+                        "there first with the jerk filter at SCALE of the joint limits (0.2 when given without a "
+                        "value; default: the config's restart.approach, else refuse such a start)")
     p.add_argument("--record-format", choices=("npz", "mcap"), default="npz",
                    help="npz, or mcap: record.npz plus record.mcap (ROS 2 JointState, TSS signals, events; "
                         "for Foxglove / PlotJuggler)")

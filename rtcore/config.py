@@ -51,9 +51,12 @@ class TypeSpec:
 class RestartSpec:
     """``restart:``: where the last published reference is persisted and how far a start may be."""
 
-    state_file: str | None = None  # None: <record.dir>/<robot>.last_ref.json
+    state_file: str | None = None  # None: <record.dir>/<robot>.state
     tolerance: float = 0.02  # rad (or m) per joint
     joint_state_timeout: float = 0.3  # s to wait for a downstream controller's answer
+    #: approach move to the initial position when the robot is farther than ``tolerance``: the
+    #: fraction of the limits it moves with (None: refuse such a start)
+    approach: float | None = None
 
 
 @dataclass(frozen=True)
@@ -251,15 +254,33 @@ def _parse_scheduler(ctx: _Ctx, raw: dict, period: float) -> SchedulerSpec:
 
 def _parse_restart(ctx: _Ctx, raw: dict) -> RestartSpec:
     rs = ctx.mapping(raw.get("restart", {}) or {}, "restart")
-    ctx.unknown_keys(rs, {"state_file", "tolerance", "joint_state_timeout"}, "restart")
+    ctx.unknown_keys(rs, {"state_file", "tolerance", "joint_state_timeout", "approach"}, "restart")
     state_file = rs.get("state_file")
     if state_file is not None and (not isinstance(state_file, str) or not state_file):
         raise ctx.fail("restart.state_file", f"expected a file path, got {state_file!r}")
     restart = RestartSpec(state_file=state_file,
                           tolerance=ctx.number(rs.get("tolerance", 0.02), "restart.tolerance", nonneg=True),
                           joint_state_timeout=ctx.number(rs.get("joint_state_timeout", 0.3),
-                                                         "restart.joint_state_timeout", nonneg=True))
+                                                         "restart.joint_state_timeout", nonneg=True),
+                          approach=_parse_approach(ctx, rs.get("approach", False), "restart.approach"))
     return restart
+
+
+DEFAULT_APPROACH_SCALE = 0.2
+
+
+def _parse_approach(ctx: _Ctx, value: Any, key: str) -> float | None:
+    """``approach``: false, true (at DEFAULT_APPROACH_SCALE of the limits) or {scale: s}, 0 < s <= 1."""
+    if value is False or value is None:
+        return None
+    if value is True:
+        return DEFAULT_APPROACH_SCALE
+    value = ctx.mapping(value, key)
+    ctx.unknown_keys(value, {"scale"}, key)
+    scale = ctx.number(value.get("scale", DEFAULT_APPROACH_SCALE), f"{key}.scale", positive=True)
+    if scale > 1.0:
+        raise ctx.fail(f"{key}.scale", f"must be in (0, 1] (a fraction of the joint limits), got {scale}")
+    return scale
 
 
 def _parse_commands(ctx: _Ctx, raw: dict, period: float) -> list:

@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from rtcore.approach import APPROACH_DONE
 from rtcore.contracts.events import EventType
 from rtcore.contracts.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED
 from rtcore.stop_supervisor import EXIT_STOP_PREFIX, STOP_TIMEOUT
@@ -56,6 +57,11 @@ class CycleLoop:
         progress_every = max(1, n_cycles // 10) if (rt.progress and n_cycles) else 0
         monotonic_ns = time.monotonic_ns
         exit_request = supervisor.exit
+        state_record = rt.state_record
+        approach = rt.approach
+        if approach is not None:
+            supervisor.pipeline_active = False
+            rt.events.emit(approach.started(), 0)
         stop_deadline_k = None
         exit_reason = "duration"
         if rt.link is not None:
@@ -79,7 +85,11 @@ class CycleLoop:
                     exit_reason = exit_request.reason
                     supervisor.request_stop(EXIT_STOP_PREFIX + exit_reason, k)
                     stop_deadline_k = k + int(STOP_TIMEOUT_S / rt.period)
-            pipeline.step(k)
+            if approach is None:
+                pipeline.step(k)
+            elif approach.step(q_ref, qd_ref, qdd_ref):
+                approach = None
+                self._hand_over(k)
             flags = guard.step(k)
             if supervisor.after_guard(k):
                 flags |= FLAG_SAFE_STOP  # a controlled stop is a safe stop, on the path
@@ -87,6 +97,8 @@ class CycleLoop:
                 flags |= FLAG_SCALED
             if not virtual and monotonic_ns() > clock.deadline(k + 1):
                 flags |= FLAG_LATE
+            if state_record is not None:
+                state_record.write(k, q_ref, qd_ref, qdd_ref)  # persisted before it is published
             driver.publish(k, k * period_ns, flags, q_ref, qd_ref, qdd_ref)
             if has_plant:
                 pipeline.step_plant(k)
@@ -117,6 +129,19 @@ class CycleLoop:
         rt.rejections.flush(k, commands.dropped, force=True)
         rt.status.publish(k)
         return exit_reason
+
+    def _hand_over(self, k: int) -> None:
+        """The approach move ended at rest on the initial position (sample k): the pipeline starts
+        from there at k + 1, its own sample 0."""
+        rt = self.rt
+        sig = rt.signals
+        np.copyto(sig["q_meas"], sig["q_ref"])
+        sig["qd_meas"][:] = 0.0
+        rt.pipeline.reset()
+        rt.pipeline.k0 = k + 1
+        rt.approach = None
+        rt.supervisor.pipeline_active = True
+        rt.events.emit(APPROACH_DONE(q=[float(x) for x in sig["q_ref"]]), k)
 
     def _events(self, k: int) -> None:
         rt = self.rt

@@ -107,6 +107,7 @@ class Pipeline:
         self._command_sinks = [b for b in self.blocks if overrides(b, "handle_command")]
         self._stoppers = [b for b in self.blocks if b.takes_stop]
         self.stopped_by: list[Any] = []  # blocks that took the present controlled stop
+        self.k0 = 0  # the run's sample index of the pipeline's first sample (after an approach move)
 
     def reset(self) -> None:
         for block in self.blocks:
@@ -115,12 +116,13 @@ class Pipeline:
             self.plant.reset()
 
     def step(self, k: int) -> None:
+        k -= self.k0
         for block in self.blocks:
             block.step(k)
 
     def step_plant(self, k: int) -> None:
         if self.plant is not None:
-            self.plant.step(k)
+            self.plant.step(k - self.k0)
 
     def drain_events(self) -> list[dict]:
         out: list[dict] | None = None

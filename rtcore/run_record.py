@@ -1,9 +1,7 @@
-"""What a run keeps: the signal ring, the journal while it runs, the record and summary at the end,
-and the persisted last reference a restart starts from.
+"""What a run keeps: the signal ring, the journal while it runs, the record and summary at the end.
 
-The ring is sized to the run plus its final stop (at most ``record.keep_seconds``). A run that
-persists (a paced run with a robot behind its driver) keeps a short ring even without a record,
-because the journal thread takes the last reference from it.
+The ring is sized to the run plus its final stop (at most ``record.keep_seconds``). The last
+published reference a restart starts from is persisted apart, every cycle (rtcore.restart).
 """
 from __future__ import annotations
 
@@ -14,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from rtcore.recording import JournalWriter, Recorder, journal_header, new_run_dir, write_run
-from rtcore.restart import ReferencePersistence, state_path
+from rtcore.restart import state_path
 
 
 def max_stop_time(target) -> float:
@@ -29,7 +27,7 @@ def max_stop_time(target) -> float:
 class RunRecord:
     """The ring, the journal, the persisted reference and the final artefacts of one run."""
 
-    def __init__(self, rt, enabled: bool, root: str, persist: bool):
+    def __init__(self, rt, enabled: bool, root: str):
         cfg = rt.cfg
         self.rt = rt
         self.enabled = enabled
@@ -39,10 +37,7 @@ class RunRecord:
         self.capacity = keep if rt.n_cycles is None else min(keep, rt.n_cycles + stop_margin)
         self.keep = keep
         self.state_file = state_path(cfg.restart, root, rt.target.name)
-        self.persistence = (ReferencePersistence(self.state_file, rt.target, rt.pipeline.layout, rt.period)
-                            if persist else None)
-        ring_cap = self.capacity if enabled else int(round(2.0 / rt.period)) + 1
-        self.ring = Recorder(rt.pipeline.layout, rt.pipeline.bank, ring_cap) if enabled or persist else None
+        self.ring = Recorder(rt.pipeline.layout, rt.pipeline.bank, self.capacity) if enabled else None
         self.run_dir: Path | None = None
         self.journal: JournalWriter | None = None
 
@@ -64,8 +59,7 @@ class RunRecord:
         if self.enabled:
             self.run_dir = new_run_dir(self.root)
         header = journal_header(rt.pipeline.layout, rt.pipeline.bank.shape[0], rt.period_ns, rt.target, self.meta())
-        on_flush = self.persistence.save if self.persistence is not None else None
-        self.journal = JournalWriter(self.run_dir, self.ring, header, rt.events.events, on_flush=on_flush)
+        self.journal = JournalWriter(self.run_dir, self.ring, header, rt.events.events)
         rt.events.journal = self.journal
 
     def start(self) -> None:
@@ -78,13 +72,10 @@ class RunRecord:
             self.journal.close()
 
     def finish(self, exit_reason: str, summary: dict, timing: dict) -> tuple[Path | None, Path | None]:
-        """Close the journal, persist the last reference, write the record and summary."""
+        """Close the journal, write the record and summary."""
         rt = self.rt
         if self.journal is not None:
             self.journal.close()
-            if self.persistence is not None and self.ring.count:
-                row = self.ring.ring[(self.ring.count - 1) % self.ring.capacity]
-                self.persistence.save(row, self.ring.count - 1, exit_reason)
         if not self.enabled:
             return None, None
         run_dir = self.run_dir or new_run_dir(self.root)

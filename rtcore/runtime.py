@@ -27,7 +27,8 @@ from rtcore.event_log import EventLog, Rejections
 from rtcore.limit_guard import LimitGuard
 from rtcore.loop import CycleLoop
 from rtcore.pipeline import Pipeline, build_block
-from rtcore.restart import robot_state, start_position
+from rtcore.approach import ApproachMove
+from rtcore.restart import StateRecord, robot_state, start_position
 from rtcore.run_record import RunRecord
 from rtcore.scheduler import CycleStats, OverrunAction, RealtimeSetup, make_clock
 from rtcore.status import StatusReporter
@@ -63,7 +64,7 @@ class Runtime:
 
     def __init__(self, cfg: RunConfig, *, driver: str | None = None, realtime: bool = False,
                  duration: float | None = None, record_dir: str | None = None, record: bool | None = None,
-                 progress: bool = False, zenoh_overrides: dict | None = None):
+                 progress: bool = False, zenoh_overrides: dict | None = None, approach: float | None = None):
         self.cfg = cfg
         self.target = cfg.target
         self.period = cfg.period
@@ -75,6 +76,9 @@ class Runtime:
         self.warm_up_s = 0.0
         self.start_source = "config initial position"
         self.emulated = None
+        self.approach_scale = approach if approach is not None else cfg.restart.approach
+        self.approach: ApproachMove | None = None  # the move to the initial position, while it runs
+        self.state_record: StateRecord | None = None
 
         self.pipeline = build_pipeline(cfg)
         self.signals = self.pipeline.signals
@@ -92,10 +96,10 @@ class Runtime:
         self.dispatcher = CommandDispatcher(CommandDecoder(self.target, self.pipeline.command_specs()),
                                             self.supervisor, self.pipeline, self.events, self.rejections)
         # a robot may follow only a paced run: persist its last reference for the next start (an
-        # unpaced simulation outruns any robot, so its references say nothing about one)
-        self.persist = self.driver_type in ("zenoh", "can") and self.paced
-        self.record = RunRecord(self, cfg.record_enabled if record is None else record,
-                                record_dir or cfg.record_dir, self.persist)
+        # unpaced simulation outruns any robot; a config with a plant is a simulation, which
+        # starts fresh from its config every time)
+        self.persist = self.driver_type in ("zenoh", "can") and self.paced and cfg.plant is None
+        self.record = RunRecord(self, cfg.record_enabled if record is None else record, record_dir or cfg.record_dir)
         keep = self.record.keep
         self.stats = CycleStats(self.record.capacity if self.n_cycles is not None else min(keep, 600_000),
                                 cfg.scheduler, status_window=max(1, int(round(1.0 / self.period))))
@@ -206,7 +210,12 @@ class Runtime:
         sig = self.signals
         self.driver.bind(sig, measured=self.pipeline.plant is not None or self.driver.has_feedback)
         state = robot_state(self.driver, self.record.state_file if self.persist else None, self.target)
-        q0, self.start_source = start_position(self.target, state, self.cfg.restart.tolerance)
+        q0, self.start_source, approach = start_position(self.target, state, self.cfg.restart.tolerance,
+                                                         approach=self.approach_scale is not None)
+        if approach:
+            self.approach = ApproachMove(self.target, self.period, q0, self.approach_scale)
+        if self.persist:
+            self.state_record = StateRecord(self.record.state_file, self.target, self.period)
         sig["q_meas"][:] = q0
         sig["qd_meas"][:] = 0.0
         sig["q_ref"][:] = q0
@@ -244,6 +253,8 @@ class Runtime:
         self.guard.reset(q0)
 
     def close(self) -> None:
+        if self.state_record is not None:
+            self.state_record.close(clean=self.supervisor.at_rest())
         for thing in (self.driver, self.emulated):  # a driver closes its links
             if thing is not None:
                 try:

@@ -69,6 +69,7 @@ class StopSupervisor:
         self.exit = exit_request or ExitRequest()  # once set: no resume, no reset
 
         self._path = False                # the present stop is a block's, on its path
+        self.pipeline_active = True       # False during an approach move: stops are the guard's
 
     @property
     def exiting(self) -> str | None:
@@ -102,7 +103,7 @@ class StopSupervisor:
         if self._path:
             return
         try:
-            takers = self.pipeline.controlled_stop(reason)
+            takers = self.pipeline.controlled_stop(reason) if self.pipeline_active else []
         except Exception as exc:  # noqa: BLE001 - a block bug falls back to the guard's stop
             log.warning("controlled_stop failed: %s", exc)
             takers = []

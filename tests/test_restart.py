@@ -2,7 +2,6 @@
 start-position check against the drives, a downstream controller, or the persisted reference)."""
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -49,68 +48,172 @@ def with_initial(tmp_path: Path, name: str, q, port: int) -> Path:
     return path
 
 
-def test_kill_9_leaves_a_readable_journal_and_the_restart_checks_the_last_reference(tmp_path, zenoh_port,
-                                                                                    zenoh_peer):
+def _lockstep_references(cfg_path: Path, cycles: int, tmp_path: Path) -> np.ndarray:
+    """q_ref of the same program run unpaced without a driver: the samples a paced run publishes."""
+    import dataclasses
+
+    cfg = dataclasses.replace(load_config(cfg_path), clock="sim", duration=None)
+    rt = Runtime(cfg, driver="none", duration=cycles * cfg.period, record_dir=str(tmp_path / "lockstep"))
+    return load_record(rt.run().record)["q_ref"]
+
+
+def test_kill_9_under_load_persists_the_last_published_sample_and_the_restart_is_refused(tmp_path, zenoh_port,
+                                                                                       zenoh_peer):
+    """SIGKILL at a random moment of a paced run, with another process loading the CPU: the state
+    record holds the last published sample exactly (or the next one, persisted before it was
+    published), and the restart of a run killed mid-motion is refused with what to do."""
     port = zenoh_port
     cfg = write_config(tmp_path, PROGRAM.format(port=port), robot="restart")
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     proc = rtcore(cfg, tmp_path, "--realtime", "--duration", "600")
     session = zenoh_peer(connect=port)
     wire: dict[int, np.ndarray] = {}
+    kill_after = 900 + int(np.random.default_rng().integers(0, 600))
     try:
         refs = JointRefSubscriber(session, "restart", callback=lambda r: wire.__setitem__(r.seq, r.q))
-        end = time.monotonic() + 60
-        while refs.received < 1800 and time.monotonic() < end and proc.poll() is None:
-            time.sleep(0.01)
-        assert refs.received >= 1800, proc.stderr.read() if proc.poll() is not None else "no references"
+        end = time.monotonic() + 90
+        while refs.received < kill_after and time.monotonic() < end and proc.poll() is None:
+            time.sleep(0.001)
+        assert refs.received >= kill_after, proc.stderr.read() if proc.poll() is not None else "no references"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
+        time.sleep(0.2)  # the last samples in flight reach the subscriber
         last_seq = max(wire)
     finally:
+        burner.kill()
+        burner.wait()
         proc.stdout.close()
         proc.stderr.close()
     run_dirs = [d for d in (tmp_path / "runs").iterdir() if d.is_dir()]
     assert len(run_dirs) == 1 and not (run_dirs[0] / "record.npz").exists()
-    rec = load_record(run_dirs[0])
+    rec = load_record(run_dirs[0])  # the journal of a killed run is readable
     assert rec["meta"]["journal"] is True and rec["meta"]["robot"] == "restart"
     seq = rec["seq"].astype(np.int64)
     np.testing.assert_array_equal(seq, np.arange(len(seq)))  # from the first cycle, no gap
-    assert seq[-1] >= last_seq - 1000, (seq[-1], last_seq)  # at most 1 s of samples lost
-    common = [s for s in range(len(seq)) if s in wire]
-    assert len(common) > 1000
-    np.testing.assert_array_equal(rec["q_ref"][common], np.array([wire[s] for s in common]))
-    from rtcore.plot import plot_record
 
-    plots = plot_record(run_dirs[0], tmp_path / "plots")  # rtcore plot reads the journal too
-    assert plots and all(p.stat().st_size > 1000 for p in plots)
-    # the persisted last reference is one that was published
-    state = json.loads((tmp_path / "runs" / "restart.last_ref.json").read_text())
-    assert state["exit"] is None and state["seq"] >= last_seq - 1000
-    np.testing.assert_array_equal(state["q"], wire[state["seq"]])
-    assert np.abs(state["q"]).max() > 0.1  # it had moved away from the initial position 0
-    assert np.abs(state["qd"]).max() > 0.1  # and was moving when killed
+    from rtcore.restart import read_state
 
-    # same config again: its initial position (0, 0) is far from where the robot was left
+    target = load_config(cfg).target
+    state = read_state(tmp_path / "runs" / "restart.state", target)
+    persisted = int(state.source.split("seq ")[1].split(",")[0])
+    # at or past the last one the subscriber got (samples put by the daemon just before the kill
+    # may die in its transmit queue): not 572 samples behind as with a file written every 0.5 s
+    assert last_seq <= persisted <= last_seq + 100, (persisted, last_seq)
+    expected = _lockstep_references(cfg, persisted + 1, tmp_path)
+    np.testing.assert_array_equal(state.q, expected[persisted])  # bit for bit the sample of that seq
+    if persisted in wire:
+        np.testing.assert_array_equal(state.q, wire[persisted])
+    assert np.abs(state.qd).max() > 0.1 and "no clean exit" in state.source  # killed while moving
+
     again = rtcore(cfg, tmp_path, "--realtime", "--duration", "0.2")
     out, err = again.communicate(timeout=60)
     assert again.returncode == 1, err
-    far = int(np.argmax(np.abs(state["q"])))
-    name = ("theta1", "theta2")[far]
-    assert "refusing to start" in err and f"joint {name}" in err and "last_ref.json" in err
-    assert f"distance {abs(state['q'][far]):.6g}" in err
+    assert "killed mid-motion" in err and "restart.state" in err and "velocity [" in err
+    assert "rtcore/restart/joint_state" in err  # how to go on
     assert len([d for d in (tmp_path / "runs").iterdir() if d.is_dir()]) == 1  # nothing was run
+    # a config that "starts where the robot was" is refused too: the robot was not there at rest
+    ok_cfg = with_initial(tmp_path, "here.yaml", state.q, free_port())
+    here = rtcore(ok_cfg, tmp_path, "--realtime", "--duration", "0.2")
+    _, err = here.communicate(timeout=60)
+    assert here.returncode == 1 and "killed mid-motion" in err, err
 
-    # a config that starts where the robot is: accepted, and the first reference is that state
-    port2 = free_port()
-    ok_cfg = with_initial(tmp_path, "here.yaml", np.array(state["q"]) + 0.004, port2)
-    ok = rtcore(ok_cfg, tmp_path, "--realtime", "--duration", "0.2")
-    out, err = ok.communicate(timeout=60)
-    assert ok.returncode == 0, err
-    rec2 = load_record(Path(out.strip().splitlines()[-1]))
-    # the first sample is one jerk-limited step (at most J T^3 / 6 = 5e-7 rad) from the robot's
-    # state, not from the config's initial position 4 mrad away
-    assert np.abs(rec2["q_ref"][0] - state["q"]).max() <= 3000.0 * 1e-9 / 6 + 1e-12
-    state2 = json.loads((tmp_path / "runs" / "restart.last_ref.json").read_text())
-    assert state2["exit"] == "duration"
+
+def test_a_clean_exit_far_from_the_initial_position_needs_an_approach_move(tmp_path, zenoh_port):
+    """A paced run ends at rest away from its initial position: the next start of the config is
+    refused (farther than restart.tolerance); with --approach the references continue from where
+    the robot is, move to the initial position at the reduced bounds, then the pipeline runs;
+    every published sample within the limits (finite differences)."""
+    from runtime_checks import assert_fd_within_limits
+
+    cfg = write_config(tmp_path, PROGRAM.format(port=zenoh_port), robot="restart")
+    first = rtcore(cfg, tmp_path, "--realtime", "--duration", "1.5")
+    _, err = first.communicate(timeout=90)
+    assert first.returncode == 0, err
+    from rtcore.restart import read_state
+
+    target = load_config(cfg).target
+    state = read_state(tmp_path / "runs" / "restart.state", target)
+    assert "clean exit" in state.source and np.all(state.qd == 0.0) and np.abs(state.q).max() > 0.05
+
+    refused = rtcore(cfg, tmp_path, "--realtime", "--duration", "0.5")
+    _, err = refused.communicate(timeout=60)
+    assert refused.returncode == 1 and "farther than restart.tolerance" in err and "--approach" in err, err
+
+    scale = 0.5
+    moved = rtcore(cfg, tmp_path, "--realtime", "--duration", "3", "--approach", str(scale))
+    out, err = moved.communicate(timeout=90)
+    assert moved.returncode == 0, err
+    rec = load_record(Path(out.strip().splitlines()[-1]))
+    types = [e["type"] for e in rec["events"]]
+    assert types.index("approach_started") < types.index("approach_done")
+    done = next(e for e in rec["events"] if e["type"] == "approach_done")
+    q = rec["q_ref"]
+    # the first sample is one jerk-limited step from where the robot is, not a jump
+    assert np.abs(q[0] - state.q).max() <= 3000.0 * scale * 1e-9 / 6 + 1e-12
+    np.testing.assert_array_equal(q[done["k"]], target.initial)
+    assert_fd_within_limits(rec)
+    vmax = np.maximum(-target.velocity_min, target.velocity_max) * scale
+    assert np.all(np.abs(np.diff(q[:done["k"] + 1], axis=0)) / 1e-3 <= vmax * (1 + 1e-6) + 1e-9)
+
+
+def test_state_records_that_are_truncated_corrupt_or_not_finite_are_refused(tmp_path):
+    from rtcore.config import load_config_text
+    from rtcore.restart import StateRecord, read_state, slot_words, write_slot
+    from runtime_helpers import QUANSER_TARGET
+
+    target = load_config_text(QUANSER_TARGET.format(name="st") + "period: 0.001\npipeline: [{type: joint_filter}]\n").target
+    path = tmp_path / "st.state"
+    rec = StateRecord(path, target, 0.001)
+    for k in range(5):
+        rec.write(k, np.array([0.1 * k, -0.1 * k]), np.array([1.0, 2.0]), np.zeros(2))
+    rec.close(clean=False)
+    good = path.read_bytes()
+    st = read_state(path, target)
+    np.testing.assert_array_equal(st.q, [0.4, -0.4]) and np.testing.assert_array_equal(st.qd, [1.0, 2.0])
+    assert "seq 4" in st.source and "no clean exit" in st.source
+    words = slot_words(2)
+    newest = 4096 + (4 % 2) * words * 8
+    torn = bytearray(good)
+    torn[newest + 20] ^= 0xFF  # a write cut short: the slot of seq 4 fails its checksum
+    path.write_bytes(bytes(torn))
+    assert "seq 3" in read_state(path, target).source  # the sample before it, which was published
+    both = bytearray(torn)
+    both[4096 + words * 8 + 20] ^= 0xFF
+    path.write_bytes(bytes(both))
+    with pytest.raises(StartRefused, match="corrupt"):
+        read_state(path, target)
+    path.write_bytes(good[:-5])
+    with pytest.raises(StartRefused, match="truncated"):
+        read_state(path, target)
+    path.write_bytes(b"{not a state record")
+    with pytest.raises(StartRefused, match="bad magic"):
+        read_state(path, target)
+    nan = bytearray(good)
+    f64 = np.frombuffer(nan, dtype="<f8", offset=4096, count=2 * words)
+    u64 = np.frombuffer(nan, dtype="<u8", offset=4096, count=2 * words)
+    write_slot(f64, u64, 0, 10.0, 0.0, np.array([np.nan, 0.0]), np.zeros(2), np.zeros(2))  # valid checksum
+    path.write_bytes(bytes(nan))
+    with pytest.raises(StartRefused, match="non-finite"):
+        read_state(path, target)
+    other = load_config_text(QUANSER_TARGET.format(name="other") + "period: 0.001\npipeline: [{type: joint_filter}]\n").target
+    path.write_bytes(good)
+    with pytest.raises(StartRefused, match="robot 'st'"):
+        read_state(path, other)
+
+
+def test_a_simulation_with_a_plant_persists_nothing_and_refuses_nothing(tmp_path):
+    """Two paced runs of a config with a MuJoCo plant (and a Zenoh driver) from the same record
+    directory: each starts from its config; no state record is written."""
+    import dataclasses
+
+    base = load_config(ROOT / "configs" / "quanser_2r_tss.yaml")
+    for port in (free_port(), free_port()):
+        cfg = dataclasses.replace(base, record_enabled=False)
+        rt = Runtime(cfg, realtime=True, duration=0.2, record_dir=str(tmp_path),
+                     zenoh_overrides={"listen": [f"tcp/127.0.0.1:{port}"]})
+        res = rt.run()
+        assert res.summary["start"] == "config initial position"
+    assert not list(tmp_path.glob("*.state"))
 
 
 def test_start_takes_the_joint_state_of_a_downstream_controller(tmp_path):
