@@ -79,6 +79,19 @@ class ScriptedCommand:
 
 
 @dataclass(frozen=True)
+class ScriptedFault:
+    """A fault injected into an emulated CiA 402 drive at a fixed sample index (``faults:``)."""
+
+    k: int
+    node: int
+    kind: str
+    key: str
+
+
+FAULT_KINDS = ("fault", "fault_cause", "silence", "clear")
+
+
+@dataclass(frozen=True)
 class RunConfig:
     source: str
     target: TargetSpec
@@ -102,6 +115,8 @@ class RunConfig:
     #: the simulated hardware a driver may ask for (CAN: emulated CiA 402 drives on the virtual
     #: bus), declared like a plant: ``emulator: {type: cia402_drives}``
     emulator: TypeSpec | None = None
+    #: faults injected into the emulated drives in sample time (a HIL scenario as a config)
+    faults: tuple[ScriptedFault, ...] = ()
 
     @property
     def deprecations(self) -> list[str]:
@@ -304,6 +319,39 @@ def _parse_commands(ctx: _Ctx, raw: dict, period: float) -> list:
     return commands
 
 
+def _parse_faults(ctx: _Ctx, raw: dict, period: float, driver_type: str, driver_params: dict,
+                  sections: dict) -> tuple[ScriptedFault, ...]:
+    """``faults: [{at: s, node: id, kind: fault | fault_cause | silence | clear}]``: needs a CAN driver
+    with emulated drives; every node must be one of its joints' node ids."""
+    items = raw.get("faults", []) or []
+    if not isinstance(items, list):
+        raise ctx.fail("faults", f"expected a list of {{at, node, kind}}, got {_typename(items)}")
+    if not items:
+        return ()
+    can = driver_params if driver_type == "can" else sections.get("can")
+    if not isinstance(can, dict):
+        raise ctx.fail("faults", "faults are injected into emulated CiA 402 drives: the config needs a CAN driver")
+    if can.get("emulated_drives", can.get("interface", "virtual") == "virtual") is False:
+        raise ctx.fail("faults", "faults are injected into emulated drives: set driver.emulated_drives: true")
+    nodes = [j.get("node_id") for j in can.get("joints", []) if isinstance(j, dict)]
+    out = []
+    for i, f in enumerate(items):
+        key = f"faults[{i}]"
+        f = ctx.mapping(f, key)
+        ctx.unknown_keys(f, {"at", "node", "kind"}, key)
+        for req in ("at", "node", "kind"):
+            if req not in f:
+                raise ctx.fail(f"{key}.{req}", "missing")
+        at = ctx.number(f["at"], f"{key}.at", nonneg=True)
+        node = ctx.integer(f["node"], f"{key}.node", lo=1, hi=127)
+        if node not in nodes:
+            raise ctx.fail(f"{key}.node", f"no drive with node id {node} (the CAN joints' node ids: "
+                                          f"{', '.join(str(n) for n in nodes)})")
+        kind = ctx.choice(f["kind"], f"{key}.kind", FAULT_KINDS)
+        out.append(ScriptedFault(k=int(round(at / period)), node=node, kind=kind, key=key))
+    return tuple(sorted(out, key=lambda f: f.k))
+
+
 def _parse_allowed_modules(ctx: _Ctx, raw: dict) -> tuple[str, ...]:
     extra_raw = raw.get("allowed_modules", []) or []
     if not isinstance(extra_raw, list):
@@ -321,7 +369,7 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
     raw = ctx.mapping(raw, "")
     allowed = {"target", "period", "clock", "seed", "duration", "scheduler", "guard", "status",
                "record", "commands", "pipeline", "plant", "driver", "zenoh", "can", "description", "restart",
-               "allowed_modules", "emulator"}
+               "allowed_modules", "emulator", "faults"}
     ctx.unknown_keys(raw, allowed, "")
     if "target" not in raw:
         raise ctx.fail("target", "missing")
@@ -386,7 +434,7 @@ def parse_config(raw: Any, source: str = "<config>") -> RunConfig:
         record_keep_seconds=ctx.number(rec.get("keep_seconds", 120.0), "record.keep_seconds", positive=True),
         commands=tuple(commands), pipeline=pipeline, plant=plant_spec,
         driver_type=driver_type, driver_params=driver_params, sections=sections, restart=restart,
-        emulator=emulator_spec,
+        emulator=emulator_spec, faults=_parse_faults(ctx, raw, period, driver_type, driver_params, sections),
     )
     # Driver params are validated by the driver's own parser so a typo fails at load.
     for dtype in {driver_type} | set(sections):

@@ -316,6 +316,19 @@ class LimitGuard:
         ev.update(detail)
         self._events.append(ev)
 
+    def move_to(self, q: np.ndarray, reason: str, k: int | None = None) -> None:
+        """A jerk-limited move of the published reference from the last published sample to ``q``
+        (clamped to the position limits), with the hard bounds, ending at rest there: how the
+        reference rejoins drives re-enabled at their measured positions (no step)."""
+        lim = self.lim
+        for i in range(self.n):
+            self.r_stop[i] = min(max(float(q[i]), lim[PMIN, i]), lim[PMAX, i])
+        self._load_filter_state()
+        self._stop_steps = 0
+        self._warned_own = False
+        self.state = STOPPING
+        self.reason = reason
+
     def hold_at(self, q: np.ndarray) -> None:
         """Move the rest point of a stopped guard to ``q`` (at rest, with a history at rest there),
         e.g. drives re-enabled at their measured positions."""

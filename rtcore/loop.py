@@ -28,6 +28,8 @@ from rtcore.stop_supervisor import EXIT_STOP_PREFIX, STOP_TIMEOUT
 
 STOP_TIMEOUT_S = 60.0
 
+FAULT_INJECTED = EventType("fault_injected", "a scripted fault was injected into an emulated drive (faults:)",
+                           "node, kind", lambda ev: f"injected {ev.get('kind')} into drive node {ev.get('node')}")
 OVERRUN_BURST = EventType("overrun_burst", "consecutive cycles ended after their deadline", "start_k, length",
                           lambda ev: f"overrun burst of {ev.get('length')} cycles from cycle {ev.get('start_k')}")
 
@@ -58,6 +60,7 @@ class CycleLoop:
         monotonic_ns = time.monotonic_ns
         exit_request = supervisor.exit
         state_record = rt.state_record
+        faults = list(rt.cfg.faults)
         approach = rt.approach
         if approach is not None:
             supervisor.pipeline_active = False
@@ -73,6 +76,10 @@ class CycleLoop:
         while True:
             lateness = clock.wait(k)
             t_wake = monotonic_ns()
+            while faults and faults[0].k <= k:
+                f = faults.pop(0)
+                rt.emulated[f.node].inject_fault(f.kind)
+                rt.events.emit(FAULT_INJECTED(node=f.node, kind=f.kind), k)
             if has_feedback:
                 driver.read_feedback(q_meas, qd_meas)
             if commands.pending():

@@ -174,11 +174,8 @@ class StopSupervisor:
             return "no fault to reset"
         if not self.guard.at_rest:
             return f"joints not at rest yet (guard {self.guard.state}): reset once stopped"
-        reason = self.driver.request_reset()
-        if reason is None:
-            # the drives are re-enabled at their measured positions: hold the reference there
-            self.guard.hold_at(self.q_meas)
-        return reason
+        # the reference stays where it was published; the fault_reset event brings it to the drives
+        return self.driver.request_reset()
 
     # driver faults ---------------------------------------------------------------------------
     def driver_events(self, faults: list[dict], k: int) -> None:
@@ -186,8 +183,11 @@ class StopSupervisor:
         for ev in faults:
             self.events.emit(ev, k)
             if ev["type"] == "fault_reset":
+                # the drives hold their measured positions: the reference moves there from the
+                # last published sample, jerk-limited (the driver hands the drives back once it
+                # has arrived)
                 self.fault = None
-                self.guard.hold_at(np.asarray(ev["q"], dtype=np.float64))
+                self.guard.move_to(np.asarray(ev["q"], dtype=np.float64), "rejoin the drives after a fault reset", k)
                 self._sync_guard()
                 continue
             if ev["type"] != "driver_fault":

@@ -6,6 +6,7 @@ import itertools
 import time
 
 import numpy as np
+import pytest
 
 from drivers.base import FLAG_SAFE_STOP
 from drivers.can import CanDriver, CanSettings
@@ -278,9 +279,14 @@ def test_category_1_stop_quick_stops_then_disables_and_reset_reenables():
             done = [e for e in c.events if e["type"] == "fault_reset"]
             if done:
                 break
-        assert done and drives[3].state == OPERATION_ENABLED and driver.resume_blocker() is None
-        np.testing.assert_allclose(done[0]["q"], p1)  # the runtime holds its reference there
+        assert done and drives[3].state == OPERATION_ENABLED
+        np.testing.assert_allclose(done[0]["q"], p1)  # the drives hold there
+        # until the reference has arrived there (the runtime moves it, jerk-limited) they hold
+        assert "still moving" in driver.resume_blocker()
+        c.run([q_hold] * 3, flags=FLAG_SAFE_STOP)
+        assert drives[3].position == round(p1[0] * CPR[0]) and "still moving" in driver.resume_blocker()
         c.run([np.array(done[0]["q"])] * 5, flags=FLAG_SAFE_STOP)  # still stopped: no second quick stop
+        assert driver.resume_blocker() is None
         assert drives[3].state == OPERATION_ENABLED and c.types().count("quick_stop") == 1
         assert drives[3].position == round(p1[0] * CPR[0])  # re-enabled where it stopped
     finally:
@@ -317,7 +323,8 @@ driver:
 """))
     rt = Runtime(cfg, record_dir=str(tmp_path / "runs"))
     result = {}
-    th = threading.Thread(target=lambda: result.setdefault("res", rt.run()))
+    started = threading.Event()  # set right before cycle 0: kernel compilation is not in the timeouts
+    th = threading.Thread(target=lambda: result.setdefault("res", rt.run(on_start=started.set)))
     th.start()
 
     def wait_for(pred, what, timeout=15.0):
@@ -330,7 +337,8 @@ driver:
         return [e for e in list(rt.events) if e["type"] == etype]
 
     try:
-        wait_for(lambda: rt.emulated is not None and rt.driver.cycles > 300, "started")
+        assert started.wait(600), "the daemon did not start"
+        wait_for(lambda: rt.driver.cycles > 300, "running")
         rt.emulated[2].inject_fault("fault_cause")
         wait_for(lambda: rt.guard.at_rest, "stopped after the fault")
         rt.submit_command(b'{"type": "resume", "id": "r0"}')
@@ -339,6 +347,8 @@ driver:
         rt.emulated[2].inject_fault("clear")
         rt.submit_command(b'{"type": "reset", "id": "x2"}')
         wait_for(lambda: seen("fault_reset"), "fault reset")
+        # the reference moves to where the drives hold; once it is there they are handed back
+        wait_for(lambda: any(e["k"] > seen("fault_reset")[0]["k"] for e in seen("stopped")), "rejoined the drives")
         rt.submit_command(b'{"type": "resume", "id": "r1"}')
         wait_for(lambda: seen("resumed"), "resumed")
         k_resumed = seen("resumed")[0]["k"]
@@ -365,3 +375,119 @@ driver:
     err = np.abs(rec["q_meas"][after][1:] - rec["q_ref"][after][:-1])
     assert err.max() <= 0.5 / cpr + 1e-12
     assert np.ptp(rec["q_ref"][after], axis=0).max() > 0.05  # it moved after the resume
+
+
+SCENARIO = """
+period: 0.001
+clock: sim
+duration: {duration}
+pipeline:
+  - type: joint_filter
+    params:
+      bounds_scale: 0.9
+      waypoints: [{{q: [0.8, -0.6], dwell: 0.1}}, {{q: [-0.7, 0.9], duration: 0.4}}]
+driver:
+  type: can
+  channel: faults-scenario-{channel}
+  emulated_drives: true
+  telemetry: false
+  fault_reaction: 2
+  quick_stop_deceleration: 20.0
+  joints:
+    - {{node_id: 1, counts_per_rad: 100000.0}}
+    - {{node_id: 2, counts_per_rad: 100000.0}}
+"""
+
+
+def _scenario(tmp_path, faults: str, commands: str, duration: float = 3.0):
+    from rtcore.config import load_config
+    from rtcore.recording import load_record
+    from rtcore.runtime import Runtime
+    from runtime_helpers import write_config
+
+    body = SCENARIO.format(duration=duration, channel=next(_channels)) + faults + commands
+    cfg = load_config(write_config(tmp_path, body))
+    res = Runtime(cfg, record_dir=str(tmp_path / "runs")).run()
+    return res, load_record(res.record)
+
+
+def test_a_fault_reset_publishes_no_step_and_rejoins_the_drives(tmp_path):
+    """A drive faults while moving (its 605Eh quick-stop ramp moves it away from the reference),
+    the cause is cleared, reset, resume: every published sample of the whole run is within every
+    limit (finite differences of the published positions), the reference reaches the drives'
+    positions before they follow it again, and they follow it after the resume."""
+    from runtime_checks import fd_violations
+
+    res, rec = _scenario(tmp_path, """
+faults:
+  - {at: 0.12, node: 1, kind: fault_cause}
+  - {at: 0.9, node: 1, kind: clear}
+""", """
+commands:
+  - {at: 0.7, cmd: {type: reset, id: early}}
+  - {at: 1.0, cmd: {type: reset, id: x}}
+  - {at: 1.6, cmd: {type: resume, id: r}}
+""")
+    ev = rec["events"]
+    types = [e["type"] for e in ev]
+    assert "fault_injected" in types and "driver_fault" in types and "fault_reset" in types, types
+    by_id = {e.get("id"): e for e in ev if e["type"].startswith("command_")}
+    assert by_id["r"]["type"] == "command_accepted", by_id
+    assert any(e["type"] == "fault_reset_failed" and e["k"] < 900 for e in ev)  # the cause was present
+    assert not any(fd_violations(rec).values()), fd_violations(rec)  # 35 000x the jerk limit on the old code
+    reset = next(e for e in ev if e["type"] == "fault_reset")
+    q_drive = np.array(reset["q"])
+    # the drives had moved during their fault reaction: the reference went to them, no jump
+    k_fault = next(e["k"] for e in ev if e["type"] == "driver_fault")
+    assert np.abs(rec["q_ref"][k_fault] - q_drive).max() > 1e-4
+    k_rejoined = next(e["k"] for e in ev if e["type"] == "stopped" and e["k"] > reset["k"])
+    np.testing.assert_allclose(rec["q_ref"][k_rejoined], q_drive, atol=1e-9)
+    # held until the reference arrived: the drives did not move between the reset and then
+    held = slice(reset["k"] + 2, k_rejoined)
+    assert np.abs(rec["q_meas"][held] - q_drive).max() <= 1e-5
+    k_resumed = next(e["k"] for e in ev if e["type"] == "resumed")
+    after = slice(k_resumed + 2, len(rec["seq"]))
+    assert np.abs(rec["q_meas"][after][1:] - rec["q_ref"][after][:-1]).max() <= 1e-5  # followed again
+
+
+def test_silence_clear_reset_publishes_no_step(tmp_path):
+    from runtime_checks import fd_violations
+
+    res, rec = _scenario(tmp_path, """
+faults:
+  - {at: 0.3, node: 2, kind: silence}
+  - {at: 0.5, node: 2, kind: clear}
+""", """
+commands:
+  - {at: 0.8, cmd: {type: reset}}
+  - {at: 1.3, cmd: {type: resume}}
+""", duration=2.0)
+    types = [e["type"] for e in rec["events"]]
+    assert "driver_fault" in types and "fault_reset" in types, types
+    assert not any(fd_violations(rec).values()), fd_violations(rec)
+
+
+@pytest.mark.parametrize("faults, key, words", [
+    ("[{at: 0.1, node: 9, kind: fault}]", "faults[0].node", "no drive with node id 9"),
+    ("[{at: 0.1, node: 1, kind: melt}]", "faults[0].kind", "must be one of fault, fault_cause"),
+    ("[{at: 0.1, kind: fault}]", "faults[0].node", "missing"),
+    ("[{at: -1, node: 1, kind: fault}]", "faults[0].at", ">= 0"),
+])
+def test_scripted_faults_are_checked_at_load(tmp_path, faults, key, words):
+    from rtcore.config import ConfigError, load_config
+    from runtime_helpers import write_config
+
+    body = SCENARIO.format(duration=1.0, channel="check") + f"faults: {faults}\n"
+    with pytest.raises(ConfigError) as ei:
+        load_config(write_config(tmp_path, body))
+    assert ei.value.key == key and words in ei.value.reason, ei.value
+
+
+def test_scripted_faults_need_emulated_can_drives(tmp_path):
+    from rtcore.config import ConfigError, load_config
+    from runtime_helpers import write_config
+
+    with pytest.raises(ConfigError, match="needs a CAN driver") as ei:
+        load_config(write_config(tmp_path, "period: 0.001\npipeline: [{type: joint_filter}]\n"
+                                           "faults: [{at: 0.1, node: 1, kind: fault}]\n"))
+    assert ei.value.key == "faults"

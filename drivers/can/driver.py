@@ -74,6 +74,8 @@ class CanDriver(DriveRecovery, Driver):
         self.settings = settings
         self.target = target
         self.period = period
+        self.lockstep = lockstep
+        self._rejoin: np.ndarray | None = None  # drives held here after a reset until the reference arrives
         self.n = target.n
         self.joints = settings.joints
         if settings.feedback_wait is not None:
@@ -269,8 +271,11 @@ class CanDriver(DriveRecovery, Driver):
             return True
         if not self._arrived.is_set() and self.feedback_wait > 0:
             self._wait_feedback()
-        if not self._all_arrived.is_set():
-            # a drive that missed a cycle gets a short wait, not the lockstep's long one
+        if not self._all_arrived.is_set() and self.lockstep and any(
+                not f and m < 2 for f, m in zip(self._fresh, self._missing)):
+            # lockstep: a drive that missed one cycle gets a short wait (a busy machine may delay
+            # its TPDO), not the long one; a silent drive none. Paced: the feedback wait is all
+            # (half a period), so a silent drive never stretches the cycle.
             self._all_arrived.wait(min(self.feedback_wait, max(0.5 * self.period, STRAGGLER_WAIT_S)))
         watch_state = self._reset is None and not self.quick_stopped
         with self._lock:
@@ -311,9 +316,10 @@ class CanDriver(DriveRecovery, Driver):
             self._quick_stop()  # on the edge: a stop held across a reset must not quick-stop again
         self._stopping = bool(flags & FLAG_SAFE_STOP)
         cw = self._cw
+        held = self._reset is not None or (self._rejoin is not None and not self._rejoined(q))
         try:
             for i, m in enumerate(self.joints):
-                c = m.to_counts(q[i]) if cw[i] == CW_ENABLE_OPERATION and self._reset is None else self._counts[i]
+                c = m.to_counts(q[i]) if cw[i] == CW_ENABLE_OPERATION and not held else self._counts[i]
                 PDO_PAYLOAD.pack_into(self._rpdo[i].data, 0, cw[i], c)
                 self.bus.send(self._rpdo[i])
             self._begin_sync()
@@ -326,6 +332,15 @@ class CanDriver(DriveRecovery, Driver):
         self.cycles += 1
         if self._ros2 is not None:
             self._ros2.publish(seq)
+
+    def _rejoined(self, q) -> bool:
+        """The reference arrived at the positions the drives hold after a reset (to a tenth of a
+        count): from this cycle on they follow it again."""
+        for i, m in enumerate(self.joints):
+            if abs(q[i] - self._rejoin[i]) * abs(m.counts_per_rad) > 0.1:
+                return False
+        self._rejoin = None
+        return True
 
     def poll_faults(self) -> list[dict]:
         if not self._faults:

@@ -9,6 +9,8 @@ concept.
 """
 from __future__ import annotations
 
+import numpy as np
+
 from drivers.can.cia402 import CW_ENABLE_OPERATION, CW_QUICK_STOP, SW_FAULT, fault_reset_step, operation_enabled
 from rtcore.contracts.events import EventType, vector
 
@@ -35,6 +37,8 @@ class DriveRecovery:
         """Why ``resume`` cannot hand the drives back now, or None."""
         if self._reset is not None:
             return "a fault reset is running"
+        if self._rejoin is not None:
+            return "the reference is still moving to where the drives hold after the fault reset"
         if self.quick_stopped:
             return "drives quick-stopped and disabled (stop category 1): send reset to re-enable them"
         return None
@@ -64,6 +68,7 @@ class DriveRecovery:
             self._reported.clear()
             self._last_emcy = [None] * self.n
             q = [m.to_rad(c) for m, c in zip(self.joints, self._counts)]
+            self._rejoin = np.array(q)
             self._faults.append(FAULT_RESET(driver="can", q=q))
         else:
             self._faults.append(FAULT_RESET_FAILED(driver="can", reason=reason))
