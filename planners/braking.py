@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from rtcore.contracts.kernels import kernel
 
 
-@njit(cache=True)
+@kernel
 def brake(x, v, a, amin, amax, jmin, jmax):
     """Continuous jerk-limited stop from (x, v, a): returns (rest point, monotone).
 

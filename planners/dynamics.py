@@ -17,8 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.kinematics.arm import ArmKinematics
 from planners.kinematics.chain import chain_fk
 
@@ -48,7 +48,7 @@ class ChainDynamics:
         return cls(mass, com, inertia, arm, np.array(model.gravity.linear, dtype=float))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@kernel(inline=True)
 def _cross3(a, b, out):
     x = a[1] * b[2] - a[2] * b[1]
     y = a[2] * b[0] - a[0] * b[2]
@@ -58,7 +58,7 @@ def _cross3(a, b, out):
     out[2] = z
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _rotated_inertia_times(R, I, v, out):
     """out = R I R^T v (the link inertia about its COM, in the base frame, times v)."""
     l0 = R[0, 0] * v[0] + R[1, 0] * v[1] + R[2, 0] * v[2]
@@ -71,7 +71,7 @@ def _rotated_inertia_times(R, I, v, out):
         out[i] = R[i, 0] * m0 + R[i, 1] * m1 + R[i, 2] * m2
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def rnea_at_pose(Rw, pw, mass, com, inertia, armature, gravity, use_gravity, qd, qdd, work, tau):
     """tau = RNEA(q, qd, qdd) (+ armature qdd) for the pose in Rw, pw (from chain_fk at q);
     use_gravity False drops g(q), so that qd = 0 gives M(q) qdd. work: (n, 12) scratch."""
@@ -143,7 +143,7 @@ def rnea_at_pose(Rw, pw, mass, com, inertia, armature, gravity, use_gravity, qd,
         tau[k] = R[0, 2] * n0 + R[1, 2] * n1 + R[2, 2] * n2 + armature[k] * qdd[k]
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def rnea(fix_R, fix_p, tool_R, tool_p, mass, com, inertia, armature, gravity, use_gravity,
          q, qd, qdd, Rw, pw, RT, pT, work, tau):
     """tau = M(q) qdd + C(q, qd) qd + g(q) + armature qdd on preallocated scratch (Rw, pw, RT,

@@ -30,7 +30,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from rtcore.contracts.kernels import kernel
 
 __all__ = [
     "N_JOINTS",
@@ -66,7 +67,7 @@ def ebe_n_rows(n_joints: int = N_JOINTS) -> int:
 N_ROWS = ebe_n_rows(N_JOINTS)
 
 
-@njit(cache=True)
+@kernel
 def ebe_fill(Am, qd_lo, qd_hi, qdd_lo, qdd_hi, k, c, A, b):
     """Write the LP (4.23)-(4.31) for A = Am (N×3) into c (13,), A (18+32N, 13), b (18+32N,) in place."""
     N = Am.shape[0]

@@ -33,8 +33,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.braking import brake
 from planners.filters.kernels import JERK_OUT_LEN
 from planners.filters.viability import (smooth_jerk_interval, smooth_stop_sample, stop_target, viable_joint,
@@ -82,7 +82,7 @@ EPS = 2.220446049250313e-16
 RUNNING, STOPPING, STOPPED, REJOINING = "running", "stopping", "stopped", "rejoining"
 
 
-@njit(cache=True)
+@kernel
 def check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out):
     """Check one reference against the limits and the published history ``last`` (5, n).
 
@@ -138,7 +138,7 @@ def check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out):
     return -1
 
 
-@njit(cache=True)
+@kernel
 def smooth_stop_bank(x, v, a, u, last, lim, T, first, out, clamped):
     """``smooth_stop_sample`` for every joint of a stop step just taken by the bank (x, v, a, u in
     place) from the published history ``last``; ``clamped`` marks the joints changed."""
@@ -153,7 +153,7 @@ def smooth_stop_bank(x, v, a, u, last, lim, T, first, out, clamped):
     return any_clamped
 
 
-@njit(cache=True)
+@kernel
 def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol, rest_v, rest_a, out):
     """Hot path: copy the pipeline's reference to the raw signals, check it, and commit it to
     ``last`` when it passes. Returns the check code (-1 = published unchanged)."""
@@ -168,7 +168,7 @@ def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol, rest_
     return code
 
 
-@njit(cache=True)
+@kernel
 def commit(last, q, qd, qdd):
     """Append a published sample to the history ``last`` (5, n)."""
     for i in range(q.shape[0]):
@@ -179,7 +179,7 @@ def commit(last, q, qd, qdd):
         last[LA, i] = qdd[i]
 
 
-@njit(cache=True)
+@kernel
 def at_rest(v, a, rest_v, rest_a):
     for i in range(v.shape[0]):
         if abs(v[i]) > rest_v[i] or abs(a[i]) > rest_a[i]:
@@ -187,7 +187,7 @@ def at_rest(v, a, rest_v, rest_a):
     return True
 
 
-@njit(cache=True)
+@kernel
 def rejoin_usable(raw, lim):
     """False when the raw reference is unusable as a rejoin target (non-finite or outside the
     position limits)."""

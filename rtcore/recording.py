@@ -29,12 +29,13 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-from numba import njit
+
+from rtcore.contracts.kernels import kernel
 
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
-@njit(cache=True)
+@kernel
 def record_row(ring, row, bank):
     """ring[row, :] = bank without a temporary view (hot path)."""
     for j in range(bank.shape[0]):

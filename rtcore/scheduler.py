@@ -16,8 +16,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from rtcore.config import SchedulerSpec
 
 log = logging.getLogger("rtcore.scheduler")
@@ -179,7 +179,7 @@ HIST_PER_DECADE = 200
 HIST_BINS = 9 * HIST_PER_DECADE + 2
 
 
-@njit(cache=True)
+@kernel
 def hist_add(hist, value_ns):
     """Count one value (ns) in the log-spaced histogram. No allocation."""
     if value_ns < 100:
@@ -191,7 +191,7 @@ def hist_add(hist, value_ns):
     hist[i] += 1
 
 
-@njit(cache=True)
+@kernel
 def hist_quantile(hist, q):
     """Value (ns) at quantile q: the geometric centre of the bin holding it."""
     total = 0

@@ -9,11 +9,12 @@ Coriolis, friction mismatch):
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from scipy.linalg import expm, solve_discrete_are
 
+from rtcore.contracts.kernels import kernel
 
-@njit(cache=True, nogil=True)
+
+@kernel
 def kalman_step(a_d, b_d, gain, x, v, y, qdd_out, alpha, beta):
     """One predict (with the voltage v applied over the last period) + update (with encoder y)
     per joint, in place on x (3, n): rows q, qd, d. Writes the acceleration estimate at the end

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from rtcore.contracts.kernels import kernel
 
 # enabled-surface masks (Fig. 1.3 ablation)
 S3 = 1
@@ -27,7 +27,7 @@ _WALK_MAX = 96
 _WALK_JUMPS = 12  # first iterations move by the affine estimate, later ones by one box
 
 
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _move(c, coord, it):
     """Index step towards the box holding box-coordinate `c` (in [0, 1) means stay)."""
     if c >= 0.0 and c < 1.0:
@@ -43,17 +43,17 @@ def _move(c, coord, it):
     return 1.0 if c >= 1.0 else -1.0
 
 
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _c2(n):
     return 0.5 * n * (n - 1.0)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _c3(n):
     return n * (n - 1.0) * (n - 2.0) / 6.0
 
 
-@njit(cache=True)
+@kernel
 def _polyline_l1_at(y2):
     """First coordinate of the polyline through P(n), n >= 1, at second coordinate y2 >= 0."""
     n = math.floor(0.5 + math.sqrt(0.25 + 2.0 * y2))
@@ -63,7 +63,7 @@ def _polyline_l1_at(y2):
     return -_c3(n) - f * _c2(n)
 
 
-@njit(cache=True)
+@kernel
 def _polyline_x_at(y2):
     """Abscissa x >= 1 of the polyline P at second coordinate y2 >= 0."""
     n = math.floor(0.5 + math.sqrt(0.25 + 2.0 * y2))
@@ -72,7 +72,7 @@ def _polyline_x_at(y2):
     return n + (y2 - _c2(n)) / n
 
 
-@njit(cache=True)
+@kernel
 def _sector(z1, z2, um, up):
     """eta of the sigma_3 sector (Fig. 1.5). The border zeta is the single-bang polyline of U-
     (z2 <= 0) and of U+ (z2 > 0), joined by the segment z1 = 0 through the origin. The faces
@@ -90,7 +90,7 @@ def _sector(z1, z2, um, up):
 
 # ---------------------------------------------------------------- sigma_3 boxes B_{h,tau,eta}
 
-@njit(cache=True)
+@kernel
 def _b_residual(b, z1, z2, al, c):
     n = math.floor(b)
     f = b - n
@@ -103,7 +103,7 @@ def _b_residual(b, z1, z2, al, c):
     return y1 - _polyline_l1_at(y2), y2
 
 
-@njit(cache=True)
+@kernel
 def _b_guess(z1, z2, al, be):
     """Cold start: bisection on the separable polyline form, then the cell of the root."""
     c = be - al
@@ -130,7 +130,7 @@ def _b_guess(z1, z2, al, be):
     return h, s
 
 
-@njit(cache=True)
+@kernel
 def _b_walk(z1, z2, al, be, h, s):
     """Move to the box containing (z1, z2); returns h, s, lambda, mu, steps (-1: no convergence)."""
     c = be - al
@@ -164,12 +164,12 @@ def _b_walk(z1, z2, al, be, h, s):
     return h, s, lam, mu, -1
 
 
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _in_box(lam, mu, it):
     return it >= 0 and -1e-6 <= lam <= 1.000001 and -1e-6 <= mu <= 1.000001
 
 
-@njit(cache=True)
+@kernel
 def _sigma3_plane(z1, z2, h, tau, al, be):
     """eq. 1.16: the plane of box B_{h,tau,eta}."""
     d = h * (h + tau)
@@ -180,7 +180,7 @@ def _sigma3_plane(z1, z2, h, tau, al, be):
 
 # ---------------------------------------------------------------- sigma_4 boxes W_{h,j,eta}
 
-@njit(cache=True)
+@kernel
 def _q12(h, j, al, be, th, rh):
     """eq. 1.30, first two components (the OCR splits the first one over two lines)."""
     hj = h + j
@@ -192,7 +192,7 @@ def _q12(h, j, al, be, th, rh):
     return q1, q2
 
 
-@njit(cache=True)
+@kernel
 def _w_start(z1, z2, al, be, th, rh, w, y):
     """Box W to start the walk from, given h + mu = y of the sigma_3 box: the second component of
     q is affine in m = h + j (slope alpha*w = -z*), so m follows from z2 directly."""
@@ -206,7 +206,7 @@ def _w_start(z1, z2, al, be, th, rh, w, y):
     return h, m
 
 
-@njit(cache=True)
+@kernel
 def _w_walk(z1, z2, al, be, th, rh, h, m):
     """Move to the box W containing (z1, z2) within h >= 1, j >= 1.
 
@@ -246,7 +246,7 @@ def _w_walk(z1, z2, al, be, th, rh, h, m):
     return h, m, lam, mu, 2
 
 
-@njit(cache=True)
+@kernel
 def _sigma4_plane(z1, z2, h, j, al, be, th, rh):
     """eq. 1.18 with n1..n4, d1 as printed in the seed (checked against the vertices q)."""
     n1 = (6.0 * (j * j + th * (th - 1.0) + (2.0 * th - 1.0) * j) * rh * rh
@@ -262,7 +262,7 @@ def _sigma4_plane(z1, z2, h, j, al, be, th, rh):
 
 # ---------------------------------------------------------------- sigma_1, sigma_2
 
-@njit(cache=True)
+@kernel
 def _sigma_v(z2, zb2, zh2p, zh2m, um, up, zb3):
     """eq. 1.12 for one of sigma_1 (zb2 = zbar2+) or sigma_2 (zb2 = zbar2-)."""
     g = z2 - zb2
@@ -275,7 +275,7 @@ def _sigma_v(z2, zb2, zh2p, zh2m, um, up, zb3):
     return -g / m - 0.5 * (m - 1.0) * k + zb3
 
 
-@njit(cache=True)
+@kernel
 def _zhat2(zh3, ub):
     """zhat_2^+ (zh3 = S+/T, ub = U-) or zhat_2^- (zh3 = S-/T, ub = U+), eq. 1.15 corrected."""
     n = math.ceil(-zh3 / ub)
@@ -284,7 +284,7 @@ def _zhat2(zh3, ub):
 
 # ---------------------------------------------------------------- the controller
 
-@njit(cache=True)
+@kernel
 def avsc(z1, z2, z3, zb2p, zb2m, zb3, z3p, z3m, zh2p, zh2m, um, up, mask, cache):
     """Jerk u from (1.9)-(1.11). cache[0:3] holds the last box B (warm start only)."""
     eta = _sector(z1, z2, um, up)

@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.braking import brake
 from planners.filters.api import JerkBounds, JerkFilterBank
 from planners.filters.viability import viable_joint
@@ -26,7 +26,7 @@ TARGET_REACHED = EventType("target_reached", "a commanded joint target was reach
                            lambda ev: f"target reached (q {vector(ev.get('q'))})")
 
 
-@njit(cache=True)
+@kernel
 def settled(x, v, a, r, tol_x, tol_v, tol_a):
     """True when every channel sits at its target at rest (no allocation)."""
     for i in range(x.shape[0]):

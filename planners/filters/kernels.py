@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from rtcore.contracts.kernels import kernel
 from planners.filters.avsc import ALL_SURFACES, _zhat2, avsc
 
 # row layout of a jerk-filter buffer
@@ -21,7 +20,7 @@ _JROW = 18
 JERK_OUT_LEN = 10
 
 
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _advance_position(x, xlo, dx):
     """x + dx in compensated (two-word) form. The error coordinates divide y = x - r by T^3
     and ydot by T^2 (1.8): the rounding of absolute positions and velocities, accumulated over
@@ -34,7 +33,7 @@ def _advance_position(x, xlo, dx):
     return hi, lo - (hi - s)
 
 
-@njit(cache=True)
+@kernel
 def _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, mask, cache, xlo,
                vlo, alo):
     """One filter step; returns the jerk u_i (eq. 1.9) for state x_i, v_i, a_i (+ their low
@@ -58,7 +57,7 @@ def _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, mask,
     return avsc(z1, z2, z3, zb2p, zb2m, zb3, z3p, z3m, zh2p, zh2m, jmin, jmax, mask, cache)
 
 
-@njit(cache=True)
+@kernel
 def _jerk_row_step(buf, r, rd, rdd):
     """Steps the filter held in row `buf` (layout _X.._MASK); returns the new (x, v, a).
 
@@ -88,7 +87,7 @@ def _jerk_row_step(buf, r, rd, rdd):
     return xn, vn, an
 
 
-@njit(cache=True)
+@kernel
 def _jerk_run(buf, refs, states, jerks):
     for i in range(refs.shape[0]):
         xn, vn, an = _jerk_row_step(buf, refs[i, 0], refs[i, 1], refs[i, 2])
@@ -101,7 +100,7 @@ def _jerk_run(buf, refs, states, jerks):
     return -1
 
 
-@njit(cache=True)
+@kernel
 def _bank_step(bufs, r, rd, rdd):
     n = bufs.shape[0]
     for k in range(n):
@@ -112,7 +111,7 @@ def _bank_step(bufs, r, rd, rdd):
     return -1
 
 
-@njit(cache=True)
+@kernel
 def jerk_filter_step(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, out):
     """Kernel form for other numba code: writes out[0:4] = x', v', a', u.
 
@@ -135,7 +134,7 @@ def jerk_filter_step(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax,
 
 # second-order filter ------------------------------------------------------
 
-@njit(cache=True)
+@kernel
 def _accel_core(x, v, r, rd, T, vmin, vmax, amin, amax):
     """Acceleration command of the second-order filter: (1.51) on the reduced chain (1.44),
     here with (position, velocity) in the roles of (z2, z3) and the acceleration as command."""
@@ -168,7 +167,7 @@ def _accel_core(x, v, r, rd, T, vmin, vmax, amin, amax):
     return u
 
 
-@njit(cache=True)
+@kernel
 def accel_filter_step(x, v, r, rd, T, vmin, vmax, amin, amax, out):
     """Kernel form: writes out[0:3] = x', v', a (the acceleration applied over the period)."""
     u = _accel_core(x, v, r, rd, T, vmin, vmax, amin, amax)
@@ -177,7 +176,7 @@ def accel_filter_step(x, v, r, rd, T, vmin, vmax, amin, amax, out):
     out[2] = u
 
 
-@njit(cache=True)
+@kernel
 def _accel_row_step(buf, r, rd):
     if not (math.isfinite(r) and math.isfinite(rd)):
         return math.nan, math.nan

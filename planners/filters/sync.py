@@ -33,8 +33,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.filters.kernels import _A, _ALO, _JROW, _T, _V, _VLO, _VMIN, _X, _XLO, _jerk_row_step
 from planners.filters.sync_arrival import _arrive, _match, _scaled, _viable_floor, on_target_tolerances
 
@@ -61,7 +61,7 @@ STATUS_LEN = 7
 INFO_LEN = 4
 
 
-@njit(cache=True)
+@kernel
 def _line_bounds(bufs, base, r, still, sig):
     """Bounds of the path parameter sigma (x_i = x_i0 + D_i sigma): the intersection of
     b_i / D_i over the moving channels (bounds of a negative D_i swap sides). False if the
@@ -90,7 +90,7 @@ def _line_bounds(bufs, base, r, still, sig):
     return sig[1] > 0.0
 
 
-@njit(cache=True)
+@kernel
 def _collinear(bufs, base, r, still):
     """Whether every channel's velocity and acceleration are the same multiple of its remaining
     displacement D_i (a straight-line move in progress, e.g. when a speed override re-plans it):
@@ -118,7 +118,7 @@ def _collinear(bufs, base, r, still):
     return True
 
 
-@njit(cache=True)
+@kernel
 def _line_channel(bufs, base, r, i, sig, out):
     """Channel i's share of the sigma bounds, clamped into its own bounds against rounding."""
     d = (r[i] - bufs[i, _X]) - bufs[i, _XLO]
@@ -133,7 +133,7 @@ def _line_channel(bufs, base, r, i, sig, out):
         out[c + 1] = min(hi_c, base[i, c + 1])
 
 
-@njit(cache=True)
+@kernel
 def _reset_rows(bufs, base, r, info, still):
     """Base bounds into every row, info reset; still[i]: channel i at rest on its target.
     Returns (all channels at rest, number of channels to move)."""
@@ -157,7 +157,7 @@ def _reset_rows(bufs, base, r, info, still):
     return at_rest, n_moving
 
 
-@njit(cache=True)
+@kernel
 def _own_arrivals(bufs, base, r, n_max, scratch, still, info, status):
     """Step 1: every moving channel's arrival under its own bounds (info[:, 0:2]) and whether its
     unscaled run overshoots or leaves its bounds (info[:, 2:4]). Returns (every channel arrives
@@ -183,7 +183,7 @@ def _own_arrivals(bufs, base, r, n_max, scratch, still, info, status):
     return True, lead, N
 
 
-@njit(cache=True)
+@kernel
 def _time_scale_channel(buf, scratch, r_i, base_i, N, n_i, check_os, check_bounds, b6, status):
     """Step 3 for one faster channel: (scaled, lambda, mu, planned arrival) that bring it to
     sample N; not scaled while it is regaining its own bounds."""
@@ -209,7 +209,7 @@ def _time_scale_channel(buf, scratch, r_i, base_i, N, n_i, check_os, check_bound
     return True, lam, mu, a
 
 
-@njit(cache=True)
+@kernel
 def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status):
     """Bounds of every row for a move to targets r (at rest) from the rows' current states.
 
@@ -283,7 +283,7 @@ def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status)
     status[0] = PLAN_TIME
 
 
-@njit(cache=True)
+@kernel
 def sync_bank_step(bufs, base, goal, r, rd, rdd, work, still, info, status):
     """One synchronized bank step: plans when the targets (or, via status[4], the bounds or
     states) changed; references with velocity or acceleration are tracked with the base bounds.

@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from rtcore.contracts.kernels import kernel
 from planners.filters.kernels import _A, _ALO, _JROW, _T, _V, _VLO, _VMIN, _X, _XLO, _jerk_row_step
 
 MAX_ITER = 24
@@ -16,7 +15,7 @@ REL_TOL = 1e-9
 _EPS = 2.220446049250313e-16
 
 
-@njit(cache=True)
+@kernel
 def on_target_tolerances(r, x, vmin, vmax, amin, amax, jmin, jmax, T):
     """"On the target" as docs/filter_testing.md defines it: position within 1e-9 max(1, |r|);
     velocity and acceleration within 1e-9 of their bounds, a millionth of one full-jerk sample
@@ -29,7 +28,7 @@ def on_target_tolerances(r, x, vmin, vmax, amin, amax, jmin, jmax, T):
     return tx, tv, ta
 
 
-@njit(cache=True)
+@kernel
 def _arrive(src, scratch, r, b6, base, cap, strict, check_os, check_bounds, status):
     """Runs the filter row `src` (copied to `scratch`) with bounds b6 toward the target r at rest.
 
@@ -79,7 +78,7 @@ def _arrive(src, scratch, r, b6, base, cap, strict, check_os, check_bounds, stat
     return first, over, viol
 
 
-@njit(cache=True)
+@kernel
 def _scaled(base, lam, mu, out):
     """out = bounds with v scaled by lam*mu, a and j by lam."""
     out[0] = base[0] * lam * mu
@@ -88,7 +87,7 @@ def _scaled(base, lam, mu, out):
         out[c] = base[c] * lam
 
 
-@njit(cache=True)
+@kernel
 def _viable(v, a, b6, T):
     """Whether (v, a) is inside the bounds b6 and braking the acceleration to zero as fast as the
     jerk bound allows (which minimises every later velocity sample) crosses no velocity bound."""
@@ -110,7 +109,7 @@ def _viable(v, a, b6, T):
     return True
 
 
-@njit(cache=True)
+@kernel
 def _viable_floor(v, a, base, T, b6):
     """Least lambda in [1e-6, 1] for which (v, a) is viable under lambda * base (viability is
     monotone in lambda); 2.0 if it is not viable under the base bounds themselves. Below it the
@@ -134,7 +133,7 @@ def _viable_floor(v, a, base, T, b6):
     return hi
 
 
-@njit(cache=True)
+@kernel
 def _match(src, scratch, r, base, n_goal, n_own, check_os, check_bounds, lam_fixed, floor, b6, status):
     """Factor in [floor, 1] (lambda, or mu with lambda = lam_fixed when lam_fixed > 0) whose
     simulated arrival is n_goal; returns (factor, arrival, limited): `limited` when the floor, or

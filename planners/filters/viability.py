@@ -9,8 +9,7 @@ published positions stays within the jerk limits (rtcore.limit_guard, "Consisten
 """
 from __future__ import annotations
 
-from numba import njit
-
+from rtcore.contracts.kernels import kernel
 from planners.braking import brake
 from planners.filters.kernels import jerk_filter_step
 
@@ -20,7 +19,7 @@ MAX_STOP_STEPS = 200_000
 FAST_MARGIN = 0.002
 
 
-@njit(cache=True)
+@kernel
 def smooth_jerk_interval(x, v, a, xm1, xm2, T, jmin, jmax, first):
     """Jerks u of the next stop sample from (x, v, a), after the published positions xm2, xm1,
     that keep the third difference of positions within [jmin, jmax].
@@ -44,7 +43,7 @@ def smooth_jerk_interval(x, v, a, xm1, xm2, T, jmin, jmax, first):
     return lo, hi
 
 
-@njit(cache=True)
+@kernel
 def smooth_stop_sample(x, v, a, xm1, xm2, T, jmin, jmax, first, out):
     """Clamp the jerk out[3] of a filter step from (x, v, a) to ``smooth_jerk_interval`` and
     integrate again (out[0:4], the low words cleared). True if it changed the step."""
@@ -69,7 +68,7 @@ def smooth_stop_sample(x, v, a, xm1, xm2, T, jmin, jmax, first, out):
     return True
 
 
-@njit(cache=True)
+@kernel
 def stop_in_limits(x, v, a, xm1, xm2, r, T, vmin, vmax, amin, amax, jmin, jmax, pmin, pmax, ep, ev,
                    rest_v, rest_a, out):
     """Run the safe stop itself (the jerk filter toward ``r`` with the given bounds, each step
@@ -96,14 +95,14 @@ def stop_in_limits(x, v, a, xm1, xm2, r, T, vmin, vmax, amin, amax, jmin, jmax, 
     return False
 
 
-@njit(cache=True)
+@kernel
 def stop_target(x, v, a, amin, amax, jmin, jmax, pmin, pmax):
     """Rest point of the safe stop: the continuous brake's, clamped to the position limits."""
     r, _ = brake(x, v, a, amin, amax, jmin, jmax)
     return min(max(r, pmin), pmax)
 
 
-@njit(cache=True)
+@kernel
 def viable_joint(x, v, a, T, pmin, pmax, vmin, vmax, amin, amax, jmin, jmax, ep, ev,
                  rest_v, rest_a, out):
     """``viable_joint_after`` for a state without a published history (the positions before it
@@ -114,7 +113,7 @@ def viable_joint(x, v, a, T, pmin, pmax, vmin, vmax, amin, amax, jmin, jmax, ep,
                               ep, ev, rest_v, rest_a, out)
 
 
-@njit(cache=True)
+@kernel
 def viable_joint_after(x, v, a, xm1, xm2, T, pmin, pmax, vmin, vmax, amin, amax, jmin, jmax, ep, ev,
                        rest_v, rest_a, out):
     """True if the jerk-limited safe stop from (x, v, a), published after the positions xm2, xm1,

@@ -12,12 +12,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.kinematics.linalg import cross, lu_factor, lu_solve
 
 
-@njit(cache=True)
+@kernel
 def chain_fk(fix_R, fix_p, tool_R, tool_p, q, Rw, pw, RT, pT):
     """World pose of every joint frame (after its rotation q_k about its z axis) and of the tool.
 
@@ -73,7 +73,7 @@ def chain_fk(fix_R, fix_p, tool_R, tool_p, q, Rw, pw, RT, pT):
             RT[i, j] = Ri0 * tool_R[0, j] + Ri1 * tool_R[1, j] + Ri2 * tool_R[2, j]
 
 
-@njit(cache=True)
+@kernel
 def chain_jacobian(Rw, pw, pT, J):
     """Geometric Jacobian of the tool, eqs. 3.50-3.51 (revolute joints): [z_k x (p_T - p_k); z_k]."""
     n = pw.shape[0]
@@ -85,7 +85,7 @@ def chain_jacobian(Rw, pw, pT, J):
         J[3, k] = zx; J[4, k] = zy; J[5, k] = zz
 
 
-@njit(cache=True)
+@kernel
 def chain_jacobian_dot(Rw, pw, pT, qd, J1, zd, vp, vT):
     """J-dot for joint velocity qd, §3.5 eqs. 3.54-3.56.
 
@@ -118,7 +118,7 @@ def chain_jacobian_dot(Rw, pw, pT, qd, J1, zd, vp, vT):
         J1[3, k] = zd[k, 0]; J1[4, k] = zd[k, 1]; J1[5, k] = zd[k, 2]
 
 
-@njit(cache=True)
+@kernel
 def chain_jacobian_ddot(Rw, pw, pT, qd, qdd, zd, vp, vT, J2, zdd, ap, aT):
     """J-ddot for (qd, qdd), eqs. 3.57-3.59; zd, vp, vT must come from chain_jacobian_dot(qd).
 
@@ -193,7 +193,7 @@ class ChainWork:
         self.rhs = np.zeros(6)
 
 
-@njit(cache=True)
+@kernel
 def path_terms(fix_R, fix_p, tool_R, tool_p, q, vt, vt1, vt2,
                Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, rhs, a, b, c):
     """a(s), b(s), c(s) of eqs. 3.31, 3.34, 3.35 at configuration q = q(s).

@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.kinematics.chain import chain_fk, chain_jacobian
 from planners.kinematics.linalg import lu_factor, lu_solve, rotation_error
 
@@ -24,7 +24,7 @@ IK_TOL_ROT = 1e-11     # rad
 IK_ACCEPT = 1e-10      # residual accepted when Newton stalls at round-off
 
 
-@njit(cache=True)
+@kernel
 def ik_newton(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter,
               Rw, pw, RT, pT, J, piv, e, dq):
     """Newton IK from the warm start q (updated in place). Returns (status, pos_err, rot_err).
@@ -63,7 +63,7 @@ def ik_newton(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter,
     return IK_NOT_CONVERGED, ep, er
 
 
-@njit(cache=True)
+@kernel
 def ik_damped(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter, lam,
               Rw, pw, RT, pT, J, piv, e, dq):
     """Cold-start IK: damped least squares with a bounded step, then the caller polishes with Newton."""

@@ -1,19 +1,19 @@
 """Small dense linear algebra for the kinematics kernels (LU of a small square matrix, rotation
-error, cross product): numba ``@njit(cache=True)`` functions on caller-owned arrays.
+error, cross product): ``@kernel`` functions on caller-owned arrays.
 """
 from __future__ import annotations
 
 import math
 
-from numba import njit
+from rtcore.contracts.kernels import kernel
 
 
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(cache=True)
+@kernel
 def lu_factor(A, piv):
     """In-place LU with partial pivoting of a small square matrix; returns |det| (0 if singular)."""
     n = A.shape[0]
@@ -45,7 +45,7 @@ def lu_factor(A, piv):
     return det
 
 
-@njit(cache=True)
+@kernel
 def lu_solve(LU, piv, b, x):
     """Solve with the factors of lu_factor; b and x may be the same array."""
     n = LU.shape[0]
@@ -69,7 +69,7 @@ def lu_solve(LU, piv, b, x):
         x[i] = acc / LU[i, i]
 
 
-@njit(cache=True)
+@kernel
 def rotation_error(Rd, R, e):
     """e = log(Rd R^T) as a base-frame rotation vector (Rd = exp([e]x) R)."""
     # E = Rd R^T

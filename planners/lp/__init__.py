@@ -84,7 +84,8 @@ Tolerances (absolute, in the units of the data; the EBE's rows are O(1)-O(100)):
 The numba kernel `lp_solve(c, A, b, work)` takes an `LPWork` (`make_work`) and allocates nothing;
 numba code (the SAS cycle) calls it directly. `LPSolver.solve` calls it through `_solve_flat`,
 compiled for one signature (two flat buffers instead of the NamedTuple: cheaper to dispatch).
-All kernels are `@njit(cache=True)`.
+All kernels are `@kernel` (rtcore.contracts.kernels); the slacks, row norms and finiteness scans
+use `@kernel(fastmath=True)` (reassociated sums: the results depend on it).
 """
 from __future__ import annotations
 

@@ -5,19 +5,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.lp.layout import (I_HAVE_BASIS, I_REFACTORS, I_SINCE_REFACTOR, P_DUAL_TOL, P_REFACTOR_EVERY,
-                                P_SINGULAR_TOL, _FM)
+                                P_SINGULAR_TOL)
 
 
-@njit(cache=True)
+@kernel
 def lp_reset(work):
     """Forget the stored basis: the next `lp_solve` starts cold."""
     work.info[I_HAVE_BASIS] = 0
 
 
-@njit(cache=True, fastmath=_FM)
+@kernel(fastmath=True)
 def _finite_vec(v):
     # v * 0.0 is NaN for inf and NaN, 0 otherwise
     acc = 0.0
@@ -26,7 +26,7 @@ def _finite_vec(v):
     return acc == 0.0
 
 
-@njit(cache=True, fastmath=_FM)
+@kernel(fastmath=True)
 def _finite_inputs(c, A, b):
     acc = 0.0
     m, n = A.shape
@@ -36,7 +36,7 @@ def _finite_inputs(c, A, b):
     return acc == 0.0 and _finite_vec(b) and _finite_vec(c)
 
 
-@njit(cache=True, fastmath=_FM)
+@kernel(fastmath=True)
 def _slacks(A, b, x, slack):
     """slack = b - A x; returns min(slack), NaN if a slack is not finite (a NaN/inf in A, b or x)."""
     m, n = A.shape
@@ -54,7 +54,7 @@ def _slacks(A, b, x, slack):
     return smin if bad == 0.0 else np.nan
 
 
-@njit(cache=True)
+@kernel
 def _basis_matrix(A, work):
     """lu = A_B (rows of A, or σ_k e_k for artificial entries); returns the largest |entry|."""
     lu, basis, sgn = work.lu, work.basis, work.art_sign
@@ -77,7 +77,7 @@ def _basis_matrix(A, work):
     return scale
 
 
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _partial_pivot(lu, col):
     """Row of the largest |entry| of column ``col`` on or below the diagonal, and that entry."""
     p = col
@@ -90,7 +90,7 @@ def _partial_pivot(lu, col):
     return p, big
 
 
-@njit(cache=True)
+@kernel
 def _lu_factor(A, work):
     """P A_B = L U in work.lu (unit L below the diagonal), interchanges in work.piv; False if singular."""
     lu, piv = work.lu, work.piv
@@ -117,7 +117,7 @@ def _lu_factor(A, work):
     return True
 
 
-@njit(cache=True)
+@kernel
 def _lu_solves(c, b, work):
     """x = A_B^-1 b_B and y = A_B^-T c from the LU factors."""
     lu, piv, basis, x, y, tmp, dinv = work.lu, work.piv, work.basis, work.x, work.y, work.tmp, work.dinv
@@ -161,7 +161,7 @@ def _lu_solves(c, b, work):
             y[p] = t
 
 
-@njit(cache=True)
+@kernel
 def _refactor(A, work):
     """binv = A_B^-1 by Gauss-Jordan with partial pivoting; False if A_B is (numerically) singular."""
     binv, lu = work.binv, work.lu
@@ -199,7 +199,7 @@ def _refactor(A, work):
     return True
 
 
-@njit(cache=True)
+@kernel
 def _compute(c, A, b, work, with_m):
     """From binv: x = A_B^-1 b_B, y = A_B^-T c, slack = b - A x (and x1, slack1 if with_m)."""
     binv, basis, x, x1, y, tmp = work.binv, work.basis, work.x, work.x1, work.y, work.tmp
@@ -235,7 +235,7 @@ def _compute(c, A, b, work, with_m):
             slack1[j] = s
 
 
-@njit(cache=True)
+@kernel
 def _pivot(work, r, j):
     """Row j of A replaces basis position r; work.w must hold A_B^-T a_j. Rank-one update of binv."""
     binv, w, tmp, basis, pos = work.binv, work.w, work.tmp, work.basis, work.pos
@@ -256,7 +256,7 @@ def _pivot(work, r, j):
     work.info[I_SINCE_REFACTOR] += 1
 
 
-@njit(cache=True)
+@kernel
 def _column(A, work, j):
     """w = A_B^-T a_j (the column of D's tableau for row j)."""
     binv, w = work.binv, work.w
@@ -270,7 +270,7 @@ def _column(A, work, j):
                 w[i] += binv[k, i] * a
 
 
-@njit(cache=True, fastmath=_FM)
+@kernel(fastmath=True)
 def _row_norms(A, work):
     m, n = A.shape
     for j in range(m):
@@ -280,7 +280,7 @@ def _row_norms(A, work):
         work.rownorm[j] = math.sqrt(s) if s > 0.0 else 1.0
 
 
-@njit(cache=True)
+@kernel
 def _dual_tol(c, work):
     cmax = 1.0
     for k in range(c.shape[0]):
@@ -289,7 +289,7 @@ def _dual_tol(c, work):
     return work.params[P_DUAL_TOL] * cmax
 
 
-@njit(cache=True)
+@kernel
 def _maybe_refactor(c, A, b, work, with_m):
     """Periodic re-inversion; False if the basis became singular."""
     if work.info[I_SINCE_REFACTOR] >= int(work.params[P_REFACTOR_EVERY]):
@@ -299,7 +299,7 @@ def _maybe_refactor(c, A, b, work, with_m):
     return True
 
 
-@njit(cache=True)
+@kernel
 def _primal_feasible(work, tol_p):
     slack = work.slack
     for j in range(slack.shape[0]):
@@ -308,7 +308,7 @@ def _primal_feasible(work, tol_p):
     return True
 
 
-@njit(cache=True)
+@kernel
 def _min_dual(work, m):
     ymin = 0.0
     for i in range(work.y.shape[0]):
@@ -317,7 +317,7 @@ def _min_dual(work, m):
     return ymin
 
 
-@njit(cache=True)
+@kernel
 def _dual_feasible(work, m, tol_d):
     for i in range(work.y.shape[0]):
         if work.basis[i] < m and work.y[i] < -tol_d:

@@ -5,7 +5,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+
+from rtcore.contracts.kernels import kernel
 
 
 OPTIMAL = 0
@@ -32,9 +33,6 @@ _HEADER = 2        # ibuf[0] = n, ibuf[1] = m
 _DEFAULTS = dict(primal_tol=1e-9, dual_tol=1e-9, pivot_tol=1e-9, singular_tol=1e-11, max_iter=1000,
                  bland_after=20, refactor_every=32)
 _ROUNDS = 8        # verify-and-continue rounds per solve (each bounded by max_iter)
-
-# vectorisable dot products; reassociation only (NaN/inf semantics kept)
-_FM = {"reassoc", "contract"}
 
 
 class LPWork(NamedTuple):
@@ -71,7 +69,7 @@ def _sizes(n, m):
     return nf, ni
 
 
-@njit(cache=True)
+@kernel
 def _views(fbuf, ibuf):
     n = ibuf[0]
     m = ibuf[1]

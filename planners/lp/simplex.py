@@ -5,15 +5,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.lp.layout import (INFEASIBLE, ITERATION_LIMIT, I_BLAND, I_DEGEN, I_ITER, OPTIMAL, P_BLAND_AFTER,
                                 P_DUAL_TOL, P_MAX_ITER, P_PIVOT_TOL, P_PRIMAL_TOL, UNBOUNDED, _SINGULAR)
 from planners.lp.basis import _column, _compute, _dual_tol, _maybe_refactor, _pivot, _row_norms
 
 
 # inlined into the caller (numba IR), as before the split: no call per pivot or solve
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _dual_entering(work, m, lex, bland, tol_p, tol_m):
     """Pricing of the dual simplex: the non-basic row that enters (most violated per unit norm,
     M-part first in phase 1; the first violated one under Bland's rule), -1 if none."""
@@ -50,7 +50,7 @@ def _dual_entering(work, m, lex, bland, tol_p, tol_m):
 
 
 # inlined into the caller (numba IR), as before the split: no call per pivot or solve
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _dual_leaving(work, m, n, lex, bland, enter_m, tol_piv, tol_m):
     """Ratio test of the dual simplex on y_B >= 0 along the entering column w: the basic row
     that leaves (artificial rows first in phase 1, then the largest pivot; the lowest index under
@@ -95,7 +95,7 @@ def _dual_leaving(work, m, n, lex, bland, enter_m, tol_piv, tol_m):
     return leave
 
 
-@njit(cache=True)
+@kernel
 def _dual_simplex(c, A, b, work, lex):
     """Dual simplex on P = primal simplex on D's tableau; keeps y_B >= 0 (case 3, phases 2).
 
@@ -136,7 +136,7 @@ def _dual_simplex(c, A, b, work, lex):
 
 
 # inlined into the caller (numba IR), as before the split: no call per pivot or solve
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _primal_entering(A, work, leave, bland, tol_p, tol_piv):
     """Ratio test of the primal simplex on s >= 0 along -binv[:, leave] (the tableau row alpha):
     the row that enters (the largest |alpha_j| among the near-ties; the first tie under Bland's
@@ -180,7 +180,7 @@ def _primal_entering(A, work, leave, bland, tol_p, tol_piv):
     return enter
 
 
-@njit(cache=True)
+@kernel
 def _primal_simplex(c, A, b, work):
     """Primal simplex on P = dual simplex on D's tableau; keeps s >= 0 (case 2, warm phase 1).
 
@@ -232,7 +232,7 @@ def _primal_simplex(c, A, b, work):
             return _SINGULAR
 
 
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _count_degenerate(step, ndeg, bland, bland_after, info):
     """A pivot of zero step is degenerate; after ``bland_after`` in a row, Bland's rule for good
     (anti-cycling). Returns (degenerate pivots in a row, Bland's rule on)."""

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import float64, int64, njit
 
+from rtcore.contracts.kernels import kernel
 from planners.lp.layout import (F_DUAL_OBJECTIVE, F_MAX_VIOLATION, F_MIN_DUAL, F_OBJECTIVE, INFEASIBLE,
                                 INVALID_INPUT, ITERATION_LIMIT, I_BLAND, I_CASE, I_COLD, I_DEGEN, I_FROZEN,
                                 I_HAVE_BASIS, I_ITER, I_PHASE, I_REFACTORS, I_SINCE_REFACTOR, I_STATUS,
@@ -17,7 +17,7 @@ from planners.lp.basis import (_column, _compute, _dual_feasible, _dual_tol, _fi
 from planners.lp.simplex import _dual_simplex, _primal_simplex
 
 
-@njit(cache=True)
+@kernel
 def _warm_phase1(c, A, b, work):
     """Case 4 from a real basis: relax the violated rows to b'_j = a_j x (the basis is then
     P-feasible for (c, A, b')), primal simplex to a D-feasible basis, then restore b.
@@ -37,7 +37,7 @@ def _warm_phase1(c, A, b, work):
     return st
 
 
-@njit(cache=True)
+@kernel
 def _cold_basis(c, A, b, work):
     """The artificial basis σ_k x_k ≤ M, σ_k = sign(c_k): y = |c| >= 0 (cold phase 1)."""
     m, n = A.shape
@@ -58,7 +58,7 @@ def _cold_basis(c, A, b, work):
     _compute(c, A, b, work, True)
 
 
-@njit(cache=True)
+@kernel
 def _drive_out(c, A, b, work):
     """End of cold phase 1: pivot the zero-level artificial rows out; count the frozen ones."""
     m, n = A.shape
@@ -90,7 +90,7 @@ def _drive_out(c, A, b, work):
     _compute(c, A, b, work, False)
 
 
-@njit(cache=True)
+@kernel
 def _check(c, A, b, work):
     """Max violation of A x <= b and min of y (real basic rows) into fout; True if within tolerance."""
     m, n = A.shape
@@ -111,7 +111,7 @@ def _check(c, A, b, work):
     return finite and viol <= work.params[P_PRIMAL_TOL] and ymin >= -_dual_tol(c, work)
 
 
-@njit(cache=True)
+@kernel
 def _finish(c, A, b, work, status):
     """Record the status and the objective; x is NaN unless OPTIMAL (which callers have checked)."""
     info, fout = work.info, work.fout
@@ -146,7 +146,7 @@ def _finish(c, A, b, work, status):
     return status
 
 
-@njit(cache=True)
+@kernel
 def _invalid(work):
     work.info[I_STATUS] = INVALID_INPUT
     for k in range(work.x.shape[0]):
@@ -156,7 +156,7 @@ def _invalid(work):
 
 
 # inlined into the caller (numba IR), as before the split: no call per pivot or solve
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _warm_start_case(c, A, b, work, tol_p, tol_d):
     """The seed's case (1..4) of the previous basis for the new data, whether the solve starts
     cold (no basis, or a singular one), P's smallest slack and D's smallest multiplier; case -1
@@ -192,7 +192,7 @@ def _warm_start_case(c, A, b, work, tol_p, tol_d):
 
 
 # inlined into the caller (numba IR), as before the split: no call per pivot or solve
-@njit(cache=True, inline="always")
+@kernel(inline=True)
 def _phase2_round(c, A, b, work, tol_p, tol_d):
     """One round on a real basis: the method its feasibility calls for (cases 1-4). Returns
     (status, again); again when phase 1 of case 4 reached a D-feasible basis."""
@@ -215,7 +215,7 @@ def _phase2_round(c, A, b, work, tol_p, tol_d):
     return _SINGULAR, False
 
 
-@njit(cache=True)
+@kernel
 def lp_solve(c, A, b, work):
     """Solve max cᵀx s.t. A x <= b (x free) on its dual, warm-started from work's basis (seed §4.4).
 
@@ -292,7 +292,7 @@ def lp_solve(c, A, b, work):
     return _finish(c, A, b, work, ITERATION_LIMIT)
 
 
-@njit(int64(float64[::1], float64[:, ::1], float64[::1], float64[::1], int64[::1]), cache=True)
+@kernel
 def _solve_flat(c, A, b, fbuf, ibuf):
     """`lp_solve` on the workspace held in the two flat buffers (the Python entry point)."""
     return lp_solve(c, A, b, _views(fbuf, ibuf))

@@ -19,8 +19,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.paths.orientation import axis_angle, axis_rotation, orientation_from_config, rotation_matrix, vec3
 
 LINE = 0
@@ -40,7 +40,7 @@ ROW = 26
 JUNCTION_TOL = 1e-9
 
 
-@njit(cache=True)
+@kernel
 def _rodrigues_times(wx, wy, wz, th, R0, R):
     """R = Rot(w, th) R0 for a unit axis w."""
     c = math.cos(th)
@@ -56,7 +56,7 @@ def _rodrigues_times(wx, wy, wz, th, R0, R):
         R[2, j] = A20 * r0 + A21 * r1 + A22 * r2
 
 
-@njit(cache=True)
+@kernel
 def _segment_eval(row, sig, p, R, vt, vt1, vt2):
     if row[_TYPE] == LINE:
         for i in range(3):
@@ -86,7 +86,7 @@ def _segment_eval(row, sig, p, R, vt, vt1, vt2):
         vt2[i] = 0.0
 
 
-@njit(cache=True)
+@kernel
 def path_eval(P, s, p, R, vt, vt1, vt2):
     """Evaluate the packed path P at arc length s.
 

@@ -9,12 +9,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from rtcore.contracts.kernels import kernel
 
 DEG = np.pi / 180.0
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def fourier_path_eval(offset, omega, a_cos, b_sin, u, out):
     """Write f(u), f'(u), f''(u), f'''(u) into out[0:4, 0:n] (out is (4, n), preallocated)."""
     n, m = omega.shape

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from rtcore.contracts.kernels import kernel
 from planners.filters.kernels import jerk_filter_step
 from planners.kinematics.chain import chain_jacobian, chain_jacobian_dot
 from planners.kinematics.ik import IK_OK, ik_newton
@@ -37,7 +36,7 @@ REF_ACCELERATION = 2  # published joint acceleration outside the true limits
 REF_NONFINITE = 4
 
 
-@njit(cache=True)
+@kernel
 def sas_prepare(chain, P, tun, lim, st, sc, lp):
     """First half of the cycle at the current sample; fills lp.c, lp.A, lp.b. Returns ST_*."""
     status = sas_sense(chain, P, tun, lim, st, sc)
@@ -47,7 +46,7 @@ def sas_prepare(chain, P, tun, lim, st, sc, lp):
     return ST_OK
 
 
-@njit(cache=True)
+@kernel
 def sas_sense(chain, P, tun, lim, st, sc):
     """sas_prepare up to the OM's direction (st.direction): time-law, path, OS, IK, SD, EBE terms."""
     n = st.q.shape[0]
@@ -110,7 +109,7 @@ def sas_sense(chain, P, tun, lim, st, sc):
     return ST_OK
 
 
-@njit(cache=True)
+@kernel
 def sas_lp_arrays(tun, st, sc, lp):
     """sas_prepare from the OM's direction on: Φ̂ (eq. 4.6, capped at tun.max_dev), the LP arrays."""
     on = st.alarm[0] > 0.0
@@ -123,7 +122,7 @@ def sas_lp_arrays(tun, st, sc, lp):
     fill_lp(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, sc.phi_err, on, lp.c, lp.A, lp.b)
 
 
-@njit(cache=True)
+@kernel
 def sas_finish(tun, ll, true_lim, st, sc, lp, feasible):
     """Second half: NFS within the LP's bounds (last feasible ones if not feasible), q̈_k, the
     reference check (REF_* bits against the true limits) and the time-law step to k+1."""
@@ -132,7 +131,7 @@ def sas_finish(tun, ll, true_lim, st, sc, lp, feasible):
     return code
 
 
-@njit(cache=True)
+@kernel
 def sas_orientation_step(tun, true_lim, st, sc, lp, feasible):
     """sas_finish without the time-law step: NFS, q̈_k = q̈₀ + A Φ̈_k, the reference check, q_next."""
     n = st.q.shape[0]
@@ -157,7 +156,7 @@ def sas_orientation_step(tun, true_lim, st, sc, lp, feasible):
     return code
 
 
-@njit(cache=True)
+@kernel
 def om_speed(tun, st, sc):
     """‖v_T‖ for the OM's amplitude (eq. 4.8); the hybrid uses the programmed speed while the
     time-law is under way (its slow-down must not shrink the orientation change that avoids it)."""
@@ -167,7 +166,7 @@ def om_speed(tun, st, sc):
     return speed
 
 
-@njit(cache=True)
+@kernel
 def cap_deviation(phi_hat, cap):
     """‖Φ̂‖ ≤ cap (the hybrid's orientation cap; cap = inf, the plain SAS, leaves Φ̂ as it is)."""
     nrm = math.sqrt(phi_hat[0] * phi_hat[0] + phi_hat[1] * phi_hat[1] + phi_hat[2] * phi_hat[2])
@@ -178,7 +177,7 @@ def cap_deviation(phi_hat, cap):
         phi_hat[2] *= k
 
 
-@njit(cache=True)
+@kernel
 def advance_time_law(st, ll, T):
     """Nominal time-law: jerk-limited motion of s toward st.target within the longitudinal limits."""
     jerk_filter_step(st.time_law[0], st.time_law[1], st.time_law[2], st.target[0], 0.0, 0.0, T,

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from rtcore.contracts.kernels import kernel
 
 JACOBI_MAX_SWEEPS = 30
 JACOBI_TOL = 1e-14      # |B_pq| relative to sqrt(B_pp B_qq): keeps the small eigenvalue's relative accuracy
 
 
-@njit(cache=True)
+@kernel
 def gram(J, M):
     """M = JᵀJ."""
     n = J.shape[1]
@@ -31,7 +31,7 @@ def gram(J, M):
             M[j, i] = acc
 
 
-@njit(cache=True)
+@kernel
 def jacobi_eigenvalues(M, V, B, update_V):
     """Eigenvalues of the symmetric M into diag(B), starting from the orthogonal basis V.
 
@@ -96,7 +96,7 @@ def jacobi_eigenvalues(M, V, B, update_V):
     return sweeps
 
 
-@njit(cache=True)
+@kernel
 def manipulability(J, V, M, B, update_V):
     """j(q) = σ_min / σ_max of J (seed §4.2); 0 when J is rank-deficient to round-off."""
     gram(J, M)
@@ -114,7 +114,7 @@ def manipulability(J, V, M, B, update_V):
     return math.sqrt(lo / hi)
 
 
-@njit(cache=True)
+@kernel
 def alarm(inv_j, inv_j_prev, period, a_bar, b_bar):
     """Eq. 4.5: returns (alarm, b) with b = |d(1/j)/dt| by a backward difference."""
     b = abs(inv_j - inv_j_prev) / period

@@ -30,8 +30,7 @@ at rest. The sign rows (4.24-4.27) are therefore Φ⁺ᵢ ≥ −μ Φ⁻ᵢ, �
 """
 from __future__ import annotations
 
-from numba import njit
-
+from rtcore.contracts.kernels import kernel
 from planners.kinematics.linalg import lu_solve
 
 N_VARS = 13
@@ -48,7 +47,7 @@ ROW_VEL = 18
 ROW_ACC = 114
 
 
-@njit(cache=True)
+@kernel
 def joint_motion_terms(LU, piv, R_T, RTT, v_T, w_T, a_T, al_T, phid, drift, J1, qd, rhs, col,
                        Xw, A, qd_nom, qdd0):
     """A = J⁻¹_ω R_T T, q̇_nom = J⁻¹ v̄_T and q̈₀ of eqs. 4.14-4.19 at the current sample.
@@ -90,7 +89,7 @@ def joint_motion_terms(LU, piv, R_T, RTT, v_T, w_T, a_T, al_T, phid, drift, J1, 
     lu_solve(LU, piv, rhs, qdd0)
 
 
-@njit(cache=True)
+@kernel
 def reduced_bounds(qd_nom, qdd0, qdd0_prev, period, qd_min, qd_max, qdd_min, qdd_max, vel_lo, vel_hi,
                    acc_lo, acc_hi):
     """q̃̇± (predicted one period ahead) and q̃̈± of eqs. 4.15-4.16, 4.19.
@@ -117,7 +116,7 @@ VEL_BALANCE = 0.1
 WIDTH_WEIGHT = 1e-3
 
 
-@njit(cache=True)
+@kernel
 def fill_lp(A, k, vel_lo, vel_hi, acc_lo, acc_hi, phi_err, open_all, c, A_lp, b):
     """LP (4.23)-(4.31) into preallocated c (13), A_lp (210, 13), b (210).
 
@@ -180,7 +179,7 @@ def fill_lp(A, k, vel_lo, vel_hi, acc_lo, acc_hi, phi_err, open_all, c, A_lp, b)
             b[ra + n + j] = -acc_lo[j]
 
 
-@njit(cache=True)
+@kernel
 def unpack_bounds(x, vel_min, vel_max, acc_min, acc_max):
     """Φ̇⁻, Φ̇⁺, Φ̈⁻, Φ̈⁺ from the LP solution; returns λ."""
     for i in range(3):
@@ -191,7 +190,7 @@ def unpack_bounds(x, vel_min, vel_max, acc_min, acc_max):
     return x[X_LAMBDA]
 
 
-@njit(cache=True)
+@kernel
 def nominal_feasible(vel_lo, vel_hi, acc_lo, acc_hi):
     """True when Φ̇ = Φ̈ = 0 satisfies (4.14) and (4.19): the LP then has a solution (λ ≥ 0)."""
     for j in range(vel_lo.shape[0]):

@@ -5,15 +5,14 @@ solved from Python between them.
 """
 from __future__ import annotations
 
-from numba import njit
-
+from rtcore.contracts.kernels import kernel
 from planners.lp import OPTIMAL, lp_solve
 from planners.lp.layout import I_CASE
 from planners.sas.cycle import ST_OK, sas_finish, sas_prepare
 from planners.sas.equivalent_bounds import nominal_feasible
 
 
-@njit(cache=True)
+@kernel
 def sas_cycle(chain, P, tun, lim, true_lim, ll, st, sc, lp, work):
     """One cycle of seed Fig. 4.1. Returns (status, feasible, lp_status, reference code, LP case)."""
     status = sas_prepare(chain, P, tun, lim, st, sc, lp)
@@ -24,7 +23,7 @@ def sas_cycle(chain, P, tun, lim, true_lim, ll, st, sc, lp, work):
     return status, feasible, lp_status, code, case
 
 
-@njit(cache=True)
+@kernel
 def solve_ebe_lp(sc, lp, work):
     """The EBE's LP (eqs. 4.20-4.31) by planners.lp, skipped when the nominal motion is already
     infeasible at Φ̇ = Φ̈ = 0 (status -2). Returns (feasible, LP status, case of the warm start)."""

@@ -24,8 +24,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from rtcore.contracts.kernels import kernel
 from planners.filters.kernels import jerk_filter_step
 from planners.kinematics.linalg import lu_solve
 from planners.sas.cycle import ST_OK, om_speed, sas_lp_arrays, sas_orientation_step, sas_sense
@@ -41,7 +40,7 @@ SCALED = 1          # HybridState.flags: the ṡ bound is below the programmed s
 NOT_ADMISSIBLE = 2  # the joint rows left no admissible interval (admissible_bounds changed one)
 
 
-@njit(cache=True)
+@kernel
 def hybrid_limits(hp, lim, st, sc, hs):
     """a, d at sample k, their extrapolation to k + 1 and the two limit tables of the module doc."""
     n = st.q.shape[0]
@@ -71,7 +70,7 @@ def hybrid_limits(hp, lim, st, sc, hs):
         hs.lim_full[3, j] = BIG
 
 
-@njit(cache=True)
+@kernel
 def braking_cap(hp, lim, st, la, b):
     """|ṡ| ≤ min_i sqrt(R_i² + 2 β Δ_i): the speed from which the time-law can still brake at β
     (hp.brake) to R_i = share·min_j q̇_lim,j/|a_ij| at the look-ahead pose i, Δ_i ahead
@@ -98,7 +97,7 @@ def braking_cap(hp, lim, st, la, b):
         b[0] = -cap
 
 
-@njit(cache=True)
+@kernel
 def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T):
     """The time-law step to k + 1 within the hybrid bounds (module doc); returns HybridState.flags."""
     hybrid_limits(hp, lim, st, sc, hs)
@@ -141,7 +140,7 @@ def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T):
     return flags
 
 
-@njit(cache=True)
+@kernel
 def hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
     """sas_prepare with the OM's direction chosen over the look-ahead poses (planners.sas.lookahead)."""
     status = sas_sense(chain, P, tun, lim, st, sc)
@@ -159,7 +158,7 @@ def hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
     return ST_OK
 
 
-@njit(cache=True)
+@kernel
 def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs, la):
     """planners.sas.fused.sas_cycle with the hybrid time-law step. Returns (status, feasible,
     lp_status, reference code, LP case, hybrid flags)."""

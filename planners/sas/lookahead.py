@@ -19,8 +19,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.kinematics.chain import chain_jacobian
 from planners.kinematics.ik import IK_OK, ik_newton
 from planners.kinematics.linalg import lu_factor, lu_solve
@@ -83,7 +83,7 @@ def new_lookahead(k: int, n: int = 6, n_dirs: int = 26) -> LookAhead:
                      qd_dir=z(n), g=z(3), scores=z(n_dirs))
 
 
-@njit(cache=True)
+@kernel
 def _pose_gradient(chain, P, s, Rphi, Tm, r, dirs, la, i):
     """j and ∇_Φ j at the look-ahead pose i (path point s, orientation R_T(s) R(Φ)); False on failure."""
     n = la.q.shape[1]
@@ -128,7 +128,7 @@ def _pose_gradient(chain, P, s, Rphi, Tm, r, dirs, la, i):
     return True
 
 
-@njit(cache=True)
+@kernel
 def best_direction_ahead(chain, P, length, s, forward, distance, r, dirs, j0, grad0, Rphi, Tm, q_now, phi, c, la,
                          scores):
     """Index of the direction of largest min_i [j_i + ∇j_i · (c d̂ − Φ)] (module doc); -1 if none."""

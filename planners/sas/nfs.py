@@ -6,8 +6,7 @@ one per RPY component, track Φ̂ from the orientation modifier within the EBE's
 """
 from __future__ import annotations
 
-from numba import njit
-
+from rtcore.contracts.kernels import kernel
 from planners.filters.kernels import accel_filter_step
 
 #: the filter divides by its acceleration bounds; a zero bound from a degenerate LP vertex is
@@ -15,7 +14,7 @@ from planners.filters.kernels import accel_filter_step
 MIN_ACC_BOUND = 1e-9
 
 
-@njit(cache=True)
+@kernel
 def nfs_step(phi, phid, phi_hat, vel_min, vel_max, acc_min, acc_max, period, out, phidd):
     """Advance Φ, Φ̇ by one period toward Φ̂ (reference rate 0); Φ̈ applied over it into phidd."""
     for i in range(3):

@@ -23,8 +23,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.kinematics.chain import chain_fk, chain_jacobian, chain_jacobian_dot
 from planners.sas.detector import manipulability
 
@@ -39,13 +39,13 @@ def _directions() -> np.ndarray:
 DIRECTIONS = _directions()
 
 
-@njit(cache=True)
+@kernel
 def amplitude(speed, inv_j, lambda1, lambda2):
     """c(q) = l(v_T) a(q), eqs. 4.7-4.8."""
     return (lambda1 * speed + lambda2) * inv_j
 
 
-@njit(cache=True)
+@kernel
 def best_direction(fix_R, fix_p, tool_R, tool_p, q, A, r, dirs, V, q_probe, Rw, pw, RT, pT, J, M, B, scores):
     """Index of the direction of highest manipulability after a probe rotation r (eq. 4.6).
 
@@ -71,7 +71,7 @@ def best_direction(fix_R, fix_p, tool_R, tool_p, q, A, r, dirs, V, q_probe, Rw, 
     return best
 
 
-@njit(cache=True)
+@kernel
 def modify(alarm_on, speed, inv_j, lambda1, lambda2, best, dirs, phi_hat):
     """Φ̂ of eq. 4.6 from the chosen direction (0 without alarm)."""
     if not alarm_on or best < 0:
@@ -86,7 +86,7 @@ def modify(alarm_on, speed, inv_j, lambda1, lambda2, best, dirs, phi_hat):
         phi_hat[i] = c * dirs[best, i]
 
 
-@njit(cache=True)
+@kernel
 def best_direction_linear(Rw, pw, pT, J, A, r, dirs, V, B, dJ, zd, vp, vT, Jv_lo, Jv_hi, qd_dir, grad, scores):
     """First-order closed form of best_direction (module doc); Rw, pw, pT, J at the current q and
     V, diag(B) the eigenpairs of JᵀJ left by the detector."""

@@ -8,8 +8,8 @@ warm-started from the previous basis, used as the reference in tests.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.kinematics.linalg import lu_factor, lu_solve
 
 OPTIMAL, INFEASIBLE, UNBOUNDED, ITERATION_LIMIT = 0, 1, 2, 3
@@ -17,7 +17,7 @@ STATUS_NAMES = {OPTIMAL: "optimal", INFEASIBLE: "infeasible", UNBOUNDED: "unboun
                 ITERATION_LIMIT: "iteration limit"}
 
 
-@njit(cache=True)
+@kernel
 def basis_still_optimal(c, A, b, active, AB, piv, rhs, x, y, tol):
     """Seed §4.4 case 1: is the previous optimal basis (the n active rows) still optimal?
 

@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from rtcore.contracts.kernels import kernel
 
 
-@njit(cache=True)
+@kernel
 def rpy_matrix(phi, R):
     """R(Φ) = Rx(α) Ry(β) Rz(γ), the rotation of minimal notation Φ (§4.3)."""
     ca = math.cos(phi[0]); sa = math.sin(phi[0])
@@ -35,7 +35,7 @@ def rpy_matrix(phi, R):
     R[2, 2] = ca * cb
 
 
-@njit(cache=True)
+@kernel
 def rpy_rate_matrix(phi, Tm):
     """T(Φ) of eq. 4.10: ᵀω_{T̃,T} = T(Φ) Φ̇."""
     ca = math.cos(phi[0]); sa = math.sin(phi[0])
@@ -45,7 +45,7 @@ def rpy_rate_matrix(phi, Tm):
     Tm[2, 0] = 0.0; Tm[2, 1] = sa; Tm[2, 2] = ca * cb
 
 
-@njit(cache=True)
+@kernel
 def rpy_rate_drift(phi, phid, out):
     """Ṫ(Φ, Φ̇) Φ̇ = Ṫ̄ [α̇β̇, α̇γ̇, β̇γ̇]ᵀ (eq. 4.12, re-derived)."""
     ca = math.cos(phi[0]); sa = math.sin(phi[0])
@@ -58,7 +58,7 @@ def rpy_rate_drift(phi, phid, out):
     out[2] = ca * ab - sa * cb * ag - ca * sb * bg
 
 
-@njit(cache=True)
+@kernel
 def synthesize(R_T, w_T, al_T, phi, phid, phidd, Rphi, Tm, drift, R_mod, w_mod, al_mod, RTT):
     """Eqs. 4.9-4.12: modified orientation R̃, angular velocity ω̃ and acceleration α̃.
 

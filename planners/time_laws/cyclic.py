@@ -9,13 +9,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numba.extending import overload
 
+from rtcore.contracts.kernels import kernel
 from planners.records import kind_of, law_reference, new_record
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def cyclic_ramp_eval(t, cycle_period, move_time, out):
     """Nominal cyclic time-law: one unit of u in move_time (constant speed, velocity steps at both
     ends), then rest until the end of the cycle. Writes out[0:3] = u_d, udot_d, uddot_d and
@@ -32,7 +32,7 @@ def cyclic_ramp_eval(t, cycle_period, move_time, out):
     return int(j)
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def cyclic_sine_eval(t, cycle_period, depth, out):
     """Cyclic time-law with a sinusoidal speed: one unit of u per cycle,
     udot_d = (1 - depth cos(2 pi tau / Tc)) / Tc, so it slows to (1 - depth)/Tc at every cycle
@@ -47,7 +47,7 @@ def cyclic_sine_eval(t, cycle_period, depth, out):
     return int(j)
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def cyclic_bump_eval(t, cycle_period, move_time, out):
     """Cyclic rest-to-rest time-law: one unit of u in move_time with the speed bump
     udot_d = (1 - cos(2 pi tau / Tm)) / Tm (peak 2 / Tm), then rest until the cycle ends."""
@@ -69,7 +69,7 @@ def cyclic_bump_eval(t, cycle_period, move_time, out):
 LAW_RAMP, LAW_SINE, LAW_BUMP = 0, 1, 2
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def time_law_eval(kind, t, cycle_period, param, out):
     """LAW_RAMP: cyclic ramp (param = move_time); LAW_SINE: cyclic sine (param = depth); LAW_BUMP:
     cyclic speed bump + rest (param = move_time)."""

@@ -1,10 +1,10 @@
 """Rest-to-rest moves of the runtime's joint targets (a time law toward a commanded position)."""
 from __future__ import annotations
 
-from numba import njit
+from rtcore.contracts.kernels import kernel
 
 
-@njit(cache=True)
+@kernel
 def quintic_law(q0, q1, tau, rate, duration, r, rd, rdd):
     """Rest-to-rest quintic time law s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 from q0 to q1.
 

@@ -5,8 +5,8 @@ import math
 
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path
 from planners.time_laws.shuttle import ShuttleLaw, path_target
@@ -26,7 +26,7 @@ TSS_FAULT = EventType("tss_fault", "the Cartesian TSS lost its path (IK failure)
 
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _write_signals(outputs, st, bnd, sample, out):
     q, qd, qdd, state, bounds, tcp, flags = outputs
     copy_references(out, q, qd, qdd)

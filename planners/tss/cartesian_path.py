@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
 from numba.extending import overload
 
+from rtcore.contracts.kernels import kernel
 from planners.kinematics.chain import path_terms
 from planners.kinematics.ik import IK_OK, IK_SINGULAR, ik_newton
 from planners.paths.cartesian import path_eval
@@ -58,7 +58,7 @@ def cartesian_sample_record(n: int):
     ])
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _sample(p, c, s, w, b):
     vt = w.vt
     path_eval(p.P, s.s, w.p, w.R, vt[0], vt[1], vt[2])
@@ -100,7 +100,7 @@ def _sample(p, c, s, w, b):
     return 0
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _publish(c, s, w, o):
     sd = s.sd
     sdd = s.fout[2] if c.mode == 1 else s.sdd

@@ -19,8 +19,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import literal_unroll, njit
+from numba import literal_unroll
 
+from rtcore.contracts.kernels import kernel
 from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
 from planners.records import (apply_constraint, field, law_reference, new_record,
                                       path_publish, path_sample)
@@ -66,7 +67,7 @@ def bounds_record():
                        ("flags", "i8"), ("psi_sing", "f8"), ("cut", "i8"), ("infeasible", "i8")])
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _period_update(c, s, period):
     """End of a time-law period: Algorithm 2 + eq. 2.36 on the margins of the period."""
     if c.global_ != 0:
@@ -80,7 +81,7 @@ def _period_update(c, s, period):
     s.n_periods += 1.0
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def evaluate_bounds(path, constraints, cfg, st, sample, bnd):
     """Steps 2-3: the path at the state the filter will reach, every constraint's interval
     intersected into bnd.raw (path-only constraints also into bnd.path). Returns the status."""
@@ -102,7 +103,7 @@ def evaluate_bounds(path, constraints, cfg, st, sample, bnd):
     return OK
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def scaling_step(k, law, path, constraints, cfg, st, sample, bnd, out):
     """One engine cycle at sample k (steps 1-6 above). Returns (status, period_ended); on a
     failure nothing is published and the time-law state is unchanged."""
@@ -143,7 +144,7 @@ def scaling_step(k, law, path, constraints, cfg, st, sample, bnd, out):
     return OK, ended
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def copy_references(out, q, qd, qdd):
     """The cycle's joint references (the ``out`` record) into a block's q, qd, qdd signals."""
     o = out[0]
@@ -153,7 +154,7 @@ def copy_references(out, q, qd, qdd):
         qdd[i] = o.qdd[i]
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def run_until_rest(law, path, constraints, cfg, st, sample, bnd, out, n_max, settle, Q, QD, QDD,
                    S, BND, FLG):
     """scaling_step from sample 0 until the time-law state rests at its reference for `settle`

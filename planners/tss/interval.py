@@ -1,13 +1,13 @@
 """The interval of Tables 2.1 and 3.1: {x : lo <= coef x + drift <= hi}."""
 from __future__ import annotations
 
-from numba import njit
+from rtcore.contracts.kernels import kernel
 
 #: |coef| at or below this leaves x unconstrained (the constraint does not depend on x).
 ZERO_COEF = 1e-12
 
 
-@njit(cache=True, nogil=True, inline="always")
+@kernel(inline=True)
 def affine_interval(coef, drift, lo, hi, cur_lo, cur_hi):
     """Intersect [cur_lo, cur_hi] with {x : lo <= coef x + drift <= hi} (Tables 2.1, 3.1).
 
@@ -29,7 +29,7 @@ def affine_interval(coef, drift, lo, hi, cur_lo, cur_hi):
     return cur_lo, cur_hi, False
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def intersect_bounds(out, other):
     """out = out ∩ other for bounds (R-, R+, S-, S+, U-, U+); min and max are exact, so the
     result does not depend on the order the intervals came in."""

@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from rtcore.contracts.kernels import kernel
 from rtcore.contracts.block import Block
 from rtcore.contracts.vocabulary import FLAG_SCALED, SPEED, CommandSpec
 
@@ -28,7 +28,7 @@ BOUNDS_COLUMNS = ("R-", "R+", "S-", "S+", "U-", "U+", "R~-", "R~+", "S~-", "S~+"
 
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _cycle(k, inputs, outputs, meas, law, path, constraints, cfg, st, sample, bnd, out):
     """The block's cycle in one call: controller state in, engine cycle, signals out."""
     if meas.shape[0] == len(inputs):
@@ -41,7 +41,7 @@ def _cycle(k, inputs, outputs, meas, law, path, constraints, cfg, st, sample, bn
     return status, ended
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _write_signals(outputs, st, bnd, out):
     q, qd, qdd, u, bs, psi, flags = outputs
     copy_references(out, q, qd, qdd)

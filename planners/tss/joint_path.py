@@ -8,9 +8,9 @@ the seed's continuous-time form. The references are the path at the new u (eqs. 
 """
 from __future__ import annotations
 
-from numba import njit
 from numba.extending import overload
 
+from rtcore.contracts.kernels import kernel
 from planners.paths.joint import FourierPath, fourier_path_eval
 from planners.records import kind_of, new_record, path_publish, path_sample
 
@@ -33,7 +33,7 @@ def joint_sample_record(n: int):
                        ("jerk_drift", "f8", (n,)), ("sd1", "f8"), ("sdm", "f8"), ("h", "f8")])
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _sample(p, c, s, w):
     T = c.T
     u = s.s
@@ -68,7 +68,7 @@ def _sample(p, c, s, w):
     return 0
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _publish(p, s, w, o):
     u = s.fout[0]
     ud = s.fout[1]

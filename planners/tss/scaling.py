@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from rtcore.contracts.kernels import kernel
 from planners.braking import brake
 from planners.tss import flags as F
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def local_bound_scaling(sd, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde, use_jerk):
     """Algorithm 1: zero R+ (R-) while moving forward (backward) if S-, U+ or U- (S+, U-, U+)
     come closer to zero than the thresholds S-bar, U-bar, U-tilde (signed margins; the jerk
@@ -30,7 +29,7 @@ def local_bound_scaling(sd, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_
     return r_lo, r_hi, cut
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def global_scaling_errors(sd, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde):
     """Per-sample terms of Algorithm 2: (jerk-bound margin, acceleration-bound margin), signed
     like Algorithm 1 (-U-, -S- instead of |U-|, |S-|)."""
@@ -42,7 +41,7 @@ def global_scaling_errors(sd, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde):
     return e_u, e_s
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def global_scaling_update(psi_prev, e_j, e_prev, kp, ki, period, psi_min, psi_max):
     """Discrete PI of eq. 2.36 in velocity form, psi_j = psi_j-1 + K_P e_j + (K_I T - K_P) e_j-1,
     clamped to [psi_min, psi_max]; clamping the state itself is the anti-windup."""
@@ -50,7 +49,7 @@ def global_scaling_update(psi_prev, e_j, e_prev, kp, ki, period, psi_min, psi_ma
     return min(max(psi, psi_min), psi_max)
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def period_error(e_tilde, e_bar, s_bar, u_bar):
     """The PI input of eq. 2.36: the smaller of the two margins of Algorithm 2, each relative to
     its threshold, min(e_bar / S-bar, e_tilde / U-bar), clipped to [-1, 1]. Negative as soon as
@@ -61,7 +60,7 @@ def period_error(e_tilde, e_bar, s_bar, u_bar):
     return min(max(e, -1.0), 1.0)
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def admissible_bounds(r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, path, floor_s, floor_u):
     """The filter needs R- <= 0 <= R+, S- < 0 < S+, U- < 0 < U+ (see filter_bounds); returns the
     nearest such bounds and whether any was changed (feasibility lost for the sample)."""
@@ -107,7 +106,7 @@ def admissible_bounds(r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, path, floor_s, floor_u
     return r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, infeas
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def rest_overrun(c, s, s_lo, s_hi, j_lo, j_hi):
     """How far beyond its rest target (reference (r, 0, 0)) the time-law would come to rest,
     braking from (s, s-dot, s-ddot) with (S, U) as they are: the continuous stop of
@@ -127,7 +126,7 @@ def rest_overrun(c, s, s_lo, s_hi, j_lo, j_hi):
     return sgn * (rest - ref[0])
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def terminal_braking(c, s, b, s_lo, s_hi, j_lo, j_hi):
     """A rest target (the path end, a stop point) is not run past: when the constraints leave too
     little deceleration to stop there (the continuous stop, jerk within the kinematic limits,
@@ -163,7 +162,7 @@ def terminal_braking(c, s, b, s_lo, s_hi, j_lo, j_hi):
     return s_lo, s_hi, True
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def filter_bounds(c, s, b):
     """From the constraints' bounds b.raw to the filter's b.filt (engine step 4).
 
@@ -234,7 +233,7 @@ def filter_bounds(c, s, b):
         s.n_infeasible += 1.0
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def filter_bounds_records(cfg, st, bnd):
     """filter_bounds on the engine's (1,) records (for callers outside numba)."""
     filter_bounds(cfg[0], st[0], bnd[0])

@@ -2,7 +2,9 @@
 
 ``@kernel`` is ``numba.njit`` with the project's one option set (nopython, cached, GIL released);
 ``@kernel(inline=True)`` asks numba to inline a small helper into its callers (a compile-time
-choice, the arithmetic is the same).
+choice, the arithmetic is the same). ``@kernel(fastmath=True)`` lets LLVM reassociate and contract
+(FMA) floating-point sums, never assume finite values: the LP's slacks, row norms and finiteness scans
+(planners/lp/basis.py) use it, and their results depend on it bit for bit.
 
 Numba validates a cached kernel against its own source file only; a kernel that inlines one from
 another module (the scaling engine inlines every constraint's overload) would keep running the old
@@ -28,6 +30,8 @@ import numba
 ROOT = Path(__file__).resolve().parents[2]
 _PACKAGES = ("planners", "rtcore", "sim_backends", "drivers", "tests")
 OPTIONS = {"cache": True, "nogil": True}
+# reassociation and contraction only: NaN/inf semantics kept (the LP's finiteness tests need them)
+FASTMATH = {"reassoc", "contract"}
 
 _dispatchers: list = []
 _extra_files: dict[str, Path] = {}
@@ -114,11 +118,14 @@ def cover(modules) -> str:
     return config.CACHE_DIR
 
 
-def kernel(fn=None, *, inline: bool = False):
-    """``numba.njit`` with the project's options; ``inline=True`` for small helpers."""
+def kernel(fn=None, *, inline: bool = False, fastmath: bool = False):
+    """``numba.njit`` with the project's options; ``inline=True`` for small helpers,
+    ``fastmath=True`` for reductions that may be reassociated (``FASTMATH``)."""
     opts = dict(OPTIONS)
     if inline:
         opts["inline"] = "always"
+    if fastmath:
+        opts["fastmath"] = FASTMATH
 
     def wrap(f):
         disp = numba.njit(**opts)(f)

@@ -10,7 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from rtcore.contracts.kernels import kernel
 
 
 @dataclass(frozen=True)
@@ -95,7 +96,7 @@ class IDCGains:
         return cls(kp=3.0 * omega**2, kv=3.0 * omega, ki=omega**3)
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def idc_voltage(alpha, beta, kp, kv, ki, period, q_d, qd_d, qdd_d, q_hat, qd_hat, e_int, v_out):
     """Inverse-dynamics controller, eq. 2.19 for the model 2.18:
         v = alpha (qdd_d + kp e + kv e' + ki int e) + beta qd_hat,   e = q_d - q_hat

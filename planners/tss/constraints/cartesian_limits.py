@@ -6,15 +6,15 @@ docs/derivations.md, chapter 3).
 """
 from __future__ import annotations
 
-from numba import njit
 from numba.extending import overload
 
+from rtcore.contracts.kernels import kernel
 from planners.tss import flags as F
 from planners.tss.interval import affine_interval, intersect_bounds
 from planners.records import apply_constraint, kind_of, new_record
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def cartesian_limit_bounds(vt, vt1, vt2, sd, sdd, cl, use_jerk, out):
     """Intersect out = [R-, R+, S-, S+, U-, U+] with the Cartesian limits cl (rows v-, v+, a-, a+,
     j-, j+; one column per axis), v~_T and its s-derivatives vt, vt1, vt2 at (sd, sdd).

@@ -10,9 +10,9 @@ joint limits. The same code serves the joint-space TSS (q' = f'(u)) and the Cart
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from numba.extending import overload
 
+from rtcore.contracts.kernels import kernel
 from planners.tss import flags as F
 from planners.tss.interval import affine_interval, intersect_bounds
 from planners.records import apply_constraint, kind_of, new_record
@@ -20,7 +20,7 @@ from planners.records import apply_constraint, kind_of, new_record
 BIG = 1.0e12  # stands for an unbounded longitudinal quantity
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def joint_limit_bounds(vel_coef, acc_coef, acc_drift, jerk_coef, jerk_drift, lim, use_jerk, out):
     """Intersect out = [R-, R+, S-, S+, U-, U+] with the joint limits lim (rows qd-, qd+, qdd-,
     qdd+, qddd-, qddd+; one column per joint): eqs. 2.30-2.32 / 3.36-3.38. The jerk rows only
@@ -38,7 +38,7 @@ def joint_limit_bounds(vel_coef, acc_coef, acc_drift, jerk_coef, jerk_drift, lim
     return bad
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def acceleration_velocity_limit(d1, d2, lim):
     """Largest s-dot^2 for which the joint-acceleration intervals (eq. 2.31) of all joints still
     intersect: mu_i(x) = [A_i + B_i x, C_i + D_i x], x = s-dot^2, d1 = q', d2 = q''. Table 2.1

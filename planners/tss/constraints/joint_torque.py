@@ -24,9 +24,10 @@ sample for S and R, the jerk rows' point for U), with the numba RNEA of ``planne
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, types
+from numba import types
 from numba.extending import overload
 
+from rtcore.contracts.kernels import kernel
 from planners.dynamics import ChainDynamics, rnea_at_pose
 from planners.kinematics.arm import DEFAULT_URDF, ArmKinematics
 from planners.kinematics.chain import chain_fk
@@ -40,18 +41,18 @@ BRAKE = 1.0        # path units/s^2 (m/s^2 on a Cartesian path): s-ddot band the
 FD_STEP = 1.0e-5   # s: central-difference step of D; error O(FD_STEP^2), round-off ~1e-8 N m/s
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _pose(con, q):
     chain_fk(con.fix_R, con.fix_p, con.tool_R, con.tool_p, q, con.Rw, con.pw, con.RT, con.pT)
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _inverse_dynamics(con, use_gravity, qd, qdd, tau):
     rnea_at_pose(con.Rw, con.pw, con.mass, con.com, con.inertia, con.armature, con.gravity,
                  use_gravity, qd, qdd, con.work, tau)
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def torque_terms(con, q, qs, qss):
     """con.ta, con.tb, con.tc = a_tau, b_tau, c_tau at q with q' = qs, q'' = qss."""
     _pose(con, q)
@@ -60,7 +61,7 @@ def torque_terms(con, q, qs, qss):
     _inverse_dynamics(con, True, con.zero, con.zero, con.tc)
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def torque_rate_terms(con, q, qd, qdd, jerk_coef, jerk_drift):
     """con.rc, con.rd such that tau-dot = rc s-dddot + rd at (q, qd, qdd), where the joint jerk
     is jerk_coef s-dddot + jerk_drift."""
@@ -78,7 +79,7 @@ def torque_rate_terms(con, q, qd, qdd, jerk_coef, jerk_drift):
             con.rd[i] += sign * con.tp[i] / (2.0 * h)
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def cruise_speed_limit(ta, tb, tc, lo, hi, brake):
     """Largest s-dot^2 = x at which every s-ddot in [-band, band] keeps every joint within its
     limits, lo_i <= ta_i s-ddot + tb_i x + tc_i <= hi_i (the worst end of the band for each
@@ -103,7 +104,7 @@ def cruise_speed_limit(ta, tb, tc, lo, hi, brake):
     return x_max
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def torque_bounds(con, sd, out):
     """Intersect out = [R-, R+, S-, S+, U-, U+] with |tau| <= tau_max at s-dot = sd (terms from
     torque_terms); returns True when a joint's torque does not depend on s-ddot and its drift
@@ -120,7 +121,7 @@ def torque_bounds(con, sd, out):
     return bad
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def torque_rate_bounds(con, out):
     """Intersect out[4:6] (U) with |tau-dot| <= rate_max (terms from torque_rate_terms)."""
     bad = False
@@ -131,7 +132,7 @@ def torque_rate_bounds(con, out):
     return bad
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _into_bounds(con, sd, use_rate, b):
     bad = torque_bounds(con, sd, b.raw)
     torque_bounds(con, sd, b.path)
@@ -142,7 +143,7 @@ def _into_bounds(con, sd, use_rate, b):
         b.flags |= F.UNCONTROLLABLE
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _apply_cartesian(con, w, c, s, b):
     # the rows of the Cartesian path are at s_k+1 ~ s_k + ds (q_s = a, q_ss = b there): q too
     ds = w.ds
@@ -160,7 +161,7 @@ def _apply_cartesian(con, w, c, s, b):
     _into_bounds(con, w.sd1, use_rate, b)
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def _apply_joint(con, w, c, s, b):
     # S and R at the predicted next sample (d1), U at mid-interval (d2), as the joint rows
     torque_terms(con, w.d1[0], w.d1[1], w.d1[2])

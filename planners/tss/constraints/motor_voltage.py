@@ -9,14 +9,14 @@ bounds (docs/derivations.md, chapter 2).
 """
 from __future__ import annotations
 
-from numba import njit
 from numba.extending import overload
 
+from rtcore.contracts.kernels import kernel
 from planners.tss.interval import affine_interval
 from planners.records import apply_constraint, kind_of, new_record
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def motor_voltage_bounds(w1, w2, meas, vlim, T, alpha, beta, kp, kv, ki, discrete_rate,
                          ud, udd, ud1, udm, h, out):
     """Intersect out[2:4] (S) with the voltage and out[4:6] (U) with the voltage-rate limits.

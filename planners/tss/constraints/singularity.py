@@ -1,14 +1,14 @@
 """Velocity downscaling near the wrist singularity (eqs. 3.48-3.49)."""
 from __future__ import annotations
 
-from numba import njit
 from numba.extending import overload
 
+from rtcore.contracts.kernels import kernel
 from planners.tss import flags as F
 from planners.records import apply_constraint, kind_of, new_record
 
 
-@njit(cache=True, nogil=True, inline="always")
+@kernel(inline=True)
 def singularity_factor(q5, sd, q5bar, vR):
     """psi of eq. 3.49: sat[1 + |sd|/v_R (|q5|/q5bar - 1)] if |q5| < q5bar, else 1."""
     aq = abs(q5)
@@ -22,7 +22,7 @@ def singularity_factor(q5, sd, q5bar, vR):
     return psi
 
 
-@njit(cache=True, nogil=True)
+@kernel
 def downscale_velocity(q5, sd, q5bar, vR, out):
     """Eq. 3.48: R+ (moving forward) or R- (backward) of out times psi(q5, sd); returns psi."""
     psi = singularity_factor(q5, sd, q5bar, vR)
