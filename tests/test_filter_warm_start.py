@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from planners import _avsc as K
+from planners.filters import avsc as K
 from planners.filters import JerkBounds, JerkFilter
 
 
@@ -15,8 +15,8 @@ def cold_jerk(T, b, state, ref):
     z2 = yd / T**2 + ydd / (2 * T)
     z3 = ydd / T
     return K.avsc(z1, z2, z3, (b.v_max - rd) / T**2 - rdd / (2 * T), (b.v_min - rd) / T**2 - rdd / (2 * T),
-                  -rdd / T, (b.a_max - rdd) / T, (b.a_min - rdd) / T, K._zhat2(b.a_max / T, b.j_min),
-                  K._zhat2(b.a_min / T, b.j_max), b.j_min, b.j_max, K.ALL_SURFACES, np.zeros(3))
+                  -rdd / T, (b.a_max - rdd) / T, (b.a_min - rdd) / T, K.zhat2(b.a_max / T, b.j_min),
+                  K.zhat2(b.a_min / T, b.j_max), b.j_min, b.j_max, K.ALL_SURFACES, np.zeros(3))
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planners import _avsc as K
+from planners.filters import avsc as K
 
 AD = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
 BD = np.ones(3)
@@ -179,8 +179,8 @@ def test_sigma1_parks_at_velocity_bound_without_overshoot():
         up = RNG.uniform(1.0, 50.0)
         zh3p = RNG.uniform(1.0, 300.0)
         zh3m = -RNG.uniform(1.0, 300.0)
-        zh2p = K._zhat2(zh3p, um)
-        zh2m = K._zhat2(zh3m, up)
+        zh2p = K.zhat2(zh3p, um)
+        zh2m = K.zhat2(zh3m, up)
         g = zh2p
         m = math.floor(0.5 + math.sqrt(0.25 + 2.0 * abs(g / um)))
         assert -g / m - 0.5 * (m - 1) * um == pytest.approx(zh3p, rel=1e-9)

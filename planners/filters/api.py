@@ -6,8 +6,9 @@ online-changeable bounds on velocity, acceleration and jerk, minimum-time and wi
 `AccelFilter`: the second-order (velocity/acceleration) filter of the seed's [29], the reduced
 system (1.44) with the surfaces (1.48)-(1.51).
 
-Each filter keeps its state and bounds in one preallocated float64 row; the numba kernels of
-``planners.filters.kernels`` update it in place, so a step allocates nothing but its returned tuple.
+Each filter keeps its state and bounds in one preallocated record (``planners.filters.kernels``
+JERK_ROW, ACCEL_ROW); the numba kernels there update it in place, so a step allocates nothing but
+its returned tuple.
 """
 from __future__ import annotations
 
@@ -18,8 +19,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from planners.filters.avsc import ALL_SURFACES, S3, S4, S56
-from planners.filters.kernels import (_A, _ALO, _JMAX, _JROW, _MASK, _T, _U, _V, _VLO, _VMIN, _X, _XLO,
-                                     _accel_row_step, _bank_step, _jerk_row_step, _jerk_run)
+from planners.filters.kernels import ACCEL_ROW, accel_step, bank_step, jerk_rows, jerk_run, jerk_step
 # the kernel forms are documented as part of this module's API (README)
 from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
 
@@ -133,16 +133,14 @@ class JerkFilter:
         if not isinstance(bounds, JerkBounds):
             raise ValueError("bounds must be a JerkBounds")
         x, v, a = _check_state(state, 3)
-        self._buf = np.zeros(_JROW)
-        self._buf[_X:_A + 1] = (x, v, a)
-        self._buf[_T] = _check_period(period)
-        self._buf[_MASK] = SURFACE_SETS[surfaces]
+        self._buf = jerk_rows(1, _check_period(period), SURFACE_SETS[surfaces])
+        self._buf[["x", "v", "a"]] = (x, v, a)
         self._surfaces = surfaces
         self.bounds = bounds
 
     @property
     def period(self) -> float:
-        return float(self._buf[_T])
+        return float(self._buf["T"][0])
 
     @property
     def bounds(self) -> JerkBounds:
@@ -152,7 +150,7 @@ class JerkFilter:
     def bounds(self, b: JerkBounds) -> None:
         if not isinstance(b, JerkBounds):
             raise ValueError("bounds must be a JerkBounds")
-        self._buf[_VMIN:_JMAX + 1] = b.as_tuple()
+        self._buf["bounds"][0] = b.as_tuple()
         self._bounds = b
 
     @property
@@ -161,22 +159,20 @@ class JerkFilter:
 
     @property
     def state(self) -> tuple[float, float, float]:
-        b = self._buf
-        return (float(b[_X]), float(b[_V]), float(b[_A]))
+        b = self._buf[0]
+        return (float(b["x"]), float(b["v"]), float(b["a"]))
 
     @state.setter
     def state(self, s: Sequence[float]) -> None:
-        self._buf[_X:_A + 1] = _check_state(s, 3)
-        self._buf[_XLO] = 0.0
-        self._buf[_VLO] = 0.0
-        self._buf[_ALO] = 0.0
+        self._buf[["x", "v", "a"]] = _check_state(s, 3)
+        self._buf[["xlo", "vlo", "alo"]] = (0.0, 0.0, 0.0)
 
     @property
     def jerk(self) -> float:
-        return float(self._buf[_U])
+        return float(self._buf["u"][0])
 
     def step(self, r: float, r_dot: float = 0.0, r_ddot: float = 0.0) -> tuple[float, float, float]:
-        out = _jerk_row_step(self._buf, r, r_dot, r_ddot)
+        out = jerk_step(self._buf, r, r_dot, r_ddot)
         if out[0] != out[0]:
             raise ValueError(f"reference must be finite, got ({r!r}, {r_dot!r}, {r_ddot!r})")
         return out
@@ -191,7 +187,7 @@ class JerkFilter:
             raise ValueError(f"reference must be finite (row {bad})")
         states = np.empty((refs.shape[0], 3))
         jerks = np.empty(refs.shape[0])
-        _jerk_run(self._buf, refs, states, jerks)
+        jerk_run(self._buf, refs, states, jerks)
         return states, jerks
 
 
@@ -221,16 +217,15 @@ class JerkFilterBank:
             raise ValueError(f"horizon must be a positive number of samples, got {horizon!r}")
         self._sync = _SYNC_MODES[synchronize]
         self._horizon = int(horizon)
-        self._base = np.zeros((n, 6))
         if self._sync:
-            from planners.filters.sync import sync_bank_step, work_arrays
+            from planners.filters.sync import plan_record, sync_bank_step
 
             self._sync_step = sync_bank_step
-            self._goal = np.full(n, np.nan)
-            self._work, self._still, self._info, self._status = work_arrays(n, self._sync, self._horizon)
-        self._bufs = np.zeros((n, _JROW))
-        self._bufs[:, _T] = _check_period(period)
-        self._bufs[:, _MASK] = ALL_SURFACES
+            self._plan = plan_record(n, self._sync, self._horizon)
+            self._base = self._plan["base"][0]  # the plan's view: set_bounds writes both
+        else:
+            self._base = np.zeros((n, 6))
+        self._bufs = jerk_rows(n, _check_period(period), ALL_SURFACES)
         self.n = n
         if isinstance(bounds, JerkBounds):
             bl = [bounds] * n
@@ -246,17 +241,17 @@ class JerkFilterBank:
                 raise ValueError(f"states must have shape ({n}, 3), got {st.shape}")
             if not np.all(np.isfinite(st)):
                 raise ValueError("states must be finite")
-            self._bufs[:, _X:_A + 1] = st
-        self.x = self._bufs[:, _X]
-        self.v = self._bufs[:, _V]
-        self.a = self._bufs[:, _A]
-        self.jerk = self._bufs[:, _U]
+            self._bufs["x"], self._bufs["v"], self._bufs["a"] = st.T
+        self.x = self._bufs["x"]
+        self.v = self._bufs["v"]
+        self.a = self._bufs["a"]
+        self.jerk = self._bufs["u"]
 
     def set_bounds(self, i: int, b: JerkBounds) -> None:
         if not isinstance(b, JerkBounds):
             raise ValueError("bounds must be a JerkBounds")
         self._base[i] = b.as_tuple()
-        self._bufs[i, _VMIN:_JMAX + 1] = self._base[i]
+        self._bufs["bounds"][i] = self._base[i]
         self.resync()
 
     def set_bounds_arrays(self, vmin, vmax, amin, amax, jmin, jmax) -> None:
@@ -267,7 +262,7 @@ class JerkFilterBank:
             JerkBounds(*(float(a[i]) for a in arrs))
         for k, a in enumerate(arrs):
             self._base[:, k] = a
-        self._bufs[:, _VMIN:_JMAX + 1] = self._base
+        self._bufs["bounds"] = self._base
         self.resync()
 
     def bounds(self, i: int) -> JerkBounds:
@@ -276,13 +271,11 @@ class JerkFilterBank:
 
     def active_bounds(self, i: int) -> JerkBounds:
         """The bounds channel i's filter uses now."""
-        return JerkBounds(*(float(x) for x in self._bufs[i, _VMIN:_JMAX + 1]))
+        return JerkBounds(*(float(x) for x in self._bufs["bounds"][i]))
 
     def set_state(self, i: int, state: Sequence[float]) -> None:
-        self._bufs[i, _X:_A + 1] = _check_state(state, 3)
-        self._bufs[i, _XLO] = 0.0
-        self._bufs[i, _VLO] = 0.0
-        self._bufs[i, _ALO] = 0.0
+        self._bufs[i:i + 1][["x", "v", "a"]] = _check_state(state, 3)
+        self._bufs[i:i + 1][["xlo", "vlo", "alo"]] = (0.0, 0.0, 0.0)
         self.resync()
 
     @property
@@ -292,7 +285,7 @@ class JerkFilterBank:
     def resync(self) -> None:
         """Plan the current move again at the next step (after writing x, v, a directly)."""
         if self._sync:
-            self._status[4] = 1.0
+            self._plan["dirty"] = 1
 
     def sync_status(self) -> dict:
         """What the last synchronization plan did: kind ("time", "line", "unsynchronized", or
@@ -303,12 +296,12 @@ class JerkFilterBank:
             raise ValueError("sync_status: the bank is not synchronized")
         from planners.filters.sync import MODE_NAMES
 
-        info, st = self._info, self._status
+        pl = self._plan[0]
         opt = lambda x: None if x < 0 else int(x)  # noqa: E731
-        return {"kind": MODE_NAMES[int(st[0])], "arrival": opt(st[1]),
-                "own_arrival": [opt(x) for x in info[:, 0]], "planned_arrival": [opt(x) for x in info[:, 1]],
-                "lambda": info[:, 2].tolist(), "mu": info[:, 3].tolist(),
-                "simulations": int(st[2]), "simulated_samples": int(st[3])}
+        return {"kind": MODE_NAMES[int(pl["kind"])], "arrival": opt(pl["arrival"]),
+                "own_arrival": [opt(x) for x in pl["own"]], "planned_arrival": [opt(x) for x in pl["planned"]],
+                "lambda": pl["lam"].tolist(), "mu": pl["mu"].tolist(),
+                "simulations": int(pl["simulations"]), "simulated_samples": int(pl["samples"])}
 
     def step(self, r, rd, rdd) -> None:
         """Per-channel references (n,) each; writes x, v, a, jerk in place. Synchronized: a
@@ -319,10 +312,9 @@ class JerkFilterBank:
         if r.shape[0] < self.n or rd.shape[0] < self.n or rdd.shape[0] < self.n:
             raise ValueError(f"references need {self.n} entries")
         if self._sync:
-            bad = self._sync_step(self._bufs, self._base, self._goal, r, rd, rdd, self._work, self._still,
-                                  self._info, self._status)
+            bad = self._sync_step(self._bufs, self._plan, r, rd, rdd)
         else:
-            bad = _bank_step(self._bufs, r, rd, rdd)
+            bad = bank_step(self._bufs, r, rd, rdd)
         if bad >= 0:
             raise ValueError(f"reference of channel {bad} must be finite")
 
@@ -335,9 +327,9 @@ class AccelFilter:
     def __init__(self, period: float, bounds: AccelBounds, state: Sequence[float] = (0.0, 0.0)) -> None:
         if not isinstance(bounds, AccelBounds):
             raise ValueError("bounds must be an AccelBounds")
-        self._buf = np.zeros(8)
-        self._buf[0:2] = _check_state(state, 2)
-        self._buf[2] = _check_period(period)
+        self._buf = np.zeros(1, dtype=ACCEL_ROW)
+        self._buf[["x", "v"]] = _check_state(state, 2)
+        self._buf["T"] = _check_period(period)
         self.bounds = bounds
 
     @property
@@ -348,27 +340,27 @@ class AccelFilter:
     def bounds(self, b: AccelBounds) -> None:
         if not isinstance(b, AccelBounds):
             raise ValueError("bounds must be an AccelBounds")
-        self._buf[3:7] = b.as_tuple()
+        self._buf["bounds"][0] = b.as_tuple()
         self._bounds = b
 
     @property
     def period(self) -> float:
-        return float(self._buf[2])
+        return float(self._buf["T"][0])
 
     @property
     def state(self) -> tuple[float, float]:
-        return (float(self._buf[0]), float(self._buf[1]))
+        return (float(self._buf["x"][0]), float(self._buf["v"][0]))
 
     @state.setter
     def state(self, s: Sequence[float]) -> None:
-        self._buf[0:2] = _check_state(s, 2)
+        self._buf[["x", "v"]] = _check_state(s, 2)
 
     @property
     def acceleration(self) -> float:
-        return float(self._buf[7])
+        return float(self._buf["u"][0])
 
     def step(self, r: float, r_dot: float = 0.0) -> tuple[float, float]:
-        out = _accel_row_step(self._buf, r, r_dot)
+        out = accel_step(self._buf, r, r_dot)
         if out[0] != out[0]:
             raise ValueError(f"reference must be finite, got ({r!r}, {r_dot!r})")
         return out

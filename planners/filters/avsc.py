@@ -276,7 +276,7 @@ def _sigma_v(z2, zb2, zh2p, zh2m, um, up, zb3):
 
 
 @kernel
-def _zhat2(zh3, ub):
+def zhat2(zh3, ub):
     """zhat_2^+ (zh3 = S+/T, ub = U-) or zhat_2^- (zh3 = S-/T, ub = U+), eq. 1.15 corrected."""
     n = math.ceil(-zh3 / ub)
     return -n * (zh3 + 0.5 * ub * (n - 1.0))

@@ -2,20 +2,55 @@
 
 The third-order filter (eqs 1.1-1.2 driven by the controller of eqs 1.9-1.23, ``planners.filters.avsc``)
 and the second-order filter (the reduced system 1.44 with the surfaces 1.48-1.51) keep their
-state and bounds in one preallocated float64 row and update it in place; nothing is allocated
-per step.
+state and bounds in one named record (``JERK_ROW``, ``ACCEL_ROW``; a bank is an array of them)
+and update it in place; nothing is allocated per step.
 """
 from __future__ import annotations
 
 import math
 
-from rtcore.contracts.kernels import kernel
-from planners.filters.avsc import ALL_SURFACES, _zhat2, avsc
+import numpy as np
 
-# row layout of a jerk-filter buffer
-(_X, _V, _A, _T, _VMIN, _VMAX, _AMIN, _AMAX, _JMIN, _JMAX, _U, _C0, _C1, _C2, _MASK, _XLO,
- _VLO, _ALO) = range(18)
-_JROW = 18
+from rtcore.contracts.kernels import kernel
+from planners.filters.avsc import ALL_SURFACES, zhat2, avsc
+
+#: One jerk filter: state (x, v, a), period, bounds, last jerk u, the box search's warm start
+#: (cache), the surface set (mask) and the low words of the compensated state.
+JERK_ROW = np.dtype([
+    ("x", "f8"), ("v", "f8"), ("a", "f8"), ("T", "f8"),
+    ("bounds", "f8", (6,)),  # vmin, vmax, amin, amax, jmin, jmax (JerkBounds order)
+    ("u", "f8"), ("cache", "f8", (3,)), ("mask", "i8"),
+    ("xlo", "f8"), ("vlo", "f8"), ("alo", "f8"),
+])
+#: One second-order filter: state (x, v), period, bounds (vmin, vmax, amin, amax), last command.
+ACCEL_ROW = np.dtype([("x", "f8"), ("v", "f8"), ("T", "f8"), ("bounds", "f8", (4,)), ("u", "f8")])
+
+
+def jerk_rows(n: int, period: float, mask: int = ALL_SURFACES) -> np.ndarray:
+    """n zeroed jerk filters (shape (n,)) of the given period and surface set."""
+    rows = np.zeros(n, dtype=JERK_ROW)
+    rows["T"] = period
+    rows["mask"] = mask
+    return rows
+
+
+@kernel
+def copy_row(dst, src):
+    """dst = src for two JERK_ROW records (a nested record field cannot be assigned whole)."""
+    dst.x = src.x
+    dst.v = src.v
+    dst.a = src.a
+    dst.T = src.T
+    for c in range(6):
+        dst.bounds[c] = src.bounds[c]
+    dst.u = src.u
+    for c in range(3):
+        dst.cache[c] = src.cache[c]
+    dst.mask = src.mask
+    dst.xlo = src.xlo
+    dst.vlo = src.vlo
+    dst.alo = src.alo
+
 # out[0:4] = x, v, a, u; out[4:10] scratch (box warm start, low words of x, v, a)
 JERK_OUT_LEN = 10
 
@@ -52,62 +87,73 @@ def _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, mask,
     zb3 = -rdd / T
     zb2p = (vmax - rd) / t2 - rdd / (2.0 * T)
     zb2m = (vmin - rd) / t2 - rdd / (2.0 * T)
-    zh2p = _zhat2(amax / T, jmin)
-    zh2m = _zhat2(amin / T, jmax)
+    zh2p = zhat2(amax / T, jmin)
+    zh2m = zhat2(amin / T, jmax)
     return avsc(z1, z2, z3, zb2p, zb2m, zb3, z3p, z3m, zh2p, zh2m, jmin, jmax, mask, cache)
 
 
 @kernel
-def _jerk_row_step(buf, r, rd, rdd):
-    """Steps the filter held in row `buf` (layout _X.._MASK); returns the new (x, v, a).
+def jerk_row_step(row, r, rd, rdd):
+    """Steps the filter `row` (a JERK_ROW record); returns the new (x, v, a).
 
     A non-finite reference leaves the row untouched and returns NaNs."""
     if not (math.isfinite(r) and math.isfinite(rd) and math.isfinite(rdd)):
         return math.nan, math.nan, math.nan
-    T = buf[_T]
-    x = buf[_X]
-    v = buf[_V]
-    a = buf[_A]
-    xlo = buf[_XLO]
-    vlo = buf[_VLO]
-    alo = buf[_ALO]
-    u = _jerk_core(x, v, a, r, rd, rdd, T, buf[_VMIN], buf[_VMAX], buf[_AMIN], buf[_AMAX],
-                   buf[_JMIN], buf[_JMAX], int(buf[_MASK]), buf[_C0:_C2 + 1], xlo, vlo, alo)
+    T = row.T
+    x = row.x
+    v = row.v
+    a = row.a
+    xlo = row.xlo
+    vlo = row.vlo
+    alo = row.alo
+    b = row.bounds
+    u = _jerk_core(x, v, a, r, rd, rdd, T, b[0], b[1], b[2], b[3], b[4], b[5], row.mask, row.cache,
+                   xlo, vlo, alo)
     t2 = T * T
     xn, xlo = _advance_position(x, xlo, T * (v + vlo) + 0.5 * t2 * (a + alo) + t2 * T / 6.0 * u)
     vn, vlo = _advance_position(v, vlo, T * (a + alo) + 0.5 * t2 * u)
     an, alo = _advance_position(a, alo, T * u)
-    buf[_XLO] = xlo
-    buf[_VLO] = vlo
-    buf[_ALO] = alo
-    buf[_X] = xn
-    buf[_V] = vn
-    buf[_A] = an
-    buf[_U] = u
+    row.xlo = xlo
+    row.vlo = vlo
+    row.alo = alo
+    row.x = xn
+    row.v = vn
+    row.a = an
+    row.u = u
     return xn, vn, an
 
 
 @kernel
-def _jerk_run(buf, refs, states, jerks):
+def jerk_step(rows, r, rd, rdd):
+    """jerk_row_step on a (1,) JERK_ROW array (the Python entry point)."""
+    return jerk_row_step(rows[0], r, rd, rdd)
+
+
+@kernel
+def jerk_run(rows, refs, states, jerks):
+    """Steps the filter rows[0] through refs (n, 3); returns the first non-finite row, else -1."""
+    row = rows[0]
     for i in range(refs.shape[0]):
-        xn, vn, an = _jerk_row_step(buf, refs[i, 0], refs[i, 1], refs[i, 2])
+        xn, vn, an = jerk_row_step(row, refs[i, 0], refs[i, 1], refs[i, 2])
         if xn != xn:
             return i
         states[i, 0] = xn
         states[i, 1] = vn
         states[i, 2] = an
-        jerks[i] = buf[_U]
+        jerks[i] = row.u
     return -1
 
 
 @kernel
-def _bank_step(bufs, r, rd, rdd):
-    n = bufs.shape[0]
+def bank_step(rows, r, rd, rdd):
+    """Steps every filter of rows (n,) by one sample; returns the first channel with a non-finite
+    reference (nothing changed), else -1."""
+    n = rows.shape[0]
     for k in range(n):
         if not (math.isfinite(r[k]) and math.isfinite(rd[k]) and math.isfinite(rdd[k])):
             return k
     for k in range(n):
-        _jerk_row_step(bufs[k], r[k], rd[k], rdd[k])
+        jerk_row_step(rows[k], r[k], rd[k], rdd[k])
     return -1
 
 
@@ -145,8 +191,8 @@ def _accel_core(x, v, r, rd, T, vmin, vmax, amin, amax):
     w3p = (vmax - rd) / T
     w3m = (vmin - rd) / T
     # braking distances of (1.51) from the velocity bounds relative to the reference
-    hp = _zhat2(w3p, amin) if w3p > 0.0 else 0.0
-    hm = _zhat2(w3m, amax) if w3m < 0.0 else 0.0
+    hp = zhat2(w3p, amin) if w3p > 0.0 else 0.0
+    hm = zhat2(w3m, amax) if w3m < 0.0 else 0.0
     g = w2
     if g < hp:
         g = hp
@@ -177,16 +223,20 @@ def accel_filter_step(x, v, r, rd, T, vmin, vmax, amin, amax, out):
 
 
 @kernel
-def _accel_row_step(buf, r, rd):
+def accel_step(rows, r, rd):
+    """Steps the second-order filter rows[0] (an ACCEL_ROW); returns the new (x, v), NaNs (and
+    nothing changed) for a non-finite reference."""
     if not (math.isfinite(r) and math.isfinite(rd)):
         return math.nan, math.nan
-    T = buf[2]
-    x = buf[0]
-    v = buf[1]
-    u = _accel_core(x, v, r, rd, T, buf[3], buf[4], buf[5], buf[6])
+    row = rows[0]
+    T = row.T
+    x = row.x
+    v = row.v
+    b = row.bounds
+    u = _accel_core(x, v, r, rd, T, b[0], b[1], b[2], b[3])
     xn = x + T * v + 0.5 * T * T * u
     vn = v + T * u
-    buf[0] = xn
-    buf[1] = vn
-    buf[7] = u
+    row.x = xn
+    row.v = vn
+    row.u = u
     return xn, vn

@@ -35,11 +35,12 @@ import math
 import numpy as np
 
 from rtcore.contracts.kernels import kernel
-from planners.filters.kernels import _A, _ALO, _JROW, _T, _V, _VLO, _VMIN, _X, _XLO, _jerk_row_step
-from planners.filters.sync_arrival import _arrive, _match, _scaled, _viable_floor, on_target_tolerances
+from planners.filters.kernels import JERK_ROW, jerk_row_step
+from planners.filters.sync_arrival import arrive, match_factor, on_target_tolerances, scaled_bounds, viable_floor
+from planners.records import new_record
 
-__all__ = ["SYNC_OFF", "SYNC_TIME", "SYNC_PHASE", "SYNC_LINE", "MODE_NAMES", "STATUS_LEN", "INFO_LEN",
-           "sync_plan", "sync_bank_step", "work_arrays"]
+__all__ = ["SYNC_OFF", "SYNC_TIME", "SYNC_PHASE", "SYNC_LINE", "MODE_NAMES", "sync_plan", "sync_bank_step",
+           "plan_record"]
 
 # requested modes
 SYNC_OFF = 0
@@ -54,35 +55,55 @@ PLAN_UNSYNC = 3  # base bounds: a channel cannot reach its target within the hor
 # "line" away from a straight-line state
 MODE_NAMES = {PLAN_NONE: "none", PLAN_TIME: "time", PLAN_LINE: "line", PLAN_UNSYNC: "unsynchronized"}
 
-# status: [plan kind, common arrival N (-1 unknown), simulations, simulated samples, dirty,
-#          requested mode, horizon]
-STATUS_LEN = 7
-# info per channel: [own arrival N_i, planned arrival, lambda, mu]
-INFO_LEN = 4
+
+
+def plan_record(n: int, mode: int, horizon: int) -> np.ndarray:
+    """The synchronization state of a bank of n channels (one record, shape (1,))."""
+    pl = new_record([
+        ("base", "f8", (n, 6)),                     # bounds set per channel (JerkBounds order)
+        ("goal", "f8", (n,)),                       # targets of the last plan (NaN: none)
+        ("still", "u1", (n,)),                      # at rest on its target (numba: no bool fields)
+        ("own", "i8", (n,)), ("planned", "i8", (n,)),  # own / planned arrival (-1 unknown)
+        ("lam", "f8", (n,)), ("mu", "f8", (n,)),    # scale factors of the plan
+        ("over", "u1", (n,)), ("viol", "u1", (n,)),  # the unscaled run overshoots / leaves its bounds
+        ("b6", "f8", (6,)), ("sig", "f8", (6,)),    # bounds scratch, sigma bounds of the line
+        ("scratch", JERK_ROW),                      # the row a plan simulates
+        ("kind", "i8"), ("arrival", "i8"),          # what the last plan did, common arrival N
+        ("simulations", "i8"), ("samples", "i8"),   # its cost
+        ("dirty", "i8"),                            # plan again at the next step
+        ("mode", "i8"), ("horizon", "i8"),          # requested mode, samples a plan may simulate
+    ])
+    pl["goal"] = np.nan
+    pl["mode"] = mode
+    pl["horizon"] = horizon
+    return pl
 
 
 @kernel
-def _line_bounds(bufs, base, r, still, sig):
-    """Bounds of the path parameter sigma (x_i = x_i0 + D_i sigma): the intersection of
-    b_i / D_i over the moving channels (bounds of a negative D_i swap sides). False if the
+def _line_bounds(rows, pl, r):
+    """Bounds of the path parameter sigma (x_i = x_i0 + D_i sigma) into pl.sig: the intersection
+    of b_i / D_i over the moving channels (bounds of a negative D_i swap sides). False if the
     straight line cannot be followed forward (a zero velocity bound in the direction of D_i)."""
+    sig = pl.sig
     sig[0] = -math.inf
     sig[1] = math.inf
     sig[2] = -math.inf
     sig[3] = math.inf
     sig[4] = -math.inf
     sig[5] = math.inf
-    for i in range(bufs.shape[0]):
-        if still[i]:
+    for i in range(rows.shape[0]):
+        if pl.still[i]:
             continue
-        d = (r[i] - bufs[i, _X]) - bufs[i, _XLO]
+        row = rows[i]
+        base = pl.base[i]
+        d = (r[i] - row.x) - row.xlo
         for c in range(0, 6, 2):
             if d > 0.0:
-                lo_c = base[i, c] / d
-                hi_c = base[i, c + 1] / d
+                lo_c = base[c] / d
+                hi_c = base[c + 1] / d
             else:
-                lo_c = base[i, c + 1] / d
-                hi_c = base[i, c] / d
+                lo_c = base[c + 1] / d
+                hi_c = base[c] / d
             if lo_c > sig[c]:
                 sig[c] = lo_c
             if hi_c < sig[c + 1]:
@@ -91,37 +112,42 @@ def _line_bounds(bufs, base, r, still, sig):
 
 
 @kernel
-def _collinear(bufs, base, r, still):
+def _collinear(rows, pl, r):
     """Whether every channel's velocity and acceleration are the same multiple of its remaining
     displacement D_i (a straight-line move in progress, e.g. when a speed override re-plans it):
     then the straight-line plan continues it on the same segment."""
     m = -1
     dm = 0.0
-    for i in range(bufs.shape[0]):
-        d = (r[i] - bufs[i, _X]) - bufs[i, _XLO]
-        if not still[i] and abs(d) > dm:
+    for i in range(rows.shape[0]):
+        d = (r[i] - rows[i].x) - rows[i].xlo
+        if not pl.still[i] and abs(d) > dm:
             dm = abs(d)
             m = i
     if m < 0:
         return False
-    d_m = (r[m] - bufs[m, _X]) - bufs[m, _XLO]
-    rv = (bufs[m, _V] + bufs[m, _VLO]) / d_m
-    ra = (bufs[m, _A] + bufs[m, _ALO]) / d_m
-    for i in range(bufs.shape[0]):
-        if still[i]:
+    lead = rows[m]
+    d_m = (r[m] - lead.x) - lead.xlo
+    rv = (lead.v + lead.vlo) / d_m
+    ra = (lead.a + lead.alo) / d_m
+    for i in range(rows.shape[0]):
+        if pl.still[i]:
             continue
-        tx, tv, ta = on_target_tolerances(r[i], bufs[i, _X], base[i, 0], base[i, 1], base[i, 2], base[i, 3],
-                                          base[i, 4], base[i, 5], bufs[i, _T])
-        d = (r[i] - bufs[i, _X]) - bufs[i, _XLO]
-        if abs(bufs[i, _V] + bufs[i, _VLO] - rv * d) > tv or abs(bufs[i, _A] + bufs[i, _ALO] - ra * d) > ta:
+        row = rows[i]
+        tx, tv, ta = on_target_tolerances(r[i], row.x, pl.base[i], row.T)
+        d = (r[i] - row.x) - row.xlo
+        if abs(row.v + row.vlo - rv * d) > tv or abs(row.a + row.alo - ra * d) > ta:
             return False
     return True
 
 
 @kernel
-def _line_channel(bufs, base, r, i, sig, out):
-    """Channel i's share of the sigma bounds, clamped into its own bounds against rounding."""
-    d = (r[i] - bufs[i, _X]) - bufs[i, _XLO]
+def _line_channel(rows, pl, r, i):
+    """Channel i's share of the sigma bounds into pl.b6, clamped into its own bounds against
+    rounding."""
+    sig = pl.sig
+    base = pl.base[i]
+    out = pl.b6
+    d = (r[i] - rows[i].x) - rows[i].xlo
     for c in range(0, 6, 2):
         if d > 0.0:
             lo_c = d * sig[c]
@@ -129,54 +155,58 @@ def _line_channel(bufs, base, r, i, sig, out):
         else:
             lo_c = d * sig[c + 1]
             hi_c = d * sig[c]
-        out[c] = max(lo_c, base[i, c])
-        out[c + 1] = min(hi_c, base[i, c + 1])
+        out[c] = max(lo_c, base[c])
+        out[c + 1] = min(hi_c, base[c + 1])
 
 
 @kernel
-def _reset_rows(bufs, base, r, info, still):
-    """Base bounds into every row, info reset; still[i]: channel i at rest on its target.
-    Returns (all channels at rest, number of channels to move)."""
+def _set_bounds(row, b6):
+    for c in range(6):
+        row.bounds[c] = b6[c]
+
+
+@kernel
+def _reset_rows(rows, pl, r):
+    """Base bounds into every row, the plan's per-channel results reset; pl.still[i]: channel i
+    at rest on its target. Returns (all channels at rest, number of channels to move)."""
     at_rest = True
     n_moving = 0
-    for i in range(bufs.shape[0]):
-        T = bufs[i, _T]
-        tx, tv, ta = on_target_tolerances(r[i], bufs[i, _X], base[i, 0], base[i, 1], base[i, 2],
-                                          base[i, 3], base[i, 4], base[i, 5], T)
-        for c in range(6):
-            bufs[i, _VMIN + c] = base[i, c]
-        info[i, 0] = 0.0
-        info[i, 1] = 0.0
-        info[i, 2] = 1.0
-        info[i, 3] = 1.0
-        rest_i = abs(bufs[i, _V] + bufs[i, _VLO]) <= tv and abs(bufs[i, _A] + bufs[i, _ALO]) <= ta
+    for i in range(rows.shape[0]):
+        row = rows[i]
+        tx, tv, ta = on_target_tolerances(r[i], row.x, pl.base[i], row.T)
+        _set_bounds(row, pl.base[i])
+        pl.own[i] = 0
+        pl.planned[i] = 0
+        pl.lam[i] = 1.0
+        pl.mu[i] = 1.0
+        rest_i = abs(row.v + row.vlo) <= tv and abs(row.a + row.alo) <= ta
         at_rest = at_rest and rest_i
-        still[i] = rest_i and abs((bufs[i, _X] - r[i]) + bufs[i, _XLO]) <= tx
-        if not still[i]:
+        still = rest_i and abs((row.x - r[i]) + row.xlo) <= tx
+        pl.still[i] = 1 if still else 0
+        if not still:
             n_moving += 1
     return at_rest, n_moving
 
 
 @kernel
-def _own_arrivals(bufs, base, r, n_max, scratch, still, info, status):
-    """Step 1: every moving channel's arrival under its own bounds (info[:, 0:2]) and whether its
-    unscaled run overshoots or leaves its bounds (info[:, 2:4]). Returns (every channel arrives
-    within n_max samples, leader, N)."""
+def _own_arrivals(rows, pl, r):
+    """Step 1: every moving channel's arrival under its own bounds (pl.own, pl.planned) and
+    whether its unscaled run overshoots or leaves its bounds (pl.over, pl.viol). Returns (every
+    channel arrives within pl.horizon samples, leader, N)."""
     lead = -1
     N = 0
-    for i in range(bufs.shape[0]):
-        if still[i]:
+    for i in range(rows.shape[0]):
+        if pl.still[i]:
             continue
-        a, over, viol = _arrive(bufs[i], scratch, r[i], base[i], base[i], n_max, False, False, False,
-                                status)
+        base = pl.base[i]
+        a, over, viol = arrive(rows[i], pl, r[i], base, base, pl.horizon, False, False)
         if a < 0:
-            info[i, 0] = -1.0
+            pl.own[i] = -1
             return False, lead, N
-        info[i, 0] = a
-        info[i, 1] = a
-        # a scaled run may overshoot / leave the bounds only where the unscaled one already does
-        info[i, 2] = 1.0 if over else 0.0
-        info[i, 3] = 1.0 if viol else 0.0
+        pl.own[i] = a
+        pl.planned[i] = a
+        pl.over[i] = 1 if over else 0
+        pl.viol[i] = 1 if viol else 0
         if a > N:
             N = a
             lead = i
@@ -184,23 +214,21 @@ def _own_arrivals(bufs, base, r, n_max, scratch, still, info, status):
 
 
 @kernel
-def _time_scale_channel(buf, scratch, r_i, base_i, N, n_i, check_os, check_bounds, b6, status):
-    """Step 3 for one faster channel: (scaled, lambda, mu, planned arrival) that bring it to
+def _time_scale_channel(row, pl, i, r_i, N, n_i):
+    """Step 3 for one faster channel i: (scaled, lambda, mu, planned arrival) that bring it to
     sample N; not scaled while it is regaining its own bounds."""
-    floor = _viable_floor(buf[_V] + buf[_VLO], buf[_A] + buf[_ALO], base_i, buf[_T], b6)
+    floor = viable_floor(row.v + row.vlo, row.a + row.alo, pl.base[i], row.T, pl.b6)
     if floor > 1.0:
         # regaining its own bounds (just tightened): left as it is
         return False, 1.0, 1.0, 0
-    lam, a, limited = _match(buf, scratch, r_i, base_i, N, n_i, check_os, check_bounds, 0.0,
-                             floor, b6, status)
+    lam, a, limited = match_factor(row, pl, i, r_i, N, n_i, 0.0, floor)
     mu = 1.0
     if a < N and limited:
         # slow the cruise instead, first with the braking capability left by lambda, then with
         # all of it (a state near its braking limit must keep it to stop short of the target)
         lam_v = lam
         for attempt in range(2):
-            mu_t, a_t, limited = _match(buf, scratch, r_i, base_i, N, n_i if attempt else a,
-                                        check_os, check_bounds, lam_v, 1e-6, b6, status)
+            mu_t, a_t, limited = match_factor(row, pl, i, r_i, N, n_i if attempt else a, lam_v, 1e-6)
             if a_t > a:
                 lam, mu, a = lam_v, mu_t, a_t
             if a >= N - 1 or lam_v == 1.0:
@@ -210,117 +238,97 @@ def _time_scale_channel(buf, scratch, r_i, base_i, N, n_i, check_os, check_bound
 
 
 @kernel
-def sync_plan(bufs, base, r, mode, n_max, scratch, b6, sig, still, info, status):
+def sync_plan(rows, pl, r):
     """Bounds of every row for a move to targets r (at rest) from the rows' current states.
 
-    mode SYNC_TIME, SYNC_PHASE or SYNC_LINE (module docstring); writes the bounds into the rows, info
-    (n, INFO_LEN) and status (STATUS_LEN). No allocation: scratch (_JROW,), b6 (6,), sig (6,)
-    and still (n,) bool are work arrays."""
-    n = bufs.shape[0]
-    status[1] = -1.0
-    status[2] = 0.0
-    status[3] = 0.0
-    at_rest, n_moving = _reset_rows(bufs, base, r, info, still)
+    pl.mode SYNC_TIME, SYNC_PHASE or SYNC_LINE (module docstring); writes the bounds into the
+    rows and the plan's results into pl. Allocates nothing."""
+    n = rows.shape[0]
+    mode = pl.mode
+    pl.arrival = -1
+    pl.simulations = 0
+    pl.samples = 0
+    at_rest, n_moving = _reset_rows(rows, pl, r)
     if n_moving == 0:
-        status[0] = PLAN_LINE if at_rest else PLAN_TIME
-        status[1] = 0.0
+        pl.kind = PLAN_LINE if at_rest else PLAN_TIME
+        pl.arrival = 0
         return
-    on_line = at_rest or _collinear(bufs, base, r, still)
+    on_line = at_rest or _collinear(rows, pl, r)
     if (mode == SYNC_PHASE or mode == SYNC_LINE) and on_line:
-        if _line_bounds(bufs, base, r, still, sig):
+        if _line_bounds(rows, pl, r):
             for i in range(n):
-                if not still[i]:
-                    _line_channel(bufs, base, r, i, sig, b6)
-                    for c in range(6):
-                        bufs[i, _VMIN + c] = b6[c]
-                    info[i, 0] = -1.0
-                    info[i, 1] = -1.0
-            status[0] = PLAN_LINE
+                if not pl.still[i]:
+                    _line_channel(rows, pl, r, i)
+                    _set_bounds(rows[i], pl.b6)
+                    pl.own[i] = -1
+                    pl.planned[i] = -1
+            pl.kind = PLAN_LINE
             return
     if mode == SYNC_LINE:
-        status[0] = PLAN_UNSYNC
+        pl.kind = PLAN_UNSYNC
         return
-    arrives, lead, N = _own_arrivals(bufs, base, r, n_max, scratch, still, info, status)
+    arrives, lead, N = _own_arrivals(rows, pl, r)
     if not arrives:
-        status[0] = PLAN_UNSYNC
+        pl.kind = PLAN_UNSYNC
         return
-    status[1] = N
-    if on_line and _line_bounds(bufs, base, r, still, sig):
-        _line_channel(bufs, base, r, lead, sig, b6)
-        a, over, viol = _arrive(bufs[lead], scratch, r[lead], b6, base[lead], N + 1, False, False,
-                                False, status)
+    pl.arrival = N
+    if on_line and _line_bounds(rows, pl, r):
+        _line_channel(rows, pl, r, lead)
+        a, over, viol = arrive(rows[lead], pl, r[lead], pl.b6, pl.base[lead], N + 1, False, False)
         if 0 <= a <= N:
             for i in range(n):
-                if not still[i]:
-                    _line_channel(bufs, base, r, i, sig, b6)
-                    for c in range(6):
-                        bufs[i, _VMIN + c] = b6[c]
-                    info[i, 1] = a
-                    info[i, 2] = 1.0
-                    info[i, 3] = 1.0
-            status[0] = PLAN_LINE
+                if not pl.still[i]:
+                    _line_channel(rows, pl, r, i)
+                    _set_bounds(rows[i], pl.b6)
+                    pl.planned[i] = a
+            pl.kind = PLAN_LINE
             return
     for i in range(n):
-        if still[i]:
+        if pl.still[i]:
             continue
-        check_os = info[i, 2] == 0.0
-        check_bounds = info[i, 3] == 0.0
-        info[i, 2] = 1.0
-        info[i, 3] = 1.0
-        n_i = int(info[i, 0])
+        n_i = pl.own[i]
         if i == lead or n_i >= N:
             continue
-        scaled, lam, mu, a = _time_scale_channel(bufs[i], scratch, r[i], base[i], N, n_i, check_os,
-                                                 check_bounds, b6, status)
+        scaled, lam, mu, a = _time_scale_channel(rows[i], pl, i, r[i], N, n_i)
         if not scaled:
             continue
-        _scaled(base[i], lam, mu, b6)
-        for c in range(6):
-            bufs[i, _VMIN + c] = b6[c]
-        info[i, 1] = a
-        info[i, 2] = lam
-        info[i, 3] = mu
-    status[0] = PLAN_TIME
+        scaled_bounds(pl.base[i], lam, mu, pl.b6)
+        _set_bounds(rows[i], pl.b6)
+        pl.planned[i] = a
+        pl.lam[i] = lam
+        pl.mu[i] = mu
+    pl.kind = PLAN_TIME
 
 
 @kernel
-def sync_bank_step(bufs, base, goal, r, rd, rdd, work, still, info, status):
-    """One synchronized bank step: plans when the targets (or, via status[4], the bounds or
-    states) changed; references with velocity or acceleration are tracked with the base bounds.
-    status[5], status[6]: mode and horizon; work holds scratch (_JROW), b6 (6) and sig (6).
-    Returns the first channel with a non-finite reference (nothing changed), else -1."""
-    n = bufs.shape[0]
+def sync_bank_step(rows, plan, r, rd, rdd):
+    """One synchronized bank step of rows (n,) JERK_ROW with its plan record (``plan_record``):
+    plans when the targets (or, via plan.dirty, the bounds or states) changed; references with
+    velocity or acceleration are tracked with the base bounds. Returns the first channel with a
+    non-finite reference (nothing changed), else -1."""
+    pl = plan[0]
+    n = rows.shape[0]
     tracking = False
-    changed = status[4] != 0.0
+    changed = pl.dirty != 0
     for k in range(n):
         if not (math.isfinite(r[k]) and math.isfinite(rd[k]) and math.isfinite(rdd[k])):
             return k
         if rd[k] != 0.0 or rdd[k] != 0.0:
             tracking = True
-        if r[k] != goal[k]:
+        if r[k] != pl.goal[k]:
             changed = True
     if tracking:
-        if status[0] != PLAN_NONE or changed:
+        if pl.kind != PLAN_NONE or changed:
             for i in range(n):
-                for c in range(6):
-                    bufs[i, _VMIN + c] = base[i, c]
-                goal[i] = math.nan
-            status[0] = PLAN_NONE
-            status[4] = 0.0
+                _set_bounds(rows[i], pl.base[i])
+                pl.goal[i] = math.nan
+            pl.kind = PLAN_NONE
+            pl.dirty = 0
     elif changed:
         for i in range(n):
-            goal[i] = r[i]
-        sync_plan(bufs, base, r, int(status[5]), int(status[6]), work[:_JROW], work[_JROW:_JROW + 6],
-                  work[_JROW + 6:_JROW + 12], still, info, status)
-        status[4] = 0.0
+            pl.goal[i] = r[i]
+        sync_plan(rows, pl, r)
+        pl.dirty = 0
     for k in range(n):
-        _jerk_row_step(bufs[k], r[k], rd[k], rdd[k])
+        jerk_row_step(rows[k], r[k], rd[k], rdd[k])
     return -1
-
-
-def work_arrays(n: int, mode: int, horizon: int):
-    """Preallocated (work, still, info, status) of sync_bank_step for n channels."""
-    status = np.zeros(STATUS_LEN)
-    status[5] = mode
-    status[6] = horizon
-    return np.zeros(_JROW + 12), np.zeros(n, dtype=np.bool_), np.zeros((n, INFO_LEN)), status

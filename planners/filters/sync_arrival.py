@@ -1,13 +1,14 @@
 """Simulated arrival of one jerk-filter row and the bound scaling that makes it arrive at a given
 sample (steps 1 and 3 of ``planners.filters.sync``): the planned runs are the filter's own kernel on a
-scratch copy of its row, so what is planned is what follows.
+scratch copy of its row, so what is planned is what follows. ``pl`` is the bank's plan record
+(``planners.filters.sync.plan_record``): scratch row, bounds scratch b6, counters.
 """
 from __future__ import annotations
 
 import math
 
 from rtcore.contracts.kernels import kernel
-from planners.filters.kernels import _A, _ALO, _JROW, _T, _V, _VLO, _VMIN, _X, _XLO, _jerk_row_step
+from planners.filters.kernels import copy_row, jerk_row_step
 
 MAX_ITER = 24
 CONFIRM = 3  # samples a simulated state must stay on target to count as arrived
@@ -16,10 +17,11 @@ _EPS = 2.220446049250313e-16
 
 
 @kernel
-def on_target_tolerances(r, x, vmin, vmax, amin, amax, jmin, jmax, T):
+def on_target_tolerances(r, x, b, T):
     """"On the target" as docs/filter_testing.md defines it: position within 1e-9 max(1, |r|);
-    velocity and acceleration within 1e-9 of their bounds, a millionth of one full-jerk sample
-    or the rounding floor of z = W^-1 (x - r) (eq. 1.8), whichever is largest."""
+    velocity and acceleration within 1e-9 of their bounds b (vmin .. jmax), a millionth of one
+    full-jerk sample or the rounding floor of z = W^-1 (x - r) (eq. 1.8), whichever is largest."""
+    vmin, vmax, amin, amax, jmin, jmax = b[0], b[1], b[2], b[3], b[4], b[5]
     J = max(-jmin, jmax)
     ulp = 16.0 * _EPS * max(abs(r), abs(x))
     tx = REL_TOL * max(1.0, abs(r))
@@ -29,20 +31,20 @@ def on_target_tolerances(r, x, vmin, vmax, amin, amax, jmin, jmax, T):
 
 
 @kernel
-def _arrive(src, scratch, r, b6, base, cap, strict, check_os, check_bounds, status):
-    """Runs the filter row `src` (copied to `scratch`) with bounds b6 toward the target r at rest.
+def arrive(src, pl, r, b6, base, cap, check_os, check_bounds):
+    """Runs the filter row `src` (copied to pl.scratch) with bounds b6 toward the target r at rest.
 
     Returns the first sample from which the state stays on target (CONFIRM samples), -1 if not
-    within `cap` samples, -2 if (with `strict`) the run overshoots (check_os) or leaves the base
-    bounds (check_bounds). Also returns whether it overshot and whether it left the bounds."""
-    for c in range(_JROW):
-        scratch[c] = src[c]
+    within `cap` samples, -2 if the run overshoots (check_os) or leaves the base bounds
+    (check_bounds). Also returns whether it overshot and whether it left the bounds."""
+    scratch = pl.scratch
+    copy_row(scratch, src)
     for c in range(6):
-        scratch[_VMIN + c] = b6[c]
-    T = src[_T]
-    vmin, vmax, amin, amax, jmin, jmax = base[0], base[1], base[2], base[3], base[4], base[5]
-    tx, tv, ta = on_target_tolerances(r, src[_X], vmin, vmax, amin, amax, jmin, jmax, T)
-    e0 = (src[_X] - r) + src[_XLO]
+        scratch.bounds[c] = b6[c]
+    T = src.T
+    vmin, vmax, amin, amax = base[0], base[1], base[2], base[3]
+    tx, tv, ta = on_target_tolerances(r, src.x, base, T)
+    e0 = (src.x - r) + src.xlo
     s0 = 0.0
     if e0 > tx:
         s0 = 1.0
@@ -53,33 +55,33 @@ def _arrive(src, scratch, r, b6, base, cap, strict, check_os, check_bounds, stat
     over = False
     viol = False
     first = -1
-    status[2] += 1.0
+    pl.simulations += 1
     for k in range(1, cap + 1):
-        _jerk_row_step(scratch, r, 0.0, 0.0)
-        e = (scratch[_X] - r) + scratch[_XLO]
-        v = scratch[_V] + scratch[_VLO]
-        a = scratch[_A] + scratch[_ALO]
+        jerk_row_step(scratch, r, 0.0, 0.0)
+        e = (scratch.x - r) + scratch.xlo
+        v = scratch.v + scratch.vlo
+        a = scratch.a + scratch.alo
         if s0 * e < -tx:
             over = True
         if v > vmax + vs or v < vmin - vs or a > amax + as_ or a < amin - as_:
             viol = True
-        if strict and ((check_os and over) or (check_bounds and viol)):
-            status[3] += k
+        if (check_os and over) or (check_bounds and viol):
+            pl.samples += k
             return -2, over, viol
         if abs(e) <= tx and abs(v) <= tv and abs(a) <= ta:
             if first < 0:
                 first = k
             elif k - first >= CONFIRM:
-                status[3] += k
+                pl.samples += k
                 return first, over, viol
         else:
             first = -1
-    status[3] += cap
+    pl.samples += cap
     return first, over, viol
 
 
 @kernel
-def _scaled(base, lam, mu, out):
+def scaled_bounds(base, lam, mu, out):
     """out = bounds with v scaled by lam*mu, a and j by lam."""
     out[0] = base[0] * lam * mu
     out[1] = base[1] * lam * mu
@@ -110,22 +112,22 @@ def _viable(v, a, b6, T):
 
 
 @kernel
-def _viable_floor(v, a, base, T, b6):
+def viable_floor(v, a, base, T, b6):
     """Least lambda in [1e-6, 1] for which (v, a) is viable under lambda * base (viability is
     monotone in lambda); 2.0 if it is not viable under the base bounds themselves. Below it the
     scaled filter would first have to regain its bounds, and its arrival stops being monotone
     in lambda."""
-    _scaled(base, 1.0, 1.0, b6)
+    scaled_bounds(base, 1.0, 1.0, b6)
     if not _viable(v, a, b6, T):
         return 2.0
     lo = 1e-6
-    _scaled(base, lo, 1.0, b6)
+    scaled_bounds(base, lo, 1.0, b6)
     if _viable(v, a, b6, T):
         return lo
     hi = 1.0
     for _ in range(40):
         mid = math.sqrt(lo * hi)
-        _scaled(base, mid, 1.0, b6)
+        scaled_bounds(base, mid, 1.0, b6)
         if _viable(v, a, b6, T):
             hi = mid
         else:
@@ -134,12 +136,17 @@ def _viable_floor(v, a, base, T, b6):
 
 
 @kernel
-def _match(src, scratch, r, base, n_goal, n_own, check_os, check_bounds, lam_fixed, floor, b6, status):
-    """Factor in [floor, 1] (lambda, or mu with lambda = lam_fixed when lam_fixed > 0) whose
-    simulated arrival is n_goal; returns (factor, arrival, limited): `limited` when the floor, or
+def match_factor(src, pl, i, r, n_goal, n_own, lam_fixed, floor):
+    """Factor in [floor, 1] (lambda, or mu with lambda = lam_fixed when lam_fixed > 0) for which
+    channel i (row src) arrives at n_goal; returns (factor, arrival, limited): `limited` when the floor, or
     runs that overshoot or leave the bounds, not slowness, bounded the factor from below.
     Safeguarded regula falsi on log N(factor) against log factor, from the fast side (factor 1,
-    arrival n_own)."""
+    arrival n_own). The scaled run may overshoot / leave the bounds only where the unscaled one
+    already does."""
+    base = pl.base[i]
+    b6 = pl.b6
+    check_os = pl.over[i] == 0
+    check_bounds = pl.viol[i] == 0
     cap = 2 * n_goal + 8
     hi = 1.0
     n_hi = n_own
@@ -166,10 +173,10 @@ def _match(src, scratch, r, base, n_goal, n_own, check_os, check_bounds, lam_fix
         if f <= floor:
             f = floor
         if lam_fixed > 0.0:
-            _scaled(base, lam_fixed, f, b6)
+            scaled_bounds(base, lam_fixed, f, b6)
         else:
-            _scaled(base, f, 1.0, b6)
-        a, over, viol = _arrive(src, scratch, r, b6, base, cap, True, check_os, check_bounds, status)
+            scaled_bounds(base, f, 1.0, b6)
+        a, over, viol = arrive(src, pl, r, b6, base, cap, check_os, check_bounds)
         if a == n_goal:
             return f, a, limited
         if 0 <= a < n_goal:
