@@ -12,14 +12,17 @@ its returned tuple.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
+import numba
 import numpy as np
 
+from rtcore.contracts.kernels import entry_point
 from planners.filters.avsc import ALL_SURFACES, S3, S4, S56
-from planners.filters.kernels import ACCEL_ROW, accel_step, bank_step, jerk_rows, jerk_run, jerk_step
+from planners.filters.kernels import ACCEL_ROW, JERK_ROW, accel_step, bank_step, jerk_rows, jerk_run, jerk_step
 # the kernel forms are documented as part of this module's API (README)
 from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
 
@@ -120,11 +123,18 @@ def _check_state(state: Sequence[float], n: int) -> tuple[float, ...]:
     return vals
 
 
+@functools.cache
+def _single_step(kernel, dtype, n_refs):
+    """kernel(record (1,), n_refs floats) without per-call type resolution (``entry_point``)."""
+    rec = numba.from_dtype(dtype)
+    return entry_point(kernel, numba.types.Array(rec, 1, "C"), *([numba.types.float64] * n_refs))
+
+
 class JerkFilter:
     """Third-order filter of seed §1.2: `step(r, r_dot, r_ddot)` maps the reference at sample i to
     the filter state at sample i+1; `jerk` is the u_i applied over [iT, (i+1)T)."""
 
-    __slots__ = ("_buf", "_bounds", "_surfaces")
+    __slots__ = ("_buf", "_bounds", "_surfaces", "_step")
 
     def __init__(self, period: float, bounds: JerkBounds, state: Sequence[float] = (0.0, 0.0, 0.0),
                  surfaces: str = "all") -> None:
@@ -135,6 +145,7 @@ class JerkFilter:
         x, v, a = _check_state(state, 3)
         self._buf = jerk_rows(1, _check_period(period), SURFACE_SETS[surfaces])
         self._buf[["x", "v", "a"]] = (x, v, a)
+        self._step = _single_step(jerk_step, JERK_ROW, 3)
         self._surfaces = surfaces
         self.bounds = bounds
 
@@ -172,7 +183,7 @@ class JerkFilter:
         return float(self._buf["u"][0])
 
     def step(self, r: float, r_dot: float = 0.0, r_ddot: float = 0.0) -> tuple[float, float, float]:
-        out = jerk_step(self._buf, r, r_dot, r_ddot)
+        out = self._step(self._buf, float(r), float(r_dot), float(r_ddot))
         if out[0] != out[0]:
             raise ValueError(f"reference must be finite, got ({r!r}, {r_dot!r}, {r_ddot!r})")
         return out
@@ -192,6 +203,7 @@ class JerkFilter:
 
 
 _SYNC_MODES = {False: 0, True: 1, "time": 1, "phase": 2, "line": 3}
+
 
 
 class JerkFilterBank:
@@ -322,7 +334,7 @@ class JerkFilterBank:
 class AccelFilter:
     """Second-order filter ([29] of the seed): `step(r, r_dot)` -> (x, v) at the next sample."""
 
-    __slots__ = ("_buf", "_bounds")
+    __slots__ = ("_buf", "_bounds", "_step")
 
     def __init__(self, period: float, bounds: AccelBounds, state: Sequence[float] = (0.0, 0.0)) -> None:
         if not isinstance(bounds, AccelBounds):
@@ -330,6 +342,7 @@ class AccelFilter:
         self._buf = np.zeros(1, dtype=ACCEL_ROW)
         self._buf[["x", "v"]] = _check_state(state, 2)
         self._buf["T"] = _check_period(period)
+        self._step = _single_step(accel_step, ACCEL_ROW, 2)
         self.bounds = bounds
 
     @property
@@ -360,7 +373,7 @@ class AccelFilter:
         return float(self._buf["u"][0])
 
     def step(self, r: float, r_dot: float = 0.0) -> tuple[float, float]:
-        out = accel_step(self._buf, r, r_dot)
+        out = self._step(self._buf, float(r), float(r_dot))
         if out[0] != out[0]:
             raise ValueError(f"reference must be finite, got ({r!r}, {r_dot!r})")
         return out

@@ -135,4 +135,11 @@ def kernel(fn=None, *, inline: bool = False, fastmath: bool = False):
     return wrap if fn is None else wrap(fn)
 
 
+def entry_point(disp, *types):
+    """The compiled overload of kernel ``disp`` for exactly these numba types, callable without
+    the dispatcher's type resolution (numba resolves a structured array in Python, a cost per
+    call). Only for callers that always pass those types: a filter's own record, Python floats."""
+    return disp.compile(tuple(types))
+
+
 CACHE_DIR = _configure()
