@@ -25,17 +25,14 @@ def _default_name(cls: type) -> str:
 
 
 def build_block(spec: TypeSpec, target: TargetSpec, period: float, source: str) -> Any:
-    """Import and construct a block from its spec; errors name ``<key>.params`` and the reason."""
+    """Import and construct a block (or plant) from its spec. A bad param (ParamError) becomes a
+    ConfigError naming ``<key>.params.<param key>``; any other exception is a programming error
+    and propagates as it is."""
     cls = resolve_type(spec, source)
     try:
         block = cls.from_config(dict(spec.params), target, period)
-    except ConfigError:
-        raise
     except ParamError as exc:
         raise exc.within(source, f"{spec.key}.params") from exc
-    except (ValueError, TypeError, KeyError, IndexError) as exc:  # blocks not yet raising ParamError
-        reason = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        raise ConfigError(source, f"{spec.key}.params", f"{spec.type}: {reason}") from exc
     if not isinstance(block, Block):
         raise ConfigError(source, f"{spec.key}.type", f"{spec.type} is not a block (rtcore.contracts.Block)")
     if spec.name:

@@ -19,6 +19,10 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import boolean, mapping, number, text, unknown_keys
+from rtcore.contracts.target import TargetSpec
 from rtcore.contracts.block import Block
 
 DEFAULT_MODEL = Path(__file__).resolve().parent / "models" / "comau_smartsix.xml"
@@ -45,10 +49,10 @@ class ComauPlant(Block):
         self.period = float(period)
         self.substeps = int(round(self.period / dt))
         if self.substeps < 1 or abs(self.substeps * dt - self.period) > 1e-12:
-            raise ValueError(f"period {period} s is not a multiple of the model timestep {dt} s")
+            raise ParamError("model", f"period {period} s is not a multiple of the model timestep {dt} s")
         bw = np.broadcast_to(np.asarray(bandwidth_hz, dtype=float), (self.n,)).copy()
         if np.any(bw <= 0):
-            raise ValueError("bandwidth_hz must be > 0")
+            raise ParamError("bandwidth_hz", "must be > 0")
         self.omega = 2 * np.pi * bw
         self.zeta = float(damping_ratio)
         self.bias_compensation = bool(bias_compensation)
@@ -60,7 +64,7 @@ class ComauPlant(Block):
             # the drives' peak torque (the planner's joint_torque limits): the servo saturates there
             lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (self.n,))
             if not np.all(np.isfinite(lim)) or np.any(lim <= 0):
-                raise ValueError(f"torque_limit: expected {self.n} values > 0, got {torque_limit!r}")
+                raise ParamError("torque_limit", f"expected {self.n} values > 0, got {torque_limit!r}")
             self.effort = np.minimum(self.effort, lim)
             self.model.actuator_forcerange[:, 0] = -self.effort
             self.model.actuator_forcerange[:, 1] = self.effort
@@ -75,23 +79,31 @@ class ComauPlant(Block):
         self._sig = None
 
     @classmethod
-    def from_config(cls, params: dict, target, period: float) -> "ComauPlant":
-        params = dict(params or {})
-        known = {"model", "bandwidth_hz", "damping_ratio", "bias_compensation", "accel_feedforward", "q0", "name",
-                 "torque_limit"}
-        unknown = set(params) - known
-        if unknown:
-            raise ValueError(f"ComauPlant params: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
+    def from_config(cls, params: dict, target: TargetSpec | None, period: float) -> "ComauPlant":
+        params = dict(mapping(params, ""))
+        unknown_keys(params, {"model", "bandwidth_hz", "damping_ratio", "bias_compensation", "accel_feedforward",
+                              "q0", "name", "torque_limit"})
+        model = Path(text(params.get("model", str(DEFAULT_MODEL)), "model"))
+        if not model.is_file():
+            raise ParamError("model", f"MuJoCo model not found: {model}")
         q0 = params.get("q0")
-        if q0 is None and getattr(target, "initial", None) is not None:
+        if q0 is not None:
+            q0 = np.array([number(v, f"q0[{i}]") for i, v in enumerate(q0)]) if isinstance(q0, (list, tuple)) else \
+                number(q0, "q0")
+        elif target is not None:
             q0 = np.asarray(target.initial, dtype=float)   # the runtime's initial measured state
-        return cls(period=period, model_path=params.get("model", DEFAULT_MODEL),
-                   bandwidth_hz=params.get("bandwidth_hz", DEFAULT_BANDWIDTH_HZ),
-                   damping_ratio=params.get("damping_ratio", 1.0),
-                   bias_compensation=params.get("bias_compensation", True),
-                   accel_feedforward=params.get("accel_feedforward", False),
-                   q0=q0, name=params.get("name", "comau_plant"),
-                   torque_limit=params.get("torque_limit"))
+        bw = params.get("bandwidth_hz", DEFAULT_BANDWIDTH_HZ)
+        bw = [number(v, f"bandwidth_hz[{i}]", positive=True) for i, v in enumerate(bw)] if isinstance(bw, (list, tuple)) \
+            else number(bw, "bandwidth_hz", positive=True)
+        torque = params.get("torque_limit")
+        if torque is not None:
+            torque = [number(v, f"torque_limit[{i}]", positive=True) for i, v in enumerate(torque)] \
+                if isinstance(torque, (list, tuple)) else number(torque, "torque_limit", positive=True)
+        return cls(period=period, model_path=model, bandwidth_hz=bw,
+                   damping_ratio=number(params.get("damping_ratio", 1.0), "damping_ratio", positive=True),
+                   bias_compensation=boolean(params.get("bias_compensation", True), "bias_compensation"),
+                   accel_feedforward=boolean(params.get("accel_feedforward", False), "accel_feedforward"),
+                   q0=q0, name=text(params.get("name", "comau_plant"), "name"), torque_limit=torque)
 
     def bind(self, signals: dict) -> None:
         self._sig = signals

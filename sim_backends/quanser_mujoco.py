@@ -17,6 +17,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import integer, joint_vector, mapping, number, required, text, unknown_keys
+
 from rtcore.contracts.quanser import IDCGains, idc_voltage
 from sim_backends.quanser_kalman import KalmanVelocityEstimator
 from rtcore.contracts.block import Block
@@ -56,7 +59,7 @@ class QuanserPlant(Block):
         ts = self.model.opt.timestep
         self.substeps = int(round(self.period / ts))
         if self.substeps < 1 or abs(self.substeps * ts - self.period) > 1e-12:
-            raise ValueError(f"period {self.period} is not a multiple of the MuJoCo timestep {ts}")
+            raise ParamError("model", f"period {self.period} is not a multiple of the MuJoCo timestep {ts}")
         self.qadr = np.array([self.model.joint(n).qposadr[0] for n in ("theta1", "theta2")])
         self.dadr = np.array([self.model.joint(n).dofadr[0] for n in ("theta1", "theta2")])
         self.padr = np.array([self.model.joint(n).qposadr[0] for n in ("passive3", "passive4")])
@@ -80,47 +83,41 @@ class QuanserPlant(Block):
     # -- Block contract ---------------------------------------------------------------------
     @classmethod
     def from_config(cls, params: dict, target, period: float) -> "QuanserPlant":
-        p = dict(params)
-        known = {"alpha_hat", "beta_hat", "omega_c", "kp", "kv", "ki", "q0", "q0_deg",
-                 "v_saturation", "encoder_counts", "encoder_noise_std", "kalman_disturbance_psd",
-                 "seed", "model", "name", "voltage_rate_limit"}
-        unknown = set(p) - known
-        if unknown:
-            raise ValueError(f"QuanserPlant: unknown params {sorted(unknown)}")
-        for key in ("alpha_hat", "beta_hat"):
-            if key not in p:
-                raise ValueError(f"QuanserPlant: params.{key} is required (identified value)")
+        p = dict(mapping(params, ""))
+        unknown_keys(p, {"alpha_hat", "beta_hat", "omega_c", "kp", "kv", "ki", "q0", "q0_deg",
+                         "v_saturation", "encoder_counts", "encoder_noise_std", "kalman_disturbance_psd",
+                         "seed", "model", "name", "voltage_rate_limit"})
+        why = "the identified value"
+        alpha = number(required(p, "alpha_hat", why=why), "alpha_hat", positive=True)
+        beta = number(required(p, "beta_hat", why=why), "beta_hat", nonneg=True)
         if "omega_c" in p:
-            gains = IDCGains.triple_pole(float(p["omega_c"]))
+            gains = IDCGains.triple_pole(number(p["omega_c"], "omega_c", positive=True))
         elif all(k in p for k in ("kp", "kv", "ki")):
-            gains = IDCGains(float(p["kp"]), float(p["kv"]), float(p["ki"]))
+            gains = IDCGains(*(number(p[k], k) for k in ("kp", "kv", "ki")))
         else:
-            raise ValueError("QuanserPlant: give params.omega_c or all of kp, kv, ki")
+            raise ParamError("omega_c", "give omega_c or all of kp, kv, ki")
+        if target is not None and target.n != N_JOINTS:
+            raise ParamError("", f"QuanserPlant drives {N_JOINTS} joints, target has {target.n}")
         if "q0_deg" in p:
-            q0 = np.deg2rad(np.asarray(p["q0_deg"], dtype=float))
+            q0 = np.deg2rad(joint_vector(p["q0_deg"], "q0_deg", N_JOINTS))
         elif "q0" in p:
-            q0 = np.asarray(p["q0"], dtype=float)
-        elif target is not None and getattr(target, "initial", None) is not None:
+            q0 = joint_vector(p["q0"], "q0", N_JOINTS)
+        elif target is not None:
             q0 = np.asarray(target.initial, dtype=float)
         else:
             q0 = np.zeros(N_JOINTS)
-        if q0.shape != (N_JOINTS,):
-            raise ValueError("QuanserPlant: q0 / q0_deg must have 2 entries")
-        if target is not None and hasattr(target, "velocity"):
-            n = len(np.atleast_1d(getattr(target, "joint_names", [0, 0])))
-            if n != N_JOINTS:
-                raise ValueError(f"QuanserPlant drives 2 joints, target has {n}")
         model = p.get("model")
-        model_path = MODEL_PATH if model is None else Path(model)
-        return cls(period, float(p["alpha_hat"]), float(p["beta_hat"]), gains, q0=q0,
-                   v_saturation=float(p.get("v_saturation", 5.0)),
-                   encoder_counts=int(p.get("encoder_counts", 4096)),
-                   encoder_noise_std=float(p.get("encoder_noise_std", 0.0)),
-                   kalman_disturbance_psd=float(p.get("kalman_disturbance_psd", 100.0)),
-                   seed=int(p.get("seed", 0)), model_path=model_path,
-                   name=str(p.get("name", "quanser_plant")),
+        model_path = MODEL_PATH if model is None else Path(text(model, "model"))
+        return cls(period, alpha, beta, gains, q0=q0,
+                   v_saturation=number(p.get("v_saturation", 5.0), "v_saturation", positive=True),
+                   encoder_counts=integer(p.get("encoder_counts", 4096), "encoder_counts", lo=1),
+                   encoder_noise_std=number(p.get("encoder_noise_std", 0.0), "encoder_noise_std", nonneg=True),
+                   kalman_disturbance_psd=number(p.get("kalman_disturbance_psd", 100.0), "kalman_disturbance_psd",
+                                                 nonneg=True),
+                   seed=integer(p.get("seed", 0), "seed"), model_path=model_path,
+                   name=text(p.get("name", "quanser_plant"), "name"),
                    voltage_rate_limit=(None if p.get("voltage_rate_limit") is None
-                                       else float(p["voltage_rate_limit"])))
+                                       else number(p["voltage_rate_limit"], "voltage_rate_limit", positive=True)))
 
     def bind(self, signals: dict[str, np.ndarray]) -> None:
         for key in self.inputs:

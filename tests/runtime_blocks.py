@@ -163,3 +163,14 @@ class BadStopBlock(RunawayBlock):
         self.resumes += 1
         self.stopping = False
         return None
+
+
+class BuggyBlock(Block):
+    """A block whose from_config has a bug (``bug: type`` or ``bug: key``): not a bad param, so the
+    runtime must let the exception through as it is."""
+
+    @classmethod
+    def from_config(cls, params, target, period):
+        if params.get("bug") == "type":
+            return len(period)          # TypeError: float has no len()
+        return {}["missing"]            # KeyError

@@ -11,15 +11,16 @@ from numba.extending import overload
 
 from planners.records import apply_constraint, kind_of, new_record
 from planners.tss.interval import affine_interval
+from planners.tss.constraints import ConstraintContext
 from planners.tss.limits import target_limit_pair
+from rtcore.contracts.params import in_range
 
 KIND = "speed_cap"
 
 
-def speed_cap(params: dict, context):
-    fraction = float(params["fraction"])
-    if not 0.0 < fraction <= 1.0:
-        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+def speed_cap(params: dict, context: ConstraintContext):
+    """A bad params is a ParamError naming its key (the block adds ``constraints[i].params``)."""
+    fraction = in_range(params.get("fraction"), "fraction", 0.0, 1.0, open_lo=True)
     lo, hi = target_limit_pair(context.target, "velocity", context.n_joints)
     rec = new_record([(KIND, "i8"), ("lo", "f8", (context.n_joints,)), ("hi", "f8", (context.n_joints,))])
     rec["lo"][0] = fraction * lo

@@ -199,9 +199,9 @@ def test_bad_parameters_are_refused_with_their_key():
              ({"limit": [100] * 6, "rate_limit": [0] * 6}, "rate_limit: expected 6"),
              ({"limit": [100] * 6, "urdf": "/no/such.urdf"}, "urdf: robot model not found"),
              ({"limit": [100] * 6, "armature": [-1] * 6}, "armature"),
-             ({"limit": [100] * 6, "payload": 3}, "unknown key")]
+             ({"limit": [100] * 6, "payload": 3}, "payload: unknown key")]
     for params, match in cases:
-        with pytest.raises(ValueError, match=r"constraints\[0\]\.params: " + match):
+        with pytest.raises(ValueError, match=r"constraints\[0\]\.params\." + match):
             build_constraints([{"type": CON_TYPE, "params": params}], ctx)
     with pytest.raises(ValueError, match="the model has 6 joints, the block 2"):
         build_constraints([{"type": CON_TYPE, "params": {"limit": [1, 1]}}],

@@ -204,7 +204,7 @@ def test_from_config_rejects_bad_params():
     cfg = load_config()
     target = target_from_raw(cfg["target"])
     good = cfg["pipeline"][0]["params"]
-    with pytest.raises(ValueError, match="unknown params"):
+    with pytest.raises(ValueError, match="speed: unknown key"):
         JointTSSBlock.from_config({**good, "speed": 3}, target, T)
     bad = dict(good)
     del bad["alpha_hat"]

@@ -81,7 +81,7 @@ def test_without_synchronization_the_joints_arrive_apart(tmp_path):
 
 
 def test_synchronize_option_is_validated(tmp_path):
-    with pytest.raises(ValueError, match="synchronize must be true, false, phase or time"):
+    with pytest.raises(ValueError, match=r"pipeline\[0\]\.params\.synchronize: must be true, false, phase or time"):
         run(tmp_path, "synchronize: phase-ish")
 
 

@@ -220,32 +220,35 @@ def test_scan_small_version(env):
 
 
 def test_from_config_takes_joint_limits_from_the_target():
-    """Joint limits come from the TargetSpec (duck-typed: arrays, scalars or [min, max] pairs)."""
-    from types import SimpleNamespace
+    """Joint limits come from the TargetSpec (its JointLimits, symmetric or [min, max] pairs)."""
+    from dataclasses import replace
 
-    _, params = _block_params()
+    from rtcore.contracts.limits import JointLimits
+    from rtcore.contracts.target import TargetSpec
+
+    def spec_of(pos, vel, acc, jerk, initial):
+        return TargetSpec("comau_smartsix", tuple(f"joint_{i + 1}" for i in range(n)),
+                          JointLimits.from_pairs(pos, vel, acc, jerk), initial)
+
+    cfg, params = _block_params()
     n = 6
-    target = SimpleNamespace(name="comau_smartsix", joint_names=[f"joint_{i + 1}" for i in range(n)],
-                             position=np.array([[-3.0, 3.0]] * n), velocity=np.array([5.0] * n),
-                             acceleration=50.0, jerk=np.array([[-2000.0, 2000.0]] * n))
-    # rtcore.config.TargetSpec layout: *_min / *_max arrays and the initial configuration
-    cfg, _ = _block_params()
     init = np.array([j["initial"] for j in cfg["target"]["joints"]])
-    spec = SimpleNamespace(name="comau_smartsix", joint_names=tuple(f"joint_{i + 1}" for i in range(n)),
-                           position_min=np.full(n, -3.0), position_max=np.full(n, 3.0),
-                           velocity_min=np.full(n, -6.0), velocity_max=np.full(n, 6.0),
-                           acceleration_min=np.full(n, -60.0), acceleration_max=np.full(n, 60.0),
-                           jerk_min=np.full(n, -3000.0), jerk_max=np.full(n, 3000.0), initial=init)
+    full = np.full(n, 1.0)
+    spec = spec_of((-3 * full, 3 * full), (-6 * full, 6 * full), (-60 * full, 60 * full),
+                   (-3000 * full, 3000 * full), init)
     blk = CartesianTSSBlock.from_config(params, spec, 0.002)
     assert np.allclose(blk.tss.limits.joint[1], 6.0) and np.allclose(blk.tss.limits.joint[4], -3000.0)
     with pytest.raises(ValueError, match="initial"):
-        CartesianTSSBlock.from_config(params, SimpleNamespace(**{**spec.__dict__, "initial": np.zeros(n)}), 0.002)
+        CartesianTSSBlock.from_config(params, replace(spec, initial=np.zeros(n)), 0.002)
+    target = spec_of((-3 * full, 3 * full), (-5 * full, 5 * full), (-50 * full, 50 * full),
+                     (-2000 * full, 2000 * full), init)
     blk = CartesianTSSBlock.from_config(params, target, 0.002)
     jl = blk.tss.limits.joint
     assert np.allclose(jl[1], 5.0) and np.allclose(jl[0], -5.0)
     assert np.allclose(jl[3], 50.0) and np.allclose(jl[5], 2000.0) and np.allclose(jl[4], -2000.0)
     # a joint range that excludes the path is refused before motion, naming the joint
-    narrow = SimpleNamespace(**{**target.__dict__, "position": np.array([[-0.5, 0.5]] * n)})
+    narrow = spec_of((-0.5 * full, 0.5 * full), (-5 * full, 5 * full), (-50 * full, 50 * full),
+                     (-2000 * full, 2000 * full), np.clip(init, -0.5, 0.5))
     with pytest.raises(PathRefused, match="range of joint"):
         CartesianTSSBlock.from_config(params, narrow, 0.002)
 

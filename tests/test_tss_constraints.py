@@ -45,7 +45,7 @@ def test_a_bad_constraint_entry_is_refused_with_its_key():
     ctx = ConstraintContext(2, 1e-3, "joint")
     with pytest.raises(ValueError, match=r"constraints\[0\]\.type"):
         build_constraints([{"type": "no_such_module:x"}], ctx)
-    with pytest.raises(ValueError, match=r"constraints\[0\]\.params: fraction"):
+    with pytest.raises(ValueError, match=r"constraints\[0\]\.params\.fraction: must be in"):
         build_constraints([{"type": "speed_cap_constraint:speed_cap", "params": {"fraction": 2}}],
                           ConstraintContext(2, 1e-3, "joint", target=None))
 

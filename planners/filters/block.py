@@ -18,6 +18,7 @@ from planners.filters.api import JerkBounds, JerkFilterBank
 from planners.filters.viability import viable_joint
 from planners.time_laws.moves import quintic_law
 from rtcore.contracts.block import Block
+from rtcore.contracts.errors import ParamError
 from rtcore.contracts.target import TargetSpec
 from rtcore.contracts.vocabulary import BOUNDS, FLAG_SCALED, SPEED, TARGET
 from rtcore.contracts.events import EventType, vector
@@ -103,43 +104,46 @@ class JointFilterBlock(Block):
         allowed = {"waypoints", "loop", "bounds_scale", "speed", "synchronize"}
         extra = set(params) - allowed
         if extra:
-            raise ValueError(f"unknown parameter {sorted(extra)[0]!r} (allowed: {', '.join(sorted(allowed))})")
+            raise ParamError(sorted(extra)[0], f"unknown parameter (allowed: {', '.join(sorted(allowed))})")
         n = target.n
         program = []
-        for i, wp in enumerate(params.get("waypoints", []) or []):
+        waypoints = params.get("waypoints", []) or []
+        if not isinstance(waypoints, list):
+            raise ParamError("waypoints", "expected a list of {q, duration, dwell}")
+        for i, wp in enumerate(waypoints):
             if not isinstance(wp, dict) or "q" not in wp:
-                raise ValueError(f"waypoints[{i}] must be a mapping with q")
+                raise ParamError(f"waypoints[{i}]", "must be a mapping with q")
             q = wp["q"]
             if not isinstance(q, list) or len(q) != n or not all(
                     isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in q):
-                raise ValueError(f"waypoints[{i}].q must list {n} finite numbers")
+                raise ParamError(f"waypoints[{i}].q", f"must list {n} finite numbers")
             for j, x in enumerate(q):
                 if not target.position_min[j] <= x <= target.position_max[j]:
-                    raise ValueError(f"waypoints[{i}].q[{j}] = {x} outside the position limits of joint "
-                                     f"{target.joint_names[j]!r}")
+                    raise ParamError(f"waypoints[{i}].q[{j}]", f"{x} outside the position limits of joint "
+                                                               f"{target.joint_names[j]!r}")
             dur = wp.get("duration")
-            if dur is not None and not (isinstance(dur, (int, float)) and dur > 0):
-                raise ValueError(f"waypoints[{i}].duration must be > 0")
+            if dur is not None and not (isinstance(dur, (int, float)) and not isinstance(dur, bool) and dur > 0):
+                raise ParamError(f"waypoints[{i}].duration", "must be > 0")
             dwell = wp.get("dwell", 0.0)
-            if not isinstance(dwell, (int, float)) or dwell < 0:
-                raise ValueError(f"waypoints[{i}].dwell must be >= 0")
+            if not isinstance(dwell, (int, float)) or isinstance(dwell, bool) or dwell < 0:
+                raise ParamError(f"waypoints[{i}].dwell", "must be >= 0")
             extra = set(wp) - {"q", "duration", "dwell"}
             if extra:
-                raise ValueError(f"waypoints[{i}]: unknown key {sorted(extra)[0]!r}")
+                raise ParamError(f"waypoints[{i}].{sorted(extra)[0]}", "unknown key (allowed: q, duration, dwell)")
             program.append({"q": [float(x) for x in q], "duration": None if dur is None else float(dur),
                             "dwell": float(dwell)})
         scale = params.get("bounds_scale", 1.0)
         if not isinstance(scale, (int, float)) or not 0 < scale <= 1:
-            raise ValueError(f"bounds_scale must be in (0, 1], got {scale!r}")
+            raise ParamError("bounds_scale", f"must be in (0, 1], got {scale!r}")
         speed = params.get("speed", 1.0)
         if not isinstance(speed, (int, float)) or not 0 < speed <= 1:
-            raise ValueError(f"speed must be in (0, 1], got {speed!r}")
+            raise ParamError("speed", f"must be in (0, 1], got {speed!r}")
         loop = params.get("loop", True)
         if not isinstance(loop, bool):
-            raise ValueError("loop must be true or false")
+            raise ParamError("loop", "must be true or false")
         sync = params.get("synchronize", True)
         if not (sync is True or sync is False or sync in ("time", "phase")):
-            raise ValueError(f"synchronize must be true, false, phase or time, got {sync!r}")
+            raise ParamError("synchronize", f"must be true, false, phase or time, got {sync!r}")
         return cls(target, period, program, loop, float(scale), float(speed), sync)
 
     # --- wiring ---------------------------------------------------------------------------

@@ -182,3 +182,19 @@ def wrist_singular_configuration(kin: ArmKinematics, y: float = 0.83,
 
     sol = least_squares(res, np.asarray(q_seed[:3], dtype=float), xtol=1e-15, ftol=1e-15, gtol=1e-15)
     return np.r_[sol.x, 0.0, 0.0, 0.0]
+
+
+def arm_from_params(params: dict) -> ArmKinematics:
+    """The arm of a path block's params ``urdf`` (default the Comau model) and ``tool_frame``
+    (default the flange); a bad model is a ParamError at ``urdf``."""
+    from rtcore.contracts.errors import ParamError
+    from rtcore.contracts.params import text
+
+    urdf = params.get("urdf", DEFAULT_URDF)
+    if not isinstance(urdf, Path):
+        urdf = text(urdf, "urdf")
+    frame = text(params.get("tool_frame", "flange"), "tool_frame")
+    try:
+        return ArmKinematics(urdf, frame)
+    except (OSError, ValueError) as exc:   # the URDF file: missing, not a chain, no such frame
+        raise ParamError("urdf", str(exc)) from None

@@ -22,6 +22,8 @@ import numpy as np
 from numba import njit
 
 from planners.paths.orientation import axis_angle, axis_rotation, orientation_from_config, rotation_matrix, vec3
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import mapping, number, required, typename, under, unknown_keys
 
 LINE = 0
 ARC = 1
@@ -133,7 +135,7 @@ class Line:
         object.__setattr__(self, "start", vec3(self.start, "line start"))
         object.__setattr__(self, "end", vec3(self.end, "line end"))
         if self.length < 1e-9:
-            raise ValueError("line: start and end coincide")
+            raise ParamError("end", "line: start and end coincide")
 
     @property
     def length(self) -> float:
@@ -159,16 +161,16 @@ class Arc:
         object.__setattr__(self, "start", vec3(self.start, "arc start"))
         n = vec3(self.normal, "arc normal")
         if np.linalg.norm(n) < 1e-12:
-            raise ValueError("arc: normal is zero")
+            raise ParamError("normal", "arc: normal is zero")
         n = n / np.linalg.norm(n)
         object.__setattr__(self, "normal", n)
         r = self.start - self.center
         if abs(float(r @ n)) > 1e-9 * max(1.0, np.linalg.norm(r)):
-            raise ValueError("arc: start - center is not perpendicular to the normal")
+            raise ParamError("normal", "arc: start - center is not perpendicular to the normal")
         if np.linalg.norm(r) < 1e-6:
-            raise ValueError("arc: radius below 1 um")
+            raise ParamError("radius", "arc: radius below 1 um")
         if not (0.0 < abs(self.angle) <= 2 * math.pi):
-            raise ValueError("arc: angle must be in (0, 2 pi] in magnitude")
+            raise ParamError("angle", "arc: angle must be in (0, 2 pi] in magnitude")
         if self.angle < 0:  # same arc, turning about -normal
             object.__setattr__(self, "normal", -n)
             object.__setattr__(self, "angle", -float(self.angle))
@@ -181,7 +183,7 @@ class Arc:
         t = t / np.linalg.norm(t)
         n = n - (n @ t) * t
         if np.linalg.norm(n) < 1e-12:
-            raise ValueError("arc: normal parallel to the tangent")
+            raise ParamError("normal", "arc: normal parallel to the tangent")
         n = n / np.linalg.norm(n)
         center = vec3(start, "arc start") + radius * np.cross(n, t)
         return cls(center, start, n, angle)
@@ -225,19 +227,19 @@ class Path:
     def __init__(self, segments, orientation):
         segments = list(segments)
         if not segments:
-            raise ValueError("path: no segments")
+            raise ParamError("segments", "path: no segments")
         for i in range(1, len(segments)):
             a, b = segments[i - 1], segments[i]
             gap = float(np.linalg.norm(a.end - b.start))
             if gap > JUNCTION_TOL:
-                raise ValueError(f"path: segment {i} starts {gap:.3g} m away from the end of segment {i - 1}")
+                raise ParamError(f"segments[{i}]", f"path: segment {i} starts {gap:.3g} m away from the end of segment {i - 1}")
             kink = float(np.linalg.norm(a.tangent_end() - b.tangent_start()))
             if kink > 1e-7:
-                raise ValueError(f"path: tangent is discontinuous at the junction of segments {i - 1} and {i} "
+                raise ParamError(f"segments[{i}]", f"path: tangent is discontinuous at the junction of segments {i - 1} and {i} "
                                  f"(|dt| = {kink:.3g}); insert an arc")
         if isinstance(orientation, tuple) and len(orientation) == 3 and isinstance(orientation[0], str):
             if orientation[0] != "slerp":
-                raise ValueError(f"path: unknown orientation law {orientation[0]!r}")
+                raise ParamError("orientation", f"path: unknown orientation law {orientation[0]!r}")
             Ra = rotation_matrix(orientation[1], "orientation start")
             Rb = rotation_matrix(orientation[2], "orientation end")
             w, th = axis_angle(Rb @ Ra.T)
@@ -250,7 +252,7 @@ class Path:
         elif isinstance(orientation, (list, tuple)) and len(orientation) and np.ndim(orientation[0]) == 2:
             Rs = [rotation_matrix(R, f"orientation {i}") for i, R in enumerate(orientation)]
             if len(Rs) != len(segments) + 1:
-                raise ValueError(f"path: {len(segments)} segments need {len(segments) + 1} orientations, got {len(Rs)}")
+                raise ParamError("orientation", f"path: {len(segments)} segments need {len(segments) + 1} orientations, got {len(Rs)}")
         else:
             R = rotation_matrix(orientation, "orientation")
             Rs = [R] * (len(segments) + 1)
@@ -284,7 +286,7 @@ class Path:
             wa = P[i - 1, _KAPPA] * P[i - 1, _W:_W + 3]
             wb = P[i, _KAPPA] * P[i, _W:_W + 3]
             if np.linalg.norm(wa - wb) > 1e-9:
-                raise ValueError(f"path: the orientation rate jumps at the junction of segments {i - 1} and {i} "
+                raise ParamError(f"segments[{i}]", f"path: the orientation rate jumps at the junction of segments {i - 1} and {i} "
                                  f"({np.linalg.norm(wa - wb):.3g} rad/m); use one SLERP over the whole path "
                                  f"(\"slerp\", R_start, R_end) or matching keyframes")
         self.packed = P
@@ -307,41 +309,60 @@ class Path:
         {approach: [ax, ay, az], x_axis: [...]} (tool z axis = approach); {slerp: [o_start, o_end]}
         for one SLERP over the whole path; or a list of those per segment boundary.
         """
-        if not isinstance(spec, dict) or "segments" not in spec:
-            raise ValueError("path: expected a mapping with 'segments' and 'orientation'")
+        spec = mapping(spec, "", optional=False)
+        unknown_keys(spec, {"segments", "orientation"})
+        items = required(spec, "segments", why="a list of {line: ...} or {arc: ...}")
+        if not isinstance(items, list):
+            raise ParamError("segments", f"expected a list of {{line: ...}} or {{arc: ...}}, got {typename(items)}")
         segs = []
         cur = None
         tan = None
-        for i, item in enumerate(spec["segments"]):
+        for i, item in enumerate(items):
             if not isinstance(item, dict) or len(item) != 1:
-                raise ValueError(f"path.segments[{i}]: expected one of {{line: ...}} or {{arc: ...}}")
+                raise ParamError(f"segments[{i}]", "expected one of {line: ...} or {arc: ...}")
             kind, args = next(iter(item.items()))
-            if kind == "line":
-                start = args.get("start", cur)
-                if start is None:
-                    raise ValueError(f"path.segments[{i}].line: 'start' missing")
-                seg = Line(start, args["end"])
-            elif kind == "arc":
-                start = args.get("start", cur)
-                if start is None or tan is None and "tangent" not in args:
-                    raise ValueError(f"path.segments[{i}].arc: needs a previous segment or 'start' and 'tangent'")
-                seg = Arc.tangent_to(start, args.get("tangent", tan), args["normal"], float(args["radius"]),
-                                     float(args["angle"]))
-            else:
-                raise ValueError(f"path.segments[{i}]: unknown segment type {kind!r}")
+            with under(f"segments[{i}].{kind}"):
+                args = mapping(args, "", optional=False)
+                if kind == "line":
+                    unknown_keys(args, {"start", "end"})
+                    start = vec3(args["start"], "start") if "start" in args else cur
+                    if start is None:
+                        raise ParamError("start", "required (the first segment has no previous end)")
+                    seg = Line(start, vec3(required(args, "end"), "end"))
+                elif kind == "arc":
+                    unknown_keys(args, {"start", "tangent", "normal", "radius", "angle"})
+                    start = vec3(args["start"], "start") if "start" in args else cur
+                    if start is None or tan is None and "tangent" not in args:
+                        raise ParamError("", "arc: needs a previous segment or 'start' and 'tangent'")
+                    tangent = vec3(args["tangent"], "tangent") if "tangent" in args else tan
+                    seg = Arc.tangent_to(start, tangent, vec3(required(args, "normal"), "normal"),
+                                         number(required(args, "radius"), "radius"),
+                                         number(required(args, "angle"), "angle"))
+                else:
+                    raise ParamError("", f"unknown segment type {kind!r} (line or arc)")
             segs.append(seg)
             cur = seg.end
             tan = seg.tangent_end()
-        ori = spec.get("orientation")
-        if ori is None:
-            raise ValueError("path: 'orientation' missing")
-        if isinstance(ori, dict) and "slerp" in ori:
-            a, b = ori["slerp"]
-            ori = ("slerp", orientation_from_config(a), orientation_from_config(b))
-        elif isinstance(ori, list) and ori and isinstance(ori[0], dict):
-            ori = [orientation_from_config(o) for o in ori]
-        else:
-            ori = orientation_from_config(ori)
+        ori = required(spec, "orientation")
+        with under("orientation"):
+            if isinstance(ori, dict) and "slerp" in ori:
+                unknown_keys(ori, {"slerp"})
+                ends = ori["slerp"]
+                if not isinstance(ends, list) or len(ends) != 2:
+                    raise ParamError("slerp", "expected [start orientation, end orientation]")
+                with under("slerp[0]"):
+                    a = orientation_from_config(ends[0])
+                with under("slerp[1]"):
+                    b = orientation_from_config(ends[1])
+                ori = ("slerp", a, b)
+            elif isinstance(ori, list) and ori and isinstance(ori[0], dict):
+                oris = []
+                for j, o in enumerate(ori):
+                    with under(f"[{j}]"):
+                        oris.append(orientation_from_config(o))
+                ori = oris
+            else:
+                ori = orientation_from_config(ori)
         return cls(segs, ori)
 
     def evaluate(self, s: float):

@@ -5,13 +5,17 @@ import math
 
 import numpy as np
 
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import mapping
+
 
 def orientation_from_config(o) -> np.ndarray:
     """Tool orientation of a config entry: {rpy: [r, p, y]} (R = Rz Ry Rx), {approach, x_axis}
     (the z axis, and the x axis made orthogonal to it), or a 3x3 rotation matrix."""
     if isinstance(o, dict):
+        o = mapping(o, "")
         if "rpy" in o:
-            r, p, y = (float(v) for v in o["rpy"])
+            r, p, y = vec3(o["rpy"], "rpy")
             return _rz(y) @ _ry(p) @ _rx(r)
         if "approach" in o:
             z = vec3(o["approach"], "approach")
@@ -19,28 +23,34 @@ def orientation_from_config(o) -> np.ndarray:
             z = z / np.linalg.norm(z)
             x = x - (x @ z) * z
             if np.linalg.norm(x) < 1e-9:
-                raise ValueError("orientation: x_axis parallel to approach")
+                raise ParamError("x_axis", "parallel to approach")
             x = x / np.linalg.norm(x)
             return np.column_stack([x, np.cross(z, x), z])
-        raise ValueError("orientation: expected 'rpy' or 'approach'")
-    return rotation_matrix(o, "orientation")
+        raise ParamError("", "orientation: expected 'rpy' or 'approach'")
+    return rotation_matrix(o, "")
 
 
 def vec3(v, what: str) -> np.ndarray:
-    """v as 3 finite floats, or a ValueError naming `what`."""
-    a = np.asarray(v, dtype=float).reshape(-1)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{what}: expected 3 finite numbers, got {v!r}")
+    """v as 3 finite floats, or a ParamError naming `what`."""
+    try:
+        a = np.asarray(v, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ParamError(what, f"expected 3 finite numbers, got {v!r}")
     return a
 
 
 def rotation_matrix(R, what: str) -> np.ndarray:
-    """R as a checked 3x3 rotation matrix, or a ValueError naming `what`."""
-    R = np.asarray(R, dtype=float)
+    """R as a checked 3x3 rotation matrix, or a ParamError naming `what`."""
+    try:
+        R = np.asarray(R, dtype=float)
+    except (TypeError, ValueError):
+        raise ParamError(what, "expected a 3x3 rotation matrix") from None
     if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        raise ValueError(f"{what}: expected a 3x3 rotation matrix")
+        raise ParamError(what, "expected a 3x3 rotation matrix")
     if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
-        raise ValueError(f"{what}: not a rotation matrix (R^T R != I or det < 0)")
+        raise ParamError(what, "not a rotation matrix (R^T R != I or det < 0)")
     return R
 
 

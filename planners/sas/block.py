@@ -21,9 +21,9 @@ import math
 
 import numpy as np
 
-from planners.kinematics.arm import DEFAULT_URDF, ArmKinematics
 from planners.paths.cartesian import Path
 from planners.time_laws.shuttle import path_target
+from planners.kinematics.arm import arm_from_params
 from planners.tss.path_check import check_initial_at_path_start
 from planners.tss.limits import longitudinal_limits, target_limit_pair
 from planners.sas.cross_check import OSQPCrossCheck
@@ -33,7 +33,11 @@ from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.hybrid import SCALED as HYBRID_SCALED
 from rtcore.contracts.block import Block
 from rtcore.contracts.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, PATH_TARGET
+from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
+from rtcore.contracts.params import (boolean, choice, integer, joint_vector, mapping, number, required, text,
+                                     under, unknown_keys)
+from rtcore.contracts.target import TargetSpec
 
 SAS_LP_INFEASIBLE = EventType("sas_lp_infeasible", "the EBE LP had no solution; the last feasible bounds are kept",
                               "s, action", lambda ev: f"SAS: EBE LP infeasible at s = {ev.get('s', 0.0):.4f} m "
@@ -55,7 +59,7 @@ _REST = 1e-9
 STOP_JERK = 4000.0
 
 
-def _joint_limits(target, n: int) -> np.ndarray:
+def _joint_limits(target: TargetSpec | None, n: int) -> np.ndarray:
     """(4, n) [qd_min, qd_max, qdd_min, qdd_max] from the target (the SAS bounds velocity and
     acceleration; the guard's jerk limit must admit the NFS's acceleration steps, docs/sas.md)."""
     if target is None:
@@ -72,7 +76,7 @@ def _longitudinal(spec) -> dict:
     time-law brakes and accelerates alike, so they must be symmetric."""
     ll = longitudinal_limits(spec, LONGITUDINAL_DEFAULT, required=True)
     if np.any(ll[0::2] != -ll[1::2]):
-        raise ValueError(f"longitudinal_limits: the SAS time-law needs symmetric limits, got {spec!r}")
+        raise ParamError("longitudinal_limits", f"the SAS time-law needs symmetric limits, got {spec!r}")
     return {"velocity": float(ll[1]), "acceleration": float(ll[3]), "jerk": float(ll[5])}
 
 
@@ -92,49 +96,41 @@ class SASBlock(Block):
         n = sas.kin.n
         self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "sas_phi": 6, "sas_bounds": 12,
                         "sas_alarm": 1, "sas_lp_case": 1, "sas_state": 3, "tcp_ref": 3}
-        tl = dict(time_law or {"type": "cycle", "dwell": 0.5})
-        unknown = set(tl) - {"type", "dwell"}
-        if unknown:
-            raise ValueError(f"time_law: unknown key(s) {sorted(unknown)}")
-        kind = tl.get("type", "cycle")
-        if kind not in ("step", "cycle"):
-            raise ValueError(f"time_law.type {kind!r}: expected 'step' or 'cycle'")
+        tl = dict(mapping(time_law, "time_law") or {"type": "cycle", "dwell": 0.5})
+        unknown_keys(tl, {"type", "dwell"}, "time_law")
+        kind = choice(tl.get("type", "cycle"), "time_law.type", ("step", "cycle"))
         self.cyclic_config = kind == "cycle"
-        dwell = float(tl.get("dwell", 0.5))
-        if not (math.isfinite(dwell) and dwell >= 0):
-            raise ValueError("time_law.dwell must be a finite number >= 0")
+        dwell = number(tl.get("dwell", 0.5), "time_law.dwell", nonneg=True)
         self.dwell_samples = int(round(dwell / sas.period))
         self.cross = None
         if cross_check:
-            cc = dict(cross_check)
-            unknown = set(cc) - {"solver", "every", "tolerance"}
-            if unknown:
-                raise ValueError(f"cross_check: unknown key(s) {sorted(unknown)}")
-            if cc.get("solver", "osqp") != "osqp":
-                raise ValueError(f"cross_check.solver {cc.get('solver')!r}: only 'osqp' is supported")
-            self.cross = OSQPCrossCheck(N_VARS, N_ROWS, int(cc.get("every", 100)), float(cc.get("tolerance", 1e-3)))
+            cc = mapping(cross_check, "cross_check")
+            unknown_keys(cc, {"solver", "every", "tolerance"}, "cross_check")
+            choice(cc.get("solver", "osqp"), "cross_check.solver", ("osqp",))
+            self.cross = OSQPCrossCheck(N_VARS, N_ROWS, integer(cc.get("every", 100), "cross_check.every", lo=1),
+                                        number(cc.get("tolerance", 1e-3), "cross_check.tolerance", positive=True))
         self._sig = None
         self._events: list[dict] = []
         self.reset()
 
     @classmethod
-    def from_config(cls, params: dict, target, period: float) -> "SASBlock":
-        params = dict(params or {})
-        unknown = set(params) - _PARAM_KEYS
-        if unknown:
-            raise ValueError(f"SASBlock params: unknown key(s) {sorted(unknown)}; known: {sorted(_PARAM_KEYS)}")
-        for key in ("path", "q_seed"):
-            if key not in params:
-                raise ValueError(f"SASBlock params: {key!r} missing")
-        kin = ArmKinematics(params.get("urdf", DEFAULT_URDF), params.get("tool_frame", "flange"))
-        path = Path.from_config(params["path"])
+    def from_config(cls, params: dict, target: TargetSpec | None, period: float) -> "SASBlock":
+        params = dict(mapping(params, ""))
+        unknown_keys(params, _PARAM_KEYS)
+        required(params, "path")
+        kin = arm_from_params(params)
+        if target is not None and target.n != kin.n:
+            raise ParamError("urdf", f"the model has {kin.n} joints, the target {target.n}")
+        q_seed = joint_vector(required(params, "q_seed", why="selects the IK branch"), "q_seed", kin.n)
+        with under("path"):
+            path = Path.from_config(params["path"])
         sas = SAS(kin, path, period, _joint_limits(target, kin.n), _longitudinal(params.get("longitudinal_limits")),
-                  params["q_seed"], tuning=params.get("sas"), margin=float(params.get("margin", 0.97)),
-                  solver=params.get("solver", "custom"), enabled=bool(params.get("enabled", True)),
-                  hybrid=params.get("hybrid"))
+                  q_seed, tuning=params.get("sas"), margin=number(params.get("margin", 0.97), "margin"),
+                  solver=choice(params.get("solver", "custom"), "solver", ("custom", "highs")),
+                  enabled=boolean(params.get("enabled", True), "enabled"), hybrid=params.get("hybrid"))
         check_initial_at_path_start(target, sas.q_start)
-        return cls(sas, params.get("time_law"), params.get("cross_check"), params.get("name", "sas"),
-                   bool(params.get("stop_on_infeasible", True)))
+        return cls(sas, params.get("time_law"), params.get("cross_check"), text(params.get("name", "sas"), "name"),
+                   boolean(params.get("stop_on_infeasible", True), "stop_on_infeasible"))
 
     # ---- contract ----------------------------------------------------------------------------
     def bind(self, signals: dict) -> None:

@@ -11,6 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import mapping, number
+
 from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path
 from planners.sas.cycle import ST_OK, advance_time_law, sas_finish, sas_orientation_step, sas_prepare
@@ -44,27 +47,22 @@ def hybrid_params(spec, ll: TimeLawLimits, length: float):
     if spec is True:
         spec = {}
     if not isinstance(spec, dict):
-        raise ValueError(f"hybrid = {spec!r}: expected a mapping, true or false")
+        raise ParamError("hybrid", f"{spec!r}: expected a mapping, true or false")
     unknown = set(spec) - set(HYBRID_DEFAULTS)
     if unknown:
-        raise ValueError(f"hybrid: unknown key(s) {sorted(unknown)} (known: {sorted(HYBRID_DEFAULTS)})")
+        raise ParamError(f"hybrid.{sorted(unknown)[0]}", f"unknown key (known: {sorted(HYBRID_DEFAULTS)})")
     h = dict(HYBRID_DEFAULTS)
     for key, val in spec.items():
-        try:
-            h[key] = float(val)
-        except (TypeError, ValueError):
-            raise ValueError(f"hybrid.{key} = {val!r}: expected a number") from None
-        if not math.isfinite(h[key]) or h[key] < 0:
-            raise ValueError(f"hybrid.{key} = {val!r}: expected a finite number >= 0")
+        h[key] = number(val, f"hybrid.{key}", nonneg=True)
     if not 0.0 < h["max_deviation_deg"] <= 90.0:
-        raise ValueError(f"hybrid.max_deviation_deg = {h['max_deviation_deg']}: expected 0 < value <= 90")
+        raise ParamError("hybrid.max_deviation_deg", f"{h['max_deviation_deg']}: expected 0 < value <= 90")
     if not 0.0 < h["share"] < 1.0:
-        raise ValueError(f"hybrid.share = {h['share']}: expected 0 < share < 1 (the rest is the LP's room)")
+        raise ParamError("hybrid.share", f"{h['share']}: expected 0 < share < 1 (the rest is the LP's room)")
     if h["v_R"] <= 0.0:
-        raise ValueError("hybrid.v_R must be > 0")
+        raise ParamError("hybrid.v_R", "must be > 0")
     points = int(h["lookahead_points"])
     if points != h["lookahead_points"] or not 1 <= points <= 16:
-        raise ValueError(f"hybrid.lookahead_points = {h['lookahead_points']}: expected an integer 1..16")
+        raise ParamError("hybrid.lookahead_points", f"{h['lookahead_points']}: expected an integer 1..16")
     hp = HybridParams(share=h["share"], q_bar=h["q_bar"], v_R=h["v_R"], floor_s=1e-9 * max(1.0, ll.a_max),
                       floor_u=1e-9 * max(1.0, ll.j_max), lookahead=h["lookahead"], length=float(length),
                       brake=h["brake"])
@@ -103,24 +101,23 @@ class SAS:
         if np.any(jl[0] >= 0) or np.any(jl[1] <= 0) or np.any(jl[2] >= 0) or np.any(jl[3] <= 0):
             raise ValueError("joint limits need min < 0 < max")
         if not 0.0 < margin <= 1.0:
-            raise ValueError(f"margin {margin}: expected 0 < margin <= 1")
+            raise ParamError("margin", f"{margin}: expected 0 < margin <= 1")
         self.margin = float(margin)
         self.true_limits = JointLimits(*(np.ascontiguousarray(r) for r in jl))
         self.limits = JointLimits(*(np.ascontiguousarray(r * margin) for r in jl))
         t = dict(MODEL_TUNING)
-        for key, val in (tuning or {}).items():
+        for key, val in mapping(tuning, "sas").items():
             if key not in SEED_TUNING:
-                raise ValueError(f"sas.{key}: unknown (known: {sorted(SEED_TUNING)})")
-            t[key] = float(val)
-            if not math.isfinite(t[key]) or t[key] < 0:
-                raise ValueError(f"sas.{key} = {val!r}: expected a finite number >= 0")
-        if t["r"] <= 0 or t["k"] <= 0:
-            raise ValueError("sas.r and sas.k must be > 0")
+                raise ParamError(f"sas.{key}", f"unknown (known: {sorted(SEED_TUNING)})")
+            t[key] = number(val, f"sas.{key}", nonneg=True)
+        for key in ("r", "k"):
+            if t[key] <= 0:
+                raise ParamError(f"sas.{key}", "must be > 0")
         self.enabled = enabled
         self.ll = TimeLawLimits(float(longitudinal["velocity"]), float(longitudinal["acceleration"]),
                                 float(longitudinal["jerk"]))
         if min(self.ll) <= 0:
-            raise ValueError("longitudinal_limits: velocity, acceleration and jerk must be > 0")
+            raise ParamError("longitudinal_limits", "velocity, acceleration and jerk must be > 0")
         self.hybrid, max_dev, points = hybrid_params(hybrid, self.ll, path.length)
         self.tuning = Tuning(period=self.period, **t, max_dev=max_dev,
                              om_speed=self.ll.v_max if self.hybrid is not None else 0.0)

@@ -13,6 +13,8 @@ from numba import njit
 from numba.extending import overload
 
 from planners.records import kind_of, law_reference, new_record
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import choice, mapping, number, unknown_keys
 
 
 @njit(cache=True, nogil=True)
@@ -95,7 +97,8 @@ class _MoveThenRest(_CyclicTimeLaw):
 
     def __post_init__(self):
         if not (0.0 < self.move_time <= self.cycle_period):
-            raise ValueError("time law needs 0 < move_time <= cycle_period")
+            raise ParamError("move_time", f"need 0 < move_time <= cycle_period, got {self.move_time} "
+                                          f"and {self.cycle_period}")
 
     @property
     def param(self) -> float:
@@ -122,8 +125,10 @@ class CyclicSineTimeLaw(_CyclicTimeLaw):
     kind: int = LAW_SINE
 
     def __post_init__(self):
-        if not (self.cycle_period > 0.0 and 0.0 <= self.depth <= 1.0):
-            raise ValueError("sine time law needs cycle_period > 0 and 0 <= depth <= 1")
+        if not self.cycle_period > 0.0:
+            raise ParamError("cycle_period", f"must be > 0, got {self.cycle_period}")
+        if not 0.0 <= self.depth <= 1.0:
+            raise ParamError("depth", f"must be in [0, 1], got {self.depth}")
 
     @property
     def param(self) -> float:
@@ -142,26 +147,21 @@ class CyclicRampTimeLaw(_MoveThenRest):
 
 
 
+#: kind -> (law, its parameters)
+CYCLIC_LAWS = {"bump": (CyclicBumpTimeLaw, ("cycle_period", "move_time")),
+               "ramp": (CyclicRampTimeLaw, ("cycle_period", "move_time")),
+               "sine": (CyclicSineTimeLaw, ("cycle_period", "depth"))}
+
+
 def make_cyclic_law(spec: dict):
-    """{kind: ramp | bump, cycle_period, move_time} or {kind: sine, cycle_period, depth}."""
-    spec = dict(spec)
-    kind = spec.pop("kind", "ramp")
-    if kind == "bump":
-        bad = set(spec) - {"cycle_period", "move_time"}
-        if bad:
-            raise ValueError(f"time_law: unknown keys {sorted(bad)}")
-        return CyclicBumpTimeLaw(float(spec.get("cycle_period", 2.0)), float(spec.get("move_time", 1.0)))
-    if kind == "ramp":
-        bad = set(spec) - {"cycle_period", "move_time"}
-        if bad:
-            raise ValueError(f"time_law: unknown keys {sorted(bad)}")
-        return CyclicRampTimeLaw(float(spec.get("cycle_period", 1.5)), float(spec.get("move_time", 0.3)))
-    if kind == "sine":
-        bad = set(spec) - {"cycle_period", "depth"}
-        if bad:
-            raise ValueError(f"time_law: unknown keys {sorted(bad)}")
-        return CyclicSineTimeLaw(float(spec.get("cycle_period", 0.8)), float(spec.get("depth", 1.0)))
-    raise ValueError(f"time_law.kind must be 'ramp', 'bump' or 'sine', got {kind!r}")
+    """{kind: ramp | bump, cycle_period, move_time} or {kind: sine, cycle_period, depth}; a bad
+    spec is a ParamError naming its key (relative to ``spec``)."""
+    spec = mapping(spec, "")
+    kind = choice(spec.get("kind", "ramp"), "kind", tuple(CYCLIC_LAWS))
+    cls, keys = CYCLIC_LAWS[kind]
+    unknown_keys(spec, {"kind", *keys})
+    values = {k: number(spec[k], k) for k in keys if k in spec}
+    return cls(**values)
 
 
 KIND = "cyclic_law"

@@ -3,6 +3,9 @@ dwell at each end (``cycle``, the demo of the Cartesian configs); the scaling en
 target into a feasible time-law."""
 from __future__ import annotations
 
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import choice, mapping, number, unknown_keys
+
 
 class ShuttleLaw:
     """The rest target of a path of length L: L once (``cyclic=False``), or L and 0 in turn, each
@@ -10,7 +13,7 @@ class ShuttleLaw:
 
     def __init__(self, length: float, cyclic: bool, dwell_samples: int):
         if dwell_samples < 0:
-            raise ValueError("time_law.dwell must be >= 0")
+            raise ParamError("dwell", "must be >= 0")
         self.length = float(length)
         self.cyclic = cyclic
         self.dwell_samples = int(dwell_samples)
@@ -18,11 +21,12 @@ class ShuttleLaw:
 
     @classmethod
     def from_config(cls, spec: dict | None, length: float, period: float) -> "ShuttleLaw":
-        spec = dict(spec or {"type": "cycle", "dwell": 0.5})
-        kind = spec.get("type", "cycle")
-        if kind not in ("step", "cycle"):
-            raise ValueError(f"time_law.type {kind!r}: expected 'step' or 'cycle'")
-        return cls(length, kind == "cycle", int(round(float(spec.get("dwell", 0.5)) / period)))
+        """A ParamError names the key relative to ``spec`` (the block's ``time_law``)."""
+        spec = dict(mapping(spec, "") or {"type": "cycle", "dwell": 0.5})
+        unknown_keys(spec, {"type", "dwell"})
+        kind = choice(spec.get("type", "cycle"), "type", ("step", "cycle"))
+        dwell = number(spec.get("dwell", 0.5), "dwell", nonneg=True)
+        return cls(length, kind == "cycle", int(round(dwell / period)))
 
     def reset(self) -> None:
         self.target = self.length

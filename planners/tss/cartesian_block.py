@@ -1,13 +1,12 @@
-"""Pipeline block of the Cartesian TSS (config type ``planners.tss:CartesianTSSBlock``)."""
+"""Pipeline block of the Cartesian TSS (config kind ``cartesian_tss``)."""
 from __future__ import annotations
 
 import math
 
-
 import numpy as np
 from numba import njit
 
-from planners.kinematics.arm import ArmKinematics
+from planners.kinematics.arm import arm_from_params
 from planners.paths.cartesian import Path
 from planners.time_laws.shuttle import ShuttleLaw, path_target
 from planners.tss import flags as F
@@ -18,7 +17,10 @@ from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import OK, STATUS_TEXT, copy_references
 from planners.tss.path_check import check_initial_at_path_start
 from planners.tss.limits import limit_pairs, longitudinal_limits, target_limit_pair
+from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
+from rtcore.contracts.params import boolean, joint_vector, mapping, number, required, text, under, unknown_keys
+from rtcore.contracts.target import TargetSpec
 
 TSS_FAULT = EventType("tss_fault", "the Cartesian TSS lost its path (IK failure): joint-space stop",
                       "block, reason, s, action",
@@ -48,46 +50,33 @@ _PARAM_KEYS = {"mode", "path", "q_seed", "cartesian_limits", "longitudinal_limit
                "name"}
 
 
-def _limits_from_target(target, n: int) -> tuple[np.ndarray, np.ndarray | None]:
-    """Joint limits (6, n) and position range (2, n) from a TargetSpec (duck-typed), or Table 3.2."""
+def _limits_from_target(target: TargetSpec | None, n: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Joint limits (6, n) and position range (2, n) of the target, or Table 3.2 without one."""
     base = ScalingLimits.table_3_2().joint.copy()
     if target is None:
         return base, None
     out = np.zeros((6, n))
-    for r, attr in enumerate(("velocity", "acceleration", "jerk")):
-        out[2 * r], out[2 * r + 1] = target_limit_pair(target, attr, n)
-    if getattr(target, "position_min", None) is not None and getattr(target, "position_max", None) is not None:
-        pos = np.vstack([np.asarray(target.position_min, dtype=float), np.asarray(target.position_max, dtype=float)])
-    else:
-        pos = getattr(target, "position", None)
-        if pos is not None:
-            pos = np.asarray(pos, dtype=float)
-            pos = pos.T if pos.shape == (n, 2) else pos
-    if pos is not None and pos.shape != (2, n):
-        raise ValueError(f"target: joint position limits must be {n} [min, max] pairs")
-    return out, pos
+    for r, kind in enumerate(("velocity", "acceleration", "jerk")):
+        out[2 * r], out[2 * r + 1] = target_limit_pair(target, kind, n)
+    return out, np.vstack(target_limit_pair(target, "position", n))
 
 
 def _cart_limits(spec: dict | None) -> np.ndarray:
     c = ScalingLimits.table_3_2().cartesian.copy()
-    if not spec:
-        return c
+    spec = mapping(spec, "cartesian_limits")
+    unknown_keys(spec, {"velocity", "acceleration", "jerk"}, "cartesian_limits")
     for r, key in enumerate(("velocity", "acceleration", "jerk")):
         if key in spec:
             c[2 * r], c[2 * r + 1] = limit_pairs(spec[key], 6, f"cartesian_limits.{key}")
-    unknown = set(spec) - {"velocity", "acceleration", "jerk"}
-    if unknown:
-        raise ValueError(f"cartesian_limits: unknown key(s) {sorted(unknown)}")
     return c
 
 
 def _overrun(value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"stop_overrun = {value!r}: expected a distance in m") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParamError("stop_overrun", f"{value!r}: expected a distance in m")
+    v = float(value)
     if not (math.isfinite(v) and v >= 0.0):
-        raise ValueError(f"stop_overrun = {value!r}: expected a finite distance >= 0 (m)")
+        raise ParamError("stop_overrun", f"{value!r}: expected a finite distance >= 0 (m)")
     return v
 
 
@@ -112,7 +101,8 @@ class CartesianTSSBlock(Block):
         n = tss.kin.n
         self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_state": 3,
                         "tss_bounds": 6, "tcp_ref": 3}
-        self.law = ShuttleLaw.from_config(time_law, tss.length, tss.period)
+        with under("time_law"):
+            self.law = ShuttleLaw.from_config(time_law, tss.length, tss.period)
         self._sig = None
         self._events: list[dict] = []
         self._stop_bank = None
@@ -121,32 +111,37 @@ class CartesianTSSBlock(Block):
         self.reset()
 
     @classmethod
-    def from_config(cls, params: dict, target, period: float) -> "CartesianTSSBlock":
-        params = dict(params or {})
-        unknown = set(params) - _PARAM_KEYS
-        if unknown:
-            raise ValueError(f"CartesianTSSBlock params: unknown key(s) {sorted(unknown)}; known: {sorted(_PARAM_KEYS)}")
-        if "path" not in params:
-            raise ValueError("CartesianTSSBlock params: 'path' missing")
-        if "q_seed" not in params:
-            raise ValueError("CartesianTSSBlock params: 'q_seed' missing (selects the IK branch)")
-        from planners.kinematics.arm import DEFAULT_URDF
-
-        kin = ArmKinematics(params.get("urdf", DEFAULT_URDF), params.get("tool_frame", "flange"))
+    def from_config(cls, params: dict, target: TargetSpec | None, period: float) -> "CartesianTSSBlock":
+        params = dict(mapping(params, ""))
+        unknown_keys(params, _PARAM_KEYS)
+        required(params, "path")
+        q_seed = required(params, "q_seed", why="selects the IK branch")
+        kin = arm_from_params(params)
+        if target is not None and target.n != kin.n:
+            raise ParamError("urdf", f"the model has {kin.n} joints, the target {target.n}")
         jl, pos = _limits_from_target(target, kin.n)
         limits = ScalingLimits(jl, _cart_limits(params.get("cartesian_limits")),
-                               longitudinal_limits(params.get("longitudinal_limits"), ScalingLimits.table_3_2().longitudinal), pos)
-        path = Path.from_config(params["path"])
+                               longitudinal_limits(params.get("longitudinal_limits"),
+                                                   ScalingLimits.table_3_2().longitudinal), pos)
+        with under("path"):
+            path = Path.from_config(params["path"])
         sing = params.get("singularity", {"joint": 5, "q_bar": 0.1, "v_R": 0.4})
+        if sing is not None and sing is not False:
+            sing = mapping(sing, "singularity")
+        local = mapping(params.get("local_scaling"), "local_scaling")
+        unknown_keys(local, {"S_bar", "U_bar", "U_tilde"}, "local_scaling")
+        for key, value in local.items():
+            number(value, f"local_scaling.{key}")
         extra = build_constraints(params.get("constraints"),
                                   ConstraintContext(kin.n, period, "cartesian", target))
+        q_seed = joint_vector(q_seed, "q_seed", kin.n)
         tss = CartesianTSS(kin, path, limits, period, mode=params.get("mode", "jerk"),
-                           q_seed=params["q_seed"], margin=float(params.get("margin", 1.0)),
-                           singularity=sing if sing else {}, local_scaling=params.get("local_scaling"),
-                           predict=bool(params.get("predict", True)), extra_constraints=extra,
+                           q_seed=q_seed, margin=number(params.get("margin", 1.0), "margin"),
+                           singularity=sing if sing else {}, local_scaling=local or None,
+                           predict=boolean(params.get("predict", True), "predict"), extra_constraints=extra,
                            stop_overrun=_overrun(params.get("stop_overrun", 0.005)))
         check_initial_at_path_start(target, tss.q_ref)
-        return cls(tss, params.get("time_law"), params.get("name", "cartesian_tss"))
+        return cls(tss, params.get("time_law"), text(params.get("name", "cartesian_tss"), "name"))
 
     # ---- contract ----------------------------------------------------------------------------
     def bind(self, signals: dict) -> None:

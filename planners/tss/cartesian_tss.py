@@ -18,11 +18,16 @@ from planners.paths.cartesian import Path, _segment_eval
 from planners.records import field
 from planners.time_laws.held import held_reference_record
 from planners.tss.cartesian_path import cartesian_path_record, cartesian_sample_record
-from planners.tss.constraints.cartesian_limits import cartesian_limit_bounds, cartesian_limits_record
-from planners.tss.constraints.joint_limits import joint_limit_bounds, joint_limits_record
-from planners.tss.constraints.junctions import JUNCTION_MARGIN, junctions_record
-from planners.tss.constraints.rest_target import TERMINAL_MARGIN, rest_target_record
-from planners.tss.constraints.singularity import singularity_record
+from planners.tss.constraints import (ConstraintContext, build_constraint, cartesian_limits, joint_limits,
+                                      rest_target)
+from planners.tss.constraints import junctions as junctions_module
+from planners.tss.constraints import singularity as singularity_module
+from planners.tss.constraints.cartesian_limits import cartesian_limit_bounds
+from planners.tss.constraints.joint_limits import joint_limit_bounds
+from planners.tss.constraints.junctions import JUNCTION_MARGIN
+from planners.tss.constraints.rest_target import TERMINAL_MARGIN
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import under
 from planners.tss.engine import MODE_JERK, MODES, OK, TrajectoryScaler, scaling_step
 from planners.tss.limits import limit_pairs
 from planners.tss.path_check import PathCheck, check_path
@@ -69,34 +74,40 @@ class CartesianTSS(TrajectoryScaler):
                  mode: str = "jerk", q_seed=None, margin: float = 1.0, singularity: dict | None = None,
                  local_scaling: dict | None = None, predict: bool = True, check: PathCheck | None = None,
                  extra_constraints=(), stop_overrun: float = 0.005):
+        # ParamErrors named as the Cartesian TSS block's params
         if mode not in MODES:
-            raise ValueError(f"mode {mode!r}: expected one of jerk, accel, none")
+            raise ParamError("mode", f"{mode!r}: expected one of jerk, accel, none")
         if not (0.0 < margin <= 1.0):
-            raise ValueError(f"margin {margin}: expected 0 < margin <= 1")
+            raise ParamError("margin", f"{margin}: expected 0 < margin <= 1")
         self.kin = kin
         self.limits = limits
         self.path = path
         if check is None:
             if q_seed is None:
-                raise ValueError("q_seed is needed to choose the IK branch of the path")
+                raise ParamError("q_seed", "required (chooses the IK branch of the path)")
             check = check_path(kin, path, q_seed, position_limits=limits.position)
         self.check = check
         self.margin = float(margin)
         self.period = float(period)
         eff = limits.scaled(margin)
         n = kin.n
-        joint = joint_limits_record(np.ascontiguousarray(eff.joint), False)
-        rest = rest_target_record()
-        constraints = [joint, cartesian_limits_record(np.ascontiguousarray(eff.cartesian)), rest]
+        ctx = ConstraintContext(n, self.period, "cartesian")
+        jl, cl = eff.joint, eff.cartesian
+        joint = build_constraint(joint_limits, {"velocity": jl[0:2].T, "acceleration": jl[2:4].T,
+                                                "jerk": jl[4:6].T}, ctx)
+        self._cartesian = build_constraint(cartesian_limits, {
+            "velocity": cl[0:2].T, "acceleration": cl[2:4].T, "jerk": cl[4:6].T}, ctx)
+        rest = build_constraint(rest_target, {}, ctx)
+        constraints = [joint, self._cartesian, rest]
         junctions = self._junction_speeds(eff)
         if junctions.shape[0]:
-            constraints.append(junctions_record(junctions))
+            constraints.append(build_constraint(junctions_module, {"table": junctions}, ctx))
         self.junctions = junctions
         sing = {"joint": 5, "q_bar": 0.1, "v_R": 0.4} if singularity is None else singularity
         self.q5_index = int(sing.get("joint", 5)) - 1 if sing else 4
         if sing:
-            constraints.append(singularity_record(self.q5_index, float(sing.get("q_bar", 0.1)),
-                                                  float(sing.get("v_R", 0.4))))
+            with under("singularity"):
+                constraints.append(build_constraint(singularity_module, dict(sing), ctx))
         constraints.extend(extra_constraints)
         local = None
         if local_scaling:
@@ -162,7 +173,7 @@ class CartesianTSS(TrajectoryScaler):
         return out, det
 
     def cartesian_limits(self) -> np.ndarray:
-        return self.constraints[1]["lim"][0]
+        return self._cartesian["lim"][0]
 
     def terminal_bounds(self, r: float) -> np.ndarray:
         """Bounds at the rest target r (s-dot = s-ddot = 0): [r, valid, S-, S+, U-, U+]."""

@@ -25,6 +25,7 @@ from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_filte
 from planners.records import (apply_constraint, field, law_reference, new_record,
                                       path_publish, path_sample)
 from planners.tss.scaling import filter_bounds, period_error, global_scaling_update
+from planners.tss.constraints import ordered
 
 MODE_NONE, MODE_ACCEL, MODE_JERK = 0, 1, 2
 MODES = {"none": MODE_NONE, "accel": MODE_ACCEL, "ac": MODE_ACCEL, "jerk": MODE_JERK, "jc": MODE_JERK}
@@ -210,7 +211,8 @@ class TrajectoryScaler:
         self.law_record = law
         self.path_record = path
         self.sample = sample
-        self.constraints = tuple(constraints)
+        # the intervals first, then the constraints that read the bounds they accumulated
+        self.constraints = ordered(constraints)
         cfg = config_record()
         c = cfg[0]
         c["T"] = self.period

@@ -1,5 +1,7 @@
-"""Pipeline block of the joint-space TSS (config type ``planners.tss:JointTSSBlock``)."""
+"""Pipeline block of the joint-space TSS (config kind ``joint_tss``)."""
 from __future__ import annotations
+
+import inspect
 
 import numpy as np
 from numba import njit
@@ -7,14 +9,18 @@ from numba import njit
 from rtcore.contracts.block import Block
 from rtcore.contracts.vocabulary import FLAG_SCALED, SPEED, CommandSpec
 
-from planners.paths.joint import make_path
+from planners.paths.joint import PATHS, make_path
 from rtcore.contracts.quanser import DecoupledModel, IDCGains
 from planners.time_laws.cyclic import make_cyclic_law
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.engine import copy_references, scaling_step
 from planners.tss.joint_tss import JointLimits, JointTSS, ScalingSettings
 from planners.tss.limits import pair_param, target_limit_pair
+from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
+from rtcore.contracts.params import (boolean, choice, in_range, mapping, number, required, text, under,
+                                     unknown_keys)
+from rtcore.contracts.target import TargetSpec
 
 TSS_PERIOD = EventType("tss_period", "a cycle of the path ended: Algorithm 2 updated psi (eq. 2.36)", "cycle, psi, e",
                        quiet=True)
@@ -99,66 +105,69 @@ class JointTSSBlock(Block):
         self._st = tss.state[0]
 
     @classmethod
-    def from_config(cls, params: dict, target, period: float) -> "JointTSSBlock":
-        p = dict(params)
-        unknown = set(p) - _KNOWN
-        if unknown:
-            raise ValueError(f"unknown params {sorted(unknown)}")
-        path = make_path(str(p.get("path", "path1")), **dict(p.get("path_params", {})))
+    def from_config(cls, params: dict, target: TargetSpec, period: float) -> "JointTSSBlock":
+        p = mapping(params, "")
+        unknown_keys(p, _KNOWN)
+        name = text(p.get("path", "path1"), "path")
+        if name not in PATHS:
+            raise ParamError("path", f"unknown path {name!r}; expected one of {sorted(PATHS)}")
+        path_params = mapping(p.get("path_params"), "path_params")
+        unknown_keys(path_params, inspect.signature(PATHS[name]).parameters, "path_params")
+        path = make_path(name, **{k: number(v, f"path_params.{k}") for k, v in path_params.items()})
         n = path.n_joints
-        tn = getattr(target, "n", None)
-        if tn is not None and tn != n:
-            raise ValueError(f"path {path.name} has {n} joints, target has {tn}")
-        time_law = make_cyclic_law(dict(p.get("time_law", {})))
+        if target.n != n:
+            raise ParamError("path", f"path {path.name} has {n} joints, target has {target.n}")
+        with under("time_law"):
+            time_law = make_cyclic_law(p.get("time_law"))
         # The estimator bounds the continuous-time joint quantities of the next sample; the
         # LimitGuard checks the published samples (jerk by differences of accelerations) against
         # the hard limits to 1e-9. A small margin keeps the two apart.
-        margin = float(p.get("limit_margin", 0.999))
-        if not 0.5 <= margin <= 1.0:
-            raise ValueError(f"limit_margin must be in [0.5, 1], got {margin}")
+        margin = in_range(p.get("limit_margin", 0.999), "limit_margin", 0.5, 1.0)
         qd = tuple(margin * x for x in target_limit_pair(target, "velocity", n))
         qdd = tuple(margin * x for x in target_limit_pair(target, "acceleration", n))
         qddd = tuple(margin * x for x in target_limit_pair(target, "jerk", n))
-        dynamic = bool(p.get("dynamic_limits", True))
+        dynamic = boolean(p.get("dynamic_limits", True), "dynamic_limits")
         v = pair_param(p.get("voltage_limit", 5.0), "voltage_limit", n)
         vd = pair_param(p.get("voltage_rate_limit", 35.0), "voltage_rate_limit", n)
         limits = JointLimits(qd[0], qd[1], qdd[0], qdd[1], qddd[0], qddd[1], v[0], v[1], vd[0],
                              vd[1])
         model = gains = None
         if dynamic:
-            for key in ("alpha_hat", "beta_hat"):
-                if key not in p:
-                    raise ValueError(f"{key} is required when dynamic_limits is true")
-            model = DecoupledModel(float(p["alpha_hat"]), float(p["beta_hat"]))
+            why = "required when dynamic_limits is true"
+            model = DecoupledModel(number(required(p, "alpha_hat", why=why), "alpha_hat", positive=True),
+                                   number(required(p, "beta_hat", why=why), "beta_hat", nonneg=True))
             if "omega_c" in p:
-                gains = IDCGains.triple_pole(float(p["omega_c"]))
+                gains = IDCGains.triple_pole(number(p["omega_c"], "omega_c", positive=True))
             elif all(k in p for k in ("kp", "kv", "ki")):
-                gains = IDCGains(float(p["kp"]), float(p["kv"]), float(p["ki"]))
+                gains = IDCGains(*(number(p[k], k) for k in ("kp", "kv", "ki")))
             else:
-                raise ValueError("give omega_c or kp, kv, ki (the plant controller's gains)")
-        th = dict(p.get("thresholds", {}))
-        bad = set(th) - {"S_bar", "U_bar", "U_tilde"}
-        if bad:
-            raise ValueError(f"thresholds: unknown keys {sorted(bad)}")
-        pi = dict(p.get("pi", {}))
-        bad = set(pi) - {"kp", "ki"}
-        if bad:
-            raise ValueError(f"pi: unknown keys {sorted(bad)}")
+                raise ParamError("omega_c", "give omega_c or kp, kv, ki (the plant controller's gains)")
+        th = mapping(p.get("thresholds"), "thresholds")
+        unknown_keys(th, {"S_bar", "U_bar", "U_tilde"}, "thresholds")
+        pi = mapping(p.get("pi"), "pi")
+        unknown_keys(pi, {"kp", "ki"}, "pi")
         psi_range = p.get("psi_range", [0.1, 1.0])
+        if not isinstance(psi_range, (list, tuple)) or len(psi_range) != 2:
+            raise ParamError("psi_range", f"expected [min, max], got {psi_range!r}")
         settings = ScalingSettings(
-            s_bar=float(th.get("S_bar", 15.0)), u_bar=float(th.get("U_bar", 500.0)),
-            u_tilde=float(th.get("U_tilde", 20.0)), local=bool(p.get("local_scaling", True)),
-            global_=bool(p.get("global_scaling", True)), psi0=float(p.get("psi0", 1.0)),
-            k_p=float(pi.get("kp", ScalingSettings.k_p)),
-            k_i=float(pi.get("ki", ScalingSettings.k_i)),
-            psi_min=float(psi_range[0]), psi_max=float(psi_range[1]),
-            predict=bool(p.get("predict", True)),
-            voltage_rate_form=str(p.get("voltage_rate_form", "discrete")),
-            acceleration_velocity_limit=bool(p.get("acceleration_velocity_limit", True)),
-            monotonic=bool(p.get("monotonic", True)))
+            s_bar=number(th.get("S_bar", 15.0), "thresholds.S_bar", nonneg=True),
+            u_bar=number(th.get("U_bar", 500.0), "thresholds.U_bar", nonneg=True),
+            u_tilde=number(th.get("U_tilde", 20.0), "thresholds.U_tilde", nonneg=True),
+            local=boolean(p.get("local_scaling", True), "local_scaling"),
+            global_=boolean(p.get("global_scaling", True), "global_scaling"),
+            psi0=number(p.get("psi0", 1.0), "psi0"),
+            k_p=number(pi.get("kp", ScalingSettings.k_p), "pi.kp"),
+            k_i=number(pi.get("ki", ScalingSettings.k_i), "pi.ki"),
+            psi_min=number(psi_range[0], "psi_range[0]"), psi_max=number(psi_range[1], "psi_range[1]"),
+            predict=boolean(p.get("predict", True), "predict"),
+            voltage_rate_form=choice(p.get("voltage_rate_form", "discrete"), "voltage_rate_form",
+                                     ("discrete", "continuous")),
+            acceleration_velocity_limit=boolean(p.get("acceleration_velocity_limit", True),
+                                                "acceleration_velocity_limit"),
+            monotonic=boolean(p.get("monotonic", True), "monotonic"))
         extra = build_constraints(p.get("constraints"), ConstraintContext(n, period, "joint", target))
         tss = JointTSS(path, time_law, period, limits, model, gains, settings, extra)
-        return cls(tss, name=str(p.get("name", "joint_tss")))
+        return cls(tss, name=text(p.get("name", "joint_tss"), "name"))
 
     def bind(self, signals: dict[str, np.ndarray]) -> None:
         self._sig = signals

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.paths.joint import FourierPath
+from rtcore.contracts.errors import ParamError
 from rtcore.contracts.quanser import DecoupledModel, IDCGains
 from planners.time_laws.cyclic import cyclic_law_record
-from planners.tss.constraints.joint_limits import joint_limits_record
-from planners.tss.constraints.motor_voltage import motor_voltage_record
+from planners.tss.constraints import ConstraintContext, build_constraint, joint_limits, motor_voltage
 from planners.tss.engine import TrajectoryScaler
 from planners.tss.joint_path import joint_path_record, joint_sample_record
 from planners.records import field
@@ -80,12 +80,15 @@ class ScalingSettings:
     monotonic: bool = True  # Algorithm 1 stops without reversing (R- = 0 while R+ is cut)
 
     def __post_init__(self):
+        # ParamErrors named as the joint TSS block's params
         if self.voltage_rate_form not in ("discrete", "continuous"):
-            raise ValueError("voltage_rate_form must be 'discrete' or 'continuous'")
-        if not (0.0 < self.psi_min <= self.psi0 <= self.psi_max <= 1.0):
-            raise ValueError("need 0 < psi_min <= psi0 <= psi_max <= 1")
+            raise ParamError("voltage_rate_form", "must be 'discrete' or 'continuous'")
+        if not 0.0 < self.psi_min <= self.psi_max <= 1.0:
+            raise ParamError("psi_range", f"need 0 < min <= max <= 1, got [{self.psi_min}, {self.psi_max}]")
+        if not self.psi_min <= self.psi0 <= self.psi_max:
+            raise ParamError("psi0", f"need psi_range min <= psi0 <= max, got {self.psi0}")
         if min(self.s_bar, self.u_bar, self.u_tilde) < 0.0:
-            raise ValueError("thresholds S-bar, U-bar, U-tilde must be >= 0")
+            raise ParamError("thresholds", "S_bar, U_bar, U_tilde must be >= 0")
 
 
 class JointTSS(TrajectoryScaler):
@@ -103,11 +106,16 @@ class JointTSS(TrajectoryScaler):
             raise ValueError(f"limits must be given for the {n} joints of the path")
         if model is not None and gains is None:
             raise ValueError("voltage limits need the controller gains (eq. 2.19)")
-        constraints = [joint_limits_record(lim[:6], settings.acceleration_velocity_limit)]
+        ctx = ConstraintContext(n, period, "joint")
+        constraints = [build_constraint(joint_limits, {
+            "velocity": lim[0:2].T, "acceleration": lim[2:4].T, "jerk": lim[4:6].T,
+            "speed_limit": settings.acceleration_velocity_limit}, ctx)]
         self.meas = None
         if model is not None:
-            volt = motor_voltage_record(n, lim[6:], model.alpha, model.beta, gains.kp, gains.kv,
-                                        gains.ki, settings.voltage_rate_form == "discrete")
+            volt = build_constraint(motor_voltage, {
+                "voltage": lim[6:8].T, "voltage_rate": lim[8:10].T, "alpha": model.alpha,
+                "beta": model.beta, "kp": gains.kp, "kv": gains.kv, "ki": gains.ki,
+                "discrete_rate": settings.voltage_rate_form == "discrete"}, ctx)
             constraints.append(volt)
             self.meas = field(volt, "meas")
         constraints.extend(extra_constraints)

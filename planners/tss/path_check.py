@@ -13,12 +13,17 @@ import numpy as np
 
 from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path
+from rtcore.contracts.errors import ParamError
 
 INF = math.inf
 
 
-class PathRefused(ValueError):
-    """The path cannot be executed: outside the workspace, out of joint range, or through a singularity."""
+class PathRefused(ParamError):
+    """The path cannot be executed: outside the workspace, out of joint range, or through a
+    singularity (a bad ``path`` param of the block)."""
+
+    def __init__(self, reason: str, key: str = "path"):
+        super().__init__(key, reason)
 
 
 @dataclass
@@ -106,7 +111,7 @@ def _march_ik(kin, path, s0, s1, q):
 
 def check_initial_at_path_start(target, q_start, tol: float = 1e-3) -> None:
     """The runtime starts the robot (and q_ref) at the target's initial configuration: it must be
-    the path start, or the first published reference would jump. ValueError names the joint."""
+    the path start, or the first published reference would jump. The ParamError names the joint."""
     init = getattr(target, "initial", None)
     if init is None:
         return
@@ -114,6 +119,6 @@ def check_initial_at_path_start(target, q_start, tol: float = 1e-3) -> None:
     gap = np.abs(np.asarray(init, dtype=float) - q_start)
     if gap.max() > tol:
         j = int(np.argmax(gap))
-        raise ValueError(f"target joints[{j}].initial = {float(init[j]):.6f} rad is not the path start "
+        raise ParamError("", f"target joints[{j}].initial = {float(init[j]):.6f} rad is not the path start "
                          f"q = {q_start[j]:.6f} rad; set the joints' initial to "
                          f"{np.round(q_start, 9).tolist()}")

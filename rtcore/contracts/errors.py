@@ -23,6 +23,15 @@ class ConfigError(RtcoreError, ValueError):
         super().__init__(f"{source}: {key or '<root>'}: {reason}")
 
 
+def join_key(prefix: str, key: str) -> str:
+    """The key path ``key`` under ``prefix``: ``"path" + "segments[1]"``, ``"waypoints" + "[2].q"``."""
+    if not prefix:
+        return key
+    if not key:
+        return prefix
+    return f"{prefix}{key}" if key.startswith("[") else f"{prefix}.{key}"
+
+
 class ParamError(RtcoreError, ValueError):
     """A bad parameter of a block, plant or constraint: ``key`` is relative to its ``params``
     (``"waypoints[2].q"``; empty for the params as a whole). ``str(err)`` is ``"<key>: <reason>"``."""
@@ -32,10 +41,15 @@ class ParamError(RtcoreError, ValueError):
         self.reason = reason
         super().__init__(f"{key}: {reason}" if key else reason)
 
+    def under(self, prefix: str) -> "ParamError":
+        """The same error (same object and class) with its key relative to ``prefix``'s mapping."""
+        self.key = join_key(prefix, self.key)
+        self.args = (f"{self.key}: {self.reason}" if self.key else self.reason,)
+        return self
+
     def within(self, source: str, prefix: str) -> ConfigError:
         """The same error as a ConfigError of the config file, under the key path ``prefix``."""
-        key = f"{prefix}.{self.key}" if self.key and not self.key.startswith("[") else f"{prefix}{self.key}"
-        return ConfigError(source, key, self.reason)
+        return ConfigError(source, join_key(prefix, self.key), self.reason)
 
 
 class DriverError(RtcoreError, RuntimeError):

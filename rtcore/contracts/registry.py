@@ -57,7 +57,15 @@ DRIVERS = _table(
     Kind("none", "rtcore.contracts.driver:NullDriver", "publishes nothing (offline runs)"),
 )
 CONSTRAINTS = _table(
-    Kind("joint_torque", "planners.tss.constraints.joint_torque:joint_torque",
+    Kind("joint_limits", "planners.tss.constraints.joint_limits:factory",
+         "joint velocity, acceleration, jerk (eqs. 2.30-2.32 = 3.36-3.38; default the target's)"),
+    Kind("cartesian_limits", "planners.tss.constraints.cartesian_limits:factory",
+         "tool velocity, acceleration, jerk (eqs. 3.39-3.41)"),
+    Kind("singularity", "planners.tss.constraints.singularity:factory",
+         "velocity downscaling near the wrist singularity (eqs. 3.48-3.49)"),
+    Kind("junctions", "planners.tss.constraints.junctions:factory",
+         "speed caps at given arc lengths, approached along a braking curve"),
+    Kind("joint_torque", "planners.tss.constraints.joint_torque:factory",
          "joint torque and torque rate on the rigid-body model (future work of the thesis)"),
 )
 TABLES: dict[str, dict[str, Kind]] = {"block": BLOCKS, "plant": PLANTS, "emulator": EMULATORS,
@@ -85,9 +93,10 @@ def not_allowed(module_name: str) -> str:
             f"({', '.join(PROJECT_PACKAGES)}) or the modules listed in allowed_modules (not imported)")
 
 
-def check_name(name: Any, table: str, allowed: tuple[str, ...] = PROJECT_PACKAGES) -> str | None:
+def check_name(name: Any, table: str, allowed: tuple[str, ...] | None = PROJECT_PACKAGES) -> str | None:
     """Why ``name`` cannot be a ``table`` type (a kind or an allowed ``module:attr``), else None.
-    Nothing is imported."""
+    Nothing is imported. ``allowed=None``: the caller has checked the module against the config's
+    allow-list (a block resolving its constraints: the config loader checks them)."""
     kinds = TABLES[table]
     if isinstance(name, str) and name in kinds:
         return None
@@ -95,7 +104,7 @@ def check_name(name: Any, table: str, allowed: tuple[str, ...] = PROJECT_PACKAGE
         return (f"unknown {table} kind {name!r} (kinds: {', '.join(kinds)}; or 'module:{_attr(table)}' "
                 f"of an allowed module)")
     module_name = name.split(":")[0]
-    if not module_allowed(module_name, allowed):
+    if allowed is not None and not module_allowed(module_name, allowed):
         return not_allowed(module_name)
     return None
 
@@ -118,7 +127,7 @@ def path_of(name: str, table: str) -> str:
     return kind.path if kind is not None else name
 
 
-def resolve(name: str, table: str, source: str, key: str, allowed: tuple[str, ...] = PROJECT_PACKAGES,
+def resolve(name: str, table: str, source: str, key: str, allowed: tuple[str, ...] | None = PROJECT_PACKAGES,
             factory: str | None = None, signature: str = "") -> Any:
     """Import the kind (or allowed ``module:attr``) ``name``; errors are ConfigErrors naming
     ``source`` and ``key``. With ``factory``, the object must have that callable attribute."""

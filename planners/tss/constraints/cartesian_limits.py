@@ -6,12 +6,16 @@ docs/derivations.md, chapter 3).
 """
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 from numba.extending import overload
 
 from planners.tss import flags as F
 from planners.tss.interval import affine_interval, intersect_bounds
-from planners.records import apply_constraint, kind_of, new_record
+from planners.records import apply_constraint, kind_of
+from planners.tss.constraints import ConstraintContext, constraint_record
+from rtcore.contracts.limits import limit_pairs
+from rtcore.contracts.params import mapping, required, unknown_keys
 
 
 @njit(cache=True, nogil=True)
@@ -38,9 +42,23 @@ KIND = "cartesian_limits"
 
 def cartesian_limits_record(cl):
     """The constraint's record: cl (6, 6) rows v-, v+, a-, a+, j-, j+, columns vx..wz."""
-    rec = new_record([(KIND, "i8"), ("lim", "f8", (6, 6))])
+    rec = constraint_record(KIND, [("lim", "f8", (6, 6))])
     rec["lim"][0] = cl
     return rec
+
+
+ROWS = ("velocity", "acceleration", "jerk")
+
+
+def factory(params: dict, context: ConstraintContext) -> np.ndarray:
+    """params: ``velocity``, ``acceleration``, ``jerk`` of the tool (m/s.., rad/s..; a number, six
+    limits vx vy vz wx wy wz or [min, max], as rtcore.contracts.limits parses them)."""
+    p = mapping(params, "")
+    unknown_keys(p, ROWS)
+    cl = np.zeros((6, 6))
+    for r, kind in enumerate(ROWS):
+        cl[2 * r], cl[2 * r + 1] = limit_pairs(required(p, kind), 6, kind)
+    return cartesian_limits_record(cl)
 
 
 @overload(apply_constraint, jit_options={"cache": True, "nogil": True})

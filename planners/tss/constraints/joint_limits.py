@@ -15,7 +15,11 @@ from numba.extending import overload
 
 from planners.tss import flags as F
 from planners.tss.interval import affine_interval, intersect_bounds
-from planners.records import apply_constraint, kind_of, new_record
+from planners.records import apply_constraint, kind_of
+from planners.tss.constraints import ConstraintContext, constraint_record
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.limits import limit_pairs
+from rtcore.contracts.params import boolean, mapping, unknown_keys
 
 BIG = 1.0e12  # stands for an unbounded longitudinal quantity
 
@@ -85,10 +89,31 @@ KIND = "joint_limits"
 def joint_limits_record(lim, speed_limit: bool):
     """The constraint's record: lim (6, n) rows qd-, qd+, qdd-, qdd+, qddd-, qddd+; speed_limit
     adds the s-dot bound where the joints' acceleration intervals stop intersecting (eq. 2.31)."""
-    rec = new_record([(KIND, "i8"), ("lim", "f8", lim.shape), ("speed_limit", "i8")])
+    rec = constraint_record(KIND, [("lim", "f8", lim.shape), ("speed_limit", "i8")])
     rec["lim"][0] = lim
     rec["speed_limit"] = 1 if speed_limit else 0
     return rec
+
+
+ROWS = ("velocity", "acceleration", "jerk")
+
+
+def factory(params: dict, context: ConstraintContext) -> np.ndarray:
+    """params: ``velocity``, ``acceleration``, ``jerk`` (joint limits as rtcore.contracts.limits
+    parses them: a number, n limits or [min, max]; each defaults to the target's) and
+    ``speed_limit`` (true: the s-dot bound of eq. 2.31; default false)."""
+    p = mapping(params, "")
+    unknown_keys(p, {*ROWS, "speed_limit"})
+    n = context.n_joints
+    lim = np.zeros((6, n))
+    for r, kind in enumerate(ROWS):
+        if kind in p:
+            lim[2 * r], lim[2 * r + 1] = limit_pairs(p[kind], n, kind)
+        elif context.target is not None:
+            lim[2 * r], lim[2 * r + 1] = context.target.limits.pair(kind)
+        else:
+            raise ParamError(kind, "missing (no target to take the joint limits from)")
+    return joint_limits_record(lim, boolean(p.get("speed_limit", False), "speed_limit"))
 
 
 @overload(apply_constraint, jit_options={"cache": True, "nogil": True})

@@ -33,6 +33,9 @@ from planners.kinematics.chain import chain_fk
 from planners.records import apply_constraint, kind_of, new_record
 from planners.tss import flags as F
 from planners.tss.interval import affine_interval
+from planners.tss.constraints import ConstraintContext
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import in_range, mapping, number, required, unknown_keys
 
 KIND = "joint_torque"
 BIG = 1.0e12
@@ -218,18 +221,18 @@ def joint_torque_record(kin: ArmKinematics, dyn: ChainDynamics, limit, rate_limi
     return rec
 
 
-def _positive_vector(params, key, n):
+def _vector(params, key, n, positive=True):
     value = params[key]
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{key}: expected {n} numbers, got {value!r}") from None
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
-        raise ValueError(f"{key}: expected {n} finite values > 0, got {value!r}")
+        raise ParamError(key, f"expected {n} numbers, got {value!r}") from None
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0.0 if positive else arr < 0.0):
+        raise ParamError(key, f"expected {n} finite values {'>' if positive else '>='} 0, got {value!r}")
     return arr
 
 
-def joint_torque(params: dict, context):
+def factory(params: dict, context: ConstraintContext):
     """Config factory: params {limit: [N m per joint], rate_limit: [N m/s] (optional),
     urdf: path (default: the Comau model), armature: [kg m^2] (reflected rotor inertias; default
     the model's), fd_step: s (optional), margin: the fraction of the limits the planner uses
@@ -237,31 +240,29 @@ def joint_torque(params: dict, context):
     by the jerk the filter then picks, O(T^2)), brake: the s-ddot band [-brake, brake] the s-dot
     bound keeps feasible, narrowed to half of what the torques leave at rest (default 1 path
     unit/s^2)}."""
-    known = {"limit", "rate_limit", "urdf", "armature", "fd_step", "margin", "brake"}
-    unknown = set(params) - known
-    if unknown:
-        raise ValueError(f"unknown key(s) {sorted(unknown)}; expected {sorted(known)}")
-    if "limit" not in params:
-        raise ValueError("limit: required (one torque limit per joint, N m)")
+    params = mapping(params, "")
+    unknown_keys(params, {"limit", "rate_limit", "urdf", "armature", "fd_step", "margin", "brake"})
+    required(params, "limit", why="one torque limit per joint, N m")
     urdf = params.get("urdf", DEFAULT_URDF)
     try:
         kin = ArmKinematics(urdf)
-    except (FileNotFoundError, ValueError) as exc:
-        raise ValueError(f"urdf: {exc}") from None
+    except (OSError, ValueError) as exc:   # the URDF file: missing or not a chain
+        raise ParamError("urdf", str(exc)) from None
     n = context.n_joints
     if kin.n != n:
-        raise ValueError(f"urdf: the model has {kin.n} joints, the block {n}")
-    limit = _positive_vector(params, "limit", n)
-    rate = _positive_vector(params, "rate_limit", n) if params.get("rate_limit") is not None else None
-    dyn = ChainDynamics.from_kinematics(kin, params.get("armature"))
-    margin = float(params.get("margin", 1.0))
-    if not 0.5 <= margin <= 1.0:
-        raise ValueError(f"margin: expected a fraction in [0.5, 1], got {margin}")
-    fd_step = float(params.get("fd_step", FD_STEP))
-    if not 0.0 < fd_step < 1e-2:
-        raise ValueError(f"fd_step: expected a step in (0, 0.01) s, got {fd_step}")
-    brake = float(params.get("brake", BRAKE))
-    if not (np.isfinite(brake) and brake >= 0.0):
-        raise ValueError(f"brake: expected a path acceleration >= 0, got {brake}")
+        raise ParamError("urdf", f"the model has {kin.n} joints, the block {n}")
+    limit = _vector(params, "limit", n)
+    rate = _vector(params, "rate_limit", n) if params.get("rate_limit") is not None else None
+    armature = params.get("armature")
+    if armature is not None:
+        armature = _vector(params, "armature", n, positive=False)
+    dyn = ChainDynamics.from_kinematics(kin, armature)
+    margin = in_range(params.get("margin", 1.0), "margin", 0.5, 1.0)
+    fd_step = in_range(params.get("fd_step", FD_STEP), "fd_step", 0.0, 1e-2, open_lo=True, open_hi=True)
+    brake = number(params.get("brake", BRAKE), "brake", nonneg=True)
     return joint_torque_record(kin, dyn, margin * limit, None if rate is None else margin * rate,
                                fd_step, brake)
+
+
+#: the factory's name in earlier releases (``planners.tss.constraints.joint_torque:joint_torque``)
+joint_torque = factory

@@ -10,10 +10,15 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from numba.extending import overload
 
 from planners.tss import flags as F
-from planners.records import apply_constraint, kind_of, new_record
+from planners.records import apply_constraint, kind_of
+from planners.tss.constraints import ConstraintContext, constraint_record
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import mapping, required, unknown_keys
 
 KIND = "junctions"
 JUNCTION_MARGIN = 0.9
@@ -21,9 +26,22 @@ JUNCTION_MARGIN = 0.9
 
 def junctions_record(table):
     """table (m, 2): arc length of each junction and the speed admitted there (m >= 1)."""
-    rec = new_record([(KIND, "i8"), ("junc", "f8", table.shape)])
+    rec = constraint_record(KIND, [("junc", "f8", table.shape)], reads_bounds=True)
     rec["junc"][0] = table
     return rec
+
+
+def factory(params: dict, context: ConstraintContext) -> np.ndarray:
+    """params: ``table``, one [arc length, admitted speed] row per junction (at least one)."""
+    p = mapping(params, "")
+    unknown_keys(p, {"table"})
+    try:
+        table = np.array(required(p, "table"), dtype=float)
+    except (TypeError, ValueError):
+        raise ParamError("table", "expected [s, speed] rows of numbers") from None
+    if table.ndim != 2 or table.shape[0] < 1 or table.shape[1] != 2 or not np.isfinite(table).all():
+        raise ParamError("table", f"expected finite [s, speed] rows, got shape {table.shape}")
+    return junctions_record(table)
 
 
 @overload(apply_constraint, jit_options={"cache": True, "nogil": True})

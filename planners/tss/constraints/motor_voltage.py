@@ -9,11 +9,15 @@ bounds (docs/derivations.md, chapter 2).
 """
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 from numba.extending import overload
 
 from planners.tss.interval import affine_interval
-from planners.records import apply_constraint, kind_of, new_record
+from planners.records import apply_constraint, kind_of
+from planners.tss.constraints import ConstraintContext, constraint_record
+from rtcore.contracts.limits import limit_pairs
+from rtcore.contracts.params import boolean, mapping, number, required, unknown_keys
 
 
 @njit(cache=True, nogil=True)
@@ -78,14 +82,32 @@ def motor_voltage_record(n: int, vlim, alpha, beta, kp, kv, ki, discrete_rate: b
     """The constraint's record: voltage limits vlim (4, n) rows v-, v+, vd-, vd+, the decoupled
     model (alpha, beta, eq. 2.18), the controller gains (eq. 2.19) and ``meas`` (5, n), which the
     block refreshes every cycle from the controller state (q_hat, qd_hat, qdd_hat, e_int, v_k-1)."""
-    rec = new_record([(KIND, "i8"), ("vlim", "f8", (4, n)), ("alpha", "f8"), ("beta", "f8"),
-                      ("kp", "f8"), ("kv", "f8"), ("ki", "f8"), ("discrete_rate", "i8"),
-                      ("meas", "f8", (5, n))])
+    rec = constraint_record(KIND, [("vlim", "f8", (4, n)), ("alpha", "f8"), ("beta", "f8"),
+                                   ("kp", "f8"), ("kv", "f8"), ("ki", "f8"), ("discrete_rate", "i8"),
+                                   ("meas", "f8", (5, n))])
     rec["vlim"][0] = vlim
     for name, value in (("alpha", alpha), ("beta", beta), ("kp", kp), ("kv", kv), ("ki", ki)):
         rec[name] = value
     rec["discrete_rate"] = 1 if discrete_rate else 0
     return rec
+
+
+KEYS = ("voltage", "voltage_rate", "alpha", "beta", "kp", "kv", "ki", "discrete_rate")
+
+
+def factory(params: dict, context: ConstraintContext):
+    """params: ``voltage``, ``voltage_rate`` (limits per joint: a number, n limits or [min, max]),
+    the decoupled model ``alpha``, ``beta`` (eq. 2.18), the IDC gains ``kp``, ``kv``, ``ki``
+    (eq. 2.19) and ``discrete_rate`` (default true). ``meas`` is the block's to refresh."""
+    p = mapping(params, "")
+    unknown_keys(p, KEYS)
+    n = context.n_joints
+    vlim = np.zeros((4, n))
+    vlim[0], vlim[1] = limit_pairs(required(p, "voltage"), n, "voltage")
+    vlim[2], vlim[3] = limit_pairs(required(p, "voltage_rate"), n, "voltage_rate")
+    alpha, beta, kp, kv, ki = (number(required(p, k), k) for k in ("alpha", "beta", "kp", "kv", "ki"))
+    return motor_voltage_record(n, vlim, alpha, beta, kp, kv, ki,
+                                boolean(p.get("discrete_rate", True), "discrete_rate"))
 
 
 @overload(apply_constraint, jit_options={"cache": True, "nogil": True})

@@ -11,7 +11,9 @@ from numba.extending import overload
 
 from planners.tss import flags as F
 from planners.tss.engine import MODE_JERK
-from planners.records import apply_constraint, kind_of, new_record
+from planners.records import apply_constraint, kind_of
+from planners.tss.constraints import ConstraintContext, constraint_record
+from rtcore.contracts.params import mapping, unknown_keys
 
 KIND = "rest_target"
 TERMINAL_MARGIN = 0.9  # target bounds used while braking to rest, relative to the true ones
@@ -19,7 +21,13 @@ TERMINAL_MARGIN = 0.9  # target bounds used while braking to rest, relative to t
 
 def rest_target_record():
     """``term`` = (r, valid, S-, S+, U-, U+) at the rest target; valid = 0 until computed."""
-    return new_record([(KIND, "i8"), ("term", "f8", (6,))])
+    return constraint_record(KIND, [("term", "f8", (6,))], reads_bounds=True)
+
+
+def factory(params: dict, context: ConstraintContext):
+    """No params: the block that brakes to the target fills ``term`` (CartesianTSS)."""
+    unknown_keys(mapping(params, ""), ())
+    return rest_target_record()
 
 
 @overload(apply_constraint, jit_options={"cache": True, "nogil": True})

@@ -5,7 +5,10 @@ from numba import njit
 from numba.extending import overload
 
 from planners.tss import flags as F
-from planners.records import apply_constraint, kind_of, new_record
+from planners.records import apply_constraint, kind_of
+from planners.tss.constraints import ConstraintContext, constraint_record
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.params import integer, mapping, number, unknown_keys
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -39,13 +42,28 @@ KIND = "singularity"
 
 def singularity_record(joint_index: int, q_bar: float, v_R: float):
     """The constraint's record: the wrist joint (0-based), q5-bar and v_R of eq. 3.49."""
-    if not (q_bar > 0.0 and v_R > 0.0):
-        raise ValueError("singularity: q_bar and v_R must be > 0")
-    rec = new_record([(KIND, "i8"), ("joint", "i8"), ("q_bar", "f8"), ("v_R", "f8")])
+    if not q_bar > 0.0:
+        raise ParamError("q_bar", f"must be > 0, got {q_bar}")
+    if not v_R > 0.0:
+        raise ParamError("v_R", f"must be > 0, got {v_R}")
+    # reads R+- accumulated so far: eq. 3.48 scales the velocity bound of every other constraint
+    rec = constraint_record(KIND, [("joint", "i8"), ("q_bar", "f8"), ("v_R", "f8")], reads_bounds=True)
     rec["joint"] = joint_index
     rec["q_bar"] = q_bar
     rec["v_R"] = v_R
     return rec
+
+
+DEFAULTS = {"joint": 5, "q_bar": 0.1, "v_R": 0.4}
+
+
+def factory(params: dict, context: ConstraintContext):
+    """params: ``joint`` (the wrist joint, 1-based; default 5), ``q_bar`` (rad, default 0.1) and
+    ``v_R`` (default 0.4) of eq. 3.49."""
+    p = {**DEFAULTS, **mapping(params, "")}
+    unknown_keys(p, DEFAULTS)
+    joint = integer(p["joint"], "joint", lo=1, hi=context.n_joints)
+    return singularity_record(joint - 1, number(p["q_bar"], "q_bar"), number(p["v_R"], "v_R"))
 
 
 @overload(apply_constraint, jit_options={"cache": True, "nogil": True})
