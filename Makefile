@@ -4,7 +4,8 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 TSTAMP  := $(VENV)/.installed-test
-# numba's on-disk cache lives in the source tree's __pycache__; keep CI predictable.
+# numba's on-disk cache: rtcore/contracts/kernels.py puts it in $NUMBA_CACHE_DIR (else <venv>/numba-cache);
+# set here so make targets and CI share one cache.
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba-cache
 
 .PHONY: run test lint bench figures venv clean

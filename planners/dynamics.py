@@ -48,16 +48,6 @@ class ChainDynamics:
         return cls(mass, com, inertia, arm, np.array(model.gravity.linear, dtype=float))
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _cross3(a, b, out):
-    x = a[1] * b[2] - a[2] * b[1]
-    y = a[2] * b[0] - a[0] * b[2]
-    z = a[0] * b[1] - a[1] * b[0]
-    out[0] = x
-    out[1] = y
-    out[2] = z
-
-
 @njit(cache=True, nogil=True)
 def _rotated_inertia_times(R, I, v, out):
     """out = R I R^T v (the link inertia about its COM, in the base frame, times v)."""

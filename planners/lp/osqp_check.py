@@ -1,22 +1,23 @@
 """Cross-check of an LP answer against OSQP (the SAS option ``cross_check: {solver: osqp, every: N}``).
 
-The SAS block calls `cross_check` on a worker thread every N cycles with the LP it solved and the
-answer of `planners.lp`; the result says whether OSQP agrees on the status and, for optimal LPs,
-on the objective. x is never compared: the EBE optimum is degenerate (seed §4.4, 14 active rows
+`cross_check` compares an LP answer of `planners.lp` with OSQP's: whether OSQP agrees on the
+status and, for optimal LPs, on the objective (the LP tests and ``benchmarks/lp_bench.py``). The
+SAS block does not call it: its run-time option is ``planners.sas.cross_check.OSQPCrossCheck``,
+which re-solves every N-th LP in a separate process (a thread held the GIL too long) with the
+same OSQP settings. x is never compared: the EBE optimum is degenerate (seed §4.4, 14 active rows
 for 13 variables), so x is not unique.
 
 OSQP is an ADMM solver: on LPs it needs ``adaptive_rho=False``, ``polishing=True`` and tight
-tolerances (facts.md "Small LPs": with its defaults it agrees with the exact optimum in a few
-solves out of 1000; with these settings in ~95-99 %, at 1-2 ms per solve). Its answer is therefore
-evidence, not proof: a disagreement is worth logging, the exact reference is HiGHS (tests).
+tolerances (with its defaults it agrees with the exact optimum in a few solves out of 1000; with
+these settings in ~95-99 %, at 1-2 ms per solve; docs/lp.md). Its answer is therefore evidence,
+not proof: a disagreement is worth logging, the exact reference is HiGHS (tests).
 
     r = cross_check(c, A, b, status, objective)   # r.agree, r.osqp_status, r.rel_diff, r.seconds
 
 Statuses map to planners.lp's: OSQP_SOLVED and OSQP_SOLVED_INACCURATE -> OPTIMAL (the objective
 comparison then decides), OSQP_PRIMAL_INFEASIBLE(_INACCURATE) -> INFEASIBLE,
 OSQP_DUAL_INFEASIBLE(_INACCURATE) -> UNBOUNDED, anything else -> ITERATION_LIMIT.
-Threads: give the worker copies of c, A, b (the cycle overwrites its arrays) and one `OSQPLP` per
-thread.
+Threads: a caller solving on a thread gives it copies of c, A, b and one `OSQPLP` per thread.
 """
 from __future__ import annotations
 
