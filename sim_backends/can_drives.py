@@ -51,10 +51,10 @@ ABORT_VALUE_RANGE = 0x06090030
 
 # CiA 402 state -> statusword bits 0-6 (and 'voltage enabled' bit 4)
 NOT_READY, SWITCH_ON_DISABLED, READY_TO_SWITCH_ON, SWITCHED_ON, OPERATION_ENABLED, \
-    QUICK_STOP_ACTIVE, FAULT_REACTION, FAULT = range(8)
+    QUICK_STOP_ACTIVE, FAULT_REACTION_ACTIVE, FAULT = range(8)
 _STATUSWORD = {
     NOT_READY: 0x0000, SWITCH_ON_DISABLED: 0x0040, READY_TO_SWITCH_ON: 0x0031, SWITCHED_ON: 0x0033,
-    OPERATION_ENABLED: 0x0037, QUICK_STOP_ACTIVE: 0x0017, FAULT_REACTION: 0x001F, FAULT: 0x0008,
+    OPERATION_ENABLED: 0x0037, QUICK_STOP_ACTIVE: 0x0017, FAULT_REACTION_ACTIVE: 0x001F, FAULT: 0x0008,
 }
 SW_REMOTE = 1 << 9
 EMCY_HEARTBEAT = 0x8130  # CiA 301: life guard or heartbeat error
@@ -274,7 +274,7 @@ class EmulatedDrive:
 
     def _heartbeat_lost(self) -> None:
         action = self.abort_connection
-        if action == 1 and self.state not in (FAULT, FAULT_REACTION):
+        if action == 1 and self.state not in (FAULT, FAULT_REACTION_ACTIVE):
             self._enter_fault(EMCY_HEARTBEAT)
             return
         self._emcy(EMCY_HEARTBEAT)
@@ -349,7 +349,7 @@ class EmulatedDrive:
         if index == 0x607A:
             return self.target
         if index == 0x1001:
-            return 0x01 if self.state in (FAULT, FAULT_REACTION) else 0
+            return 0x01 if self.state in (FAULT, FAULT_REACTION_ACTIVE) else 0
         return None
 
     # --- CiA 402 -------------------------------------------------------------------------
@@ -366,7 +366,7 @@ class EmulatedDrive:
         prev = self.controlword
         self.controlword = cw
         s = self.state
-        if s == FAULT_REACTION:
+        if s == FAULT_REACTION_ACTIVE:
             return  # the drive finishes its fault reaction first
         if s == FAULT:
             if cw & 0x80 and not prev & 0x80 and self.fault_cause is None:
@@ -452,11 +452,11 @@ class EmulatedDrive:
     def _enter_fault(self, code: int) -> None:
         """605Eh: 0 disable (fault at once); 1 slow-down ramp, 2 quick-stop ramp, then fault."""
         self._emcy(code)
-        if self.state in (FAULT, FAULT_REACTION):
+        if self.state in (FAULT, FAULT_REACTION_ACTIVE):
             return
         moving = self.state in (OPERATION_ENABLED, QUICK_STOP_ACTIVE)
         if moving and self.fault_reaction in (1, 2):
-            self.state = FAULT_REACTION
+            self.state = FAULT_REACTION_ACTIVE
             dec = self.profile_deceleration if self.fault_reaction == 1 else self.quick_stop_deceleration
             self._start_ramp(dec, FAULT)
         else:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import struct
 
-from drivers.can.cia402 import (ABORT_CONNECTION, CONTROLWORD, FAULT_REACTION, HEARTBEAT_CONSUMER,
+from drivers.can.cia402 import (ABORT_CONNECTION, CONTROLWORD, FAULT_REACTION_OPTION, HEARTBEAT_CONSUMER,
                                 INTERPOLATION_PERIOD, MODE_CSP, MODES_OF_OPERATION, POSITION_ACTUAL,
                                 QUICK_STOP_DECELERATION, QUICK_STOP_OPTION, RPDO1_BASE, STATUSWORD,
                                 TARGET_POSITION, TPDO1_BASE)
@@ -45,7 +45,7 @@ def drive_writes(nid: int, period_ms: int, settings, dec_counts: int, hb_ms: int
         (0x1800, 1, U32.pack(TPDO1_BASE + nid), "TPDO1 enable"),
         # drive-side reactions: what the drive does on its own when the master is gone
         (ABORT_CONNECTION, 0, I16.pack(s.abort_connection), "abort connection option code"),
-        (FAULT_REACTION, 0, I16.pack(s.fault_reaction), "fault reaction option code"),
+        (FAULT_REACTION_OPTION, 0, I16.pack(s.fault_reaction), "fault reaction option code"),
         (QUICK_STOP_OPTION, 0, I16.pack(s.quick_stop_option), "quick stop option code"),
         (QUICK_STOP_DECELERATION, 0, U32.pack(dec_counts), "quick stop deceleration"),
         (HEARTBEAT_CONSUMER, 1, U32.pack((s.master_node_id << 16) | hb_ms if hb_ms else 0),
@@ -58,7 +58,7 @@ def configure_drives(network, settings, target, period: float, heartbeat_timeout
     operational: (canopen nodes, position counts). DriverError names the node and the object."""
     import canopen
 
-    from drivers.base import DriverError
+    from rtcore.contracts.errors import DriverError
 
     period_ms = max(1, int(round(period * 1e3)))
     nodes = []
