@@ -58,7 +58,7 @@ def _positive_int(text: str) -> int:
 
 
 def cmd_run(args) -> int:
-    from drivers.base import DriverError
+    from rtcore.contracts.errors import DriverError
     from rtcore.config import ConfigError
     from rtcore.console import Console, summary_lines
     from rtcore.runtime import Runtime

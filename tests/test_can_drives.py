@@ -179,7 +179,7 @@ def test_bus_error_on_send_is_a_fault_not_a_crash():
 
 
 def test_startup_without_drives_fails_with_a_reason():
-    from drivers.base import DriverError
+    from rtcore.contracts.errors import DriverError
 
     settings = CanSettings.parse({"interface": "virtual", "channel": channel(), "telemetry": False,
                                   "emulated_drives": False, "sdo_timeout": 0.05}, TARGET)

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from drivers.base import FLAG_SAFE_STOP
+from rtcore.contracts.vocabulary import FLAG_SAFE_STOP
 from drivers.can import CanDriver, CanSettings
 from rtcore.config import load_config_text
 from runtime_helpers import QUANSER_TARGET

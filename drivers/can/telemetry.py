@@ -14,7 +14,7 @@ def check_telemetry(telemetry, source: str, key_path: str, fail):
 
 
 def telemetry_link(telemetry, ctx):
-    """The Zenoh link of a CAN driver (``ctx``: drivers.base.DriverContext), or None."""
+    """The Zenoh link of a CAN driver (``ctx``: rtcore.contracts.driver.DriverContext), or None."""
     if telemetry is False:
         return None
     from drivers.zenoh import ZenohLink, ZenohSettings

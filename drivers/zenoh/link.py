@@ -56,7 +56,7 @@ class ZenohLink:
     def open(self) -> None:
         import zenoh
 
-        from drivers.base import DriverError
+        from rtcore.contracts.errors import DriverError
 
         try:
             self.session = zenoh.open(make_config(self.settings))
