@@ -14,9 +14,9 @@ from typing import Any
 
 import yaml
 
+from rtcore.contracts import params as readers
 from rtcore.contracts import registry
 from rtcore.contracts.errors import ConfigError  # noqa: F401 - the config API raises it
-from rtcore.contracts.limits import number
 from rtcore.contracts.limits import typename as _typename
 from rtcore.contracts.registry import PROJECT_PACKAGES, module_allowed  # noqa: F401 - re-exported
 from rtcore.contracts.target import TargetSpec, parse_target as _parse_target  # noqa: F401 - re-exported
@@ -123,41 +123,24 @@ class _Ctx:
     def fail(self, key: str, reason: str) -> ConfigError:
         return ConfigError(self.source, key, reason)
 
+    # the readers of rtcore.contracts.params, failing with this file's ConfigError
     def mapping(self, value: Any, key: str) -> dict:
-        if not isinstance(value, dict):
-            raise self.fail(key, f"expected a mapping, got {_typename(value)}")
-        for k in value:
-            if not isinstance(k, str):
-                raise self.fail(key, f"keys must be strings, got {k!r}")
-        return value
+        return readers.mapping(value, key, optional=False, fail=self.fail)
 
     def number(self, value: Any, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
-        return number(value, key, positive=positive, nonneg=nonneg, fail=self.fail)
+        return readers.number(value, key, positive=positive, nonneg=nonneg, fail=self.fail)
 
     def integer(self, value: Any, key: str, *, lo: int | None = None, hi: int | None = None) -> int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f"expected an integer, got {_typename(value)}")
-        if lo is not None and value < lo:
-            raise self.fail(key, f"must be >= {lo}, got {value}")
-        if hi is not None and value > hi:
-            raise self.fail(key, f"must be <= {hi}, got {value}")
-        return value
+        return readers.integer(value, key, lo=lo, hi=hi, fail=self.fail)
 
     def boolean(self, value: Any, key: str) -> bool:
-        if not isinstance(value, bool):
-            raise self.fail(key, f"expected true or false, got {_typename(value)}")
-        return value
+        return readers.boolean(value, key, fail=self.fail)
 
     def choice(self, value: Any, key: str, choices: tuple[str, ...]) -> str:
-        if value not in choices:
-            raise self.fail(key, f"must be one of {', '.join(choices)}; got {value!r}")
-        return value
+        return readers.choice(value, key, choices, fail=self.fail)
 
     def unknown_keys(self, mapping: dict, allowed: set[str], key: str) -> None:
-        extra = sorted(set(mapping) - allowed)
-        if extra:
-            where = f"{key}.{extra[0]}" if key else extra[0]
-            raise self.fail(where, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+        readers.unknown_keys(mapping, allowed, key, fail=self.fail)
 
 
 def parse_target(ctx: _Ctx, raw: Any, key: str = "target") -> TargetSpec:
