@@ -179,13 +179,28 @@ def cmd_echo(args) -> int:
         session.close()
 
 
+def _not_a_command(text: str) -> str | None:
+    """Why ``text`` cannot be a command, checked before any session is opened (exit code 2)."""
+    try:
+        obj = json.loads(text)
+    except ValueError as exc:
+        return f"not JSON: {exc}"
+    if not isinstance(obj, dict):
+        kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(type(obj), "a number")
+        return f"a command is a JSON object like '{{\"type\": \"stop\"}}', got {kind}"
+    cid = obj.get("id")
+    if isinstance(cid, int) and not isinstance(cid, bool) and abs(cid) >= 2**53:
+        return (f"id {cid} is beyond 2^53: it would not survive a JSON round trip (a double); "
+                "use a smaller integer or a string")
+    return None
+
+
 def cmd_send(args) -> int:
     from drivers.zenoh import query_command, wait_for_robot
 
-    try:
-        json.loads(args.command)
-    except ValueError as exc:
-        print(f"rtcore send: not JSON: {exc}", file=sys.stderr)
+    reason = _not_a_command(args.command)
+    if reason is not None:
+        print(f"rtcore send: {reason}", file=sys.stderr)
         return 2
     session = _session(args)
     try:

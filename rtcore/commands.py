@@ -43,8 +43,29 @@ class _Reject(Exception):
     pass
 
 
+class _OutOfRange(_Reject):
+    """A JSON number no float can hold (the reason is complete: it is not malformed JSON)."""
+
+
 def _reject_constant(name: str) -> float:
     raise _Reject(f"non-finite number {name} is not allowed")
+
+
+def _parse_float(text: str) -> float:
+    x = float(text)
+    if not math.isfinite(x):  # 1e400, -1e400: a float would be infinite
+        raise _OutOfRange(f"number {text[:24]} is beyond the range of a float (not finite)")
+    return x
+
+
+def _parse_int(text: str) -> int:
+    try:
+        i = int(text)
+        float(i)  # an integer is used as a float everywhere (bounds, q, psi ...)
+    except (OverflowError, ValueError):  # beyond 1.8e308, or beyond Python's digit limit
+        raise _OutOfRange(f"integer of {len(text.lstrip('-'))} digits is beyond the range of a float "
+                          "(not finite)") from None
+    return i
 
 
 def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict:
@@ -237,7 +258,10 @@ def _parse(payload: Any) -> tuple[dict | None, str | None]:
     except UnicodeDecodeError as exc:
         return None, f"payload is not UTF-8 ({exc.reason} at byte {exc.start})"
     try:
-        obj = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_no_duplicates)
+        obj = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_no_duplicates,
+                         parse_float=_parse_float, parse_int=_parse_int)
+    except _OutOfRange as exc:
+        return None, str(exc)
     except _Reject as exc:
         return None, f"malformed JSON: {exc}"
     except (ValueError, RecursionError) as exc:

@@ -244,6 +244,8 @@ class JointTSSBlock(Block):
                     updates.append(("psi", psi))
                 else:
                     return f"tss_set: unknown key {key!r}"
+            if not updates:
+                return "tss_set names none of psi, local_scaling, global_scaling"
             for key, value in updates:
                 if key == "psi":
                     tss.state["psi"] = value
