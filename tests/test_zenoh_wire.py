@@ -54,3 +54,14 @@ def test_decode_rejects_malformed(mutate, words):
     good = bytes(JointRefEncoder(2).pack(0, 0, 0, np.zeros(2), np.zeros(2), np.zeros(2)))
     with pytest.raises(ValueError, match=words.replace("(", r"\(")):
         decode_joint_ref(mutate(good))
+
+
+@pytest.mark.parametrize("header_n, body_n", [(1, 2), (0, 2), (3, 2), (2, 3), (2, 1), (6, 2)])
+def test_header_joint_count_must_match_the_body(header_n, body_n):
+    """A frame whose header claims fewer (or more) joints than its body carries is refused, never
+    decoded with the body cut or padded to the header's count."""
+    frame = bytearray(JointRefEncoder(body_n).pack(7, 7000, 0, np.arange(body_n), np.zeros(body_n),
+                                                   np.zeros(body_n)))
+    struct.pack_into("<H", frame, 6, header_n)
+    with pytest.raises(ValueError, match=f"n = {header_n} joints"):
+        decode_joint_ref(bytes(frame))
