@@ -120,9 +120,12 @@ def cmd_run(args) -> int:
             print(f"rtcore: {line}", file=sys.stderr)
         if result.record is not None:
             print(f"rtcore: record {result.record}", file=sys.stderr)
+    errors = result.summary.get("write_errors") or {}
+    for what, why in errors.items():
+        print(f"rtcore: could not write {what}: {why}", file=sys.stderr)
     if result.run_dir is not None:
         print(str(result.run_dir))
-    return 0
+    return 1 if errors else 0
 
 
 # -------------------------------------------------------------------------------------------

@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from rtcore.contracts.json_encoding import dumps
+
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
@@ -57,7 +59,7 @@ def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
 
 
 def json_bytes(obj) -> np.ndarray:
-    return np.frombuffer(json.dumps(obj, sort_keys=True, allow_nan=False).encode(), dtype=np.uint8).copy()
+    return np.frombuffer(dumps(obj, sort_keys=True).encode(), dtype=np.uint8).copy()
 
 
 def load_json_array(arr: np.ndarray):
@@ -129,24 +131,54 @@ def target_arrays(target) -> dict[str, np.ndarray]:
     }
 
 
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _error(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
 def write_run(run_dir: Path, recorder: Recorder | None, target, period_ns: int, meta: dict,
               events: list[dict], timing: dict[str, np.ndarray], timing_in_record: bool,
-              summary: dict) -> Path:
-    """Write record.npz (+ timing.npz for simulation runs) and summary.json; return the record path."""
+              summary: dict) -> Path | None:
+    """Write record.npz (+ timing.npz for simulation runs) and summary.json; return the record path
+    (None if it could not be written).
+
+    Each artefact is written on its own: one that fails (a full disk, a value no encoder takes) is
+    named in ``summary["write_errors"]`` and never keeps the others from being written (timing.npz
+    is written apart when record.npz, which would hold it, fails)."""
     run_dir.mkdir(parents=True, exist_ok=True)
-    record_path = run_dir / "record.npz"
+    errors: dict[str, str] = dict(summary.get("write_errors") or {})
+    record_path: Path | None = None
     if recorder is not None:
-        arrays = recorder.arrays(period_ns)
-        arrays.update(target_arrays(target))
-        arrays["events_json"] = json_bytes(events)
-        arrays["meta_json"] = json_bytes(meta)
-        if timing_in_record:
-            arrays.update(timing)
-        else:
-            write_npz(run_dir / "timing.npz", timing)
-        write_npz(record_path, arrays)
-        summary["record"] = str(record_path)
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True, allow_nan=False) + "\n")
+        path = run_dir / "record.npz"
+        try:
+            arrays = recorder.arrays(period_ns)
+            arrays.update(target_arrays(target))
+            arrays["events_json"] = json_bytes(events)
+            arrays["meta_json"] = json_bytes(meta)
+            if timing_in_record:
+                arrays.update(timing)
+            write_npz(path, arrays)
+            record_path = path
+            summary["record"] = str(path)
+        except Exception as exc:  # noqa: BLE001 - the other artefacts are still written
+            errors["record.npz"] = _error(exc)
+        if not timing_in_record or record_path is None:
+            try:
+                write_npz(run_dir / "timing.npz", timing)
+            except Exception as exc:  # noqa: BLE001
+                errors["timing.npz"] = _error(exc)
+    if errors:
+        summary["write_errors"] = errors
+    try:
+        _write_text(run_dir / "summary.json", dumps(summary, indent=2, sort_keys=True) + "\n")
+    except Exception as exc:  # noqa: BLE001 - reported to the caller through the summary it holds
+        errors["summary.json"] = _error(exc)
+        summary["write_errors"] = errors
     return record_path
 
 
@@ -158,7 +190,7 @@ _U32 = struct.Struct("<I")
 def journal_header(layout, width: int, period_ns: int, target, meta: dict) -> bytes:
     head = {"period_ns": int(period_ns), "width": int(width), "layout": [list(x) for x in layout], "meta": meta,
             "target": {k: v.tolist() for k, v in target_arrays(target).items()}}
-    body = json.dumps(head, sort_keys=True, allow_nan=False).encode()
+    body = dumps(head, sort_keys=True).encode()
     return JOURNAL_MAGIC + _U32.pack(len(body)) + body
 
 
@@ -250,7 +282,7 @@ class JournalWriter:
             except queue.Empty:
                 break
         if self._events_file is not None and new:
-            self._events_file.write(b"".join(json.dumps(e, sort_keys=True, default=str).encode() + b"\n"
+            self._events_file.write(b"".join(dumps(e, sort_keys=True).encode() + b"\n"
                                              for e in new))
             self._events_file.flush()
             os.fsync(self._events_file.fileno())

@@ -78,18 +78,30 @@ class RunRecord:
             self.journal.close()
 
     def finish(self, exit_reason: str, summary: dict, timing: dict) -> tuple[Path | None, Path | None]:
-        """Close the journal, persist the last reference, write the record and summary."""
+        """Close the journal, persist the last reference, write the record and summary.
+
+        Each artefact is written independently (``write_run``); the journal is removed only once
+        record.npz holds it all, so a record that cannot be written leaves the journal, which
+        ``load_record`` reads instead. What failed is in ``summary["write_errors"]``."""
         rt = self.rt
+        errors: dict[str, str] = {}
         if self.journal is not None:
             self.journal.close()
+            if self.journal.error is not None:
+                errors["journal"] = self.journal.error
             if self.persistence is not None and self.ring.count:
                 row = self.ring.ring[(self.ring.count - 1) % self.ring.capacity]
-                self.persistence.save(row, self.ring.count - 1, exit_reason)
+                try:
+                    self.persistence.save(row, self.ring.count - 1, exit_reason)
+                except Exception as exc:  # noqa: BLE001 - the record is still written
+                    errors["last_reference"] = f"{type(exc).__name__}: {exc}"
+        if errors:
+            summary["write_errors"] = errors
         if not self.enabled:
             return None, None
         run_dir = self.run_dir or new_run_dir(self.root)
         record = write_run(run_dir, self.ring, rt.target, rt.period_ns, self.meta(), list(rt.events.events), timing,
                            timing_in_record=not rt.virtual, summary=summary)
-        if self.journal is not None:
+        if self.journal is not None and record is not None:
             self.journal.close(remove=True)  # record.npz holds it all now
         return run_dir, record

@@ -54,6 +54,15 @@ def build_pipeline(cfg: RunConfig) -> Pipeline:
                     source=cfg.source, keys=[spec.key for spec in cfg.pipeline])
 
 
+def _reported(status) -> dict:
+    """A status for the summary: a block's failing ``status()`` is reported, never ends the run."""
+    try:
+        return status()
+    except Exception as exc:  # noqa: BLE001 - the record and summary are still written
+        log.warning("status failed at the end of the run: %s", exc)
+        return {"error": f"{type(exc).__name__}: {exc}"}
+
+
 def _iso_now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
@@ -290,7 +299,7 @@ class Runtime:
             "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
             "final_state": self.state_name(), "fault": self.supervisor.fault, "stats": self.stats.summary(),
             "events": dict(self.events.counts), "rt_setup": rt_results, "guard": self.guard.status(),
-            "blocks": self.pipeline.status(), "start": self.start_source, "warm_up_s": self.warm_up_s,
+            "blocks": _reported(self.pipeline.status), "start": self.start_source, "warm_up_s": self.warm_up_s,
             "rejections": self.rejections.totals(), "commands_dropped": self.commands.dropped,
             "events_kept": len(self.events.events),
         }

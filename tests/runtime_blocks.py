@@ -163,3 +163,28 @@ class BadStopBlock(RunawayBlock):
         self.resumes += 1
         self.stopping = False
         return None
+
+
+class NonFiniteBlock(SineBlock):
+    """A sine whose event (at ``event_k``) and status carry infinite and NaN numbers, as a failed
+    solver's report may: the end of the run must still write every artefact."""
+
+    def __init__(self, target, period, event_k=3, **kw):
+        super().__init__(target, period, **kw)
+        self.name = "nonfinite"
+        self.event_k = int(event_k)
+        self._events: list[dict] = []
+
+    def step(self, k):
+        super().step(k)
+        if k == self.event_k:
+            self._events.append({"type": "sas_cross_check", "sample": k, "objective": 1.0, "objective_osqp": None,
+                                 "disagreement": float("inf"), "osqp_status": "maximum iterations reached",
+                                 "spread": [float("-inf"), float("nan")], "np": np.float64("inf")})
+
+    def status(self):
+        return {"worst": float("nan"), "best": float("inf"), "arr": np.array([1.0, np.inf])}
+
+    def events(self):
+        out, self._events = self._events, []
+        return out

@@ -4,16 +4,16 @@ commands in (queued for the loop, each answered once applied); info; the livelin
 from __future__ import annotations
 
 import collections
-import json
 import queue
 import threading
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
 from drivers.zenoh.session import ZenohSettings, make_config
 from drivers.zenoh.wire import JointRefEncoder, decode_joint_ref, key
 from rtcore.contracts.driver import RobotState, StartRefused
+from rtcore.contracts.json_encoding import dumps
 
 #: where a downstream controller answers with the measured joint state (joint_ref wire format)
 JOINT_STATE_TOPIC = "joint_state"
@@ -128,7 +128,7 @@ class ZenohLink:
             except Exception as exc:  # noqa: BLE001 - a half-built runtime still answers
                 info["error"] = str(exc)
         try:
-            query.reply(query.key_expr, json.dumps(info, allow_nan=False, default=_json_default))
+            query.reply(query.key_expr, dumps(info))
         except Exception:  # noqa: BLE001 - the querier may be gone
             pass
 
@@ -143,8 +143,7 @@ class ZenohLink:
                 return
             query, ev = item
             try:
-                query.reply(query.key_expr, json.dumps(command_reply(self.robot, ev), allow_nan=False,
-                                                       default=_json_default))
+                query.reply(query.key_expr, dumps(command_reply(self.robot, ev)))
             except Exception:  # noqa: BLE001 - the querier timed out or left
                 pass
             finally:
@@ -155,10 +154,10 @@ class ZenohLink:
         self.sent += 1
 
     def publish_status(self, status: dict) -> None:
-        self._pub_status.put(json.dumps(status, allow_nan=False, default=_json_default))
+        self._pub_status.put(dumps(status))
 
     def publish_event(self, event: dict) -> None:
-        self._pub_events.put(json.dumps(event, allow_nan=False, default=_json_default))
+        self._pub_events.put(dumps(event))
 
     def has_subscribers(self) -> bool:
         """Whether any subscriber matches ``joint_ref`` (Zenoh matching status)."""
@@ -233,7 +232,7 @@ class ZenohLink:
                 _, _, query, _ = self.commands.popleft()
                 if query is not None:
                     try:
-                        query.reply(query.key_expr, json.dumps(command_reply(
+                        query.reply(query.key_expr, dumps(command_reply(
                             self.robot, {"type": "command_rejected", "reason": "daemon closing", "id": None,
                                          "seq": None})))
                     except Exception:  # noqa: BLE001
@@ -250,10 +249,3 @@ def command_reply(robot: str, event: dict) -> dict:
             "reason": None if accepted else event.get("reason"), "event_seq": event.get("seq"),
             "k": event.get("k"), "t": event.get("t")}
 
-
-def _json_default(obj: Any):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        return obj.item()
-    raise TypeError(f"not JSON-serializable: {type(obj).__name__}")
