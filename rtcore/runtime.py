@@ -21,7 +21,7 @@ import numpy as np
 from rtcore.command_queue import CommandDispatcher, CommandQueue
 from rtcore.commands import CommandDecoder
 from rtcore.config import RunConfig, resolve_type
-from rtcore.contracts import registry
+from rtcore.contracts import offloop, registry
 from rtcore.contracts.driver import DriverContext
 from rtcore.event_log import EventLog, Rejections
 from rtcore.limit_guard import LimitGuard
@@ -85,7 +85,8 @@ class Runtime:
         self.start_source = "config initial position"
         self.emulated = None
 
-        self.pipeline = build_pipeline(cfg)
+        with offloop.building(lockstep=self.virtual):  # blocks' workers: results at fixed cycles
+            self.pipeline = build_pipeline(cfg)
         self.signals = self.pipeline.signals
         self.guard = LimitGuard(self.target, self.period, cfg.guard_tolerance)
         self.guard.bind(self.signals)

@@ -5,17 +5,29 @@ waits) and re-solved in a separate process with OSQP as a QP with P = 0 and the 
 needs (adaptive rho off, polishing on, eps 1e-7). A process, not a thread: OSQP's Python set-up
 holds the GIL for milliseconds at a time, which made the 2 ms loop overrun. The disagreement is
 |obj_osqp − obj| / max(1, |obj|) on the LP objective cᵀx; the largest is reported in the block's
-status and every one past ``tolerance`` becomes an event.
+status and every one past ``tolerance`` becomes an event; an LP OSQP fails to solve is an event
+with ``failed: true`` (and ``last_failure`` in the status).
+
+When it lands: in a paced run a result is taken whenever it is there (the loop never waits). In a
+lockstep run (``rtcore.contracts.offloop.lockstep()`` at construction) the result of the job sent
+at the i-th offered LP is taken at the (i + ``every // 2``)-th, waiting for the checker if need
+be, so its event has the same sample index in every run and a lockstep record is reproducible.
 """
 from __future__ import annotations
 
 import multiprocessing
 
 import numpy as np
+
+from rtcore.contracts import offloop
 from rtcore.contracts.events import EventType
 
-SAS_CROSS_CHECK = EventType("sas_cross_check", "OSQP disagreed with the custom LP beyond tolerance",
-                            "sample, objective, objective_osqp, disagreement, osqp_status", quiet=True)
+#: how long a lockstep run waits for one result before it counts the check as failed
+LOCKSTEP_WAIT_S = 120.0
+
+SAS_CROSS_CHECK = EventType("sas_cross_check", "OSQP disagreed with the custom LP beyond tolerance, or failed "
+                            "to solve it (failed: true, disagreement and objective_osqp null)",
+                            "sample, objective, objective_osqp, disagreement, osqp_status, failed", quiet=True)
 
 
 def _worker(conn, n_vars: int, n_rows: int) -> None:
@@ -59,9 +71,14 @@ class OSQPCrossCheck:
         self._buf = np.zeros(2 + n_vars + n_rows * n_vars + n_rows)
         self._count = 0
         self._busy = False
+        # lockstep: the job's result is taken at offer number ``_due`` (deterministic), else polled
+        self.lockstep = offloop.lockstep()
+        self.lag = max(1, self.every // 2)
+        self._due = 0
         self.max_disagreement = 0.0
         self.checked = 0
         self.failed = 0
+        self.last_failure: str | None = None  # OSQP's status of the last LP it failed to solve
         self._events: list[dict] = []
         ctx = multiprocessing.get_context("spawn")   # no fork of a process with threads (Zenoh)
         self._conn, child = ctx.Pipe()
@@ -72,9 +89,13 @@ class OSQPCrossCheck:
     def offer(self, sample: int, c, A, b, objective: float) -> None:
         """Called on the loop after an optimal LP: sends every N-th one if the checker is idle."""
         self._count += 1
+        if self.lockstep and self._busy and self._count >= self._due:
+            self._wait()
         if self._count % self.every:
             return
         if self._busy:
+            if self.lockstep:
+                return
             self._poll()
             if self._busy:
                 return
@@ -91,6 +112,20 @@ class OSQPCrossCheck:
             self.failed += 1
             return
         self._busy = True
+        self._due = self._count + self.lag
+
+    def _wait(self) -> None:
+        """Lockstep: block until the pending result is in (or the checker is gone), take it."""
+        try:
+            ready = self._conn.poll(LOCKSTEP_WAIT_S)
+        except (EOFError, OSError):
+            ready = False
+        if ready:
+            self._poll()
+        if self._busy:  # no answer: the check failed, the run goes on
+            self._busy = False
+            self.checked += 1
+            self._result(-1, 0.0, None, f"no answer within {LOCKSTEP_WAIT_S:g} s")
 
     def _poll(self) -> None:
         try:
@@ -98,27 +133,34 @@ class OSQPCrossCheck:
                 sample, obj, obj_osqp, status = self._conn.recv()
                 self._busy = False
                 self.checked += 1
-                if obj_osqp is None:
-                    self.failed += 1
-                    dis = float("inf")
-                else:
-                    dis = abs(obj_osqp - obj) / max(1.0, abs(obj))
-                    self.max_disagreement = max(self.max_disagreement, dis)
-                if dis > self.tolerance:
-                    self._events.append(SAS_CROSS_CHECK(sample=sample, objective=obj, objective_osqp=obj_osqp,
-                                                         disagreement=dis, osqp_status=status))
+                self._result(sample, obj, obj_osqp, status)
         except (EOFError, OSError):
             self._busy = False
 
+    def _result(self, sample: int, obj: float, obj_osqp: float | None, status: str) -> None:
+        if obj_osqp is None:  # OSQP did not solve it: no disagreement to speak of
+            self.failed += 1
+            self.last_failure = status
+            self._events.append(SAS_CROSS_CHECK(sample=sample, objective=obj, objective_osqp=None,
+                                                 disagreement=None, osqp_status=status, failed=True))
+            return
+        dis = abs(obj_osqp - obj) / max(1.0, abs(obj))
+        self.max_disagreement = max(self.max_disagreement, dis)
+        if dis > self.tolerance:
+            self._events.append(SAS_CROSS_CHECK(sample=sample, objective=obj, objective_osqp=obj_osqp,
+                                                 disagreement=dis, osqp_status=status, failed=False))
+
     def drain(self) -> list[dict]:
-        if self._busy:
+        if self._busy and not self.lockstep:
             self._poll()
         ev, self._events = self._events, []
         return ev
 
     def status(self) -> dict:
-        self._poll()
-        return {"checked": self.checked, "failed": self.failed, "max_disagreement": self.max_disagreement}
+        if not self.lockstep:
+            self._poll()
+        return {"checked": self.checked, "failed": self.failed, "last_failure": self.last_failure,
+                "max_disagreement": self.max_disagreement}
 
     def close(self) -> None:
         try:
