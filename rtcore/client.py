@@ -21,11 +21,33 @@ def client_endpoints(args) -> tuple[list[str], list[str]]:
     return list(args.listen or []), list(connect)
 
 
+class BadZenohConfig(Exception):
+    """The --zenoh-config file (with the endpoint options) cannot be used: exit code 2."""
+
+
 def _session(args):
     from drivers.zenoh import open_session
+    from drivers.zenoh.config_file import ZenohConfigError
 
     listen, connect = client_endpoints(args)
-    return open_session(listen=listen, connect=connect, config_file=args.zenoh_config)
+    try:
+        return open_session(listen=listen, connect=connect, config_file=args.zenoh_config)
+    except ZenohConfigError as exc:
+        raise BadZenohConfig(str(exc)) from exc
+
+
+def refusing_bad_configs(fn):
+    """A client command that answers a bad --zenoh-config (or endpoint option) with exit code 2."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(args) -> int:
+        try:
+            return fn(args)
+        except BadZenohConfig as exc:
+            print(f"rtcore {args.cmd}: {exc}", file=sys.stderr)
+            return 2
+    return wrapper
 
 
 def _via(args) -> str:
@@ -46,6 +68,7 @@ def _not_running(prog: str, robot: str, robots: list[str], args) -> int:
     return EXIT_NO_DAEMON
 
 
+@refusing_bad_configs
 def cmd_list(args) -> int:
     from drivers.zenoh import alive_robots, robot_info
 
@@ -104,6 +127,7 @@ def status_line(st: dict) -> str:
     return "status " + " | ".join(cols)
 
 
+@refusing_bad_configs
 def cmd_echo(args) -> int:
     import zenoh
 
@@ -195,6 +219,7 @@ def _not_a_command(text: str) -> str | None:
     return None
 
 
+@refusing_bad_configs
 def cmd_send(args) -> int:
     from drivers.zenoh import query_command, wait_for_robot
 

@@ -27,7 +27,24 @@ RTCORE_DEFAULTS: dict[str, Any] = {
 TLS_PATH_KEYS = ("root_ca_certificate", "listen_private_key", "listen_certificate", "connect_private_key",
                  "connect_certificate")
 
+ENDPOINT_KEYS = ("listen/endpoints", "connect/endpoints")
+TLS_PROTOCOLS = ("tls/", "quic/")  # the link protocols that use transport/link/tls
+
 _log_started = False
+
+
+def uses_tls(doc: dict) -> bool:
+    """True when a Zenoh config document secures its links with TLS: its own endpoints are tls/ (or
+    quic/), or it names a certificate to present or mutual TLS."""
+    for key in ENDPOINT_KEYS:
+        node: Any = doc
+        for part in key.split("/"):
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, list) and any(str(ep).startswith(TLS_PROTOCOLS) for ep in node):
+            return True
+    tls = doc.get("transport", {}).get("link", {}).get("tls") if isinstance(doc.get("transport"), dict) else None
+    return isinstance(tls, dict) and bool(tls.get("listen_certificate") or tls.get("connect_certificate")
+                                          or tls.get("enable_mtls"))
 
 
 class ZenohConfigError(ValueError):
@@ -93,7 +110,15 @@ def zenoh_config_dict(path: str | Path, defaults: dict[str, Any] | None = None,
     for k, v in (RTCORE_DEFAULTS if defaults is None else defaults).items():
         if not has_key(doc, k):
             set_key(doc, k, v)
+    secured = uses_tls(doc)
     for k, v in (overrides or {}).items():
+        if secured and k in ENDPOINT_KEYS:
+            for ep in v or ():
+                if not str(ep).startswith(TLS_PROTOCOLS):
+                    raise ZenohConfigError(path, k, f"{ep!r} (from the YAML or --listen/--connect) is not a TLS "
+                                                    "endpoint, and this file secures its links with TLS: it would "
+                                                    "open a plain link beside or instead of them; give "
+                                                    "tls/HOST:PORT endpoints")
         set_key(doc, k, v)
     tls = doc.get("transport", {}).get("link", {}).get("tls", {})
     for k in TLS_PATH_KEYS:
