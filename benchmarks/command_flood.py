@@ -1,16 +1,22 @@
-"""Memory and period of a daemon under a flood of invalid commands over Zenoh.
+"""Memory and period of a daemon under a flood of commands over Zenoh.
 
 Starts ``rtcore run`` (configs/quanser_2r.yaml's target and pipeline, Zenoh on a free loopback
-port, sim clock paced to wall time, no record) in a subprocess, floods ``rtcore/<robot>/cmd``
-from a real Zenoh publisher here at ``--rate`` invalid commands/s (malformed JSON, unknown types
-with ever new names, bounds beyond the limits, 20 KiB payloads), samples the daemon's RSS every
-second, and prints the RSS curve, its growth after the warm-up, what the daemon reported (events,
-drops) and whether the loop kept its period (sample index against wall time, overruns).
+port, sim clock paced to wall time, a record in a temporary directory) in a subprocess, floods
+``rtcore/<robot>/cmd`` from a real Zenoh publisher here at ``--rate`` commands/s, samples the
+daemon's RSS every second, and prints the RSS curve, its growth after the warm-up, what the daemon
+reported (events, drops), whether the loop kept its period (sample index against wall time,
+overruns) and the percentiles of the wake-up lateness over the flood (from the record's
+``lateness_ns``), and checks that the console's last lines agree with summary.json.
 
-    python benchmarks/command_flood.py                  # 10 minutes at 5000 commands/s
-    python benchmarks/command_flood.py --minutes 0.2    # the short version tests run
+``--mix invalid`` (the function's default): malformed JSON, unknown types with ever new names,
+bounds beyond the limits, 20 KiB payloads. ``--mix full`` (the command line's default) adds valid
+``speed`` commands (one in five) and a 10 MB payload every ``--big-every`` commands.
 
-Goal: RSS growth < 20 MB over the 10-minute flood.
+    python benchmarks/command_flood.py                          # 10 minutes at 10^4 commands/s
+    python benchmarks/command_flood.py --minutes 0.5            # a short run, with percentiles
+    python benchmarks/command_flood.py --minutes 0.2 --mix invalid --rate 5000   # the tests' load
+
+Goals: RSS growth < 20 MB over the 10-minute flood; lateness p99 <= one period (1 ms).
 """
 from __future__ import annotations
 
@@ -49,6 +55,18 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
+BIG_PAYLOAD = b"x" * 10_000_000  # made once: the sender must not be the bottleneck
+
+
+def full_payloads(i: int, big_every: int) -> bytes:
+    """Valid speed commands (one in five), the invalid kinds, and a 10 MB payload now and then."""
+    if big_every and i % big_every == big_every - 1:
+        return BIG_PAYLOAD
+    if i % 5 == 4:
+        return b'{"type": "speed", "factor": %s}' % (b"0.5" if i % 2 else b"1.0")
+    return invalid_payloads(i - i // 5)
+
+
 def invalid_payloads(i: int) -> bytes:
     kind = i % 5
     if kind == 0:
@@ -67,14 +85,14 @@ def _wait_for_status(proc: subprocess.Popen, statuses: list, timeout: float) -> 
     t_end = time.monotonic() + timeout
     while not statuses and time.monotonic() < t_end:
         if proc.poll() is not None:
-            raise RuntimeError(f"daemon exited: {proc.stderr.read()}")
+            raise RuntimeError("daemon exited early (see its stderr)")
         time.sleep(0.05)
     if not statuses:
         raise RuntimeError(f"no status from the daemon within {timeout:g} s")
 
 
 def _print_summary(out: dict, curve: list[tuple[float, float]], base: float, elapsed: float) -> None:
-    print(f"flood: {out['sent']} invalid commands in {elapsed:.1f} s ({out['rate']:.0f}/s) at a 1 kHz daemon")
+    print(f"flood: {out['sent']} commands in {elapsed:.1f} s ({out['rate']:.0f}/s) at a 1 kHz daemon")
     print("RSS curve (s, MB):", " ".join(f"{t:.0f}:{r:.1f}" for t, r in curve[::max(1, len(curve) // 40)]))
     print(f"RSS after {WARM_UP_S:.0f} s warm-up {base:.1f} MB, at the end {curve[-1][1]:.1f} MB: growth "
           f"{out['growth_mb']:+.2f} MB (max {out['max_growth_mb']:+.2f} MB; goal < 20 MB)")
@@ -82,9 +100,39 @@ def _print_summary(out: dict, curve: list[tuple[float, float]], base: float, ela
           f"{out['rejections_reported']} rejections, {out['drop_events']} drop events; {out['dropped']} dropped)")
     print(f"loop: {out['cycles']} cycles in {out['wall_s']:.1f} s wall ({out['cycles'] / out['wall_s']:.0f}/s), "
           f"overruns {out['overruns']}")
+    lat = out.get("lateness") or {}
+    if lat:
+        print(f"wake-up lateness over the flood ({lat['n']} cycles): p50 {lat['p50_us']:.0f} us, p99 "
+              f"{lat['p99_us']:.0f} us, p99.9 {lat['p99.9_us']:.0f} us, max {lat['max_us']:.0f} us "
+              f"(goal: p99 <= 1000 us)")
+    comp = out.get("compute") or {}
+    if comp:
+        print(f"compute per cycle over the flood: p50 {comp['p50_us']:.0f} us, p99 {comp['p99_us']:.0f} us, "
+              f"p99.9 {comp['p99.9_us']:.0f} us, max {comp['max_us']:.0f} us")
+    print(f"summary.json (accepted, rejected) {out.get('summary_exact')}, safe stops {out.get('summary_safe_stops')}; "
+          f"console 'Commands:' line {out.get('console_commands')}: "
+          f"{'agree' if out.get('console_agrees') else 'DISAGREE'}")
 
 
-def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = True) -> dict:
+def percentiles_us(values_ns) -> dict:
+    import numpy as np
+
+    v = np.asarray(values_ns, dtype=np.float64) / 1e3
+    if not len(v):
+        return {}
+    return {"p50_us": float(np.percentile(v, 50)), "p99_us": float(np.percentile(v, 99)),
+            "p99.9_us": float(np.percentile(v, 99.9)), "max_us": float(v.max()), "n": int(len(v))}
+
+
+def _console_counts(stderr: str) -> tuple[int, int] | None:
+    import re
+
+    m = re.search(r"Commands: (\d+) accepted, (\d+) rejected", stderr)
+    return (int(m.group(1)), int(m.group(2))) if m else None
+
+
+def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = True, mix: str = "invalid",
+          big_every: int = 2000) -> dict:
     port = _free_port()
     raw = yaml.safe_load((ROOT / "configs" / "quanser_2r.yaml").read_text())
     raw["target"]["name"] = robot
@@ -96,9 +144,13 @@ def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = Tru
         cfg.write_text(yaml.safe_dump(raw))
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         duration = minutes * 60.0 + WARM_UP_S + 30.0
-        proc = subprocess.Popen([sys.executable, "-m", "rtcore.cli", "run", str(cfg), "--realtime", "--duration",
-                                 str(duration), "--no-record", "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, env=env, cwd=tmp)
+        runs = Path(tmp) / "runs"
+        err_path = Path(tmp) / "daemon.err"  # a file, not a pipe: a full pipe would stall the console
+        with open(err_path, "w") as err_file:
+            proc = subprocess.Popen([sys.executable, "-m", "rtcore.cli", "run", str(cfg), "--realtime", "--duration",
+                                     str(duration), "--record", str(runs)], stdout=subprocess.PIPE,
+                                    stderr=err_file, text=True, env=env, cwd=tmp)
+        payload_of = (lambda i: full_payloads(i, big_every)) if mix == "full" else invalid_payloads
         session = open_session(connect=[f"tcp/127.0.0.1:{port}"])
         events: list[dict] = []
         statuses: list[dict] = []
@@ -106,7 +158,7 @@ def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = Tru
         subscribe_json(session, robot, "status", lambda s: statuses.append(s) if len(statuses) < 2 else
                        statuses.__setitem__(1, s))
         try:
-            _wait_for_status(proc, statuses, 60.0)
+            _wait_for_status(proc, statuses, 300.0)  # a cold numba cache takes minutes
             first = dict(statuses[0])
             t0 = time.monotonic()
             curve: list[tuple[float, float]] = [(0.0, rss_mb(proc.pid))]
@@ -122,7 +174,7 @@ def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = Tru
                 target_sent = int(now * rate)
                 while sent < target_sent:
                     for _ in range(batch):
-                        session.put(key, invalid_payloads(sent))
+                        session.put(key, payload_of(sent))
                         sent += 1
                 if now >= next_sample:
                     curve.append((now, rss_mb(proc.pid)))
@@ -135,11 +187,21 @@ def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = Tru
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
             try:
-                _, err = proc.communicate(timeout=60)
+                proc.communicate(timeout=60)
             except subprocess.TimeoutExpired:
                 proc.kill()
-                _, err = proc.communicate()
+                proc.communicate()
+            err = err_path.read_text()
             session.close()
+        summary, lateness, compute = {}, {}, {}
+        for d in (p for p in runs.glob("*") if (p / "summary.json").exists()):
+            import numpy as np
+
+            summary = json.loads((d / "summary.json").read_text())
+            with np.load(d / "record.npz") as z:
+                late, comp = z["lateness_ns"], z["compute_ns"]
+            window = slice(int(first["k"]), int(last["k"]))  # the flood's cycles
+            lateness, compute = percentiles_us(late[window]), percentiles_us(comp[window])
     base = next((r for t, r in curve if t >= WARM_UP_S), curve[-1][1])
     growth = curve[-1][1] - base
     cycles = int(last["k"]) - int(first["k"])
@@ -151,7 +213,13 @@ def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = Tru
         "drop_events": sum(e.get("type") == "commands_dropped" for e in events),
         "dropped": last.get("commands_dropped", 0), "cycles": cycles, "wall_s": elapsed + 1.5,
         "overruns": last.get("stats", {}).get("overruns"), "daemon_stderr": err[-800:],
+        "lateness": lateness, "compute": compute, "summary_commands": summary.get("commands"),
+        "summary_safe_stops": (summary.get("safe_stops") or {}).get("count"), "console_commands": _console_counts(err),
     }
+    # the exact counts summary.json holds (its counters; older daemons have no "commands" entry)
+    out["summary_exact"] = ((summary.get("events") or {}).get("command_accepted", 0),
+                            sum((summary.get("rejections") or {}).values()))
+    out["console_agrees"] = out["console_commands"] == out["summary_exact"]
     if verbose:
         _print_summary(out, curve, base, elapsed)
     return out
@@ -160,9 +228,12 @@ def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = Tru
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0)
-    ap.add_argument("--rate", type=float, default=5000.0, help="invalid commands per second")
+    ap.add_argument("--rate", type=float, default=10000.0, help="commands per second")
+    ap.add_argument("--mix", choices=("full", "invalid"), default="full",
+                    help="full: valid, invalid and 10 MB payloads; invalid: invalid ones only")
+    ap.add_argument("--big-every", type=int, default=2000, help="one 10 MB payload every N commands (full mix)")
     args = ap.parse_args(argv)
-    out = flood(args.minutes, args.rate)
+    out = flood(args.minutes, args.rate, mix=args.mix, big_every=args.big_every)
     return 0 if out["growth_mb"] < 20.0 else 1
 
 

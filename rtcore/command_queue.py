@@ -3,7 +3,10 @@
 :class:`CommandQueue` holds three sources: the config's scripted commands (each at its sample
 index, deterministic), commands submitted in-process from any thread (``submit``), and the Zenoh
 link's queue (filled on Zenoh's thread). The loop takes at most ``MAX_COMMANDS_PER_CYCLE`` from
-each per cycle, so a flood cannot stretch a cycle.
+each per cycle, so a flood cannot stretch a cycle. Local and network commands are decoded where
+they arrive (``submit``'s thread, Zenoh's callback thread: ``CommandDecoder.decoded`` is pure), so
+the loop only routes commands that are already checked; both queues are bounded (what does not
+fit is counted as dropped).
 
 :class:`CommandDispatcher` decodes one command (``rtcore.commands.CommandDecoder``, which never
 raises on bad input) and routes it: ``stop``, ``resume`` and ``reset`` to the stop supervisor,
@@ -14,7 +17,7 @@ from __future__ import annotations
 
 import collections
 
-from rtcore.commands import MAX_PAYLOAD_BYTES, CommandDecoder, command_id
+from rtcore.commands import MAX_PAYLOAD_BYTES, CommandDecoder, Decoded
 from rtcore.event_log import COMMAND_ACCEPTED, COMMAND_REJECTED, EventLog, Rejections
 
 MAX_COMMANDS_PER_CYCLE = 8
@@ -24,11 +27,14 @@ MAX_LOCAL_QUEUE = 1024  # commands queued by submit (another thread) before drop
 class CommandQueue:
     """Scripted, local and network commands, taken a bounded number per cycle."""
 
-    def __init__(self, scripted=(), link=None):
+    def __init__(self, scripted=(), link=None, decoder: CommandDecoder | None = None):
         self.scripted = list(scripted)  # ScriptedCommand, sorted by k
         self.local: collections.deque = collections.deque()
         self.link = link
         self.local_dropped = 0
+        self.decoder = decoder
+        if link is not None and decoder is not None:
+            link.decoder = decoder.decoded  # decode on Zenoh's callback thread
 
     def submit(self, payload: bytes | str) -> None:
         """Queue one JSON command (any thread); applied at the next cycle boundary."""
@@ -40,7 +46,8 @@ class CommandQueue:
             return
         if isinstance(payload, str):
             payload = payload.encode()
-        self.local.append(bytes(payload))
+        payload = bytes(payload)
+        self.local.append(self.decoder.decoded(payload) if self.decoder is not None else payload)
 
     def pending(self) -> bool:
         return bool(self.scripted or self.local or (self.link is not None and self.link.commands))
@@ -80,18 +87,17 @@ class CommandDispatcher:
         self.rejections = rejections
         self.k = 0
 
-    def apply(self, payload: bytes | int | None, origin: str, refused: str | None = None) -> dict:
+    def apply(self, payload: Decoded | bytes | int | None, origin: str, refused: str | None = None) -> dict:
         k = self.k
         if refused is not None:  # refused by the link before decoding (size, empty query)
             return self._reject(refused, None, origin, k)
         if isinstance(payload, int):  # submit refused it by size, before copying
             return self._reject(f"payload of {payload} bytes exceeds {MAX_PAYLOAD_BYTES}", None, origin, k)
-        try:
-            cmd, reason = self.decoder.decode(payload)
-        except Exception as exc:  # noqa: BLE001 - a decoder bug must not stop the loop
-            cmd, reason = None, f"internal decoder error: {type(exc).__name__}"
+        if not isinstance(payload, Decoded):  # scripted (or a queue without a decoder): decode here
+            payload = self.decoder.decoded(payload)
+        cmd = payload.cmd
         if cmd is None:
-            return self._reject(reason, command_id(payload), origin, k)
+            return self._reject(payload.reason, payload.id, origin, k)
         ctype = cmd["type"]
         sup = self.supervisor
         if ctype == "stop":

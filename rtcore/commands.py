@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 from rtcore.config import TargetSpec
 from rtcore.contracts.vocabulary import RUNTIME_COMMANDS, STANDARD_COMMANDS, CommandSpec
@@ -209,9 +209,30 @@ class CommandDecoder:
 
     def decode(self, payload: Any) -> tuple[dict | None, str | None]:
         """Decode one command payload. Returns ``(command, None)`` or ``(None, reason)``."""
+        cmd, reason, _ = self._decode(payload)
+        return cmd, reason
+
+    def decoded(self, payload: Any) -> "Decoded":
+        """``decode`` plus the id of a rejected payload (for its event), parsing it once.
+
+        Pure: it reads only the target and the accepted types, fixed at construction, so any
+        thread may call it (the Zenoh callback thread does, off the loop)."""
+        try:
+            cmd, reason, obj = self._decode(payload)
+        except Exception as exc:  # noqa: BLE001 - a decoder bug must not stop the caller's thread
+            return Decoded(None, f"internal decoder error: {type(exc).__name__}", None)
+        if cmd is not None:
+            return Decoded(cmd, None, cmd.get("id"))
+        return Decoded(None, reason, _id_of(obj))
+
+    def _decode(self, payload: Any) -> tuple[dict | None, str | None, dict | None]:
         obj, reason = _parse(payload)
         if obj is None:
-            return None, reason
+            return None, reason, None
+        cmd, reason = self._validate(obj)
+        return cmd, reason, obj
+
+    def _validate(self, obj: dict) -> tuple[dict | None, str | None]:
         try:
             cid = _decode_id(obj)
             ctype = obj.get("type")
@@ -243,6 +264,23 @@ class CommandDecoder:
             return cmd, None
         except _Reject as exc:
             return None, str(exc)
+
+
+class Decoded(NamedTuple):
+    """A payload decoded off the loop: the command (or None), the reason it was rejected, its id."""
+
+    cmd: dict | None
+    reason: str | None
+    id: str | int | None
+
+
+def _id_of(obj: dict | None) -> str | int | None:
+    cid = obj.get("id") if isinstance(obj, dict) else None
+    if isinstance(cid, str) and len(cid) <= MAX_ID_LENGTH:
+        return cid
+    if isinstance(cid, int) and not isinstance(cid, bool) and abs(cid) < 2**53:
+        return cid
+    return None
 
 
 def _parse(payload: Any) -> tuple[dict | None, str | None]:

@@ -155,8 +155,12 @@ def _us(stats: dict, which: str, q: str) -> str:
     return "-" if v is None else f"{v:.1f}"
 
 
-def summary_lines(summary: dict, events: list[dict]) -> list[str]:
-    """The end-of-run summary as sentences and one table (no dicts)."""
+def summary_lines(summary: dict, events=()) -> list[str]:
+    """The end-of-run summary as sentences and one table (no dicts).
+
+    Stops and command counts come from the summary (counters and the stops kept apart from the
+    event ring: ``safe_stops``, ``commands``), so these lines agree with summary.json whatever the
+    ring kept; ``events`` (the ring) is read only for a summary without them (older records)."""
     s = summary
     st = s.get("stats") or {}
     exit_reason = s.get("exit")
@@ -165,12 +169,17 @@ def summary_lines(summary: dict, events: list[dict]) -> list[str]:
     lines = [f"The run of {s.get('robot')} {how} after {s.get('cycles')} cycles "
              f"({s.get('sample_time_s', 0.0):.3f} s of sample time in {s.get('wall_s', 0.0):.2f} s of wall time); "
              f"the joints ended {s.get('final_state')}."]
-    stops = [e for e in events if e.get("type") == "safe_stop"
-             and not str(e.get("reason", "")).startswith(EXIT_STOP_PREFIX)]
-    if stops:
+    kept = s.get("safe_stops")
+    if isinstance(kept, dict):
+        stops, n_stops = list(kept.get("first") or []), int(kept.get("count", 0))
+    else:
+        stops = [e for e in events if e.get("type") == "safe_stop"
+                 and not str(e.get("reason", "")).startswith(EXIT_STOP_PREFIX)]
+        n_stops = len(stops)
+    if n_stops:
         causes = "; ".join(f"t {e.get('t', 0.0):.3f} s: {e.get('reason')}" for e in stops[:5])
-        more = f" (and {len(stops) - 5} more)" if len(stops) > 5 else ""
-        lines.append(f"There {'was 1 safe stop' if len(stops) == 1 else f'were {len(stops)} safe stops'}: "
+        more = f" (and {n_stops - min(5, len(stops))} more)" if n_stops > min(5, len(stops)) else ""
+        lines.append(f"There {'was 1 safe stop' if n_stops == 1 else f'were {n_stops} safe stops'}: "
                      f"{causes}{more}.")
     else:
         lines.append("There was no safe stop.")
@@ -179,11 +188,15 @@ def summary_lines(summary: dict, events: list[dict]) -> list[str]:
         lines.append(f"The limit guard refused {g['violations']} references and published its safe stop instead.")
     if s.get("fault"):
         lines.append(f"Driver fault: {s['fault']}.")
-    acc = sum(e.get("type") == "command_accepted" for e in events)
     rej = [e for e in events if e.get("type") == "command_rejected"]
-    if acc or rej:
-        lines.append(f"Commands: {acc} accepted, {len(rej)} rejected"
-                     + (f" (last: {rej[-1].get('reason')})" if rej else "") + ".")
+    counted = s.get("commands")
+    if isinstance(counted, dict):
+        acc, n_rej = int(counted.get("accepted", 0)), int(counted.get("rejected", 0))
+    else:
+        acc, n_rej = sum(e.get("type") == "command_accepted" for e in events), len(rej)
+    if acc or n_rej:
+        lines.append(f"Commands: {acc} accepted, {n_rej} rejected"
+                     + (f" (last: {rej[-1].get('reason')})" if rej and n_rej else "") + ".")
     if s.get("commands_dropped"):
         lines.append(f"{s['commands_dropped']} commands were dropped (queue full).")
     if s.get("warm_up_s") is not None:

@@ -3,7 +3,9 @@
 Every event of the daemon goes through :meth:`EventLog.emit` on the loop thread: it gets its
 ``seq``, sample index ``k`` and sample time ``t``, is appended to the ring the record keeps
 (``EVENT_RING``, the oldest go first; ``counts`` cover them all), to the journal, to the console's
-queue (``on_event``) and to the Zenoh ``events`` topic. Rejected commands are rate-limited by
+queue (``on_event``) and to the Zenoh ``events`` topic. Stops and faults are also kept apart
+(``apart``: the first ``APART_KEEP`` of each such type), so a flood of other events in the ring
+never hides the run's first safe stop from its summary. Rejected commands are rate-limited by
 :class:`Rejections`: one event per reason per second, repeats counted into the next one.
 """
 from __future__ import annotations
@@ -12,11 +14,16 @@ import collections
 import logging
 
 from rtcore.contracts.events import EventType
+from rtcore.limit_guard import EXIT_STOP_PREFIX
 
 log = logging.getLogger("rtcore.runtime")
 EVENT_RING = 10_000
 REPEAT_INTERVAL_S = 1.0  # at most one event per rejection reason (and for drops) per second
 MAX_REASONS = 256  # distinct rejection reasons counted separately; the rest as "other reasons"
+#: event types kept apart from the ring for the summary (the first APART_KEEP of each)
+APART_TYPES = frozenset({"safe_stop", "driver_fault", "stop_timeout", "quick_stop", "fault_reset",
+                         "fault_reset_failed", "safe_stop_limit"})
+APART_KEEP = 100
 
 COMMAND_ACCEPTED = EventType("command_accepted", "a command was applied", "command, id, origin",
                              lambda ev: f"command {ev.get('command')}{_id(ev)} accepted ({ev.get('origin')})")
@@ -40,6 +47,8 @@ class EventLog:
         self.period = period
         self.events: collections.deque[dict] = collections.deque(maxlen=ring)
         self.counts: dict[str, int] = {}
+        self.apart: dict[str, list[dict]] = {}
+        self.exit_stops = 0  # safe stops that end the run (reason "exit: ..."), not a cause
         self.seq = 0
         self.journal = None   # rtcore.recording.JournalWriter
         self.on_event = None  # callable(event), a thread-safe sink (the console)
@@ -54,6 +63,12 @@ class EventLog:
             self.journal.add_event(ev)
         t = ev.get("type", "")
         self.counts[t] = self.counts.get(t, 0) + 1
+        if t in APART_TYPES:
+            if t == "safe_stop" and str(ev.get("reason", "")).startswith(EXIT_STOP_PREFIX):
+                self.exit_stops += 1
+            kept = self.apart.setdefault(t, [])
+            if len(kept) < APART_KEEP:
+                kept.append(ev)
         log.info("event %s", ev)
         if self.on_event is not None:
             self.on_event(ev)
@@ -132,3 +147,7 @@ class Rejections:
 
     def totals(self) -> dict[str, int]:
         return {key: entry[0] for key, entry in self.by_reason.items()}
+
+    def total(self) -> int:
+        """Every rejection so far (events are rate-limited; this counter is not)."""
+        return sum(entry[0] for entry in self.by_reason.values())

@@ -31,7 +31,7 @@ from rtcore.restart import robot_state, start_position
 from rtcore.run_record import RunRecord
 from rtcore.scheduler import CycleStats, OverrunAction, RealtimeSetup, make_clock
 from rtcore.status import StatusReporter
-from rtcore.stop_supervisor import ExitRequest, StopSupervisor
+from rtcore.stop_supervisor import EXIT_STOP_PREFIX, ExitRequest, StopSupervisor
 
 log = logging.getLogger("rtcore.runtime")
 UNPACED_DEFAULT_DURATION_S = 10.0  # sample time of an unpaced simulation without a duration
@@ -98,9 +98,9 @@ class Runtime:
         self.link = self.driver.link
         self.events.link = self.link
         self.supervisor = StopSupervisor(self.guard, self.pipeline, self.driver, self.events, self.signals, self.exit)
-        self.commands = CommandQueue(cfg.commands, self.link)
-        self.dispatcher = CommandDispatcher(CommandDecoder(self.target, self.pipeline.command_specs()),
-                                            self.supervisor, self.pipeline, self.events, self.rejections)
+        decoder = CommandDecoder(self.target, self.pipeline.command_specs())  # pure: used off the loop too
+        self.commands = CommandQueue(cfg.commands, self.link, decoder)
+        self.dispatcher = CommandDispatcher(decoder, self.supervisor, self.pipeline, self.events, self.rejections)
         # a robot may follow only a paced run: persist its last reference for the next start (an
         # unpaced simulation outruns any robot, so its references say nothing about one)
         self.persist = self.driver_type in ("zenoh", "can") and self.paced
@@ -304,6 +304,14 @@ class Runtime:
             "rejections": self.rejections.totals(), "commands_dropped": self.commands.dropped,
             "events_kept": len(self.events.events),
         }
+        # exact counts from counters, and the stops kept apart from the ring: what the console's
+        # last lines say is derived from these, so it agrees with summary.json
+        stops = [e for e in self.events.apart.get("safe_stop", [])
+                 if not str(e.get("reason", "")).startswith(EXIT_STOP_PREFIX)]
+        summary["commands"] = {"accepted": self.events.counts.get("command_accepted", 0),
+                               "rejected": self.rejections.total(), "dropped": self.commands.dropped}
+        summary["safe_stops"] = {"count": self.events.counts.get("safe_stop", 0) - self.events.exit_stops,
+                                 "first": stops}
         run_dir, record = self.record.finish(exit_reason, summary,
                                              {"lateness_ns": lateness, "compute_ns": compute})
         return RunResult(run_dir=run_dir, record=record, summary=summary, exit_reason=exit_reason)

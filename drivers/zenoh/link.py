@@ -6,7 +6,7 @@ from __future__ import annotations
 import collections
 import queue
 import threading
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -20,6 +20,8 @@ JOINT_STATE_TOPIC = "joint_state"
 
 
 MAX_QUEUED_COMMANDS = 256
+MAX_PENDING_EVENTS = 10_000  # events waiting for the publishing thread before new ones are dropped
+_EVENT = object()  # marks an event (not a query to answer) in the reply thread's queue
 # same bound as the decoder's; checked on the Zenoh thread before the payload is copied
 MAX_COMMAND_BYTES = 16384
 
@@ -39,8 +41,11 @@ class ZenohLink:
         self.settings = settings
         cc = settings.congestion_control
         self.blocking = blocking if cc == "auto" else cc == "block"
-        # items: (payload or None, origin, query or None, reason refused before decoding or None)
+        # items: (payload or None, origin, query or None, reason refused before decoding or None);
+        # with a ``decoder`` (the runtime's CommandDecoder.decoded) the payload is decoded on
+        # Zenoh's thread and the item holds its rtcore.commands.Decoded instead of the bytes
         self.commands: collections.deque[tuple] = collections.deque()
+        self.decoder: Callable[[bytes], Any] | None = None
         self.ros2 = None  # drivers.zenoh.ros2.Ros2JointStates once open_ros2 made it
         self.dropped_commands = 0
         self.oversized_commands = 0
@@ -49,7 +54,10 @@ class ZenohLink:
         self.encoder = JointRefEncoder(n)
         self.sent = 0
         self.info_provider: Callable[[], dict] | None = None
-        self._replies: queue.SimpleQueue = queue.SimpleQueue()
+        self._replies: queue.SimpleQueue = queue.SimpleQueue()  # command answers and events to publish
+        self._events_queued = 0
+        self._events_taken = 0
+        self.events_dropped = 0
         self._reply_thread: threading.Thread | None = None
         self.zid = ""
 
@@ -112,7 +120,10 @@ class ZenohLink:
                 self.oversized_commands += 1
             self.commands.append((None, origin, query, f"payload of {size} bytes exceeds {MAX_COMMAND_BYTES}"))
             return
-        self.commands.append((payload_zbytes.to_bytes(), origin, query, None))
+        payload = payload_zbytes.to_bytes()
+        decoder = self.decoder
+        # decoded here, on Zenoh's thread: the loop only applies what is already checked
+        self.commands.append((decoder(payload) if decoder is not None else payload, origin, query, None))
 
     def _on_put(self, sample) -> None:
         self._enqueue(sample.payload, self._origin("put", sample.source_info), None)
@@ -142,6 +153,13 @@ class ZenohLink:
             if item is None:
                 return
             query, ev = item
+            if query is _EVENT:  # an event the loop handed over: encoded and put here, off the loop
+                self._events_taken += 1  # written by this thread only
+                try:
+                    self._pub_events.put(dumps(ev))
+                except Exception:  # noqa: BLE001 - telemetry must not stop the thread
+                    pass
+                continue
             try:
                 query.reply(query.key_expr, dumps(command_reply(self.robot, ev)))
             except Exception:  # noqa: BLE001 - the querier timed out or left
@@ -157,7 +175,17 @@ class ZenohLink:
         self._pub_status.put(dumps(status))
 
     def publish_event(self, event: dict) -> None:
-        self._pub_events.put(dumps(event))
+        """Loop side: one queue put; the reply thread encodes and puts it (events are published
+        with congestion control BLOCK, which must not block the loop). Once the link is open,
+        more than ``MAX_PENDING_EVENTS`` waiting are counted in ``events_dropped``."""
+        if self._reply_thread is None:
+            self._pub_events.put(dumps(event))
+            return
+        if self._events_queued - self._events_taken >= MAX_PENDING_EVENTS:
+            self.events_dropped += 1
+            return
+        self._events_queued += 1  # written by the loop only
+        self._replies.put((_EVENT, event))
 
     def has_subscribers(self) -> bool:
         """Whether any subscriber matches ``joint_ref`` (Zenoh matching status)."""
