@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 from rtcore.config import TargetSpec
 from rtcore.contracts.vocabulary import RUNTIME_COMMANDS, STANDARD_COMMANDS, CommandSpec
@@ -43,8 +43,29 @@ class _Reject(Exception):
     pass
 
 
+class _OutOfRange(_Reject):
+    """A JSON number no float can hold (the reason is complete: it is not malformed JSON)."""
+
+
 def _reject_constant(name: str) -> float:
     raise _Reject(f"non-finite number {name} is not allowed")
+
+
+def _parse_float(text: str) -> float:
+    x = float(text)
+    if not math.isfinite(x):  # 1e400, -1e400: a float would be infinite
+        raise _OutOfRange(f"number {text[:24]} is beyond the range of a float (not finite)")
+    return x
+
+
+def _parse_int(text: str) -> int:
+    try:
+        i = int(text)
+        float(i)  # an integer is used as a float everywhere (bounds, q, psi ...)
+    except (OverflowError, ValueError):  # beyond 1.8e308, or beyond Python's digit limit
+        raise _OutOfRange(f"integer of {len(text.lstrip('-'))} digits is beyond the range of a float "
+                          "(not finite)") from None
+    return i
 
 
 def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict:
@@ -188,9 +209,30 @@ class CommandDecoder:
 
     def decode(self, payload: Any) -> tuple[dict | None, str | None]:
         """Decode one command payload. Returns ``(command, None)`` or ``(None, reason)``."""
+        cmd, reason, _ = self._decode(payload)
+        return cmd, reason
+
+    def decoded(self, payload: Any) -> "Decoded":
+        """``decode`` plus the id of a rejected payload (for its event), parsing it once.
+
+        Pure: it reads only the target and the accepted types, fixed at construction, so any
+        thread may call it (the Zenoh callback thread does, off the loop)."""
+        try:
+            cmd, reason, obj = self._decode(payload)
+        except Exception as exc:  # noqa: BLE001 - a decoder bug must not stop the caller's thread
+            return Decoded(None, f"internal decoder error: {type(exc).__name__}", None)
+        if cmd is not None:
+            return Decoded(cmd, None, cmd.get("id"))
+        return Decoded(None, reason, _id_of(obj))
+
+    def _decode(self, payload: Any) -> tuple[dict | None, str | None, dict | None]:
         obj, reason = _parse(payload)
         if obj is None:
-            return None, reason
+            return None, reason, None
+        cmd, reason = self._validate(obj)
+        return cmd, reason, obj
+
+    def _validate(self, obj: dict) -> tuple[dict | None, str | None]:
         try:
             cid = _decode_id(obj)
             ctype = obj.get("type")
@@ -224,6 +266,23 @@ class CommandDecoder:
             return None, str(exc)
 
 
+class Decoded(NamedTuple):
+    """A payload decoded off the loop: the command (or None), the reason it was rejected, its id."""
+
+    cmd: dict | None
+    reason: str | None
+    id: str | int | None
+
+
+def _id_of(obj: dict | None) -> str | int | None:
+    cid = obj.get("id") if isinstance(obj, dict) else None
+    if isinstance(cid, str) and len(cid) <= MAX_ID_LENGTH:
+        return cid
+    if isinstance(cid, int) and not isinstance(cid, bool) and abs(cid) < 2**53:
+        return cid
+    return None
+
+
 def _parse(payload: Any) -> tuple[dict | None, str | None]:
     """The payload as a JSON object, or the reason it is not one."""
     if isinstance(payload, str):
@@ -237,7 +296,10 @@ def _parse(payload: Any) -> tuple[dict | None, str | None]:
     except UnicodeDecodeError as exc:
         return None, f"payload is not UTF-8 ({exc.reason} at byte {exc.start})"
     try:
-        obj = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_no_duplicates)
+        obj = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_no_duplicates,
+                         parse_float=_parse_float, parse_int=_parse_int)
+    except _OutOfRange as exc:
+        return None, str(exc)
     except _Reject as exc:
         return None, f"malformed JSON: {exc}"
     except (ValueError, RecursionError) as exc:

@@ -21,7 +21,7 @@ import numpy as np
 from rtcore.command_queue import CommandDispatcher, CommandQueue
 from rtcore.commands import CommandDecoder
 from rtcore.config import RunConfig, resolve_type
-from rtcore.contracts import registry
+from rtcore.contracts import offloop, registry
 from rtcore.contracts.driver import DriverContext
 from rtcore.event_log import EventLog, Rejections
 from rtcore.limit_guard import LimitGuard
@@ -32,7 +32,7 @@ from rtcore.restart import StateRecord, robot_state, start_position
 from rtcore.run_record import RunRecord
 from rtcore.scheduler import CycleStats, OverrunAction, RealtimeSetup, make_clock
 from rtcore.status import StatusReporter
-from rtcore.stop_supervisor import ExitRequest, StopSupervisor
+from rtcore.stop_supervisor import EXIT_STOP_PREFIX, ExitRequest, StopSupervisor
 
 log = logging.getLogger("rtcore.runtime")
 UNPACED_DEFAULT_DURATION_S = 10.0  # sample time of an unpaced simulation without a duration
@@ -53,6 +53,15 @@ def build_pipeline(cfg: RunConfig) -> Pipeline:
     n = cfg.target.n
     return Pipeline(blocks, cfg.target, plant, extra_outputs={"q_raw": n, "qd_raw": n, "qdd_raw": n},
                     source=cfg.source, keys=[spec.key for spec in cfg.pipeline])
+
+
+def _reported(status) -> dict:
+    """A status for the summary: a block's failing ``status()`` is reported, never ends the run."""
+    try:
+        return status()
+    except Exception as exc:  # noqa: BLE001 - the record and summary are still written
+        log.warning("status failed at the end of the run: %s", exc)
+        return {"error": f"{type(exc).__name__}: {exc}"}
 
 
 def _iso_now() -> str:
@@ -80,7 +89,8 @@ class Runtime:
         self.approach: ApproachMove | None = None  # the move to the initial position, while it runs
         self.state_record: StateRecord | None = None
 
-        self.pipeline = build_pipeline(cfg)
+        with offloop.building(lockstep=self.virtual):  # blocks' workers: results at fixed cycles
+            self.pipeline = build_pipeline(cfg)
         self.signals = self.pipeline.signals
         self.guard = LimitGuard(self.target, self.period, cfg.guard_tolerance)
         self.guard.bind(self.signals)
@@ -92,9 +102,9 @@ class Runtime:
         self.link = self.driver.link
         self.events.link = self.link
         self.supervisor = StopSupervisor(self.guard, self.pipeline, self.driver, self.events, self.signals, self.exit)
-        self.commands = CommandQueue(cfg.commands, self.link)
-        self.dispatcher = CommandDispatcher(CommandDecoder(self.target, self.pipeline.command_specs()),
-                                            self.supervisor, self.pipeline, self.events, self.rejections)
+        decoder = CommandDecoder(self.target, self.pipeline.command_specs())  # pure: used off the loop too
+        self.commands = CommandQueue(cfg.commands, self.link, decoder)
+        self.dispatcher = CommandDispatcher(decoder, self.supervisor, self.pipeline, self.events, self.rejections)
         # a robot may follow only a paced run: persist its last reference for the next start (an
         # unpaced simulation outruns any robot; a config with a plant is a simulation, which
         # starts fresh from its config every time)
@@ -301,10 +311,18 @@ class Runtime:
             "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
             "final_state": self.state_name(), "fault": self.supervisor.fault, "stats": self.stats.summary(),
             "events": dict(self.events.counts), "rt_setup": rt_results, "guard": self.guard.status(),
-            "blocks": self.pipeline.status(), "start": self.start_source, "warm_up_s": self.warm_up_s,
+            "blocks": _reported(self.pipeline.status), "start": self.start_source, "warm_up_s": self.warm_up_s,
             "rejections": self.rejections.totals(), "commands_dropped": self.commands.dropped,
             "events_kept": len(self.events.events),
         }
+        # exact counts from counters, and the stops kept apart from the ring: what the console's
+        # last lines say is derived from these, so it agrees with summary.json
+        stops = [e for e in self.events.apart.get("safe_stop", [])
+                 if not str(e.get("reason", "")).startswith(EXIT_STOP_PREFIX)]
+        summary["commands"] = {"accepted": self.events.counts.get("command_accepted", 0),
+                               "rejected": self.rejections.total(), "dropped": self.commands.dropped}
+        summary["safe_stops"] = {"count": self.events.counts.get("safe_stop", 0) - self.events.exit_stops,
+                                 "first": stops}
         run_dir, record = self.record.finish(exit_reason, summary,
                                              {"lateness_ns": lateness, "compute_ns": compute})
         return RunResult(run_dir=run_dir, record=record, summary=summary, exit_reason=exit_reason)
