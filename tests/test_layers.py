@@ -6,7 +6,7 @@
 """
 from __future__ import annotations
 
-import ast
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -14,58 +14,18 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("rtcore", "planners", "drivers", "sim_backends")
 
 
-def layer(module: str) -> str:
-    if module == "rtcore.contracts" or module.startswith("rtcore.contracts."):
-        return "contracts"
-    return module.split(".")[0]
+def _reader():
+    """docs/make_layers.py: the same reading of the imports draws docs/layers.svg."""
+    spec = importlib.util.spec_from_file_location("make_layers", ROOT / "docs" / "make_layers.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
-#: what each layer may import besides itself
-ALLOWED = {"contracts": {"contracts"}, "planners": {"contracts"}, "drivers": {"contracts"},
-           "sim_backends": {"contracts"}, "rtcore": {"contracts", "planners", "drivers", "sim_backends"}}
-
-
-def _module_name(path: Path) -> str:
-    return ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
-
-
-def project_imports(path: Path) -> list[tuple[int, str]]:
-    """(line, module) of every import of a project module in ``path``."""
-    tree = ast.parse(path.read_text(), str(path))
-    here = _module_name(path)
-    out = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = here.split(".")[: len(here.split(".")) - node.level + (path.name == "__init__.py")]
-                names = [".".join(base + ([node.module] if node.module else []))]
-            elif node.module in PACKAGES:  # ``from rtcore import contracts``: the submodule
-                names = [f"{node.module}.{a.name}" for a in node.names]
-            else:
-                names = [node.module or ""]
-        else:
-            continue
-        out += [(node.lineno, n) for n in names if n.split(".")[0] in PACKAGES]
-    return out
-
-
-def violations() -> list[str]:
-    bad = []
-    for pkg in PACKAGES:
-        for path in sorted((ROOT / pkg).rglob("*.py")):
-            if "models" in path.parts and pkg == "sim_backends":
-                continue
-            own = layer(_module_name(path))
-            for line, mod in project_imports(path):
-                other = layer(mod)
-                if other != own and other not in ALLOWED[own]:
-                    bad.append(f"{path.relative_to(ROOT)}:{line}: {own} imports {mod} ({other})")
-    return bad
+layers = _reader()
+violations = layers.violations
 
 
 def test_no_module_imports_a_layer_above_its_own():
