@@ -4,11 +4,11 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 TSTAMP  := $(VENV)/.installed-test
-# numba's on-disk cache: rtcore/contracts/kernels.py puts it in $NUMBA_CACHE_DIR (else <venv>/numba-cache);
-# set here so make targets and CI share one cache.
-export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba-cache
+# numba's on-disk cache: rtcore/contracts/kernels.py puts it in <venv>/numba-cache (or $NUMBA_CACHE_DIR),
+# the same for make, the installed rtcore, the tests and the benchmarks. `rtcore warm` fills it once
+# per source version (a marker in the cache), so the first command after set-up is warm.
 
-.PHONY: run test lint bench figures venv clean
+.PHONY: run test lint bench figures venv clean warm
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -24,13 +24,17 @@ $(TSTAMP): pyproject.toml | $(BIN)/python
 
 venv: $(STAMP)
 
-run: $(STAMP)
+warm: $(STAMP)  ## compile every kernel of the shipped configs into the cache (once per source version)
+	$(BIN)/rtcore warm
+
+run: warm
 	$(BIN)/rtcore run $(ARGS)
 
 lint: $(TSTAMP)
 	$(BIN)/ruff check .
 
 test: $(TSTAMP) lint
+	$(BIN)/rtcore warm
 	$(BIN)/python -m pytest -n 2 -q $(PYTEST_ARGS)
 
 bench: $(TSTAMP)

@@ -77,15 +77,23 @@ def cmd_run(args) -> int:
         overrides["connect"] = args.connect
     if args.zenoh_config is not None:
         overrides["config_file"] = args.zenoh_config
+    from rtcore import compile_progress
+
+    compiling = None if args.quiet else compile_progress.install()
     try:
         cfg = _load(args.config)
         for msg in cfg.deprecations:
             print(f"rtcore: {msg}", file=sys.stderr)
+        if args.clock is not None:
+            import dataclasses
+
+            cfg = dataclasses.replace(cfg, clock=args.clock)
         rt = Runtime(cfg, driver=args.driver, realtime=args.realtime, duration=args.duration,
                      record_dir=args.record, record=False if args.no_record else None,
                      progress=not args.quiet and not (args.realtime or cfg.clock == "realtime"),
                      zenoh_overrides=overrides, approach=args.approach)
     except ConfigError as exc:
+        compile_progress.uninstall(compiling)
         print(f"rtcore: config error: {exc}", file=sys.stderr)
         return 2
     console = None
@@ -103,6 +111,9 @@ def cmd_run(args) -> int:
               f"{mode}, driver {rt.driver_type}, {dur}", file=sys.stderr, flush=True)
 
     def on_start():
+        if compiling is not None:
+            compiling.done()
+            compile_progress.uninstall(compiling)
         if console is not None:
             console.start()
             where = f" on {', '.join(rt.link.locators())}" if rt.link is not None else ""
@@ -114,6 +125,7 @@ def cmd_run(args) -> int:
         print(f"rtcore: driver error: {exc}", file=sys.stderr)
         return 1
     finally:
+        compile_progress.uninstall(compiling)
         if console is not None:
             console.stop()
         for s, h in old.items():
@@ -142,10 +154,6 @@ def cmd_run(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from rtcore.config import ConfigError, validate_driver_params
-    from rtcore.limit_guard import LimitGuard
-    from rtcore.runtime import build_pipeline
-
     if args.kinds:
         from rtcore.contracts.registry import kinds_text
 
@@ -154,6 +162,17 @@ def cmd_check(args) -> int:
     if args.config is None:
         print("rtcore check: give a config (or --kinds)", file=sys.stderr)
         return 2
+    from rtcore import compile_progress
+
+    with compile_progress.reporting():
+        return _check(args)
+
+
+def _check(args) -> int:
+    from rtcore.config import ConfigError, validate_driver_params
+    from rtcore.limit_guard import LimitGuard
+    from rtcore.runtime import build_pipeline
+
     try:
         cfg = _load(args.config)
         for msg in cfg.deprecations:
@@ -193,6 +212,16 @@ def cmd_check(args) -> int:
             status = 1
     print("OK" if status == 0 else "REFUSED")
     return status
+
+
+# -------------------------------------------------------------------------------------------
+# warm
+
+
+def cmd_warm(args) -> int:
+    from rtcore.warm import warm
+
+    return warm(args.configs or None, quiet=args.quiet, force=args.force)
 
 
 # -------------------------------------------------------------------------------------------
@@ -287,6 +316,9 @@ def _run_arguments(p: argparse.ArgumentParser, default_config: str) -> None:
                    help="seconds of sample time, > 0 (default: the config's; else 10 s for an unpaced "
                         "simulation and until SIGINT/SIGTERM otherwise)")
     p.add_argument("--realtime", action="store_true", help="pace a sim clock to wall time (default: off)")
+    p.add_argument("--clock", choices=("sim", "realtime"),
+                   help="run the config on this clock whatever its file says: sim (unpaced lockstep, unless "
+                        "--realtime) or realtime (absolute deadlines) (default: the config's clock)")
     p.add_argument("--driver", choices=tuple(BACKENDS), help="override the config's driver "
                    "(default: the config's)")
     p.add_argument("--record", metavar="DIR", help="runs directory; a <stamp>/ run is created in it "
@@ -310,6 +342,13 @@ def _check_arguments(p: argparse.ArgumentParser) -> None:
                    help="list the block, plant, emulator, driver and constraint kinds a config may name "
                         "(default: check the config)")
     p.set_defaults(func=cmd_check)
+
+
+def _warm_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("configs", nargs="*", help="YAML configs (default: every shipped config)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines (default: print them)")
+    p.add_argument("--force", action="store_true", help="warm again even if the cache is marked warm (default: off)")
+    p.set_defaults(func=cmd_warm)
 
 
 def _list_arguments(p: argparse.ArgumentParser) -> None:
@@ -376,6 +415,8 @@ def build_parser() -> argparse.ArgumentParser:
     _run_arguments(add("run", f"run a config (default: the embedded configs/{DEFAULT_CONFIG})",
                        [_net_parent(client=False)]), DEFAULT_CONFIG)
     _check_arguments(add("check", "validate a config without running it (includes CAN bus load)"))
+    _warm_arguments(add("warm", "compile (and cache) the planner kernels of the shipped configs, or of the "
+                                "configs given, so the first run starts at once"))
     _list_arguments(add("list", "list the running robots (Zenoh liveliness): config, period, state, endpoints",
                         [_net_parent(client=True)]))
     _echo_arguments(add("echo", "print a robot's references and events (Zenoh)", [_net_parent(client=True)]))

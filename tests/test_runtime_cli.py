@@ -43,7 +43,7 @@ pipeline:
 """)
     assert main(["check", str(p)]) == 2
     err = capsys.readouterr().err
-    assert f"{p}: pipeline[0].params: joint_filter: bounds_scale must be in (0, 1]" in err
+    assert f"{p}: pipeline[0].params.bounds_scale: must be in (0, 1], got 3" in err
 
 
 def test_run_and_plot(tmp_path, capsys):

@@ -9,6 +9,10 @@ from planners.lp.layout import (F_MAX_VIOLATION, F_OBJECTIVE, INFEASIBLE, INVALI
 from planners.lp.solve import _solve_flat
 
 
+def _plain(a, ndim: int) -> bool:
+    return type(a) is np.ndarray and a.dtype == np.float64 and a.ndim == ndim and a.flags.c_contiguous
+
+
 class LPSolver:
     """max cᵀx s.t. A x ≤ b (x free): dense simplex on the dual, warm-started (seed §4.4, (4.23)-(4.31)).
 
@@ -60,14 +64,13 @@ class LPSolver:
 
     def solve(self, c: np.ndarray, A: np.ndarray, b: np.ndarray) -> int:
         """Solve max c @ x s.t. A @ x <= b; returns the status. ValueError on bad input."""
-        try:
-            status = _solve_flat(c, A, b, self._fbuf, self._ibuf)
-        except TypeError:
-            # not float64 C-contiguous writable arrays: diagnose, or copy and retry
+        if not (_plain(c, 1) and _plain(A, 2) and _plain(b, 1)):
+            # not float64 C-contiguous arrays: diagnose, or copy (the kernel compiles for one
+            # signature only: nothing else may reach it)
             c = self._coerce("c", c, (self.n_vars,))
             A = self._coerce("A", A, (self.n_rows, self.n_vars))
             b = self._coerce("b", b, (self.n_rows,))
-            status = _solve_flat(c, A, b, self._fbuf, self._ibuf)
+        status = _solve_flat(c, A, b, self._fbuf, self._ibuf)
         if status == INVALID_INPUT:
             self._coerce("c", c, (self.n_vars,))
             self._coerce("A", A, (self.n_rows, self.n_vars))

@@ -108,7 +108,7 @@ class SASBlock(Block):
             unknown_keys(cc, {"solver", "every", "tolerance"}, "cross_check")
             choice(cc.get("solver", "osqp"), "cross_check.solver", ("osqp",))
             self.cross = OSQPCrossCheck(N_VARS, N_ROWS, integer(cc.get("every", 100), "cross_check.every", lo=1),
-                                        number(cc.get("tolerance", 1e-3), "cross_check.tolerance", positive=True))
+                                        number(cc.get("tolerance", 1e-3), "cross_check.tolerance", nonneg=True))
         self._sig = None
         self._events: list[dict] = []
         self.reset()
