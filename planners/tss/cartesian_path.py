@@ -84,14 +84,24 @@ def _sample(p, c, s, w, b):
         sdn = sd
     sd2 = sdn * sdn
     sd3 = sd2 * sdn
+    # the jerk the guard sees is the difference of the published accelerations over one period
+    discrete = c.predict != 0 and c.mode == 2
     for i in range(w.q.shape[0]):
         ah = w.a[i] + w.b[i] * ds + 0.5 * w.c[i] * ds * ds
         bh = w.b[i] + w.c[i] * ds
         w.q_s[i] = ah
         w.q_ss[i] = bh
-        w.jerk_coef[i] = ah
         w.acc_drift[i] = bh * sd2
-        w.jerk_drift[i] = 3.0 * bh * sdn * sdd + w.c[i] * sd3
+        if discrete:
+            # eq. 3.38 over the step: (q''_k+1 - q''_k) / T with q''_k+1 = ah (sdd + T u) +
+            # bh (sdn + T^2 u / 2)^2, linear in the jerk u up to bh T^3 u^2 / 4: the
+            # continuous row misses bh sdn T u and the T-terms of the drift, a few per cent
+            # near the wrist singularity when sdd and u are large (a resume, a stop)
+            w.jerk_coef[i] = ah + bh * sdn * T
+            w.jerk_drift[i] = (ah * sdd + bh * sd2 - (w.a[i] * sdd + w.b[i] * sd * sd)) / T
+        else:
+            w.jerk_coef[i] = ah
+            w.jerk_drift[i] = 3.0 * bh * sdn * sdd + w.c[i] * sd3
     w.ds = ds
     w.sd1 = sdn
     path_eval(p.P, s.s + ds, w.pn, w.Rn, vt[3], vt[4], vt[5])
