@@ -122,6 +122,12 @@ class SAS:
         if min(self.ll) <= 0:
             raise ValueError("longitudinal_limits: velocity, acceleration and jerk must be > 0")
         self.hybrid, max_dev, points = hybrid_params(hybrid, self.ll, path.length)
+        # the plain SAS's stops, resumes and target changes: the hybrid's time-law bounds (joint
+        # rows of eqs. 3.36-3.37 on the modified motion) without its look-ahead and braking cap
+        self._hp_transition = (self.hybrid if self.hybrid is not None else
+                               hybrid_params({"lookahead": 0.0, "brake": 0.0}, self.ll, path.length)[0])
+        self.hold = False        # a controlled stop: s-dot to rest within the time-law bounds
+        self.transition = False  # plain SAS: the time-law is not the programmed one (see step)
         self.tuning = Tuning(period=self.period, **t, max_dev=max_dev,
                              om_speed=self.ll.v_max if self.hybrid is not None else 0.0)
         self.hs = new_hybrid_state(kin.n)
@@ -159,7 +165,7 @@ class SAS:
         if self.hybrid is not None:
             self.tuning = self.tuning._replace(om_speed=float(v))
 
-    def reset(self, s0: float = 0.0) -> None:
+    def reset(self, s0: float = 0.0, q_guess=None) -> None:
         st = self.st
         for arr in st:
             arr[...] = 0.0
@@ -171,7 +177,9 @@ class SAS:
         st.time_law[0] = s0
         st.target[0] = s0
         p0, R0, *_ = self.path.evaluate(s0)
-        st.q_next[:] = self.kin.ik(p0, R0, self.q_start) if s0 else self.q_start
+        st.q_next[:] = self.kin.ik(p0, R0, self.q_start if q_guess is None else q_guess) if s0 else self.q_start
+        self.hold = False
+        self.transition = False
         # a = 1/j at the start so that b starts at 0
         st.inv_j_prev[0] = 1.0 / self._manipulability(st.q_next)
         self.hs.a_prev[:] = np.nan
@@ -199,10 +207,35 @@ class SAS:
         s = np.linalg.svd(self.kin.jacobian(q), compute_uv=False)
         return float(s[-1] / s[0])
 
+    def begin_transition(self) -> None:
+        """A stop, resume or target change: on the plain SAS the nominal time-law (15 m/s^2 at
+        the seed's limits) would ask the EBE for joint accelerations far beyond the limits near
+        the singularity (LP infeasible); until it is back on the programmed motion it moves
+        within the hybrid's joint-limit bounds instead (planners.sas.hybrid)."""
+        if self.hybrid is None and not self.transition:
+            self.hs.a_prev[:] = np.nan    # no extrapolation from a stale sample
+            self.hs.d_prev[:] = np.nan
+            self.transition = True
+
+    def _transition_over(self) -> bool:
+        """Back on the programmed motion: at rest at the target, or cruising at the programmed speed."""
+        if self.hold:
+            return False
+        tl = self.st.time_law
+        if abs(tl[2]) > 1e-9:
+            return False
+        rest = abs(tl[0] - self.st.target[0]) < 1e-9 and abs(tl[1]) < 1e-9
+        return rest or abs(tl[1]) >= self.ll.v_max * (1.0 - 1e-9)
+
     def step(self) -> CycleResult:
         st, sc, lp = self.st, self.sc, self.lp
         if self.hybrid is not None:
-            return self._step_hybrid()
+            return self._step_hybrid(self.hybrid)
+        if self.transition:
+            res = self._step_hybrid(self._hp_transition)
+            if self._transition_over():
+                self.transition = False
+            return res
         if self._fused is not None and self.enabled:
             status, feasible, lp_status, code, case = self._fused(
                 self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, st, sc, lp, self.solver.work)
@@ -221,16 +254,16 @@ class SAS:
         code = sas_finish(self.tuning, self.ll, self.true_limits, st, sc, lp, feasible)
         return self.result.set(status, feasible, lp_status, code)
 
-    def _step_hybrid(self) -> CycleResult:
+    def _step_hybrid(self, hp) -> CycleResult:
         st, sc, lp = self.st, self.sc, self.lp
         if self._fused is not None and self.enabled:
             status, feasible, lp_status, code, case, self.hybrid_flags = sas_cycle_hybrid(
-                self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, self.hybrid, st, sc, lp,
-                self.solver.work, self.hs, self.la)
+                self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, hp, st, sc, lp,
+                self.solver.work, self.hs, self.la, self.hold)
             if feasible:
                 self.case_counts[case] += 1
             return self.result.set(status, feasible, lp_status, code)
-        status = hybrid_prepare(self.chain, self.P, self.tuning, self.limits, self.hybrid, st, sc, lp, self.la)
+        status = hybrid_prepare(self.chain, self.P, self.tuning, self.limits, hp, st, sc, lp, self.la)
         if status != ST_OK:
             return self.result.set(status, False, -1, 0)
         feasible, lp_status = not self.enabled, 0
@@ -239,8 +272,8 @@ class SAS:
         else:
             feasible, lp_status = self._solve_lp()
         code = sas_orientation_step(self.tuning, self.true_limits, st, sc, lp, feasible and self.enabled)
-        self.hybrid_flags = hybrid_time_law(self.hybrid, self.limits, self.ll, st, sc, self.hs, self.la,
-                                             self.period)
+        self.hybrid_flags = hybrid_time_law(hp, self.limits, self.ll, st, sc, self.hs, self.la,
+                                             self.period, self.hold)
         return self.result.set(status, feasible, lp_status, code)
 
     def _solve_lp(self) -> tuple[bool, int]:

@@ -34,6 +34,7 @@ from planners.sas.lookahead import best_direction_ahead
 from planners.sas.orientation_modifier import amplitude
 from planners.tss.constraints.joint_limits import BIG, joint_limit_bounds
 from planners.tss.constraints.singularity import downscale_velocity
+from planners.tss.interval import affine_interval
 from planners.tss.scaling import admissible_bounds
 
 WRIST = 4           # joint 5, the wrist joint of eq. 3.49
@@ -99,8 +100,10 @@ def braking_cap(hp, lim, st, la, b):
 
 
 @njit(cache=True)
-def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T):
-    """The time-law step to k + 1 within the hybrid bounds (module doc); returns HybridState.flags."""
+def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T, hold):
+    """The time-law step to k + 1 within the hybrid bounds (module doc); returns HybridState.flags.
+    ``hold`` (a controlled stop): R- = R+ = 0, the filter brings s-dot to rest within the same
+    acceleration and jerk bounds, the target waits (as the TSS's stop, planners.tss.scaling)."""
     hybrid_limits(hp, lim, st, sc, hs)
     b = hs.bounds
     p = hs.programmed
@@ -114,6 +117,14 @@ def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T):
         b[i] = p[i]
     joint_limit_bounds(hs.a_next, hs.a_next, hs.d_next, hs.a_next, hs.zero, hs.lim_share, False, b)
     joint_limit_bounds(hs.a_next, hs.a_next, hs.zero, hs.a_next, hs.zero, hs.lim_full, False, b)
+    # the EBE holds q''_0 at k and at its extrapolation to k + 1 (equivalent_bounds.reduced_bounds):
+    # a step of a s'' + d within one period beyond the LP's room would leave it no solution, so the
+    # time-law jerk keeps that step within half of the limits' unshared part (eq. 3.38's row with
+    # the drift's rate (d_k+1 - d_k) / T)
+    rate = 0.5 * (1.0 - hp.share) / T
+    for j in range(st.q.shape[0]):
+        b[4], b[5], _ = affine_interval(hs.a_next[j], (hs.d_next[j] - hs.d[j]) / T, rate * lim.qdd_min[j],
+                                        rate * lim.qdd_max[j], b[4], b[5])
     if hp.brake > 0.0:
         braking_cap(hp, lim, st, la, b)
     if hp.q_bar > 0.0:
@@ -125,6 +136,9 @@ def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T):
                                                                    hp.floor_s, hp.floor_u)
     if infeas:
         flags |= NOT_ADMISSIBLE
+    if hold:
+        r_lo = 0.0
+        r_hi = 0.0
     b[0] = r_lo
     b[1] = r_hi
     b[2] = s_lo
@@ -160,7 +174,7 @@ def hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
 
 
 @njit(cache=True)
-def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs, la):
+def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs, la, hold):
     """planners.sas.fused.sas_cycle with the hybrid time-law step. Returns (status, feasible,
     lp_status, reference code, LP case, hybrid flags)."""
     status = hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la)
@@ -168,5 +182,5 @@ def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs,
         return status, False, -1, 0, 0, 0
     feasible, lp_status, case = solve_ebe_lp(sc, lp, work)
     code = sas_orientation_step(tun, true_lim, st, sc, lp, feasible)
-    flags = hybrid_time_law(hp, lim, ll, st, sc, hs, la, tun.period)
+    flags = hybrid_time_law(hp, lim, ll, st, sc, hs, la, tun.period, hold)
     return status, feasible, lp_status, code, case, flags
