@@ -166,6 +166,7 @@ class SASBlock(Block):
         self.max_dev_deg = 0.0
         self._events.clear()
         self._stop_bank = None
+        self._rejoin = None           # after a reset: joint-space move back onto the path
         if self._sig is not None:
             self._write_rest()
 
@@ -184,6 +185,8 @@ class SASBlock(Block):
     def step(self, k: int) -> None:
         if self.faulted is not None:
             self._step_joint_stop()
+            return
+        if self._rejoin is not None and self._step_rejoin():
             return
         sas = self.sas
         st = sas.st
@@ -253,31 +256,74 @@ class SASBlock(Block):
 
     # ---- controlled stop protocol (runtime) ------------------------------------------------
     def controlled_stop(self, reason: str) -> bool:
-        """Bring the time-law to rest on the path within the longitudinal limits."""
+        """Bring s-dot to rest on the path (R+- = 0, the target waits) within the time-law bounds
+        that keep the modified motion within the joint limits (planners.sas.hybrid): a stop at the
+        nominal 15 m/s^2 near the singularity would leave the EBE no solution."""
         if self.faulted is not None:
             return False
-        st = self.sas.st
-        s, sd = float(st.time_law[0]), float(st.time_law[1])
-        stop = s + 0.5 * sd * abs(sd) / self.sas.ll.a_max
-        st.target[0] = min(max(stop, 0.0), self.sas.path.length)
-        self.stopping = str(reason)
+        if self.stopping is None:
+            self.sas.begin_transition()
+            self.sas.hold = True
+            self.stopping = str(reason)
         return True
+
+    def _held_rest(self) -> bool:
+        tl = self.sas.st.time_law
+        return abs(tl[1]) < _REST and abs(tl[2]) < _REST
 
     def at_rest(self) -> bool:
         if self.faulted is not None:
             return self._stop_bank is not None and bool(np.all(np.abs(self._qd) < 1e-9))
-        return self.stopping is not None and self._rest()
+        return self.stopping is not None and self._rejoin is None and self._held_rest()
 
     def resume(self) -> str | None:
+        """Continue toward the target, at any moment of a stop (the time-law state is continuous)."""
         if self.faulted is not None:
-            return f"faulted ({self.faulted}): reset the pipeline first"
+            return f"block fault: {self.faulted}; send reset, then resume"
+        if self._rejoin is not None:
+            return "returning to the path after the reset: resume once at rest"
         if self.stopping is None:
             return None
-        if not self._rest():
-            return "still stopping"
         self.stopping = None
+        self.sas.hold = False
         self.sas.st.target[0] = self.goal
         return None
+
+    # ---- faults: reset, then resume --------------------------------------------------------
+    def fault(self) -> str | None:
+        return self.faulted
+
+    def clear_fault(self) -> str | None:
+        """After the joint-space stop: re-plan at rest where the fault happened (nominal
+        orientation) and move back onto the path in joint space, jerk-limited from the rest the
+        stop reached; the block is then stopped on its path and ``resume`` continues."""
+        if self.faulted is None:
+            return "no fault to reset"
+        if not self.at_rest():
+            return "the joint-space stop is not at rest yet: reset once stopped"
+        s = min(max(float(self._state[0]), 0.0), self.sas.path.length)
+        try:
+            self.sas.reset(s, q_guess=self._q.copy())
+        except ValueError as exc:
+            return f"cannot re-plan at s = {s:.4f} m: {exc}"
+        self.sas.begin_transition()
+        self.sas.hold = True
+        self.sas.st.target[0] = self.goal
+        self._stop_target = self.sas.st.q_next.copy()
+        self._rejoin = "reset after fault"
+        self.stopping = "reset after fault"
+        self.faulted = None
+        return None
+
+    def _step_rejoin(self) -> bool:
+        """One sample of the move back onto the path; False once there (the SAS plans again)."""
+        b = self._stop_bank
+        if (np.all(np.abs(b.x - self._stop_target) < 1e-12) and np.all(np.abs(b.v) < 1e-12)
+                and np.all(np.abs(b.a) < 1e-9)):
+            self._rejoin = None
+            return False
+        self._step_joint_stop()
+        return True
 
     # ---- run-time fault: joint-space jerk-limited stop ---------------------------------------
     def _enter_joint_stop(self, reason: str):
@@ -311,7 +357,7 @@ class SASBlock(Block):
         if not isinstance(cmd, dict) or "type" not in cmd:
             return "expected a command mapping with 'type'"
         if self.faulted is not None:
-            return f"faulted ({self.faulted}): reset the pipeline first"
+            return f"block fault: {self.faulted}; send reset, then resume"
         if cmd["type"] == "target":
             s, reason = path_target(cmd.get("params"), self.sas.path.length)
             if reason is not None:
@@ -319,10 +365,12 @@ class SASBlock(Block):
             if s is None:
                 self.cyclic = True
                 return None
-            if self.stopping is not None:
-                return f"stopping ({self.stopping}): resume first"
+            # a new rest target: the time-law leaves the programmed motion (engine.begin_transition);
+            # during a stop it waits for the resume
+            self.sas.begin_transition()
             self.goal = s
-            self.sas.st.target[0] = s
+            if self.stopping is None:
+                self.sas.st.target[0] = s
             self.cyclic = False
             return None
         return f"unsupported command {cmd['type']!r} (target with params.s or params.cycle)"
