@@ -15,10 +15,14 @@ from rtcore.contracts.block import Block
 from rtcore.contracts.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
-from planners.tss.engine import OK, STATUS_TEXT, copy_references
+from planners.tss.constraints.joint_limits import joint_limit_bounds
+from planners.tss.engine import OK, STATUS_TEXT, copy_references, scaling_step
 from planners.tss.path_check import check_initial_at_path_start
 from planners.tss.limits import limit_pairs, longitudinal_limits, target_limit_pair
 from rtcore.contracts.events import EventType
+
+#: the runtime's stop timeout (rtcore.loop.STOP_TIMEOUT_S): a stop must end within it
+STOP_TIMEOUT_S = 60.0
 
 TSS_FAULT = EventType("tss_fault", "the Cartesian TSS lost its path (IK failure): joint-space stop",
                       "block, reason, s, action",
@@ -113,6 +117,7 @@ class CartesianTSSBlock(Block):
         self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_state": 3,
                         "tss_bounds": 6, "tcp_ref": 3}
         self.law = ShuttleLaw.from_config(time_law, tss.length, tss.period)
+        self.joint_names = [f"joint_{i + 1}" for i in range(n)]   # names in refusals
         self._sig = None
         self._events: list[dict] = []
         self._stop_bank = None
@@ -251,8 +256,7 @@ class CartesianTSSBlock(Block):
         if c == "bounds":
             base = self.tss.limits.joint * self.tss.margin
             jl = self.tss.joint_limits
-            if cmd.get("reset"):
-                jl[:] = base
+            new = base.copy() if cmd.get("reset") else jl.copy()
             for row, key in ((0, "velocity"), (2, "acceleration"), (4, "jerk")):
                 if key not in cmd:
                     continue
@@ -264,10 +268,80 @@ class CartesianTSSBlock(Block):
                     return f"bounds.{key}: outside the configured limits"
                 if key != "velocity" and (np.any(lo >= 0) or np.any(hi <= 0)):
                     return f"bounds.{key}: need min < 0 < max"
-                jl[row], jl[row + 1] = lo, hi
+                new[row], new[row + 1] = lo, hi
+            reason = self._stoppable_under(new)
+            if reason is not None:
+                return reason
+            jl[:] = new
             self.tss.term[1] = 0.0   # terminal bounds depend on the joint limits
             return None
         return f"unsupported command {c!r} (target with params.s, speed, bounds)"
+
+    def _stoppable_under(self, lim: np.ndarray) -> str | None:
+        """None if the path's stop stays within the joint limits ``lim`` (rows qd-, qd+, qdd-,
+        qdd+, qddd-, qddd+, margin applied) and ends within the stop timeout; else why (as
+        planners.filters.block refuses bounds). Two checks: (1) at rest on the path (a grid of
+        the path check's samples) a stop from the top speed those limits allow, v/A + A/J with
+        the rest bounds of eqs. 3.36-3.38, takes at most the timeout; (2) the stop from the
+        present state, simulated on copies of the engine's records, publishes only samples
+        within ``lim`` / margin (finite differences for the jerk) and rests within the timeout."""
+        t = self.tss
+        use_jerk = t.mode == "jerk"
+        chk = t.check
+        idx = np.unique(np.linspace(0, len(chk.s) - 1, min(len(chk.s), 64)).astype(int))
+        out = np.zeros(6)
+        for i in idx:
+            s_i = float(chk.s[i])
+            _, _, vt, vt1, vt2 = t.path.evaluate(s_i)
+            a, b, c, _ = t.kin.path_terms(chk.q[i], vt, vt1, vt2)
+            out[:] = t.longitudinal
+            joint_limit_bounds(a, a, b * 0.0, a, b * 0.0, lim, use_jerk, out)
+            v = max(out[1], -out[0])
+            dec = min(-out[2], out[3])
+            jerk = min(-out[4], out[5]) if use_jerk else math.inf
+            t_stop = v / dec + (dec / jerk if use_jerk else 0.0) if dec > 0 and jerk > 0 else math.inf
+            if not t_stop <= STOP_TIMEOUT_S:
+                return (f"refused: the path could not stop within the stop timeout ({STOP_TIMEOUT_S:g} s) under "
+                        f"these bounds: at s = {s_i:.4f} m a stop from {v:.3g} m/s would take {t_stop:.3g} s "
+                        f"(deceleration {dec:.3g} m/s^2, jerk {jerk:.3g} m/s^3 along the path)")
+        return self._simulated_stop(lim)
+
+    def _simulated_stop(self, lim: np.ndarray) -> str | None:
+        """Check (2) of _stoppable_under: the path stop from the present state under ``lim``."""
+        t = self.tss
+        st, sample, bnd, out = t.state.copy(), t.sample.copy(), t.bounds.copy(), t.out.copy()
+        cons = tuple(c.copy() for c in t.constraints)
+        cons[0]["lim"][0] = lim              # the joint-limits constraint (CartesianTSS.__init__)
+        for c in cons[1:]:
+            if "term" in c.dtype.names:
+                c["term"][0][1] = 0.0         # rest-target bounds of the old limits: not valid
+        st["hold"] = 1
+        hard = lim / t.margin
+        T = t.period
+        tol = 1e-9 * (hard[1::2] - hard[0::2])
+        n_max = int(STOP_TIMEOUT_S / T)
+        o = out[0]
+        qdd_prev = t.qdd_ref.copy()
+        names = self.joint_names
+        for k in range(n_max):
+            status, _ = scaling_step(0, t.law_record, t.path_record, cons, t.cfg, st, sample, bnd, out)
+            if status != OK:
+                return f"refused: the path stop under these bounds fails ({STATUS_TEXT.get(status, status)})"
+            for row, val in ((0, o["qd"]), (2, o["qdd"]), (4, (o["qdd"] - qdd_prev) / T if k else None)):
+                if val is None:
+                    continue
+                bad = np.flatnonzero((val < hard[row] - tol[row // 2]) | (val > hard[row + 1] + tol[row // 2]))
+                if bad.size:
+                    j = int(bad[0])
+                    what = ("velocity", "acceleration", "jerk")[row // 2]
+                    return (f"refused: the path could not stop within these bounds: joint {names[j]!r} "
+                            f"{what} {float(val[j]):.6g} outside [{hard[row, j]:g}, {hard[row + 1, j]:g}] "
+                            f"{k * T:.3f} s into the stop")
+            qdd_prev[:] = o["qdd"]
+            s0 = st[0]
+            if abs(s0["sd"]) < 1e-9 and abs(s0["sdd"]) < 1e-6:
+                return None
+        return f"refused: the path would not be at rest within the stop timeout ({STOP_TIMEOUT_S:g} s) under these bounds"
 
     # controlled stop (the runtime's stop protocol, rtcore.pipeline): category 2, on the path
     @property
