@@ -106,6 +106,7 @@ class Pipeline:
         self._status_sources = [b for _, b in members if overrides(b, "status")]
         self._command_sinks = [b for b in self.blocks if overrides(b, "handle_command")]
         self._stoppers = [b for b in self.blocks if b.takes_stop]
+        self._fault_sources = [b for b in self.blocks if overrides(b, "fault")]
         self.stopped_by: list[Any] = []  # blocks that took the present controlled stop
 
     def reset(self) -> None:
@@ -190,3 +191,24 @@ class Pipeline:
                 refused.append(b)
         self.stopped_by = refused
         return "; ".join(reasons) if reasons else None
+
+    # block faults (Block docstring): ``reset``, then ``resume`` -------------------------------
+    def faults(self) -> list[tuple[Any, str]]:
+        """(block, reason) of every block with a latched fault."""
+        out = []
+        for b in self._fault_sources:
+            reason = b.fault()
+            if reason is not None:
+                out.append((b, reason))
+        return out
+
+    def clear_faults(self) -> tuple[list[Any], str | None]:
+        """Clear every latched block fault: (the blocks cleared, the reasons of those that refused)."""
+        cleared, reasons = [], []
+        for b, _ in self.faults():
+            r = b.clear_fault()
+            if r is None:
+                cleared.append(b)
+            else:
+                reasons.append(f"{b.name}: {r}")
+        return cleared, ("; ".join(reasons) if reasons else None)

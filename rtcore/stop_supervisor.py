@@ -120,6 +120,9 @@ class StopSupervisor:
         (the published sample is flagged as a safe stop)."""
         if not self._path:
             self._sync_guard()
+            if self.state == StopState.RUNNING and self.pipeline._fault_sources and self.pipeline.faults():
+                # a block latched a fault and runs its own joint-space stop: ``reset``, then ``resume``
+                self.state = StopState.FAULTED
             return False
         if self.guard.active:
             # the block's stop would have left the limits: the guard's joint-space stop runs
@@ -145,7 +148,10 @@ class StopSupervisor:
         if self.exiting is not None:
             return f"shutting down ({self.exiting})"
         if self.fault is not None:
-            return f"driver fault: {self.fault}"
+            return f"driver fault: {self.fault}; send reset, then resume"
+        block_faults = self.pipeline.faults()
+        if block_faults:
+            return "; ".join(f"block fault: {b.name}: {r}" for b, r in block_faults) + "; send reset, then resume"
         reason = self.driver.resume_blocker()
         if reason is not None:
             return reason
@@ -166,9 +172,22 @@ class StopSupervisor:
         return "not stopped"
 
     def reset(self, k: int) -> str | None:
-        """Start clearing a latched driver fault; the reason it cannot, or None (outcome: event)."""
+        """Clear the pipeline's latched block faults (each block re-plans and returns to its path,
+        stopped there: then ``resume``), or start clearing a latched driver fault; the reason it
+        cannot, or None (outcome: event)."""
         if self.exiting is not None:
             return f"shutting down ({self.exiting})"
+        if self.pipeline.faults() and self.fault is None:
+            if self.guard.active and not self.guard.at_rest:
+                return f"joints not at rest yet (guard {self.guard.state}): reset once stopped"
+            cleared, reason = self.pipeline.clear_faults()
+            if cleared:
+                # the blocks move back onto their paths and rest there: a stop on the path
+                self.pipeline.stopped_by = cleared
+                if not self.guard.active:
+                    self._path = True
+                    self.state = StopState.STOPPING_ON_PATH
+            return reason
         if self.fault is None and not self.driver.needs_reset():
             return "no fault to reset"
         if not self.guard.at_rest:

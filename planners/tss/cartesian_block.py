@@ -171,6 +171,7 @@ class CartesianTSSBlock(Block):
         self.tss.reset(0.0)
         self.law.reset()
         self.faulted = None
+        self._rejoin = False          # after a reset: the joint-space move back onto the path
         self._events.clear()
         if self._sig is not None:
             self._write()
@@ -182,6 +183,8 @@ class CartesianTSSBlock(Block):
     def step(self, k: int) -> None:
         if self.faulted is not None:
             self._step_stop()
+            return
+        if self._rejoin and self._step_rejoin():
             return
         t = self.tss
         law = self.law
@@ -233,7 +236,7 @@ class CartesianTSSBlock(Block):
             return "expected a command mapping with 'type'"
         c = cmd["type"]
         if self.faulted is not None:
-            return f"faulted ({self.faulted}): reset the pipeline first"
+            return f"block fault: {self.faulted}; send reset, then resume"
         if c == "target":
             s, reason = path_target(cmd.get("params"), self.tss.length)
             if reason is not None:
@@ -358,15 +361,57 @@ class CartesianTSSBlock(Block):
         return True
 
     def at_rest(self) -> bool:
+        if self.faulted is not None:
+            b = self._stop_bank
+            return bool(np.all(np.abs(b.v) < 1e-9) and np.all(np.abs(b.a) < 1e-6))
         st = self._st
-        return self.held and abs(st["sd"]) < 1e-9 and abs(st["sdd"]) < 1e-6
+        return self.held and not self._rejoin and abs(st["sd"]) < 1e-9 and abs(st["sdd"]) < 1e-6
 
     def resume(self) -> str | None:
-        """Continue from rest toward the target (the filter state is continuous)."""
+        """Continue toward the target at any moment of a stop (s, s-dot, s-ddot are continuous:
+        only R+- change, and the filter moves within the constraint bounds)."""
         if self.faulted is not None:
-            return f"faulted ({self.faulted}): the block stopped in joint space"
+            return f"block fault: {self.faulted}; send reset, then resume"
+        if self._rejoin:
+            return "returning to the path after the reset: resume once at rest"
         self._hold[0] = 0
         return None
+
+    # faults: reset, then resume ---------------------------------------------------------------
+    def fault(self) -> str | None:
+        return self.faulted
+
+    def clear_fault(self) -> str | None:
+        """After the joint-space stop is at rest: re-plan at rest at the last sample on the path
+        and move back onto it in joint space (jerk-limited); the block is then stopped on its path
+        (held) and ``resume`` continues toward the target."""
+        if self.faulted is None:
+            return "no fault to reset"
+        if not self.at_rest():
+            return "the joint-space stop is not at rest yet: reset once stopped"
+        t = self.tss
+        s = float(self._st["s"])
+        speed = float(t.state["speed"][0])
+        try:
+            t.reset(s)
+        except ValueError as exc:
+            return f"cannot re-plan at s = {s:.4f} m: {exc}"
+        t.state["speed"] = speed
+        self._hold[0] = 1
+        self._stop_target = t.q_ref.copy()
+        self._rejoin = True
+        self.faulted = None
+        return None
+
+    def _step_rejoin(self) -> bool:
+        """One sample of the move back onto the path; False once there (the TSS plans again)."""
+        b = self._stop_bank
+        if (np.all(np.abs(b.x - self._stop_target) < 1e-12) and np.all(np.abs(b.v) < 1e-12)
+                and np.all(np.abs(b.a) < 1e-9)):
+            self._rejoin = False
+            return False
+        self._step_stop()
+        return True
 
     def status(self) -> dict:
         t = self.tss
