@@ -1,0 +1,168 @@
+"""Path stops that stay on the path: any sequence of stop, resume, target, speed and bounds
+commands on the Cartesian TSS, SAS and hybrid configs keeps the flange on the programmed line
+(FK by pinocchio on the URDF, not the planners' chain) and every published sample within the
+joint limits (finite differences, runtime_checks); bounds a path cannot stop under are refused;
+a block fault has a way out (reset, then resume)."""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtcore.config import ScriptedCommand, load_config
+from rtcore.recording import load_record
+from rtcore.runtime import Runtime
+from runtime_checks import fd_violations
+
+pin = pytest.importorskip("pinocchio")
+ROOT = Path(__file__).resolve().parent.parent
+URDF = ROOT / "sim_backends" / "models" / "comau_smartsix.urdf"
+OFF_LINE_MAX = 1e-4   # m
+
+
+def _fk():
+    model = pin.buildModelFromUrdf(str(URDF))
+    data = model.createData()
+    fid = model.getFrameId("flange")
+
+    def fk(q):
+        pin.framesForwardKinematics(model, data, q)
+        return data.oMf[fid].translation.copy()
+    return fk
+
+
+FK = _fk()
+
+
+def run(name: str, cmds, duration: float, before_run=None):
+    cfg = load_config(ROOT / "configs" / f"comau_smartsix_{name}.yaml")
+    extra = tuple(ScriptedCommand(k=int(round(at / cfg.period)), payload=json.dumps(c).encode()) for at, c in cmds)
+    cfg = dataclasses.replace(cfg, clock="sim", commands=tuple(sorted(cfg.commands + extra, key=lambda c: c.k)))
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        rt = Runtime(cfg, driver="none", duration=duration, record_dir=tmp, record=True)
+        if before_run is not None:
+            before_run(rt)
+        res = rt.run()
+        rec = load_record(res.record)
+    return cfg, rec, res
+
+
+def off_line(cfg, rec) -> np.ndarray:
+    """Distance (m) of the flange, FK of every published q_ref, from the programmed segment."""
+    seg = cfg.pipeline[0].params["path"]["segments"][0]["line"]
+    a, b = np.asarray(seg["start"], float), np.asarray(seg["end"], float)
+    u = (b - a) / np.linalg.norm(b - a)
+    P = np.array([FK(q) for q in rec["q_ref"]])
+    t = np.clip((P - a) @ u, 0.0, np.linalg.norm(b - a))
+    return np.linalg.norm(P - a - t[:, None] * u, axis=1)
+
+
+def assert_on_path_within_limits(cfg, rec):
+    d = off_line(cfg, rec)
+    assert d.max() <= OFF_LINE_MAX, f"flange {d.max() * 1e3:.3f} mm off the line at t = {d.argmax() * cfg.period:.3f} s"
+    bad = {k: v for k, v in fd_violations(rec).items() if v}
+    assert not bad, bad
+    types = [e["type"] for e in rec["events"]]
+    for t in ("tss_fault", "sas_fault", "sas_lp_infeasible", "stop_timeout"):
+        assert t not in types, [e for e in rec["events"] if e["type"] == t]
+    joint = [e for e in rec["events"] if e["type"] == "safe_stop" and e.get("stop_kind") == "joint"]
+    assert not joint, joint
+
+
+def random_commands(rng, kinds, duration, n_joints=6, length=0.5):
+    """Commands at random spacing (one cycle to 0.12 s), of random kinds."""
+    out, t = [], 0.2
+    while t < duration - 0.3:
+        kind = kinds[rng.integers(len(kinds))]
+        if kind == "target":
+            cmd = ({"type": "target", "params": {"cycle": True}} if rng.random() < 0.3 else
+                   {"type": "target", "params": {"s": float(rng.uniform(0.0, length))}})
+        elif kind == "speed":
+            cmd = {"type": "speed", "factor": float(rng.uniform(0.2, 1.0))}
+        elif kind == "bounds":
+            if rng.random() < 0.3:
+                cmd = {"type": "bounds", "reset": True}
+            else:
+                key, lim = [("velocity", 7.5), ("acceleration", 100.0), ("jerk", 4000.0)][rng.integers(3)]
+                f = float(rng.uniform(0.3, 1.0))
+                cmd = {"type": "bounds", key: [[-f * lim, f * lim]] * n_joints}
+        else:
+            cmd = {"type": kind}
+        out.append((t, cmd))
+        t += 0.002 * int(rng.choice([1, 2, 3, 5, 12, 25, 60]))
+    return out
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_random_commands_tss(seed):
+    rng = np.random.default_rng(seed)
+    cmds = random_commands(rng, ["stop", "resume", "resume", "target", "speed", "bounds"], 3.0)
+    cfg, rec, _ = run("tss", cmds, 3.0)
+    assert_on_path_within_limits(cfg, rec)
+
+
+@pytest.mark.parametrize("name,seed", [("sas", 3), pytest.param("hybrid", 4, marks=pytest.mark.xfail(
+    reason="open: resting near the singular point joint_4 ends near its position limit (-3.665) and the "
+           "guard's stopping-distance check refuses the next resume (h4 report)", strict=False))])
+def test_random_commands_sas(name, seed):
+    rng = np.random.default_rng(seed)
+    length = 0.85 if name == "sas" else 0.5
+    cmds = random_commands(rng, ["stop", "resume", "resume", "target"], 3.0, length=length)
+    cfg, rec, _ = run(name, cmds, 3.0)
+    assert_on_path_within_limits(cfg, rec)
+
+
+def test_tss_stop_then_resume_23_ms_later():
+    """Measured on the old code: the resume published -4080 rad/s^3 on joint 4 (limit 4000), the
+    guard stopped in joint space 0.85 mm off the line."""
+    cfg, rec, _ = run("tss", [(0.6, {"type": "stop"}), (0.624, {"type": "resume"})], 2.0)
+    assert_on_path_within_limits(cfg, rec)
+
+
+@pytest.mark.parametrize("name", ["tss", "sas"])
+def test_stop_resume_every_23_ms(name):
+    cmds = [(0.3 + 0.024 * i, {"type": "stop" if i % 2 == 0 else "resume"}) for i in range(90)]
+    cfg, rec, _ = run(name, cmds, 2.6)
+    assert_on_path_within_limits(cfg, rec)
+    assert sum(e["type"] == "resumed" for e in rec["events"]) >= 40   # each resume is the block's own
+
+
+@pytest.mark.parametrize("key,value", [("jerk", 1e-12), ("acceleration", 1e-6)])
+def test_tss_bounds_it_cannot_stop_under_are_refused(key, value):
+    cmd = {"type": "bounds", key: [[-value, value]] * 6}
+    cfg, rec, _ = run("tss", [(0.5, cmd), (0.8, {"type": "stop"})], 1.5)
+    rej = [e for e in rec["events"] if e["type"] == "command_rejected" and e.get("command") == "bounds"]
+    assert rej and "could not stop" in rej[0]["reason"], rec["events"]
+    assert_on_path_within_limits(cfg, rec)
+
+
+def test_sas_fault_way_out_is_reset_then_resume():
+    """A latched SAS fault (forced at 0.5 s): resume names the way out, reset clears it (the block
+    moves back onto its path), resume continues. On the old code reset said 'no fault to reset'."""
+    def force_fault(rt):
+        blk = rt.pipeline.blocks[0]
+        step = blk.step
+
+        def stepped(k):
+            if k == 250:
+                blk._enter_joint_stop("forced by the test")
+            step(k)
+        blk.step = stepped
+
+    cmds = [(1.0, {"type": "resume"}), (1.2, {"type": "reset"}), (2.0, {"type": "resume"})]
+    cfg, rec, res = run("sas", cmds, 3.0, before_run=force_fault)
+    ev = rec["events"]
+    rej = [e for e in ev if e["type"] == "command_rejected" and e.get("command") == "resume"]
+    assert rej and "send reset, then resume" in rej[0]["reason"], ev
+    acc = [e["command"] for e in ev if e["type"] == "command_accepted"]
+    assert "reset" in acc and "resume" in acc, ev
+    assert rec["q_ref"].shape[0] > 0 and not {k: v for k, v in fd_violations(rec).items() if v}
+    # after the resume the flange is back on the line and moving along it
+    k0 = int(round(2.1 / cfg.period))
+    assert off_line(cfg, {"q_ref": rec["q_ref"][k0:]}).max() <= OFF_LINE_MAX
+    s = rec["sas_state"][k0:, 0]
+    assert np.ptp(s) > 0.05
