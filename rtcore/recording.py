@@ -312,8 +312,10 @@ class JournalWriter:
 def load_journal(run_dir: str | Path) -> dict:
     """A record's arrays from the journal of a run that did not end normally (kill -9, crash).
 
-    Rows after the last whole row, or after a gap in ``seq``, are dropped; so is a partial last
-    event line."""
+    A partial last row (the kill cut a write) is dropped; at a gap in ``seq`` (the writer fell
+    behind the ring, or a repeated or backward seq) the rows before the last gap are dropped: like
+    record.npz, the record is the newest contiguous run of rows. A partial last event line is
+    dropped too."""
     run_dir = Path(run_dir)
     segments = sorted(run_dir.glob("journal-*.rtj"))
     if not segments:
