@@ -65,3 +65,53 @@ def test_header_joint_count_must_match_the_body(header_n, body_n):
     struct.pack_into("<H", frame, 6, header_n)
     with pytest.raises(ValueError, match=f"n = {header_n} joints"):
         decode_joint_ref(bytes(frame))
+
+
+def test_the_size_alone_fixes_n_so_no_frame_of_the_right_size_carries_a_wrong_n():
+    """32 + 24 n is one-to-one: for every length a frame may have, exactly one header n is accepted
+    (any other n, fewer joints than the body as well as more, is refused by the size check)."""
+    for n_body in range(0, 9):
+        frame = bytearray(JointRefEncoder(n_body).pack(1, 1000, 0, np.arange(n_body), np.zeros(n_body),
+                                                       np.zeros(n_body)))
+        accepted = []
+        for n_header in range(0, 64):
+            struct.pack_into("<H", frame, 6, n_header)
+            try:
+                ref = decode_joint_ref(bytes(frame))
+            except ValueError as exc:
+                assert f"n = {n_header} joints" in str(exc)
+                continue
+            accepted.append(n_header)
+            np.testing.assert_array_equal(ref.q, np.arange(n_body))
+        assert accepted == [n_body]
+
+
+class _Reply:
+    def __init__(self, payload):
+        self.ok = type("Ok", (), {"payload": type("P", (), {"to_bytes": lambda s, p=payload: p})()})()
+
+
+class _Session:
+    def __init__(self, payload):
+        self.payload = payload
+
+    def get(self, key, timeout):
+        return [_Reply(self.payload)]
+
+
+def test_a_well_formed_joint_state_for_another_joint_count_is_refused_at_start():
+    """A frame that decodes (its header n matches its size) but carries a different number of joints
+    than the robot has is never taken as the robot's measured state."""
+    from drivers.zenoh.link import ZenohLink
+    from drivers.zenoh.session import ZenohSettings
+    from rtcore.contracts.driver import StartRefused
+
+    link = ZenohLink("r", 2, ZenohSettings())
+    for n in (1, 3):
+        link.session = _Session(bytes(JointRefEncoder(n).pack(0, 0, 0, np.zeros(n), np.zeros(n), np.zeros(n))))
+        with pytest.raises(StartRefused, match=f"has {n} joints"):
+            link.query_joint_state(1.0)
+    link.session = _Session(bytes(JointRefEncoder(2).pack(0, 0, 0, [0.1, 0.2], np.zeros(2), np.zeros(2))))
+    state = link.query_joint_state(1.0)
+    np.testing.assert_array_equal(state.q, [0.1, 0.2])
+    link.session = None
