@@ -1,0 +1,126 @@
+"""The CAN driver's fault reset at its edges: the cycle at which a drive still in fault is declared
+stuck (FAULT_RESET_CYCLES after the rising edge of bit 7), and a reset requested while a drive's
+TPDO is stale."""
+from __future__ import annotations
+
+import pytest
+
+from drivers.can.cia402 import (CW_DISABLE_VOLTAGE, CW_ENABLE_OPERATION, CW_FAULT_RESET, CW_SHUTDOWN, CW_SWITCH_ON,
+                                FAULT_RESET_CYCLES, SW_FAULT, SW_OPERATION_ENABLED, SW_READY_TO_SWITCH_ON,
+                                SW_SWITCH_ON_DISABLED, fault_reset_step)
+from drivers.can.recovery import DriveRecovery
+
+FAULT = SW_FAULT | 0x0008
+
+
+def test_a_drive_is_stuck_exactly_fault_reset_cycles_after_the_edge():
+    edge, at = 0, 0
+    cw, edge, at, out = fault_reset_step(FAULT, edge, at, 10)
+    assert (cw, edge, out) == (CW_DISABLE_VOLTAGE, 1, "pending")     # bit 7 low first
+    cw, edge, at, out = fault_reset_step(FAULT, edge, at, 11)
+    assert (cw, edge, at, out) == (CW_FAULT_RESET, 2, 11, "pending")  # the rising edge, at cycle 11
+    for cycle in range(12, 11 + FAULT_RESET_CYCLES):
+        assert fault_reset_step(FAULT, edge, at, cycle) == (None, 2, 11, "pending"), cycle
+    assert fault_reset_step(FAULT, edge, at, 11 + FAULT_RESET_CYCLES) == (None, 2, 11, "stuck")
+
+
+def test_a_drive_that_clears_on_the_last_allowed_cycle_is_enabled():
+    """Out of fault at the last cycle before the stuck edge: the enable sequence follows."""
+    at = 11
+    last = at + FAULT_RESET_CYCLES - 1
+    assert fault_reset_step(FAULT, 2, at, last)[3] == "pending"
+    assert fault_reset_step(SW_SWITCH_ON_DISABLED, 2, at, last + 1)[0::3] == (CW_SHUTDOWN, "pending")
+    assert fault_reset_step(SW_READY_TO_SWITCH_ON, 2, at, last + 2)[0::3] == (CW_SWITCH_ON, "pending")
+    assert fault_reset_step(SW_OPERATION_ENABLED, 2, at, last + 3)[0::3] == (CW_ENABLE_OPERATION, "enabled")
+
+
+class _Joint:
+    def __init__(self, node_id):
+        self.node_id = node_id
+
+    def to_rad(self, counts):
+        return counts / 1000.0
+
+
+class _Settings:
+    reset_timeout = 0.5
+
+
+class FakeDrives(DriveRecovery):
+    """The state of a CanDriver that DriveRecovery works on, without a bus."""
+
+    def __init__(self, statuses):
+        self.n = len(statuses)
+        self.joints = [_Joint(3 + i) for i in range(self.n)]
+        self.settings = _Settings()
+        self.period = 0.001
+        self.bus = object()
+        self.send_errors = 0
+        self.cycles = 100
+        self._status = list(statuses)
+        self._fresh = [True] * self.n
+        self._missing = [0] * self.n
+        self._counts = [0] * self.n
+        self._cw = [CW_ENABLE_OPERATION] * self.n
+        self._faults = []
+        self._reset = None
+        self._rejoin = None
+        self._reported = set()
+        self._last_emcy = [None] * self.n
+        self.quick_stopped = False
+
+    def cycle(self):
+        if self._reset is not None:
+            self._reset_step()
+        self.cycles += 1
+
+
+@pytest.mark.parametrize("missing", [1, 2, 7])
+def test_a_reset_requested_while_a_tpdo_is_stale_is_refused(missing):
+    """One missed TPDO is enough: the statusword the reset would act on is not the drive's present one."""
+    d = FakeDrives([FAULT, SW_OPERATION_ENABLED])
+    d._missing[1] = missing
+    d._fresh[1] = False
+    reason = d.request_reset()
+    assert reason == f"node 4 is not answering (no TPDO for {missing} cycles)"
+    assert d._reset is None
+    d._missing[1] = 0
+    d._fresh[1] = True
+    assert d.request_reset() is None and d._reset is not None
+
+
+def test_a_tpdo_going_stale_during_the_reset_fails_it():
+    d = FakeDrives([FAULT, SW_OPERATION_ENABLED])
+    assert d.request_reset() is None
+    d.cycle()
+    d._missing[0] = 1
+    d.cycle()
+    assert [e["type"] for e in d._faults] == ["fault_reset_failed"]
+    assert "node 3 stopped answering during the fault reset" in d._faults[0]["reason"]
+    assert d._reset is None and d._cw == [CW_ENABLE_OPERATION] * 2
+
+
+@pytest.mark.parametrize("clears_after", [FAULT_RESET_CYCLES - 1, FAULT_RESET_CYCLES])
+def test_the_driver_declares_a_reset_failed_at_the_stuck_edge_not_before(clears_after):
+    """The drive answers in fault for ``clears_after`` cycles after the edge, then is out of fault:
+    within FAULT_RESET_CYCLES the reset goes on to enable it; at FAULT_RESET_CYCLES it has failed."""
+    d = FakeDrives([FAULT, SW_OPERATION_ENABLED])
+    assert d.request_reset() is None
+    d.cycle()                                   # bit 7 low
+    assert d._cw[0] == CW_DISABLE_VOLTAGE
+    d.cycle()                                   # rising edge
+    assert d._cw[0] == CW_FAULT_RESET
+    for _ in range(clears_after - 1):
+        d.cycle()
+        assert d._reset is not None
+    d._status[0] = SW_SWITCH_ON_DISABLED if clears_after < FAULT_RESET_CYCLES else FAULT
+    d.cycle()
+    if clears_after == FAULT_RESET_CYCLES:
+        assert [e["type"] for e in d._faults] == ["fault_reset_failed"]
+        assert "node 3 is still in fault" in d._faults[0]["reason"]
+        return
+    assert d._reset is not None and not d._faults and d._cw[0] == CW_SHUTDOWN
+    for status in (SW_READY_TO_SWITCH_ON, SW_OPERATION_ENABLED):
+        d._status[0] = status
+        d.cycle()
+    assert [e["type"] for e in d._faults] == ["fault_reset"] and d._reset is None
