@@ -7,6 +7,8 @@ Reusable by any test of an LP answer (the LP solver's, the SAS's EBE):
   * `osqp_solve`: OSQP with the LP settings of `planners.lp.osqp_check` (objective to 1e-5 relative;
     ADMM: it may miss in a few % of the LPs);
   * `check_against_highs` / `check_against_osqp`: assertions on (status, objective, x);
+  * `dual_simplex_reference`: a textbook dual simplex from a given dual-feasible basis (numpy
+    solves every pivot, exact min-ratio test), for pivot counts and per-pivot dual feasibility;
   * generators: `bounded_lp` (box rows plus random rows through a known interior point),
     `unbounded_lp`, `infeasible_lp`, `degenerate_lp`, `drift` (a perturbed copy).
 """
@@ -35,6 +37,7 @@ __all__ = [
     "infeasible_lp",
     "degenerate_lp",
     "drift",
+    "dual_simplex_reference",
 ]
 
 HIGHS_OPTIONS = {
@@ -273,3 +276,42 @@ def drift(rng, c, A, b, scale=1e-4):
     return (c * (1.0 + scale * rng.normal(size=c.shape)),
             A * (1.0 + scale * rng.normal(size=A.shape)),
             b + scale * (1.0 + np.abs(b)) * rng.normal(size=b.shape))
+
+
+def dual_simplex_reference(c, A, b, basis, *, tol: float = 1e-9, max_iter: int = 1000):
+    """Textbook dual simplex on P (max c @ x, A x <= b, x free) from the dual-feasible basis ``basis``
+    (n row indices of A): the most violated row per unit norm enters (the pricing planners.lp
+    documents), the exact minimum ratio y_i / w_i leaves (ties: the largest w_i). Every basis is
+    re-solved from scratch (no update, no tolerance games).
+
+    Returns (status "optimal" | "infeasible" | "iteration_limit", pivots, basis, objectives b_B @ y
+    after each pivot, starting with the initial basis). Raises AssertionError if a pivot loses dual
+    feasibility (it cannot, with this ratio test)."""
+    m, n = A.shape
+    basis = [int(r) for r in basis]
+    rn = np.linalg.norm(A, axis=1)
+    tol_d = tol * max(1.0, float(np.abs(c).max()))
+    objectives = []
+    for it in range(max_iter + 1):
+        AB = A[basis]
+        x = np.linalg.solve(AB, b[basis])
+        y = np.linalg.solve(AB.T, c)
+        if y.min() < -tol_d:
+            raise AssertionError(f"the reference lost dual feasibility after {it} pivots: {y.min()}")
+        objectives.append(float(b[basis] @ y))
+        s = b - A @ x
+        s[basis] = 0.0
+        j = int(np.argmin(s / rn))
+        if s[j] >= -tol:
+            return "optimal", it, basis, objectives
+        if it == max_iter:
+            break
+        w = np.linalg.solve(AB.T, A[j])
+        cand = [i for i in range(n) if w[i] > tol]
+        if not cand:
+            return "infeasible", it, basis, objectives
+        ratios = [max(y[i], 0.0) / w[i] for i in cand]
+        tmin = min(ratios)
+        ties = [i for i, r in zip(cand, ratios) if r <= tmin + 1e-12 * (1.0 + tmin)]
+        basis[max(ties, key=lambda i: w[i])] = j
+    return "iteration_limit", max_iter, basis, objectives
