@@ -396,3 +396,59 @@ def accel_min_time(period, bounds, x0, r0, *, n_max: int = 4000, n_hint: int | N
     a = np.clip(w * Au, amin, amax)
     states = simulate_accel(period, x0, a)
     return MinTimeResult(n_opt, a, states, hist[n_opt], hist.get(n_opt - 1, math.inf), len(hist), hist)
+
+
+# the continuous jerk-limited stop (planners.braking.brake), by simulation
+def _integrate(x, v, a, j, t):
+    return (x + v * t + a * t * t / 2 + j * t ** 3 / 6, v + a * t + j * t * t / 2, a + j * t)
+
+
+def rest_point_by_simulation(x, v, a, amin, amax, jmin, jmax, dt=1e-5):
+    """Where the continuous time-optimal jerk-limited stop from (x, v, a) comes to rest, found by
+    simulating the bang-bang law rather than from closed forms: in the frame where the motion is
+    forward, decelerate with the extreme jerk (holding the extreme deceleration) until releasing
+    the deceleration with the opposite extreme jerk would bring v to 0 just as a reaches 0, then
+    release; a motion that overshoots (already braking too hard) is released and stopped in the
+    reversed frame. The release instant is located by stepping dt and bisecting; every segment
+    of constant jerk is integrated exactly."""
+    for _ in range(16):
+        if abs(v) <= 1e-14 and abs(a) <= 1e-11:
+            return x
+        s = 1.0 if (v > 0 or (v == 0 and a > 0)) else -1.0
+        X, V, A = s * x, s * v, s * a
+        jd, ju, dmax = (-jmin, jmax, -amin) if s > 0 else (jmax, -jmin, amax)
+
+        def sigma(V, A):  # v at the end of a release started now (a < 0), else v
+            return V - A * A / (2 * ju) if A < 0 else V
+
+        if A < 0 and sigma(V, A) <= 0:                  # release now
+            X, V, A = _integrate(X, V, A, ju, -A / ju)
+        elif A <= -dmax * (1 + 1e-15):                  # hold the extreme deceleration until the release
+            t = (V - A * A / (2 * ju)) / (-A)
+            X, V, A = _integrate(X, V, A, 0.0, t)
+            X, V, A = _integrate(X, V, -dmax, ju, dmax / ju)
+        else:                                           # decelerate with -jd, step by step
+            while True:
+                t_sat = (A + dmax) / jd                 # a reaches -dmax
+                h = min(dt, t_sat)
+                X1, V1, A1 = _integrate(X, V, A, -jd, h)
+                if sigma(V1, A1) <= 0:                  # the release instant is within this step
+                    lo, hi = 0.0, h
+                    for _ in range(80):
+                        mid = (lo + hi) / 2
+                        if sigma(*_integrate(X, V, A, -jd, mid)[1:]) <= 0:
+                            hi = mid
+                        else:
+                            lo = mid
+                    X, V, A = _integrate(X, V, A, -jd, hi)
+                    X, V, A = _integrate(X, V, A, ju, -A / ju)
+                    break
+                X, V, A = X1, V1, A1
+                if h == t_sat:                          # saturated: hold, then release
+                    A = -dmax
+                    t = (V - A * A / (2 * ju)) / (-A)
+                    X, V, A = _integrate(X, V, A, 0.0, t)
+                    X, V, A = _integrate(X, V, A, ju, -A / ju)
+                    break
+        x, v, a = s * X, s * V, 0.0
+    return x

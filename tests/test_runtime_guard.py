@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from rtcore.config import load_config_text
 from rtcore.limit_guard import CHECKS, N_CHECKS, LimitGuard, check_reference, stopping_position
+from oracles import rest_point_by_simulation
 from runtime_helpers import QUANSER_TARGET
 
 TARGET = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: joint_filter}]\n", "g").target
@@ -92,6 +93,15 @@ def test_rest_point_is_mirror_symmetric(v, a, x):
         assert r == x
 
 
+@settings(max_examples=200, deadline=None, database=None)
+@given(v=st.floats(-6, 6), a=st.floats(-50, 70), x=st.floats(-1, 1))
+def test_rest_point_matches_a_simulated_bang_bang_stop(v, a, x):
+    """brake's closed forms against the simulated time-optimal stop, monotone or not, asymmetric
+    bounds, from any acceleration within them."""
+    r = stopping_position(x, v, a, -50.0, 70.0, -2000.0, 3000.0)
+    assert abs(r - rest_point_by_simulation(x, v, a, -50.0, 70.0, -2000.0, 3000.0)) <= 1e-10
+
+
 @settings(max_examples=60, deadline=None, database=None)
 @given(v=st.floats(-4.0, 6.0), a=st.floats(-50.0, 70.0))
 def test_safe_stop_from_any_admissible_state_rests_within_limits(v, a):
@@ -121,8 +131,9 @@ def test_safe_stop_from_any_admissible_state_rests_within_limits(v, a):
     assert np.all(h[:, 2] >= -50.0 - 1e-9) and np.all(h[:, 2] <= 70.0 + 1e-9)
     jerk = np.diff(h[:, 2]) / T
     assert jerk.min() >= -2000.0 * (1 + 1e-9) and jerk.max() <= 3000.0 * (1 + 1e-9)
-    # it rests where it was aimed (the continuous rest point), give or take the last samples
+    # it rests where it was aimed, give or take the last samples: the continuous jerk-limited rest
+    # point, here found by simulating the bang-bang stop (tests/oracles.py), not by brake's closed forms
     assert h[-1, 0] == pytest.approx(guard.r_stop[1], abs=1e-9)
-    assert abs(h[-1, 0] - stopping_position(0.0, v, a, -50.0, 70.0, -2000.0, 3000.0)) <= 1e-9
+    assert abs(h[-1, 0] - rest_point_by_simulation(0.0, v, a, -50.0, 70.0, -2000.0, 3000.0)) <= 1e-9
     if v > 0.5:  # a real deceleration never runs backwards by more than micro-radians
         assert h[:, 0].max() - h[-1, 0] <= 1e-5
