@@ -29,12 +29,13 @@ def singular_line():
 
 
 def test_nominal_and_plain_sas_fail_through_the_singular_point(singular_line):
+    """Without the hybrid both runs complete (no IK failure at the singular configuration) and both
+    pass the joint limits; a run that stopped with an error would fail here, not be skipped."""
     for enabled in (False, True):
-        try:
-            _, res = _run(singular_line, 0.4, enabled=enabled)
-        except AssertionError:       # IK failure at the singular configuration
-            continue
-        assert independent_check(res, singular_line)["violations"] > 0
+        _, res = _run(singular_line, 0.4, enabled=enabled)
+        chk = independent_check(res, singular_line)
+        assert chk["violations"] > 0, (enabled, chk)
+        assert chk["qdd_over_limit"] > 1.0, (enabled, chk)
 
 
 def test_hybrid_passes_through_the_singular_point_at_0_4(singular_line):
