@@ -63,9 +63,11 @@ def test_drive_fault_during_the_run_safe_stops_and_the_loop_keeps_running(tmp_pa
     cfg = can_config(tmp_path, duration=30.0)
     rt = Runtime(cfg, record_dir=str(tmp_path / "runs"))
     result = {}
-    th = threading.Thread(target=lambda: result.setdefault("res", rt.run()))
+    started = threading.Event()  # set right before cycle 0: kernel compilation is not in the timeouts
+    th = threading.Thread(target=lambda: result.setdefault("res", rt.run(on_start=started.set)))
     th.start()
     try:
+        assert started.wait(600), "the daemon did not start"
         end = time.monotonic() + 20
         while (rt.emulated is None or rt.driver.cycles < 400) and time.monotonic() < end:
             time.sleep(0.01)

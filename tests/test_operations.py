@@ -49,12 +49,13 @@ class Daemon:
         self.out = io.StringIO()
         self.console = Console(self.rt, stream=self.out, heartbeat_s=0.5) if console else None
         self.result = None
+        self.started = threading.Event()  # set right before cycle 0: compilation is not in the timeouts
 
         def run():
             if self.console is not None:
                 self.console.start()
             try:
-                self.result = self.rt.run()
+                self.result = self.rt.run(on_start=self.started.set)
             finally:
                 if self.console is not None:
                     self.console.stop()
@@ -63,6 +64,7 @@ class Daemon:
 
     def __enter__(self):
         self.thread.start()
+        assert self.started.wait(600), "the daemon did not start"
         assert wait_for(lambda: self.rt.last_status.get("k", 0) > 50, 60), "loop did not start"
         return self
 

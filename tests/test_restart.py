@@ -71,6 +71,10 @@ def test_kill_9_under_load_persists_the_last_published_sample_and_the_restart_is
     kill_after = 900 + int(np.random.default_rng().integers(0, 600))
     try:
         refs = JointRefSubscriber(session, "restart", callback=lambda r: wire.__setitem__(r.seq, r.q))
+        # a generous start wait of its own (a cold start compiles kernels), then the run's
+        end = time.monotonic() + 600
+        while refs.received == 0 and time.monotonic() < end and proc.poll() is None:
+            time.sleep(0.01)
         end = time.monotonic() + 90
         while refs.received < kill_after and time.monotonic() < end and proc.poll() is None:
             time.sleep(0.001)
@@ -106,7 +110,7 @@ def test_kill_9_under_load_persists_the_last_published_sample_and_the_restart_is
     assert np.abs(state.qd).max() > 0.1 and "no clean exit" in state.source  # killed while moving
 
     again = rtcore(cfg, tmp_path, "--realtime", "--duration", "0.2")
-    out, err = again.communicate(timeout=60)
+    out, err = again.communicate(timeout=600)
     assert again.returncode == 1, err
     assert "killed mid-motion" in err and "restart.state" in err and "velocity [" in err
     assert "rtcore/restart/joint_state" in err  # how to go on
@@ -114,7 +118,7 @@ def test_kill_9_under_load_persists_the_last_published_sample_and_the_restart_is
     # a config that "starts where the robot was" is refused too: the robot was not there at rest
     ok_cfg = with_initial(tmp_path, "here.yaml", state.q, free_port())
     here = rtcore(ok_cfg, tmp_path, "--realtime", "--duration", "0.2")
-    _, err = here.communicate(timeout=60)
+    _, err = here.communicate(timeout=600)
     assert here.returncode == 1 and "killed mid-motion" in err, err
 
 
@@ -127,7 +131,7 @@ def test_a_clean_exit_far_from_the_initial_position_needs_an_approach_move(tmp_p
 
     cfg = write_config(tmp_path, PROGRAM.format(port=zenoh_port), robot="restart")
     first = rtcore(cfg, tmp_path, "--realtime", "--duration", "1.5")
-    _, err = first.communicate(timeout=90)
+    _, err = first.communicate(timeout=600)
     assert first.returncode == 0, err
     from rtcore.restart import read_state
 
@@ -136,12 +140,12 @@ def test_a_clean_exit_far_from_the_initial_position_needs_an_approach_move(tmp_p
     assert "clean exit" in state.source and np.all(state.qd == 0.0) and np.abs(state.q).max() > 0.05
 
     refused = rtcore(cfg, tmp_path, "--realtime", "--duration", "0.5")
-    _, err = refused.communicate(timeout=60)
+    _, err = refused.communicate(timeout=600)
     assert refused.returncode == 1 and "farther than restart.tolerance" in err and "--approach" in err, err
 
     scale = 0.5
     moved = rtcore(cfg, tmp_path, "--realtime", "--duration", "3", "--approach", str(scale))
-    out, err = moved.communicate(timeout=90)
+    out, err = moved.communicate(timeout=600)
     assert moved.returncode == 0, err
     rec = load_record(Path(out.strip().splitlines()[-1]))
     types = [e["type"] for e in rec["events"]]

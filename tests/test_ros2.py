@@ -89,12 +89,14 @@ def test_an_independent_rmw_zenoh_client_reads_joint_states(tmp_path):
     rt = Runtime(cfg, realtime=True, duration=60.0, record_dir=str(tmp_path / "runs"),
                  zenoh_overrides={"listen": [f"tcp/127.0.0.1:{port}"]})
     result = {}
-    th = threading.Thread(target=lambda: result.update(r=rt.run()), daemon=True)
+    started = threading.Event()  # set right before cycle 0: compilation is not in the timeouts
+    th = threading.Thread(target=lambda: result.update(r=rt.run(on_start=started.set)), daemon=True)
     th.start()
     env = dict(os.environ, ZENOH_CONFIG_OVERRIDE='scouting/multicast/enabled=false;listen/endpoints=["tcp/127.0.0.1:0"]',
                PYTHONPATH=f"{ROOT}:{ROOT / 'tests'}")
     topics = ["/quanser_2r/joint_states", "/quanser_2r/joint_states_measured"]
     try:
+        assert started.wait(600), "the daemon did not start"
         end = time.monotonic() + 60
         while not rt.last_status and time.monotonic() < end:
             time.sleep(0.05)

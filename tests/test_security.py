@@ -79,7 +79,7 @@ scheduler: {{overrun: {{max_consecutive: 0}}}}
     sessions = []
     try:
         # connect once the daemon listens (a peer does not retry a refused connect at open)
-        assert wait_for(lambda: "loop running" in log.read_text() or proc.poll() is not None, 90)
+        assert wait_for(lambda: "loop running" in log.read_text() or proc.poll() is not None, 600)  # cold numba
         assert proc.poll() is None, log.read_text()[-3000:]
         viewer = zenoh.open(load_zenoh_config(zenoh_dir / "viewer.json5", overrides=connect))
         operator = zenoh.open(load_zenoh_config(zenoh_dir / "operator.json5", overrides=connect))
@@ -197,7 +197,7 @@ scheduler: {{overrun: {{max_consecutive: 0}}}}
                                  "600", "--record", str(tmp_path / "runs")], stdout=subprocess.DEVNULL, stderr=err,
                                 text=True, env=env, cwd=tmp_path)
     try:
-        assert wait_for(lambda: "loop running" in log.read_text() or proc.poll() is not None, 300)  # cold numba
+        assert wait_for(lambda: "loop running" in log.read_text() or proc.poll() is not None, 600)  # cold numba
         assert proc.poll() is None, log.read_text()[-3000:]
 
         def client(who: str, verb: str) -> tuple[str, str, subprocess.CompletedProcess]:

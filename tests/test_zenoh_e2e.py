@@ -57,6 +57,8 @@ scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not
         events, statuses = [], []
         subscribe_json(session, "e2e", "events", events.append)
         subscribe_json(session, "e2e", "status", statuses.append)
+        # a generous start wait of its own (a cold start compiles kernels), then the run's
+        assert wait_for(lambda: refs.received > 0 or proc.poll() is not None, 600), "no refs"
         assert wait_for(lambda: refs.received > 300, 90), proc.stderr.read() if proc.poll() is not None else "no refs"
         for payload in (b"not json", b'{"type": "speed", "factor": 3}', b'{"type": "launch"}'):
             session.put("rtcore/e2e/cmd", payload)
