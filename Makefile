@@ -8,7 +8,7 @@ TSTAMP  := $(VENV)/.installed-test
 # set here so make targets and CI share one cache.
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba-cache
 
-.PHONY: run test lint bench figures venv clean
+.PHONY: run test lint bench figures venv clean mutation
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -33,6 +33,12 @@ lint: $(TSTAMP)
 test: $(TSTAMP) lint
 	$(BIN)/python -m pytest -n 2 -q $(PYTEST_ARGS)
 
+# mutation testing (tools/mutation.py, cosmic-ray): each module against its own tests, cheapest
+# first, in copies of the tree under .mutation/; results and survivors in docs/mutation.md.
+# MUTATION_ARGS: e.g. --only rtcore/commands.py --budget-min 60 --no-jit-modules
+mutation: $(TSTAMP)
+	$(BIN)/python tools/mutation.py $(MUTATION_ARGS)
+
 bench: $(TSTAMP)
 	$(BIN)/python benchmarks/filter_bench.py
 
@@ -40,4 +46,4 @@ figures: $(STAMP)  ## the seed's chapter-1 figures into runs/filter_demo/
 	$(BIN)/rtcore filter-demo
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache .mutation

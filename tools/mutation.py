@@ -1,0 +1,183 @@
+"""Mutation testing of the modules that keep references within the limits (``make mutation``).
+
+Each module is mutated by cosmic-ray 8 against the tests that concern it (``MODULES``), in its own
+copy of the tracked tree under ``.mutation/`` (cosmic-ray edits files in place; the work tree is
+never touched). Modules whose tests run as plain Python run with NUMBA_DISABLE_JIT=1 (a mutant
+would otherwise recompile every kernel: numba's cache is keyed by the sources); the others
+(``jit=True``: the guard's stop uses the filter's record arrays, which only numba handles as
+attribute-accessible records; the LP's sequences would take hours as plain Python) compile per
+mutant and are run last. The results go to docs/mutation.md: score per module and every
+surviving mutant, stamped with the command; a survivor's verdict (killed by a later test, or
+equivalent) is kept from ``docs/mutation_verdicts.json`` (key: module:line:operator:occurrence).
+
+    python tools/mutation.py [--only rtcore/commands.py,...] [--budget-min 60] [--timeout 300]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+WORK = ROOT / ".mutation"
+DOC = ROOT / "docs" / "mutation.md"
+VERDICTS = ROOT / "docs" / "mutation_verdicts.json"
+
+# module -> (tests, jit needed), cheapest first
+MODULES: list[tuple[str, list[str], bool]] = [
+    ("rtcore/commands.py", ["tests/test_operator_inputs.py", "tests/test_vocabulary.py"], False),
+    ("drivers/zenoh/wire.py", ["tests/test_zenoh_wire.py"], False),
+    ("drivers/can/cia402.py", ["tests/test_can_reset_edges.py", "tests/test_can_drives.py"], False),
+    ("drivers/can/recovery.py", ["tests/test_can_reset_edges.py", "tests/test_can_drives.py"], False),
+    ("rtcore/recording.py", ["tests/test_journal_gaps.py", "tests/test_runtime_recording.py"], False),
+    ("planners/braking.py", ["tests/test_runtime_guard.py::test_rest_point_matches_closed_forms",
+                             "tests/test_runtime_guard.py::test_rest_point_is_mirror_symmetric",
+                             "tests/test_runtime_guard.py::test_rest_point_matches_a_simulated_bang_bang_stop"], False),
+    ("rtcore/restart.py", ["tests/test_restart.py"], True),
+    ("rtcore/limit_guard.py", ["tests/test_runtime_guard.py", "tests/test_guard_refusals.py",
+                               "tests/test_guard_resume.py"], True),
+    ("planners/lp/simplex.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
+    ("planners/lp/solve.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
+    ("planners/lp/basis.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
+    ("planners/lp/layout.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
+    ("planners/lp/solver.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
+]
+
+
+def _copy_tree(dest: Path) -> None:
+    if dest.exists():
+        shutil.rmtree(dest)
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, check=True,
+                           capture_output=True, text=True).stdout.split("\n")
+    for f in filter(None, files):
+        src = ROOT / f
+        if src.is_file() and not f.startswith(".mutation/"):
+            (dest / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / f)
+
+
+def _env(tree: Path, jit: bool) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1")
+    if not jit:
+        env["NUMBA_DISABLE_JIT"] = "1"
+    else:
+        env.pop("NUMBA_DISABLE_JIT", None)
+        env["NUMBA_CACHE_DIR"] = str(WORK / "numba-cache")
+    return env
+
+
+def run_module(module: str, tests: list[str], jit: bool, timeout: float, deadline: float) -> dict:
+    slug = module.replace("/", "_").removesuffix(".py")
+    tree = WORK / slug
+    _copy_tree(tree)
+    py = sys.executable
+    test_cmd = f"{py} -m pytest -x -q -p no:cacheprovider -p no:randomly {' '.join(tests)}"
+    cfg = tree / "cosmic-ray.toml"
+    cfg.write_text(f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout}\nexcluded-modules = []\n'
+                   f'test-command = "{test_cmd}"\n\n[cosmic-ray.distributor]\nname = "local"\n')
+    env = _env(tree, jit)
+    out = {"module": module, "tests": tests, "jit": jit}
+    t0 = time.monotonic()
+    base = subprocess.run(test_cmd.split(), cwd=tree, env=env, capture_output=True, text=True)
+    out["baseline_s"] = round(time.monotonic() - t0, 1)
+    if base.returncode != 0:
+        out["error"] = "baseline failed: " + (base.stdout + base.stderr)[-800:]
+        return out
+    session = tree / "session.sqlite"
+    cr = Path(py).with_name("cosmic-ray")
+    subprocess.run([str(cr), "init", str(cfg), str(session)], cwd=tree, env=env, check=True, capture_output=True)
+    left = deadline - time.monotonic()
+    try:
+        subprocess.run([str(cr), "exec", str(cfg), str(session)], cwd=tree, env=env, capture_output=True,
+                       timeout=max(left, 1.0))
+        out["complete"] = True
+    except subprocess.TimeoutExpired:
+        out["complete"] = False  # the budget ran out: the done part is reported, the rest pending
+        _copy_tree_file(tree, module)  # the copy's module may be left mutated; the work tree never is
+    dump = subprocess.run([str(cr), "dump", str(session)], cwd=tree, env=env, capture_output=True, text=True).stdout
+    killed, survived, pending, other = 0, [], 0, 0
+    for line in filter(None, dump.split("\n")):
+        item, result = json.loads(line)
+        if result is None:
+            pending += 1
+            continue
+        outcome = result.get("test_outcome")
+        if outcome == "killed":
+            killed += 1
+        elif outcome == "survived":
+            m = item["mutations"][0]
+            survived.append({"key": f"{module}:{m['start_pos'][0]}:{m['operator_name']}:{m['occurrence']}",
+                             "line": m["start_pos"][0], "operator": m["operator_name"],
+                             "diff": "\n".join(d for d in (result.get("diff") or "").split("\n")
+                                               if d.startswith(("+", "-")) and not d.startswith(("+++", "---")))})
+        else:
+            other += 1  # incompetent (the mutant does not import) counts as killed by the suite
+            killed += 1
+    out.update(killed=killed, survived=survived, pending=pending, incompetent=other,
+               seconds=round(time.monotonic() - t0, 1))
+    return out
+
+
+def _copy_tree_file(tree: Path, module: str) -> None:
+    shutil.copy2(ROOT / module, tree / module)
+
+
+def write_doc(results: list[dict], command: str) -> None:
+    verdicts = json.loads(VERDICTS.read_text()) if VERDICTS.exists() else {}
+    lines = ["# Mutation testing", "",
+             f"Generated by `{command}` (tools/mutation.py, cosmic-ray 8) on {time.strftime('%Y-%m-%d %H:%M')}.",
+             "Each module is mutated against the tests listed; score = killed / (killed + survived) of the",
+             "mutants run (pending: not run within the time budget). Verdicts of survivors come from",
+             "docs/mutation_verdicts.json.", "",
+             "| module | tests | jit | killed | survived | pending | score |", "|---|---|---|---|---|---|---|"]
+    for r in results:
+        if "error" in r:
+            lines.append(f"| {r['module']} | {' '.join(r['tests'])} | {r['jit']} | - | - | - | {r['error'][:80]!r} |")
+            continue
+        done = r["killed"] + len(r["survived"])
+        score = f"{100.0 * r['killed'] / done:.1f} %" if done else "-"
+        lines.append(f"| {r['module']} | {' '.join(Path(t).name for t in r['tests'])} | {r['jit']} | {r['killed']} | "
+                     f"{len(r['survived'])} | {r['pending']} | {score} |")
+    lines += ["", "## Surviving mutants", ""]
+    for r in results:
+        for s in r.get("survived", []):
+            v = verdicts.get(s["key"], "not yet judged")
+            diff = s["diff"].replace("\n", " / ").replace("|", "\\|")
+            lines.append(f"- `{s['key']}` `{diff}` — {v}")
+    DOC.write_text("\n".join(lines) + "\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--only", default="", help="comma-separated module paths (default: all, cheapest first)")
+    ap.add_argument("--budget-min", type=float, default=24 * 60.0, help="stop starting mutants after this long")
+    ap.add_argument("--timeout", type=float, default=300.0, help="seconds per mutant's test run")
+    ap.add_argument("--no-jit-modules", action="store_true", help="skip the modules that need numba per mutant")
+    args = ap.parse_args(argv)
+    only = [m for m in args.only.split(",") if m]
+    deadline = time.monotonic() + 60.0 * args.budget_min
+    WORK.mkdir(exist_ok=True)
+    results = []
+    for module, tests, jit in MODULES:
+        if (only and module not in only) or (jit and args.no_jit_modules):
+            continue
+        if time.monotonic() >= deadline:
+            results.append({"module": module, "tests": tests, "jit": jit, "killed": 0, "survived": [],
+                            "pending": "all (budget)", "incompetent": 0})
+            continue
+        r = run_module(module, tests, jit, args.timeout, deadline)
+        results.append(r)
+        print(json.dumps({k: v for k, v in r.items() if k != "survived"} | {"survived": len(r.get("survived", []))}),
+              flush=True)
+        write_doc(results, "make mutation " + " ".join(argv if argv is not None else sys.argv[1:]))
+    write_doc(results, "make mutation " + " ".join(argv if argv is not None else sys.argv[1:]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
