@@ -115,3 +115,21 @@ def test_a_well_formed_joint_state_for_another_joint_count_is_refused_at_start()
     state = link.query_joint_state(1.0)
     np.testing.assert_array_equal(state.q, [0.1, 0.2])
     link.session = None
+
+
+@pytest.mark.parametrize("flags", [0, FLAG_SAFE_STOP, FLAG_SCALED, FLAG_LATE, FLAG_SAFE_STOP | FLAG_SCALED | FLAG_LATE,
+                                   0b1000])
+def test_each_flag_property_reads_its_own_bit_only(flags):
+    ref = decode_joint_ref(bytes(JointRefEncoder(1).pack(0, 0, flags, [0.0], [0.0], [0.0])))
+    assert ref.flags == flags
+    assert ref.safe_stop is bool(flags & FLAG_SAFE_STOP)
+    assert ref.scaled is bool(flags & FLAG_SCALED)
+    assert ref.late is bool(flags & FLAG_LATE)
+
+
+def test_a_decoded_reference_is_immutable():
+    import dataclasses
+
+    ref = decode_joint_ref(bytes(JointRefEncoder(1).pack(3, 0, 0, [0.0], [0.0], [0.0])))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ref.seq = 4
