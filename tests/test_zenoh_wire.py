@@ -133,3 +133,20 @@ def test_a_decoded_reference_is_immutable():
     ref = decode_joint_ref(bytes(JointRefEncoder(1).pack(3, 0, 0, [0.0], [0.0], [0.0])))
     with pytest.raises(dataclasses.FrozenInstanceError):
         ref.seq = 4
+
+
+@pytest.mark.parametrize("magic, version, words", [(b"AAAA", 1, "bad magic"), (b"RTJQ", 1, "bad magic"),
+                                                   (b"RTJR", 0, "version 0")])
+def test_any_other_magic_or_version_is_refused(magic, version, words):
+    frame = bytearray(JointRefEncoder(2).pack(0, 0, 0, np.zeros(2), np.zeros(2), np.zeros(2)))
+    struct.pack_into("<4sH", frame, 0, magic, version)
+    with pytest.raises(ValueError, match=words):
+        decode_joint_ref(bytes(frame))
+
+
+def test_a_large_robot_round_trips():
+    n = 40   # a payload past 256 bytes
+    q = np.linspace(-1, 1, n)
+    ref = decode_joint_ref(bytes(JointRefEncoder(n).pack(5, 5, 0, q, -q, 2 * q)))
+    assert ref.n == n
+    np.testing.assert_array_equal(ref.qdd, 2 * q)
