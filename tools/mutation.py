@@ -101,7 +101,16 @@ def run_module(module: str, tests: list[str], jit: bool, timeout: float, deadlin
     except subprocess.TimeoutExpired:
         out["complete"] = False  # the budget ran out: the done part is reported, the rest pending
         _copy_tree_file(tree, module)  # the copy's module may be left mutated; the work tree never is
-    dump = subprocess.run([str(cr), "dump", str(session)], cwd=tree, env=env, capture_output=True, text=True).stdout
+    out.update(_tally(module, session, env))
+    out["seconds"] = round(time.monotonic() - t0, 1)
+    return out
+
+
+def _tally(module: str, session: Path, env: dict) -> dict:
+    """Killed / survived / pending of a cosmic-ray session."""
+    cr = Path(sys.executable).with_name("cosmic-ray")
+    dump = subprocess.run([str(cr), "dump", str(session)], cwd=session.parent, env=env, capture_output=True,
+                          text=True).stdout
     killed, survived, pending, other = 0, [], 0, 0
     for line in filter(None, dump.split("\n")):
         item, result = json.loads(line)
@@ -120,9 +129,7 @@ def run_module(module: str, tests: list[str], jit: bool, timeout: float, deadlin
         else:
             other += 1  # incompetent (the mutant does not import) counts as killed by the suite
             killed += 1
-    out.update(killed=killed, survived=survived, pending=pending, incompetent=other,
-               seconds=round(time.monotonic() - t0, 1))
-    return out
+    return dict(killed=killed, survived=survived, pending=pending, incompetent=other)
 
 
 def _copy_tree_file(tree: Path, module: str) -> None:
@@ -160,7 +167,16 @@ def main(argv=None) -> int:
     ap.add_argument("--budget-min", type=float, default=24 * 60.0, help="stop starting mutants after this long")
     ap.add_argument("--timeout", type=float, default=300.0, help="seconds per mutant's test run")
     ap.add_argument("--no-jit-modules", action="store_true", help="skip the modules that need numba per mutant")
+    ap.add_argument("--report-only", action="store_true", help="rewrite docs/mutation.md from the sessions in .mutation/")
     args = ap.parse_args(argv)
+    if args.report_only:
+        results = []
+        for module, tests, jit in MODULES:
+            session = WORK / module.replace("/", "_").removesuffix(".py") / "session.sqlite"
+            if session.exists():
+                results.append({"module": module, "tests": tests, "jit": jit} | _tally(module, session, dict(os.environ)))
+        write_doc(results, "make mutation MUTATION_ARGS=--report-only (sessions of the last runs)")
+        return 0
     only = [m for m in args.only.split(",") if m]
     deadline = time.monotonic() + 60.0 * args.budget_min
     WORK.mkdir(exist_ok=True)
