@@ -8,7 +8,7 @@ TSTAMP  := $(VENV)/.installed-test
 # the same for make, the installed rtcore, the tests and the benchmarks. `rtcore warm` fills it once
 # per source version (a marker in the cache), so the first command after set-up is warm.
 
-.PHONY: run test lint bench figures venv clean warm
+.PHONY: run test lint bench figures venv clean warm mutation
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -37,6 +37,12 @@ test: $(TSTAMP) lint
 	$(BIN)/rtcore warm
 	$(BIN)/python -m pytest -n 2 -q $(PYTEST_ARGS)
 
+# mutation testing (tests/mutation_run.py, cosmic-ray): each module against its own tests, cheapest
+# first, in copies of the tree under .mutation/; results and survivors in docs/mutation.md.
+# MUTATION_ARGS: e.g. --only rtcore/commands.py --budget-min 60 --no-jit-modules
+mutation: $(TSTAMP)
+	$(BIN)/python tests/mutation_run.py $(MUTATION_ARGS)
+
 bench: $(TSTAMP)
 	$(BIN)/python benchmarks/filter_bench.py
 
@@ -44,4 +50,4 @@ figures: $(STAMP)  ## the seed's chapter-1 figures into runs/filter_demo/
 	$(BIN)/rtcore filter-demo
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache .mutation

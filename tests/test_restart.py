@@ -71,6 +71,10 @@ def test_kill_9_under_load_persists_the_last_published_sample_and_the_restart_is
     kill_after = 1800 + int(np.random.default_rng().integers(0, 1000))  # the journal flushed at least twice
     try:
         refs = JointRefSubscriber(session, "restart", callback=lambda r: wire.__setitem__(r.seq, r.q))
+        # a generous start wait of its own (a cold start compiles kernels), then the run's
+        end = time.monotonic() + 600
+        while refs.received == 0 and time.monotonic() < end and proc.poll() is None:
+            time.sleep(0.01)
         end = time.monotonic() + 90
         while refs.received < kill_after and time.monotonic() < end and proc.poll() is None:
             time.sleep(0.001)
