@@ -92,14 +92,19 @@ def test_controlled_stop_rests_on_the_path_and_resumes(cfg):
     assert err <= 1e-9
 
 
-def test_resume_while_still_moving_is_refused(cfg):
+def test_resume_while_still_braking_is_taken_on_the_path(cfg):
+    """A resume during the stop's braking is accepted: the time-law accelerates again from where
+    the stop had brought it (tests/test_path_stops.py checks such sequences against the line)."""
     blk, sig = _block(cfg)
     for k in range(400):
         blk.step(k)
     assert blk.controlled_stop("test")
     blk.step(400)
-    assert blk.resume() == "still stopping"
-    assert not blk.at_rest()
+    sd_braking = float(blk._state[1])
+    assert blk.resume() is None and not blk.at_rest()
+    for k in range(401, 460):
+        blk.step(k)
+    assert blk.stopping is None and float(blk._state[1]) > 0.0 and sd_braking > 0.0
 
 
 def test_lp_infeasible_falls_back_without_the_guard(cfg):

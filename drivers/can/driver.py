@@ -271,12 +271,12 @@ class CanDriver(DriveRecovery, Driver):
             return True
         if not self._arrived.is_set() and self.feedback_wait > 0:
             self._wait_feedback()
-        if not self._all_arrived.is_set() and self.lockstep and any(
-                not f and m < 2 for f, m in zip(self._fresh, self._missing)):
-            # lockstep: a drive that missed one cycle gets a short wait (a busy machine may delay
-            # its TPDO), not the long one; a silent drive none. Paced: the feedback wait is all
-            # (half a period), so a silent drive never stretches the cycle.
-            self._all_arrived.wait(min(self.feedback_wait, max(0.5 * self.period, STRAGGLER_WAIT_S)))
+        if not self._all_arrived.is_set() and any(not f and m < 2 for f, m in zip(self._fresh, self._missing)):
+            # a drive that missed a cycle gets a short wait (a busy machine may delay its TPDO),
+            # not the lockstep's long one, and only for two cycles: a silent drive is waited for
+            # no more, so it never stretches the cycles that follow
+            wait = max(0.5 * self.period, STRAGGLER_WAIT_S) if self.lockstep else 0.5 * self.period
+            self._all_arrived.wait(min(self.feedback_wait, wait))
         watch_state = self._reset is None and not self.quick_stopped
         with self._lock:
             for i, m in enumerate(self.joints):
