@@ -32,13 +32,16 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import entry_point, kernel
+from rtcore.contracts.limits import AMAX, AMIN, JMAX, JMIN, VMIN
 from planners.braking import brake
 from planners.filters.kernels import JERK_OUT_LEN
-from planners.filters.viability import (smooth_jerk_interval, smooth_stop_sample, stop_target, viable_joint,
-                                       viable_joint_after)
+from planners.filters.viability import (smooth_jerk_interval, smooth_stop_sample, stop_limits, stop_target,
+                                       viable_joint, viable_joint_after)
+from planners.records import new_record
 from rtcore.config import TargetSpec
 from rtcore.contracts.vocabulary import FLAG_SAFE_STOP
 from rtcore.contracts.events import EventType, vector
@@ -65,8 +68,6 @@ STOPPED_EVENT = EventType("stopped", "every joint came to rest after a stop", "s
 RESUMED = EventType("resumed", "the run continues after a stop", "stop_kind?",
                     lambda ev: "resumed, rejoining the planned trajectory")
 
-# row indices of the (8, n) limits array
-PMIN, PMAX, VMIN, VMAX, AMIN, AMAX, JMIN, JMAX = range(8)
 CHECKS = ("non-finite value", "position", "velocity", "acceleration", "jerk",
           "position step (finite-difference velocity)", "velocity step (finite-difference acceleration)",
           "stopping distance (the stop from here would pass a position or velocity limit)",
@@ -75,44 +76,58 @@ CHECKS = ("non-finite value", "position", "velocity", "acceleration", "jerk",
 N_CHECKS = len(CHECKS)
 (C_NONFINITE, C_POSITION, C_VELOCITY, C_ACCEL, C_JERK, C_POS_STEP, C_VEL_STEP, C_STOP, C_JERK_FD,
  C_SMOOTH_STOP) = range(N_CHECKS)
-# rows of the published history ``last`` (5, n): the last sample, and the positions before it
-LX, LV, LA, LX2, LX3 = range(5)
 EPS = 2.220446049250313e-16
 
 RUNNING, STOPPING, STOPPED, REJOINING = "running", "stopping", "stopped", "rejoining"
 
 
+def sample_record(n: int) -> np.ndarray:
+    """One joint-space sample (1,): positions x, velocities v, accelerations a of n joints."""
+    return new_record([("x", "f8", (n,)), ("v", "f8", (n,)), ("a", "f8", (n,))])
+
+
+def history_record(n: int) -> np.ndarray:
+    """The published history (1,): the last sample (x, v, a) and the two positions before it
+    (x2 one period earlier, x3 two periods earlier)."""
+    return new_record([("x", "f8", (n,)), ("v", "f8", (n,)), ("a", "f8", (n,)),
+                       ("x2", "f8", (n,)), ("x3", "f8", (n,))])
+
+
 @kernel
-def check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out):
-    """Check one reference against the limits and the published history ``last`` (5, n).
+def check_reference(q, qd, qdd, last, lim, out):
+    """Check one reference against the limits ``lim`` (n,) STOP_LIMITS and the published history
+    ``last`` (a ``history_record``).
 
     Returns -1 if it passes, else ``N_CHECKS * joint + check`` (check indexes ``CHECKS``).
     ``out`` is a JERK_OUT_LEN scratch for the stop simulation. No allocation."""
+    h = last[0]
     n = q.shape[0]
-    inv_t = 1.0 / period
-    T = period
     for i in range(n):
+        L = lim[i]
+        T = L.T
+        inv_t = 1.0 / T
+        tol = L.tol
         x = q[i]
         v = qd[i]
         a = qdd[i]
         if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(a)):
             return N_CHECKS * i + C_NONFINITE
-        ep = tol * (lim[PMAX, i] - lim[PMIN, i])
-        if x < lim[PMIN, i] - ep or x > lim[PMAX, i] + ep:
+        ep = tol * (L.pmax - L.pmin)
+        if x < L.pmin - ep or x > L.pmax + ep:
             return N_CHECKS * i + C_POSITION
-        ev = tol * (lim[VMAX, i] - lim[VMIN, i])
-        if v < lim[VMIN, i] - ev or v > lim[VMAX, i] + ev:
+        ev = tol * (L.vmax - L.vmin)
+        if v < L.vmin - ev or v > L.vmax + ev:
             return N_CHECKS * i + C_VELOCITY
-        ea = tol * (lim[AMAX, i] - lim[AMIN, i])
-        if a < lim[AMIN, i] - ea or a > lim[AMAX, i] + ea:
+        ea = tol * (L.amax - L.amin)
+        if a < L.amin - ea or a > L.amax + ea:
             return N_CHECKS * i + C_ACCEL
-        dj = lim[JMAX, i] - lim[JMIN, i]
+        dj = L.jmax - L.jmin
         ej = tol * dj
-        u = (a - last[2, i]) * inv_t
-        if u < lim[JMIN, i] - ej or u > lim[JMAX, i] + ej:
+        x0, v0, a0, x2 = h.x[i], h.v[i], h.a[i], h.x2[i]
+        u = (a - a0) * inv_t
+        if u < L.jmin - ej or u > L.jmax + ej:
             return N_CHECKS * i + C_JERK
         # residuals against the constant-jerk integration of the last sample (module docstring)
-        x0, v0, a0 = last[0, i], last[1, i], last[2, i]
         ex = x - (x0 + T * v0 + 0.5 * T * T * a0 + T * T * T * u / 6.0)
         if abs(ex) > dj * T * T * T / 8.0 + ep:
             return N_CHECKS * i + C_POS_STEP
@@ -122,31 +137,29 @@ def check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out):
         # the third difference of positions is a positive-kernel average of the jerk (a cubic
         # B-spline of width 3T): within the jerk limits for any reference within them; the
         # allowance covers the rounding of four positions amplified by 1 / T^3
-        d3 = (x - 3.0 * x0 + 3.0 * last[LX2, i] - last[LX3, i]) * inv_t * inv_t * inv_t
+        d3 = (x - 3.0 * x0 + 3.0 * x2 - h.x3[i]) * inv_t * inv_t * inv_t
         e3 = ej + 16.0 * EPS * (abs(x) + 1.0) * inv_t * inv_t * inv_t
-        if d3 < lim[JMIN, i] - e3 or d3 > lim[JMAX, i] + e3:
+        if d3 < L.jmin - e3 or d3 > L.jmax + e3:
             return N_CHECKS * i + C_JERK_FD
         # the guard's stop from this sample must keep the third difference too (its first two
         # samples still see these positions)
-        lo, hi = smooth_jerk_interval(x, v, a, x0, last[LX2, i], T, lim[JMIN, i], lim[JMAX, i], True)
+        lo, hi = smooth_jerk_interval(x, v, a, x0, x2, L, True)
         if lo > hi + 6.0 * e3:
             return N_CHECKS * i + C_SMOOTH_STOP
-        if not viable_joint_after(x, v, a, x0, last[LX2, i], T, lim[PMIN, i], lim[PMAX, i], lim[VMIN, i],
-                                  lim[VMAX, i], lim[AMIN, i], lim[AMAX, i], lim[JMIN, i], lim[JMAX, i],
-                                  ep, ev, rest_v[i], rest_a[i], out):
+        if not viable_joint_after(x, v, a, x0, x2, L, out):
             return N_CHECKS * i + C_STOP
     return -1
 
 
 @kernel
-def smooth_stop_bank(x, v, a, u, last, lim, T, first, out, clamped):
+def smooth_stop_bank(x, v, a, u, last, lim, first, out, clamped):
     """``smooth_stop_sample`` for every joint of a stop step just taken by the bank (x, v, a, u in
     place) from the published history ``last``; ``clamped`` marks the joints changed."""
+    h = last[0]
     any_clamped = False
     for i in range(x.shape[0]):
         out[0], out[1], out[2], out[3] = x[i], v[i], a[i], u[i]
-        clamped[i] = smooth_stop_sample(last[LX, i], last[LV, i], last[LA, i], last[LX2, i], last[LX3, i], T,
-                                        lim[JMIN, i], lim[JMAX, i], first, out)
+        clamped[i] = smooth_stop_sample(h.x[i], h.v[i], h.a[i], h.x2[i], h.x3[i], lim[i], first, out)
         if clamped[i]:
             x[i], v[i], a[i], u[i] = out[0], out[1], out[2], out[3]
             any_clamped = True
@@ -154,7 +167,7 @@ def smooth_stop_bank(x, v, a, u, last, lim, T, first, out, clamped):
 
 
 @kernel
-def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol, rest_v, rest_a, out):
+def guard_pass(q, qd, qdd, q_raw, qd_raw, qdd_raw, last, lim, out):
     """Hot path: copy the pipeline's reference to the raw signals, check it, and commit it to
     ``last`` when it passes. Returns the check code (-1 = published unchanged)."""
     n = q.shape[0]
@@ -162,7 +175,7 @@ def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol, rest_
         q_raw[i] = q[i]
         qd_raw[i] = qd[i]
         qdd_raw[i] = qdd[i]
-    code = check_reference(q, qd, qdd, last, lim, period, tol, rest_v, rest_a, out)
+    code = check_reference(q, qd, qdd, last, lim, out)
     if code < 0:
         commit(last, q, qd, qdd)
     return code
@@ -170,31 +183,33 @@ def guard_pass(q, qd, qdd, last, q_raw, qd_raw, qdd_raw, lim, period, tol, rest_
 
 @kernel
 def commit(last, q, qd, qdd):
-    """Append a published sample to the history ``last`` (5, n)."""
+    """Append a published sample to the history ``last``."""
+    h = last[0]
     for i in range(q.shape[0]):
-        last[LX3, i] = last[LX2, i]
-        last[LX2, i] = last[LX, i]
-        last[LX, i] = q[i]
-        last[LV, i] = qd[i]
-        last[LA, i] = qdd[i]
+        h.x3[i] = h.x2[i]
+        h.x2[i] = h.x[i]
+        h.x[i] = q[i]
+        h.v[i] = qd[i]
+        h.a[i] = qdd[i]
 
 
 @kernel
-def at_rest(v, a, rest_v, rest_a):
+def at_rest(v, a, lim):
     for i in range(v.shape[0]):
-        if abs(v[i]) > rest_v[i] or abs(a[i]) > rest_a[i]:
+        if abs(v[i]) > lim[i].rest_v or abs(a[i]) > lim[i].rest_a:
             return False
     return True
 
 
 @kernel
 def rejoin_usable(raw, lim):
-    """False when the raw reference is unusable as a rejoin target (non-finite or outside the
-    position limits)."""
-    for i in range(raw.shape[1]):
-        if not (math.isfinite(raw[0, i]) and math.isfinite(raw[1, i]) and math.isfinite(raw[2, i])):
+    """False when the raw reference (a ``sample_record``) is unusable as a rejoin target
+    (non-finite or outside the position limits)."""
+    r = raw[0]
+    for i in range(r.x.shape[0]):
+        if not (math.isfinite(r.x[i]) and math.isfinite(r.v[i]) and math.isfinite(r.a[i])):
             return False
-        if raw[0, i] < lim[PMIN, i] or raw[0, i] > lim[PMAX, i]:
+        if r.x[i] < lim[i].pmin or r.x[i] > lim[i].pmax:
             return False
     return True
 
@@ -220,31 +235,29 @@ class LimitGuard:
         self.tolerance = tolerance
         n = target.n
         self.n = n
-        self.lim = np.vstack([target.position_min, target.position_max, target.velocity_min,
-                              target.velocity_max, target.acceleration_min, target.acceleration_max,
-                              target.jerk_min, target.jerk_max]).astype(np.float64)
-        self.last = np.zeros((5, n))
-        self.raw = np.zeros((3, n))
-        self.prev_raw = np.zeros((3, n))
-        # row views made once: indexing a row in the loop would create a view object per cycle
-        self._raw_rows = (self.raw[0], self.raw[1], self.raw[2])
-        self._prev_rows = (self.prev_raw[0], self.prev_raw[1], self.prev_raw[2])
+        table = target.limits.table
+        #: (n,) STOP_LIMITS: each joint's hard limits, the period, the tolerance, rest
+        self.lim = stop_limits(table, period, tolerance)
+        self.last = history_record(n)
+        self.raw = sample_record(n)
+        self.prev_raw = sample_record(n)
+        # field views made once: taking a view in the loop would create an object per cycle
+        self._hist = tuple(self.last[f][0] for f in ("x", "v", "a", "x2", "x3"))
+        self._raw_rows = tuple(self.raw[f][0] for f in ("x", "v", "a"))
+        self._prev_rows = tuple(self.prev_raw[f][0] for f in ("x", "v", "a"))
         self.r_stop = np.zeros(n)
         self._zeros = np.zeros(n)
         self._out = np.zeros(JERK_OUT_LEN)
         self._clamped = np.zeros(self.n, dtype=np.bool_)
         self._stop_steps = 0
-        hard = [JerkBounds(float(target.velocity_min[i]), float(target.velocity_max[i]),
-                           float(target.acceleration_min[i]), float(target.acceleration_max[i]),
-                           float(target.jerk_min[i]), float(target.jerk_max[i])) for i in range(n)]
+        self._pass = guard_pass
+        hard = [JerkBounds(*(float(b) for b in target.limits.kinematic[:, i])) for i in range(n)]
         initial = [(float(target.initial[i]), 0.0, 0.0) for i in range(n)]
         # the stop: independent channels, exactly the filter run the viability check simulates
         self.bank = JerkFilterBank(n, period, hard, initial)
         # the rejoin: a move from rest to a pipeline reference at rest is a straight line in joint
         # space (planners.filters.sync "line"); a moving reference is tracked channel by channel
         self.chase = JerkFilterBank(n, period, hard, initial, synchronize="line")
-        self.rest_v = 1e-9 * (target.velocity_max - target.velocity_min) + 1e-12
-        self.rest_a = 1e-9 * (target.acceleration_max - target.acceleration_min) + 1e-12
         self.state = RUNNING
         self.reason = ""
         self.stops = 0
@@ -252,6 +265,10 @@ class LimitGuard:
         self._events: list[dict] = []
         self._k = 0
         self._warned_own = False
+
+    #: rest thresholds per joint (views of ``lim``): |qd| <= rest_v and |qdd| <= rest_a
+    rest_v = property(lambda self: self.lim["rest_v"])
+    rest_a = property(lambda self: self.lim["rest_a"])
 
     # signals -------------------------------------------------------------------------------
     def bind(self, signals: dict[str, np.ndarray]) -> None:
@@ -261,14 +278,26 @@ class LimitGuard:
         self.q_raw = signals["q_raw"]
         self.qd_raw = signals["qd_raw"]
         self.qdd_raw = signals["qdd_raw"]
+        args = (self.q, self.qd, self.qdd, self.q_raw, self.qd_raw, self.qdd_raw, self.last, self.lim, self._out)
+        # the hot path's compiled overload, called without numba's per-call typing of the records
+        # (only for the plain float64 vectors a runtime binds; anything else goes through numba)
+        vectors_ok = all(isinstance(x, np.ndarray) and x.dtype == np.float64 and x.ndim == 1
+                         and x.flags.c_contiguous and x.flags.writeable and x.shape[0] == self.n for x in args[:6])
+        self._pass = entry_point(guard_pass, *(numba.typeof(x) for x in args)) if vectors_ok else guard_pass
 
     def reset(self, q0: np.ndarray) -> None:
         """Start at rest at ``q0`` (the initial measured position)."""
-        self.last[:, :] = q0
-        self.last[LV:LA + 1, :] = 0.0
+        self._set_rest_history(q0)
         self.state = RUNNING
         self.reason = ""
         self._events.clear()
+
+    def _set_rest_history(self, q: np.ndarray) -> None:
+        x, v, a, x2, x3 = self._hist
+        for row in (x, x2, x3):
+            row[:] = q
+        v[:] = 0.0
+        a[:] = 0.0
 
     @property
     def active(self) -> bool:
@@ -281,31 +310,27 @@ class LimitGuard:
 
     def check(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> int:
         """The per-cycle check of a candidate next sample against the last published one."""
-        return check_reference(q, qd, qdd, self.last, self.lim, self.period, self.tolerance,
-                               self.rest_v, self.rest_a, self._out)
+        return check_reference(q, qd, qdd, self.last, self.lim, self._out)
 
     def viable(self, i: int, x: float, v: float, a: float, bounds: np.ndarray | None = None) -> bool:
         """True if the safe stop from (x, v, a) of joint ``i`` stays within its hard position and
         velocity limits; ``bounds`` (6,) = (vmin, vmax, amin, amax, jmin, jmax) brakes with other
         acceleration/jerk bounds (a block's active ones) instead of the hard ones."""
-        lim = self.lim
-        b = lim[2:8, i] if bounds is None else bounds
-        ep = self.tolerance * (lim[PMAX, i] - lim[PMIN, i])
-        ev = self.tolerance * (lim[VMAX, i] - lim[VMIN, i])
-        return bool(viable_joint(float(x), float(v), float(a), self.period, lim[PMIN, i], lim[PMAX, i],
-                                 lim[VMIN, i], lim[VMAX, i], b[2], b[3], b[4], b[5], ep, ev,
-                                 self.rest_v[i], self.rest_a[i], self._out))
+        lim = self.lim[i]
+        if bounds is not None:
+            lim = self.lim[i:i + 1].copy()[0]
+            for name, row in (("amin", AMIN), ("amax", AMAX), ("jmin", JMIN), ("jmax", JMAX)):
+                lim[name] = bounds[row - VMIN]
+        return bool(viable_joint(float(x), float(v), float(a), lim, self._out))
 
     # requests ------------------------------------------------------------------------------
     def safe_stop(self, reason: str, k: int | None = None, **detail) -> None:
         """Decelerate every joint to rest from the last published state (no-op if stopping)."""
         if self.state in (STOPPING, STOPPED):
             return
-        lim = self.lim
-        last = self.last
+        x, v, a = self._hist[:3]
         for i in range(self.n):
-            self.r_stop[i] = stop_target(last[0, i], last[1, i], last[2, i], lim[AMIN, i], lim[AMAX, i],
-                                         lim[JMIN, i], lim[JMAX, i], lim[PMIN, i], lim[PMAX, i])
+            self.r_stop[i] = stop_target(x[i], v[i], a[i], self.lim[i])
         self._load_filter_state()
         self._stop_steps = 0
         self._warned_own = False
@@ -322,7 +347,7 @@ class LimitGuard:
         reference rejoins drives re-enabled at their measured positions (no step)."""
         lim = self.lim
         for i in range(self.n):
-            self.r_stop[i] = min(max(float(q[i]), lim[PMIN, i]), lim[PMAX, i])
+            self.r_stop[i] = min(max(float(q[i]), lim["pmin"][i]), lim["pmax"][i])
         self._load_filter_state()
         self._stop_steps = 0
         self._warned_own = False
@@ -332,9 +357,8 @@ class LimitGuard:
     def hold_at(self, q: np.ndarray) -> None:
         """Move the rest point of a stopped guard to ``q`` (at rest, with a history at rest there),
         e.g. drives re-enabled at their measured positions."""
-        self.last[:, :] = q
-        self.last[LV:LA + 1, :] = 0.0
-        np.copyto(self.r_stop, self.last[LX])
+        self._set_rest_history(q)
+        np.copyto(self.r_stop, self._hist[0])
         for i in range(self.n):
             self.bank.set_state(i, (float(q[i]), 0.0, 0.0))
 
@@ -343,8 +367,9 @@ class LimitGuard:
             return "not stopped"
         if self.state == REJOINING:
             return "already rejoining"
+        x, v, a = self._hist[:3]
         for i in range(self.n):
-            self.chase.set_state(i, (float(self.last[LX, i]), float(self.last[LV, i]), float(self.last[LA, i])))
+            self.chase.set_state(i, (float(x[i]), float(v[i]), float(a[i])))
         self.state = REJOINING
         self.reason = ""
         return None
@@ -352,21 +377,22 @@ class LimitGuard:
     def _load_filter_state(self) -> None:
         # the stop must be the very filter run that the viability check simulated: same state,
         # no low words left from an earlier run
+        x, v, a = self._hist[:3]
         for i in range(self.n):
-            self.bank.set_state(i, (float(self.last[0, i]), float(self.last[1, i]), float(self.last[2, i])))
+            self.bank.set_state(i, (float(x[i]), float(v[i]), float(a[i])))
 
     # cycle ---------------------------------------------------------------------------------
     def step(self, k: int) -> int:
         """Check (and if needed replace) the reference in place; return flag bits."""
         self._k = k
         if self.state == RUNNING:
-            code = guard_pass(self.q, self.qd, self.qdd, self.last, self.q_raw, self.qd_raw, self.qdd_raw,
-                              self.lim, self.period, self.tolerance, self.rest_v, self.rest_a, self._out)
+            code = self._pass(self.q, self.qd, self.qdd, self.q_raw, self.qd_raw, self.qdd_raw,
+                              self.last, self.lim, self._out)
             if code < 0:
                 return 0
             self.violations += 1
             self._copy_raw_from_signals()
-            self.safe_stop("limit violation", k, **self._describe(code, self.raw))
+            self.safe_stop("limit violation", k, **self._describe(code, *self._raw_rows))
             self._step_filter_to_stop()
         else:
             self._copy_raw_from_signals()
@@ -399,8 +425,7 @@ class LimitGuard:
             # viable (a stop requested from outside); a jump back would be worse, so it is
             # published and reported.
             self._warned_own = True
-            self._events.append(SAFE_STOP_LIMIT(k=self._k,
-                                 **self._describe(code, np.vstack([self.q, self.qd, self.qdd]))))
+            self._events.append(SAFE_STOP_LIMIT(k=self._k, **self._describe(code, self.q, self.qd, self.qdd)))
         commit(self.last, self.q, self.qd, self.qdd)
 
     def _step_filter_to_stop(self) -> None:
@@ -408,7 +433,7 @@ class LimitGuard:
         b.step(self.r_stop, self._zeros, self._zeros)
         # a sample accepted within the consistency windows carries a position residual; the first
         # stop samples narrow their jerk so that the third difference of q stays in the limits
-        if smooth_stop_bank(b.x, b.v, b.a, b.jerk, self.last, self.lim, self.period, self._stop_steps == 0,
+        if smooth_stop_bank(b.x, b.v, b.a, b.jerk, self.last, self.lim, self._stop_steps == 0,
                             self._out, self._clamped):
             for i in np.flatnonzero(self._clamped):
                 b.set_state(int(i), (float(b.x[i]), float(b.v[i]), float(b.a[i])))
@@ -425,11 +450,10 @@ class LimitGuard:
             self._events.append(STOPPED_EVENT(stop_kind="joint", k=self._k, q=[float(x) for x in self.q]))
 
     def _is_rest(self) -> bool:
-        return at_rest(self.qd, self.qdd, self.rest_v, self.rest_a)
+        return at_rest(self.qd, self.qdd, self.lim)
 
     def _step_rejoin(self, k: int) -> None:
-        raw = self.raw
-        if not (rejoin_usable(raw, self.lim) and rejoin_usable(self.prev_raw, self.lim)):
+        if not (rejoin_usable(self.raw, self.lim) and rejoin_usable(self.prev_raw, self.lim)):
             self.state = RUNNING  # so that safe_stop re-plans from the current state
             self.safe_stop("pipeline reference invalid while rejoining", k)
             self._step_filter_to_stop()
@@ -459,21 +483,22 @@ class LimitGuard:
             # chasing the pipeline would lose the ability to stop in time: stop from the last
             # published sample instead (it was viable)
             self.state = RUNNING
-            self.safe_stop("rejoin would pass a limit", k, **self._describe(code, np.vstack([self.q, self.qd, self.qdd])))
+            self.safe_stop("rejoin would pass a limit", k, **self._describe(code, self.q, self.qd, self.qdd))
             self._step_filter_to_stop()
             return
         commit(self.last, self.q, self.qd, self.qdd)
 
-    def _describe(self, code: int, ref: np.ndarray) -> dict:
+    def _describe(self, code: int, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> dict:
         joint, check = divmod(code, N_CHECKS)
         name = self.target.joint_names[joint]
-        value = {C_POSITION: ref[0, joint], C_VELOCITY: ref[1, joint], C_ACCEL: ref[2, joint],
-                 C_JERK: (ref[2, joint] - self.last[2, joint]) / self.period,
-                 C_POS_STEP: (ref[0, joint] - self.last[0, joint]) / self.period,
-                 C_VEL_STEP: (ref[1, joint] - self.last[1, joint]) / self.period,
-                 C_JERK_FD: (ref[0, joint] - 3 * self.last[LX, joint] + 3 * self.last[LX2, joint]
-                             - self.last[LX3, joint]) / self.period ** 3,
-                 C_STOP: ref[0, joint]}.get(check)
+        x, v, a, x2, x3 = (h[joint] for h in self._hist)
+        T = self.period
+        value = {C_POSITION: q[joint], C_VELOCITY: qd[joint], C_ACCEL: qdd[joint],
+                 C_JERK: (qdd[joint] - a) / T,
+                 C_POS_STEP: (q[joint] - x) / T,
+                 C_VEL_STEP: (qd[joint] - v) / T,
+                 C_JERK_FD: (q[joint] - 3 * x + 3 * x2 - x3) / T ** 3,
+                 C_STOP: q[joint]}.get(check)
         out = {"joint": name, "check": CHECKS[check]}
         if value is not None and math.isfinite(value):
             out["value"] = float(value)

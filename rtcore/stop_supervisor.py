@@ -138,7 +138,7 @@ class StopSupervisor:
 
     def _ref_at_rest(self) -> bool:
         g = self.guard
-        return at_rest(self.qd_ref, self.qdd_ref, g.rest_v, g.rest_a)  # numba, no allocation
+        return at_rest(self.qd_ref, self.qdd_ref, g.lim)  # numba, no allocation
 
     # resume and reset ----------------------------------------------------------------------
     def resume(self, k: int) -> str | None:

@@ -17,13 +17,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtcore.config import load_config, load_config_text
+from planners.filters.viability import stop_limits
 from rtcore.limit_guard import (C_POS_STEP, C_STOP, C_VEL_STEP, CHECKS, N_CHECKS, LimitGuard, brake,
                                 check_reference, viable_joint)
 from rtcore.recording import load_record
 from rtcore.runtime import Runtime
 from runtime_checks import assert_fd_within_limits, assert_within_limits, samples_beyond
 from runtime_helpers import QUANSER_TARGET, write_config
-from test_runtime_guard import history
+from test_runtime_guard import history, lim, set_history
 
 ROOT = Path(__file__).resolve().parents[1]
 QUANSER = ROOT / "configs" / "quanser_2r.yaml"
@@ -118,7 +119,8 @@ def brute_force_stop(x: float, v: float, a: float, joint: int) -> tuple[bool, np
     sig = {k: np.zeros(2) for k in ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")}
     g.bind(sig)
     g.reset(np.zeros(2))
-    g.last[:, joint] = history([[x], [v], [a]])[:, 0]
+    h = history([[x], [v], [a]])[0]
+    set_history(g.last, joint, *(h[f][0] for f in ("x", "v", "a", "x2", "x3")))
     g.safe_stop("test")
     hist = []
     for k in range(5000):
@@ -210,13 +212,9 @@ def test_stop_started_within_braking_distance_still_rests_within_the_limits():
 
 # --- the consistency windows, just inside and just outside ------------------------------------
 
-LIM = np.vstack([TARGET.position_min, TARGET.position_max, TARGET.velocity_min, TARGET.velocity_max,
-                 TARGET.acceleration_min, TARGET.acceleration_max, TARGET.jerk_min, TARGET.jerk_max])
-
-
 def code(q, qd, qdd, last):
     return check_reference(np.array(q, float), np.array(qd, float), np.array(qdd, float), history(last),
-                           LIM, T, 1e-9, np.full(2, 1e-9), np.full(2, 1e-9), np.zeros(10))
+                           lim(), np.zeros(10))
 
 
 @pytest.mark.parametrize("which", ["position", "velocity"])
@@ -260,9 +258,16 @@ def test_stopping_math_matches_the_trapezoid_closed_form():
     r, mono = brake(0.0, v, 0.0, -A, A, -J, J)
     assert mono and r == pytest.approx(v * (v / A + A / J) / 2, rel=1e-12)
     out = np.zeros(10)
-    # exactly viable at the rest point as limit, not viable 0.1 mm closer
-    assert viable_joint(0.0, v, 0.0, T, -1.5, r + 1e-5, -6.0, 6.0, -A, A, -J, J, 3e-9, 1.2e-8, 1e-9, 1e-9, out)
-    assert not viable_joint(0.0, v, 0.0, T, -1.5, r - 1e-4, -6.0, 6.0, -A, A, -J, J, 3e-9, 1.2e-8, 1e-9, 1e-9, out)
+    # exactly viable at the rest point as limit, not viable 0.1 mm closer (the limits widened by
+    # 1e-9 of their ranges: 1.8e-9 in position, 1.2e-8 in velocity)
+    def joint(pmax: float) -> np.ndarray:
+        table = np.array([[-1.5], [pmax], [-6.0], [6.0], [-A], [A], [-J], [J]])
+        lim = stop_limits(table, T, 1e-9)
+        lim["rest_v"] = lim["rest_a"] = 1e-9
+        return lim[0]
+
+    assert viable_joint(0.0, v, 0.0, joint(r + 1e-5), out)
+    assert not viable_joint(0.0, v, 0.0, joint(r - 1e-4), out)
     assert math.isfinite(r)
 
 
@@ -293,7 +298,7 @@ def test_the_stop_after_a_residual_keeps_the_third_difference(joint, u_hist, u_c
     sig = {k: np.zeros(2) for k in ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")}
     g.bind(sig)
     g.reset(np.zeros(2))
-    g.last[:, joint] = [xs[2], v0, a0, xs[1], xs[0]]
+    set_history(g.last, joint, xs[2], v0, a0, xs[1], xs[0])
     dj = jmax - jmin
     a1 = a0 + T * uc
     sig["q_ref"][joint] = T * v0 + T * T * a0 / 2 + T ** 3 * uc / 6 + fx * dj * T ** 3 / 8

@@ -9,30 +9,41 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rtcore.config import load_config_text
-from rtcore.limit_guard import CHECKS, N_CHECKS, LimitGuard, check_reference, stopping_position
+from planners.filters.viability import stop_limits
+from rtcore.limit_guard import (CHECKS, N_CHECKS, LimitGuard, check_reference, history_record,
+                                stopping_position)
 from runtime_helpers import QUANSER_TARGET
 
 TARGET = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: joint_filter}]\n", "g").target
 T = 0.001
 
 
-def lim():
-    t = TARGET
-    return np.vstack([t.position_min, t.position_max, t.velocity_min, t.velocity_max, t.acceleration_min,
-                      t.acceleration_max, t.jerk_min, t.jerk_max])
+def lim() -> np.ndarray:
+    """The guard's (n,) STOP_LIMITS of TARGET (rest thresholds 1e-9)."""
+    out = stop_limits(TARGET.limits.table, T, 1e-9)
+    out["rest_v"] = 1e-9
+    out["rest_a"] = 1e-9
+    return out
 
 
 def history(last) -> np.ndarray:
-    """The guard's (5, n) history from a last sample (x, v, a): the two positions before it on
+    """The guard's history record from a last sample (x, v, a): the two positions before it on
     the constant-acceleration motion through it (jerk 0)."""
     x, v, a = (np.array(r, float) for r in last)
-    return np.vstack([x, v, a, x - T * v + T * T * a / 2, x - 2 * T * v + 2 * T * T * a])
+    h = history_record(x.shape[0])
+    set_history(h, slice(None), x, v, a, x - T * v + T * T * a / 2, x - 2 * T * v + 2 * T * T * a)
+    return h
+
+
+def set_history(h: np.ndarray, joint, x, v, a, x2, x3) -> None:
+    """Write the history record ``h`` (a guard's ``last``) of ``joint`` (an index or a slice)."""
+    for name, value in zip(("x", "v", "a", "x2", "x3"), (x, v, a, x2, x3)):
+        h[name][0, joint] = value
 
 
 def code_of(q, qd, qdd, last):
     return check_reference(np.array(q, float), np.array(qd, float), np.array(qdd, float),
-                           history(last), lim(), T, 1e-9, np.full(2, 1e-9), np.full(2, 1e-9),
-                           np.zeros(10))
+                           history(last), lim(), np.zeros(10))
 
 
 REST = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
@@ -106,10 +117,9 @@ def test_safe_stop_from_any_admissible_state_rests_within_limits(v, a):
     sig = {k: np.zeros(2) for k in ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")}
     guard.bind(sig)
     guard.reset(np.zeros(2))
-    guard.last[:3, 1] = (0.0, v, a)
-    guard.last[3:, 1] = (-T * v + T * T * a / 2, -2 * T * v + 2 * T * T * a)
+    set_history(guard.last, 1, 0.0, v, a, -T * v + T * T * a / 2, -2 * T * v + 2 * T * T * a)
     guard.safe_stop("test")
-    hist = [guard.last[:3].copy()]
+    hist = [np.vstack([guard.last[f][0] for f in ("x", "v", "a")])]
     for k in range(3000):
         guard.step(k)
         hist.append(np.vstack([sig["q_ref"], sig["qd_ref"], sig["qdd_ref"]]))

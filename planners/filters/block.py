@@ -15,7 +15,7 @@ import numpy as np
 from rtcore.contracts.kernels import kernel
 from planners.braking import brake
 from planners.filters.api import JerkBounds, JerkFilterBank
-from planners.filters.viability import viable_joint
+from planners.filters.viability import stop_limits, viable_joint
 from planners.time_laws.moves import quintic_law
 from rtcore.contracts.block import Block
 from rtcore.contracts.errors import ParamError
@@ -190,20 +190,18 @@ class JointFilterBlock(Block):
         """None if the filter's present state can still stop within the hard position and velocity
         limits when braking with ``bounds`` (rows vmin, vmax, amin, amax, jmin, jmax); else why."""
         t = self.target
-        tol = 1e-9
+        lims = stop_limits(t.limits.table, self.period, 1e-9, bounds)
         for i in range(self.n):
             x, v, a = float(self.bank.x[i]), float(self.bank.v[i]), float(self.bank.a[i])
-            amin, amax, jmin, jmax = (float(bounds[r, i]) for r in (2, 3, 4, 5))
-            pmin, pmax = float(t.position_min[i]), float(t.position_max[i])
-            vmin, vmax = float(t.velocity_min[i]), float(t.velocity_max[i])
+            lim = lims[i]
+            amin, amax, jmin, jmax = (float(lim[f]) for f in ("amin", "amax", "jmin", "jmax"))
+            pmin, pmax, vmin, vmax = (float(lim[f]) for f in ("pmin", "pmax", "vmin", "vmax"))
             rest, monotone = brake(x, v, a, amin, amax, jmin, jmax)
             # a monotone continuous brake visits [x, rest]; the sampled one goes at least as far,
             # so this refusal needs no simulation (a bound of 0.001 would make it very long)
             vpeak = v + a * a / (-2.0 * jmin) if a > 0 else (v - a * a / (2.0 * jmax) if a < 0 else v)
             hopeless = monotone and not (pmin <= rest <= pmax and vmin <= vpeak <= vmax)
-            if hopeless or not viable_joint(x, v, a, self.period, pmin, pmax, vmin, vmax, amin, amax, jmin, jmax,
-                                            tol * (pmax - pmin), tol * (vmax - vmin), 1e-9 * (vmax - vmin) + 1e-12,
-                                            1e-9 * (amax - amin) + 1e-12, self._out):
+            if hopeless or not viable_joint(x, v, a, lim, self._out):
                 return (f"refused: joint {t.joint_names[i]!r} at q = {x:.6g}, qd = {v:.6g}, qdd = {a:.6g} "
                         f"could not stop within its limits (position [{pmin:g}, {pmax:g}], velocity "
                         f"[{vmin:g}, {vmax:g}]) braking with acceleration [{amin:g}, {amax:g}] and jerk "
