@@ -1,7 +1,7 @@
 """The EBE's LP solver (planners.lp, seed §4.4) against daqp, HiGHS and OSQP on the same LPs.
 
 Sequences (all 13 variables x 210 rows):
-  ebe      drifting EBE LPs (planners.lp_ebe.ebe_sequence), --n per seed, --seeds;
+  ebe      drifting EBE LPs (tests/lp_oracles.py ebe_sequence, built by the SAS's fill_lp), --n per seed, --seeds;
   drift    a random bounded LP (box plus random rows through an interior point) drifting by 1e-4
            relative noise per step;
   random   unrelated random bounded LPs (every solve warm-started from an unrelated basis).
@@ -50,7 +50,8 @@ from numba import njit  # noqa: E402
 from planners.lp import OPTIMAL, LPSolver, lp_solve, make_work  # noqa: E402
 from planners.lp.layout import I_CASE, I_COLD, I_ITER  # noqa: E402
 from planners.lp.osqp_check import OSQPLP  # noqa: E402
-from planners.lp_ebe import N_ROWS, N_VARS, ebe_sequence_arrays  # noqa: E402
+from lp_oracles import ebe_sequence_arrays  # noqa: E402
+from planners.sas.equivalent_bounds import N_ROWS, N_VARS  # noqa: E402
 
 RTOL = {"highs": 1e-9, "daqp": 1e-6, "osqp": 1e-5, "numba": 0.0}
 

@@ -8,7 +8,11 @@ Reusable by any test of an LP answer (the LP solver's, the SAS's EBE):
     ADMM: it may miss in a few % of the LPs);
   * `check_against_highs` / `check_against_osqp`: assertions on (status, objective, x);
   * generators: `bounded_lp` (box rows plus random rows through a known interior point),
-    `unbounded_lp`, `infeasible_lp`, `degenerate_lp`, `drift` (a perturbed copy).
+    `unbounded_lp`, `infeasible_lp`, `degenerate_lp`, `drift` (a perturbed copy);
+  * EBE LPs built by the product's builder (`planners.sas.equivalent_bounds.fill_lp`, 13 variables,
+    210 rows): `ebe_lp` for given A and bounds, `ebe_sequence` / `ebe_sequence_arrays` for
+    synthetic drifting passes near a wrist singularity (tests and benchmarks/lp_bench.py) until a
+    recorded SAS run supplies them.
 """
 from __future__ import annotations
 
@@ -273,3 +277,89 @@ def drift(rng, c, A, b, scale=1e-4):
     return (c * (1.0 + scale * rng.normal(size=c.shape)),
             A * (1.0 + scale * rng.normal(size=A.shape)),
             b + scale * (1.0 + np.abs(b)) * rng.normal(size=b.shape))
+
+
+# ---------------------------------------------------------------------------------------------
+# EBE LPs (seed §4.4): the product's LP on synthetic sequences
+# ---------------------------------------------------------------------------------------------
+
+def ebe_lp(Am, qd_lo, qd_hi, qdd_lo, qdd_hi, k: float = 10.0, phi_err=None, open_all: bool = True):
+    """(c, A, b) of the SAS's EBE LP (``fill_lp``) for the 6×3 matrix Am and the reduced bounds
+    q̃̇±, q̃̈± (allocates). ``open_all``: the objective of a raised alarm (λ + 1e-3 × every width);
+    else the restoring one toward Φ̂, ``phi_err`` = Φ̂ − Φ (zeros: λ alone)."""
+    from planners.sas.equivalent_bounds import N_ROWS, N_VARS, fill_lp
+
+    Am = np.ascontiguousarray(Am, dtype=float)
+    if Am.shape != (6, 3):
+        raise ValueError(f"ebe_lp: A must be 6 x 3, got shape {Am.shape}")
+    vecs = [np.ascontiguousarray(v, dtype=float) for v in (qd_lo, qd_hi, qdd_lo, qdd_hi)]
+    err = np.zeros(3) if phi_err is None else np.ascontiguousarray(phi_err, dtype=float)
+    c, A, b = np.zeros(N_VARS), np.zeros((N_ROWS, N_VARS)), np.zeros(N_ROWS)
+    fill_lp(Am, float(k), *vecs, err, bool(open_all), c, A, b)
+    return c, A, b
+
+
+def ebe_sequence(n: int, seed: int = 0, *, dt: float = 1e-3, qd_max: float = 10.0, qdd_max: float = 100.0,
+                 noise: float = 1e-4, pass_time: float | None = None, overshoot: float = 0.0):
+    """Yield n drifting EBE problems (Am (6×3), q̃̇⁻, q̃̇⁺, q̃̈⁻, q̃̈⁺), one per sample of period dt.
+
+    A synthetic pass near a wrist singularity: the alarm a(t) = 1/j rises from 1 to ~9 and back
+    (a bump centred at pass_time, default mid-sequence); the wrist rows of A gain a rank-one term
+    a(t)·u vᵀ (joints 4 and 6 in opposition), the arm rows are a small smooth map; the nominal joint
+    velocities (≤ 0.6 qd_max at the peak) and accelerations (≤ 0.6 qdd_max) follow the same bump
+    with seed-dependent shapes. overshoot > 0 adds overshoot·qd_max·bump to joint 4's nominal velocity:
+    with overshoot > 1.6 it exceeds the bound near the peak (infeasible LPs there). Relative noise
+    `noise` is added per sample.
+    """
+    rng = np.random.default_rng(seed)
+    T_total = n * dt
+    tc = 0.5 * T_total if pass_time is None else pass_time
+    width = max(0.15 * T_total, 20 * dt)
+    # fixed random structure
+    arm0 = rng.normal(0.0, 0.3, (3, 3))
+    arm1 = rng.normal(0.0, 0.1, (3, 3))
+    wr0 = np.eye(3) + rng.normal(0.0, 0.15, (3, 3))
+    u = np.array([1.0, 0.0, -1.0]) / math.sqrt(2.0) + rng.normal(0.0, 0.05, 3)
+    v0 = rng.normal(0.0, 1.0, 3)
+    v0 /= np.linalg.norm(v0)
+    v1 = rng.normal(0.0, 1.0, 3)
+    v1 -= v1.dot(v0) * v0
+    v1 /= np.linalg.norm(v1)
+    qd_shape = rng.uniform(-1.0, 1.0, 6) * np.array([0.15, 0.15, 0.15, 0.6, 0.2, 0.6])
+    qdd_shape = rng.uniform(-1.0, 1.0, 6) * np.array([0.1, 0.1, 0.1, 0.6, 0.2, 0.6])
+    phase = rng.uniform(0.0, 2.0 * math.pi, 6)
+    freq = rng.uniform(0.5, 2.0)
+    for s in range(n):
+        t = s * dt
+        g = math.exp(-0.5 * ((t - tc) / width) ** 2)        # 0..1 bump at the pass
+        alarm = 1.0 + 8.0 * g                                # a(q) in [1, 9]
+        th = 2.0 * math.pi * freq * t
+        arm = arm0 + arm1 * math.sin(th)
+        vv = math.cos(0.3 * th) * v0 + math.sin(0.3 * th) * v1
+        wrist = wr0 * (1.0 + 0.05 * math.sin(th)) + alarm * np.outer(u, vv)
+        Am = np.vstack([arm, wrist])
+        Am *= 1.0 + noise * rng.normal(0.0, 1.0, Am.shape)
+        prof = np.sin(th + phase)
+        qd_nom = qd_max * qd_shape * (0.3 + g) / 1.3 * prof * (1.0 + noise * rng.normal(0.0, 1.0, 6))
+        qdd_nom = qdd_max * qdd_shape * (0.3 + g) / 1.3 * np.cos(th + phase) * (
+            1.0 + noise * rng.normal(0.0, 1.0, 6))
+        # the nominal motion strictly inside the bounds (feasible LPs) unless overshoot asks otherwise
+        qd_nom = np.clip(qd_nom, -0.95 * qd_max, 0.95 * qd_max)
+        qdd_nom = np.clip(qdd_nom, -0.95 * qdd_max, 0.95 * qdd_max)
+        qd_nom[3] += overshoot * qd_max * g
+        yield Am, -qd_max - qd_nom, qd_max - qd_nom, -qdd_max - qdd_nom, qdd_max - qdd_nom
+
+
+
+def ebe_sequence_arrays(n: int, seed: int = 0, k: float = 10.0, **kw):
+    """n drifting EBE LPs stacked: C (n, 13), A (n, 210, 13), B (n, 210) (``ebe_sequence``, the
+    alarm's objective)."""
+    from planners.sas.equivalent_bounds import N_ROWS, N_VARS, fill_lp
+
+    C = np.zeros((n, N_VARS))
+    A = np.zeros((n, N_ROWS, N_VARS))
+    B = np.zeros((n, N_ROWS))
+    err = np.zeros(3)
+    for s, (Am, a, bb, cc, d) in enumerate(ebe_sequence(n, seed, **kw)):
+        fill_lp(Am, float(k), a, bb, cc, d, err, True, C[s], A[s], B[s])
+    return C, A, B

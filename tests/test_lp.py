@@ -17,7 +17,7 @@ from planners.lp import (INFEASIBLE, INVALID_INPUT, ITERATION_LIMIT, OPTIMAL, UN
                          lp_solve, make_work)
 from planners.lp.layout import I_DEGEN
 from planners.lp.osqp_check import OSQPLP, cross_check
-from planners.lp_ebe import N_ROWS, N_VARS, ebe_lp, ebe_sequence_arrays
+from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 
 
 def solve_check(lp, c, A, b, ref=None):
@@ -160,7 +160,7 @@ def test_random_drift_sequence():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_ebe_drift(seed):
-    C, A, B = ebe_sequence_arrays(1000, seed)
+    C, A, B = lo.ebe_sequence_arrays(1000, seed)
     warm = LPSolver(N_VARS, N_ROWS)
     cold = LPSolver(N_VARS, N_ROWS)
     cases = Counter()
@@ -180,7 +180,7 @@ def test_ebe_drift(seed):
 
 def test_ebe_optimum_is_degenerate():
     """The facts' observation: more active rows than variables at the EBE optimum."""
-    C, A, B = ebe_sequence_arrays(50, 4)
+    C, A, B = lo.ebe_sequence_arrays(50, 4)
     lp = LPSolver(N_VARS, N_ROWS)
     n_active = []
     for s in range(len(C)):
@@ -192,7 +192,7 @@ def test_ebe_optimum_is_degenerate():
 
 def test_ebe_infeasible_excursion():
     """Nominal motion beyond the joint bounds (q̃⁻ > 0 somewhere): INFEASIBLE, as HiGHS says, then back."""
-    C, A, B = ebe_sequence_arrays(600, 5, overshoot=1.7)
+    C, A, B = lo.ebe_sequence_arrays(600, 5, overshoot=1.7)
     lp = LPSolver(N_VARS, N_ROWS)
     statuses = Counter()
     for s in range(len(C)):
@@ -204,18 +204,22 @@ def test_ebe_infeasible_excursion():
 
 
 def test_ebe_hand_checked():
-    """A = I (3 joints): the vertex rows reduce to |Φ̇±_d| <= q̃̇±_d; λ* = min(2k v_d, 2 a_d)."""
+    """A = [I; I] (joints 4-6 repeat joints 1-3): the vertex rows reduce to q̃̇⁻_d <= Φ̇±_d <= q̃̇⁺_d;
+    with the objective λ alone (no alarm, Φ = Φ̂) and q̃⁻ = −q̃⁺, λ* = min(2k v_d, 2 a_d) (the
+    balance rows hold for the symmetric box that attains it)."""
     v = vec(1.0, 2.0, 3.0)
     a = vec(30.0, 25.0, 40.0)
+    I2 = np.vstack([np.eye(3), np.eye(3)])
+    v6, a6 = np.tile(v, 2), np.tile(a, 2)
     for k in (10.0, 1.0):
-        c, A, b = ebe_lp(np.eye(3), -v, v, -a, a, k=k)
-        assert A.shape == (18 + 32 * 3, 13)
-        lp = LPSolver(13, A.shape[0])
+        c, A, b = lo.ebe_lp(I2, -v6, v6, -a6, a6, k=k, open_all=False)
+        assert A.shape == (N_ROWS, N_VARS) == (18 + 32 * 6, 13)
+        lp = LPSolver(N_VARS, N_ROWS)
         assert lp.solve(c, A, b) == OPTIMAL
         assert lp.objective == pytest.approx(min(2 * k * v.min(), 2 * a.min()), rel=1e-12)
     # q̃̇⁻ > 0: the nominal motion alone violates a bound
-    c, A, b = ebe_lp(np.eye(3), vec(0.1, -1, -1), v, -a, a)
-    assert LPSolver(13, A.shape[0]).solve(c, A, b) == INFEASIBLE
+    c, A, b = lo.ebe_lp(I2, np.tile(vec(0.1, -1, -1), 2), v6, -a6, a6, open_all=False)
+    assert LPSolver(N_VARS, N_ROWS).solve(c, A, b) == INFEASIBLE
 
 
 # ---------------------------------------------------------------------------------------------
@@ -411,7 +415,7 @@ def _kernel_loop(C, A, B, work, objs, cases, statuses):
 
 
 def test_numba_kernel_matches_python_api():
-    C, A, B = ebe_sequence_arrays(300, 7)
+    C, A, B = lo.ebe_sequence_arrays(300, 7)
     work = make_work(N_VARS, N_ROWS)
     objs = np.zeros(len(C))
     cases = np.zeros(len(C), dtype=np.int64)
@@ -435,7 +439,7 @@ def test_kernels_do_not_allocate():
     from numba.core.runtime import _nrt_python as nrt
     from numba.core.runtime import rtsys
 
-    C, A, B = ebe_sequence_arrays(200, 3)
+    C, A, B = lo.ebe_sequence_arrays(200, 3)
     rng = np.random.default_rng(4)
     extra = [lo.infeasible_lp(rng), lo.unbounded_lp(rng), lo.bounded_lp(rng)[:3], lo.bounded_lp(rng)[:3]]
     C = np.vstack([C] + [e[0][None] for e in extra])
@@ -474,7 +478,7 @@ def test_kernels_do_not_allocate():
 # ---------------------------------------------------------------------------------------------
 
 def test_osqp_cross_check_on_ebe():
-    C, A, B = ebe_sequence_arrays(400, 9)
+    C, A, B = lo.ebe_sequence_arrays(400, 9)
     lp = LPSolver(N_VARS, N_ROWS)
     model = OSQPLP()
     agree = fresh_agree = total = 0

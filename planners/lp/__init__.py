@@ -2,7 +2,7 @@
 
 The EBE of seed chapter 4 turns the joint bounds into equivalent bounds on the orientation
 modification by solving, every sample, the LP (4.23)-(4.31): 13 variables (λ, Φ̇±, Φ̈±) and 210
-rows (`planners.lp_ebe` builds it). The seed solves it with a custom simplex on the *dual*
+rows (`planners.sas.equivalent_bounds.fill_lp` builds it). The seed solves it with a custom simplex on the *dual*
 (13 rows instead of 210), warm-started from the previous optimal basis. This module is that
 solver, for any size fixed at construction::
 
