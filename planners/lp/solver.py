@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba.core.errors import TypingError
 
 from planners.lp.layout import (F_MAX_VIOLATION, F_OBJECTIVE, INFEASIBLE, INVALID_INPUT, ITERATION_LIMIT,
                                 I_BLAND, I_CASE, I_COLD, I_HAVE_BASIS, I_ITER, I_STATUS, OPTIMAL,
@@ -62,8 +63,9 @@ class LPSolver:
         """Solve max c @ x s.t. A @ x <= b; returns the status. ValueError on bad input."""
         try:
             status = _solve_flat(c, A, b, self._fbuf, self._ibuf)
-        except TypeError:
-            # not float64 C-contiguous writable arrays: diagnose, or copy and retry
+        except (TypeError, TypingError):
+            # not float64 C-contiguous writable arrays (numba finds no matching overload, or
+            # cannot type one for, e.g., a 1-d A): diagnose, or copy and retry
             c = self._coerce("c", c, (self.n_vars,))
             A = self._coerce("A", A, (self.n_rows, self.n_vars))
             b = self._coerce("b", b, (self.n_rows,))
