@@ -18,7 +18,7 @@ def lp_reset(work):
 
 
 @kernel(fastmath=True)
-def _finite_vec(v):
+def finite_vec(v):
     # v * 0.0 is NaN for inf and NaN, 0 otherwise
     acc = 0.0
     for k in range(v.shape[0]):
@@ -27,17 +27,17 @@ def _finite_vec(v):
 
 
 @kernel(fastmath=True)
-def _finite_inputs(c, A, b):
+def finite_inputs(c, A, b):
     acc = 0.0
     m, n = A.shape
     for j in range(m):
         for k in range(n):
             acc += A[j, k] * 0.0
-    return acc == 0.0 and _finite_vec(b) and _finite_vec(c)
+    return acc == 0.0 and finite_vec(b) and finite_vec(c)
 
 
 @kernel(fastmath=True)
-def _slacks(A, b, x, slack):
+def compute_slacks(A, b, x, slack):
     """slack = b - A x; returns min(slack), NaN if a slack is not finite (a NaN/inf in A, b or x)."""
     m, n = A.shape
     smin = np.inf
@@ -91,7 +91,7 @@ def _partial_pivot(lu, col):
 
 
 @kernel
-def _lu_factor(A, work):
+def lu_factor(A, work):
     """P A_B = L U in work.lu (unit L below the diagonal), interchanges in work.piv; False if singular."""
     lu, piv = work.lu, work.piv
     n = lu.shape[0]
@@ -118,7 +118,7 @@ def _lu_factor(A, work):
 
 
 @kernel
-def _lu_solves(c, b, work):
+def lu_solves(c, b, work):
     """x = A_B^-1 b_B and y = A_B^-T c from the LU factors."""
     lu, piv, basis, x, y, tmp, dinv = work.lu, work.piv, work.basis, work.x, work.y, work.tmp, work.dinv
     n = lu.shape[0]
@@ -162,7 +162,7 @@ def _lu_solves(c, b, work):
 
 
 @kernel
-def _refactor(A, work):
+def refactor(A, work):
     """binv = A_B^-1 by Gauss-Jordan with partial pivoting; False if A_B is (numerically) singular."""
     binv, lu = work.binv, work.lu
     n = binv.shape[0]
@@ -200,7 +200,7 @@ def _refactor(A, work):
 
 
 @kernel
-def _compute(c, A, b, work, with_m):
+def compute_solution(c, A, b, work, with_m):
     """From binv: x = A_B^-1 b_B, y = A_B^-T c, slack = b - A x (and x1, slack1 if with_m)."""
     binv, basis, x, x1, y, tmp = work.binv, work.basis, work.x, work.x1, work.y, work.tmp
     m, n = A.shape
@@ -218,7 +218,7 @@ def _compute(c, A, b, work, with_m):
         ck = c[k]
         for i in range(n):
             y[i] += binv[k, i] * ck
-    _slacks(A, b, x, work.slack)
+    compute_slacks(A, b, x, work.slack)
     if with_m:
         for i in range(n):
             tmp[i] = 1.0 if basis[i] >= m else 0.0
@@ -236,7 +236,7 @@ def _compute(c, A, b, work, with_m):
 
 
 @kernel
-def _pivot(work, r, j):
+def pivot_update(work, r, j):
     """Row j of A replaces basis position r; work.w must hold A_B^-T a_j. Rank-one update of binv."""
     binv, w, tmp, basis, pos = work.binv, work.w, work.tmp, work.basis, work.pos
     n = binv.shape[0]
@@ -257,7 +257,7 @@ def _pivot(work, r, j):
 
 
 @kernel
-def _column(A, work, j):
+def tableau_column(A, work, j):
     """w = A_B^-T a_j (the column of D's tableau for row j)."""
     binv, w = work.binv, work.w
     n = binv.shape[0]
@@ -271,7 +271,7 @@ def _column(A, work, j):
 
 
 @kernel(fastmath=True)
-def _row_norms(A, work):
+def row_norms(A, work):
     m, n = A.shape
     for j in range(m):
         s = 0.0
@@ -281,7 +281,7 @@ def _row_norms(A, work):
 
 
 @kernel
-def _dual_tol(c, work):
+def dual_tolerance(c, work):
     cmax = 1.0
     for k in range(c.shape[0]):
         if abs(c[k]) > cmax:
@@ -290,17 +290,17 @@ def _dual_tol(c, work):
 
 
 @kernel
-def _maybe_refactor(c, A, b, work, with_m):
+def maybe_refactor(c, A, b, work, with_m):
     """Periodic re-inversion; False if the basis became singular."""
     if work.info[I_SINCE_REFACTOR] >= int(work.params[P_REFACTOR_EVERY]):
-        if not _refactor(A, work):
+        if not refactor(A, work):
             return False
-        _compute(c, A, b, work, with_m)
+        compute_solution(c, A, b, work, with_m)
     return True
 
 
 @kernel
-def _primal_feasible(work, tol_p):
+def primal_feasible(work, tol_p):
     slack = work.slack
     for j in range(slack.shape[0]):
         if not slack[j] >= -tol_p:
@@ -309,7 +309,7 @@ def _primal_feasible(work, tol_p):
 
 
 @kernel
-def _min_dual(work, m):
+def min_dual(work, m):
     ymin = 0.0
     for i in range(work.y.shape[0]):
         if work.basis[i] < m and work.y[i] < ymin:
@@ -318,7 +318,7 @@ def _min_dual(work, m):
 
 
 @kernel
-def _dual_feasible(work, m, tol_d):
+def dual_feasible(work, m, tol_d):
     for i in range(work.y.shape[0]):
         if work.basis[i] < m and work.y[i] < -tol_d:
             return False

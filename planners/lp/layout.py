@@ -14,7 +14,7 @@ INFEASIBLE = 1
 UNBOUNDED = 2
 ITERATION_LIMIT = 3
 INVALID_INPUT = -1
-_SINGULAR = -2     # internal: the basis turned singular
+SINGULAR = -2     # internal: the basis turned singular
 STATUS_NAMES = {OPTIMAL: "optimal", INFEASIBLE: "infeasible", UNBOUNDED: "unbounded",
                 ITERATION_LIMIT: "iteration_limit", INVALID_INPUT: "invalid_input"}
 
@@ -32,7 +32,7 @@ _HEADER = 2        # ibuf[0] = n, ibuf[1] = m
 
 _DEFAULTS = dict(primal_tol=1e-9, dual_tol=1e-9, pivot_tol=1e-9, singular_tol=1e-11, max_iter=1000,
                  bland_after=20, refactor_every=32)
-_ROUNDS = 8        # verify-and-continue rounds per solve (each bounded by max_iter)
+ROUNDS = 8        # verify-and-continue rounds per solve (each bounded by max_iter)
 
 
 class LPWork(NamedTuple):
@@ -70,7 +70,7 @@ def _sizes(n, m):
 
 
 @kernel
-def _views(fbuf, ibuf):
+def work_views(fbuf, ibuf):
     n = ibuf[0]
     m = ibuf[1]
     o = 0
@@ -134,7 +134,7 @@ def _new_buffers(n_vars, n_rows, primal_tol, dual_tol, pivot_tol, singular_tol, 
     ibuf = np.zeros(ni, dtype=np.int64)
     ibuf[0] = n
     ibuf[1] = m
-    work = _views.py_func(fbuf, ibuf)
+    work = work_views.py_func(fbuf, ibuf)
     work.x[:] = np.nan
     work.fout[:] = np.nan
     work.art_sign[:] = 1.0

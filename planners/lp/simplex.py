@@ -8,8 +8,8 @@ import numpy as np
 
 from rtcore.contracts.kernels import kernel
 from planners.lp.layout import (INFEASIBLE, ITERATION_LIMIT, I_BLAND, I_DEGEN, I_ITER, OPTIMAL, P_BLAND_AFTER,
-                                P_DUAL_TOL, P_MAX_ITER, P_PIVOT_TOL, P_PRIMAL_TOL, UNBOUNDED, _SINGULAR)
-from planners.lp.basis import _column, _compute, _dual_tol, _maybe_refactor, _pivot, _row_norms
+                                P_DUAL_TOL, P_MAX_ITER, P_PIVOT_TOL, P_PRIMAL_TOL, UNBOUNDED, SINGULAR)
+from planners.lp.basis import compute_solution, dual_tolerance, maybe_refactor, pivot_update, row_norms, tableau_column
 
 
 # inlined into the caller (numba IR), as before the split: no call per pivot or solve
@@ -96,12 +96,12 @@ def _dual_leaving(work, m, n, lex, bland, enter_m, tol_piv, tol_m):
 
 
 @kernel
-def _dual_simplex(c, A, b, work, lex):
+def dual_simplex(c, A, b, work, lex):
     """Dual simplex on P = primal simplex on D's tableau; keeps y_B >= 0 (case 3, phases 2).
 
     lex: cold phase 1, lexicographic costs (real part b, M-part 1 on artificial rows).
     Returns OPTIMAL (no violated row, lexicographically), INFEASIBLE (D ray), ITERATION_LIMIT or
-    _SINGULAR.
+    SINGULAR.
     """
     m, n = A.shape
     info, params = work.info, work.params
@@ -111,7 +111,7 @@ def _dual_simplex(c, A, b, work, lex):
     max_iter = int(params[P_MAX_ITER])
     bland_after = int(params[P_BLAND_AFTER])
     y, w = work.y, work.w
-    _row_norms(A, work)
+    row_norms(A, work)
     bland = False
     ndeg = 0
     while True:
@@ -121,18 +121,18 @@ def _dual_simplex(c, A, b, work, lex):
             return OPTIMAL
         if info[I_ITER] >= max_iter:
             return ITERATION_LIMIT
-        _column(A, work, enter)
+        tableau_column(A, work, enter)
         # ratio test on y_B >= 0 (frozen artificial rows of phase 2 never leave)
         leave = _dual_leaving(work, m, n, lex, bland, enter_m, tol_piv, tol_m)
         if leave < 0:
             return INFEASIBLE
         step = max(y[leave], 0.0) / w[leave]
-        _pivot(work, leave, enter)
+        pivot_update(work, leave, enter)
         info[I_ITER] += 1
         ndeg, bland = _count_degenerate(step, ndeg, bland, bland_after, info)
-        _compute(c, A, b, work, lex)
-        if not _maybe_refactor(c, A, b, work, lex):
-            return _SINGULAR
+        compute_solution(c, A, b, work, lex)
+        if not maybe_refactor(c, A, b, work, lex):
+            return SINGULAR
 
 
 # inlined into the caller (numba IR), as before the split: no call per pivot or solve
@@ -181,16 +181,16 @@ def _primal_entering(A, work, leave, bland, tol_p, tol_piv):
 
 
 @kernel
-def _primal_simplex(c, A, b, work):
+def primal_simplex(c, A, b, work):
     """Primal simplex on P = dual simplex on D's tableau; keeps s >= 0 (case 2, warm phase 1).
 
-    Returns OPTIMAL, UNBOUNDED (ray -binv[:, r]), ITERATION_LIMIT or _SINGULAR.
+    Returns OPTIMAL, UNBOUNDED (ray -binv[:, r]), ITERATION_LIMIT or SINGULAR.
     """
     m, n = A.shape
     info, params = work.info, work.params
     tol_p = params[P_PRIMAL_TOL]
     tol_piv = params[P_PIVOT_TOL]
-    tol_d = _dual_tol(c, work)
+    tol_d = dual_tolerance(c, work)
     max_iter = int(params[P_MAX_ITER])
     bland_after = int(params[P_BLAND_AFTER])
     slack, y, basis, binv, alpha = work.slack, work.y, work.basis, work.binv, work.alpha
@@ -223,13 +223,13 @@ def _primal_simplex(c, A, b, work):
         if enter < 0:
             return UNBOUNDED
         step = max(slack[enter], 0.0) / (-alpha[enter])
-        _column(A, work, enter)
-        _pivot(work, leave, enter)
+        tableau_column(A, work, enter)
+        pivot_update(work, leave, enter)
         info[I_ITER] += 1
         ndeg, bland = _count_degenerate(step, ndeg, bland, bland_after, info)
-        _compute(c, A, b, work, False)
-        if not _maybe_refactor(c, A, b, work, False):
-            return _SINGULAR
+        compute_solution(c, A, b, work, False)
+        if not maybe_refactor(c, A, b, work, False):
+            return SINGULAR
 
 
 @kernel(inline=True)

@@ -10,11 +10,11 @@ from rtcore.contracts.kernels import kernel
 from planners.lp.layout import (F_DUAL_OBJECTIVE, F_MAX_VIOLATION, F_MIN_DUAL, F_OBJECTIVE, INFEASIBLE,
                                 INVALID_INPUT, ITERATION_LIMIT, I_BLAND, I_CASE, I_COLD, I_DEGEN, I_FROZEN,
                                 I_HAVE_BASIS, I_ITER, I_PHASE, I_REFACTORS, I_SINCE_REFACTOR, I_STATUS,
-                                OPTIMAL, P_MAX_ITER, P_PRIMAL_TOL, UNBOUNDED, _ROUNDS, _SINGULAR, _views)
-from planners.lp.basis import (_column, _compute, _dual_feasible, _dual_tol, _finite_inputs, _finite_vec,
-                               _lu_factor, _lu_solves, _min_dual, _pivot, _primal_feasible, _refactor,
-                               _slacks)
-from planners.lp.simplex import _dual_simplex, _primal_simplex
+                                OPTIMAL, P_MAX_ITER, P_PRIMAL_TOL, ROUNDS, SINGULAR, UNBOUNDED, work_views)
+from planners.lp.basis import (compute_slacks, compute_solution, dual_feasible, dual_tolerance, finite_inputs,
+                               finite_vec, lu_factor, lu_solves, min_dual, pivot_update, primal_feasible,
+                               refactor, tableau_column)
+from planners.lp.simplex import dual_simplex, primal_simplex
 
 
 @kernel
@@ -23,17 +23,17 @@ def _warm_phase1(c, A, b, work):
     P-feasible for (c, A, b')), primal simplex to a D-feasible basis, then restore b.
 
     Returns OPTIMAL (the basis is D-feasible; x, y, slack recomputed for b), UNBOUNDED (D is
-    infeasible), ITERATION_LIMIT or _SINGULAR.
+    infeasible), ITERATION_LIMIT or SINGULAR.
     """
     m = A.shape[0]
     bs, slack = work.bshift, work.slack
     tol_p = work.params[P_PRIMAL_TOL]
     for j in range(m):
         bs[j] = b[j] - slack[j] if slack[j] < -tol_p else b[j]
-    _compute(c, A, bs, work, False)
-    st = _primal_simplex(c, A, bs, work)
+    compute_solution(c, A, bs, work, False)
+    st = primal_simplex(c, A, bs, work)
     if st == OPTIMAL:
-        _compute(c, A, b, work, False)
+        compute_solution(c, A, b, work, False)
     return st
 
 
@@ -55,7 +55,7 @@ def _cold_basis(c, A, b, work):
     work.info[I_SINCE_REFACTOR] = 0
     work.info[I_COLD] = 1
     work.info[I_CASE] = 4
-    _compute(c, A, b, work, True)
+    compute_solution(c, A, b, work, True)
 
 
 @kernel
@@ -80,14 +80,14 @@ def _drive_out(c, A, b, work):
                 best = v
                 enter = j
         if enter >= 0 and best > 1e-7:
-            _column(A, work, enter)
-            _pivot(work, r, enter)
+            tableau_column(A, work, enter)
+            pivot_update(work, r, enter)
             work.info[I_ITER] += 1
         else:
             frozen += 1
     work.info[I_FROZEN] = frozen
     work.info[I_PHASE] = 2
-    _compute(c, A, b, work, False)
+    compute_solution(c, A, b, work, False)
 
 
 @kernel
@@ -108,7 +108,7 @@ def _check(c, A, b, work):
     for k in range(n):
         if not math.isfinite(work.x[k]):
             finite = False
-    return finite and viol <= work.params[P_PRIMAL_TOL] and ymin >= -_dual_tol(c, work)
+    return finite and viol <= work.params[P_PRIMAL_TOL] and ymin >= -dual_tolerance(c, work)
 
 
 @kernel
@@ -167,13 +167,13 @@ def _warm_start_case(c, A, b, work, tol_p, tol_d):
     case = 4
     smin = 0.0
     ymin = 0.0
-    if info[I_HAVE_BASIS] != 0 and _lu_factor(A, work):
+    if info[I_HAVE_BASIS] != 0 and lu_factor(A, work):
         # the two linear systems of the seed: is the previous basis still P-/D-feasible?
-        _lu_solves(c, b, work)
-        smin = _slacks(A, b, work.x, work.slack)
-        if smin == smin and _finite_vec(work.x) and _finite_vec(work.y):
+        lu_solves(c, b, work)
+        smin = compute_slacks(A, b, work.x, work.slack)
+        if smin == smin and finite_vec(work.x) and finite_vec(work.y):
             pf = smin >= -tol_p
-            ymin = _min_dual(work, m)
+            ymin = min_dual(work, m)
             df = ymin >= -tol_d
             cold = False
             info[I_PHASE] = 2
@@ -184,9 +184,9 @@ def _warm_start_case(c, A, b, work, tol_p, tol_d):
                 case = 2
             elif df:
                 case = 3
-        elif not _finite_inputs(c, A, b):
+        elif not finite_inputs(c, A, b):
             case = -1
-    elif not _finite_inputs(c, A, b):
+    elif not finite_inputs(c, A, b):
         case = -1
     return case, cold, smin, ymin
 
@@ -197,22 +197,22 @@ def _phase2_round(c, A, b, work, tol_p, tol_d):
     """One round on a real basis: the method its feasibility calls for (cases 1-4). Returns
     (status, again); again when phase 1 of case 4 reached a D-feasible basis."""
     m = work.slack.shape[0]
-    pf = _primal_feasible(work, tol_p)
-    df = _dual_feasible(work, m, tol_d)
+    pf = primal_feasible(work, tol_p)
+    df = dual_feasible(work, m, tol_d)
     if pf and df:
         return OPTIMAL, False
     if pf:
-        return _primal_simplex(c, A, b, work), False
+        return primal_simplex(c, A, b, work), False
     if df:
-        return _dual_simplex(c, A, b, work, False), False
+        return dual_simplex(c, A, b, work, False), False
     if work.info[I_FROZEN] == 0:
         st = _warm_phase1(c, A, b, work)
         if st == OPTIMAL:
             return st, True
         if st == UNBOUNDED:
-            return _SINGULAR, False    # D infeasible: let the cold two-phase method decide
+            return SINGULAR, False    # D infeasible: let the cold two-phase method decide
         return st, False
-    return _SINGULAR, False
+    return SINGULAR, False
 
 
 @kernel
@@ -234,10 +234,10 @@ def lp_solve(c, A, b, work):
     info[I_CASE] = 0
     info[I_COLD] = 0
     # c here; A and b through the slacks (a NaN/inf in them makes a slack or x non-finite), or in full
-    if A.shape[0] != m or A.shape[1] != n or c.shape[0] != n or b.shape[0] != m or not _finite_vec(c):
+    if A.shape[0] != m or A.shape[1] != n or c.shape[0] != n or b.shape[0] != m or not finite_vec(c):
         return _invalid(work)
     tol_p = work.params[P_PRIMAL_TOL]
-    tol_d = _dual_tol(c, work)
+    tol_d = dual_tolerance(c, work)
     max_iter = int(work.params[P_MAX_ITER])
     case, cold, smin, ymin = _warm_start_case(c, A, b, work, tol_p, tol_d)
     if case < 0:
@@ -247,14 +247,14 @@ def lp_solve(c, A, b, work):
         work.fout[F_MAX_VIOLATION] = max(0.0, -smin)
         work.fout[F_MIN_DUAL] = ymin
         return _finish(c, A, b, work, OPTIMAL)
-    if not cold and not _refactor(A, work):
+    if not cold and not refactor(A, work):
         cold = True
     if cold:
         _cold_basis(c, A, b, work)
     restarts = 0
-    for _round in range(_ROUNDS):
+    for _round in range(ROUNDS):
         if info[I_PHASE] == 1:
-            st = _dual_simplex(c, A, b, work, True)
+            st = dual_simplex(c, A, b, work, True)
             if st == OPTIMAL:
                 tsum = 0.0
                 for i in range(n):
@@ -268,7 +268,7 @@ def lp_solve(c, A, b, work):
             st, again = _phase2_round(c, A, b, work, tol_p, tol_d)
             if again:
                 continue               # D-feasible now: phase 2 in the next round
-        if st == _SINGULAR:
+        if st == SINGULAR:
             restarts += 1
             if restarts > 2:
                 return _finish(c, A, b, work, ITERATION_LIMIT)
@@ -278,13 +278,13 @@ def lp_solve(c, A, b, work):
             return _finish(c, A, b, work, st)
         # optimal: verify on a fresh inverse (after pivots), else go on iterating
         if info[I_SINCE_REFACTOR] > 0:
-            if not _refactor(A, work):
+            if not refactor(A, work):
                 restarts += 1
                 if restarts > 2:
                     return _finish(c, A, b, work, ITERATION_LIMIT)
                 _cold_basis(c, A, b, work)
                 continue
-            _compute(c, A, b, work, False)
+            compute_solution(c, A, b, work, False)
         if _check(c, A, b, work):
             return _finish(c, A, b, work, OPTIMAL)
         if info[I_ITER] >= max_iter:
@@ -295,4 +295,4 @@ def lp_solve(c, A, b, work):
 @kernel
 def _solve_flat(c, A, b, fbuf, ibuf):
     """`lp_solve` on the workspace held in the two flat buffers (the Python entry point)."""
-    return lp_solve(c, A, b, _views(fbuf, ibuf))
+    return lp_solve(c, A, b, work_views(fbuf, ibuf))
