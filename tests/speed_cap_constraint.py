@@ -13,6 +13,7 @@ from planners.records import apply_constraint, kind_of, new_record
 from planners.tss.interval import affine_interval
 from planners.tss.constraints import ConstraintContext
 from planners.tss.limits import target_limit_pair
+from rtcore.contracts.kernels import OPTIONS
 from rtcore.contracts.params import in_range
 
 KIND = "speed_cap"
@@ -28,7 +29,7 @@ def speed_cap(params: dict, context: ConstraintContext):
     return rec
 
 
-@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+@overload(apply_constraint, jit_options=OPTIONS)
 def _apply(con, sample, c, s, b):
     if kind_of(con) != KIND:
         return None

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba.extending import overload
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import OPTIONS, kernel
 from planners.records import kind_of, law_reference, new_record
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.params import choice, mapping, number, unknown_keys
@@ -176,7 +176,7 @@ def cyclic_law_record(law) -> np.ndarray:
     return rec
 
 
-@overload(law_reference, jit_options={"cache": True, "nogil": True})
+@overload(law_reference, jit_options=OPTIONS)
 def _reference(law, t, st):
     if kind_of(law) != KIND:
         return None

@@ -4,6 +4,7 @@ from __future__ import annotations
 from numba.extending import overload
 
 from planners.records import kind_of, law_reference, new_record
+from rtcore.contracts.kernels import OPTIONS
 
 KIND = "held_reference"
 
@@ -13,7 +14,7 @@ def held_reference_record():
     return new_record([(KIND, "i8")])
 
 
-@overload(law_reference, jit_options={"cache": True, "nogil": True})
+@overload(law_reference, jit_options=OPTIONS)
 def _reference(law, t, st):
     if kind_of(law) != KIND:
         return None

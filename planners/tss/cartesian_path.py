@@ -14,7 +14,7 @@ import math
 
 from numba.extending import overload
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import OPTIONS, kernel
 from planners.kinematics.chain import path_terms
 from planners.kinematics.ik import IK_OK, IK_SINGULAR, ik_newton
 from planners.paths.cartesian import path_eval
@@ -116,14 +116,14 @@ def _publish(c, s, w, o):
     return 0
 
 
-@overload(path_sample, jit_options={"cache": True, "nogil": True})
+@overload(path_sample, jit_options=OPTIONS)
 def _ov_sample(path, c, s, sample, b):
     if kind_of(path) != KIND:
         return None
     return lambda path, c, s, sample, b: _sample(path, c, s, sample, b)
 
 
-@overload(path_publish, jit_options={"cache": True, "nogil": True})
+@overload(path_publish, jit_options=OPTIONS)
 def _ov_publish(path, c, s, sample, out):
     if kind_of(path) != KIND:
         return None

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from numba.extending import overload
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import OPTIONS, kernel
 from planners.paths.joint import FourierPath, fourier_path_eval
 from planners.records import kind_of, new_record, path_publish, path_sample
 
@@ -82,14 +82,14 @@ def _publish(p, s, w, o):
     return 0
 
 
-@overload(path_sample, jit_options={"cache": True, "nogil": True})
+@overload(path_sample, jit_options=OPTIONS)
 def _ov_sample(path, c, s, sample, b):
     if kind_of(path) != KIND:
         return None
     return lambda path, c, s, sample, b: _sample(path, c, s, sample)
 
 
-@overload(path_publish, jit_options={"cache": True, "nogil": True})
+@overload(path_publish, jit_options=OPTIONS)
 def _ov_publish(path, c, s, sample, out):
     if kind_of(path) != KIND:
         return None

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import overload
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import OPTIONS, kernel
 from planners.tss import flags as F
 from planners.tss.interval import affine_interval, intersect_bounds
 from planners.records import apply_constraint, kind_of
@@ -61,7 +61,7 @@ def factory(params: dict, context: ConstraintContext) -> np.ndarray:
     return cartesian_limits_record(cl)
 
 
-@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+@overload(apply_constraint, jit_options=OPTIONS)
 def _apply(con, sample, c, s, b):
     if kind_of(con) != KIND:
         return None

@@ -27,7 +27,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import OPTIONS, kernel
 from planners.dynamics import ChainDynamics, rnea_at_pose
 from planners.kinematics.arm import DEFAULT_URDF, ArmKinematics
 from planners.kinematics.chain import chain_fk
@@ -183,7 +183,7 @@ def _field_names(numba_type):
     return set(rec.fields)
 
 
-@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+@overload(apply_constraint, jit_options=OPTIONS)
 def _apply(con, sample, c, s, b):
     if kind_of(con) != KIND:
         return None

@@ -18,6 +18,7 @@ from planners.tss import flags as F
 from planners.records import apply_constraint, kind_of
 from planners.tss.constraints import ConstraintContext, constraint_record
 from rtcore.contracts.errors import ParamError
+from rtcore.contracts.kernels import OPTIONS
 from rtcore.contracts.params import mapping, required, unknown_keys
 
 KIND = "junctions"
@@ -44,7 +45,7 @@ def factory(params: dict, context: ConstraintContext) -> np.ndarray:
     return junctions_record(table)
 
 
-@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+@overload(apply_constraint, jit_options=OPTIONS)
 def _apply(con, sample, c, s, b):
     if kind_of(con) != KIND:
         return None

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import overload
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import OPTIONS, kernel
 from planners.tss.interval import affine_interval
 from planners.records import apply_constraint, kind_of
 from planners.tss.constraints import ConstraintContext, constraint_record
@@ -110,7 +110,7 @@ def factory(params: dict, context: ConstraintContext):
                                 boolean(p.get("discrete_rate", True), "discrete_rate"))
 
 
-@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+@overload(apply_constraint, jit_options=OPTIONS)
 def _apply(con, sample, c, s, b):
     if kind_of(con) != KIND:
         return None

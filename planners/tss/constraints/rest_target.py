@@ -13,6 +13,7 @@ from planners.tss import flags as F
 from planners.tss.engine import MODE_JERK
 from planners.records import apply_constraint, kind_of
 from planners.tss.constraints import ConstraintContext, constraint_record
+from rtcore.contracts.kernels import OPTIONS
 from rtcore.contracts.params import mapping, unknown_keys
 
 KIND = "rest_target"
@@ -30,7 +31,7 @@ def factory(params: dict, context: ConstraintContext):
     return rest_target_record()
 
 
-@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+@overload(apply_constraint, jit_options=OPTIONS)
 def _apply(con, sample, c, s, b):
     if kind_of(con) != KIND:
         return None

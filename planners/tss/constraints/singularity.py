@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from numba.extending import overload
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import OPTIONS, kernel
 from planners.tss import flags as F
 from planners.records import apply_constraint, kind_of
 from planners.tss.constraints import ConstraintContext, constraint_record
@@ -66,7 +66,7 @@ def factory(params: dict, context: ConstraintContext):
     return singularity_record(joint - 1, number(p["q_bar"], "q_bar"), number(p["v_R"], "v_R"))
 
 
-@overload(apply_constraint, jit_options={"cache": True, "nogil": True})
+@overload(apply_constraint, jit_options=OPTIONS)
 def _apply(con, sample, c, s, b):
     if kind_of(con) != KIND:
         return None
