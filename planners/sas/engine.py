@@ -22,7 +22,7 @@ from planners.sas.solver import is_optimal, make_solver
 from planners.sas.hybrid import hybrid_prepare, hybrid_time_law, sas_cycle_hybrid
 from planners.sas.lookahead import new_lookahead
 from planners.sas.orientation_modifier import DIRECTIONS
-from planners.sas.state import (Chain, HybridParams, JointLimits, TimeLawLimits, Tuning, new_hybrid_state, new_lp,
+from planners.sas.state import (Chain, EBEBounds, HybridParams, TimeLawLimits, Tuning, new_hybrid_state, new_lp,
                                 new_scratch, new_state)
 
 #: seed §4.5
@@ -103,8 +103,8 @@ class SAS:
         if not 0.0 < margin <= 1.0:
             raise ParamError("margin", f"{margin}: expected 0 < margin <= 1")
         self.margin = float(margin)
-        self.true_limits = JointLimits(*(np.ascontiguousarray(r) for r in jl))
-        self.limits = JointLimits(*(np.ascontiguousarray(r * margin) for r in jl))
+        self.true_limits = EBEBounds(*(np.ascontiguousarray(r) for r in jl))
+        self.limits = EBEBounds(*(np.ascontiguousarray(r * margin) for r in jl))
         t = dict(MODEL_TUNING)
         for key, val in mapping(tuning, "sas").items():
             if key not in SEED_TUNING:

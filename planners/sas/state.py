@@ -39,8 +39,10 @@ class Tuning(NamedTuple):
     om_speed: float = 0.0       # the OM's amplitude uses max(‖v_T‖, om_speed) (the hybrid: the programmed speed)
 
 
-class JointLimits(NamedTuple):
-    """Joint velocity/acceleration bounds used by the EBE (already multiplied by the margin)."""
+class EBEBounds(NamedTuple):
+    """Joint velocity/acceleration bounds of the EBE (eqs. 4.15-4.16): the engine keeps the
+    margin-scaled ones it plans with (``limits``) and the true ones it checks against
+    (``true_limits``). Not the target's hard limits (rtcore.contracts.limits.JointLimits)."""
 
     qd_min: np.ndarray
     qd_max: np.ndarray
