@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from planners.kinematics.chain import (ChainWork, chain_fk, chain_jacobian, chain_jacobian_ddot,
-                                       chain_jacobian_dot, path_terms)
+from planners.kinematics.chain import (chain_fk, chain_jacobian, chain_jacobian_ddot, chain_jacobian_dot,
+                                       chain_record, chain_work, path_terms)
 from planners.kinematics.ik import IK_OK, ik_damped, ik_newton
 
 DEFAULT_URDF = Path(__file__).resolve().parents[2] / "sim_backends" / "models" / "comau_smartsix.urdf"
@@ -77,7 +77,8 @@ class ArmKinematics:
         self.upper = np.array(self.model.upperPositionLimit, dtype=float)
         self.velocity_limit = np.array(self.model.velocityLimit, dtype=float)
         self.joint_names = tuple(self.model.names[1:])
-        self.work = ChainWork(n)
+        self.work = chain_work(n)
+        self._geo = chain_record(self.chain)
 
     # ---- pinocchio reference (model of record; used by checks, tests, benchmarks) -------------
     def fk_pin(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -130,31 +131,24 @@ class ArmKinematics:
         qd = np.asarray(qd, dtype=float)
         chain_fk(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.asarray(q, dtype=float), w.Rw, w.pw, w.RT, w.pT)
         chain_jacobian_dot(w.Rw, w.pw, w.pT, qd, w.J1, w.zd, w.vp, w.vT)
-        chain_jacobian_ddot(w.Rw, w.pw, w.pT, qd, np.asarray(qdd, dtype=float), w.zd, w.vp, w.vT,
-                            w.J2, w.zdd, w.ap, w.aT)
+        chain_jacobian_ddot(w, qd, np.asarray(qdd, dtype=float))
         return w.J2.copy()
 
     def path_terms(self, q, vt, vt1, vt2):
         """(a, b, c, det J) at q for the path velocity terms v~_T, v~_T', v~_T'' (eqs. 3.31-3.35)."""
-        w = self.work
-        c = self.chain
         a = np.zeros(self.n)
         b = np.zeros(self.n)
         cc = np.zeros(self.n)
-        det = path_terms(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.asarray(q, dtype=float),
-                         np.asarray(vt, dtype=float), np.asarray(vt1, dtype=float), np.asarray(vt2, dtype=float),
-                         w.Rw, w.pw, w.RT, w.pT, w.J, w.LU, w.piv, w.J1, w.J2, w.zd, w.vp, w.vT,
-                         w.zdd, w.ap, w.aT, w.rhs, a, b, cc)
+        rows = np.vstack([np.asarray(v, dtype=float) for v in (vt, vt1, vt2)])
+        det = path_terms(self._geo, self.work, np.asarray(q, dtype=float), rows, a, b, cc)
         return a, b, cc, det
 
     def ik(self, p_des, R_des, q_seed, max_iter: int = 20) -> np.ndarray:
         """Newton IK warm-started at q_seed; raises if it does not converge to 1e-10 m / rad."""
         w = self.work
-        c = self.chain
         q = np.array(q_seed, dtype=float)
-        status, ep, er = ik_newton(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.asarray(p_des, dtype=float),
-                                   np.asarray(R_des, dtype=float), q, max_iter,
-                                   w.Rw, w.pw, w.RT, w.pT, w.LU, w.piv, w.e, w.dq)
+        status, ep, er = ik_newton(self._geo, np.asarray(p_des, dtype=float), np.asarray(R_des, dtype=float), q,
+                                   max_iter, w)
         if status != IK_OK:
             raise ValueError(f"inverse kinematics did not converge at p={np.round(p_des, 6).tolist()} "
                              f"(status {status}, residual {ep:.2e} m / {er:.2e} rad)")
@@ -163,10 +157,8 @@ class ArmKinematics:
     def ik_cold(self, p_des, R_des, q_seed) -> np.ndarray:
         """IK from a rough seed (damped least squares, then Newton to 1e-10)."""
         w = self.work
-        c = self.chain
         q = np.array(q_seed, dtype=float)
-        ik_damped(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.asarray(p_des, dtype=float),
-                  np.asarray(R_des, dtype=float), q, 2000, 0.05, w.Rw, w.pw, w.RT, w.pT, w.LU, w.piv, w.e, w.dq)
+        ik_damped(self._geo, np.asarray(p_des, dtype=float), np.asarray(R_des, dtype=float), q, 2000, 0.05, w)
         return self.ik(p_des, R_des, q, max_iter=30)
 
 

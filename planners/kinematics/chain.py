@@ -15,6 +15,7 @@ import numpy as np
 
 from rtcore.contracts.kernels import kernel
 from planners.kinematics.linalg import cross, lu_factor, lu_solve
+from planners.records import new_record
 
 
 @kernel
@@ -119,12 +120,14 @@ def chain_jacobian_dot(Rw, pw, pT, qd, J1, zd, vp, vT):
 
 
 @kernel
-def chain_jacobian_ddot(Rw, pw, pT, qd, qdd, zd, vp, vT, J2, zdd, ap, aT):
-    """J-ddot for (qd, qdd), eqs. 3.57-3.59; zd, vp, vT must come from chain_jacobian_dot(qd).
+def chain_jacobian_ddot(w, qd, qdd):
+    """J-ddot for (qd, qdd) into w.J2, eqs. 3.57-3.59 (``w`` a chain work record, ``chain_work``);
+    w.zd, w.vp, w.vT must come from chain_jacobian_dot(qd); writes w.zdd, w.ap, w.aT.
 
     z_k-ddot = alpha_{k-1} x z_k + omega_{k-1} x z_k-dot, alpha = sum (z_j-dot qd_j + z_j qdd_j);
     column k: [z_k-ddot x D_k + 2 z_k-dot x (v_T - v_k) + z_k x (a_T - a_k); z_k-ddot].
     """
+    Rw, pw, pT, zd, vp, vT, J2, zdd, ap, aT = w.Rw, w.pw, w.pT, w.zd, w.vp, w.vT, w.J2, w.zdd, w.ap, w.aT
     n = pw.shape[0]
     wx = 0.0; wy = 0.0; wz = 0.0
     alx = 0.0; aly = 0.0; alz = 0.0
@@ -169,40 +172,48 @@ def chain_jacobian_ddot(Rw, pw, pT, qd, qdd, zd, vp, vT, J2, zdd, ap, aT):
         J2[3, k] = zdd[k, 0]; J2[4, k] = zdd[k, 1]; J2[5, k] = zdd[k, 2]
 
 
-class ChainWork:
-    """Preallocated scratch arrays for the chain kernels (one per loop; never shared across threads)."""
+def chain_work_fields(n: int) -> list[tuple]:
+    """The chain kernels' scratch as record fields (a record of its own, ``chain_work``, or part of
+    a larger one: the Cartesian path's sample): the poses of ``chain_fk``, J, its LU, J-dot and
+    J-ddot with their recursions' terms, and the IK's residual e and step dq (e is also the right-
+    hand side of ``path_terms``)."""
+    v3 = ("f8", (3,))
+    m6 = ("f8", (6, n))
+    mn3 = ("f8", (n, 3))
+    return [("Rw", "f8", (n, 3, 3)), ("pw", *mn3), ("RT", "f8", (3, 3)), ("pT", *v3), ("J", *m6),
+            ("LU", *m6), ("piv", "i8", (n,)), ("J1", *m6), ("J2", *m6), ("zd", *mn3), ("vp", *mn3),
+            ("vT", *v3), ("zdd", *mn3), ("ap", *mn3), ("aT", *v3), ("e", "f8", (6,)), ("dq", "f8", (n,))]
 
-    def __init__(self, n: int = 6):
-        self.Rw = np.zeros((n, 3, 3))
-        self.pw = np.zeros((n, 3))
-        self.RT = np.zeros((3, 3))
-        self.pT = np.zeros(3)
-        self.J = np.zeros((6, n))
-        self.LU = np.zeros((6, n))
-        self.piv = np.zeros(n, dtype=np.int64)
-        self.J1 = np.zeros((6, n))
-        self.J2 = np.zeros((6, n))
-        self.zd = np.zeros((n, 3))
-        self.vp = np.zeros((n, 3))
-        self.vT = np.zeros(3)
-        self.zdd = np.zeros((n, 3))
-        self.ap = np.zeros((n, 3))
-        self.aT = np.zeros(3)
-        self.e = np.zeros(6)
-        self.dq = np.zeros(n)
-        self.rhs = np.zeros(6)
+
+def chain_work(n: int = 6):
+    """A chain work record (one per loop; never shared across threads): a numpy.record, so that
+    Python reads its fields as attributes (``w.J``) as the kernels do."""
+    return new_record(chain_work_fields(n)).view(np.recarray)[0]
+
+
+def chain_record(chain):
+    """The geometry (fix_R, fix_p, tool_R, tool_p) of ``chain`` (planners.kinematics.arm.ChainArrays)
+    as a record for the kernels that take one."""
+    n = chain.fix_p.shape[0]
+    rec = new_record([("fix_R", "f8", (n, 3, 3)), ("fix_p", "f8", (n, 3)), ("tool_R", "f8", (3, 3)),
+                      ("tool_p", "f8", (3,))])
+    for name in ("fix_R", "fix_p", "tool_R", "tool_p"):
+        rec[name][0] = getattr(chain, name)
+    return rec.view(np.recarray)[0]
 
 
 @kernel
-def path_terms(fix_R, fix_p, tool_R, tool_p, q, vt, vt1, vt2,
-               Rw, pw, RT, pT, J, LU, piv, J1, J2, zd, vp, vT, zdd, ap, aT, rhs, a, b, c):
-    """a(s), b(s), c(s) of eqs. 3.31, 3.34, 3.35 at configuration q = q(s).
+def path_terms(geo, w, q, vt, a, b, c):
+    """a(s), b(s), c(s) of eqs. 3.31, 3.34, 3.35 at configuration q = q(s), for the path velocity
+    terms vt[0] = v~_T, vt[1] = v~_T', vt[2] = v~_T''. ``geo``: a record with the chain geometry
+    (fix_R, fix_p, tool_R, tool_p); ``w``: one with the chain scratch (``chain_work_fields``).
 
     a = J^-1 v~, b = J^-1 (v~' - J' a), c = J^-1 (v~'' - J'' a - 2 J' b) with J' = J-dot(q-dot=a) and
     J'' = J-ddot(q-dot=a, q-ddot=b). Returns det(J) (0 when J is numerically singular).
     """
     n = q.shape[0]
-    chain_fk(fix_R, fix_p, tool_R, tool_p, q, Rw, pw, RT, pT)
+    Rw, pw, RT, pT, J, LU, piv, J1, J2, rhs = w.Rw, w.pw, w.RT, w.pT, w.J, w.LU, w.piv, w.J1, w.J2, w.e
+    chain_fk(geo.fix_R, geo.fix_p, geo.tool_R, geo.tool_p, q, Rw, pw, RT, pT)
     chain_jacobian(Rw, pw, pT, J)
     for i in range(6):
         for j in range(n):
@@ -210,17 +221,17 @@ def path_terms(fix_R, fix_p, tool_R, tool_p, q, vt, vt1, vt2,
     det = lu_factor(LU, piv)
     if det == 0.0:
         return 0.0
-    lu_solve(LU, piv, vt, a)
-    chain_jacobian_dot(Rw, pw, pT, a, J1, zd, vp, vT)
+    lu_solve(LU, piv, vt[0], a)
+    chain_jacobian_dot(Rw, pw, pT, a, J1, w.zd, w.vp, w.vT)
     for i in range(6):
-        acc = vt1[i]
+        acc = vt[1, i]
         for j in range(n):
             acc -= J1[i, j] * a[j]
         rhs[i] = acc
     lu_solve(LU, piv, rhs, b)
-    chain_jacobian_ddot(Rw, pw, pT, a, b, zd, vp, vT, J2, zdd, ap, aT)
+    chain_jacobian_ddot(w, a, b)
     for i in range(6):
-        acc = vt2[i]
+        acc = vt[2, i]
         for j in range(n):
             acc -= J2[i, j] * a[j] + 2.0 * J1[i, j] * b[j]
         rhs[i] = acc

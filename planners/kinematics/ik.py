@@ -25,14 +25,19 @@ IK_ACCEPT = 1e-10      # residual accepted when Newton stalls at round-off
 
 
 @kernel
-def ik_newton(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter,
-              Rw, pw, RT, pT, J, piv, e, dq):
+def ik_newton(geo, p_des, R_des, q, max_iter, w):
     """Newton IK from the warm start q (updated in place). Returns (status, pos_err, rot_err).
+
+    ``geo``: the chain geometry (fields fix_R, fix_p, tool_R, tool_p); ``w``: its scratch (fields
+    Rw, pw, RT, pT, LU (the Jacobian, factored in place), piv, e, dq; ``chain_work_fields``), a
+    record or a NamedTuple.
 
     Each step solves J dq = [p_des - p_T; log(R_des R_T^T)] exactly: the path is followed, not
     approximated (no damping). Stops below IK_TOL_POS / IK_TOL_ROT.
     """
     n = q.shape[0]
+    fix_R, fix_p, tool_R, tool_p = geo.fix_R, geo.fix_p, geo.tool_R, geo.tool_p
+    Rw, pw, RT, pT, J, piv, e, dq = w.Rw, w.pw, w.RT, w.pT, w.LU, w.piv, w.e, w.dq
     ep = 1e300
     er = 1e300
     for it in range(max_iter + 1):
@@ -64,10 +69,12 @@ def ik_newton(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter,
 
 
 @kernel
-def ik_damped(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter, lam,
-              Rw, pw, RT, pT, J, piv, e, dq):
-    """Cold-start IK: damped least squares with a bounded step, then the caller polishes with Newton."""
+def ik_damped(geo, p_des, R_des, q, max_iter, lam, w):
+    """Cold-start IK: damped least squares with a bounded step, then the caller polishes with Newton
+    (``geo``, ``w`` as for ``ik_newton``)."""
     n = q.shape[0]
+    fix_R, fix_p, tool_R, tool_p = geo.fix_R, geo.fix_p, geo.tool_R, geo.tool_p
+    Rw, pw, RT, pT, J, piv, e, dq = w.Rw, w.pw, w.RT, w.pT, w.LU, w.piv, w.e, w.dq
     A = np.zeros((6, 6))
     y = np.zeros(6)
     for it in range(max_iter):

@@ -65,8 +65,7 @@ def sas_sense(chain, P, tun, lim, st, sc):
                st.R_mod, sc.w_mod, sc.al_mod, sc.RTT)
     for j in range(n):
         st.q[j] = st.q_next[j]
-    status, ep, er = ik_newton(chain.fix_R, chain.fix_p, chain.tool_R, chain.tool_p, st.p_T, st.R_mod,
-                               st.q, IK_MAX_ITER, sc.Rw, sc.pw, sc.RT, sc.pT, sc.LU, sc.piv, sc.e, sc.dq)
+    status, ep, er = ik_newton(chain, st.p_T, st.R_mod, st.q, IK_MAX_ITER, sc)
     if status != IK_OK:
         return ST_IK_FAILED
     chain_jacobian(sc.Rw, sc.pw, sc.pT, sc.J)

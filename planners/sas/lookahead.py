@@ -93,8 +93,7 @@ def _pose_gradient(chain, P, s, Rphi, Tm, r, dirs, la, i):
             la.Rm[a, b] = la.R[a, 0] * Rphi[0, b] + la.R[a, 1] * Rphi[1, b] + la.R[a, 2] * Rphi[2, b]
             la.RTT[a, b] = la.R[a, 0] * Tm[0, b] + la.R[a, 1] * Tm[1, b] + la.R[a, 2] * Tm[2, b]
     q = la.q[i]
-    status, ep, er = ik_newton(chain.fix_R, chain.fix_p, chain.tool_R, chain.tool_p, la.p, la.Rm, q, LA_IK_ITER,
-                               la.Rw, la.pw, la.RT, la.pT, la.LU, la.piv, la.e, la.dq)
+    status, ep, er = ik_newton(chain, la.p, la.Rm, q, LA_IK_ITER, la)
     if status != IK_OK:
         return False
     chain_jacobian(la.Rw, la.pw, la.pT, la.J)

@@ -15,7 +15,7 @@ import math
 from numba.extending import overload
 
 from rtcore.contracts.kernels import OPTIONS, kernel
-from planners.kinematics.chain import path_terms
+from planners.kinematics.chain import chain_work_fields, path_terms
 from planners.kinematics.ik import IK_OK, IK_SINGULAR, ik_newton
 from planners.paths.cartesian import path_eval
 from planners.records import kind_of, new_record, path_publish, path_sample
@@ -45,31 +45,23 @@ def cartesian_sample_record(n: int):
     predicted s_k+1; vt rows v~_T, v~_T', v~_T'' at s_k then at s_k+1; the chain scratch."""
     v3 = ("f8", (3,))
     vn = ("f8", (n,))
-    m6 = ("f8", (6, n))
-    mn3 = ("f8", (n, 3))
     return new_record([
         ("q", *vn), ("a", *vn), ("b", *vn), ("c", *vn), ("q_s", *vn), ("q_ss", *vn),
         ("acc_drift", *vn), ("jerk_coef", *vn), ("jerk_drift", *vn), ("sd1", "f8"), ("ds", "f8"),
         ("vt", "f8", (6, 6)), ("p", *v3), ("R", "f8", (3, 3)), ("pn", *v3), ("Rn", "f8", (3, 3)),
         ("det", "f8"), ("ik_err", "f8"),
-        ("Rw", "f8", (n, 3, 3)), ("pw", *mn3), ("RT", "f8", (3, 3)), ("pT", *v3), ("J", *m6),
-        ("LU", *m6), ("piv", "i8", (n,)), ("J1", *m6), ("J2", *m6), ("zd", *mn3), ("vp", *mn3),
-        ("vT", *v3), ("zdd", *mn3), ("ap", *mn3), ("aT", *v3), ("e", "f8", (6,)), ("dq", *vn),
-    ])
+    ] + chain_work_fields(n))
 
 
 @kernel
 def _sample(p, c, s, w, b):
     vt = w.vt
     path_eval(p.P, s.s, w.p, w.R, vt[0], vt[1], vt[2])
-    status, ep, er = ik_newton(p.fix_R, p.fix_p, p.tool_R, p.tool_p, w.p, w.R, w.q, IK_ITERATIONS,
-                               w.Rw, w.pw, w.RT, w.pT, w.LU, w.piv, w.e, w.dq)
+    status, ep, er = ik_newton(p, w.p, w.R, w.q, IK_ITERATIONS, w)
     w.ik_err = ep
     if status != IK_OK:
         return SINGULAR if status == IK_SINGULAR else IK_FAILED
-    det = path_terms(p.fix_R, p.fix_p, p.tool_R, p.tool_p, w.q, vt[0], vt[1], vt[2], w.Rw, w.pw,
-                     w.RT, w.pT, w.J, w.LU, w.piv, w.J1, w.J2, w.zd, w.vp, w.vT, w.zdd, w.ap, w.aT,
-                     w.e, w.a, w.b, w.c)
+    det = path_terms(p, w, w.q, vt, w.a, w.b, w.c)
     w.det = det
     if det == 0.0:
         return SINGULAR
