@@ -2,12 +2,25 @@
 from __future__ import annotations
 
 import numpy as np
-from numba.core.errors import TypingError
+from numba import types
 
 from planners.lp.layout import (F_MAX_VIOLATION, F_OBJECTIVE, INFEASIBLE, INVALID_INPUT, ITERATION_LIMIT,
                                 I_BLAND, I_CASE, I_COLD, I_HAVE_BASIS, I_ITER, I_STATUS, OPTIMAL,
                                 STATUS_NAMES, UNBOUNDED, _DEFAULTS, _new_buffers)
 from planners.lp.solve import _solve_flat
+
+_F1 = types.Array(types.float64, 1, "C")
+_SIGNATURE = (_F1, types.Array(types.float64, 2, "C"), _F1, _F1, types.Array(types.int64, 1, "C"))
+
+
+def _exact_solver():
+    """``_solve_flat`` compiled for float64 C-contiguous writable inputs only: any other input
+    (float32, int, 1-d A, strided or read-only arrays) raises TypeError instead of compiling a
+    specialisation, and ``solve`` diagnoses or copies it."""
+    if _SIGNATURE not in _solve_flat.overloads:
+        _solve_flat.compile(_SIGNATURE)
+    _solve_flat.disable_compile()
+    return _solve_flat
 
 
 class LPSolver:
@@ -32,6 +45,7 @@ class LPSolver:
             raise ValueError(f"unknown LPSolver settings {sorted(unknown)}; known: {sorted(_DEFAULTS)}")
         opts = dict(_DEFAULTS)
         opts.update(settings)
+        _exact_solver()
         self._fbuf, self._ibuf, self.work = _new_buffers(n_vars, n_rows, **opts)
         self.n_vars = int(n_vars)
         self.n_rows = int(n_rows)
@@ -63,9 +77,8 @@ class LPSolver:
         """Solve max c @ x s.t. A @ x <= b; returns the status. ValueError on bad input."""
         try:
             status = _solve_flat(c, A, b, self._fbuf, self._ibuf)
-        except (TypeError, TypingError):
-            # not float64 C-contiguous writable arrays (numba finds no matching overload, or
-            # cannot type one for, e.g., a 1-d A): diagnose, or copy and retry
+        except TypeError:
+            # not float64 C-contiguous writable arrays (no matching overload): diagnose, or copy and retry
             c = self._coerce("c", c, (self.n_vars,))
             A = self._coerce("A", A, (self.n_rows, self.n_vars))
             b = self._coerce("b", b, (self.n_rows,))
