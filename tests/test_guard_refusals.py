@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from rtcore.config import load_config_text
-from rtcore.limit_guard import CHECKS, N_CHECKS, LimitGuard, check_reference
+from planners.filters.viability import stop_limits
+from rtcore.limit_guard import CHECKS, N_CHECKS, LimitGuard, check_reference, history_record
 from runtime_helpers import QUANSER_TARGET
 
 TARGET = load_config_text(QUANSER_TARGET.format(name="g") + "period: 0.001\npipeline: [{type: joint_filter}]\n", "g").target
@@ -16,16 +17,16 @@ SIGNALS = ("q_ref", "qd_ref", "qdd_ref", "q_raw", "qd_raw", "qdd_raw")
 
 
 def lim():
-    t = TARGET
-    return np.vstack([t.position_min, t.position_max, t.velocity_min, t.velocity_max, t.acceleration_min,
-                      t.acceleration_max, t.jerk_min, t.jerk_max])
+    out = stop_limits(TARGET.limits.table, T, 1e-9)
+    out["rest_v"] = 1e-9
+    out["rest_a"] = 1e-9
+    return out
 
 
 def code_name(x, v, a):
     """The check that refuses sample (x, v, a) of joint 1 after a history at rest at 0, or None."""
-    last = np.zeros((5, 2))
-    code = check_reference(np.array([x, 0.0]), np.array([v, 0.0]), np.array([a, 0.0]), last, lim(), T, 1e-9,
-                           np.full(2, 1e-9), np.full(2, 1e-9), np.zeros(10))
+    last = history_record(2)  # at rest at 0
+    code = check_reference(np.array([x, 0.0]), np.array([v, 0.0]), np.array([a, 0.0]), last, lim(), np.zeros(10))
     if code < 0:
         return None
     joint, check = divmod(code, N_CHECKS)

@@ -2,7 +2,7 @@
 
 The final check of an answer and the cold restart would hide a ratio test that picks the wrong
 leaving row (the answer is still optimal, later); these tests look at what happens in between,
-over fixed EBE sequences (planners.lp_ebe): every warm start of case 3 (the previous basis is
+over fixed EBE sequences (the product's EBE LP, tests/lp_oracles.py): every warm start of case 3 (the previous basis is
 dual feasible, the new b violates rows) takes exactly the pivots the reference takes, the basis
 stays dual feasible after every pivot and the objective never rises, and no solve after the
 first needs a cold restart.
@@ -15,7 +15,8 @@ import pytest
 from lp_oracles import dual_simplex_reference
 from planners.lp import INFEASIBLE, LPSolver, OPTIMAL
 from planners.lp.layout import P_MAX_ITER
-from planners.lp_ebe import N_ROWS, N_VARS, ebe_sequence_arrays
+from lp_oracles import ebe_sequence_arrays
+from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 
 SEQUENCES = [(1, {}), (3, {}), (5, {"overshoot": 1.7})]   # seed 5 runs through infeasible excursions
 
