@@ -6,6 +6,7 @@ published reference a restart starts from is persisted apart, every cycle (rtcor
 from __future__ import annotations
 
 import hashlib
+import logging
 import math
 from pathlib import Path
 
@@ -13,6 +14,9 @@ import numpy as np
 
 from rtcore.recording import JournalWriter, Recorder, journal_header, new_run_dir, write_run
 from rtcore.restart import state_path
+from rtcore.stop_supervisor import EXIT_STOP_PREFIX
+
+log = logging.getLogger("rtcore.runtime")
 
 
 def max_stop_time(target) -> float:
@@ -93,3 +97,37 @@ class RunRecord:
         if self.journal is not None and record is not None:
             self.journal.close(remove=True)  # record.npz holds it all now
         return run_dir, record
+
+
+def _reported(status) -> dict:
+    """A status for the summary: a block's failing ``status()`` is reported, never ends the run."""
+    try:
+        return status()
+    except Exception as exc:  # noqa: BLE001 - the record and summary are still written
+        log.warning("status failed at the end of the run: %s", exc)
+        return {"error": f"{type(exc).__name__}: {exc}"}
+
+
+
+def run_summary(rt, exit_reason: str, started: str, wall: float, rt_results: dict) -> dict:
+    """``summary.json`` of a run: counts from counters (never from the bounded event ring), the
+    stops kept apart, so the console's last lines, derived from it, agree with the file."""
+    cfg = rt.cfg
+    cycles = rt.k + 1
+    summary = {
+        "config": cfg.source, "robot": rt.target.name, "period": rt.period, "clock": cfg.clock,
+        "paced": rt.paced, "driver": rt.driver_type, "started": started, "wall_s": wall,
+        "cycles": cycles, "sample_time_s": cycles * rt.period,
+        "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
+        "final_state": rt.state_name(), "fault": rt.supervisor.fault, "stats": rt.stats.summary(),
+        "events": dict(rt.events.counts), "rt_setup": rt_results, "guard": rt.guard.status(),
+        "blocks": _reported(rt.pipeline.status), "start": rt.start_source, "warm_up_s": rt.warm_up_s,
+        "rejections": rt.rejections.totals(), "commands_dropped": rt.commands.dropped,
+        "events_kept": len(rt.events.events),
+    }
+    stops = [e for e in rt.events.apart.get("safe_stop", [])
+             if not str(e.get("reason", "")).startswith(EXIT_STOP_PREFIX)]
+    summary["commands"] = {"accepted": rt.events.counts.get("command_accepted", 0),
+                           "rejected": rt.rejections.total(), "dropped": rt.commands.dropped}
+    summary["safe_stops"] = {"count": rt.events.counts.get("safe_stop", 0) - rt.events.exit_stops, "first": stops}
+    return summary

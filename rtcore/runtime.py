@@ -29,10 +29,10 @@ from rtcore.loop import CycleLoop
 from rtcore.pipeline import Pipeline, build_block
 from rtcore.approach import ApproachMove
 from rtcore.restart import StateRecord, robot_state, start_position
-from rtcore.run_record import RunRecord
+from rtcore.run_record import RunRecord, run_summary
 from rtcore.scheduler import CycleStats, OverrunAction, RealtimeSetup, make_clock
 from rtcore.status import StatusReporter
-from rtcore.stop_supervisor import EXIT_STOP_PREFIX, ExitRequest, StopSupervisor
+from rtcore.stop_supervisor import ExitRequest, StopSupervisor
 
 log = logging.getLogger("rtcore.runtime")
 UNPACED_DEFAULT_DURATION_S = 10.0  # sample time of an unpaced simulation without a duration
@@ -53,15 +53,6 @@ def build_pipeline(cfg: RunConfig) -> Pipeline:
     n = cfg.target.n
     return Pipeline(blocks, cfg.target, plant, extra_outputs={"q_raw": n, "qd_raw": n, "qdd_raw": n},
                     source=cfg.source, keys=[spec.key for spec in cfg.pipeline])
-
-
-def _reported(status) -> dict:
-    """A status for the summary: a block's failing ``status()`` is reported, never ends the run."""
-    try:
-        return status()
-    except Exception as exc:  # noqa: BLE001 - the record and summary are still written
-        log.warning("status failed at the end of the run: %s", exc)
-        return {"error": f"{type(exc).__name__}: {exc}"}
 
 
 def _iso_now() -> str:
@@ -301,28 +292,8 @@ class Runtime:
         return self._finish(exit_reason, started, wall, rt_results)
 
     def _finish(self, exit_reason: str, started: str, wall: float, rt_results: dict) -> RunResult:
-        cfg = self.cfg
-        cycles = self.k + 1
+        summary = run_summary(self, exit_reason, started, wall, rt_results)
         lateness, compute = self.stats.ordered()
-        summary = {
-            "config": cfg.source, "robot": self.target.name, "period": self.period, "clock": cfg.clock,
-            "paced": self.paced, "driver": self.driver_type, "started": started, "wall_s": wall,
-            "cycles": cycles, "sample_time_s": cycles * self.period,
-            "cycles_per_s": cycles / wall if wall > 0 else None, "exit": exit_reason,
-            "final_state": self.state_name(), "fault": self.supervisor.fault, "stats": self.stats.summary(),
-            "events": dict(self.events.counts), "rt_setup": rt_results, "guard": self.guard.status(),
-            "blocks": _reported(self.pipeline.status), "start": self.start_source, "warm_up_s": self.warm_up_s,
-            "rejections": self.rejections.totals(), "commands_dropped": self.commands.dropped,
-            "events_kept": len(self.events.events),
-        }
-        # exact counts from counters, and the stops kept apart from the ring: what the console's
-        # last lines say is derived from these, so it agrees with summary.json
-        stops = [e for e in self.events.apart.get("safe_stop", [])
-                 if not str(e.get("reason", "")).startswith(EXIT_STOP_PREFIX)]
-        summary["commands"] = {"accepted": self.events.counts.get("command_accepted", 0),
-                               "rejected": self.rejections.total(), "dropped": self.commands.dropped}
-        summary["safe_stops"] = {"count": self.events.counts.get("safe_stop", 0) - self.events.exit_stops,
-                                 "first": stops}
         run_dir, record = self.record.finish(exit_reason, summary,
                                              {"lateness_ns": lateness, "compute_ns": compute})
         return RunResult(run_dir=run_dir, record=record, summary=summary, exit_reason=exit_reason)
