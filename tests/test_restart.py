@@ -24,7 +24,7 @@ PROGRAM = """
 period: 0.001
 pipeline:
   - type: joint_filter
-    params: {{speed: 0.1, loop: false, waypoints: [{{q: [1.2, -1.2]}}]}}  # mid-motion when killed
+    params: {{speed: 0.05, loop: false, waypoints: [{{q: [1.2, -1.2]}}]}}  # mid-motion when killed (4 s)
 driver: {{type: zenoh, listen: ["tcp/127.0.0.1:{port}"], congestion_control: block}}
 scheduler: {{overrun: {{max_consecutive: 0}}}}
 restart: {{tolerance: 0.01, joint_state_timeout: 0.2}}
