@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rtcore.contracts.kernels import bound_to
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.params import mapping, number
 
@@ -140,6 +141,7 @@ class SAS:
         self.solver_name = type(self.solver).__name__
         # with the custom solver the whole cycle is one numba kernel (the LP solved inside it)
         self._fused = None
+        self._entries: dict = {}
         if hasattr(self.solver, "work"):
             from planners.sas.fused import sas_cycle
 
@@ -224,6 +226,14 @@ class SAS:
         rest = abs(tl[0] - self.st.target[0]) < 1e-9 and abs(tl[1]) < 1e-9
         return rest or abs(tl[1]) >= self.ll.v_max * (1.0 - 1e-9)
 
+    def _bound(self, name: str, disp, *args):
+        """``disp(*args)`` through its entry point for these argument types (bound on the first
+        call: the dispatcher's type resolution of a dozen NamedTuples costs tens of microseconds)."""
+        f = self._entries.get(name)
+        if f is None:
+            f = self._entries[name] = bound_to(disp, *args)
+        return f(*args)
+
     def step(self) -> CycleResult:
         st, sc, lp = self.st, self.sc, self.lp
         if self.hybrid is not None:
@@ -234,8 +244,9 @@ class SAS:
                 self.transition = False
             return res
         if self._fused is not None and self.enabled:
-            status, feasible, lp_status, code, case = self._fused(
-                self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, st, sc, lp, self.solver.work)
+            status, feasible, lp_status, code, case = self._bound(
+                "plain", self._fused, self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, st, sc,
+                lp, self.solver.work)
             if feasible:
                 self.case_counts[case] += 1
             return self.result.set(status, feasible, lp_status, code)
@@ -254,9 +265,9 @@ class SAS:
     def _step_hybrid(self, hp) -> CycleResult:
         st, sc, lp = self.st, self.sc, self.lp
         if self._fused is not None and self.enabled:
-            status, feasible, lp_status, code, case, self.hybrid_flags = sas_cycle_hybrid(
-                self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, hp, st, sc, lp,
-                self.solver.work, self.hs, self.la, self.hold)
+            status, feasible, lp_status, code, case, self.hybrid_flags = self._bound(
+                "hybrid", sas_cycle_hybrid, self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll,
+                hp, st, sc, lp, self.solver.work, self.hs, self.la, bool(self.hold))
             if feasible:
                 self.case_counts[case] += 1
             return self.result.set(status, feasible, lp_status, code)

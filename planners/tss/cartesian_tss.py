@@ -16,6 +16,7 @@ import numpy as np
 from planners.kinematics.arm import ArmKinematics
 from planners.paths.cartesian import Path, _segment_eval
 from planners.records import field
+from rtcore.contracts.kernels import bound_to
 from planners.time_laws.held import held_reference_record
 from planners.tss.cartesian_path import cartesian_path_record, cartesian_sample_record
 from planners.tss.constraints import (ConstraintContext, build_constraint, cartesian_limits, joint_limits,
@@ -128,6 +129,7 @@ class CartesianTSS(TrajectoryScaler):
         self.length = float(path.length)
         self._args = (self.law_record, self.path_record, self.constraints, self.cfg, self.state,
                       self.sample, self.bounds, self.out)
+        self._step = None  # scaling_step bound to these records' types (first step)
         self.reset()
 
     def _junction_speeds(self, eff: ScalingLimits) -> np.ndarray:
@@ -208,7 +210,9 @@ class CartesianTSS(TrajectoryScaler):
         term = self.term
         if rd == 0.0 and rdd == 0.0 and (term[0] != r or term[1] == 0.0) and 0.0 <= r <= self.length:
             self.terminal_bounds(r)   # once per new rest target
-        return scaling_step(0, *self._args)[0]
+        if self._step is None:
+            self._step = bound_to(scaling_step, 0, *self._args)
+        return self._step(0, *self._args)[0]
 
     def run_to(self, s_target: float, max_time: float = 60.0, settle: int = 5) -> dict:
         """Step-reference run (s_d = s_target, sd_d = sdd_d = 0) until rest; returns recorded arrays."""

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import literal_unroll
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import bound_to, kernel
 from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
 from planners.records import (apply_constraint, field, law_reference, new_record,
                                       path_publish, path_sample)
@@ -235,6 +235,7 @@ class TrajectoryScaler:
             raise ValueError(f"overrun must be >= 0, got {overrun!r}")
         c["overrun"] = overrun
         self.cfg = cfg
+        self._step = None  # scaling_step bound to these records' types (first step)
         self.state = state_record()
         self.bounds = bounds_record()
         self.out = new_record([("q", "f8", (n_joints,)), ("qd", "f8", (n_joints,)),
@@ -277,8 +278,13 @@ class TrajectoryScaler:
 
     def step(self, k: int) -> tuple[int, bool]:
         """One cycle at sample k: (status, a time-law period ended)."""
-        return scaling_step(k, self.law_record, self.path_record, self.constraints, self.cfg, self.state,
-                            self.sample, self.bounds, self.out)
+        if self._step is None:
+            self._step = bound_to(scaling_step, k, *self._records())
+        return self._step(k, *self._records())
+
+    def _records(self) -> tuple:
+        return (self.law_record, self.path_record, self.constraints, self.cfg, self.state, self.sample,
+                self.bounds, self.out)
 
     def run_until_rest(self, n_max: int, settle: int = 5) -> dict:
         """Offline: scaling_step from sample 0 until rest at the reference (experiments)."""

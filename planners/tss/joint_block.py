@@ -5,7 +5,7 @@ import inspect
 
 import numpy as np
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import bound_to, kernel
 from rtcore.contracts.block import Block
 from rtcore.contracts.vocabulary import FLAG_SCALED, SPEED, CommandSpec
 
@@ -187,6 +187,7 @@ class JointTSSBlock(Block):
         t = self.tss
         self._records = (t.law_record, t.path_record, t.constraints, t.cfg, t.state, t.sample,
                          t.bounds, t.out)
+        self._cycle = None  # _cycle bound to these arguments' types (first step)
 
     def reset(self) -> None:
         self.tss.reset()
@@ -194,7 +195,9 @@ class JointTSSBlock(Block):
         self._write()
 
     def step(self, k: int) -> None:
-        status, ended = _cycle(k, self._inputs, self._outputs, self._meas, *self._records)
+        if self._cycle is None:
+            self._cycle = bound_to(_cycle, k, self._inputs, self._outputs, self._meas, *self._records)
+        status, ended = self._cycle(k, self._inputs, self._outputs, self._meas, *self._records)
         if ended:
             st = self._st
             self._events.append(TSS_PERIOD(cycle=int(st["n_periods"]), psi=float(st["psi"]), e=float(st["e_prev"])))

@@ -142,4 +142,11 @@ def entry_point(disp, *types):
     return disp.compile(tuple(types))
 
 
+def bound_to(disp, *args):
+    """``entry_point`` of ``disp`` for the types of ``args``: for a caller that passes the same
+    objects (records, arrays, tuples of them) every cycle, so the dispatcher's per-call type
+    resolution (microseconds for tuples of records) is paid once."""
+    return entry_point(disp, *(numba.typeof(a) for a in args))
+
+
 CACHE_DIR = _configure()
