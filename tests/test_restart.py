@@ -70,15 +70,22 @@ def test_kill_9_under_load_persists_the_last_published_sample_and_the_restart_is
     wire: dict[int, np.ndarray] = {}
     kill_after = 1800 + int(np.random.default_rng().integers(0, 1000))  # the journal flushed at least twice
     try:
-        refs = JointRefSubscriber(session, "restart", callback=lambda r: wire.__setitem__(r.seq, r.q))
+        newest = [-1]
+
+        def on_ref(r):
+            wire[r.seq] = r.q
+            newest[0] = max(newest[0], r.seq)
+
+        refs = JointRefSubscriber(session, "restart", callback=on_ref)
         # a generous start wait of its own (a cold start compiles kernels), then the run's
         end = time.monotonic() + 600
         while refs.received == 0 and time.monotonic() < end and proc.poll() is None:
             time.sleep(0.01)
-        end = time.monotonic() + 90
-        while refs.received < kill_after and time.monotonic() < end and proc.poll() is None:
+        end = time.monotonic() + 600  # the daemon's start (kernel loading) is not timed
+        # by the sample index, not the count received: the subscriber may connect late
+        while newest[0] < kill_after and time.monotonic() < end and proc.poll() is None:
             time.sleep(0.001)
-        assert refs.received >= kill_after, proc.stderr.read() if proc.poll() is not None else "no references"
+        assert newest[0] >= kill_after, proc.stderr.read() if proc.poll() is not None else "no references"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
         time.sleep(0.2)  # the last samples in flight reach the subscriber
