@@ -30,7 +30,8 @@ VERDICTS = ROOT / "docs" / "mutation_verdicts.json"
 
 # module -> (tests, jit needed), cheapest first
 MODULES: list[tuple[str, list[str], bool]] = [
-    ("rtcore/commands.py", ["tests/test_operator_inputs.py", "tests/test_vocabulary.py"], False),
+    ("rtcore/commands.py", ["tests/test_runtime_commands.py", "tests/test_operator_inputs.py",
+                            "tests/test_vocabulary.py"], False),
     ("drivers/zenoh/wire.py", ["tests/test_zenoh_wire.py"], False),
     ("drivers/can/cia402.py", ["tests/test_can_reset_edges.py", "tests/test_can_drives.py"], False),
     ("drivers/can/recovery.py", ["tests/test_can_reset_edges.py", "tests/test_can_drives.py"], False),
