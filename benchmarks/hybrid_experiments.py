@@ -133,11 +133,11 @@ def cycle_cost(n_cycles=4000, repeats=3):
     for _ in range(repeats):
         for sas in (plain, hyb, hyb_sing):
             sas.reset(0.0)
-            sas.st.target[0] = sas.path.length
+            sas.state.target[0] = sas.path.length
         for _ in range(n_cycles):
             for name, sas in (("plain", plain), ("hybrid", hyb), ("hybrid_singular_line", hyb_sing)):
-                if abs(sas.st.time_law[0] - sas.path.length) < 1e-9 and abs(sas.st.time_law[1]) < 1e-12:
-                    sas.st.target[0] = 0.0 if sas.st.target[0] > 0 else sas.path.length   # back and forth
+                if abs(sas.state.time_law[0] - sas.path.length) < 1e-9 and abs(sas.state.time_law[1]) < 1e-12:
+                    sas.state.target[0] = 0.0 if sas.state.target[0] > 0 else sas.path.length   # back and forth
                 t0 = time.perf_counter_ns()
                 sas.step()
                 times[name].append(time.perf_counter_ns() - t0)

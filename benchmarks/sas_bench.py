@@ -27,6 +27,7 @@ from planners.sas.cycle import sas_finish, sas_prepare  # noqa: E402
 from planners.sas.equivalent_bounds import nominal_feasible  # noqa: E402
 from planners.sas.solver import is_optimal  # noqa: E402
 from tests.sas_helpers import kinematics, make_sas  # noqa: E402
+from planners.records import view  # noqa: E402
 
 
 WARMUP = 200
@@ -44,7 +45,7 @@ def main(argv=None):
     ap.add_argument("--solver", default="custom", help="custom (planners.lp) or highs")
     a = ap.parse_args(argv)
     sas = make_sas(a.distance, solver=a.solver)
-    st, sc, lp = sas.st, sas.sc, sas.lp
+    st, sc, lp = view(sas.st), view(sas.sc), view(sas.lp)
     L = sas.path.length
     st.target[0] = L
     clock = time.perf_counter_ns
@@ -74,7 +75,7 @@ def main(argv=None):
             t1 = t2 = t3 = clock()
         else:
             t0 = clock()
-            sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, st, sc, lp)
+            sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, sas.st, sas.sc, sas.lp)
             t1 = clock()
             ok = False
             if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
@@ -83,7 +84,7 @@ def main(argv=None):
                 if ok:
                     lp.x[:] = sas.solver.x
             t2 = clock()
-            sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, ok)
+            sas_finish(sas.tuning, sas.ll, sas.true_limits, sas.st, sas.sc, sas.lp, ok)
             t3 = clock()
         t_all[k], t_prep[k], t_lp[k], t_fin[k] = t3 - t0, t1 - t0, t2 - t1, t3 - t2
         alarm[k] = st.alarm[0] > 0

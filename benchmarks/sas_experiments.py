@@ -26,6 +26,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from tests.sas_helpers import LIMITS, PERIOD, kinematics, make_sas, run_line  # noqa: E402
+from planners.records import view  # noqa: E402
 
 
 def fd_check(q, limits=LIMITS):
@@ -50,7 +51,7 @@ SOLVER = "custom"    # planners.lp; --solver highs for the reference
 def one_run(distance, enabled, speed=0.4, n=None):
     sas = make_sas(distance, enabled=enabled, solver=SOLVER)
     if speed != 0.4:
-        sas.ll = sas.ll._replace(v_max=speed)
+        view(sas.ll).v_max = speed
     n = n or int((sas.path.length / speed + 0.6) / PERIOD)
     res = run_line(sas, n)
     kin = kinematics()
@@ -86,7 +87,7 @@ def table_4_1(distance=0.025):
                 except ValueError as exc:
                     rows.append({"line": lname, "speed": speed, "bounds": bname, "error": str(exc)})
                     continue
-                sas.ll = sas.ll._replace(v_max=speed)
+                view(sas.ll).v_max = speed
                 res = run_line(sas, int((path.length / speed + 0.6) / PERIOD))
                 plant = ComauPlant(period=PERIOD, q0=res["q"][0])
                 sig = {k: np.zeros(v) for k, v in {"q_ref": 6, "qd_ref": 6, "qdd_ref": 6, "q_meas": 6,
@@ -138,7 +139,7 @@ def direction_scan(speed=0.4, start_mm=60, step_mm=2, half_length=0.25):
                     sas = make_sas(path=path, enabled=on, solver=SOLVER)
                 except ValueError:
                     break
-                sas.ll = sas.ll._replace(v_max=speed)
+                view(sas.ll).v_max = speed
                 try:
                     res = run_line(sas, int((path.length / speed + 0.4) / PERIOD))
                 except AssertionError:

@@ -59,3 +59,9 @@ def path_publish(path, cfg, st, sample, out):
 def law_reference(law, t, st):
     """The time-law's reference at time t into st.ref; returns the law's period index."""
     raise NotImplementedError  # pragma: no cover
+
+
+def view(rec: np.ndarray) -> np.record:
+    """Attribute access to a (1,) record from Python: ``view(rec).q`` is a writable view of the
+    nested field q, ``view(rec).x = 1.0`` sets the scalar field x (kernels take ``rec`` itself)."""
+    return rec.view(np.recarray)[0]

@@ -37,11 +37,11 @@ def make_sas(distance: float = 0.043, enabled: bool = True, solver: str = "highs
 
 def run_line(sas, n: int):
     """Run n samples to the path end; arrays of the published references and of the SAS state."""
-    sas.st.target[0] = sas.path.length
+    sas.state.target[0] = sas.path.length
     out = {k: [] for k in ("q", "qd", "qdd", "s", "phi", "phid", "phidd", "phi_hat", "bounds", "alarm",
                            "feasible", "ref", "R_T", "R_mod")}
     for _ in range(n):
-        st = sas.st
+        st = sas.state
         out["s"].append(st.time_law[0])
         out["phi"].append(st.phi.copy())
         out["phid"].append(st.phid.copy())

@@ -10,6 +10,7 @@ from planners.sas.equivalent_bounds import N_ROWS, N_VARS, nominal_feasible
 from planners.sas.solver import OPTIMAL, HighsLP
 from planners.sas.synthesizer import synthesize
 from tests.sas_helpers import PERIOD, kinematics, make_sas
+from planners.records import view
 
 
 def _vertices(lo, hi):
@@ -40,15 +41,15 @@ def _independent_joint_motion(kin, st, sc, phid, phidd):
 def test_every_box_vertex_is_within_the_joint_limits(distance):
     kin = kinematics()
     sas = make_sas(distance)
-    st, sc, lp = sas.st, sas.sc, sas.lp
+    st, sc, lp = view(sas.st), view(sas.sc), view(sas.lp)
     st.target[0] = sas.path.length
     rng = np.random.default_rng(7)
-    lim = sas.limits
+    lim = view(sas.limits)
     checked = 0
     for k in range(1300):
         if k % 25 == 0 and k > 300:
             st.phid[:] += rng.uniform(-0.05, 0.05, 3)     # a random (feasible-ish) state of the NFS
-        assert sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, st, sc, lp) == 0
+        assert sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, sas.st, sas.sc, sas.lp) == 0
         feasible = False
         if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
             status = sas.solver.solve(lp.c, lp.A, lp.b)
@@ -72,7 +73,7 @@ def test_every_box_vertex_is_within_the_joint_limits(distance):
                 qd_next = qd + PERIOD * qdd0
                 assert np.all(qd_next <= lim.qd_max * (1 + 1e-7)) and np.all(qd_next >= lim.qd_min * (1 + 1e-7))
             checked += 1
-        sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, feasible)
+        sas_finish(sas.tuning, sas.ll, sas.true_limits, sas.st, sas.sc, sas.lp, feasible)
     assert checked >= 30
 
 
@@ -80,18 +81,18 @@ def test_lp_is_infeasible_exactly_when_the_nominal_motion_is():
     """5 mm from the singular point at 0.4 m/s: the nominal joint velocity leaves the limits,
     the LP has no solution (HiGHS says so) and nominal_feasible agrees with it sample by sample."""
     sas = make_sas(0.005, enabled=False)
-    st, sc, lp = sas.st, sas.sc, sas.lp
+    st, sc, lp = view(sas.st), view(sas.sc), view(sas.lp)
     st.target[0] = sas.path.length
     highs = HighsLP(N_VARS, N_ROWS, warm_start=False)
     seen = {True: 0, False: 0}
     for k in range(1200):
-        assert sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, st, sc, lp) == 0
+        assert sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, sas.st, sas.sc, sas.lp) == 0
         if k % 10 == 0:
             nominal = nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi)
             status = highs.solve(lp.c, lp.A, lp.b)
             assert (status == OPTIMAL) == nominal, (k, status)
             seen[nominal] += 1
-        sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, False)
+        sas_finish(sas.tuning, sas.ll, sas.true_limits, sas.st, sas.sc, sas.lp, False)
     assert seen[True] > 10 and seen[False] > 3
 
 
@@ -101,12 +102,12 @@ def test_custom_lp_solver_matches_highs_on_the_ebe_sequence():
     from planners.lp import LPSolver
 
     sas = make_sas(0.025, solver="highs")
-    st, sc, lp = sas.st, sas.sc, sas.lp
+    st, lp = view(sas.st), view(sas.lp)
     st.target[0] = sas.path.length
     custom = LPSolver(n_vars=N_VARS, n_rows=N_ROWS)
     compared = 0
     for k in range(1300):
-        assert sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, st, sc, lp) == 0
+        assert sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, sas.st, sas.sc, sas.lp) == 0
         s_h = sas.solver.solve(lp.c, lp.A, lp.b)
         s_c = custom.solve(lp.c, lp.A, lp.b)
         assert (s_h == OPTIMAL) == (s_c == custom.OPTIMAL), k
@@ -115,5 +116,5 @@ def test_custom_lp_solver_matches_highs_on_the_ebe_sequence():
             assert np.all(lp.A @ custom.x <= lp.b + 1e-9 * (1 + np.abs(lp.b)))
             lp.x[:] = sas.solver.x
             compared += 1
-        sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, s_h == OPTIMAL)
+        sas_finish(sas.tuning, sas.ll, sas.true_limits, sas.st, sas.sc, sas.lp, s_h == OPTIMAL)
     assert compared > 1000

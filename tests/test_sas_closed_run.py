@@ -6,6 +6,7 @@ import pytest
 
 from planners.filters import JerkBounds, JerkFilter
 from tests.sas_helpers import LIMITS, LONGITUDINAL, PERIOD, kinematics, make_sas, run_line
+from planners.records import view
 
 N = 1400   # 2.8 s: the 0.85 m line at 0.4 m/s and the stop at its end
 
@@ -93,6 +94,6 @@ def test_orientation_settles_on_the_modifier_target_at_rest(runs, solver):
     res = run_line(sas, 600)                  # 1.2 s more at rest at the path end
     v, a, _, _ = _fd_violations(res["q"])
     assert v.sum() == 0 and a.sum() == 0
-    amp = sas.tuning.lambda2 * float(sas.st.inv_j[0])
+    amp = view(sas.tuning).lambda2 * float(sas.state.inv_j[0])
     assert amp < np.radians(0.15)
     assert np.linalg.norm(res["phi"][-200:], axis=1).max() <= amp * 1.05

@@ -8,6 +8,7 @@ from planners.sas.cycle import sas_finish, sas_prepare
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.solver import OPTIMAL
 from tests.sas_helpers import make_sas
+from planners.records import view
 
 
 def _wait(cc, n, timeout=15.0):
@@ -19,16 +20,16 @@ def _wait(cc, n, timeout=15.0):
 
 def test_osqp_agrees_with_the_lp_and_flags_a_wrong_lambda():
     sas = make_sas(0.025)
-    st, sc, lp = sas.st, sas.sc, sas.lp
+    st, lp = view(sas.st), view(sas.lp)
     st.target[0] = sas.path.length
     cc = OSQPCrossCheck(N_VARS, N_ROWS, every=1, tolerance=1e-3)
     try:
         checked = 0
         for k in range(900):
-            sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, st, sc, lp)
+            sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, sas.st, sas.sc, sas.lp)
             status = sas.solver.solve(lp.c, lp.A, lp.b)
             lp.x[:] = sas.solver.x
-            sas_finish(sas.tuning, sas.ll, sas.true_limits, st, sc, lp, status == OPTIMAL)
+            sas_finish(sas.tuning, sas.ll, sas.true_limits, sas.st, sas.sc, sas.lp, status == OPTIMAL)
             if k in (300, 600, 850) and status == OPTIMAL:
                 cc.offer(k, lp.c, lp.A, lp.b, float(lp.c @ lp.x))
                 checked += 1

@@ -104,6 +104,6 @@ def test_block_with_hybrid_slows_down_instead_of_stopping(singular_line):
         block.step(k)
         q.append(sig["q_ref"].copy())
     assert block.faulted is None and block.stopping is None
-    assert abs(sas.st.time_law[0] - singular_line.length) < 1e-9
+    assert abs(sas.state.time_law[0] - singular_line.length) < 1e-9
     res = {"q": np.array(q)}
     assert independent_check(res, singular_line, LIMITS)["violations"] == 0

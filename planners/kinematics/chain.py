@@ -191,15 +191,20 @@ def chain_work(n: int = 6):
     return new_record(chain_work_fields(n)).view(np.recarray)[0]
 
 
-def chain_record(chain):
+def chain_geometry(chain) -> np.ndarray:
     """The geometry (fix_R, fix_p, tool_R, tool_p) of ``chain`` (planners.kinematics.arm.ChainArrays)
-    as a record for the kernels that take one."""
+    as a (1,) record, for kernels called with the record array (the SAS cycle)."""
     n = chain.fix_p.shape[0]
     rec = new_record([("fix_R", "f8", (n, 3, 3)), ("fix_p", "f8", (n, 3)), ("tool_R", "f8", (3, 3)),
                       ("tool_p", "f8", (3,))])
     for name in ("fix_R", "fix_p", "tool_R", "tool_p"):
         rec[name][0] = getattr(chain, name)
-    return rec.view(np.recarray)[0]
+    return rec
+
+
+def chain_record(chain):
+    """``chain_geometry`` as a numpy.record, for the kernels that take one from Python."""
+    return chain_geometry(chain).view(np.recarray)[0]
 
 
 @kernel

@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from planners.paths.cartesian import Path
+from planners.records import view
 from planners.time_laws.shuttle import path_target
 from planners.kinematics.arm import arm_from_params
 from planners.tss.path_check import check_initial_at_path_start
@@ -151,7 +152,7 @@ class SASBlock(Block):
         self.sas.reset(0.0)
         self.cyclic = self.cyclic_config
         self.goal = self.sas.path.length
-        self.sas.st.target[0] = self.goal
+        self.sas.state.target[0] = self.goal
         self.stopping = None          # reason of a path-consistent stop in progress
         self.faulted = None
         self._dwell = 0
@@ -167,7 +168,7 @@ class SASBlock(Block):
             self._write_rest()
 
     def _write_rest(self):
-        st = self.sas.st
+        st = self.sas.state
         self._q[:] = st.q_next
         self._qd[:] = 0.0
         self._qdd[:] = 0.0
@@ -175,8 +176,8 @@ class SASBlock(Block):
         self._flags[0] = 0.0
 
     def _rest(self) -> bool:
-        tl = self.sas.st.time_law
-        return abs(tl[0] - self.sas.st.target[0]) < _REST and abs(tl[1]) < _REST and abs(tl[2]) < _REST
+        tl = self.sas.state.time_law
+        return abs(tl[0] - self.sas.state.target[0]) < _REST and abs(tl[1]) < _REST and abs(tl[2]) < _REST
 
     def step(self, k: int) -> None:
         if self.faulted is not None:
@@ -185,7 +186,7 @@ class SASBlock(Block):
         if self._rejoin is not None and self._step_rejoin():
             return
         sas = self.sas
-        st = sas.st
+        st = sas.state
         L = sas.path.length
         if self.cyclic and self.stopping is None and self._rest():
             self._dwell += 1
@@ -248,7 +249,8 @@ class SASBlock(Block):
         if dev > self.max_dev_deg:
             self.max_dev_deg = dev
         if self.cross is not None and res.feasible and sas.enabled:
-            self.cross.offer(k, sas.lp.c, sas.lp.A, sas.lp.b, float(sas.lp.c @ sas.lp.x))
+            lp = view(sas.lp)
+            self.cross.offer(k, lp.c, lp.A, lp.b, float(lp.c @ lp.x))
 
     # ---- controlled stop protocol (runtime) ------------------------------------------------
     def controlled_stop(self, reason: str) -> bool:
@@ -264,7 +266,7 @@ class SASBlock(Block):
         return True
 
     def _held_rest(self) -> bool:
-        tl = self.sas.st.time_law
+        tl = self.sas.state.time_law
         return abs(tl[1]) < _REST and abs(tl[2]) < _REST
 
     def at_rest(self) -> bool:
@@ -282,7 +284,7 @@ class SASBlock(Block):
             return None
         self.stopping = None
         self.sas.hold = False
-        self.sas.st.target[0] = self.goal
+        self.sas.state.target[0] = self.goal
         return None
 
     # ---- faults: reset, then resume --------------------------------------------------------
@@ -304,8 +306,8 @@ class SASBlock(Block):
             return f"cannot re-plan at s = {s:.4f} m: {exc}"
         self.sas.begin_transition()
         self.sas.hold = True
-        self.sas.st.target[0] = self.goal
-        self._stop_target = self.sas.st.q_next.copy()
+        self.sas.state.target[0] = self.goal
+        self._stop_target = self.sas.state.q_next.copy()
         self._rejoin = "reset after fault"
         self.stopping = "reset after fault"
         self.faulted = None
@@ -326,7 +328,7 @@ class SASBlock(Block):
         from planners.filters import JerkBounds, JerkFilterBank
 
         self.faulted = reason
-        tl = self.sas.true_limits
+        tl = view(self.sas.true_limits)
         n = self.sas.kin.n
         jmax = np.full(n, STOP_JERK)
         bounds = [JerkBounds(float(tl.qd_min[i]), float(tl.qd_max[i]), float(tl.qdd_min[i]), float(tl.qdd_max[i]),
@@ -366,13 +368,13 @@ class SASBlock(Block):
             self.sas.begin_transition()
             self.goal = s
             if self.stopping is None:
-                self.sas.st.target[0] = s
+                self.sas.state.target[0] = s
             self.cyclic = False
             return None
         return f"unsupported command {cmd['type']!r} (target with params.s or params.cycle)"
 
     def status(self) -> dict:
-        st = self.sas.st
+        st = self.sas.state
         cases = self.sas.case_counts
         out = {"s": float(st.time_law[0]), "alarm": bool(st.alarm[0]),
                "phi_deg": float(math.degrees(math.sqrt(float(st.phi @ st.phi)))),

@@ -5,6 +5,10 @@
 arrays. The LP is solved between the kernels (planners.sas.solver). ``sas_finish``: bounds from the
 LP (or the last feasible ones) → NFS (Φ̈_k, then Φ_{k+1}, Φ̇_{k+1}) → q̈_k = q̈₀ + A Φ̈_k (eq. 4.17)
 → check of the reference against the true joint limits → time-law advanced to k+1.
+
+The containers are the records of planners.sas.state: the kernels called from Python (the engine's
+unfused path, the tests) take the (1,) record arrays and index them once; the helpers they call
+(``sas_sense``, ``sas_lp_arrays``, ``om_speed``) take the records.
 """
 from __future__ import annotations
 
@@ -39,10 +43,10 @@ REF_NONFINITE = 4
 @kernel
 def sas_prepare(chain, P, tun, lim, st, sc, lp):
     """First half of the cycle at the current sample; fills lp.c, lp.A, lp.b. Returns ST_*."""
-    status = sas_sense(chain, P, tun, lim, st, sc)
+    status = sas_sense(chain[0], P, tun[0], lim[0], st[0], sc[0])
     if status != ST_OK:
         return status
-    sas_lp_arrays(tun, st, sc, lp)
+    sas_lp_arrays(tun[0], st[0], sc[0], lp[0])
     return ST_OK
 
 
@@ -126,13 +130,18 @@ def sas_finish(tun, ll, true_lim, st, sc, lp, feasible):
     """Second half: NFS within the LP's bounds (last feasible ones if not feasible), q̈_k, the
     reference check (REF_* bits against the true limits) and the time-law step to k+1."""
     code = sas_orientation_step(tun, true_lim, st, sc, lp, feasible)
-    advance_time_law(st, ll, tun.period)
+    advance_time_law(st, ll, tun[0].period)
     return code
 
 
 @kernel
 def sas_orientation_step(tun, true_lim, st, sc, lp, feasible):
     """sas_finish without the time-law step: NFS, q̈_k = q̈₀ + A Φ̈_k, the reference check, q_next."""
+    tun = tun[0]
+    true_lim = true_lim[0]
+    st = st[0]
+    sc = sc[0]
+    lp = lp[0]
     n = st.q.shape[0]
     T = tun.period
     if feasible:
@@ -179,6 +188,8 @@ def cap_deviation(phi_hat, cap):
 @kernel
 def advance_time_law(st, ll, T):
     """Nominal time-law: jerk-limited motion of s toward st.target within the longitudinal limits."""
+    st = st[0]
+    ll = ll[0]
     jerk_filter_step(st.time_law[0], st.time_law[1], st.time_law[2], st.target[0], 0.0, 0.0, T,
                      -ll.v_max, ll.v_max, -ll.a_max, ll.a_max, -ll.j_max, ll.j_max, st.time_law_out)
     st.time_law[0] = st.time_law_out[0]

@@ -1,7 +1,10 @@
 """The SAS as an object: kinematics, path, limits and the preallocated cycle containers.
 
 ``SAS.step()`` runs one cycle of seed Fig. 4.1 (planners.sas.cycle) with the LP in between and
-returns a ``CycleResult`` code set; the pipeline block (planners.sas.block) adds the time-law
+returns a ``CycleResult`` code set. The containers are the (1,) records of planners.sas.state
+(``st``, ``sc``, ``lp``, ``hs``, ``la``, ``tuning``, ``limits``, ``true_limits``, ``ll``, ``chain``,
+``hybrid``), passed to the kernels as they are; Python reads the state as ``SAS.state``
+(planners.records.view); the pipeline block (planners.sas.block) adds the time-law
 commands, events and the fallbacks.
 """
 from __future__ import annotations
@@ -16,6 +19,7 @@ from rtcore.contracts.errors import ParamError
 from rtcore.contracts.params import mapping, number
 
 from planners.kinematics.arm import ArmKinematics
+from planners.kinematics.chain import chain_geometry
 from planners.paths.cartesian import Path
 from planners.sas.cycle import ST_OK, advance_time_law, sas_finish, sas_orientation_step, sas_prepare
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS, nominal_feasible
@@ -23,8 +27,9 @@ from planners.sas.solver import is_optimal, make_solver
 from planners.sas.hybrid import hybrid_prepare, hybrid_time_law, sas_cycle_hybrid
 from planners.sas.lookahead import new_lookahead
 from planners.sas.orientation_modifier import DIRECTIONS
-from planners.sas.state import (Chain, EBEBounds, HybridParams, TimeLawLimits, Tuning, new_hybrid_state, new_lp,
-                                new_scratch, new_state)
+from planners.records import view
+from planners.sas.state import (new_ebe_bounds, new_hybrid_params, new_hybrid_state, new_lp, new_scratch, new_state,
+                                new_time_law_limits, new_tuning)
 
 #: seed §4.5
 SEED_TUNING = {"a_bar": 9.0, "b_bar": 7.5, "lambda1": 7.0 / 450.0, "lambda2": 2.0 / 4500.0, "r": 1e-3, "k": 10.0,
@@ -41,8 +46,8 @@ HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.9, "q_bar": 0.0, "v_R": 
                    "lookahead_points": 8, "brake": 1.0}
 
 
-def hybrid_params(spec, ll: TimeLawLimits, length: float):
-    """(HybridParams or None, Φ̂ cap in rad) from the ``hybrid`` option (None/False: off)."""
+def hybrid_params(spec, ll, length: float):
+    """(hybrid-parameters record or None, Φ̂ cap in rad, look-ahead points) from the ``hybrid`` option (None/False: off)."""
     if spec is None or spec is False:
         return None, math.inf, 1
     if spec is True:
@@ -64,9 +69,10 @@ def hybrid_params(spec, ll: TimeLawLimits, length: float):
     points = int(h["lookahead_points"])
     if points != h["lookahead_points"] or not 1 <= points <= 16:
         raise ParamError("hybrid.lookahead_points", f"{h['lookahead_points']}: expected an integer 1..16")
-    hp = HybridParams(share=h["share"], q_bar=h["q_bar"], v_R=h["v_R"], floor_s=1e-9 * max(1.0, ll.a_max),
-                      floor_u=1e-9 * max(1.0, ll.j_max), lookahead=h["lookahead"], length=float(length),
-                      brake=h["brake"])
+    lv = view(ll)
+    hp = new_hybrid_params(share=h["share"], q_bar=h["q_bar"], v_R=h["v_R"], floor_s=1e-9 * max(1.0, lv.a_max),
+                           floor_u=1e-9 * max(1.0, lv.j_max), lookahead=h["lookahead"], length=float(length),
+                           brake=h["brake"])
     return hp, math.radians(h["max_deviation_deg"]), points
 
 
@@ -104,8 +110,8 @@ class SAS:
         if not 0.0 < margin <= 1.0:
             raise ParamError("margin", f"{margin}: expected 0 < margin <= 1")
         self.margin = float(margin)
-        self.true_limits = EBEBounds(*(np.ascontiguousarray(r) for r in jl))
-        self.limits = EBEBounds(*(np.ascontiguousarray(r * margin) for r in jl))
+        self.true_limits = new_ebe_bounds(*jl)
+        self.limits = new_ebe_bounds(*(r * margin for r in jl))
         t = dict(MODEL_TUNING)
         for key, val in mapping(tuning, "sas").items():
             if key not in SEED_TUNING:
@@ -115,9 +121,9 @@ class SAS:
             if t[key] <= 0:
                 raise ParamError(f"sas.{key}", "must be > 0")
         self.enabled = enabled
-        self.ll = TimeLawLimits(float(longitudinal["velocity"]), float(longitudinal["acceleration"]),
-                                float(longitudinal["jerk"]))
-        if min(self.ll) <= 0:
+        v_a_j = (float(longitudinal["velocity"]), float(longitudinal["acceleration"]), float(longitudinal["jerk"]))
+        self.ll = new_time_law_limits(*v_a_j)
+        if min(v_a_j) <= 0:
             raise ParamError("longitudinal_limits", "velocity, acceleration and jerk must be > 0")
         self.hybrid, max_dev, points = hybrid_params(hybrid, self.ll, path.length)
         # the plain SAS's stops, resumes and target changes: the hybrid's time-law bounds (joint
@@ -126,17 +132,18 @@ class SAS:
                                hybrid_params({"lookahead": 0.0, "brake": 0.0}, self.ll, path.length)[0])
         self.hold = False        # a controlled stop: s-dot to rest within the time-law bounds
         self.transition = False  # plain SAS: the time-law is not the programmed one (see step)
-        self.tuning = Tuning(period=self.period, **t, max_dev=max_dev,
-                             om_speed=self.ll.v_max if self.hybrid is not None else 0.0)
+        self.tuning = new_tuning(period=self.period, **t, max_dev=max_dev,
+                                 om_speed=v_a_j[0] if self.hybrid is not None else 0.0)
         self.hs = new_hybrid_state(kin.n)
         self.la = new_lookahead(points, kin.n, len(DIRECTIONS))
         self.hybrid_flags = 0
-        c = kin.chain
-        self.chain = Chain(c.fix_R, c.fix_p, c.tool_R, c.tool_p)
+        self.chain = chain_geometry(kin.chain)
         self.P = path.packed
         self.st = new_state(kin.n)
         self.sc = new_scratch(kin.n)
         self.lp = new_lp()
+        self.state = view(self.st)     # Python's access to the state's fields (views)
+        self._sc, self._lp, self._hs = view(self.sc), view(self.lp), view(self.hs)
         self.solver = make_solver(solver, N_VARS, N_ROWS)
         self.solver_name = type(self.solver).__name__
         # with the custom solver the whole cycle is one numba kernel (the LP solved inside it)
@@ -160,14 +167,13 @@ class SAS:
         """Programmed (longitudinal) speed of the time-law; the hybrid's OM amplitude follows it."""
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"programmed speed {v!r}: expected a finite number > 0")
-        self.ll = self.ll._replace(v_max=float(v))
+        view(self.ll).v_max = float(v)
         if self.hybrid is not None:
-            self.tuning = self.tuning._replace(om_speed=float(v))
+            view(self.tuning).om_speed = float(v)
 
     def reset(self, s0: float = 0.0, q_guess=None) -> None:
-        st = self.st
-        for arr in st:
-            arr[...] = 0.0
+        self.st[...] = 0
+        st = self.state
         st.V[:] = np.eye(self.kin.n)
         st.R_T[:] = np.eye(3)
         st.R_mod[:] = np.eye(3)
@@ -181,16 +187,16 @@ class SAS:
         self.transition = False
         # a = 1/j at the start so that b starts at 0
         st.inv_j_prev[0] = 1.0 / self._manipulability(st.q_next)
-        self.hs.a_prev[:] = np.nan
-        self.hs.d_prev[:] = np.nan
+        self._hs.a_prev[:] = np.nan
+        self._hs.d_prev[:] = np.nan
         self._reset_lookahead(s0)
 
     def _reset_lookahead(self, s0: float) -> None:
         """Warm starts of the look-ahead poses: the IK of each at the nominal orientation."""
-        la, hp = self.la, self.hybrid
-        if hp is None:
+        if self.hybrid is None:
             return
-        q = self.st.q_next.copy()
+        la, hp = view(self.la), view(self.hybrid)
+        q = self.state.q_next.copy()
         la.V[:] = np.eye(self.kin.n)
         K = la.q.shape[0]
         for i in range(K):
@@ -212,23 +218,23 @@ class SAS:
         the singularity (LP infeasible); until it is back on the programmed motion it moves
         within the hybrid's joint-limit bounds instead (planners.sas.hybrid)."""
         if self.hybrid is None and not self.transition:
-            self.hs.a_prev[:] = np.nan    # no extrapolation from a stale sample
-            self.hs.d_prev[:] = np.nan
+            self._hs.a_prev[:] = np.nan    # no extrapolation from a stale sample
+            self._hs.d_prev[:] = np.nan
             self.transition = True
 
     def _transition_over(self) -> bool:
         """Back on the programmed motion: at rest at the target, or cruising at the programmed speed."""
         if self.hold:
             return False
-        tl = self.st.time_law
+        tl = self.state.time_law
         if abs(tl[2]) > 1e-9:
             return False
-        rest = abs(tl[0] - self.st.target[0]) < 1e-9 and abs(tl[1]) < 1e-9
-        return rest or abs(tl[1]) >= self.ll.v_max * (1.0 - 1e-9)
+        rest = abs(tl[0] - self.state.target[0]) < 1e-9 and abs(tl[1]) < 1e-9
+        return rest or abs(tl[1]) >= view(self.ll).v_max * (1.0 - 1e-9)
 
     def _bound(self, name: str, disp, *args):
         """``disp(*args)`` through its entry point for these argument types (bound on the first
-        call: the dispatcher's type resolution of a dozen NamedTuples costs tens of microseconds)."""
+        call: the dispatcher's type resolution of a dozen records costs microseconds)."""
         f = self._entries.get(name)
         if f is None:
             f = self._entries[name] = bound_to(disp, *args)
@@ -255,7 +261,7 @@ class SAS:
             return self.result.set(status, False, -1, 0)
         if not self.enabled:
             # nominal orientation: Φ̂ = 0 and bounds never needed (the filter holds Φ = 0)
-            st.phi_hat[:] = 0.0
+            self.state.phi_hat[:] = 0.0
             code = sas_finish(self.tuning, self.ll, self.true_limits, st, sc, lp, False)
             return self.result.set(status, True, 0, code)
         feasible, lp_status = self._solve_lp()
@@ -276,7 +282,7 @@ class SAS:
             return self.result.set(status, False, -1, 0)
         feasible, lp_status = not self.enabled, 0
         if not self.enabled:
-            st.phi_hat[:] = 0.0
+            self.state.phi_hat[:] = 0.0
         else:
             feasible, lp_status = self._solve_lp()
         code = sas_orientation_step(self.tuning, self.true_limits, st, sc, lp, feasible and self.enabled)
@@ -287,7 +293,7 @@ class SAS:
     def _solve_lp(self) -> tuple[bool, int]:
         """The EBE's LP by the solver object (HiGHS, or the custom one unfused); status -2 when the
         nominal motion is infeasible at Φ̇ = Φ̈ = 0 (no LP needed to know it)."""
-        sc, lp = self.sc, self.lp
+        sc, lp = self._sc, self._lp
         if not nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
             return False, -2
         lp_status = self.solver.solve(lp.c, lp.A, lp.b)

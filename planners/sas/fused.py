@@ -1,7 +1,7 @@
 """The whole SAS cycle in one numba kernel, with the custom LP solver (planners.lp.lp_solve) inside.
 
 planners.sas.engine uses it with the custom solver; with HiGHS the cycle is two kernels with the LP
-solved from Python between them.
+solved from Python between them. The containers are the (1,) records of planners.sas.state.
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ def sas_cycle(chain, P, tun, lim, true_lim, ll, st, sc, lp, work):
     status = sas_prepare(chain, P, tun, lim, st, sc, lp)
     if status != ST_OK:
         return status, False, -1, 0, 0
-    feasible, lp_status, case = solve_ebe_lp(sc, lp, work)
+    feasible, lp_status, case = solve_ebe_lp(sc[0], lp[0], work)
     code = sas_finish(tun, ll, true_lim, st, sc, lp, feasible)
     return status, feasible, lp_status, code, case
 
@@ -26,7 +26,8 @@ def sas_cycle(chain, P, tun, lim, true_lim, ll, st, sc, lp, work):
 @kernel
 def solve_ebe_lp(sc, lp, work):
     """The EBE's LP (eqs. 4.20-4.31) by planners.lp, skipped when the nominal motion is already
-    infeasible at Φ̇ = Φ̈ = 0 (status -2). Returns (feasible, LP status, case of the warm start)."""
+    infeasible at Φ̇ = Φ̈ = 0 (status -2). Returns (feasible, LP status, case of the warm start).
+    ``sc``, ``lp``: the records."""
     if not nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
         return False, -2, 0
     lp_status = lp_solve(lp.c, lp.A, lp.b, work)

@@ -18,7 +18,7 @@ intersected with the programmed [−v, v], [−a, a], [−j, j] and optionally d
 wrist singularity (eqs. 3.48-3.49), then made admissible for the jerk filter
 (planners.tss.scaling.admissible_bounds). Where the limits allow the programmed motion the
 bounds are the programmed ones: the time-law returns to the programmed speed, and the OM, whose
-alarm drops, to the nominal orientation. ‖Φ̂‖ is capped at Tuning.max_dev (planners.sas.cycle).
+alarm drops, to the nominal orientation. ‖Φ̂‖ is capped at the tuning's max_dev (planners.sas.cycle).
 """
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ from planners.tss.interval import affine_interval
 from planners.tss.scaling import admissible_bounds
 
 WRIST = 4           # joint 5, the wrist joint of eq. 3.49
-SCALED = 1          # HybridState.flags: the ṡ bound is below the programmed speed
+SCALED = 1          # the hybrid state's flags: the ṡ bound is below the programmed speed
 NOT_ADMISSIBLE = 2  # the joint rows left no admissible interval (admissible_bounds changed one)
 
 
@@ -100,9 +100,17 @@ def braking_cap(hp, lim, st, la, b):
 
 @kernel
 def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T, hold):
-    """The time-law step to k + 1 within the hybrid bounds (module doc); returns HybridState.flags.
+    """The time-law step to k + 1 within the hybrid bounds (module doc); returns the hybrid state's flags.
     ``hold`` (a controlled stop): R- = R+ = 0, the filter brings s-dot to rest within the same
-    acceleration and jerk bounds, the target waits (as the TSS's stop, planners.tss.scaling)."""
+    acceleration and jerk bounds, the target waits (as the TSS's stop, planners.tss.scaling).
+    Takes the (1,) record arrays (planners.sas.state); its helpers the records."""
+    hp = hp[0]
+    lim = lim[0]
+    ll = ll[0]
+    st = st[0]
+    sc = sc[0]
+    hs = hs[0]
+    la = la[0]
     hybrid_limits(hp, lim, st, sc, hs)
     b = hs.bounds
     p = hs.programmed
@@ -156,7 +164,16 @@ def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T, hold):
 
 @kernel
 def hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
-    """sas_prepare with the OM's direction chosen over the look-ahead poses (planners.sas.lookahead)."""
+    """sas_prepare with the OM's direction chosen over the look-ahead poses (planners.sas.lookahead).
+    Takes the (1,) record arrays (planners.sas.state); its helpers the records."""
+    chain = chain[0]
+    tun = tun[0]
+    lim = lim[0]
+    hp = hp[0]
+    st = st[0]
+    sc = sc[0]
+    lp = lp[0]
+    la = la[0]
     status = sas_sense(chain, P, tun, lim, st, sc)
     if status != ST_OK:
         return status
@@ -179,7 +196,7 @@ def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs,
     status = hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la)
     if status != ST_OK:
         return status, False, -1, 0, 0, 0
-    feasible, lp_status, case = solve_ebe_lp(sc, lp, work)
+    feasible, lp_status, case = solve_ebe_lp(sc[0], lp[0], work)
     code = sas_orientation_step(tun, true_lim, st, sc, lp, feasible)
-    flags = hybrid_time_law(hp, lim, ll, st, sc, hs, la, tun.period, hold)
+    flags = hybrid_time_law(hp, lim, ll, st, sc, hs, la, tun[0].period, hold)
     return status, feasible, lp_status, code, case, flags

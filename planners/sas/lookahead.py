@@ -16,11 +16,11 @@ each warm-started from its own previous solution. A pose whose IK fails is left 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
 from rtcore.contracts.kernels import kernel
+from planners.records import new_record, view
 from planners.kinematics.chain import chain_jacobian
 from planners.kinematics.ik import IK_OK, ik_newton
 from planners.kinematics.linalg import lu_factor, lu_solve
@@ -31,56 +31,33 @@ from planners.sas.orientation_modifier import best_direction_linear
 LA_IK_ITER = 6
 
 
-class LookAhead(NamedTuple):
+def lookahead_fields(k: int, n: int = 6, n_dirs: int = 26) -> list[tuple]:
     """Per look-ahead pose (K rows) the persistent IK and eigenvector warm starts, plus scratch."""
-
-    q: np.ndarray       # (K, n)
-    V: np.ndarray       # (K, n, n)
-    j: np.ndarray       # (K + 1,) manipulability at the current pose and the K poses ahead
-    grad: np.ndarray    # (K + 1, 3) ∇_Φ j there
-    a: np.ndarray       # (K, n) q' = J⁻¹ ṽ_T at the poses ahead (the hybrid's braking cap)
-    ok: np.ndarray      # (K,) 1.0 evaluated this cycle, 0.0 IK failed or singular, -1.0 not evaluated
-    dist: np.ndarray    # (K,) path distance of each pose ahead
-    p: np.ndarray
-    R: np.ndarray
-    Rm: np.ndarray
-    RTT: np.ndarray
-    vt: np.ndarray
-    vt1: np.ndarray
-    vt2: np.ndarray
-    Rw: np.ndarray
-    pw: np.ndarray
-    RT: np.ndarray
-    pT: np.ndarray
-    J: np.ndarray
-    LU: np.ndarray
-    piv: np.ndarray
-    e: np.ndarray
-    dq: np.ndarray
-    col: np.ndarray
-    A: np.ndarray
-    M: np.ndarray
-    B: np.ndarray
-    dJ: np.ndarray
-    zd: np.ndarray
-    vp: np.ndarray
-    vT: np.ndarray
-    Jv_lo: np.ndarray
-    Jv_hi: np.ndarray
-    qd_dir: np.ndarray
-    g: np.ndarray
-    scores: np.ndarray
+    f = "f8"
+    return [
+        ("q", f, (k, n)),
+        ("V", f, (k, n, n)),
+        ("j", f, (k + 1,)),         # manipulability at the current pose and the K poses ahead
+        ("grad", f, (k + 1, 3)),    # ∇_Φ j there
+        ("a", f, (k, n)),           # q' = J⁻¹ ṽ_T at the poses ahead (the hybrid's braking cap)
+        ("ok", f, (k,)),            # 1.0 evaluated this cycle, 0.0 IK failed or singular, -1.0 not evaluated
+        ("dist", f, (k,)),          # path distance of each pose ahead
+        ("p", f, (3,)), ("R", f, (3, 3)), ("Rm", f, (3, 3)), ("RTT", f, (3, 3)), ("vt", f, (6,)), ("vt1", f, (6,)),
+        ("vt2", f, (6,)), ("Rw", f, (n, 3, 3)), ("pw", f, (n, 3)), ("RT", f, (3, 3)), ("pT", f, (3,)),
+        ("J", f, (6, n)), ("LU", f, (6, n)), ("piv", "i8", (n,)), ("e", f, (6,)), ("dq", f, (n,)), ("col", f, (6,)),
+        ("A", f, (n, 3)), ("M", f, (n, n)), ("B", f, (n, n)), ("dJ", f, (6, n)), ("zd", f, (n, 3)),
+        ("vp", f, (n, 3)), ("vT", f, (3,)), ("Jv_lo", f, (6,)), ("Jv_hi", f, (6,)), ("qd_dir", f, (n,)),
+        ("g", f, (3,)), ("scores", f, (n_dirs,)),
+    ]
 
 
-def new_lookahead(k: int, n: int = 6, n_dirs: int = 26) -> LookAhead:
-    z = np.zeros
-    return LookAhead(q=z((k, n)), V=np.tile(np.eye(n), (k, 1, 1)), j=z(k + 1), grad=z((k + 1, 3)), a=z((k, n)),
-                     ok=np.full(k, -1.0), dist=z(k),
-                     p=z(3), R=z((3, 3)), Rm=z((3, 3)), RTT=z((3, 3)), vt=z(6), vt1=z(6), vt2=z(6),
-                     Rw=z((n, 3, 3)), pw=z((n, 3)), RT=z((3, 3)), pT=z(3), J=z((6, n)), LU=z((6, n)),
-                     piv=np.zeros(n, dtype=np.int64), e=z(6), dq=z(n), col=z(6), A=z((n, 3)), M=z((n, n)),
-                     B=z((n, n)), dJ=z((6, n)), zd=z((n, 3)), vp=z((n, 3)), vT=z(3), Jv_lo=z(6), Jv_hi=z(6),
-                     qd_dir=z(n), g=z(3), scores=z(n_dirs))
+def new_lookahead(k: int, n: int = 6, n_dirs: int = 26) -> np.ndarray:
+    """The look-ahead record (planners.sas.state): K = k poses, n joints, n_dirs directions."""
+    rec = new_record(lookahead_fields(k, n, n_dirs))
+    la = view(rec)
+    la.V[...] = np.eye(n)
+    la.ok[:] = -1.0
+    return rec
 
 
 @kernel

@@ -1,220 +1,177 @@
-"""Named containers of the SAS cycle: parameters, state and scratch as NamedTuples of arrays.
+"""Named kernel data of the SAS cycle: parameters, state and scratch as named records.
 
-numba passes NamedTuples to nopython kernels by reference to their arrays, so a kernel updates
-the state in place and a cycle allocates nothing. Mutable scalars are 1-element arrays.
+Each container is a numpy structured record of shape (1,) (planners.records.new_record): the
+kernels the engine calls from Python take the record arrays and index them once (``st = st[0]``),
+the helpers they call take the records; field access compiles to fixed offsets and a call unboxes
+one array per container. Per-joint arrays are nested array fields, so the record's dtype fixes the
+joint count n (one compiled specialization per n). Mutable scalars of the state are 1-element
+fields (``st.target[0]``), as they were 1-element arrays: the kernels' arithmetic is unchanged.
+
+Python code reads and writes the fields through :func:`planners.records.view` (``view(st).q``:
+writable views of the nested fields, scalar fields settable).
 """
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
 from planners.filters.kernels import JERK_OUT_LEN
+from planners.records import new_record, view
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.orientation_modifier import DIRECTIONS
 
 
-class Chain(NamedTuple):
-    """The serial chain (planners.kinematics.arm.ChainArrays) in numba-passable form."""
-
-    fix_R: np.ndarray
-    fix_p: np.ndarray
-    tool_R: np.ndarray
-    tool_p: np.ndarray
-
-
-class Tuning(NamedTuple):
-    """SAS parameters (seed §4.5 defaults in planners.sas.block)."""
-
-    period: float
-    a_bar: float        # alarm threshold on a = 1/j (eq. 4.5)
-    b_bar: float        # alarm threshold on b = |d(1/j)/dt| (eq. 4.5)
-    lambda1: float      # eq. 4.8, rad per (m/s)
-    lambda2: float      # eq. 4.8, rad
-    r: float            # probe rotation of the orientation modifier, rad
-    k: float            # weight of the velocity widths in (4.23)
-    hold: float         # s the alarm stays raised after its last trigger (not in the seed)
-    max_dev: float = math.inf   # cap on ‖Φ̂‖, rad (the hybrid's; inf: the plain SAS)
-    om_speed: float = 0.0       # the OM's amplitude uses max(‖v_T‖, om_speed) (the hybrid: the programmed speed)
+#: SAS parameters (seed §4.5 defaults in planners.sas.engine)
+TUNING_FIELDS = [
+    ("period", "f8"),
+    ("a_bar", "f8"),        # alarm threshold on a = 1/j (eq. 4.5)
+    ("b_bar", "f8"),        # alarm threshold on b = |d(1/j)/dt| (eq. 4.5)
+    ("lambda1", "f8"),      # eq. 4.8, rad per (m/s)
+    ("lambda2", "f8"),      # eq. 4.8, rad
+    ("r", "f8"),            # probe rotation of the orientation modifier, rad
+    ("k", "f8"),            # weight of the velocity widths in (4.23)
+    ("hold", "f8"),         # s the alarm stays raised after its last trigger (not in the seed)
+    ("max_dev", "f8"),      # cap on ‖Φ̂‖, rad (the hybrid's; inf: the plain SAS)
+    ("om_speed", "f8"),     # the OM's amplitude uses max(‖v_T‖, om_speed) (the hybrid: the programmed speed)
+]
 
 
-class EBEBounds(NamedTuple):
+def new_tuning(period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev=math.inf, om_speed=0.0) -> np.ndarray:
+    rec = new_record(TUNING_FIELDS)
+    rec[0] = (period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev, om_speed)
+    return rec
+
+
+def new_ebe_bounds(qd_min, qd_max, qdd_min, qdd_max) -> np.ndarray:
     """Joint velocity/acceleration bounds of the EBE (eqs. 4.15-4.16): the engine keeps the
     margin-scaled ones it plans with (``limits``) and the true ones it checks against
     (``true_limits``). Not the target's hard limits (rtcore.contracts.limits.JointLimits)."""
+    n = len(qd_min)
+    rec = new_record([(name, "f8", (n,)) for name in ("qd_min", "qd_max", "qdd_min", "qdd_max")])
+    rec[0] = (qd_min, qd_max, qdd_min, qdd_max)
+    return rec
 
-    qd_min: np.ndarray
-    qd_max: np.ndarray
-    qdd_min: np.ndarray
-    qdd_max: np.ndarray
 
-
-class TimeLawLimits(NamedTuple):
+def new_time_law_limits(v_max, a_max, j_max) -> np.ndarray:
     """Longitudinal (arc-length) limits of the nominal time-law."""
-
-    v_max: float
-    a_max: float
-    j_max: float
-
-
-class HybridParams(NamedTuple):
-    """Hybrid SAS + TSS (planners.sas.hybrid): how the joint limits are shared and the downscaling."""
-
-    share: float        # fraction of the limits a ṡ and q̈₀ may use (the rest is the LP's room for Φ̇, Φ̈)
-    q_bar: float        # eq. 3.49 wrist threshold, rad (0: no downscaling)
-    v_R: float          # eq. 3.49 speed, m/s
-    floor_s: float      # the filter's sign floors (planners.tss.scaling.admissible_bounds)
-    floor_u: float
-    lookahead: float    # m of path ahead the OM's direction is scored over (0: the seed's OM)
-    length: float       # path length
-    brake: float        # m/s² the braking cap plans with (0: no cap; planners.sas.hybrid.braking_cap)
+    rec = new_record([("v_max", "f8"), ("a_max", "f8"), ("j_max", "f8")])
+    rec[0] = (v_max, a_max, j_max)
+    return rec
 
 
-class HybridState(NamedTuple):
+#: hybrid SAS + TSS (planners.sas.hybrid): how the joint limits are shared and the downscaling
+HYBRID_PARAMS_FIELDS = [
+    ("share", "f8"),        # fraction of the limits a ṡ and q̈₀ may use (the rest is the LP's room for Φ̇, Φ̈)
+    ("q_bar", "f8"),        # eq. 3.49 wrist threshold, rad (0: no downscaling)
+    ("v_R", "f8"),          # eq. 3.49 speed, m/s
+    ("floor_s", "f8"),      # the filter's sign floors (planners.tss.scaling.admissible_bounds)
+    ("floor_u", "f8"),
+    ("lookahead", "f8"),    # m of path ahead the OM's direction is scored over (0: the seed's OM)
+    ("length", "f8"),       # path length
+    ("brake", "f8"),        # m/s² the braking cap plans with (0: no cap; planners.sas.hybrid.braking_cap)
+]
+
+
+def new_hybrid_params(share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake) -> np.ndarray:
+    rec = new_record(HYBRID_PARAMS_FIELDS)
+    rec[0] = (share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake)
+    return rec
+
+
+def new_hybrid_state(n: int = 6) -> np.ndarray:
     """Arrays of the hybrid time-law step (persisting: a_prev, d_prev; the rest scratch/outputs)."""
-
-    a: np.ndarray           # q' = J⁻¹ ṽ_T at sample k
-    d: np.ndarray           # q̈₀ − q' s̈ at sample k (everything of q̈₀ but the s̈ term)
-    a_prev: np.ndarray      # the same at k − 1 (NaN after reset: no extrapolation yet)
-    d_prev: np.ndarray
-    a_next: np.ndarray      # extrapolated to k + 1
-    d_next: np.ndarray
-    lim_share: np.ndarray   # (6, n) rows for joint_limit_bounds: the shared limits
-    lim_full: np.ndarray    # (6, n) velocity rows of the full limits less A Φ̇_{k+1}
-    zero: np.ndarray        # (n,) zeros
-    rhs: np.ndarray         # (6,)
-    programmed: np.ndarray  # (6,) [−v, v, −a, a, −j, j] of the programmed time-law
-    bounds: np.ndarray      # (6,) R±, S±, U± handed to the filter this sample
-    flags: np.ndarray       # (1,) bit 0 ṡ bound below the programmed speed, bit 1 bounds not admissible
-
-
-def new_hybrid_state(n: int = 6) -> HybridState:
-    z = np.zeros
-    return HybridState(a=z(n), d=z(n), a_prev=np.full(n, np.nan), d_prev=np.full(n, np.nan), a_next=z(n),
-                       d_next=z(n), lim_share=z((6, n)), lim_full=z((6, n)), zero=z(n), rhs=z(6),
-                       programmed=z(6), bounds=z(6), flags=z(1))
+    rec = new_record([
+        ("a", "f8", (n,)),           # q' = J⁻¹ ṽ_T at sample k
+        ("d", "f8", (n,)),           # q̈₀ − q' s̈ at sample k (everything of q̈₀ but the s̈ term)
+        ("a_prev", "f8", (n,)),      # the same at k − 1 (NaN after reset: no extrapolation yet)
+        ("d_prev", "f8", (n,)),
+        ("a_next", "f8", (n,)),      # extrapolated to k + 1
+        ("d_next", "f8", (n,)),
+        ("lim_share", "f8", (6, n)),  # rows for joint_limit_bounds: the shared limits
+        ("lim_full", "f8", (6, n)),  # velocity rows of the full limits less A Φ̇_{k+1}
+        ("zero", "f8", (n,)),        # zeros
+        ("rhs", "f8", (6,)),
+        ("programmed", "f8", (6,)),  # [−v, v, −a, a, −j, j] of the programmed time-law
+        ("bounds", "f8", (6,)),      # R±, S±, U± handed to the filter this sample
+        ("flags", "f8", (1,)),       # bit 0 ṡ bound below the programmed speed, bit 1 bounds not admissible
+    ])
+    h = view(rec)
+    h.a_prev[:] = np.nan
+    h.d_prev[:] = np.nan
+    return rec
 
 
-class LPArrays(NamedTuple):
+def new_lp() -> np.ndarray:
     """maximize c @ x s.t. A @ x <= b, x free (the solver interface of planners.lp)."""
-
-    c: np.ndarray
-    A: np.ndarray
-    b: np.ndarray
-    x: np.ndarray
+    return new_record([("c", "f8", (N_VARS,)), ("A", "f8", (N_ROWS, N_VARS)), ("b", "f8", (N_ROWS,)),
+                       ("x", "f8", (N_VARS,))])
 
 
-class SASState(NamedTuple):
+def state_fields(n: int) -> list[tuple]:
     """Everything that persists from one sample to the next."""
-
-    time_law: np.ndarray        # (s, ṡ, s̈) of the nominal time-law at the current sample
-    time_law_out: np.ndarray    # jerk-filter scratch (planners.filters.kernels.jerk_filter_step)
-    target: np.ndarray          # (1,) arc length the time-law is driven to
-    phi: np.ndarray             # Φ = (α, β, γ) at the current sample
-    phid: np.ndarray            # Φ̇
-    phidd: np.ndarray           # Φ̈ applied over the last period
-    phi_hat: np.ndarray         # Φ̂ from the orientation modifier
-    vel_min: np.ndarray         # Φ̇⁻ handed to the NFS
-    vel_max: np.ndarray         # Φ̇⁺
-    acc_min: np.ndarray         # Φ̈⁻
-    acc_max: np.ndarray         # Φ̈⁺
-    lam: np.ndarray             # (1,) LP optimum λ
-    q: np.ndarray               # published joint reference at the current sample
-    qd: np.ndarray
-    qdd: np.ndarray
-    q_next: np.ndarray          # IK warm start for the next sample
-    qdd0_prev: np.ndarray       # q̈₀ of the previous sample (EBE drift extrapolation)
-    V: np.ndarray               # (6, 6) eigenvectors of JᵀJ (warm start of the detector)
-    inv_j: np.ndarray           # (1,) a = 1/j
-    inv_j_prev: np.ndarray      # (1,)
-    rate: np.ndarray            # (1,) b = |d(1/j)/dt|
-    alarm: np.ndarray           # (1,) 1.0 while the detector's alarm is raised
-    alarm_left: np.ndarray      # (1,) s the alarm stays raised without a new trigger
-    direction: np.ndarray       # (1,) index into DIRECTIONS of the last choice (-1: none)
-    p_T: np.ndarray             # nominal position at the current sample
-    R_T: np.ndarray             # nominal orientation
-    R_mod: np.ndarray           # modified orientation R̃
-
-
-class SASScratch(NamedTuple):
-    """Per-cycle work arrays (never read before written within a cycle)."""
-
-    vt: np.ndarray
-    vt1: np.ndarray
-    vt2: np.ndarray
-    v_T: np.ndarray
-    w_T: np.ndarray
-    a_T: np.ndarray
-    al_T: np.ndarray
-    Rphi: np.ndarray
-    Tm: np.ndarray
-    drift: np.ndarray
-    w_mod: np.ndarray
-    al_mod: np.ndarray
-    RTT: np.ndarray
-    Rw: np.ndarray
-    pw: np.ndarray
-    RT: np.ndarray
-    pT: np.ndarray
-    J: np.ndarray
-    LU: np.ndarray
-    piv: np.ndarray
-    J1: np.ndarray
-    zd: np.ndarray
-    vp: np.ndarray
-    vT: np.ndarray
-    e: np.ndarray
-    dq: np.ndarray
-    rhs: np.ndarray
-    col: np.ndarray
-    Xw: np.ndarray
-    A: np.ndarray
-    qd_nom: np.ndarray
-    qdd0: np.ndarray
-    vel_lo: np.ndarray
-    vel_hi: np.ndarray
-    acc_lo: np.ndarray
-    acc_hi: np.ndarray
-    M: np.ndarray
-    B: np.ndarray
-    dirs: np.ndarray
-    scores: np.ndarray
-    q_probe: np.ndarray
-    Rw_p: np.ndarray
-    pw_p: np.ndarray
-    RT_p: np.ndarray
-    pT_p: np.ndarray
-    J_p: np.ndarray
-    filt_out: np.ndarray
-    phi_err: np.ndarray
-    Jv_lo: np.ndarray
-    Jv_hi: np.ndarray
-    qd_dir: np.ndarray
-    grad: np.ndarray
+    return [
+        ("time_law", "f8", (3,)),       # (s, ṡ, s̈) of the nominal time-law at the current sample
+        ("time_law_out", "f8", (JERK_OUT_LEN,)),  # jerk-filter scratch (planners.filters.kernels.jerk_filter_step)
+        ("target", "f8", (1,)),         # arc length the time-law is driven to
+        ("phi", "f8", (3,)),            # Φ = (α, β, γ) at the current sample
+        ("phid", "f8", (3,)),           # Φ̇
+        ("phidd", "f8", (3,)),          # Φ̈ applied over the last period
+        ("phi_hat", "f8", (3,)),        # Φ̂ from the orientation modifier
+        ("vel_min", "f8", (3,)),        # Φ̇⁻ handed to the NFS
+        ("vel_max", "f8", (3,)),        # Φ̇⁺
+        ("acc_min", "f8", (3,)),        # Φ̈⁻
+        ("acc_max", "f8", (3,)),        # Φ̈⁺
+        ("lam", "f8", (1,)),            # LP optimum λ
+        ("q", "f8", (n,)),              # published joint reference at the current sample
+        ("qd", "f8", (n,)),
+        ("qdd", "f8", (n,)),
+        ("q_next", "f8", (n,)),         # IK warm start for the next sample
+        ("qdd0_prev", "f8", (n,)),      # q̈₀ of the previous sample (EBE drift extrapolation)
+        ("V", "f8", (n, n)),            # eigenvectors of JᵀJ (warm start of the detector)
+        ("inv_j", "f8", (1,)),          # a = 1/j
+        ("inv_j_prev", "f8", (1,)),
+        ("rate", "f8", (1,)),           # b = |d(1/j)/dt|
+        ("alarm", "f8", (1,)),          # 1.0 while the detector's alarm is raised
+        ("alarm_left", "f8", (1,)),     # s the alarm stays raised without a new trigger
+        ("direction", "f8", (1,)),      # index into DIRECTIONS of the last choice (-1: none)
+        ("p_T", "f8", (3,)),            # nominal position at the current sample
+        ("R_T", "f8", (3, 3)),          # nominal orientation
+        ("R_mod", "f8", (3, 3)),        # modified orientation R̃
+    ]
 
 
-def new_state(n: int = 6) -> SASState:
-    z = np.zeros
-    return SASState(time_law=z(3), time_law_out=z(JERK_OUT_LEN), target=z(1), phi=z(3), phid=z(3),
-                    phidd=z(3), phi_hat=z(3), vel_min=z(3), vel_max=z(3), acc_min=z(3), acc_max=z(3),
-                    lam=z(1), q=z(n), qd=z(n), qdd=z(n), q_next=z(n), qdd0_prev=z(n), V=np.eye(n), inv_j=z(1),
-                    inv_j_prev=z(1), rate=z(1), alarm=z(1), alarm_left=z(1), direction=np.full(1, -1.0), p_T=z(3),
-                    R_T=np.eye(3), R_mod=np.eye(3))
+def new_state(n: int = 6) -> np.ndarray:
+    rec = new_record(state_fields(n))
+    st = view(rec)
+    st.V[...] = np.eye(n)
+    st.direction[0] = -1.0
+    st.R_T[...] = np.eye(3)
+    st.R_mod[...] = np.eye(3)
+    return rec
 
 
-def new_scratch(n: int = 6) -> SASScratch:
-    z = np.zeros
-    return SASScratch(vt=z(6), vt1=z(6), vt2=z(6), v_T=z(3), w_T=z(3), a_T=z(3), al_T=z(3),
-                      Rphi=z((3, 3)), Tm=z((3, 3)), drift=z(3), w_mod=z(3), al_mod=z(3), RTT=z((3, 3)),
-                      Rw=z((n, 3, 3)), pw=z((n, 3)), RT=z((3, 3)), pT=z(3), J=z((6, n)), LU=z((6, n)),
-                      piv=np.zeros(n, dtype=np.int64), J1=z((6, n)), zd=z((n, 3)), vp=z((n, 3)), vT=z(3),
-                      e=z(6), dq=z(n), rhs=z(6), col=z(6), Xw=z((n, 3)), A=z((n, 3)), qd_nom=z(n),
-                      qdd0=z(n), vel_lo=z(n), vel_hi=z(n), acc_lo=z(n), acc_hi=z(n), M=z((n, n)),
-                      B=z((n, n)), dirs=DIRECTIONS.copy(), scores=z(len(DIRECTIONS)), q_probe=z(n),
-                      Rw_p=z((n, 3, 3)), pw_p=z((n, 3)), RT_p=z((3, 3)), pT_p=z(3), J_p=z((6, n)),
-                      filt_out=z(3), phi_err=z(3), Jv_lo=z(6), Jv_hi=z(6), qd_dir=z(n), grad=z(3))
+def scratch_fields(n: int) -> list[tuple]:
+    """Per-cycle work arrays (never read before written within a cycle, but dirs)."""
+    f = "f8"
+    return [
+        ("vt", f, (6,)), ("vt1", f, (6,)), ("vt2", f, (6,)), ("v_T", f, (3,)), ("w_T", f, (3,)), ("a_T", f, (3,)),
+        ("al_T", f, (3,)), ("Rphi", f, (3, 3)), ("Tm", f, (3, 3)), ("drift", f, (3,)), ("w_mod", f, (3,)),
+        ("al_mod", f, (3,)), ("RTT", f, (3, 3)), ("Rw", f, (n, 3, 3)), ("pw", f, (n, 3)), ("RT", f, (3, 3)),
+        ("pT", f, (3,)), ("J", f, (6, n)), ("LU", f, (6, n)), ("piv", "i8", (n,)), ("J1", f, (6, n)),
+        ("zd", f, (n, 3)), ("vp", f, (n, 3)), ("vT", f, (3,)), ("e", f, (6,)), ("dq", f, (n,)), ("rhs", f, (6,)),
+        ("col", f, (6,)), ("Xw", f, (n, 3)), ("A", f, (n, 3)), ("qd_nom", f, (n,)), ("qdd0", f, (n,)),
+        ("vel_lo", f, (n,)), ("vel_hi", f, (n,)), ("acc_lo", f, (n,)), ("acc_hi", f, (n,)), ("M", f, (n, n)),
+        ("B", f, (n, n)),
+        ("dirs", f, DIRECTIONS.shape),       # the OM's directions (a copy of DIRECTIONS)
+        ("scores", f, (len(DIRECTIONS),)),
+        ("q_probe", f, (n,)), ("Rw_p", f, (n, 3, 3)), ("pw_p", f, (n, 3)), ("RT_p", f, (3, 3)), ("pT_p", f, (3,)),
+        ("J_p", f, (6, n)), ("filt_out", f, (3,)), ("phi_err", f, (3,)), ("Jv_lo", f, (6,)), ("Jv_hi", f, (6,)),
+        ("qd_dir", f, (n,)), ("grad", f, (3,)),
+    ]
 
 
-def new_lp() -> LPArrays:
-    return LPArrays(c=np.zeros(N_VARS), A=np.zeros((N_ROWS, N_VARS)), b=np.zeros(N_ROWS), x=np.zeros(N_VARS))
+def new_scratch(n: int = 6) -> np.ndarray:
+    rec = new_record(scratch_fields(n))
+    view(rec).dirs[...] = DIRECTIONS
+    return rec
