@@ -91,6 +91,12 @@ class LPSolver:
         return status
 
     @property
+    def buffers(self) -> tuple[np.ndarray, np.ndarray]:
+        """The workspace's storage (float64 and int64 flat buffers): numba code (the SAS cycle)
+        takes these two arrays and makes the named views in the kernel (``layout.work_views``)."""
+        return self._fbuf, self._ibuf
+
+    @property
     def x(self) -> np.ndarray:
         return self._x
 

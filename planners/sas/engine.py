@@ -149,7 +149,7 @@ class SAS:
         # with the custom solver the whole cycle is one numba kernel (the LP solved inside it)
         self._fused = None
         self._entries: dict = {}
-        if hasattr(self.solver, "work"):
+        if hasattr(self.solver, "buffers"):
             from planners.sas.fused import sas_cycle
 
             self._fused = sas_cycle
@@ -252,7 +252,7 @@ class SAS:
         if self._fused is not None and self.enabled:
             status, feasible, lp_status, code, case = self._bound(
                 "plain", self._fused, self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, st, sc,
-                lp, self.solver.work)
+                lp, *self.solver.buffers)
             if feasible:
                 self.case_counts[case] += 1
             return self.result.set(status, feasible, lp_status, code)
@@ -273,7 +273,7 @@ class SAS:
         if self._fused is not None and self.enabled:
             status, feasible, lp_status, code, case, self.hybrid_flags = self._bound(
                 "hybrid", sas_cycle_hybrid, self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll,
-                hp, st, sc, lp, self.solver.work, self.hs, self.la, bool(self.hold))
+                hp, st, sc, lp, *self.solver.buffers, self.hs, self.la, bool(self.hold))
             if feasible:
                 self.case_counts[case] += 1
             return self.result.set(status, feasible, lp_status, code)

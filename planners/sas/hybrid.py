@@ -190,13 +190,13 @@ def hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
 
 
 @kernel
-def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, work, hs, la, hold):
+def sas_cycle_hybrid(chain, P, tun, lim, true_lim, ll, hp, st, sc, lp, fbuf, ibuf, hs, la, hold):
     """planners.sas.fused.sas_cycle with the hybrid time-law step. Returns (status, feasible,
     lp_status, reference code, LP case, hybrid flags)."""
     status = hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la)
     if status != ST_OK:
         return status, False, -1, 0, 0, 0
-    feasible, lp_status, case = solve_ebe_lp(sc[0], lp[0], work)
+    feasible, lp_status, case = solve_ebe_lp(sc[0], lp[0], fbuf, ibuf)
     code = sas_orientation_step(tun, true_lim, st, sc, lp, feasible)
     flags = hybrid_time_law(hp, lim, ll, st, sc, hs, la, tun[0].period, hold)
     return status, feasible, lp_status, code, case, flags
