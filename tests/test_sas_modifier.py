@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from planners.kinematics.chain import chain_fk, chain_jacobian
+from planners.kinematics.chain import chain_fk, chain_jacobian, chain_record
 from planners.sas.detector import manipulability
 from planners.sas.orientation_modifier import (DIRECTIONS, amplitude, best_direction, best_direction_linear,
-                                               modify)
+                                               linear_fields, modify, new_probe_work, probe_fields)
 from planners.sas.synthesizer import rpy_matrix, rpy_rate_matrix
 from tests.sas_helpers import R_TOOL, Z_SINGULAR, kinematics
 
@@ -51,9 +51,9 @@ def test_newton_probe_matches_full_ik(x, dz):
         j_ik[i] = _svd_ratio(kin.jacobian_pin(q_i))
     scores = np.zeros(26)
     n = 6
-    best = best_direction(c.fix_R, c.fix_p, c.tool_R, c.tool_p, q, np.ascontiguousarray(A), r, DIRECTIONS,
-                          np.eye(6), np.zeros(n), np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((3, 3)),
-                          np.zeros(3), np.zeros((6, n)), np.zeros((n, n)), np.zeros((n, n)), scores)
+    probe = new_probe_work(probe_fields(n))
+    best = best_direction(chain_record(c), q, np.ascontiguousarray(A), r, DIRECTIONS, np.eye(6), probe)
+    scores[:] = probe.scores
     spread = j_ik.max() - j_ik.min()
     assert spread > 0
     # the probe's manipulability is the IK's to a small fraction of the spread between directions
@@ -65,10 +65,10 @@ def test_newton_probe_matches_full_ik(x, dz):
     chain_jacobian(Rw, pw, pT, Jc)
     V, B = np.eye(6), np.zeros((6, 6))
     manipulability(Jc, V, np.zeros((6, 6)), B, True)
-    lin = np.zeros(26)
-    best_lin = best_direction_linear(Rw, pw, pT, Jc, np.ascontiguousarray(A), r, DIRECTIONS, V, B, np.zeros((6, n)),
-                                     np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(3), np.zeros(6), np.zeros(6),
-                                     np.zeros(n), np.zeros(3), lin)
+    w = new_probe_work(linear_fields(n))
+    w.Rw[...], w.pw[...], w.pT[...], w.J[...], w.A[...], w.B[...] = Rw, pw, pT, Jc, A, B
+    best_lin = best_direction_linear(w, V, r, DIRECTIONS, np.zeros(3))
+    lin = w.scores
     assert np.abs(lin - j_ik).max() < 0.02 * spread
     assert best_lin == int(np.argmax(j_ik))
 

@@ -29,8 +29,8 @@ def ik_newton(geo, p_des, R_des, q, max_iter, w):
     """Newton IK from the warm start q (updated in place). Returns (status, pos_err, rot_err).
 
     ``geo``: the chain geometry (fields fix_R, fix_p, tool_R, tool_p); ``w``: its scratch (fields
-    Rw, pw, RT, pT, LU (the Jacobian, factored in place), piv, e, dq; ``chain_work_fields``), a
-    record or a NamedTuple.
+    Rw, pw, RT, pT, LU (the Jacobian, factored in place), piv, e, dq; ``chain_work_fields``), both
+    records.
 
     Each step solves J dq = [p_des - p_T; log(R_des R_T^T)] exactly: the path is followed, not
     approximated (no damping). Stops below IK_TOL_POS / IK_TOL_ROT.

@@ -106,8 +106,7 @@ def sas_sense(chain, P, tun, lim, st, sc):
     # OM, eqs. 4.6-4.8
     best = -1
     if on:
-        best = best_direction_linear(sc.Rw, sc.pw, sc.pT, sc.J, sc.A, tun.r, sc.dirs, st.V, sc.B, sc.J_p,
-                                     sc.zd, sc.vp, sc.vT, sc.Jv_lo, sc.Jv_hi, sc.qd_dir, sc.grad, sc.scores)
+        best = best_direction_linear(sc, st.V, tun.r, sc.dirs, sc.grad)
     st.direction[0] = best
     return ST_OK
 

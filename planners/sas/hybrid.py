@@ -182,9 +182,7 @@ def hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
     if hp.lookahead > 0.0 and st.alarm[0] > 0.0 and st.direction[0] >= 0.0:
         forward = st.target[0] >= st.time_law[0]
         c = min(amplitude(om_speed(tun, st, sc), st.inv_j[0], tun.lambda1, tun.lambda2), tun.max_dev)
-        st.direction[0] = best_direction_ahead(chain, P, hp.length, st.time_law[0], forward, hp.lookahead, tun.r,
-                                               sc.dirs, 1.0 / st.inv_j[0], sc.grad, sc.Rphi, sc.Tm, st.q, st.phi,
-                                               c, la, sc.scores)
+        st.direction[0] = best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c)
     sas_lp_arrays(tun, st, sc, lp)
     return ST_OK
 

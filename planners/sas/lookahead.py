@@ -96,8 +96,7 @@ def _pose_gradient(chain, P, s, Rphi, Tm, r, dirs, la, i):
     jv = manipulability(la.J, V, la.M, la.B, True)
     if not jv > 0.0:
         return False
-    best_direction_linear(la.Rw, la.pw, la.pT, la.J, la.A, r, dirs, V, la.B, la.dJ, la.zd, la.vp, la.vT,
-                          la.Jv_lo, la.Jv_hi, la.qd_dir, la.g, la.scores)
+    best_direction_linear(la, V, r, dirs, la.g)
     la.j[i + 1] = jv
     for c in range(3):
         la.grad[i + 1, c] = la.g[c]
@@ -105,9 +104,25 @@ def _pose_gradient(chain, P, s, Rphi, Tm, r, dirs, la, i):
 
 
 @kernel
-def best_direction_ahead(chain, P, length, s, forward, distance, r, dirs, j0, grad0, Rphi, Tm, q_now, phi, c, la,
-                         scores):
-    """Index of the direction of largest min_i [j_i + ∇j_i · (c d̂ − Φ)] (module doc); -1 if none."""
+def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
+    """Index of the direction of largest min_i [j_i + ∇j_i · (c d̂ − Φ)] (module doc); -1 if none.
+
+    The records of planners.sas.state: from s = st.time_law[0] over hp.lookahead of the path (length
+    hp.length), probe tun.r, directions sc.dirs; at the current pose j = 1 / st.inv_j[0] and ∇j =
+    sc.grad (the OM's), R(Φ), T(Φ) in sc.Rphi, sc.Tm, q = st.q, Φ = st.phi; scores into sc.scores.
+    """
+    length = hp.length
+    s = st.time_law[0]
+    distance = hp.lookahead
+    r = tun.r
+    dirs = sc.dirs
+    j0 = 1.0 / st.inv_j[0]
+    grad0 = sc.grad
+    Rphi = sc.Rphi
+    Tm = sc.Tm
+    q_now = st.q
+    phi = st.phi
+    scores = sc.scores
     K = la.q.shape[0]
     la.j[0] = j0
     for c in range(3):
@@ -127,17 +142,17 @@ def best_direction_ahead(chain, P, length, s, forward, distance, r, dirs, j0, gr
     best = -1
     best_score = -math.inf
     for m in range(dirs.shape[0]):
-        sc = math.inf
+        worst = math.inf
         for i in range(K + 1):
             if la.j[i] < 0.0:
                 continue
             v = la.j[i]
             for a in range(3):
                 v += la.grad[i, a] * (c * dirs[m, a] - phi[a])
-            if v < sc:
-                sc = v
-        scores[m] = sc
-        if sc > best_score:
-            best_score = sc
+            if v < worst:
+                worst = v
+        scores[m] = worst
+        if worst > best_score:
+            best_score = worst
             best = m
     return best

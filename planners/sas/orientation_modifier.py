@@ -26,6 +26,7 @@ import numpy as np
 
 from rtcore.contracts.kernels import kernel
 from planners.kinematics.chain import chain_fk, chain_jacobian, chain_jacobian_dot
+from planners.records import new_record
 from planners.sas.detector import manipulability
 
 
@@ -45,13 +46,38 @@ def amplitude(speed, inv_j, lambda1, lambda2):
     return (lambda1 * speed + lambda2) * inv_j
 
 
+def probe_fields(n: int = 6, n_dirs: int = 26) -> list[tuple]:
+    """The scratch of ``best_direction`` as record fields (q_probe, the poses and J of chain_fk /
+    chain_jacobian, the detector's M, B, the scores)."""
+    return [("q_probe", "f8", (n,)), ("Rw", "f8", (n, 3, 3)), ("pw", "f8", (n, 3)), ("RT", "f8", (3, 3)),
+            ("pT", "f8", (3,)), ("J", "f8", (6, n)), ("M", "f8", (n, n)), ("B", "f8", (n, n)),
+            ("scores", "f8", (n_dirs,))]
+
+
+def linear_fields(n: int = 6, n_dirs: int = 26) -> list[tuple]:
+    """The inputs and scratch of ``best_direction_linear`` as record fields (a part of the SAS
+    scratch and of the look-ahead record, planners.sas.state / lookahead)."""
+    return [("Rw", "f8", (n, 3, 3)), ("pw", "f8", (n, 3)), ("pT", "f8", (3,)), ("J", "f8", (6, n)),
+            ("A", "f8", (n, 3)), ("B", "f8", (n, n)), ("dJ", "f8", (6, n)), ("zd", "f8", (n, 3)),
+            ("vp", "f8", (n, 3)), ("vT", "f8", (3,)), ("Jv_lo", "f8", (6,)), ("Jv_hi", "f8", (6,)),
+            ("qd_dir", "f8", (n,)), ("scores", "f8", (n_dirs,))]
+
+
+def new_probe_work(fields: list[tuple]):
+    """A zeroed record of ``probe_fields`` or ``linear_fields`` as a numpy.record (tests)."""
+    return new_record(fields).view(np.recarray)[0]
+
+
 @kernel
-def best_direction(fix_R, fix_p, tool_R, tool_p, q, A, r, dirs, V, q_probe, Rw, pw, RT, pT, J, M, B, scores):
+def best_direction(geo, q, A, r, dirs, V, w):
     """Index of the direction of highest manipulability after a probe rotation r (eq. 4.6).
 
-    scores[i] receives j(q + r A d_i). V (the eigenvectors at q) warm-starts every probe and is not
-    modified.
+    ``geo``: the chain geometry record (fix_R, fix_p, tool_R, tool_p); ``w``: a record with the
+    fields of ``probe_fields``. w.scores[i] receives j(q + r A d_i). V (the eigenvectors at q)
+    warm-starts every probe and is not modified.
     """
+    fix_R, fix_p, tool_R, tool_p = geo.fix_R, geo.fix_p, geo.tool_R, geo.tool_p
+    q_probe, Rw, pw, RT, pT, J, M, B, scores = w.q_probe, w.Rw, w.pw, w.RT, w.pT, w.J, w.M, w.B, w.scores
     n = q.shape[0]
     best = -1
     best_j = -1.0
@@ -87,9 +113,13 @@ def modify(alarm_on, speed, inv_j, lambda1, lambda2, best, dirs, phi_hat):
 
 
 @kernel
-def best_direction_linear(Rw, pw, pT, J, A, r, dirs, V, B, dJ, zd, vp, vT, Jv_lo, Jv_hi, qd_dir, grad, scores):
-    """First-order closed form of best_direction (module doc); Rw, pw, pT, J at the current q and
-    V, diag(B) the eigenpairs of JᵀJ left by the detector."""
+def best_direction_linear(w, V, r, dirs, grad):
+    """First-order closed form of best_direction (module doc). ``w``: a record with the fields of
+    ``linear_fields`` (the SAS scratch, the look-ahead record): Rw, pw, pT, J at the current q, A,
+    and diag(B) with V the eigenpairs of JᵀJ left by the detector; ∇_Φ j into grad, the scores
+    into w.scores."""
+    Rw, pw, pT, J, A, B = w.Rw, w.pw, w.pT, w.J, w.A, w.B
+    dJ, zd, vp, vT, Jv_lo, Jv_hi, qd_dir, scores = w.dJ, w.zd, w.vp, w.vT, w.Jv_lo, w.Jv_hi, w.qd_dir, w.scores
     n = V.shape[0]
     lo = 0
     hi = 0

@@ -166,7 +166,7 @@ def scratch_fields(n: int) -> list[tuple]:
         ("dirs", f, DIRECTIONS.shape),       # the OM's directions (a copy of DIRECTIONS)
         ("scores", f, (len(DIRECTIONS),)),
         ("q_probe", f, (n,)), ("Rw_p", f, (n, 3, 3)), ("pw_p", f, (n, 3)), ("RT_p", f, (3, 3)), ("pT_p", f, (3,)),
-        ("J_p", f, (6, n)), ("filt_out", f, (3,)), ("phi_err", f, (3,)), ("Jv_lo", f, (6,)), ("Jv_hi", f, (6,)),
+        ("dJ", f, (6, n)), ("filt_out", f, (3,)), ("phi_err", f, (3,)), ("Jv_lo", f, (6,)), ("Jv_hi", f, (6,)),
         ("qd_dir", f, (n,)), ("grad", f, (3,)),
     ]
 
