@@ -285,6 +285,11 @@ class JerkFilterBank:
         """The bounds channel i's filter uses now."""
         return JerkBounds(*(float(x) for x in self._bufs["bounds"][i]))
 
+    def rests_at(self, target: np.ndarray, tol_x: float = 1e-12, tol_v: float = 1e-12, tol_a: float = 1e-9) -> bool:
+        """Every channel at ``target`` and at rest (to the tolerances)."""
+        return bool(np.all(np.abs(self.x - target) < tol_x) and np.all(np.abs(self.v) < tol_v)
+                    and np.all(np.abs(self.a) < tol_a))
+
     def set_state(self, i: int, state: Sequence[float]) -> None:
         self._bufs[i:i + 1][["x", "v", "a"]] = _check_state(state, 3)
         self._bufs[i:i + 1][["xlo", "vlo", "alo"]] = (0.0, 0.0, 0.0)

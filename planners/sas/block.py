@@ -315,9 +315,7 @@ class SASBlock(Block):
 
     def _step_rejoin(self) -> bool:
         """One sample of the move back onto the path; False once there (the SAS plans again)."""
-        b = self._stop_bank
-        if (np.all(np.abs(b.x - self._stop_target) < 1e-12) and np.all(np.abs(b.v) < 1e-12)
-                and np.all(np.abs(b.a) < 1e-9)):
+        if self._stop_bank.rests_at(self._stop_target):
             self._rejoin = None
             return False
         self._step_joint_stop()

@@ -400,9 +400,7 @@ class CartesianTSSBlock(Block):
 
     def _step_rejoin(self) -> bool:
         """One sample of the move back onto the path; False once there (the TSS plans again)."""
-        b = self._stop_bank
-        if (np.all(np.abs(b.x - self._stop_target) < 1e-12) and np.all(np.abs(b.v) < 1e-12)
-                and np.all(np.abs(b.a) < 1e-9)):
+        if self._stop_bank.rests_at(self._stop_target):
             self._rejoin = False
             return False
         self._step_stop()
