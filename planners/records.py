@@ -17,10 +17,14 @@ from __future__ import annotations
 import numpy as np
 from numba import types
 
+from rtcore.contracts.kernels import interpreted
+
 
 def new_record(fields: list[tuple]) -> np.ndarray:
-    """A zeroed record of the given (name, dtype[, shape]) fields, shape (1,)."""
-    return np.zeros(1, dtype=np.dtype(fields))
+    """A zeroed record of the given (name, dtype[, shape]) fields, shape (1,). Interpreted
+    kernels (``rtcore check``) read ``rec[0].name`` as numba does: a ``np.recarray`` there."""
+    rec = np.zeros(1, dtype=np.dtype(fields))
+    return rec.view(InterpretedRecord) if interpreted() else rec
 
 
 def kind_of(numba_type) -> str | None:
@@ -61,7 +65,79 @@ def law_reference(law, t, st):
     raise NotImplementedError  # pragma: no cover
 
 
-def view(rec: np.ndarray) -> np.record:
-    """Attribute access to a (1,) record from Python: ``view(rec).q`` is a writable view of the
-    nested field q, ``view(rec).x = 1.0`` sets the scalar field x (kernels take ``rec`` itself)."""
-    return rec.view(np.recarray)[0]
+def view(rec: np.ndarray, i: int = 0) -> "RecordView":
+    """Attribute access to record ``i`` of a record array from Python: ``view(rec).q`` is a
+    writable view of the nested field q, ``view(rec).x = 1.0`` sets the scalar field x (kernels
+    take ``rec`` itself).
+
+    The views are made once: an attribute read is a slot read (~30 ns), where numpy's
+    ``np.record`` resolves each name through the dtype (~2 µs, dozens per SAS cycle)."""
+    cls = _VIEW_CLASSES.get(rec.dtype)
+    if cls is None:
+        cls = _VIEW_CLASSES[rec.dtype] = _view_class(rec.dtype)
+    return cls(rec, i)
+
+
+class RecordView:
+    """Base of the per-dtype view classes :func:`view` builds."""
+
+    __slots__ = ("record",)
+
+    def __getitem__(self, name: str):
+        return getattr(self, name)
+
+    def __setitem__(self, name: str, value) -> None:
+        if isinstance(getattr(type(self), name, None), property):
+            setattr(self, name, value)
+        else:
+            getattr(self, name)[...] = value
+
+
+_VIEW_CLASSES: dict[np.dtype, type] = {}
+
+
+def _scalar_property(name: str) -> property:
+    def get(self):
+        return getattr(self, "_s_" + name)[0]
+
+    def set_(self, value):
+        getattr(self, "_s_" + name)[0] = value
+
+    return property(get, set_, doc=f"scalar field {name}")
+
+
+def _view_class(dtype: np.dtype) -> type:
+    nested = [n for n in dtype.names if dtype[n].shape]
+    scalars = [n for n in dtype.names if not dtype[n].shape]
+    ns: dict = {"__slots__": tuple(nested) + tuple("_s_" + n for n in scalars)}
+
+    def __init__(self, rec, i=0):
+        rec = np.asarray(rec).view(np.ndarray)
+        self.record = rec
+        for n in nested:
+            setattr(self, n, rec[n][i])
+        for n in scalars:
+            setattr(self, "_s_" + n, rec[n][i:i + 1])
+
+    ns["__init__"] = __init__
+    for n in scalars:
+        ns[n] = _scalar_property(n)
+    return type("RecordView", (RecordView,), ns)
+
+
+class InterpretedRecord(np.ndarray):
+    """A record array as interpreted kernels see it (``NUMBA_DISABLE_JIT``): ``rec[i]`` is a
+    :func:`view` of element i and ``rec.name`` the field array, the field winning over ndarray's
+    own attributes (``T``, ``flags``, ``base``), as in numba."""
+
+    def __getitem__(self, key):
+        if isinstance(key, (int, np.integer)):
+            return view(self, int(key))
+        out = np.ndarray.__getitem__(self, key)
+        return out.view(np.ndarray) if isinstance(key, str) else out
+
+    def __getattribute__(self, name):
+        fields = np.ndarray.__getattribute__(self, "dtype").fields
+        if fields is not None and name in fields:
+            return np.ndarray.__getitem__(self, name).view(np.ndarray)
+        return np.ndarray.__getattribute__(self, name)

@@ -10,6 +10,7 @@ import argparse
 import importlib.util
 import logging
 import signal
+import subprocess
 import sys
 from drivers import BACKENDS
 from rtcore.client import DEFAULT_ENDPOINT, cmd_echo, cmd_list, cmd_send
@@ -163,7 +164,18 @@ def cmd_check(args) -> int:
         print("rtcore check: give a config (or --kinds)", file=sys.stderr)
         return 2
     from rtcore import compile_progress
+    from rtcore.contracts.kernels import interpret_from_now
 
+    # the config is built as `run` builds it, with the kernels interpreted: nothing compiles
+    if not args.compiled and interpret_from_now():
+        try:
+            return _check(args)
+        except Exception as exc:  # noqa: BLE001 - Python arithmetic is stricter than numba's
+            print(f"rtcore check: the interpreted build failed ({type(exc).__name__}: {exc}); "
+                  "checking again with compiled kernels (--compiled)", file=sys.stderr)
+            cmd = [sys.executable, "-c", "import sys; from rtcore.cli import main; sys.exit(main(sys.argv[1:]))",
+                   "check", "--compiled", args.config]
+            return subprocess.run(cmd, check=False).returncode
     with compile_progress.reporting():
         return _check(args)
 
@@ -341,6 +353,9 @@ def _check_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kinds", action="store_true",
                    help="list the block, plant, emulator, driver and constraint kinds a config may name "
                         "(default: check the config)")
+    p.add_argument("--compiled", action="store_true",
+                   help="build the config with compiled kernels, as `run` does (default: interpreted, "
+                        "so a check never waits for the compiler)")
     p.set_defaults(func=cmd_check)
 
 

@@ -134,7 +134,7 @@ def _new_buffers(n_vars, n_rows, primal_tol, dual_tol, pivot_tol, singular_tol, 
     ibuf = np.zeros(ni, dtype=np.int64)
     ibuf[0] = n
     ibuf[1] = m
-    work = work_views.py_func(fbuf, ibuf)
+    work = getattr(work_views, "py_func", work_views)(fbuf, ibuf)  # plain Python when interpreted
     work.x[:] = np.nan
     work.fout[:] = np.nan
     work.art_sign[:] = 1.0

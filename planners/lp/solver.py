@@ -8,6 +8,7 @@ from planners.lp.layout import (F_MAX_VIOLATION, F_OBJECTIVE, INFEASIBLE, INVALI
                                 I_BLAND, I_CASE, I_COLD, I_HAVE_BASIS, I_ITER, I_STATUS, OPTIMAL,
                                 STATUS_NAMES, UNBOUNDED, _DEFAULTS, _new_buffers)
 from planners.lp.solve import _solve_flat
+from rtcore.contracts.kernels import interpreted
 
 _F1 = types.Array(types.float64, 1, "C")
 _SIGNATURE = (_F1, types.Array(types.float64, 2, "C"), _F1, _F1, types.Array(types.int64, 1, "C"))
@@ -17,6 +18,8 @@ def _exact_solver():
     """``_solve_flat`` compiled for float64 C-contiguous writable inputs only: any other input
     (float32, int, 1-d A, strided or read-only arrays) raises TypeError instead of compiling a
     specialisation, and ``solve`` diagnoses or copies it."""
+    if interpreted():
+        return _solve_flat
     if _SIGNATURE not in _solve_flat.overloads:
         _solve_flat.compile(_SIGNATURE)
     _solve_flat.disable_compile()

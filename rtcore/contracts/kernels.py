@@ -9,7 +9,8 @@ choice, the arithmetic is the same). ``@kernel(fastmath=True)`` lets LLVM reasso
 Numba validates a cached kernel against its own source file only; a kernel that inlines one from
 another module (the scaling engine inlines every constraint's overload) would keep running the old
 code after that module changed. The cache therefore lives in a directory keyed by a hash of every
-source a config may load: the project's packages, ``tests/`` (test constraints), and the modules a
+source a config may load: the project's packages, the ``tests/`` that make kernels (test
+constraints; editing a test does not recompile the project), and the modules a
 config allows (``allowed_modules``, :func:`cover`). Every kernel made with ``@kernel`` is rekeyed
 when that set grows, so an edited extension never runs stale compiled code.
 
@@ -59,12 +60,23 @@ def _hash_files(h, files) -> None:
 _project: str | None = None
 
 
+def _makes_kernels(path: Path) -> bool:
+    try:
+        src = path.read_bytes()
+    except OSError:
+        return True
+    return b"rtcore.contracts.kernels" in src or b"numba.extending" in src
+
+
 def _project_digest() -> str:
     global _project
     if _project is None:
         h = hashlib.sha256()
         for pkg in _PACKAGES:
-            _hash_files(h, sorted((ROOT / pkg).rglob("*.py")))
+            files = sorted((ROOT / pkg).rglob("*.py"))
+            if pkg == "tests":  # only the tests that make kernels (test constraints), not every test
+                files = [f for f in files if _makes_kernels(f)]
+            _hash_files(h, files)
         _project = h.hexdigest()
     return _project
 
@@ -135,10 +147,27 @@ def kernel(fn=None, *, inline: bool = False, fastmath: bool = False):
     return wrap if fn is None else wrap(fn)
 
 
+def interpreted() -> bool:
+    """Whether kernels run as plain Python (``NUMBA_DISABLE_JIT=1``: ``rtcore check`` on a cold
+    cache validates a config by building it this way, without compiling)."""
+    return bool(numba.config.DISABLE_JIT)
+
+
+def interpret_from_now() -> bool:
+    """Make every kernel decorated from now on plain Python (``rtcore check``: a config is built,
+    and so validated, without compiling). False, and nothing changed, once a kernel was made."""
+    if _dispatchers:
+        return False
+    numba.config.DISABLE_JIT = True
+    return True
+
+
 def entry_point(disp, *types):
     """The compiled overload of kernel ``disp`` for exactly these numba types, callable without
     the dispatcher's type resolution (numba resolves a structured array in Python, a cost per
     call). Only for callers that always pass those types: a filter's own record, Python floats."""
+    if interpreted():
+        return disp
     return disp.compile(tuple(types))
 
 
@@ -146,6 +175,8 @@ def bound_to(disp, *args):
     """``entry_point`` of ``disp`` for the types of ``args``: for a caller that passes the same
     objects (records, arrays, tuples of them) every cycle, so the dispatcher's per-call type
     resolution (microseconds for tuples of records) is paid once."""
+    if interpreted():
+        return disp
     return entry_point(disp, *(numba.typeof(a) for a in args))
 
 
