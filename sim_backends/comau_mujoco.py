@@ -24,9 +24,38 @@ from rtcore.contracts.errors import ParamError
 from rtcore.contracts.params import boolean, mapping, number, text, unknown_keys
 from rtcore.contracts.target import TargetSpec
 from rtcore.contracts.block import Block
+from rtcore.contracts.kernels import bound_to, kernel
 
 DEFAULT_MODEL = Path(__file__).resolve().parent / "models" / "comau_smartsix.xml"
 DEFAULT_BANDWIDTH_HZ = (6.0, 6.0, 6.0, 10.0, 10.0, 10.0)
+
+
+@kernel
+def servo_torque(tau, q_ref, qd_ref, qdd_ref, t, qpos, qvel, bias, bias_on, kp, kd):
+    """PD torque toward the reference interpolated t into the period (+ bias), as the module
+    docstring writes it, into tau; the same operations in the same order as numpy would do them."""
+    for i in range(tau.shape[0]):
+        e = q_ref[i] + qd_ref[i] * t + 0.5 * qdd_ref[i] * t * t - qpos[i]
+        ed = qd_ref[i] + qdd_ref[i] * t - qvel[i]
+        u = kp[i] * e
+        u += kd[i] * ed
+        if bias_on:
+            u += bias[i]
+        tau[i] = u
+
+
+@kernel
+def saturate(tau, effort, saturated, ctrl):
+    """Clip tau to +-effort into ctrl, counting the joints at the limit."""
+    for i in range(tau.shape[0]):
+        u = tau[i]
+        if abs(u) >= effort[i]:
+            saturated[i] += 1
+        if u > effort[i]:
+            u = effort[i]
+        elif u < -effort[i]:
+            u = -effort[i]
+        ctrl[i] = u
 
 
 class ComauPlant(Block):
@@ -77,6 +106,8 @@ class ComauPlant(Block):
         self._tau = np.zeros(self.n)
         self._started = False
         self._sig = None
+        self._dt = dt
+        self._servo = None
 
     @classmethod
     def from_config(cls, params: dict, target: TargetSpec | None, period: float) -> "ComauPlant":
@@ -140,26 +171,28 @@ class ComauPlant(Block):
         self._tcp[:] = self.data.site_xpos[self.site]
 
     def step(self, k: int) -> None:
-        q_ref, qd_ref, qdd_ref = self._q_ref, self._qd_ref, self._qdd_ref
         if not self._started:  # the arm stands at the first published reference
-            self._start_at(q_ref, np.zeros(self.n))
-        dt = self.model.opt.timestep
+            self._start_at(self._q_ref, np.zeros(self.n))
         d = self.data
+        if self._servo is None:
+            # MuJoCo's arrays are views of its data, made once; the two kernels bound to them once
+            self._d = (d.qpos, d.qvel, d.qfrc_bias, d.ctrl)
+            qpos, qvel, bias, ctrl = self._d
+            self._servo = bound_to(servo_torque, self._tau, self._q_ref, self._qd_ref, self._qdd_ref, 0.0, qpos,
+                                   qvel, bias, self.bias_compensation, self.kp, self.kd)
+            self._saturate = bound_to(saturate, self._tau, self.effort, self.saturated, ctrl)
+        qpos, qvel, bias, ctrl = self._d
+        servo, sat = self._servo, self._saturate
+        tau, q_ref, qd_ref, qdd_ref = self._tau, self._q_ref, self._qd_ref, self._qdd_ref
+        bias_on, kp, kd, effort, saturated = self.bias_compensation, self.kp, self.kd, self.effort, self.saturated
+        model, dt, step = self.model, self._dt, mujoco.mj_step
         for j in range(self.substeps):
-            tau = j * dt
-            e = q_ref + qd_ref * tau + 0.5 * qdd_ref * tau * tau - d.qpos
-            ed = qd_ref + qdd_ref * tau - d.qvel
-            np.multiply(self.kp, e, out=self._tau)
-            self._tau += self.kd * ed
-            if self.bias_compensation:
-                self._tau += d.qfrc_bias
+            servo(tau, q_ref, qd_ref, qdd_ref, j * dt, qpos, qvel, bias, bias_on, kp, kd)
             if self.accel_feedforward:
-                mujoco.mj_fullM(self.model, d, self._M)
-                self._tau += self._M @ qdd_ref
-            self.saturated += np.abs(self._tau) >= self.effort
-            np.clip(self._tau, -self.effort, self.effort, out=self._tau)
-            d.ctrl[:] = self._tau
-            mujoco.mj_step(self.model, d)
+                mujoco.mj_fullM(model, d, self._M)
+                tau += self._M @ qdd_ref
+            sat(tau, effort, saturated, ctrl)
+            step(model, d)
         self._publish()
 
     def status(self) -> dict:
