@@ -286,10 +286,12 @@ class LimitGuard:
         self._pass = entry_point(guard_pass, *(numba.typeof(x) for x in args)) if vectors_ok else guard_pass
 
     def reset(self, q0: np.ndarray) -> None:
-        """Start at rest at ``q0`` (the initial measured position)."""
+        """Start a run at rest at ``q0`` (the initial measured position)."""
         self._set_rest_history(q0)
         self.state = RUNNING
         self.reason = ""
+        self.stops = 0
+        self.violations = 0
         self._events.clear()
 
     def _set_rest_history(self, q: np.ndarray) -> None:

@@ -108,6 +108,7 @@ class Pipeline:
         self.k0 = 0  # the run's sample index of the pipeline's first sample (after an approach move)
 
     def reset(self) -> None:
+        self.stopped_by = []  # a reset pipeline runs: no stop to resume from
         for block in self.blocks:
             block.reset()
         if self.plant is not None:

@@ -231,21 +231,37 @@ class Runtime:
         self.record.open()
 
     def _warm_up(self, q0: np.ndarray) -> None:
-        """Step pipeline, guard, plant and recorder once, then reset them all.
+        """Step pipeline, guard, plant and recorder, through a stop and its resume, then reset
+        them all.
 
         The first call of every numba kernel and of each block's code is far slower than the
-        steady state (dispatch, cache loading); doing it before the clock starts keeps cycle 0
-        on time instead of starting the run with an overrun burst."""
+        steady state (dispatch, cache loading: up to ~0.1 s for a block's stop kernels); doing it
+        before the clock starts keeps cycle 0, and the run's first stop, on time instead of
+        starting them with an overrun burst."""
         sig = self.signals
         bank = self.pipeline.bank.copy()
-        self.pipeline.step(0)
-        self.guard.step(0)
-        self.pipeline.step_plant(0)
+        pipeline, guard = self.pipeline, self.guard
+        for block in pipeline.blocks:
+            block.warm_up()
+        pipeline.step(0)
+        guard.step(0)
+        pipeline.step_plant(0)
+        # a block's own stop and resume (on its path), then the guard's joint-space stop
+        if pipeline.controlled_stop("warm-up"):
+            for k in (1, 2):
+                pipeline.step(k)
+                guard.step(k)
+            pipeline.at_rest()
+            pipeline.resume()
+            pipeline.step(3)
+            guard.step(3)
+        guard.safe_stop("warm-up", 4)
+        guard.step(4)
         ring = self.record.ring
         if ring is not None:
             ring.record(0, 0)
             ring.count = 0
-        self.stats.status_summary()
+        self.stats.warm_up()
         self.guard.drain_events()
         self.pipeline.drain_events()
         self.pipeline.bank[:] = bank

@@ -290,6 +290,16 @@ class JerkFilterBank:
         return bool(np.all(np.abs(self.x - target) < tol_x) and np.all(np.abs(self.v) < tol_v)
                     and np.all(np.abs(self.a) < tol_a))
 
+    def rest_at(self, q) -> None:
+        """Every channel at rest at ``q``, as built: no last jerk, warm start or low words left
+        of an earlier motion (a block's reset after the runtime's warm-up)."""
+        b = self._bufs
+        b["x"] = q
+        for name in ("v", "a", "u", "xlo", "vlo", "alo"):
+            b[name] = 0.0
+        b["cache"] = 0.0
+        self.resync()
+
     def set_state(self, i: int, state: Sequence[float]) -> None:
         self._bufs[i:i + 1][["x", "v", "a"]] = _check_state(state, 3)
         self._bufs[i:i + 1][["xlo", "vlo", "alo"]] = (0.0, 0.0, 0.0)

@@ -157,11 +157,15 @@ class JointFilterBlock(Block):
         self.scaling = signals["scaling"]
         self.bounds_active = signals["bounds_active"]
 
+    def warm_up(self) -> None:
+        """The timed moves' law (first called by a waypoint with a duration), on scratch arrays."""
+        n = self.r.shape[0]
+        scratch = np.zeros((3, n))
+        quintic_law(self.law_q0, self.law_q1, 0.5, 1.0, 1.0, scratch[0], scratch[1], scratch[2])
+
     def reset(self) -> None:
         """Start at rest at the measured position (``q_meas`` holds it at reset)."""
-        self.bank.x[:] = self.q_meas
-        self.bank.v[:] = 0.0
-        self.bank.a[:] = 0.0
+        self.bank.rest_at(self.q_meas)
         self.goal[:] = self.q_meas
         self.law_tau = 1.0
         self.index = -1

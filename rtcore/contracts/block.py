@@ -19,6 +19,7 @@ probes for them:
 - faults: a block that latches a fault (it stopped producing its plan) reports it with
   ``fault()``; ``clear_fault()`` is the ``reset`` command's way out (then ``resume``).
 - ``status()`` (JSON-able dict, ~10 Hz) and ``events()`` (typed events, drained every cycle).
+- ``warm_up()``: call the kernels of paths a few steps and a stop do not reach (before the loop).
 
 Bad params are a :class:`~rtcore.contracts.errors.ParamError` (key relative to the params);
 any other exception from ``from_config`` is a programming error and surfaces as a traceback.
@@ -55,6 +56,11 @@ class Block:
 
     def reset(self) -> None:
         pass
+
+    def warm_up(self) -> None:
+        """Call the kernels of code paths the runtime's warm-up (a few steps, a controlled stop
+        and its resume) does not visit, so their first call is not in the loop; the block is
+        reset after."""
 
     def step(self, k: int) -> None:
         raise NotImplementedError(f"{type(self).__name__}.step")
