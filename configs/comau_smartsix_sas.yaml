@@ -17,6 +17,10 @@ target:
     - {name: joint_6, position: [-12.566371, 12.566371], velocity: 10.0, acceleration: 100.0, jerk: 100000.0, initial: 1.391528910}
 period: 0.002
 clock: realtime
+# spin the whole 2 ms period instead of sleeping to 0.5 ms before the deadline: a core that sleeps
+# comes back with cold caches (compute p50 ~4x, p99 ~2x here; docs/runtime.md); no SCHED_FIFO
+# priority with it (the kernel's RT throttling stops a task that never sleeps)
+scheduler: {margin: 0.002}
 pipeline:
   - type: sas
     params:

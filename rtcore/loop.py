@@ -7,7 +7,8 @@ One cycle k (release time t0 + k T):
 3. once the duration is over or an exit was requested, start the final stop (once);
 4. step the pipeline, then the LimitGuard, which may replace the reference by its safe stop;
 5. publish the checked reference (flags: safe stop, scaled, late), step the plant;
-6. record the signal bank, emit the cycle's events, and the status every ~100 ms of sample time;
+6. record the signal bank, emit the cycle's events, and the status every ~100 ms of sample time
+   (built over three cycles: rtcore.status);
 7. account lateness and compute time; an overrun burst of K cycles triggers a stop.
 
 The sample index is never skipped: a late cycle publishes its own reference late (flagged), and
@@ -24,6 +25,7 @@ import numpy as np
 from rtcore.approach import APPROACH_DONE
 from rtcore.contracts.events import EventType
 from rtcore.contracts.vocabulary import FLAG_LATE, FLAG_SAFE_STOP, FLAG_SCALED
+from rtcore.status import PHASES as STATUS_PHASES
 from rtcore.stop_supervisor import EXIT_STOP_PREFIX, STOP_TIMEOUT
 
 STOP_TIMEOUT_S = 60.0
@@ -115,9 +117,11 @@ class CycleLoop:
             if recorder is not None:
                 recorder.record(k, flags)
             self._events(k)
-            if k % status_every == 0:
-                rt.rejections.flush(k, commands.dropped)
-                rt.status.publish(k)
+            phase = k % status_every
+            if phase < STATUS_PHASES:
+                if phase == 0:
+                    rt.rejections.flush(k, commands.dropped)
+                rt.status.step(k)
             if progress_every and k % progress_every == 0 and 0 < k <= n_cycles:  # not while braking after the end
                 print(f"  {100 * k // n_cycles:3d} % ({k}/{n_cycles} cycles)", file=sys.stderr, flush=True)
             t_end = monotonic_ns()

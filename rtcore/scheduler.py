@@ -12,6 +12,7 @@ import gc
 import logging
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -24,6 +25,7 @@ log = logging.getLogger("rtcore.scheduler")
 _logged_refusals: set[str] = set()
 
 MCL_CURRENT = 1
+SWITCH_INTERVAL_S = 1e-4  # the GIL hand-over bound while a real-time loop runs
 MCL_FUTURE = 2
 
 
@@ -49,6 +51,7 @@ class RealtimeSetup:
         self._old_affinity: set[int] | None = None
         self._locked = False
         self._gc = False
+        self._old_switch: float | None = None
 
     def apply(self) -> dict[str, str]:
         spec = self.spec
@@ -80,6 +83,12 @@ class RealtimeSetup:
                     self.results["mlockall"] = "locked"
             except (OSError, AttributeError) as exc:
                 _refused("mlockall", "mlockall", str(exc), self.results)
+        # a thread waiting for the GIL asks its holder to drop it after the switch interval
+        # (5 ms by default: longer than the period); the loop waits at most this long behind
+        # the Zenoh and decoder threads' Python code
+        self._old_switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._old_switch, SWITCH_INTERVAL_S))
+        self.results["switch_interval"] = f"{sys.getswitchinterval() * 1e6:.0f} us"
         if spec.freeze_gc:
             gc.collect()
             gc.freeze()
@@ -89,6 +98,9 @@ class RealtimeSetup:
         return self.results
 
     def restore(self) -> None:
+        if self._old_switch is not None:
+            sys.setswitchinterval(self._old_switch)
+            self._old_switch = None
         if self._gc:
             gc.enable()
             gc.unfreeze()
@@ -192,6 +204,20 @@ def hist_add(hist, value_ns):
 
 
 @kernel
+def window_percentiles(ring, end, m, scratch, out):
+    """p50, p99 and max of the m ring entries before index ``end`` (wrapping) into out: sorted in
+    scratch, no allocation (the status window, every ~0.1 s)."""
+    cap = ring.shape[0]
+    for j in range(m):
+        scratch[j] = ring[(end - m + j) % cap]
+    s = scratch[:m]
+    s.sort()
+    out[0] = s[min(m - 1, int(0.50 * (m - 1) + 0.5))]
+    out[1] = s[min(m - 1, int(0.99 * (m - 1) + 0.5))]
+    out[2] = s[m - 1]
+
+
+@kernel
 def hist_quantile(hist, q):
     """Value (ns) at quantile q: the geometric centre of the bin holding it."""
     total = 0
@@ -224,6 +250,7 @@ class CycleStats:
         self.lateness = np.zeros(self.capacity, dtype=np.int64)
         self.compute = np.zeros(self.capacity, dtype=np.int64)
         self._scratch = np.zeros(self.capacity, dtype=np.int64)
+        self._pct = np.zeros(3, dtype=np.int64)
         self.hist_lateness = np.zeros(HIST_BINS, dtype=np.int64)
         self.hist_compute = np.zeros(HIST_BINS, dtype=np.int64)
         self.max_lateness = 0
@@ -237,6 +264,13 @@ class CycleStats:
         self.window = max(1, min(status_window, self.capacity))
         self._burst_start = -1
         self._stop_requested = False
+
+    def warm_up(self) -> None:
+        """Call the kernels ``update`` and ``summary`` use, on scratch data (before the loop)."""
+        scratch = np.zeros(HIST_BINS, dtype=np.int64)
+        hist_add(scratch, 1000)
+        hist_quantile(scratch, 0.5)
+        window_percentiles(self.lateness, 0, 1, self._scratch, self._pct)
 
     def update(self, k: int, lateness_ns: int, compute_ns: int, overrun: bool, action: OverrunAction) -> None:
         i = k % self.capacity
@@ -274,19 +308,9 @@ class CycleStats:
         m = min(self.count, self.capacity, last)
         if m == 0:
             return {"p50_us": 0.0, "p99_us": 0.0, "max_us": 0.0}
-        s = self._scratch[:m]
-        end = self.count % self.capacity
-        if end >= m:
-            s[:] = arr[end - m:end]
-        else:  # the window wraps around the ring
-            tail = m - end
-            s[:tail] = arr[self.capacity - tail:]
-            s[tail:] = arr[:end]
-        i50 = min(m - 1, int(0.50 * (m - 1) + 0.5))
-        i99 = min(m - 1, int(0.99 * (m - 1) + 0.5))
-        s.partition((i50, i99))
-        return {"p50_us": float(s[i50]) / 1e3, "p99_us": float(s[i99]) / 1e3,
-                "max_us": float(s[i99:].max()) / 1e3}
+        window_percentiles(arr, self.count % self.capacity, m, self._scratch, self._pct)
+        p = self._pct
+        return {"p50_us": float(p[0]) / 1e3, "p99_us": float(p[1]) / 1e3, "max_us": float(p[2]) / 1e3}
 
     def _run_percentiles(self, hist: np.ndarray, vmax: int) -> dict[str, float]:
         if self.count == 0:

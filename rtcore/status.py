@@ -10,6 +10,9 @@ import logging
 
 log = logging.getLogger("rtcore.runtime")
 
+#: cycles the status is built over (``StatusReporter.step``)
+PHASES = 3
+
 
 class StatusReporter:
     """Builds and publishes the status; answers ``info``."""
@@ -19,6 +22,8 @@ class StatusReporter:
         self.every = every
         self.last: dict = {}
         self.wanted = False  # build the status even without a Zenoh link (the console)
+        self._stats: dict | None = None
+        self._blocks: dict | None = None
 
     def _blocks_view(self, blocks: dict) -> tuple[float, dict | None]:
         scaling, bounds = 1.0, None
@@ -30,14 +35,16 @@ class StatusReporter:
                     bounds = st["bounds"]
         return scaling, bounds
 
-    def build(self, k: int) -> dict:
+    def build(self, k: int, stats: dict | None = None, blocks: dict | None = None) -> dict:
+        """The status of cycle k; ``stats`` and ``blocks`` if taken already (``step``)."""
         rt = self.rt
         link, ros2 = rt.link, (rt.link.ros2 if rt.link is not None else None)
-        blocks = rt.pipeline.status()
+        blocks = rt.pipeline.status() if blocks is None else blocks
+        stats = rt.stats.status_summary() if stats is None else stats
         scaling, bounds = self._blocks_view(blocks)
         return {
             "robot": rt.target.name, "k": k, "t": k * rt.period, "state": rt.supervisor.status_name(),
-            "exiting": rt.supervisor.exiting, "fault": rt.supervisor.fault, "stats": rt.stats.status_summary(),
+            "exiting": rt.supervisor.exiting, "fault": rt.supervisor.fault, "stats": stats,
             "scaling": scaling, "bounds": bounds if bounds is not None else rt.target.limits_dict(),
             "guard": rt.guard.status(), "driver": rt.driver.status(), "blocks": blocks,
             "commands_dropped": rt.commands.dropped,
@@ -46,7 +53,34 @@ class StatusReporter:
             "ros2_subscribed": ros2.subscribed() if ros2 is not None else [],
         }
 
+    def step(self, k: int) -> None:
+        """The loop's call at the cycles ``k % every < PHASES``: the window statistics at the
+        first, the blocks' status at the second, the rest and the publication at the third, so
+        no cycle pays the whole status (~0.3 ms on a 2-core PC in a paced run; the period may be
+        1 ms). The status published at cycle k holds the blocks' status of k - 1 and the cycle
+        statistics up to k - 2."""
+        rt = self.rt
+        if rt.link is None and not self.wanted:
+            return
+        phase = k % self.every
+        if self.every < PHASES:
+            if phase == 0:
+                self.publish(k)
+            return
+        try:
+            if phase == 0:
+                self._stats = rt.stats.status_summary()
+            elif phase == 1:
+                self._blocks = rt.pipeline.status()
+            else:
+                self.last = self.build(k, self._stats, self._blocks)
+                if rt.link is not None:
+                    rt.link.publish_status(self.last)
+        except Exception as exc:  # noqa: BLE001 - telemetry must not stop the loop
+            log.warning("status failed: %s", exc)
+
     def publish(self, k: int) -> None:
+        """Build the whole status now and publish it (the run's first and last, or a short ``every``)."""
         rt = self.rt
         if rt.link is None and not self.wanted:
             return

@@ -145,6 +145,13 @@ class BadStopBlock(RunawayBlock):
         self.stops: list[str] = []
         self.resumes = 0
 
+    def reset(self):
+        # a run starts here (the runtime's warm-up stopped and resumed the block before)
+        super().reset()
+        self.stopping = False
+        self.stops = []
+        self.resumes = 0
+
     def controlled_stop(self, reason):
         from planners.braking import brake
 

@@ -22,6 +22,7 @@ JOINT_STATE_TOPIC = "joint_state"
 MAX_QUEUED_COMMANDS = 256
 MAX_PENDING_EVENTS = 10_000  # events waiting for the publishing thread before new ones are dropped
 _EVENT = object()  # marks an event (not a query to answer) in the reply thread's queue
+_STATUS = object()  # marks a status to publish
 # same bound as the decoder's; checked on the Zenoh thread before the payload is copied
 MAX_COMMAND_BYTES = 16384
 
@@ -77,6 +78,10 @@ class ZenohLink:
         self._pub_ref = s.declare_publisher(key(self.robot, "joint_ref"), congestion_control=cc,
                                             express=self.settings.express, priority=zenoh.Priority.REAL_TIME,
                                             encoding=zenoh.Encoding.APPLICATION_OCTET_STREAM)
+        # the status reads the matching state the listener keeps (a query of it costs ~50 µs)
+        self._ref_matching = False
+        self._ref_listener = self._pub_ref.declare_matching_listener(self._on_ref_matching)
+        self._ref_matching = bool(self._pub_ref.matching_status.matching)
         self._pub_status = s.declare_publisher(key(self.robot, "status"), encoding=zenoh.Encoding.APPLICATION_JSON)
         # events are rare and must not be lost to a momentary congestion
         self._pub_events = s.declare_publisher(key(self.robot, "events"), encoding=zenoh.Encoding.APPLICATION_JSON,
@@ -153,6 +158,12 @@ class ZenohLink:
             if item is None:
                 return
             query, ev = item
+            if query is _STATUS:
+                try:
+                    self._pub_status.put(dumps(ev))
+                except Exception:  # noqa: BLE001 - telemetry must not stop the thread
+                    pass
+                continue
             if query is _EVENT:  # an event the loop handed over: encoded and put here, off the loop
                 self._events_taken += 1  # written by this thread only
                 try:
@@ -172,7 +183,12 @@ class ZenohLink:
         self.sent += 1
 
     def publish_status(self, status: dict) -> None:
-        self._pub_status.put(dumps(status))
+        """Loop side: one queue put of a status the loop will not touch again; the reply thread
+        encodes and puts it (a JSON encoding and a put cost ~0.2 ms, every ~0.1 s)."""
+        if self._reply_thread is None:
+            self._pub_status.put(dumps(status))
+            return
+        self._replies.put((_STATUS, status))
 
     def publish_event(self, event: dict) -> None:
         """Loop side: one queue put; the reply thread encodes and puts it (events are published
@@ -187,12 +203,12 @@ class ZenohLink:
         self._events_queued += 1  # written by the loop only
         self._replies.put((_EVENT, event))
 
+    def _on_ref_matching(self, status) -> None:
+        self._ref_matching = bool(status.matching)
+
     def has_subscribers(self) -> bool:
-        """Whether any subscriber matches ``joint_ref`` (Zenoh matching status)."""
-        try:
-            return bool(self._pub_ref.matching_status.matching)
-        except Exception:  # noqa: BLE001 - closed
-            return False
+        """Whether any subscriber matches ``joint_ref`` (Zenoh matching status, kept by a listener)."""
+        return self.session is not None and self._ref_matching
 
     def locators(self) -> list[str]:
         return list(self.settings.listen)
@@ -248,7 +264,7 @@ class ZenohLink:
                 self._replies.put(None)
                 self._reply_thread.join(timeout=2.0)
                 self._reply_thread = None
-            for ent in ("_alive", "_q_info", "_q_cmd", "_sub_cmd", "_pub_ref", "_pub_status", "_pub_events"):
+            for ent in ("_alive", "_q_info", "_q_cmd", "_sub_cmd", "_ref_listener", "_pub_ref", "_pub_status", "_pub_events"):
                 obj = getattr(self, ent, None)
                 if obj is not None:
                     try:

@@ -15,7 +15,8 @@ probes for them:
   brings its own plan to rest ON its path within its limits: ``controlled_stop(reason)`` (True if
   taken), ``at_rest()``, ``resume()`` (None = accepted, else the reason). While it runs the
   LimitGuard keeps checking every sample and takes over in joint space only when the block's
-  stop would leave a limit.
+  stop would leave a limit. Before the first cycle the runtime's warm-up steps the block through
+  a stop (reason ``"warm-up"``) and its resume, then resets it: ``reset()`` starts a run afresh.
 - faults: a block that latches a fault (it stopped producing its plan) reports it with
   ``fault()``; ``clear_fault()`` is the ``reset`` command's way out (then ``resume``).
 - ``status()`` (JSON-able dict, ~10 Hz) and ``events()`` (typed events, drained every cycle).
