@@ -27,10 +27,9 @@ import math
 from rtcore.contracts.kernels import kernel
 from planners.filters.kernels import jerk_filter_step
 from planners.kinematics.linalg import lu_solve
-from planners.sas.cycle import ST_OK, om_speed, sas_lp_arrays, sas_orientation_step, sas_sense
+from planners.sas.cycle import ST_OK, sas_lp_arrays, sas_orientation_step, sas_sense
 from planners.sas.fused import solve_ebe_lp
-from planners.sas.lookahead import best_direction_ahead
-from planners.sas.orientation_modifier import amplitude
+from planners.sas.lookahead import PROBE_AMPLITUDE, best_direction_ahead
 from planners.tss.constraints.joint_limits import BIG, joint_limit_bounds
 from planners.tss.constraints.singularity import downscale_velocity
 from planners.tss.interval import affine_interval
@@ -181,8 +180,7 @@ def hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
         la.ok[i] = -1.0
     if hp.lookahead > 0.0 and st.alarm[0] > 0.0 and st.direction[0] >= 0.0:
         forward = st.target[0] >= st.time_law[0]
-        c = min(amplitude(om_speed(tun, st, sc), st.inv_j[0], tun.lambda1, tun.lambda2), tun.max_dev)
-        st.direction[0] = best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c)
+        st.direction[0] = best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, PROBE_AMPLITUDE)
     sas_lp_arrays(tun, st, sc, lp)
     return ST_OK
 

@@ -5,10 +5,16 @@ through the singular point that is a tilt which moves the singular point along t
 the approach turns in the plane of the line): j rises where the flange is and falls where it
 will be, and the line still crosses a singular configuration (docs/sas.md, "Hybrid SAS + TSS").
 With a look-ahead the hybrid scores each of the 26 directions by the smallest first-order
-manipulability, at the orientation Φ̂ = c d̂ the OM would then ask for (c of eq. 4.7 within the
-cap), over the current pose and K poses ahead on the path:
+manipulability at the orientation Φ̂ = c d̂, over the current pose and K poses ahead on the path:
 
     score(d̂) = min_i [ j_i + ∇_Φ j_i · (c d̂ − Φ) ],   i = 0 … K,
+
+with c = ``PROBE_AMPLITUDE`` (2 rad), a probe: the first-order score ranks directions by their
+gradient ahead, and at the OM's own amplitude (eq. 4.7 within the cap, ≤ 0.1 rad) the present
+j_i dominates it: the hybrid then picks directions whose gain comes too late (at 0.8 m/s through
+the singular point: 19 samples beyond the joint limits, qdd 1.6× its limit;
+tests/test_sas_hybrid.py). An earlier version meant to pass the OM's amplitude and, by a reused
+loop variable, scored with 2 all along; the probe is now explicit (tests/test_sas_lookahead.py).
 
 ∇_Φ j_i as in orientation_modifier.best_direction_linear at the IK of (p_T(s + i D / K), R_T R(Φ)),
 each warm-started from its own previous solution. A pose whose IK fails is left out.
@@ -29,6 +35,8 @@ from planners.sas.detector import manipulability
 from planners.sas.orientation_modifier import best_direction_linear
 
 LA_IK_ITER = 6
+#: the orientation amplitude (rad) at which the look-ahead scores each direction (module doc)
+PROBE_AMPLITUDE = 2.0
 
 
 def lookahead_fields(k: int, n: int = 6, n_dirs: int = 26) -> list[tuple]:
@@ -125,8 +133,8 @@ def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
     scores = sc.scores
     K = la.q.shape[0]
     la.j[0] = j0
-    for c in range(3):
-        la.grad[0, c] = grad0[c]
+    for a in range(3):
+        la.grad[0, a] = grad0[a]
     for i in range(K):
         si = s + (distance * (i + 1)) / K if forward else s - (distance * (i + 1)) / K
         la.j[i + 1] = -1.0
