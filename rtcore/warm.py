@@ -63,6 +63,14 @@ def warm(paths=None, quiet: bool = False, force: bool = False) -> int:
         except Exception as exc:  # noqa: BLE001 - one config must not stop the others warming
             failed += 1
             print(f"rtcore warm:   FAILED: {type(exc).__name__}: {exc}", file=out, flush=True)
+    if shipped:
+        # the LP's Python entry point (planners.lp.LPSolver.solve): the configs solve their LP
+        # inside the SAS kernel, the library API and its tests through this one
+        from planners.lp.solver import _make_exact
+
+        if not quiet:
+            print("rtcore warm: the LP's Python entry point (LPSolver.solve)", file=out, flush=True)
+        _make_exact()
     if listener is not None:
         listener.done()
         compile_progress.uninstall(listener)
