@@ -103,6 +103,7 @@ class Pipeline:
         self._status_sources = [b for _, b in members if overrides(b, "status")]
         self._command_sinks = [b for b in self.blocks if overrides(b, "handle_command")]
         self._stoppers = [b for b in self.blocks if b.takes_stop]
+        self._self_stoppers = [b for b in self._stoppers if overrides(b, "stop_request")]
         self._fault_sources = [b for b in self.blocks if overrides(b, "fault")]
         self.stopped_by: list[Any] = []  # blocks that took the present controlled stop
         self.k0 = 0  # the run's sample index of the pipeline's first sample (after an approach move)
@@ -169,6 +170,14 @@ class Pipeline:
         if not self.stopped_by:
             self.stopped_by = [b for b in self._stoppers if b.controlled_stop(reason)]
         return [b.name for b in self.stopped_by]
+
+    def stop_request(self) -> str | None:
+        """The reason of a controlled stop a block started by itself (Block.stop_request), or None."""
+        for b in self._self_stoppers:  # a plain loop: called every cycle
+            reason = b.stop_request()
+            if reason is not None:
+                return f"{b.name}: {reason}"
+        return None
 
     def at_rest(self) -> bool:
         """True when every block that took the controlled stop has come to rest."""

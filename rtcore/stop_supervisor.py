@@ -124,6 +124,13 @@ class StopSupervisor:
             if self.state == StopState.RUNNING and self.pipeline._fault_sources and self.pipeline.faults():
                 # a block latched a fault and runs its own joint-space stop: ``reset``, then ``resume``
                 self.state = StopState.FAULTED
+                return False
+            if self.state == StopState.RUNNING and self.pipeline_active:
+                reason = self.pipeline.stop_request()
+                if reason is not None:
+                    # a block stops on its path by itself: the operator's stop, with its way out
+                    self.request_stop(reason, k)
+                    return self._path
             return False
         if self.guard.active:
             # the block's stop would have left the limits: the guard's joint-space stop runs

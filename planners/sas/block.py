@@ -164,6 +164,7 @@ class SASBlock(Block):
         self._events.clear()
         self._stop_bank = None
         self._rejoin = None           # after a reset: joint-space move back onto the path
+        self._stop_request = None     # a stop of its own, for the runtime (stop_request)
         if self._sig is not None:
             self._write_rest()
 
@@ -213,7 +214,9 @@ class SASBlock(Block):
                 if sas.hybrid is not None:
                     action += "; the hybrid time-law slows down"
                 elif self.stopping is None and self.stop_on_infeasible:
-                    self.controlled_stop("EBE LP infeasible: nominal motion infeasible at this speed")
+                    reason = "EBE LP infeasible: nominal motion infeasible at this speed"
+                    self.controlled_stop(reason)
+                    self._stop_request = reason  # the runtime makes it its stop (Block.stop_request)
                     action += "; path-consistent stop"
                 self._events.append(SAS_LP_INFEASIBLE(s=float(self._state[0]), action=action))
         else:
@@ -264,6 +267,10 @@ class SASBlock(Block):
             self.sas.hold = True
             self.stopping = str(reason)
         return True
+
+    def stop_request(self) -> str | None:
+        reason, self._stop_request = self._stop_request, None
+        return reason
 
     def _held_rest(self) -> bool:
         tl = self.sas.state.time_law

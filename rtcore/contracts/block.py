@@ -17,6 +17,8 @@ probes for them:
   LimitGuard keeps checking every sample and takes over in joint space only when the block's
   stop would leave a limit. Before the first cycle the runtime's warm-up steps the block through
   a stop (reason ``"warm-up"``) and its resume, then resets it: ``reset()`` starts a run afresh.
+  A block that stops by itself says so with ``stop_request()``, so that the stop has the same
+  way out (``resume``) as one the operator asked for.
 - faults: a block that latches a fault (it stopped producing its plan) reports it with
   ``fault()``; ``clear_fault()`` is the ``reset`` command's way out (then ``resume``).
 - ``status()`` (JSON-able dict, ~10 Hz) and ``events()`` (typed events, drained every cycle).
@@ -76,6 +78,12 @@ class Block:
 
     def at_rest(self) -> bool:
         return True
+
+    def stop_request(self) -> str | None:
+        """The reason, once, when the block has started a controlled stop of its own (its plan
+        cannot go on at this speed): the runtime runs it as an operator's stop (reported, flagged,
+        ``resume`` continues). None otherwise."""
+        return None
 
     def resume(self) -> str | None:
         return "not stopped"
