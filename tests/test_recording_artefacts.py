@@ -109,3 +109,32 @@ def test_run_directories_started_within_one_second_are_numbered(tmp_path, monkey
     dirs = [new_run_dir(tmp_path / "runs") for _ in range(3)]
     assert [d.name for d in dirs] == ["20261224-120000", "20261224-120000-2", "20261224-120000-3"]
     assert all(d.is_dir() and d.parent == tmp_path / "runs" for d in dirs)
+
+
+def test_a_wrapped_ring_gives_its_rows_in_cycle_order(tmp_path):
+    bank = np.zeros(3)
+    rec = Recorder(LAYOUT, bank, 4)
+    _record(rec, bank, range(7))  # rows 3..6 kept, stored at ring rows 3, 0, 1, 2
+    a = rec.arrays(1_000_000)
+    np.testing.assert_array_equal(a["seq"], np.arange(3, 7, dtype=np.uint64))
+    np.testing.assert_array_equal(a["q_ref"][:, 0], [3, 4, 5, 6])
+    np.testing.assert_array_equal(a["flags"], [103, 104, 105, 106])
+
+
+def test_a_record_never_unpickles(tmp_path):
+    """timing.npz beside a record is read without pickle: an object array in it is refused."""
+    from rtcore.recording import load_record
+
+    bank = np.zeros(3)
+    rec = Recorder(LAYOUT, bank, 4)
+    _record(rec, bank, range(3))
+    write_run(tmp_path, rec, TARGET, 1_000_000, {"robot": "j"}, [], {"lateness_ns": np.zeros(3, np.int64)}, False,
+              {"exit": "duration"})
+    assert "lateness_ns" in load_record(tmp_path)
+    np.savez(tmp_path / "timing.npz", compute_ns=np.array([{"x": 1}], dtype=object))
+    try:
+        load_record(tmp_path)
+    except ValueError as exc:
+        assert "pickle" in str(exc).lower()
+    else:
+        raise AssertionError("a pickled array in timing.npz was loaded")

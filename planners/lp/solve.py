@@ -111,6 +111,9 @@ def _check(c, A, b, work):
     return finite and viol <= work.params[P_PRIMAL_TOL] and ymin >= -dual_tolerance(c, work)
 
 
+# statuses are passed to _finish as np.int64 values, not constants: numba compiles a callee once
+# per literal argument (OPTIMAL, UNBOUNDED, ITERATION_LIMIT: each a specialisation of its own,
+# benchmarks/compile_bench.py), an int64 once for all
 @kernel
 def _finish(c, A, b, work, status):
     """Record the status and the objective; x is NaN unless OPTIMAL (which callers have checked)."""
@@ -246,7 +249,7 @@ def lp_solve(c, A, b, work):
     if case == 1:
         work.fout[F_MAX_VIOLATION] = max(0.0, -smin)
         work.fout[F_MIN_DUAL] = ymin
-        return _finish(c, A, b, work, OPTIMAL)
+        return _finish(c, A, b, work, np.int64(OPTIMAL))
     if not cold and not refactor(A, work):
         cold = True
     if cold:
@@ -261,7 +264,7 @@ def lp_solve(c, A, b, work):
                     if work.basis[i] >= m:
                         tsum += work.y[i]
                 if tsum > tol_d:
-                    return _finish(c, A, b, work, UNBOUNDED)
+                    return _finish(c, A, b, work, np.int64(UNBOUNDED))
                 _drive_out(c, A, b, work)
                 continue
         else:
@@ -271,7 +274,7 @@ def lp_solve(c, A, b, work):
         if st == SINGULAR:
             restarts += 1
             if restarts > 2:
-                return _finish(c, A, b, work, ITERATION_LIMIT)
+                return _finish(c, A, b, work, np.int64(ITERATION_LIMIT))
             _cold_basis(c, A, b, work)
             continue
         if st != OPTIMAL:
@@ -281,15 +284,15 @@ def lp_solve(c, A, b, work):
             if not refactor(A, work):
                 restarts += 1
                 if restarts > 2:
-                    return _finish(c, A, b, work, ITERATION_LIMIT)
+                    return _finish(c, A, b, work, np.int64(ITERATION_LIMIT))
                 _cold_basis(c, A, b, work)
                 continue
             compute_solution(c, A, b, work, False)
         if _check(c, A, b, work):
-            return _finish(c, A, b, work, OPTIMAL)
+            return _finish(c, A, b, work, np.int64(OPTIMAL))
         if info[I_ITER] >= max_iter:
             break
-    return _finish(c, A, b, work, ITERATION_LIMIT)
+    return _finish(c, A, b, work, np.int64(ITERATION_LIMIT))
 
 
 @kernel
