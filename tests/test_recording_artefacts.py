@@ -138,3 +138,18 @@ def test_a_record_never_unpickles(tmp_path):
         assert "pickle" in str(exc).lower()
     else:
         raise AssertionError("a pickled array in timing.npz was loaded")
+
+
+def test_journals_of_any_header_length_load(tmp_path):
+    """The rows start right after the header, whatever its length (16 lengths in a row)."""
+    for pad in range(16):
+        d = tmp_path / f"p{pad}"
+        d.mkdir()
+        bank = np.zeros(3)
+        rec = Recorder(LAYOUT, bank, 4)
+        w = JournalWriter(d, rec, journal_header(LAYOUT, 3, 1_000_000, TARGET, {"robot": "j", "pad": "x" * pad}), [])
+        _record(rec, bank, range(3))
+        w.flush()
+        got = load_journal(d)
+        np.testing.assert_array_equal(got["seq"], np.arange(3, dtype=np.uint64))
+        np.testing.assert_array_equal(got["q_ref"], [[0, 0], [1, 10], [2, 20]])
