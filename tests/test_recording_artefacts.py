@@ -153,3 +153,29 @@ def test_journals_of_any_header_length_load(tmp_path):
         got = load_journal(d)
         np.testing.assert_array_equal(got["seq"], np.arange(3, dtype=np.uint64))
         np.testing.assert_array_equal(got["q_ref"], [[0, 0], [1, 10], [2, 20]])
+
+
+def test_a_long_journal_keeps_whole_segments(tmp_path):
+    """Past 256 segments (Python's small-int cache) a segment is still opened once: the rows of
+    the two newest segments are all there after a flush per row."""
+    w, rec, bank = _writer(tmp_path, capacity=2)
+    for k in range(600):  # 300 segments of 2 rows
+        _record(rec, bank, [k])
+        w.flush()
+    assert w.error is None
+    np.testing.assert_array_equal(load_journal(tmp_path)["seq"], np.arange(596, 600, dtype=np.uint64))
+
+
+def test_the_journal_thread_flushes_on_its_interval_not_continuously(tmp_path):
+    w, rec, bank = _writer(tmp_path)
+    calls = []
+    flush = w.flush
+    w.flush = lambda: (calls.append(1), flush())
+    import time
+
+    t0 = time.monotonic()
+    w.start()
+    time.sleep(0.3)
+    w.close()
+    elapsed = time.monotonic() - t0
+    assert len(calls) <= 2 + elapsed / 0.5  # one at close, one per 0.5 s interval (a busy loop: hundreds)
