@@ -58,11 +58,12 @@ def test_the_journal_holds_the_target(tmp_path):
 
 def test_on_flush_gets_the_newest_row_and_its_index(tmp_path):
     seen = []
-    w, rec, bank = _writer(tmp_path, capacity=8, on_flush=lambda row, k: seen.append((row.copy(), k)))
-    _record(rec, bank, range(5))
+    w, rec, bank = _writer(tmp_path, capacity=4, on_flush=lambda row, k: seen.append((row.copy(), k)))
+    _record(rec, bank, range(11))  # the ring wrapped twice: row 10 is at ring row 2
     w.flush()
+    assert w.error is None
     row, k = seen[-1]
-    assert k == 4 and np.array_equal(row, [4.0, 40.0, 1.0])
+    assert k == 10 and np.array_equal(row, [10.0, 100.0, 1.0])
 
 
 def test_segments_older_than_a_ring_are_deleted_and_close_removes_the_journal(tmp_path):
@@ -179,3 +180,26 @@ def test_the_journal_thread_flushes_on_its_interval_not_continuously(tmp_path):
     w.close()
     elapsed = time.monotonic() - t0
     assert len(calls) <= 2 + elapsed / 0.5  # one at close, one per 0.5 s interval (a busy loop: hundreds)
+
+
+def test_a_one_row_ring_keeps_the_newest_row():
+    bank = np.zeros(3)
+    rec = Recorder(LAYOUT, bank, 1)
+    _record(rec, bank, range(3))
+    a = rec.arrays(1_000_000)
+    assert rec.ring.shape[0] == 1
+    np.testing.assert_array_equal(a["seq"], np.array([2], dtype=np.uint64))
+    np.testing.assert_array_equal(a["q_ref"], [[2.0, 20.0]])
+
+
+def test_each_signal_gets_its_own_columns():
+    layout = [("q_ref", 0, 3), ("qd_ref", 3, 3), ("flags", 6, 1)]
+    bank = np.zeros(7)
+    rec = Recorder(layout, bank, 4)
+    bank[:] = [1, 2, 3, 4, 5, 6, 7]
+    rec.record(0, 9)
+    a = rec.arrays(1_000_000)
+    np.testing.assert_array_equal(a["q_ref"], [[1, 2, 3]])
+    np.testing.assert_array_equal(a["qd_ref"], [[4, 5, 6]])
+    np.testing.assert_array_equal(a["pipeline_flags"], [[7]])
+    np.testing.assert_array_equal(a["flags"], [9])
