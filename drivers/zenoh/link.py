@@ -22,7 +22,6 @@ JOINT_STATE_TOPIC = "joint_state"
 MAX_QUEUED_COMMANDS = 256
 MAX_PENDING_EVENTS = 10_000  # events waiting for the publishing thread before new ones are dropped
 _EVENT = object()  # marks an event (not a query to answer) in the reply thread's queue
-_STATUS = object()  # marks a status to publish
 # same bound as the decoder's; checked on the Zenoh thread before the payload is copied
 MAX_COMMAND_BYTES = 16384
 
@@ -158,12 +157,6 @@ class ZenohLink:
             if item is None:
                 return
             query, ev = item
-            if query is _STATUS:
-                try:
-                    self._pub_status.put(dumps(ev))
-                except Exception:  # noqa: BLE001 - telemetry must not stop the thread
-                    pass
-                continue
             if query is _EVENT:  # an event the loop handed over: encoded and put here, off the loop
                 self._events_taken += 1  # written by this thread only
                 try:
@@ -183,12 +176,10 @@ class ZenohLink:
         self.sent += 1
 
     def publish_status(self, status: dict) -> None:
-        """Loop side: one queue put of a status the loop will not touch again; the reply thread
-        encodes and puts it (a JSON encoding and a put cost ~0.2 ms, every ~0.1 s)."""
-        if self._reply_thread is None:
-            self._pub_status.put(dumps(status))
-            return
-        self._replies.put((_STATUS, status))
+        """Encoded and put here, on the loop (its own cycle of the three the status takes,
+        rtcore.status): on the reply thread it would wait behind events and command answers and
+        reach subscribers in bursts, and its encoding would take the GIL from the loop anyway."""
+        self._pub_status.put(dumps(status))
 
     def publish_event(self, event: dict) -> None:
         """Loop side: one queue put; the reply thread encodes and puts it (events are published
