@@ -14,25 +14,19 @@ _F1 = types.Array(types.float64, 1, "C")
 _SIGNATURE = (_F1, types.Array(types.float64, 2, "C"), _F1, _F1, types.Array(types.int64, 1, "C"))
 
 
-_ready = False
+_ready = False  # _solve_flat compiled for _SIGNATURE and closed to other types
 
 
 def _make_exact() -> None:
-    global _ready
-    _exact_solver()
-    _ready = True
-
-
-def _exact_solver():
     """``_solve_flat`` compiled for float64 C-contiguous writable inputs only: any other input
     (float32, int, 1-d A, strided or read-only arrays) raises TypeError instead of compiling a
-    specialisation, and ``solve`` diagnoses or copies it."""
-    if interpreted():
-        return _solve_flat
-    if _SIGNATURE not in _solve_flat.overloads:
-        _solve_flat.compile(_SIGNATURE)
-    _solve_flat.disable_compile()
-    return _solve_flat
+    specialisation, and ``solve`` diagnoses or copies it. Once, at the first solve."""
+    global _ready
+    if not interpreted():
+        if _SIGNATURE not in _solve_flat.overloads:
+            _solve_flat.compile(_SIGNATURE)
+        _solve_flat.disable_compile()
+    _ready = True
 
 
 class LPSolver:
