@@ -23,7 +23,12 @@ from rtcore.contracts.kernels import interpreted
 def new_record(fields: list[tuple]) -> np.ndarray:
     """A zeroed record of the given (name, dtype[, shape]) fields, shape (1,). Interpreted
     kernels (``rtcore check``) read ``rec[0].name`` as numba does: a ``np.recarray`` there."""
-    rec = np.zeros(1, dtype=np.dtype(fields))
+    return for_kernels(np.zeros(1, dtype=np.dtype(fields)))
+
+
+def for_kernels(rec: np.ndarray) -> np.ndarray:
+    """A structured array as kernels read it: itself when compiled, an :class:`InterpretedRecord`
+    view when they run as plain Python (field names such as ``T`` win over ndarray's)."""
     return rec.view(InterpretedRecord) if interpreted() else rec
 
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from rtcore.contracts.kernels import entry_point
 from planners.filters.avsc import ALL_SURFACES, S3, S4, S56
+from planners.records import for_kernels
 from planners.filters.kernels import ACCEL_ROW, JERK_ROW, accel_step, bank_step, jerk_rows, jerk_run, jerk_step
 # the kernel forms are documented as part of this module's API (README)
 from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
@@ -354,7 +355,7 @@ class AccelFilter:
     def __init__(self, period: float, bounds: AccelBounds, state: Sequence[float] = (0.0, 0.0)) -> None:
         if not isinstance(bounds, AccelBounds):
             raise ValueError("bounds must be an AccelBounds")
-        self._buf = np.zeros(1, dtype=ACCEL_ROW)
+        self._buf = for_kernels(np.zeros(1, dtype=ACCEL_ROW))
         self._buf[["x", "v"]] = _check_state(state, 2)
         self._buf["T"] = _check_period(period)
         self._step = _single_step(accel_step, ACCEL_ROW, 2)

@@ -13,6 +13,7 @@ import numpy as np
 
 from rtcore.contracts.kernels import kernel
 from planners.filters.avsc import ALL_SURFACES, zhat2, avsc
+from planners.records import for_kernels
 
 #: One jerk filter: state (x, v, a), period, bounds, last jerk u, the box search's warm start
 #: (cache), the surface set (mask) and the low words of the compensated state.
@@ -31,7 +32,7 @@ def jerk_rows(n: int, period: float, mask: int = ALL_SURFACES) -> np.ndarray:
     rows = np.zeros(n, dtype=JERK_ROW)
     rows["T"] = period
     rows["mask"] = mask
-    return rows
+    return for_kernels(rows)
 
 
 @kernel

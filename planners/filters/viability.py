@@ -19,6 +19,7 @@ import numpy as np
 from rtcore.contracts.kernels import kernel
 from rtcore.contracts.limits import AMAX, AMIN, JMAX, JMIN, PMAX, PMIN, VMAX, VMIN
 from planners.braking import brake
+from planners.records import for_kernels
 from planners.filters.kernels import jerk_filter_step
 
 #: One joint's stop: period T, tolerance tol (the limits widen by tol times their range), the
@@ -49,7 +50,7 @@ def stop_limits(table: np.ndarray, period: float, tol: float, brake_bounds: np.n
             lim[name] = brake_bounds[row - VMIN]
     lim["rest_v"] = 1e-9 * (lim["vmax"] - lim["vmin"]) + 1e-12
     lim["rest_a"] = 1e-9 * (lim["amax"] - lim["amin"]) + 1e-12
-    return lim
+    return for_kernels(lim)
 
 
 MAX_STOP_STEPS = 200_000
