@@ -6,11 +6,16 @@ never touched). Modules whose tests run as plain Python run with NUMBA_DISABLE_J
 would otherwise recompile every kernel: numba's cache is keyed by the sources); the others
 (``jit=True``: the guard's stop uses the filter's record arrays, which only numba handles as
 attribute-accessible records; the LP's sequences would take hours as plain Python) compile per
-mutant and are run last. The results go to docs/mutation.md: score per module and every
-surviving mutant, stamped with the command; a survivor's verdict (killed by a later test, or
-equivalent) is kept from ``docs/mutation_verdicts.json`` (key: module:line:operator:occurrence).
+mutant and are run last. ``--sample N`` runs N mutants per module drawn with a fixed seed from
+all cosmic-ray generates (random mutant sampling: the score estimates the whole module's at a
+fraction of the cost; the size of the draw is reported).
 
-    python tests/mutation_run.py [--only rtcore/commands.py,...] [--budget-min 60] [--timeout 300]
+Each module's last run is kept in ``docs/mutation_results.json`` (score, every survivor, the
+command and date); ``docs/mutation.md`` is generated from all of them. A survivor's verdict (killed
+by a later test, or equivalent) comes from ``docs/mutation_verdicts.json`` (key:
+module:line:operator:occurrence).
+
+    python tests/mutation_run.py [--only rtcore/commands.py,...] [--sample 150] [--budget-min 60]
 """
 from __future__ import annotations
 
@@ -27,6 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / ".mutation"
 DOC = ROOT / "docs" / "mutation.md"
 VERDICTS = ROOT / "docs" / "mutation_verdicts.json"
+RESULTS = ROOT / "docs" / "mutation_results.json"
+SEED = 20261224
 
 # module -> (tests, jit needed), cheapest first
 MODULES: list[tuple[str, list[str], bool]] = [
@@ -40,9 +47,14 @@ MODULES: list[tuple[str, list[str], bool]] = [
     ("planners/braking.py", ["tests/test_runtime_guard.py::test_rest_point_matches_closed_forms",
                              "tests/test_runtime_guard.py::test_rest_point_is_mirror_symmetric",
                              "tests/test_runtime_guard.py::test_rest_point_matches_a_simulated_bang_bang_stop"], False),
-    ("rtcore/restart.py", ["tests/test_restart.py"], True),
+    # the plant's simulation runs a TSS pipeline, whose overloaded kernels need numba
+    ("rtcore/restart.py", ["tests/test_restart.py", "--deselect",
+                           "tests/test_restart.py::test_a_simulation_with_a_plant_persists_nothing_and_refuses_nothing"],
+     False),
     ("rtcore/limit_guard.py", ["tests/test_runtime_guard.py", "tests/test_guard_refusals.py",
-                               "tests/test_guard_resume.py"], True),
+                               "tests/test_guard_resume.py"], False),
+    ("planners/filters/viability.py", ["tests/test_runtime_guard.py", "tests/test_guard_refusals.py",
+                                       "tests/test_guard_viability.py"], False),
     ("planners/lp/simplex.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
     ("planners/lp/solve.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
     ("planners/lp/basis.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
@@ -73,14 +85,37 @@ def _env(tree: Path, jit: bool) -> dict:
     return env
 
 
-def run_module(module: str, tests: list[str], jit: bool, timeout: float, deadline: float) -> dict:
+def _sample(session: Path, size: int) -> tuple[int, int]:
+    """Keep ``size`` of the session's mutants, drawn with SEED from all of them in source order.
+    Returns (kept, generated)."""
+    import random
+    import sqlite3
+
+    con = sqlite3.connect(session)
+    rows = con.execute("SELECT job_id FROM mutation_specs ORDER BY start_pos_row, start_pos_col, "
+                       "operator_name, occurrence").fetchall()
+    jobs = [r[0] for r in rows]
+    keep = set(random.Random(SEED).sample(jobs, size)) if size < len(jobs) else set(jobs)
+    drop = [(j,) for j in jobs if j not in keep]
+    con.executemany("DELETE FROM mutation_specs WHERE job_id = ?", drop)
+    con.executemany("DELETE FROM work_items WHERE job_id = ?", drop)
+    con.commit()
+    con.close()
+    return len(keep), len(jobs)
+
+
+def run_module(module: str, tests: list[str], jit: bool, timeout: float, deadline: float,
+               sample: int = 0) -> dict:
     slug = module.replace("/", "_").removesuffix(".py")
     tree = WORK / slug
     _copy_tree(tree)
     py = sys.executable
-    test_cmd = f"{py} -m pytest -x -q -p no:cacheprovider -p no:randomly {' '.join(tests)}"
+    # timeout(1) kills the mutant's pytest itself: cosmic-ray's own timeout left busy-looping
+    # test processes behind
+    test_cmd = (f"timeout -k 5 {timeout:.0f} {py} -m pytest -x -q -p no:cacheprovider -p no:randomly "
+                f"{' '.join(tests)}")
     cfg = tree / "cosmic-ray.toml"
-    cfg.write_text(f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout}\nexcluded-modules = []\n'
+    cfg.write_text(f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout + 30}\nexcluded-modules = []\n'
                    f'test-command = "{test_cmd}"\n\n[cosmic-ray.distributor]\nname = "local"\n')
     env = _env(tree, jit)
     out = {"module": module, "tests": tests, "jit": jit}
@@ -93,6 +128,8 @@ def run_module(module: str, tests: list[str], jit: bool, timeout: float, deadlin
     session = tree / "session.sqlite"
     cr = Path(py).with_name("cosmic-ray")
     subprocess.run([str(cr), "init", str(cfg), str(session)], cwd=tree, env=env, check=True, capture_output=True)
+    if sample:
+        out["sampled"], out["generated"] = _sample(session, sample)
     left = deadline - time.monotonic()
     try:
         subprocess.run([str(cr), "exec", str(cfg), str(session)], cwd=tree, env=env, capture_output=True,
@@ -103,6 +140,7 @@ def run_module(module: str, tests: list[str], jit: bool, timeout: float, deadlin
         _copy_tree_file(tree, module)  # the copy's module may be left mutated; the work tree never is
     out.update(_tally(module, session, env))
     out["seconds"] = round(time.monotonic() - t0, 1)
+    out["date"] = time.strftime("%Y-%m-%d %H:%M")
     return out
 
 
@@ -136,24 +174,50 @@ def _copy_tree_file(tree: Path, module: str) -> None:
     shutil.copy2(ROOT / module, tree / module)
 
 
-def write_doc(results: list[dict], command: str) -> None:
-    verdicts = json.loads(VERDICTS.read_text()) if VERDICTS.exists() else {}
-    lines = ["# Mutation testing", "",
-             f"Generated by `{command}` (tests/mutation_run.py, cosmic-ray 8) on {time.strftime('%Y-%m-%d %H:%M')}.",
-             "Each module is mutated against the tests listed; score = killed / (killed + survived) of the",
-             "mutants run (pending: not run within the time budget). Verdicts of survivors come from",
-             "docs/mutation_verdicts.json.", "",
-             "| module | tests | jit | killed | survived | pending | score |", "|---|---|---|---|---|---|---|"]
+def keep_results(results: list[dict], command: str) -> dict:
+    """Merge this run's per-module results into RESULTS (a module's last run replaces its
+    earlier one; a module's ``notes`` are kept) and return all of them."""
+    kept = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
     for r in results:
+        if "error" not in r and "date" not in r:
+            continue  # not started (budget)
+        notes = kept.get(r["module"], {}).get("notes", "")
+        kept[r["module"]] = r | {"command": command, "notes": notes}
+    RESULTS.write_text(json.dumps(kept, indent=1, sort_keys=True) + "\n")
+    return kept
+
+
+def write_doc(kept: dict) -> None:
+    """docs/mutation.md from every module's last run (RESULTS) and the verdicts."""
+    verdicts = json.loads(VERDICTS.read_text()) if VERDICTS.exists() else {}
+    order = [m for m, _, _ in MODULES] + sorted(set(kept) - {m for m, _, _ in MODULES})
+    runs = [kept[m] for m in order if m in kept]
+    lines = ["# Mutation testing", "",
+             "Generated by `make mutation` (tests/mutation_run.py, cosmic-ray 8) from each module's last",
+             "run, kept in docs/mutation_results.json. Each module is mutated against the tests listed;",
+             "score = killed / (killed + survived) of the mutants run; sampled: a draw (fixed seed) of the",
+             "mutants cosmic-ray generates; pending: not run within the time budget. A survivor's verdict",
+             "(the test that kills it, written after the run, or why it is equivalent) comes from",
+             "docs/mutation_verdicts.json.", "",
+             "| module | run | tests | killed | survived | pending | score | survivors judged |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in runs:
+        tests = " ".join(Path(t).name for t in r["tests"] if t.startswith("tests/") and "::" not in t)
         if "error" in r:
-            lines.append(f"| {r['module']} | {' '.join(r['tests'])} | {r['jit']} | - | - | - | {r['error'][:80]!r} |")
+            lines.append(f"| {r['module']} | {r.get('date', '-')} | {tests} | - | - | - | {r['error'][:80]!r} | - |")
             continue
         done = r["killed"] + len(r["survived"])
         score = f"{100.0 * r['killed'] / done:.1f} %" if done else "-"
-        lines.append(f"| {r['module']} | {' '.join(Path(t).name for t in r['tests'])} | {r['jit']} | {r['killed']} | "
-                     f"{len(r['survived'])} | {r['pending']} | {score} |")
-    lines += ["", "## Surviving mutants", ""]
-    for r in results:
+        judged = sum(s["key"] in verdicts for s in r["survived"])
+        drawn = f" (sample {r['sampled']} of {r['generated']})" if r.get("sampled") else ""
+        lines.append(f"| {r['module']} | {r.get('date', '-')}{drawn} | {tests} | {r['killed']} | "
+                     f"{len(r['survived'])} | {r['pending']} | {score} | {judged}/{len(r['survived'])} |")
+    for r in runs:
+        lines += ["", f"## {r['module']}", "", f"Command: `{r.get('command', '-')}`."]
+        if r.get("notes"):
+            lines += ["", r["notes"]]
+        if r.get("survived"):
+            lines += ["", "Surviving mutants:", ""]
         for s in r.get("survived", []):
             v = verdicts.get(s["key"], "not yet judged")
             diff = s["diff"].replace("\n", " / ").replace("|", "\\|")
@@ -166,6 +230,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default="", help="comma-separated module paths (default: all, cheapest first)")
     ap.add_argument("--budget-min", type=float, default=24 * 60.0, help="stop starting mutants after this long")
     ap.add_argument("--timeout", type=float, default=300.0, help="seconds per mutant's test run")
+    ap.add_argument("--sample", type=int, default=0, help="mutants per module, drawn with a fixed seed (0: all)")
     ap.add_argument("--no-jit-modules", action="store_true", help="skip the modules that need numba per mutant")
     ap.add_argument("--report-only", action="store_true", help="rewrite docs/mutation.md from the sessions in .mutation/")
     args = ap.parse_args(argv)
@@ -174,10 +239,12 @@ def main(argv=None) -> int:
         for module, tests, jit in MODULES:
             session = WORK / module.replace("/", "_").removesuffix(".py") / "session.sqlite"
             if session.exists():
-                results.append({"module": module, "tests": tests, "jit": jit} | _tally(module, session, dict(os.environ)))
-        write_doc(results, "make mutation MUTATION_ARGS=--report-only (sessions of the last runs)")
+                results.append({"module": module, "tests": tests, "jit": jit, "date": time.strftime("%Y-%m-%d %H:%M")}
+                               | _tally(module, session, dict(os.environ)))
+        write_doc(keep_results(results, "make mutation MUTATION_ARGS=--report-only"))
         return 0
     only = [m for m in args.only.split(",") if m]
+    command = "make mutation MUTATION_ARGS='" + " ".join(argv if argv is not None else sys.argv[1:]) + "'"
     deadline = time.monotonic() + 60.0 * args.budget_min
     WORK.mkdir(exist_ok=True)
     results = []
@@ -188,12 +255,11 @@ def main(argv=None) -> int:
             results.append({"module": module, "tests": tests, "jit": jit, "killed": 0, "survived": [],
                             "pending": "all (budget)", "incompetent": 0})
             continue
-        r = run_module(module, tests, jit, args.timeout, deadline)
+        r = run_module(module, tests, jit, args.timeout, deadline, args.sample)
         results.append(r)
         print(json.dumps({k: v for k, v in r.items() if k != "survived"} | {"survived": len(r.get("survived", []))}),
               flush=True)
-        write_doc(results, "make mutation " + " ".join(argv if argv is not None else sys.argv[1:]))
-    write_doc(results, "make mutation " + " ".join(argv if argv is not None else sys.argv[1:]))
+        write_doc(keep_results([r], command))
     return 0
 
 
