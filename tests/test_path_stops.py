@@ -106,9 +106,16 @@ def test_random_commands_tss(seed):
 
 
 @pytest.mark.parametrize("name,seed", [("sas", 3), pytest.param("hybrid", 4, marks=pytest.mark.xfail(
-    reason="open: resting near the singular point joint_4 ends near its position limit (-3.665) and the "
-           "guard's stopping-distance check refuses the next resume (h4 report)", strict=False))])
+    reason="open: after stops and target changes at the singular point the wrist crosses it the other "
+           "way: joint 4 turns by -pi from -1.58 toward -4.72 rad, beyond its -3.665 limit; the guard "
+           "finds no stop within the limit and stops in joint space, 0.9 mm off the line (the SAS's "
+           "direction choice does not see the joint ranges; a velocity cap near the limit in the EBE "
+           "was tried and does not help: the crossing itself needs the rotation)", strict=False))])
 def test_random_commands_sas(name, seed):
+    """hybrid seed 4 on the old code: stops, resumes and targets around the singular point walked
+    joints 4 and 6 (turning opposite near q5 = 0) from +-1.6 to +-3.45 rad, where the guard found
+    no stop within joint_4's limit (-3.665) and stopped in joint space 0.91 mm off the line; the
+    EBE's position term (sas.position_brake) keeps them able to stop before their limits."""
     rng = np.random.default_rng(seed)
     length = 0.85 if name == "sas" else 0.5
     cmds = random_commands(rng, ["stop", "resume", "resume", "target"], 3.0, length=length)
