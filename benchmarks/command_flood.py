@@ -132,12 +132,15 @@ def _console_counts(stderr: str) -> tuple[int, int] | None:
 
 
 def flood(minutes: float, rate: float, robot: str = "flood", verbose: bool = True, mix: str = "invalid",
-          big_every: int = 2000) -> dict:
+          big_every: int = 2000, priority: int | None = None) -> dict:
     port = _free_port()
     raw = yaml.safe_load((ROOT / "configs" / "quanser_2r.yaml").read_text())
     raw["target"]["name"] = robot
     raw["driver"] = {"type": "zenoh", "listen": [f"tcp/127.0.0.1:{port}"]}
     raw["scheduler"] = {"overrun": {"max_consecutive": 0}}  # report overruns, do not stop on them
+    if priority is not None:  # a controller PC's set-up: the loop thread under SCHED_FIFO
+        raw["clock"] = "realtime"
+        raw["scheduler"]["priority"] = priority
     raw.pop("duration", None)
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "flood.yaml"
@@ -232,8 +235,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mix", choices=("full", "invalid"), default="full",
                     help="full: valid, invalid and 10 MB payloads; invalid: invalid ones only")
     ap.add_argument("--big-every", type=int, default=2000, help="one 10 MB payload every N commands (full mix)")
+    ap.add_argument("--priority", type=int, default=None,
+                    help="run the daemon's loop under SCHED_FIFO at this priority (clock: realtime)")
     args = ap.parse_args(argv)
-    out = flood(args.minutes, args.rate, mix=args.mix, big_every=args.big_every)
+    out = flood(args.minutes, args.rate, mix=args.mix, big_every=args.big_every, priority=args.priority)
     return 0 if out["growth_mb"] < 20.0 else 1
 
 
