@@ -52,7 +52,7 @@ MODULES: list[tuple[str, list[str], bool]] = [
                            "tests/test_restart.py::test_a_simulation_with_a_plant_persists_nothing_and_refuses_nothing"],
      False),
     ("rtcore/limit_guard.py", ["tests/test_runtime_guard.py", "tests/test_guard_refusals.py",
-                               "tests/test_guard_resume.py"], False),
+                               "tests/test_guard_resume.py", "tests/test_guard_checks.py"], False),
     ("planners/filters/viability.py", ["tests/test_runtime_guard.py", "tests/test_guard_refusals.py",
                                        "tests/test_guard_viability.py"], False),
     ("planners/lp/simplex.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
