@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rtcore.limit_guard import (C_JERK_FD, C_POS_STEP, C_STOP, C_VEL_STEP, N_CHECKS, SAFE_STOP, LimitGuard,
-                                check_reference, commit, history_record)
+from rtcore.limit_guard import (C_JERK_FD, C_POS_STEP, C_POSITION, C_STOP, C_VEL_STEP, N_CHECKS, SAFE_STOP,
+                                LimitGuard, check_reference, commit, history_record)
 from test_guard_refusals import SIGNALS, TARGET, T, lim
 
 U = 1000.0                       # jerk of the history, rad/s^3
@@ -104,6 +104,47 @@ def test_viability_under_a_blocks_bounds_brakes_with_those_bounds():
     assert not g.viable(1, 1.2, 3.0, 0.0, soft)
     assert g.viable(1, 1.2 - 0.4, 3.0, 0.0, soft)           # 0.7 rad away: 0.45 rad is enough
     assert g.viable(1, -1.2, -3.0, 0.0, soft) is False       # and toward the lower limit (amax +10)
+    # joint 0 (amin -70): 0.064 rad with the hard bounds, 0.45 with the soft ones
+    assert g.viable(0, 1.2, 3.0, 0.0) and not g.viable(0, 1.2, 3.0, 0.0, soft)
+
+
+@pytest.mark.parametrize("joint", [0, 1])
+@pytest.mark.parametrize("side", ["lower", "upper"])
+def test_positions_beyond_either_limit_by_more_than_the_tolerance_are_refused(joint, side):
+    """At rest at a limit widened by half the tolerance (tol times the range): passes; twice
+    the tolerance beyond it: refused as a position, below the lower limit as above the upper."""
+    tol = 1e-9 * (TARGET.position_max[joint] - TARGET.position_min[joint])
+    edge = TARGET.position_min[joint] if side == "lower" else TARGET.position_max[joint]
+    out = -1.0 if side == "lower" else 1.0
+    for beyond, expected in ((0.5 * tol, -1), (2.0 * tol, N_CHECKS * joint + C_POSITION)):
+        h = history_record(2)
+        q = np.zeros(2)
+        q[joint] = edge + out * beyond
+        for _ in range(3):
+            commit(h, q, np.zeros(2), np.zeros(2))
+        assert code(h, q, np.zeros(2), np.zeros(2)) == expected, (beyond, expected)
+
+
+def test_a_refusal_reports_the_finite_difference_it_judged():
+    """The safe_stop event's value: the position step as a velocity (q - x0) / T, the third
+    difference of positions as a jerk."""
+    x, v, a = constant_jerk(4)
+    window = DJ * T ** 3 / 8
+    for sample, x3_shift, check in (((x + 1.5 * window, v, a), 0.0, "position step"),
+                                    ((x, v, a), 4000.0 * T ** 3, "jerk from positions")):   # d3 = U + 4000
+        g, sig = _guard()
+        h = history_on_joint_1()
+        h["x3"][0][1] -= x3_shift
+        for key in ("x", "v", "a", "x2", "x3"):
+            g.last[key][0][:] = h[key][0]
+        x0, x2, x3 = (float(h[k][0][1]) for k in ("x", "x2", "x3"))
+        sig["q_ref"][:], sig["qd_ref"][:], sig["qdd_ref"][:] = (0.0, sample[0]), (0.0, sample[1]), (0.0, sample[2])
+        g.step(0)
+        ev = [e for e in g.drain_events() if e["type"] == "safe_stop"][0]
+        assert ev["check"].startswith(check) and ev["joint"] == TARGET.joint_names[1]
+        expected = ((sample[0] - x0) / T if check == "position step" else
+                    (sample[0] - 3 * x0 + 3 * x2 - x3) / T ** 3)
+        assert ev["value"] == pytest.approx(expected, rel=1e-9)
 
 
 def _guard():
