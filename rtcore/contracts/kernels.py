@@ -8,11 +8,14 @@ choice, the arithmetic is the same). ``@kernel(fastmath=True)`` lets LLVM reasso
 
 Numba validates a cached kernel against its own source file only; a kernel that inlines one from
 another module (the scaling engine inlines every constraint's overload) would keep running the old
-code after that module changed. The cache therefore lives in a directory keyed by a hash of every
-source a config may load: the project's packages, the ``tests/`` that make kernels (test
-constraints; editing a test does not recompile the project), and the modules a
-config allows (``allowed_modules``, :func:`cover`). Every kernel made with ``@kernel`` is rekeyed
-when that set grows, so an edited extension never runs stale compiled code.
+code after that module changed, and numba freezes the globals a kernel reads (constants of other
+modules) into its compiled code. The cache therefore lives in a directory keyed by a hash of
+every source compiled code can depend on: the project's files that make kernels (``@kernel``,
+numba overloads; the ``tests/`` ones are test constraints) and every project module they import,
+transitively (:func:`kernel_sources`; editing the CLI, the runtime's loop or a test does not
+recompile), and the modules a config allows (``allowed_modules``, :func:`cover`). Every kernel
+made with ``@kernel`` is rekeyed when that set grows, so an edited extension never runs stale
+compiled code.
 
 The base directory is ``$NUMBA_CACHE_DIR``, else ``<venv>/numba-cache`` inside a virtual
 environment (the one ``make`` fills and the installed ``rtcore`` uses), else
@@ -65,18 +68,75 @@ def _makes_kernels(path: Path) -> bool:
         src = path.read_bytes()
     except OSError:
         return True
-    return b"rtcore.contracts.kernels" in src or b"numba.extending" in src
+    # compiled code is defined by the decorators, numba's extension API or a direct njit
+    return any(m in src for m in (b"@kernel", b"numba.extending", b"njit(", b"@njit", b"@numba.njit"))
+
+
+def _project_module(name: str) -> Path | None:
+    """The file of project module ``name`` (a package: its __init__), None outside the project."""
+    parts = name.split(".")
+    if parts[0] not in _PACKAGES:
+        return None
+    base = ROOT.joinpath(*parts)
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def _imports(path: Path) -> set[Path]:
+    """Project files ``path`` imports (absolute and relative imports, parsed, not run; a package's
+    __init__ with each module imported from it)."""
+    import ast
+
+    try:
+        tree = ast.parse(path.read_bytes())
+    except (OSError, SyntaxError, ValueError):
+        return set()
+    rel = path.relative_to(ROOT).with_suffix("")
+    here = list(rel.parts[:-1]) if rel.name != "__init__" else list(rel.parts[:-1])
+    out: set[Path] = set()
+    for node in ast.walk(tree):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                pkg = here[:len(here) - node.level + 1] if node.level > 1 else here
+                base = ".".join(pkg + ([node.module] if node.module else []))
+            else:
+                base = node.module or ""
+            names = [base] + [f"{base}.{a.name}" for a in node.names]
+        for name in names:
+            parts = name.split(".")
+            for i in range(1, len(parts) + 1):  # a.b.c imports a/__init__, a/b/__init__, a/b/c
+                f = _project_module(".".join(parts[:i]))
+                if f is not None:
+                    out.add(f)
+    return out
+
+
+def kernel_sources() -> list[Path]:
+    """Every project file compiled code can depend on: the files that make kernels and, through
+    their imports, every project module they read (sorted)."""
+    todo = [f for pkg in _PACKAGES for f in sorted((ROOT / pkg).rglob("*.py")) if _makes_kernels(f)]
+    seen: set[Path] = set()
+    tests = ROOT / "tests"
+    while todo:
+        f = todo.pop()
+        if f in seen:
+            continue
+        seen.add(f)
+        if not f.is_relative_to(tests):  # a test's kernels read the planners, not the runtime it drives
+            todo.extend(_imports(f) - seen)
+    return sorted(seen)
 
 
 def _project_digest() -> str:
     global _project
     if _project is None:
         h = hashlib.sha256()
-        for pkg in _PACKAGES:
-            files = sorted((ROOT / pkg).rglob("*.py"))
-            if pkg == "tests":  # only the tests that make kernels (test constraints), not every test
-                files = [f for f in files if _makes_kernels(f)]
-            _hash_files(h, files)
+        _hash_files(h, kernel_sources())
         _project = h.hexdigest()
     return _project
 
