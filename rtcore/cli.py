@@ -92,7 +92,8 @@ def cmd_run(args) -> int:
         rt = Runtime(cfg, driver=args.driver, realtime=args.realtime, duration=args.duration,
                      record_dir=args.record, record=False if args.no_record else None,
                      progress=not args.quiet and not (args.realtime or cfg.clock == "realtime"),
-                     zenoh_overrides=overrides, approach=args.approach)
+                     zenoh_overrides=overrides, approach=args.approach,
+                     foxglove=args.foxglove)
     except ConfigError as exc:
         compile_progress.uninstall(compiling)
         print(f"rtcore: config error: {exc}", file=sys.stderr)
@@ -119,6 +120,9 @@ def cmd_run(args) -> int:
             console.start()
             where = f" on {', '.join(rt.link.locators())}" if rt.link is not None else ""
             print(f"rtcore: loop running{where}; Ctrl-C stops safely", file=sys.stderr, flush=True)
+        if rt.live is not None:
+            model = "" if rt.live.urdf is not None else " (no URDF for this target: no 3D model)"
+            print(f"rtcore: live view for Foxglove on {rt.live.url()}{model}", file=sys.stderr, flush=True)
 
     try:
         result = rt.run(on_start=on_start)
@@ -336,6 +340,9 @@ def _run_arguments(p: argparse.ArgumentParser, default_config: str) -> None:
     p.add_argument("--record", metavar="DIR", help="runs directory; a <stamp>/ run is created in it "
                    "(default: the config's record.dir, else runs)")
     p.add_argument("--no-record", action="store_true", help="write no record (default: write one)")
+    p.add_argument("--foxglove", nargs="?", const=8765, type=int, metavar="PORT",
+                   help="serve a live view to Foxglove on ws://127.0.0.1:PORT (default 8765): the arm in 3D, "
+                        "joint references and measurements, the planners' signals, events, status")
     p.add_argument("--approach", nargs="?", const=0.2, type=_fraction, metavar="SCALE",
                    help="when the robot is farther than restart.tolerance from the initial position, move it "
                         "there first with the jerk filter at SCALE of the joint limits (0.2 when given without a "
@@ -408,6 +415,36 @@ def _export_arguments(p: argparse.ArgumentParser) -> None:
     p.set_defaults(func=cmd_export)
 
 
+def cmd_layout(args) -> int:
+    from pathlib import Path
+
+    from rtcore.config import ConfigError
+    from rtcore.contracts.kernels import interpret_from_now
+    from rtcore.live_view import layout, planner_signals, robot_urdf
+    from rtcore.runtime import build_pipeline
+
+    interpret_from_now()  # the signals of the built pipeline, without compiling
+    try:
+        cfg = _load(args.config)
+        pipeline = build_pipeline(cfg)
+    except ConfigError as exc:
+        print(f"rtcore layout: {exc}", file=sys.stderr)
+        return 2
+    text = layout(cfg.target, robot_urdf(cfg, cfg.target), planner_signals(pipeline.layout))
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+        print(args.out)
+    else:
+        print(text)
+    return 0
+
+
+def _layout_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", help="the config whose live view the layout shows")
+    p.add_argument("--out", "-o", metavar="FILE", help="write the layout here (default: standard output)")
+    p.set_defaults(func=cmd_layout)
+
+
 def _filter_demo_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="runs", metavar="DIR", help="output directory")
     p.set_defaults(func=cmd_filter_demo)
@@ -439,6 +476,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 "(exit 0 accepted, 1 rejected, 3 no daemon answered)", [_net_parent(client=True)]))
     _plot_arguments(add("plot", "PNG figures of a record (references vs bounds, TSS, timing)"))
     _export_arguments(add("export", "write a record as MCAP (ROS 2 JointState, TSS signals, events) and/or CSV"))
+    _layout_arguments(add("layout", "a Foxglove layout for a config's live view (rtcore run --foxglove): "
+                                    "import it in Foxglove (Layouts > Import from file)"))
     _filter_demo_arguments(add("filter-demo", "the jerk filter demo (planners.demo)"))
     return parser
 

@@ -53,6 +53,7 @@ class EventLog:
         self.journal = None   # rtcore.recording.JournalWriter
         self.on_event = None  # callable(event), a thread-safe sink (the console)
         self.link = None      # the Zenoh link's ``publish_event``
+        self.live = None      # rtcore.live_view.LiveView (its ``add_event``: one queue put)
 
     def emit(self, event: dict, k: int) -> dict:
         ev = {"seq": self.seq, "k": k, "t": k * self.period}
@@ -72,6 +73,8 @@ class EventLog:
         log.info("event %s", ev)
         if self.on_event is not None:
             self.on_event(ev)
+        if self.live is not None:
+            self.live.add_event(ev)
         if self.link is not None:
             try:
                 self.link.publish_event(ev)

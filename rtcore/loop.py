@@ -62,6 +62,7 @@ class CycleLoop:
         monotonic_ns = time.monotonic_ns
         exit_request = supervisor.exit
         state_record = rt.state_record
+        live = rt.live
         faults = list(rt.cfg.faults)
         approach = rt.approach
         if approach is not None:
@@ -73,6 +74,7 @@ class CycleLoop:
             rt.link.announce()
         if on_start is not None:
             on_start()
+        rt.wall_start_ns = time.time_ns()   # cycle k's deadline is k periods after it (record, live view)
         clock.start()
         k = 0
         while True:
@@ -127,6 +129,8 @@ class CycleLoop:
             t_end = monotonic_ns()
             overrun = (not virtual) and t_end > clock.deadline(k + 1)
             stats.update(k, lateness, t_end - t_wake, overrun, action)
+            if live is not None and live.active and k % live.every == 0:
+                live.tick.set()  # the view's work in the idle rest of this period
             if overrun or action.burst_ended:
                 self._overruns(k)
             if stop_deadline_k is not None:

@@ -1,7 +1,10 @@
 """A run record as MCAP (Foxglove, PlotJuggler) and as CSV.
 
-Channels of ``record.mcap`` (log and publish time = sample time in ns since the run start, so
-that the same record gives the same file):
+Channels of ``record.mcap``; log and publish times (:func:`log_time_ns`) are the wall-clock times
+of the cycles for a paced or real-time run (the record's ``wall_start_ns`` plus k periods), so a
+record lines up with other bags; a lockstep simulation keeps sample time from 0 (its cycles have
+no wall-clock time), and the same record always gives the same file. The metadata ``time_base``
+says which:
 
 - ``/<robot>/joint_states``: ``sensor_msgs/msg/JointState`` (ros2msg schema, CDR), the published
   reference: joint names, position, velocity; one message per cycle;
@@ -27,6 +30,18 @@ from pathlib import Path
 import numpy as np
 
 from rtcore.recording import load_record
+
+
+def log_time_ns(paced: bool, wall_start_ns: int | None, k: int, period_ns: int) -> int:
+    """The log time of cycle k: its wall-clock time in a paced run, sample time otherwise."""
+    base = wall_start_ns if paced and wall_start_ns is not None else 0
+    return int(base) + k * period_ns
+
+
+def time_base(meta: dict) -> str:
+    if meta.get("paced") and meta.get("wall_start_ns") is not None:
+        return "wall clock: cycle k at wall_start_ns + k periods (a paced run)"
+    return "sample time from 0: a lockstep simulation has no wall-clock time"
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STATUS_EVERY_S = 0.1
@@ -95,7 +110,9 @@ def export_mcap(record: str | Path, out: str | Path) -> Path:
     meta = rec["meta"]
     robot = meta["robot"]
     joints = [str(x) for x in rec["joint_names"]]
-    t_ns = rec["t_ns"].astype(np.int64)
+    period_ns = int(round(float(meta["period"]) * 1e9))
+    t_ns = np.array([log_time_ns(bool(meta.get("paced")), meta.get("wall_start_ns"), int(s), period_ns)
+                     for s in rec["seq"]], dtype=np.int64)
     t = rec["t"]
     out = Path(out)
     tmp = out.with_suffix(out.suffix + ".tmp")
@@ -128,21 +145,22 @@ def export_mcap(record: str | Path, out: str | Path) -> Path:
                 writer.write_message(topic, sschema, row, log_time=int(t_ns[i]), publish_time=int(t_ns[i]),
                                      sequence=int(rec["seq"][i]))
         cid = mcap.register_channel(f"/{robot}/events", "json", 0)
-        period_ns = int(round(float(meta["period"]) * 1e9))
         for ev in rec["events"]:
-            ns = int(ev.get("k", 0)) * period_ns
+            ns = log_time_ns(bool(meta.get("paced")), meta.get("wall_start_ns"), int(ev.get("k", 0)), period_ns)
             mcap.add_message(cid, log_time=ns, data=json.dumps(ev, sort_keys=True).encode(), publish_time=ns,
                              sequence=int(ev.get("seq", 0)))
-        _write_status(mcap, rec, robot, period_ns)
-        writer.add_metadata("rtcore", {k: json.dumps(v) if not isinstance(v, str) else v for k, v in meta.items()})
+        _write_status(mcap, rec, robot, t_ns)
+        writer.add_metadata("rtcore", {k: json.dumps(v) if not isinstance(v, str) else v for k, v in meta.items()}
+                            | {"time_base": time_base(meta)})
         writer.finish()
     tmp.replace(out)
     return out
 
 
-def _write_status(mcap, rec: dict, robot: str, period_ns: int) -> None:
+def _write_status(mcap, rec: dict, robot: str, t_ns: np.ndarray) -> None:
     timing = "compute_ns" in rec and len(rec["compute_ns"]) == len(rec["seq"])
     cid = mcap.register_channel(f"/{robot}/status", "json", 0)
+    period_ns = int(round(float(rec["meta"]["period"]) * 1e9))
     every = max(1, int(round(STATUS_EVERY_S * 1e9 / period_ns)))
     flags = rec["flags"].astype(np.int64)
     for i in range(0, len(flags), every):
@@ -151,7 +169,7 @@ def _write_status(mcap, rec: dict, robot: str, period_ns: int) -> None:
         if timing:
             row["lateness_us"] = float(rec["lateness_ns"][i]) / 1e3
             row["compute_us"] = float(rec["compute_ns"][i]) / 1e3
-        ns = int(rec["t_ns"][i])
+        ns = int(t_ns[i])
         mcap.add_message(cid, log_time=ns, data=json.dumps(row).encode(), publish_time=ns, sequence=int(rec["seq"][i]))
 
 

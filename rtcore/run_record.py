@@ -31,7 +31,7 @@ def max_stop_time(target) -> float:
 class RunRecord:
     """The ring, the journal, the persisted reference and the final artefacts of one run."""
 
-    def __init__(self, rt, enabled: bool, root: str):
+    def __init__(self, rt, enabled: bool, root: str, keep_ring: bool = False):
         cfg = rt.cfg
         self.rt = rt
         self.enabled = enabled
@@ -41,7 +41,8 @@ class RunRecord:
         self.capacity = keep if rt.n_cycles is None else min(keep, rt.n_cycles + stop_margin)
         self.keep = keep
         self.state_file = state_path(cfg.restart, root, rt.target.name)
-        self.ring = Recorder(rt.pipeline.layout, rt.pipeline.bank, self.capacity) if enabled else None
+        # the live view reads the ring too (keep_ring): kept then even when nothing is written
+        self.ring = Recorder(rt.pipeline.layout, rt.pipeline.bank, self.capacity) if enabled or keep_ring else None
         self.run_dir: Path | None = None
         self.journal: JournalWriter | None = None
 
@@ -53,7 +54,8 @@ class RunRecord:
             text = cfg.source.encode()
         return {"robot": rt.target.name, "joints": list(rt.target.joint_names), "period": rt.period,
                 "clock": cfg.clock, "paced": rt.paced, "seed": cfg.seed, "driver": rt.driver_type,
-                "config_sha256": hashlib.sha256(text).hexdigest(), "signals": [s for s, _, _ in rt.pipeline.layout]}
+                "config_sha256": hashlib.sha256(text).hexdigest(), "signals": [s for s, _, _ in rt.pipeline.layout],
+                **({"wall_start_ns": rt.wall_start_ns} if rt.paced and rt.wall_start_ns is not None else {})}
 
     def open(self) -> None:
         """The run directory and the journal (before the first cycle)."""

@@ -64,7 +64,8 @@ class Runtime:
 
     def __init__(self, cfg: RunConfig, *, driver: str | None = None, realtime: bool = False,
                  duration: float | None = None, record_dir: str | None = None, record: bool | None = None,
-                 progress: bool = False, zenoh_overrides: dict | None = None, approach: float | None = None):
+                 progress: bool = False, zenoh_overrides: dict | None = None, approach: float | None = None,
+                 foxglove: int | None = None):
         self.cfg = cfg
         self.target = cfg.target
         self.period = cfg.period
@@ -74,6 +75,9 @@ class Runtime:
         self.progress = progress
         self.zenoh_overrides = dict(zenoh_overrides or {})  # CLI --listen/--connect/--zenoh-config
         self.warm_up_s = 0.0
+        self.wall_start_ns: int | None = None   # wall clock at cycle 0 (the loop sets it)
+        self.foxglove_port = foxglove           # serve the live Foxglove view on this port
+        self.live = None
         self.start_source = "config initial position"
         self.emulated = None
         self.approach_scale = approach if approach is not None else cfg.restart.approach
@@ -100,7 +104,8 @@ class Runtime:
         # unpaced simulation outruns any robot; a config with a plant is a simulation, which
         # starts fresh from its config every time)
         self.persist = self.driver_type in ("zenoh", "can") and self.paced and cfg.plant is None
-        self.record = RunRecord(self, cfg.record_enabled if record is None else record, record_dir or cfg.record_dir)
+        self.record = RunRecord(self, cfg.record_enabled if record is None else record, record_dir or cfg.record_dir,
+                                keep_ring=foxglove is not None)
         keep = self.record.keep
         self.stats = CycleStats(self.record.capacity if self.n_cycles is not None else min(keep, 600_000),
                                 cfg.scheduler, status_window=max(1, int(round(1.0 / self.period))))
@@ -229,6 +234,12 @@ class Runtime:
         self._warm_up(q0)
         self.warm_up_s = time.perf_counter() - t0
         self.record.open()
+        if self.foxglove_port is not None:
+            from rtcore.live_view import LiveView
+
+            self.live = LiveView(self, port=self.foxglove_port)
+            self.events.live = self.live
+            self.live.start()
 
     def _warm_up(self, q0: np.ndarray) -> None:
         """Step pipeline, guard, plant and recorder, through a stop and its resume, then reset
@@ -270,6 +281,8 @@ class Runtime:
         self.guard.reset(q0)
 
     def close(self) -> None:
+        if self.live is not None:
+            self.live.close()
         if self.state_record is not None:
             self.state_record.close(clean=self.supervisor.at_rest())
         for thing in (self.driver, self.emulated):  # a driver closes its links

@@ -144,3 +144,43 @@ pipeline: [{type: joint_filter, params: {waypoints: [{q: [0.5, 0.5]}]}}]
     run_dir = Path(capsys.readouterr().out.strip().splitlines()[-1])
     topics = set(_mcap_messages(run_dir / "record.mcap"))
     assert "/testbot/joint_states" in topics and "/testbot/joint_states_measured" not in topics
+
+
+def _metadata(path: Path) -> dict:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as fh:
+        return {m.name: dict(m.metadata) for m in make_reader(fh).iter_metadata()}
+
+
+def test_a_paced_run_is_recorded_on_the_wall_clock_and_a_lockstep_one_from_zero(tmp_path, capsys):
+    """Foxglove lines a paced run's MCAP up with other bags: its log times are the cycles' wall
+    clock times (cycle k at wall_start_ns + k periods), events included; a lockstep simulation
+    keeps sample time from 0. The metadata says which."""
+    import time
+
+    p = write_config(tmp_path, """
+period: 0.001
+pipeline: [{type: joint_filter, params: {waypoints: [{q: [0.5, 0.5]}]}}]
+""")
+    before = time.time_ns()
+    assert main(["run", str(p), "--realtime", "--duration", "0.3", "--record", str(tmp_path / "paced"),
+                 "--record-format", "mcap", "-q"]) == 0
+    after = time.time_ns()
+    paced = Path(capsys.readouterr().out.strip().splitlines()[-1])
+    assert main(["run", str(p), "--duration", "0.3", "--record", str(tmp_path / "lockstep"), "--record-format",
+                 "mcap", "-q"]) == 0
+    lockstep = Path(capsys.readouterr().out.strip().splitlines()[-1])
+    rec = load_record(paced / "record.npz")
+    start = rec["meta"]["wall_start_ns"]
+    assert before <= start <= after
+    msgs = _mcap_messages(paced / "record.mcap")
+    times = [t for t, _ in msgs["/testbot/joint_states"]]
+    assert times == [start + int(s) * 1_000_000 for s in rec["seq"]]
+    events = [(t, m) for t, m in msgs["/testbot/events"]]
+    assert events and all(t == start + m["k"] * 1_000_000 for t, m in events)
+    assert "wall clock" in _metadata(paced / "record.mcap")["rtcore"]["time_base"]
+    msgs = _mcap_messages(lockstep / "record.mcap")
+    assert [t for t, _ in msgs["/testbot/joint_states"]][:3] == [0, 1_000_000, 2_000_000]
+    assert "wall_start_ns" not in load_record(lockstep / "record.npz")["meta"]
+    assert "sample time" in _metadata(lockstep / "record.mcap")["rtcore"]["time_base"]
