@@ -5,7 +5,13 @@ differences of the published acceleration, against the joint's limits (no limit 
 quantity the pipeline does not bound: the jerk under AC-TSS); the measured state drawn over the
 reference, with the tracking error in its own panel; safe-stop samples shaded; events and
 commands marked. A timing figure: histograms of wake-up lateness and compute time per cycle
-against the deadline (the period), cycle 0 (the first after the warm-up) left out. Records of
+against the deadline (the period), cycle 0 (the first after the warm-up) left out; an unpaced
+simulation has only the compute histogram (no deadline, no lateness).
+
+Read at a glance: legends stand right of the axes, event labels above the top axes in rows that
+never overlap (``place_labels``), histograms span the bulk of the distribution with the cycles
+beyond counted and marked at the edge (``histogram_range``), and each title says which window of
+the run the record holds (the last ``record.keep_seconds`` of a long run). Records of
 the joint-space TSS add the seed's Figs. 2.7-2.9: the time-law (u_d vs u, and udot, uddot,
 udddot against the bounds handed to the filter), and the commanded motor voltages and their rate
 against the configured limits. Records with a TCP (Comau, operational-space TSS) add the TCP path
@@ -35,6 +41,7 @@ EVENT_MARKS = {"command_accepted": ("tab:green", "cmd"), "command_rejected": ("t
                "driver_fault": ("black", "fault"), "tss_fault": ("black", "TSS fault"),
                "stopped": ("tab:gray", "at rest")}
 MAX_MARKS = 40
+FIGURES: list | None = None  # a list here keeps the figures open (tests measure their layout)
 
 
 def joint_stem(i: int, name: str) -> str:
@@ -74,9 +81,18 @@ def unbounded_quantities(specs: list[dict]) -> dict[str, str]:
     return out
 
 
-def _mark_events(axes, events: list[dict], period: float) -> None:
+LABEL_ROWS = 6        # rows of event labels above the top axes (further events: counted in the title)
+LABEL_ROW_PT = 9.0   # height of a row, points
+LABEL_GAP_PX = 6.0   # least space between two labels of a row
+LEGEND_RIGHT = 0.80  # the axes end here (figure fraction); legends stand right of them
+
+
+def _mark_events(axes, events: list[dict], period: float) -> list:
+    """Dotted lines of the events on every axes, their labels above the top one (placed later by
+    ``place_labels``); returns the labels."""
     marks = [e for e in events if e.get("type") in EVENT_MARKS][:MAX_MARKS]
     seen = set()
+    labels = []
     for ev in marks:
         color, label = EVENT_MARKS[ev["type"]]
         t = float(ev.get("k", 0)) * period
@@ -85,8 +101,63 @@ def _mark_events(axes, events: list[dict], period: float) -> None:
                        label=(label if (ax is axes[0] and label not in seen) else None))
         seen.add(label)
         text = label if ev["type"] != "command_accepted" else f"{ev.get('command', 'cmd')}"
-        axes[0].annotate(text, (t, 1.0), xycoords=("data", "axes fraction"), fontsize=7, rotation=90,
-                         va="top", ha="right", color=color)
+        labels.append(axes[0].annotate(text, (t, 1.0), xycoords=("data", "axes fraction"), xytext=(0, 2),
+                                       textcoords="offset points", fontsize=7, va="bottom", ha="center",
+                                       color=color, annotation_clip=False))
+    return labels
+
+
+def place_labels(fig, labels: list) -> tuple[int, int]:
+    """Stack the labels in rows above the axes so that none overlaps or touches another (greedy,
+    in time order; the horizontal layout must be final). Labels that find no room in LABEL_ROWS
+    rows are removed; returns (rows used, labels removed)."""
+    if not labels:
+        return 0, 0
+    renderer = fig.canvas.get_renderer()
+    placed: list[list] = [[] for _ in range(LABEL_ROWS)]
+    used = removed = 0
+    for lab in sorted(labels, key=lambda a: a.xy[0]):
+        for row in range(LABEL_ROWS):
+            lab.set_position((0, 2 + row * LABEL_ROW_PT))
+            box = lab.get_window_extent(renderer).padded(LABEL_GAP_PX / 2)
+            if not any(box.overlaps(b) for b in placed[row]):
+                placed[row].append(box)
+                used = max(used, row + 1)
+                break
+        else:
+            lab.remove()
+            removed += 1
+    return used, removed
+
+
+def legend_outside(ax, **kw) -> None:
+    """The legend right of the axes, where it covers no data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=7, **kw)
+
+
+def run_window(rec: dict) -> str:
+    """Which part of the run a record holds: all of it, or its last record.keep_seconds."""
+    t = rec["t"]
+    if not len(t):
+        return "empty record"
+    if t[0] > 0.0:
+        return (f"t {t[0]:.3f}..{t[-1]:.3f} s: the last {t[-1] - t[0]:.1f} s of the run "
+                f"(the record keeps record.keep_seconds)")
+    return f"t 0..{t[-1]:.3f} s (the whole run)"
+
+
+def _finish_layout(fig, labels, title: str) -> None:
+    """Fixed horizontal margins (legends right), labels placed, top margin fitted to their rows;
+    the title says how many event labels found no room."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=0.08, right=LEGEND_RIGHT, bottom=0.6 / h, hspace=0.25)
+    rows, removed = place_labels(fig, labels)
+    if removed:
+        title += f"; {removed} event label{'s' if removed > 1 else ''} left out (no room)"
+    lines = title.count("\n") + 1
+    fig.suptitle(title, fontsize=10)
+    top_in = 0.22 * lines + 0.15 + rows * LABEL_ROW_PT / 72.0
+    fig.subplots_adjust(top=1.0 - top_in / h)
 
 
 def plot_record(record: str | Path, out_dir: str | Path | None = None) -> list[Path]:
@@ -111,6 +182,7 @@ def plot_record(record: str | Path, out_dir: str | Path | None = None) -> list[P
     measured = measured_is_recorded(rec)
     unbounded = unbounded_quantities(_pipeline_specs(record))
     events = rec["events"]
+    figures = FIGURES if FIGURES is not None else []
     for i, name in enumerate(names):
         q = rec["q_ref"][:, i]
         qd = rec["qd_ref"][:, i]
@@ -143,15 +215,17 @@ def plot_record(record: str | Path, out_dir: str | Path | None = None) -> list[P
             _shade(axes[4], t, stop)
         if "q_raw" in rec and stop.any():
             axes[0].plot(t, rec["q_raw"][:, i], lw=0.6, alpha=0.6, color="tab:purple", label="pipeline (raw)")
-        _mark_events(list(axes), events, period)
+        labels = _mark_events(list(axes), events, period)
         for ax in axes[:2]:
-            ax.legend(loc="upper right", fontsize=7)
+            legend_outside(ax)
         axes[-1].set_xlabel("sample time [s]")
-        fig.suptitle(f"{rec['meta']['robot']} {joint_title(name)} (shaded: safe stop; dotted: events)")
-        fig.tight_layout()
+        _finish_layout(fig, labels, f"{rec['meta']['robot']} {joint_title(name)}, {run_window(rec)}\n"
+                                    "(shaded: safe stop; dotted: events)")
+        figures.append(fig)
         p = out / f"{joint_stem(i, name)}.png"
         fig.savefig(p, dpi=110)
-        plt.close(fig)
+        if FIGURES is None:
+            plt.close(fig)
         paths.append(p)
     if "tss_u" in rec and "tss_bounds" in rec:
         paths.extend(_plot_joint_tss(plt, rec, t, period, out, record))
@@ -164,32 +238,57 @@ def plot_record(record: str | Path, out_dir: str | Path | None = None) -> list[P
     return paths
 
 
+def histogram_range(data: np.ndarray, deadline: float | None) -> tuple[float, int]:
+    """Upper end of a histogram that shows the distribution: 1.5 x the 99.9th percentile (and the
+    deadline, if any), at most the maximum; returns it and how many values lie beyond it."""
+    hi = 1.5 * float(np.percentile(data, 99.9))
+    if deadline is not None:
+        hi = max(hi, 1.1 * deadline)
+    hi = min(hi, float(data.max())) if hi < data.max() else float(data.max())
+    return hi, int(np.sum(data > hi))
+
+
 def _plot_timing(plt, rec, period: float, out: Path) -> Path:
-    """Histograms of the wake-up lateness and the compute time per cycle against the deadline."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    """Histograms of the wake-up lateness and the compute time per cycle against the deadline;
+    an unpaced simulation measured the compute time only."""
     deadline_us = period * 1e6
+    lateness = rec["lateness_ns"][1:] / 1e3 if "lateness_ns" in rec else np.zeros(0)
+    paced = bool(rec["meta"].get("paced", True)) and lateness.size and np.any(lateness > 0)
+    panels = ([("lateness_ns", "wake-up lateness [µs]")] if paced else []) + [("compute_ns", "compute per cycle [µs]")]
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels) + 2, 4.4), squeeze=False)
+    axes = list(axes[0])
     first = rec["compute_ns"][0] / 1e3
-    for ax, key, label in ((axes[0], "lateness_ns", "wake-up lateness [µs]"),
-                           (axes[1], "compute_ns", "compute per cycle [µs]")):
+    for ax, (key, label) in zip(axes, panels):
         data = rec[key][1:] / 1e3  # cycle 0, the first after the warm-up, is reported apart
-        if data.size and np.any(data > 0):
-            ax.hist(data, bins=100, log=True, color="tab:blue")
-            p50, p99 = np.percentile(data, [50, 99])
-            ax.axvline(deadline_us, color="tab:red", ls="--", lw=1.0, label=f"deadline (period {deadline_us:g} µs)")
-            over = int(np.sum(data > deadline_us))
-            ax.set_title(f"p50 {p50:.1f} µs, p99 {p99:.1f} µs, max {data.max():.1f} µs; {over} beyond the deadline",
-                         fontsize=9)
-            ax.legend(fontsize=8)
-        else:
-            ax.set_title("not measured (simulation clock)", fontsize=9)
+        deadline = deadline_us if paced else None
+        hi, beyond = histogram_range(data, deadline)
+        ax.hist(data[data <= hi], bins=100, range=(0.0, hi), log=True, color="tab:blue")
+        p50, p99 = np.percentile(data, [50, 99])
+        if deadline is not None and deadline <= hi:
+            ax.axvline(deadline, color="tab:red", ls="--", lw=1.0, label=f"deadline (period {deadline_us:g} µs)")
+        if beyond:
+            ax.annotate(f"{beyond} beyond →\n(max {data.max():.0f} µs)", (1.0, 0.97), xycoords="axes fraction",
+                        ha="right", va="top", fontsize=8, color="tab:red")
+            ax.plot([hi], [1.0], marker=">", color="tab:red", ms=8, clip_on=False,
+                    label=f"{beyond} cycles beyond {hi:.0f} µs")
+        over = int(np.sum(data > deadline)) if deadline is not None else 0
+        ax.set_title(f"p50 {p50:.1f} µs, p99 {p99:.1f} µs, max {data.max():.1f} µs"
+                     + (f"; {over} beyond the deadline" if deadline is not None else ""), fontsize=9)
+        ax.set_xlim(0.0, hi * 1.02)
+        if ax.get_legend_handles_labels()[0]:  # below the axes: over the bars it would hide some
+            ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, borderaxespad=0.0)
         ax.set_xlabel(label)
     axes[0].set_ylabel("cycles")
-    fig.suptitle(f"{rec['meta']['robot']} timing: cycles 1..{len(rec['compute_ns']) - 1} "
-                 f"(cycle 0, the first after the warm-up, computed in {first:.0f} µs, left out)", fontsize=10)
+    how = "paced" if paced else "unpaced simulation: no deadline, no lateness"
+    fig.suptitle(f"{rec['meta']['robot']} timing ({how})\n{run_window(rec)}: cycles 1..{len(rec['compute_ns']) - 1} "
+                 f"(cycle 0, the first after the warm-up, {first:.0f} µs, left out)", fontsize=9)
     fig.tight_layout()
+    if FIGURES is not None:
+        FIGURES.append(fig)
     p = out / "timing.png"
     fig.savefig(p, dpi=110)
-    plt.close(fig)
+    if FIGURES is None:
+        plt.close(fig)
     return p
 
 
@@ -246,7 +345,7 @@ def _plot_tcp(plt, rec, t, out: Path, specs: list[dict]) -> Path | None:
     for ax in axes:
         ax.grid(True, alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize=8)
+            legend_outside(ax)
     axes[-1].set_xlabel("sample time [s]")
     fig.suptitle(f"{rec['meta']['robot']}: TCP path error and tool orientation")
     fig.tight_layout()
@@ -299,7 +398,7 @@ def _plot_joint_tss(plt, rec, t, period, out: Path, record: Path) -> list[Path]:
         ax2.set_ylabel("ψ", color="tab:green")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
+        legend_outside(ax)
     axes[-1].set_xlabel("sample time [s]")
     fig.suptitle(f"{rec['meta']['robot']}: trajectory scaling of the time-law (seed Figs. 2.7-2.8)")
     fig.tight_layout()
@@ -321,7 +420,7 @@ def _plot_joint_tss(plt, rec, t, period, out: Path, record: Path) -> list[Path]:
                 ax.axhline(-lim, color="k", ls="--", lw=0.8)
             ax.set_ylabel(label)
             ax.grid(True, alpha=0.3)
-            ax.legend(loc="upper right", fontsize=8)
+            legend_outside(ax)
         axes[-1].set_xlabel("sample time [s]")
         fig.suptitle(f"{rec['meta']['robot']}: motor voltages and their rate (seed Fig. 2.9)")
         fig.tight_layout()

@@ -67,6 +67,7 @@ commands:
     assert any(lbl == "rejected" for _, lbl in vlines) and any(lbl == "cmd" for _, lbl in vlines)
     # the jerk limits of the jerk filter are drawn (it bounds the jerk)
     assert {3000.0, -3000.0, -2000.0} <= {y for _, y in hlines}  # the target's jerk limits (no other is 2000/3000)
-    assert any(lbl and lbl.startswith("deadline (period 1000 µs)") and x == 1000.0 for x, lbl in vlines)
+    # an unpaced run has no deadline (tests/test_plot_readability.py: a paced one draws it)
+    assert not any(lbl and lbl.startswith("deadline") for x, lbl in vlines)
     assert any("cycle 0, the first after the warm-up" in t and "left out" in t for t in titles)
     assert all(" ".join(t.split()[i:i + 2]) != "joint joint" for t in titles for i in range(len(t.split())))
