@@ -150,7 +150,8 @@ def read_state(path: Path, target) -> RobotState | None:
         b = s * words
         if int(u64[b + words - 1]) != int(_checksum(u64, b, words - 1)):
             continue
-        if best is None or f64[b] > f64[best]:
+        # the clean-exit copy repeats the last sample's seq in the other slot: on a tie it wins
+        if best is None or f64[b] > f64[best] or (f64[b] == f64[best] and f64[b + 1] == CLEAN_EXIT):
             best = b
     if best is None:
         raise refuse("no slot passes its checksum (corrupt)")

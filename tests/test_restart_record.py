@@ -1,0 +1,122 @@
+"""The memory-mapped state record (rtcore.restart) byte by byte: every sample reads back exactly
+from either slot, any single-bit flip of the newest slot falls back to the one before, a header
+of the longest length reads, a record closed before its first sample holds no position, and a
+checksum whose bits spell a NaN as a float64 is not taken for a non-finite value. Written
+against the survivors of a mutation run of rtcore/restart.py (docs/mutation.md)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rtcore.config import load_config_text
+from rtcore.restart import HEADER_BYTES, StartRefused, StateRecord, _checksum, read_state, slot_words
+from runtime_helpers import QUANSER_TARGET
+
+TARGET = load_config_text(QUANSER_TARGET.format(name="st") + "period: 0.001\npipeline: [{type: joint_filter}]\n").target
+WORDS = slot_words(2)
+
+
+def samples(k: int):
+    rng = np.random.default_rng(k)
+    return rng.uniform(-1, 1, 2), rng.uniform(-5, 5, 2), rng.uniform(-50, 50, 2)
+
+
+def test_every_sample_reads_back_exactly_from_either_slot(tmp_path):
+    path = tmp_path / "st.state"
+    rec = StateRecord(path, TARGET, 0.001)
+    for k in range(6):   # slots 0, 1, 0, 1 ...
+        q, qd, qdd = samples(k)
+        rec.write(k, q, qd, qdd)
+        st = read_state(path, TARGET)
+        np.testing.assert_array_equal(st.q, q)
+        np.testing.assert_array_equal(st.qd, qd)
+        assert f"seq {k}," in st.source
+        raw = np.frombuffer(path.read_bytes(), dtype="<f8", offset=HEADER_BYTES, count=2 * WORDS)
+        slot = raw[(k % 2) * WORDS:(k % 2 + 1) * WORDS]
+        np.testing.assert_array_equal(slot[2:8], np.concatenate([q, qd, qdd]))   # qdd too, in its place
+    rec.close(clean=False)
+
+
+def test_every_single_bit_flip_of_the_newest_slot_falls_back_to_the_sample_before(tmp_path):
+    """A write torn anywhere (one bit wrong in any word of the newest slot, checksum included) is
+    detected: the start takes the sample before it, never the flipped one."""
+    path = tmp_path / "st.state"
+    rec = StateRecord(path, TARGET, 0.001)
+    for k in range(4):
+        rec.write(k, *samples(k))
+    rec.close(clean=False)
+    good = bytearray(path.read_bytes())
+    newest = HEADER_BYTES + 1 * WORDS * 8         # seq 3 is in slot 1
+    q2, qd2, _ = samples(2)
+    for word in range(WORDS):
+        for bit in range(64):
+            torn = bytearray(good)
+            torn[newest + 8 * word + bit // 8] ^= 1 << (bit % 8)
+            path.write_bytes(bytes(torn))
+            st = read_state(path, TARGET)
+            assert "seq 2," in st.source, (word, bit)
+            np.testing.assert_array_equal(st.q, q2)
+
+
+def test_a_header_of_the_longest_length_reads_back(tmp_path):
+    """Joint names that make the header exactly HEADER_BYTES - 12 long: nothing of the slots is
+    read as header."""
+    probe = StateRecord(tmp_path / "probe.state", TARGET, 0.001)
+    probe.close(clean=False)
+    data = (tmp_path / "probe.state").read_bytes()
+    base = int.from_bytes(data[8:12], "little")
+    name = "a" * (len(TARGET.joint_names[0]) + HEADER_BYTES - 12 - base)
+    text = QUANSER_TARGET.format(name="st").replace(f"name: {TARGET.joint_names[0]}", f"name: {name}", 1)
+    long_target = load_config_text(text + "period: 0.001\npipeline: [{type: joint_filter}]\n").target
+    assert long_target.joint_names[0] == name
+    path = tmp_path / "long.state"
+    rec = StateRecord(path, long_target, 0.001)
+    assert int.from_bytes(path.read_bytes()[8:12], "little") == HEADER_BYTES - 12
+    q, qd, qdd = samples(0)
+    rec.write(0, q, qd, qdd)
+    rec.close(clean=True)
+    st = read_state(path, long_target)
+    np.testing.assert_array_equal(st.q, q)
+    assert "a clean exit" in st.source
+
+
+@pytest.mark.parametrize("samples_written", [1, 2, 3, 4])
+def test_a_clean_exit_is_read_as_one_whichever_slot_its_copy_went_to(tmp_path, samples_written):
+    """The clean-exit copy repeats the last sample's seq in the other slot. The old code took the
+    first slot on the tie: every run that wrote an odd number of samples was reported as killed."""
+    path = tmp_path / "st.state"
+    rec = StateRecord(path, TARGET, 0.001)
+    for k in range(samples_written):
+        rec.write(k, *samples(k))
+    rec.close(clean=True)
+    st = read_state(path, TARGET)
+    assert f"seq {samples_written - 1}, a clean exit" in st.source, st.source
+    np.testing.assert_array_equal(st.q, samples(samples_written - 1)[0])
+
+
+def test_a_record_closed_before_its_first_sample_holds_no_position(tmp_path):
+    path = tmp_path / "st.state"
+    StateRecord(path, TARGET, 0.001).close(clean=True)
+    with pytest.raises(StartRefused, match="corrupt"):
+        read_state(path, TARGET)
+
+
+def test_a_checksum_whose_bits_spell_a_nan_is_not_a_non_finite_value(tmp_path):
+    """The checksum word is an integer: only the samples' words are checked for finiteness (1 in
+    2048 checksums reads as a NaN or an infinity when taken for a float64)."""
+    path = tmp_path / "st.state"
+    rec = StateRecord(path, TARGET, 0.001)
+    for k in range(100_000):
+        q = np.array([1e-3 * k, 0.0])
+        words = np.zeros(WORDS, dtype="<f8")
+        words[0], words[2:4] = 0.0, q
+        h = int(_checksum(words.view("<u8"), 0, WORDS - 1))
+        if (h >> 52) & 0x7FF == 0x7FF:
+            break
+    else:
+        pytest.fail("no such sample found")
+    rec.write(0, q, np.zeros(2), np.zeros(2))
+    rec.close(clean=False)
+    raw = np.frombuffer(path.read_bytes(), dtype="<f8", offset=HEADER_BYTES, count=2 * WORDS)
+    assert not np.isfinite(raw[WORDS - 1])            # the checksum, read as a float64
+    np.testing.assert_array_equal(read_state(path, TARGET).q, q)
