@@ -48,7 +48,7 @@ MODULES: list[tuple[str, list[str], bool]] = [
                              "tests/test_runtime_guard.py::test_rest_point_is_mirror_symmetric",
                              "tests/test_runtime_guard.py::test_rest_point_matches_a_simulated_bang_bang_stop"], False),
     # the plant's simulation runs a TSS pipeline, whose overloaded kernels need numba
-    ("rtcore/restart.py", ["tests/test_restart.py", "--deselect",
+    ("rtcore/restart.py", ["tests/test_restart.py", "tests/test_restart_record.py", "--deselect",
                            "tests/test_restart.py::test_a_simulation_with_a_plant_persists_nothing_and_refuses_nothing"],
      False),
     ("rtcore/limit_guard.py", ["tests/test_runtime_guard.py", "tests/test_guard_refusals.py",
