@@ -182,6 +182,11 @@ class LiveView:
         except Exception:  # noqa: BLE001 - closing a server that is gone
             pass
 
+    def status(self) -> dict:
+        """For the heartbeat's status: subscriptions, rows sent, rows the ring overwrote first."""
+        return {"url": self.url(), "subscriptions": len(self._subscriptions), "published": self.published,
+                "dropped": self.dropped, "error": self.error}
+
     def url(self) -> str:
         return f"ws://127.0.0.1:{self.port}"
 

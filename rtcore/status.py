@@ -51,6 +51,7 @@ class StatusReporter:
             "commands_oversized": link.oversized_commands if link else 0,
             "subscribers": link.has_subscribers() if link else False,
             "ros2_subscribed": ros2.subscribed() if ros2 is not None else [],
+            **({"live_view": rt.live.status()} if rt.live is not None else {}),
         }
 
     def step(self, k: int) -> None:

@@ -112,6 +112,7 @@ def test_a_foxglove_client_sees_the_published_references_the_urdf_and_the_events
     assert b"SAFE STOP on the path" in logs
     status = [json.loads(p) for _, p in frames["/fox/status"]]
     assert status and "state" in status[-1]
+    assert status[-1]["live_view"]["subscriptions"] >= 6 and status[-1]["live_view"]["published"] > 0
     signals = json.loads(frames["/fox/signals"][-1][1])
     assert "seq" in signals and any(k.startswith("tss") or k.startswith("psi") for k in signals), sorted(signals)
 
