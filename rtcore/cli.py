@@ -375,6 +375,7 @@ def _warm_arguments(p: argparse.ArgumentParser) -> None:
 
 def _list_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=_positive_float, default=1.0, metavar="S", help="seconds to wait for answers")
+    p.add_argument("--json", action="store_true", help="one JSON object per robot, one per line (for scripts)")
     p.set_defaults(func=cmd_list)
 
 
@@ -439,6 +440,19 @@ def cmd_layout(args) -> int:
     return 0
 
 
+def cmd_router(args) -> int:
+    from drivers.zenoh.router import serve_until_signal
+
+    return serve_until_signal(args.listen or (), args.zenoh_config)
+
+
+def _router_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help="an endpoint to listen on, repeatable (default tcp/127.0.0.1:7447)")
+    p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config file (the one zenohd would take)")
+    p.set_defaults(func=cmd_router)
+
+
 def _layout_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="the config whose live view the layout shows")
     p.add_argument("--out", "-o", metavar="FILE", help="write the layout here (default: standard output)")
@@ -469,13 +483,16 @@ def build_parser() -> argparse.ArgumentParser:
     _check_arguments(add("check", "validate a config without running it (includes CAN bus load)"))
     _warm_arguments(add("warm", "compile (and cache) the planner kernels of the shipped configs, or of the "
                                 "configs given, so the first run starts at once"))
-    _list_arguments(add("list", "list the running robots (Zenoh liveliness): config, period, state, endpoints",
+    _list_arguments(add("list", "list the running robots (Zenoh liveliness): state, period, pipeline, endpoints, "
+                                "late cycles, config",
                         [_net_parent(client=True)]))
     _echo_arguments(add("echo", "print a robot's references and events (Zenoh)", [_net_parent(client=True)]))
     _send_arguments(add("send", "send one JSON command to rtcore/<robot>/cmd and print the answer "
                                 "(exit 0 accepted, 1 rejected, 3 no daemon answered)", [_net_parent(client=True)]))
     _plot_arguments(add("plot", "PNG figures of a record (references vs bounds, TSS, timing)"))
     _export_arguments(add("export", "write a record as MCAP (ROS 2 JointState, TSS signals, events) and/or CSV"))
+    _router_arguments(add("router", "a Zenoh router for a cell of robots: daemons, operator stations and ROS 2 "
+                                    "machines connect to it (docs/cell.md); prints who connects and leaves"))
     _layout_arguments(add("layout", "a Foxglove layout for a config's live view (rtcore run --foxglove): "
                                     "import it in Foxglove (Layouts > Import from file)"))
     _filter_demo_arguments(add("filter-demo", "the jerk filter demo (planners.demo)"))

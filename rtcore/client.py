@@ -83,15 +83,20 @@ def cmd_list(args) -> int:
         if not robots:
             print(f"rtcore list: no rtcore daemon answered within {args.timeout:g} s ({_via(args)})", file=sys.stderr)
             return EXIT_NO_DAEMON
-        rows = [("ROBOT", "STATE", "T [s]", "PERIOD", "DRIVER", "CONFIG", "ENDPOINTS")]
-        for robot in robots:
-            info = robot_info(session, robot, timeout=args.timeout) or {}
+        infos = {robot: robot_info(session, robot, timeout=args.timeout) or {} for robot in robots}
+        if getattr(args, "json", False):
+            for robot, info in infos.items():
+                print(json.dumps({"robot": robot, **info}, sort_keys=True))
+            return 0
+        rows = [("ROBOT", "STATE", "T [s]", "PERIOD", "PIPELINE", "LATE", "ENDPOINTS", "DRIVER", "CONFIG")]
+        for robot, info in infos.items():
             rows.append((robot, str(info.get("state", "?")) + (f" (exiting: {info['exiting']})"
                                                                 if info.get("exiting") else ""),
                          f"{info['t']:.3f}" if isinstance(info.get("t"), (int, float)) else "?",
                          f"{info['period'] * 1e3:g} ms" if info.get("period") else "?",
-                         str(info.get("driver", "?")), str(info.get("config", "?")),
-                         ", ".join(info.get("endpoints") or []) or "-"))
+                         "+".join(info.get("pipeline") or []) or "?", str(info.get("late", "?")),
+                         ", ".join(info.get("endpoints") or []) or "-",
+                         str(info.get("driver", "?")), str(info.get("config", "?"))))
         widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
         for r in rows:
             print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())

@@ -99,4 +99,6 @@ class StatusReporter:
         return {"config": rt.cfg.source, "period": rt.period, "joints": list(rt.target.joint_names),
                 "driver": rt.driver_type, "clock": rt.cfg.clock, "paced": rt.paced,
                 "state": st.get("state", rt.supervisor.status_name()), "t": st.get("t", 0.0),
-                "exiting": rt.supervisor.exiting}
+                "exiting": rt.supervisor.exiting,
+                "pipeline": [spec.type for spec in rt.cfg.pipeline],
+                "late": (st.get("stats") or {}).get("overruns", 0)}

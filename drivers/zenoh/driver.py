@@ -57,13 +57,18 @@ class ZenohDriver(Driver):
             self._ros2.publish(seq)
 
     def poll_faults(self) -> list[dict]:
-        if not self._fault:
+        """Transport faults, and the link's loss and return (events that stop nothing: the
+        robot side's own watchdog acts on missing references)."""
+        notices = self.link.notices
+        if not self._fault and not notices:
             return super().poll_faults()
         out, self._fault = self._fault, []
+        while notices:
+            out.append(notices.popleft())
         return out
 
     def status(self) -> dict:
-        return {"kind": "zenoh", "sent": self.link.sent}
+        return {"kind": "zenoh", "sent": self.link.sent, "connected": self.link.connected}
 
     def close(self) -> None:
         self.link.close()

@@ -1,5 +1,10 @@
 """The robot's topics on one Zenoh session (``ZenohLink``): joint_ref, status, events out;
 commands in (queued for the loop, each answered once applied); info; the liveliness token.
+
+A cell (docs/cell.md): a daemon whose name another daemon's ``alive`` token already holds on the
+network refuses to start, naming the first one's endpoints; a daemon that connects to a router
+(or peers) watches the link off the loop and reports its loss and its return as events (Zenoh
+reconnects by itself; the loop, the guard and the record go on meanwhile).
 """
 from __future__ import annotations
 
@@ -13,7 +18,19 @@ import numpy as np
 from drivers.zenoh.session import ZenohSettings, make_config
 from drivers.zenoh.wire import JointRefEncoder, decode_joint_ref, key
 from rtcore.contracts.driver import RobotState, StartRefused
+from rtcore.contracts.events import EventType
 from rtcore.contracts.json_encoding import dumps
+
+LINK_LOST = EventType("link_lost", "the Zenoh session lost every router and peer it connects to (references "
+                      "are not delivered; the loop, guard and record go on; Zenoh reconnects by itself)",
+                      "connect", lambda ev: f"Zenoh link lost (connect {', '.join(ev.get('connect', []))}): "
+                                            "references not delivered, reconnecting")
+LINK_RESTORED = EventType("link_restored", "the Zenoh session is connected again after a loss", "connect, down_s",
+                          lambda ev: f"Zenoh link back after {ev.get('down_s', 0.0):.1f} s")
+#: how often the link watcher looks at the session's routers and peers (s)
+LINK_WATCH_S = 0.1
+#: how long the start waits for another daemon's ``alive`` token of the same name (s)
+NAME_CHECK_S = 1.0
 
 #: where a downstream controller answers with the measured joint state (joint_ref wire format)
 JOINT_STATE_TOPIC = "joint_state"
@@ -60,6 +77,10 @@ class ZenohLink:
         self.events_dropped = 0
         self._reply_thread: threading.Thread | None = None
         self.zid = ""
+        self.notices: collections.deque[dict] = collections.deque(maxlen=100)  # link events for the loop
+        self.connected: bool | None = None
+        self._watch_stop = threading.Event()
+        self._watcher: threading.Thread | None = None
 
     def open(self) -> None:
         import zenoh
@@ -74,6 +95,7 @@ class ZenohLink:
         cc = zenoh.CongestionControl.BLOCK if self.blocking else zenoh.CongestionControl.DROP
         s = self.session
         self.zid = str(s.zid())
+        self._refuse_a_taken_name()
         self._pub_ref = s.declare_publisher(key(self.robot, "joint_ref"), congestion_control=cc,
                                             express=self.settings.express, priority=zenoh.Priority.REAL_TIME,
                                             encoding=zenoh.Encoding.APPLICATION_OCTET_STREAM)
@@ -92,6 +114,64 @@ class ZenohLink:
                                               daemon=True)
         self._reply_thread.start()
         self._alive = None
+        if self.settings.connect:
+            self.connected = self._is_connected()
+            self._watcher = threading.Thread(target=self._watch_link, name=f"rtcore-{self.robot}-link", daemon=True)
+            self._watcher.start()
+
+    def _refuse_a_taken_name(self) -> None:
+        """Two daemons of one robot name on a network would mix their references and commands:
+        the second refuses to start, naming where the first one runs."""
+        from rtcore.contracts.errors import DriverError
+
+        try:
+            holders = [r for r in self.session.liveliness().get(key(self.robot, "alive"), timeout=NAME_CHECK_S)
+                       if r.ok is not None]
+        except Exception:  # noqa: BLE001 - a session that cannot query has no one to collide with
+            return
+        if not holders:
+            return
+        where: list[str] = []
+        zid = "?"
+        try:
+            for reply in self.session.get(key(self.robot, "info"), timeout=NAME_CHECK_S):
+                if reply.ok is not None:
+                    import json
+
+                    info = json.loads(reply.ok.payload.to_string())
+                    where, zid = list(info.get("endpoints") or []), str(info.get("zid", "?"))
+                    break
+        except Exception:  # noqa: BLE001 - the name is taken whatever its info says
+            pass
+        self.session.close()
+        self.session = None
+        raise DriverError(f"robot name {self.robot!r} is taken on this Zenoh network: a daemon runs it at "
+                          f"{', '.join(where) or 'unknown endpoints'} (zid {zid}); stop that daemon or give this "
+                          "config another target.name")
+
+    def _is_connected(self) -> bool:
+        info = self.session.info
+        return bool(info.routers_zid()) or bool(info.peers_zid())
+
+    def _watch_link(self) -> None:
+        import time
+
+        down_since = None
+        while not self._watch_stop.wait(LINK_WATCH_S):
+            try:
+                now = self._is_connected()
+            except Exception:  # noqa: BLE001 - the session is closing
+                return
+            if now == self.connected:
+                continue
+            self.connected = now
+            connect = list(self.settings.connect)
+            if not now:
+                down_since = time.monotonic()
+                self.notices.append(LINK_LOST(connect=connect))
+            else:
+                down = time.monotonic() - down_since if down_since is not None else 0.0
+                self.notices.append(LINK_RESTORED(connect=connect, down_s=round(down, 3)))
 
     def announce(self) -> None:
         """Declare the ``alive`` token: called when the loop starts, so that ``rtcore send`` waits
@@ -136,7 +216,8 @@ class ZenohLink:
         self._enqueue(query.payload, self._origin("query", query.source_info), query)
 
     def _on_info(self, query) -> None:
-        info = {"robot": self.robot, "zid": self.zid, "endpoints": self.locators()}
+        info = {"robot": self.robot, "zid": self.zid, "endpoints": self.locators(), "mode": self.settings.mode,
+                "connected": self.connected}
         if self.info_provider is not None:
             try:
                 info.update(self.info_provider())
@@ -202,6 +283,9 @@ class ZenohLink:
         return self.session is not None and self._ref_matching
 
     def locators(self) -> list[str]:
+        """Where the daemon can be reached: its listen endpoints, or (a client) its router's."""
+        if self.settings.mode == "client":
+            return [f"via {e}" for e in self.settings.connect]
         return list(self.settings.listen)
 
     # the ROS 2 side channel and the start state -----------------------------------------------
@@ -250,6 +334,10 @@ class ZenohLink:
             except Exception:  # noqa: BLE001 - closing anyway
                 pass
             self.ros2 = None
+        self._watch_stop.set()
+        if self._watcher is not None:
+            self._watcher.join(timeout=2.0)
+            self._watcher = None
         if self.session is not None:
             if self._reply_thread is not None:
                 self._replies.put(None)

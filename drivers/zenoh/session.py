@@ -19,6 +19,9 @@ DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
 REAL_TIME_QUEUE_BATCHES = 16
 
 
+CONNECT_RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 1.5}
+
+
 @dataclass(frozen=True)
 class ZenohSettings:
     mode: str = "peer"
@@ -80,7 +83,14 @@ class ZenohSettings:
             Ros2Settings.parse(ros2, source, f"{key_path}.ros2")  # errors name the key now, not at open
         # with a Zenoh config file, its endpoints stand unless the YAML names some; a file that
         # names none listens where rtcore does by default (loopback, never all interfaces)
-        settings = cls(mode=mode, listen=endpoints("listen", () if _file_listens(cfile) else DEFAULT_LISTEN),
+        if mode == "client":
+            # a client reaches the cell through a router (rtcore router, zenohd) and listens nowhere
+            if params.get("listen"):
+                raise fail("listen", "a client does not listen: it connects to a router (give connect, or mode: peer)")
+            if not params.get("connect") and not cfile:
+                raise fail("connect", "a client needs the router's endpoint, e.g. connect: [tcp/127.0.0.1:7447]")
+        listen_default = () if (_file_listens(cfile) or mode == "client") else DEFAULT_LISTEN
+        settings = cls(mode=mode, listen=endpoints("listen", listen_default),
                        connect=endpoints("connect", ()),
                        multicast_scouting=params.get("multicast_scouting", False), congestion_control=cc,
                        express=params.get("express", True), config=dict(extra), config_file=cfile,
@@ -136,6 +146,10 @@ def make_config(settings: ZenohSettings):
         cfg.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
         cfg.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
         cfg.insert_json5("transport/link/tx/queue/size/real_time", json.dumps(REAL_TIME_QUEUE_BATCHES))
+        if settings.connect:
+            # a lost router is tried again every 0.25 s at first, never less often than every 1 s
+            # (Zenoh's default backs off to 4 s): a cell lists its daemons again within ~2 s
+            cfg.insert_json5("connect/retry", json.dumps(CONNECT_RETRY))
     for path, value in _leaves("", settings.config):
         if path:
             try:
