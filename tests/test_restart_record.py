@@ -120,3 +120,38 @@ def test_a_checksum_whose_bits_spell_a_nan_is_not_a_non_finite_value(tmp_path):
     raw = np.frombuffer(path.read_bytes(), dtype="<f8", offset=HEADER_BYTES, count=2 * WORDS)
     assert not np.isfinite(raw[WORDS - 1])            # the checksum, read as a float64
     np.testing.assert_array_equal(read_state(path, TARGET).q, q)
+
+
+def test_at_rest_means_zero_to_within_1e_9_of_the_velocity_range():
+    """theta1's range 12 rad/s, theta2's 10: rest within 1.2e-8 and 1.0e-8 (plus 1e-12)."""
+    from rtcore.contracts.driver import RobotState
+    from rtcore.restart import at_rest
+
+    def state(qd):
+        return RobotState(np.zeros(2), "test", qd=np.array(qd), measured=False)
+    assert at_rest(state([5e-9, -5e-9]), TARGET)            # a clean stop's numerical rest
+    assert at_rest(state([1.2e-8, 1.0e-8]), TARGET)
+    assert not at_rest(state([1.3e-8, 0.0]), TARGET) and not at_rest(state([0.0, -1.1e-8]), TARGET)
+    assert not at_rest(state([1e-6, 0.0]), TARGET)
+
+
+def test_a_clean_exit_copies_the_last_sample_word_for_word(tmp_path):
+    path = tmp_path / "st.state"
+    rec = StateRecord(path, TARGET, 0.001)
+    for k in range(3):
+        rec.write(k, *samples(k))
+    rec.close(clean=True)
+    raw = np.frombuffer(path.read_bytes(), dtype="<f8", offset=HEADER_BYTES, count=2 * WORDS)
+    last, copy = raw[0:WORDS], raw[WORDS:2 * WORDS]          # seq 2 in slot 0, its copy in slot 1
+    assert copy[0] == last[0] == 2.0 and copy[1] == 1.0 and last[1] == 0.0
+    np.testing.assert_array_equal(copy[2:WORDS - 1], last[2:WORDS - 1])
+
+
+def test_a_truncated_record_says_how_long_it_should_be(tmp_path):
+    path = tmp_path / "st.state"
+    rec = StateRecord(path, TARGET, 0.001)
+    rec.write(0, *samples(0))
+    rec.close(clean=False)
+    path.write_bytes(path.read_bytes()[:-5])
+    with pytest.raises(StartRefused, match=f"expected {HEADER_BYTES + 2 * WORDS * 8} "):
+        read_state(path, TARGET)
