@@ -199,7 +199,7 @@ def write_doc(kept: dict) -> None:
              "mutants cosmic-ray generates; pending: not run within the time budget. A survivor's verdict",
              "(the test that kills it, written after the run, or why it is equivalent) comes from",
              "docs/mutation_verdicts.json.", "",
-             "| module | run | tests | killed | survived | pending | score | survivors judged |",
+             "| module | run | tests | killed | survived | pending | score | survivors killed later or equivalent |",
              "|---|---|---|---|---|---|---|---|"]
     for r in runs:
         tests = " ".join(Path(t).name for t in r["tests"] if t.startswith("tests/") and "::" not in t)
@@ -208,7 +208,7 @@ def write_doc(kept: dict) -> None:
             continue
         done = r["killed"] + len(r["survived"])
         score = f"{100.0 * r['killed'] / done:.1f} %" if done else "-"
-        judged = sum(s["key"] in verdicts for s in r["survived"])
+        judged = sum(verdicts.get(s["key"], "").startswith(("killed", "equivalent")) for s in r["survived"])
         drawn = f" (sample {r['sampled']} of {r['generated']})" if r.get("sampled") else ""
         lines.append(f"| {r['module']} | {r.get('date', '-')}{drawn} | {tests} | {r['killed']} | "
                      f"{len(r['survived'])} | {r['pending']} | {score} | {judged}/{len(r['survived'])} |")
