@@ -341,8 +341,8 @@ def _run_arguments(p: argparse.ArgumentParser, default_config: str) -> None:
                    "(default: the config's record.dir, else runs)")
     p.add_argument("--no-record", action="store_true", help="write no record (default: write one)")
     p.add_argument("--foxglove", nargs="?", const=8765, type=int, metavar="PORT",
-                   help="serve a live view to Foxglove on ws://127.0.0.1:PORT (default 8765): the arm in 3D, "
-                        "joint references and measurements, the planners' signals, events, status")
+                   help="serve a live view to Foxglove on ws://127.0.0.1:PORT (default: off; PORT 8765 if not "
+                        "given): the arm in 3D, joint references and measurements, planner signals, events, status")
     p.add_argument("--approach", nargs="?", const=0.2, type=_fraction, metavar="SCALE",
                    help="when the robot is farther than restart.tolerance from the initial position, move it "
                         "there first with the jerk filter at SCALE of the joint limits (0.2 when given without a "
@@ -375,7 +375,7 @@ def _warm_arguments(p: argparse.ArgumentParser) -> None:
 
 def _list_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=_positive_float, default=1.0, metavar="S", help="seconds to wait for answers")
-    p.add_argument("--json", action="store_true", help="one JSON object per robot, one per line (for scripts)")
+    p.add_argument("--json", action="store_true", help="one JSON object per robot, one per line, for scripts (default: a table)")
     p.set_defaults(func=cmd_list)
 
 
@@ -449,7 +449,7 @@ def cmd_router(args) -> int:
 def _router_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--listen", action="append", metavar="ENDPOINT",
                    help="an endpoint to listen on, repeatable (default tcp/127.0.0.1:7447)")
-    p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config file (the one zenohd would take)")
+    p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config file, the one zenohd would take (default: none)")
     p.set_defaults(func=cmd_router)
 
 
