@@ -84,7 +84,7 @@ def cmd_list(args) -> int:
             print(f"rtcore list: no rtcore daemon answered within {args.timeout:g} s ({_via(args)})", file=sys.stderr)
             return EXIT_NO_DAEMON
         infos = {robot: robot_info(session, robot, timeout=args.timeout) or {} for robot in robots}
-        if getattr(args, "json", False):
+        if args.json:
             for robot, info in infos.items():
                 print(json.dumps({"robot": robot, **info}, sort_keys=True))
             return 0

@@ -21,8 +21,9 @@ loop wakes the thread at the end of every ``every``-th cycle (one ``Event.set``)
 work falls in the idle rest of the period: a Python thread running while the loop's kernels
 release the GIL would make the loop wait for it (measured: compute p99 1.2 ms instead of 0.2 ms
 with a thread on its own timer). With no client the loop does nothing and the thread reads
-nothing; rows the ring overwrote before the thread read them are counted (``dropped``). Log times follow the record's rule (:func:`rtcore.mcap_record.log_time_ns`): the
-wall-clock times of a paced run's cycles, sample time from 0 in a lockstep simulation.
+nothing; rows the ring overwrote before the thread read them are counted (``dropped``). Log
+times follow the record's rule (:func:`rtcore.mcap_record.log_time_ns`): the wall-clock times
+of a paced run's cycles, sample time from 0 in a lockstep simulation.
 """
 from __future__ import annotations
 
@@ -56,7 +57,8 @@ JOINT_STATE_SCHEMA = {
 STRING_SCHEMA = {"type": "object", "title": "std_msgs/msg/String", "properties": {"data": {"type": "string"}}}
 WARNING_EVENTS = {"safe_stop", "safe_stop_limit", "overrun_burst", "command_rejected", "commands_dropped",
                   "link_lost", "stop_timeout"}
-ERROR_EVENTS = {"drive_fault", "sas_fault", "tss_fault", "sas_lp_infeasible", "fault_injected"}
+ERROR_EVENTS = {"driver_fault", "fault_reset_failed", "quick_stop", "sas_fault", "tss_fault", "sas_lp_infeasible",
+                "fault_injected"}
 
 
 def robot_urdf(cfg, target) -> Path | None:
@@ -228,7 +230,7 @@ class LiveView:
         st = self.rt.status.last
         if st and st is not self._status_sent:
             self._status_sent = st
-            self.ch_status.log(json.loads(json.dumps(st, default=str)))
+            self.ch_status.log(json.dumps(st, default=str))  # numpy values as text
 
     def _time(self, k: int) -> int:
         from rtcore.mcap_record import log_time_ns
@@ -277,14 +279,19 @@ class LiveView:
             kind = ev.get("type", "")
             et = types.get(kind)
             sentence = et.sentence(ev) if et is not None else kind
-            level = (m.LogLevel.Error if kind in ERROR_EVENTS else
-                     m.LogLevel.Warning if kind in WARNING_EVENTS else m.LogLevel.Info)
+            level = level_of(kind)
             t = self._time(int(ev.get("k", 0)))
             body = json.dumps(ev, default=str, sort_keys=True)
             self.ch_events.log(m.Log(timestamp=m.Timestamp(sec=t // 1_000_000_000, nsec=t % 1_000_000_000),
                                      level=level, message=f"{sentence}  {body}", name=self.robot,
                                      file=kind), log_time=t)
 
+
+def level_of(kind: str):
+    """The foxglove.Log level of an event type."""
+    from foxglove.messages import LogLevel
+
+    return LogLevel.Error if kind in ERROR_EVENTS else LogLevel.Warning if kind in WARNING_EVENTS else LogLevel.Info
 
 
 def layout(target, urdf: Path | None, signals: list[str]) -> str:

@@ -111,8 +111,8 @@ def export_mcap(record: str | Path, out: str | Path) -> Path:
     robot = meta["robot"]
     joints = [str(x) for x in rec["joint_names"]]
     period_ns = int(round(float(meta["period"]) * 1e9))
-    t_ns = np.array([log_time_ns(bool(meta.get("paced")), meta.get("wall_start_ns"), int(s), period_ns)
-                     for s in rec["seq"]], dtype=np.int64)
+    t_ns = log_time_ns(bool(meta.get("paced")), meta.get("wall_start_ns"), 0, period_ns) + \
+        rec["seq"].astype(np.int64) * np.int64(period_ns)
     t = rec["t"]
     out = Path(out)
     tmp = out.with_suffix(out.suffix + ".tmp")

@@ -41,7 +41,6 @@ EVENT_MARKS = {"command_accepted": ("tab:green", "cmd"), "command_rejected": ("t
                "driver_fault": ("black", "fault"), "tss_fault": ("black", "TSS fault"),
                "stopped": ("tab:gray", "at rest")}
 MAX_MARKS = 40
-FIGURES: list | None = None  # a list here keeps the figures open (tests measure their layout)
 
 
 def joint_stem(i: int, name: str) -> str:
@@ -160,9 +159,10 @@ def _finish_layout(fig, labels, title: str) -> None:
     fig.subplots_adjust(top=1.0 - top_in / h)
 
 
-def plot_record(record: str | Path, out_dir: str | Path | None = None) -> list[Path]:
+def plot_record(record: str | Path, out_dir: str | Path | None = None, keep: list | None = None) -> list[Path]:
     """PNG figures of a record (one per joint with its limits, the TSS, the TCP, the timing) in
-    out_dir (default: the record's directory); returns their paths."""
+    out_dir (default: the record's directory); returns their paths. ``keep``: a list that gets
+    the figures, left open (tests measure their drawn layout)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -182,7 +182,6 @@ def plot_record(record: str | Path, out_dir: str | Path | None = None) -> list[P
     measured = measured_is_recorded(rec)
     unbounded = unbounded_quantities(_pipeline_specs(record))
     events = rec["events"]
-    figures = FIGURES if FIGURES is not None else []
     for i, name in enumerate(names):
         q = rec["q_ref"][:, i]
         qd = rec["qd_ref"][:, i]
@@ -221,10 +220,11 @@ def plot_record(record: str | Path, out_dir: str | Path | None = None) -> list[P
         axes[-1].set_xlabel("sample time [s]")
         _finish_layout(fig, labels, f"{rec['meta']['robot']} {joint_title(name)}, {run_window(rec)}\n"
                                     "(shaded: safe stop; dotted: events)")
-        figures.append(fig)
+        if keep is not None:
+            keep.append(fig)
         p = out / f"{joint_stem(i, name)}.png"
         fig.savefig(p, dpi=110)
-        if FIGURES is None:
+        if keep is None:
             plt.close(fig)
         paths.append(p)
     if "tss_u" in rec and "tss_bounds" in rec:
@@ -234,7 +234,7 @@ def plot_record(record: str | Path, out_dir: str | Path | None = None) -> list[P
         if p is not None:
             paths.append(p)
     if "compute_ns" in rec and len(rec["compute_ns"]) > 1:
-        paths.append(_plot_timing(plt, rec, period, out))
+        paths.append(_plot_timing(plt, rec, period, out, keep))
     return paths
 
 
@@ -244,11 +244,11 @@ def histogram_range(data: np.ndarray, deadline: float | None) -> tuple[float, in
     hi = 1.5 * float(np.percentile(data, 99.9))
     if deadline is not None:
         hi = max(hi, 1.1 * deadline)
-    hi = min(hi, float(data.max())) if hi < data.max() else float(data.max())
+    hi = min(hi, float(data.max()))
     return hi, int(np.sum(data > hi))
 
 
-def _plot_timing(plt, rec, period: float, out: Path) -> Path:
+def _plot_timing(plt, rec, period: float, out: Path, keep: list | None = None) -> Path:
     """Histograms of the wake-up lateness and the compute time per cycle against the deadline;
     an unpaced simulation measured the compute time only."""
     deadline_us = period * 1e6
@@ -283,11 +283,11 @@ def _plot_timing(plt, rec, period: float, out: Path) -> Path:
     fig.suptitle(f"{rec['meta']['robot']} timing ({how})\n{run_window(rec)}: cycles 1..{len(rec['compute_ns']) - 1} "
                  f"(cycle 0, the first after the warm-up, {first:.0f} µs, left out)", fontsize=9)
     fig.tight_layout()
-    if FIGURES is not None:
-        FIGURES.append(fig)
+    if keep is not None:
+        keep.append(fig)
     p = out / "timing.png"
     fig.savefig(p, dpi=110)
-    if FIGURES is None:
+    if keep is None:
         plt.close(fig)
     return p
 

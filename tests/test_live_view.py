@@ -153,3 +153,22 @@ def test_the_layouts_show_what_the_view_publishes(capsys):
                                                                           target.position_max[i])
         assert any(p["panelType"] == "Log" and p["config"]["topicToRender"] == f"/{target.name}/events"
                    for p in panels)
+
+
+def test_the_log_levels_name_event_types_that_exist():
+    """Every event type the view raises to a warning or an error is one the project emits (a
+    misspelt name would leave a drive fault at Info)."""
+    import importlib
+
+    from foxglove.messages import LogLevel
+
+    from rtcore.contracts.events import registered
+    from rtcore.live_view import ERROR_EVENTS, WARNING_EVENTS, level_of
+
+    for module in ("rtcore.runtime", "rtcore.loop", "drivers.zenoh.link", "drivers.can.driver", "drivers.can.recovery",
+                   "planners.sas.block", "planners.tss.cartesian_block", "planners.tss.joint_block"):
+        importlib.import_module(module)
+    known = set(registered())
+    assert ERROR_EVENTS | WARNING_EVENTS <= known, sorted((ERROR_EVENTS | WARNING_EVENTS) - known)
+    assert level_of("driver_fault") == LogLevel.Error and level_of("safe_stop") == LogLevel.Warning
+    assert level_of("resumed") == LogLevel.Info

@@ -34,8 +34,7 @@ def _run(tmp_path: Path, name: str, body: str, *args: str) -> Path:
 
 def _figures(run_dir: Path, out: Path, monkeypatch) -> list:
     figs: list = []
-    monkeypatch.setattr(plot, "FIGURES", figs)
-    plot.plot_record(run_dir, out)
+    plot.plot_record(run_dir, out, keep=figs)
     for f in figs:
         f.canvas.draw()
     return figs

@@ -9,6 +9,7 @@ reconnects by itself; the loop, the guard and the record go on meanwhile).
 from __future__ import annotations
 
 import collections
+import json
 import queue
 import threading
 from typing import Any, Callable
@@ -136,8 +137,6 @@ class ZenohLink:
         try:
             for reply in self.session.get(key(self.robot, "info"), timeout=NAME_CHECK_S):
                 if reply.ok is not None:
-                    import json
-
                     info = json.loads(reply.ok.payload.to_string())
                     where, zid = list(info.get("endpoints") or []), str(info.get("zid", "?"))
                     break

@@ -49,8 +49,7 @@ def run_router(listen=(), config_file: str | None = None, stop: threading.Event 
         return 1
     stop = stop or threading.Event()
     zid = str(session.zid())
-    locators = [str(x) for x in session.info.locators()] if hasattr(session.info, "locators") else list(settings.listen)
-    print(f"rtcore router {zid} listening on {', '.join(locators) or ', '.join(settings.listen)}; "
+    print(f"rtcore router {zid} listening on {', '.join(settings.listen) or 'the endpoints of ' + str(config_file)}; "
           "Ctrl-C stops it", file=out, flush=True)
 
     def on_token(sample) -> None:

@@ -94,7 +94,7 @@ def _imports(path: Path) -> set[Path]:
     except (OSError, SyntaxError, ValueError):
         return set()
     rel = path.relative_to(ROOT).with_suffix("")
-    here = list(rel.parts[:-1]) if rel.name != "__init__" else list(rel.parts[:-1])
+    here = list(rel.parts[:-1])  # the package a level-1 import names (a module's, or an __init__'s own)
     out: set[Path] = set()
     for node in ast.walk(tree):
         names: list[str] = []
@@ -102,7 +102,7 @@ def _imports(path: Path) -> set[Path]:
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
-                pkg = here[:len(here) - node.level + 1] if node.level > 1 else here
+                pkg = here[:len(here) - node.level + 1]
                 base = ".".join(pkg + ([node.module] if node.module else []))
             else:
                 base = node.module or ""
