@@ -318,7 +318,8 @@ def _net_parent(client: bool) -> argparse.ArgumentParser:
                        help="override the driver's Zenoh listen endpoints (default: the config's, "
                             f"else {DEFAULT_ENDPOINT})")
         p.add_argument("--connect", nargs="*", metavar="ENDPOINT",
-                       help="override the driver's Zenoh connect endpoints, e.g. a router "
+                       help="override the driver's Zenoh connect endpoints; without --listen the daemon "
+                            "joins them as a client of a cell's router, listening nowhere "
                             "(default: the config's, else none)")
     p.add_argument("--zenoh-config", metavar="FILE",
                    help="a Zenoh JSON5 config file (TLS, access control ...); rtcore still turns multicast "

@@ -150,7 +150,11 @@ class Runtime:
     def _zenoh_params(self, params: dict) -> dict:
         """The config's Zenoh section with the CLI overrides; a ``--zenoh-config`` file given on the
         command line wins over the config's endpoints (not over ``--listen``/``--connect``)."""
-        over = self.zenoh_overrides
+        over = dict(self.zenoh_overrides)
+        if over.get("connect") and "listen" not in over and "config_file" not in over:
+            # --connect alone puts the daemon on a router as a client: it listens nowhere, so that
+            # several daemons of a cell share one machine without taking each other's port
+            over.update(mode="client", listen=[])
         merged = {**params, **over}
         if "config_file" in over:
             for k in ("listen", "connect", "mode"):

@@ -3,7 +3,8 @@
     python configs/zenoh/make_test_certs.py [OUT_DIR]   (default: configs/zenoh/certs, git-ignored)
 
 EC P-256 keys, valid 2 days, subjectAltName IP:127.0.0.1 and DNS:localhost, CN = the identity
-(daemon, operator, viewer, controller: the names daemon.json5's access control matches). Made
+(daemon, operator, viewer, controller: the names daemon.json5's access control matches; router,
+robot-<name>, operator-<name>: cell_router.json5's). Made
 with the openssl command-line tool. The keys are unencrypted: never use them on a robot.
 """
 from __future__ import annotations
@@ -14,7 +15,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-IDENTITIES = ("daemon", "operator", "viewer", "controller")
+IDENTITIES = ("daemon", "operator", "viewer", "controller",
+              # a cell (cell_router.json5): the router, each robot's daemon, an operator per robot
+              "router", "robot-comau_smartsix", "robot-quanser_2r", "operator-comau_smartsix",
+              "operator-quanser_2r")
 EXT = ("subjectAltName=IP:127.0.0.1,DNS:localhost\nbasicConstraints=CA:FALSE\n"
        "keyUsage=digitalSignature\nextendedKeyUsage=serverAuth,clientAuth\n")
 

@@ -16,7 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from drivers.zenoh.session import ZenohSettings, make_config
+from drivers.zenoh.session import ZenohSettings, effective_settings, make_config
 from drivers.zenoh.wire import JointRefEncoder, decode_joint_ref, key
 from rtcore.contracts.driver import RobotState, StartRefused
 from rtcore.contracts.events import EventType
@@ -89,6 +89,7 @@ class ZenohLink:
         from rtcore.contracts.errors import DriverError
 
         try:
+            self.settings = effective_settings(self.settings)
             self.session = zenoh.open(make_config(self.settings))
         except Exception as exc:  # zenoh.ZError, e.g. the listen port is taken
             raise DriverError(f"cannot open the Zenoh session (listen {list(self.settings.listen)}, connect "

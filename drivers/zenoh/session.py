@@ -89,7 +89,8 @@ class ZenohSettings:
                 raise fail("listen", "a client does not listen: it connects to a router (give connect, or mode: peer)")
             if not params.get("connect") and not cfile:
                 raise fail("connect", "a client needs the router's endpoint, e.g. connect: [tcp/127.0.0.1:7447]")
-        listen_default = () if (_file_listens(cfile) or mode == "client") else DEFAULT_LISTEN
+        client = mode == "client" or _file_key(cfile, "mode") == "client"
+        listen_default = () if (_file_key(cfile, "listen/endpoints") is not None or client) else DEFAULT_LISTEN
         settings = cls(mode=mode, listen=endpoints("listen", listen_default),
                        connect=endpoints("connect", ()),
                        multicast_scouting=params.get("multicast_scouting", False), congestion_control=cc,
@@ -106,16 +107,21 @@ class ZenohSettings:
         return settings
 
 
-def _file_listens(cfile: str | None) -> bool:
-    """True when a Zenoh config file names its own listen endpoints (unreadable: the loader says why)."""
+def _file_key(cfile: str | None, key: str):
+    """What a Zenoh config file sets at ``key`` (None: nothing, or unreadable: the loader says why)."""
     if not cfile:
-        return False
+        return None
     from drivers.zenoh.config_file import ZenohConfigError, has_key, read_json5
 
     try:
-        return has_key(read_json5(cfile), "listen/endpoints")
+        doc = read_json5(cfile)
     except ZenohConfigError:
-        return False
+        return None
+    if not has_key(doc, key):
+        return None
+    for part in key.split("/"):
+        doc = doc[part]
+    return doc
 
 
 def _leaves(prefix: str, value: Any):
@@ -134,11 +140,13 @@ def make_config(settings: ZenohSettings):
 
     if settings.config_file:
         # the user's file wins over rtcore's defaults; endpoints named in the YAML are added
-        from drivers.zenoh.config_file import load_zenoh_config
+        from drivers.zenoh.config_file import RTCORE_DEFAULTS, load_zenoh_config
 
         overrides = {k: list(v) for k, v in (("listen/endpoints", settings.listen),
                                               ("connect/endpoints", settings.connect)) if v}
-        cfg = load_zenoh_config(settings.config_file, overrides=overrides)
+        # where the file is silent: the mode asked for (a router's, a client's), the quick retry
+        defaults = {**RTCORE_DEFAULTS, "mode": settings.mode, "connect/retry": CONNECT_RETRY}
+        cfg = load_zenoh_config(settings.config_file, defaults=defaults, overrides=overrides)
     else:
         cfg = zenoh.Config()
         cfg.insert_json5("mode", json.dumps(settings.mode))
@@ -157,6 +165,27 @@ def make_config(settings: ZenohSettings):
             except Exception as exc:  # zenoh.ZError does not say which key
                 raise ValueError(f"Zenoh setting {path!r}: {exc}") from exc
     return cfg
+
+
+def effective_settings(settings: ZenohSettings) -> ZenohSettings:
+    """The settings a session opens with: with a ``config_file``, its mode and endpoints (merged
+    with the YAML's as ``make_config`` does), so that what the daemon reports (``rtcore list``) and
+    watches (the link) is what Zenoh was given."""
+    if not settings.config_file:
+        return settings
+    import dataclasses
+
+    from drivers.zenoh.config_file import RTCORE_DEFAULTS, zenoh_config_dict
+
+    overrides = {k: list(v) for k, v in (("listen/endpoints", settings.listen),
+                                          ("connect/endpoints", settings.connect)) if v}
+    doc = zenoh_config_dict(settings.config_file, {**RTCORE_DEFAULTS, "mode": settings.mode}, overrides)
+
+    def endpoints(k: str) -> tuple[str, ...]:
+        v = doc.get(k, {}).get("endpoints", []) if isinstance(doc.get(k), dict) else []
+        return tuple(v) if isinstance(v, list) else ()  # zenoh also takes a per-mode mapping here
+    return dataclasses.replace(settings, mode=str(doc.get("mode", settings.mode)), listen=endpoints("listen"),
+                               connect=endpoints("connect"))
 
 
 def open_session(listen: list[str] | tuple[str, ...] = (), connect: list[str] | tuple[str, ...] = (),
