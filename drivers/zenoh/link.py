@@ -327,7 +327,19 @@ class ZenohLink:
             return None
         return None
 
+    def carry_stream(self, stream) -> None:
+        """Feed a block's setpoint stream from rtcore/<robot>/setpoint and the ROS 2 inputs
+        (drivers.zenoh.setpoints), decoded in Zenoh's callback threads."""
+        from drivers.zenoh.ros2 import Ros2Settings
+        from drivers.zenoh.setpoints import SetpointInputs
+
+        r2 = Ros2Settings.parse(self.settings.ros2) if self.settings.ros2 is not None else Ros2Settings()
+        self.setpoints = SetpointInputs(self.session, self.robot, stream, r2.domain, r2.distro)
+
     def close(self) -> None:
+        if getattr(self, "setpoints", None) is not None:
+            self.setpoints.close()
+            self.setpoints = None
         if self.ros2 is not None:
             try:
                 self.ros2.close()

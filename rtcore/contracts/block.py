@@ -22,6 +22,9 @@ probes for them:
 - faults: a block that latches a fault (it stopped producing its plan) reports it with
   ``fault()``; ``clear_fault()`` is the ``reset`` command's way out (then ``resume``).
 - ``status()`` (JSON-able dict, ~10 Hz) and ``events()`` (typed events, drained every cycle).
+- setpoint streams: a block whose ``stream`` is a
+  :class:`~rtcore.contracts.setpoints.SetpointStream` gets it fed by the driver's Zenoh link
+  (``rtcore/<robot>/setpoint`` and the ROS 2 inputs), off the loop.
 - ``warm_up()``: call the kernels of paths a few steps and a stop do not reach (before the loop).
 
 Bad params are a :class:`~rtcore.contracts.errors.ParamError` (key relative to the params);
@@ -49,6 +52,8 @@ class Block:
     commands: dict[str, "CommandSpec"] = {}
     #: the block stops on its own path when the runtime stops (``controlled_stop``)
     takes_stop: bool = False
+    #: a SetpointStream the driver feeds (rtcore.contracts.setpoints), or None
+    stream = None
 
     @classmethod
     def from_config(cls, params: dict, target: "TargetSpec", period: float) -> "Block":
