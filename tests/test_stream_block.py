@@ -72,10 +72,33 @@ def min_time_cycles(target, i, x0, v0, a0, goal, scale) -> int:
     raise AssertionError("no rest")
 
 
+def line_time_cycles(target, x0, goal, scale) -> int:
+    """Samples of the fastest rest-to-rest move along the straight line from ``x0`` to ``goal`` (the
+    synchronised filter's): one JerkFilter on the line's parameter s in [0, 1], bounded by every
+    joint's limits divided by its share of the step (an oracle apart from planners.filters.sync)."""
+    d = np.asarray(goal, dtype=np.float64) - np.asarray(x0, dtype=np.float64)
+    t = target
+    rows = []
+    for lo, hi in ((t.velocity_min, t.velocity_max), (t.acceleration_min, t.acceleration_max), (t.jerk_min, t.jerk_max)):
+        smin, smax = -np.inf, np.inf
+        for i in range(t.n):
+            if d[i] != 0.0:
+                a, b = lo[i] * scale / d[i], hi[i] * scale / d[i]
+                smin, smax = max(smin, min(a, b)), min(smax, max(a, b))
+        rows += [smin, smax]
+    f = JerkFilter(PERIOD, JerkBounds(*rows), (0.0, 0.0, 0.0))
+    for k in range(1, 100_000):
+        x, v, a = f.step(1.0)
+        if abs(x - 1.0) <= 1e-9 and abs(v) <= 1e-6 and abs(a) <= 1e-4:
+            return k
+    raise AssertionError("no rest")
+
+
 def test_a_square_wave_sent_at_20_hz_is_pursued_in_minimum_time_within_the_limits(target):
     """Setpoints every 50 ms; the level flips every 0.5 s (repeats of a level must not disturb the
-    pursuit). Synchronised (the default): every joint arrives within one sample of the slower
-    joint's chapter-1 minimum time."""
+    pursuit). Synchronised (the default): from rest both joints arrive together within one sample
+    of the fastest move along the straight line (an oracle of its own); each joint alone can do no
+    better than its own chapter-1 minimum time."""
     block, sig = make(target)
     levels = np.array([[0.6, -0.4], [-0.3, 0.5]])
     steps = []
@@ -90,11 +113,12 @@ def test_a_square_wave_sent_at_20_hz_is_pursued_in_minimum_time_within_the_limit
     q, events = run(block, sig, 3000, feed)
     assert_within_limits(target, np.zeros(2), q)
     for k0, goal, x0, v0, a0 in steps:
-        want = max(min_time_cycles(target, i, x0[i], v0[i], a0[i], goal[i], 1.0) for i in range(2))
-        assert want < 500
+        alone = max(min_time_cycles(target, i, x0[i], v0[i], a0[i], goal[i], 1.0) for i in range(2))
+        want = line_time_cycles(target, x0, goal, 1.0)
+        assert np.abs(v0).max() < 1e-9 and alone <= want < 500
         for i in range(2):
             got = next(k for k in range(k0, k0 + 500) if abs(q[k, i] - goal[i]) <= 1e-9) - k0 + 1
-            assert got <= want + 1, (k0, i, got, want)
+            assert want - 1 <= got <= want + 1, (k0, i, got, want)
         assert np.abs(q[k0 + 499] - goal).max() <= 1e-9   # and stays there
     assert len(steps) == 6 and not [e for e in events if e["type"] == "stream_stale"]
 
@@ -133,6 +157,7 @@ def test_velocity_feed_forward_tracks_a_ramp_between_messages(target):
         t = np.arange(1500) * PERIOD
         # the sample published at cycle k is the filter's state at (k + 1) T
         errors[ff] = np.abs(q[700:1400] - vel * t[701:1401, None]).max()
+    print("ramp tracking error [rad] with and without feed-forward:", errors)
     assert errors[True] < 1e-4 < 1e-2 < errors[False], errors
 
 
