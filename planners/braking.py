@@ -39,11 +39,10 @@ def brake(x, v, a, amin, amax, jmin, jmax):
             monotone = False
             continue
         ap = -math.sqrt(max((vs + as_ * as_ / (2.0 * jd)) / (1.0 / (2.0 * jd) + 1.0 / (2.0 * ju)), 0.0))
-        hold = 0.0
-        if ap < -dmax:
+        clipped = ap < -dmax
+        if clipped:
             ap = -dmax
-            hold = (vs + (as_ * as_ - ap * ap) / (2.0 * jd) - ap * ap / (2.0 * ju)) / dmax
-        if ap > as_:  # braking harder than the bound: ramp the deceleration down with ju
+        if ap > as_:  # braking harder than the bound (tightened bounds): ease off to it with ju
             t1 = (ap - as_) / ju
             j1 = ju
         else:
@@ -51,6 +50,8 @@ def brake(x, v, a, amin, amax, jmin, jmax):
             j1 = -jd
         xs += vs * t1 + 0.5 * as_ * t1 * t1 + j1 * t1 * t1 * t1 / 6.0
         vs += as_ * t1 + 0.5 * j1 * t1 * t1
+        # at the bound: hold it until the release with ju ends at v = 0 (whichever way it was reached)
+        hold = (vs - ap * ap / (2.0 * ju)) / dmax if clipped else 0.0
         xs += vs * hold + 0.5 * ap * hold * hold
         vs += ap * hold
         t3 = -ap / ju

@@ -20,7 +20,7 @@ import numpy as np
 
 from rtcore.command_queue import CommandDispatcher, CommandQueue
 from rtcore.commands import CommandDecoder
-from rtcore.config import ConfigError, RunConfig, resolve_type
+from rtcore.config import RunConfig, resolve_type
 from rtcore.contracts import offloop, registry
 from rtcore.contracts.driver import DriverContext
 from rtcore.event_log import EventLog, Rejections
@@ -95,11 +95,9 @@ class Runtime:
         self.status = StatusReporter(self, every=max(1, int(round(1.0 / (cfg.status_rate * self.period)))))
         self.driver = self._make_driver()
         self.link = self.driver.link
-        self.streams = [(f"pipeline[{i}]", b.stream) for i, b in enumerate(self.pipeline.blocks)
-                        if b.stream is not None]
-        if self.streams and self.link is None:
-            raise ConfigError(cfg.source, f"{self.streams[0][0]}.type", f"a setpoint stream needs a driver with a "
-                              f"Zenoh link to receive it (zenoh or can), not {self.driver_type!r}")
+        # setpoint streams arrive on the driver's Zenoh link; without one (driver none: an offline
+        # run) nothing is streamed and the block holds its start position
+        self.streams = [b.stream for b in self.pipeline.blocks if b.stream is not None and self.link is not None]
         self.events.link = self.link
         self.supervisor = StopSupervisor(self.guard, self.pipeline, self.driver, self.events, self.signals, self.exit)
         decoder = CommandDecoder(self.target, self.pipeline.command_specs())  # pure: used off the loop too
@@ -222,7 +220,7 @@ class Runtime:
             cls = resolve_type(self.cfg.emulator, self.cfg.source, "for_driver", "(driver, target)")
             self.emulated = cls.for_driver(self.driver, self.target)
         self.driver.open()  # it opens the links it owns
-        for _, stream in self.streams:
+        for stream in self.streams:
             self.link.carry_stream(stream)
         sig = self.signals
         self.driver.bind(sig, measured=self.pipeline.plant is not None or self.driver.has_feedback)

@@ -423,6 +423,10 @@ def rest_point_by_simulation(x, v, a, amin, amax, jmin, jmax, dt=1e-5):
 
         if A < 0 and sigma(V, A) <= 0:                  # release now
             X, V, A = _integrate(X, V, A, ju, -A / ju)
+        elif A < -dmax:                                 # beyond the bound (tightened bounds): ease off to it
+            X, V, _ = _integrate(X, V, A, ju, (-dmax - A) / ju)
+            x, v, a = s * X, s * V, -s * dmax
+            continue
         elif A <= -dmax * (1 + 1e-15):                  # hold the extreme deceleration until the release
             t = (V - A * A / (2 * ju)) / (-A)
             X, V, A = _integrate(X, V, A, 0.0, t)

@@ -93,3 +93,53 @@ def test_rtcore_send_refuses_what_is_not_a_command_itself(text, words, capsys):
     err = capsys.readouterr().err
     assert rc == 2, err
     assert words in err, err
+
+
+# --- edges the mutation run of rtcore/commands.py found untested ---------------------------------
+
+def test_ids_are_kept_up_to_2_to_the_53_and_dropped_beyond_in_every_path():
+    """The id of an accepted command, of a rejected one (its event) and command_id's best effort
+    agree: integers of magnitude below 2**53 (exact in a JSON double) are kept, others are not."""
+    from rtcore.commands import command_id
+
+    dec = CommandDecoder(CFG.target)
+    for cid in (0, 7, 1000, 2**53 - 1, -(2**53 - 1)):
+        ok = dec.decoded(f'{{"type": "stop", "id": {cid}}}')
+        assert ok.cmd is not None and ok.id == cid, (cid, ok)
+        bad = dec.decoded(f'{{"type": "no_such", "id": {cid}}}')
+        assert bad.cmd is None and bad.id == cid, (cid, bad)
+        assert command_id(f'{{"id": {cid}}}'.encode()) == cid
+    for cid in (2**53, -(2**53), 2**60):
+        assert dec.decoded(f'{{"type": "stop", "id": {cid}}}').cmd is None      # refused
+        assert dec.decoded(f'{{"type": "no_such", "id": {cid}}}').id is None
+        assert command_id(f'{{"id": {cid}}}'.encode()) is None
+
+
+def test_command_id_reads_payloads_up_to_the_size_limit_only():
+    from rtcore.commands import MAX_PAYLOAD_BYTES, command_id
+
+    head = b'{"id": "x", "pad": "'
+    for size, want in ((MAX_PAYLOAD_BYTES - 1, "x"), (MAX_PAYLOAD_BYTES, "x"), (MAX_PAYLOAD_BYTES + 1, None)):
+        payload = head + b"a" * (size - len(head) - 2) + b'"}'
+        assert len(payload) == size
+        assert command_id(payload) == want, size
+    assert MAX_PAYLOAD_BYTES == 16 * 1024   # the documented limit (docs/operations.md: 16 KiB)
+
+
+def test_bound_forms_at_their_edges():
+    """A velocity bound may have 0 as an end (min 0: never backwards), not exclude 0; a single
+    number s means [-s, s] and must be > 0."""
+    dec = CommandDecoder(CFG.target)
+
+    def bounds(v):
+        return dec.decode('{"type": "bounds", "velocity": [%s, [-1.0, 1.0]]}' % v)
+
+    assert bounds("[0.0, 2.0]")[1] is None and bounds("[-2.0, 0.0]")[1] is None
+    for v in ("[0.5, 2.0]", "[-2.0, -0.5]", "[0.0, 0.0]"):
+        cmd, reason = bounds(v)
+        assert cmd is None and "min <= 0 <= max" in reason, (v, reason)
+    assert bounds("0.5")[1] is None and bounds("0.5")[0]["velocity"][0] == [-0.5, 0.5]
+    for v in ("0", "-1.0"):
+        cmd, reason = bounds(v)
+        assert cmd is None and "must be > 0" in reason, (v, reason)
+    assert dec.decode('{"type": "bounds", "acceleration": [1.0, [-1.0, 1.0]]}')[1] is None  # 1 is > 0

@@ -8,6 +8,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from planners.braking import brake
 from rtcore.config import load_config_text
 from planners.filters.viability import stop_limits
 from rtcore.limit_guard import (CHECKS, N_CHECKS, LimitGuard, check_reference, history_record,
@@ -111,6 +112,23 @@ def test_rest_point_matches_a_simulated_bang_bang_stop(v, a, x):
     bounds, from any acceleration within them."""
     r = stopping_position(x, v, a, -50.0, 70.0, -2000.0, 3000.0)
     assert abs(r - rest_point_by_simulation(x, v, a, -50.0, 70.0, -2000.0, 3000.0)) <= 1e-10
+
+
+@settings(max_examples=200, deadline=None, database=None)
+@given(v=st.floats(-6, 6), a=st.floats(-50, 70), x=st.floats(-1, 1))
+def test_rest_point_after_the_bounds_were_tightened_below_the_acceleration(v, a, x):
+    """A block's stop after a `bounds` command cut the acceleration bounds to [-20, 30] while the
+    joint brakes harder (states beyond the bounds): the rest point of easing off to the bound,
+    holding it, releasing (the oracle simulates it); monotone exactly when no overshoot. Found by
+    the mutation run of planners/braking.py: the hold after easing off was computed as if the
+    deceleration had been ramped up (wrong rest point for |a| beyond the bound)."""
+    r, monotone = brake(x, v, a, -20.0, 30.0, -2000.0, 3000.0)
+    assert abs(r - rest_point_by_simulation(x, v, a, -20.0, 30.0, -2000.0, 3000.0)) <= 1e-10
+    # overshoot: the deceleration, released now, would take v past 0 (the stop reverses)
+    s = 1.0 if (v > 0 or (v == 0 and a > 0)) else -1.0
+    ju = 3000.0 if s > 0 else 2000.0
+    overshoot = s * a < 0 and s * v < a * a / (2 * ju)
+    assert monotone == (not overshoot) or abs(s * v - a * a / (2 * ju)) < 1e-9
 
 
 @settings(max_examples=60, deadline=None, database=None)

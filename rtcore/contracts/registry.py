@@ -36,12 +36,12 @@ def _table(*kinds: Kind) -> dict[str, Kind]:
 BLOCKS = _table(
     Kind("joint_filter", "planners.filters:JointFilterBlock",
          "commanded joint targets and waypoint programs through the jerk-limited filter (ch. 1)"),
-    Kind("joint_stream", "planners.filters.stream:JointStreamBlock",
-         "a stream of setpoints (Zenoh, ROS 2 JointTrajectory) pursued through the jerk-limited filter (ch. 1)"),
     Kind("joint_tss", "planners.tss:JointTSSBlock", "joint-space trajectory scaling (ch. 2)"),
     Kind("cartesian_tss", "planners.tss:CartesianTSSBlock", "Cartesian trajectory scaling, JC-/AC-TSS (ch. 3)"),
     Kind("sas", "planners.sas:SASBlock",
          "singularity avoidance by tool re-orientation (ch. 4), optionally hybrid with the TSS"),
+    Kind("joint_stream", "planners.filters.stream:JointStreamBlock",
+         "a stream of setpoints (Zenoh, ROS 2 JointTrajectory) pursued through the jerk-limited filter (ch. 1)"),
 )
 PLANTS = _table(
     Kind("quanser_mujoco", "sim_backends.quanser_mujoco:QuanserPlant",
