@@ -2,9 +2,9 @@
 
 A message is a trajectory of one or more points (``times`` from its arrival, positions, optional
 velocities), in the target's joint order once its names are matched. ``offer`` (any thread)
-checks it, orders it against the messages before it and swaps it in; ``take`` (the loop) copies
-the newest into the block's arrays when there is one, so the loop allocates nothing and waits on
-nothing but an uncontended lock. The stream keeps counts and the last reasons for the block to
+checks it into a back buffer, orders it against the messages before it and swaps it in; ``take``
+(the loop) copies the newest into the block's arrays when there is one, so the loop allocates
+nothing and waits at most for a swap of two references, never for a writer's checks. The stream keeps counts and the last reasons for the block to
 report as rate-limited events.
 """
 from __future__ import annotations
@@ -54,7 +54,8 @@ class SetpointStream:
         self.pmax = np.asarray(position_max, dtype=np.float64)
         self.out_of_range = out_of_range
         self.max_points = max_points
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()    # the front buffer: the swap and the loop's copy
+        self._write = threading.Lock()   # the back buffer and the counts: one writer at a time
         self._back = SetpointTrajectory(n, max_points)
         self._front = SetpointTrajectory(n, max_points)
         self._version = 0
@@ -74,11 +75,12 @@ class SetpointStream:
         ``names`` its joint names (None: the target's order), ``times`` [s] from arrival per point,
         ``q`` positions (points x joints), ``qd`` velocities or None; ``error``: the transport could
         not decode it (rejected with that reason)."""
-        with self._lock:
+        with self._write:   # writers in turn; the loop's lock is held for the swap only
             reason = error if error is not None else self._check(source, seq, names, times, q, qd)
             if reason is None:
-                self._version += 1
-                self._back, self._front = self._front, self._back
+                with self._lock:
+                    self._back, self._front = self._front, self._back
+                    self._version += 1
                 self.accepted += 1
             elif reason.startswith("late"):
                 self.stale_dropped += 1
