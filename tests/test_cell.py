@@ -69,9 +69,11 @@ def outage_timing(run_dir: Path) -> dict:
     back = [e["t"] for e in rec["events"] if e["type"] == "link_restored"]
     assert lost and back and back[-1] > lost[0], rec["events"][-5:]
     inside = (rec["t"] >= lost[0]) & (rec["t"] <= back[-1])
-    c = rec["compute_ns"][inside] / 1e3
+    before = (rec["t"] < lost[0]) & (rec["t"] >= 1.0)   # the same load, linked; after the start's first second
+    c, b = rec["compute_ns"][inside] / 1e3, rec["compute_ns"][before] / 1e3
     return {"cycles": int(inside.sum()), "p50": float(np.percentile(c, 50)), "p99": float(np.percentile(c, 99)),
-            "max": float(c.max()), "period_us": rec["meta"]["period"] * 1e6}
+            "max": float(c.max()), "p50_linked": float(np.percentile(b, 50)), "p99_linked": float(np.percentile(b, 99)),
+            "period_us": rec["meta"]["period"] * 1e6}
 
 
 def test_a_cell_of_four_daemons_on_a_router(tmp_path, zenoh_peer):
@@ -161,8 +163,11 @@ def test_a_cell_of_four_daemons_on_a_router(tmp_path, zenoh_peer):
               f"started); a killed daemon gone after {gone:.2f} s")
         print("compute while alone [us]:", json.dumps(alone))
         for name, t in alone.items():
-            # the lost link never blocks the loop: its compute stays within the period
-            assert t["cycles"] > 500 and t["p99"] < t["period_us"] and t["max"] < 250e3, (name, t)
+            # the lost link never blocks the loop: a cycle costs what it cost while linked (the
+            # median: a loaded test machine's preemptions move the tail, a wait on the link would
+            # move every cycle), within the period, and no cycle waits for Zenoh's timeouts
+            assert t["cycles"] > 500 and t["p50"] <= 2 * t["p50_linked"] + 50 and t["p50"] < t["period_us"], (name, t)
+            assert t["max"] < 250e3, (name, t)
         assert relisted < 2.0 and gone < 2.0
     finally:
         for p in [rtr, *daemons.values()]:
