@@ -44,6 +44,13 @@ scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not
         assert proc.poll() is None, proc.stderr.read()[-3000:]
         env = dict(os.environ, PYTHONPATH=f"{ROOT}:{ROOT / 'tests'}",
                    ZENOH_CONFIG_OVERRIDE='scouting/multicast/enabled=false;listen/endpoints=["tcp/127.0.0.1:0"]')
+        # the ROS 2 graph shows the daemon's two subscriptions (as `ros2 topic list -t` would)
+        graph = subprocess.run([sys.executable, str(ROOT / "tests" / "ros2_sdk_client.py"), str(port), "0.5"],
+                               capture_output=True, text=True, env=env, timeout=120)
+        assert graph.returncode == 0, graph.stderr[-3000:]
+        listed = {name: types for name, types in json.loads(graph.stdout.strip().splitlines()[-1])["topics"]}
+        assert listed.get("/testbot/joint_trajectory") == ["trajectory_msgs/msg/JointTrajectory"], listed
+        assert listed.get("/testbot/position_commands") == ["std_msgs/msg/Float64MultiArray"], listed
         pub = subprocess.run([sys.executable, str(ROOT / "tests" / "ros2_sdk_publisher.py"), str(port), "testbot"],
                              capture_output=True, text=True, env=env, timeout=120)
         assert pub.returncode == 0, pub.stderr[-3000:]

@@ -334,7 +334,7 @@ class ZenohLink:
         from drivers.zenoh.setpoints import SetpointInputs
 
         r2 = Ros2Settings.parse(self.settings.ros2) if self.settings.ros2 is not None else Ros2Settings()
-        self.setpoints = SetpointInputs(self.session, self.robot, stream, r2.domain, r2.distro)
+        self.setpoints = SetpointInputs(self.session, self.robot, stream, r2.domain, r2.distro, self.zid, r2.node)
 
     def close(self) -> None:
         if getattr(self, "setpoints", None) is not None:

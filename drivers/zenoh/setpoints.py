@@ -13,7 +13,7 @@ block's :class:`~rtcore.contracts.setpoints.SetpointStream`:
   ``data`` = positions in the target's joint order.
 
 ROS 2 keys are subscribed with any type hash (``*``), so Humble's and Jazzy's publishers both
-reach it. A message that cannot be decoded is rejected like a bad one (counted, reported).
+reach it; the subscriptions are declared in the ROS 2 graph (rmw_zenoh liveliness tokens "MS"). A message that cannot be decoded is rejected like a bad one (counted, reported).
 """
 from __future__ import annotations
 
@@ -44,20 +44,39 @@ def _ros2_order(sample) -> tuple[str, int | None]:
     return f"ros2 {sample.key_expr}", None
 
 
-class SetpointInputs:
-    """The subscribers feeding one stream; ``close()`` undeclares them."""
+def subscription_token(domain: int, zid: str, entity_id: int, robot: str, node: str, topic: str, dds_type: str,
+                       thash: str) -> str:
+    """The rmw_zenoh liveliness token of a subscription ("MS") of node ``/<robot>/<node>``."""
+    from drivers.zenoh.ros2 import DEFAULT_QOS, NODE_ID, mangle
 
-    def __init__(self, session, robot: str, stream, domain: int = 0, distro: str = "jazzy"):
-        from drivers.zenoh.ros2 import typestore
+    return (f"@ros2_lv/{domain}/{zid}/{NODE_ID}/{entity_id}/MS/%/{mangle('/' + robot)}/{node}/"
+            f"{mangle(f'/{robot}/{topic}')}/{dds_type}/{thash}/{DEFAULT_QOS}")
+
+
+class SetpointInputs:
+    """The subscribers feeding one stream, and their rmw_zenoh graph entries (the node
+    ``/<robot>/<node>`` subscribing to both ROS 2 topics, as ``ros2 topic info`` shows them);
+    ``close()`` undeclares them."""
+
+    def __init__(self, session, robot: str, stream, domain: int = 0, distro: str = "jazzy", zid: str = "",
+                 node: str = "rtcore"):
+        from drivers.zenoh.ros2 import FIRST_ENTITY_ID, NO_TYPE_HASH, node_token, typestore
 
         self.stream = stream
         self._ts = typestore(distro)
         self._subs = [session.declare_subscriber(key(robot, "setpoint"), self._on_setpoint)]
         self.keys = [key(robot, "setpoint")]
-        for topic, handler in (("joint_trajectory", self._on_trajectory), ("position_commands", self._on_array)):
+        # the node's token is the one the JointState side channel declares (same key): the node exists
+        self._tokens = [session.liveliness().declare_token(node_token(domain, zid, f"/{robot}", node))]
+        for i, (topic, handler) in enumerate((("joint_trajectory", self._on_trajectory),
+                                              ("position_commands", self._on_array))):
             k = ros2_input_key(domain, robot, topic)
             self._subs.append(session.declare_subscriber(k, handler))
             self.keys.append(k)
+            kind, dds = ROS2_INPUTS[topic]
+            thash = NO_TYPE_HASH if distro == "humble" else self._ts.hash_rihs01(kind)
+            self._tokens.append(session.liveliness().declare_token(
+                subscription_token(domain, zid, FIRST_ENTITY_ID + 10 + i, robot, node, topic, dds, thash)))
 
     def _on_setpoint(self, sample) -> None:
         source = f"zenoh {sample.key_expr}"
@@ -100,7 +119,7 @@ class SetpointInputs:
         self.stream.offer(source, seq, None, [0.0], [list(msg.data)])
 
     def close(self) -> None:
-        for s in self._subs:
+        for s in [*self._tokens, *self._subs]:
             try:
                 s.undeclare()
             except Exception:  # noqa: BLE001 - closing anyway
