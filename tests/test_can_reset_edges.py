@@ -13,15 +13,44 @@ from drivers.can.recovery import DriveRecovery
 FAULT = SW_FAULT | 0x0008
 
 
-def test_a_drive_is_stuck_exactly_fault_reset_cycles_after_the_edge():
+@pytest.mark.parametrize("start", [10, 1, 100_000])
+def test_a_drive_is_stuck_exactly_fault_reset_cycles_after_the_edge(start):
+    """Counted from the edge's cycle, wherever in the run it falls (a reset right after start-up
+    has its edge at cycle 2: the count must not depend on the cycle number itself)."""
     edge, at = 0, 0
-    cw, edge, at, out = fault_reset_step(FAULT, edge, at, 10)
+    cw, edge, at, out = fault_reset_step(FAULT, edge, at, start)
     assert (cw, edge, out) == (CW_DISABLE_VOLTAGE, 1, "pending")     # bit 7 low first
-    cw, edge, at, out = fault_reset_step(FAULT, edge, at, 11)
-    assert (cw, edge, at, out) == (CW_FAULT_RESET, 2, 11, "pending")  # the rising edge, at cycle 11
-    for cycle in range(12, 11 + FAULT_RESET_CYCLES):
-        assert fault_reset_step(FAULT, edge, at, cycle) == (None, 2, 11, "pending"), cycle
-    assert fault_reset_step(FAULT, edge, at, 11 + FAULT_RESET_CYCLES) == (None, 2, 11, "stuck")
+    e = start + 1
+    cw, edge, at, out = fault_reset_step(FAULT, edge, at, e)
+    assert (cw, edge, at, out) == (CW_FAULT_RESET, 2, e, "pending")   # the rising edge, at cycle e
+    for cycle in range(e + 1, e + FAULT_RESET_CYCLES):
+        assert fault_reset_step(FAULT, edge, at, cycle) == (None, 2, e, "pending"), cycle
+    for late in range(FAULT_RESET_CYCLES, FAULT_RESET_CYCLES + 4):
+        assert fault_reset_step(FAULT, edge, at, e + late) == (None, 2, e, "stuck"), late
+
+
+def test_int32_counts_clamp_and_offsets_at_their_edges():
+    """Positions beyond int32 counts are clamped to exactly INT32_MIN / INT32_MAX (ints, as the
+    PDO packs them); an offset is an int32: 2**31 - 1 and -2**31 accepted, one beyond refused."""
+    import struct
+
+    from drivers.can.settings import JointMapping, _parse_joint_mapping
+
+    m = JointMapping(1, 1.0)
+    for q, want in ((2.0 ** 31 + 5, 2 ** 31 - 1), (-(2.0 ** 31) - 5, -(2 ** 31)), (2.0 ** 31 - 1, 2 ** 31 - 1),
+                    (-(2.0 ** 31), -(2 ** 31))):
+        c = m.to_counts(q)
+        assert c == want and type(c) is int, (q, c)
+        struct.pack("<i", c)   # fits the PDO's int32
+
+    def fail(key, reason):
+        return ValueError(f"{key}: {reason}")
+
+    for off in (2 ** 31 - 1, -(2 ** 31), 0):
+        assert _parse_joint_mapping({"node_id": 1, "offset": off}, 0, fail).offset == off
+    for off in (2 ** 31, -(2 ** 31) - 1):
+        with pytest.raises(ValueError, match="int32"):
+            _parse_joint_mapping({"node_id": 1, "offset": off}, 0, fail)
 
 
 def test_a_drive_that_clears_on_the_last_allowed_cycle_is_enabled():
