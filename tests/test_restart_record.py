@@ -155,3 +155,50 @@ def test_a_truncated_record_says_how_long_it_should_be(tmp_path):
     path.write_bytes(path.read_bytes()[:-5])
     with pytest.raises(StartRefused, match=f"expected {HEADER_BYTES + 2 * WORDS * 8} "):
         read_state(path, TARGET)
+
+
+@pytest.mark.parametrize("n", [1, 3, 6])
+def test_the_documented_layout_for_any_number_of_joints(tmp_path, n):
+    """docs/runtime.md's layout, read by a reader of this test's own: for 1, 3 and 6 joints (the
+    2-joint tests cannot tell 2 + 2n from 2 + 2 + n), every word in its place, the checksum the
+    documented FNV-1a on 64-bit words computed with Python integers, and a clean exit's copy
+    read back exactly."""
+    import json
+
+    joints = "\n".join(f"    - {{name: j{i}, position: [-3, 3], velocity: 2, acceleration: 20, jerk: 200}}"
+                       for i in range(n))
+    target = load_config_text(f"target:\n  name: st{n}\n  joints:\n{joints}\nperiod: 0.001\n"
+                              "pipeline: [{type: joint_filter}]\n").target
+    words = 3 + 3 * n
+    assert slot_words(n) == words
+    path = tmp_path / "st.state"
+    rec = StateRecord(path, target, 0.001)
+    rng = np.random.default_rng(n)
+    last = None
+    for k in range(3):
+        last = rng.uniform(-1, 1, n), rng.uniform(-2, 2, n), rng.uniform(-20, 20, n)
+        rec.write(k, *last)
+    rec.close(clean=True)
+    data = path.read_bytes()
+    assert data[:8] == b"RTSTATE1"
+    hlen = int.from_bytes(data[8:12], "little")
+    head = json.loads(data[12:12 + hlen])
+    assert head["robot"] == f"st{n}" and head["joints"] == [f"j{i}" for i in range(n)]
+    assert len(data) == HEADER_BYTES + 2 * words * 8
+    f64 = np.frombuffer(data, dtype="<f8", offset=HEADER_BYTES, count=2 * words)
+    u64 = np.frombuffer(data, dtype="<u8", offset=HEADER_BYTES, count=2 * words)
+    for s in (0, 1):
+        h = 14695981039346656037
+        for w in u64[s * words:(s + 1) * words - 1]:
+            h = ((h ^ int(w)) * 1099511628211) % 2 ** 64
+        assert int(u64[(s + 1) * words - 1]) == h, s
+    # seq 2 went to slot 0, its clean copy to slot 1: q, qd, qdd in their places in both
+    for s, exit_word in ((0, 0.0), (1, 1.0)):
+        slot = f64[s * words:(s + 1) * words]
+        assert slot[0] == 2.0 and slot[1] == exit_word
+        np.testing.assert_array_equal(slot[2:2 + n], last[0])
+        np.testing.assert_array_equal(slot[2 + n:2 + 2 * n], last[1])
+        np.testing.assert_array_equal(slot[2 + 2 * n:2 + 3 * n], last[2])
+    st = read_state(path, target)
+    np.testing.assert_array_equal(st.q, last[0])
+    np.testing.assert_array_equal(st.qd, last[1])
