@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from drivers.can.cia402 import (CW_DISABLE_VOLTAGE, CW_ENABLE_OPERATION, CW_FAULT_RESET, CW_SHUTDOWN, CW_SWITCH_ON,
+from drivers.can.cia402 import (CW_DISABLE_VOLTAGE, CW_ENABLE_OPERATION, CW_FAULT_RESET, CW_QUICK_STOP, CW_SHUTDOWN, CW_SWITCH_ON,
                                 FAULT_RESET_CYCLES, SW_FAULT, SW_OPERATION_ENABLED, SW_READY_TO_SWITCH_ON,
                                 SW_SWITCH_ON_DISABLED, fault_reset_step)
 from drivers.can.recovery import DriveRecovery
@@ -73,6 +73,7 @@ class _Joint:
 
 class _Settings:
     reset_timeout = 0.5
+    quick_stop_option = 2
 
 
 class FakeDrives(DriveRecovery):
@@ -153,3 +154,50 @@ def test_the_driver_declares_a_reset_failed_at_the_stuck_edge_not_before(clears_
         d._status[0] = status
         d.cycle()
     assert [e["type"] for e in d._faults] == ["fault_reset"] and d._reset is None
+
+
+# --- edges the mutation run of drivers/can/recovery.py found untested ----------------------------
+
+@pytest.mark.parametrize("timeout,cycles_at", [(0.5, 100), (0.5, 7), (0.004, 100)])
+def test_a_reset_that_never_enables_fails_at_its_deadline_exactly(timeout, cycles_at):
+    """A drive that leaves fault but never reaches operation enabled: the reset fails at
+    max(10, reset_timeout / period) cycles after it was requested, wherever in the run, and not a
+    cycle before."""
+    d = FakeDrives([FAULT, SW_OPERATION_ENABLED])
+    d.settings = type("S", (), {"reset_timeout": timeout})()
+    d.cycles = cycles_at
+    assert d.request_reset() is None
+    allowed = max(10, int(round(timeout / d.period)))
+    d.cycle()                       # bit 7 low
+    d.cycle()                       # the rising edge
+    d._status[0] = SW_SWITCH_ON_DISABLED   # out of fault, and stays disabled (the drive ignores shutdown)
+    while d._reset is not None and d.cycles < cycles_at + allowed + 5:
+        d.cycle()
+    assert [e["type"] for e in d._faults] == ["fault_reset_failed"]
+    assert f"drives not enabled after {timeout:g} s" in d._faults[0]["reason"]
+    assert d.cycles == cycles_at + allowed + 1, (d.cycles, cycles_at, allowed)   # the deadline's cycle ran
+
+
+def test_only_a_fault_or_a_drive_not_enabled_needs_a_reset():
+    """Every statusword of the CiA 402 states: a reset is needed exactly when a drive is in fault or
+    not in operation enabled, or after a quick stop."""
+    from drivers.can.cia402 import SW_SWITCHED_ON
+
+    for status, needs in ((SW_OPERATION_ENABLED, False), (SW_OPERATION_ENABLED | 0x0200, False),   # remote bit
+                          (FAULT, True), (SW_SWITCH_ON_DISABLED, True), (SW_READY_TO_SWITCH_ON, True),
+                          (SW_SWITCHED_ON, True), (SW_OPERATION_ENABLED & ~0x0004, True)):
+        d = FakeDrives([SW_OPERATION_ENABLED, status])
+        assert d.needs_reset() is needs, hex(status)
+    d = FakeDrives([SW_OPERATION_ENABLED, SW_OPERATION_ENABLED])
+    d._quick_stop()
+    assert d.quick_stopped and d.needs_reset()
+    assert d._cw == [CW_QUICK_STOP] * 2 and [e["type"] for e in d._faults] == ["quick_stop"]
+    assert "quick-stopped" in d.resume_blocker()
+
+
+def test_resume_is_blocked_while_a_reset_runs_and_free_after_it():
+    d = FakeDrives([FAULT, SW_OPERATION_ENABLED])
+    assert d.resume_blocker() is None                       # nothing running, not quick-stopped
+    assert d.request_reset() is None
+    assert d.resume_blocker() == "a fault reset is running"
+    assert d.request_reset() == "a fault reset is already running"
