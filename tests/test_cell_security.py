@@ -19,18 +19,13 @@ import pytest
 
 from rtcore.recording import load_record
 from runtime_helpers import free_port
-from test_security import _client_file, wait_for
+from test_security import _client_file, _rtcore, wait_for
 
 ROOT = Path(__file__).resolve().parent.parent
 ZENOH_DIR = ROOT / "configs" / "zenoh"
 CELL_FILES = ("cell_router.json5", "cell_robot_comau_smartsix.json5", "cell_robot_quanser_2r.json5",
               "cell_operator_comau_smartsix.json5", "cell_viewer.json5")
 ROBOTS = {"comau_smartsix": "comau_smartsix_filter.yaml", "quanser_2r": "quanser_2r.yaml"}
-
-
-def _cli(*args: str, env: dict, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rtcore.cli", *args], capture_output=True, text=True, env=env,
-                          timeout=timeout)
 
 
 def test_per_robot_access_control_on_the_cell_router(tmp_path):
@@ -89,7 +84,7 @@ def test_per_robot_access_control_on_the_cell_router(tmp_path):
             else:
                 args = ["send", robot, json.dumps({"type": "speed", "factor": 0.5, "id": f"{who}-{robot}"}), *net,
                         "--timeout", "3"]
-            return (who, verb, robot), _cli(*args, env=env)
+            return (who, verb, robot), _rtcore(*args, env=env)
 
         jobs = [(who, "list", "-") for who in clients]
         jobs += [(who, verb, robot) for who in clients for verb in ("echo", "send") for robot in ROBOTS]

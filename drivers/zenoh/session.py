@@ -132,6 +132,18 @@ def _leaves(prefix: str, value: Any):
         yield prefix, value
 
 
+def _file_layers(settings: ZenohSettings) -> tuple[dict, dict]:
+    """(defaults, overrides) around a Zenoh config file: where the file is silent, rtcore's
+    defaults with the mode asked for (a router's, a client's) and the quick retry; the YAML's
+    endpoints over the file's."""
+    from drivers.zenoh.config_file import RTCORE_DEFAULTS
+
+    defaults = {**RTCORE_DEFAULTS, "mode": settings.mode, "connect/retry": CONNECT_RETRY}
+    overrides = {k: list(v) for k, v in (("listen/endpoints", settings.listen),
+                                          ("connect/endpoints", settings.connect)) if v}
+    return defaults, overrides
+
+
 def make_config(settings: ZenohSettings):
     """A ``zenoh.Config``: rtcore's defaults (or a ``config_file``, whose settings win over them,
     drivers.zenoh.config_file), then the passthrough leaves. Multicast scouting stays off unless the
@@ -140,13 +152,9 @@ def make_config(settings: ZenohSettings):
 
     if settings.config_file:
         # the user's file wins over rtcore's defaults; endpoints named in the YAML are added
-        from drivers.zenoh.config_file import RTCORE_DEFAULTS, load_zenoh_config
+        from drivers.zenoh.config_file import load_zenoh_config
 
-        overrides = {k: list(v) for k, v in (("listen/endpoints", settings.listen),
-                                              ("connect/endpoints", settings.connect)) if v}
-        # where the file is silent: the mode asked for (a router's, a client's), the quick retry
-        defaults = {**RTCORE_DEFAULTS, "mode": settings.mode, "connect/retry": CONNECT_RETRY}
-        cfg = load_zenoh_config(settings.config_file, defaults=defaults, overrides=overrides)
+        cfg = load_zenoh_config(settings.config_file, *_file_layers(settings))
     else:
         cfg = zenoh.Config()
         cfg.insert_json5("mode", json.dumps(settings.mode))
@@ -175,11 +183,9 @@ def effective_settings(settings: ZenohSettings) -> ZenohSettings:
         return settings
     import dataclasses
 
-    from drivers.zenoh.config_file import RTCORE_DEFAULTS, zenoh_config_dict
+    from drivers.zenoh.config_file import zenoh_config_dict
 
-    overrides = {k: list(v) for k, v in (("listen/endpoints", settings.listen),
-                                          ("connect/endpoints", settings.connect)) if v}
-    doc = zenoh_config_dict(settings.config_file, {**RTCORE_DEFAULTS, "mode": settings.mode}, overrides)
+    doc = zenoh_config_dict(settings.config_file, *_file_layers(settings))
 
     def endpoints(k: str) -> tuple[str, ...]:
         v = doc.get(k, {}).get("endpoints", []) if isinstance(doc.get(k), dict) else []

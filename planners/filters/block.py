@@ -283,27 +283,36 @@ class JointFilterBlock(Block):
             np.copyto(self.r, self.goal)
             self.rd.fill(0.0)
             self.rdd.fill(0.0)
+        self._filter_and_publish()
+        if not self.reached and self.law_tau >= 1.0 and self._settled():
+            self.reached = True
+            if self.stopping:
+                self._hold_at_rest()
+            elif self.mode == "program":
+                self.dwell_left = int(round(self.program[self.index]["dwell"] / self.period))
+            else:
+                self._events.append(TARGET_REACHED(q=[float(x) for x in self.goal]))
+
+    def _filter_and_publish(self) -> None:
+        """One filter step toward (r, rd, rdd); the block's outputs from its state."""
         self.bank.step(self.r, self.rd, self.rdd)
         np.copyto(self.q_ref, self.bank.x)
         np.copyto(self.qd_ref, self.bank.v)
         np.copyto(self.qdd_ref, self.bank.a)
         np.copyto(self.q_target, self.r)
         self.flags[0] = float(FLAG_SCALED) if self.speed < 1.0 else 0.0
-        if not self.reached and self.law_tau >= 1.0 and settled(self.bank.x, self.bank.v, self.bank.a, self.goal,
-                                                                self.tol_x, self.tol_v, self.tol_a):
-            self.reached = True
-            if self.stopping:
-                # at rest to within 1e-9 of the ranges: hold exactly here with exact zeros (the
-                # residue, ~1e-19, is far inside the guard's windows)
-                np.copyto(self.goal, self.bank.x)
-                self.bank.v[:] = 0.0
-                self.bank.a[:] = 0.0
-                self.qd_ref[:] = 0.0
-                self.qdd_ref[:] = 0.0
-            elif self.mode == "program":
-                self.dwell_left = int(round(self.program[self.index]["dwell"] / self.period))
-            else:
-                self._events.append(TARGET_REACHED(q=[float(x) for x in self.goal]))
+
+    def _settled(self) -> bool:
+        return settled(self.bank.x, self.bank.v, self.bank.a, self.goal, self.tol_x, self.tol_v, self.tol_a)
+
+    def _hold_at_rest(self) -> None:
+        """At rest to within 1e-9 of the ranges: hold exactly here with exact zeros (the residue,
+        ~1e-19, is far inside the guard's windows)."""
+        np.copyto(self.goal, self.bank.x)
+        self.bank.v[:] = 0.0
+        self.bank.a[:] = 0.0
+        self.qd_ref[:] = 0.0
+        self.qdd_ref[:] = 0.0
 
     # --- commands -------------------------------------------------------------------------
     def handle_command(self, cmd: dict) -> str | None:

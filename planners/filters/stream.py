@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.filters.block import JointFilterBlock, settled
+from planners.filters.block import JointFilterBlock
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
 from rtcore.contracts.setpoints import SetpointStream, SetpointTrajectory
 from rtcore.contracts.target import TargetSpec
-from rtcore.contracts.vocabulary import BOUNDS, FLAG_SCALED, SPEED
+from rtcore.contracts.vocabulary import BOUNDS, SPEED
 
 STREAM_STALE = EventType("stream_stale", "no setpoint for the stream's timeout: brought to rest with the filter",
                          "timeout, last_age", lambda ev: f"setpoint stream stale (none for {ev.get('last_age', 0):.3f} s): "
@@ -57,6 +57,7 @@ class JointStreamBlock(JointFilterBlock):
         self.stream = SetpointStream(target.joint_names, target.position_min, target.position_max, out_of_range)
         self.traj = SetpointTrajectory(target.n)
         self._k0 = 0              # cycle the present message arrived at
+        self._seg = 0             # the trajectory segment being played
         self._last_fresh = -1     # cycle of the newest message (-1: none yet)
         self._fresh_until = -1    # the stream goes stale after this cycle
         self.stale = True         # nothing to follow: at rest
@@ -96,6 +97,7 @@ class JointStreamBlock(JointFilterBlock):
     def step(self, k: int) -> None:
         if self.stream.take(self.traj):
             self._k0 = k
+            self._seg = 0
             self._last_fresh = k
             # a trajectory is fresh until its last point's time, then for the timeout
             self._fresh_until = k + int(round(self.traj.times[self.traj.count - 1] / self.period)) + self.timeout_cycles
@@ -115,14 +117,10 @@ class JointStreamBlock(JointFilterBlock):
         else:
             self._sample((k - self._k0) * self.period)
         self.rdd.fill(0.0)
-        self.bank.step(self.r, self.rd, self.rdd)
-        np.copyto(self.q_ref, self.bank.x)
-        np.copyto(self.qd_ref, self.bank.v)
-        np.copyto(self.qdd_ref, self.bank.a)
-        np.copyto(self.q_target, self.r)
-        self.flags[0] = float(FLAG_SCALED) if self.speed < 1.0 else 0.0
-        if self.stopping and not self.reached:
-            self._settle_stop()
+        self._filter_and_publish()
+        if self.stopping and not self.reached and self._settled():
+            self.reached = True
+            self._hold_at_rest()
         self._report_rejections(k)
 
     def _sample(self, tau: float) -> None:
@@ -145,7 +143,10 @@ class JointStreamBlock(JointFilterBlock):
             np.copyto(self.r, tr.q[m - 1])   # past the end the last point is held
             self.rd.fill(0.0)
             return
-        j = int(np.searchsorted(t[:m], tau, side="right"))   # t[j-1] <= tau < t[j]
+        j = self._seg                  # t[j-1] <= tau < t[j]; tau only grows within a message
+        while t[j] <= tau:
+            j += 1
+        self._seg = j
         if j == 0:
             t0, q0, v0 = 0.0, self._qi, None
         else:
@@ -154,21 +155,12 @@ class JointStreamBlock(JointFilterBlock):
         s = (tau - t0) / (t1 - t0)
         np.subtract(q1, q0, out=self.rd)
         self.rd /= (t1 - t0)
-        np.multiply(self.rd, s * (t1 - t0), out=self.r)
+        np.multiply(self.rd, tau - t0, out=self.r)
         self.r += q0
         if tr.has_velocity and v0 is not None:
             # the points' own velocities, interpolated, as feed-forward
             np.multiply(v0, 1.0 - s, out=self.rd)
             self.rd += s * tr.qd[j]
-
-    def _settle_stop(self) -> None:
-        if settled(self.bank.x, self.bank.v, self.bank.a, self.goal, self.tol_x, self.tol_v, self.tol_a):
-            self.reached = True
-            np.copyto(self.goal, self.bank.x)
-            self.bank.v[:] = 0.0
-            self.bank.a[:] = 0.0
-            self.qd_ref[:] = 0.0
-            self.qdd_ref[:] = 0.0
 
     def _report_rejections(self, k: int) -> None:
         total = self.stream.rejected
