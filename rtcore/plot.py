@@ -239,12 +239,12 @@ def plot_record(record: str | Path, out_dir: str | Path | None = None, keep: lis
 
 
 def histogram_range(data: np.ndarray, deadline: float | None) -> tuple[float, int]:
-    """Upper end of a histogram that shows the distribution: 1.5 x the 99.9th percentile (and the
-    deadline, if any), at most the maximum; returns it and how many values lie beyond it."""
-    hi = 1.5 * float(np.percentile(data, 99.9))
+    """Upper end of a histogram that shows the distribution: 1.5 x the 99.9th percentile, at most
+    the maximum, and always past the deadline if there is one (a run that never came near it shows
+    how far it stayed); returns it and how many values lie beyond it."""
+    hi = min(1.5 * float(np.percentile(data, 99.9)), float(data.max()))
     if deadline is not None:
         hi = max(hi, 1.1 * deadline)
-    hi = min(hi, float(data.max()))
     return hi, int(np.sum(data > hi))
 
 

@@ -116,6 +116,10 @@ def test_a_histogram_shows_the_bulk_and_counts_the_outliers(runs, tmp_path, monk
     assert np.percentile(data, 99.9) <= hi <= 2000.0 and beyond == 1
     hi, beyond = plot.histogram_range(data[:-1], deadline=None)
     assert beyond == 0 and hi == data[:-1].max()
+    # a paced run whose cycles all stayed far below the deadline still shows it (the old range
+    # ended at the maximum, so the deadline line appeared only on machines slow enough to near it)
+    hi, beyond = plot.histogram_range(data[:-1], deadline=1000.0)
+    assert hi == 1100.0 and beyond == 0
     for fig in _figures(runs["paced_stop"], tmp_path, monkeypatch)[-1:]:
         rec = load_record(runs["paced_stop"])
         for ax, key in zip(fig.axes, ("lateness_ns", "compute_ns")):
