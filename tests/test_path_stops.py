@@ -105,12 +105,12 @@ def test_random_commands_tss(seed):
     assert_on_path_within_limits(cfg, rec)
 
 
-@pytest.mark.parametrize("name,seed", [("sas", 3), pytest.param("hybrid", 4, marks=pytest.mark.xfail(
-    reason="open: after stops and target changes at the singular point the wrist crosses it the other "
-           "way: joint 4 turns by -pi from -1.58 toward -4.72 rad, beyond its -3.665 limit; the guard "
-           "finds no stop within the limit and stops in joint space, 0.9 mm off the line (the SAS's "
-           "direction choice does not see the joint ranges; a velocity cap near the limit in the EBE "
-           "was tried and does not help: the crossing itself needs the rotation)", strict=False))])
+@pytest.mark.parametrize("name,seed", [("sas", 3), ("hybrid", 8), ("hybrid", 10), ("hybrid", 12),
+                                       pytest.param("hybrid", 4, marks=pytest.mark.xfail(
+    reason="open: resumed from rest 6 cm before the singular point, the hybrid turns the wrist the way its "
+           "range allows, but the EBE LP becomes infeasible while q5 falls to 0.075 at 0.06 m/s and the "
+           "reference would pass the acceleration limit: a joint-space stop (sas_fault), 1.6 mm off the line; "
+           "seeds 2, 3, 9, 11, 13 end the same way", strict=False))])
 def test_random_commands_sas(name, seed):
     """hybrid seed 4 on the old code: stops, resumes and targets around the singular point walked
     joints 4 and 6 (turning opposite near q5 = 0) from +-1.6 to +-3.45 rad, where the guard found
@@ -121,6 +121,21 @@ def test_random_commands_sas(name, seed):
     cmds = random_commands(rng, ["stop", "resume", "resume", "target"], 3.0, length=length)
     cfg, rec, _ = run(name, cmds, 3.0)
     assert_on_path_within_limits(cfg, rec)
+
+
+@pytest.mark.parametrize("seed", [2, 4, 10, 12])
+def test_hybrid_wrist_turns_the_way_its_range_allows(seed):
+    """On the old code these stops, resumes and targets made the hybrid cross the singular point on
+    the side that turns joint 4 from -1.58 toward -4.72 rad: the guard found no stop within its
+    -3.665 limit and stopped in joint space (planners.sas.lookahead, "Joint ranges")."""
+    rng = np.random.default_rng(seed)
+    cmds = random_commands(rng, ["stop", "resume", "resume", "target"], 3.0, length=0.5)
+    cfg, rec, _ = run("hybrid", cmds, 3.0)
+    guard = [e for e in rec["events"] if e["type"] == "safe_stop" and e.get("reason") == "limit violation"]
+    assert not guard, guard
+    lo, hi = rec["limit_position"][:, 0], rec["limit_position"][:, 1]
+    q = rec["q_ref"]
+    assert np.all(q >= lo + 0.05) and np.all(q <= hi - 0.05), (q.min(axis=0), q.max(axis=0))
 
 
 def test_tss_stop_then_resume_23_ms_later():

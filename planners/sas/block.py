@@ -128,7 +128,8 @@ class SASBlock(Block):
         sas = SAS(kin, path, period, _joint_limits(target, kin.n), _longitudinal(params.get("longitudinal_limits")),
                   q_seed, tuning=params.get("sas"), margin=number(params.get("margin", 0.97), "margin"),
                   solver=choice(params.get("solver", "custom"), "solver", ("custom", "highs")),
-                  enabled=boolean(params.get("enabled", True), "enabled"), hybrid=params.get("hybrid"))
+                  enabled=boolean(params.get("enabled", True), "enabled"), hybrid=params.get("hybrid"),
+                  position_limits=None if target is None else np.vstack([target.position_min, target.position_max]))
         check_initial_at_path_start(target, sas.q_start)
         return cls(sas, params.get("time_law"), params.get("cross_check"), text(params.get("name", "sas"), "name"),
                    boolean(params.get("stop_on_infeasible", True), "stop_on_infeasible"))

@@ -16,7 +16,7 @@ import numpy as np
 
 from rtcore.contracts.kernels import bound_to
 from rtcore.contracts.errors import ParamError
-from rtcore.contracts.params import mapping, number
+from rtcore.contracts.params import boolean, mapping, number
 
 from planners.kinematics.arm import ArmKinematics
 from planners.kinematics.chain import chain_geometry
@@ -43,7 +43,7 @@ MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2":
 
 #: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS")
 HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.9, "q_bar": 0.0, "v_R": 0.4, "lookahead": 0.2,
-                   "lookahead_points": 8, "brake": 1.0}
+                   "lookahead_points": 8, "brake": 1.0, "joint_range": True}
 
 
 def hybrid_params(spec, ll, length: float):
@@ -59,7 +59,8 @@ def hybrid_params(spec, ll, length: float):
         raise ParamError(f"hybrid.{sorted(unknown)[0]}", f"unknown key (known: {sorted(HYBRID_DEFAULTS)})")
     h = dict(HYBRID_DEFAULTS)
     for key, val in spec.items():
-        h[key] = number(val, f"hybrid.{key}", nonneg=True)
+        h[key] = (boolean(val, f"hybrid.{key}") if key == "joint_range" else
+                  number(val, f"hybrid.{key}", nonneg=True))
     if not 0.0 < h["max_deviation_deg"] <= 90.0:
         raise ParamError("hybrid.max_deviation_deg", f"{h['max_deviation_deg']}: expected 0 < value <= 90")
     if not 0.0 < h["share"] < 1.0:
@@ -72,7 +73,7 @@ def hybrid_params(spec, ll, length: float):
     lv = view(ll)
     hp = new_hybrid_params(share=h["share"], q_bar=h["q_bar"], v_R=h["v_R"], floor_s=1e-9 * max(1.0, lv.a_max),
                            floor_u=1e-9 * max(1.0, lv.j_max), lookahead=h["lookahead"], length=float(length),
-                           brake=h["brake"])
+                           brake=h["brake"], joint_range=1.0 if h["joint_range"] else 0.0)
     return hp, math.radians(h["max_deviation_deg"]), points
 
 
@@ -98,7 +99,8 @@ class SAS:
 
     def __init__(self, kin: ArmKinematics, path: Path, period: float, joint_limits: np.ndarray,
                  longitudinal: dict, q_seed, tuning: dict | None = None, margin: float = 0.97,
-                 solver: str = "custom", enabled: bool = True, hybrid: dict | None = None):
+                 solver: str = "custom", enabled: bool = True, hybrid: dict | None = None,
+                 position_limits=None):
         self.kin = kin
         self.path = path
         self.period = float(period)
@@ -135,7 +137,7 @@ class SAS:
         self.tuning = new_tuning(period=self.period, **t, max_dev=max_dev,
                                  om_speed=v_a_j[0] if self.hybrid is not None else 0.0)
         self.hs = new_hybrid_state(kin.n)
-        self.la = new_lookahead(points, kin.n, len(DIRECTIONS))
+        self.la = new_lookahead(points, kin.n, len(DIRECTIONS), position_limits)
         self.hybrid_flags = 0
         self.chain = chain_geometry(kin.chain)
         self.P = path.packed

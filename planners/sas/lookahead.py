@@ -18,6 +18,20 @@ loop variable, scored with 2 all along; the probe is now explicit (tests/test_sa
 
 ∇_Φ j_i as in orientation_modifier.best_direction_linear at the IK of (p_T(s + i D / K), R_T R(Φ)),
 each warm-started from its own previous solution. A pose whose IK fails is left out.
+
+Joint ranges (``hybrid.joint_range``, on by default; not in the seed). Crossing the wrist's
+singular neighbourhood with q5 kept off zero, joints 4 and 6 turn by about π, in a sense set by the
+side the re-orientation takes: where the nominal wrist changes the sign of q5, the modified one
+ends at the same wrist with (q4 ± π, −q5, q6 ∓ π). Which side is a choice, and the score cannot
+see the ranges: after stops and reversals near the singular point the hybrid took the side that
+turns joint 4 from −1.58 toward −4.72 rad, beyond its −3.665 limit (tests/test_path_stops.py).
+With the ranges on, a direction d̂ fits when for each wrist joint a turning faster than
+``TURN_RATE`` (|A d̂|_a, A as in eq. 4.14 at the current pose) the turn ahead ends within the
+range less ``RANGE_MARGIN``: the end is the nearest lift, in the sense of A d̂, of the far pose's
+q_a (normalized to the present sign of q5); a joint whose far value is within π/2 of its present
+one has no turn ahead. When the best-scoring direction turns a wrist joint beyond its range, the
+choice is the best direction that turns it the other way (the score asks for a turn now), else the
+best one without a wrist turn, else the best one.
 """
 from __future__ import annotations
 
@@ -37,6 +51,44 @@ from planners.sas.orientation_modifier import best_direction_linear
 LA_IK_ITER = 6
 #: the orientation amplitude (rad) at which the look-ahead scores each direction (module doc)
 PROBE_AMPLITUDE = 2.0
+#: a wrist joint turning at least this fast per radian of re-orientation (|A d̂|) is turning through
+#: the singular neighbourhood (≈ 3-19 there, ≈ 0.04 away from it on the shipped line; a roll of the
+#: tool about its approach axis turns joint 6 at ≈ 1 anywhere, and is not a turn through it)
+TURN_RATE = 2.0
+#: rad the end of a wrist turn keeps from the joint's position limit
+RANGE_MARGIN = 0.1
+
+
+#: turn_side: the wrist's turn along d̂ ends beyond a joint range / fits them / no wrist turn ahead
+TURN_BEYOND = 0
+TURN_FITS = 1
+TURN_NONE = 2
+
+
+@kernel
+def turn_side(la, A, q, far, d):
+    """TURN_BEYOND, TURN_FITS or TURN_NONE for re-orienting along d̂ (module doc, "Joint ranges"):
+    where the wrist joints 4 and 6 turn through the singular neighbourhood, whether their turn ends
+    within the ranges. la.q[far] is the IK of the farthest look-ahead pose."""
+    n = q.shape[0]
+    flip = la.q[far, n - 2] * q[n - 2] < 0.0     # the far pose is on the other sign of q5
+    two_pi = 2.0 * math.pi
+    out = TURN_NONE
+    for a in (n - 3, n - 1):
+        rate = A[a, 0] * d[0] + A[a, 1] * d[1] + A[a, 2] * d[2]
+        if abs(rate) < TURN_RATE:
+            continue
+        y = la.q[far, a] + (math.pi if flip else 0.0)    # the same wrist with q5 of the present sign
+        up = (y - q[a]) % two_pi                         # turn up to the nearest lift of y, in [0, 2π)
+        if up < 0.0:
+            up += two_pi
+        if up < 0.5 * math.pi or up > 1.5 * math.pi:     # no turn ahead for this joint
+            continue
+        end = q[a] + up if rate > 0.0 else q[a] + up - two_pi
+        if end > la.q_hi[a] - RANGE_MARGIN or end < la.q_lo[a] + RANGE_MARGIN:
+            return TURN_BEYOND
+        out = TURN_FITS
+    return out
 
 
 def lookahead_fields(k: int, n: int = 6, n_dirs: int = 26) -> list[tuple]:
@@ -56,15 +108,26 @@ def lookahead_fields(k: int, n: int = 6, n_dirs: int = 26) -> list[tuple]:
         ("A", f, (n, 3)), ("M", f, (n, n)), ("B", f, (n, n)), ("dJ", f, (6, n)), ("zd", f, (n, 3)),
         ("vp", f, (n, 3)), ("vT", f, (3,)), ("Jv_lo", f, (6,)), ("Jv_hi", f, (6,)), ("qd_dir", f, (n,)),
         ("g", f, (3,)), ("scores", f, (n_dirs,)),
+        ("q_lo", f, (n,)), ("q_hi", f, (n,)),   # the joints' position limits (the wrist's turn, module doc)
     ]
 
 
-def new_lookahead(k: int, n: int = 6, n_dirs: int = 26) -> np.ndarray:
-    """The look-ahead record (planners.sas.state): K = k poses, n joints, n_dirs directions."""
+def new_lookahead(k: int, n: int = 6, n_dirs: int = 26, position_limits=None) -> np.ndarray:
+    """The look-ahead record (planners.sas.state): K = k poses, n joints, n_dirs directions;
+    position_limits (2, n) [min, max] (None: unbounded)."""
     rec = new_record(lookahead_fields(k, n, n_dirs))
     la = view(rec)
     la.V[...] = np.eye(n)
     la.ok[:] = -1.0
+    if position_limits is None:
+        la.q_lo[:] = -np.inf
+        la.q_hi[:] = np.inf
+    else:
+        pl = np.asarray(position_limits, dtype=float)
+        if pl.shape != (2, n) or np.any(pl[0] >= pl[1]):
+            raise ValueError(f"position_limits: expected (2, {n}) [min, max] with min < max")
+        la.q_lo[:] = pl[0]
+        la.q_hi[:] = pl[1]
     return rec
 
 
@@ -147,8 +210,18 @@ def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
             la.ok[i] = 0.0
             for a in range(q_now.shape[0]):     # restart from the current configuration next cycle
                 la.q[i, a] = q_now[a]
+    far = -1
+    for i in range(K):
+        if la.ok[i] > 0.0:
+            far = i
+    ranges = hp.joint_range > 0.0 and far >= 0 and q_now.shape[0] >= 6
     best = -1
     best_score = -math.inf
+    best_fits = -1           # the best direction whose wrist turn fits the ranges, and of those without one
+    best_fits_score = -math.inf
+    best_none = -1
+    best_none_score = -math.inf
+    best_side = TURN_NONE
     for m in range(dirs.shape[0]):
         worst = math.inf
         for i in range(K + 1):
@@ -160,7 +233,18 @@ def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
             if v < worst:
                 worst = v
         scores[m] = worst
+        side = turn_side(la, sc.A, q_now, far, dirs[m]) if ranges else TURN_NONE
         if worst > best_score:
             best_score = worst
             best = m
-    return best
+            best_side = side
+        if side == TURN_FITS and worst > best_fits_score:
+            best_fits_score = worst
+            best_fits = m
+        elif side == TURN_NONE and worst > best_none_score:
+            best_none_score = worst
+            best_none = m
+    if best_side != TURN_BEYOND:
+        return best
+    # the score asks for the turn the ranges do not allow: turn the other way if any direction does
+    return best_fits if best_fits >= 0 else (best_none if best_none >= 0 else best)

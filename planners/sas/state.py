@@ -70,12 +70,13 @@ HYBRID_PARAMS_FIELDS = [
     ("lookahead", "f8"),    # m of path ahead the OM's direction is scored over (0: the seed's OM)
     ("length", "f8"),       # path length
     ("brake", "f8"),        # m/s² the braking cap plans with (0: no cap; planners.sas.hybrid.braking_cap)
+    ("joint_range", "f8"),  # 1.0: the look-ahead keeps the wrist's turn within the joint ranges (0: not)
 ]
 
 
-def new_hybrid_params(share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake) -> np.ndarray:
+def new_hybrid_params(share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range=1.0) -> np.ndarray:
     rec = new_record(HYBRID_PARAMS_FIELDS)
-    rec[0] = (share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake)
+    rec[0] = (share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range)
     return rec
 
 
