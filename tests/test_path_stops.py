@@ -107,10 +107,12 @@ def test_random_commands_tss(seed):
 
 @pytest.mark.parametrize("name,seed", [("sas", 3), ("hybrid", 8), ("hybrid", 10), ("hybrid", 12),
                                        pytest.param("hybrid", 4, marks=pytest.mark.xfail(
-    reason="open: resumed from rest 6 cm before the singular point, the hybrid turns the wrist the way its "
-           "range allows, but the EBE LP becomes infeasible while q5 falls to 0.075 at 0.06 m/s and the "
-           "reference would pass the acceleration limit: a joint-space stop (sas_fault), 1.6 mm off the line; "
-           "seeds 2, 3, 9, 11, 13 end the same way", strict=False))])
+    reason="open: resumed a few cm before the singular point, the hybrid turns the wrist the way its "
+           "range allows, but while Φ̇ builds the tilt the EBE's drift of joint 4 (q̈ at Φ̈ = 0) grows from 34 "
+           "to 92 rad/s² in 16 cycles at 0.4 m/s, past the shared 90: the LP loses its solution and the "
+           "reference would pass the acceleration limit, a joint-space stop (sas_fault) 1.6 mm off the line. "
+           "Seeds 2, 3, 9, 11, 13 end the same way; a smaller braking cap (0.05-0.5 m/s²) or an "
+           "acceleration term in it does not change the count", strict=False))])
 def test_random_commands_sas(name, seed):
     """hybrid seed 4 on the old code: stops, resumes and targets around the singular point walked
     joints 4 and 6 (turning opposite near q5 = 0) from +-1.6 to +-3.45 rad, where the guard found
