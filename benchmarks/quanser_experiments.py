@@ -80,7 +80,7 @@ def figures(path, loop, rec, out: Path):
     t = rec["t"][sl]
     u = rec["tss_u"][sl]
     b = rec["tss_bounds"][sl]
-    lim = loop.tss.tss.limits
+    lim = loop.tss.nominal_limits
     fig, ax = plt.subplots(4, 1, figsize=(10, 11), sharex=True)
     ax[0].plot(t, u[:, 0], "--", label="u_d")
     ax[0].plot(t, u[:, 1], label="u")

@@ -128,7 +128,7 @@ def _limit_metrics(loop: QuanserLoop, rec: dict[str, np.ndarray]) -> dict:
     """Limit checks of the published references by finite differences (independent of the
     estimator) and of the commanded voltage and its rate."""
     T = loop.period
-    lim = loop.tss.tss.limits
+    lim = loop.tss.nominal_limits  # as configured (the TSS enforces them times limit_margin)
     q = rec["q_ref"]
     fd_v = np.diff(q, axis=0) / T
     fd_a = np.diff(q, 2, axis=0) / T**2

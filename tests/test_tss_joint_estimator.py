@@ -218,6 +218,41 @@ def test_discrete_voltage_rate_bound_is_the_controllers_difference(path):
     assert checked > 10000
 
 
+@pytest.mark.parametrize("path", PATHS, ids=lambda p: p.name)
+def test_discrete_voltage_rate_bound_is_exact_at_its_ends(path):
+    """At U+ and U- set by a voltage-rate row, the controller's own next rate (idc_voltage at
+    the state the jerk reaches, the last jerk of any value) is at the limit to 2e-4: the bound
+    is the jerk's affine effect on v_k through u-ddot, u-dot and u of sample k+1. Before the
+    position term (kp, ki through u_k+1 = ... + T^3/6 j) was counted with the jerk the sample
+    was predicted with, the ends were off by up to ~0.1 % of the limit. What is left are the
+    terms quadratic in the jerk change, (j - j_last)^2 T^4, here with |j - j_last| up to 5500."""
+    rng = np.random.default_rng(11)
+    par = _par(predict=True, rate="discrete")
+    checked = 0
+    for _ in range(60):
+        u, ud, udd, meas = _random_state(rng, path)
+        jprev = rng.uniform(-2500.0, 2500.0)
+        b = _bounds(path, par, meas, u, ud, udd, jprev)
+        if b[4] > b[5]:
+            continue  # no jerk meets every row
+        for j in (b[4], b[5]):
+            if not -3000.0 < j < 3000.0:
+                continue
+            u1 = u + T * ud + T * T / 2 * udd + T**3 / 6 * j
+            ud1 = ud + T * udd + T * T / 2 * j
+            rate = (_voltage(path, u1, ud1, udd + T * j, meas) - meas[4]) / T
+            # the joint-jerk row (mid-interval, predicted with the last jerk, as the engine's)
+            h = T / 2
+            g = path.evaluate(u + h * ud + h * h / 2 * udd + h**3 / 6 * jprev)
+            udm = ud + h * udd + h * h / 2 * jprev
+            qddd = g[3] * udm**3 + 3 * g[2] * udm * udd + (g[1] + 3 * h * g[2] * udm) * j
+            if np.max(np.abs(qddd)) > 3000.0 * (1 - 1e-9):
+                continue  # this end is the joint-jerk row's
+            assert np.max(np.abs(rate)) == pytest.approx(35.0, rel=2e-4), (j, rate)
+            checked += 1
+    assert checked > 20
+
+
 def test_bounds_are_tight():
     """Just outside S+ some joint acceleration or voltage limit is violated (the bound is not
     merely conservative)."""

@@ -172,6 +172,14 @@ def jerk_filter_step(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax,
     alo = out[9] if a == out[2] else 0.0
     u = _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, ALL_SURFACES,
                    out[4:7], xlo, vlo, alo)
+    jerk_advance(x, v, a, xlo, vlo, alo, T, u, out)
+
+
+@kernel(inline=True)
+def jerk_advance(x, v, a, xlo, vlo, alo, T, u, out):
+    """The chain of three integrators from (x, v, a) (with their low words) under the constant
+    jerk u over one period: out[0:4] = x', v', a', u and the new low words in out[7:10] (the
+    advance of jerk_filter_step, also used to apply a jerk other than the filter's own)."""
     t2 = T * T
     out[0], out[7] = _advance_position(x, xlo, T * (v + vlo) + 0.5 * t2 * (a + alo) + t2 * T / 6.0 * u)
     out[1], out[8] = _advance_position(v, vlo, T * (a + alo) + 0.5 * t2 * u)

@@ -22,14 +22,20 @@ import numpy as np
 from numba import literal_unroll
 
 from rtcore.contracts.kernels import bound_to, kernel
-from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_filter_step
+from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_advance, jerk_filter_step
 from planners.records import (apply_constraint, field, law_reference, new_record,
                                       path_publish, path_sample)
-from planners.tss.scaling import filter_bounds, period_error, global_scaling_update
+from planners.tss.scaling import (filter_bounds, global_scaling_update, jerk_target, period_error,
+                                    period_error_seed)
 from planners.tss.constraints import ordered
+from planners.tss import flags as F
 
 MODE_NONE, MODE_ACCEL, MODE_JERK = 0, 1, 2
 MODES = {"none": MODE_NONE, "accel": MODE_ACCEL, "ac": MODE_ACCEL, "jerk": MODE_JERK, "jc": MODE_JERK}
+
+#: Algorithm 2 variants: the project's (signed margins, samples psi acts on, normalised min
+#: error) and the seed's as printed (every sample, |U-|, |S-|, sign-and product).
+ALGORITHM_2 = ("project", "seed")
 
 OK, IK_FAILED, SINGULAR, NONFINITE = 0, 1, 2, 3
 STATUS_TEXT = {IK_FAILED: "inverse kinematics failed", SINGULAR: "singular Jacobian",
@@ -47,6 +53,8 @@ def config_record():
         ("monotonic", "i8"),         # eq. 2.7: a stop of Algorithm 1 does not reverse
         ("floor_s", "f8"), ("floor_u", "f8"),  # smallest |S|, |U| handed to the filter
         ("overrun", "f8"),           # how far dynamic constraints may push a stop past its target
+        ("project_jerk", "i8"),      # apply the filter's jerk projected on the constraints' interval
+        ("alg2_seed", "i8"),         # Algorithm 2 as printed (every sample, |U-|, |S-|, product)
     ])
 
 
@@ -72,7 +80,10 @@ def bounds_record():
 def _period_update(c, s, period):
     """End of a time-law period: Algorithm 2 + eq. 2.36 on the margins of the period."""
     if c.global_ != 0:
-        e_j = period_error(s.e_tilde, s.e_bar, c.s_bar, c.u_bar)
+        if c.alg2_seed != 0:
+            e_j = period_error_seed(s.e_tilde, s.e_bar)
+        else:
+            e_j = period_error(s.e_tilde, s.e_bar, c.s_bar, c.u_bar)
         s.psi = global_scaling_update(s.psi, e_j, s.e_prev, c.k_p, c.k_i, c.pi_period, c.psi_min,
                                       c.psi_max)
         s.e_prev = e_j
@@ -131,8 +142,20 @@ def scaling_step(k, law, path, constraints, cfg, st, sample, bnd, out):
         accel_filter_step(s.s, s.sd, s.ref[0], s.ref[1], c.T, f[0], f[1], f[2], f[3], s.fout)
         s.fout[3] = 0.0
     else:
+        # the low words jerk_filter_step continues from (see there), for a re-applied jerk
+        xlo = s.fout[7] if s.s == s.fout[0] else 0.0
+        vlo = s.fout[8] if s.sd == s.fout[1] else 0.0
+        alo = s.fout[9] if s.sdd == s.fout[2] else 0.0
         jerk_filter_step(s.s, s.sd, s.sdd, s.ref[0], s.ref[1], s.ref[2], c.T, f[0], f[1], f[2], f[3],
                          f[4], f[5], s.fout)
+        if c.project_jerk != 0:
+            j_lo, j_hi = jerk_target(c, b, s.sdd)
+            j = s.fout[3]
+            if j < j_lo or j > j_hi:
+                # the filter was given U widened to contain zero: apply the nearest jerk the
+                # constraints admit (docs/derivations.md, chapter 2)
+                jerk_advance(s.s, s.sd, s.sdd, xlo, vlo, alo, c.T, min(max(j, j_lo), j_hi), s.fout)
+                b.flags |= F.PROJECTED
     if not (math.isfinite(s.fout[0]) and math.isfinite(s.fout[1]) and math.isfinite(s.fout[2])):
         return NONFINITE, ended
     status = path_publish(path[0], c, s, sample[0], out[0])
@@ -202,7 +225,8 @@ class TrajectoryScaler:
     def __init__(self, period: float, n_joints: int, mode: str, law: np.ndarray, path: np.ndarray,
                  sample: np.ndarray, constraints, *, longitudinal=None, predict: bool = True,
                  local: dict | None = None, global_: dict | None = None, monotonic: bool = False,
-                 floors: tuple[float, float] = (1e-6, 1e-6), overrun: float = 0.0):
+                 floors: tuple[float, float] = (1e-6, 1e-6), overrun: float = 0.0,
+                 project_jerk: bool = False, algorithm_2: str = "project"):
         if mode not in MODES:
             raise ValueError(f"mode {mode!r}: expected one of jerk, accel, none")
         if not period > 0.0:
@@ -234,6 +258,10 @@ class TrajectoryScaler:
         if not overrun >= 0.0:
             raise ValueError(f"overrun must be >= 0, got {overrun!r}")
         c["overrun"] = overrun
+        c["project_jerk"] = 1 if project_jerk else 0
+        if algorithm_2 not in ALGORITHM_2:
+            raise ValueError(f"algorithm_2 {algorithm_2!r}: expected one of {', '.join(ALGORITHM_2)}")
+        c["alg2_seed"] = 1 if algorithm_2 == "seed" else 0
         self.cfg = cfg
         self._step = None  # scaling_step bound to these records' types (first step)
         self.state = state_record()

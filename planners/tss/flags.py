@@ -10,3 +10,4 @@ TERMINAL = 64        # braking toward a rest target: S, U intersected with the t
 OUTSIDE = 128        # s left [0, length] (overshoot): references follow the end tangent
 JUNCTION = 256       # speed capped ahead of a curvature jump (segment junction)
 INFEASIBLE = 512     # an interval was empty or excluded zero: widened for the filter
+PROJECTED = 1024     # the filter's jerk was outside the constraints' interval: projected on it

@@ -13,7 +13,7 @@ from planners.paths.joint import PATHS, make_path
 from rtcore.contracts.quanser import DecoupledModel, IDCGains
 from planners.time_laws.cyclic import make_cyclic_law
 from planners.tss.constraints import ConstraintContext, build_constraints
-from planners.tss.engine import copy_references, scaling_step
+from planners.tss.engine import ALGORITHM_2, copy_references, scaling_step
 from planners.tss.joint_tss import JointLimits, JointTSS, ScalingSettings
 from planners.tss.limits import pair_param, target_limit_pair
 from rtcore.contracts.errors import ParamError
@@ -74,6 +74,7 @@ _KNOWN = {"path", "path_params", "time_law", "voltage_limit", "voltage_rate_limi
           "beta_hat", "omega_c", "kp", "kv", "ki", "dynamic_limits", "thresholds",
           "local_scaling", "global_scaling", "psi0", "pi", "psi_range", "predict",
           "voltage_rate_form", "acceleration_velocity_limit", "monotonic", "limit_margin",
+          "algorithm_2", "project_jerk",
           "constraints", "name"}
 
 
@@ -103,6 +104,8 @@ class JointTSSBlock(Block):
         self._events: list[dict] = []
         self._sig = None
         self._st = tss.state[0]
+        #: the limits as configured (the TSS enforces them times ``limit_margin``)
+        self.nominal_limits = tss.limits
 
     @classmethod
     def from_config(cls, params: dict, target: TargetSpec, period: float) -> "JointTSSBlock":
@@ -121,16 +124,19 @@ class JointTSSBlock(Block):
             time_law = make_cyclic_law(p.get("time_law"))
         # The estimator bounds the continuous-time joint quantities of the next sample; the
         # LimitGuard checks the published samples (jerk by differences of accelerations) against
-        # the hard limits to 1e-9. A small margin keeps the two apart.
+        # the hard limits to 1e-9. A small margin keeps the two apart; the same margin keeps the
+        # voltage-rate bound, linear in the jerk to O(T^4), off the plant's own rate (worst
+        # excess without it 0.04 %, docs/quanser.md).
         margin = in_range(p.get("limit_margin", 0.999), "limit_margin", 0.5, 1.0)
-        qd = tuple(margin * x for x in target_limit_pair(target, "velocity", n))
-        qdd = tuple(margin * x for x in target_limit_pair(target, "acceleration", n))
-        qddd = tuple(margin * x for x in target_limit_pair(target, "jerk", n))
+        qd = target_limit_pair(target, "velocity", n)
+        qdd = target_limit_pair(target, "acceleration", n)
+        qddd = target_limit_pair(target, "jerk", n)
         dynamic = boolean(p.get("dynamic_limits", True), "dynamic_limits")
         v = pair_param(p.get("voltage_limit", 5.0), "voltage_limit", n)
         vd = pair_param(p.get("voltage_rate_limit", 35.0), "voltage_rate_limit", n)
-        limits = JointLimits(qd[0], qd[1], qdd[0], qdd[1], qddd[0], qddd[1], v[0], v[1], vd[0],
-                             vd[1])
+        nominal = JointLimits(qd[0], qd[1], qdd[0], qdd[1], qddd[0], qddd[1], v[0], v[1], vd[0], vd[1])
+        limits = JointLimits(*(margin * x for x in (qd[0], qd[1], qdd[0], qdd[1], qddd[0], qddd[1],
+                                                     v[0], v[1], vd[0], vd[1])))
         model = gains = None
         if dynamic:
             why = "required when dynamic_limits is true"
@@ -164,10 +170,14 @@ class JointTSSBlock(Block):
                                      ("discrete", "continuous")),
             acceleration_velocity_limit=boolean(p.get("acceleration_velocity_limit", True),
                                                 "acceleration_velocity_limit"),
-            monotonic=boolean(p.get("monotonic", True), "monotonic"))
+            monotonic=boolean(p.get("monotonic", True), "monotonic"),
+            algorithm_2=choice(p.get("algorithm_2", "project"), "algorithm_2", ALGORITHM_2),
+            project_jerk=boolean(p.get("project_jerk", True), "project_jerk"))
         extra = build_constraints(p.get("constraints"), ConstraintContext(n, period, "joint", target))
         tss = JointTSS(path, time_law, period, limits, model, gains, settings, extra)
-        return cls(tss, name=text(p.get("name", "joint_tss"), "name"))
+        block = cls(tss, name=text(p.get("name", "joint_tss"), "name"))
+        block.nominal_limits = nominal
+        return block
 
     def bind(self, signals: dict[str, np.ndarray]) -> None:
         self._sig = signals

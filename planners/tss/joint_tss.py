@@ -16,7 +16,7 @@ from rtcore.contracts.errors import ParamError
 from rtcore.contracts.quanser import DecoupledModel, IDCGains
 from planners.time_laws.cyclic import cyclic_law_record
 from planners.tss.constraints import ConstraintContext, build_constraint, joint_limits, motor_voltage
-from planners.tss.engine import TrajectoryScaler
+from planners.tss.engine import ALGORITHM_2, TrajectoryScaler
 from planners.tss.joint_path import joint_path_record, joint_sample_record
 from planners.records import field
 
@@ -78,11 +78,15 @@ class ScalingSettings:
     voltage_rate_form: str = "discrete"  # "discrete" (controller's own difference) | "continuous"
     acceleration_velocity_limit: bool = True  # bound udot where mu_i cannot intersect
     monotonic: bool = True  # Algorithm 1 stops without reversing (R- = 0 while R+ is cut)
+    algorithm_2: str = "project"  # "project" (signed, normalised min) | "seed" (as printed)
+    project_jerk: bool = True  # apply the filter's jerk projected on the constraints' [U-, U+]
 
     def __post_init__(self):
         # ParamErrors named as the joint TSS block's params
         if self.voltage_rate_form not in ("discrete", "continuous"):
             raise ParamError("voltage_rate_form", "must be 'discrete' or 'continuous'")
+        if self.algorithm_2 not in ALGORITHM_2:
+            raise ParamError("algorithm_2", f"must be one of {', '.join(ALGORITHM_2)}, got {self.algorithm_2!r}")
         if not 0.0 < self.psi_min <= self.psi_max <= 1.0:
             raise ParamError("psi_range", f"need 0 < min <= max <= 1, got [{self.psi_min}, {self.psi_max}]")
         if not self.psi_min <= self.psi0 <= self.psi_max:
@@ -126,7 +130,8 @@ class JointTSS(TrajectoryScaler):
                                                "psi_min": settings.psi_min,
                                                "psi_max": settings.psi_max,
                                                "pi_period": time_law.cycle_period},
-                         monotonic=settings.monotonic)
+                         monotonic=settings.monotonic, project_jerk=settings.project_jerk,
+                         algorithm_2=settings.algorithm_2)
         # Algorithm 1/2 are switched per config (tss_set toggles them at run time)
         self.cfg["local"] = 1 if settings.local else 0
         self.cfg["global_"] = 1 if settings.global_ else 0

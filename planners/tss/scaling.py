@@ -50,6 +50,32 @@ def global_scaling_update(psi_prev, e_j, e_prev, kp, ki, period, psi_min, psi_ma
 
 
 @kernel
+def global_scaling_errors_seed(sd, s_lo, s_hi, j_lo, j_hi, s_bar, u_bar, u_tilde):
+    """Per-sample terms of Algorithm 2 as printed in the seed: (min{U+ - U_bar, |U-| - U_tilde}
+    for u-dot > 0, else min{|U-| - U_bar, U+ - U_tilde}; min{S+ - S_bar, |S-| - S_bar})."""
+    if sd > 0.0:
+        e_u = min(j_hi - u_bar, abs(j_lo) - u_tilde)
+    else:
+        e_u = min(abs(j_lo) - u_bar, j_hi - u_tilde)
+    e_s = min(s_hi - s_bar, abs(s_lo) - s_bar)
+    return e_u, e_s
+
+
+@kernel
+def period_error_seed(e_tilde, e_bar):
+    """The PI input of eq. 2.36 as printed: e_j = [sign(e_bar) & sign(e_tilde)] |e_bar e_tilde|,
+    the '&' read as the conjunction of 'non-negative' (positive only when both margins are, as
+    the text requires: psi must fall as soon as one threshold is violated, docs/derivations.md,
+    chapter 2). A margin never met (inf, no sample) counts as 1e12."""
+    a = min(abs(e_bar), 1e12)
+    b = min(abs(e_tilde), 1e12)
+    mag = a * b
+    if e_bar >= 0.0 and e_tilde >= 0.0:
+        return mag
+    return -mag
+
+
+@kernel
 def period_error(e_tilde, e_bar, s_bar, u_bar):
     """The PI input of eq. 2.36: the smaller of the two margins of Algorithm 2, each relative to
     its threshold, min(e_bar / S-bar, e_tilde / U-bar), clipped to [-1, 1]. Negative as soon as
@@ -58,6 +84,44 @@ def period_error(e_tilde, e_bar, s_bar, u_bar):
     chops R+ on S-bar (docs/derivations.md, chapter 2). +1 when no sample was counted."""
     e = min(e_bar / max(s_bar, 1e-9), e_tilde / max(u_bar, 1e-9))
     return min(max(e, -1.0), 1.0)
+
+
+@kernel
+def jerk_fallback(j_lo, j_hi, path):
+    """The jerk interval used when the constraints' one is empty (j_lo > j_hi): if the
+    intervals all lie on one side of zero, the span between them on that side (within the
+    path-only bounds; admissible_bounds widens it to zero for the filter): the filter then
+    cannot push the jerk the wrong way, the least-violating choice. Otherwise the path-only
+    interval."""
+    if j_hi > 0.0:
+        j_lo, j_hi = j_hi, min(j_lo, path[5])
+    elif j_lo < 0.0:
+        j_lo, j_hi = max(j_hi, path[4]), j_lo
+    else:
+        j_lo = path[4]
+        j_hi = path[5]
+    if j_lo > j_hi:
+        j_lo, j_hi = j_hi, j_lo
+    return j_lo, j_hi
+
+
+@kernel
+def jerk_target(c, b, sdd):
+    """The interval the applied jerk is projected on (``c.project_jerk``): the constraints' jerk
+    interval [U-, U+] (its fallback when empty), within the jerk that keeps s-ddot of the next
+    sample inside the filter's [S-, S+]. The filter needs U- < 0 < U+ and is given the interval
+    widened to zero; where the constraints exclude zero (a voltage rate already beyond its limit
+    at zero jerk, U- > 0) the filter's own jerk can lie outside, and is projected back."""
+    lo = b.raw[4]
+    hi = b.raw[5]
+    if lo > hi:
+        lo, hi = jerk_fallback(lo, hi, b.path)
+    a_lo = (b.filt[2] - sdd) / c.T
+    a_hi = (b.filt[3] - sdd) / c.T
+    # the acceleration bounds (joint acceleration, voltage) come first where the two conflict
+    lo = min(max(lo, a_lo), a_hi)
+    hi = max(min(hi, a_hi), a_lo)
+    return lo, hi
 
 
 @kernel
@@ -72,19 +136,8 @@ def admissible_bounds(r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, path, floor_s, floor_u
         if s_lo > s_hi:
             s_lo, s_hi = s_hi, s_lo
     if j_lo > j_hi:
-        # If the intervals all lie on one side of zero, keep the span between them on that side
-        # (within the path-only bounds; widened to zero below): the filter then cannot push the
-        # jerk the wrong way, the least-violating choice. Otherwise the path-only interval.
         infeas = True
-        if j_hi > 0.0:
-            j_lo, j_hi = j_hi, min(j_lo, path[5])
-        elif j_lo < 0.0:
-            j_lo, j_hi = max(j_hi, path[4]), j_lo
-        else:
-            j_lo = path[4]
-            j_hi = path[5]
-        if j_lo > j_hi:
-            j_lo, j_hi = j_hi, j_lo
+        j_lo, j_hi = jerk_fallback(j_lo, j_hi, path)
     if r_lo > 0.0:
         r_lo = 0.0
         infeas = True
@@ -187,12 +240,18 @@ def filter_bounds(c, s, b):
         b.flags |= F.U_CONFLICT
     if r_hi < c.long[1] * (1.0 - 1e-12) or r_lo > c.long[0] * (1.0 - 1e-12):
         b.flags |= F.VEL_SCALED
-    e_u, e_s = global_scaling_errors(sd, s_lo, s_hi, j_lo, j_hi, c.s_bar, c.u_bar, c.u_tilde)
-    psi_now = s.psi
-    if ((sd > 0.0 and sd >= c.psi_active * psi_now * r_hi)
-            or (sd < 0.0 and c.monotonic == 0 and sd <= c.psi_active * psi_now * r_lo)):
+    if c.alg2_seed != 0:
+        # Algorithm 2 as printed: every sample of the period, absolute margins |U-|, |S-|
+        e_u, e_s = global_scaling_errors_seed(sd, s_lo, s_hi, j_lo, j_hi, c.s_bar, c.u_bar, c.u_tilde)
         s.e_tilde = min(s.e_tilde, e_u)
         s.e_bar = min(s.e_bar, e_s)
+    else:
+        e_u, e_s = global_scaling_errors(sd, s_lo, s_hi, j_lo, j_hi, c.s_bar, c.u_bar, c.u_tilde)
+        psi_now = s.psi
+        if ((sd > 0.0 and sd >= c.psi_active * psi_now * r_hi)
+                or (sd < 0.0 and c.monotonic == 0 and sd <= c.psi_active * psi_now * r_lo)):
+            s.e_tilde = min(s.e_tilde, e_u)
+            s.e_bar = min(s.e_bar, e_s)
     cut = False
     if c.local != 0:
         r_lo, r_hi, cut = local_bound_scaling(sd, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi, c.s_bar,

@@ -22,13 +22,14 @@ from rtcore.contracts.params import boolean, mapping, number, required, unknown_
 
 @kernel
 def motor_voltage_bounds(w1, w2, meas, vlim, T, alpha, beta, kp, kv, ki, discrete_rate,
-                         ud, udd, ud1, udm, h, out):
+                         ud, udd, ud1, udm, h, jerk_prev, out):
     """Intersect out[2:4] (S) with the voltage and out[4:6] (U) with the voltage-rate limits.
 
     w1 = (q, q', q'', q''') at the next sample (u_k+1), w2 the same at mid-interval; meas rows
     q_hat, qd_hat, qdd_hat, e_int (after the controller's last update), v_k-1; vlim rows v-, v+,
     vd-, vd+. The state (ud, udd) is at sample k, ud1 = u-dot_k+1, udm = u-dot at mid-interval,
-    h the mid-interval offset (0 evaluates at sample k, the seed's continuous-time form).
+    h the mid-interval offset (0 evaluates at sample k, the seed's continuous-time form),
+    jerk_prev the jerk u_k+1 (w1) was predicted with.
 
     Voltage rate: discrete_rate bounds the controller's own difference (v_k - v_k-1) / T, v_k
     affine in the new jerk through u-ddot, u-dot of sample k+1 (the discrete-time form of eq. 2.22,
@@ -49,13 +50,21 @@ def motor_voltage_bounds(w1, w2, meas, vlim, T, alpha, beta, kp, kv, ki, discret
         a3 = beta * qd_hat + alpha * (kp * e + kv * ed + ki * (e_int + T * e))
         out[2], out[3], _ = affine_interval(a1, a2 + a3, vlim[0, i], vlim[1, i], out[2], out[3])
         if discrete_rate:
-            # gamma_i from v_k(j) ~ V0 + V1 j: the jerk j of [k, k+1] reaches u-ddot_k+1 = udd + T j
-            # (through a1) and u-dot_k+1 = udot0 + T^2/2 j (through a2 and the kv term of a3); the
-            # j^2 T^4 term is dropped.
+            # gamma_i from v_k(j) ~ V0 + V1 j, linearised at the jerk jerk_prev that w1 (u_k+1)
+            # was predicted with: the jerk j of [k, k+1] reaches u-ddot_k+1 = udd + T j (through
+            # a1), u-dot_k+1 = udot0 + T^2/2 j (through a2 and the kv term) and u_k+1 by
+            # T^3/6 j (through f, f', f'' in every term); the (j - jerk_prev)^2 T^4 terms are
+            # dropped.
+            f3 = w1[3, i]
             ud0 = ud + T * udd
-            v0 = (alpha * (f1 * udd + f2 * ud0 * ud0) + beta * qd_hat
-                  + alpha * (kp * e + kv * (f1 * ud0 - qd_hat) + ki * (e_int + T * e)))
-            v1 = alpha * (f1 * T + f2 * ud0 * T * T + 0.5 * kv * f1 * T * T)
+            ud1p = ud0 + 0.5 * T * T * jerk_prev
+            udd1p = udd + T * jerk_prev
+            vp = (alpha * (f1 * udd1p + f2 * ud1p * ud1p) + beta * qd_hat
+                  + alpha * (kp * e + kv * (f1 * ud1p - qd_hat) + ki * (e_int + T * e)))
+            v1 = alpha * (f1 * T + f2 * ud1p * T * T + 0.5 * kv * f1 * T * T
+                          + T * T * T / 6.0 * (f2 * udd1p + f3 * ud1p * ud1p + kp * f1
+                                               + kv * f2 * ud1p + ki * T * f1))
+            v0 = vp - v1 * jerk_prev
             out[4], out[5], _ = affine_interval(v1 / T, (v0 - meas[4, i]) / T, vlim[2, i], vlim[3, i],
                                                 out[4], out[5])
         else:
@@ -118,5 +127,6 @@ def _apply(con, sample, c, s, b):
     def impl(con, sample, c, s, b):
         motor_voltage_bounds(sample.d1, sample.d2, con.meas, con.vlim, c.T, con.alpha, con.beta,
                              con.kp, con.kv, con.ki, con.discrete_rate != 0, s.sd, s.sdd,
-                             sample.sd1, sample.sdm, sample.h, b.raw)
+                             sample.sd1, sample.sdm, sample.h, s.jerk if c.predict != 0 else 0.0,
+                             b.raw)
     return impl
