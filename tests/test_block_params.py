@@ -27,6 +27,8 @@ CASES = [  # config, where the bad value goes, the value, the key the error name
      "pipeline[0].params.time_law.move_time"),
     ("quanser_2r_tss.yaml", ("pipeline", 0, "params", "thresholds", "S_bar"), "high",
      "pipeline[0].params.thresholds.S_bar"),
+    ("quanser_2r_tss.yaml", ("pipeline", 0, "params", "algorithm_2"), "printed",
+     "pipeline[0].params.algorithm_2"),
     ("quanser_2r_tss.yaml", ("plant", "params", "encoder_counts"), 0, "plant.params.encoder_counts"),
     ("comau_smartsix_tss.yaml", ("pipeline", 0, "params", "path", "segments", 0, "line", "end"), [0.0, 0.0],
      "pipeline[0].params.path.segments[0].line.end"),
