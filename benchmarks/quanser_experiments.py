@@ -4,7 +4,7 @@ For every path: the full TSS, the ablations of the seed (local scaling off, glob
 both off) and the +-30 % alpha-hat/beta-hat perturbation. Prints and writes a markdown table
 (runs/quanser/results.md, results.json) and figures like Figs. 2.7-2.9 (runs/quanser/*.png).
 
-    python benchmarks/quanser_experiments.py [--periods 22] [--out runs/quanser]
+    python benchmarks/quanser_experiments.py [--periods 22] [--out runs/quanser] [--docs [PAGE]]
 """
 from __future__ import annotations
 
@@ -35,6 +35,22 @@ VARIANTS = {
 # Path 3 also with the settings of Paths 1-2 (the previous results' setup), for comparison.
 EXTRA = {"path3": {"full, 2 s cycle (Paths 1-2 settings)": {"__no_path_settings__": True}}}
 
+# The seed's set-up (§2.5): U-bar 500 and, on every path, the 2 s cycle of Paths 1-2.
+SEED_SETUP = {"__no_path_settings__": True, "thresholds": {"U_bar": 500.0}}
+
+
+def algorithm_2(variant: str, tss: dict, cfg: dict) -> dict:
+    """Params selecting Algorithm 2. The seed gives no PI gains; its error is a product of two
+    margins, so the printed variant runs the project's gains divided by S-bar U-bar (the same
+    psi step for margins of one threshold each)."""
+    if variant == "project":
+        return {}
+    base = cfg["pipeline"][0]["params"]
+    th = {**base.get("thresholds", {}), **tss.get("thresholds", {})}
+    pi = {**base.get("pi", {}), **tss.get("pi", {})}
+    scale = th["S_bar"] * th["U_bar"]
+    return {"algorithm_2": "seed", "pi": {"kp": pi["kp"] / scale, "ki": pi["ki"] / scale}}
+
 
 def run(path: str, periods: int, tss: dict | None = None, plant: dict | None = None):
     tss = dict(tss or {})
@@ -44,7 +60,11 @@ def run(path: str, periods: int, tss: dict | None = None, plant: dict | None = N
     t0 = time.perf_counter()
     rec = loop.run_periods(periods)
     wall = time.perf_counter() - t0
-    return loop, rec, summarize(loop, rec, skip_periods=1), wall
+    s = summarize(loop, rec, skip_periods=1)
+    steps = int(round(loop.cycle_period / T))
+    u = rec["tss_u"][:, 1]
+    s["u_per_period_last5"] = float(u[-1] - u[-1 - 5 * steps]) / 5.0
+    return loop, rec, s, wall
 
 
 def row(path, variant, s):
@@ -65,6 +85,7 @@ def row(path, variant, s):
         "move_time_last": round(float(np.nanmean(s["move_times"][-3:])), 3),
         "ee_rms_mm": round(1e3 * s["ee_rms"], 3), "ee_max_mm": round(1e3 * s["ee_max"], 3),
         "infeasible": s["infeasible_samples"], "local_cuts": s["local_cuts"],
+        "u_per_period_last5": round(s["u_per_period_last5"], 3),
     }
 
 
@@ -160,14 +181,42 @@ def psi_figure(psi_hist: dict, out: Path):
 
 
 def markdown(rows):
-    cols = ["path", "variant", "fd_v/a/j_over", "fd_worst", "v_over", "v_worst", "vrate_over",
+    cols = ["path", "setup", "alg2", "variant", "fd_v/a/j_over", "fd_worst", "v_over", "v_worst", "vrate_over",
             "vrate_over_1pct", "vrate_worst", "psi_final", "psi_last5_range",
             "jerk_sign_changes_per_period", "jerk_swings_per_period", "cut_toggles_per_period", "lag_end_max", "move_time_last",
-            "ee_rms_mm", "ee_max_mm", "infeasible", "local_cuts"]
+            "ee_rms_mm", "ee_max_mm", "infeasible", "local_cuts", "u_per_period_last5"]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
         lines.append("| " + " | ".join(str(r[c]) for c in cols) + " |")
     return "\n".join(lines)
+
+
+def docs_tables(rows) -> str:
+    """The tables of docs/quanser.md: every run, then Path 3's psi side by side."""
+    def pct(x):
+        return f"{100 * x:.2f} %"
+
+    head = ("| path | set-up | Algorithm 2 | variant | samples over qd / qdd / qddd | voltage over "
+            "| V-rate over (> 1 %) | worst V-rate excess | psi final (last-5 range) "
+            "| worst delay at a period end | u per period (last 5) | EE RMS / peak [mm] "
+            "| jerk swings / period | infeasible samples |")
+    lines = [head, "|" + "---|" * 14]
+    for r in rows:
+        lines.append(
+            f"| {r['path'][-1]} | {r['setup']} | {r['alg2']} | {r['variant']} | "
+            f"{' / '.join(str(x) for x in r['fd_v/a/j_over'])} | {r['v_over']} | "
+            f"{r['vrate_over']} ({r['vrate_over_1pct']}) | {pct(r['vrate_worst'])} | "
+            f"{r['psi_final']} ({r['psi_last5_range']}) | {round(r['lag_end_max'], 2)} rev | "
+            f"{r['u_per_period_last5']} rev | {r['ee_rms_mm']:.2f} / {r['ee_max_mm']:.2f} | "
+            f"{r['jerk_swings_per_period']} | {r['infeasible']} |")
+    side = ["| Path 3 set-up | Algorithm 2 | psi final (last-5 range) | worst delay at a period end "
+            "| u per period (last 5) | V-rate over (> 1 %) | worst V-rate excess |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["path"] == "path3" and r["variant"] == "full":
+            side.append(f"| {r['setup']} | {r['alg2']} | {r['psi_final']} ({r['psi_last5_range']}) | "
+                        f"{round(r['lag_end_max'], 2)} rev | {r['u_per_period_last5']} rev | "
+                        f"{r['vrate_over']} ({r['vrate_over_1pct']}) | {pct(r['vrate_worst'])} |")
+    return "\n".join(lines) + "\n\nPath 3, side by side:\n\n" + "\n".join(side) + "\n"
 
 
 def main(argv=None) -> int:
@@ -175,30 +224,41 @@ def main(argv=None) -> int:
     ap.add_argument("--periods", type=int, default=22)
     ap.add_argument("--paths", nargs="*", default=["path1", "path2", "path3"])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "quanser")
+    ap.add_argument("--docs", type=Path, nargs="?", const=ROOT / "docs" / "quanser.md",
+                    help="also write the tables into this page (default docs/quanser.md)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     cfg = load_config()
     a0 = cfg["plant"]["params"]["alpha_hat"]
     b0 = cfg["plant"]["params"]["beta_hat"]
     rows, psi_hist = [], {}
+
+    def one(path, name, over, plant=None, setup="project", alg2="project"):
+        loop, rec, s, wall = run(path, args.periods, over, plant)
+        rows.append({**row(path, name, s), "setup": setup, "alg2": alg2})
+        print(f"{path:6s} {setup:7s} {alg2:7s} {name:10s} wall {wall:5.1f}s  {rows[-1]}", flush=True)
+        return loop, rec, s
+
     for path in args.paths:
+        own = PATH_SETTINGS.get(path, {})
         for name, over in VARIANTS.items():
-            loop, rec, s, wall = run(path, args.periods, over)
-            rows.append(row(path, name, s))
-            print(f"{path:6s} {name:10s} wall {wall:5.1f}s  {rows[-1]}", flush=True)
+            loop, rec, s = one(path, name, over)
             if name == "full":
                 figures(path, loop, rec, args.out)
                 psi_hist[path] = s["psi_per_period"]
+        one(path, "full", algorithm_2("seed", own, cfg), alg2="seed")
+        for alg2 in ("project", "seed"):
+            one(path, "full", {**SEED_SETUP, **algorithm_2(alg2, SEED_SETUP, cfg)}, setup="seed", alg2=alg2)
         for name, over in EXTRA.get(path, {}).items():
-            loop, rec, s, wall = run(path, args.periods, over)
-            rows.append(row(path, name, s))
-            print(f"{path:6s} {name:10s} wall {wall:5.1f}s  {rows[-1]}", flush=True)
+            one(path, name, over, setup="2 s cycle, U_bar 300")
         for f in (0.7, 1.3):
             plant = {"alpha_hat": a0 * f, "beta_hat": b0 * f}
-            loop, rec, s, wall = run(path, args.periods, plant, plant)
-            rows.append(row(path, f"alpha,beta x{f}", s))
-            print(f"{path:6s} x{f:<9} wall {wall:5.1f}s  {rows[-1]}", flush=True)
+            one(path, f"alpha,beta x{f}", plant, plant)
     psi_figure(psi_hist, args.out)
+    if args.docs:
+        from docs_block import replace_block
+
+        replace_block(args.docs, "quanser_experiments", docs_tables(rows))
     md = markdown(rows)
     (args.out / "results.md").write_text(
         f"Quanser 2R, {args.periods} periods per run (T_c = "

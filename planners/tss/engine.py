@@ -25,8 +25,8 @@ from rtcore.contracts.kernels import bound_to, kernel
 from planners.filters.kernels import JERK_OUT_LEN, accel_filter_step, jerk_advance, jerk_filter_step
 from planners.records import (apply_constraint, field, law_reference, new_record,
                                       path_publish, path_sample)
-from planners.tss.scaling import (filter_bounds, global_scaling_update, jerk_target, period_error,
-                                    period_error_seed)
+from planners.tss.scaling import (filter_bounds, global_scaling_update, period_error, period_error_seed,
+                                    projected_jerk)
 from planners.tss.constraints import ordered
 from planners.tss import flags as F
 
@@ -149,12 +149,12 @@ def scaling_step(k, law, path, constraints, cfg, st, sample, bnd, out):
         jerk_filter_step(s.s, s.sd, s.sdd, s.ref[0], s.ref[1], s.ref[2], c.T, f[0], f[1], f[2], f[3],
                          f[4], f[5], s.fout)
         if c.project_jerk != 0:
-            j_lo, j_hi = jerk_target(c, b, s.sdd)
             j = s.fout[3]
-            if j < j_lo or j > j_hi:
+            jp = projected_jerk(c, b, s.sdd, j)
+            if jp != j:
                 # the filter was given U widened to contain zero: apply the nearest jerk the
                 # constraints admit (docs/derivations.md, chapter 2)
-                jerk_advance(s.s, s.sd, s.sdd, xlo, vlo, alo, c.T, min(max(j, j_lo), j_hi), s.fout)
+                jerk_advance(s.s, s.sd, s.sdd, xlo, vlo, alo, c.T, jp, s.fout)
                 b.flags |= F.PROJECTED
     if not (math.isfinite(s.fout[0]) and math.isfinite(s.fout[1]) and math.isfinite(s.fout[2])):
         return NONFINITE, ended

@@ -106,22 +106,27 @@ def jerk_fallback(j_lo, j_hi, path):
 
 
 @kernel
-def jerk_target(c, b, sdd):
-    """The interval the applied jerk is projected on (``c.project_jerk``): the constraints' jerk
-    interval [U-, U+] (its fallback when empty), within the jerk that keeps s-ddot of the next
-    sample inside the filter's [S-, S+]. The filter needs U- < 0 < U+ and is given the interval
-    widened to zero; where the constraints exclude zero (a voltage rate already beyond its limit
-    at zero jerk, U- > 0) the filter's own jerk can lie outside, and is projected back."""
+def projected_jerk(c, b, sdd, j):
+    """The jerk applied instead of the filter's j (``c.project_jerk``): j moved toward the
+    constraints' jerk interval [U-, U+] (its fallback when empty). The filter needs
+    U- < 0 < U+ and is given the interval widened to zero; where the constraints exclude zero
+    (a voltage rate already beyond its limit at zero jerk, U- > 0) its own jerk lies outside.
+    The move stops where s-ddot of the next sample would leave the filter's [S-, S+] (the
+    acceleration bounds: joint accelerations, voltages), so it never takes s-ddot further out
+    than the filter's own jerk; both ends lie within the kinematic jerk bounds. Only where
+    the constraints admit a jerk and an acceleration (U and S not empty): with feasibility lost
+    the filter's choice stands (forcing the one-sided fallback of an empty U drives the stop
+    the wrong way: Path 3 without global scaling ran away)."""
     lo = b.raw[4]
     hi = b.raw[5]
-    if lo > hi:
-        lo, hi = jerk_fallback(lo, hi, b.path)
-    a_lo = (b.filt[2] - sdd) / c.T
-    a_hi = (b.filt[3] - sdd) / c.T
-    # the acceleration bounds (joint acceleration, voltage) come first where the two conflict
-    lo = min(max(lo, a_lo), a_hi)
-    hi = max(min(hi, a_hi), a_lo)
-    return lo, hi
+    if lo > hi or b.raw[2] > b.raw[3] or (b.flags & F.TERMINAL) == 0:
+        return j
+    jp = min(max(j, lo), hi)
+    if jp > j:
+        jp = max(j, min(jp, (b.filt[3] - sdd) / c.T))
+    elif jp < j:
+        jp = min(j, max(jp, (b.filt[2] - sdd) / c.T))
+    return jp
 
 
 @kernel
