@@ -11,7 +11,7 @@ The TSS side runs in closed loop (MuJoCo plant) with the ramp time-law (one revo
 requested in 0.3 s, so the TSS goes as fast as its bounds let it) and reports the traversal time
 of the last periods (rest to rest). Also with the jerk and voltage-rate limits relaxed x100.
 
-    python benchmarks/toppra_compare.py [--periods 12]
+    python benchmarks/toppra_compare.py [--periods 12] [--docs [PAGE]]
 """
 from __future__ import annotations
 
@@ -136,17 +136,25 @@ def tss_time(path_name, periods, relax=False):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--periods", type=int, default=12)
+    ap.add_argument("--docs", type=Path, nargs="?", const=ROOT / "docs" / "quanser.md",
+                    help="also write the table into this page (default docs/quanser.md)")
     args = ap.parse_args(argv)
+    lines = []
+
+    def out(line):
+        print(line, flush=True)
+        lines.append(line)
+
     cfg = load_config()
     j0 = cfg["target"]["joints"][0]
     pp = cfg["pipeline"][0]["params"]
     alpha, beta = pp["alpha_hat"], pp["beta_hat"]
     qd, qdd, vmax = float(j0["velocity"]), float(j0["acceleration"]), float(pp["voltage_limit"])
-    print(f"limits: {qd} rad/s, {qdd} rad/s^2, {vmax} V (alpha {alpha}, beta {beta}); "
-          f"TSS also {j0['jerk']} rad/s^3, {pp['voltage_rate_limit']} V/s")
-    print("| path | TOPP-RA v,a,V [s] | max V | TOPP-RA v,a [s] | TSS [s] | psi | ratio | "
+    out(f"limits: {qd} rad/s, {qdd} rad/s^2, {vmax} V (alpha {alpha}, beta {beta}); "
+        f"TSS also {j0['jerk']} rad/s^3, {pp['voltage_rate_limit']} V/s\n")
+    out("| path | TOPP-RA v,a,V [s] | max V | TOPP-RA v,a [s] | TSS [s] | psi | ratio | "
           "TSS jerk/Vrate x100 [s] | psi | ratio |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    out("|---|---|---|---|---|---|---|---|---|---|")
     for name in ("path1", "path2", "path3"):
         path = make_path(name)
         t_top, vpk = toppra_time(path, qd, qdd, alpha, beta, vmax)
@@ -154,8 +162,12 @@ def main(argv=None) -> int:
         t_tss, psi, miss = tss_time(name, args.periods)
         t_rel, psi_r, miss_r = tss_time(name, args.periods, relax=True)
         note = f" ({miss} periods unfinished)" if miss else ""
-        print(f"| {name} | {t_top:.3f} | {vpk:.2f} | {t_kin:.3f} | {t_tss:.3f}{note} | {psi:.2f} | "
-              f"{t_tss / t_top:.2f} | {t_rel:.3f} | {psi_r:.2f} | {t_rel / t_top:.2f} |", flush=True)
+        out(f"| {name} | {t_top:.3f} | {vpk:.2f} | {t_kin:.3f} | {t_tss:.3f}{note} | {psi:.2f} | "
+            f"{t_tss / t_top:.2f} | {t_rel:.3f} | {psi_r:.2f} | {t_rel / t_top:.2f} |")
+    if args.docs:
+        from docs_block import replace_block
+
+        replace_block(args.docs, "toppra_compare", "\n".join(lines))
     return 0
 
 
