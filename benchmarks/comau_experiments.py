@@ -1,6 +1,6 @@
 """Seed §3.4 experiments on the Comau Smart SiX model: JC-TSS vs AC-TSS vs nominal time-law.
 
-    python benchmarks/comau_experiments.py [--out runs/comau] [--quick] [--no-scan]
+    python benchmarks/comau_experiments.py [--out runs/comau] [--quick] [--no-scan] [--docs [PAGE]]
 
 1. The §3.4 line: x from +0.25 to -0.25 m, y = 0.83 m, 1.8 cm above the model's wrist singular
    point, constant orientation (approach +y), step time-law s_d = s_f, R- = 0. For both TSSs every
@@ -13,7 +13,8 @@
 3. The scan of Figs 3.7-3.8: parallel lines (1 mm apart) approaching the singular point with
    slopes m in {0, +-1/2, +-1, +-2, +-4, inf} in the xz-plane, speeds 0.1-0.4 m/s; for no-TSS,
    AC-TSS and JC-TSS the distance of the last feasible line.
-Writes figures, results.json and results.md into --out.
+Writes figures, results.json and results.md into --out; with --docs also the tables of
+docs/comau.md (benchmarks/docs_block.py; the scan's only when it ran in full).
 """
 from __future__ import annotations
 
@@ -346,6 +347,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "runs" / "comau"))
     ap.add_argument("--no-scan", action="store_true")
     ap.add_argument("--quick", action="store_true", help="scan only 0.4 m/s and slopes 0, 1, inf")
+    ap.add_argument("--docs", type=FsPath, nargs="?", const=ROOT / "docs" / "comau.md",
+                    help="also write the tables into this page (default docs/comau.md)")
     args = ap.parse_args(argv)
     out = FsPath(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -415,8 +418,85 @@ def main(argv=None) -> int:
     summary["runtime_s"] = time.perf_counter() - t0
     (out / "results.json").write_text(json.dumps(summary, indent=1, default=float))
     (out / "results.md").write_text(markdown(summary))
+    if args.docs:
+        from benchmarks.docs_block import replace_block
+
+        for name, body in docs_tables(summary, full_scan=not args.quick).items():
+            replace_block(args.docs, name, body)
+        print(f"tables written into {args.docs}")
     print(f"wrote {out} in {summary['runtime_s']:.1f} s")
     return 0
+
+
+_CHECK_ROWS = (("joint_velocity", "joint velocity"), ("joint_acceleration", "joint acceleration"),
+               ("joint_jerk", "joint jerk"), ("cartesian_velocity", "Cartesian velocity"),
+               ("cartesian_acceleration", "Cartesian acceleration"), ("cartesian_jerk", "Cartesian jerk"))
+_AXIS = {"joint": "joint", "cartesian": "axis"}
+
+
+def docs_tables(summary, full_scan: bool = True) -> dict[str, str]:
+    """The generated blocks of docs/comau.md by name (docs_block.replace_block)."""
+    out = {}
+    L = ["| | no TSS (nominal law) | AC-TSS | JC-TSS |", "|---|---|---|---|"]
+    for key, label in _CHECK_ROWS:
+        row = [label]
+        for mode in METHODS:
+            rep = summary[mode]["check"]
+            if key not in rep:
+                row.append("not bounded")
+                continue
+            c = rep[key]
+            where = f"{_AXIS[key.split('_')[0]]} {c['worst_axis']}"
+            row.append(f"**{c['violations']}** (max **{c['max_ratio']:.3f}**, {where})" if c["violations"]
+                       else f"0 ({c['max_ratio']:.3f}, {where})")
+        L.append("| " + " | ".join(row) + " |")
+    L.append("| reference path error max | " + " | ".join(f"{summary[m]['check']['path_error_max']:.1e} m"
+                                                        for m in METHODS) + " |")
+    L.append("| duration / reached s_f | " + " | ".join(
+        f"{summary[m]['duration_s']:.3f} s / {'yes' if summary[m]['check']['reached'] else 'no'}" for m in METHODS) + " |")
+    out["comau_line"] = "\n".join(L)
+    on = {True: "on", False: "off"}
+    L = ["| eq. 3.49 | prediction to k+1 | margin | AC-TSS | JC-TSS |", "|---|---|---|---|---|"]
+    ab = summary["ablation"]
+    for i in range(0, len(ab), 2):
+        a, j = ab[i], ab[i + 1]
+        L.append(f"| {on[a['psi']]} | {on[a['predict']]} | {a['margin']:.2f} | {a['violations']} / {a['worst_ratio']:.3f} "
+                 f"| {j['violations']} / {j['worst_ratio']:.3f} |")
+    out["comau_ablation"] = "\n".join(L)
+    tr = summary["tracking"]
+    rows = (("e_z_max", "e_z,max [m]"), ("E|e_z|", "E[abs e_z] [m]"), ("var(e_z)", "var(e_z) [m²]"),
+            ("e_z_rms", "e_z,rms [m]"), ("sum|e_z|", "Σ abs e_z over samples [m] (the seed's ∫_T)"),
+            ("int|e_z|dt", "∫ abs e_z dt [m s]"), ("e_x_max", "e_x,max (along the motion) [m]"))
+    L = ["| | AC-TSS | JC-TSS |", "|---|---|---|"]
+    L += [f"| {label} | {tr['accel'][k]:.3g} | {tr['jerk'][k]:.3g} |" for k, label in rows]
+    out["comau_tracking"] = "\n".join(L)
+    ch = {m: summary[m]["chattering"] for m in ("accel", "jerk")}
+    L = ["| | AC-TSS | JC-TSS |", "|---|---|---|",
+         f"| max abs longitudinal jerk Δs̈/T [m/s³] | {ch['accel']['max_abs_sddd']:.0f} | "
+         f"{ch['jerk']['max_abs_sddd']:.0f} (bound 0.97·400) |",
+         f"| total variation of s̈ [m/s²] | {ch['accel']['total_variation_sdd']:.1f} | "
+         f"{ch['jerk']['total_variation_sdd']:.1f} |",
+         f"| s̈ reversals (sign changes of Δs̈ above 1e-6) | {ch['accel']['sdd_reversals']:.0f} | "
+         f"{ch['jerk']['sdd_reversals']:.0f} |"]
+    for j in (4, 6):
+        L.append(f"| joint {j} jerk rms / max [rad/s³] | {ch['accel'][f'joint{j}_jerk_rms']:.0f} / "
+                 f"{ch['accel'][f'joint{j}_jerk_max']:.0f} | {ch['jerk'][f'joint{j}_jerk_rms']:.0f} / "
+                 f"{ch['jerk'][f'joint{j}_jerk_max']:.0f} |")
+    out["comau_chattering"] = "\n".join(L)
+    if "scan" in summary and full_scan:
+        heads = {0.0: "m=0", 0.5: "½", -0.5: "−½", 1.0: "1", -1.0: "−1", 2.0: "2", -2.0: "−2", 4.0: "4",
+                 -4.0: "−4", math.inf: "∞"}
+        L = ["| v [m/s] | method | " + " | ".join(heads.get(m, f"{m:g}") for m in SLOPES) + " |",
+             "|---|---|" + "---|" * len(SLOPES)]
+        for v in SPEEDS:
+            for mode in METHODS:
+                vals = []
+                for m in SLOPES:
+                    d = summary["scan"].get(f"{mode}|{m}@{v}")
+                    vals.append("none" if d is None else f"{d * 1e3:.0f}")
+                L.append(f"| {v} | {LABEL[mode]} | " + " | ".join(vals) + " |")
+        out["comau_scan"] = "\n".join(L)
+    return out
 
 
 def markdown(summary) -> str:
