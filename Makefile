@@ -8,7 +8,7 @@ TSTAMP  := $(VENV)/.installed-test
 # the same for make, the installed rtcore, the tests and the benchmarks. `rtcore warm` fills it once
 # per source version (a marker in the cache), so the first command after set-up is warm.
 
-.PHONY: run test lint bench figures venv clean warm mutation
+.PHONY: run test lint bench figures experiments venv clean warm mutation
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -45,6 +45,16 @@ mutation: $(TSTAMP)
 
 bench: $(TSTAMP)
 	$(BIN)/python benchmarks/filter_bench.py
+
+# every results table under docs/ from the scripts that make it (tens of minutes on 2 cores); each
+# table sits between BEGIN/END markers, stamped with its command (benchmarks/docs_block.py), and
+# tests/test_docs_tables.py re-runs the cheap ones and fails when a table disagrees with the code
+experiments: $(TSTAMP)  ## regenerate every results table under docs/
+	$(BIN)/python benchmarks/quanser_experiments.py --docs
+	$(BIN)/python benchmarks/toppra_compare.py --docs
+	$(BIN)/python benchmarks/comau_experiments.py --out runs/comau --docs
+	$(BIN)/python benchmarks/sas_experiments.py --out runs/sas --docs
+	$(BIN)/python benchmarks/future_work.py --section all --docs
 
 figures: $(STAMP)  ## the seed's chapter-1 figures into runs/filter_demo/
 	$(BIN)/rtcore filter-demo

@@ -21,8 +21,9 @@ def command_line() -> str:
     return " ".join(["python", str(script), *(shlex.quote(a) for a in sys.argv[1:])])
 
 
-def replace_block(doc: Path, name: str, body: str) -> None:
-    """Replace the block `name` of `doc` (its markers must exist) by `body`, stamped."""
+def replace_block(doc: Path, name: str, body: str, command: str | None = None) -> None:
+    """Replace the block `name` of `doc` (its markers must exist) by `body`, stamped with
+    `command` (default: the command line that ran this script)."""
     begin = f"<!-- BEGIN {name} (generated: do not edit by hand) -->"
     end = f"<!-- END {name} -->"
     text = doc.read_text()
@@ -30,5 +31,5 @@ def replace_block(doc: Path, name: str, body: str) -> None:
         raise SystemExit(f"{doc}: markers for {name!r} not found ({begin!r} ... {end!r})")
     head, rest = text.split(begin, 1)
     _, tail = rest.split(end, 1)
-    stamp = f"Made by `{command_line()}`.\n\n"
+    stamp = f"Made by `{command or command_line()}`.\n\n"
     doc.write_text(head + begin + "\n" + stamp + body.strip() + "\n" + end + tail)

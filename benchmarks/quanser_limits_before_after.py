@@ -70,9 +70,14 @@ def main(argv=None) -> int:
     print(table)
     if args.docs:
         sys.path.insert(0, str(ROOT / "benchmarks"))
-        from docs_block import replace_block
+        from docs_block import command_line, replace_block
 
-        replace_block(args.docs, "quanser_before_after", table)
+        # the other checkout by its commit, not by this machine's path
+        rev = subprocess.run(["git", "-C", str(args.before), "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True).stdout.strip() or "?"
+        replace_block(args.docs, "quanser_before_after", table,
+                      command=command_line().replace(str(sys.argv[sys.argv.index("--before") + 1]),
+                                                     f"<a checkout of {rev}>") if "--before" in sys.argv else None)
     return 0
 
 
