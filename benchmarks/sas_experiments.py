@@ -1,6 +1,7 @@
 """Seed §4.5 on this model: first test, z scan (Fig. 4.6), warm-start statistics -> runs/sas/.
 
-    python benchmarks/sas_experiments.py [--out runs/sas] [--quick]
+    python benchmarks/sas_experiments.py [--out runs/sas] [--quick] [--sections first,zscan,table,directions]
+                                         [--docs [PAGE]]
 
 - First test (Figs 4.3-4.5): the line y = 0.83, x 0.65 -> -0.2 at 0.4 m/s, 4.3 cm above the
   model's singular point (the seed's distance; this model stays feasible there even without the
@@ -11,6 +12,7 @@
   velocity/acceleration), the precluded band.
 - LP warm-start cases over all runs.
 Feasibility is checked independently of the SAS: finite differences of the published q.
+With --docs the tables of docs/sas.md are written (benchmarks/docs_block.py), each from its section.
 """
 from __future__ import annotations
 
@@ -200,14 +202,23 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "runs" / "sas"))
     ap.add_argument("--quick", action="store_true", help="coarser z scan")
     ap.add_argument("--solver", default="custom", help="custom (planners.lp) or highs")
+    ap.add_argument("--sections", default="first,zscan,table,directions",
+                    help="comma-separated: first (Figs 4.3-4.5), zscan (Fig. 4.6), table (Table 4.1), "
+                         "directions (Fig. 4.7); table and directions are skipped with --quick")
+    ap.add_argument("--docs", type=FsPath, nargs="?", const=ROOT / "docs" / "sas.md",
+                    help="also write the tables of the sections run into this page (default docs/sas.md)")
     a = ap.parse_args(argv)
+    sections = set(a.sections.split(","))
+    unknown = sections - {"first", "zscan", "table", "directions"}
+    if unknown:
+        ap.error(f"--sections: unknown {sorted(unknown)}")
     global SOLVER
     SOLVER = a.solver
     out = FsPath(a.out)
     out.mkdir(parents=True, exist_ok=True)
     summary = {"solver": SOLVER, "first_test": {}, "z_scan": {}, "cases": [0, 0, 0, 0]}
     runs = {}
-    for d in (0.043, 0.025):
+    for d in ((0.043, 0.025) if "first" in sections else ()):
         for on in (False, True):
             runs[d, on] = one_run(d, on)
             summary["first_test"][f"{d * 1e3:.0f}mm_{'sas' if on else 'nominal'}"] = runs[d, on][2]
@@ -216,7 +227,7 @@ def main(argv=None):
                   f"{runs[d, on][2]['max_deviation_deg']:.2f} deg, path error {runs[d, on][2]['path_error_max_m']:.1e} m")
         plot_first_test(out, runs, d)
     step = 10 if a.quick else 5
-    for speed in (0.4, 0.1):
+    for speed in ((0.4, 0.1) if "zscan" in sections else ()):
         rows = []
         for mm in range(-27, 44, step):
             for on in (False, True):
@@ -232,8 +243,9 @@ def main(argv=None):
         bad = [r["distance_mm"] for r in rows if r["sas"] and r["violations_total"] > 0]
         summary["z_scan"][f"{speed}_precluded_mm"] = [min(bad), max(bad)] if bad else None
         summary["z_scan"][f"{speed}_feasible_mm"] = ok
-    if not a.quick:
+    if not a.quick and "table" in sections:
         summary["table_4_1"] = table_4_1()
+    if not a.quick and "directions" in sections:
         summary["direction_scan_0.4"] = direction_scan()
     tot = sum(summary["cases"])
     summary["cases_share_percent"] = [round(100 * c / tot, 3) for c in summary["cases"]] if tot else None
@@ -245,7 +257,7 @@ def main(argv=None):
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(7, 4))
-        for speed in ("0.4", "0.1"):
+        for speed in [v for v in ("0.4", "0.1") if v in summary["z_scan"]]:
             rows = [r for r in summary["z_scan"][speed] if r["sas"]]
             z = [r["distance_mm"] for r in rows]
             dev = [r["max_deviation_deg"] if r["violations_total"] == 0 else np.nan for r in rows]
@@ -257,10 +269,87 @@ def main(argv=None):
         plt.close(fig)
     except ImportError:
         pass
-    print(f"precluded band 0.4 m/s: {summary['z_scan']['0.4_precluded_mm']} mm; "
-          f"0.1 m/s: {summary['z_scan']['0.1_precluded_mm']} mm")
-    print(f"LP cases 1..4: {summary['cases']} ({summary['cases_share_percent']} %)")
+    if summary["z_scan"]:
+        print(f"precluded band 0.4 m/s: {summary['z_scan']['0.4_precluded_mm']} mm; "
+              f"0.1 m/s: {summary['z_scan']['0.1_precluded_mm']} mm")
+        print(f"LP cases 1..4: {summary['cases']} ({summary['cases_share_percent']} %)")
+    if a.docs:
+        from benchmarks.docs_block import replace_block
+
+        for name, body in docs_tables(summary, step).items():
+            replace_block(a.docs, name, body)
+        print(f"tables written into {a.docs}")
     print(f"wrote {out}/summary.json and figures")
+
+
+def _deg(x):
+    return f"{x:.2f}°"
+
+
+def docs_tables(summary, step_mm) -> dict[str, str]:
+    """The generated blocks of docs/sas.md by name, for the sections in the summary."""
+    out = {}
+    ft = summary["first_test"]
+    if ft:
+        L = ["| line | SAS | FD violations joint 4 / joint 6 | max \\|q̇4\\| | max \\|q̈4\\| | max deviation "
+             "| LP without solution | path error |", "|---|---|---|---|---|---|---|---|"]
+        for d in (43, 25):
+            for on in (False, True):
+                r = ft[f"{d}mm_{'sas' if on else 'nominal'}"]
+                v, a = r["velocity_violations"], r["acceleration_violations"]
+                viol = f"{v[3] + a[3]} / {v[5] + a[5]}"
+                if v[3] + a[3] + v[5] + a[5]:
+                    viol += f" ({v[3]} + {a[3]}, {v[5]} + {a[5]} vel + acc)"
+                elif on:
+                    viol = f"**{viol}**"
+                abg = r["max_abs_alpha_beta_gamma_deg"]
+                dev = f"{_deg(r['max_deviation_deg'])} (α {abg[0]:.1f}°, β {abg[1]:.1f}°)" if on else "—"
+                lp = f"{r['lp_infeasible_samples']} samples" if on else "—"
+                L.append(f"| {d / 10:.1f} cm | {'on' if on else 'off'} | {viol} | {r['max_abs_velocity'][3]:.2f} "
+                         f"| {r['max_abs_acceleration'][3]:.1f} | {dev} | {lp} | {r['path_error_max_m']:.1e} m |")
+        out["sas_first_test"] = "\n".join(L)
+    if summary["z_scan"]:
+        L = [f"| speed | feasible with the SAS (mm, {step_mm} mm steps) | infeasible with the SAS | nominal feasible "
+             "| max deviation where feasible |", "|---|---|---|---|---|"]
+        for speed in ("0.4", "0.1"):
+            rows = summary["z_scan"].get(speed)
+            if not rows:
+                continue
+            ok = summary["z_scan"][f"{speed}_feasible_mm"]
+            bad = [r["distance_mm"] for r in rows if r["sas"] and r["violations_total"] > 0]
+            nominal_ok = [r["distance_mm"] for r in rows if not r["sas"] and r["violations_total"] == 0]
+            devs = [r["max_deviation_deg"] for r in rows if r["sas"] and r["violations_total"] == 0]
+            L.append(f"| {speed} m/s | {', '.join(f'{x:+.0f}' for x in ok) or 'none'} | "
+                     f"{', '.join(f'{x:+.0f}' for x in bad) or 'none'} | "
+                     f"{', '.join(f'{x:+.0f}' for x in nominal_ok) or 'none'} | "
+                     f"{f'{min(devs):.1f}-{max(devs):.1f}°' if devs else '—'} |")
+        sh = summary.get("cases_share_percent")
+        if sh:
+            L += ["", f"LP warm-start cases over the scan's {sum(summary['cases'])} solves: case 1 {sh[0]} %, "
+                      f"case 2 {sh[1]} %, case 3 {sh[2]} %, case 4 {sh[3]} %."]
+        out["sas_z_scan"] = "\n".join(L)
+    if "table_4_1" in summary:
+        L = ["| line | speed | bounds | path error max (encoders) | max \\|α\\|, \\|β\\| | reference samples beyond "
+             "the bounds | LP without solution |", "|---|---|---|---|---|---|---|"]
+        for r in summary["table_4_1"]:
+            if "error" in r:
+                L.append(f"| {r['line']} | {r['speed']} m/s | {r['bounds']} | refused: {r['error']} | | | |")
+                continue
+            ab = r["max_abs_alpha_beta_deg"]
+            bad = r["reference_violations"]
+            L.append(f"| {r['line']} | {r['speed']} m/s | {r['bounds']} | {r['path_error_max_mm']:.2f} mm | "
+                     f"{ab[0]:.2f}°, {ab[1]:.2f}° | {f'**{bad}**' if bad else 0} | {r['lp_infeasible_samples']} |")
+        out["sas_table_4_1"] = "\n".join(L)
+    if "direction_scan_0.4" in summary:
+        rows = summary["direction_scan_0.4"]
+        names = {0.0: "0", -0.5: "−1/2", -1.0: "−1", -2.0: "−2", -4.0: "−4", float("inf"): "∞", 4.0: "4",
+                 2.0: "2", 1.0: "1", 0.5: "1/2"}
+        L = ["| slope m | " + " | ".join(names.get(r["slope"], f"{r['slope']:g}") for r in rows) + " |",
+             "|---|" + "---|" * len(rows)]
+        for key, label in (("nominal", "without SAS"), ("sas", "with SAS")):
+            L.append(f"| {label} | " + " | ".join("none" if r[key] is None else str(r[key]) for r in rows) + " |")
+        out["sas_direction_scan"] = "\n".join(L)
+    return out
 
 
 if __name__ == "__main__":
