@@ -18,7 +18,10 @@ Section ``hybrid`` -- the hybrid SAS + TSS (benchmarks/hybrid_experiments.py): t
 scan for no TSS / TSS / SAS / hybrid, the line through the singular point itself, the cost per
 cycle against the plain SAS (``--quick``: scan speeds 0.4 and 0.1 m/s only).
 
-    python benchmarks/future_work.py [--section torque|hybrid|all] [--quick] [--out runs/future]
+    python benchmarks/future_work.py [--section torque|hybrid|all] [--quick] [--out runs/future] [--docs [PAGE]]
+
+With --docs the tables of docs/future-work.md of the sections run are written
+(benchmarks/docs_block.py; the hybrid scan's only without --quick).
 """
 from __future__ import annotations
 
@@ -218,17 +221,105 @@ def main(argv=None):
     ap.add_argument("--section", default="torque", choices=["torque", "hybrid", "all"])
     ap.add_argument("--quick", action="store_true", help="hybrid: scan 0.4 and 0.1 m/s only")
     ap.add_argument("--out", default=str(ROOT / "runs" / "future"))
+    ap.add_argument("--docs", type=Path, nargs="?", const=ROOT / "docs" / "future-work.md",
+                    help="also write the tables into this page (default docs/future-work.md)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    tables = {}
     if args.section in ("torque", "all"):
-        torque_main(out)
+        tables.update(torque_tables(torque_main(out)))
     if args.section in ("hybrid", "all"):
         from benchmarks.hybrid_experiments import hybrid_section
 
         result = hybrid_section(out, args.quick, log=lambda m: print(m, flush=True))
         (out / "hybrid.json").write_text(json.dumps(result, indent=2, default=float))
         print(f"written: {out / 'hybrid.json'}, {out / 'hybrid_singular_line.png'}")
+        tables.update(hybrid_tables(result))
+    if args.docs:
+        from benchmarks.docs_block import replace_block
+
+        for name, body in tables.items():
+            replace_block(args.docs, name, body)
+        print(f"tables written into {args.docs}")
+
+
+def _ratios(values) -> str:
+    return ", ".join(f"{values[i]:.3g}" for i in (0, 1, 3))     # J1, J2, J4: the limited joints
+
+
+def torque_tables(result) -> dict[str, str]:
+    """The torque section's blocks of docs/future-work.md by name."""
+    out = {}
+    labels = {"free": "kinematic limits only", "torque": f"with `joint_torque` (margin {MARGIN})"}
+    L = ["| run | traversal time | samples over a torque limit | peak \\|τ\\|/limit J1, J2, J4 |", "|---|---|---|---|"]
+    for name, m in result["motion"].items():
+        over = m["samples_over_limit"]
+        L.append(f"| {labels.get(name, name)} | {m['time_s']:.3f} s | {f'**{over}**' if name != 'free' else over} "
+                 f"of {m['samples']} | {_ratios(m['peak_tau_over_limit'])} |")
+    out["future_torque_motion"] = "\n".join(L)
+    t, r, mo = result["toppra_time_s"], result["tss_over_toppra"], result["motion"]
+    out["future_torque_toppra"] = "\n".join([
+        "| | TOPP-RA | TSS | TSS / TOPP-RA |", "|---|---|---|---|",
+        f"| kinematic limits | {t['kinematic']:.3f} s | {mo['free']['time_s']:.3f} s | {r['kinematic']:.2f} |",
+        f"| + torque limits | {t['torque']:.3f} s | {mo['torque']['time_s']:.3f} s | {r['torque']:.2f} |"])
+    labels = {"free": "kinematic limits only", "torque": f"`joint_torque` at {MARGIN * 100:g} %",
+              "torque_headroom": f"`joint_torque` at {SERVO_HEADROOM * 100:g} %"}
+    L = ["| planner | saturated physics steps J1, J2, J4 | max joint error J1, J2, J4 (mrad) | TCP error max / rms (mm) |",
+         "|---|---|---|---|"]
+    for name, pl in result["plant"].items():
+        if "failed" in pl:
+            L.append(f"| {labels.get(name, name)} | failed: {pl['failed']} | | |")
+            continue
+        sat = pl["saturated_steps"]
+        sat = ", ".join(str(sat[i]) for i in (0, 1, 3)) if isinstance(sat, (list, tuple)) else str(sat)
+        L.append(f"| {labels.get(name, name)} | {sat} | {_ratios(pl['max_joint_error_mrad'])} | "
+                 f"{pl['max_tcp_error_mm']:.3g} / {pl['rms_tcp_error_mm']:.3g} |")
+    out["future_torque_plant"] = "\n".join(L)
+    return out
+
+
+def hybrid_tables(result) -> dict[str, str]:
+    """The hybrid section's blocks of docs/future-work.md by name (the scan's only from a full run)."""
+    out = {}
+    names = {"feasible": "feasible", "infeasible": "infeasible", "refused or infeasible": "path refused"}
+    L = ["| programmed | nominal | JC-TSS | plain SAS | hybrid: FD violations | max \\|q̇\\|/limit | max \\|q̈\\|/limit "
+         "| max deviation | path error | time lost | lowest speed | LP without solution |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for v, row in result["through_singular_point"].items():
+        h = row["hybrid"]
+        lost = "never arrived" if h["time_lost_s"] is None else f"{max(h['time_lost_s'], 0.0):.3f} s"
+        L.append(f"| {v} m/s | {names.get(row['nominal'], row['nominal'])} | {names.get(row['tss'], row['tss'])} | "
+                 f"{names.get(row['sas'], row['sas'])} | **{h['violations']}** | {h['qd_over_limit']:.2f} | "
+                 f"{h['qdd_over_limit']:.2f} | {h['max_deviation_deg']:.2f}° | {h['line_distance_m']:.1e} m | {lost} | "
+                 f"{h['min_speed_mid_path']:.2f} m/s | {h['lp_infeasible_samples']} |")
+    out["future_hybrid_singular_line"] = "\n".join(L)
+    if not result["quick"]:
+        from benchmarks.hybrid_experiments import METHODS, SLOPES
+
+        heads = {0.0: "m=0", -0.5: "−½", -1.0: "−1", -2.0: "−2", -4.0: "−4", float("inf"): "∞", 4.0: "4",
+                 2.0: "2", 1.0: "1", 0.5: "½"}
+        labels = {"nominal": "nominal (no TSS)", "tss": "JC-TSS", "sas": "SAS", "hybrid": "**hybrid**"}
+        L = ["| v | method | " + " | ".join(heads.get(m, f"{m:g}") for m in SLOPES) + " |",
+             "|---|---|" + "---|" * len(SLOPES)]
+        for v in result["scan_settings"]["speeds"]:
+            rows = {r["slope"]: r for r in result["scan"] if r["speed"] == v}
+            for method in METHODS:
+                vals = []
+                for m in SLOPES:
+                    d = rows[m][method]
+                    vals.append("none" if d is None else ("**0**" if d == 0 else str(d)))
+                L.append(f"| {v} | {labels[method]} | " + " | ".join(vals) + " |")
+        out["future_hybrid_scan"] = "\n".join(L)
+    c = result["cycle_cost"]
+    out["future_hybrid_cost"] = "\n".join([
+        "| | p50 | p99 |", "|---|---|---|",
+        f"| plain SAS cycle | {c['plain']['p50_us']:.1f} µs | {c['plain']['p99_us']:.1f} µs |",
+        f"| hybrid cycle (2.5 cm line) | {c['hybrid']['p50_us']:.1f} µs (× {c['ratio_p50']:.2f}) | "
+        f"{c['hybrid']['p99_us']:.1f} µs (× {c['ratio_p99']:.2f}) |",
+        f"| hybrid cycle (through the singular point) | {c['hybrid_singular_line']['p50_us']:.1f} µs | "
+        f"{c['hybrid_singular_line']['p99_us']:.1f} µs |"])
+    return out
 
 
 def torque_main(out: Path):
@@ -253,6 +344,7 @@ def torque_main(out: Path):
               f"{p['max_joint_error_mrad']}  TCP error max {p['max_tcp_error_mm']:.3f} mm, "
               f"rms {p['rms_tcp_error_mm']:.3f} mm")
     print(f"written: {out / 'torque.json'}")
+    return result
 
 
 
