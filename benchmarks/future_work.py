@@ -276,6 +276,12 @@ def torque_tables(result) -> dict[str, str]:
         L.append(f"| {labels.get(name, name)} | {sat} | {_ratios(pl['max_joint_error_mrad'])} | "
                  f"{pl['max_tcp_error_mm']:.3g} / {pl['rms_tcp_error_mm']:.3g} |")
     out["future_torque_plant"] = "\n".join(L)
+    c = result["cycle_cost"]
+    out["future_torque_cost"] = "\n".join([
+        "| TSS cycle | p50 | p99 |", "|---|---|---|",
+        f"| kinematic limits only | {c['free']['p50_us']:.1f} µs | {c['free']['p99_us']:.1f} µs |",
+        f"| with `joint_torque` | {c['torque']['p50_us']:.1f} µs (× {c['ratio_p50']:.2f}) | "
+        f"{c['torque']['p99_us']:.1f} µs (× {c['ratio_p99']:.2f}) |"])
     return out
 
 
