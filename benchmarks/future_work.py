@@ -300,6 +300,21 @@ def hybrid_tables(result) -> dict[str, str]:
                  f"{h['qdd_over_limit']:.2f} | {h['max_deviation_deg']:.2f}° | {h['line_distance_m']:.1e} m | {lost} | "
                  f"{h['min_speed_mid_path']:.2f} m/s | {h['lp_infeasible_samples']} |")
     out["future_hybrid_singular_line"] = "\n".join(L)
+    if "lines" in result:
+        heads = {0.0: "0", -0.5: "−½", -1.0: "−1", -2.0: "−2", -4.0: "−4", float("inf"): "∞", 4.0: "4",
+                 2.0: "2", 1.0: "1", 0.5: "½"}
+        L = ["| slope m | speed | samples beyond the limits | max \\|q̇\\|/limit | max \\|q̈\\|/limit | max deviation "
+             "| path error | time lost | LP without solution |", "|---|---|---|---|---|---|---|---|---|"]
+        for r in result["lines"]:
+            head = f"| {heads.get(r['slope'], r['slope'])} | {r['speed']} m/s"
+            if "failed" in r:
+                L.append(f"{head} | **{r['failed']}** | | | | | | |")
+                continue
+            bad = r["violations"]
+            lost = "never arrived" if r["time_lost_s"] is None else f"{max(r['time_lost_s'], 0.0):.3f} s"
+            L.append(f"{head} | {f'**{bad}**' if bad else 0} | {r['qd_over_limit']:.2f} | {r['qdd_over_limit']:.2f} | "
+                     f"{r['max_deviation_deg']:.2f}° | {r['line_distance_m']:.1e} m | {lost} | {r['lp_infeasible_samples']} |")
+        out["future_hybrid_lines"] = "\n".join(L)
     if not result["quick"]:
         from benchmarks.hybrid_experiments import METHODS, SLOPES
 

@@ -123,6 +123,32 @@ def through_singular_point(speeds=(0.1, 0.4, 0.8)):
     return out, runs
 
 
+def lines_through_singular_point(slopes=SLOPES, speeds=(0.1, 0.4, 0.8)):
+    """The hybrid alone on lines through the singular point in every direction of the scan: the
+    engine's references (no block fallback), checked independently (tests.sas_helpers)."""
+    rows = []
+    for m in slopes:
+        path = scan_line(m, 0.0)
+        for v in speeds:
+            row = {"slope": m, "speed": v}
+            try:
+                sas = make_sas(path=path, solver="custom", hybrid={})
+            except ValueError as exc:
+                rows.append({**row, "failed": f"refused: {exc}"})
+                continue
+            sas.set_programmed_speed(v)
+            try:
+                res = run_line(sas, int((path.length / v + 1.5) / PERIOD))
+            except AssertionError:
+                rows.append({**row, "failed": "IK failed (a singular configuration reached)"})
+                continue
+            t = arrival(res, path.length)
+            rows.append({**row, **independent_check(res, path), "arrival_s": t,
+                         "time_lost_s": None if t is None else t - programmed_arrival(path.length, v),
+                         "lp_infeasible_samples": int((~res["feasible"]).sum())})
+    return rows
+
+
 def cycle_cost(n_cycles=4000, repeats=3):
     """Plain SAS vs hybrid, stepped alternately on the 2.5 cm line; hybrid alone through the singular point."""
     near = scan_line(0.0, 0.025)
@@ -188,8 +214,11 @@ def hybrid_section(out, quick: bool, log=print) -> dict:
             f"hybrid violations {h['violations']}, max dev {h['max_deviation_deg']:.2f} deg, time lost "
             f"{h['time_lost_s']}, qd/lim {h['qd_over_limit']:.3f}, qdd/lim {h['qdd_over_limit']:.3f}, "
             f"line distance {h['line_distance_m']:.1e} m")
+    lines = lines_through_singular_point()
+    log(f"lines through the singular point: {sum(1 for r in lines if 'failed' not in r and r['violations'] == 0)} "
+        f"of {len(lines)} clean")
     speeds = (0.4, 0.1) if quick else (0.4, 0.3, 0.2, 0.1)
     scan = direction_scan(speeds, log=log)
-    return {"quick": quick, "cycle_cost": cost, "through_singular_point": sing, "scan": scan,
+    return {"quick": quick, "cycle_cost": cost, "through_singular_point": sing, "lines": lines, "scan": scan,
             "scan_settings": {"start_mm": 60, "stride_mm": 10, "step_mm": 2, "speeds": list(speeds)},
             "runtime_s": time.perf_counter() - t0}
