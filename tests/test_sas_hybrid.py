@@ -107,3 +107,28 @@ def test_block_with_hybrid_slows_down_instead_of_stopping(singular_line):
     assert abs(sas.state.time_law[0] - singular_line.length) < 1e-9
     res = {"q": np.array(q)}
     assert independent_check(res, singular_line, LIMITS)["violations"] == 0
+
+
+@pytest.mark.parametrize("slope", [1.0, -1.0, 0.5, 4.0])
+def test_hybrid_at_0_1_m_per_s_through_the_singular_point_in_other_directions(slope):
+    """At 0.1 m/s eq. 4.8's amplitude tilts the tool by about 2 degrees: on these lines the old
+    hybrid reached the singular configuration (IK failure) or left the limits. The OM now keeps the
+    amplitude of ``hybrid.om_speed`` (0.4 m/s) while the time-law is slower."""
+    path = scan_line(slope, 0.0)
+    _, res = _run(path, 0.1, hybrid={})
+    chk = independent_check(res, path)
+    assert chk["violations"] == 0, chk
+    assert chk["line_distance_m"] < 1e-9, chk
+    assert chk["max_deviation_deg"] <= CAP_DEG + 1.0, chk
+    assert arrival(res, path.length) is not None
+
+
+def test_om_speed_zero_is_the_programmed_speed_alone():
+    """om_speed 0: the amplitude follows the programmed speed (the earlier behaviour), here an IK
+    failure at the singular configuration (run_line raises) or a limit excess."""
+    path = scan_line(1.0, 0.0)
+    try:
+        _, res = _run(path, 0.1, hybrid={"om_speed": 0.0})
+    except AssertionError:
+        return
+    assert independent_check(res, path)["violations"] > 0

@@ -43,13 +43,14 @@ MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2":
 
 #: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS")
 HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.9, "q_bar": 0.0, "v_R": 0.4, "lookahead": 0.2,
-                   "lookahead_points": 8, "brake": 1.0, "joint_range": True}
+                   "lookahead_points": 8, "brake": 1.0, "joint_range": True, "om_speed": 0.4}
 
 
 def hybrid_params(spec, ll, length: float):
-    """(hybrid-parameters record or None, Φ̂ cap in rad, look-ahead points) from the ``hybrid`` option (None/False: off)."""
+    """(hybrid-parameters record or None, Φ̂ cap in rad, look-ahead points, the OM's least speed in
+    m/s) from the ``hybrid`` option (None/False: off)."""
     if spec is None or spec is False:
-        return None, math.inf, 1
+        return None, math.inf, 1, 0.0
     if spec is True:
         spec = {}
     if not isinstance(spec, dict):
@@ -74,7 +75,7 @@ def hybrid_params(spec, ll, length: float):
     hp = new_hybrid_params(share=h["share"], q_bar=h["q_bar"], v_R=h["v_R"], floor_s=1e-9 * max(1.0, lv.a_max),
                            floor_u=1e-9 * max(1.0, lv.j_max), lookahead=h["lookahead"], length=float(length),
                            brake=h["brake"], joint_range=1.0 if h["joint_range"] else 0.0)
-    return hp, math.radians(h["max_deviation_deg"]), points
+    return hp, math.radians(h["max_deviation_deg"]), points, float(h["om_speed"])
 
 
 @dataclass
@@ -127,7 +128,7 @@ class SAS:
         self.ll = new_time_law_limits(*v_a_j)
         if min(v_a_j) <= 0:
             raise ParamError("longitudinal_limits", "velocity, acceleration and jerk must be > 0")
-        self.hybrid, max_dev, points = hybrid_params(hybrid, self.ll, path.length)
+        self.hybrid, max_dev, points, self._om_floor = hybrid_params(hybrid, self.ll, path.length)
         # the plain SAS's stops, resumes and target changes: the hybrid's time-law bounds (joint
         # rows of eqs. 3.36-3.37 on the modified motion) without its look-ahead and braking cap
         self._hp_transition = (self.hybrid if self.hybrid is not None else
@@ -135,7 +136,7 @@ class SAS:
         self.hold = False        # a controlled stop: s-dot to rest within the time-law bounds
         self.transition = False  # plain SAS: the time-law is not the programmed one (see step)
         self.tuning = new_tuning(period=self.period, **t, max_dev=max_dev,
-                                 om_speed=v_a_j[0] if self.hybrid is not None else 0.0)
+                                 om_speed=max(v_a_j[0], self._om_floor) if self.hybrid is not None else 0.0)
         self.hs = new_hybrid_state(kin.n)
         self.la = new_lookahead(points, kin.n, len(DIRECTIONS), position_limits)
         self.hybrid_flags = 0
@@ -166,12 +167,15 @@ class SAS:
         self.reset()
 
     def set_programmed_speed(self, v: float) -> None:
-        """Programmed (longitudinal) speed of the time-law; the hybrid's OM amplitude follows it."""
+        """Programmed (longitudinal) speed of the time-law; the hybrid's OM amplitude follows it,
+        down to ``hybrid.om_speed`` (at 0.1 m/s the amplitude of eq. 4.8 tilts the tool by ≈ 2°, too
+        little to keep the wrist off its singular configuration on most lines through it: the
+        time-law may slow down, the tilt must not shrink; docs/sas.md)."""
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"programmed speed {v!r}: expected a finite number > 0")
         view(self.ll).v_max = float(v)
         if self.hybrid is not None:
-            view(self.tuning).om_speed = float(v)
+            view(self.tuning).om_speed = max(float(v), self._om_floor)
 
     def reset(self, s0: float = 0.0, q_guess=None) -> None:
         self.st[...] = 0
