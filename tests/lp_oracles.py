@@ -9,6 +9,8 @@ Reusable by any test of an LP answer (the LP solver's, the SAS's EBE):
   * `check_against_highs` / `check_against_osqp`: assertions on (status, objective, x);
   * `dual_simplex_reference`: a textbook dual simplex from a given dual-feasible basis (numpy
     solves every pivot, exact min-ratio test), for pivot counts and per-pivot dual feasibility;
+  * `primal_simplex_reference`: the same for the primal simplex from a primal-feasible basis
+    (case 2), with the count of zero-step (degenerate) pivots;
   * generators: `bounded_lp` (box rows plus random rows through a known interior point),
     `unbounded_lp`, `infeasible_lp`, `degenerate_lp`, `drift` (a perturbed copy);
   * EBE LPs built by the product's builder (`planners.sas.equivalent_bounds.fill_lp`, 13 variables,
@@ -42,6 +44,7 @@ __all__ = [
     "degenerate_lp",
     "drift",
     "dual_simplex_reference",
+    "primal_simplex_reference",
 ]
 
 HIGHS_OPTIONS = {
@@ -319,6 +322,47 @@ def dual_simplex_reference(c, A, b, basis, *, tol: float = 1e-9, max_iter: int =
         ties = [i for i, r in zip(cand, ratios) if r <= tmin + 1e-12 * (1.0 + tmin)]
         basis[max(ties, key=lambda i: w[i])] = j
     return "iteration_limit", max_iter, basis, objectives
+
+
+def primal_simplex_reference(c, A, b, basis, *, tol: float = 1e-9, max_iter: int = 1000):
+    """Textbook primal simplex on P (max c @ x, A x <= b, x free) from the primal-feasible basis
+    ``basis``: the basic row with the most negative multiplier per unit step of x leaves (x moves
+    along -A_B^-1 e_i, the pricing planners.lp documents), the exact minimum ratio
+    s_j / (-alpha_j) enters (ties: the largest -alpha_j). Every basis is re-solved from scratch.
+
+    Returns (status "optimal" | "unbounded" | "iteration_limit", pivots, degenerate pivots (step
+    <= 1e-12, planners.lp's definition), basis, objectives c @ x after each pivot, starting with the
+    initial basis). Raises AssertionError if a pivot loses primal feasibility."""
+    m, n = A.shape
+    basis = [int(r) for r in basis]
+    tol_d = tol * max(1.0, float(np.abs(c).max()))
+    objectives = []
+    degenerate = 0
+    for it in range(max_iter + 1):
+        binv = np.linalg.inv(A[basis])
+        x = binv @ b[basis]
+        y = binv.T @ c
+        s = b - A @ x
+        if s.min() < -1e-7:
+            raise AssertionError(f"the reference lost primal feasibility after {it} pivots: {s.min()}")
+        objectives.append(float(c @ x))
+        score = np.where(y < -tol_d, y / np.linalg.norm(binv, axis=0), 0.0)
+        leave = int(np.argmin(score))
+        if score[leave] >= 0.0:
+            return "optimal", it, degenerate, basis, objectives
+        if it == max_iter:
+            break
+        alpha = A @ binv[:, leave]
+        alpha[basis] = 0.0
+        cand = np.flatnonzero(alpha < -tol)
+        if cand.size == 0:
+            return "unbounded", it, degenerate, basis, objectives
+        ratios = np.maximum(s[cand], 0.0) / -alpha[cand]
+        tmin = float(ratios.min())
+        ties = cand[ratios <= tmin + 1e-12 * (1.0 + tmin)]
+        degenerate += tmin <= 1e-12
+        basis[leave] = int(ties[np.argmax(-alpha[ties])])
+    return "iteration_limit", max_iter, degenerate, basis, objectives
 
 
 # ---------------------------------------------------------------------------------------------

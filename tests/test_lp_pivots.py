@@ -5,17 +5,19 @@ leaving row (the answer is still optimal, later); these tests look at what happe
 over fixed EBE sequences (the product's EBE LP, tests/lp_oracles.py): every warm start of case 3 (the previous basis is
 dual feasible, the new b violates rows) takes exactly the pivots the reference takes, the basis
 stays dual feasible after every pivot and the objective never rises, and no solve after the
-first needs a cold restart.
+first needs a cold restart. The same for the primal simplex (case 2: the pivots and the zero-step
+count of a textbook primal simplex, so Bland's rule never starts on an LP without degenerate
+vertices) and for the cold phase 1 (y >= 0 on every basis entry, artificial ones included, and a
+lexicographic descent after every pivot).
 """
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lp_oracles import dual_simplex_reference
+from lp_oracles import bounded_lp, dual_simplex_reference, ebe_sequence_arrays, primal_simplex_reference
 from planners.lp import INFEASIBLE, LPSolver, OPTIMAL
-from planners.lp.layout import P_MAX_ITER
-from lp_oracles import ebe_sequence_arrays
+from planners.lp.layout import I_DEGEN, I_PHASE, P_MAX_ITER
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 
 SEQUENCES = [(1, {}), (3, {}), (5, {"overshoot": 1.7})]   # seed 5 runs through infeasible excursions
@@ -84,3 +86,82 @@ def test_case_3_stays_dual_feasible_and_descends_after_every_pivot(sequence):
             prev = obj
             checked += 1
     assert checked >= 10
+
+
+# ---------------------------------------------------------------------------------------------
+# case 2 (the primal simplex) and the cold phase 1, pivot by pivot
+# ---------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("bland_after", [1, 20])
+def test_case_2_pivots_match_the_textbook_primal_simplex(bland_after):
+    """Warm starts with c tilted (the previous basis stays primal feasible: case 2) on LPs without
+    degenerate vertices: the pivots the reference primal simplex takes, none of them counted as
+    degenerate, so Bland's rule never starts (with bland_after=1 a single miscounted pivot would
+    switch it on), and no fallback to a cold start."""
+    rng = np.random.default_rng(40 + bland_after)
+    seen = 0
+    for _ in range(25):
+        c, A, b, _ = bounded_lp(rng)
+        lp = LPSolver(13, 210, bland_after=bland_after)
+        assert lp.solve(c, A, b) == OPTIMAL
+        for _ in range(3):
+            c2 = c + 0.5 * rng.normal(size=c.shape)
+            basis = lp.work.basis.copy()
+            st = lp.solve(c2, A, b)
+            if lp.case == 2:
+                status, pivots, degenerate, _, objectives = primal_simplex_reference(c2, A, b, basis)
+                assert (st, status) == (OPTIMAL, "optimal")
+                assert not lp.cold
+                assert lp.iterations == pivots > 0
+                assert int(lp.work.info[I_DEGEN]) == degenerate == 0
+                assert not lp.used_bland
+                assert lp.objective == pytest.approx(objectives[-1], rel=1e-9, abs=1e-9)
+                seen += 1
+            assert lp.solve(c, A, b) == OPTIMAL        # back to the base LP's basis
+    assert seen >= 50
+
+
+COLD = ["ebe0", "ebe39", "bounded13a", "bounded13b", "bounded5a", "bounded5b"]
+
+
+def _cold_problem(name):
+    if name.startswith("ebe"):
+        s = int(name[3:])
+        C, A, B = ebe_sequence_arrays(s + 1, 2)
+        return C[s], A[s], B[s]
+    n = int(name[7:-1])
+    rng = np.random.default_rng(50 + "ab".index(name[-1]))
+    m = 210 if n == 13 else 30
+    return bounded_lp(rng, n, m, n_box=min(2 * n, m))[:3]
+
+
+@pytest.mark.parametrize("name", COLD)
+def test_cold_phase_1_stays_dual_feasible_and_descends_after_every_pivot(name):
+    """A cold solve stopped after 1, 2, ... pivots (max_iter): D's basic solution y >= 0 on every
+    basis entry, artificial rows included, while phase 1 runs (its ratio test must keep them),
+    then on the real rows; D's objective, lexicographic in phase 1 (M-part: the artificial
+    multipliers' sum, then b_B @ y on the real rows), never rises."""
+    c, A, b = _cold_problem(name)
+    m, n = A.shape
+    lp = LPSolver(n, m)
+    assert lp.solve(c, A, b) == OPTIMAL and lp.cold
+    tol = 1e-9 * max(1.0, float(np.abs(c).max()))
+    prev = (float(np.abs(c).sum()), 0.0)              # the artificial basis: y = |c|, all on M
+    phase_1 = 0
+    for it in range(1, lp.iterations + 1):
+        short = LPSolver(n, m, max_iter=it)
+        short.solve(c, A, b)
+        basis, y = short.work.basis, short.work.y
+        real = basis < m
+        assert y[real].min(initial=0.0) >= -tol, (it, y)
+        if short.work.info[I_PHASE] != 1:
+            continue
+        phase_1 += 1
+        assert y[~real].min(initial=0.0) >= -tol, (it, y)
+        obj = (float(y[~real].sum()), float(b[basis[real]] @ y[real]))
+        scale = 1e-9 * max(1.0, abs(prev[1]))
+        assert obj[0] <= prev[0] + tol, (it, obj, prev)
+        if obj[0] >= prev[0] - tol:
+            assert obj[1] <= prev[1] + scale, (it, obj, prev)
+        prev = obj
+    assert phase_1 >= 3
