@@ -40,6 +40,9 @@ MODULES: list[tuple[str, list[str], bool]] = [
     ("rtcore/commands.py", ["tests/test_runtime_commands.py", "tests/test_operator_inputs.py",
                             "tests/test_vocabulary.py"], False),
     ("drivers/zenoh/wire.py", ["tests/test_zenoh_wire.py"], False),
+    # real sessions on loopback; test_cell.py (the link's loss and the name check, 90 s) is left out for its cost
+    ("drivers/zenoh/link.py", ["tests/test_zenoh_link.py", "tests/test_zenoh_wire.py", "tests/test_operations.py",
+                               "tests/test_zenoh_e2e.py"], False),
     ("drivers/can/cia402.py", ["tests/test_can_reset_edges.py", "tests/test_can_drives.py"], False),
     ("drivers/can/recovery.py", ["tests/test_can_reset_edges.py", "tests/test_can_drives.py"], False),
     ("rtcore/recording.py", ["tests/test_journal_gaps.py", "tests/test_runtime_recording.py",
