@@ -177,8 +177,11 @@ def test_events_waiting_behind_a_stalled_subscriber_are_bounded_and_the_rest_arr
             publish(MAX_PENDING_EVENTS + 100)
             if taken_settles():
                 break
-        publish(10)  # what the thread took while the burst ran is topped up again
         assert link.events_dropped > 0
+        while True:  # top up what the thread took while the burst ran, until it is blocked for sure
+            publish(10)
+            if taken_settles():
+                break
         waiting = published - link.events_dropped - link._events_taken
         assert waiting == MAX_PENDING_EVENTS == 10_000  # the bound docs/runtime.md gives
         gate.set()
