@@ -199,6 +199,9 @@ def summary_lines(summary: dict, events=()) -> list[str]:
                      + (f" (last: {rej[-1].get('reason')})" if rej and n_rej else "") + ".")
     if s.get("commands_dropped"):
         lines.append(f"{s['commands_dropped']} commands were dropped (queue full).")
+    if s.get("events_dropped_by_link"):
+        lines.append(f"{s['events_dropped_by_link']} events were not sent: more than the link holds waited behind "
+                     "a stalled network (the record keeps them all).")
     if s.get("warm_up_s") is not None:
         lines.append(f"The warm-up cycle (before the clock started, not counted) took {1e3 * s['warm_up_s']:.1f} ms.")
     paced = s.get("paced")

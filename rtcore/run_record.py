@@ -126,6 +126,8 @@ def run_summary(rt, exit_reason: str, started: str, wall: float, rt_results: dic
         "blocks": _reported(rt.pipeline.status), "start": rt.start_source, "warm_up_s": rt.warm_up_s,
         "rejections": rt.rejections.totals(), "commands_dropped": rt.commands.dropped,
         "events_kept": len(rt.events.events),
+        # events the link could not send (more than MAX_PENDING_EVENTS behind a stalled network)
+        "events_dropped_by_link": rt.link.events_dropped if rt.link is not None else 0,
     }
     stops = [e for e in rt.events.apart.get("safe_stop", [])
              if not str(e.get("reason", "")).startswith(EXIT_STOP_PREFIX)]

@@ -49,6 +49,7 @@ class StatusReporter:
             "guard": rt.guard.status(), "driver": rt.driver.status(), "blocks": blocks,
             "commands_dropped": rt.commands.dropped,
             "commands_oversized": link.oversized_commands if link else 0,
+            "events_dropped": link.events_dropped if link else 0,
             "subscribers": link.has_subscribers() if link else False,
             "ros2_subscribed": ros2.subscribed() if ros2 is not None else [],
             **({"live_view": rt.live.status()} if rt.live is not None else {}),

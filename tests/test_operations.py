@@ -203,6 +203,9 @@ pipeline: [{type: joint_filter, params: {waypoints: [{q: [0.5, 0.5]}]}}]
                           [{"type": "safe_stop", "t": 0.1, "reason": "10 consecutive overruns"},
                            {"type": "safe_stop", "t": 0.2, "reason": "exit: SIGINT"}])
     assert "There was 1 safe stop: t 0.100 s: 10 consecutive overruns." in lines
+    # events the link could not send are said, not only counted (drivers.zenoh.link.MAX_PENDING_EVENTS)
+    lines = summary_lines({"robot": "r", "exit": "SIGINT", "cycles": 10, "stats": {}, "events_dropped_by_link": 7})
+    assert any(ln.startswith("7 events were not sent") for ln in lines), lines
 
 
 def test_cli_help_version_defaults_and_one_line_errors(tmp_path, capsys):
