@@ -20,16 +20,26 @@ compiled code.
 The base directory is ``$NUMBA_CACHE_DIR``, else ``<venv>/numba-cache`` inside a virtual
 environment (the one ``make`` fills and the installed ``rtcore`` uses), else
 ``~/.cache/rtcore/numba``.
+
+Kernels compiled in different processes share the cache, and numba names each compiled function
+by its qualified name, its argument types and a per-process counter that starts at 1 in every
+process (numba issue #10486). Two specialisations whose types mangle alike (records of different
+joint counts do) then get one symbol name, and a process that loads both links every caller to
+the first body loaded: a 6-joint guard ran a 2-joint guard's code after a Quanser run had loaded
+its own (tests/test_kernels_in_one_process.py). Importing this module makes the counter random
+per process (``_RandomIds``), so names from different processes do not meet.
 """
 from __future__ import annotations
 
 import hashlib
 import importlib.util
 import os
+import secrets
 import sys
 from pathlib import Path
 
 import numba
+from numba.core.bytecode import FunctionIdentity
 
 ROOT = Path(__file__).resolve().parents[2]
 _PACKAGES = ("planners", "rtcore", "sim_backends", "drivers", "tests")
@@ -39,6 +49,25 @@ FASTMATH = {"reassoc", "contract"}
 
 _dispatchers: list = []
 _extra_files: dict[str, Path] = {}
+
+
+class _RandomIds:
+    """numba's FunctionIdentity counter, but a random 63-bit start per process and a stride:
+    the uids of two processes meet with a probability of about (functions)² / 2⁶³."""
+
+    def __init__(self):
+        self._next = secrets.randbits(62) + 1
+
+    def __iter__(self):
+        return self
+
+    def __next__(self):
+        uid = self._next
+        self._next += 1
+        return uid
+
+
+FunctionIdentity._unique_ids = _RandomIds()
 
 
 def base_dir() -> Path:
