@@ -138,5 +138,5 @@ def rnea(fix_R, fix_p, tool_R, tool_p, mass, com, inertia, armature, gravity, us
          q, qd, qdd, Rw, pw, RT, pT, work, tau):
     """tau = M(q) qdd + C(q, qd) qd + g(q) + armature qdd on preallocated scratch (Rw, pw, RT,
     pT as for chain_fk; work (n, 12))."""
-    chain_fk(fix_R, fix_p, tool_R, tool_p, q, Rw, pw, RT, pT)
+    chain_fk(fix_R[:], fix_p[:], tool_R[:], tool_p[:], q[:], Rw[:], pw[:], RT[:], pT[:])
     rnea_at_pose(Rw, pw, mass, com, inertia, armature, gravity, use_gravity, qd, qdd, work, tau)

@@ -143,7 +143,7 @@ def check_reference(q, qd, qdd, last, lim, out):
             return N_CHECKS * i + C_JERK_FD
         # the guard's stop from this sample must keep the third difference too (its first two
         # samples still see these positions)
-        lo, hi = smooth_jerk_interval(x, v, a, x0, x2, L, True)
+        lo, hi = smooth_jerk_interval(x, v, a, x0, x2, L, np.bool_(True))
         if lo > hi + 6.0 * e3:
             return N_CHECKS * i + C_SMOOTH_STOP
         if not viable_joint_after(x, v, a, x0, x2, L, out):

@@ -300,17 +300,17 @@ def avsc(z1, z2, z3, zb2p, zb2m, zb3, z3p, z3m, zh2p, zh2m, um, up, mask, cache)
         h, s, lam, mu, it = _b_walk(z1, z2, al, be, cache[1], cache[2])
         if not _in_box(lam, mu, it):
             h0, s0 = _b_guess(z1, z2, al, be)
-            h, s, lam, mu, it = _b_walk(z1, z2, al, be, h0, s0)
+            h, s, lam, mu, it = _b_walk(z1, z2, al, be, float(h0), s0)
     else:
         h0, s0 = _b_guess(z1, z2, al, be)
-        h, s, lam, mu, it = _b_walk(z1, z2, al, be, h0, s0)
+        h, s, lam, mu, it = _b_walk(z1, z2, al, be, float(h0), s0)
     if not _in_box(lam, mu, it):
         # rounding put a state that slides along the border on the wrong side of it
         eta = -eta
         al, be = be, al
         zs = z3p if eta == 1 else z3m
         h0, s0 = _b_guess(z1, z2, al, be)
-        h, s, lam, mu, it = _b_walk(z1, z2, al, be, h0, s0)
+        h, s, lam, mu, it = _b_walk(z1, z2, al, be, float(h0), s0)
     cache[1] = h
     cache[2] = s
     tau = s - h

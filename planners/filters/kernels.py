@@ -108,7 +108,7 @@ def jerk_row_step(row, r, rd, rdd):
     vlo = row.vlo
     alo = row.alo
     b = row.bounds
-    u = _jerk_core(x, v, a, r, rd, rdd, T, b[0], b[1], b[2], b[3], b[4], b[5], row.mask, row.cache,
+    u = _jerk_core(x, v, a, r, rd, rdd, T, b[0], b[1], b[2], b[3], b[4], b[5], row.mask, row.cache[:],
                    xlo, vlo, alo)
     t2 = T * T
     xn, xlo = _advance_position(x, xlo, T * (v + vlo) + 0.5 * t2 * (a + alo) + t2 * T / 6.0 * u)
@@ -170,7 +170,7 @@ def jerk_filter_step(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax,
     xlo = out[7] if x == out[0] else 0.0
     vlo = out[8] if v == out[1] else 0.0
     alo = out[9] if a == out[2] else 0.0
-    u = _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, ALL_SURFACES,
+    u = _jerk_core(x, v, a, r, rd, rdd, T, vmin, vmax, amin, amax, jmin, jmax, np.int64(ALL_SURFACES),
                    out[4:7], xlo, vlo, alo)
     jerk_advance(x, v, a, xlo, vlo, alo, T, u, out)
 

@@ -174,7 +174,7 @@ def viable_joint_after(x, v, a, xm1, xm2, lim, out):
     pmin, pmax, vmin, vmax = lim.pmin, lim.pmax, lim.vmin, lim.vmax
     amin, amax, jmin, jmax = lim.amin, lim.amax, lim.jmin, lim.jmax
     r, monotone = brake(x, v, a, amin, amax, jmin, jmax)
-    lo, hi = smooth_jerk_interval(x, v, a, xm1, xm2, lim, True)
+    lo, hi = smooth_jerk_interval(x, v, a, xm1, xm2, lim, np.bool_(True))
     if monotone and lo <= jmin and hi >= jmax:
         mx = FAST_MARGIN * (pmax - pmin)
         if min(x, r) >= pmin + mx and max(x, r) <= pmax - mx:

@@ -71,7 +71,9 @@ class ArmKinematics:
             self.data = self.model.createData()
             frame = self.model.frames[self.tool_frame_id]
         tool = frame.placement
-        self.chain = ChainArrays(fix_R, fix_p, np.array(tool.rotation), np.array(tool.translation))
+        # C-contiguous, as every kernel caller passes them (a Fortran-ordered rotation from pinocchio was
+        # a specialisation of the chain kernels of its own)
+        self.chain = ChainArrays(fix_R, fix_p, np.ascontiguousarray(tool.rotation), np.ascontiguousarray(tool.translation))
         self.n = n
         self.lower = np.array(self.model.lowerPositionLimit, dtype=float)
         self.upper = np.array(self.model.upperPositionLimit, dtype=float)
@@ -108,20 +110,20 @@ class ArmKinematics:
     def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         w = self.work
         c = self.chain
-        chain_fk(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.asarray(q, dtype=float), w.Rw, w.pw, w.RT, w.pT)
+        chain_fk(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.ascontiguousarray(q, dtype=float), w.Rw, w.pw, w.RT, w.pT)
         return w.pT.copy(), w.RT.copy()
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         w = self.work
         c = self.chain
-        chain_fk(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.asarray(q, dtype=float), w.Rw, w.pw, w.RT, w.pT)
+        chain_fk(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.ascontiguousarray(q, dtype=float), w.Rw, w.pw, w.RT, w.pT)
         chain_jacobian(w.Rw, w.pw, w.pT, w.J)
         return w.J.copy()
 
     def jacobian_dot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         w = self.work
         c = self.chain
-        chain_fk(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.asarray(q, dtype=float), w.Rw, w.pw, w.RT, w.pT)
+        chain_fk(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.ascontiguousarray(q, dtype=float), w.Rw, w.pw, w.RT, w.pT)
         chain_jacobian_dot(w.Rw, w.pw, w.pT, np.asarray(qd, dtype=float), w.J1, w.zd, w.vp, w.vT)
         return w.J1.copy()
 
@@ -129,7 +131,7 @@ class ArmKinematics:
         w = self.work
         c = self.chain
         qd = np.asarray(qd, dtype=float)
-        chain_fk(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.asarray(q, dtype=float), w.Rw, w.pw, w.RT, w.pT)
+        chain_fk(c.fix_R, c.fix_p, c.tool_R, c.tool_p, np.ascontiguousarray(q, dtype=float), w.Rw, w.pw, w.RT, w.pT)
         chain_jacobian_dot(w.Rw, w.pw, w.pT, qd, w.J1, w.zd, w.vp, w.vT)
         chain_jacobian_ddot(w, qd, np.asarray(qdd, dtype=float))
         return w.J2.copy()
@@ -147,7 +149,8 @@ class ArmKinematics:
         """Newton IK warm-started at q_seed; raises if it does not converge to 1e-10 m / rad."""
         w = self.work
         q = np.array(q_seed, dtype=float)
-        status, ep, er = ik_newton(self._geo, np.asarray(p_des, dtype=float), np.asarray(R_des, dtype=float), q,
+        status, ep, er = ik_newton(self._geo, np.ascontiguousarray(p_des, dtype=float),
+                                   np.ascontiguousarray(R_des, dtype=float), q,
                                    max_iter, w)
         if status != IK_OK:
             raise ValueError(f"inverse kinematics did not converge at p={np.round(p_des, 6).tolist()} "
@@ -158,7 +161,8 @@ class ArmKinematics:
         """IK from a rough seed (damped least squares, then Newton to 1e-10)."""
         w = self.work
         q = np.array(q_seed, dtype=float)
-        ik_damped(self._geo, np.asarray(p_des, dtype=float), np.asarray(R_des, dtype=float), q, 2000, 0.05, w)
+        ik_damped(self._geo, np.ascontiguousarray(p_des, dtype=float), np.ascontiguousarray(R_des, dtype=float), q,
+                  2000, 0.05, w)
         return self.ik(p_des, R_des, q, max_iter=30)
 
 

@@ -218,27 +218,27 @@ def path_terms(geo, w, q, vt, a, b, c):
     """
     n = q.shape[0]
     Rw, pw, RT, pT, J, LU, piv, J1, J2, rhs = w.Rw, w.pw, w.RT, w.pT, w.J, w.LU, w.piv, w.J1, w.J2, w.e
-    chain_fk(geo.fix_R, geo.fix_p, geo.tool_R, geo.tool_p, q, Rw, pw, RT, pT)
-    chain_jacobian(Rw, pw, pT, J)
+    chain_fk(geo.fix_R[:], geo.fix_p[:], geo.tool_R[:], geo.tool_p[:], q[:], Rw[:], pw[:], RT[:], pT[:])
+    chain_jacobian(Rw[:], pw[:], pT[:], J[:])
     for i in range(6):
         for j in range(n):
             LU[i, j] = J[i, j]
-    det = lu_factor(LU, piv)
+    det = lu_factor(LU[:], piv[:])
     if det == 0.0:
         return 0.0
-    lu_solve(LU, piv, vt[0], a)
-    chain_jacobian_dot(Rw, pw, pT, a, J1, w.zd, w.vp, w.vT)
+    lu_solve(LU[:], piv[:], vt[0][:], a[:])
+    chain_jacobian_dot(Rw[:], pw[:], pT[:], a[:], J1[:], w.zd[:], w.vp[:], w.vT[:])
     for i in range(6):
         acc = vt[1, i]
         for j in range(n):
             acc -= J1[i, j] * a[j]
         rhs[i] = acc
-    lu_solve(LU, piv, rhs, b)
+    lu_solve(LU[:], piv[:], rhs[:], b[:])
     chain_jacobian_ddot(w, a, b)
     for i in range(6):
         acc = vt[2, i]
         for j in range(n):
             acc -= J2[i, j] * a[j] + 2.0 * J1[i, j] * b[j]
         rhs[i] = acc
-    lu_solve(LU, piv, rhs, c)
+    lu_solve(LU[:], piv[:], rhs[:], c[:])
     return det

@@ -24,7 +24,12 @@ IK_TOL_ROT = 1e-11     # rad
 IK_ACCEPT = 1e-10      # residual accepted when Newton stalls at round-off
 
 
-@kernel
+# ik_newton and ik_damped are inlined wrappers (numba IR) around one compiled core each: the
+# core takes every array as a plain C-contiguous one (a record field passed as field[:]) and the
+# iteration count as an int64, so the SAS cycle, its look-ahead, the Cartesian path and Python
+# share one specialisation (the records of the callers, a NestedArray field, a literal count were
+# a specialisation each: benchmarks/compile_bench.py). The arithmetic is the same.
+@kernel(inline=True)
 def ik_newton(geo, p_des, R_des, q, max_iter, w):
     """Newton IK from the warm start q (updated in place). Returns (status, pos_err, rot_err).
 
@@ -35,9 +40,15 @@ def ik_newton(geo, p_des, R_des, q, max_iter, w):
     Each step solves J dq = [p_des - p_T; log(R_des R_T^T)] exactly: the path is followed, not
     approximated (no damping). Stops below IK_TOL_POS / IK_TOL_ROT.
     """
+    return _ik_newton(geo.fix_R[:], geo.fix_p[:], geo.tool_R[:], geo.tool_p[:], p_des[:], R_des[:], q[:],
+                      np.int64(max_iter), w.Rw[:], w.pw[:], w.RT[:], w.pT[:], w.LU[:], w.piv[:], w.e[:],
+                      w.dq[:])
+
+
+@kernel
+def _ik_newton(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter, Rw, pw, RT, pT, J, piv, e, dq):
+    """``ik_newton`` on the records' arrays."""
     n = q.shape[0]
-    fix_R, fix_p, tool_R, tool_p = geo.fix_R, geo.fix_p, geo.tool_R, geo.tool_p
-    Rw, pw, RT, pT, J, piv, e, dq = w.Rw, w.pw, w.RT, w.pT, w.LU, w.piv, w.e, w.dq
     ep = 1e300
     er = 1e300
     for it in range(max_iter + 1):
@@ -68,13 +79,19 @@ def ik_newton(geo, p_des, R_des, q, max_iter, w):
     return IK_NOT_CONVERGED, ep, er
 
 
-@kernel
+@kernel(inline=True)
 def ik_damped(geo, p_des, R_des, q, max_iter, lam, w):
     """Cold-start IK: damped least squares with a bounded step, then the caller polishes with Newton
     (``geo``, ``w`` as for ``ik_newton``)."""
+    return _ik_damped(geo.fix_R[:], geo.fix_p[:], geo.tool_R[:], geo.tool_p[:], p_des[:], R_des[:], q[:],
+                      np.int64(max_iter), float(lam), w.Rw[:], w.pw[:], w.RT[:], w.pT[:], w.LU[:], w.piv[:],
+                      w.e[:], w.dq[:])
+
+
+@kernel
+def _ik_damped(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter, lam, Rw, pw, RT, pT, J, piv, e, dq):
+    """``ik_damped`` on the records' arrays."""
     n = q.shape[0]
-    fix_R, fix_p, tool_R, tool_p = geo.fix_R, geo.fix_p, geo.tool_R, geo.tool_p
-    Rw, pw, RT, pT, J, piv, e, dq = w.Rw, w.pw, w.RT, w.pT, w.LU, w.piv, w.e, w.dq
     A = np.zeros((6, 6))
     y = np.zeros(6)
     for it in range(max_iter):

@@ -11,6 +11,13 @@ from planners.lp.layout import (INFEASIBLE, ITERATION_LIMIT, I_BLAND, I_DEGEN, I
                                 P_DUAL_TOL, P_MAX_ITER, P_PIVOT_TOL, P_PRIMAL_TOL, UNBOUNDED, SINGULAR)
 from planners.lp.basis import compute_solution, dual_tolerance, maybe_refactor, pivot_update, row_norms, tableau_column
 
+# flags and indices are passed to the LP's kernels as run-time values (np.bool_, np.int64), never as
+# constants: numba compiles a callee once per literal argument (lex=True and lex=False, an index
+# -1 from a branch, benchmarks/compile_bench.py), a run-time value once for all; the arithmetic
+# is the same
+_TRUE = np.bool_(True)
+_FALSE = np.bool_(False)
+
 
 # inlined into the caller (numba IR), as before the split: no call per pivot or solve
 @kernel(inline=True)
@@ -121,13 +128,13 @@ def dual_simplex(c, A, b, work, lex):
             return OPTIMAL
         if info[I_ITER] >= max_iter:
             return ITERATION_LIMIT
-        tableau_column(A, work, enter)
+        tableau_column(A, work, np.int64(enter))
         # ratio test on y_B >= 0 (frozen artificial rows of phase 2 never leave)
         leave = _dual_leaving(work, m, n, lex, bland, enter_m, tol_piv, tol_m)
         if leave < 0:
             return INFEASIBLE
         step = max(y[leave], 0.0) / w[leave]
-        pivot_update(work, leave, enter)
+        pivot_update(work, np.int64(leave), np.int64(enter))
         info[I_ITER] += 1
         ndeg, bland = _count_degenerate(step, ndeg, bland, bland_after, info)
         compute_solution(c, A, b, work, lex)
@@ -223,12 +230,12 @@ def primal_simplex(c, A, b, work):
         if enter < 0:
             return UNBOUNDED
         step = max(slack[enter], 0.0) / (-alpha[enter])
-        tableau_column(A, work, enter)
-        pivot_update(work, leave, enter)
+        tableau_column(A, work, np.int64(enter))
+        pivot_update(work, np.int64(leave), np.int64(enter))
         info[I_ITER] += 1
         ndeg, bland = _count_degenerate(step, ndeg, bland, bland_after, info)
-        compute_solution(c, A, b, work, False)
-        if not maybe_refactor(c, A, b, work, False):
+        compute_solution(c, A, b, work, _FALSE)
+        if not maybe_refactor(c, A, b, work, _FALSE):
             return SINGULAR
 
 

@@ -14,7 +14,7 @@ from planners.lp.layout import (F_DUAL_OBJECTIVE, F_MAX_VIOLATION, F_MIN_DUAL, F
 from planners.lp.basis import (compute_slacks, compute_solution, dual_feasible, dual_tolerance, finite_inputs,
                                finite_vec, lu_factor, lu_solves, min_dual, pivot_update, primal_feasible,
                                refactor, tableau_column)
-from planners.lp.simplex import dual_simplex, primal_simplex
+from planners.lp.simplex import _FALSE, _TRUE, dual_simplex, primal_simplex
 
 
 @kernel
@@ -30,10 +30,10 @@ def _warm_phase1(c, A, b, work):
     tol_p = work.params[P_PRIMAL_TOL]
     for j in range(m):
         bs[j] = b[j] - slack[j] if slack[j] < -tol_p else b[j]
-    compute_solution(c, A, bs, work, False)
+    compute_solution(c, A, bs, work, _FALSE)
     st = primal_simplex(c, A, bs, work)
     if st == OPTIMAL:
-        compute_solution(c, A, b, work, False)
+        compute_solution(c, A, b, work, _FALSE)
     return st
 
 
@@ -55,7 +55,7 @@ def _cold_basis(c, A, b, work):
     work.info[I_SINCE_REFACTOR] = 0
     work.info[I_COLD] = 1
     work.info[I_CASE] = 4
-    compute_solution(c, A, b, work, True)
+    compute_solution(c, A, b, work, _TRUE)
 
 
 @kernel
@@ -80,14 +80,14 @@ def _drive_out(c, A, b, work):
                 best = v
                 enter = j
         if enter >= 0 and best > 1e-7:
-            tableau_column(A, work, enter)
-            pivot_update(work, r, enter)
+            tableau_column(A, work, np.int64(enter))
+            pivot_update(work, np.int64(r), np.int64(enter))
             work.info[I_ITER] += 1
         else:
             frozen += 1
     work.info[I_FROZEN] = frozen
     work.info[I_PHASE] = 2
-    compute_solution(c, A, b, work, False)
+    compute_solution(c, A, b, work, _FALSE)
 
 
 @kernel
@@ -207,7 +207,7 @@ def _phase2_round(c, A, b, work, tol_p, tol_d):
     if pf:
         return primal_simplex(c, A, b, work), False
     if df:
-        return dual_simplex(c, A, b, work, False), False
+        return dual_simplex(c, A, b, work, _FALSE), False
     if work.info[I_FROZEN] == 0:
         st = _warm_phase1(c, A, b, work)
         if st == OPTIMAL:
@@ -227,6 +227,10 @@ def lp_solve(c, A, b, work):
     and the returned status (OPTIMAL, INFEASIBLE, UNBOUNDED, ITERATION_LIMIT, INVALID_INPUT).
     Allocates nothing; at most max_iter pivots.
     """
+    # one specialisation of the solver's kernels for every caller: c and b as plain C-contiguous
+    # views (a record field is a NestedArray type of its own, work.bshift a plain array; the
+    # reductions' fastmath order runs over A, whose type is the caller's)
+    cv, bv = c[:], b[:]
     info = work.info
     n = work.x.shape[0]
     m = work.slack.shape[0]
@@ -237,62 +241,62 @@ def lp_solve(c, A, b, work):
     info[I_CASE] = 0
     info[I_COLD] = 0
     # c here; A and b through the slacks (a NaN/inf in them makes a slack or x non-finite), or in full
-    if A.shape[0] != m or A.shape[1] != n or c.shape[0] != n or b.shape[0] != m or not finite_vec(c):
+    if A.shape[0] != m or A.shape[1] != n or c.shape[0] != n or b.shape[0] != m or not finite_vec(cv):
         return _invalid(work)
     tol_p = work.params[P_PRIMAL_TOL]
-    tol_d = dual_tolerance(c, work)
+    tol_d = dual_tolerance(cv, work)
     max_iter = int(work.params[P_MAX_ITER])
-    case, cold, smin, ymin = _warm_start_case(c, A, b, work, tol_p, tol_d)
+    case, cold, smin, ymin = _warm_start_case(cv, A, bv, work, tol_p, tol_d)
     if case < 0:
         return _invalid(work)
     info[I_CASE] = case
     if case == 1:
         work.fout[F_MAX_VIOLATION] = max(0.0, -smin)
         work.fout[F_MIN_DUAL] = ymin
-        return _finish(c, A, b, work, np.int64(OPTIMAL))
+        return _finish(cv, A, bv, work, np.int64(OPTIMAL))
     if not cold and not refactor(A, work):
         cold = True
     if cold:
-        _cold_basis(c, A, b, work)
+        _cold_basis(cv, A, bv, work)
     restarts = 0
     for _round in range(ROUNDS):
         if info[I_PHASE] == 1:
-            st = dual_simplex(c, A, b, work, True)
+            st = dual_simplex(cv, A, bv, work, _TRUE)
             if st == OPTIMAL:
                 tsum = 0.0
                 for i in range(n):
                     if work.basis[i] >= m:
                         tsum += work.y[i]
                 if tsum > tol_d:
-                    return _finish(c, A, b, work, np.int64(UNBOUNDED))
-                _drive_out(c, A, b, work)
+                    return _finish(cv, A, bv, work, np.int64(UNBOUNDED))
+                _drive_out(cv, A, bv, work)
                 continue
         else:
-            st, again = _phase2_round(c, A, b, work, tol_p, tol_d)
+            st, again = _phase2_round(cv, A, bv, work, tol_p, tol_d)
             if again:
                 continue               # D-feasible now: phase 2 in the next round
         if st == SINGULAR:
             restarts += 1
             if restarts > 2:
-                return _finish(c, A, b, work, np.int64(ITERATION_LIMIT))
-            _cold_basis(c, A, b, work)
+                return _finish(cv, A, bv, work, np.int64(ITERATION_LIMIT))
+            _cold_basis(cv, A, bv, work)
             continue
         if st != OPTIMAL:
-            return _finish(c, A, b, work, st)
+            return _finish(cv, A, bv, work, st)
         # optimal: verify on a fresh inverse (after pivots), else go on iterating
         if info[I_SINCE_REFACTOR] > 0:
             if not refactor(A, work):
                 restarts += 1
                 if restarts > 2:
-                    return _finish(c, A, b, work, np.int64(ITERATION_LIMIT))
-                _cold_basis(c, A, b, work)
+                    return _finish(cv, A, bv, work, np.int64(ITERATION_LIMIT))
+                _cold_basis(cv, A, bv, work)
                 continue
-            compute_solution(c, A, b, work, False)
-        if _check(c, A, b, work):
-            return _finish(c, A, b, work, np.int64(OPTIMAL))
+            compute_solution(cv, A, bv, work, _FALSE)
+        if _check(cv, A, bv, work):
+            return _finish(cv, A, bv, work, np.int64(OPTIMAL))
         if info[I_ITER] >= max_iter:
             break
-    return _finish(c, A, b, work, np.int64(ITERATION_LIMIT))
+    return _finish(cv, A, bv, work, np.int64(ITERATION_LIMIT))
 
 
 @kernel

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from rtcore.contracts.kernels import kernel
 from planners.filters.kernels import jerk_filter_step
 from planners.kinematics.chain import chain_jacobian, chain_jacobian_dot
@@ -57,7 +59,7 @@ def sas_sense(chain, P, tun, lim, st, sc):
     s = st.time_law[0]
     sd = st.time_law[1]
     sdd = st.time_law[2]
-    path_eval(P, s, st.p_T, st.R_T, sc.vt, sc.vt1, sc.vt2)
+    path_eval(P[:], s, st.p_T[:], st.R_T[:], sc.vt[:], sc.vt1[:], sc.vt2[:])
     sd2 = sd * sd
     for i in range(3):
         sc.v_T[i] = sc.vt[i] * sd
@@ -72,18 +74,18 @@ def sas_sense(chain, P, tun, lim, st, sc):
     status, ep, er = ik_newton(chain, st.p_T, st.R_mod, st.q, IK_MAX_ITER, sc)
     if status != IK_OK:
         return ST_IK_FAILED
-    chain_jacobian(sc.Rw, sc.pw, sc.pT, sc.J)
+    chain_jacobian(sc.Rw[:], sc.pw[:], sc.pT[:], sc.J[:])
     for i in range(6):
         for j in range(n):
             sc.LU[i, j] = sc.J[i, j]
-    if lu_factor(sc.LU, sc.piv) == 0.0:
+    if lu_factor(sc.LU[:], sc.piv[:]) == 0.0:
         return ST_SINGULAR
     for i in range(3):
         sc.rhs[i] = sc.v_T[i]
         sc.rhs[3 + i] = sc.w_mod[i]
-    lu_solve(sc.LU, sc.piv, sc.rhs, st.qd)
+    lu_solve(sc.LU[:], sc.piv[:], sc.rhs[:], st.qd[:])
     # SD, eq. 4.5
-    jv = manipulability(sc.J, st.V, sc.M, sc.B, True)
+    jv = manipulability(sc.J[:], st.V[:], sc.M[:], sc.B[:], np.bool_(True))
     st.inv_j[0] = 1.0 / jv if jv > 0.0 else math.inf
     raw, b = alarm(st.inv_j[0], st.inv_j_prev[0], tun.period, tun.a_bar, tun.b_bar)
     # hold the alarm for tun.hold after its last trigger: b flickers around b̄ on the approach
@@ -95,7 +97,7 @@ def sas_sense(chain, P, tun, lim, st, sc):
     st.rate[0] = b
     st.alarm[0] = 1.0 if on else 0.0
     # EBE terms, eqs. 4.13-4.19
-    chain_jacobian_dot(sc.Rw, sc.pw, sc.pT, st.qd, sc.J1, sc.zd, sc.vp, sc.vT)
+    chain_jacobian_dot(sc.Rw[:], sc.pw[:], sc.pT[:], st.qd[:], sc.J1[:], sc.zd[:], sc.vp[:], sc.vT[:])
     joint_motion_terms(sc.LU, sc.piv, st.R_T, sc.RTT, sc.v_T, sc.w_T, sc.a_T, sc.al_T, st.phid, sc.drift,
                        sc.J1, st.qd, sc.rhs, sc.col, sc.Xw, sc.A, sc.qd_nom, sc.qdd0)
     if st.qdd0_prev[0] != st.qdd0_prev[0]:   # NaN after reset: no drift estimate yet
@@ -190,7 +192,7 @@ def advance_time_law(st, ll, T):
     st = st[0]
     ll = ll[0]
     jerk_filter_step(st.time_law[0], st.time_law[1], st.time_law[2], st.target[0], 0.0, 0.0, T,
-                     -ll.v_max, ll.v_max, -ll.a_max, ll.a_max, -ll.j_max, ll.j_max, st.time_law_out)
+                     -ll.v_max, ll.v_max, -ll.a_max, ll.a_max, -ll.j_max, ll.j_max, st.time_law_out[:])
     st.time_law[0] = st.time_law_out[0]
     st.time_law[1] = st.time_law_out[1]
     st.time_law[2] = st.time_law_out[2]

@@ -99,8 +99,8 @@ def jacobi_eigenvalues(M, V, B, update_V):
 @kernel
 def manipulability(J, V, M, B, update_V):
     """j(q) = σ_min / σ_max of J (seed §4.2); 0 when J is rank-deficient to round-off."""
-    gram(J, M)
-    jacobi_eigenvalues(M, V, B, update_V)
+    gram(J[:], M[:])
+    jacobi_eigenvalues(M[:], V[:], B[:], update_V)
     lo = math.inf
     hi = 0.0
     for i in range(M.shape[0]):

@@ -59,7 +59,7 @@ def joint_motion_terms(LU, piv, R_T, RTT, v_T, w_T, a_T, al_T, phid, drift, J1, 
         for r in range(6):
             col[r] = 0.0
         col[3 + i] = 1.0
-        lu_solve(LU, piv, col, col)
+        lu_solve(LU[:], piv[:], col[:], col[:])
         for r in range(n):
             Xw[r, i] = col[r]
     for r in range(n):
@@ -68,7 +68,7 @@ def joint_motion_terms(LU, piv, R_T, RTT, v_T, w_T, a_T, al_T, phid, drift, J1, 
     for i in range(3):
         rhs[i] = v_T[i]
         rhs[3 + i] = w_T[i]
-    lu_solve(LU, piv, rhs, qd_nom)
+    lu_solve(LU[:], piv[:], rhs[:], qd_nom[:])
     # angular part of the Φ̇-dependent drift: ω_T × (R_T T Φ̇) + R_T Ṫ Φ̇
     wr0 = RTT[0, 0] * phid[0] + RTT[0, 1] * phid[1] + RTT[0, 2] * phid[2]
     wr1 = RTT[1, 0] * phid[0] + RTT[1, 1] * phid[1] + RTT[1, 2] * phid[2]
@@ -86,7 +86,7 @@ def joint_motion_terms(LU, piv, R_T, RTT, v_T, w_T, a_T, al_T, phid, drift, J1, 
         for j in range(n):
             acc -= J1[r, j] * qd[j]
         rhs[r] = acc
-    lu_solve(LU, piv, rhs, qdd0)
+    lu_solve(LU[:], piv[:], rhs[:], qdd0[:])
 
 
 @kernel

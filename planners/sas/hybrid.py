@@ -46,7 +46,7 @@ def hybrid_limits(hp, lim, st, sc, hs):
     n = st.q.shape[0]
     for i in range(6):
         hs.rhs[i] = sc.vt[i]
-    lu_solve(sc.LU, sc.piv, hs.rhs, hs.a)     # sc.LU: J at the published q_k (sas_prepare)
+    lu_solve(sc.LU[:], sc.piv[:], hs.rhs[:], hs.a[:])     # sc.LU: J at the published q_k (sas_prepare)
     sdd = st.time_law[2]
     for j in range(n):
         hs.d[j] = sc.qdd0[j] - hs.a[j] * sdd
@@ -153,7 +153,7 @@ def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T, hold):
     b[5] = j_hi
     tl = st.time_law
     jerk_filter_step(tl[0], tl[1], tl[2], st.target[0], 0.0, 0.0, T, r_lo, r_hi, s_lo, s_hi, j_lo, j_hi,
-                     st.time_law_out)
+                     st.time_law_out[:])
     tl[0] = st.time_law_out[0]
     tl[1] = st.time_law_out[1]
     tl[2] = st.time_law_out[2]

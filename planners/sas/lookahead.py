@@ -135,7 +135,7 @@ def new_lookahead(k: int, n: int = 6, n_dirs: int = 26, position_limits=None) ->
 def _pose_gradient(chain, P, s, Rphi, Tm, r, dirs, la, i):
     """j and ∇_Φ j at the look-ahead pose i (path point s, orientation R_T(s) R(Φ)); False on failure."""
     n = la.q.shape[1]
-    path_eval(P, s, la.p, la.R, la.vt, la.vt1, la.vt2)
+    path_eval(P[:], s, la.p[:], la.R[:], la.vt[:], la.vt1[:], la.vt2[:])
     for a in range(3):
         for b in range(3):
             la.Rm[a, b] = la.R[a, 0] * Rphi[0, b] + la.R[a, 1] * Rphi[1, b] + la.R[a, 2] * Rphi[2, b]
@@ -144,27 +144,27 @@ def _pose_gradient(chain, P, s, Rphi, Tm, r, dirs, la, i):
     status, ep, er = ik_newton(chain, la.p, la.Rm, q, LA_IK_ITER, la)
     if status != IK_OK:
         return False
-    chain_jacobian(la.Rw, la.pw, la.pT, la.J)
+    chain_jacobian(la.Rw[:], la.pw[:], la.pT[:], la.J[:])
     for a in range(6):
         for b in range(n):
             la.LU[a, b] = la.J[a, b]
-    if lu_factor(la.LU, la.piv) == 0.0:
+    if lu_factor(la.LU[:], la.piv[:]) == 0.0:
         return False
     for c in range(3):       # A = J⁻¹_ω R_T T (eq. 4.14) at this pose; J⁻¹ e_{3+c} into M[:, c]
         for a in range(6):
             la.col[a] = 0.0
         la.col[3 + c] = 1.0
-        lu_solve(la.LU, la.piv, la.col, la.col)
+        lu_solve(la.LU[:], la.piv[:], la.col[:], la.col[:])
         for a in range(n):
             la.M[a, c] = la.col[a]
     for a in range(n):
         for c in range(3):
             la.A[a, c] = la.M[a, 0] * la.RTT[0, c] + la.M[a, 1] * la.RTT[1, c] + la.M[a, 2] * la.RTT[2, c]
-    lu_solve(la.LU, la.piv, la.vt, la.col)
+    lu_solve(la.LU[:], la.piv[:], la.vt[:], la.col[:])
     for a in range(n):
         la.a[i, a] = la.col[a]
     V = la.V[i]
-    jv = manipulability(la.J, V, la.M, la.B, True)
+    jv = manipulability(la.J[:], V[:], la.M[:], la.B[:], np.bool_(True))
     if not jv > 0.0:
         return False
     best_direction_linear(la, V, r, dirs, la.g)
@@ -233,7 +233,7 @@ def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
             if v < worst:
                 worst = v
         scores[m] = worst
-        side = turn_side(la, sc.A, q_now, far, dirs[m]) if ranges else TURN_NONE
+        side = turn_side(la, sc.A, q_now, np.int64(far), dirs[m]) if ranges else TURN_NONE
         if worst > best_score:
             best_score = worst
             best = m

@@ -87,9 +87,9 @@ def best_direction(geo, q, A, r, dirs, V, w):
         d2 = r * dirs[i, 2]
         for k in range(n):
             q_probe[k] = q[k] + A[k, 0] * d0 + A[k, 1] * d1 + A[k, 2] * d2
-        chain_fk(fix_R, fix_p, tool_R, tool_p, q_probe, Rw, pw, RT, pT)
-        chain_jacobian(Rw, pw, pT, J)
-        jv = manipulability(J, V, M, B, False)
+        chain_fk(fix_R[:], fix_p[:], tool_R[:], tool_p[:], q_probe[:], Rw[:], pw[:], RT[:], pT[:])
+        chain_jacobian(Rw[:], pw[:], pT[:], J[:])
+        jv = manipulability(J[:], V[:], M[:], B[:], np.bool_(False))
         scores[i] = jv
         if jv > best_j:
             best_j = jv
@@ -144,7 +144,7 @@ def best_direction_linear(w, V, r, dirs, grad):
     for i in range(3):
         for k in range(n):
             qd_dir[k] = A[k, i]
-        chain_jacobian_dot(Rw, pw, pT, qd_dir, dJ, zd, vp, vT)
+        chain_jacobian_dot(Rw[:], pw[:], pT[:], qd_dir[:], dJ[:], zd[:], vp[:], vT[:])
         d_lo = 0.0
         d_hi = 0.0
         for r6 in range(J.shape[0]):

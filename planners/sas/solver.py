@@ -30,15 +30,15 @@ def basis_still_optimal(c, A, b, active, AB, piv, rhs, x, y, tol):
         for j in range(n):
             AB[i, j] = A[r, j]
         rhs[i] = b[r]
-    if lu_factor(AB, piv) == 0.0:
+    if lu_factor(AB[:], piv[:]) == 0.0:
         return False
-    lu_solve(AB, piv, rhs, x)
+    lu_solve(AB[:], piv[:], rhs[:], x[:])
     for i in range(n):
         for j in range(n):
             AB[j, i] = A[active[i], j]       # A_Bᵀ
-    if lu_factor(AB, piv) == 0.0:
+    if lu_factor(AB[:], piv[:]) == 0.0:
         return False
-    lu_solve(AB, piv, c, y)
+    lu_solve(AB[:], piv[:], c[:], y[:])
     for i in range(n):
         if not (y[i] >= -tol):
             return False

@@ -56,7 +56,7 @@ def cartesian_sample_record(n: int):
 @kernel
 def _sample(p, c, s, w, b):
     vt = w.vt
-    path_eval(p.P, s.s, w.p, w.R, vt[0], vt[1], vt[2])
+    path_eval(p.P[:], s.s, w.p[:], w.R[:], vt[0][:], vt[1][:], vt[2][:])
     status, ep, er = ik_newton(p, w.p, w.R, w.q, IK_ITERATIONS, w)
     w.ik_err = ep
     if status != IK_OK:
@@ -96,7 +96,7 @@ def _sample(p, c, s, w, b):
             w.jerk_drift[i] = 3.0 * bh * sdn * sdd + w.c[i] * sd3
     w.ds = ds
     w.sd1 = sdn
-    path_eval(p.P, s.s + ds, w.pn, w.Rn, vt[3], vt[4], vt[5])
+    path_eval(p.P[:], s.s + ds, w.pn[:], w.Rn[:], vt[3][:], vt[4][:], vt[5][:])
     if s.s < -1e-12 or s.s > p.length + 1e-12:   # beyond round-off of the filter's arrival
         b.flags |= F.OUTSIDE
     return 0

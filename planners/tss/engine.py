@@ -147,7 +147,7 @@ def scaling_step(k, law, path, constraints, cfg, st, sample, bnd, out):
         vlo = s.fout[8] if s.sd == s.fout[1] else 0.0
         alo = s.fout[9] if s.sdd == s.fout[2] else 0.0
         jerk_filter_step(s.s, s.sd, s.sdd, s.ref[0], s.ref[1], s.ref[2], c.T, f[0], f[1], f[2], f[3],
-                         f[4], f[5], s.fout)
+                         f[4], f[5], s.fout[:])
         if c.project_jerk != 0:
             j = s.fout[3]
             jp = projected_jerk(c, b, s.sdd, j)

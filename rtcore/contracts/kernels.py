@@ -33,7 +33,9 @@ import numba
 
 ROOT = Path(__file__).resolve().parents[2]
 _PACKAGES = ("planners", "rtcore", "sim_backends", "drivers", "tests")
-OPTIONS = {"cache": True, "nogil": True}
+# no C-callable (cfunc) wrapper: kernels are called from Python (the CPython wrapper) and from one
+# another, never through a C function pointer, and the wrapper was compiled for every signature
+OPTIONS = {"cache": True, "nogil": True, "no_cfunc_wrapper": True}
 # reassociation and contraction only: NaN/inf semantics kept (the LP's finiteness tests need them)
 FASTMATH = {"reassoc", "contract"}
 

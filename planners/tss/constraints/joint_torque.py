@@ -46,7 +46,7 @@ FD_STEP = 1.0e-5   # s: central-difference step of D; error O(FD_STEP^2), round-
 
 @kernel
 def _pose(con, q):
-    chain_fk(con.fix_R, con.fix_p, con.tool_R, con.tool_p, q, con.Rw, con.pw, con.RT, con.pT)
+    chain_fk(con.fix_R[:], con.fix_p[:], con.tool_R[:], con.tool_p[:], q[:], con.Rw[:], con.pw[:], con.RT[:], con.pT[:])
 
 
 @kernel
