@@ -244,6 +244,17 @@ def main(argv=None):
         print(f"tables written into {args.docs}")
 
 
+def _cost_table(first: str, rows) -> str:
+    """A p50/p99 table from (label, timings, ratio-to-the-first or None) rows of cycle_cost."""
+    L = [f"| {first} | p50 | p99 |" if first else "| | p50 | p99 |", "|---|---|---|"]
+    for label, t, ratio in rows:
+        p50, p99 = f"{t['p50_us']:.1f} µs", f"{t['p99_us']:.1f} µs"
+        if ratio is not None:
+            p50, p99 = f"{p50} (× {ratio[0]:.2f})", f"{p99} (× {ratio[1]:.2f})"
+        L.append(f"| {label} | {p50} | {p99} |")
+    return "\n".join(L)
+
+
 def _ratios(values) -> str:
     return ", ".join(f"{values[i]:.3g}" for i in (0, 1, 3))     # J1, J2, J4: the limited joints
 
@@ -277,11 +288,9 @@ def torque_tables(result) -> dict[str, str]:
                  f"{pl['max_tcp_error_mm']:.3g} / {pl['rms_tcp_error_mm']:.3g} |")
     out["future_torque_plant"] = "\n".join(L)
     c = result["cycle_cost"]
-    out["future_torque_cost"] = "\n".join([
-        "| TSS cycle | p50 | p99 |", "|---|---|---|",
-        f"| kinematic limits only | {c['free']['p50_us']:.1f} µs | {c['free']['p99_us']:.1f} µs |",
-        f"| with `joint_torque` | {c['torque']['p50_us']:.1f} µs (× {c['ratio_p50']:.2f}) | "
-        f"{c['torque']['p99_us']:.1f} µs (× {c['ratio_p99']:.2f}) |"])
+    out["future_torque_cost"] = _cost_table("TSS cycle", [
+        ("kinematic limits only", c["free"], None),
+        ("with `joint_torque`", c["torque"], (c["ratio_p50"], c["ratio_p99"]))])
     return out
 
 
@@ -333,13 +342,10 @@ def hybrid_tables(result) -> dict[str, str]:
                 L.append(f"| {v} | {labels[method]} | " + " | ".join(vals) + " |")
         out["future_hybrid_scan"] = "\n".join(L)
     c = result["cycle_cost"]
-    out["future_hybrid_cost"] = "\n".join([
-        "| | p50 | p99 |", "|---|---|---|",
-        f"| plain SAS cycle | {c['plain']['p50_us']:.1f} µs | {c['plain']['p99_us']:.1f} µs |",
-        f"| hybrid cycle (2.5 cm line) | {c['hybrid']['p50_us']:.1f} µs (× {c['ratio_p50']:.2f}) | "
-        f"{c['hybrid']['p99_us']:.1f} µs (× {c['ratio_p99']:.2f}) |",
-        f"| hybrid cycle (through the singular point) | {c['hybrid_singular_line']['p50_us']:.1f} µs | "
-        f"{c['hybrid_singular_line']['p99_us']:.1f} µs |"])
+    out["future_hybrid_cost"] = _cost_table("", [
+        ("plain SAS cycle", c["plain"], None),
+        ("hybrid cycle (2.5 cm line)", c["hybrid"], (c["ratio_p50"], c["ratio_p99"])),
+        ("hybrid cycle (through the singular point)", c["hybrid_singular_line"], None)])
     return out
 
 
