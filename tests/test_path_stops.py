@@ -105,16 +105,15 @@ def test_random_commands_tss(seed):
     assert_on_path_within_limits(cfg, rec)
 
 
-@pytest.mark.parametrize("name,seed", [("sas", 3), ("hybrid", 8), ("hybrid", 10), ("hybrid", 12),
-                                       pytest.param("hybrid", 4, marks=pytest.mark.xfail(
-    reason="open: resumed a few cm before the singular point, the hybrid turns the wrist the way its "
-           "range allows, but while Φ̇ builds the tilt the EBE's drift of joint 4 (q̈ at Φ̈ = 0) grows from 34 "
-           "to 92 rad/s² in 16 cycles at 0.4 m/s, past the shared 90: the LP loses its solution and the "
-           "reference would pass the acceleration limit, a joint-space stop (sas_fault) 1.6 mm off the line. "
-           "Seeds 2, 3, 9, 11, 13 end the same way; a smaller braking cap (0.05-0.5 m/s²) or an "
-           "acceleration term in it does not change the count", strict=False))])
+@pytest.mark.parametrize("name,seed", [("sas", 3), ("hybrid", 2), ("hybrid", 4), ("hybrid", 8), ("hybrid", 10),
+                                       ("hybrid", 12), pytest.param("hybrid", 3, marks=pytest.mark.xfail(
+    reason="open: seeds 3, 9 and 11 of 13 still end in a joint-space stop (sas_fault) after the EBE LP "
+           "loses its solution near the singular point, 0.1-4 mm off the line; seeds 2 and 4 did so "
+           "before the drift cap (hybrid.drift_knee)", strict=False))])
 def test_random_commands_sas(name, seed):
-    """hybrid seed 4 on the old code: stops, resumes and targets around the singular point walked
+    """hybrid seeds 2 and 4 without the drift cap (hybrid.drift_knee: 0): the EBE LP lost its
+    solution while the tilt built near the singular point, a joint-space stop. hybrid seed 4 on
+    older code: stops, resumes and targets around the singular point walked
     joints 4 and 6 (turning opposite near q5 = 0) from +-1.6 to +-3.45 rad, where the guard found
     no stop within joint_4's limit (-3.665) and stopped in joint space 0.91 mm off the line; the
     EBE's position term (sas.position_brake) keeps them able to stop before their limits."""

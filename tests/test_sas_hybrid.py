@@ -132,3 +132,25 @@ def test_om_speed_zero_is_the_programmed_speed_alone():
     except AssertionError:
         return
     assert independent_check(res, path)["violations"] > 0
+
+
+def test_drift_cap_slows_the_path_as_the_drift_takes_the_acceleration_budget():
+    """planners.sas.hybrid.drift_cap: |ṡ| ≤ f v with f = (1 − ρ) / (1 − κ) in [0, 1], ρ the largest
+    share of the shared acceleration limits the drift d_{k+1} takes (either sign)."""
+    from planners.records import view
+    from planners.sas.hybrid import drift_cap
+
+    sas = make_sas(path=scan_line(0.0, 0.05), solver="custom", hybrid={"drift_knee": 0.8})
+    hp, lim, ll, hs = sas.hybrid[0], sas.limits[0], sas.ll[0], sas.hs[0]
+    d_next = view(sas.hs).d_next
+    v, share = float(view(sas.ll).v_max), float(view(sas.hybrid).share)
+    hi = share * view(sas.limits).qdd_max
+    lo = share * view(sas.limits).qdd_min
+    for rho, sign, expected in ((0.5, 1, v), (0.8, 1, v), (0.9, 1, 0.5 * v), (0.9, -1, 0.5 * v), (1.0, 1, 0.0),
+                                (1.3, -1, 0.0)):
+        d_next[:] = 0.0
+        d_next[3] = rho * (hi[3] if sign > 0 else lo[3])
+        b = np.array([-v, v, -15.0, 15.0, -1000.0, 1000.0])
+        drift_cap(hp, lim, ll, hs, b)
+        assert b[1] == pytest.approx(expected, abs=1e-12) and b[0] == pytest.approx(-expected, abs=1e-12), (rho, b)
+        assert b[2:].tolist() == [-15.0, 15.0, -1000.0, 1000.0]

@@ -43,7 +43,8 @@ MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2":
 
 #: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS")
 HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.9, "q_bar": 0.0, "v_R": 0.4, "lookahead": 0.2,
-                   "lookahead_points": 8, "brake": 1.0, "joint_range": True, "om_speed": 0.4}
+                   "lookahead_points": 8, "brake": 1.0, "joint_range": True, "om_speed": 0.4,
+                   "drift_knee": 0.8}
 
 
 def hybrid_params(spec, ll, length: float):
@@ -74,7 +75,8 @@ def hybrid_params(spec, ll, length: float):
     lv = view(ll)
     hp = new_hybrid_params(share=h["share"], q_bar=h["q_bar"], v_R=h["v_R"], floor_s=1e-9 * max(1.0, lv.a_max),
                            floor_u=1e-9 * max(1.0, lv.j_max), lookahead=h["lookahead"], length=float(length),
-                           brake=h["brake"], joint_range=1.0 if h["joint_range"] else 0.0)
+                           brake=h["brake"], joint_range=1.0 if h["joint_range"] else 0.0,
+                           drift_knee=h["drift_knee"])
     return hp, math.radians(h["max_deviation_deg"]), points, float(h["om_speed"])
 
 

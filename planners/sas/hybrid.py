@@ -98,6 +98,32 @@ def braking_cap(hp, lim, st, la, b):
 
 
 @kernel
+def drift_cap(hp, lim, ll, hs, b):
+    """|ṡ| ≤ f v, f = (1 − ρ) / (1 − κ) clipped to [0, 1]: ρ the largest share of the shared
+    acceleration limits the drift d of q̈ (q̈ at s̈ = Φ̈ = 0) takes at k + 1, κ = hp.drift_knee.
+    Near the singular point the drift of a building tilt grows faster than s̈ can answer (d is
+    not a s̈); the path gives way before the LP loses its solution."""
+    rho = 0.0
+    for j in range(hs.d_next.shape[0]):
+        lo = hp.share * lim.qdd_min[j]
+        hi = hp.share * lim.qdd_max[j]
+        d = hs.d_next[j]
+        r = d / hi if d > 0.0 else d / lo
+        if r > rho:
+            rho = r
+    if rho <= hp.drift_knee:
+        return
+    f = (1.0 - rho) / (1.0 - hp.drift_knee)
+    if f < 0.0:
+        f = 0.0
+    cap = f * ll.v_max
+    if b[1] > cap:
+        b[1] = cap
+    if b[0] < -cap:
+        b[0] = -cap
+
+
+@kernel
 def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T, hold):
     """The time-law step to k + 1 within the hybrid bounds (module doc); returns the hybrid state's flags.
     ``hold`` (a controlled stop): R- = R+ = 0, the filter brings s-dot to rest within the same
@@ -133,6 +159,8 @@ def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T, hold):
                                         rate * lim.qdd_max[j], b[4], b[5])
     if hp.brake > 0.0:
         braking_cap(hp, lim, st, la, b)
+    if hp.drift_knee > 0.0:
+        drift_cap(hp, lim, ll, hs, b)
     if hp.q_bar > 0.0:
         downscale_velocity(st.q[WRIST] + T * st.qd[WRIST], st.time_law[1], hp.q_bar, hp.v_R, b)
     flags = 0

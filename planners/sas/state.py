@@ -71,12 +71,14 @@ HYBRID_PARAMS_FIELDS = [
     ("length", "f8"),       # path length
     ("brake", "f8"),        # m/s² the braking cap plans with (0: no cap; planners.sas.hybrid.braking_cap)
     ("joint_range", "f8"),  # 1.0: the look-ahead keeps the wrist's turn within the joint ranges (0: not)
+    ("drift_knee", "f8"),   # share of the acceleration budget the drift may take before ṡ yields (0: off)
 ]
 
 
-def new_hybrid_params(share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range=1.0) -> np.ndarray:
+def new_hybrid_params(share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range=1.0,
+                      drift_knee=0.0) -> np.ndarray:
     rec = new_record(HYBRID_PARAMS_FIELDS)
-    rec[0] = (share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range)
+    rec[0] = (share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range, drift_knee)
     return rec
 
 
