@@ -76,8 +76,7 @@ def main(argv=None) -> int:
         rev = subprocess.run(["git", "-C", str(args.before), "rev-parse", "--short", "HEAD"], capture_output=True,
                              text=True).stdout.strip() or "?"
         replace_block(args.docs, "quanser_before_after", table,
-                      command=command_line().replace(str(sys.argv[sys.argv.index("--before") + 1]),
-                                                     f"<a checkout of {rev}>") if "--before" in sys.argv else None)
+                      command=command_line().replace(str(args.before), f"<a checkout of {rev}>"))
     return 0
 
 

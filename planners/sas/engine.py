@@ -67,6 +67,8 @@ def hybrid_params(spec, ll, length: float):
         raise ParamError("hybrid.max_deviation_deg", f"{h['max_deviation_deg']}: expected 0 < value <= 90")
     if not 0.0 < h["share"] < 1.0:
         raise ParamError("hybrid.share", f"{h['share']}: expected 0 < share < 1 (the rest is the LP's room)")
+    if not 0.0 <= h["drift_knee"] < 1.0:
+        raise ParamError("hybrid.drift_knee", f"{h['drift_knee']}: expected 0 <= value < 1 (0: no drift cap)")
     if h["v_R"] <= 0.0:
         raise ParamError("hybrid.v_R", "must be > 0")
     points = int(h["lookahead_points"])

@@ -80,8 +80,6 @@ def turn_side(la, A, q, far, d):
             continue
         y = la.q[far, a] + (math.pi if flip else 0.0)    # the same wrist with q5 of the present sign
         up = (y - q[a]) % two_pi                         # turn up to the nearest lift of y, in [0, 2π)
-        if up < 0.0:
-            up += two_pi
         if up < 0.5 * math.pi or up > 1.5 * math.pi:     # no turn ahead for this joint
             continue
         end = q[a] + up if rate > 0.0 else q[a] + up - two_pi

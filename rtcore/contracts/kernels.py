@@ -54,8 +54,8 @@ _extra_files: dict[str, Path] = {}
 
 
 class _RandomIds:
-    """numba's FunctionIdentity counter, but a random 63-bit start per process and a stride:
-    the uids of two processes meet with a probability of about (functions)² / 2⁶³."""
+    """numba's FunctionIdentity counter from a random 62-bit start per process: the uids of two
+    processes that each compile m functions meet with a probability of about 2 m / 2⁶²."""
 
     def __init__(self):
         self._next = secrets.randbits(62) + 1
