@@ -90,6 +90,7 @@ def test_hybrid_off_is_the_plain_sas():
 def test_hybrid_option_errors_name_the_key():
     for bad, word in (({"shar": 0.5}, "shar"), ({"share": 1.0}, "share"), ({"max_deviation_deg": -1}, "max_deviation_deg"),
                       ({"drift_knee": 1.0}, "drift_knee"), ({"joint_range": "maybe"}, "joint_range"),
+                      ({"rest_hold": 1}, "rest_hold"),
                       ("yes", "hybrid")):
         with pytest.raises(ValueError, match=word):
             make_sas(path=scan_line(0.0, 0.05), solver="custom", hybrid=bad)

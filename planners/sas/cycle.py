@@ -41,6 +41,9 @@ REF_VELOCITY = 1      # published joint velocity outside the true limits
 REF_ACCELERATION = 2  # published joint acceleration outside the true limits
 REF_NONFINITE = 4
 
+#: |ṡ|, |s̈| at or below this: the time-law is at rest (as the blocks count it)
+REST = 1e-9
+
 
 @kernel
 def sas_prepare(chain, P, tun, lim, st, sc, lp):
@@ -121,6 +124,12 @@ def sas_lp_arrays(tun, st, sc, lp):
     speed = om_speed(tun, st, sc)
     modify(on, speed, st.inv_j[0], tun.lambda1, tun.lambda2, best, sc.dirs, st.phi_hat)
     cap_deviation(st.phi_hat, tun.max_dev)
+    if (tun.rest_hold > 0.0 and abs(st.time_law[1]) <= REST and abs(st.time_law[2]) <= REST
+            and st.inv_j[0] >= tun.a_bar):
+        # at rest where a = 1/j is above eq. 4.5's ā, the path no longer needs the tilt, but
+        # taking it back turns the wrist into its singular configuration: the NFS brings Φ̇ to rest
+        for i in range(3):
+            st.phi_hat[i] = st.phi[i]
     for i in range(3):
         sc.phi_err[i] = st.phi_hat[i] - st.phi[i]
     fill_lp(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, sc.phi_err, on, lp.c, lp.A, lp.b)

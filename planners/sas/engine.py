@@ -44,14 +44,14 @@ MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2":
 #: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS")
 HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.9, "q_bar": 0.0, "v_R": 0.4, "lookahead": 0.2,
                    "lookahead_points": 8, "brake": 1.0, "joint_range": True, "om_speed": 0.4,
-                   "drift_knee": 0.8}
+                   "drift_knee": 0.8, "rest_hold": True}
 
 
 def hybrid_params(spec, ll, length: float):
     """(hybrid-parameters record or None, Φ̂ cap in rad, look-ahead points, the OM's least speed in
-    m/s) from the ``hybrid`` option (None/False: off)."""
+    m/s, the rest hold) from the ``hybrid`` option (None/False: off)."""
     if spec is None or spec is False:
-        return None, math.inf, 1, 0.0
+        return None, math.inf, 1, 0.0, False
     if spec is True:
         spec = {}
     if not isinstance(spec, dict):
@@ -61,7 +61,7 @@ def hybrid_params(spec, ll, length: float):
         raise ParamError(f"hybrid.{sorted(unknown)[0]}", f"unknown key (known: {sorted(HYBRID_DEFAULTS)})")
     h = dict(HYBRID_DEFAULTS)
     for key, val in spec.items():
-        h[key] = (boolean(val, f"hybrid.{key}") if key == "joint_range" else
+        h[key] = (boolean(val, f"hybrid.{key}") if key in ("joint_range", "rest_hold") else
                   number(val, f"hybrid.{key}", nonneg=True))
     if not 0.0 < h["max_deviation_deg"] <= 90.0:
         raise ParamError("hybrid.max_deviation_deg", f"{h['max_deviation_deg']}: expected 0 < value <= 90")
@@ -79,7 +79,7 @@ def hybrid_params(spec, ll, length: float):
                            floor_u=1e-9 * max(1.0, lv.j_max), lookahead=h["lookahead"], length=float(length),
                            brake=h["brake"], joint_range=1.0 if h["joint_range"] else 0.0,
                            drift_knee=h["drift_knee"])
-    return hp, math.radians(h["max_deviation_deg"]), points, float(h["om_speed"])
+    return hp, math.radians(h["max_deviation_deg"]), points, float(h["om_speed"]), bool(h["rest_hold"])
 
 
 @dataclass
@@ -132,7 +132,7 @@ class SAS:
         self.ll = new_time_law_limits(*v_a_j)
         if min(v_a_j) <= 0:
             raise ParamError("longitudinal_limits", "velocity, acceleration and jerk must be > 0")
-        self.hybrid, max_dev, points, self._om_floor = hybrid_params(hybrid, self.ll, path.length)
+        self.hybrid, max_dev, points, self._om_floor, rest_hold = hybrid_params(hybrid, self.ll, path.length)
         # the plain SAS's stops, resumes and target changes: the hybrid's time-law bounds (joint
         # rows of eqs. 3.36-3.37 on the modified motion) without its look-ahead and braking cap
         self._hp_transition = (self.hybrid if self.hybrid is not None else
@@ -140,7 +140,8 @@ class SAS:
         self.hold = False        # a controlled stop: s-dot to rest within the time-law bounds
         self.transition = False  # plain SAS: the time-law is not the programmed one (see step)
         self.tuning = new_tuning(period=self.period, **t, max_dev=max_dev,
-                                 om_speed=max(v_a_j[0], self._om_floor) if self.hybrid is not None else 0.0)
+                                 om_speed=max(v_a_j[0], self._om_floor) if self.hybrid is not None else 0.0,
+                                 rest_hold=rest_hold)
         self.hs = new_hybrid_state(kin.n)
         self.la = new_lookahead(points, kin.n, len(DIRECTIONS), position_limits)
         self.hybrid_flags = 0

@@ -34,12 +34,14 @@ TUNING_FIELDS = [
     ("hold", "f8"),         # s the alarm stays raised after its last trigger (not in the seed)
     ("max_dev", "f8"),      # cap on ‖Φ̂‖, rad (the hybrid's; inf: the plain SAS)
     ("om_speed", "f8"),     # the OM's amplitude uses max(‖v_T‖, om_speed) (the hybrid: the programmed speed)
+    ("rest_hold", "f8"),    # 1: at rest on alarm Φ̂ = Φ, the deviation is kept (the hybrid's; 0: the seed's)
 ]
 
 
-def new_tuning(period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev=math.inf, om_speed=0.0) -> np.ndarray:
+def new_tuning(period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev=math.inf, om_speed=0.0,
+               rest_hold=False) -> np.ndarray:
     rec = new_record(TUNING_FIELDS)
-    rec[0] = (period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev, om_speed)
+    rec[0] = (period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev, om_speed, 1.0 if rest_hold else 0.0)
     return rec
 
 
