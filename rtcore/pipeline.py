@@ -14,6 +14,7 @@ import numpy as np
 from rtcore.config import ConfigError, TargetSpec, TypeSpec, resolve_type
 from rtcore.contracts.block import Block, overrides
 from rtcore.contracts.errors import ParamError
+from rtcore.contracts.signals import lay_out
 from rtcore.contracts.vocabulary import STANDARD_SIGNALS
 
 __all__ = ["Block", "Pipeline", "build_block"]
@@ -94,9 +95,7 @@ class Pipeline:
         for sig, length in sizes.items():
             self.layout.append((sig, offset, length))
             offset += length
-        self.bank = np.zeros(offset, dtype=np.float64)
-        self.signals: dict[str, np.ndarray] = {
-            sig: self.bank[off:off + length] for sig, off, length in self.layout}
+        self.bank, self.signals = lay_out(sizes)
         for _, block in members:
             block.bind(self.signals)
         self._event_sources = [b for _, b in members if overrides(b, "events")]

@@ -21,6 +21,7 @@ from rtcore.contracts.errors import ParamError
 from rtcore.contracts.params import integer, joint_vector, mapping, number, required, text, unknown_keys
 
 from rtcore.contracts.quanser import IDCGains, idc_voltage
+from rtcore.contracts.signals import lay_out
 from sim_backends.quanser_kalman import KalmanVelocityEstimator
 from rtcore.contracts.block import Block
 
@@ -234,11 +235,12 @@ class QuanserPlant(Block):
 
 
 def make_signals(blocks, extra: dict[str, int] | None = None) -> dict[str, np.ndarray]:
-    """Preallocate every signal the blocks declare (for scripts stepping blocks directly)."""
-    sig: dict[str, np.ndarray] = {}
+    """Preallocate every signal the blocks declare (for scripts stepping blocks directly), in one
+    bank as a pipeline lays them out (rtcore.contracts.signals)."""
+    sizes: dict[str, int] = {}
     for b in blocks:
         for key, n in b.outputs.items():
-            sig.setdefault(key, np.zeros(n))
+            sizes.setdefault(key, int(n))
     for key, n in (extra or {}).items():
-        sig.setdefault(key, np.zeros(n))
-    return sig
+        sizes.setdefault(key, int(n))
+    return lay_out(sizes)[1]

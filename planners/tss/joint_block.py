@@ -7,6 +7,7 @@ import numpy as np
 
 from rtcore.contracts.kernels import bound_to, kernel
 from rtcore.contracts.block import Block
+from rtcore.contracts.signals import slot, slots
 from rtcore.contracts.vocabulary import FLAG_SCALED, SPEED, CommandSpec
 
 from planners.paths.joint import PATHS, make_path
@@ -34,22 +35,29 @@ BOUNDS_COLUMNS = ("R-", "R+", "S-", "S+", "U-", "U+", "R~-", "R~+", "S~-", "S~+"
 
 
 
+#: the block's signals in its slot table (rtcore.contracts.signals): outputs, then the inputs
+OUTPUTS = ("q_ref", "qd_ref", "qdd_ref", "tss_u", "tss_bounds", "tss_psi", "flags")
+
+
 @kernel
-def _cycle(k, inputs, outputs, meas, law, path, constraints, cfg, st, sample, bnd, out):
-    """The block's cycle in one call: controller state in, engine cycle, signals out."""
-    if meas.shape[0] == len(inputs):
+def _cycle(k, bank, table, meas, law, path, constraints, cfg, st, sample, bnd, out):
+    """The block's cycle in one call: controller state in (the slots after OUTPUTS, when the
+    model reads them), engine cycle, signals out."""
+    n_out = len(OUTPUTS)
+    if meas.shape[0] == table.shape[0] - n_out:
         for row in range(meas.shape[0]):
-            src = inputs[row]
+            src = slot(bank, table, n_out + row)
             for i in range(meas.shape[1]):
                 meas[row, i] = src[i]
     status, ended = scaling_step(k, law, path, constraints, cfg, st, sample, bnd, out)
-    _write_signals(outputs, st, bnd, out)
+    _write_signals(bank, table, st, bnd, out)
     return status, ended
 
 
 @kernel
-def _write_signals(outputs, st, bnd, out):
-    q, qd, qdd, u, bs, psi, flags = outputs
+def _write_signals(bank, table, st, bnd, out):
+    q, qd, qdd = slot(bank, table, 0), slot(bank, table, 1), slot(bank, table, 2)
+    u, bs, psi, flags = slot(bank, table, 3), slot(bank, table, 4), slot(bank, table, 5), slot(bank, table, 6)
     copy_references(out, q, qd, qdd)
     s = st[0]
     b = bnd[0]
@@ -181,7 +189,6 @@ class JointTSSBlock(Block):
 
     def bind(self, signals: dict[str, np.ndarray]) -> None:
         self._sig = signals
-        self._in = [signals[k] for k in self.inputs]
         self._q_ref = signals["q_ref"]
         self._qd_ref = signals["qd_ref"]
         self._qdd_ref = signals["qdd_ref"]
@@ -189,10 +196,8 @@ class JointTSSBlock(Block):
         self._u = signals["tss_u"]
         self._bnd = signals["tss_bounds"]
         self._psi = signals["tss_psi"]
-        self._outputs = (self._q_ref, self._qd_ref, self._qdd_ref, self._u, self._bnd, self._psi,
-                         self._flags)
         # without voltage limits nothing is read: an empty meas leaves the inputs alone
-        self._inputs = tuple(self._in) if self._in else (self._flags,)
+        self._bank, self._table = slots(signals, OUTPUTS + tuple(self.inputs))
         self._meas = self.tss.meas if self.tss.meas is not None else np.zeros((0, self.tss.n))
         t = self.tss
         self._records = (t.law_record, t.path_record, t.constraints, t.cfg, t.state, t.sample,
@@ -206,14 +211,14 @@ class JointTSSBlock(Block):
 
     def step(self, k: int) -> None:
         if self._cycle is None:
-            self._cycle = bound_to(_cycle, k, self._inputs, self._outputs, self._meas, *self._records)
-        status, ended = self._cycle(k, self._inputs, self._outputs, self._meas, *self._records)
+            self._cycle = bound_to(_cycle, k, self._bank, self._table, self._meas, *self._records)
+        status, ended = self._cycle(k, self._bank, self._table, self._meas, *self._records)
         if ended:
             st = self._st
             self._events.append(TSS_PERIOD(cycle=int(st["n_periods"]), psi=float(st["psi"]), e=float(st["e_prev"])))
 
     def _write(self) -> None:
-        _write_signals(self._outputs, self.tss.state, self.tss.bounds, self.tss.out)
+        _write_signals(self._bank, self._table, self.tss.state, self.tss.bounds, self.tss.out)
 
     # controlled stop (the runtime's stop protocol, rtcore.pipeline): category 2, on the path
     def controlled_stop(self, reason: str) -> bool:
