@@ -18,6 +18,11 @@ The standard types are decoded (and normalized) here, whichever block takes them
   returns each block to the bounds of its own configuration (e.g. ``bounds_scale``). A block
   refuses bounds from which its present state could not stop within the hard limits.
 
+- ``move_l``/``move_c``/``move_j`` (planners.moves.spec, the same parser as a program file):
+  positions 3 finite numbers, an orientation in the path configs' forms (normalized to a 3x3
+  matrix), a speed > 0 (m/s; a move_j's a fraction in (0, 1]), a move_j's ``q`` within the
+  position limits; whether the move is reachable from where it starts is the block's to say.
+
 Other types a block declares reach it with their keys checked (names, required ones) and their
 values validated by the block (e.g. ``tss_set`` of the joint TSS). ``id`` (optional everywhere, a
 string of <= 64 chars or an integer) is echoed in the events. docs/runtime.md lists them all.
@@ -29,7 +34,8 @@ import math
 from typing import Any, NamedTuple
 
 from rtcore.config import TargetSpec
-from rtcore.contracts.vocabulary import RUNTIME_COMMANDS, STANDARD_COMMANDS, CommandSpec
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.vocabulary import MOVE_COMMANDS, RUNTIME_COMMANDS, STANDARD_COMMANDS, CommandSpec
 
 MAX_PAYLOAD_BYTES = 16384
 MAX_ID_LENGTH = 64
@@ -197,6 +203,19 @@ def _decode_q(q: Any, target: TargetSpec) -> list[float]:
     return qs
 
 
+def _decode_move(ctype: str, obj: dict, target: TargetSpec) -> dict:
+    from planners.moves.spec import parse_move
+
+    args = {k: v for k, v in obj.items() if k not in ("type", "id")}
+    try:
+        move = parse_move(ctype, args, target.n, (target.position_min, target.position_max))
+    except ParamError as exc:
+        raise _Reject(f"{ctype}: {exc}") from None
+    out = move.as_command()
+    del out["type"]
+    return out
+
+
 class CommandDecoder:
     """Decodes commands for one pipeline: the runtime's and those its blocks declare."""
 
@@ -259,6 +278,8 @@ class CommandDecoder:
                 cmd["factor"] = f
             elif ctype == "bounds":
                 cmd.update(_decode_bounds(obj, self.target))
+            elif ctype in MOVE_COMMANDS:
+                cmd.update(_decode_move(ctype, obj, self.target))
             else:
                 cmd.update({k: v for k, v in obj.items() if k not in ("type", "id")})
             return cmd, None

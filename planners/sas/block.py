@@ -32,8 +32,13 @@ from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
 from planners.sas.engine import SAS
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.hybrid import SCALED as HYBRID_SCALED
+from planners.moves.joint_move import JointMove
+from planners.moves.paths import MoveRefused, move_path
+from planners.moves.program import Program, Segment, joint_goal
+from planners.moves.reach import march
+from planners.moves.spec import MOVE_KINDS, Move, parse_program
 from rtcore.contracts.block import Block
-from rtcore.contracts.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, PATH_TARGET
+from rtcore.contracts.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, MOVE_COMMANDS, PATH_TARGET
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
 from rtcore.contracts.params import (boolean, choice, integer, joint_vector, mapping, number, required, text,
@@ -53,7 +58,7 @@ FLAG_STOPPING = BLOCK_FLAG_BASE << 2     # path-consistent stop in progress
 FLAG_JOINT_STOP = BLOCK_FLAG_BASE << 3   # joint-space stop (fault or a reference that would leave the limits)
 
 _PARAM_KEYS = {"path", "q_seed", "time_law", "longitudinal_limits", "sas", "cross_check", "margin",
-               "solver", "enabled", "urdf", "tool_frame", "name", "stop_on_infeasible", "hybrid"}
+               "solver", "enabled", "urdf", "tool_frame", "name", "stop_on_infeasible", "hybrid", "program"}
 _REST = 1e-9
 #: jerk of the joint-space stop (rad/s³): the seed's Table 3.2 value; a steeper one would pass the
 #: guard's windows but not the second differences of q
@@ -90,8 +95,24 @@ class SASBlock(Block):
     commands = {"target": PATH_TARGET}
 
     def __init__(self, sas: SAS, time_law: dict | None = None, cross_check: dict | None = None,
-                 name: str = "sas", stop_on_infeasible: bool = True):
+                 name: str = "sas", stop_on_infeasible: bool = True, program: list[Move] | None = None,
+                 position_limits=None):
         self.name = name
+        # commanded moves (planners.moves): with a ``program`` param the block executes moves, each
+        # a segment from rest to rest; the SAS re-plans on the move's path at its start (set_path)
+        self.program = None if program is None else Program(name)
+        self._moves = list(program or ())
+        self._base_path, self._base_q = sas.path, sas.q_start.copy()
+        self._v_config = float(view(sas.ll).v_max)
+        self._position_limits = position_limits
+        if self.program is not None:
+            self.commands = {**type(self).commands, **MOVE_COMMANDS}
+            n = sas.kin.n
+            tl = view(sas.true_limits)
+            lim = np.vstack([tl.qd_min, tl.qd_max, tl.qdd_min, tl.qdd_max, np.full(n, -STOP_JERK),
+                             np.full(n, STOP_JERK)]) * sas.margin
+            self._joint = JointMove(n, sas.period, lim, sas.q_start)
+            self._joint.warm_up(sas.q_start.copy())
         self.stop_on_infeasible = bool(stop_on_infeasible)
         self.sas = sas
         n = sas.kin.n
@@ -131,8 +152,13 @@ class SASBlock(Block):
                   enabled=boolean(params.get("enabled", True), "enabled"), hybrid=params.get("hybrid"),
                   position_limits=None if target is None else np.vstack([target.position_min, target.position_max]))
         check_initial_at_path_start(target, sas.q_start)
+        pos = None if target is None else np.vstack([target.position_min, target.position_max])
+        program = None
+        if "program" in params:
+            with under("program"):
+                program = parse_program(params["program"], kin.n, pos)
         return cls(sas, params.get("time_law"), params.get("cross_check"), text(params.get("name", "sas"), "name"),
-                   boolean(params.get("stop_on_infeasible", True), "stop_on_infeasible"))
+                   boolean(params.get("stop_on_infeasible", True), "stop_on_infeasible"), program, pos)
 
     # ---- contract ----------------------------------------------------------------------------
     def bind(self, signals: dict) -> None:
@@ -150,9 +176,12 @@ class SASBlock(Block):
         self._write_rest()
 
     def reset(self) -> None:
+        if self.program is not None:
+            self.sas.set_path(self._base_path, self._base_q)
+            self.sas.set_programmed_speed(self._v_config)
         self.sas.reset(0.0)
-        self.cyclic = self.cyclic_config
-        self.goal = self.sas.path.length
+        self.cyclic = self.cyclic_config and self.program is None
+        self.goal = self.sas.path.length if self.program is None else 0.0
         self.sas.state.target[0] = self.goal
         self.stopping = None          # reason of a path-consistent stop in progress
         self.faulted = None
@@ -168,6 +197,8 @@ class SASBlock(Block):
         self._stop_request = None     # a stop of its own, for the runtime (stop_request)
         if self._sig is not None:
             self._write_rest()
+        if self.program is not None:
+            self._reset_program()
 
     def _write_rest(self):
         st = self.sas.state
@@ -186,6 +217,8 @@ class SASBlock(Block):
             self._step_joint_stop()
             return
         if self._rejoin is not None and self._step_rejoin():
+            return
+        if self.program is not None and self._step_program():
             return
         sas = self.sas
         st = sas.state
@@ -256,6 +289,99 @@ class SASBlock(Block):
             lp = view(sas.lp)
             self.cross.offer(k, lp.c, lp.A, lp.b, float(lp.c @ lp.x))
 
+    # ---- commanded moves (planners.moves) -----------------------------------------------------
+    def _reset_program(self) -> None:
+        """At rest at the configured path's start, the program's moves queued (as accepted)."""
+        self.program.clear()
+        self._joint.rest_at(self.sas.state.q_next)
+        self._joint.active = False
+        for i, move in enumerate(self._moves):
+            try:
+                self.program.add(self._prepare, move)
+            except MoveRefused as exc:
+                raise ParamError(f"program[{i}]", str(exc)) from None
+
+    def _present_q(self) -> np.ndarray | str:
+        q = self.program.tail_q()
+        if q is not None:
+            return q
+        if self._joint.active:
+            return self._joint.x.copy() if self._joint.at_rest() else "the joint move is not at rest"
+        tl = self.sas.state.time_law
+        if abs(tl[1]) > _REST or abs(tl[2]) > _REST or not self._still():
+            return "the block is moving along its path: send moves at rest (or after a stop)"
+        return self._q.copy() if self._sig is not None else self.sas.state.q_next.copy()
+
+    def _still(self) -> bool:
+        """The orientation modifier at rest too (Φ̇ = 0, the joints at rest): where the SD alarm
+        holds near a singular pose Φ may stay off zero at rest; the next path starts from it."""
+        st = self.sas.state
+        return bool(np.all(np.abs(st.phid) < 1e-9) and (self._sig is None or np.all(np.abs(self._qd) < 1e-9)))
+
+    def _prepare(self, move: Move, index: int) -> Segment:
+        """The segment of ``move`` from the end of the queue: its path checked reachable (a
+        singular crossing is the SAS's to handle), or a joint move's goal."""
+        q0 = self._present_q()
+        if isinstance(q0, str):
+            raise MoveRefused(q0)
+        kin = self.sas.kin
+        p0, R0 = kin.fk(q0)
+        if move.kind == "move_j":
+            q1 = joint_goal(kin, move, q0, R0, self._position_limits)
+            return Segment(index, move, q_start=q0, q_end=q1, speed=move.speed or 1.0)
+        v = self._v_config if move.speed is None else move.speed
+        if v > self._v_config * (1 + 1e-12):
+            raise MoveRefused(f"{move.kind}: speed {v:g} m/s above the longitudinal velocity limit "
+                              f"{self._v_config:g} m/s")
+        path = move_path(move, p0, R0)
+        try:
+            q1, crossings = march(kin, path, q0, self._position_limits)
+        except MoveRefused as exc:
+            raise MoveRefused(f"{move.kind} refused: {exc}") from None
+        R1 = R0 if move.orientation is None else move.orientation
+        seg = Segment(index, move, path, q_start=q0, q_end=q1, speed=v, R_end=R1)
+        seg.notes = [f"singular crossing at s = {s:.4f} m" for s in crossings]
+        return seg
+
+    def _start_segment(self, seg: Segment) -> None:
+        q = self._q.copy()
+        if seg.path is None:
+            self._joint.start(q, seg.q_end, seg.speed)
+            return
+        # from the pose the SAS is at: the position is the planned one, the orientation may be off
+        # by the Φ held at rest (SD alarm); the path's SLERP takes it to the move's orientation
+        p0, R0 = self.sas.kin.fk(q)
+        seg.path = move_path(seg.move, p0, R0, seg.R_end)
+        self.sas.set_path(seg.path, q)
+        self.sas.set_programmed_speed(seg.speed)
+        self.goal = seg.path.length
+        self.sas.state.target[0] = self.goal
+        self._joint.active = False
+
+    def _segment_over(self) -> bool:
+        if self._joint.active:
+            return self._joint.done()
+        return (self.stopping is None and self.goal == self.sas.path.length and self._rest()
+                and self._still())
+
+    def _step_program(self) -> bool:
+        """Segment boundaries; True when this sample is a joint move's (published here)."""
+        prog = self.program
+        if prog.current is not None and self._segment_over():
+            prog.finish()
+        if prog.current is None and prog.queue and self.stopping is None:
+            self._start_segment(prog.start_next())
+        if self._joint.active:
+            self._joint.step(self._q, self._qd, self._qdd)
+            self._flags[0] = float(FLAG_STOPPING) if self.stopping is not None else 0.0
+            return True
+        return False
+
+    def _progress(self) -> float:
+        if self._joint.active:
+            return self._joint.progress()
+        return float(self.sas.state.time_law[0]) / self.sas.path.length
+
     # ---- controlled stop protocol (runtime) ------------------------------------------------
     def controlled_stop(self, reason: str) -> bool:
         """Bring s-dot to rest on the path (R+- = 0, the target waits) within the time-law bounds
@@ -263,6 +389,10 @@ class SASBlock(Block):
         nominal 15 m/s^2 near the singularity would leave the EBE no solution."""
         if self.faulted is not None:
             return False
+        if self.program is not None and self._joint.active:
+            self._joint.stop()
+            self.stopping = str(reason)
+            return True
         if self.stopping is None:
             self.sas.begin_transition()
             self.sas.hold = True
@@ -280,6 +410,8 @@ class SASBlock(Block):
     def at_rest(self) -> bool:
         if self.faulted is not None:
             return self._stop_bank is not None and bool(np.all(np.abs(self._qd) < 1e-9))
+        if self.program is not None and self._joint.active:
+            return self._joint.held and self._joint.at_rest()
         return self.stopping is not None and self._rejoin is None and self._held_rest()
 
     def resume(self) -> str | None:
@@ -288,6 +420,10 @@ class SASBlock(Block):
             return f"block fault: {self.faulted}; send reset, then resume"
         if self._rejoin is not None:
             return "returning to the path after the reset: resume once at rest"
+        if self.program is not None and self._joint.active:
+            self._joint.resume()
+            self.stopping = None
+            return None
         if self.stopping is None:
             return None
         self.stopping = None
@@ -362,10 +498,22 @@ class SASBlock(Block):
             return "expected a command mapping with 'type'"
         if self.faulted is not None:
             return f"block fault: {self.faulted}; send reset, then resume"
+        if cmd["type"] in MOVE_KINDS:
+            if self.program is None:
+                return f"{cmd['type']}: this block executes its configured path (give it a program param to take moves)"
+            try:
+                self.program.add(self._prepare, Move.from_command(cmd))
+            except MoveRefused as exc:
+                return str(exc)
+            return None
         if cmd["type"] == "target":
+            if self.program is not None and self._joint.active:
+                return "target: the block is at a joint move's end, on no path (send a move)"
             s, reason = path_target(cmd.get("params"), self.sas.path.length)
             if reason is not None:
                 return reason
+            if s is None and self.program is not None:
+                return "target: a block executing moves has no cyclic time-law (params {'s': metres} on the present move)"
             if s is None:
                 self.cyclic = True
                 return None
@@ -390,10 +538,15 @@ class SASBlock(Block):
                "solver": self.sas.solver_name}
         if self.cross is not None:
             out["cross_check"] = self.cross.status()
+        if self.program is not None:
+            out["program"] = self.program.status(self._progress())
         return out
 
     def events(self) -> list[dict]:
         ev, self._events = self._events, []
+        if self.program is not None and self.program.events:
+            ev.extend(self.program.events)
+            self.program.events = []
         if self.cross is not None:
             ev.extend(self.cross.drain())
         return ev

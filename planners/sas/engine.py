@@ -181,6 +181,20 @@ class SAS:
         if self.hybrid is not None:
             view(self.tuning).om_speed = max(float(v), self._om_floor)
 
+    def set_path(self, path: Path, q_guess) -> None:
+        """Another path, at rest at its start in the configuration nearest ``q_guess`` (a commanded
+        move, planners.moves): the kernels take the segment table as an array, so a table of any
+        length keeps their types and nothing compiles. Raises ValueError if the IK fails there."""
+        p0, R0, *_ = path.evaluate(0.0)
+        q = self.kin.ik(p0, R0, np.asarray(q_guess, dtype=float))
+        self.path = path
+        self.P = path.packed
+        for hp in (self.hybrid, self._hp_transition):
+            if hp is not None:
+                view(hp).length = float(path.length)
+        self.q_start = q
+        self.reset(0.0)
+
     def reset(self, s0: float = 0.0, q_guess=None) -> None:
         self.st[...] = 0
         st = self.state

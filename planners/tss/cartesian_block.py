@@ -5,18 +5,22 @@ import math
 
 import numpy as np
 
-from rtcore.contracts.kernels import kernel
+from rtcore.contracts.kernels import bound_to, kernel
 from planners.kinematics.arm import arm_from_params
 from planners.paths.cartesian import Path
 from planners.time_laws.shuttle import ShuttleLaw, path_target
 from planners.tss import flags as F
 from rtcore.contracts.block import Block
-from rtcore.contracts.vocabulary import BOUNDS, FLAG_SCALED, PATH_TARGET, SPEED
+from rtcore.contracts.vocabulary import BOUNDS, FLAG_SCALED, MOVE_COMMANDS, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.constraints.joint_limits import joint_limit_bounds
 from planners.tss.engine import OK, STATUS_TEXT, copy_references, scaling_step
-from planners.tss.path_check import check_initial_at_path_start
+from planners.tss.path_check import PathRefused, check_initial_at_path_start, check_path
+from planners.moves.joint_move import JointMove
+from planners.moves.paths import MoveRefused, move_path
+from planners.moves.program import Program, Segment, joint_goal
+from planners.moves.spec import MOVE_KINDS, Move, parse_program
 from planners.tss.limits import limit_pairs, longitudinal_limits, target_limit_pair
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
@@ -51,7 +55,7 @@ def _write_signals(outputs, st, bnd, sample, out):
 
 _PARAM_KEYS = {"mode", "path", "q_seed", "cartesian_limits", "longitudinal_limits", "singularity",
                "local_scaling", "margin", "time_law", "urdf", "tool_frame", "predict", "constraints", "stop_overrun",
-               "name"}
+               "name", "program"}
 
 
 def _limits_from_target(target: TargetSpec | None, n: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -99,9 +103,20 @@ class CartesianTSSBlock(Block):
     inputs: tuple = ()
     commands = {"target": PATH_TARGET, "speed": SPEED, "bounds": BOUNDS}
 
-    def __init__(self, tss: CartesianTSS, time_law: dict | None = None, name: str = "cartesian_tss"):
+    def __init__(self, tss: CartesianTSS, time_law: dict | None = None, name: str = "cartesian_tss",
+                 program: list[Move] | None = None, engine_for=None):
         self.name = name
         self.tss = tss
+        self._base = tss              # the configured path's engine (a program starts at its s = 0)
+        # commanded moves (planners.moves): with a ``program`` param the block executes moves,
+        # each a segment from rest to rest on an engine of its own (engine_for(path, check, v))
+        self.program = None if program is None else Program(name)
+        self._moves = list(program or ())
+        self._engine_for = engine_for
+        if self.program is not None:
+            self.commands = {**type(self).commands, **MOVE_COMMANDS}
+            self._joint = JointMove(tss.kin.n, tss.period, tss.limits.joint * tss.margin, tss.q_ref)
+            self._joint.warm_up(tss.q_ref.copy())
         n = tss.kin.n
         self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_state": 3,
                         "tss_bounds": 6, "tcp_ref": 3}
@@ -146,7 +161,21 @@ class CartesianTSSBlock(Block):
                            predict=boolean(params.get("predict", True), "predict"), extra_constraints=extra,
                            stop_overrun=_overrun(params.get("stop_overrun", 0.005)))
         check_initial_at_path_start(target, tss.q_ref)
-        return cls(tss, params.get("time_law"), text(params.get("name", "cartesian_tss"), "name"))
+        program, engine_for = None, None
+        if "program" in params:
+            with under("program"):
+                program = parse_program(params["program"], kin.n, limits.position)
+            opts = dict(mode=params.get("mode", "jerk"), margin=tss.margin, singularity=sing if sing else {},
+                        local_scaling=local or None, predict=boolean(params.get("predict", True), "predict"),
+                        stop_overrun=_overrun(params.get("stop_overrun", 0.005)))
+            spec = params.get("constraints")
+
+            def engine_for(path: Path, check, v: float) -> CartesianTSS:
+                lim = ScalingLimits(limits.joint, limits.cartesian, limits.longitudinal.copy(), limits.position)
+                lim.longitudinal[0], lim.longitudinal[1] = -v, v
+                extra = build_constraints(spec, ConstraintContext(kin.n, period, "cartesian", target))
+                return CartesianTSS(kin, path, lim, period, check=check, extra_constraints=extra, **opts)
+        return cls(tss, params.get("time_law"), text(params.get("name", "cartesian_tss"), "name"), program, engine_for)
 
     # ---- contract ----------------------------------------------------------------------------
     def bind(self, signals: dict) -> None:
@@ -163,11 +192,16 @@ class CartesianTSSBlock(Block):
         self._write()
 
     def reset(self) -> None:
+        if self.program is not None and self.tss is not self._base:
+            self._use_engine(self._base)
+            self.law = ShuttleLaw(self._base.length, False, 0)
         self.tss.reset(0.0)
         self.law.reset()
         self.faulted = None
         self._rejoin = False          # after a reset: the joint-space move back onto the path
         self._events.clear()
+        if self.program is not None:
+            self._reset_program()
         if self._sig is not None:
             self._write()
 
@@ -181,6 +215,8 @@ class CartesianTSSBlock(Block):
             return
         if self._rejoin and self._step_rejoin():
             return
+        if self.program is not None and self._step_program():
+            return
         t = self.tss
         law = self.law
         if not self._hold[0]:
@@ -193,6 +229,102 @@ class CartesianTSSBlock(Block):
             self._step_stop()
             return
         self._write()
+
+    # ---- commanded moves (planners.moves) -----------------------------------------------------
+    def _use_engine(self, tss: CartesianTSS) -> None:
+        self.tss = tss
+        self._st = tss.state[0]
+        self._hold = tss.state["hold"]
+
+    def _reset_program(self) -> None:
+        """At rest at the configured path's start, the program's moves queued (as accepted)."""
+        self.program.clear()
+        self.law.cyclic = False
+        self.law.target = 0.0
+        self._joint.rest_at(self.tss.q_ref)
+        self._joint.active = False
+        for i, move in enumerate(self._moves):
+            try:
+                self.program.add(self._prepare, move)
+            except MoveRefused as exc:
+                raise ParamError(f"program[{i}]", str(exc)) from None
+
+    def _present_q(self) -> np.ndarray | str:
+        """Where the next accepted move starts: the end of the last queued one, else here (at rest)."""
+        q = self.program.tail_q()
+        if q is not None:
+            return q
+        if self._joint.active:
+            return self._joint.x.copy() if self._joint.at_rest() else "the joint move is not at rest"
+        st = self._st
+        if abs(st["sd"]) > 1e-9 or abs(st["sdd"]) > 1e-6:
+            return "the block is moving along its path: send moves at rest (or after a stop)"
+        return self.tss.q_ref.copy()
+
+    def _prepare(self, move: Move, index: int) -> Segment:
+        """The segment of ``move`` from the end of the queue: the path, the path check (refusal
+        with the first failing point) and the engine, or a joint move's goal."""
+        q0 = self._present_q()
+        if isinstance(q0, str):
+            raise MoveRefused(q0)
+        t = self._base
+        p0, R0 = t.kin.fk(q0)
+        if move.kind == "move_j":
+            q1 = joint_goal(t.kin, move, q0, R0, t.limits.position)
+            return Segment(index, move, q_start=q0, q_end=q1, speed=move.speed or 1.0)
+        v_max = float(t.limits.longitudinal[1])
+        v = v_max if move.speed is None else move.speed
+        if v > v_max * (1 + 1e-12):
+            raise MoveRefused(f"{move.kind}: speed {v:g} m/s above the longitudinal velocity limit {v_max:g} m/s")
+        path = move_path(move, p0, R0)
+        try:
+            check = check_path(t.kin, path, q0, position_limits=t.limits.position)
+        except PathRefused as exc:
+            raise MoveRefused(f"{move.kind} refused: {exc.reason}") from None
+        eng = self._engine_for(path, check, v)
+        eng._step = bound_to(scaling_step, 0, *eng._args)   # bound now, not at the segment's first sample
+        return Segment(index, move, path, eng, q_start=q0, q_end=check.q[-1].copy(), speed=v)
+
+    def _start_segment(self, seg: Segment) -> None:
+        prog_q = self._q.copy()
+        if seg.engine is None:
+            self._joint.start(prog_q, seg.q_end, seg.speed)
+            return
+        old, new = self.tss, seg.engine
+        new.state["speed"] = old.state["speed"]     # the speed and bounds commands hold on
+        new.joint_limits[:] = old.joint_limits
+        new.term[1] = 0.0
+        self._use_engine(new)
+        self.law = ShuttleLaw(new.length, False, 0)
+        self._joint.active = False
+
+    def _segment_over(self) -> bool:
+        if self._joint.active:
+            return self._joint.done()
+        st = self._st
+        return (not self._hold[0] and self.law.target == self.tss.length and abs(st["s"] - self.tss.length) < 1e-9
+                and abs(st["sd"]) < 1e-9 and abs(st["sdd"]) < 1e-6)
+
+    def _step_program(self) -> bool:
+        """Segment boundaries; True when this sample is a joint move's (published here)."""
+        prog = self.program
+        if prog.current is not None and self._segment_over():
+            prog.finish()
+        if prog.current is None and prog.queue and not self._held_any():
+            self._start_segment(prog.start_next())
+        if self._joint.active:
+            self._joint.step(self._q, self._qd, self._qdd)
+            self._flags[0] = 0.0
+            return True
+        return False
+
+    def _held_any(self) -> bool:
+        return self._joint.held if self._joint.active else bool(self._hold[0])
+
+    def _progress(self) -> float:
+        if self._joint.active:
+            return self._joint.progress()
+        return float(self._st["s"]) / self.tss.length
 
     # ---- run-time fault: joint-space jerk-limited stop ---------------------------------------
     def _enter_stop(self, reason: str):
@@ -232,10 +364,22 @@ class CartesianTSSBlock(Block):
         c = cmd["type"]
         if self.faulted is not None:
             return f"block fault: {self.faulted}; send reset, then resume"
+        if c in MOVE_KINDS:
+            if self.program is None:
+                return f"{c}: this block executes its configured path (give it a program param to take moves)"
+            try:
+                self.program.add(self._prepare, Move.from_command(cmd))
+            except MoveRefused as exc:
+                return str(exc)
+            return None
         if c == "target":
+            if self.program is not None and self._joint.active:
+                return "target: the block is at a joint move's end, on no path (send a move)"
             s, reason = path_target(cmd.get("params"), self.tss.length)
             if reason is not None:
                 return reason
+            if s is None and self.program is not None:
+                return "target: a block executing moves has no cyclic time-law (params {'s': metres} on the present move)"
             if s is None:
                 self.law.cyclic = True
             else:
@@ -352,6 +496,9 @@ class CartesianTSSBlock(Block):
         (the joint-space stop is already running)."""
         if self.faulted is not None:
             return False
+        if self.program is not None and self._joint.active:
+            self._joint.stop()
+            return True
         self._hold[0] = 1
         return True
 
@@ -359,6 +506,8 @@ class CartesianTSSBlock(Block):
         if self.faulted is not None:
             b = self._stop_bank
             return bool(np.all(np.abs(b.v) < 1e-9) and np.all(np.abs(b.a) < 1e-6))
+        if self.program is not None and self._joint.active:
+            return self._joint.held and self._joint.at_rest()
         st = self._st
         return self.held and not self._rejoin and abs(st["sd"]) < 1e-9 and abs(st["sdd"]) < 1e-6
 
@@ -369,6 +518,9 @@ class CartesianTSSBlock(Block):
             return f"block fault: {self.faulted}; send reset, then resume"
         if self._rejoin:
             return "returning to the path after the reset: resume once at rest"
+        if self.program is not None and self._joint.active:
+            self._joint.resume()
+            return None
         self._hold[0] = 0
         return None
 
@@ -411,8 +563,12 @@ class CartesianTSSBlock(Block):
         return {"mode": t.mode, "s": float(self._st["s"]), "s_dot": float(self._st["sd"]),
                 "target": float(self.law.target), "held": self.held, "faulted": self.faulted,
                 "R+": float(t.bounds_filt[1]), "psi": float(t.bounds["psi_sing"][0]),
-                "q5": float(t.q_sample[t.q5_index])}
+                "q5": float(t.q_sample[t.q5_index])} | (
+            {} if self.program is None else {"program": self.program.status(self._progress())})
 
     def events(self) -> list[dict]:
         ev, self._events = self._events, []
+        if self.program is not None and self.program.events:
+            ev.extend(self.program.events)
+            self.program.events = []
         return ev

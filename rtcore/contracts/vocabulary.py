@@ -50,3 +50,12 @@ BOUNDS = CommandSpec.of({"velocity", "acceleration", "jerk", "reset"},
 PATH_TARGET = CommandSpec.of(required={"params"},
                              doc="path blocks: params {s: metres} (go there and rest) or {cycle: true}")
 STANDARD_COMMANDS: dict[str, CommandSpec] = {"target": TARGET, "speed": SPEED, "bounds": BOUNDS}
+#: Commanded moves (planners.moves), taken by a Cartesian block with a ``program`` param.
+MOVE_COMMANDS: dict[str, CommandSpec] = {
+    "move_l": CommandSpec.of({"orientation", "speed"}, {"position"},
+                             "straight line to a pose: position [x, y, z] m, orientation (omitted: kept), speed m/s"),
+    "move_c": CommandSpec.of({"orientation", "speed"}, {"via", "position"},
+                             "circular arc through via [x, y, z] to position, orientation, speed m/s"),
+    "move_j": CommandSpec.of({"q", "position", "orientation", "speed"},
+                             doc="joint move to q (rad) or to the IK of a pose; speed: a fraction of the limits"),
+}
