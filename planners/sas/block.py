@@ -63,6 +63,8 @@ _REST = 1e-9
 #: jerk of the joint-space stop (rad/s³): the seed's Table 3.2 value; a steeper one would pass the
 #: guard's windows but not the second differences of q
 STOP_JERK = 4000.0
+#: a move's end: how long the SAS may wait at rest for the SD alarm to drop (Φ back to 0)
+END_WAIT_S = 1.0
 
 
 def _joint_limits(target: TargetSpec | None, n: int) -> np.ndarray:
@@ -105,6 +107,8 @@ class SASBlock(Block):
         self._base_path, self._base_q = sas.path, sas.q_start.copy()
         self._v_config = float(view(sas.ll).v_max)
         self._position_limits = position_limits
+        self._end_wait = 0
+        self._end_wait_max = int(round(END_WAIT_S / sas.period))
         if self.program is not None:
             self.commands = {**type(self).commands, **MOVE_COMMANDS}
             n = sas.kin.n
@@ -354,15 +358,23 @@ class SASBlock(Block):
         seg.path = move_path(seg.move, p0, R0, seg.R_end)
         self.sas.set_path(seg.path, q)
         self.sas.set_programmed_speed(seg.speed)
+        self._end_wait = 0
         self.goal = seg.path.length
         self.sas.state.target[0] = self.goal
         self._joint.active = False
 
     def _segment_over(self) -> bool:
+        """At rest at the end, the orientation back to the programmed one (the SD alarm dropped,
+        Φ = 0); where the alarm stays raised at the end, after END_WAIT_S at rest (the next
+        path starts from the orientation reached)."""
         if self._joint.active:
             return self._joint.done()
-        return (self.stopping is None and self.goal == self.sas.path.length and self._rest()
-                and self._still())
+        if not (self.stopping is None and self.goal == self.sas.path.length and self._rest() and self._still()):
+            self._end_wait = 0
+            return False
+        st = self.sas.state
+        self._end_wait += 1
+        return (not st.alarm[0] and bool(np.all(np.abs(st.phi) < 1e-9))) or self._end_wait > self._end_wait_max
 
     def _step_program(self) -> bool:
         """Segment boundaries; True when this sample is a joint move's (published here)."""

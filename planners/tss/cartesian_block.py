@@ -302,8 +302,9 @@ class CartesianTSSBlock(Block):
         if self._joint.active:
             return self._joint.done()
         st = self._st
+        # the time-law state is a sample ahead of the published reference: over once that is at rest too
         return (not self._hold[0] and self.law.target == self.tss.length and abs(st["s"] - self.tss.length) < 1e-9
-                and abs(st["sd"]) < 1e-9 and abs(st["sdd"]) < 1e-6)
+                and abs(st["sd"]) < 1e-9 and abs(st["sdd"]) < 1e-6 and bool(np.all(np.abs(self._qd) < 1e-9)))
 
     def _step_program(self) -> bool:
         """Segment boundaries; True when this sample is a joint move's (published here)."""

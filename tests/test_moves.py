@@ -1,0 +1,343 @@
+"""Commanded moves (issue 20, part 2) on the Comau model: programs of move_l, move_c and move_j
+executed by the Cartesian TSS and by the hybrid SAS + TSS, checked from the record alone with an
+FK that is not the planners' (pinocchio on the URDF): the flange on each commanded segment
+within 0.1 mm at every published sample, every joint limit by finite differences of the
+published positions, the orientation deviation bounded and back at the end of the line through
+the singular point, the events in order; a stop + resume mid-move stays on that move's path;
+moves the pipeline cannot execute are refused before any motion, with the reason and the point."""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtcore.config import ScriptedCommand, load_config
+from rtcore.recording import load_record
+from rtcore.runtime import Runtime
+from runtime_checks import fd_violations
+
+pin = pytest.importorskip("pinocchio")
+ROOT = Path(__file__).resolve().parent.parent
+URDF = ROOT / "sim_backends" / "models" / "comau_smartsix.urdf"
+ON_PATH = 1e-4        # m
+SINGULAR_POINT = np.array([0.0, 0.83, 1.166726])
+MODEL = pin.buildModelFromUrdf(str(URDF))
+DATA = MODEL.createData()
+FLANGE = MODEL.getFrameId("flange")
+
+#: a TSS program from the seed line's start (1.8 cm above the singular point): the seed line, an
+#: arc below it, a joint move, a line from where the joint move ended
+TSS_PROGRAM = [
+    {"move_l": {"position": [-0.25, 0.83, 1.184726]}},
+    {"move_c": {"via": [-0.32, 0.83, 1.10], "position": [-0.25, 0.83, 1.02], "speed": 0.25}},
+    {"move_j": {"q": [-1.3, -0.05, -1.6, -1.55, 0.4, 1.55], "speed": 0.5}},
+    {"move_l": {"position": [0.1, 0.85, 1.05], "orientation": {"approach": [0.0, 1.0, -0.15], "x_axis": [0.0, 0.0, -1.0]},
+                "speed": 0.3}},
+]
+
+
+def fk(q):
+    pin.framesForwardKinematics(MODEL, DATA, q)
+    f = DATA.oMf[FLANGE]
+    return f.translation.copy(), f.rotation.copy()
+
+
+def config(name: str, program=None, cmds=()):
+    cfg = load_config(ROOT / "configs" / f"comau_smartsix_{name}.yaml")
+    if program is not None:
+        block = cfg.pipeline[0]
+        params = copy.deepcopy(block.params)
+        params["program"] = program
+        params.pop("time_law", None)
+        cfg = dataclasses.replace(cfg, pipeline=(dataclasses.replace(block, params=params),) + cfg.pipeline[1:])
+    extra = tuple(ScriptedCommand(k=int(round(at / cfg.period)), payload=json.dumps(c).encode()) for at, c in cmds)
+    return dataclasses.replace(cfg, clock="sim", commands=tuple(sorted(cfg.commands + extra, key=lambda c: c.k)))
+
+
+def run(cfg, duration: float):
+    with tempfile.TemporaryDirectory() as tmp:
+        rt = Runtime(cfg, driver="none", duration=duration, record_dir=tmp, record=True)
+        res = rt.run()
+        rec = load_record(res.record)
+    return rec, rt
+
+
+def segments(rec):
+    """[(index, kind, k_start, k_done)] from the events, which must come in program order."""
+    out, open_ = [], None
+    for ev in rec["events"]:
+        if ev["type"] == "segment_started":
+            assert open_ is None, f"segment {ev['index']} started before {open_} was done"
+            open_ = (ev["index"], ev["kind"], ev["k"])
+        elif ev["type"] == "segment_done":
+            assert open_ is not None and open_[0] == ev["index"], (open_, ev)
+            out.append((*open_, ev["k"]))
+            open_ = None
+    assert [s[0] for s in out] == list(range(len(out)))
+    return out
+
+
+def distance_to_line(P, a, b):
+    u = (b - a) / np.linalg.norm(b - a)
+    t = np.clip((P - a) @ u, 0.0, np.linalg.norm(b - a))
+    return np.linalg.norm(P - a - t[:, None] * u, axis=1)
+
+
+def distance_to_circle(P, a, via, c):
+    """Distance from the circle through a, via, c (its centre solved here as a linear system)."""
+    n = np.cross(via - a, c - a)
+    n = n / np.linalg.norm(n)
+    A = np.array([via - a, c - a, n])
+    rhs = np.array([0.5 * (via @ via - a @ a), 0.5 * (c @ c - a @ a), n @ a])
+    centre = np.linalg.solve(A, rhs)
+    r = np.linalg.norm(a - centre)
+    d = P - centre
+    h = d @ n
+    radial = np.linalg.norm(d - h[:, None] * n, axis=1)
+    return np.hypot(h, radial - r)
+
+
+def check_sound(rec):
+    bad = {k: v for k, v in fd_violations(rec).items() if v}
+    assert not bad, bad
+    types = [e["type"] for e in rec["events"]]
+    for t in ("tss_fault", "sas_fault", "sas_lp_infeasible", "stop_timeout", "command_rejected"):
+        assert t not in types, [e for e in rec["events"] if e["type"] == t]
+    joint = [e for e in rec["events"] if e["type"] == "safe_stop" and e.get("stop_kind") == "joint"]
+    assert not joint, joint
+
+
+def check_program(rec, program, p_start):
+    """Each Cartesian segment's flange within ON_PATH of its commanded line or arc; a move_j ends
+    at rest at its q; the next move starts where the last ended. Returns the max distance (m)."""
+    segs = segments(rec)
+    assert len(segs) == len(program)
+    assert [e["type"] for e in rec["events"] if e["type"] == "program_done"] == ["program_done"]
+    done_k = next(e["k"] for e in rec["events"] if e["type"] == "program_done")
+    assert done_k == segs[-1][3]
+    q = rec["q_ref"]
+    p = np.asarray(p_start, float)
+    worst = 0.0
+    for (index, kind, k0, k1), item in zip(segs, program):
+        (name, args), = item.items()
+        assert name == kind
+        # samples k0 .. k1 - 1 are the segment's (at k1 the next one publishes its first)
+        P = np.array([fk(x)[0] for x in q[k0:k1]])
+        if kind == "move_l":
+            end = np.asarray(args["position"], float)
+            d = distance_to_line(P, p, end)
+        elif kind == "move_c":
+            end = np.asarray(args["position"], float)
+            d = distance_to_circle(P, p, np.asarray(args["via"], float), end)
+        else:
+            assert np.abs(q[k1 - 1] - np.asarray(args["q"])).max() < 1e-9
+            d = np.zeros(1)
+            end = fk(q[k1 - 1])[0]
+        assert d.max() <= ON_PATH, f"segment {index} ({kind}): {d.max() * 1e3:.4f} mm off at sample {k0 + d.argmax()}"
+        worst = max(worst, float(d.max()))
+        assert kind == "move_j" or np.linalg.norm(P[-1] - end) < 1e-9, (index, np.linalg.norm(P[-1] - end))
+        assert np.abs(rec["qd_ref"][k1 - 1]).max() < 1e-9, f"segment {index} not at rest at its end"
+        p = end
+    return worst
+
+
+@pytest.fixture(scope="module")
+def hybrid_demo():
+    cfg = config("moves")
+    rec, rt = run(cfg, 5.0)
+    return cfg, rec, rt
+
+
+def test_hybrid_demo_program_on_its_segments(hybrid_demo):
+    """The shipped demo: a move_l through the wrist singular point, a move_c, a re-orienting
+    move_l, a move_j. Catches: a segment started from the wrong pose or before the last ended
+    (events, off-path), a path built from the planned instead of the reached orientation (a
+    jump: finite differences), a joint move that does not end at its q or at rest."""
+    cfg, rec, _ = hybrid_demo
+    check_sound(rec)
+    program = cfg.pipeline[0].params["program"]
+    worst = check_program(rec, program, [0.25, 0.83, 1.166726])
+    print(f"hybrid demo: max off-path {worst * 1e6:.4f} um")
+
+
+def test_hybrid_line_through_the_singular_point(hybrid_demo):
+    """The first move_l passes the singular point: the flange passes within 0.1 mm of it, the tool
+    orientation (pinocchio) deviates by at most the configured 6 degrees, really deviates (else
+    the line would not be feasible: the SAS is doing its job) and is the programmed one again at
+    the end of the line. Catches: a move executed without the SAS (infeasible: a fault), a
+    deviation left over at the segment's end."""
+    cfg, rec, _ = hybrid_demo
+    (_, kind, k0, k1) = segments(rec)[0]
+    assert kind == "move_l"
+    q = rec["q_ref"][k0:k1]
+    P = np.array([fk(x)[0] for x in q])
+    assert np.linalg.norm(P - SINGULAR_POINT, axis=1).min() < ON_PATH
+    R_nominal = fk(np.array([t["initial"] for t in _joints(cfg)]))[1]
+    dev = np.array([math.degrees(_angle(fk(x)[1], R_nominal)) for x in q])
+    assert 1.0 < dev.max() <= 6.0 + 1e-6, dev.max()
+    assert dev[-1] < 1e-6, dev[-1]
+
+
+def _joints(cfg):
+    import yaml
+    raw = yaml.safe_load(Path(cfg.source).read_text())
+    return raw["target"]["joints"]
+
+
+def _angle(Ra, Rb):
+    return math.acos(max(-1.0, min(1.0, (np.trace(Ra.T @ Rb) - 1.0) / 2.0)))
+
+
+def test_hybrid_status_shows_the_segment(hybrid_demo):
+    _, _, rt = hybrid_demo
+    st = rt.pipeline.status()["sas"]["program"]
+    assert st["segment"] is None and st["done"] == 4 and st["queued"] == 0
+
+
+def test_tss_program():
+    """The Cartesian TSS executing line, arc, joint move, re-orienting line. Catches a swapped
+    engine that keeps the old path or limits (off-path), a joint move not synchronized to rest, a
+    Cartesian segment starting from the planned instead of the reached configuration (a jump)."""
+    cfg = config("tss", TSS_PROGRAM)
+    rec, _ = run(cfg, 7.0)
+    check_sound(rec)
+    worst = check_program(rec, TSS_PROGRAM, [0.25, 0.83, 1.184726])
+    print(f"TSS program: max off-path {worst * 1e6:.4f} um")
+
+
+@pytest.mark.parametrize("name,start,program,stop_at", [
+    ("tss", [0.25, 0.83, 1.184726], TSS_PROGRAM[:2], 0.6),
+    ("moves", [0.25, 0.83, 1.166726], None, 0.75),
+])
+def test_stop_and_resume_mid_move_stay_on_its_path(name, start, program, stop_at):
+    """A stop in the middle of the first move (for the hybrid, right after the singular point)
+    and a resume 0.4 s later: the move goes on to its end on its path, then the program goes on.
+    Catches a stop that ends the segment (the next move would start off its start: off-path), a
+    resume that restarts the move at s = 0, a stop that leaves the path."""
+    cfg = config(name, program, [(stop_at, {"type": "stop"}), (stop_at + 0.4, {"type": "resume"})])
+    program = cfg.pipeline[0].params["program"]
+    rec, _ = run(cfg, 6.0 if name == "moves" else 4.0)
+    check_sound(rec)
+    check_program(rec, program, start)
+    stops = [e for e in rec["events"] if e["type"] == "stopped"]
+    assert stops and stops[0]["stop_kind"] == "path"
+    (_, _, k0, k1) = segments(rec)[0]
+    assert k0 < stops[0]["k"] < k1
+
+
+def test_commands_during_a_program():
+    """move_l sent while the program runs is queued after it (it starts from the program's end);
+    speed and target on the present move still work. Catches a command move that starts from the
+    present pose instead of the queue's end, a speed command refused during a program."""
+    move = {"type": "move_l", "position": [0.2, 0.83, 1.184726], "id": "extra"}
+    cfg = config("tss", TSS_PROGRAM[:1], [(0.3, move), (0.4, {"type": "speed", "factor": 0.5})])
+    rec, _ = run(cfg, 6.0)
+    check_sound(rec)
+    check_program(rec, [TSS_PROGRAM[0], {"move_l": {"position": move["position"]}}], [0.25, 0.83, 1.184726])
+    accepted = [e["command"] for e in rec["events"] if e["type"] == "command_accepted"]
+    assert accepted == ["move_l", "speed"]
+    started = [e for e in rec["events"] if e["type"] == "segment_started"]
+    assert started[1]["id"] == "extra"
+
+
+# ---- refusals, on the block alone (no run: nothing moves) ------------------------------------------
+def _block(name: str):
+    from rtcore.pipeline import build_block
+
+    cfg = config(name, [])
+    return build_block(cfg.pipeline[0], cfg.target, cfg.period, cfg.source), cfg
+
+
+@pytest.fixture(scope="module")
+def tss_block():
+    return _block("tss")
+
+
+@pytest.fixture(scope="module")
+def hybrid_block():
+    return _block("moves")
+
+
+def _refused(block, target, cmd) -> str:
+    from rtcore.commands import CommandDecoder
+
+    decoded, reason = CommandDecoder(target, block.commands).decode(json.dumps(cmd))
+    assert reason is None, reason
+    reason = block.handle_command(decoded)
+    assert isinstance(reason, str) and reason, f"{cmd} was accepted"
+    assert block.program.count == 0 and not block.program.queue, "a refused move was queued"
+    return reason
+
+
+def test_tss_refuses_a_line_through_the_singular_point(tss_block):
+    """The Cartesian TSS cannot cross the wrist singular point: refused with the point. Catches a
+    check run on the wrong path or skipped for commands."""
+    block, cfg = tss_block
+    # from the start (1.8 cm above the point) down through it
+    reason = _refused(block, cfg.target, {"type": "move_l", "position": [-0.25, 0.83, 1.148726]})
+    assert "singular" in reason and "s = " in reason and "p = " in reason, reason
+
+
+def test_refuses_unreachable_poses(tss_block, hybrid_block):
+    """A line out of the workspace (3 m away) is refused by both pipelines with s and p of the
+    first unreachable point; a move_j to an unreachable pose, by its IK."""
+    for block, cfg in (tss_block, hybrid_block):
+        reason = _refused(block, cfg.target, {"type": "move_l", "position": [0.0, 3.0, 1.0]})
+        assert ("workspace" in reason or "unreachable" in reason) and "s = " in reason and "p = " in reason, reason
+        reason = _refused(block, cfg.target, {"type": "move_j", "position": [0.0, 3.0, 1.0]})
+        assert "unreachable" in reason, reason
+
+
+def test_hybrid_accepts_the_singular_line_and_refuses_out_of_range(hybrid_block):
+    """The hybrid takes the line through the singular point (it crosses it); after it a line back
+    below the point would turn joint 4 past its limit: refused, naming the joint and the point."""
+    block, cfg = hybrid_block
+    from rtcore.commands import CommandDecoder
+
+    dec = CommandDecoder(cfg.target, block.commands)
+    try:
+        for cmd in ({"type": "move_l", "position": [-0.25, 0.83, 1.166726]},
+                    {"type": "move_c", "via": [-0.32, 0.83, 1.08], "position": [-0.25, 0.83, 0.99]}):
+            assert block.handle_command(dec.decode(json.dumps(cmd))[0]) is None
+        count = block.program.count
+        reason = block.handle_command(dec.decode(json.dumps(
+            {"type": "move_l", "position": [0.1, 0.83, 0.99],
+             "orientation": {"approach": [0.0, 1.0, -0.2], "x_axis": [0.0, 0.0, -1.0]}}))[0])
+        assert reason is not None and "joint 4" in reason and "p = " in reason, reason
+        assert block.program.count == count
+    finally:
+        block.reset()
+
+
+def test_speed_above_the_limit_refused(tss_block):
+    block, cfg = tss_block
+    reason = _refused(block, cfg.target, {"type": "move_l", "position": [0.2, 0.83, 1.184726], "speed": 0.5})
+    assert "0.5" in reason and "limit" in reason
+
+
+def test_moves_refused_by_a_block_without_a_program():
+    """A config without ``program`` does not take moves (its decoder does not know them)."""
+    from rtcore.commands import CommandDecoder
+    from rtcore.pipeline import build_block
+
+    cfg = config("tss")
+    block = build_block(cfg.pipeline[0], cfg.target, cfg.period, cfg.source)
+    _, reason = CommandDecoder(cfg.target, block.commands).decode('{"type": "move_l", "position": [0, 0.8, 1]}')
+    assert reason is not None and "unknown command type 'move_l'" in reason
+
+
+def test_bad_program_in_a_config_names_its_key():
+    from rtcore.config import ConfigError
+
+    cfg = config("tss", [{"move_l": {"position": [0.0, 0.83]}}])
+    with pytest.raises(ConfigError, match=r"pipeline\[0\]\.params\.program\[0\]\.move_l\.position"):
+        Runtime(cfg, driver="none", duration=0.1, record=False)
+    cfg = config("tss", [{"move_l": {"position": [-0.25, 0.83, 1.148726]}}])
+    with pytest.raises(ConfigError, match=r"program\[0\]: move_l refused: .*singular"):
+        Runtime(cfg, driver="none", duration=0.1, record=False)
