@@ -85,6 +85,10 @@ def cmd_run(args) -> int:
         cfg = _load(args.config)
         for msg in cfg.deprecations:
             print(f"rtcore: {msg}", file=sys.stderr)
+        if args.program is not None:
+            from rtcore.program_file import with_program
+
+            cfg = with_program(cfg, args.program)
         if args.clock is not None:
             import dataclasses
 
@@ -329,6 +333,8 @@ def _net_parent(client: bool) -> argparse.ArgumentParser:
 
 def _run_arguments(p: argparse.ArgumentParser, default_config: str) -> None:
     p.add_argument("config", nargs="?", help=f"YAML config (default: the embedded configs/{default_config})")
+    p.add_argument("--program", metavar="FILE", help="a program file (a YAML list of move_l, move_c, move_j) for "
+                   "the config's Cartesian block, replacing its own program (default: none)")
     p.add_argument("--duration", type=_positive_float, metavar="S",
                    help="seconds of sample time, > 0 (default: the config's; else 10 s for an unpaced "
                         "simulation and until SIGINT/SIGTERM otherwise)")

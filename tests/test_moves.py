@@ -341,3 +341,50 @@ def test_bad_program_in_a_config_names_its_key():
     cfg = config("tss", [{"move_l": {"position": [-0.25, 0.83, 1.148726]}}])
     with pytest.raises(ConfigError, match=r"program\[0\]: move_l refused: .*singular"):
         Runtime(cfg, driver="none", duration=0.1, record=False)
+
+
+# ---- program files (rtcore run CONFIG --program FILE) ---------------------------------------------
+@pytest.mark.parametrize("text,where", [
+    ("- move_l: {position: [0, 0.8]}\n", r"\[0\]\.move_l\.position: expected 3 finite numbers"),
+    ("- move_l: {position: [0, 0.8, 1]}\n- move_x: {position: [0, 0.8, 1]}\n", r"\[1\]\.move_x: unknown move"),
+    ("- move_c: {position: [0, 0.8, 1]}\n", r"\[0\]\.move_c\.via: required"),
+    ("program:\n  - move_j: {q: [0, 9, 0, 0, 0, 0]}\n", r"program\[0\]\.move_j\.q\[1\]: 9 outside the position limits"),
+    ("- move_l: {position: [0, 0.8, 1], speed: fast}\n", r"\[0\]\.move_l\.speed: expected a finite number"),
+    ("- move_l: {position: [0, 0.8, 1]\n", r"line \d+, column \d+: invalid YAML"),
+    ("moves: []\n", r"<root>: expected a list of moves"),
+    ("[]\n", r"the program has no moves"),
+])
+def test_program_file_errors_name_the_file_and_key(tmp_path, text, where):
+    """Catches an error that loses the file name or the item's key path (the programmer must find
+    the line), and a bad file that reaches the block."""
+    from rtcore.config import ConfigError
+    from rtcore.program_file import load_program
+
+    path = tmp_path / "moves.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as err:
+        load_program(path, config("tss"))
+    assert str(err.value).startswith(f"{path}: "), str(err.value)
+    assert __import__("re").search(where, str(err.value)), str(err.value)
+
+
+def test_rtcore_run_with_a_program_file(tmp_path):
+    """``rtcore run CONFIG --program FILE`` puts the file's moves on the Cartesian block, replacing
+    the config's own, and runs them (the record's events say so)."""
+    from rtcore.cli import main
+
+    path = tmp_path / "moves.yaml"
+    path.write_text("# a line and back\n- move_l: {position: [0.1, 0.83, 1.184726], speed: 0.4}\n"
+                    "- move_l: {position: [0.25, 0.83, 1.184726]}\n")
+    runs = tmp_path / "runs"
+    code = main(["run", str(ROOT / "configs" / "comau_smartsix_tss.yaml"), "--program", str(path), "--duration", "2",
+                 "--driver", "none", "--clock", "sim", "--record", str(runs), "-q"])
+    assert code == 0
+    rec = load_record(next(runs.rglob("record.npz")))
+    check_sound(rec)
+    check_program(rec, yaml_items(path), [0.25, 0.83, 1.184726])
+
+
+def yaml_items(path):
+    import yaml
+    return yaml.safe_load(path.read_text())

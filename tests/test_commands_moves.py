@@ -1,0 +1,102 @@
+"""Decoding move_l, move_c and move_j (rtcore.commands with the MOVE_COMMANDS a program block
+declares): valid moves normalized (orientation as a matrix), bad ones rejected with a reason that
+names the key, and never an exception."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rtcore.commands import CommandDecoder
+from rtcore.config import load_config
+from rtcore.contracts.vocabulary import MOVE_COMMANDS, STANDARD_COMMANDS
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+TARGET = load_config(ROOT / "configs" / "comau_smartsix_moves.yaml").target
+DEC = CommandDecoder(TARGET, {**STANDARD_COMMANDS, **MOVE_COMMANDS})
+Q0 = [-1.2429, -0.0361, -1.6114, -1.5839, 0.3279, 1.5847]
+
+
+def ok(obj):
+    cmd, reason = DEC.decode(json.dumps(obj))
+    assert reason is None, reason
+    return cmd
+
+
+def rejected(obj) -> str:
+    cmd, reason = DEC.decode(json.dumps(obj) if not isinstance(obj, (bytes, str)) else obj)
+    assert cmd is None and isinstance(reason, str) and reason
+    return reason
+
+
+def test_valid_moves_are_normalized():
+    cmd = ok({"type": "move_l", "position": [0.1, 0.8, 1], "id": "a"})
+    assert cmd == {"type": "move_l", "id": "a", "position": [0.1, 0.8, 1.0]}
+    cmd = ok({"type": "move_l", "position": [0.1, 0.8, 1], "speed": 0.2,
+              "orientation": {"approach": [0, 1, 0], "x_axis": [0, 0, -1]}})
+    R = np.array(cmd["orientation"])
+    assert np.allclose(R[:, 2], [0, 1, 0]) and np.allclose(R[:, 0], [0, 0, -1]) and cmd["speed"] == 0.2
+    cmd = ok({"type": "move_c", "via": [0, 0.8, 1], "position": [0.1, 0.8, 1.1], "orientation": {"rpy": [0, 0, 0]}})
+    assert cmd["via"] == [0.0, 0.8, 1.0] and np.allclose(cmd["orientation"], np.eye(3))
+    assert ok({"type": "move_j", "q": Q0, "speed": 0.5}) == {"type": "move_j", "q": Q0, "speed": 0.5}
+    assert ok({"type": "move_j", "position": [0.1, 0.8, 1]})["position"] == [0.1, 0.8, 1.0]
+
+
+@pytest.mark.parametrize("obj,words", [
+    ({"type": "move_l"}, "needs position"),
+    ({"type": "move_l", "position": [0, 1]}, "position: expected 3 finite numbers"),
+    ({"type": "move_l", "position": [0, 1, "x"]}, "position: expected 3 finite numbers"),
+    ({"type": "move_l", "position": [0, 1, 1], "speed": 0}, "speed: 0.0: expected a speed > 0"),
+    ({"type": "move_l", "position": [0, 1, 1], "speed": -0.1}, "speed"),
+    ({"type": "move_l", "position": [0, 1, 1], "speed": True}, "speed: expected a finite number"),
+    ({"type": "move_l", "position": [0, 1, 1], "orientation": {"approach": [0, 0, 1], "x_axis": [0, 0, 2]}},
+     "orientation.x_axis: parallel to approach"),
+    ({"type": "move_l", "position": [0, 1, 1], "orientation": [[1, 0, 0], [0, 1, 0], [0, 0, 2]]},
+     "not a rotation matrix"),
+    ({"type": "move_l", "position": [0, 1, 1], "orientation": {"quat": [1, 0, 0, 0]}}, "expected 'rpy' or 'approach'"),
+    ({"type": "move_l", "position": [0, 1, 1], "via": [0, 1, 1]}, "unknown key 'via'"),
+    ({"type": "move_c", "position": [0, 1, 1]}, "needs via"),
+    ({"type": "move_c", "via": [0, 1, 1], "position": [0, 1, 1]}, "via and end position coincide"),
+    ({"type": "move_j"}, "either q"),
+    ({"type": "move_j", "q": Q0, "position": [0, 1, 1]}, "either q"),
+    ({"type": "move_j", "q": Q0[:5]}, "q: expected 6 finite joint positions"),
+    ({"type": "move_j", "q": Q0[:5] + [20.0]}, "q[5]: 20 outside the position limits"),
+    ({"type": "move_j", "q": Q0, "orientation": {"rpy": [0, 0, 0]}}, "takes no orientation"),
+    ({"type": "move_j", "q": Q0, "speed": 1.5}, "fraction of the joint limits, in (0, 1]"),
+])
+def test_bad_moves_rejected_with_their_key(obj, words):
+    """Catches a decoder that lets a malformed move reach the block (where it would raise on the
+    loop) or rejects it without saying which key."""
+    reason = rejected(obj)
+    assert words in reason, reason
+    assert reason.startswith(obj["type"]) or "needs" in reason or "unknown key" in reason
+
+
+def test_non_finite_numbers_rejected():
+    assert "non-finite" in rejected(b'{"type": "move_l", "position": [NaN, 0, 1]}')
+    assert "beyond the range" in rejected(b'{"type": "move_l", "position": [1e400, 0, 1]}')
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.dictionaries(st.sampled_from(["position", "via", "orientation", "q", "speed", "extra"]),
+                       st.one_of(st.none(), st.booleans(), st.floats(allow_nan=False, allow_infinity=False),
+                                 st.lists(st.floats(-5, 5), max_size=7), st.text(max_size=3),
+                                 st.dictionaries(st.sampled_from(["approach", "x_axis", "rpy"]),
+                                                 st.lists(st.floats(-2, 2), max_size=4), max_size=2))),
+       st.sampled_from(["move_l", "move_c", "move_j"]))
+def test_fuzz_moves_never_raise(args, kind):
+    """Whatever it gets, the decoder answers (command or reason); what it accepts is complete."""
+    cmd, reason = DEC.decode(json.dumps({"type": kind, **args}))
+    assert (cmd is None) != (reason is None)
+    if cmd is not None:
+        if kind == "move_j":
+            assert ("q" in cmd) != ("position" in cmd)
+        else:
+            assert len(cmd["position"]) == 3
+        if "orientation" in cmd:
+            R = np.array(cmd["orientation"])
+            assert np.allclose(R.T @ R, np.eye(3), atol=1e-9)
