@@ -1,0 +1,75 @@
+"""What a commanded move costs on the loop thread (planners.moves): accepting it (the path, its
+check and, for the Cartesian TSS, the engine: ``handle_command``) and starting it at the segment
+boundary (the TSS swaps engines; the SAS re-plans on the new path, ``SAS.set_path``).
+
+Usage: ``python benchmarks/moves_prepare.py [--repeat 5]``; prints the median and the maximum in ms.
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rtcore.commands import CommandDecoder
+from rtcore.config import load_config
+from rtcore.pipeline import build_block
+
+ROOT = Path(__file__).resolve().parent.parent
+MOVES = {
+    "tss": [{"type": "move_l", "position": [-0.25, 0.83, 1.184726]},
+            {"type": "move_c", "via": [-0.32, 0.83, 1.10], "position": [-0.25, 0.83, 1.02], "speed": 0.25},
+            {"type": "move_j", "q": [-1.3, -0.05, -1.6, -1.55, 0.4, 1.55], "speed": 0.5}],
+    "moves": [{"type": "move_l", "position": [-0.25, 0.83, 1.166726]},
+              {"type": "move_c", "via": [-0.32, 0.83, 1.08], "position": [-0.25, 0.83, 0.99], "speed": 0.25},
+              {"type": "move_j", "q": [-1.242935869, -0.036092925, -1.611353158, -1.583919414, 0.327889749,
+                                       1.584657811], "speed": 0.5}],
+}
+
+
+def measure(name: str, repeat: int) -> None:
+    cfg = load_config(ROOT / "configs" / f"comau_smartsix_{name}.yaml")
+    spec = cfg.pipeline[0]
+    params = copy.deepcopy(spec.params)
+    params["program"] = []
+    params.pop("time_law", None)
+    import dataclasses
+
+    block = build_block(dataclasses.replace(spec, params=params), cfg.target, cfg.period, cfg.source)
+    sig = {k: np.zeros(v) for k, v in block.outputs.items()}
+    block.bind(sig)
+    dec = CommandDecoder(cfg.target, block.commands)
+    accept: dict[str, list[float]] = {}
+    start: dict[str, list[float]] = {}
+    for _ in range(repeat):
+        block.reset()
+        for cmd in MOVES[name]:
+            t0 = time.perf_counter()
+            reason = block.handle_command(dec.decode(__import__("json").dumps(cmd))[0])
+            accept.setdefault(cmd["type"], []).append(time.perf_counter() - t0)
+            assert reason is None, reason
+        for seg in list(block.program.queue):
+            # the boundary alone: the previous segment is taken as ended where it ends
+            sig["q_ref"][:] = seg.q_start
+            block.program.current = None
+            t0 = time.perf_counter()
+            block._start_segment(block.program.start_next())
+            start.setdefault(seg.kind, []).append(time.perf_counter() - t0)
+    for what, table in (("accept", accept), ("start", start)):
+        for kind, xs in table.items():
+            xs = np.array(xs[1:] if len(xs) > 1 else xs) * 1e3   # the first includes the one-off binding
+            print(f"{name:6s} {what:6s} {kind}: median {np.median(xs):7.3f} ms, max {xs.max():7.3f} ms")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args()
+    for name in MOVES:
+        measure(name, args.repeat)
+
+
+if __name__ == "__main__":
+    main()
