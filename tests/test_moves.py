@@ -163,7 +163,7 @@ def test_hybrid_demo_program_on_its_segments(hybrid_demo):
     check_sound(rec)
     program = cfg.pipeline[0].params["program"]
     worst = check_program(rec, program, [0.25, 0.83, 1.166726])
-    print(f"hybrid demo: max off-path {worst * 1e6:.4f} um")
+    print(f"hybrid demo: max off-path {worst * 1e9:.3g} nm")
 
 
 def test_hybrid_line_through_the_singular_point(hybrid_demo):
@@ -208,7 +208,7 @@ def test_tss_program():
     rec, _ = run(cfg, 7.0)
     check_sound(rec)
     worst = check_program(rec, TSS_PROGRAM, [0.25, 0.83, 1.184726])
-    print(f"TSS program: max off-path {worst * 1e6:.4f} um")
+    print(f"TSS program: max off-path {worst * 1e9:.3g} nm")
 
 
 @pytest.mark.parametrize("name,start,program,stop_at", [
@@ -246,12 +246,21 @@ def test_commands_during_a_program():
     assert started[1]["id"] == "extra"
 
 
-# ---- refusals, on the block alone (no run: nothing moves) ------------------------------------------
+# ---- refusals, on the block alone (stepped at rest: nothing moves) --------------------------------
 def _block(name: str):
     from rtcore.pipeline import build_block
 
     cfg = config(name, [])
-    return build_block(cfg.pipeline[0], cfg.target, cfg.period, cfg.source), cfg
+    block = build_block(cfg.pipeline[0], cfg.target, cfg.period, cfg.source)
+    block.bind({k: np.zeros(v) for k, v in block.outputs.items()})
+    _held_reset(block)
+    return block, cfg
+
+
+def _held_reset(block):
+    """At rest at the start and held (a stop): moves are prepared, none starts."""
+    block.reset()
+    assert block.controlled_stop("test")
 
 
 @pytest.fixture(scope="module")
@@ -264,15 +273,31 @@ def hybrid_block():
     return _block("moves")
 
 
-def _refused(block, target, cmd) -> str:
+def _send(block, target, cmd):
+    """Decode and hand ``cmd`` to the block; then step it (at rest, nothing queued to move) until
+    the move's preparation is over; (the immediate reason or None, the move_refused events)."""
     from rtcore.commands import CommandDecoder
 
     decoded, reason = CommandDecoder(target, block.commands).decode(json.dumps(cmd))
     assert reason is None, reason
     reason = block.handle_command(decoded)
-    assert isinstance(reason, str) and reason, f"{cmd} was accepted"
-    assert block.program.count == 0 and not block.program.queue, "a refused move was queued"
-    return reason
+    refused = []
+    for k in range(5000):
+        if not block.program.busy():
+            break
+        block._step_program()          # the preparation's steps, without the motion
+        refused += [e for e in block.events() if e["type"] == "move_refused"]
+    assert not block.program.busy()
+    return reason, refused
+
+
+def _refused(block, target, cmd) -> str:
+    """The move is accepted (queued for its check), then refused before any motion by an event."""
+    reason, refused = _send(block, target, cmd)
+    assert reason is None, reason
+    assert len(refused) == 1 and refused[0]["kind"] == cmd["type"], refused
+    assert not block.program.queue and block.program.current is None, "a refused move was queued"
+    return refused[0]["reason"]
 
 
 def test_tss_refuses_a_line_through_the_singular_point(tss_block):
@@ -282,6 +307,8 @@ def test_tss_refuses_a_line_through_the_singular_point(tss_block):
     # from the start (1.8 cm above the point) down through it
     reason = _refused(block, cfg.target, {"type": "move_l", "position": [-0.25, 0.83, 1.148726]})
     assert "singular" in reason and "s = " in reason and "p = " in reason, reason
+    s = float(__import__("re").search(r"s = ([0-9.]+)", reason).group(1))
+    assert abs(s - 0.25) < 0.01, reason     # the point is half-way along the 0.5 m line
 
 
 def test_refuses_unreachable_poses(tss_block, hybrid_block):
@@ -295,30 +322,54 @@ def test_refuses_unreachable_poses(tss_block, hybrid_block):
 
 
 def test_hybrid_accepts_the_singular_line_and_refuses_out_of_range(hybrid_block):
-    """The hybrid takes the line through the singular point (it crosses it); after it a line back
-    below the point would turn joint 4 past its limit: refused, naming the joint and the point."""
+    """The hybrid takes the line through the singular point (it crosses it); after it and an arc,
+    a line back below the point would turn joint 4 past its limit: refused, naming the joint and
+    the point, and the move queued after it is refused with it (it would start where it ends)."""
     block, cfg = hybrid_block
-    from rtcore.commands import CommandDecoder
-
-    dec = CommandDecoder(cfg.target, block.commands)
+    base = block.program.count
     try:
         for cmd in ({"type": "move_l", "position": [-0.25, 0.83, 1.166726]},
                     {"type": "move_c", "via": [-0.32, 0.83, 1.08], "position": [-0.25, 0.83, 0.99]}):
-            assert block.handle_command(dec.decode(json.dumps(cmd))[0]) is None
-        count = block.program.count
-        reason = block.handle_command(dec.decode(json.dumps(
-            {"type": "move_l", "position": [0.1, 0.83, 0.99],
-             "orientation": {"approach": [0.0, 1.0, -0.2], "x_axis": [0.0, 0.0, -1.0]}}))[0])
-        assert reason is not None and "joint 4" in reason and "p = " in reason, reason
-        assert block.program.count == count
+            assert _send(block, cfg.target, cmd) == (None, [])
+        assert len(block.program.queue) == 2
+        from rtcore.commands import CommandDecoder
+
+        dec = CommandDecoder(cfg.target, block.commands)
+        bad = {"type": "move_l", "position": [0.1, 0.83, 0.99],
+               "orientation": {"approach": [0.0, 1.0, -0.2], "x_axis": [0.0, 0.0, -1.0]}}
+        assert block.handle_command(dec.decode(json.dumps(bad))[0]) is None
+        reason, refused = _send(block, cfg.target, {"type": "move_l", "position": [-0.2, 0.83, 0.99], "id": 9})
+        assert reason is None
+        assert [e["index"] - base for e in refused] == [2, 3] and refused[1]["id"] == 9
+        assert "joint 4" in refused[0]["reason"] and "p = " in refused[0]["reason"], refused[0]
+        assert "which was refused" in refused[1]["reason"]
+        assert len(block.program.queue) == 2
     finally:
-        block.reset()
+        _held_reset(block)
 
 
-def test_speed_above_the_limit_refused(tss_block):
+def test_speed_above_the_limit_refused_at_once(tss_block):
     block, cfg = tss_block
-    reason = _refused(block, cfg.target, {"type": "move_l", "position": [0.2, 0.83, 1.184726], "speed": 0.5})
-    assert "0.5" in reason and "limit" in reason
+    reason, _ = _send(block, cfg.target, {"type": "move_l", "position": [0.2, 0.83, 1.184726], "speed": 0.5})
+    assert reason is not None and "0.5" in reason and "limit" in reason
+    assert not block.program.busy() and not block.program.queue
+
+
+def test_preparation_is_spread_over_cycles(tss_block):
+    """A commanded 0.5 m line is checked a few samples a cycle: no step of it takes the loop's
+    period (2 ms), though the whole check takes tens of ms. Catches a preparation done in one go
+    in handle_command (one cycle ~70 ms late)."""
+    block, cfg = tss_block
+    try:
+        prog = block.program
+        prog.max_step_s = 0.0
+        assert _send(block, cfg.target, {"type": "move_l", "position": [-0.25, 0.83, 1.184726]}) == (None, [])
+        assert len(prog.queue) == 1
+        print(f"TSS move_l 0.5 m: preparation {prog.last_prepare_s * 1e3:.1f} ms over the cycles, "
+              f"longest step {prog.max_step_s * 1e3:.3f} ms")
+        assert prog.max_step_s < 2e-3 < prog.last_prepare_s
+    finally:
+        _held_reset(block)
 
 
 def test_moves_refused_by_a_block_without_a_program():
@@ -388,3 +439,19 @@ def test_rtcore_run_with_a_program_file(tmp_path):
 def yaml_items(path):
     import yaml
     return yaml.safe_load(path.read_text())
+
+
+def test_a_segment_prepared_from_elsewhere_is_prepared_again():
+    """Past a singular crossing the SAS picks the wrist's branch; if the next segment was prepared
+    from another configuration, it (and those after it) go back to their preparation from where
+    the move really ended. Catches a program that would start a checked segment from a
+    configuration its check never saw."""
+    from planners.moves.program import Program, Segment
+    from planners.moves.spec import Move
+
+    prog = Program("b")
+    a, b = Move("move_l", position=np.zeros(3)), Move("move_c", position=np.ones(3), via=np.zeros(3))
+    prog.queue.extend([Segment(0, a, q_start=np.zeros(6)), Segment(1, b, q_start=np.ones(6))])
+    assert not prog.replan_from(np.zeros(6) + 1e-9)
+    assert prog.replan_from(np.full(6, 0.1))
+    assert not prog.queue and [m.kind for _, m in prog.pending] == ["move_l", "move_c"]

@@ -1,7 +1,13 @@
 """The program a Cartesian block executes: a queue of prepared segments, each a move from rest to
-rest, and its events. A segment is prepared (path, reachability check, the engine of the block)
-when its move is accepted, from the end of the segment before it, so that starting it at the
-segment boundary costs no more than swapping references."""
+rest, and its events.
+
+A segment is prepared (its path, the reachability check, the block's engine) from the end of the
+segment before it, so that starting it at the segment boundary costs no more than swapping
+references. A commanded move is prepared on the loop thread over the cycles after it is accepted,
+a few path samples per cycle (the block's preparation is a generator: ``work`` advances it one
+step a cycle), so that no cycle is late for it; the moves of a program param are prepared at once
+at the block's reset, before the loop. A move that turns out not to be executable is refused
+before any motion with an event (``move_refused``), and so are the moves queued after it."""
 from __future__ import annotations
 
 import collections
@@ -20,6 +26,16 @@ SEGMENT_STARTED = EventType("segment_started", "a move of the program started (f
 SEGMENT_DONE = EventType("segment_done", "a move of the program ended at rest at its end",
                          "block, index, kind, id",
                          lambda ev: f"{ev.get('block')}: segment {ev.get('index')} ({ev.get('kind')}) done")
+#: a commanded move's check: metres between its path samples, samples per cycle (~0.07 ms each
+#: on the Comau model: a 0.5 m line is checked over 125 cycles, 0.25 s, none of them late)
+CHECK_DS = 1e-3
+CHECK_CHUNK = 4
+#: moves waiting (pending and prepared) beyond which a move command is refused
+MAX_QUEUED = 256
+
+MOVE_REFUSED = EventType("move_refused", "a queued move cannot be executed from where it starts: refused before "
+                         "any motion (and the moves queued after it)", "block, index, kind, id, reason",
+                         lambda ev: f"{ev.get('block')}: {ev.get('kind')} {ev.get('index')} refused: {ev.get('reason')}")
 PROGRAM_DONE = EventType("program_done", "the program's last queued move ended: at rest, the queue empty",
                          "block, segments",
                          lambda ev: f"{ev.get('block')}: program done ({ev.get('segments')} segments)")
@@ -51,42 +67,120 @@ class Segment:
 
 
 class Program:
-    """Segments queued, the one running, and the events of both."""
+    """Moves waiting for their preparation, segments prepared, the one running, and the events."""
 
     def __init__(self, block: str):
         self.block = block
+        self.pending: collections.deque[tuple[int, Move]] = collections.deque()
         self.queue: collections.deque[Segment] = collections.deque()
         self.current: Segment | None = None
         self.events: list[dict] = []
-        self.count = 0            # segments accepted since the reset (the next index)
+        self.count = 0            # moves accepted since the reset (the next index)
         self.done = 0
-        self.last_prepare_s = 0.0
-        self.max_prepare_s = 0.0
+        self._job = None          # the preparation in progress (a generator) and its move
+        self._job_move: tuple[int, Move] | None = None
+        self._job_s = 0.0
+        self.last_prepare_s = 0.0   # the last segment's preparation, all its steps
+        self.max_step_s = 0.0       # the longest single step of a preparation (one cycle's share)
 
     def clear(self) -> None:
+        self.pending.clear()
         self.queue.clear()
         self.current = None
+        self._job = None
+        self._job_move = None
         self.count = 0
         self.done = 0
 
     def tail_q(self) -> np.ndarray | None:
-        """Where the last accepted segment ends (None: nothing queued or running)."""
+        """Where the last prepared segment ends (None: nothing queued or running)."""
         if self.queue:
             return self.queue[-1].q_end
         if self.current is not None:
             return self.current.q_end
         return None
 
+    def admit(self, move: Move, v_max: float) -> str | None:
+        """Queue a commanded move for its preparation, or the reason it is refused at once."""
+        if move.kind != "move_j" and move.speed is not None and move.speed > v_max * (1 + 1e-12):
+            return f"{move.kind}: speed {move.speed:g} m/s above the longitudinal velocity limit {v_max:g} m/s"
+        if len(self.pending) + len(self.queue) >= MAX_QUEUED:
+            return f"{move.kind}: {MAX_QUEUED} moves already queued"
+        self.submit(move)
+        return None
+
+    def busy(self) -> bool:
+        return self._job is not None or bool(self.pending)
+
+    def submit(self, move: Move) -> int:
+        """Queue ``move`` for its preparation (``work``); its index."""
+        index = self.count
+        self.count += 1
+        self.pending.append((index, move))
+        return index
+
     def add(self, prepare, move: Move) -> Segment:
-        """``prepare(move, index) -> Segment`` timed; MoveRefused propagates (nothing queued)."""
+        """Prepare ``move`` now (``prepare(move, index)``, run to its end); MoveRefused propagates
+        and nothing is queued."""
         t0 = time.perf_counter()
-        seg = prepare(move, self.count)
-        seg.prepare_s = time.perf_counter() - t0
-        self.last_prepare_s = seg.prepare_s
-        self.max_prepare_s = max(self.max_prepare_s, seg.prepare_s)
+        steps = prepare(move, self.count)
+        while True:
+            try:
+                next(steps)
+            except StopIteration as done:
+                seg = done.value
+                break
+        seg.prepare_s = self.last_prepare_s = time.perf_counter() - t0
         self.queue.append(seg)
         self.count += 1
         return seg
+
+    def work(self, prepare) -> None:
+        """One step of the oldest pending move's preparation (``prepare(move, index)``, a generator
+        returning the Segment); a refusal drops the moves queued after it (they would start where
+        it ends) with their events."""
+        if self._job is None:
+            if not self.pending:
+                return
+            self._job_move = self.pending.popleft()
+            self._job = prepare(self._job_move[1], self._job_move[0])
+            self._job_s = 0.0
+        t0 = time.perf_counter()
+        try:
+            next(self._job)
+        except StopIteration as done:
+            seg = done.value
+            self.queue.append(seg)
+            self._job = None
+            self._job_s += time.perf_counter() - t0
+            seg.prepare_s = self.last_prepare_s = self._job_s
+        except MoveRefused as exc:
+            index, move = self._job_move
+            self._job = None
+            self.events.append(MOVE_REFUSED(block=self.block, index=index, kind=move.kind, id=move.id, reason=str(exc)))
+            for i, m in self.pending:
+                self.events.append(MOVE_REFUSED(block=self.block, index=i, kind=m.kind, id=m.id,
+                                                reason=f"queued after {move.kind} {index}, which was refused"))
+            self.pending.clear()
+            if self.current is None and not self.queue and self.done:
+                self.events.append(PROGRAM_DONE(block=self.block, segments=self.done))
+        dt = time.perf_counter() - t0
+        self._job_s += dt if self._job is not None else 0.0
+        self.max_step_s = max(self.max_step_s, dt)
+
+    def replan_from(self, q: np.ndarray, tol: float = 1e-6) -> bool:
+        """If the next segment was prepared from elsewhere than ``q`` (where the last one really
+        ended: past a singular crossing the SAS picks the wrist's branch), prepare it and those
+        after it again from here (they go back to pending, in order); True if so."""
+        if not self.queue or self.queue[0].q_start is None or np.max(np.abs(self.queue[0].q_start - q)) <= tol:
+            return False
+        if self._job is not None:
+            self.pending.appendleft(self._job_move)
+            self._job = None
+        for seg in reversed(self.queue):
+            self.pending.appendleft((seg.index, seg.move))
+        self.queue.clear()
+        return True
 
     def start_next(self) -> Segment:
         seg = self.queue.popleft()
@@ -100,15 +194,15 @@ class Program:
         self.current = None
         self.done += 1
         self.events.append(SEGMENT_DONE(block=self.block, index=seg.index, kind=seg.kind, id=seg.move.id))
-        if not self.queue:
+        if not self.queue and not self.busy():
             self.events.append(PROGRAM_DONE(block=self.block, segments=self.done))
 
     def status(self, progress: float) -> dict:
         cur = self.current
         return {"segment": None if cur is None else cur.index, "kind": None if cur is None else cur.kind,
                 "progress": None if cur is None else round(float(progress), 6), "queued": len(self.queue),
-                "done": self.done, "prepare_ms": round(self.last_prepare_s * 1e3, 3),
-                "prepare_max_ms": round(self.max_prepare_s * 1e3, 3)}
+                "preparing": len(self.pending) + (self._job is not None), "done": self.done,
+                "prepare_ms": round(self.last_prepare_s * 1e3, 3), "prepare_step_max_ms": round(self.max_step_s * 1e3, 3)}
 
 
 def joint_goal(kin, move: Move, q0: np.ndarray, R0: np.ndarray, position_limits) -> np.ndarray:

@@ -23,22 +23,44 @@ SINGULAR_CONDITION = 1e4
 
 def march(kin, path, q_seed, position_limits=None, ds: float = 5e-4) -> tuple[np.ndarray, list[float]]:
     """(q at the path end on the marched branch, arc lengths of the singular crossings)."""
+    steps = march_steps(kin, path, q_seed, position_limits, ds)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+def march_steps(kin, path, q_seed, position_limits=None, ds: float = 5e-4, chunk: int = 0):
+    """march as a generator yielding after every ``chunk`` samples (0: never)."""
     lo, hi = (kin.lower, kin.upper) if position_limits is None else position_limits
     n = max(2, int(math.ceil(path.length / ds)))
     q = np.asarray(q_seed, dtype=float)
     crossings: list[float] = []
     gap = False             # inside a stretch where the IK failed next to a singularity
-    for s in np.linspace(0.0, path.length, n + 1):
+    for i, s in enumerate(np.linspace(0.0, path.length, n + 1)):
+        if chunk and i % chunk == chunk - 1:
+            yield None
         p, R, *_ = path.evaluate(s)
-        q_new = _ik(kin, p, R, q)
+        q_new = _solve(kin.ik, p, R, q)
         singular = q_new is None or _condition(kin, q_new) > SINGULAR_CONDITION
         if q_new is None:
-            # the SAS deviates the orientation there: reachable if a tilted tool is
-            q_new = _tilted_ik(kin, p, R, q)
+            # the SAS deviates the orientation there: reachable if a tilted tool is (warm starts
+            # first; a cold start, ~2 ms, in a step of its own)
+            q_new = _tilted(kin.ik, p, R, q)
+        if q_new is None:
+            yield None
+            q_new = _solve(kin.ik_cold, p, R, q)
+            singular = q_new is None
+        if q_new is None:
+            yield None
+            q_new = _tilted(kin.ik_cold, p, R, q)
             if q_new is None:
                 raise MoveRefused(f"unreachable: the path leaves the workspace at s = {s:.4f} m, "
                                   f"p = {np.round(p, 4).tolist()}")
         if singular and not gap:
+            if not crossings:
+                q_before = q.copy()
             crossings.append(float(s))
         gap = singular
         q = q_new
@@ -49,60 +71,61 @@ def march(kin, path, q_seed, position_limits=None, ds: float = 5e-4) -> tuple[np
                 raise MoveRefused(f"out of range: joint {j + 1} at {q[j]:.4f} rad outside [{lo[j]:.4f}, {hi[j]:.4f}] "
                                   f"at s = {s:.4f} m, p = {np.round(p, 4).tolist()}")
     if crossings:
-        q = _wrist_branch_in_range(kin, path, q, lo, hi)
+        q = _wrist_branch(kin, path, q, q_before, lo, hi)
     if gap:
         raise MoveRefused(f"the path ends at a singular configuration (s = {path.length:.4f} m, "
                           f"p = {np.round(path.position(path.length), 4).tolist()})")
     return q, crossings
 
 
-def _ik(kin, p, R, q):
-    for solve in (kin.ik, kin.ik_cold):
+def _solve(solve, p, R, q):
+    try:
+        return solve(p, R, q)
+    except ValueError:
+        return None
+
+
+def _wrist_branch(kin, path, q, q_before, lo, hi):
+    """The end configuration on the branch the SAS reaches past the wrist singular point (a
+    spherical wrist, joints 4-6): it keeps q5 off zero, so q5 keeps its sign and joints 4 and 6
+    turn by half a turn in opposite senses (q4 + d pi, q6 - d pi), the sense d the range allows
+    (the hybrid's look-ahead, planners.sas.lookahead, "Joint ranges"; if both do, the one that
+    leaves joint 4 nearer the middle of its range). A prediction: the block checks again from
+    where the move really ended if that differs (planners.moves.program)."""
+    p, R, *_ = path.evaluate(path.length)
+    c = q.copy()
+    if np.sign(c[4]) != np.sign(q_before[4]) and q_before[4] != 0.0:
+        c[3] += math.pi
+        c[4] = -c[4]
+        c[5] += math.pi
+    best, best_cost = None, math.inf
+    for d in (1.0, -1.0):
+        x = c.copy()
+        for j, aim in ((3, q_before[3] + d * math.pi), (5, q_before[5] - d * math.pi)):
+            x[j] += 2 * math.pi * round((aim - x[j]) / (2 * math.pi))
+        if np.any(x < lo) or np.any(x > hi):
+            continue
         try:
-            return solve(p, R, q)
+            x = kin.ik(p, R, x)
         except ValueError:
             continue
-    return None
-
-
-def _wrist_branch_in_range(kin, path, q, lo, hi):
-    """The end configuration on the branch of a spherical wrist (joints 4-6) within the range: a
-    crossing of the wrist singular point may leave the march on either side, the hybrid SAS turns
-    the side the range allows (planners.sas.lookahead, "Joint ranges")."""
-    p, R, *_ = path.evaluate(path.length)
-    best = None
-    for flip in (0, 1):
-        base = q.copy()
-        if flip:
-            base[3] += math.pi
-            base[4] = -base[4]
-            base[5] += math.pi
-        for k4 in (-1, 0, 1):
-            for k6 in (-2, -1, 0, 1, 2):
-                c = base.copy()
-                c[3] += 2 * math.pi * k4
-                c[5] += 2 * math.pi * k6
-                if np.any(c < lo) or np.any(c > hi):
-                    continue
-                try:
-                    c = kin.ik(p, R, c)
-                except ValueError:
-                    continue
-                if np.all(c >= lo) and np.all(c <= hi) and (best is None or np.abs(c - q).sum() < np.abs(best - q).sum()):
-                    best = c
+        cost = abs(x[3] - 0.5 * (lo[3] + hi[3]))
+        if np.all(x >= lo) and np.all(x <= hi) and cost < best_cost:
+            best, best_cost = x, cost
     if best is None:
-        j = int(np.flatnonzero((q < lo) | (q > hi))[0]) if np.any((q < lo) | (q > hi)) else 3
-        raise MoveRefused(f"out of range: no wrist configuration at the end (s = {path.length:.4f} m, "
-                          f"p = {np.round(p, 4).tolist()}) keeps joint {j + 1} within [{lo[j]:.4f}, {hi[j]:.4f}]")
+        raise MoveRefused(f"out of range: past the singular point no wrist configuration at the end (s = "
+                          f"{path.length:.4f} m, p = {np.round(p, 4).tolist()}) keeps joints 4 and 6 within "
+                          f"[{lo[3]:.4f}, {hi[3]:.4f}] and [{lo[5]:.4f}, {hi[5]:.4f}]")
     return best
 
 
-def _tilted_ik(kin, p, R, q, angle: float = math.radians(2.0)):
-    """IK of the pose with the tool tilted by ``angle`` about a base axis (the first that works)."""
+def _tilted(solve, p, R, q, angle: float = math.radians(2.0)):
+    """IK (``solve``) of the pose with the tool tilted by ``angle`` about a base axis (the first
+    that works), or None."""
+    c, sn = math.cos(angle), math.sin(angle)
     for axis in np.eye(3):
-        c, sn = math.cos(angle), math.sin(angle)
         K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-        q_new = _ik(kin, p, (np.eye(3) + sn * K + (1.0 - c) * K @ K) @ R, q)
+        q_new = _solve(solve, p, (np.eye(3) + sn * K + (1.0 - c) * K @ K) @ R, q)
         if q_new is not None:
             return q_new
     return None

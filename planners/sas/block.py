@@ -34,8 +34,8 @@ from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.hybrid import SCALED as HYBRID_SCALED
 from planners.moves.joint_move import JointMove
 from planners.moves.paths import MoveRefused, move_path
-from planners.moves.program import Program, Segment, joint_goal
-from planners.moves.reach import march
+from planners.moves.program import CHECK_CHUNK, CHECK_DS, Program, Segment, joint_goal
+from planners.moves.reach import march_steps
 from planners.moves.spec import MOVE_KINDS, Move, parse_program
 from rtcore.contracts.block import Block
 from rtcore.contracts.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, MOVE_COMMANDS, PATH_TARGET
@@ -322,9 +322,10 @@ class SASBlock(Block):
         st = self.sas.state
         return bool(np.all(np.abs(st.phid) < 1e-9) and (self._sig is None or np.all(np.abs(self._qd) < 1e-9)))
 
-    def _prepare(self, move: Move, index: int) -> Segment:
-        """The segment of ``move`` from the end of the queue: its path checked reachable (a
-        singular crossing is the SAS's to handle), or a joint move's goal."""
+    def _prepare(self, move: Move, index: int):
+        """The segment of ``move`` from the end of the queue (a generator, a few path samples a
+        step, returning it): its path checked reachable (a singular crossing is the SAS's to
+        handle), or a joint move's goal."""
         q0 = self._present_q()
         if isinstance(q0, str):
             raise MoveRefused(q0)
@@ -339,7 +340,7 @@ class SASBlock(Block):
                               f"{self._v_config:g} m/s")
         path = move_path(move, p0, R0)
         try:
-            q1, crossings = march(kin, path, q0, self._position_limits)
+            q1, crossings = yield from march_steps(kin, path, q0, self._position_limits, ds=CHECK_DS, chunk=CHECK_CHUNK)
         except MoveRefused as exc:
             raise MoveRefused(f"{move.kind} refused: {exc}") from None
         R1 = R0 if move.orientation is None else move.orientation
@@ -379,8 +380,11 @@ class SASBlock(Block):
     def _step_program(self) -> bool:
         """Segment boundaries; True when this sample is a joint move's (published here)."""
         prog = self.program
+        if prog.busy():
+            prog.work(self._prepare)
         if prog.current is not None and self._segment_over():
             prog.finish()
+            prog.replan_from(self._q)
         if prog.current is None and prog.queue and self.stopping is None:
             self._start_segment(prog.start_next())
         if self._joint.active:
@@ -513,11 +517,7 @@ class SASBlock(Block):
         if cmd["type"] in MOVE_KINDS:
             if self.program is None:
                 return f"{cmd['type']}: this block executes its configured path (give it a program param to take moves)"
-            try:
-                self.program.add(self._prepare, Move.from_command(cmd))
-            except MoveRefused as exc:
-                return str(exc)
-            return None
+            return self.program.admit(Move.from_command(cmd), self._v_config)
         if cmd["type"] == "target":
             if self.program is not None and self._joint.active:
                 return "target: the block is at a joint move's end, on no path (send a move)"

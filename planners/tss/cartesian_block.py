@@ -16,10 +16,10 @@ from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.constraints.joint_limits import joint_limit_bounds
 from planners.tss.engine import OK, STATUS_TEXT, copy_references, scaling_step
-from planners.tss.path_check import PathRefused, check_initial_at_path_start, check_path
+from planners.tss.path_check import PathRefused, check_initial_at_path_start, check_path_steps
 from planners.moves.joint_move import JointMove
 from planners.moves.paths import MoveRefused, move_path
-from planners.moves.program import Program, Segment, joint_goal
+from planners.moves.program import CHECK_CHUNK, CHECK_DS, Program, Segment, joint_goal
 from planners.moves.spec import MOVE_KINDS, Move, parse_program
 from planners.tss.limits import limit_pairs, longitudinal_limits, target_limit_pair
 from rtcore.contracts.errors import ParamError
@@ -88,6 +88,15 @@ def _overrun(value) -> float:
     return v
 
 
+def _types(args) -> tuple:
+    """What a kernel's dispatch depends on: the dtype and ndim of each array, tuples element-wise."""
+    if isinstance(args, tuple):
+        return tuple(_types(a) for a in args)
+    if isinstance(args, np.ndarray):
+        return (args.dtype, args.ndim, args.flags.c_contiguous)
+    return (type(args),)
+
+
 class CartesianTSSBlock(Block):
     """Pipeline block: Cartesian path + time-law -> TSS -> joint references.
 
@@ -117,6 +126,8 @@ class CartesianTSSBlock(Block):
             self.commands = {**type(self).commands, **MOVE_COMMANDS}
             self._joint = JointMove(tss.kin.n, tss.period, tss.limits.joint * tss.margin, tss.q_ref)
             self._joint.warm_up(tss.q_ref.copy())
+            self._steps: dict = {}
+            tss._step = self._bound_step(tss)
         n = tss.kin.n
         self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_state": 3,
                         "tss_bounds": 6, "tcp_ref": 3}
@@ -261,9 +272,10 @@ class CartesianTSSBlock(Block):
             return "the block is moving along its path: send moves at rest (or after a stop)"
         return self.tss.q_ref.copy()
 
-    def _prepare(self, move: Move, index: int) -> Segment:
-        """The segment of ``move`` from the end of the queue: the path, the path check (refusal
-        with the first failing point) and the engine, or a joint move's goal."""
+    def _prepare(self, move: Move, index: int):
+        """The segment of ``move`` from the end of the queue (a generator, a few path samples a
+        step, returning it): the path, the path check (refusal with the first failing point) and
+        the engine, or a joint move's goal."""
         q0 = self._present_q()
         if isinstance(q0, str):
             raise MoveRefused(q0)
@@ -278,12 +290,24 @@ class CartesianTSSBlock(Block):
             raise MoveRefused(f"{move.kind}: speed {v:g} m/s above the longitudinal velocity limit {v_max:g} m/s")
         path = move_path(move, p0, R0)
         try:
-            check = check_path(t.kin, path, q0, position_limits=t.limits.position)
+            check = yield from check_path_steps(t.kin, path, q0, ds=CHECK_DS, position_limits=t.limits.position,
+                                                chunk=CHECK_CHUNK)
         except PathRefused as exc:
             raise MoveRefused(f"{move.kind} refused: {exc.reason}") from None
+        yield None
         eng = self._engine_for(path, check, v)
-        eng._step = bound_to(scaling_step, 0, *eng._args)   # bound now, not at the segment's first sample
+        yield None
+        eng._step = self._bound_step(eng)
         return Segment(index, move, path, eng, q_start=q0, q_end=check.q[-1].copy(), speed=v)
+
+    def _bound_step(self, eng: CartesianTSS):
+        """scaling_step bound to the types of ``eng``'s records: the same entry for every engine
+        of the same types (binding takes ~2 ms; the base engine's is bound in __init__)."""
+        key = _types(eng._args)
+        step = self._steps.get(key)
+        if step is None:
+            step = self._steps[key] = bound_to(scaling_step, 0, *eng._args)
+        return step
 
     def _start_segment(self, seg: Segment) -> None:
         prog_q = self._q.copy()
@@ -309,8 +333,11 @@ class CartesianTSSBlock(Block):
     def _step_program(self) -> bool:
         """Segment boundaries; True when this sample is a joint move's (published here)."""
         prog = self.program
+        if prog.busy():
+            prog.work(self._prepare)
         if prog.current is not None and self._segment_over():
             prog.finish()
+            prog.replan_from(self._q)
         if prog.current is None and prog.queue and not self._held_any():
             self._start_segment(prog.start_next())
         if self._joint.active:
@@ -368,11 +395,7 @@ class CartesianTSSBlock(Block):
         if c in MOVE_KINDS:
             if self.program is None:
                 return f"{c}: this block executes its configured path (give it a program param to take moves)"
-            try:
-                self.program.add(self._prepare, Move.from_command(cmd))
-            except MoveRefused as exc:
-                return str(exc)
-            return None
+            return self.program.admit(Move.from_command(cmd), float(self._base.limits.longitudinal[1]))
         if c == "target":
             if self.program is not None and self._joint.active:
                 return "target: the block is at a joint move's end, on no path (send a move)"

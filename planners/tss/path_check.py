@@ -43,11 +43,25 @@ def check_path(kin: ArmKinematics, path: Path, q_seed, ds: float = 5e-4, positio
     The path is marched with Newton IK warm-started from the previous sample (the same branch the
     TSS will follow), subdividing a step when Newton does not converge.
     """
+    steps = check_path_steps(kin, path, q_seed, ds, position_limits, max_condition, q5_index)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+def check_path_steps(kin: ArmKinematics, path: Path, q_seed, ds: float = 5e-4, position_limits=None,
+                     max_condition: float = 1e7, q5_index: int = 4, chunk: int = 0):
+    """check_path as a generator: it yields after every ``chunk`` samples (0: never) and returns
+    the PathCheck, so that a block can spread the check of a commanded move over its cycles."""
     p0, R0, *_ = path.evaluate(0.0)
     try:
         q = kin.ik_cold(p0, R0, np.asarray(q_seed, dtype=float))
     except ValueError as exc:
         raise PathRefused(f"path start {np.round(p0, 4).tolist()} is outside the workspace: {exc}") from None
+    if chunk:
+        yield None
     lower, upper = (kin.lower, kin.upper) if position_limits is None else position_limits
     n_steps = max(2, int(math.ceil(path.length / ds)))
     s_grid = np.linspace(0.0, path.length, n_steps + 1)
@@ -57,6 +71,8 @@ def check_path(kin: ArmKinematics, path: Path, q_seed, ds: float = 5e-4, positio
     max_cond = 0.0
     s_prev = 0.0
     for i, s in enumerate(s_grid):
+        if chunk and i % chunk == chunk - 1:
+            yield None
         if i > 0:
             q = _march_ik(kin, path, s_prev, s, q)
         qs[i] = q
