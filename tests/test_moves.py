@@ -113,9 +113,10 @@ def check_sound(rec):
     assert not joint, joint
 
 
-def check_program(rec, program, p_start):
-    """Each Cartesian segment's flange within ON_PATH of its commanded line or arc; a move_j ends
-    at rest at its q; the next move starts where the last ended. Returns the max distance (m)."""
+def check_program(rec, program, p_start, off=None):
+    """Each Cartesian segment's flange within ON_PATH of its commanded line or arc (but in the
+    samples ``off``, a range, where a joint-space stop left it); a move_j ends at rest at its q;
+    the next move starts where the last ended. Returns the max distance (m)."""
     segs = segments(rec)
     assert len(segs) == len(program)
     assert [e["type"] for e in rec["events"] if e["type"] == "program_done"] == ["program_done"]
@@ -139,6 +140,9 @@ def check_program(rec, program, p_start):
             assert np.abs(q[k1 - 1] - np.asarray(args["q"])).max() < 1e-9
             d = np.zeros(1)
             end = fk(q[k1 - 1])[0]
+        if off is not None:
+            d = d.copy()
+            d[[i - k0 for i in off if k0 <= i < k1]] = 0.0
         assert d.max() <= ON_PATH, f"segment {index} ({kind}): {d.max() * 1e3:.4f} mm off at sample {k0 + d.argmax()}"
         worst = max(worst, float(d.max()))
         assert kind == "move_j" or np.linalg.norm(P[-1] - end) < 1e-9, (index, np.linalg.norm(P[-1] - end))
@@ -229,6 +233,36 @@ def test_stop_and_resume_mid_move_stay_on_its_path(name, start, program, stop_at
     assert stops and stops[0]["stop_kind"] == "path"
     (_, _, k0, k1) = segments(rec)[0]
     assert k0 < stops[0]["k"] < k1
+
+
+def test_reset_after_a_fault_continues_the_move():
+    """A block fault forced 0.2 s into the hybrid's first move (a joint-space stop, off the path;
+    nearer the singular point the SAS's re-plan at the reset fails, as on its configured line): resume is refused with the way out, reset moves the block back onto the move's path,
+    resume goes on: the move ends on its line and the program continues. Catches a reset that
+    re-plans on the configured path instead of the move's, or a program lost by the fault."""
+    cfg = config("moves", None, [(1.0, {"type": "resume"}), (1.2, {"type": "reset"}), (2.0, {"type": "resume"})])
+
+    def force_fault(rt):
+        blk = rt.pipeline.blocks[0]
+        step = blk.step
+
+        def stepped(k):
+            if k == 100:
+                blk._enter_joint_stop("forced by the test")
+            step(k)
+        blk.step = stepped
+
+    with tempfile.TemporaryDirectory() as tmp:
+        rt = Runtime(cfg, driver="none", duration=7.0, record_dir=tmp, record=True)
+        force_fault(rt)
+        rec = load_record(rt.run().record)
+    ev = rec["events"]
+    assert [e["type"] for e in ev if e["type"] == "sas_fault"] == ["sas_fault"]
+    rej = [e for e in ev if e["type"] == "command_rejected"]
+    assert len(rej) == 1 and "send reset, then resume" in rej[0]["reason"], [e["reason"] for e in rej]
+    assert not {k: v for k, v in fd_violations(rec).items() if v}
+    program = cfg.pipeline[0].params["program"]
+    check_program(rec, program, [0.25, 0.83, 1.166726], off=range(100, int(round(2.0 / cfg.period))))
 
 
 def test_commands_during_a_program():
