@@ -266,18 +266,29 @@ def test_reset_after_a_fault_continues_the_move():
 
 
 def test_commands_during_a_program():
-    """move_l sent while the program runs is queued after it (it starts from the program's end);
-    speed and target on the present move still work. Catches a command move that starts from the
-    present pose instead of the queue's end, a speed command refused during a program."""
+    """A move_l sent while the program runs is queued after it (it starts from the program's
+    end); speed, bounds and target on the present move still work: a target s = 0.1 m on the
+    0.5 m line rests there (the segment is not done), the target back to its end finishes it.
+    Catches a command move that starts from the present pose instead of the queue's end, a
+    segment ended by a rest short of its end, the standard commands refused during a program."""
     move = {"type": "move_l", "position": [0.2, 0.83, 1.184726], "id": "extra"}
-    cfg = config("tss", TSS_PROGRAM[:1], [(0.3, move), (0.4, {"type": "speed", "factor": 0.5})])
-    rec, _ = run(cfg, 6.0)
+    cmds = [(0.05, {"type": "target", "params": {"s": 0.1}}), (0.3, move), (0.4, {"type": "speed", "factor": 0.5}),
+            (0.45, {"type": "bounds", "velocity": 6.0}), (1.5, {"type": "target", "params": {"s": 0.5}})]
+    cfg = config("tss", TSS_PROGRAM[:1], cmds)
+    rec, _ = run(cfg, 9.0)
     check_sound(rec)
     check_program(rec, [TSS_PROGRAM[0], {"move_l": {"position": move["position"]}}], [0.25, 0.83, 1.184726])
     accepted = [e["command"] for e in rec["events"] if e["type"] == "command_accepted"]
-    assert accepted == ["move_l", "speed"]
+    assert accepted == ["target", "move_l", "speed", "bounds", "target"]
     started = [e for e in rec["events"] if e["type"] == "segment_started"]
     assert started[1]["id"] == "extra"
+    done0 = next(e["k"] for e in rec["events"] if e["type"] == "segment_done")
+    assert done0 > int(1.5 / cfg.period)
+    s = rec["tss_state"][:, 0]
+    rest = s[int(1.2 / cfg.period):int(1.5 / cfg.period)]
+    assert np.allclose(rest, 0.1, atol=1e-9), (rest.min(), rest.max())
+    # the speed factor and the bounds hold on the second segment: the line's speed is at most 0.2 m/s
+    assert np.abs(rec["tss_state"][done0:, 1]).max() <= 0.2 + 1e-9
 
 
 # ---- refusals, on the block alone (stepped at rest: nothing moves) --------------------------------
