@@ -89,7 +89,9 @@ def _longitudinal(spec) -> dict:
 
 
 class SASBlock(Block):
-    """Pipeline block: Cartesian path + nominal time-law → SAS → joint references."""
+    """Pipeline block: Cartesian path + nominal time-law → SAS → joint references. With a
+    ``program`` param it executes moves (``move_l``, ``move_c``, ``move_j``; planners.moves) from
+    rest to rest, the SAS re-planned on each move's path at its start (``SAS.set_path``)."""
 
     takes_stop = True
 

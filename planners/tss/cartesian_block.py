@@ -104,7 +104,9 @@ class CartesianTSSBlock(Block):
     path with a dwell at each end). Commands (``commands``): ``target`` with ``params`` ``{"s":
     metres}`` or ``{"cycle": true}``, ``speed``, ``bounds``; the runtime's stop and resume reach
     it as the controlled-stop protocol (``controlled_stop``, ``resume``). A run-time failure (IK/Jacobian) switches to a joint-space jerk-limited stop and emits an event;
-    a non-finite reference is never written.
+    a non-finite reference is never written. With a ``program`` param it executes moves
+    (``move_l``, ``move_c``, ``move_j``; planners.moves), each on an engine of its own prepared
+    over the cycles after the move was accepted, from rest to rest.
     """
 
     takes_stop = True
