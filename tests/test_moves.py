@@ -235,6 +235,23 @@ def test_stop_and_resume_mid_move_stay_on_its_path(name, start, program, stop_at
     assert k0 < stops[0]["k"] < k1
 
 
+def test_stop_and_resume_during_a_joint_move():
+    """A stop during a move_j brakes the joint filter to rest within the limits (a path stop to
+    the runtime), resume goes on to the move's q and the next move starts there. Catches a stop
+    the joint move ignores (not at rest: the runtime's stop would time out) or a resume that
+    loses the goal."""
+    program = [TSS_PROGRAM[2], {"move_l": {"position": [0.1, 0.85, 1.10], "speed": 0.3}}]
+    cfg = config("tss", program, [(0.3, {"type": "stop"}), (0.9, {"type": "resume"})])
+    rec, _ = run(cfg, 4.0)
+    check_sound(rec)
+    q_j = np.asarray(TSS_PROGRAM[2]["move_j"]["q"])
+    check_program(rec, program, fk(q_j)[0])
+    stopped = [e for e in rec["events"] if e["type"] == "stopped"]
+    assert stopped and stopped[0]["stop_kind"] == "path" and stopped[0]["k"] < int(0.9 / cfg.period)
+    k = stopped[0]["k"]
+    assert np.abs(rec["qd_ref"][k]).max() < 1e-9 and np.abs(rec["q_ref"][k] - q_j).max() > 0.01
+
+
 def test_reset_after_a_fault_continues_the_move():
     """A block fault forced 0.2 s into the hybrid's first move (a joint-space stop, off the path;
     nearer the singular point the SAS's re-plan at the reset fails, as on its configured line): resume is refused with the way out, reset moves the block back onto the move's path,
