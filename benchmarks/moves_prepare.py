@@ -1,13 +1,16 @@
-"""What a commanded move costs on the loop thread (planners.moves): accepting it (the path, its
-check and, for the Cartesian TSS, the engine: ``handle_command``) and starting it at the segment
-boundary (the TSS swaps engines; the SAS re-plans on the new path, ``SAS.set_path``).
+"""What a commanded move costs on the loop thread (planners.moves): accepting it
+(``handle_command``: it is queued), preparing it over the following cycles (the path, its check
+and, for the Cartesian TSS, the engine: ``Program.work`` once a cycle; the total and the longest
+cycle's share) and starting it at the segment boundary (the TSS swaps engines; the SAS re-plans
+on the new path, ``SAS.set_path``).
 
-Usage: ``python benchmarks/moves_prepare.py [--repeat 5]``; prints the median and the maximum in ms.
+Usage: ``python benchmarks/moves_prepare.py [--repeat 5]``; prints medians and maxima in ms.
 """
 from __future__ import annotations
 
 import argparse
 import copy
+import json
 import time
 from pathlib import Path
 
@@ -42,14 +45,29 @@ def measure(name: str, repeat: int) -> None:
     block.bind(sig)
     dec = CommandDecoder(cfg.target, block.commands)
     accept: dict[str, list[float]] = {}
+    total: dict[str, list[float]] = {}
+    step: dict[str, list[float]] = {}
+    cycles: dict[str, list[int]] = {}
     start: dict[str, list[float]] = {}
     for _ in range(repeat):
         block.reset()
+        block.controlled_stop("benchmark")       # held: prepared moves wait, none starts
         for cmd in MOVES[name]:
             t0 = time.perf_counter()
-            reason = block.handle_command(dec.decode(__import__("json").dumps(cmd))[0])
+            reason = block.handle_command(dec.decode(json.dumps(cmd))[0])
             accept.setdefault(cmd["type"], []).append(time.perf_counter() - t0)
             assert reason is None, reason
+            steps = []
+            while block.program.busy():
+                t0 = time.perf_counter()
+                block.program.work(block._prepare)
+                steps.append(time.perf_counter() - t0)
+            refused = [e for e in block.events() if e["type"] == "move_refused"]
+            assert not refused, refused
+            total.setdefault(cmd["type"], []).append(sum(steps))
+            step.setdefault(cmd["type"], []).append(max(steps))
+            cycles.setdefault(cmd["type"], []).append(len(steps))
+        block.resume()
         for seg in list(block.program.queue):
             # the boundary alone: the previous segment is taken as ended where it ends
             sig["q_ref"][:] = seg.q_start
@@ -57,10 +75,12 @@ def measure(name: str, repeat: int) -> None:
             t0 = time.perf_counter()
             block._start_segment(block.program.start_next())
             start.setdefault(seg.kind, []).append(time.perf_counter() - t0)
-    for what, table in (("accept", accept), ("start", start)):
+    for what, table in (("accept", accept), ("prepare, all cycles", total), ("prepare, longest cycle", step),
+                        ("start", start)):
         for kind, xs in table.items():
-            xs = np.array(xs[1:] if len(xs) > 1 else xs) * 1e3   # the first includes the one-off binding
-            print(f"{name:6s} {what:6s} {kind}: median {np.median(xs):7.3f} ms, max {xs.max():7.3f} ms")
+            xs = np.array(xs[1:] if len(xs) > 1 else xs) * 1e3   # the first includes one-off loading
+            extra = f" ({int(np.median(cycles[kind]))} cycles)" if what == "prepare, all cycles" else ""
+            print(f"{name:6s} {what:22s} {kind}: median {np.median(xs):7.3f} ms, max {xs.max():7.3f} ms{extra}")
 
 
 def main() -> None:
