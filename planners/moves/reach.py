@@ -21,18 +21,10 @@ from planners.moves.paths import MoveRefused
 SINGULAR_CONDITION = 1e4
 
 
-def march(kin, path, q_seed, position_limits=None, ds: float = 5e-4) -> tuple[np.ndarray, list[float]]:
-    """(q at the path end on the marched branch, arc lengths of the singular crossings)."""
-    steps = march_steps(kin, path, q_seed, position_limits, ds)
-    while True:
-        try:
-            next(steps)
-        except StopIteration as done:
-            return done.value
-
-
 def march_steps(kin, path, q_seed, position_limits=None, ds: float = 5e-4, chunk: int = 0):
-    """march as a generator yielding after every ``chunk`` samples (0: never)."""
+    """The march (a generator: it yields after every ``chunk`` samples, 0: never, and before each
+    cold-started IK); returns (q at the path end on the branch the SAS reaches, the arc lengths
+    of the singular crossings)."""
     lo, hi = (kin.lower, kin.upper) if position_limits is None else position_limits
     n = max(2, int(math.ceil(path.length / ds)))
     q = np.asarray(q_seed, dtype=float)
