@@ -44,6 +44,8 @@ def test_valid_moves_are_normalized():
     assert cmd["via"] == [0.0, 0.8, 1.0] and np.allclose(cmd["orientation"], np.eye(3))
     assert ok({"type": "move_j", "q": Q0, "speed": 0.5}) == {"type": "move_j", "q": Q0, "speed": 0.5}
     assert ok({"type": "move_j", "position": [0.1, 0.8, 1]})["position"] == [0.1, 0.8, 1.0]
+    assert ok({"type": "move_l", "position": [0.1, 0.8, 1], "replace": True})["replace"] is True
+    assert "replace" not in ok({"type": "move_l", "position": [0.1, 0.8, 1], "replace": False})
 
 
 @pytest.mark.parametrize("obj,words", [
@@ -67,6 +69,7 @@ def test_valid_moves_are_normalized():
     ({"type": "move_j", "q": Q0[:5] + [20.0]}, "q[5]: 20 outside the position limits"),
     ({"type": "move_j", "q": Q0, "orientation": {"rpy": [0, 0, 0]}}, "takes no orientation"),
     ({"type": "move_j", "q": Q0, "speed": 1.5}, "fraction of the joint limits, in (0, 1]"),
+    ({"type": "move_l", "position": [0, 1, 1], "replace": 1}, "replace: expected true or false"),
 ])
 def test_bad_moves_rejected_with_their_key(obj, words):
     """Catches a decoder that lets a malformed move reach the block (where it would raise on the

@@ -79,7 +79,8 @@ def segments(rec):
             assert open_ is not None and open_[0] == ev["index"], (open_, ev)
             out.append((*open_, ev["k"]))
             open_ = None
-    assert [s[0] for s in out] == list(range(len(out)))
+    idx = [s[0] for s in out]
+    assert idx == sorted(set(idx)), idx      # in order (a move dropped by a replacing one is skipped)
     return out
 
 
@@ -118,7 +119,7 @@ def check_program(rec, program, p_start, off=None):
     samples ``off``, a range, where a joint-space stop left it); a move_j ends at rest at its q;
     the next move starts where the last ended. Returns the max distance (m)."""
     segs = segments(rec)
-    assert len(segs) == len(program)
+    assert [s[0] for s in segs] == list(range(len(program)))
     assert [e["type"] for e in rec["events"] if e["type"] == "program_done"] == ["program_done"]
     done_k = next(e["k"] for e in rec["events"] if e["type"] == "program_done")
     assert done_k == segs[-1][3]
@@ -280,6 +281,39 @@ def test_reset_after_a_fault_continues_the_move():
     assert not {k: v for k, v in fd_violations(rec).items() if v}
     program = cfg.pipeline[0].params["program"]
     check_program(rec, program, [0.25, 0.83, 1.166726], off=range(100, int(round(2.0 / cfg.period))))
+
+
+@pytest.mark.parametrize("name,start,first,at", [
+    ("tss", [0.25, 0.83, 1.184726], {"move_l": {"position": [-0.25, 0.83, 1.184726]}}, 0.6),
+    ("moves", [0.25, 0.83, 1.166726], {"move_l": {"position": [-0.25, 0.83, 1.166726]}}, 0.5),
+])
+def test_a_replacing_move_cuts_the_running_one_on_its_path(name, start, first, at):
+    """``replace: true`` (servoing to the latest pose): the move queued before it is dropped, the
+    running one brought to rest on its path where it is (segment_done with cut), the replacing
+    move goes from there. Catches a cut that leaves the path (a joint-space brake), a replacing
+    move prepared from the running move's end instead of where it stopped (off its line), a
+    dropped move executed anyway."""
+    queued = {"type": "move_l", "position": [-0.25, 0.83, 1.05], "id": "dropped"}
+    new = {"type": "move_l", "position": [0.1, 0.9, 1.05], "replace": True, "id": "new"}
+    cfg = config(name, [first], [(0.2, queued), (at, new)])
+    rec, _ = run(cfg, 5.0)
+    check_sound(rec)
+    assert "move_refused" not in [e["type"] for e in rec["events"]]
+    segs = segments(rec)
+    assert [(i, kind) for i, kind, _, _ in segs] == [(0, "move_l"), (2, "move_l")]
+    done = [e for e in rec["events"] if e["type"] == "segment_done"]
+    assert done[0]["cut"] is True and done[1]["cut"] is False and done[1]["id"] == "new"
+    assert [e["type"] for e in rec["events"]].count("program_done") == 1
+    q = rec["q_ref"]
+    (_, _, k0, k1), (_, _, k2, k3) = segs
+    P0 = np.array([fk(x)[0] for x in q[k0:k1]])
+    a, b = np.asarray(start, float), np.asarray(first["move_l"]["position"], float)
+    assert distance_to_line(P0, a, b).max() <= ON_PATH
+    cut = P0[-1]
+    assert 0.05 < np.linalg.norm(cut - a) < np.linalg.norm(b - a) - 0.05, "not cut mid-line"
+    P1 = np.array([fk(x)[0] for x in q[k2:k3]])
+    assert distance_to_line(P1, cut, np.asarray(new["position"])).max() <= ON_PATH
+    assert np.linalg.norm(P1[-1] - new["position"]) < 1e-9
 
 
 def test_commands_during_a_program():

@@ -23,8 +23,8 @@ from rtcore.contracts.events import EventType
 SEGMENT_STARTED = EventType("segment_started", "a move of the program started (from rest)",
                             "block, index, kind, id, length",
                             lambda ev: f"{ev.get('block')}: segment {ev.get('index')} ({ev.get('kind')}) started")
-SEGMENT_DONE = EventType("segment_done", "a move of the program ended at rest at its end",
-                         "block, index, kind, id",
+SEGMENT_DONE = EventType("segment_done", "a move of the program ended at rest (at its end, or cut short on "
+                         "its path by a replacing move)", "block, index, kind, id, cut",
                          lambda ev: f"{ev.get('block')}: segment {ev.get('index')} ({ev.get('kind')}) done")
 #: a commanded move's check: metres between its path samples, samples per cycle (~0.07 ms each
 #: on the Comau model: a 0.5 m line is checked over 125 cycles, 0.25 s, none of them late)
@@ -80,6 +80,7 @@ class Program:
         self._job = None          # the preparation in progress (a generator) and its move
         self._job_move: tuple[int, Move] | None = None
         self._job_s = 0.0
+        self.cutting = False        # a replacing move waits for the running segment to rest
         self.last_prepare_s = 0.0   # the last segment's preparation, all its steps
         self.max_step_s = 0.0       # the longest single step of a preparation (one cycle's share)
 
@@ -89,6 +90,7 @@ class Program:
         self.current = None
         self._job = None
         self._job_move = None
+        self.cutting = False
         self.count = 0
         self.done = 0
 
@@ -104,7 +106,14 @@ class Program:
         """Queue a commanded move for its preparation, or the reason it is refused at once."""
         if move.kind != "move_j" and move.speed is not None and move.speed > v_max * (1 + 1e-12):
             return f"{move.kind}: speed {move.speed:g} m/s above the longitudinal velocity limit {v_max:g} m/s"
-        if len(self.pending) + len(self.queue) >= MAX_QUEUED:
+        if move.replace:
+            # the moves not started are dropped; the running one rests on its path first (the
+            # block's cut) and the replacing move starts from there
+            self.pending.clear()
+            self.queue.clear()
+            self._job = None
+            self.cutting = self.current is not None
+        elif len(self.pending) + len(self.queue) >= MAX_QUEUED:
             return f"{move.kind}: {MAX_QUEUED} moves already queued"
         self.submit(move)
         return None
@@ -140,7 +149,7 @@ class Program:
         returning the Segment); a refusal drops the moves queued after it (they would start where
         it ends) with their events."""
         if self._job is None:
-            if not self.pending:
+            if not self.pending or self.cutting:
                 return
             self._job_move = self.pending.popleft()
             self._job = prepare(self._job_move[1], self._job_move[0])
@@ -189,11 +198,14 @@ class Program:
                                            length=seg.length))
         return seg
 
-    def finish(self) -> None:
+    def finish(self, cut: bool = False) -> None:
+        """The running segment ended at rest: at its end, or (``cut``) where a replacing move
+        stopped it on its path."""
         seg = self.current
         self.current = None
         self.done += 1
-        self.events.append(SEGMENT_DONE(block=self.block, index=seg.index, kind=seg.kind, id=seg.move.id))
+        self.cutting = False
+        self.events.append(SEGMENT_DONE(block=self.block, index=seg.index, kind=seg.kind, id=seg.move.id, cut=cut))
         if not self.queue and not self.busy():
             self.events.append(PROGRAM_DONE(block=self.block, segments=self.done))
 

@@ -18,16 +18,18 @@ from rtcore.contracts.params import mapping, typename, under, unknown_keys
 
 MOVE_KINDS = ("move_l", "move_c", "move_j")
 #: keys each kind takes besides ``type`` and ``id`` (the commands' CommandSpecs list the same)
-MOVE_KEYS = {"move_l": ({"position"}, {"orientation", "speed"}),
-             "move_c": ({"via", "position"}, {"orientation", "speed"}),
-             "move_j": (set(), {"q", "position", "orientation", "speed"})}
+MOVE_KEYS = {"move_l": ({"position"}, {"orientation", "speed", "replace"}),
+             "move_c": ({"via", "position"}, {"orientation", "speed", "replace"}),
+             "move_j": (set(), {"q", "position", "orientation", "speed", "replace"})}
 
 
 @dataclass(frozen=True)
 class Move:
     """One commanded move. ``position``/``via`` in m (base frame), ``orientation`` a rotation
     matrix or None (keep the present one), ``q`` joint positions (move_j), ``speed`` m/s for
-    move_l/move_c, a fraction of the joint limits for move_j; None = the configured one."""
+    move_l/move_c, a fraction of the joint limits for move_j; None = the configured one.
+    ``replace``: the move replaces the queue (the moves not started are dropped, the running one
+    is brought to rest on its path) instead of joining it."""
 
     kind: str
     position: np.ndarray | None = None
@@ -36,6 +38,7 @@ class Move:
     q: np.ndarray | None = None
     speed: float | None = None
     id: str | int | None = None
+    replace: bool = False
 
     def as_command(self) -> dict:
         """The normalized JSON form (what the decoder hands to a block)."""
@@ -50,6 +53,8 @@ class Move:
             out["orientation"] = [[float(x) for x in row] for row in self.orientation]
         if self.speed is not None:
             out["speed"] = self.speed
+        if self.replace:
+            out["replace"] = True
         return out
 
     @classmethod
@@ -57,7 +62,7 @@ class Move:
         """The Move of a normalized command (``as_command``'s form, already validated)."""
         arr = (lambda k: None if cmd.get(k) is None else np.asarray(cmd[k], dtype=float))  # noqa: E731
         return cls(cmd["type"], arr("position"), arr("orientation"), arr("via"), arr("q"), cmd.get("speed"),
-                   cmd.get("id"))
+                   cmd.get("id"), bool(cmd.get("replace", False)))
 
 
 def parse_move(kind: str, args, n: int, position_limits=None, cid=None) -> Move:
@@ -95,9 +100,12 @@ def parse_move(kind: str, args, n: int, position_limits=None, cid=None) -> Move:
             raise ParamError("speed", f"{speed}: a move_j's speed is a fraction of the joint limits, in (0, 1]")
         if speed <= 0.0:
             raise ParamError("speed", f"{speed}: expected a speed > 0 (m/s)")
+    replace = args.get("replace", False)
+    if not isinstance(replace, bool):
+        raise ParamError("replace", f"expected true or false, got {typename(replace)}")
     if kind == "move_c" and position is not None and via is not None:
         _check_circle(position, via)
-    return Move(kind, position, orientation, via, q, speed, cid)
+    return Move(kind, position, orientation, via, q, speed, cid, replace)
 
 
 def _joint_positions(value, n: int, limits) -> np.ndarray:

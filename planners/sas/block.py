@@ -314,7 +314,7 @@ class SASBlock(Block):
         if self._joint.active:
             return self._joint.x.copy() if self._joint.at_rest() else "the joint move is not at rest"
         tl = self.sas.state.time_law
-        if abs(tl[1]) > _REST or abs(tl[2]) > _REST or not self._still():
+        if abs(tl[1]) > _REST or abs(tl[2]) > _REST:
             return "the block is moving along its path: send moves at rest (or after a stop)"
         return self._q.copy() if self._sig is not None else self.sas.state.q_next.copy()
 
@@ -384,16 +384,43 @@ class SASBlock(Block):
         prog = self.program
         if prog.busy():
             prog.work(self._prepare)
-        if prog.current is not None and self._segment_over():
+        if prog.current is not None and prog.cutting:
+            self._cut()
+        elif prog.current is not None and self._segment_over():
             prog.finish()
             prog.replan_from(self._q)
-        if prog.current is None and prog.queue and self.stopping is None:
+        # a segment starts with the orientation modifier at rest too (the path starts from the pose
+        # reached; SAS.set_path sets Φ̇ = 0)
+        if prog.current is None and prog.queue and self.stopping is None and self._still():
             self._start_segment(prog.start_next())
         if self._joint.active:
             self._joint.step(self._q, self._qd, self._qdd)
             self._flags[0] = float(FLAG_STOPPING) if self.stopping is not None else 0.0
             return True
         return False
+
+    def _cut(self) -> None:
+        """A replacing move (Move.replace): the running segment brought to rest on its path
+        (within the time-law bounds of the modified motion, as a stop), then ended there."""
+        j = self._joint
+        if j.active:
+            if not j.held:
+                j.stop()
+            if not j.at_rest():
+                return
+            j.goal[:] = j.x
+            j.aim[:] = j.x
+            j.held = self.stopping is not None
+        else:
+            if not self.sas.hold:
+                self.sas.begin_transition()
+                self.sas.hold = True
+            if not (self._held_rest() and self._still()):
+                return
+            self.goal = float(self.sas.state.time_law[0])   # rests where it stopped until the next move
+            self.sas.state.target[0] = self.goal
+            self.sas.hold = self.stopping is not None
+        self.program.finish(cut=True)
 
     def _progress(self) -> float:
         if self._joint.active:
@@ -438,6 +465,9 @@ class SASBlock(Block):
             return f"block fault: {self.faulted}; send reset, then resume"
         if self._rejoin is not None:
             return "returning to the path after the reset: resume once at rest"
+        if self.program is not None and self.program.cutting:
+            self.stopping = None     # the cut goes on to rest; the replacing move then starts
+            return None
         if self.program is not None and self._joint.active:
             self._joint.resume()
             self.stopping = None

@@ -211,6 +211,7 @@ class CartesianTSSBlock(Block):
         self.tss.reset(0.0)
         self.law.reset()
         self.faulted = None
+        self._stopped = False         # the runtime's controlled stop holds the block
         self._rejoin = False          # after a reset: the joint-space move back onto the path
         self._events.clear()
         if self.program is not None:
@@ -337,7 +338,9 @@ class CartesianTSSBlock(Block):
         prog = self.program
         if prog.busy():
             prog.work(self._prepare)
-        if prog.current is not None and self._segment_over():
+        if prog.current is not None and prog.cutting:
+            self._cut()
+        elif prog.current is not None and self._segment_over():
             prog.finish()
             prog.replan_from(self._q)
         if prog.current is None and prog.queue and not self._held_any():
@@ -347,6 +350,27 @@ class CartesianTSSBlock(Block):
             self._flags[0] = 0.0
             return True
         return False
+
+    def _cut(self) -> None:
+        """A replacing move (Move.replace): the running segment brought to rest on its path (the
+        path stop, R+- = 0; a joint move's filter braked), then ended where it rests."""
+        j = self._joint
+        if j.active:
+            if not j.held:
+                j.stop()
+            if not j.at_rest():
+                return
+            j.goal[:] = j.x
+            j.aim[:] = j.x
+            j.held = self._stopped
+        else:
+            self._hold[0] = 1
+            st = self._st
+            if abs(st["sd"]) > 1e-9 or abs(st["sdd"]) > 1e-6 or not np.all(np.abs(self._qd) < 1e-9):
+                return
+            self.law.target = float(st["s"])      # rests where it stopped until the next move starts
+            self._hold[0] = 1 if self._stopped else 0
+        self.program.finish(cut=True)
 
     def _held_any(self) -> bool:
         return self._joint.held if self._joint.active else bool(self._hold[0])
@@ -522,6 +546,7 @@ class CartesianTSSBlock(Block):
         (the joint-space stop is already running)."""
         if self.faulted is not None:
             return False
+        self._stopped = True
         if self.program is not None and self._joint.active:
             self._joint.stop()
             return True
@@ -544,6 +569,9 @@ class CartesianTSSBlock(Block):
             return f"block fault: {self.faulted}; send reset, then resume"
         if self._rejoin:
             return "returning to the path after the reset: resume once at rest"
+        self._stopped = False
+        if self.program is not None and self.program.cutting:
+            return None          # the cut goes on to rest; the replacing move then starts
         if self.program is not None and self._joint.active:
             self._joint.resume()
             return None

@@ -52,10 +52,10 @@ PATH_TARGET = CommandSpec.of(required={"params"},
 STANDARD_COMMANDS: dict[str, CommandSpec] = {"target": TARGET, "speed": SPEED, "bounds": BOUNDS}
 #: Commanded moves (planners.moves), taken by a Cartesian block with a ``program`` param.
 MOVE_COMMANDS: dict[str, CommandSpec] = {
-    "move_l": CommandSpec.of({"orientation", "speed"}, {"position"},
+    "move_l": CommandSpec.of({"orientation", "speed", "replace"}, {"position"},
                              "straight line to a pose: position [x, y, z] m, orientation (omitted: kept), speed m/s"),
-    "move_c": CommandSpec.of({"orientation", "speed"}, {"via", "position"},
+    "move_c": CommandSpec.of({"orientation", "speed", "replace"}, {"via", "position"},
                              "circular arc through via [x, y, z] to position, orientation, speed m/s"),
-    "move_j": CommandSpec.of({"q", "position", "orientation", "speed"},
+    "move_j": CommandSpec.of({"q", "position", "orientation", "speed", "replace"},
                              doc="joint move to q (rad) or to the IK of a pose; speed: a fraction of the limits"),
 }
