@@ -336,7 +336,33 @@ class ZenohLink:
         r2 = Ros2Settings.parse(self.settings.ros2) if self.settings.ros2 is not None else Ros2Settings()
         self.setpoints = SetpointInputs(self.session, self.robot, stream, r2.domain, r2.distro, self.zid, r2.node)
 
+    def carry_target_pose(self) -> None:
+        """Take ROS 2 PoseStamped goals on /<robot>/target_pose as move_l commands that replace the
+        queue (drivers.zenoh.target_pose), decoded in Zenoh's callback thread."""
+        from drivers.zenoh.ros2 import Ros2Settings
+        from drivers.zenoh.target_pose import TargetPoseInput
+
+        r2 = Ros2Settings.parse(self.settings.ros2) if self.settings.ros2 is not None else Ros2Settings()
+        self.target_pose = TargetPoseInput(self.session, self.robot, self.offer_command, r2.domain, r2.distro,
+                                           self.zid, r2.node)
+
+    def offer_command(self, payload: bytes | None, origin: str, refused: str | None = None) -> None:
+        """A command made here from another input (a ROS 2 goal pose), queued as a put's; with
+        ``refused`` (the input could not be made a command) its rejection."""
+        if len(self.commands) >= MAX_QUEUED_COMMANDS:
+            with self._lock:
+                self.dropped_commands += 1
+            return
+        if refused is not None:
+            self.commands.append((None, origin, None, refused))
+            return
+        decoder = self.decoder
+        self.commands.append((decoder(payload) if decoder is not None else payload, origin, None, None))
+
     def close(self) -> None:
+        if getattr(self, "target_pose", None) is not None:
+            self.target_pose.close()
+            self.target_pose = None
         if getattr(self, "setpoints", None) is not None:
             self.setpoints.close()
             self.setpoints = None
