@@ -196,7 +196,9 @@ def _joints(cfg):
 
 
 def _angle(Ra, Rb):
-    return math.acos(max(-1.0, min(1.0, (np.trace(Ra.T @ Rb) - 1.0) / 2.0)))
+    """The angle between two rotations, from |Ra - Rb|_F = 2 sqrt(2) sin(angle / 2): well
+    conditioned near 0, where acos of the trace rounds to ~2e-8 rad."""
+    return 2.0 * math.asin(min(1.0, np.linalg.norm(Ra - Rb) / (2.0 * math.sqrt(2.0))))
 
 
 def test_hybrid_status_shows_the_segment(hybrid_demo):

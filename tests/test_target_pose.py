@@ -6,7 +6,6 @@ message that is no PoseStamped is rejected with the reason."""
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import subprocess
@@ -112,4 +111,4 @@ def test_a_ros2_node_servos_the_tss_to_goal_poses(tmp_path, zenoh_peer):
     assert distance_to_line(P1, P0[-1], np.array(second)).max() <= 1e-4
     end_p, end_R = fk(q[k3 - 1])
     assert np.linalg.norm(end_p - second) < 1e-9
-    assert math.acos(max(-1.0, min(1.0, (np.trace(end_R.T @ R_TOOL) - 1) / 2))) < 1e-9
+    assert np.abs(end_R - R_TOOL).max() < 1e-9     # (acos of the trace would round to ~2e-8 rad)
