@@ -19,6 +19,7 @@ import numpy as np
 from rtcore.commands import CommandDecoder
 from rtcore.config import load_config
 from rtcore.pipeline import build_block
+from rtcore.contracts.signals import lay_out
 
 ROOT = Path(__file__).resolve().parent.parent
 MOVES = {
@@ -41,7 +42,7 @@ def measure(name: str, repeat: int) -> None:
     import dataclasses
 
     block = build_block(dataclasses.replace(spec, params=params), cfg.target, cfg.period, cfg.source)
-    sig = {k: np.zeros(v) for k, v in block.outputs.items()}
+    _, sig = lay_out(block.outputs)
     block.bind(sig)
     dec = CommandDecoder(cfg.target, block.commands)
     accept: dict[str, list[float]] = {}

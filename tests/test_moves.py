@@ -21,6 +21,7 @@ from rtcore.config import ScriptedCommand, load_config
 from rtcore.recording import load_record
 from rtcore.runtime import Runtime
 from runtime_checks import fd_violations
+from rtcore.contracts.signals import lay_out
 
 pin = pytest.importorskip("pinocchio")
 ROOT = Path(__file__).resolve().parent.parent
@@ -350,7 +351,7 @@ def _block(name: str):
 
     cfg = config(name, [])
     block = build_block(cfg.pipeline[0], cfg.target, cfg.period, cfg.source)
-    block.bind({k: np.zeros(v) for k, v in block.outputs.items()})
+    block.bind(lay_out(block.outputs)[1])
     _held_reset(block)
     return block, cfg
 
@@ -454,18 +455,26 @@ def test_speed_above_the_limit_refused_at_once(tss_block):
 
 
 def test_preparation_is_spread_over_cycles(tss_block):
-    """A commanded 0.5 m line is checked a few samples a cycle: no step of it takes the loop's
-    period (2 ms), though the whole check takes tens of ms. Catches a preparation done in one go
-    in handle_command (one cycle ~70 ms late)."""
+    """A commanded 0.5 m line is checked a few samples a cycle (CHECK_CHUNK samples CHECK_DS
+    apart): nothing of it is done when the command is accepted, and it spans the 125 cycles of
+    its 500 samples. Catches a preparation done in one go in handle_command (one cycle ~70 ms
+    late). How long each step takes is benchmarks/moves_prepare.py's (not a timed test)."""
+    from planners.moves.program import CHECK_CHUNK, CHECK_DS
+
     block, cfg = tss_block
     try:
         prog = block.program
-        prog.max_step_s = 0.0
-        assert _send(block, cfg.target, {"type": "move_l", "position": [-0.25, 0.83, 1.184726]}) == (None, [])
+        assert block.handle_command({"type": "move_l", "position": [-0.25, 0.83, 1.184726]}) is None
+        assert prog.busy() and not prog.queue
+        cycles = 0
+        while prog.busy():
+            block._step_program()
+            cycles += 1
+            assert cycles < 5000
         assert len(prog.queue) == 1
-        print(f"TSS move_l 0.5 m: preparation {prog.last_prepare_s * 1e3:.1f} ms over the cycles, "
+        assert cycles >= 0.5 / (CHECK_DS * CHECK_CHUNK), cycles
+        print(f"TSS move_l 0.5 m: preparation {prog.last_prepare_s * 1e3:.1f} ms over {cycles} cycles, "
               f"longest step {prog.max_step_s * 1e3:.3f} ms")
-        assert prog.max_step_s < 2e-3 < prog.last_prepare_s
     finally:
         _held_reset(block)
 

@@ -14,6 +14,7 @@ from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.flags import SINGULARITY as FLAG_PSI
 from planners.tss.flags import VEL_SCALED as FLAG_VEL_SCALED
 from planners.tss.path_check import PathRefused, check_path
+from rtcore.contracts.signals import lay_out
 
 ROOT = FsPath(__file__).resolve().parent.parent
 _spec = importlib.util.spec_from_file_location("comau_experiments", ROOT / "benchmarks" / "comau_experiments.py")
@@ -101,9 +102,7 @@ def _block_params():
 
 
 def _bind(block, extra=()):
-    sig = {k: np.zeros(n) for k, n in block.outputs.items()}
-    for name, n in extra:
-        sig[name] = np.zeros(n)
+    _, sig = lay_out({**block.outputs, **dict(extra)})
     block.bind(sig)
     return sig
 

@@ -16,6 +16,7 @@ import yaml
 from planners.tss.cartesian_block import CartesianTSSBlock
 from planners.tss.cartesian_tss import ScalingLimits
 from rtcore.quanser_loop import QuanserLoop
+from rtcore.contracts.signals import lay_out
 
 ROOT = Path(__file__).resolve().parent.parent
 _spec = importlib.util.spec_from_file_location("comau_experiments", ROOT / "benchmarks" / "comau_experiments.py")
@@ -65,7 +66,7 @@ def test_cartesian_tss_stop_keeps_the_flange_on_the_line():
     cfg = yaml.safe_load((ROOT / "configs" / "comau_smartsix_tss.yaml").read_text())
     params = {**cfg["pipeline"][0]["params"], "time_law": {"type": "step"}}
     blk = CartesianTSSBlock.from_config(params, None, 0.002)
-    sig = {k: np.zeros(n) for k, n in blk.outputs.items()}
+    _, sig = lay_out(blk.outputs)
     blk.bind(sig)
     blk.reset()
     q, s, p = [], [], []

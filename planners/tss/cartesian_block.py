@@ -11,6 +11,7 @@ from planners.paths.cartesian import Path
 from planners.time_laws.shuttle import ShuttleLaw, path_target
 from planners.tss import flags as F
 from rtcore.contracts.block import Block
+from rtcore.contracts.signals import slot, slots
 from rtcore.contracts.vocabulary import BOUNDS, FLAG_SCALED, MOVE_COMMANDS, PATH_TARGET, SPEED
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
@@ -36,9 +37,29 @@ TSS_FAULT = EventType("tss_fault", "the Cartesian TSS lost its path (IK failure)
 
 
 
+#: the block's signals in its slot table (rtcore.contracts.signals)
+OUTPUTS = ("q_ref", "qd_ref", "qdd_ref", "tss_state", "tss_bounds", "tcp_ref", "flags")
+_BANK, _TABLE = np.zeros(1), np.zeros((1, 2), dtype=np.int64)   # their types, for binding
+
+
 @kernel
-def _write_signals(outputs, st, bnd, sample, out):
-    q, qd, qdd, state, bounds, tcp, flags = outputs
+def _cycle(r, bank, table, law, path, constraints, cfg, st, sample, bnd, out):
+    """One engine cycle toward the rest target r and, if it succeeded, the signals: one call
+    (each call unboxes its arguments again). Returns the engine's status."""
+    ref = st[0].ref
+    ref[0] = r
+    ref[1] = 0.0
+    ref[2] = 0.0
+    status, _ = scaling_step(0, law, path, constraints, cfg, st, sample, bnd, out)
+    if status == OK:
+        _write_signals(bank, table, st, bnd, sample, out)
+    return status
+
+
+@kernel
+def _write_signals(bank, table, st, bnd, sample, out):
+    q, qd, qdd = slot(bank, table, 0), slot(bank, table, 1), slot(bank, table, 2)
+    state, bounds, tcp, flags = slot(bank, table, 3), slot(bank, table, 4), slot(bank, table, 5), slot(bank, table, 6)
     copy_references(out, q, qd, qdd)
     s = st[0]
     b = bnd[0]
@@ -93,7 +114,8 @@ def _types(args) -> tuple:
     if isinstance(args, tuple):
         return tuple(_types(a) for a in args)
     if isinstance(args, np.ndarray):
-        return (args.dtype, args.ndim, args.flags.c_contiguous)
+        # ndarray.flags itself: a recarray's attribute "flags" is its field of that name
+        return (args.dtype, args.ndim, np.ndarray.flags.__get__(args).c_contiguous)
     return (type(args),)
 
 
@@ -128,8 +150,9 @@ class CartesianTSSBlock(Block):
             self.commands = {**type(self).commands, **MOVE_COMMANDS}
             self._joint = JointMove(tss.kin.n, tss.period, tss.limits.joint * tss.margin, tss.q_ref)
             self._joint.warm_up(tss.q_ref.copy())
-            self._steps: dict = {}
-            tss._step = self._bound_step(tss)
+        self._cycles: dict = {}           # _cycle bound per record types (binding takes ~2 ms)
+        self._cycle_engine = None
+        self._cycle_entry = self._bound_cycle(tss)
         n = tss.kin.n
         self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_state": 3,
                         "tss_bounds": 6, "tcp_ref": 3}
@@ -200,8 +223,7 @@ class CartesianTSSBlock(Block):
         self._state = signals["tss_state"]
         self._bounds = signals["tss_bounds"]
         self._tcp = signals["tcp_ref"]
-        self._outputs = (self._q, self._qd, self._qdd, self._state, self._bounds, self._tcp,
-                         self._flags)
+        self._bank, self._table = slots(signals, OUTPUTS)
         self._write()
 
     def reset(self) -> None:
@@ -221,7 +243,7 @@ class CartesianTSSBlock(Block):
 
     def _write(self):
         t = self.tss
-        _write_signals(self._outputs, t.state, t.bounds, t.sample, t.out)
+        _write_signals(self._bank, self._table, t.state, t.bounds, t.sample, t.out)
 
     def step(self, k: int) -> None:
         if self.faulted is not None:
@@ -236,13 +258,16 @@ class CartesianTSSBlock(Block):
         if not self._hold[0]:
             sig = self._state  # (s, s-dot, s-ddot) as written last cycle
             law.update(sig[0], sig[1], sig[2])
-        status = t.step(law.target)
+        r = law.target
+        t.aim(r)
+        if t is not self._cycle_engine:
+            self._cycle_engine, self._cycle_entry = t, self._bound_cycle(t)
+        status = self._cycle_entry(r, self._bank, self._table, *t._args)
         if status != OK:
             reason = STATUS_TEXT.get(status, f"status {status}")
             self._enter_stop(reason)
             self._step_stop()
             return
-        self._write()
 
     # ---- commanded moves (planners.moves) -----------------------------------------------------
     def _use_engine(self, tss: CartesianTSS) -> None:
@@ -300,17 +325,17 @@ class CartesianTSSBlock(Block):
         yield None
         eng = self._engine_for(path, check, v)
         yield None
-        eng._step = self._bound_step(eng)
+        self._bound_cycle(eng)
         return Segment(index, move, path, eng, q_start=q0, q_end=check.q[-1].copy(), speed=v)
 
-    def _bound_step(self, eng: CartesianTSS):
-        """scaling_step bound to the types of ``eng``'s records: the same entry for every engine
-        of the same types (binding takes ~2 ms; the base engine's is bound in __init__)."""
+    def _bound_cycle(self, eng: CartesianTSS):
+        """_cycle bound to the types of ``eng``'s records: the same entry for every engine of the
+        same types (the base engine's is bound in __init__, a move's while it is prepared)."""
         key = _types(eng._args)
-        step = self._steps.get(key)
-        if step is None:
-            step = self._steps[key] = bound_to(scaling_step, 0, *eng._args)
-        return step
+        entry = self._cycles.get(key)
+        if entry is None:
+            entry = self._cycles[key] = bound_to(_cycle, 0.0, _BANK, _TABLE, *eng._args)
+        return entry
 
     def _start_segment(self, seg: Segment) -> None:
         prog_q = self._q.copy()

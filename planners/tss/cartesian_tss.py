@@ -201,6 +201,12 @@ class CartesianTSS(TrajectoryScaler):
         self.qdd_ref[:] = 0.0
         self.p_ref[:] = p
 
+    def aim(self, r: float) -> None:
+        """Before a cycle toward the rest target r: its terminal bounds, once per new target."""
+        term = self.term
+        if (term[0] != r or term[1] == 0.0) and 0.0 <= r <= self.length:
+            self.terminal_bounds(r)
+
     def step(self, r: float, rd: float = 0.0, rdd: float = 0.0) -> int:
         """One period toward the reference (r, rd, rdd); returns the status (engine.OK = 0)."""
         ref = self.ref

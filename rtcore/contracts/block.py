@@ -1,7 +1,8 @@
 """The pipeline block: what a planner (or a simulated plant) is to the runtime.
 
 A block knows its inputs and outputs, never the driver or the clock (as a ros2_control
-controller knows its interfaces, not the hardware). ``bind`` hands it the signal arrays once;
+controller knows its interfaces, not the hardware). ``bind`` hands it the signal arrays once,
+views of one bank (rtcore.contracts.signals: a block outside a pipeline is bound to ``lay_out``'s);
 ``step(k)`` reads inputs and writes outputs in place. At ``reset()`` the runtime has written the
 initial measured state into ``q_meas``/``qd_meas`` (and the same position into ``q_ref`` with zero
 ``qd_ref``/``qdd_ref``), so a block may start from there.
