@@ -31,7 +31,7 @@ pipeline:
       q_seed: [-0.847, 0.353, -1.098, -1.437, 0.732, 1.392]
       time_law: {type: cycle, dwell: 0.5}
       longitudinal_limits: {velocity: 0.4, acceleration: 15.0, jerk: 1000.0}
-      sas: {a_bar: 20.0, b_bar: 7.5, lambda1: 0.0038888889, lambda2: 0.00011111111, r: 0.001, k: 10.0, hold: 0.25}
+      sas: {a_bar: 20.0, b_bar: 7.5, lambda1: 0.0058333333, lambda2: 0.00016666667, r: 0.001, k: 10.0, hold: 0.25}
       margin: 0.97                  # EBE safety factor on the joint limits (the checks use the full ones)
       cross_check: {solver: osqp, every: 250}
 plant:

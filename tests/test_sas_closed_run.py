@@ -88,12 +88,12 @@ def test_with_sas_limits_hold_at_every_sample_and_the_flange_is_on_the_path(runs
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_orientation_settles_on_the_modifier_target_at_rest(runs, solver):
     """At rest after the line (limits kept) Φ stays within the OM's zero-speed amplitude λ2·a
-    (l(0) = λ2, eq. 4.8), i.e. the nominal orientation to 0.15°. (It does not settle exactly: with
+    (l(0) = λ2, eq. 4.8), i.e. the nominal orientation to 0.2° (λ2 = 1/6000). (It does not settle exactly: with
     the alarm still raised the OM's best direction flips as its gradient vanishes.)"""
     sas, _ = runs[0.043, True, solver]
     res = run_line(sas, 600)                  # 1.2 s more at rest at the path end
     v, a, _, _ = _fd_violations(res["q"])
     assert v.sum() == 0 and a.sum() == 0
     amp = view(sas.tuning).lambda2 * float(sas.state.inv_j[0])
-    assert amp < np.radians(0.15)
+    assert amp < np.radians(0.2)
     assert np.linalg.norm(res["phi"][-200:], axis=1).max() <= amp * 1.05

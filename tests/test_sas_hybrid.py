@@ -29,10 +29,13 @@ def singular_line():
 
 
 def test_nominal_and_plain_sas_fail_through_the_singular_point(singular_line):
-    """Without the hybrid both runs complete (no IK failure at the singular configuration) and both
-    pass the joint limits; a run that stopped with an error would fail here, not be skipped."""
-    for enabled in (False, True):
-        _, res = _run(singular_line, 0.4, enabled=enabled)
+    """Without the hybrid, the nominal run and the plain SAS with the seed's OM (eq. 4.6, no
+    look-ahead) complete (no IK failure at the singular configuration) and both pass the joint
+    limits; a run that stopped with an error would fail here, not be skipped. (The plain SAS's
+    look-ahead OM crosses this line within them: tests/test_sas_table41.py.)"""
+    for kw in ({"enabled": False}, {"tuning": {"lookahead": 0.0}}):
+        _, res = _run(singular_line, 0.4, **kw)
+        enabled = kw.get("enabled", True)
         chk = independent_check(res, singular_line)
         assert chk["violations"] > 0, (enabled, chk)
         assert chk["qdd_over_limit"] > 1.0, (enabled, chk)

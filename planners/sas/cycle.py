@@ -23,9 +23,9 @@ from planners.kinematics.ik import IK_OK, ik_newton
 from planners.kinematics.linalg import lu_factor, lu_solve
 from planners.paths.cartesian import path_eval
 from planners.sas.detector import alarm, manipulability
-from planners.sas.equivalent_bounds import fill_lp, joint_motion_terms, reduced_bounds, unpack_bounds
+from planners.sas.equivalent_bounds import fill_lp_balanced, joint_motion_terms, reduced_bounds_at, unpack_bounds
 from planners.sas.nfs import nfs_step
-from planners.sas.orientation_modifier import best_direction_linear, modify
+from planners.sas.orientation_modifier import best_direction, best_direction_linear, modify
 from planners.sas.synthesizer import synthesize
 
 ST_OK = 0
@@ -96,7 +96,8 @@ def sas_sense(chain, P, tun, lim, st, sc):
         st.alarm_left[0] = tun.hold
     else:
         st.alarm_left[0] -= tun.period
-    on = st.alarm_left[0] > 0.0
+    # raised on a trigger itself too: with hold = 0 (the seed's) alarm_left never exceeds 0
+    on = raw or st.alarm_left[0] > 0.0
     st.rate[0] = b
     st.alarm[0] = 1.0 if on else 0.0
     # EBE terms, eqs. 4.13-4.19
@@ -106,12 +107,15 @@ def sas_sense(chain, P, tun, lim, st, sc):
     if st.qdd0_prev[0] != st.qdd0_prev[0]:   # NaN after reset: no drift estimate yet
         for j in range(n):
             st.qdd0_prev[j] = sc.qdd0[j]
-    reduced_bounds(sc.qd_nom, sc.qdd0, st.qdd0_prev, tun.period, lim.qd_min, lim.qd_max, lim.qdd_min, lim.qdd_max,
-                   sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi)
+    reduced_bounds_at(sc.qd_nom, sc.qdd0, st.qdd0_prev, tun.period, lim.qd_min, lim.qd_max, lim.qdd_min,
+                      lim.qdd_max, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, tun.prediction)
     # OM, eqs. 4.6-4.8
     best = -1
     if on:
         best = best_direction_linear(sc, st.V, tun.r, sc.dirs, sc.grad)
+        if tun.probes > 0.0 and best >= 0:
+            # the seed's eq. 4.6, the 26 probe poses (overwrites sc.Rw, pw, RT, pT, J, M, B: not read after)
+            best = best_direction(chain, st.q, sc.A, tun.r, sc.dirs, st.V, sc)
     st.direction[0] = best
     return ST_OK
 
@@ -132,7 +136,8 @@ def sas_lp_arrays(tun, st, sc, lp):
             st.phi_hat[i] = st.phi[i]
     for i in range(3):
         sc.phi_err[i] = st.phi_hat[i] - st.phi[i]
-    fill_lp(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, sc.phi_err, on, lp.c, lp.A, lp.b)
+    fill_lp_balanced(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, sc.phi_err, on, lp.c, lp.A, lp.b,
+                     tun.vel_balance, tun.acc_balance)
 
 
 @kernel

@@ -22,6 +22,7 @@ from planners.kinematics.arm import ArmKinematics
 from planners.kinematics.chain import chain_geometry
 from planners.paths.cartesian import Path
 from planners.sas.cycle import ST_OK, advance_time_law, sas_finish, sas_orientation_step, sas_prepare
+from planners.sas.ahead import ahead_prepare
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS, nominal_feasible
 from planners.sas.solver import is_optimal, make_solver
 from planners.sas.hybrid import hybrid_prepare, hybrid_time_law, sas_cycle_hybrid
@@ -31,14 +32,30 @@ from planners.records import view
 from planners.sas.state import (new_ebe_bounds, new_hybrid_params, new_hybrid_state, new_lp, new_scratch, new_state,
                                 new_time_law_limits, new_tuning)
 
-#: seed §4.5
+#: seed §4.5, and the seed's own variant of each piece the model changed (docs/sas.md, "Seed variants"):
+#: no alarm hold, the OM's steepest ascent at the current pose (eq. 4.6, ``lookahead`` 0) from the 26
+#: probe poses (``probes`` 1), the sign rows 4.24-4.27 (``vel_balance``, ``acc_balance`` 0) and the
+#: EBE's rows at sample k (``prediction`` 0)
 SEED_TUNING = {"a_bar": 9.0, "b_bar": 7.5, "lambda1": 7.0 / 450.0, "lambda2": 2.0 / 4500.0, "r": 1e-3, "k": 10.0,
-               "hold": 0.0}
+               "hold": 0.0, "lookahead": 0.0, "sight": 0.0, "probes": 1.0, "vel_balance": 0.0, "acc_balance": 0.0,
+               "prediction": 0.0}
 #: re-tuned for this model (docs/sas.md): its a = 1/j is ≈ 11 everywhere on the seed line (ā = 9
 #: would never release the alarm) and ≈ 60-80 at the closest approach (seed ≈ 15), so ā = 20 and
-#: λ1, λ2 at a quarter of the seed's give the seed's ±0.1 rad at 0.4 m/s
+#: λ1, λ2 at a quarter of the seed's give the seed's ±0.1 rad at 0.4 m/s on the 2.5 cm line (the
+#: hybrid's defaults). Not in the seed: the alarm hold, the first-order probes, the balanced sign
+#: rows, the EBE's prediction to k+1; for the plain SAS (PLAIN_TUNING) the OM's direction scored over
+#: ``lookahead`` m of path ahead, with no tilt before the closest approach is in sight (``sight``;
+#: planners.sas.ahead)
 MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2": 1.0 / 9000.0, "r": 1e-3, "k": 10.0,
-                "hold": 0.25}
+                "hold": 0.25, "lookahead": 0.3, "sight": 1.0, "probes": 0.0, "vel_balance": 0.1, "acc_balance": 0.25,
+                "prediction": 1.0}
+#: the plain SAS's defaults: λ1, λ2 at 3/8 of the seed's give the seed's ≈ 0.1 rad at 0.4 m/s at the
+#: seed's Table 4.1 distances (5.2-5.8°; with a quarter, 4.0-4.2° and 0.4 m/s cells beyond the limits)
+PLAIN_TUNING = dict(MODEL_TUNING, lambda1=7.0 / 1200.0, lambda2=1.0 / 6000.0)
+#: the tuning keys that are switches
+SWITCHES = ("sight", "probes", "prediction")
+#: look-ahead poses of the plain SAS's OM (``lookahead`` > 0)
+LOOKAHEAD_POINTS = 8
 
 
 #: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS")
@@ -119,7 +136,7 @@ class SAS:
         self.margin = float(margin)
         self.true_limits = new_ebe_bounds(*jl)
         self.limits = new_ebe_bounds(*(r * margin for r in jl))
-        t = dict(MODEL_TUNING)
+        t = dict(MODEL_TUNING if hybrid not in (None, False) else PLAIN_TUNING)
         for key, val in mapping(tuning, "sas").items():
             if key not in SEED_TUNING:
                 raise ParamError(f"sas.{key}", f"unknown (known: {sorted(SEED_TUNING)})")
@@ -127,12 +144,23 @@ class SAS:
         for key in ("r", "k"):
             if t[key] <= 0:
                 raise ParamError(f"sas.{key}", "must be > 0")
+        for key in SWITCHES:
+            if t[key] not in (0.0, 1.0):
+                raise ParamError(f"sas.{key}", f"{t[key]}: expected 0 or 1")
         self.enabled = enabled
         v_a_j = (float(longitudinal["velocity"]), float(longitudinal["acceleration"]), float(longitudinal["jerk"]))
         self.ll = new_time_law_limits(*v_a_j)
         if min(v_a_j) <= 0:
             raise ParamError("longitudinal_limits", "velocity, acceleration and jerk must be > 0")
         self.hybrid, max_dev, points, self._om_floor, rest_hold = hybrid_params(hybrid, self.ll, path.length)
+        lookahead = t.pop("lookahead")
+        # the plain SAS's look-ahead OM: hybrid_prepare's direction with these parameters, the
+        # programmed time-law (planners.sas.ahead)
+        self._hp_ahead = None
+        if self.hybrid is None and lookahead > 0.0:
+            self._hp_ahead = hybrid_params({"lookahead": lookahead, "lookahead_points": LOOKAHEAD_POINTS},
+                                           self.ll, path.length)[0]
+            points = LOOKAHEAD_POINTS
         # the plain SAS's stops, resumes and target changes: the hybrid's time-law bounds (joint
         # rows of eqs. 3.36-3.37 on the modified motion) without its look-ahead and braking cap
         self._hp_transition = (self.hybrid if self.hybrid is not None else
@@ -161,6 +189,10 @@ class SAS:
             from planners.sas.fused import sas_cycle
 
             self._fused = sas_cycle
+            if self._hp_ahead is not None:
+                from planners.sas.ahead import sas_cycle_ahead
+
+                self._fused = sas_cycle_ahead
         p0, R0, *_ = path.evaluate(0.0)
         self.q_start = kin.ik_cold(p0, R0, np.asarray(q_seed, dtype=float))
         self.case_counts = np.zeros(5, dtype=np.int64)
@@ -204,9 +236,9 @@ class SAS:
 
     def _reset_lookahead(self, s0: float) -> None:
         """Warm starts of the look-ahead poses: the IK of each at the nominal orientation."""
-        if self.hybrid is None:
+        if self.hybrid is None and self._hp_ahead is None:
             return
-        la, hp = view(self.la), view(self.hybrid)
+        la, hp = view(self.la), view(self.hybrid if self.hybrid is not None else self._hp_ahead)
         q = self.state.q_next.copy()
         la.V[:] = np.eye(self.kin.n)
         K = la.q.shape[0]
@@ -261,13 +293,21 @@ class SAS:
                 self.transition = False
             return res
         if self._fused is not None and self.enabled:
-            status, feasible, lp_status, code, case = self._bound(
-                "plain", self._fused, self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, st, sc,
-                lp, *self.solver.buffers)
+            if self._hp_ahead is not None:
+                status, feasible, lp_status, code, case = self._bound(
+                    "ahead", self._fused, self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll,
+                    self._hp_ahead, st, sc, lp, *self.solver.buffers, self.la)
+            else:
+                status, feasible, lp_status, code, case = self._bound(
+                    "plain", self._fused, self.chain, self.P, self.tuning, self.limits, self.true_limits, self.ll, st,
+                    sc, lp, *self.solver.buffers)
             if feasible:
                 self.case_counts[case] += 1
             return self.result.set(status, feasible, lp_status, code)
-        status = sas_prepare(self.chain, self.P, self.tuning, self.limits, st, sc, lp)
+        if self._hp_ahead is not None and self.enabled:
+            status = ahead_prepare(self.chain, self.P, self.tuning, self.limits, self._hp_ahead, st, sc, lp, self.la)
+        else:
+            status = sas_prepare(self.chain, self.P, self.tuning, self.limits, st, sc, lp)
         if status != ST_OK:
             return self.result.set(status, False, -1, 0)
         if not self.enabled:

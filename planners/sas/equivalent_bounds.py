@@ -98,7 +98,22 @@ def reduced_bounds(qd_nom, qdd0, qdd0_prev, period, qd_min, qd_max, qdd_min, qdd
     its linear extrapolation to k+1 (2 q̈₀ₖ − q̈₀ₖ₋₁), so that the finite-difference acceleration
     of the published q stays within the limits too.
     """
+    reduced_bounds_at(qd_nom, qdd0, qdd0_prev, period, qd_min, qd_max, qdd_min, qdd_max, vel_lo, vel_hi,
+                      acc_lo, acc_hi, 1.0)
+
+
+@kernel
+def reduced_bounds_at(qd_nom, qdd0, qdd0_prev, period, qd_min, qd_max, qdd_min, qdd_max, vel_lo, vel_hi,
+                      acc_lo, acc_hi, prediction):
+    """reduced_bounds with ``prediction`` 1.0; 0.0: the seed's eqs. 4.15-4.16, 4.19 at sample k
+    (q̃̇± = q̇± − J⁻¹ v̄_T, q̃̈± = q̈± − q̈₀ₖ)."""
     for j in range(qd_nom.shape[0]):
+        if prediction == 0.0:
+            vel_lo[j] = qd_min[j] - qd_nom[j]
+            vel_hi[j] = qd_max[j] - qd_nom[j]
+            acc_lo[j] = qdd_min[j] - qdd0[j]
+            acc_hi[j] = qdd_max[j] - qdd0[j]
+            continue
         nxt = qd_nom[j] + period * qdd0[j]
         vel_lo[j] = qd_min[j] - nxt
         vel_hi[j] = qd_max[j] - nxt
@@ -118,7 +133,15 @@ WIDTH_WEIGHT = 1e-3
 
 @kernel
 def fill_lp(A, k, vel_lo, vel_hi, acc_lo, acc_hi, phi_err, open_all, c, A_lp, b):
-    """LP (4.23)-(4.31) into preallocated c (13), A_lp (210, 13), b (210).
+    """fill_lp_balanced with the sign rows' μ = VEL_BALANCE, ACC_BALANCE."""
+    fill_lp_balanced(A, k, vel_lo, vel_hi, acc_lo, acc_hi, phi_err, open_all, c, A_lp, b, VEL_BALANCE,
+                     ACC_BALANCE)
+
+
+@kernel
+def fill_lp_balanced(A, k, vel_lo, vel_hi, acc_lo, acc_hi, phi_err, open_all, c, A_lp, b, vel_mu, acc_mu):
+    """LP (4.23)-(4.31) into preallocated c (13), A_lp (210, 13), b (210); sign rows
+    Φ⁺ᵢ ≥ −μ Φ⁻ᵢ, −Φ⁻ᵢ ≥ μ Φ⁺ᵢ (μ = vel_mu for Φ̇, acc_mu for Φ̈; μ = 0: the seed's 4.24-4.27).
 
     Objective λ + WIDTH_WEIGHT × (second term), which breaks the degenerate optimum's ties without
     trading λ (that would take a 1000:1 exchange rate): with open_all (alarm raised) every width,
@@ -152,14 +175,14 @@ def fill_lp(A, k, vel_lo, vel_hi, acc_lo, acc_hi, phi_err, open_all, c, A_lp, b)
         A_lp[ROW_WIDTH + 3 + i, X_ACC_MIN + i] = 1.0
         # (4.24)-(4.27)
         A_lp[ROW_SIGN + i, X_VEL_MAX + i] = -1.0
-        A_lp[ROW_SIGN + i, X_VEL_MIN + i] = -VEL_BALANCE
+        A_lp[ROW_SIGN + i, X_VEL_MIN + i] = -vel_mu
         # (4.25)/(4.27) strengthened to Φ̈⁺ ≥ −μ Φ̈⁻ and −Φ̈⁻ ≥ μ Φ̈⁺ (ACC_BALANCE, module doc)
         A_lp[ROW_SIGN + 3 + i, X_ACC_MAX + i] = -1.0
-        A_lp[ROW_SIGN + 3 + i, X_ACC_MIN + i] = -ACC_BALANCE
+        A_lp[ROW_SIGN + 3 + i, X_ACC_MIN + i] = -acc_mu
         A_lp[ROW_SIGN + 6 + i, X_VEL_MIN + i] = 1.0
-        A_lp[ROW_SIGN + 6 + i, X_VEL_MAX + i] = VEL_BALANCE
+        A_lp[ROW_SIGN + 6 + i, X_VEL_MAX + i] = vel_mu
         A_lp[ROW_SIGN + 9 + i, X_ACC_MIN + i] = 1.0
-        A_lp[ROW_SIGN + 9 + i, X_ACC_MAX + i] = ACC_BALANCE
+        A_lp[ROW_SIGN + 9 + i, X_ACC_MAX + i] = acc_mu
     for m in range(8):
         rv = ROW_VEL + 2 * n * m
         ra = ROW_ACC + 2 * n * m

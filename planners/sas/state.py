@@ -35,13 +35,20 @@ TUNING_FIELDS = [
     ("max_dev", "f8"),      # cap on ‖Φ̂‖, rad (the hybrid's; inf: the plain SAS)
     ("om_speed", "f8"),     # the OM's amplitude uses max(‖v_T‖, om_speed) (the hybrid: the programmed speed)
     ("rest_hold", "f8"),    # 1: at rest on alarm Φ̂ = Φ, the deviation is kept (the hybrid's; 0: the seed's)
+    ("vel_balance", "f8"),  # μ of the Φ̇ sign rows (planners.sas.equivalent_bounds; 0: the seed's 4.24, 4.26)
+    ("acc_balance", "f8"),  # μ of the Φ̈ sign rows (0: the seed's 4.25, 4.27)
+    ("prediction", "f8"),   # 1: the EBE's rows predicted to k+1 (reduced_bounds); 0: the seed's, at k
+    ("probes", "f8"),       # 1: the OM's 26 probe poses (the seed's eq. 4.6); 0: the first-order estimate
+    ("sight", "f8"),        # 1: with the plain SAS's look-ahead, no tilt before the closest approach is in sight
 ]
 
 
 def new_tuning(period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev=math.inf, om_speed=0.0,
-               rest_hold=False) -> np.ndarray:
+               rest_hold=False, vel_balance=0.1, acc_balance=0.25, prediction=1.0, probes=0.0,
+               sight=0.0) -> np.ndarray:
     rec = new_record(TUNING_FIELDS)
-    rec[0] = (period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev, om_speed, 1.0 if rest_hold else 0.0)
+    rec[0] = (period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev, om_speed, 1.0 if rest_hold else 0.0,
+              vel_balance, acc_balance, prediction, probes, sight)
     return rec
 
 
