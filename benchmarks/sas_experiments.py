@@ -1,6 +1,6 @@
 """Seed §4.5 on this model: first test, z scan (Fig. 4.6), warm-start statistics -> runs/sas/.
 
-    python benchmarks/sas_experiments.py [--out runs/sas] [--quick] [--sections first,zscan,table,directions]
+    python benchmarks/sas_experiments.py [--out runs/sas] [--quick] [--sections first,zscan,table,variants,directions]
                                          [--docs [PAGE]]
 
 - First test (Figs 4.3-4.5): the line y = 0.83, x 0.65 -> -0.2 at 0.4 m/s, 4.3 cm above the
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path as FsPath
 
@@ -67,47 +68,131 @@ def one_run(distance, enabled, speed=0.4, n=None):
     return sas, res, rep
 
 
-def table_4_1(distance=0.025):
-    """Table 4.1 in closed loop (MuJoCo plant): horizontal and vertical lines `distance` from the
-    singular point at 0.1/0.2/0.4 m/s with the seed's bounds B1 and B2; path error from the
-    encoders, max |alpha|, |beta|, and the reference's own feasibility."""
+#: seed Table 4.1 (real robot, SAS on): (line, speed, bounds) -> (max path error mm, max |α|, |β| deg), as printed
+SEED_TABLE_4_1 = {("vertical", 0.1, "B1"): ("0.299", "1.04"), ("vertical", 0.1, "B2"): ("0.193", "1.04"),
+                  ("vertical", 0.2, "B1"): ("0.628", "3.00"), ("vertical", 0.2, "B2"): ("0.526", "2.99"),
+                  ("vertical", 0.4, "B1"): ("1.59", "6.58"), ("vertical", 0.4, "B2"): ("1.05", "6.22"),
+                  ("horizontal", 0.03, "B1"): ("0.465", "0.391"), ("horizontal", 0.03, "B2"): ("0.528", "0.391"),
+                  ("horizontal", 0.2, "B1"): ("1.35", "2.86"), ("horizontal", 0.2, "B2"): ("1.06", "3.02"),
+                  ("horizontal", 0.4, "B1"): ("2.19", "4.57"), ("horizontal", 0.4, "B2"): ("1.64", "5.07")}
+#: seed §4.6 bounds of Table 4.1: (rad/s, rad/s²)
+TABLE_BOUNDS = {"B1": (8.0, 40.0), "B2": (10.0, 25.0)}
+#: the programmed time-law of Table 4.1 (the seed does not give it): the first test's 15 m/s², 1000 m/s³
+#: were chosen with ±100 rad/s²; at the vertical line's start they take joint 3 to 59.5 rad/s² without
+#: the SAS (beyond B1's 40 and B2's 25), so they are scaled by B2's 25/100
+TABLE_LONGITUDINAL = {"velocity": 0.4, "acceleration": 3.75, "jerk": 250.0}
+TABLE_SPEEDS = {"vertical": (0.1, 0.2, 0.4), "horizontal": (0.03, 0.1, 0.2, 0.4)}
+
+
+def table_lines(vertical=0.005, horizontal=0.0035):
+    """The seed §4.6 lines around the model's singular point: vertical at x = `vertical`, z from
+    z_s + 0.3 down to z_s − 0.25; horizontal at z = z_s + `horizontal`, x 0.65 → −0.2 (y = 0.83)."""
     from planners.paths.cartesian import Path
-    from sim_backends.comau_mujoco import ComauPlant
     from tests.sas_helpers import R_TOOL, Z_SINGULAR
 
+    return {"vertical": Path.line([vertical, 0.83, Z_SINGULAR + 0.3], [vertical, 0.83, Z_SINGULAR - 0.25], R_TOOL),
+            "horizontal": Path.line([0.65, 0.83, Z_SINGULAR + horizontal], [-0.2, 0.83, Z_SINGULAR + horizontal],
+                                    R_TOOL)}
+
+
+def table_run(path, speed, bounds, tuning=None, longitudinal=None):
+    """One Table 4.1 reference (plain SAS, planners.lp): (sas, run_line result, limits)."""
+    from planners.sas.engine import SAS
+    from tests.sas_helpers import Q_SEED
+
+    vb, ab = TABLE_BOUNDS[bounds]
+    lim = np.array([[-vb] * 6, [vb] * 6, [-ab] * 6, [ab] * 6])
+    sas = SAS(kinematics(), path, PERIOD, lim, dict(longitudinal or TABLE_LONGITUDINAL), Q_SEED, tuning=tuning,
+              solver=SOLVER)
+    sas.set_programmed_speed(speed)
+    return sas, run_line(sas, int((path.length / speed + 0.6) / PERIOD)), lim
+
+
+def table_4_1(vertical=0.005, horizontal=0.0035, tuning=None, longitudinal=None, plant=True):
+    """Table 4.1 in closed loop (MuJoCo plant): vertical lines `vertical` beside and horizontal lines
+    `horizontal` above the model's singular point (the seed's 5 and 3.5 mm) with the seed's bounds B1
+    and B2; path error from the encoders, max |α|, |β|, and the reference's own feasibility (finite
+    differences of the published q against the bounds)."""
+    from sim_backends.comau_mujoco import ComauPlant
+
     kin = kinematics()
-    bounds = {"B1": (8.0, 40.0), "B2": (10.0, 25.0)}
-    lines = {"horizontal": Path.line([0.65, 0.83, Z_SINGULAR + distance], [-0.2, 0.83, Z_SINGULAR + distance], R_TOOL),
-             "vertical": Path.line([distance, 0.83, Z_SINGULAR + 0.3], [distance, 0.83, Z_SINGULAR - 0.25], R_TOOL)}
     rows = []
-    for lname, path in lines.items():
-        for speed in (0.1, 0.2, 0.4):
-            for bname, (vb, ab) in bounds.items():
-                lim = np.array([[-vb] * 6, [vb] * 6, [-ab] * 6, [ab] * 6])
+    for lname, path in table_lines(vertical, horizontal).items():
+        for speed in TABLE_SPEEDS[lname]:
+            for bname in TABLE_BOUNDS:
                 try:
-                    sas = make_sas(path=path, limits=lim, solver=SOLVER)
-                except ValueError as exc:
+                    sas, res, lim = table_run(path, speed, bname, tuning, longitudinal)
+                except (ValueError, AssertionError) as exc:
                     rows.append({"line": lname, "speed": speed, "bounds": bname, "error": str(exc)})
                     continue
-                view(sas.ll).v_max = speed
-                res = run_line(sas, int((path.length / speed + 0.6) / PERIOD))
-                plant = ComauPlant(period=PERIOD, q0=res["q"][0])
-                sig = {k: np.zeros(v) for k, v in {"q_ref": 6, "qd_ref": 6, "qdd_ref": 6, "q_meas": 6,
-                                                   "qd_meas": 6, "tcp_meas": 3}.items()}
-                plant.bind(sig)
-                plant.reset()
-                err = 0.0
-                for k in range(len(res["q"]) - 1):
-                    sig["q_ref"][:], sig["qd_ref"][:], sig["qdd_ref"][:] = res["q"][k], res["qd"][k], res["qdd"][k]
-                    plant.step(k)
-                    err = max(err, float(np.linalg.norm(path.position(res["s"][k + 1]) - kin.fk_pin(sig["q_meas"])[0])))
+                err = math.nan
+                if plant:
+                    pl = ComauPlant(period=PERIOD, q0=res["q"][0])
+                    sig = {k: np.zeros(v) for k, v in {"q_ref": 6, "qd_ref": 6, "qdd_ref": 6, "q_meas": 6,
+                                                       "qd_meas": 6, "tcp_meas": 3}.items()}
+                    pl.bind(sig)
+                    pl.reset()
+                    err = 0.0
+                    for k in range(len(res["q"]) - 1):
+                        sig["q_ref"][:], sig["qd_ref"][:], sig["qdd_ref"][:] = res["q"][k], res["qd"][k], res["qdd"][k]
+                        pl.step(k)
+                        err = max(err, float(np.linalg.norm(path.position(res["s"][k + 1]) - kin.fk_pin(sig["q_meas"])[0])))
                 rep = fd_check(res["q"], lim)
                 rows.append({"line": lname, "speed": speed, "bounds": bname, "path_error_max_mm": err * 1e3,
                              "max_abs_alpha_beta_deg": np.degrees(np.abs(res["phi"][:, :2]).max(axis=0)).round(3).tolist(),
                              "reference_violations": rep["violations_total"],
-                             "lp_infeasible_samples": int((~res["feasible"]).sum())})
+                             "lp_infeasible_samples": int((~res["feasible"]).sum()),
+                             "end_deviation_deg": float(deviation_deg(res)[-1])})
                 print(f"  Table 4.1 {lname:10s} {speed} m/s {bname}: path error {err * 1e3:.3f} mm, max |a|,|b| "
                       f"{rows[-1]['max_abs_alpha_beta_deg']} deg, reference violations {rep['violations_total']}")
+    return rows
+
+
+#: the seed's variant of each piece the model changed, switched one at a time (planners.sas.engine)
+VARIANTS = (("this model's SAS (PLAIN_TUNING)", {}),
+            ("seed's OM: steepest ascent at the current pose (lookahead 0)", {"lookahead": 0.0}),
+            ("look-ahead without the sight rule (sight 0)", {"sight": 0.0}),
+            ("λ1, λ2 at a quarter of the seed's (the hybrid's)", {"lambda1": 7.0 / 1800.0, "lambda2": 1.0 / 9000.0}),
+            ("seed's 26 probe poses (probes 1)", {"probes": 1.0}),
+            ("seed's sign rows 4.24-4.27 (vel_balance, acc_balance 0)", {"vel_balance": 0.0, "acc_balance": 0.0}),
+            ("seed's EBE rows at sample k (prediction 0)", {"prediction": 0.0}),
+            ("seed's alarm without hold (hold 0)", {"hold": 0.0}),
+            ("seed's OM with the seed's ā, λ1, λ2, no hold", {"lookahead": 0.0, "a_bar": 9.0, "lambda1": 7.0 / 450.0,
+                                                              "lambda2": 2.0 / 4500.0, "hold": 0.0}),
+            ("SEED_TUNING (every seed variant)", "seed"),
+            ("seed's OM, the first test's 15 m/s², 1000 m/s³ time-law", ({"lookahead": 0.0},
+                                                                       {"velocity": 0.4, "acceleration": 15.0,
+                                                                        "jerk": 1000.0})),
+            ("this model's SAS, the first test's 15 m/s², 1000 m/s³ time-law", ({}, {"velocity": 0.4,
+                                                                                "acceleration": 15.0,
+                                                                                "jerk": 1000.0})))
+
+
+def variants(vertical=0.005, horizontal=0.0035):
+    """Per variant, the reference samples beyond B1/B2 over the Table 4.1 cells (no plant)."""
+    from planners.sas.engine import SEED_TUNING
+
+    lines = table_lines(vertical, horizontal)
+    rows = []
+    for label, spec in VARIANTS:
+        longitudinal = None
+        if spec == "seed":
+            tuning = dict(SEED_TUNING)
+        elif isinstance(spec, tuple):
+            tuning, longitudinal = spec
+        else:
+            tuning = spec
+        cells = []
+        for lname, path in lines.items():
+            for speed in TABLE_SPEEDS[lname]:
+                for bname in TABLE_BOUNDS:
+                    try:
+                        _, res, lim = table_run(path, speed, bname, tuning, longitudinal)
+                        cells.append(fd_check(res["q"], lim)["violations_total"])
+                    except (ValueError, AssertionError):
+                        cells.append(None)
+        rows.append({"variant": label, "cells": cells})
+        print(f"  variant {label}: {cells}")
     return rows
 
 
@@ -202,14 +287,15 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "runs" / "sas"))
     ap.add_argument("--quick", action="store_true", help="coarser z scan")
     ap.add_argument("--solver", default="custom", help="custom (planners.lp) or highs")
-    ap.add_argument("--sections", default="first,zscan,table,directions",
+    ap.add_argument("--sections", default="first,zscan,table,variants,directions",
                     help="comma-separated: first (Figs 4.3-4.5), zscan (Fig. 4.6), table (Table 4.1), "
-                         "directions (Fig. 4.7); table and directions are skipped with --quick")
+                         "variants (the seed's variants on the Table 4.1 cells), directions (Fig. 4.7); "
+                         "table, variants and directions are skipped with --quick")
     ap.add_argument("--docs", type=FsPath, nargs="?", const=ROOT / "docs" / "sas.md",
                     help="also write the tables of the sections run into this page (default docs/sas.md)")
     a = ap.parse_args(argv)
     sections = set(a.sections.split(","))
-    unknown = sections - {"first", "zscan", "table", "directions"}
+    unknown = sections - {"first", "zscan", "table", "variants", "directions"}
     if unknown:
         ap.error(f"--sections: unknown {sorted(unknown)}")
     global SOLVER
@@ -245,6 +331,8 @@ def main(argv=None):
         summary["z_scan"][f"{speed}_feasible_mm"] = ok
     if not a.quick and "table" in sections:
         summary["table_4_1"] = table_4_1()
+    if not a.quick and "variants" in sections:
+        summary["variants"] = variants()
     if not a.quick and "directions" in sections:
         summary["direction_scan_0.4"] = direction_scan()
     tot = sum(summary["cases"])
@@ -329,17 +417,31 @@ def docs_tables(summary, step_mm) -> dict[str, str]:
                       f"case 2 {sh[1]} %, case 3 {sh[2]} %, case 4 {sh[3]} %."]
         out["sas_z_scan"] = "\n".join(L)
     if "table_4_1" in summary:
-        L = ["| line | speed | bounds | path error max (encoders) | max \\|α\\|, \\|β\\| | reference samples beyond "
-             "the bounds | LP without solution |", "|---|---|---|---|---|---|---|"]
+        L = ["| line | speed | bounds | reference samples beyond the bounds | LP without solution "
+             "| path error max (encoders) | seed | max \\|α\\|, \\|β\\| | seed | deviation at the end |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
         for r in summary["table_4_1"]:
             if "error" in r:
-                L.append(f"| {r['line']} | {r['speed']} m/s | {r['bounds']} | refused: {r['error']} | | | |")
+                L.append(f"| {r['line']} | {r['speed']} m/s | {r['bounds']} | refused: {r['error']} | | | | | | |")
                 continue
             ab = r["max_abs_alpha_beta_deg"]
             bad = r["reference_violations"]
-            L.append(f"| {r['line']} | {r['speed']} m/s | {r['bounds']} | {r['path_error_max_mm']:.2f} mm | "
-                     f"{ab[0]:.2f}°, {ab[1]:.2f}° | {f'**{bad}**' if bad else 0} | {r['lp_infeasible_samples']} |")
+            seed = SEED_TABLE_4_1.get((r["line"], r["speed"], r["bounds"]))
+            L.append(f"| {r['line']} | {r['speed']} m/s | {r['bounds']} | {f'**{bad}**' if bad else 0} | "
+                     f"{r['lp_infeasible_samples']} | {r['path_error_max_mm']:.2f} mm | "
+                     f"{f'{seed[0]} mm' if seed else '—'} | {ab[0]:.2f}°, {ab[1]:.2f}° | "
+                     f"{f'{seed[1]}°' if seed else '—'} | {r['end_deviation_deg']:.3f}° |")
         out["sas_table_4_1"] = "\n".join(L)
+    if "variants" in summary:
+        names = [f"{lname[0]} {speed} {b}" for lname in ("vertical", "horizontal") for speed in TABLE_SPEEDS[lname]
+                 for b in TABLE_BOUNDS]
+        L = ["| variant | total | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+        for r in summary["variants"]:
+            tot = sum(c for c in r["cells"] if c is not None)
+            fails = sum(c is None for c in r["cells"])
+            cells = " | ".join("IK failed" if c is None else str(c) for c in r["cells"])
+            L.append(f"| {r['variant']} | {tot}{f' (+{fails} IK failed)' if fails else ''} | {cells} |")
+        out["sas_variants"] = "\n".join(L)
     if "direction_scan_0.4" in summary:
         rows = summary["direction_scan_0.4"]
         names = {0.0: "0", -0.5: "−1/2", -1.0: "−1", -2.0: "−2", -4.0: "−4", float("inf"): "∞", 4.0: "4",
