@@ -21,11 +21,13 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _infeasible_sas_config(tmp_path: Path) -> Path:
-    """The shipped SAS config on a line 12 mm from the singular point (infeasible at 0.4 m/s),
-    started at that line's start."""
+    """The shipped SAS config as it was before the look-ahead OM (the seed's OM, ``lookahead: 0``,
+    λ a quarter of the seed's; the look-ahead OM passes this line) on a line 12 mm from the singular
+    point (infeasible at 0.4 m/s), started at that line's start."""
     raw = yaml.safe_load((ROOT / "configs" / "comau_smartsix_sas.yaml").read_text())
     params = raw["pipeline"][0]["params"]
     params.pop("cross_check", None)
+    params["sas"].update(lookahead=0.0, lambda1=7.0 / 1800.0, lambda2=1.0 / 9000.0)
     z = float(seed_line(0.012).segments[0].start[2])
     params["path"] = {"segments": [{"line": {"start": [0.65, 0.83, z], "end": [-0.2, 0.83, z]}}],
                       "orientation": params["path"]["orientation"]}
