@@ -108,10 +108,12 @@ def test_resume_while_still_braking_is_taken_on_the_path(cfg):
 
 
 def test_lp_infeasible_falls_back_without_the_guard(cfg):
-    """5 mm from the singular point at 0.4 m/s the nominal motion is infeasible: the block keeps the
-    last bounds, stops along the path, and every published sample passes the guard's check."""
+    """5 mm from the singular point at 0.4 m/s with the seed's OM (``lookahead: 0``, λ a quarter of
+    the seed's; the look-ahead OM passes this line) the nominal motion becomes infeasible: the block
+    keeps the last bounds, stops along the path, and every published sample passes the guard's check."""
     z = seed_line(0.005).segments[0].start[2]
     params = dict(cfg.pipeline[0].params)
+    params["sas"] = dict(params["sas"], lookahead=0.0, lambda1=7.0 / 1800.0, lambda2=1.0 / 9000.0)
     path = {"segments": [{"line": {"start": [0.65, 0.83, z], "end": [-0.2, 0.83, z]}}],
             "orientation": params["path"]["orientation"]}
     blk = SASBlock.from_config({**{k: v for k, v in params.items() if k != "cross_check"}, "path": path},

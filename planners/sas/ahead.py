@@ -1,4 +1,4 @@
-"""The plain SAS cycle with the OM's direction chosen over the path ahead (``sas.lookahead`` > 0).
+"""The plain SAS cycle with the OM's direction chosen over the path ahead (``sas.lookahead`` > 0 s).
 
 The seed's OM (eq. 4.6) takes the direction of steepest ascent of j at the current pose. Before
 the closest approach that is the tilt which moves the singular point along the line ahead of the

@@ -44,18 +44,21 @@ SEED_TUNING = {"a_bar": 9.0, "b_bar": 7.5, "lambda1": 7.0 / 450.0, "lambda2": 2.
 #: λ1, λ2 at a quarter of the seed's give the seed's ±0.1 rad at 0.4 m/s on the 2.5 cm line (the
 #: hybrid's defaults). Not in the seed: the alarm hold, the first-order probes, the balanced sign
 #: rows, the EBE's prediction to k+1; for the plain SAS (PLAIN_TUNING) the OM's direction scored over
-#: ``lookahead`` m of path ahead, with no tilt before the closest approach is in sight (``sight``;
-#: planners.sas.ahead)
+#: the path the programmed speed covers in ``lookahead`` s (1 s: 0.4 m at 0.4 m/s), with no tilt
+#: before the closest approach is in sight (``sight``; planners.sas.ahead)
 MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2": 1.0 / 9000.0, "r": 1e-3, "k": 10.0,
-                "hold": 0.25, "lookahead": 0.3, "sight": 1.0, "probes": 0.0, "vel_balance": 0.1, "acc_balance": 0.25,
+                "hold": 0.25, "lookahead": 1.0, "sight": 1.0, "probes": 0.0, "vel_balance": 0.1, "acc_balance": 0.25,
                 "prediction": 1.0}
 #: the plain SAS's defaults: λ1, λ2 at 3/8 of the seed's give the seed's ≈ 0.1 rad at 0.4 m/s at the
 #: seed's Table 4.1 distances (5.2-5.8°; with a quarter, 4.0-4.2° and 0.4 m/s cells beyond the limits)
 PLAIN_TUNING = dict(MODEL_TUNING, lambda1=7.0 / 1200.0, lambda2=1.0 / 6000.0)
 #: the tuning keys that are switches
 SWITCHES = ("sight", "probes", "prediction")
-#: look-ahead poses of the plain SAS's OM (``lookahead`` > 0)
+#: look-ahead poses of the plain SAS's OM (``lookahead`` > 0, in s of the programmed speed)
 LOOKAHEAD_POINTS = 8
+#: m, the shortest horizon (at 0.1 m/s, 1 s of path let the line through the singular point leave
+#: the limits; 0.15 m crosses it)
+LOOKAHEAD_MIN = 0.15
 
 
 #: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS")
@@ -154,12 +157,14 @@ class SAS:
             raise ParamError("longitudinal_limits", "velocity, acceleration and jerk must be > 0")
         self.hybrid, max_dev, points, self._om_floor, rest_hold = hybrid_params(hybrid, self.ll, path.length)
         lookahead = t.pop("lookahead")
-        # the plain SAS's look-ahead OM: hybrid_prepare's direction with these parameters, the
-        # programmed time-law (planners.sas.ahead)
+        # the plain SAS's look-ahead OM: hybrid_prepare's direction over the path the programmed
+        # speed covers in `lookahead` s (set_programmed_speed keeps it so), the programmed time-law
+        # (planners.sas.ahead)
         self._hp_ahead = None
+        self._lookahead_time = lookahead
         if self.hybrid is None and lookahead > 0.0:
-            self._hp_ahead = hybrid_params({"lookahead": lookahead, "lookahead_points": LOOKAHEAD_POINTS},
-                                           self.ll, path.length)[0]
+            self._hp_ahead = hybrid_params({"lookahead": self._horizon(v_a_j[0]),
+                                            "lookahead_points": LOOKAHEAD_POINTS}, self.ll, path.length)[0]
             points = LOOKAHEAD_POINTS
         # the plain SAS's stops, resumes and target changes: the hybrid's time-law bounds (joint
         # rows of eqs. 3.36-3.37 on the modified motion) without its look-ahead and braking cap
@@ -211,8 +216,15 @@ class SAS:
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"programmed speed {v!r}: expected a finite number > 0")
         view(self.ll).v_max = float(v)
+        if self._hp_ahead is not None:
+            view(self._hp_ahead).lookahead = self._horizon(float(v))
         if self.hybrid is not None:
             view(self.tuning).om_speed = max(float(v), self._om_floor)
+
+    def _horizon(self, v: float) -> float:
+        """m of path the plain SAS's OM looks ahead: `lookahead` s at the programmed speed v, at
+        least LOOKAHEAD_MIN."""
+        return max(self._lookahead_time * v, LOOKAHEAD_MIN)
 
     def reset(self, s0: float = 0.0, q_guess=None) -> None:
         self.st[...] = 0
