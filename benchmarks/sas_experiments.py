@@ -29,7 +29,6 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from tests.sas_helpers import LIMITS, PERIOD, kinematics, make_sas, run_line  # noqa: E402
-from planners.records import view  # noqa: E402
 
 
 def fd_check(q, limits=LIMITS):
@@ -54,7 +53,7 @@ SOLVER = "custom"    # planners.lp; --solver highs for the reference
 def one_run(distance, enabled, speed=0.4, n=None):
     sas = make_sas(distance, enabled=enabled, solver=SOLVER)
     if speed != 0.4:
-        view(sas.ll).v_max = speed
+        sas.set_programmed_speed(speed)
     n = n or int((sas.path.length / speed + 0.6) / PERIOD)
     res = run_line(sas, n)
     kin = kinematics()
@@ -226,7 +225,7 @@ def direction_scan(speed=0.4, start_mm=60, step_mm=2, half_length=0.25):
                     sas = make_sas(path=path, enabled=on, solver=SOLVER)
                 except ValueError:
                     break
-                view(sas.ll).v_max = speed
+                sas.set_programmed_speed(speed)
                 try:
                     res = run_line(sas, int((path.length / speed + 0.4) / PERIOD))
                 except AssertionError:

@@ -35,8 +35,9 @@ def _feasible(res, path, lim):
     return chk
 
 
-# the 0.4 m/s cells and one slow one per line; horizontal 0.4 m/s B2 is open (docs/sas.md)
-CELLS = [("vertical", 0.4, "B1"), ("vertical", 0.4, "B2"), ("horizontal", 0.4, "B1"), ("vertical", 0.1, "B2"),
+# the 0.4 m/s cells and one slow one per line
+CELLS = [("vertical", 0.4, "B1"), ("vertical", 0.4, "B2"), ("horizontal", 0.4, "B1"), ("horizontal", 0.4, "B2"),
+         ("vertical", 0.1, "B2"),
          ("horizontal", 0.03, "B2")]
 
 
