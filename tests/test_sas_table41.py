@@ -128,3 +128,17 @@ def test_the_seeds_variants_are_selectable_and_switches_checked():
     for key in ("probes", "prediction", "sight"):
         with pytest.raises(ParamError, match=key):
             make_sas(0.043, solver="custom", tuning={key: 0.5})
+
+
+def test_no_pure_roll_on_a_diagonal_line_at_0_1():
+    """Slope −2, 6 mm from the singular point, 0.1 m/s: the look-ahead's first-order score (2 rad
+    probe) picked the roll about the approach axis, which only turns joint 6 (202 samples beyond
+    the limits before the roll was replaced by eq. 4.6's direction). γ stays below 1° (0.46° here:
+    directions mixing a roll with α or β remain)."""
+    path = scan_line(-2.0, 0.006)
+    sas = make_sas(path=path, solver="custom")
+    sas.set_programmed_speed(0.1)
+    res = run_line(sas, int((path.length / 0.1 + 0.6) / PERIOD))
+    _feasible(res, path, LIMITS)
+    assert np.degrees(np.abs(res["phi"][:, 2]).max()) < 1.0
+    assert np.degrees(np.abs(res["phi"][:, :2]).max()) > 1.0

@@ -33,7 +33,13 @@ def ahead_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
         la.ok[i] = -1.0
     if hp.lookahead > 0.0 and st.alarm[0] > 0.0 and st.direction[0] >= 0.0:
         forward = st.target[0] >= st.time_law[0]
+        steepest = st.direction[0]
         st.direction[0] = best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, PROBE_AMPLITUDE)
+        b = int(st.direction[0])
+        if b >= 0 and sc.dirs[b, 0] == 0.0 and sc.dirs[b, 1] == 0.0:
+            # a pure roll about the approach (joint 6's axis) cannot take the wrist off its singular
+            # configuration (the seed: the SAS always imposes γ = 0): eq. 4.6's direction instead
+            st.direction[0] = steepest
         if tun.sight > 0.0:
             # the closest approach not yet in sight (j least at the farthest pose of the horizon): no tilt yet
             far = -1
