@@ -439,14 +439,18 @@ def validate_driver_params(cfg: RunConfig, driver_type: str) -> None:
     cls.validate(cfg.params_for_driver(driver_type), ctx)
 
 
-def load_config_text(text: str, source: str = "<string>") -> RunConfig:
+def parse_yaml(text: str, source: str):
+    """The YAML document of ``text``; ConfigError with its line and column if it is not YAML."""
     try:
-        raw = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         raise ConfigError(source, where, f"invalid YAML: {getattr(exc, 'problem', exc)}") from exc
-    return parse_config(raw, source)
+
+
+def load_config_text(text: str, source: str = "<string>") -> RunConfig:
+    return parse_config(parse_yaml(text, source), source)
 
 
 def load_config(path: str | Path) -> RunConfig:

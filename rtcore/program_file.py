@@ -17,10 +17,9 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-import yaml
 
 from planners.moves.spec import parse_program
-from rtcore.config import RunConfig
+from rtcore.config import RunConfig, parse_yaml
 from rtcore.contracts.errors import ConfigError, ParamError
 
 #: block types that execute a program (planners.tss.cartesian_block, planners.sas.block)
@@ -35,12 +34,7 @@ def load_program(path: str | Path, cfg: RunConfig) -> list:
         text = path.read_text()
     except OSError as exc:
         raise ConfigError(source, "", f"cannot read: {exc.strerror or exc}") from exc
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        raise ConfigError(source, where, f"invalid YAML: {getattr(exc, 'problem', exc)}") from exc
+    raw = parse_yaml(text, source)
     prefix = ""
     if isinstance(raw, dict):
         if set(raw) != {"program"}:

@@ -61,3 +61,27 @@ def loadable_config(path, tmp_path):
         spec.loader.exec_module(mk)
         mk.make_test_certs(tmp_path / "zenoh" / "certs")
     return Path(shutil.copy(path, tmp_path / path.name))
+
+
+def sdk_env() -> dict:
+    """The environment of a zenoh-ros2-sdk client process (tests/ros2_*.py): the repository on its
+    path, multicast scouting off, a loopback listener."""
+    import os
+
+    root = Path(__file__).resolve().parent.parent
+    return dict(os.environ, PYTHONPATH=f"{root}:{root / 'tests'}",
+                ZENOH_CONFIG_OVERRIDE='scouting/multicast/enabled=false;listen/endpoints=["tcp/127.0.0.1:0"]')
+
+
+def ros2_topics(port: int, seconds: float) -> dict[str, list[str]]:
+    """The ROS 2 graph's topics and their types, as a node connected to ``port`` sees them after
+    ``seconds`` (what `ros2 topic list -t` would print)."""
+    import json
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parent / "ros2_sdk_client.py"
+    graph = subprocess.run([sys.executable, str(script), str(port), str(seconds)], capture_output=True, text=True,
+                           env=sdk_env(), timeout=120)
+    assert graph.returncode == 0, graph.stderr[-3000:]
+    return {name: types for name, types in json.loads(graph.stdout.strip().splitlines()[-1])["topics"]}

@@ -7,7 +7,6 @@ setpoints followed."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -20,7 +19,7 @@ from drivers.zenoh import alive_robots
 from drivers.zenoh.wire import JointRefEncoder, key
 from rtcore.config import load_config
 from rtcore.recording import load_record
-from runtime_helpers import free_port, write_config
+from runtime_helpers import free_port, ros2_topics, sdk_env, write_config
 from test_stream_block import assert_within_limits, line_time_cycles, min_time_cycles
 from test_zenoh_e2e import start_daemon, wait_for
 
@@ -42,13 +41,9 @@ scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not
         op = zenoh_peer(connect=port)
         assert wait_for(lambda: "testbot" in alive_robots(op, timeout=0.3) or proc.poll() is not None, 600)
         assert proc.poll() is None, proc.stderr.read()[-3000:]
-        env = dict(os.environ, PYTHONPATH=f"{ROOT}:{ROOT / 'tests'}",
-                   ZENOH_CONFIG_OVERRIDE='scouting/multicast/enabled=false;listen/endpoints=["tcp/127.0.0.1:0"]')
+        env = sdk_env()
         # the ROS 2 graph shows the daemon's two subscriptions (as `ros2 topic list -t` would)
-        graph = subprocess.run([sys.executable, str(ROOT / "tests" / "ros2_sdk_client.py"), str(port), "0.5"],
-                               capture_output=True, text=True, env=env, timeout=120)
-        assert graph.returncode == 0, graph.stderr[-3000:]
-        listed = {name: types for name, types in json.loads(graph.stdout.strip().splitlines()[-1])["topics"]}
+        listed = ros2_topics(port, 0.5)
         assert listed.get("/testbot/joint_trajectory") == ["trajectory_msgs/msg/JointTrajectory"], listed
         assert listed.get("/testbot/position_commands") == ["std_msgs/msg/Float64MultiArray"], listed
         pub = subprocess.run([sys.executable, str(ROOT / "tests" / "ros2_sdk_publisher.py"), str(port), "testbot"],

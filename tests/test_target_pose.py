@@ -6,7 +6,6 @@ message that is no PoseStamped is rejected with the reason."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -19,7 +18,7 @@ import yaml
 from drivers.zenoh import alive_robots
 from drivers.zenoh.target_pose import pose_command
 from rtcore.recording import load_record
-from runtime_helpers import free_port
+from runtime_helpers import free_port, ros2_topics, sdk_env
 from test_zenoh_e2e import start_daemon, wait_for
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -71,13 +70,9 @@ def test_a_ros2_node_servos_the_tss_to_goal_poses(tmp_path, zenoh_peer):
         op = zenoh_peer(connect=port)
         assert wait_for(lambda: "testbot" in alive_robots(op, timeout=0.3) or proc.poll() is not None, 600)
         assert proc.poll() is None, proc.stderr.read()[-3000:]
-        env = dict(os.environ, PYTHONPATH=f"{ROOT}:{ROOT / 'tests'}",
-                   ZENOH_CONFIG_OVERRIDE='scouting/multicast/enabled=false;listen/endpoints=["tcp/127.0.0.1:0"]')
+        env = sdk_env()
         # the ROS 2 graph shows the daemon's subscription (as `ros2 topic list -t` would)
-        graph = subprocess.run([sys.executable, str(ROOT / "tests" / "ros2_sdk_client.py"), str(port), "1.0"],
-                               capture_output=True, text=True, env=env, timeout=120)
-        assert graph.returncode == 0, graph.stderr[-3000:]
-        listed = {name: types for name, types in json.loads(graph.stdout.strip().splitlines()[-1])["topics"]}
+        listed = ros2_topics(port, 1.0)
         assert listed.get("/testbot/target_pose") == ["geometry_msgs/msg/PoseStamped"], listed
         pub = subprocess.run([sys.executable, str(ROOT / "tests" / "ros2_pose_publisher.py"), str(port), "testbot", "0.5",
                               json.dumps(first + Q_TOOL), json.dumps(second + Q_TOOL)],

@@ -73,6 +73,18 @@ class JointMove:
         self.aim[:] = self.goal
         self.held = False
 
+    def cut(self, held: bool) -> bool:
+        """Brake to rest and end the move there (a replacing move); True once at rest, the move
+        then done where it rests (``held``: a stop of the runtime's still holds it)."""
+        if not self.held:
+            self.stop()
+        if not self.at_rest():
+            return False
+        self.goal[:] = self.bank.x
+        self.aim[:] = self.bank.x
+        self.held = held
+        return True
+
     def at_rest(self) -> bool:
         b = self.bank
         return bool(np.all(np.abs(b.v) < 1e-9) and np.all(np.abs(b.a) < 1e-6))

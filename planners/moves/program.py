@@ -18,6 +18,7 @@ import numpy as np
 
 from planners.moves.paths import MoveRefused
 from planners.moves.spec import Move
+from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
 
 SEGMENT_STARTED = EventType("segment_started", "a move of the program started (from rest)",
@@ -127,6 +128,15 @@ class Program:
         self.count += 1
         self.pending.append((index, move))
         return index
+
+    def load(self, prepare, moves) -> None:
+        """Prepare a program param's ``moves`` now, in order (the block's reset, before the loop);
+        ParamError naming the move that cannot be executed."""
+        for i, move in enumerate(moves):
+            try:
+                self.add(prepare, move)
+            except MoveRefused as exc:
+                raise ParamError(f"program[{i}]", str(exc)) from None
 
     def add(self, prepare, move: Move) -> Segment:
         """Prepare ``move`` now (``prepare(move, index)``, run to its end); MoveRefused propagates

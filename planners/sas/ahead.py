@@ -11,7 +11,7 @@ from __future__ import annotations
 from rtcore.contracts.kernels import kernel
 from planners.sas.cycle import ST_OK, sas_finish, sas_lp_arrays, sas_sense
 from planners.sas.fused import solve_ebe_lp
-from planners.sas.lookahead import PROBE_AMPLITUDE, best_direction_ahead
+from planners.sas.lookahead import direction_ahead
 
 
 @kernel
@@ -29,12 +29,8 @@ def ahead_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
     if status != ST_OK:
         return status
     K = la.ok.shape[0]
-    for i in range(K):
-        la.ok[i] = -1.0
-    if hp.lookahead > 0.0 and st.alarm[0] > 0.0 and st.direction[0] >= 0.0:
-        forward = st.target[0] >= st.time_law[0]
-        steepest = st.direction[0]
-        st.direction[0] = best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, PROBE_AMPLITUDE)
+    steepest = st.direction[0]
+    if direction_ahead(chain, P, hp, tun, st, sc, la):
         b = int(st.direction[0])
         if b >= 0 and sc.dirs[b, 0] == 0.0 and sc.dirs[b, 1] == 0.0:
             # a pure roll about the approach (joint 6's axis) cannot take the wrist off its singular

@@ -301,11 +301,7 @@ class SASBlock(Block):
         self.program.clear()
         self._joint.rest_at(self.sas.state.q_next)
         self._joint.active = False
-        for i, move in enumerate(self._moves):
-            try:
-                self.program.add(self._prepare, move)
-            except MoveRefused as exc:
-                raise ParamError(f"program[{i}]", str(exc)) from None
+        self.program.load(self._prepare, self._moves)
 
     def _present_q(self) -> np.ndarray | str:
         q = self.program.tail_q()
@@ -402,15 +398,9 @@ class SASBlock(Block):
     def _cut(self) -> None:
         """A replacing move (Move.replace): the running segment brought to rest on its path
         (within the time-law bounds of the modified motion, as a stop), then ended there."""
-        j = self._joint
-        if j.active:
-            if not j.held:
-                j.stop()
-            if not j.at_rest():
+        if self._joint.active:
+            if not self._joint.cut(self.stopping is not None):
                 return
-            j.goal[:] = j.x
-            j.aim[:] = j.x
-            j.held = self.stopping is not None
         else:
             if not self.sas.hold:
                 self.sas.begin_transition()

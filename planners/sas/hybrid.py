@@ -29,7 +29,7 @@ from planners.filters.kernels import jerk_filter_step
 from planners.kinematics.linalg import lu_solve
 from planners.sas.cycle import ST_OK, sas_lp_arrays, sas_orientation_step, sas_sense
 from planners.sas.fused import solve_ebe_lp
-from planners.sas.lookahead import PROBE_AMPLITUDE, best_direction_ahead
+from planners.sas.lookahead import direction_ahead
 from planners.tss.constraints.joint_limits import BIG, joint_limit_bounds
 from planners.tss.constraints.singularity import downscale_velocity
 from planners.tss.interval import affine_interval
@@ -204,11 +204,7 @@ def hybrid_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
     status = sas_sense(chain, P, tun, lim, st, sc)
     if status != ST_OK:
         return status
-    for i in range(la.ok.shape[0]):
-        la.ok[i] = -1.0
-    if hp.lookahead > 0.0 and st.alarm[0] > 0.0 and st.direction[0] >= 0.0:
-        forward = st.target[0] >= st.time_law[0]
-        st.direction[0] = best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, PROBE_AMPLITUDE)
+    direction_ahead(chain, P, hp, tun, st, sc, la)
     sas_lp_arrays(tun, st, sc, lp)
     return ST_OK
 

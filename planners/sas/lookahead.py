@@ -173,6 +173,20 @@ def _pose_gradient(chain, P, s, Rphi, Tm, r, dirs, la, i):
 
 
 @kernel
+def direction_ahead(chain, P, hp, tun, st, sc, la):
+    """While the alarm is up and the OM has a direction (st.direction, eq. 4.6's): that of
+    best_direction_ahead over the poses in the sense of the target, at the probe amplitude; True
+    if it ran. Every pose is marked not evaluated first (la.ok, read by the braking cap)."""
+    for i in range(la.ok.shape[0]):
+        la.ok[i] = -1.0
+    if hp.lookahead > 0.0 and st.alarm[0] > 0.0 and st.direction[0] >= 0.0:
+        forward = st.target[0] >= st.time_law[0]
+        st.direction[0] = best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, PROBE_AMPLITUDE)
+        return True
+    return False
+
+
+@kernel
 def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
     """Index of the direction of largest min_i [j_i + ∇j_i · (c d̂ − Φ)] (module doc); -1 if none.
 

@@ -282,11 +282,7 @@ class CartesianTSSBlock(Block):
         self.law.target = 0.0
         self._joint.rest_at(self.tss.q_ref)
         self._joint.active = False
-        for i, move in enumerate(self._moves):
-            try:
-                self.program.add(self._prepare, move)
-            except MoveRefused as exc:
-                raise ParamError(f"program[{i}]", str(exc)) from None
+        self.program.load(self._prepare, self._moves)
 
     def _present_q(self) -> np.ndarray | str:
         """Where the next accepted move starts: the end of the last queued one, else here (at rest)."""
@@ -379,15 +375,9 @@ class CartesianTSSBlock(Block):
     def _cut(self) -> None:
         """A replacing move (Move.replace): the running segment brought to rest on its path (the
         path stop, R+- = 0; a joint move's filter braked), then ended where it rests."""
-        j = self._joint
-        if j.active:
-            if not j.held:
-                j.stop()
-            if not j.at_rest():
+        if self._joint.active:
+            if not self._joint.cut(self._stopped):
                 return
-            j.goal[:] = j.x
-            j.aim[:] = j.x
-            j.held = self._stopped
         else:
             self._hold[0] = 1
             st = self._st
