@@ -38,7 +38,8 @@ SEED = 20261224
 # module -> (tests, jit needed), cheapest first
 MODULES: list[tuple[str, list[str], bool]] = [
     ("rtcore/commands.py", ["tests/test_runtime_commands.py", "tests/test_operator_inputs.py",
-                            "tests/test_vocabulary.py"], False),
+                            "tests/test_vocabulary.py", "tests/test_commands_moves.py"], False),
+    ("planners/moves/spec.py", ["tests/test_commands_moves.py"], False),
     ("drivers/zenoh/wire.py", ["tests/test_zenoh_wire.py"], False),
     # real sessions on loopback; test_cell.py (the link's loss and the name check, 90 s) is left out for its cost
     ("drivers/zenoh/link.py", ["tests/test_zenoh_link.py", "tests/test_zenoh_wire.py", "tests/test_operations.py",
