@@ -103,3 +103,47 @@ def test_fuzz_moves_never_raise(args, kind):
         if "orientation" in cmd:
             R = np.array(cmd["orientation"])
             assert np.allclose(R.T @ R, np.eye(3), atol=1e-9)
+
+
+def test_program_items_and_move_edges():
+    """planners.moves.spec at its edges (mutation survivors of the decoder's tests): a program is
+    a list of one-key moves; a move_j takes q or a pose, its speed in (0, 1]; q at a limit is
+    within it, below it is not; a move's arguments must be a mapping."""
+    from planners.moves.spec import parse_move, parse_program
+    from rtcore.contracts.errors import ParamError
+
+    lim = (TARGET.position_min, TARGET.position_max)
+    prog = parse_program([{"move_l": {"position": [0.1, 0.83, 1.2]}},
+                          {"move_c": {"via": [0.0, 0.9, 1.2], "position": [-0.1, 0.83, 1.2]}},
+                          {"move_j": {"q": Q0, "speed": 1.0}}], 6, lim)
+    assert [m.kind for m in prog] == ["move_l", "move_c", "move_j"]
+    assert np.allclose(prog[2].q, Q0) and prog[2].speed == 1.0
+    for bad, key in (({"move_l": {"position": [0, 0.8, 1]}, "move_j": {"q": Q0}}, "expected one of"),
+                     ({}, "expected one of"), ({"move_x": {}}, "unknown move")):
+        with pytest.raises(ParamError, match=key):
+            parse_program([bad], 6, lim)
+    with pytest.raises(ParamError, match="expected a list"):
+        parse_program({"move_l": {}}, 6, lim)
+    with pytest.raises(ParamError, match="mapping"):
+        parse_move("move_l", None, 6, lim)
+    with pytest.raises(ParamError, match="either q"):
+        parse_move("move_j", {"q": Q0, "position": [0.1, 0.83, 1.2]}, 6, lim)
+    for speed in (-0.5, 0.0, 1.5):
+        with pytest.raises(ParamError, match="speed"):
+            parse_move("move_j", {"q": Q0, "speed": speed}, 6, lim)
+    at_lo = list(TARGET.position_min)
+    assert np.allclose(parse_move("move_j", {"q": at_lo}, 6, lim).q, at_lo)
+    below = list(Q0)
+    below[2] = float(TARGET.position_min[2]) - 1e-6
+    with pytest.raises(ParamError, match=r"q\[2\]"):
+        parse_move("move_j", {"q": below}, 6, lim)
+    with pytest.raises(ParamError, match="finite joint positions"):
+        parse_move("move_j", {"q": {"a": 1.0}}, 6, lim)
+
+
+def test_an_id_of_64_characters_is_the_longest():
+    from rtcore.commands import MAX_ID_LENGTH
+
+    assert ok({"type": "stop", "id": "x" * MAX_ID_LENGTH})["id"] == "x" * MAX_ID_LENGTH
+    assert "id" in rejected({"type": "stop", "id": "x" * (MAX_ID_LENGTH + 1)})
+    assert MAX_ID_LENGTH == 64
