@@ -236,16 +236,11 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=300.0, help="seconds per mutant's test run")
     ap.add_argument("--sample", type=int, default=0, help="mutants per module, drawn with a fixed seed (0: all)")
     ap.add_argument("--no-jit-modules", action="store_true", help="skip the modules that need numba per mutant")
-    ap.add_argument("--report-only", action="store_true", help="rewrite docs/mutation.md from the sessions in .mutation/")
+    ap.add_argument("--report-only", action="store_true", help="rewrite docs/mutation.md from docs/mutation_results.json and the verdicts")
     args = ap.parse_args(argv)
     if args.report_only:
-        results = []
-        for module, tests, jit in MODULES:
-            session = WORK / module.replace("/", "_").removesuffix(".py") / "session.sqlite"
-            if session.exists():
-                results.append({"module": module, "tests": tests, "jit": jit, "date": time.strftime("%Y-%m-%d %H:%M")}
-                               | _tally(module, session, dict(os.environ)))
-        write_doc(keep_results(results, "make mutation MUTATION_ARGS=--report-only"))
+        # the kept runs as they were (their dates, draws and commands) with today's verdicts
+        write_doc(json.loads(RESULTS.read_text()))
         return 0
     only = [m for m in args.only.split(",") if m]
     command = "make mutation MUTATION_ARGS='" + " ".join(argv if argv is not None else sys.argv[1:]) + "'"
