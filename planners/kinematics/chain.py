@@ -216,9 +216,16 @@ def path_terms(geo, w, q, vt, a, b, c):
     a = J^-1 v~, b = J^-1 (v~' - J' a), c = J^-1 (v~'' - J'' a - 2 J' b) with J' = J-dot(q-dot=a) and
     J'' = J-ddot(q-dot=a, q-ddot=b). Returns det(J) (0 when J is numerically singular).
     """
+    chain_fk(geo.fix_R[:], geo.fix_p[:], geo.tool_R[:], geo.tool_p[:], q[:], w.Rw[:], w.pw[:], w.RT[:], w.pT[:])
+    return path_terms_at_fk(w, q, vt, a, b, c)
+
+
+@kernel
+def path_terms_at_fk(w, q, vt, a, b, c):
+    """``path_terms`` when w's joint frames and tool pose are already those of q (``chain_fk`` at
+    q, as an IK that just converged there leaves them)."""
     n = q.shape[0]
-    Rw, pw, RT, pT, J, LU, piv, J1, J2, rhs = w.Rw, w.pw, w.RT, w.pT, w.J, w.LU, w.piv, w.J1, w.J2, w.e
-    chain_fk(geo.fix_R[:], geo.fix_p[:], geo.tool_R[:], geo.tool_p[:], q[:], Rw[:], pw[:], RT[:], pT[:])
+    Rw, pw, pT, J, LU, piv, J1, J2, rhs = w.Rw, w.pw, w.pT, w.J, w.LU, w.piv, w.J1, w.J2, w.e
     chain_jacobian(Rw[:], pw[:], pT[:], J[:])
     for i in range(6):
         for j in range(n):

@@ -80,6 +80,47 @@ def _ik_newton(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter, Rw, pw, 
 
 
 @kernel(inline=True)
+def ik_chord(geo, p_des, R_des, q, max_iter, w):
+    """Newton's method with the Jacobian kept: each step solves with w.LU/w.piv as given (the
+    factors of J at a nearby configuration, e.g. the previous sample's from ``path_terms``), so a
+    step costs one FK and one solve instead of one FK, a Jacobian and a factorization. It
+    converges linearly, at the rate of the change of J over the distance; the caller falls back to
+    ``ik_newton`` when it has not converged in ``max_iter`` steps. Same tolerances and return."""
+    return _ik_chord(geo.fix_R[:], geo.fix_p[:], geo.tool_R[:], geo.tool_p[:], p_des[:], R_des[:], q[:],
+                     np.int64(max_iter), w.Rw[:], w.pw[:], w.RT[:], w.pT[:], w.LU[:], w.piv[:], w.e[:],
+                     w.dq[:])
+
+
+@kernel
+def _ik_chord(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter, Rw, pw, RT, pT, LU, piv, e, dq):
+    """``ik_chord`` on the records' arrays."""
+    n = q.shape[0]
+    ep = 1e300
+    er = 1e300
+    for it in range(max_iter + 1):
+        chain_fk(fix_R, fix_p, tool_R, tool_p, q, Rw, pw, RT, pT)
+        e[0] = p_des[0] - pT[0]
+        e[1] = p_des[1] - pT[1]
+        e[2] = p_des[2] - pT[2]
+        rotation_error(R_des, RT, e[3:6])
+        ep = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        er = math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
+        if ep <= IK_TOL_POS and er <= IK_TOL_ROT:
+            return IK_OK, ep, er
+        if it == max_iter:
+            break
+        lu_solve(LU, piv, e, dq)
+        step = 0.0
+        for j in range(n):
+            step += dq[j] * dq[j]
+        if not step <= 1e-4:  # a chord step is a correction of a prediction (NaN included)
+            return IK_NOT_CONVERGED, ep, er
+        for j in range(n):
+            q[j] += dq[j]
+    return IK_NOT_CONVERGED, ep, er
+
+
+@kernel(inline=True)
 def ik_damped(geo, p_des, R_des, q, max_iter, lam, w):
     """Cold-start IK: damped least squares with a bounded step, then the caller polishes with Newton
     (``geo``, ``w`` as for ``ik_newton``)."""

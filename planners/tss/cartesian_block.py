@@ -256,9 +256,10 @@ class CartesianTSSBlock(Block):
         t = self.tss
         law = self.law
         if not self._hold[0]:
-            sig = self._state  # (s, s-dot, s-ddot) as written last cycle
-            law.update(sig[0], sig[1], sig[2])
-        r = law.target
+            s, sd, sdd = self._state.tolist()  # as written last cycle; Python floats for the law
+            r = law.update(s, sd, sdd)
+        else:
+            r = law.target
         t.aim(r)
         if t is not self._cycle_engine:
             self._cycle_engine, self._cycle_entry = t, self._bound_cycle(t)
@@ -341,7 +342,7 @@ class CartesianTSSBlock(Block):
         old, new = self.tss, seg.engine
         new.state["speed"] = old.state["speed"]     # the speed and bounds commands hold on
         new.joint_limits[:] = old.joint_limits
-        new.term[1] = 0.0
+        new.forget_terminal()
         self._use_engine(new)
         self.law = ShuttleLaw(new.length, False, 0)
         self._joint.active = False
@@ -480,7 +481,7 @@ class CartesianTSSBlock(Block):
             if reason is not None:
                 return reason
             jl[:] = new
-            self.tss.term[1] = 0.0   # terminal bounds depend on the joint limits
+            self.tss.forget_terminal()   # terminal bounds depend on the joint limits
             return None
         return f"unsupported command {c!r} (target with params.s, speed, bounds)"
 

@@ -12,17 +12,22 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from numba.extending import overload
 
 from rtcore.contracts.kernels import OPTIONS, kernel
-from planners.kinematics.chain import chain_work_fields, path_terms
-from planners.kinematics.ik import IK_OK, IK_SINGULAR, ik_newton
+from planners.kinematics.chain import chain_work_fields, path_terms_at_fk
+from planners.kinematics.ik import IK_OK, IK_SINGULAR, ik_chord, ik_newton
 from planners.paths.cartesian import path_eval
 from planners.records import kind_of, new_record, path_publish, path_sample
 from planners.tss import flags as F
 
 KIND = "cartesian_path"
 IK_ITERATIONS = 8
+#: chord steps (ik_chord) before Newton takes over; path steps beyond which nothing is predicted
+CHORD_ITERATIONS = 3
+PREDICT_DS = 0.01
 IK_FAILED, SINGULAR, NONFINITE = 1, 2, 3
 
 
@@ -42,14 +47,15 @@ def cartesian_path_record(packed, chain, length: float):
 
 def cartesian_sample_record(n: int):
     """q: the IK solution at s_k (warm start of the next cycle); a, b, c there; the rows at the
-    predicted s_k+1; vt rows v~_T, v~_T', v~_T'' at s_k then at s_k+1; the chain scratch."""
+    predicted s_k+1; vt rows v~_T, v~_T', v~_T'' at s_k then at s_k+1; the chain scratch;
+    s_at, q_at: where the last sample succeeded (NaN: no sample to predict from, after a reset)."""
     v3 = ("f8", (3,))
     vn = ("f8", (n,))
     return new_record([
         ("q", *vn), ("a", *vn), ("b", *vn), ("c", *vn), ("q_s", *vn), ("q_ss", *vn),
         ("acc_drift", *vn), ("jerk_coef", *vn), ("jerk_drift", *vn), ("sd1", "f8"), ("ds", "f8"),
         ("vt", "f8", (6, 6)), ("p", *v3), ("R", "f8", (3, 3)), ("pn", *v3), ("Rn", "f8", (3, 3)),
-        ("det", "f8"), ("ik_err", "f8"),
+        ("det", "f8"), ("ik_err", "f8"), ("s_at", "f8"), ("q_at", *vn),
     ] + chain_work_fields(n))
 
 
@@ -57,11 +63,11 @@ def cartesian_sample_record(n: int):
 def _sample(p, c, s, w, b):
     vt = w.vt
     path_eval(p.P[:], s.s, w.p[:], w.R[:], vt[0][:], vt[1][:], vt[2][:])
-    status, ep, er = ik_newton(p, w.p, w.R, w.q, IK_ITERATIONS, w)
+    status, ep, er = _solve_ik(p, s.s, w)
     w.ik_err = ep
     if status != IK_OK:
         return SINGULAR if status == IK_SINGULAR else IK_FAILED
-    det = path_terms(p, w, w.q, vt, w.a, w.b, w.c)
+    det = path_terms_at_fk(w, w.q, vt, w.a, w.b, w.c)
     w.det = det
     if det == 0.0:
         return SINGULAR
@@ -99,7 +105,41 @@ def _sample(p, c, s, w, b):
     path_eval(p.P[:], s.s + ds, w.pn[:], w.Rn[:], vt[3][:], vt[4][:], vt[5][:])
     if s.s < -1e-12 or s.s > p.length + 1e-12:   # beyond round-off of the filter's arrival
         b.flags |= F.OUTSIDE
+    w.s_at = s.s
+    for i in range(w.q.shape[0]):
+        w.q_at[i] = w.q[i]
     return 0
+
+
+@kernel
+def _predict(w, d):
+    """w.q = q(s_at + d) to third order from the last sample's q and its a, b, c (the first three
+    s-derivatives of q, eqs. 3.31, 3.34, 3.35)."""
+    for i in range(w.q.shape[0]):
+        w.q[i] = w.q_at[i] + (w.a[i] + (0.5 * w.b[i] + w.c[i] * d / 6.0) * d) * d
+
+
+@kernel
+def _solve_ik(p, s, w):
+    """The IK at the path point in w.p, w.R, leaving chain_fk of the solution in w. Warm start:
+    the last sample's q predicted along the path, then chord steps with that sample's factored
+    Jacobian (left in w.LU by path_terms), Newton from the prediction if they do not converge; with
+    nothing to predict from (a reset, a failed or foreign sample) Newton from w.q. The solution is
+    the same to the IK's tolerance (1e-11), not to the bit."""
+    d = s - w.s_at
+    known = abs(d) <= PREDICT_DS    # False for NaN
+    w.s_at = np.nan                 # any failure below leaves nothing to predict from
+    if known:
+        for i in range(w.q.shape[0]):
+            known = known and w.q[i] == w.q_at[i]
+    if not known:
+        return ik_newton(p, w.p, w.R, w.q, IK_ITERATIONS, w)
+    _predict(w, d)
+    status, ep, er = ik_chord(p, w.p, w.R, w.q, CHORD_ITERATIONS, w)
+    if status == IK_OK:
+        return status, ep, er
+    _predict(w, d)
+    return ik_newton(p, w.p, w.R, w.q, IK_ITERATIONS, w)
 
 
 @kernel

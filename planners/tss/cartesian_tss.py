@@ -123,6 +123,7 @@ class CartesianTSS(TrajectoryScaler):
                          overrun=stop_overrun)
         self.joint_limits = field(joint, "lim")    # (6, n), writable: the bounds command
         self.term = field(rest, "term")
+        self._aimed = None    # the rest target whose terminal bounds term holds (None: none valid)
         self.p_ref = field(self.sample, "p")
         self.q_sample = field(self.sample, "q")
         self.bounds_filt = field(self.bounds, "filt")
@@ -188,7 +189,13 @@ class CartesianTSS(TrajectoryScaler):
         # valid and it does not overshoot the end of the path
         k = TERMINAL_MARGIN
         self.term[:] = (r, 1.0 if det != 0.0 else 0.0, k * out[2], k * out[3], k * out[4], k * out[5])
+        self._aimed = r if det != 0.0 else None
         return self.term
+
+    def forget_terminal(self) -> None:
+        """The terminal bounds are out of date (the joint limits changed, a new segment)."""
+        self.term[1] = 0.0
+        self._aimed = None
 
     def reset(self, s0: float = 0.0) -> None:
         super().reset(s0)
@@ -196,6 +203,7 @@ class CartesianTSS(TrajectoryScaler):
         p, R, *_ = self.path.evaluate(s0)
         q = self.kin.ik(p, R, self.check.q[i])
         self.q_sample[:] = q
+        self.sample["s_at"] = np.nan   # nothing to predict the first sample from
         self.q_ref[:] = q
         self.qd_ref[:] = 0.0
         self.qdd_ref[:] = 0.0
@@ -203,8 +211,7 @@ class CartesianTSS(TrajectoryScaler):
 
     def aim(self, r: float) -> None:
         """Before a cycle toward the rest target r: its terminal bounds, once per new target."""
-        term = self.term
-        if (term[0] != r or term[1] == 0.0) and 0.0 <= r <= self.length:
+        if r != self._aimed and 0.0 <= r <= self.length:   # a Python float: no numpy scalar per cycle
             self.terminal_bounds(r)
 
     def step(self, r: float, rd: float = 0.0, rdd: float = 0.0) -> int:
@@ -213,8 +220,7 @@ class CartesianTSS(TrajectoryScaler):
         ref[0] = r
         ref[1] = rd
         ref[2] = rdd
-        term = self.term
-        if rd == 0.0 and rdd == 0.0 and (term[0] != r or term[1] == 0.0) and 0.0 <= r <= self.length:
+        if rd == 0.0 and rdd == 0.0 and r != self._aimed and 0.0 <= r <= self.length:
             self.terminal_bounds(r)   # once per new rest target
         if self._step is None:
             self._step = bound_to(scaling_step, 0, *self._args)
