@@ -128,6 +128,30 @@ def test_hybrid_at_0_1_m_per_s_through_the_singular_point_in_other_directions(sl
     assert arrival(res, path.length) is not None
 
 
+@pytest.mark.parametrize("slope,speed", [(-0.5, 0.1), (-0.5, 0.4), (-2.0, 0.1), (-2.0, 0.4)])
+def test_hybrid_tilts_about_the_tangent_where_the_grid_offers_only_a_roll(slope, speed):
+    """Lines whose direction is not on the OM's grid: every grid tilt moves the singular point
+    along the line and the look-ahead's best was a pure roll (its two signs tied, Φ stayed near
+    0, the IK failed at the singular configuration). With the tangent candidates: 0 samples
+    beyond the limits, on the line, the path completed and the orientation back at the end (to
+    eq. 4.8's zero-speed amplitude λ2·a, 0.07°, where the alarm is still up there: slope −½)."""
+    path = scan_line(slope, 0.0)
+    _, res = _run(path, speed, hybrid={})
+    chk = independent_check(res, path)
+    assert chk["violations"] == 0, chk
+    assert chk["line_distance_m"] < 1e-9, chk
+    assert chk["max_deviation_deg"] <= CAP_DEG, chk
+    assert arrival(res, path.length) is not None
+    assert np.abs(res["phi"][-1]).max() <= 2e-3, res["phi"][-1]
+
+
+def test_hybrid_without_the_tangent_candidates_reaches_the_singular_configuration():
+    """``tangent: false`` is the grid alone (the look-ahead before): on the slope −½ line at
+    0.4 m/s the IK fails at the singular configuration (run_line raises)."""
+    with pytest.raises(AssertionError, match="SAS status"):
+        _run(scan_line(-0.5, 0.0), 0.4, hybrid={"tangent": False})
+
+
 def test_om_speed_zero_is_the_programmed_speed_alone():
     """om_speed 0: the amplitude follows the programmed speed (the earlier behaviour), here an IK
     failure at the singular configuration (run_line raises) or a limit excess."""

@@ -25,7 +25,7 @@ from planners.paths.cartesian import path_eval
 from planners.sas.detector import alarm, manipulability
 from planners.sas.equivalent_bounds import fill_lp_balanced, joint_motion_terms, reduced_bounds_at, unpack_bounds
 from planners.sas.nfs import nfs_step
-from planners.sas.orientation_modifier import best_direction, best_direction_linear, modify
+from planners.sas.orientation_modifier import N_DIRS, best_direction, best_direction_linear, modify
 from planners.sas.synthesizer import synthesize
 
 ST_OK = 0
@@ -112,10 +112,10 @@ def sas_sense(chain, P, tun, lim, st, sc):
     # OM, eqs. 4.6-4.8
     best = -1
     if on:
-        best = best_direction_linear(sc, st.V, tun.r, sc.dirs, sc.grad)
+        best = best_direction_linear(sc, st.V, tun.r, sc.dirs[:N_DIRS], sc.grad)
         if tun.probes > 0.0 and best >= 0:
             # the seed's eq. 4.6, the 26 probe poses (overwrites sc.Rw, pw, RT, pT, J, M, B: not read after)
-            best = best_direction(chain, st.q, sc.A, tun.r, sc.dirs, st.V, sc)
+            best = best_direction(chain, st.q, sc.A, tun.r, sc.dirs[:N_DIRS], st.V, sc)
     st.direction[0] = best
     return ST_OK
 

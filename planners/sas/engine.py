@@ -64,7 +64,7 @@ LOOKAHEAD_MIN = 0.15
 #: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS")
 HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.9, "q_bar": 0.0, "v_R": 0.4, "lookahead": 0.2,
                    "lookahead_points": 8, "brake": 1.0, "joint_range": True, "om_speed": 0.4,
-                   "drift_knee": 0.8, "rest_hold": True}
+                   "drift_knee": 0.8, "rest_hold": True, "tangent": True}
 
 
 def hybrid_params(spec, ll, length: float):
@@ -81,7 +81,7 @@ def hybrid_params(spec, ll, length: float):
         raise ParamError(f"hybrid.{sorted(unknown)[0]}", f"unknown key (known: {sorted(HYBRID_DEFAULTS)})")
     h = dict(HYBRID_DEFAULTS)
     for key, val in spec.items():
-        h[key] = (boolean(val, f"hybrid.{key}") if key in ("joint_range", "rest_hold") else
+        h[key] = (boolean(val, f"hybrid.{key}") if key in ("joint_range", "rest_hold", "tangent") else
                   number(val, f"hybrid.{key}", nonneg=True))
     if not 0.0 < h["max_deviation_deg"] <= 90.0:
         raise ParamError("hybrid.max_deviation_deg", f"{h['max_deviation_deg']}: expected 0 < value <= 90")
@@ -98,7 +98,7 @@ def hybrid_params(spec, ll, length: float):
     hp = new_hybrid_params(share=h["share"], q_bar=h["q_bar"], v_R=h["v_R"], floor_s=1e-9 * max(1.0, lv.a_max),
                            floor_u=1e-9 * max(1.0, lv.j_max), lookahead=h["lookahead"], length=float(length),
                            brake=h["brake"], joint_range=1.0 if h["joint_range"] else 0.0,
-                           drift_knee=h["drift_knee"])
+                           drift_knee=h["drift_knee"], tangent=1.0 if h["tangent"] else 0.0)
     return hp, math.radians(h["max_deviation_deg"]), points, float(h["om_speed"]), bool(h["rest_hold"])
 
 
@@ -163,7 +163,7 @@ class SAS:
         self._hp_ahead = None
         self._lookahead_time = lookahead
         if self.hybrid is None and lookahead > 0.0:
-            self._hp_ahead = hybrid_params({"lookahead": self._horizon(v_a_j[0]),
+            self._hp_ahead = hybrid_params({"lookahead": self._horizon(v_a_j[0]), "tangent": False,
                                             "lookahead_points": LOOKAHEAD_POINTS}, self.ll, path.length)[0]
             points = LOOKAHEAD_POINTS
         # the plain SAS's stops, resumes and target changes: the hybrid's time-law bounds (joint

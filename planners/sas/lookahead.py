@@ -32,6 +32,19 @@ q_a (normalized to the present sign of q5); a joint whose far value is within π
 one has no turn ahead. When the best-scoring direction turns a wrist joint beyond its range, the
 choice is the best direction that turns it the other way (the score asks for a turn now), else the
 best one without a wrist turn, else the best one.
+
+Tangent candidates (``hybrid.tangent``, on by default for the hybrid; off for the plain SAS's
+look-ahead; not in the seed). The 26 directions are a grid of the tool frame. On a line through
+the singular point whose direction is not on it (slopes −½ and −2 in the x-z plane), every tilt of
+the grid moves the singular point along the line at first order (j rises at some pose ahead and
+falls at another), and the best score is a pure roll about the approach, which cannot take the
+wrist off its singular configuration: the choice flipped between its two signs at equal scores,
+Φ stayed near 0 and the line ran into the singular configuration at 0.1 and 0.4 m/s. A tilt about
+the path tangent at the pose of least j ahead (in the tool frame there) moves the singular point
+off the line instead: when the grid's best is a pure roll, the better of its two signs is taken
+(a tangent on the grid adds nothing). Taking the tangent whenever it scored best among the 28 made
+the 0.4 m/s line of slope 4 leave the limits (60 samples; clean with the 26): it replaces only the
+roll.
 """
 from __future__ import annotations
 
@@ -46,7 +59,7 @@ from planners.kinematics.ik import IK_OK, ik_newton
 from planners.kinematics.linalg import lu_factor, lu_solve
 from planners.paths.cartesian import path_eval
 from planners.sas.detector import manipulability
-from planners.sas.orientation_modifier import best_direction_linear
+from planners.sas.orientation_modifier import N_DIRS, best_direction_linear
 
 LA_IK_ITER = 6
 #: the orientation amplitude (rad) at which the look-ahead scores each direction (module doc)
@@ -165,7 +178,7 @@ def _pose_gradient(chain, P, s, Rphi, Tm, r, dirs, la, i):
     jv = manipulability(la.J[:], V[:], la.M[:], la.B[:], np.bool_(True))
     if not jv > 0.0:
         return False
-    best_direction_linear(la, V, r, dirs, la.g)
+    best_direction_linear(la, V, r, dirs[:N_DIRS], la.g)
     la.j[i + 1] = jv
     for c in range(3):
         la.grad[i + 1, c] = la.g[c]
@@ -187,8 +200,38 @@ def direction_ahead(chain, P, hp, tun, st, sc, la):
 
 
 @kernel
+def _tangent_candidates(P, dirs, la, s, forward):
+    """dirs[N_DIRS], dirs[N_DIRS + 1] = ∓ the path tangent at the look-ahead pose of least j, in the
+    tool frame there (module doc, "Tangent candidates"); False if there is no such pose or the
+    tangent is one of the 26 already (the choice is then the same as without the candidates)."""
+    K = la.ok.shape[0]
+    least = -1
+    for i in range(K):
+        if la.ok[i] > 0.0 and la.j[i + 1] > 0.0 and (least < 0 or la.j[i + 1] < la.j[least + 1]):
+            least = i
+    if least < 0:
+        return False
+    si = s + la.dist[least] if forward else s - la.dist[least]
+    path_eval(P[:], si, la.p[:], la.R[:], la.vt[:], la.vt1[:], la.vt2[:])
+    t0 = la.R[0, 0] * la.vt[0] + la.R[1, 0] * la.vt[1] + la.R[2, 0] * la.vt[2]
+    t1 = la.R[0, 1] * la.vt[0] + la.R[1, 1] * la.vt[1] + la.R[2, 1] * la.vt[2]
+    t2 = la.R[0, 2] * la.vt[0] + la.R[1, 2] * la.vt[1] + la.R[2, 2] * la.vt[2]
+    nrm = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    if not nrm > 1e-12:
+        return False
+    t0, t1, t2 = t0 / nrm, t1 / nrm, t2 / nrm
+    for m in range(N_DIRS):
+        if abs(dirs[m, 0] * t0 + dirs[m, 1] * t1 + dirs[m, 2] * t2) > 1.0 - 1e-9:
+            return False
+    dirs[N_DIRS, 0], dirs[N_DIRS, 1], dirs[N_DIRS, 2] = -t0, -t1, -t2
+    dirs[N_DIRS + 1, 0], dirs[N_DIRS + 1, 1], dirs[N_DIRS + 1, 2] = t0, t1, t2
+    return True
+
+
+@kernel
 def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
-    """Index of the direction of largest min_i [j_i + ∇j_i · (c d̂ − Φ)] (module doc); -1 if none.
+    """Index of the direction of largest min_i [j_i + ∇j_i · (c d̂ − Φ)] (module doc); -1 if none;
+    a tilt about the path tangent instead of a pure roll (module doc, "Tangent candidates").
 
     The records of planners.sas.state: from s = st.time_law[0] over hp.lookahead of the path (length
     hp.length), probe tun.r, directions sc.dirs; at the current pose j = 1 / st.inv_j[0] and ∇j =
@@ -205,7 +248,6 @@ def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
     Tm = sc.Tm
     q_now = st.q
     phi = st.phi
-    scores = sc.scores
     K = la.q.shape[0]
     la.j[0] = j0
     for a in range(3):
@@ -227,6 +269,20 @@ def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
         if la.ok[i] > 0.0:
             far = i
     ranges = hp.joint_range > 0.0 and far >= 0 and q_now.shape[0] >= 6
+    best = _choose(la, sc, dirs, c, phi, q_now, far, ranges, 0, N_DIRS)
+    if (hp.tangent > 0.0 and best >= 0 and dirs[best, 0] == 0.0 and dirs[best, 1] == 0.0
+            and _tangent_candidates(P, dirs, la, s, forward)):
+        # a pure roll about the approach cannot take the wrist off its singular configuration
+        best = _choose(la, sc, dirs, c, phi, q_now, far, ranges, N_DIRS, N_DIRS + 2)
+    return best
+
+
+@kernel
+def _choose(la, sc, dirs, c, phi, q_now, far, ranges, m0, m1):
+    """The direction of dirs[m0:m1] of largest score (module doc), within the joint ranges if one
+    is (module doc, "Joint ranges"); scores into sc.scores."""
+    K = la.q.shape[0]
+    scores = sc.scores
     best = -1
     best_score = -math.inf
     best_fits = -1           # the best direction whose wrist turn fits the ranges, and of those without one
@@ -234,7 +290,7 @@ def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
     best_none = -1
     best_none_score = -math.inf
     best_side = TURN_NONE
-    for m in range(dirs.shape[0]):
+    for m in range(m0, m1):
         worst = math.inf
         for i in range(K + 1):
             if la.j[i] < 0.0:

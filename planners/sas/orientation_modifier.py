@@ -38,6 +38,7 @@ def _directions() -> np.ndarray:
 
 #: the 26 unit directions d/‖d‖, d ∈ {−1, 0, 1}³ ∖ 0
 DIRECTIONS = _directions()
+N_DIRS = len(DIRECTIONS)
 
 
 @kernel

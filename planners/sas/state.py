@@ -19,7 +19,7 @@ import numpy as np
 from planners.filters.kernels import JERK_OUT_LEN
 from planners.records import new_record, view
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
-from planners.sas.orientation_modifier import DIRECTIONS
+from planners.sas.orientation_modifier import DIRECTIONS, N_DIRS
 
 
 #: SAS parameters (seed §4.5 defaults in planners.sas.engine)
@@ -81,13 +81,14 @@ HYBRID_PARAMS_FIELDS = [
     ("brake", "f8"),        # m/s² the braking cap plans with (0: no cap; planners.sas.hybrid.braking_cap)
     ("joint_range", "f8"),  # 1.0: the look-ahead keeps the wrist's turn within the joint ranges (0: not)
     ("drift_knee", "f8"),   # share of the acceleration budget the drift may take before ṡ yields (0: off)
+    ("tangent", "f8"),      # 1.0: the look-ahead also scores tilts about the path tangent (0: the 26 only)
 ]
 
 
 def new_hybrid_params(share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range=1.0,
-                      drift_knee=0.0) -> np.ndarray:
+                      drift_knee=0.0, tangent=0.0) -> np.ndarray:
     rec = new_record(HYBRID_PARAMS_FIELDS)
-    rec[0] = (share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range, drift_knee)
+    rec[0] = (share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range, drift_knee, tangent)
     return rec
 
 
@@ -175,8 +176,10 @@ def scratch_fields(n: int) -> list[tuple]:
         ("col", f, (6,)), ("Xw", f, (n, 3)), ("A", f, (n, 3)), ("qd_nom", f, (n,)), ("qdd0", f, (n,)),
         ("vel_lo", f, (n,)), ("vel_hi", f, (n,)), ("acc_lo", f, (n,)), ("acc_hi", f, (n,)), ("M", f, (n, n)),
         ("B", f, (n, n)),
-        ("dirs", f, DIRECTIONS.shape),       # the OM's directions (a copy of DIRECTIONS)
-        ("scores", f, (len(DIRECTIONS),)),
+        # the OM's directions: a copy of DIRECTIONS, then the hybrid look-ahead's two candidates
+        # about the path tangent (planners.sas.lookahead, "Tangent candidates")
+        ("dirs", f, (N_DIRS + 2, 3)),
+        ("scores", f, (N_DIRS + 2,)),
         ("q_probe", f, (n,)), ("Rw_p", f, (n, 3, 3)), ("pw_p", f, (n, 3)), ("RT_p", f, (3, 3)), ("pT_p", f, (3,)),
         ("dJ", f, (6, n)), ("filt_out", f, (3,)), ("phi_err", f, (3,)), ("Jv_lo", f, (6,)), ("Jv_hi", f, (6,)),
         ("qd_dir", f, (n,)), ("grad", f, (3,)),
@@ -185,5 +188,5 @@ def scratch_fields(n: int) -> list[tuple]:
 
 def new_scratch(n: int = 6) -> np.ndarray:
     rec = new_record(scratch_fields(n))
-    view(rec).dirs[...] = DIRECTIONS
+    view(rec).dirs[:N_DIRS] = DIRECTIONS
     return rec
