@@ -13,6 +13,10 @@
 3. The scan of Figs 3.7-3.8: parallel lines (1 mm apart) approaching the singular point with
    slopes m in {0, +-1/2, +-1, +-2, +-4, inf} in the xz-plane, speeds 0.1-0.4 m/s; for no-TSS,
    AC-TSS and JC-TSS the distance of the last feasible line.
+4. With --elastic, Table 3.3 again on the elastic-joint plant (sim_backends/comau_mujoco.py,
+   ``elastic``: first mode 14 Hz as Fig. 3.6), with the default servo and with a slower one that
+   gives the seed's magnitudes; the true (link-side) flange error and x acceleration (cf. Fig. 3.6);
+   a sweep of the mode frequency; and a few scan lines of Fig. 3.8 run in that closed loop.
 Writes figures, results.json and results.md into --out; with --docs also the tables of
 docs/comau.md (benchmarks/docs_block.py; the scan's only when it ran in full).
 """
@@ -36,6 +40,7 @@ from planners.paths.cartesian import Path  # noqa: E402
 from planners.paths.orientation import orientation_from_config  # noqa: E402
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits  # noqa: E402
 from planners.tss.path_check import PathRefused, check_path  # noqa: E402
+from sim_backends.comau_mujoco import DEFAULT_BANDWIDTH_HZ as DEFAULT_SERVO_HZ  # noqa: E402
 
 PERIOD = 0.002
 SEED_DISTANCE = 0.018          # §3.4: 1.8 cm above the singular point
@@ -45,6 +50,20 @@ R_TOOL = orientation_from_config({"approach": [0.0, 1.0, 0.0], "x_axis": [0.0, 0
 SLOPES = (0.0, 0.5, -0.5, 1.0, -1.0, 2.0, -2.0, 4.0, -4.0, math.inf)
 SPEEDS = (0.4, 0.3, 0.2, 0.1)
 METHODS = ("none", "accel", "jerk")
+# the elastic plant (docs/comau.md, assumptions): equal single-joint frequencies, structural damping
+# ratio 0.05; the locked-motor frequency is calibrated (calibrate_elastic) so that the arm under its
+# servo at the line's start pose has its first lightly damped mode at Fig. 3.6's 14 Hz
+SEED_MODE_HZ = 14.0
+ELASTIC_DAMPING = 0.05
+SEED_SERVO_HZ = [4.0, 4.0, 4.0, 10.0, 10.0, 10.0]   # gives the magnitudes of Table 3.3's JC column
+SEED_TABLE_3_3 = {"accel": {"e_z_max": 1.44e-3, "E|e_z|": 3.20e-4, "var(e_z)": 13.14e-8, "e_z_rms": 4.84e-4,
+                            "sum|e_z|": 2.86e-1},
+                  "jerk": {"e_z_max": 1.10e-3, "E|e_z|": 3.01e-4, "var(e_z)": 9.61e-8, "e_z_rms": 4.32e-4,
+                           "sum|e_z|": 2.69e-1}}
+SWEEP_HZ = (8.0, 14.0, 20.0, 28.0)
+STIFF_WRIST = (1.0, 1.0, 1.0, 6.0, 6.0, 6.0)   # a sweep variant: wrist axes 6x the main axes' frequency
+CL_SCAN_MM = (4, 5, 6, 7, 8, 10, 15, 20)
+CL_SCAN_SLOPES = (0.0, math.inf)
 LABEL = {"none": "no TSS", "accel": "AC-TSS", "jerk": "JC-TSS"}
 
 
@@ -159,27 +178,45 @@ def check_references(kin, path, res, limits: ScalingLimits, check_jerk=True, rto
 
 
 # ----------------------------------------------------------------------------- closed loop (MuJoCo)
-def closed_loop(kin, res):
+def closed_loop(kin, res, **plant_params):
     """Feed the published references to ComauPlant sample by sample; tracking error from encoders."""
+    cl = closed_loop_run(kin, res, **plant_params)
+    return cl["err"], cl["q_meas"]
+
+
+def closed_loop_run(kin, res, **plant_params):
+    """closed_loop's error (Cartesian reference - FK of the encoders) and q_meas; on the elastic
+    plant also the true flange's error (its static gravity sag at the start pose removed, a
+    calibration offset) and its positions."""
     from sim_backends.comau_mujoco import ComauPlant
 
-    plant = ComauPlant(period=res["period"])
-    sig = {name: np.zeros(n) for name, n in
-           {"q_ref": 6, "qd_ref": 6, "qdd_ref": 6, "q_meas": 6, "qd_meas": 6, "tcp_meas": 3}.items()}
+    plant = ComauPlant(period=res["period"], **plant_params)
+    sig = {name: np.zeros(n) for name, n in {"q_ref": 6, "qd_ref": 6, "qdd_ref": 6, **plant.outputs}.items()}
     plant.bind(sig)
     plant.reset()
     n = len(res["q"])
     err = np.zeros((n - 1, 3))
     qm = np.zeros((n - 1, 6))
+    link = "tcp_link" in sig
+    flange = np.zeros((n - 1, 3))
+    sag = None
     for k in range(n - 1):
         sig["q_ref"][:] = res["q"][k]
         sig["qd_ref"][:] = res["qd"][k]
         sig["qdd_ref"][:] = res["qdd"][k]
         plant.step(k)
+        if link and sag is None:
+            sag = plant.status()["elastic"]["sag"]
         qm[k] = sig["q_meas"]
         p_meas, _ = kin.fk_pin(sig["q_meas"])      # end effector from the encoders (as the seed)
         err[k] = res["p"][k + 1] - p_meas
-    return err, qm
+        if link:
+            flange[k] = sig["tcp_link"]
+    out = {"err": err, "q_meas": qm, "status": plant.status()}
+    if link:
+        out["flange"] = flange
+        out["err_link"] = res["p"][1:] - (flange - np.asarray(sag))
+    return out
 
 
 def tracking_table(err, T):
@@ -206,6 +243,195 @@ def chattering(res):
             "joint6_jerk_rms": float(np.sqrt(np.mean(d3[:, 5] ** 2))),
             "joint4_jerk_max": float(np.max(np.abs(d3[:, 3]))),
             "joint6_jerk_max": float(np.max(np.abs(d3[:, 5])))}
+
+
+# ----------------------------------------------------------------------------- elastic plant (Table 3.3, Fig. 3.6)
+def flange_vibration(cl, res):
+    """The true flange's x acceleration minus the reference's (second differences, 2 ms): rms [m/s²]
+    and the frequency of the largest peak of its amplitude spectrum (Hann window) [Hz]."""
+    T = res["period"]
+    a = np.diff(cl["flange"][:, 0], 2) / T**2 - np.diff(res["p"][1:, 0], 2) / T**2
+    F = np.abs(np.fft.rfft(a * np.hanning(len(a))))
+    fr = np.fft.rfftfreq(len(a), T)
+    return a, {"a_x_dev_rms": float(np.sqrt(np.mean(a**2))), "a_x_dev_peak_hz": float(fr[1:][np.argmax(F[1:])])}
+
+
+LIGHTLY_DAMPED = 0.3    # a closed-loop mode with a damping ratio below this rings (a "self-oscillation")
+SEEN_ALONG_X = 0.02     # m/rad: a mode moving the flange along x by this per radian of its largest coordinate
+
+
+def servo_modes(plant):
+    """Modes of the elastic arm under its servo, linearised at its start pose (gravity's stiffness
+    left out): eigenvalues of M x'' + C x' + K x = 0 in the model's coordinates (motor angles and
+    deflections; K, C: the servo's kp, kd on the motors, the springs' K_j, D_j on the deflections).
+    Returns (frequency [Hz], damping ratio, flange x motion [m/rad]) of the oscillatory ones."""
+    import mujoco
+
+    m, d = plant.model, plant.data
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    Ks, Cs = np.zeros(m.nv), np.zeros(m.nv)
+    Ks[plant._dm], Cs[plant._dm] = plant.kp, plant.kd
+    Ks[plant._dl], Cs[plant._dl] = plant.stiffness, plant.link_damping
+    Mi = np.linalg.inv(M)
+    n = m.nv
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Mi * Ks, -Mi * Cs]])
+    ev, V = np.linalg.eig(A)
+    jp = np.zeros((3, n))
+    mujoco.mj_jacSite(m, d, jp, None, plant.site)
+    out = []
+    for i in np.flatnonzero(ev.imag > 1e-9):
+        e, v = ev[i], V[:n, i] / np.abs(V[:n, i]).max()
+        out.append((float(abs(e) / (2 * np.pi)), float(-e.real / abs(e)), float(abs(jp[0] @ v))))
+    return sorted(out)
+
+
+def first_ringing_mode(q0, plant_params):
+    """(frequency, damping ratio, x motion) of the lowest lightly damped mode under the servo that
+    moves the flange along x (servo_modes): the one an accelerometer along x sees ringing (Fig. 3.6)."""
+    from sim_backends.comau_mujoco import ComauPlant
+
+    plant = ComauPlant(period=PERIOD, q0=q0, **plant_params)
+    plant.reset()
+    return next((m for m in servo_modes(plant) if m[1] < LIGHTLY_DAMPED and m[2] >= SEEN_ALONG_X),
+                (math.nan, math.nan, math.nan))
+
+
+def calibrate_elastic(q0, bandwidth_hz, target_hz=SEED_MODE_HZ, damping=ELASTIC_DAMPING):
+    """The locked-motor first-mode frequency (the plant's ``elastic.frequency_hz``) for which the arm
+    under the servo rings along x first at target_hz (bisection; that frequency grows with it)."""
+    lo, hi = 0.2 * target_hz, 1.5 * target_hz
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        f = first_ringing_mode(q0, {"elastic": {"frequency_hz": mid, "damping_ratio": damping},
+                                    "bandwidth_hz": bandwidth_hz})[0]
+        lo, hi = (mid, hi) if f < target_hz else (lo, mid)
+    return round(0.5 * (lo + hi), 4)
+
+
+def tap_response_peak(q0, plant_params, duration=4.0):
+    """A measured check of first_ringing_mode: tap every link (deflection rate 0.01 rad/s) with the
+    servo holding q0; the largest peak of the true flange's x-acceleration spectrum [Hz]."""
+    from sim_backends.comau_mujoco import ComauPlant
+
+    plant = ComauPlant(period=PERIOD, q0=q0, **plant_params)
+    sig = {name: np.zeros(n) for name, n in {"q_ref": 6, "qd_ref": 6, "qdd_ref": 6, **plant.outputs}.items()}
+    plant.bind(sig)
+    plant.reset()
+    sig["q_ref"][:] = q0
+    plant.data.qvel[plant._dl] = 0.01
+    n = int(round(duration / PERIOD))
+    x = np.zeros((n, 3))
+    for k in range(n):
+        plant.step(k)
+        x[k] = sig["tcp_link"]
+    a = np.diff(x[:, 0], 2)
+    F = np.abs(np.fft.rfft(a * np.hanning(len(a))))
+    fr = np.fft.rfftfreq(len(a), PERIOD)
+    return float(fr[1:][np.argmax(F[1:])])
+
+
+def _perpendicular(err, path):
+    d = path.position(path.length) - path.position(0.0)
+    d = d / np.linalg.norm(d)
+    return err - np.outer(err @ d, d)
+
+
+def elastic_experiments(kin, p_sing, q_seed, results, limits):
+    """Table 3.3 on the elastic plants, the mode-frequency sweep and the closed-loop scan points."""
+    out = {"plants": {}, "traces": {}}
+    q0 = results["jerk"]["q"][0]
+    servos = {"default_servo": list(DEFAULT_SERVO_HZ), "seed_servo": SEED_SERVO_HZ}
+    plants = {}
+    for name, bw in servos.items():
+        f = calibrate_elastic(q0, bw)
+        plants[name] = {"elastic": {"frequency_hz": f, "damping_ratio": ELASTIC_DAMPING}, "bandwidth_hz": bw}
+    for name, params in plants.items():
+        row = {"params": params}
+        for mode in ("accel", "jerk"):
+            cl = closed_loop_run(kin, results[mode], **params)
+            a, vib = flange_vibration(cl, results[mode])
+            row[mode] = {**tracking_table(cl["err"], PERIOD),
+                         "link_e_z_max": float(np.max(np.abs(cl["err_link"][:, 2]))),
+                         "link_e_z_rms": float(np.sqrt(np.mean(cl["err_link"][:, 2] ** 2))),
+                         "link_e_x_max": float(np.max(np.abs(cl["err_link"][:, 0]))), **vib}
+            out["traces"][f"{name}|{mode}"] = {"a_x_dev": a}
+        row["stiffness"] = cl["status"]["elastic"]["stiffness"]
+        row["ringing_mode"] = first_ringing_mode(q0, params)
+        row["tap_peak_hz"] = tap_response_peak(q0, params)
+        out["plants"][name] = row
+        print(f"{name} (locked-motor first mode {params['elastic']['frequency_hz']} Hz; under the servo "
+              f"{row['ringing_mode'][0]:.2f} Hz, zeta {row['ringing_mode'][1]:.3f}, tap {row['tap_peak_hz']:.2f} Hz): "
+              + "; ".join(f"{LABEL[m]} e_z,max {row[m]['e_z_max']:.3e} rms {row[m]['e_z_rms']:.3e} "
+                          f"flange {row[m]['link_e_z_max']:.3e}" for m in ("accel", "jerk"))
+              + f"; K {np.round(row['stiffness'], 1).tolist()}")
+    sweep = []
+    variants = [{"frequency_hz": calibrate_elastic(q0, SEED_SERVO_HZ, target_hz=t), "damping_ratio": ELASTIC_DAMPING}
+                for t in SWEEP_HZ]
+    variants.append({"frequency_hz": SEED_MODE_HZ, "damping_ratio": ELASTIC_DAMPING, "ratio": list(STIFF_WRIST)})
+    for e in variants:
+        params = {"elastic": e, "bandwidth_hz": SEED_SERVO_HZ}
+        t = {}
+        for mode in ("accel", "jerk"):
+            cl = closed_loop_run(kin, results[mode], **params)
+            t[mode] = {**tracking_table(cl["err"], PERIOD), **flange_vibration(cl, results[mode])[1],
+                       "link_e_z_max": float(np.max(np.abs(cl["err_link"][:, 2])))}
+        sweep.append({"elastic": e, "ringing_mode": first_ringing_mode(q0, params),
+                      **{k: t["accel"][k] / t["jerk"][k] for k in ("e_z_max", "var(e_z)", "e_z_rms", "link_e_z_max",
+                                                                   "a_x_dev_rms")}})
+        print(f"sweep {e}: ringing {sweep[-1]['ringing_mode']}, AC/JC " + ", ".join(
+            f"{k} {v:.3f}" for k, v in sweep[-1].items() if k not in ("elastic", "ringing_mode")))
+    out["sweep"] = sweep
+    scan = []
+    lim = limits_for_speed(0.4)
+    params = plants["seed_servo"]
+    for slope in CL_SCAN_SLOPES:
+        for mm in CL_SCAN_MM:
+            path = scan_line(p_sing, slope, mm * 1e-3)
+            row = {"slope": slope, "mm": mm}
+            try:
+                chk = check_path(kin, path, q_seed, ds=2e-3)
+            except PathRefused:
+                chk = None
+            for mode in ("accel", "jerk"):
+                if chk is None:
+                    row[mode] = None
+                    continue
+                res = run(kin, path, mode, chk, lim, max_time=120.0)
+                rep = check_references(kin, path, res, lim, check_jerk=(mode == "jerk"))
+                ok = res["reached"] and rep["violations_total"] == 0 and rep["path_error_max"] <= 1e-9
+                cl = closed_loop_run(kin, res, **params)
+                mid = np.abs(res["state"][1:, 0] - 0.5 * path.length) <= 0.1   # the 0.2 m around the foot
+                e, el = (np.linalg.norm(_perpendicular(x, path), axis=1) for x in (cl["err"], cl["err_link"]))
+                row[mode] = {"feasible": bool(ok), "e_max": float(e.max()), "e_mid": float(e[mid].max()),
+                             "link_e_max": float(el.max()), "link_e_mid": float(el[mid].max())}
+            scan.append(row)
+            print(f"closed-loop scan m={slope} {mm} mm: " + ", ".join(
+                f"{LABEL[m]} " + ("refused" if row[m] is None else
+                                  f"feasible={row[m]['feasible']} e⊥ max {row[m]['e_max']:.2e} mid {row[m]['e_mid']:.2e}"
+                                  f" flange max {row[m]['link_e_max']:.2e} mid {row[m]['link_e_mid']:.2e}")
+                for m in ("accel", "jerk")), flush=True)
+    out["scan"] = scan
+    return out
+
+
+def elastic_figure(out, el):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6))
+    for mode in ("accel", "jerk"):
+        a = el["traces"][f"seed_servo|{mode}"]["a_x_dev"]
+        t = np.arange(len(a)) * PERIOD
+        ax[0].plot(t, a, lw=0.8, label=LABEL[mode])
+        F = np.abs(np.fft.rfft(a * np.hanning(len(a)))) * 2 / len(a)
+        ax[1].plot(np.fft.rfftfreq(len(a), PERIOD), F, lw=0.9, label=LABEL[mode])
+    ax[0].set_xlabel("t [s]"); ax[0].set_ylabel("a_x flange − a_x ref [m/s²]"); ax[0].legend()
+    ax[1].set_xlim(0, 60); ax[1].set_xlabel("f [Hz]"); ax[1].set_ylabel("amplitude [m/s²]"); ax[1].legend()
+    fig.suptitle("Elastic plant: true flange x acceleration minus the reference's (cf. seed Fig. 3.6)")
+    fig.tight_layout(); fig.savefig(out / "fig3_6_elastic_accel.png", dpi=110); plt.close(fig)
 
 
 # ----------------------------------------------------------------------------- scan (Figs 3.7-3.8)
@@ -347,6 +573,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "runs" / "comau"))
     ap.add_argument("--no-scan", action="store_true")
     ap.add_argument("--quick", action="store_true", help="scan only 0.4 m/s and slopes 0, 1, inf")
+    ap.add_argument("--elastic", action="store_true",
+                    help="also Table 3.3 and a few scan lines on the elastic-joint plant")
     ap.add_argument("--docs", type=FsPath, nargs="?", const=ROOT / "docs" / "comau.md",
                     help="also write the tables into this page (default docs/comau.md)")
     args = ap.parse_args(argv)
@@ -400,6 +628,11 @@ def main(argv=None) -> int:
     for mode in ("accel", "jerk"):
         print(f"chattering {LABEL[mode]}: " + ", ".join(f"{k}={v:.4g}" for k, v in summary[mode]["chattering"].items()))
     figures(out, results, limits)
+    if args.elastic:
+        el = elastic_experiments(kin, p_sing, q_seed, results, limits)
+        elastic_figure(out, el)
+        el.pop("traces")
+        summary["elastic"] = el
     if not args.no_scan:
         slopes = (0.0, 1.0, math.inf) if args.quick else SLOPES
         speeds = (0.4,) if args.quick else SPEEDS
@@ -483,6 +716,8 @@ def docs_tables(summary, full_scan: bool = True) -> dict[str, str]:
                  f"{ch['accel'][f'joint{j}_jerk_max']:.0f} | {ch['jerk'][f'joint{j}_jerk_rms']:.0f} / "
                  f"{ch['jerk'][f'joint{j}_jerk_max']:.0f} |")
     out["comau_chattering"] = "\n".join(L)
+    if "elastic" in summary:
+        out.update(elastic_tables(summary["elastic"]))
     if "scan" in summary and full_scan:
         heads = {0.0: "m=0", 0.5: "½", -0.5: "−½", 1.0: "1", -1.0: "−1", 2.0: "2", -2.0: "−2", 4.0: "4",
                  -4.0: "−4", math.inf: "∞"}
@@ -496,6 +731,64 @@ def docs_tables(summary, full_scan: bool = True) -> dict[str, str]:
                     vals.append("none" if d is None else f"{d * 1e3:.0f}")
                 L.append(f"| {v} | {LABEL[mode]} | " + " | ".join(vals) + " |")
         out["comau_scan"] = "\n".join(L)
+    return out
+
+
+def elastic_tables(el) -> dict[str, str]:
+    """The blocks comau_tracking_elastic, comau_tracking_elastic_sweep, comau_scan_closed_loop."""
+    out = {}
+    P = el["plants"]
+    names = ("default_servo", "seed_servo")
+    cols = [(P[n][m]) for n in names for m in ("accel", "jerk")]
+    seed = [SEED_TABLE_3_3["accel"], SEED_TABLE_3_3["jerk"]]
+    bw = {n: "/".join(f"{b:g}" for b in (P[n]["params"]["bandwidth_hz"][0], P[n]["params"]["bandwidth_hz"][3]))
+          for n in names}
+    L = [f"| | servo {bw['default_servo']} Hz: AC-TSS | JC-TSS | servo {bw['seed_servo']} Hz: AC-TSS | JC-TSS | "
+         "seed (Table 3.3): AC-TSS | JC-TSS |", "|---|---|---|---|---|---|---|"]
+    rows = (("e_z_max", "e_z,max [m]"), ("E|e_z|", "E[abs e_z] [m]"), ("var(e_z)", "var(e_z) [m²]"),
+            ("e_z_rms", "e_z,rms [m]"), ("sum|e_z|", "Σ abs e_z over samples [m] (the seed's ∫_T)"),
+            ("e_x_max", "e_x,max (along the motion) [m]"))
+    for k, label in rows:
+        L.append(f"| encoders: {label} | " + " | ".join(f"{c[k]:.3g}" for c in cols) + " | "
+                 + " | ".join(f"{x[k]:.3g}" if k in x else "–" for x in seed) + " |")
+    ratio = lambda a, j: " / ".join(f"{a[k] / j[k]:.3f}" for k in ("e_z_max", "var(e_z)", "e_z_rms"))
+    L.append("| encoders: AC/JC of e_z,max / var(e_z) / e_z,rms | " + " | | ".join(
+        ratio(P[n]["accel"], P[n]["jerk"]) for n in names) + f" | | {ratio(*seed)} | |")
+    for k, label in (("link_e_z_max", "true flange: e_z,max [m]"), ("link_e_z_rms", "true flange: e_z,rms [m]"),
+                     ("link_e_x_max", "true flange: e_x,max [m]"),
+                     ("a_x_dev_rms", "true flange: x acceleration − reference's, rms [m/s²] (cf. Fig. 3.6)"),
+                     ("a_x_dev_peak_hz", "its largest spectral peak [Hz]")):
+        L.append(f"| {label} | " + " | ".join(f"{c[k]:.3g}" for c in cols) + " | – | – |")
+    plant_rows = (("plant `elastic.frequency_hz` (first mode, motors held) [Hz]",
+                   lambda r: f"{r['params']['elastic']['frequency_hz']:.2f}", "–"),
+                  ("first mode ringing along x under the servo, linearised [Hz] (ζ)",
+                   lambda r: f"{r['ringing_mode'][0]:.2f} ({r['ringing_mode'][1]:.2f})", "≈ 14 (Fig. 3.6)"),
+                  ("the same measured: peak of the flange's x acceleration after a tap [Hz]",
+                   lambda r: f"{r['tap_peak_hz']:.2f}", "–"),
+                  ("joint stiffness K_1..K_6 [N m/rad]", lambda r: ", ".join(f"{k:.3g}" for k in r["stiffness"]), "–"))
+    for label, fmt, seed_cell in plant_rows:
+        L.append(f"| {label} | " + " | | ".join(fmt(P[n]) for n in names) + f" | | {seed_cell} | |")
+    out["comau_tracking_elastic"] = "\n".join(L)
+    L = ["| plant `elastic` (servo 4/10 Hz) | first mode ringing along x under the servo [Hz] (ζ) | AC/JC e_z,max | "
+         "AC/JC var(e_z) | AC/JC e_z,rms | AC/JC true flange e_z,max | AC/JC flange x-acceleration rms |",
+         "|---|---|---|---|---|---|---|"]
+    for r in el["sweep"]:
+        e = r["elastic"]
+        ratio_txt = "" if e.get("ratio", 1.0) == 1.0 else ", ratio " + "/".join(f"{x:g}" for x in e["ratio"])
+        L.append(f"| frequency_hz {e['frequency_hz']:.2f}{ratio_txt} | {r['ringing_mode'][0]:.1f} "
+                 f"({r['ringing_mode'][1]:.2f}) | {r['e_z_max']:.3f} | {r['var(e_z)']:.3f} | {r['e_z_rms']:.3f} | "
+                 f"{r['link_e_z_max']:.3f} | {r['a_x_dev_rms']:.3f} |")
+    L.append(f"| seed (Table 3.3) | ≈ 14 | {seed[0]['e_z_max'] / seed[1]['e_z_max']:.3f} | "
+             f"{seed[0]['var(e_z)'] / seed[1]['var(e_z)']:.3f} | {seed[0]['e_z_rms'] / seed[1]['e_z_rms']:.3f} | | |")
+    out["comau_tracking_elastic_sweep"] = "\n".join(L)
+    heads = {0.0: "0", math.inf: "∞"}
+    cell = lambda r: "refused" if r is None else (
+        f"{'yes' if r['feasible'] else '**no**'} · {r['e_max'] * 1e3:.2f} / {r['e_mid'] * 1e3:.2f} / "
+        f"{r['link_e_mid'] * 1e3:.2f}")
+    L = ["| m | d [mm] | AC-TSS | JC-TSS |", "|---|---|---|---|"]
+    for r in el["scan"]:
+        L.append(f"| {heads.get(r['slope'], r['slope'])} | {r['mm']} | {cell(r['accel'])} | {cell(r['jerk'])} |")
+    out["comau_scan_closed_loop"] = "\n".join(L)
     return out
 
 
@@ -541,6 +834,9 @@ def markdown(summary) -> str:
                 vals.append("none feasible" if d is None else f"{d * 1e3:.0f}")
             L.append(f"| {v} | {m} | " + " | ".join(vals) + " |")
         L.append(f"\nscan runtime {summary['scan_runtime_s']:.0f} s")
+    if "elastic" in summary:
+        for name, body in elastic_tables(summary["elastic"]).items():
+            L += ["", f"## {name}", "", body]
     return "\n".join(L) + "\n"
 
 

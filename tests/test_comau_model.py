@@ -16,6 +16,29 @@ def kin():
 def test_generated_files_match_generator():
     assert gen.URDF_PATH.read_text() == gen.build_urdf()
     assert gen.MJCF_PATH.read_text() == gen.build_mjcf()
+    assert gen.ELASTIC_MJCF_PATH.read_text() == gen.build_mjcf(elastic=True)
+
+
+def test_elastic_model_is_the_rigid_arm_plus_deflections(kin):
+    """The elastic MJCF: link angle = motor + deflection on the same axis (FK of motor + deflection
+    equals pinocchio's of their sum), the motors carry the rotor armature, the deflections none."""
+    m = mujoco.MjModel.from_xml_path(str(gen.ELASTIC_MJCF_PATH))
+    d = mujoco.MjData(m)
+    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "flange")
+    motor = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in gen.JOINT_NAMES]
+    link = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n + gen.ELASTIC_SUFFIX) for n in gen.JOINT_NAMES]
+    assert m.nq == 12 and m.nu == 6 and min(link) >= 0
+    assert np.allclose(m.dof_armature[m.jnt_dofadr[motor]], gen.ARMATURE)
+    assert np.all(m.dof_armature[m.jnt_dofadr[link]] == 0)
+    assert [int(j) for j in m.actuator_trnid[:, 0]] == motor
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        qm, dq = rng.uniform(-2.5, 2.5, 6), rng.uniform(-0.1, 0.1, 6)
+        d.qpos[m.jnt_qposadr[motor]] = qm
+        d.qpos[m.jnt_qposadr[link]] = dq
+        mujoco.mj_kinematics(m, d)
+        p, _ = kin.fk_pin(qm + dq)
+        assert np.allclose(d.site_xpos[sid], p, atol=1e-9)
 
 
 def test_flange_at_zero_configuration(kin):
