@@ -52,7 +52,7 @@ bench: $(TSTAMP)
 experiments: $(TSTAMP)  ## regenerate every results table under docs/
 	$(BIN)/python benchmarks/quanser_experiments.py --docs
 	$(BIN)/python benchmarks/toppra_compare.py --docs
-	$(BIN)/python benchmarks/comau_experiments.py --out runs/comau --docs
+	$(BIN)/python benchmarks/comau_experiments.py --out runs/comau --docs --elastic
 	$(BIN)/python benchmarks/sas_experiments.py --out runs/sas --docs
 	$(BIN)/python benchmarks/future_work.py --section all --docs
 

@@ -264,7 +264,8 @@ def servo_modes(plant):
     """Modes of the elastic arm under its servo, linearised at its start pose (gravity's stiffness
     left out): eigenvalues of M x'' + C x' + K x = 0 in the model's coordinates (motor angles and
     deflections; K, C: the servo's kp, kd on the motors, the springs' K_j, D_j on the deflections).
-    Returns (frequency [Hz], damping ratio, flange x motion [m/rad]) of the oscillatory ones."""
+    Returns (frequency [Hz], damping ratio, flange x motion [m/rad], joint of the largest deflection)
+    of the oscillatory ones, by frequency."""
     import mujoco
 
     m, d = plant.model, plant.data
@@ -282,19 +283,20 @@ def servo_modes(plant):
     out = []
     for i in np.flatnonzero(ev.imag > 1e-9):
         e, v = ev[i], V[:n, i] / np.abs(V[:n, i]).max()
-        out.append((float(abs(e) / (2 * np.pi)), float(-e.real / abs(e)), float(abs(jp[0] @ v))))
+        out.append((float(abs(e) / (2 * np.pi)), float(-e.real / abs(e)), float(abs(jp[0] @ v)),
+                    int(np.argmax(np.abs(v[plant._dl]))) + 1))
     return sorted(out)
 
 
 def first_ringing_mode(q0, plant_params):
-    """(frequency, damping ratio, x motion) of the lowest lightly damped mode under the servo that
+    """(frequency, damping ratio, x motion, joint) of the lowest lightly damped mode under the servo that
     moves the flange along x (servo_modes): the one an accelerometer along x sees ringing (Fig. 3.6)."""
     from sim_backends.comau_mujoco import ComauPlant
 
     plant = ComauPlant(period=PERIOD, q0=q0, **plant_params)
     plant.reset()
     return next((m for m in servo_modes(plant) if m[1] < LIGHTLY_DAMPED and m[2] >= SEEN_ALONG_X),
-                (math.nan, math.nan, math.nan))
+                (math.nan, math.nan, math.nan, 0))
 
 
 def calibrate_elastic(q0, bandwidth_hz, target_hz=SEED_MODE_HZ, damping=ELASTIC_DAMPING):
@@ -331,6 +333,19 @@ def tap_response_peak(q0, plant_params, duration=4.0):
     return float(fr[1:][np.argmax(F[1:])])
 
 
+def reference_bands(res, bands=((5.0, 30.0), (30.0, 250.0))):
+    """rms of the reference joint accelerations (second differences of q_ref) within frequency
+    bands [rad/s²], per joint: what the references put near a 5-30 Hz structural mode and above."""
+    qdd = np.diff(res["q"], 2, axis=0) / res["period"] ** 2
+    F = np.fft.rfft(qdd, axis=0)
+    fr = np.fft.rfftfreq(len(qdd), res["period"])
+    out = {}
+    for lo, hi in bands:
+        G = np.where(((fr >= lo) & (fr < hi))[:, None], F, 0.0)
+        out[f"qdd_rms_{lo:g}_{hi:g}"] = np.sqrt(np.mean(np.fft.irfft(G, n=len(qdd), axis=0) ** 2, axis=0)).tolist()
+    return out
+
+
 def _perpendicular(err, path):
     d = path.position(path.length) - path.position(0.0)
     d = d / np.linalg.norm(d)
@@ -351,7 +366,8 @@ def elastic_experiments(kin, p_sing, q_seed, results, limits):
         for mode in ("accel", "jerk"):
             cl = closed_loop_run(kin, results[mode], **params)
             a, vib = flange_vibration(cl, results[mode])
-            row[mode] = {**tracking_table(cl["err"], PERIOD),
+            row[mode] = {**tracking_table(cl["err"], PERIOD), **reference_bands(results[mode]),
+                         "x_at_e_z_max": float(results[mode]["p"][1 + np.argmax(np.abs(cl["err"][:, 2])), 0]),
                          "link_e_z_max": float(np.max(np.abs(cl["err_link"][:, 2]))),
                          "link_e_z_rms": float(np.sqrt(np.mean(cl["err_link"][:, 2] ** 2))),
                          "link_e_x_max": float(np.max(np.abs(cl["err_link"][:, 0]))), **vib}
@@ -366,21 +382,22 @@ def elastic_experiments(kin, p_sing, q_seed, results, limits):
                           f"flange {row[m]['link_e_z_max']:.3e}" for m in ("accel", "jerk"))
               + f"; K {np.round(row['stiffness'], 1).tolist()}")
     sweep = []
-    variants = [{"frequency_hz": calibrate_elastic(q0, SEED_SERVO_HZ, target_hz=t), "damping_ratio": ELASTIC_DAMPING}
+    variants = [({"frequency_hz": calibrate_elastic(q0, SEED_SERVO_HZ, target_hz=t), "damping_ratio": ELASTIC_DAMPING}, {})
                 for t in SWEEP_HZ]
-    variants.append({"frequency_hz": SEED_MODE_HZ, "damping_ratio": ELASTIC_DAMPING, "ratio": list(STIFF_WRIST)})
-    for e in variants:
-        params = {"elastic": e, "bandwidth_hz": SEED_SERVO_HZ}
+    variants.append((plants["seed_servo"]["elastic"], {"accel_feedforward": True}))
+    variants.append(({"frequency_hz": SEED_MODE_HZ, "damping_ratio": ELASTIC_DAMPING, "ratio": list(STIFF_WRIST)}, {}))
+    for e, extra in variants:
+        params = {"elastic": e, "bandwidth_hz": SEED_SERVO_HZ, **extra}
         t = {}
         for mode in ("accel", "jerk"):
             cl = closed_loop_run(kin, results[mode], **params)
             t[mode] = {**tracking_table(cl["err"], PERIOD), **flange_vibration(cl, results[mode])[1],
                        "link_e_z_max": float(np.max(np.abs(cl["err_link"][:, 2])))}
-        sweep.append({"elastic": e, "ringing_mode": first_ringing_mode(q0, params),
+        sweep.append({"elastic": e, "extra": extra, "ringing_mode": first_ringing_mode(q0, params),
                       **{k: t["accel"][k] / t["jerk"][k] for k in ("e_z_max", "var(e_z)", "e_z_rms", "link_e_z_max",
                                                                    "a_x_dev_rms")}})
-        print(f"sweep {e}: ringing {sweep[-1]['ringing_mode']}, AC/JC " + ", ".join(
-            f"{k} {v:.3f}" for k, v in sweep[-1].items() if k not in ("elastic", "ringing_mode")))
+        print(f"sweep {e} {extra}: ringing {sweep[-1]['ringing_mode']}, AC/JC " + ", ".join(
+            f"{k} {v:.3f}" for k, v in sweep[-1].items() if k not in ("elastic", "extra", "ringing_mode")))
     out["sweep"] = sweep
     scan = []
     lim = limits_for_speed(0.4)
@@ -754,6 +771,11 @@ def elastic_tables(el) -> dict[str, str]:
     ratio = lambda a, j: " / ".join(f"{a[k] / j[k]:.3f}" for k in ("e_z_max", "var(e_z)", "e_z_rms"))
     L.append("| encoders: AC/JC of e_z,max / var(e_z) / e_z,rms | " + " | | ".join(
         ratio(P[n]["accel"], P[n]["jerk"]) for n in names) + f" | | {ratio(*seed)} | |")
+    L.append("| encoders: x where e_z,max occurs [m] (the line runs +0.25 → −0.25) | "
+             + " | ".join(f"{c['x_at_e_z_max']:+.3f}" for c in cols) + " | – | – |")
+    for band, label in (("qdd_rms_5_30", "5-30 Hz"), ("qdd_rms_30_250", "30-250 Hz")):
+        L.append(f"| references: q̈ rms in {label}, joints 1-6 [rad/s²] | "
+                 + " | ".join(" ".join(f"{v:.2g}" for v in c[band]) for c in cols) + " | – | – |")
     for k, label in (("link_e_z_max", "true flange: e_z,max [m]"), ("link_e_z_rms", "true flange: e_z,rms [m]"),
                      ("link_e_x_max", "true flange: e_x,max [m]"),
                      ("a_x_dev_rms", "true flange: x acceleration − reference's, rms [m/s²] (cf. Fig. 3.6)"),
@@ -761,22 +783,24 @@ def elastic_tables(el) -> dict[str, str]:
         L.append(f"| {label} | " + " | ".join(f"{c[k]:.3g}" for c in cols) + " | – | – |")
     plant_rows = (("plant `elastic.frequency_hz` (first mode, motors held) [Hz]",
                    lambda r: f"{r['params']['elastic']['frequency_hz']:.2f}", "–"),
-                  ("first mode ringing along x under the servo, linearised [Hz] (ζ)",
-                   lambda r: f"{r['ringing_mode'][0]:.2f} ({r['ringing_mode'][1]:.2f})", "≈ 14 (Fig. 3.6)"),
+                  ("first mode ringing along x under the servo, linearised [Hz] (ζ, largest deflection)",
+                   lambda r: f"{r['ringing_mode'][0]:.2f} ({r['ringing_mode'][1]:.2f}, joint {r['ringing_mode'][3]})",
+                   "≈ 14 (Fig. 3.6)"),
                   ("the same measured: peak of the flange's x acceleration after a tap [Hz]",
                    lambda r: f"{r['tap_peak_hz']:.2f}", "–"),
                   ("joint stiffness K_1..K_6 [N m/rad]", lambda r: ", ".join(f"{k:.3g}" for k in r["stiffness"]), "–"))
     for label, fmt, seed_cell in plant_rows:
         L.append(f"| {label} | " + " | | ".join(fmt(P[n]) for n in names) + f" | | {seed_cell} | |")
     out["comau_tracking_elastic"] = "\n".join(L)
-    L = ["| plant `elastic` (servo 4/10 Hz) | first mode ringing along x under the servo [Hz] (ζ) | AC/JC e_z,max | "
+    L = ["| plant `elastic` (servo 4/10 Hz) | first mode ringing along x under the servo [Hz] (ζ, joint) | AC/JC e_z,max | "
          "AC/JC var(e_z) | AC/JC e_z,rms | AC/JC true flange e_z,max | AC/JC flange x-acceleration rms |",
          "|---|---|---|---|---|---|---|"]
     for r in el["sweep"]:
         e = r["elastic"]
         ratio_txt = "" if e.get("ratio", 1.0) == 1.0 else ", ratio " + "/".join(f"{x:g}" for x in e["ratio"])
+        ratio_txt += "".join(f"; {k}: {str(v).lower()}" for k, v in r["extra"].items())
         L.append(f"| frequency_hz {e['frequency_hz']:.2f}{ratio_txt} | {r['ringing_mode'][0]:.1f} "
-                 f"({r['ringing_mode'][1]:.2f}) | {r['e_z_max']:.3f} | {r['var(e_z)']:.3f} | {r['e_z_rms']:.3f} | "
+                 f"({r['ringing_mode'][1]:.2f}, joint {r['ringing_mode'][3]}) | {r['e_z_max']:.3f} | {r['var(e_z)']:.3f} | {r['e_z_rms']:.3f} | "
                  f"{r['link_e_z_max']:.3f} | {r['a_x_dev_rms']:.3f} |")
     L.append(f"| seed (Table 3.3) | ≈ 14 | {seed[0]['e_z_max'] / seed[1]['e_z_max']:.3f} | "
              f"{seed[0]['var(e_z)'] / seed[1]['var(e_z)']:.3f} | {seed[0]['e_z_rms'] / seed[1]['e_z_rms']:.3f} | | |")

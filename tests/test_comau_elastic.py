@@ -177,7 +177,7 @@ def test_table_3_3_on_the_elastic_plant_ac_and_jc_track_alike(line_runs):
     f_locked = X.calibrate_elastic(q0, X.SEED_SERVO_HZ)
     params = {"elastic": {"frequency_hz": f_locked, "damping_ratio": X.ELASTIC_DAMPING},
               "bandwidth_hz": X.SEED_SERVO_HZ}
-    f, zeta, along_x = X.first_ringing_mode(q0, params)
+    f, zeta, along_x, _ = X.first_ringing_mode(q0, params)
     assert abs(f - 14.0) < 1e-3 and zeta < X.LIGHTLY_DAMPED and along_x >= X.SEEN_ALONG_X
     assert abs(X.tap_response_peak(q0, params) - f) < 0.5
     t = {}

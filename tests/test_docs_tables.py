@@ -61,8 +61,9 @@ def _remake(tmp_path, page: str, argv: list[str]) -> tuple[dict, dict]:
 
 
 @pytest.mark.parametrize("page,argv,names", [
-    ("comau.md", ["benchmarks/comau_experiments.py", "--no-scan"],
-     ["comau_line", "comau_ablation", "comau_tracking", "comau_chattering"]),
+    ("comau.md", ["benchmarks/comau_experiments.py", "--no-scan", "--elastic"],
+     ["comau_line", "comau_ablation", "comau_tracking", "comau_chattering", "comau_tracking_elastic",
+      "comau_tracking_elastic_sweep", "comau_scan_closed_loop"]),
     ("sas.md", ["benchmarks/sas_experiments.py", "--sections", "first"], ["sas_first_test"]),
 ])
 def test_the_tables_agree_with_the_code(tmp_path, page, argv, names):
