@@ -14,9 +14,10 @@
    slopes m in {0, +-1/2, +-1, +-2, +-4, inf} in the xz-plane, speeds 0.1-0.4 m/s; for no-TSS,
    AC-TSS and JC-TSS the distance of the last feasible line.
 4. With --elastic, Table 3.3 again on the elastic-joint plant (sim_backends/comau_mujoco.py,
-   ``elastic``: first mode 14 Hz as Fig. 3.6), with the default servo and with a slower one that
-   gives the seed's magnitudes; the true (link-side) flange error and x acceleration (cf. Fig. 3.6);
-   a sweep of the mode frequency; and a few scan lines of Fig. 3.8 run in that closed loop.
+   ``elastic``, its stiffness fitted so that the arm under its servo rings along x at 14 Hz as in
+   Fig. 3.6), with the default servo and with a slower one that gives the seed's magnitudes; the
+   true (link-side) flange error and x acceleration (cf. Fig. 3.6); a sweep of the mode frequency
+   and of the plant; and a few scan lines of Fig. 3.8 run in that closed loop.
 Writes figures, results.json and results.md into --out; with --docs also the tables of
 docs/comau.md (benchmarks/docs_block.py; the scan's only when it ran in full).
 """
@@ -52,10 +53,11 @@ SPEEDS = (0.4, 0.3, 0.2, 0.1)
 METHODS = ("none", "accel", "jerk")
 # the elastic plant (docs/comau.md, assumptions): equal single-joint frequencies, structural damping
 # ratio 0.05; the locked-motor frequency is calibrated (calibrate_elastic) so that the arm under its
-# servo at the line's start pose has its first lightly damped mode at Fig. 3.6's 14 Hz
+# servo at the line's start pose rings along x at Fig. 3.6's 14 Hz (first_ringing_mode)
 SEED_MODE_HZ = 14.0
 ELASTIC_DAMPING = 0.05
 SEED_SERVO_HZ = [4.0, 4.0, 4.0, 10.0, 10.0, 10.0]   # gives the magnitudes of Table 3.3's JC column
+# the seed's Table 3.3 (tracking errors from the encoders on the Smart SiX)
 SEED_TABLE_3_3 = {"accel": {"e_z_max": 1.44e-3, "E|e_z|": 3.20e-4, "var(e_z)": 13.14e-8, "e_z_rms": 4.84e-4,
                             "sum|e_z|": 2.86e-1},
                   "jerk": {"e_z_max": 1.10e-3, "E|e_z|": 3.01e-4, "var(e_z)": 9.61e-8, "e_z_rms": 4.32e-4,
