@@ -191,3 +191,26 @@ def test_table_3_3_on_the_elastic_plant_ac_and_jc_track_alike(line_runs):
     assert 0.99 < t["accel"]["e_z_rms"] / t["jerk"]["e_z_rms"] < 1.01
     # the magnitudes of the seed's JC column (1.10 mm, 3.01e-4 m): the servo is seed-like
     assert 1.0e-3 < t["jerk"]["e_z_max"] < 1.6e-3 and 2.5e-4 < t["jerk"]["E|e_z|"] < 3.5e-4
+
+
+def test_the_runtime_runs_a_config_with_the_elastic_plant(tmp_path):
+    """The shipped Comau TSS config with `elastic` added runs through the runtime (sim clock): the
+    extra output tcp_link is laid out and recorded, and differs from the encoders' tcp_meas.
+    Catches: an output the runtime's signal layout or recording does not take."""
+    import dataclasses
+
+    import yaml
+
+    from rtcore.config import load_config
+    from rtcore.recording import load_record
+    from rtcore.runtime import Runtime
+
+    cfg = yaml.safe_load((ROOT / "configs" / "comau_smartsix_tss.yaml").read_text())
+    cfg["plant"]["params"]["elastic"] = {"frequency_hz": 10.0, "damping_ratio": 0.05}
+    path = tmp_path / "elastic.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    config = dataclasses.replace(load_config(path), clock="sim")
+    res = Runtime(config, driver="none", duration=0.5, record_dir=tmp_path, record=True).run()
+    rec = load_record(res.record)
+    assert rec["tcp_link"].shape == rec["tcp_meas"].shape and np.all(np.isfinite(rec["tcp_link"]))
+    assert np.linalg.norm(rec["tcp_link"] - rec["tcp_meas"], axis=1).min() > 1e-4   # the links' sag
