@@ -152,6 +152,21 @@ def test_hybrid_without_the_tangent_candidates_reaches_the_singular_configuratio
         _run(scan_line(-0.5, 0.0), 0.4, hybrid={"tangent": False})
 
 
+@pytest.mark.parametrize("slope", [-1.0, -4.0, 4.0])
+def test_hybrid_at_0_8_m_per_s_through_the_singular_point_in_other_directions(slope):
+    """At 0.8 m/s, twice the seed's fastest line, with the share of 0.9 (the default before) the
+    EBE LP lost its solution on these lines (11, 56 and 142 samples beyond the limits); with 0.8
+    the time-law slows down where the tilt does not suffice and every sample is within them."""
+    path = scan_line(slope, 0.0)
+    _, res = _run(path, 0.8, hybrid={})
+    chk = independent_check(res, path)
+    assert chk["violations"] == 0, chk
+    assert chk["line_distance_m"] < 1e-9, chk
+    t = arrival(res, path.length)
+    assert t is not None and t - programmed_arrival(path.length, 0.8) > 0.0
+    assert bool(res["feasible"].all()), "the LP lost its solution"
+
+
 def test_om_speed_zero_is_the_programmed_speed_alone():
     """om_speed 0: the amplitude follows the programmed speed (the earlier behaviour), here an IK
     failure at the singular configuration (run_line raises) or a limit excess."""

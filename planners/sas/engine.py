@@ -61,8 +61,12 @@ LOOKAHEAD_POINTS = 8
 LOOKAHEAD_MIN = 0.15
 
 
-#: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS")
-HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.9, "q_bar": 0.0, "v_R": 0.4, "lookahead": 0.2,
+#: the share of the plain SAS's stop/resume bounds (the hybrid's share before its default became
+#: 0.8: the plain SAS's transitions are as they were)
+PLAIN_SHARE = 0.9
+#: hybrid SAS + TSS defaults (docs/sas.md, "Hybrid SAS + TSS"; the share validated over 10 line
+#: directions x 0.1 / 0.4 / 0.8 m/s and 40 random command sequences there)
+HYBRID_DEFAULTS = {"max_deviation_deg": 6.0, "share": 0.8, "q_bar": 0.0, "v_R": 0.4, "lookahead": 0.2,
                    "lookahead_points": 8, "brake": 1.0, "joint_range": True, "om_speed": 0.4,
                    "drift_knee": 0.8, "rest_hold": True, "tangent": True}
 
@@ -169,7 +173,8 @@ class SAS:
         # the plain SAS's stops, resumes and target changes: the hybrid's time-law bounds (joint
         # rows of eqs. 3.36-3.37 on the modified motion) without its look-ahead and braking cap
         self._hp_transition = (self.hybrid if self.hybrid is not None else
-                               hybrid_params({"lookahead": 0.0, "brake": 0.0}, self.ll, path.length)[0])
+                               hybrid_params({"lookahead": 0.0, "brake": 0.0, "share": PLAIN_SHARE}, self.ll,
+                                             path.length)[0])
         self.hold = False        # a controlled stop: s-dot to rest within the time-law bounds
         self.transition = False  # plain SAS: the time-law is not the programmed one (see step)
         self.tuning = new_tuning(period=self.period, **t, max_dev=max_dev,
