@@ -16,6 +16,7 @@ import numpy as np
 from planners.records import view
 from planners.sas.hybrid import hybrid_prepare
 from planners.sas.lookahead import PROBE_AMPLITUDE
+from planners.sas.orientation_modifier import N_DIRS
 from tests.sas_helpers import PERIOD, make_sas, scan_line
 
 
@@ -42,8 +43,9 @@ def test_scores_follow_the_formula_at_the_probe_amplitude():
         valid = la.j >= 0.0
         assert valid.sum() >= 2  # the current pose and at least one ahead
         expected = np.array([min(la.j[i] + la.grad[i, :3] @ (c * d - st.phi[:3])
-                                 for i in range(len(la.j)) if valid[i]) for d in sc.dirs])
-        np.testing.assert_allclose(sc.scores, expected, rtol=0, atol=1e-12)
+                                 for i in range(len(la.j)) if valid[i]) for d in sc.dirs[:N_DIRS]])
+        np.testing.assert_allclose(sc.scores[:N_DIRS], expected, rtol=0, atol=1e-12)
+        assert not (sc.dirs[int(np.argmax(expected)), :2] == 0.0).all(), "a roll: the tangent's case"
         assert int(st.direction[0]) == int(np.argmax(expected))
 
 
