@@ -22,6 +22,8 @@ The standard types are decoded (and normalized) here, whichever block takes them
   positions 3 finite numbers, an orientation in the path configs' forms (normalized to a 3x3
   matrix), a speed > 0 (m/s; a move_j's a fraction in (0, 1]), a move_j's ``q`` within the
   position limits; whether the move is reachable from where it starts is the block's to say.
+- ``jog`` (planners.moves.spec.parse_jog): ``linear`` 3 finite numbers (m/s), ``angular`` 3
+  (rad/s, default 0; not without a linear part); the speed limit is the block's to check.
 
 Other types a block declares reach it with their keys checked (names, required ones) and their
 values validated by the block (e.g. ``tss_set`` of the joint TSS). ``id`` (optional everywhere, a
@@ -35,7 +37,8 @@ from typing import Any, NamedTuple
 
 from rtcore.config import TargetSpec
 from rtcore.contracts.errors import ParamError
-from rtcore.contracts.vocabulary import MOVE_COMMANDS, RUNTIME_COMMANDS, STANDARD_COMMANDS, CommandSpec
+from rtcore.contracts.vocabulary import (JOG_COMMANDS, MOVE_COMMANDS, RUNTIME_COMMANDS, STANDARD_COMMANDS,
+                                         CommandSpec)
 
 MAX_PAYLOAD_BYTES = 16384
 MAX_ID_LENGTH = 64
@@ -216,6 +219,16 @@ def _decode_move(ctype: str, obj: dict, target: TargetSpec) -> dict:
     return out
 
 
+def _decode_jog(obj: dict) -> dict:
+    from planners.moves.spec import parse_jog
+
+    try:
+        move = parse_jog({k: v for k, v in obj.items() if k not in ("type", "id")})
+    except ParamError as exc:
+        raise _Reject(f"jog: {exc}") from None
+    return {"linear": [float(x) for x in move.linear], "angular": [float(x) for x in move.angular]}
+
+
 class CommandDecoder:
     """Decodes commands for one pipeline: the runtime's and those its blocks declare."""
 
@@ -258,6 +271,9 @@ class CommandDecoder:
             if not isinstance(ctype, str):
                 raise _Reject(f"missing command type (one of {self._known})")
             spec = self.accepted.get(ctype)
+            if spec is None and ctype in JOG_COMMANDS:
+                raise _Reject("jog: this pipeline has no block that jogs (a sas block with a program param "
+                              f"does; this pipeline takes: {self._known})")
             if spec is None:
                 raise _Reject(f"unknown command type {ctype[:40]!r} (this pipeline takes: {self._known})")
             extra = sorted(set(obj) - spec.keys - {"type", "id"})
@@ -280,6 +296,8 @@ class CommandDecoder:
                 cmd.update(_decode_bounds(obj, self.target))
             elif ctype in MOVE_COMMANDS:
                 cmd.update(_decode_move(ctype, obj, self.target))
+            elif ctype in JOG_COMMANDS:
+                cmd.update(_decode_jog(obj))
             else:
                 cmd.update({k: v for k, v in obj.items() if k not in ("type", "id")})
             return cmd, None

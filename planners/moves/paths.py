@@ -21,7 +21,7 @@ def move_path(move: Move, p0: np.ndarray, R0: np.ndarray, R1: np.ndarray | None 
     orientation (``R1`` if given, else the move's, else R0)."""
     if R1 is None:
         R1 = R0 if move.orientation is None else move.orientation
-    if move.kind == "move_l":
+    if move.kind in ("move_l", "jog"):       # a prepared jog: a line to its end (planners.moves.jog)
         if np.linalg.norm(move.position - p0) < 1e-6:
             raise MoveRefused(f"move_l: the end position is the present one ({_fmt(p0)}): a re-orientation "
                               "without a position change is not a Cartesian path here (use move_j)")

@@ -119,6 +119,21 @@ class Program:
         self.submit(move)
         return None
 
+    def abandon(self) -> bool:
+        """Drop the moves not started and bring the running one to rest on its path (the block's
+        cut), with nothing after it (a stale or stopped jog); True if one is running."""
+        self.pending.clear()
+        self.queue.clear()
+        self._job = None
+        self._job_move = None
+        self.cutting = self.current is not None
+        return self.cutting
+
+    def waiting(self, index: int) -> bool:
+        """Whether the move ``index`` is still pending, being prepared or prepared (not started)."""
+        return (any(i == index for i, _ in self.pending) or any(s.index == index for s in self.queue)
+                or (self._job is not None and self._job_move[0] == index))
+
     def busy(self) -> bool:
         return self._job is not None or bool(self.pending)
 

@@ -17,6 +17,8 @@ from rtcore.contracts.errors import ParamError
 from rtcore.contracts.params import mapping, typename, under, unknown_keys
 
 MOVE_KINDS = ("move_l", "move_c", "move_j")
+#: a jog (MoveIt Servo's twist): a command only, never a program item (planners.moves.jog)
+JOG = "jog"
 #: keys each kind takes besides ``type`` and ``id`` (the commands' CommandSpecs list the same)
 MOVE_KEYS = {"move_l": ({"position"}, {"orientation", "speed", "replace"}),
              "move_c": ({"via", "position"}, {"orientation", "speed", "replace"}),
@@ -39,13 +41,15 @@ class Move:
     speed: float | None = None
     id: str | int | None = None
     replace: bool = False
+    linear: np.ndarray | None = None     # a jog's twist: m/s and rad/s, base frame
+    angular: np.ndarray | None = None
 
     def as_command(self) -> dict:
         """The normalized JSON form (what the decoder hands to a block)."""
         out: dict = {"type": self.kind}
         if self.id is not None:
             out["id"] = self.id
-        for key in ("position", "via", "q"):
+        for key in ("position", "via", "q", "linear", "angular"):
             v = getattr(self, key)
             if v is not None:
                 out[key] = [float(x) for x in v]
@@ -62,7 +66,7 @@ class Move:
         """The Move of a normalized command (``as_command``'s form, already validated)."""
         arr = (lambda k: None if cmd.get(k) is None else np.asarray(cmd[k], dtype=float))  # noqa: E731
         return cls(cmd["type"], arr("position"), arr("orientation"), arr("via"), arr("q"), cmd.get("speed"),
-                   cmd.get("id"), bool(cmd.get("replace", False)))
+                   cmd.get("id"), bool(cmd.get("replace", False)), arr("linear"), arr("angular"))
 
 
 def parse_move(kind: str, args, n: int, position_limits=None, cid=None) -> Move:
@@ -106,6 +110,25 @@ def parse_move(kind: str, args, n: int, position_limits=None, cid=None) -> Move:
     if kind == "move_c" and position is not None and via is not None:
         _check_circle(position, via)
     return Move(kind, position, orientation, via, q, speed, cid, replace)
+
+
+def parse_jog(args, cid=None) -> Move:
+    """A jog from ``{linear: [vx, vy, vz], angular: [wx, wy, wz]}`` (m/s, rad/s, base frame;
+    angular optional, 0): ``speed`` = |linear|. A zero twist is a stop (speed 0); a rotation
+    without a translation is refused (a jog is a line: the orientation turns along it)."""
+    args = mapping(args, "", optional=False)
+    unknown_keys(args, {"linear", "angular"})
+    if "linear" not in args:
+        raise ParamError("linear", "required")
+    linear = vec3(args["linear"], "linear")
+    angular = vec3(args["angular"], "angular") if args.get("angular") is not None else np.zeros(3)
+    speed = float(np.linalg.norm(linear))
+    if not math.isfinite(speed) or not math.isfinite(float(np.linalg.norm(angular))):
+        raise ParamError("", "twist too large (its norm is not finite)")
+    if speed == 0.0 and np.any(angular != 0.0):
+        raise ParamError("angular", "a rotation without a translation is not a jog here (the orientation "
+                         "turns along the line; use move_j for a pure re-orientation)")
+    return Move(JOG, speed=speed, id=cid, replace=True, linear=linear, angular=angular)
 
 
 def _joint_positions(value, n: int, limits) -> np.ndarray:

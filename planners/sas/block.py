@@ -32,13 +32,14 @@ from planners.sas.cycle import REF_NONFINITE, REF_VELOCITY, ST_IK_FAILED, ST_OK
 from planners.sas.engine import SAS
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.hybrid import SCALED as HYBRID_SCALED
+from planners.moves import jog as jogging
 from planners.moves.joint_move import JointMove
 from planners.moves.paths import MoveRefused, move_path
 from planners.moves.program import CHECK_CHUNK, CHECK_DS, Program, Segment, joint_goal
 from planners.moves.reach import march_steps
-from planners.moves.spec import MOVE_KINDS, Move, parse_program
+from planners.moves.spec import JOG, MOVE_KINDS, Move, parse_jog, parse_program
 from rtcore.contracts.block import Block
-from rtcore.contracts.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, MOVE_COMMANDS, PATH_TARGET
+from rtcore.contracts.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, JOG_COMMANDS, MOVE_COMMANDS, PATH_TARGET
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
 from rtcore.contracts.params import (boolean, choice, integer, joint_vector, mapping, number, required, text,
@@ -58,7 +59,7 @@ FLAG_STOPPING = BLOCK_FLAG_BASE << 2     # path-consistent stop in progress
 FLAG_JOINT_STOP = BLOCK_FLAG_BASE << 3   # joint-space stop (fault or a reference that would leave the limits)
 
 _PARAM_KEYS = {"path", "q_seed", "time_law", "longitudinal_limits", "sas", "cross_check", "margin",
-               "solver", "enabled", "urdf", "tool_frame", "name", "stop_on_infeasible", "hybrid", "program"}
+               "solver", "enabled", "urdf", "tool_frame", "name", "stop_on_infeasible", "hybrid", "program", "jog"}
 _REST = 1e-9
 #: jerk of the joint-space stop (rad/s³): the seed's Table 3.2 value; a steeper one would pass the
 #: guard's windows but not the second differences of q
@@ -100,7 +101,7 @@ class SASBlock(Block):
 
     def __init__(self, sas: SAS, time_law: dict | None = None, cross_check: dict | None = None,
                  name: str = "sas", stop_on_infeasible: bool = True, program: list[Move] | None = None,
-                 position_limits=None):
+                 position_limits=None, jog: jogging.JogParams | None = None):
         self.name = name
         # commanded moves (planners.moves): with a ``program`` param the block executes moves, each
         # a segment from rest to rest; the SAS re-plans on the move's path at its start (set_path)
@@ -111,8 +112,12 @@ class SASBlock(Block):
         self._position_limits = position_limits
         self._end_wait = 0
         self._end_wait_max = int(round(END_WAIT_S / sas.period))
+        self._jog_params = jog or jogging.JogParams()
+        self._jog_timeout = max(1, int(round(self._jog_params.timeout / sas.period)))
+        self._jog = None              # the jog in progress (planners.moves.jog): [move, index, deadline]
+        self._cycle = 0
         if self.program is not None:
-            self.commands = {**type(self).commands, **MOVE_COMMANDS}
+            self.commands = {**type(self).commands, **MOVE_COMMANDS, **JOG_COMMANDS}
             n = sas.kin.n
             tl = view(sas.true_limits)
             lim = np.vstack([tl.qd_min, tl.qd_max, tl.qdd_min, tl.qdd_max, np.full(n, -STOP_JERK),
@@ -163,8 +168,11 @@ class SASBlock(Block):
         if "program" in params:
             with under("program"):
                 program = parse_program(params["program"], kin.n, pos)
+        if "jog" in params and program is None:
+            raise ParamError("jog", "jogging needs a program param (a jog runs as the program's segments; [] is one)")
+        jog = jogging.JogParams.from_config(params.get("jog"))
         return cls(sas, params.get("time_law"), params.get("cross_check"), text(params.get("name", "sas"), "name"),
-                   boolean(params.get("stop_on_infeasible", True), "stop_on_infeasible"), program, pos)
+                   boolean(params.get("stop_on_infeasible", True), "stop_on_infeasible"), program, pos, jog)
 
     # ---- contract ----------------------------------------------------------------------------
     def bind(self, signals: dict) -> None:
@@ -201,6 +209,8 @@ class SASBlock(Block):
         self._stop_bank = None
         self._rejoin = None           # after a reset: joint-space move back onto the path
         self._stop_request = None     # a stop of its own, for the runtime (stop_request)
+        self._jog = None
+        self._cycle = 0
         if self._sig is not None:
             self._write_rest()
         if self.program is not None:
@@ -332,6 +342,13 @@ class SASBlock(Block):
         if move.kind == "move_j":
             q1 = joint_goal(kin, move, q0, R0, self._position_limits)
             return Segment(index, move, q_start=q0, q_end=q1, speed=move.speed or 1.0)
+        if move.kind == JOG:
+            path, q1, crossings = yield from jogging.reach_steps(kin, move, p0, R0, q0, self._position_limits,
+                                                                 self._jog_params.max_length)
+            seg = Segment(index, jogging.prepared(move, path), path, q_start=q0, q_end=q1, speed=move.speed,
+                          R_end=path.evaluate(path.length)[1])
+            seg.notes = [f"singular crossing at s = {s:.4f} m" for s in crossings]
+            return seg
         v = self._v_config if move.speed is None else move.speed
         if v > self._v_config * (1 + 1e-12):
             raise MoveRefused(f"{move.kind}: speed {v:g} m/s above the longitudinal velocity limit "
@@ -355,6 +372,8 @@ class SASBlock(Block):
         # by the Φ held at rest (SD alarm); the path's SLERP takes it to the move's orientation
         p0, R0 = self.sas.kin.fk(q)
         seg.path = move_path(seg.move, p0, R0, seg.R_end)
+        if self._jog is not None and seg.index == self._jog[1]:
+            seg.speed = self._jog[0].speed      # the speed of the jog's latest command
         self.sas.set_path(seg.path, q)
         self.sas.set_programmed_speed(seg.speed)
         self._end_wait = 0
@@ -378,6 +397,9 @@ class SASBlock(Block):
     def _step_program(self) -> bool:
         """Segment boundaries; True when this sample is a joint move's (published here)."""
         prog = self.program
+        self._cycle += 1
+        if self._jog is not None:
+            self._step_jog()
         if prog.busy():
             prog.work(self._prepare)
         if prog.current is not None and prog.cutting:
@@ -394,6 +416,50 @@ class SASBlock(Block):
             self._flags[0] = float(FLAG_STOPPING) if self.stopping is not None else 0.0
             return True
         return False
+
+    # ---- jogging (planners.moves.jog) --------------------------------------------------------
+    def _jog_command(self, cmd: dict) -> str | None:
+        """A jog: the same line refreshes the jog's deadline (and speed), another replaces it, a zero
+        twist stops it."""
+        move = parse_jog({"linear": cmd["linear"], "angular": cmd.get("angular")}, cmd.get("id"))
+        if self.stopping is not None:
+            return f"jog: the block is stopped ({self.stopping}): send resume first"
+        if move.speed > self._v_config * (1 + 1e-12):
+            return (f"jog: speed {move.speed:g} m/s above the longitudinal velocity limit {self._v_config:g} m/s")
+        jog = self._jog
+        if move.speed == 0.0:
+            if jog is not None:
+                self._end_jog(stale=False)
+            return None
+        if jog is not None and jogging.same_line(jog[0], move):
+            running = self.program.current is not None and self.program.current.index == jog[1]
+            if running and abs(move.speed - jog[0].speed) > 1e-9 * self._v_config:
+                self.sas.set_programmed_speed(move.speed)
+                self.sas.begin_transition()    # the plain SAS: within the joint-limit bounds until at speed
+            jog[0] = move
+            jog[2] = self._cycle + self._jog_timeout
+            return None
+        reason = self.program.admit(move, self._v_config)
+        if reason is None:
+            self._jog = [move, self.program.count - 1, self._cycle + self._jog_timeout]
+        return reason
+
+    def _step_jog(self) -> None:
+        """The jog's deadline; the jog forgotten once its segment ended (at its line's end, or refused)."""
+        move, index, deadline = self._jog
+        prog = self.program
+        running = prog.current is not None and prog.current.index == index
+        if not running and not prog.waiting(index):
+            self._jog = None
+        elif self._cycle > deadline:
+            self._end_jog(stale=True)
+
+    def _end_jog(self, stale: bool) -> None:
+        move, index, _ = self._jog
+        moving = self.program.abandon()
+        self._jog = None
+        if stale:
+            self._events.append(jogging.JOG_STALE(block=self.name, index=index, id=move.id, moving=moving))
 
     def _cut(self) -> None:
         """A replacing move (Move.replace): the running segment brought to rest on its path
@@ -536,6 +602,10 @@ class SASBlock(Block):
             return "expected a command mapping with 'type'"
         if self.faulted is not None:
             return f"block fault: {self.faulted}; send reset, then resume"
+        if cmd["type"] == JOG:
+            if self.program is None:
+                return "jog: this block executes its configured path (give it a program param to jog)"
+            return self._jog_command(cmd)
         if cmd["type"] in MOVE_KINDS:
             if self.program is None:
                 return f"{cmd['type']}: this block executes its configured path (give it a program param to take moves)"

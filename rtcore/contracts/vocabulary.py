@@ -59,3 +59,9 @@ MOVE_COMMANDS: dict[str, CommandSpec] = {
     "move_j": CommandSpec.of({"q", "position", "orientation", "speed", "replace"},
                              doc="joint move to q (rad) or to the IK of a pose; speed: a fraction of the limits"),
 }
+#: Jogging (planners.moves.jog), taken by a ``sas`` block with a ``program`` param.
+JOG_COMMANDS: dict[str, CommandSpec] = {
+    "jog": CommandSpec.of({"angular"}, {"linear"},
+                          "jog the tool: linear [vx, vy, vz] m/s, angular [wx, wy, wz] rad/s (base frame); "
+                          "stale after the block's jog.timeout"),
+}

@@ -1,0 +1,178 @@
+"""Jogging (MoveIt Servo's twist input): a ``jog`` command moves the tool at a commanded twist
+until the commands go stale.
+
+A jog is executed as a commanded line (a ``move_l`` segment of planners.moves.program, replacing
+the queue) from the present pose along v/|v| at |v|, as far as the workspace allows: instead of
+refusing a line that leaves the workspace, its length is cut before the first point the reach
+check fails (``MARGIN``), at most ``max_length``. The orientation turns at ω along it: the line's
+SLERP to exp([ω] L / |v|) R0 is exactly the rotation about the fixed base axis ω at |ω| while the
+tool moves at |v| (at most ``MAX_TURN`` along one line, which bounds its length). The block (the
+SAS, planners.sas.block) refreshes a jog's deadline on each command of the same line (direction
+within ``SAME_DEG``, the same turn per metre), changes its speed on the fly, replaces it on another
+line (rest on the path, then the new line), and brings it to rest on its line when no command came
+for ``timeout`` (event ``jog_stale``).
+
+The reach check is the march of planners.moves.reach, coarser (``DS``) and cheaper: warm-started
+IK only (a cold start costs ~2 ms, a cycle's budget), a wrist sign change between two samples taken
+as a singular crossing (at 5 mm a sample may step over the singular stretch).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from planners.moves.paths import MoveRefused
+from planners.moves.reach import SINGULAR_CONDITION, _condition, _solve, _tilted, _wrist_branch
+from planners.moves.spec import Move
+from planners.paths.cartesian import Line, Path
+from rtcore.contracts.errors import ParamError
+from rtcore.contracts.events import EventType
+from rtcore.contracts.params import mapping, number, unknown_keys
+
+#: MoveIt Servo's incoming_command_timeout default (s)
+TIMEOUT = 0.1
+MAX_LENGTH = 1.0         # m: the longest line one jog prepares (it goes on with a new line after)
+DS = 5e-3                # m between the reach check's samples
+CHUNK = 8                # samples a cycle (~0.04 ms each on the Comau model)
+MARGIN = 0.01            # m kept before the first sample that fails (>= DS: the failure is between samples)
+MIN_LENGTH = 1e-3        # m: a shorter line is refused (at the workspace's edge)
+SAME_DEG = 2.0           # a command within this angle of the jog's direction refreshes it
+SAME_TURN = 0.05         # rad/m: ... and its turn per metre within this
+MAX_TURN = math.pi / 2   # rad of re-orientation along one line
+WRIST = 4                # the wrist joint whose sign change is a singular crossing (spherical wrist)
+
+JOG_STALE = EventType("jog_stale", "no jog command for the block's jog.timeout: the jog is brought to rest on its "
+                      "line (moving: true) or dropped before it started", "block, index, id, moving",
+                      lambda ev: f"{ev.get('block')}: jog {ev.get('index')} stale, "
+                                 f"{'stopping on its line' if ev.get('moving') else 'dropped'}")
+
+
+@dataclass(frozen=True)
+class JogParams:
+    timeout: float = TIMEOUT
+    max_length: float = MAX_LENGTH
+
+    @classmethod
+    def from_config(cls, spec) -> "JogParams":
+        spec = mapping(spec, "jog")
+        unknown_keys(spec, {"timeout", "max_length"}, "jog")
+        t = number(spec.get("timeout", TIMEOUT), "jog.timeout")
+        L = number(spec.get("max_length", MAX_LENGTH), "jog.max_length")
+        if not 0.0 < t <= 10.0:
+            raise ParamError("jog.timeout", f"{t}: expected a time in (0, 10] s")
+        if not 0.01 <= L <= 10.0:
+            raise ParamError("jog.max_length", f"{L}: expected a length in [0.01, 10] m")
+        return cls(t, L)
+
+
+def turn_per_metre(move: Move) -> np.ndarray:
+    return move.angular / move.speed
+
+
+def same_line(a: Move, b: Move) -> bool:
+    """Whether jog ``b`` continues jog ``a``'s line: direction within SAME_DEG, turn per metre
+    within SAME_TURN (the speed may differ: it changes on the fly)."""
+    cos = float(a.linear @ b.linear) / (a.speed * b.speed)
+    return (cos >= math.cos(math.radians(SAME_DEG))
+            and float(np.linalg.norm(turn_per_metre(a) - turn_per_metre(b))) <= SAME_TURN)
+
+
+def _rotation(w: np.ndarray) -> np.ndarray:
+    """exp([w]) (Rodrigues)."""
+    th = float(np.linalg.norm(w))
+    if th < 1e-15:
+        return np.eye(3)
+    k = w / th
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(th) * K + (1.0 - math.cos(th)) * K @ K
+
+
+def jog_line(move: Move, p0: np.ndarray, R0: np.ndarray, length: float) -> Path:
+    """The jog's line of ``length`` from (p0, R0), the orientation turned by its turn per metre."""
+    u = move.linear / move.speed
+    R1 = _rotation(turn_per_metre(move) * length) @ R0
+    return Path([Line(p0, p0 + length * u)], ("slerp", R0, R1))
+
+
+def reach_steps(kin, move: Move, p0, R0, q0, position_limits, max_length: float, ds: float = DS,
+                chunk: int = CHUNK):
+    """The jog's line as far as it is reachable (a generator: it yields every ``chunk`` samples);
+    returns (the Path, q at its end, the arc lengths of its singular crossings). MoveRefused when
+    less than MIN_LENGTH is reachable."""
+    lo, hi = (kin.lower, kin.upper) if position_limits is None else position_limits
+    w = float(np.linalg.norm(move.angular))
+    length = max_length if w == 0.0 else min(max_length, MAX_TURN * move.speed / w)
+    full = jog_line(move, p0, R0, length)
+    n = max(2, int(math.ceil(length / ds)))
+    q = np.asarray(q0, dtype=float)
+    qs, ss, crossings = [], [], []
+    end, why = length, None
+    gap, q_before = False, None
+    for i, s in enumerate(np.linspace(0.0, length, n + 1)):
+        if chunk and i % chunk == chunk - 1:
+            yield None
+        p, R, *_ = full.evaluate(s)
+        q_new = _solve(kin.ik, p, R, q)
+        singular = q_new is None or _condition(kin, q_new) > SINGULAR_CONDITION
+        if q_new is None:
+            q_new = _tilted(kin.ik, p, R, q)     # the SAS tilts the tool there
+        if q_new is None:
+            end, why = s - MARGIN, f"the workspace ends near s = {s:.3f} m"
+            break
+        if i and q[WRIST] * q_new[WRIST] < 0.0:
+            singular = True                      # stepped over the singular stretch
+        if singular and not gap:
+            if not crossings:
+                q_before = q.copy()
+            crossings.append(float(s))
+        gap = singular
+        if not crossings:
+            bad = np.flatnonzero((q_new < lo) | (q_new > hi))
+            if bad.size:
+                end, why = s - MARGIN, f"joint {int(bad[0]) + 1} leaves its range near s = {s:.3f} m"
+                break
+        q = q_new
+        qs.append(q)
+        ss.append(float(s))
+    # the line must not end in a singular stretch: back to before it
+    crossings = [c for c in crossings if c < end]
+    while end >= MIN_LENGTH and _singular_near(kin, full, end, qs, ss):
+        end = (crossings.pop() if crossings else end) - MARGIN
+    if end < MIN_LENGTH:
+        raise MoveRefused(f"jog refused: {why or 'no reachable line'} (nothing left of the line after the "
+                          f"{MARGIN * 1e3:g} mm margin)")
+    path = jog_line(move, p0, R0, end)
+    j = max(0, int(np.searchsorted(ss, end)) - 1)
+    p, R, *_ = path.evaluate(end)
+    q_end = _solve(kin.ik, p, R, qs[j])
+    if q_end is None:
+        q_end = qs[j]                             # a prediction only (the block re-plans from where it rests)
+    if crossings and crossings[0] > 0.0:
+        try:
+            q_end = _wrist_branch(kin, path, q_end, q_before, lo, hi)
+        except MoveRefused:
+            # no wrist configuration keeps joints 4 and 6 in range past the singular point: stop before it
+            end = crossings[0] - MARGIN
+            if end < MIN_LENGTH:
+                raise MoveRefused("jog refused: past the singular point no wrist configuration keeps joints "
+                                  "4 and 6 within their range") from None
+            path = jog_line(move, p0, R0, end)
+            j = max(0, int(np.searchsorted(ss, end)) - 1)
+            q_end, crossings = qs[j], []
+    return path, q_end, crossings
+
+
+def _singular_near(kin, path, s, qs, ss) -> bool:
+    """Whether the pose at ``s`` is singular (its IK from the nearest sample fails or is ill-conditioned)."""
+    j = max(0, int(np.searchsorted(ss, s)) - 1)
+    p, R, *_ = path.evaluate(s)
+    q = _solve(kin.ik, p, R, qs[j]) if qs else None
+    return q is None or _condition(kin, q) > SINGULAR_CONDITION
+
+
+def prepared(move: Move, path: Path) -> Move:
+    """The jog as its segment keeps it: the line's end position (the segment starts from the pose
+    reached, planners.moves.paths.move_path takes a jog as a line to it)."""
+    return replace(move, position=np.asarray(path.position(path.length), dtype=float))
