@@ -42,6 +42,8 @@ SAME_DEG = 2.0           # a command within this angle of the jog's direction re
 SAME_TURN = 0.05         # rad/m: ... and its turn per metre within this
 MAX_TURN = math.pi / 2   # rad of re-orientation along one line
 WRIST = 4                # the wrist joint whose sign change is a singular crossing (spherical wrist)
+NUDGE = 0.02             # rad: the wrist's seed off its singular configuration (_warm)
+TILT_DEG = 2.0           # a jog from a singular configuration first tilts the tool by this (wrist_off)
 
 JOG_STALE = EventType("jog_stale", "no jog command for the block's jog.timeout: the jog is brought to rest on its "
                       "line (moving: true) or dropped before it started", "block, index, id, moving",
@@ -114,10 +116,10 @@ def reach_steps(kin, move: Move, p0, R0, q0, position_limits, max_length: float,
         if chunk and i % chunk == chunk - 1:
             yield None
         p, R, *_ = full.evaluate(s)
-        q_new = _solve(kin.ik, p, R, q)
+        q_new = _warm(kin.ik, p, R, q)
         singular = q_new is None or _condition(kin, q_new) > SINGULAR_CONDITION
         if q_new is None:
-            q_new = _tilted(kin.ik, p, R, q)     # the SAS tilts the tool there
+            q_new = _warm(lambda p, R, q: _tilted(kin.ik, p, R, q), p, R, q)     # the SAS tilts the tool there
         if q_new is None:
             end, why = s - MARGIN, f"the workspace ends near s = {s:.3f} m"
             break
@@ -164,11 +166,53 @@ def reach_steps(kin, move: Move, p0, R0, q0, position_limits, max_length: float,
     return path, q_end, crossings
 
 
+def singular_start(kin, q) -> bool:
+    """Whether a jog from q starts too near the wrist singular configuration for the SAS (its
+    EBE inverts the Jacobian): ``wrist_off`` first."""
+    return _condition(kin, q) > SINGULAR_CONDITION / 10
+
+
+def wrist_off(kin, q0, position_limits=None, angle: float = math.radians(TILT_DEG)) -> np.ndarray:
+    """The configuration at the same flange position with the tool tilted by ``angle`` (about the
+    base axis that moves the wrist farthest off q5 = 0 for the least joint motion): the joint move
+    a jog out of a singular configuration starts with (a straight line in joint space between two
+    IK solutions of one position: the flange stays within micrometres of it). MoveRefused if none."""
+    lo, hi = (kin.lower, kin.upper) if position_limits is None else position_limits
+    p0, R0 = kin.fk(q0)
+    best, best_cost = None, math.inf
+    for axis in np.eye(3):
+        for sign in (1.0, -1.0):
+            q = _warm(kin.ik, p0, _rotation(sign * angle * axis) @ R0, q0)
+            if q is None or np.any(q < lo) or np.any(q > hi) or abs(q[WRIST]) < 0.5 * angle:
+                continue
+            cost = float(np.abs(q - q0).max())
+            if cost < best_cost:
+                best, best_cost = q, cost
+    if best is None:
+        raise MoveRefused(f"jog refused: at a singular configuration and no tilt of the tool by {math.degrees(angle):g} "
+                          "degrees takes the wrist off it within the joint range")
+    return best
+
+
+def _warm(solve, p, R, q):
+    """IK warm-started at q; from a wrist singular configuration (q5 = 0: Newton has no step
+    there) from q with the wrist off it, either side."""
+    q_new = _solve(solve, p, R, q)
+    if q_new is None and abs(q[WRIST]) < NUDGE:
+        for d in (NUDGE, -NUDGE):
+            seed = q.copy()
+            seed[WRIST] = d
+            q_new = _solve(solve, p, R, seed)
+            if q_new is not None:
+                break
+    return q_new
+
+
 def _singular_near(kin, path, s, qs, ss) -> bool:
     """Whether the pose at ``s`` is singular (its IK from the nearest sample fails or is ill-conditioned)."""
     j = max(0, int(np.searchsorted(ss, s)) - 1)
     p, R, *_ = path.evaluate(s)
-    q = _solve(kin.ik, p, R, qs[j]) if qs else None
+    q = _warm(kin.ik, p, R, qs[j]) if qs else None
     return q is None or _condition(kin, q) > SINGULAR_CONDITION
 
 

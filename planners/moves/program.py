@@ -137,6 +137,11 @@ class Program:
     def busy(self) -> bool:
         return self._job is not None or bool(self.pending)
 
+    def submit_index(self) -> int:
+        """An index for a segment a preparation adds (a jog's line after its wrist_off move)."""
+        self.count += 1
+        return self.count - 1
+
     def submit(self, move: Move) -> int:
         """Queue ``move`` for its preparation (``work``); its index."""
         index = self.count
@@ -183,11 +188,12 @@ class Program:
         try:
             next(self._job)
         except StopIteration as done:
-            seg = done.value
-            self.queue.append(seg)
+            segs = done.value if isinstance(done.value, list) else [done.value]   # a jog's wrist_off + line
+            self.queue.extend(segs)
             self._job = None
             self._job_s += time.perf_counter() - t0
-            seg.prepare_s = self.last_prepare_s = self._job_s
+            for seg in segs:
+                seg.prepare_s = self.last_prepare_s = self._job_s
         except MoveRefused as exc:
             index, move = self._job_move
             self._job = None

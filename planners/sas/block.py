@@ -343,12 +343,7 @@ class SASBlock(Block):
             q1 = joint_goal(kin, move, q0, R0, self._position_limits)
             return Segment(index, move, q_start=q0, q_end=q1, speed=move.speed or 1.0)
         if move.kind == JOG:
-            path, q1, crossings = yield from jogging.reach_steps(kin, move, p0, R0, q0, self._position_limits,
-                                                                 self._jog_params.max_length)
-            seg = Segment(index, jogging.prepared(move, path), path, q_start=q0, q_end=q1, speed=move.speed,
-                          R_end=path.evaluate(path.length)[1])
-            seg.notes = [f"singular crossing at s = {s:.4f} m" for s in crossings]
-            return seg
+            return (yield from self._prepare_jog(move, index, q0))
         v = self._v_config if move.speed is None else move.speed
         if v > self._v_config * (1 + 1e-12):
             raise MoveRefused(f"{move.kind}: speed {v:g} m/s above the longitudinal velocity limit "
@@ -362,6 +357,29 @@ class SASBlock(Block):
         seg = Segment(index, move, path, q_start=q0, q_end=q1, speed=v, R_end=R1)
         seg.notes = [f"singular crossing at s = {s:.4f} m" for s in crossings]
         return seg
+
+    def _prepare_jog(self, move: Move, index: int, q0: np.ndarray):
+        """The jog's line (planners.moves.jog); from a singular configuration (the SAS's EBE needs
+        the Jacobian's inverse) a joint move tilting the tool by 2 degrees first, the line a
+        segment of its own after it."""
+        kin = self.sas.kin
+        first = []
+        if jogging.singular_start(kin, q0):
+            q_off = jogging.wrist_off(kin, q0, self._position_limits)
+            first = [Segment(index, Move("move_j", q=q_off, id=move.id), q_start=q0, q_end=q_off, speed=1.0)]
+            index = self.program.submit_index()
+            q0 = q_off
+        p0, R0 = kin.fk(q0)
+        path, q1, crossings = yield from jogging.reach_steps(kin, move, p0, R0, q0, self._position_limits,
+                                                             self._jog_params.max_length)
+        seg = Segment(index, jogging.prepared(move, path), path, q_start=q0, q_end=q1, speed=move.speed,
+                      R_end=path.evaluate(path.length)[1])
+        seg.notes = [f"singular crossing at s = {s:.4f} m" for s in crossings]
+        if not first:
+            return seg
+        if self._jog is not None and self._jog[1] == first[0].index:
+            self._jog[1] = index          # the jog's deadline follows its line
+        return first + [seg]
 
     def _start_segment(self, seg: Segment) -> None:
         q = self._q.copy()

@@ -226,7 +226,16 @@ class SAS:
         move, planners.moves): the kernels take the segment table as an array, so a table of any
         length keeps their types and nothing compiles. Raises ValueError if the IK fails there."""
         p0, R0, *_ = path.evaluate(0.0)
-        q = self.kin.ik(p0, R0, np.asarray(q_guess, dtype=float))
+        q_guess = np.asarray(q_guess, dtype=float)
+        try:
+            q = self.kin.ik(p0, R0, q_guess)
+        except ValueError:
+            # at a singular configuration (a jog out of q5 = 0) Newton has no step; the start is
+            # the pose reached, so q_guess is its solution if its FK is the start
+            p, R = self.kin.fk(q_guess)
+            if np.linalg.norm(p - p0) > 1e-9 or np.abs(R - R0).max() > 1e-9:
+                raise
+            q = q_guess.copy()
         self.path = path
         self.P = path.packed
         for hp in (self.hybrid, self._hp_transition, self._hp_ahead):
