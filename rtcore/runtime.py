@@ -224,6 +224,8 @@ class Runtime:
             self.link.carry_stream(stream)
         if self.link is not None and "move_l" in self.pipeline.command_specs():
             self.link.carry_target_pose()       # ROS 2 goal poses as move_l (docs/motion-server.md)
+        if self.link is not None and "jog" in self.pipeline.command_specs():
+            self.link.carry_twist_jog()         # MoveIt Servo's twists as jogs (docs/motion-server.md, "Jogging")
         sig = self.signals
         self.driver.bind(sig, measured=self.pipeline.plant is not None or self.driver.has_feedback)
         state = robot_state(self.driver, self.record.state_file if self.persist else None, self.target)

@@ -346,6 +346,16 @@ class ZenohLink:
         self.target_pose = TargetPoseInput(self.session, self.robot, self.offer_command, r2.domain, r2.distro,
                                            self.zid, r2.node)
 
+    def carry_twist_jog(self) -> None:
+        """Take ROS 2 TwistStamped jogs on /<robot>/delta_twist_cmds (MoveIt Servo's input) as jog
+        commands (drivers.zenoh.twist_jog), decoded in Zenoh's callback thread."""
+        from drivers.zenoh.ros2 import Ros2Settings
+        from drivers.zenoh.twist_jog import TwistJogInput
+
+        r2 = Ros2Settings.parse(self.settings.ros2) if self.settings.ros2 is not None else Ros2Settings()
+        self.twist_jog = TwistJogInput(self.session, self.robot, self.offer_command, r2.domain, r2.distro, self.zid,
+                                       r2.node, declare_node=getattr(self, "target_pose", None) is None)
+
     def offer_command(self, payload: bytes | None, origin: str, refused: str | None = None) -> None:
         """A command made here from another input (a ROS 2 goal pose), queued as a put's; with
         ``refused`` (the input could not be made a command) its rejection."""
@@ -360,6 +370,9 @@ class ZenohLink:
         self.commands.append((decoder(payload) if decoder is not None else payload, origin, None, None))
 
     def close(self) -> None:
+        if getattr(self, "twist_jog", None) is not None:
+            self.twist_jog.close()
+            self.twist_jog = None
         if getattr(self, "target_pose", None) is not None:
             self.target_pose.close()
             self.target_pose = None
