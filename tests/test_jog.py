@@ -247,11 +247,13 @@ def test_jog_to_the_workspace_edge_stops_short_of_it():
 
 def test_plain_sas_jog_through_the_singular_point():
     """The plain SAS (comau_smartsix_sas with a program): a move_l down to the singular point's
-    height, cut by a jog along -x at 0.4 m/s through it: on its line, within the limits, the
-    orientation deviation bounded. Catches a jog only the hybrid can run (the plain SAS's stops and
-    speed changes go through its transition bounds)."""
+    height, cut by a jog along -x at 0.4 m/s through it, slowed to 0.2 m/s past it: on its line,
+    within the limits, at each commanded speed, the orientation deviation bounded. Catches a jog
+    only the hybrid can run (the plain SAS's stops and speed changes go through its transition
+    bounds: without them its nominal time-law would leave the EBE no solution)."""
     a = [0.25, 0.83, 1.166726]
-    cfg = config("sas", program=[{"move_l": {"position": a}}], cmds=jogs(1.5, 2.8, [-0.4, 0.0, 0.0]))
+    cfg = config("sas", program=[{"move_l": {"position": a}}],
+                 cmds=jogs(1.5, 2.4, [-0.4, 0.0, 0.0]) + jogs(2.4, 2.8, [-0.2, 0.0, 0.0]))
     rec, rt = run(cfg, 3.3)
     check_sound(rec)
     segs = segments(rec)
@@ -262,6 +264,8 @@ def test_plain_sas_jog_through_the_singular_point():
     d = distance_to_line(P, start, start + np.array([-1.0, 0.0, 0.0]))
     assert d.max() <= ON_PATH
     assert np.linalg.norm(P - SINGULAR_POINT, axis=1).min() < 0.005
+    v = speeds(P, cfg.period)
+    assert abs(v[int(2.35 / cfg.period) - k0] - 0.4) < 1e-6 and abs(v[int(2.75 / cfg.period) - k0] - 0.2) < 1e-6
     dev = rt.pipeline.status()["sas"]["max_deviation_deg"]
     assert dev < 10.0
     print(f"plain SAS jog: off-line max {d.max() * 1e9:.3g} nm, closest to the singular point "
