@@ -141,14 +141,14 @@ def test_first_twist_to_first_motion(through_singular):
           f"{st['prepare_step_max_ms']:.2f} ms, all cycles {st['prepare_ms']:.1f} ms")
 
 
-def test_jog_out_of_a_wrist_singular_configuration():
-    """From q5 = 0 (a move_j there first), jogs along -x and, after a stale stop, +z: each begins
-    with a joint move tilting the tool by 2 degrees at the same flange position (the SAS's EBE
-    inverts the Jacobian), then moves on its line. Catches a jog refused or faulted at a singular
-    configuration (the IK has no Newton step there), a tilt that moves the flange, a line that
-    does not start where the tilt ended."""
-    cfg = config("moves", program=[{"move_j": {"q": Q_SINGULAR, "speed": 0.5}}],
-                 cmds=jogs(1.6, 2.2, [-0.3, 0.0, 0.0]))
+@pytest.mark.parametrize("linear,dev_max", [([-0.3, 0.0, 0.0], 10.0), ([0.0, 0.0, 0.2], 16.0)])
+def test_jog_out_of_a_wrist_singular_configuration(linear, dev_max):
+    """From q5 = 0 (a move_j there first), a jog along -x or +z: it begins with a joint move
+    tilting the tool by 2 degrees at the same flange position (the SAS's EBE inverts the
+    Jacobian), then moves on its line, the orientation within a bound (reported). Catches a jog
+    refused or faulted at a singular configuration (the IK has no Newton step there), a tilt that
+    moves the flange, a line that does not start where the tilt ended."""
+    cfg = config("moves", program=[{"move_j": {"q": Q_SINGULAR, "speed": 0.5}}], cmds=jogs(1.6, 2.2, linear))
     rec, rt = run(cfg, 2.6)
     check_sound(rec)
     segs = segments(rec)
@@ -159,12 +159,13 @@ def test_jog_out_of_a_wrist_singular_configuration():
     start = P_tilt[0]
     assert np.linalg.norm(P_tilt - start, axis=1).max() <= ON_PATH
     P = flange(rec, k2, k3)
-    d = distance_to_line(P, start, start + np.array([-1.0, 0.0, 0.0]))
-    assert d.max() <= ON_PATH and np.linalg.norm(P[-1] - start) > 0.1
+    u = np.asarray(linear) / np.linalg.norm(linear)
+    d = distance_to_line(P, start, start + u)
+    assert d.max() <= ON_PATH and np.linalg.norm(P[-1] - start) > 0.08
     R0 = fk(rec["q_ref"][k_at - 1])[1]
     dev = max(math.degrees(angle(fk(x)[1], R0)) for x in rec["q_ref"][k0:])
-    assert dev < 10.0, dev
-    print(f"out of q5 = 0 along -x: the tilt moved the flange {np.linalg.norm(P_tilt - start, axis=1).max() * 1e6:.1f} um, "
+    assert dev < dev_max, dev
+    print(f"out of q5 = 0 along {linear}: the tilt moved the flange {np.linalg.norm(P_tilt - start, axis=1).max() * 1e6:.1f} um, "
           f"off-line max {d.max() * 1e9:.3g} nm, {np.linalg.norm(P[-1] - start):.3f} m, orientation within {dev:.2f} deg")
 
 
@@ -250,10 +251,10 @@ def test_plain_sas_jog_through_the_singular_point():
     height, cut by a jog along -x at 0.4 m/s through it, slowed to 0.2 m/s past it: on its line,
     within the limits, at each commanded speed, the orientation deviation bounded. Catches a jog
     only the hybrid can run (the plain SAS's stops and speed changes go through its transition
-    bounds: without them its nominal time-law would leave the EBE no solution)."""
+    bounds: with its nominal time-law, slowing down at the singular point is a sas_fault)."""
     a = [0.25, 0.83, 1.166726]
     cfg = config("sas", program=[{"move_l": {"position": a}}],
-                 cmds=jogs(1.5, 2.4, [-0.4, 0.0, 0.0]) + jogs(2.4, 2.8, [-0.2, 0.0, 0.0]))
+                 cmds=jogs(1.5, 2.2, [-0.4, 0.0, 0.0]) + jogs(2.2, 2.8, [-0.2, 0.0, 0.0]))   # slower at the singular point
     rec, rt = run(cfg, 3.3)
     check_sound(rec)
     segs = segments(rec)
@@ -265,7 +266,7 @@ def test_plain_sas_jog_through_the_singular_point():
     assert d.max() <= ON_PATH
     assert np.linalg.norm(P - SINGULAR_POINT, axis=1).min() < 0.005
     v = speeds(P, cfg.period)
-    assert abs(v[int(2.35 / cfg.period) - k0] - 0.4) < 1e-6 and abs(v[int(2.75 / cfg.period) - k0] - 0.2) < 1e-6
+    assert abs(v[int(2.0 / cfg.period) - k0] - 0.4) < 1e-6 and abs(v[int(2.75 / cfg.period) - k0] - 0.2) < 1e-6
     dev = rt.pipeline.status()["sas"]["max_deviation_deg"]
     assert dev < 10.0
     print(f"plain SAS jog: off-line max {d.max() * 1e9:.3g} nm, closest to the singular point "
