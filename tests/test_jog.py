@@ -128,14 +128,14 @@ def test_stale_jog_stops_on_the_line_with_its_event(through_singular):
 
 def test_first_twist_to_first_motion(through_singular):
     """The latency from the first jog command to the first motion: the line's reach check over
-    the cycles (planners.moves.jog.CHUNK samples a cycle), reported; under 0.1 s (a jog shorter
-    than its own timeout would never move). Catches a check that runs at once (one long cycle) —
-    the status's longest step — or one that never ends."""
+    the cycles (planners.moves.jog.CHUNK samples a cycle, 2 cm apart), reported; under 40 ms for
+    the 1 m line (the stale timeout is 0.1 s). Catches a check at the 5 mm spacing all along (52
+    ms) or one that never ends."""
     cfg, rec, rt = through_singular
     first = min(e["k"] for e in rec["events"] if e["type"] == "command_accepted")
     moving = int(np.flatnonzero(np.abs(rec["qd_ref"]).max(axis=1) > 0)[0])
     latency = (moving - first) * cfg.period
-    assert 0 < latency < 0.1, latency
+    assert 0 < latency < 0.04, latency
     st = rt.pipeline.status()["sas"]["program"]
     print(f"first twist to first motion: {latency * 1e3:.0f} ms; the check's longest cycle share "
           f"{st['prepare_step_max_ms']:.2f} ms, all cycles {st['prepare_ms']:.1f} ms")
@@ -311,13 +311,17 @@ def test_rejected_jogs_and_the_loop_keeps_its_period():
 
 
 def test_zero_twist_stops_without_the_stale_event():
-    """A zero twist is a stop: the jog rests on its line at once, no jog_stale."""
+    """A zero twist is a stop: the flange rests on its line within 50 ms (a stop from 0.2 m/s),
+    the segment is cut there, no jog_stale. Catches a zero twist taken as a jog to nowhere (a
+    refusal while the old jog runs on to its stale stop 0.1 s later)."""
     cmds = jogs(0.1, 0.5, [-0.2, 0.0, 0.0]) + [(0.5, {"type": "jog", "linear": [0.0, 0.0, 0.0]})]
     cfg = config("moves", program=[], cmds=cmds)
     rec, _ = run(cfg, 0.8)
     check_sound(rec)
     assert not jog_events(rec, "jog_stale")
     done = jog_events(rec, "segment_done")
-    assert len(done) == 1 and done[0]["cut"] is True and done[0]["k"] - int(0.5 / cfg.period) < 0.05 / cfg.period
+    assert len(done) == 1 and done[0]["cut"] is True
     P = flange(rec)
     assert distance_to_line(P, START, START + np.array([-1.0, 0.0, 0.0])).max() <= ON_PATH
+    k = int(round((0.5 + 0.05) / cfg.period))         # the flange at rest 50 ms after the zero twist
+    assert np.linalg.norm(P[k:] - P[-1], axis=1).max() < 1e-9 and np.linalg.norm(P[-1] - START) > 0.05

@@ -12,9 +12,10 @@ within ``SAME_DEG``, the same turn per metre), changes its speed on the fly, rep
 line (rest on the path, then the new line), and brings it to rest on its line when no command came
 for ``timeout`` (event ``jog_stale``).
 
-The reach check is the march of planners.moves.reach, coarser (``DS``) and cheaper: warm-started
-IK only (a cold start costs ~2 ms, a cycle's budget), a wrist sign change between two samples taken
-as a singular crossing (at 5 mm a sample may step over the singular stretch).
+The reach check is the march of planners.moves.reach, coarser and cheaper: 2 cm steps, 5 mm where a
+longer one fails (near the singular point, the workspace's edge, a joint's range), warm-started IK
+only (a cold start costs ~2 ms, a cycle's budget), a wrist sign change between two samples taken
+as a singular crossing (a step may go over the singular stretch).
 """
 from __future__ import annotations
 
@@ -34,7 +35,8 @@ from rtcore.contracts.params import mapping, number, unknown_keys
 #: MoveIt Servo's incoming_command_timeout default (s)
 TIMEOUT = 0.1
 MAX_LENGTH = 1.0         # m: the longest line one jog prepares (it goes on with a new line after)
-DS = 5e-3                # m between the reach check's samples
+DS = 5e-3                # m between the reach check's samples where a longer step failed
+DS_FAR = 0.02            # m between them elsewhere (warm-started Newton converges from 2 cm away)
 CHUNK = 8                # samples a cycle (~0.04 ms each on the Comau model)
 MARGIN = 0.01            # m kept before the first sample that fails (>= DS: the failure is between samples)
 MIN_LENGTH = 1e-3        # m: a shorter line is refused (at the workspace's edge)
@@ -99,45 +101,58 @@ def jog_line(move: Move, p0: np.ndarray, R0: np.ndarray, length: float) -> Path:
 
 
 def reach_steps(kin, move: Move, p0, R0, q0, position_limits, max_length: float, ds: float = DS,
-                chunk: int = CHUNK):
+                ds_far: float = DS_FAR, chunk: int = CHUNK):
     """The jog's line as far as it is reachable (a generator: it yields every ``chunk`` samples);
     returns (the Path, q at its end, the arc lengths of its singular crossings). MoveRefused when
-    less than MIN_LENGTH is reachable."""
+    less than MIN_LENGTH is reachable. Samples ``ds_far`` apart; where one fails, again from the
+    last good one ``ds`` apart (the failure is then placed within ``ds``; MARGIN >= ds), and
+    ``ds`` apart through a singular stretch."""
     lo, hi = (kin.lower, kin.upper) if position_limits is None else position_limits
     w = float(np.linalg.norm(move.angular))
     length = max_length if w == 0.0 else min(max_length, MAX_TURN * move.speed / w)
     full = jog_line(move, p0, R0, length)
-    n = max(2, int(math.ceil(length / ds)))
     q = np.asarray(q0, dtype=float)
-    qs, ss, crossings = [], [], []
+    qs, ss, crossings = [q], [0.0], []
     end, why = length, None
-    gap, q_before = False, None
-    for i, s in enumerate(np.linspace(0.0, length, n + 1)):
-        if chunk and i % chunk == chunk - 1:
+    gap, q_before = _condition(kin, q) > SINGULAR_CONDITION, None
+    if gap:
+        crossings, q_before = [0.0], q.copy()      # from a singular configuration
+    s, step, tried = 0.0, ds_far, 0
+    yield None            # the setup (the line, the start's condition) in a cycle of its own
+    while s < length:
+        tried += 1
+        if chunk and tried % chunk == 0:
             yield None
-        p, R, *_ = full.evaluate(s)
+        s_new = min(s + step, length)
+        p, R, *_ = full.evaluate(s_new)
         q_new = _warm(kin.ik, p, R, q)
         singular = q_new is None or _condition(kin, q_new) > SINGULAR_CONDITION
         if q_new is None:
             q_new = _warm(lambda p, R, q: _tilted(kin.ik, p, R, q), p, R, q)     # the SAS tilts the tool there
+        failed = None
         if q_new is None:
-            end, why = s - MARGIN, f"the workspace ends near s = {s:.3f} m"
+            failed = f"the workspace ends near s = {s_new:.3f} m"
+        elif not crossings and not singular and q[WRIST] * q_new[WRIST] >= 0.0:
+            bad = np.flatnonzero((q_new < lo) | (q_new > hi))
+            if bad.size:
+                failed = f"joint {int(bad[0]) + 1} leaves its range near s = {s_new:.3f} m"
+        if failed is not None:
+            if step > ds:
+                step = ds             # where a long step fails, the short ones find the point
+                continue
+            end, why = s_new - MARGIN, failed
             break
-        if i and q[WRIST] * q_new[WRIST] < 0.0:
+        if q[WRIST] * q_new[WRIST] < 0.0:
             singular = True                      # stepped over the singular stretch
         if singular and not gap:
             if not crossings:
                 q_before = q.copy()
-            crossings.append(float(s))
+            crossings.append(float(s_new))
         gap = singular
-        if not crossings:
-            bad = np.flatnonzero((q_new < lo) | (q_new > hi))
-            if bad.size:
-                end, why = s - MARGIN, f"joint {int(bad[0]) + 1} leaves its range near s = {s:.3f} m"
-                break
-        q = q_new
+        q, s = q_new, s_new
         qs.append(q)
-        ss.append(float(s))
+        ss.append(s)
+        step = ds if singular else ds_far
     # the line must not end in a singular stretch: back to before it
     crossings = [c for c in crossings if c < end]
     while end >= MIN_LENGTH and _singular_near(kin, full, end, qs, ss):

@@ -428,7 +428,14 @@ class SASBlock(Block):
         # a segment starts with the orientation modifier at rest too (the path starts from the pose
         # reached; SAS.set_path sets Φ̇ = 0)
         if prog.current is None and prog.queue and self.stopping is None and self._still():
-            self._start_segment(prog.start_next())
+            seg = prog.start_next()
+            self._start_segment(seg)
+            if seg.kind == JOG and not self._joint.active:
+                # at rest: this cycle re-plans (SAS.set_path), the next one takes the first step on
+                # the line (the two together took 1-2.4 ms, a 2 ms cycle's budget)
+                self._qd[:] = 0.0
+                self._qdd[:] = 0.0
+                return True
         if self._joint.active:
             self._joint.step(self._q, self._qd, self._qdd)
             self._flags[0] = float(FLAG_STOPPING) if self.stopping is not None else 0.0
