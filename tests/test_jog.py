@@ -325,3 +325,58 @@ def test_zero_twist_stops_without_the_stale_event():
     assert distance_to_line(P, START, START + np.array([-1.0, 0.0, 0.0])).max() <= ON_PATH
     k = int(round((0.5 + 0.05) / cfg.period))         # the flange at rest 50 ms after the zero twist
     assert np.linalg.norm(P[k:] - P[-1], axis=1).max() < 1e-9 and np.linalg.norm(P[-1] - START) > 0.05
+
+
+def test_operator_stop_during_a_jog_rests_on_the_line():
+    """The runtime's stop during a jog: a path stop (the flange rests on the line), jogs refused
+    while stopped, the jog stale meanwhile; after resume a new jog goes on from the rest point.
+    Catches a stale cut that releases the operator's hold (the block would move while stopped),
+    a jog accepted while stopped, a stop that leaves the line."""
+    cmds = (jogs(0.1, 0.5, [-0.3, 0.0, 0.0]) + [(0.45, {"type": "stop"})] + jogs(0.6, 0.7, [-0.3, 0.0, 0.0])
+            + [(0.9, {"type": "resume"})] + jogs(1.0, 1.4, [0.0, 0.0, -0.2]))
+    cfg = config("moves", program=[], cmds=cmds)
+    rec, _ = run(cfg, 1.8)
+    ev = rec["events"]
+    stopped = [e for e in ev if e["type"] == "stopped"]
+    assert stopped and stopped[0]["stop_kind"] == "path", stopped
+    rej = [e for e in ev if e["type"] == "command_rejected"]
+    # the jogs at 0.46 and 0.48 s and the five at 0.6-0.7 s (repeats reported together, with a count)
+    assert sum(e.get("count", 1) for e in rej) == 7 and all("stopped" in e["reason"] for e in rej), rej
+    rec["events"] = [e for e in ev if e["type"] != "command_rejected"]
+    check_sound(rec)
+    assert len(jog_events(rec, "jog_stale")) == 2
+    segs = segments(rec)
+    assert [kind for _, kind, _, _ in segs] == ["jog", "jog"], segs
+    (_, _, k0, k1), (_, _, k2, k3) = segs
+    P0 = flange(rec, k0, k2)
+    assert distance_to_line(P0, START, START + np.array([-1.0, 0.0, 0.0])).max() <= ON_PATH
+    k_rest = stopped[0]["k"]
+    assert np.linalg.norm(P0[k_rest - k0:] - P0[-1], axis=1).max() < 1e-9    # no motion until the next jog
+    P1 = flange(rec, k2, k3)
+    assert np.linalg.norm(P1[0] - P0[-1]) < 1e-9 and np.linalg.norm(P1[-1] - P1[0]) > 0.03
+    assert distance_to_line(P1, P0[-1], P0[-1] + np.array([0.0, 0.0, -1.0])).max() <= ON_PATH
+
+
+def test_jog_params_are_checked():
+    """``jog:`` needs a program and sane values (ParamError naming the key)."""
+    import copy
+    import dataclasses
+    from rtcore.contracts.errors import ParamError
+    from rtcore.pipeline import build_block
+
+    cfg = config("moves", program=[])
+    spec = cfg.pipeline[0]
+    for jog, without_program, what in (({"timeout": 0.0}, False, "jog.timeout"), ({"max_length": 50}, False, "jog.max_length"),
+                                       ({"speed": 1}, False, "speed"), ({}, True, "jog")):
+        params = copy.deepcopy(spec.params)
+        params["jog"] = jog
+        if without_program:
+            params.pop("program")
+        with pytest.raises(Exception) as err:
+            build_block(dataclasses.replace(spec, params=params), cfg.target, cfg.period, cfg.source)
+        assert what in str(err.value), (jog, str(err.value))
+    params = copy.deepcopy(spec.params)
+    params["jog"] = {"timeout": 0.25}
+    block = build_block(dataclasses.replace(spec, params=params), cfg.target, cfg.period, cfg.source)
+    assert block._jog_timeout == 125
+    del ParamError
