@@ -43,6 +43,15 @@ def jogs(t0, t1, linear, angular=None, rate=RATE, noise_deg=0.0, seed=0):
     return out
 
 
+def with_jog(cfg, **jog):
+    """The config with ``jog:`` params on its block."""
+    import dataclasses
+
+    block = cfg.pipeline[0]
+    params = dict(block.params, jog=jog)
+    return dataclasses.replace(cfg, pipeline=(dataclasses.replace(block, params=params),) + tuple(cfg.pipeline[1:]))
+
+
 def flange(rec, k0=0, k1=None):
     return np.array([fk(x)[0] for x in rec["q_ref"][k0:k1]])
 
@@ -198,10 +207,11 @@ def test_direction_change_and_a_noisy_stream():
 
 
 def test_angular_jog_turns_the_tool_about_the_base_axis():
-    """linear -0.2 m/s z with angular 0.5 rad/s about base z: the flange on its vertical line, the
-    tool turned about the base z axis by 0.5 rad/s times the time it moved (distance / 0.2 m/s).
-    Catches a twist taken in the tool frame, a wrong rate, a rotation not along the line."""
-    cfg = config("moves", program=[], cmds=jogs(0.1, 0.7, [0.0, 0.0, -0.2], [0.0, 0.0, 0.5]))
+    """With ``jog: {angular: true}``: linear -0.2 m/s z with angular 0.5 rad/s about base z: the
+    flange on its vertical line, the tool turned about the base z axis by 0.5 rad/s times the time
+    it moved (distance / 0.2 m/s). Catches a twist taken in the tool frame, a wrong rate, a
+    rotation not along the line."""
+    cfg = with_jog(config("moves", program=[], cmds=jogs(0.1, 0.7, [0.0, 0.0, -0.2], [0.0, 0.0, 0.5])), angular=True)
     rec, _ = run(cfg, 1.2)
     check_sound(rec)
     (_, kind, k0, k1), = segments(rec)
@@ -275,7 +285,8 @@ def test_plain_sas_jog_through_the_singular_point():
 
 def test_rejected_jogs_and_the_loop_keeps_its_period():
     """Refused with the reason, nothing moving, every cycle recorded: too fast (above the 0.4 m/s
-    longitudinal limit), NaN and 1e400, a rotation without a translation, a jog while stopped,
+    longitudinal limit), NaN and 1e400, a rotation without a translation, a turn where
+    jog.angular is off (the default), a jog while stopped,
     and (decoder) a pipeline without a program, a jog to a block without one. Catches a jog
     clipped or executed beyond the limit, a non-finite twist reaching the block, a block that
     jogs while stopped."""
@@ -283,6 +294,7 @@ def test_rejected_jogs_and_the_loop_keeps_its_period():
            (0.12, {"type": "jog", "linear": [0.0, 0.3, 0.3]}),          # |v| = 0.42 m/s
            (0.14, {"type": "jog", "linear": [0.0, 0.0, 0.0], "angular": [0.0, 0.0, 0.5]}),
            (0.16, {"type": "jog", "linear": [0.1, 0.0]}),
+           (0.18, {"type": "jog", "linear": [0.1, 0.0, 0.0], "angular": [0.0, 0.0, 0.1]}),   # jog.angular off
            (0.2, {"type": "stop"}), (0.3, {"type": "jog", "linear": [-0.1, 0.0, 0.0]}), (0.4, {"type": "resume"})]
     cfg = config("moves", program=[], cmds=bad)
     import dataclasses
@@ -293,7 +305,8 @@ def test_rejected_jogs_and_the_loop_keeps_its_period():
     rec, _ = run(cfg, 0.6)
     assert len(rec["q_ref"]) >= int(round(0.6 / cfg.period))      # every cycle ran, to the end
     reasons = [e["reason"] for e in jog_events(rec, "command_rejected")]
-    assert len(reasons) == 7, reasons
+    assert len(reasons) == 8, reasons
+    assert any("jog.angular: false" in r for r in reasons)
     assert sum("above the longitudinal velocity limit 0.4" in r for r in reasons) == 2
     assert sum("non-finite" in r or "not finite" in r for r in reasons) == 2
     assert any("rotation without a translation" in r for r in reasons)
@@ -367,7 +380,8 @@ def test_jog_params_are_checked():
     cfg = config("moves", program=[])
     spec = cfg.pipeline[0]
     for jog, without_program, what in (({"timeout": 0.0}, False, "jog.timeout"), ({"max_length": 50}, False, "jog.max_length"),
-                                       ({"speed": 1}, False, "speed"), ({}, True, "jog")):
+                                       ({"angular": 1}, False, "jog.angular"), ({"speed": 1}, False, "speed"),
+                                       ({}, True, "jog")):
         params = copy.deepcopy(spec.params)
         params["jog"] = jog
         if without_program:
@@ -380,3 +394,33 @@ def test_jog_params_are_checked():
     block = build_block(dataclasses.replace(spec, params=params), cfg.target, cfg.period, cfg.source)
     assert block._jog_timeout == 125
     del ParamError
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_random_jog_streams_stay_on_their_lines(seed):
+    """Random twists (direction, 0.05-0.4 m/s, 0.1-0.8 s each, half of them followed by up to
+    0.4 s of silence) for 4 s: every jog segment on its own line within 0.1 mm, every sample
+    within the limits, no fault, no joint-space stop (58 such runs clean while building this; with
+    turns about one in ten was not: jog.angular is off by default). Catches any sequence of
+    replace, refresh, stale and line-end the block mishandles (a segment from the wrong pose, a
+    cut off its line, a velocity step at a boundary)."""
+    rng = np.random.default_rng(seed)
+    t, cmds = 0.1, []
+    while t < 4.0:
+        d = rng.normal(size=3)
+        v = d / np.linalg.norm(d) * rng.uniform(0.05, 0.4)
+        dur = rng.uniform(0.1, 0.8)
+        cmds += jogs(t, t + dur, list(v))
+        t += dur + (rng.uniform(0.0, 0.4) if rng.uniform() < 0.5 else 0.0)
+    cfg = config("moves", program=[], cmds=cmds)
+    rec, _ = run(cfg, 4.6)
+    check_sound(rec)
+    segs = segments(rec)
+    assert len(segs) >= 4
+    for (i, kind, k0, k1) in segs:
+        assert kind == "jog"
+        P = flange(rec, k0, k1)
+        if np.linalg.norm(P[-1] - P[0]) < 1e-6:
+            continue
+        u = (P[-1] - P[0]) / np.linalg.norm(P[-1] - P[0])
+        assert distance_to_line(P, P[0], P[0] + u).max() <= ON_PATH, i

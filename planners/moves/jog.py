@@ -30,7 +30,7 @@ from planners.moves.spec import Move
 from planners.paths.cartesian import Line, Path
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
-from rtcore.contracts.params import mapping, number, unknown_keys
+from rtcore.contracts.params import boolean, mapping, number, unknown_keys
 
 #: MoveIt Servo's incoming_command_timeout default (s)
 TIMEOUT = 0.1
@@ -55,20 +55,26 @@ JOG_STALE = EventType("jog_stale", "no jog command for the block's jog.timeout: 
 
 @dataclass(frozen=True)
 class JogParams:
+    """The block's ``jog:`` section. ``angular``: whether a jog may turn the tool (off by default:
+    in a fuzz of random twists with a turn, about one run in ten ends in a guard's joint-space stop,
+    the SAS's orientation modifier and the line's re-orientation together near the wrist's range
+    or the SD alarm's region; without a turn none in 58, tests/test_jog.py and docs/motion-server.md)."""
+
     timeout: float = TIMEOUT
     max_length: float = MAX_LENGTH
+    angular: bool = False
 
     @classmethod
     def from_config(cls, spec) -> "JogParams":
         spec = mapping(spec, "jog")
-        unknown_keys(spec, {"timeout", "max_length"}, "jog")
+        unknown_keys(spec, {"timeout", "max_length", "angular"}, "jog")
         t = number(spec.get("timeout", TIMEOUT), "jog.timeout")
         L = number(spec.get("max_length", MAX_LENGTH), "jog.max_length")
         if not 0.0 < t <= 10.0:
             raise ParamError("jog.timeout", f"{t}: expected a time in (0, 10] s")
         if not 0.01 <= L <= 10.0:
             raise ParamError("jog.max_length", f"{L}: expected a length in [0.01, 10] m")
-        return cls(t, L)
+        return cls(t, L, boolean(spec.get("angular", False), "jog.angular"))
 
 
 def turn_per_metre(move: Move) -> np.ndarray:

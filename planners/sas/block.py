@@ -451,6 +451,9 @@ class SASBlock(Block):
             return f"jog: the block is stopped ({self.stopping}): send resume first"
         if move.speed > self._v_config * (1 + 1e-12):
             return (f"jog: speed {move.speed:g} m/s above the longitudinal velocity limit {self._v_config:g} m/s")
+        if np.any(move.angular != 0.0) and not self._jog_params.angular:
+            return ("jog: angular: this block does not turn the tool while jogging (jog.angular: false); "
+                    "send linear only, re-orient with a move")
         jog = self._jog
         if move.speed == 0.0:
             if jog is not None:
