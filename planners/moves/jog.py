@@ -56,7 +56,7 @@ JOG_STALE = EventType("jog_stale", "no jog command for the block's jog.timeout: 
 @dataclass(frozen=True)
 class JogParams:
     """The block's ``jog:`` section. ``angular``: whether a jog may turn the tool (off by default:
-    in a fuzz of random twists with a turn, about one run in ten ends in a guard's joint-space stop,
+    in a fuzz of random twists with a turn, 3-5 runs in 30 ended in a guard's joint-space stop,
     the SAS's orientation modifier and the line's re-orientation together near the wrist's range
     or the SD alarm's region; without a turn none in 58, tests/test_jog.py and docs/motion-server.md)."""
 
