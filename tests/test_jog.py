@@ -150,31 +150,36 @@ def test_first_twist_to_first_motion(through_singular):
           f"{st['prepare_step_max_ms']:.2f} ms, all cycles {st['prepare_ms']:.1f} ms")
 
 
-@pytest.mark.parametrize("linear,dev_max", [([-0.3, 0.0, 0.0], 10.0), ([0.0, 0.0, 0.2], 16.0)])
+@pytest.mark.parametrize("linear,dev_max", [([-0.3, 0.0, 0.0], 10.0), ([0.0, 0.0, 0.2], 12.0),
+                                            ([0.0, 0.2, 0.0], 18.0)])
 def test_jog_out_of_a_wrist_singular_configuration(linear, dev_max):
-    """From q5 = 0 (a move_j there first), a jog along -x or +z: it begins with a joint move
-    tilting the tool by 2 degrees at the same flange position (the SAS's EBE inverts the
-    Jacobian), then moves on its line, the orientation within a bound (reported). Catches a jog
-    refused or faulted at a singular configuration (the IK has no Newton step there), a tilt that
-    moves the flange, a line that does not start where the tilt ended."""
+    """From q5 = 0 (a move_j there first), a jog along -x, +z or +y (along the wrist axis, the line
+    on the singular locus): it begins with two joint moves tilting the tool by 2 degrees each at
+    the same flange position (the SAS's EBE inverts the Jacobian), then moves on its line, the
+    orientation within a bound (reported). Catches a jog refused or faulted at a singular
+    configuration (the IK has no Newton step there), a tilt that moves the flange (one straight
+    joint-space move of 4 degrees: 65 um), too small a tilt (2 degrees: +y faulted 0.1 m on), a line
+    that does not start where the tilt ended."""
     cfg = config("moves", program=[{"move_j": {"q": Q_SINGULAR, "speed": 0.5}}], cmds=jogs(1.6, 2.2, linear))
     rec, rt = run(cfg, 2.6)
     check_sound(rec)
     segs = segments(rec)
-    assert [kind for _, kind, _, _ in segs] == ["move_j", "move_j", "jog"], segs
-    (_, _, _, k_at), (_, _, k0, k1), (_, _, k2, k3) = segs
+    assert [kind for _, kind, _, _ in segs] == ["move_j", "move_j", "move_j", "jog"], segs
+    (_, _, _, k_at), (_, _, k0, _), (_, _, _, k1), (_, _, k2, k3) = segs
     assert abs(rec["q_ref"][k_at - 1][4]) < 1e-12     # at the singular configuration
     P_tilt = flange(rec, k0, k1)
     start = P_tilt[0]
-    assert np.linalg.norm(P_tilt - start, axis=1).max() <= ON_PATH
+    tilt_off = np.linalg.norm(P_tilt - start, axis=1).max()
+    assert tilt_off <= 0.25 * ON_PATH, tilt_off
     P = flange(rec, k2, k3)
+    assert np.linalg.norm(P[0] - start) < 1e-7        # (the move_j reached q5 = 0 within 9 nm of the pose)
     u = np.asarray(linear) / np.linalg.norm(linear)
     d = distance_to_line(P, start, start + u)
     assert d.max() <= ON_PATH and np.linalg.norm(P[-1] - start) > 0.08
     R0 = fk(rec["q_ref"][k_at - 1])[1]
     dev = max(math.degrees(angle(fk(x)[1], R0)) for x in rec["q_ref"][k0:])
     assert dev < dev_max, dev
-    print(f"out of q5 = 0 along {linear}: the tilt moved the flange {np.linalg.norm(P_tilt - start, axis=1).max() * 1e6:.1f} um, "
+    print(f"out of q5 = 0 along {linear}: the tilt moved the flange {tilt_off * 1e6:.1f} um, "
           f"off-line max {d.max() * 1e9:.3g} nm, {np.linalg.norm(P[-1] - start):.3f} m, orientation within {dev:.2f} deg")
 
 

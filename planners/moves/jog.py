@@ -45,7 +45,8 @@ SAME_TURN = 0.05         # rad/m: ... and its turn per metre within this
 MAX_TURN = math.pi / 2   # rad of re-orientation along one line
 WRIST = 4                # the wrist joint whose sign change is a singular crossing (spherical wrist)
 NUDGE = 0.02             # rad: the wrist's seed off its singular configuration (_warm)
-TILT_DEG = 2.0           # a jog from a singular configuration first tilts the tool by this (wrist_off)
+TILT_DEG = 4.0           # a jog from a singular configuration first tilts the tool by this (wrist_off;
+                         # at 2 degrees a jog along the wrist axis, +y here, faulted 0.1 m on)
 
 JOG_STALE = EventType("jog_stale", "no jog command for the block's jog.timeout: the jog is brought to rest on its "
                       "line (moving: true) or dropped before it started", "block, index, id, moving",
@@ -193,22 +194,30 @@ def singular_start(kin, q) -> bool:
     return _condition(kin, q) > SINGULAR_CONDITION / 10
 
 
-def wrist_off(kin, q0, position_limits=None, angle: float = math.radians(TILT_DEG)) -> np.ndarray:
-    """The configuration at the same flange position with the tool tilted by ``angle`` (about the
-    base axis that moves the wrist farthest off q5 = 0 for the least joint motion): the joint move
-    a jog out of a singular configuration starts with (a straight line in joint space between two
-    IK solutions of one position: the flange stays within micrometres of it). MoveRefused if none."""
+def wrist_off(kin, q0, position_limits=None, angle: float = math.radians(TILT_DEG), pieces: int = 2) -> list:
+    """Configurations at the same flange position with the tool tilted by angle / pieces, ...,
+    ``angle`` about a base axis (the one whose straight joint-space lines between them keep the
+    flange nearest p0, the wrist at least angle / 2 off q5 = 0): the joint moves a jog out of a
+    singular configuration starts with (the flange within micrometres of p0: the deviation of a
+    straight joint-space line between two IK solutions of one position grows with the square of
+    the turn). MoveRefused if none."""
     lo, hi = (kin.lower, kin.upper) if position_limits is None else position_limits
     p0, R0 = kin.fk(q0)
     best, best_cost = None, math.inf
     for axis in np.eye(3):
         for sign in (1.0, -1.0):
-            q = _warm(kin.ik, p0, _rotation(sign * angle * axis) @ R0, q0)
-            if q is None or np.any(q < lo) or np.any(q > hi) or abs(q[WRIST]) < 0.5 * angle:
+            qs, q = [], q0
+            for i in range(1, pieces + 1):
+                q = _warm(kin.ik, p0, _rotation(sign * angle * i / pieces * axis) @ R0, q)
+                if q is None or np.any(q < lo) or np.any(q > hi):
+                    break
+                qs.append(q)
+            if len(qs) < pieces or abs(qs[-1][WRIST]) < 0.5 * angle:
                 continue
-            cost = float(np.abs(q - q0).max())
+            cost = max(float(np.linalg.norm(kin.fk(a + t * (b - a))[0] - p0))
+                       for a, b in zip([q0, *qs[:-1]], qs) for t in (0.25, 0.5, 0.75))
             if cost < best_cost:
-                best, best_cost = q, cost
+                best, best_cost = qs, cost
     if best is None:
         raise MoveRefused(f"jog refused: at a singular configuration and no tilt of the tool by {math.degrees(angle):g} "
                           "degrees takes the wrist off it within the joint range")

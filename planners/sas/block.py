@@ -360,15 +360,15 @@ class SASBlock(Block):
 
     def _prepare_jog(self, move: Move, index: int, q0: np.ndarray):
         """The jog's line (planners.moves.jog); from a singular configuration (the SAS's EBE needs
-        the Jacobian's inverse) a joint move tilting the tool by 2 degrees first, the line a
-        segment of its own after it."""
+        the Jacobian's inverse) joint moves tilting the tool by 4 degrees first (two of 2 degrees),
+        each a segment of its own, then the line."""
         kin = self.sas.kin
         first = []
         if jogging.singular_start(kin, q0):
-            q_off = jogging.wrist_off(kin, q0, self._position_limits)
-            first = [Segment(index, Move("move_j", q=q_off, id=move.id), q_start=q0, q_end=q_off, speed=1.0)]
-            index = self.program.submit_index()
-            q0 = q_off
+            for q_off in jogging.wrist_off(kin, q0, self._position_limits):
+                first.append(Segment(index, Move("move_j", q=q_off, id=move.id), q_start=q0, q_end=q_off, speed=1.0))
+                index = self.program.submit_index()
+                q0 = q_off
         p0, R0 = kin.fk(q0)
         path, q1, crossings = yield from jogging.reach_steps(kin, move, p0, R0, q0, self._position_limits,
                                                              self._jog_params.max_length)
