@@ -3,7 +3,7 @@ serialized here with rosbags (CDR) and put on the rmw_zenoh data key from a Zeno
 test's, jogs a daemon running the hybrid SAS + TSS (comau_smartsix_moves with an empty program):
 the ROS 2 graph shows the subscription, a 50 Hz stream along -x for 0.6 s moves the flange on that
 line at the commanded speed and, when it stops, the jog goes stale and rests on the line; a
-payload that is no TwistStamped is rejected with the reason."""
+payload that is no TwistStamped and a twist with a NaN are rejected with the reason."""
 from __future__ import annotations
 
 import signal
@@ -76,6 +76,7 @@ def test_a_twist_stream_jogs_the_hybrid_over_rmw_zenoh(tmp_path, zenoh_peer):
             op.put(key, payload)
         time.sleep(1.0)
         op.put(key, b"not cdr")
+        op.put(key, bytes(ts.serialize_cdr(_twist(ts, (float("nan"), 0.0, 0.0)), TWIST)))
         time.sleep(0.3)
     finally:
         proc.send_signal(signal.SIGINT)
@@ -86,7 +87,8 @@ def test_a_twist_stream_jogs_the_hybrid_over_rmw_zenoh(tmp_path, zenoh_peer):
     acc = [e for e in ev if e["type"] == "command_accepted"]
     assert len(acc) >= 25 and all(e["command"] == "jog" and e["origin"] == "ros2 delta_twist_cmds" for e in acc)
     rej = [e for e in ev if e["type"] == "command_rejected"]
-    assert len(rej) == 1 and rej[0]["origin"] == "ros2 delta_twist_cmds" and "not a TwistStamped" in rej[0]["reason"]
+    assert len(rej) == 2 and all(e["origin"] == "ros2 delta_twist_cmds" for e in rej), rej
+    assert "not a TwistStamped" in rej[0]["reason"] and "non-finite" in rej[1]["reason"], rej
     stale = [e for e in ev if e["type"] == "jog_stale"]
     done = [e for e in ev if e["type"] == "segment_done"]
     assert len(stale) == 1 and stale[0]["moving"] and [d["cut"] for d in done] == [True], (stale, done)
