@@ -119,8 +119,28 @@ class Program:
         self.submit(move)
         return None
 
+    def abandon(self) -> bool:
+        """Drop the moves not started and bring the running one to rest on its path (the block's
+        cut), with nothing after it (a stale or stopped jog); True if one is running."""
+        self.pending.clear()
+        self.queue.clear()
+        self._job = None
+        self._job_move = None
+        self.cutting = self.current is not None
+        return self.cutting
+
+    def waiting(self, index: int) -> bool:
+        """Whether the move ``index`` is still pending, being prepared or prepared (not started)."""
+        return (any(i == index for i, _ in self.pending) or any(s.index == index for s in self.queue)
+                or (self._job is not None and self._job_move[0] == index))
+
     def busy(self) -> bool:
         return self._job is not None or bool(self.pending)
+
+    def submit_index(self) -> int:
+        """An index for a segment a preparation adds (a jog's line after its wrist_off move)."""
+        self.count += 1
+        return self.count - 1
 
     def submit(self, move: Move) -> int:
         """Queue ``move`` for its preparation (``work``); its index."""
@@ -168,11 +188,12 @@ class Program:
         try:
             next(self._job)
         except StopIteration as done:
-            seg = done.value
-            self.queue.append(seg)
+            segs = done.value if isinstance(done.value, list) else [done.value]   # a jog's wrist_off + line
+            self.queue.extend(segs)
             self._job = None
             self._job_s += time.perf_counter() - t0
-            seg.prepare_s = self.last_prepare_s = self._job_s
+            for seg in segs:
+                seg.prepare_s = self.last_prepare_s = self._job_s
         except MoveRefused as exc:
             index, move = self._job_move
             self._job = None
