@@ -10,8 +10,9 @@ the base frame (``header.frame_id`` is not interpreted); the quaternion is norma
 """
 from __future__ import annotations
 
-import json
 import math
+
+from drivers.zenoh.command_topic import CommandTopic
 
 POSE = "geometry_msgs/msg/PoseStamped"
 POSE_DDS = "geometry_msgs::msg::dds_::PoseStamped_"
@@ -32,36 +33,10 @@ def pose_command(msg) -> dict:
     return {"type": "move_l", "position": [float(p.x), float(p.y), float(p.z)], "orientation": R, "replace": True}
 
 
-class TargetPoseInput:
-    """The subscriber (any type hash: Humble's and Jazzy's publishers) and its rmw_zenoh graph
-    entry (a subscription of node ``/<robot>/<node>``); ``offer(payload, origin, refused=None)``
-    queues a command (or, with ``refused``, its rejection)."""
+class TargetPoseInput(CommandTopic):
+    """PoseStamped goals as move_l commands (drivers.zenoh.command_topic)."""
 
-    def __init__(self, session, robot: str, offer, domain: int = 0, distro: str = "jazzy", zid: str = "",
-                 node: str = "rtcore"):
-        from drivers.zenoh.ros2 import FIRST_ENTITY_ID, NO_TYPE_HASH, node_token, typestore
-        from drivers.zenoh.setpoints import subscription_token
+    TOPIC, TYPE, DDS, ENTITY, ORIGIN = "target_pose", POSE, POSE_DDS, 20, ORIGIN
 
-        self._ts = typestore(distro)
-        self._offer = offer
-        self.key = f"{domain}/{robot}/target_pose/{POSE_DDS}/*"
-        self._sub = session.declare_subscriber(self.key, self._on_pose)
-        thash = NO_TYPE_HASH if distro == "humble" else self._ts.hash_rihs01(POSE)
-        self._tokens = [session.liveliness().declare_token(node_token(domain, zid, f"/{robot}", node)),
-                        session.liveliness().declare_token(subscription_token(
-                            domain, zid, FIRST_ENTITY_ID + 20, robot, node, "target_pose", POSE_DDS, thash))]
-
-    def _on_pose(self, sample) -> None:
-        try:
-            cmd = pose_command(self._ts.deserialize_cdr(sample.payload.to_bytes(), POSE))
-        except Exception as exc:  # noqa: BLE001 - any decoding failure is the sender's
-            self._offer(None, ORIGIN, f"not a PoseStamped: {str(exc)[:120]}")   # a command_rejected event
-            return
-        self._offer(json.dumps(cmd).encode(), ORIGIN)
-
-    def close(self) -> None:
-        for s in [*self._tokens, self._sub]:
-            try:
-                s.undeclare()
-            except Exception:  # noqa: BLE001 - closing anyway
-                pass
+    def command(self, msg) -> dict:
+        return pose_command(msg)

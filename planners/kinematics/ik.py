@@ -46,19 +46,25 @@ def ik_newton(geo, p_des, R_des, q, max_iter, w):
 
 
 @kernel
+def _residual(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, Rw, pw, RT, pT, e):
+    """chain_fk at q, e = [p_des - p_T; log(R_des R_T^T)]; returns (|e_pos|, |e_rot|)."""
+    chain_fk(fix_R, fix_p, tool_R, tool_p, q, Rw, pw, RT, pT)
+    e[0] = p_des[0] - pT[0]
+    e[1] = p_des[1] - pT[1]
+    e[2] = p_des[2] - pT[2]
+    rotation_error(R_des, RT, e[3:6])
+    return (math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]),
+            math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5]))
+
+
+@kernel
 def _ik_newton(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter, Rw, pw, RT, pT, J, piv, e, dq):
     """``ik_newton`` on the records' arrays."""
     n = q.shape[0]
     ep = 1e300
     er = 1e300
     for it in range(max_iter + 1):
-        chain_fk(fix_R, fix_p, tool_R, tool_p, q, Rw, pw, RT, pT)
-        e[0] = p_des[0] - pT[0]
-        e[1] = p_des[1] - pT[1]
-        e[2] = p_des[2] - pT[2]
-        rotation_error(R_des, RT, e[3:6])
-        ep = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-        er = math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
+        ep, er = _residual(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, Rw, pw, RT, pT, e)
         if ep <= IK_TOL_POS and er <= IK_TOL_ROT:
             return IK_OK, ep, er
         if it == max_iter:
@@ -98,13 +104,7 @@ def _ik_chord(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, max_iter, Rw, pw, R
     ep = 1e300
     er = 1e300
     for it in range(max_iter + 1):
-        chain_fk(fix_R, fix_p, tool_R, tool_p, q, Rw, pw, RT, pT)
-        e[0] = p_des[0] - pT[0]
-        e[1] = p_des[1] - pT[1]
-        e[2] = p_des[2] - pT[2]
-        rotation_error(R_des, RT, e[3:6])
-        ep = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-        er = math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
+        ep, er = _residual(fix_R, fix_p, tool_R, tool_p, p_des, R_des, q, Rw, pw, RT, pT, e)
         if ep <= IK_TOL_POS and er <= IK_TOL_ROT:
             return IK_OK, ep, er
         if it == max_iter:
