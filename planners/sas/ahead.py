@@ -29,13 +29,7 @@ def ahead_prepare(chain, P, tun, lim, hp, st, sc, lp, la):
     if status != ST_OK:
         return status
     K = la.ok.shape[0]
-    steepest = st.direction[0]
-    if direction_ahead(chain, P, hp, tun, st, sc, la):
-        b = int(st.direction[0])
-        if b >= 0 and sc.dirs[b, 0] == 0.0 and sc.dirs[b, 1] == 0.0:
-            # a pure roll about the approach (joint 6's axis) cannot take the wrist off its singular
-            # configuration (the seed: the SAS always imposes γ = 0): eq. 4.6's direction instead
-            st.direction[0] = steepest
+    if direction_ahead(chain, P, hp, tun, st, sc, la):     # a pure roll: eq. 4.6's direction (ROLL_STEEPEST)
         if tun.sight > 0.0:
             # the closest approach not yet in sight (j least at the farthest pose of the horizon): no tilt yet
             far = -1

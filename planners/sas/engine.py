@@ -29,7 +29,7 @@ from planners.sas.hybrid import hybrid_prepare, hybrid_time_law, sas_cycle_hybri
 from planners.sas.lookahead import new_lookahead
 from planners.sas.orientation_modifier import DIRECTIONS
 from planners.records import view
-from planners.sas.state import (new_ebe_bounds, new_hybrid_params, new_hybrid_state, new_lp, new_scratch, new_state,
+from planners.sas.state import (ROLL_KEEP, ROLL_STEEPEST, ROLL_TANGENT, new_ebe_bounds, new_hybrid_params, new_hybrid_state, new_lp, new_scratch, new_state,
                                 new_time_law_limits, new_tuning)
 
 #: seed §4.5, and the seed's own variant of each piece the model changed (docs/sas.md, "Seed variants"):
@@ -102,7 +102,7 @@ def hybrid_params(spec, ll, length: float):
     hp = new_hybrid_params(share=h["share"], q_bar=h["q_bar"], v_R=h["v_R"], floor_s=1e-9 * max(1.0, lv.a_max),
                            floor_u=1e-9 * max(1.0, lv.j_max), lookahead=h["lookahead"], length=float(length),
                            brake=h["brake"], joint_range=1.0 if h["joint_range"] else 0.0,
-                           drift_knee=h["drift_knee"], tangent=1.0 if h["tangent"] else 0.0)
+                           drift_knee=h["drift_knee"], roll=ROLL_TANGENT if h["tangent"] else ROLL_KEEP)
     return hp, math.radians(h["max_deviation_deg"]), points, float(h["om_speed"]), bool(h["rest_hold"])
 
 
@@ -167,8 +167,9 @@ class SAS:
         self._hp_ahead = None
         self._lookahead_time = lookahead
         if self.hybrid is None and lookahead > 0.0:
-            self._hp_ahead = hybrid_params({"lookahead": self._horizon(v_a_j[0]), "tangent": False,
+            self._hp_ahead = hybrid_params({"lookahead": self._horizon(v_a_j[0]),
                                             "lookahead_points": LOOKAHEAD_POINTS}, self.ll, path.length)[0]
+            self._hp_ahead["roll"] = ROLL_STEEPEST     # eq. 4.6's direction instead of a roll
             points = LOOKAHEAD_POINTS
         # the plain SAS's stops, resumes and target changes: the hybrid's time-law bounds (joint
         # rows of eqs. 3.36-3.37 on the modified motion) without its look-ahead and braking cap

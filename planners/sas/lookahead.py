@@ -33,8 +33,13 @@ one has no turn ahead. When the best-scoring direction turns a wrist joint beyon
 choice is the best direction that turns it the other way (the score asks for a turn now), else the
 best one without a wrist turn, else the best one.
 
-Tangent candidates (``hybrid.tangent``, on by default for the hybrid; off for the plain SAS's
-look-ahead; not in the seed). The 26 directions are a grid of the tool frame. On a line through
+A pure roll about the approach (joint 6's axis alone) cannot take the wrist off its singular
+configuration (the seed's SAS always imposes γ = 0); when the look-ahead's best is one,
+``direction_ahead`` answers by ``hp.roll``: the plain SAS takes eq. 4.6's steepest direction
+(ROLL_STEEPEST), the hybrid a tilt about the path tangent (ROLL_TANGENT; ``tangent: false``
+keeps the roll, ROLL_KEEP, the hybrid before).
+
+Tangent candidates (``hybrid.tangent``, on by default; not in the seed). The 26 directions are a grid of the tool frame. On a line through
 the singular point whose direction is not on it (slopes −½ and −2 in the x-z plane), every tilt of
 the grid moves the singular point along the line at first order (j rises at some pose ahead and
 falls at another), and the best score is a pure roll about the approach, which cannot take the
@@ -60,6 +65,7 @@ from planners.kinematics.linalg import lu_factor, lu_solve
 from planners.paths.cartesian import path_eval
 from planners.sas.detector import manipulability
 from planners.sas.orientation_modifier import N_DIRS, best_direction_linear
+from planners.sas.state import ROLL_STEEPEST, ROLL_TANGENT
 
 LA_IK_ITER = 6
 #: the orientation amplitude (rad) at which the look-ahead scores each direction (module doc)
@@ -194,7 +200,17 @@ def direction_ahead(chain, P, hp, tun, st, sc, la):
         la.ok[i] = -1.0
     if hp.lookahead > 0.0 and st.alarm[0] > 0.0 and st.direction[0] >= 0.0:
         forward = st.target[0] >= st.time_law[0]
-        st.direction[0] = best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, PROBE_AMPLITUDE)
+        steepest = int(st.direction[0])
+        best = best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, PROBE_AMPLITUDE)
+        if best >= 0 and sc.dirs[best, 0] == 0.0 and sc.dirs[best, 1] == 0.0:
+            # a pure roll about the approach (joint 6's axis) cannot take the wrist off its singular
+            # configuration (the seed's SAS always imposes γ = 0)
+            if hp.roll == ROLL_TANGENT and _tangent_candidates(P, sc.dirs, la, st.time_law[0], forward):
+                far, ranges = _far_pose(hp, la, st.q)
+                best = _choose(la, sc, sc.dirs, PROBE_AMPLITUDE, st.phi, st.q, far, ranges, N_DIRS, N_DIRS + 2)
+            elif hp.roll == ROLL_STEEPEST:
+                best = steepest
+        st.direction[0] = best
         return True
     return False
 
@@ -231,7 +247,7 @@ def _tangent_candidates(P, dirs, la, s, forward):
 @kernel
 def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
     """Index of the direction of largest min_i [j_i + ∇j_i · (c d̂ − Φ)] (module doc); -1 if none;
-    a tilt about the path tangent instead of a pure roll (module doc, "Tangent candidates").
+    direction_ahead answers a pure roll (module doc, "Tangent candidates").
 
     The records of planners.sas.state: from s = st.time_law[0] over hp.lookahead of the path (length
     hp.length), probe tun.r, directions sc.dirs; at the current pose j = 1 / st.inv_j[0] and ∇j =
@@ -264,17 +280,18 @@ def best_direction_ahead(chain, P, hp, tun, st, sc, la, forward, c):
             la.ok[i] = 0.0
             for a in range(q_now.shape[0]):     # restart from the current configuration next cycle
                 la.q[i, a] = q_now[a]
+    far, ranges = _far_pose(hp, la, q_now)
+    return _choose(la, sc, dirs, c, phi, q_now, far, ranges, 0, N_DIRS)
+
+
+@kernel
+def _far_pose(hp, la, q):
+    """(index of the farthest look-ahead pose evaluated, or -1; whether the joint ranges are kept)."""
     far = -1
-    for i in range(K):
+    for i in range(la.ok.shape[0]):
         if la.ok[i] > 0.0:
             far = i
-    ranges = hp.joint_range > 0.0 and far >= 0 and q_now.shape[0] >= 6
-    best = _choose(la, sc, dirs, c, phi, q_now, far, ranges, 0, N_DIRS)
-    if (hp.tangent > 0.0 and best >= 0 and dirs[best, 0] == 0.0 and dirs[best, 1] == 0.0
-            and _tangent_candidates(P, dirs, la, s, forward)):
-        # a pure roll about the approach cannot take the wrist off its singular configuration
-        best = _choose(la, sc, dirs, c, phi, q_now, far, ranges, N_DIRS, N_DIRS + 2)
-    return best
+    return far, hp.joint_range > 0.0 and far >= 0 and q.shape[0] >= 6
 
 
 @kernel

@@ -81,14 +81,19 @@ HYBRID_PARAMS_FIELDS = [
     ("brake", "f8"),        # m/s² the braking cap plans with (0: no cap; planners.sas.hybrid.braking_cap)
     ("joint_range", "f8"),  # 1.0: the look-ahead keeps the wrist's turn within the joint ranges (0: not)
     ("drift_knee", "f8"),   # share of the acceleration budget the drift may take before ṡ yields (0: off)
-    ("tangent", "f8"),      # 1.0: the look-ahead also scores tilts about the path tangent (0: the 26 only)
+    ("roll", "f8"),         # the look-ahead's answer to a pure roll: ROLL_KEEP, ROLL_STEEPEST, ROLL_TANGENT
 ]
+
+#: what the look-ahead does when its best direction is a pure roll about the approach
+#: (planners.sas.lookahead, "Tangent candidates"): keep it (the hybrid with ``tangent: false``),
+#: take eq. 4.6's steepest direction (the plain SAS), or a tilt about the path tangent (the hybrid)
+ROLL_KEEP, ROLL_STEEPEST, ROLL_TANGENT = 0.0, 1.0, 2.0
 
 
 def new_hybrid_params(share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range=1.0,
-                      drift_knee=0.0, tangent=0.0) -> np.ndarray:
+                      drift_knee=0.0, roll=0.0) -> np.ndarray:
     rec = new_record(HYBRID_PARAMS_FIELDS)
-    rec[0] = (share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range, drift_knee, tangent)
+    rec[0] = (share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range, drift_knee, roll)
     return rec
 
 
