@@ -181,6 +181,7 @@ class ComauPlant(Block):
         self._sig = None
         self._dt = dt
         self._servo = None
+        self._mm = (slice(None), slice(None))   # the servo's rows and columns of M (elastic: the motor ones)
 
     def _elastic_joints(self) -> None:
         """Motor and link-side coordinates of each axis (joint_i, joint_i_elastic) in the model."""
@@ -318,52 +319,35 @@ class ComauPlant(Block):
     def step(self, k: int) -> None:
         if not self._started:  # the arm stands at the first published reference
             self._start_at(self._q_ref, np.zeros(self.n))
-        if self.elastic is not None:
-            self._step_elastic()
-            return
         d = self.data
         if self._servo is None:
-            # MuJoCo's arrays are views of its data, made once; the two kernels bound to them once
-            self._d = (d.qpos, d.qvel, d.qfrc_bias, d.ctrl)
-            qpos, qvel, bias, ctrl = self._d
-            self._servo = bound_to(servo_torque, self._tau, self._q_ref, self._qd_ref, self._qdd_ref, 0.0, qpos,
-                                   qvel, bias, self.bias_compensation, self.kp, self.kd)
-            self._saturate = bound_to(saturate, self._tau, self.effort, self.saturated, ctrl)
-        qpos, qvel, bias, ctrl = self._d
-        servo, sat = self._servo, self._saturate
-        tau, q_ref, qd_ref, qdd_ref = self._tau, self._q_ref, self._qd_ref, self._qdd_ref
-        bias_on, kp, kd, effort, saturated = self.bias_compensation, self.kp, self.kd, self.effort, self.saturated
-        model, dt, step = self.model, self._dt, mujoco.mj_step
-        for j in range(self.substeps):
-            servo(tau, q_ref, qd_ref, qdd_ref, j * dt, qpos, qvel, bias, bias_on, kp, kd)
-            if self.accel_feedforward:
-                mujoco.mj_fullM(model, d, self._M)
-                tau += self._M @ qdd_ref
-            sat(tau, effort, saturated, ctrl)
-            step(model, d)
-        self._publish()
-
-    def _step_elastic(self) -> None:
-        d = self.data
-        if self._servo is None:
-            self._servo = bound_to(servo_torque_at, self._tau, self._q_ref, self._qd_ref, self._qdd_ref, 0.0,
-                                   d.qpos, d.qvel, self._qm, self._dm, d.qfrc_bias, self.bias_compensation,
-                                   self.kp, self.kd)
+            self._servo = self._bound_servo()
             self._saturate = bound_to(saturate, self._tau, self.effort, self.saturated, d.ctrl)
-        qpos, qvel, bias, ctrl = d.qpos, d.qvel, d.qfrc_bias, d.ctrl
-        qm, dm = self._qm, self._dm
-        servo, sat = self._servo, self._saturate
-        tau, q_ref, qd_ref, qdd_ref = self._tau, self._q_ref, self._qd_ref, self._qdd_ref
-        bias_on, kp, kd, effort, saturated = self.bias_compensation, self.kp, self.kd, self.effort, self.saturated
+        servo, sat, ctrl = self._servo, self._saturate, d.ctrl
+        tau, qdd_ref, effort, saturated = self._tau, self._qdd_ref, self.effort, self.saturated
         model, dt, step = self.model, self._dt, mujoco.mj_step
         for j in range(self.substeps):
-            servo(tau, q_ref, qd_ref, qdd_ref, j * dt, qpos, qvel, qm, dm, bias, bias_on, kp, kd)
+            servo(j * dt)
             if self.accel_feedforward:
                 mujoco.mj_fullM(model, d, self._M)
                 tau += self._M[self._mm] @ qdd_ref
             sat(tau, effort, saturated, ctrl)
             step(model, d)
         self._publish()
+
+    def _bound_servo(self):
+        """The servo kernel bound to MuJoCo's arrays (views of its data, made once), as a call of
+        the time into the period: the rigid arm's coordinates, or the motor ones (elastic)."""
+        d = self.data
+        qpos, qvel, bias = d.qpos, d.qvel, d.qfrc_bias
+        tau, q_ref, qd_ref, qdd_ref = self._tau, self._q_ref, self._qd_ref, self._qdd_ref
+        bias_on, kp, kd = self.bias_compensation, self.kp, self.kd
+        if self.elastic is None:
+            f = bound_to(servo_torque, tau, q_ref, qd_ref, qdd_ref, 0.0, qpos, qvel, bias, bias_on, kp, kd)
+            return lambda t: f(tau, q_ref, qd_ref, qdd_ref, t, qpos, qvel, bias, bias_on, kp, kd)
+        qm, dm = self._qm, self._dm
+        f = bound_to(servo_torque_at, tau, q_ref, qd_ref, qdd_ref, 0.0, qpos, qvel, qm, dm, bias, bias_on, kp, kd)
+        return lambda t: f(tau, q_ref, qd_ref, qdd_ref, t, qpos, qvel, qm, dm, bias, bias_on, kp, kd)
 
     def status(self) -> dict:
         out = {"time": float(self.data.time), "saturated_steps": self.saturated.tolist()}
