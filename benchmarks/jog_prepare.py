@@ -12,34 +12,22 @@ step. Usage: ``python benchmarks/jog_prepare.py [--repeat 5]``; prints medians a
 from __future__ import annotations
 
 import argparse
-import copy
 import gc
-import dataclasses
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from rtcore.commands import CommandDecoder
-from rtcore.config import load_config
-from rtcore.contracts.signals import lay_out
-from rtcore.pipeline import build_block
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks.moves_prepare import program_block  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
 JOGS = {"-x": [-0.4, 0.0, 0.0], "+y": [0.0, 0.4, 0.0]}
 
 
 def measure(name: str, repeat: int) -> None:
-    cfg = load_config(ROOT / "configs" / f"comau_smartsix_{name}.yaml")
-    spec = cfg.pipeline[0]
-    params = copy.deepcopy(spec.params)
-    params["program"] = []
-    params.pop("time_law", None)
-    block = build_block(dataclasses.replace(spec, params=params), cfg.target, cfg.period, cfg.source)
-    _, sig = lay_out(block.outputs)
-    block.bind(sig)
-    dec = CommandDecoder(cfg.target, block.commands)
+    block, dec, sig, cfg = program_block(name)
     for label, v in JOGS.items():
         cycles, total, start, steps_all = [], [], [], []
         for _ in range(repeat + 1):

@@ -33,18 +33,24 @@ MOVES = {
 }
 
 
-def measure(name: str, repeat: int) -> None:
+def program_block(name: str):
+    """The first block of configs/comau_smartsix_<name>.yaml with an empty program (it takes moves),
+    bound to its own signals: (block, the decoder of its commands, the signals, the config)."""
+    import dataclasses
+
     cfg = load_config(ROOT / "configs" / f"comau_smartsix_{name}.yaml")
     spec = cfg.pipeline[0]
     params = copy.deepcopy(spec.params)
     params["program"] = []
     params.pop("time_law", None)
-    import dataclasses
-
     block = build_block(dataclasses.replace(spec, params=params), cfg.target, cfg.period, cfg.source)
     _, sig = lay_out(block.outputs)
     block.bind(sig)
-    dec = CommandDecoder(cfg.target, block.commands)
+    return block, CommandDecoder(cfg.target, block.commands), sig, cfg
+
+
+def measure(name: str, repeat: int) -> None:
+    block, dec, sig, _ = program_block(name)
     accept: dict[str, list[float]] = {}
     total: dict[str, list[float]] = {}
     step: dict[str, list[float]] = {}
