@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from rtcore.commands import CommandDecoder
 from rtcore.config import load_config
-from rtcore.contracts.vocabulary import MOVE_COMMANDS, STANDARD_COMMANDS
+from rtcore.contracts.vocabulary import JOG_COMMANDS, MOVE_COMMANDS, STANDARD_COMMANDS
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -147,3 +147,32 @@ def test_an_id_of_64_characters_is_the_longest():
     assert ok({"type": "stop", "id": "x" * MAX_ID_LENGTH})["id"] == "x" * MAX_ID_LENGTH
     assert "id" in rejected({"type": "stop", "id": "x" * (MAX_ID_LENGTH + 1)})
     assert MAX_ID_LENGTH == 64
+
+
+JOG_DEC = CommandDecoder(TARGET, {**STANDARD_COMMANDS, **MOVE_COMMANDS, **JOG_COMMANDS})
+
+
+def test_jogs_are_normalized_and_bad_ones_rejected_with_their_key():
+    """The decoder's part of a jog (planners.moves.spec.parse_jog): the twist normalized (angular
+    0 when absent), a zero twist accepted (the block's stop), and each malformed twist refused
+    naming its key, with no exception. Catches a lost angular default, a rotation-only twist let
+    through, a non-finite norm accepted, an unknown key ignored."""
+    def dec(obj):
+        return JOG_DEC.decode(json.dumps(obj) if not isinstance(obj, (bytes, str)) else obj)
+
+    cmd, reason = dec({"type": "jog", "linear": [0.1, 0, -0.2], "id": 7})
+    assert reason is None and cmd == {"type": "jog", "id": 7, "linear": [0.1, 0.0, -0.2], "angular": [0.0, 0.0, 0.0]}
+    cmd, reason = dec({"type": "jog", "linear": [0.1, 0, 0], "angular": [0, 0.2, 0]})
+    assert reason is None and cmd["angular"] == [0.0, 0.2, 0.0]
+    assert dec({"type": "jog", "linear": [0, 0, 0]})[1] is None
+    for obj, words in [({"type": "jog"}, "needs linear"),
+                       ({"type": "jog", "linear": [0.1, 0]}, "linear: expected 3 finite numbers"),
+                       ({"type": "jog", "linear": [0.1, 0, 0], "angular": [0, 0]}, "angular: expected 3"),
+                       ({"type": "jog", "linear": [0, 0, 0], "angular": [0, 0, 0.3]}, "rotation without a translation"),
+                       ({"type": "jog", "linear": [1e200, 1e200, 0]}, "not finite"),
+                       ({"type": "jog", "linear": [0.1, 0, 0], "frame": "tool"}, "frame"),
+                       (b'{"type": "jog", "linear": [NaN, 0, 0]}', "non-finite")]:
+        cmd, reason = dec(obj)
+        assert cmd is None and words in reason, (obj, reason)
+    _, reason = DEC.decode(json.dumps({"type": "jog", "linear": [0.1, 0, 0]}))
+    assert "no block that jogs" in reason

@@ -114,12 +114,10 @@ def parse_move(kind: str, args, n: int, position_limits=None, cid=None) -> Move:
 
 def parse_jog(args, cid=None) -> Move:
     """A jog from ``{linear: [vx, vy, vz], angular: [wx, wy, wz]}`` (m/s, rad/s, base frame;
-    angular optional, 0): ``speed`` = |linear|. A zero twist is a stop (speed 0); a rotation
+    linear required, the decoder's CommandSpec checks it; angular optional, 0): ``speed`` = |linear|. A zero twist is a stop (speed 0); a rotation
     without a translation is refused (a jog is a line: the orientation turns along it)."""
     args = mapping(args, "", optional=False)
     unknown_keys(args, {"linear", "angular"})
-    if "linear" not in args:
-        raise ParamError("linear", "required")
     linear = vec3(args["linear"], "linear")
     angular = vec3(args["angular"], "angular") if args.get("angular") is not None else np.zeros(3)
     speed = float(np.linalg.norm(linear))
