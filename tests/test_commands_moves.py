@@ -67,6 +67,9 @@ def test_valid_moves_are_normalized():
     ({"type": "move_j", "q": Q0, "position": [0, 1, 1]}, "either q"),
     ({"type": "move_j", "q": Q0[:5]}, "q: expected 6 finite joint positions"),
     ({"type": "move_j", "q": Q0[:5] + [20.0]}, "q[5]: 20 outside the position limits"),
+    # the first joint out of its limits is named; a seventh joint is not a longer q
+    ({"type": "move_j", "q": [Q0[0], 9.0] + Q0[2:5] + [20.0]}, "q[1]: 9 outside the position limits"),
+    ({"type": "move_j", "q": Q0 + [0.0]}, "q: expected 6 finite joint positions"),
     ({"type": "move_j", "q": Q0, "orientation": {"rpy": [0, 0, 0]}}, "takes no orientation"),
     ({"type": "move_j", "q": Q0, "speed": 1.5}, "fraction of the joint limits, in (0, 1]"),
     ({"type": "move_l", "position": [0, 1, 1], "replace": 1}, "replace: expected true or false"),
