@@ -1,7 +1,7 @@
 """A joint_stream daemon fed by an independent ROS 2 node (zenoh-ros2-sdk, tests/ros2_sdk_publisher.py)
 and by Zenoh puts on rtcore/<robot>/setpoint: every published sample within the limits (finite
-differences of the recorded references), each square-wave step reached within one sample of the
-chapter-1 minimum time from the state it started in, noise followed within the limits, messages
+differences of the recorded references), each square-wave step held long enough reached within one
+sample of the chapter-1 minimum time from the state it started in, noise followed within the limits, messages
 naming an unknown joint rejected and reported, the stale stream brought to rest, and the next
 setpoints followed."""
 from __future__ import annotations
@@ -67,15 +67,23 @@ scheduler: {{overrun: {{max_consecutive: 0}}}}  # a loaded test machine must not
     starts = [k for k in range(1, len(qt)) if any(np.allclose(qt[k], lv) and not np.allclose(qt[k - 1], lv)
                                                    for lv in levels)]
     assert len(starts) >= 3, starts
+    judged = 0
     for k0 in starts:
         goal = qt[k0]
+        # the publisher's first messages may be lost while it meets the daemon (a loaded machine): the first level
+        # seen can then last less than its minimum time, and the next level's step starts before it is reached
+        held = next((k for k in range(k0, len(qt)) if not np.allclose(qt[k], goal)), len(qt)) - k0
         if np.abs(rec["qd_ref"][k0 - 1]).max() < 1e-9:   # from rest: synchronised on the straight line
             want = line_time_cycles(target, q[k0 - 1], goal, SCALE)
         else:                                             # mid-move: each joint on its own
             want = max(min_time_cycles(target, i, q[k0 - 1, i], rec["qd_ref"][k0 - 1, i], rec["qdd_ref"][k0 - 1, i],
                                        goal[i], SCALE) for i in range(2))
+        if held <= want:
+            continue
+        judged += 1
         got = next(k for k in range(k0, len(q)) if np.abs(q[k] - goal).max() <= 1e-9) - k0 + 1
         assert got <= want + 1, (k0, got, want)
+    assert judged >= 2, starts
     events = rec["events"]
     rejected = [e for e in events if e["type"] == "stream_rejected"]
     assert rejected and "unknown joint names ['wrist']" in rejected[0]["reason"], rejected
