@@ -1,5 +1,6 @@
 """The program a Cartesian block executes: a queue of prepared segments, each a move from rest to
-rest, and its events.
+rest or, where the block joins consecutive moves on one path (a junction it can pass without
+stopping), a move ending on the way, and its events.
 
 A segment is prepared (its path, the reachability check, the block's engine) from the end of the
 segment before it, so that starting it at the segment boundary costs no more than swapping
@@ -24,8 +25,9 @@ from rtcore.contracts.events import EventType
 SEGMENT_STARTED = EventType("segment_started", "a move of the program started (from rest)",
                             "block, index, kind, id, length",
                             lambda ev: f"{ev.get('block')}: segment {ev.get('index')} ({ev.get('kind')}) started")
-SEGMENT_DONE = EventType("segment_done", "a move of the program ended at rest (at its end, or cut short on "
-                         "its path by a replacing move)", "block, index, kind, id, cut",
+SEGMENT_DONE = EventType("segment_done", "a move of the program ended: at rest (at its end, or cut short on "
+                         "its path by a replacing move), or passing its end into the move joined to it "
+                         "(at_rest false)", "block, index, kind, id, cut, at_rest",
                          lambda ev: f"{ev.get('block')}: segment {ev.get('index')} ({ev.get('kind')}) done")
 #: a commanded move's check: metres between its path samples, samples per cycle (~0.07 ms each
 #: on the Comau model: a 0.5 m line is checked over 125 cycles, 0.25 s, none of them late)
@@ -57,6 +59,16 @@ class Segment:
     R_end: np.ndarray | None = None   # the tool orientation the path ends at
     prepare_s: float = 0.0          # wall time the preparation took (on the accepting thread)
     notes: list = field(default_factory=list)
+    # moves joined on one engine (the block's junctions without a stop): the segments sharing it,
+    # in order, and where this one starts and ends on its path (s1 None: the path's end)
+    group: list | None = None
+    s0: float = 0.0
+    s1: float | None = None
+
+    @property
+    def passes_end(self) -> bool:
+        """Whether the move ends on the way into the next one of its group (no stop)."""
+        return self.group is not None and self.group[-1] is not self
 
     @property
     def kind(self) -> str:
@@ -229,21 +241,23 @@ class Program:
                                            length=seg.length))
         return seg
 
-    def finish(self, cut: bool = False) -> None:
+    def finish(self, cut: bool = False, at_rest: bool = True) -> None:
         """The running segment ended at rest: at its end, or (``cut``) where a replacing move
-        stopped it on its path."""
+        stopped it on its path; or (``at_rest`` False) it passed its end into the next one."""
         seg = self.current
         self.current = None
         self.done += 1
         self.cutting = False
-        self.events.append(SEGMENT_DONE(block=self.block, index=seg.index, kind=seg.kind, id=seg.move.id, cut=cut))
+        self.events.append(SEGMENT_DONE(block=self.block, index=seg.index, kind=seg.kind, id=seg.move.id, cut=cut,
+                                        at_rest=at_rest))
         if not self.queue and not self.busy():
             self.events.append(PROGRAM_DONE(block=self.block, segments=self.done))
 
     def status(self, progress: float) -> dict:
         cur = self.current
         return {"segment": None if cur is None else cur.index, "kind": None if cur is None else cur.kind,
-                "progress": None if cur is None else round(float(progress), 6), "queued": len(self.queue),
+                "progress": None if cur is None else round(float(progress), 6),
+                "stops_at_end": None if cur is None else not cur.passes_end, "queued": len(self.queue),
                 "preparing": len(self.pending) + (self._job is not None), "done": self.done,
                 "prepare_ms": round(self.last_prepare_s * 1e3, 3), "prepare_step_max_ms": round(self.max_step_s * 1e3, 3)}
 

@@ -365,6 +365,25 @@ class Path:
                 ori = orientation_from_config(ori)
         return cls(segs, ori)
 
+    def packed_rows(self, rows: int) -> np.ndarray:
+        """The segment table padded to ``rows`` rows with zero-length lines at the end (the end
+        point, tangent and orientation): path_eval reads it as the same path, and engines of
+        paths with different segment counts share one record type (one compiled kernel)."""
+        P = self.packed
+        if rows < P.shape[0]:
+            raise ValueError(f"path: {P.shape[0]} segments do not fit in {rows} rows")
+        out = np.zeros((rows, ROW))
+        out[:P.shape[0]] = P
+        p, R, vt, _, _ = self.evaluate(self.length)
+        for row in out[P.shape[0]:]:
+            row[_TYPE] = LINE
+            row[_S0] = self.length
+            row[_P0:_P0 + 3] = p
+            row[_U:_U + 3] = vt[:3]
+            row[_W] = 1.0            # any unit axis: the rate is 0
+            row[_R0:_R0 + 9] = R.reshape(-1)
+        return out
+
     def evaluate(self, s: float):
         """(p, R, v~_T, v~_T', v~_T'') at arc length s, copies (outside [0, length]: end tangents)."""
         path_eval(self.packed, float(s), self._p, self._R, self._vt, self._vt1, self._vt2)

@@ -17,7 +17,7 @@ from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.constraints.joint_limits import joint_limit_bounds
 from planners.tss.engine import OK, STATUS_TEXT, copy_references, scaling_step
-from planners.tss.path_check import PathRefused, check_initial_at_path_start, check_path_steps
+from planners.tss.path_check import PathCheck, PathRefused, check_initial_at_path_start, check_path_steps
 from planners.moves.joint_move import JointMove
 from planners.moves.paths import MoveRefused, move_path
 from planners.moves.program import CHECK_CHUNK, CHECK_DS, Program, Segment, joint_goal
@@ -30,6 +30,9 @@ from rtcore.contracts.target import TargetSpec
 
 #: the runtime's stop timeout (rtcore.loop.STOP_TIMEOUT_S): a stop must end within it
 STOP_TIMEOUT_S = 60.0
+#: moves joined on one engine at most (its path record's rows: one compiled kernel for them all);
+#: the next one starts a new group, from rest
+JOIN_ROWS = 16
 
 TSS_FAULT = EventType("tss_fault", "the Cartesian TSS lost its path (IK failure): joint-space stop",
                       "block, reason, s, action",
@@ -128,7 +131,10 @@ class CartesianTSSBlock(Block):
     it as the controlled-stop protocol (``controlled_stop``, ``resume``). A run-time failure (IK/Jacobian) switches to a joint-space jerk-limited stop and emits an event;
     a non-finite reference is never written. With a ``program`` param it executes moves
     (``move_l``, ``move_c``, ``move_j``; planners.moves), each on an engine of its own prepared
-    over the cycles after the move was accepted, from rest to rest.
+    over the cycles after the move was accepted, from rest to rest; consecutive move_l/move_c
+    whose path continues the last one's (tangent and orientation rate, as a composite Path
+    requires), at the same speed, and prepared before that one started, join it on one engine:
+    the junction is passed at the speed the junction constraint admits, without a stop.
     """
 
     takes_stop = True
@@ -153,6 +159,8 @@ class CartesianTSSBlock(Block):
         self._cycles: dict = {}           # _cycle bound per record types (binding takes ~2 ms)
         self._cycle_engine = None
         self._cycle_entry = self._bound_cycle(tss)
+        if self.program is not None and engine_for is not None:
+            self._bound_cycle(self._warm_joined(tss))    # bound before the loop: no compile in it
         n = tss.kin.n
         self.outputs = {"q_ref": n, "qd_ref": n, "qdd_ref": n, "flags": 1, "tss_state": 3,
                         "tss_bounds": 6, "tcp_ref": 3}
@@ -206,11 +214,11 @@ class CartesianTSSBlock(Block):
                         stop_overrun=_overrun(params.get("stop_overrun", 0.005)))
             spec = params.get("constraints")
 
-            def engine_for(path: Path, check, v: float) -> CartesianTSS:
+            def engine_for(path: Path, check, v: float, rows: int | None = None) -> CartesianTSS:
                 lim = ScalingLimits(limits.joint, limits.cartesian, limits.longitudinal.copy(), limits.position)
                 lim.longitudinal[0], lim.longitudinal[1] = -v, v
                 extra = build_constraints(spec, ConstraintContext(kin.n, period, "cartesian", target))
-                return CartesianTSS(kin, path, lim, period, check=check, extra_constraints=extra, **opts)
+                return CartesianTSS(kin, path, lim, period, check=check, extra_constraints=extra, rows=rows, **opts)
         return cls(tss, params.get("time_law"), text(params.get("name", "cartesian_tss"), "name"), program, engine_for)
 
     # ---- contract ----------------------------------------------------------------------------
@@ -269,6 +277,8 @@ class CartesianTSSBlock(Block):
             self._enter_stop(reason)
             self._step_stop()
             return
+        if self.program is not None and self.program.current is not None and self.program.current.passes_end:
+            self._pass_junctions()
 
     # ---- commanded moves (planners.moves) -----------------------------------------------------
     def _use_engine(self, tss: CartesianTSS) -> None:
@@ -314,16 +324,92 @@ class CartesianTSSBlock(Block):
         if v > v_max * (1 + 1e-12):
             raise MoveRefused(f"{move.kind}: speed {v:g} m/s above the longitudinal velocity limit {v_max:g} m/s")
         path = move_path(move, p0, R0)
+        join = self._join_path(move, v)
+        if join is not None:
+            path = join[2]       # from the last path's exact end (an IK round trip is ~1e-10 off)
         try:
             check = yield from check_path_steps(t.kin, path, q0, ds=CHECK_DS, position_limits=t.limits.position,
                                                 chunk=CHECK_CHUNK)
         except PathRefused as exc:
             raise MoveRefused(f"{move.kind} refused: {exc.reason}") from None
         yield None
+        if join is not None and self._still_joinable(join[0]):
+            # one step from here to the return: the segment it joins cannot start meanwhile
+            return self._joined(index, move, join, check, q0, v)
         eng = self._engine_for(path, check, v)
         yield None
         self._bound_cycle(eng)
         return Segment(index, move, path, eng, q_start=q0, q_end=check.q[-1].copy(), speed=v)
+
+    def _join_path(self, move: Move, v: float):
+        """(the queued segment ``move`` would join, the joined path, the move's own path from that
+        segment's end) if the move continues its path: same speed, the tangent and orientation
+        rate continuous (what a composite Path accepts), the group not started and not full;
+        else None (the move starts from rest)."""
+        prog = self.program
+        if not prog.queue or prog.queue[-1].engine is None or prog.queue[-1].speed != v:
+            return None
+        prev = prog.queue[-1]
+        group = prev.group or [prev]
+        if len(group) >= JOIN_ROWS or not self._still_joinable(prev):
+            return None
+        whole = prev.engine.path
+        p_end, R_end, *_ = whole.evaluate(whole.length)
+        try:
+            own = move_path(move, p_end, R_end)
+            joined = Path(whole.segments + own.segments, whole.orientations + own.orientations[-1:])
+        except (MoveRefused, ParamError):
+            return None       # a corner or an orientation-rate jump: a stop at the junction
+        return prev, joined, own
+
+    def _still_joinable(self, prev: Segment) -> bool:
+        """``prev`` the last queued segment and no segment of its group started."""
+        prog = self.program
+        group = prev.group or [prev]
+        return bool(prog.queue) and prog.queue[-1] is prev and (prog.current is None or prog.current not in group)
+
+    def _joined(self, index: int, move: Move, join, check: PathCheck, q0: np.ndarray, v: float) -> Segment:
+        """The segment of ``move`` on the group's new engine (the joined path, checked as the
+        group's check followed by the move's), which every segment of the group now shares."""
+        prev, path, own = join
+        group = prev.group or [prev]
+        c0 = prev.engine.check
+        L0 = float(prev.engine.path.length)
+        whole = PathCheck(np.concatenate([c0.s, check.s[1:] + L0]), np.vstack([c0.q, check.q[1:]]),
+                          min(c0.min_abs_q5, check.min_abs_q5), max(c0.max_condition, check.max_condition),
+                          c0.q_start)
+        eng = self._engine_for(path, whole, v, rows=JOIN_ROWS)
+        self._bound_cycle(eng)
+        prev.s1 = L0
+        seg = Segment(index, move, own, eng, q_start=q0, q_end=check.q[-1].copy(), speed=v, group=group, s0=L0)
+        group.append(seg)
+        for g in group:
+            g.engine = eng
+            g.group = group
+        return seg
+
+    def _warm_joined(self, tss: CartesianTSS) -> CartesianTSS:
+        """An engine of the joined moves' record types (on the configured path's first segment)."""
+        path = Path(tss.path.segments[:1], tss.path.orientations[:2])
+        keep = tss.check.s <= path.length + 1e-12
+        chk = PathCheck(tss.check.s[keep], tss.check.q[keep], tss.check.min_abs_q5, tss.check.max_condition,
+                        tss.check.q_start)
+        return self._engine_for(path, chk, float(tss.limits.longitudinal[1]), rows=JOIN_ROWS)
+
+    def _pass_junctions(self) -> None:
+        """After a published sample: a joined move whose end it passed is done (not at rest) and
+        the next of its group started, on the same engine (its samples are from here on)."""
+        prog = self.program
+        s = float(self._st["s"])
+        while True:
+            cur = prog.current
+            if cur is None or not cur.passes_end or prog.cutting or not s > cur.s1:
+                return
+            nxt = cur.group[cur.group.index(cur) + 1]
+            if not prog.queue or prog.queue[0] is not nxt:
+                return
+            prog.finish(at_rest=False)
+            prog.start_next()
 
     def _bound_cycle(self, eng: CartesianTSS):
         """_cycle bound to the types of ``eng``'s records: the same entry for every engine of the
@@ -336,6 +422,8 @@ class CartesianTSSBlock(Block):
 
     def _start_segment(self, seg: Segment) -> None:
         prog_q = self._q.copy()
+        if seg.engine is not None and seg.engine is self.tss:
+            return       # a joined move: its group's engine is running
         if seg.engine is None:
             self._joint.start(prog_q, seg.q_end, seg.speed)
             return
@@ -394,6 +482,10 @@ class CartesianTSSBlock(Block):
     def _progress(self) -> float:
         if self._joint.active:
             return self._joint.progress()
+        cur = self.program.current
+        if cur is not None and cur.group is not None:
+            s1 = self.tss.length if cur.s1 is None else cur.s1
+            return min(1.0, max(0.0, (float(self._st["s"]) - cur.s0) / (s1 - cur.s0)))
         return float(self._st["s"]) / self.tss.length
 
     # ---- run-time fault: joint-space jerk-limited stop ---------------------------------------

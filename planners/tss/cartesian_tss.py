@@ -64,17 +64,22 @@ class ScalingLimits:
                              self.position)
 
 
+#: the arc length and speed of a padding junction row (CartesianTSS ``rows``): never reached
+JUNCTION_PAD = 1e9
+
+
 class CartesianTSS(TrajectoryScaler):
     """Cartesian trajectory scaling system for one path (JC-TSS, AC-TSS or nominal time-law).
 
     ``step(r, rd, rdd)`` advances one period toward the reference and returns the status; the
     published reference of the sample is in q_ref/qd_ref/qdd_ref, the tool position of the
-    sample in ``p_ref``, the filter bounds in ``bounds_filt``."""
+    sample in ``p_ref``, the filter bounds in ``bounds_filt``. ``rows``: the path's record padded
+    to that many segments (Path.packed_rows), the junction table to rows - 1."""
 
     def __init__(self, kin: ArmKinematics, path: Path, limits: ScalingLimits, period: float,
                  mode: str = "jerk", q_seed=None, margin: float = 1.0, singularity: dict | None = None,
                  local_scaling: dict | None = None, predict: bool = True, check: PathCheck | None = None,
-                 extra_constraints=(), stop_overrun: float = 0.005):
+                 extra_constraints=(), stop_overrun: float = 0.005, rows: int | None = None):
         # ParamErrors named as the Cartesian TSS block's params
         if mode not in MODES:
             raise ParamError("mode", f"{mode!r}: expected one of jerk, accel, none")
@@ -101,8 +106,13 @@ class CartesianTSS(TrajectoryScaler):
         rest = build_constraint(rest_target, {}, ctx)
         constraints = [joint, self._cartesian, rest]
         junctions = self._junction_speeds(eff)
-        if junctions.shape[0]:
-            constraints.append(build_constraint(junctions_module, {"table": junctions}, ctx))
+        table = junctions
+        if rows is not None:
+            # a fixed record type for every path of up to ``rows`` segments (joined moves): the
+            # junction rows padded with junctions too far away to cap anything
+            table = np.vstack([junctions, np.full((rows - 1 - junctions.shape[0], 2), JUNCTION_PAD)])
+        if table.shape[0]:
+            constraints.append(build_constraint(junctions_module, {"table": table}, ctx))
         self.junctions = junctions
         sing = {"joint": 5, "q_bar": 0.1, "v_R": 0.4} if singularity is None else singularity
         self.q5_index = int(sing.get("joint", 5)) - 1 if sing else 4
@@ -117,7 +127,8 @@ class CartesianTSS(TrajectoryScaler):
                      "u_tilde": float(local_scaling.get("U_tilde", 0.0))}
         ll = np.ascontiguousarray(eff.longitudinal)
         super().__init__(period, n, mode, held_reference_record(),
-                         cartesian_path_record(path.packed, kin.chain, path.length),
+                         cartesian_path_record(path.packed if rows is None else path.packed_rows(rows),
+                                               kin.chain, path.length),
                          cartesian_sample_record(n), constraints, longitudinal=ll, predict=predict,
                          local=local, floors=(1e-9 * max(1.0, abs(ll[3])), 1e-9 * max(1.0, abs(ll[5]))),
                          overrun=stop_overrun)
