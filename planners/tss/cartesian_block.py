@@ -271,6 +271,7 @@ class CartesianTSSBlock(Block):
         t.aim(r)
         if t is not self._cycle_engine:
             self._cycle_engine, self._cycle_entry = t, self._bound_cycle(t)
+        s_k = float(self._st["s"])      # where this cycle samples the path (the state moves a sample ahead)
         status = self._cycle_entry(r, self._bank, self._table, *t._args)
         if status != OK:
             reason = STATUS_TEXT.get(status, f"status {status}")
@@ -278,7 +279,7 @@ class CartesianTSSBlock(Block):
             self._step_stop()
             return
         if self.program is not None and self.program.current is not None and self.program.current.passes_end:
-            self._pass_junctions()
+            self._pass_junctions(s_k)
 
     # ---- commanded moves (planners.moves) -----------------------------------------------------
     def _use_engine(self, tss: CartesianTSS) -> None:
@@ -396,11 +397,11 @@ class CartesianTSSBlock(Block):
                         tss.check.q_start)
         return self._engine_for(path, chk, float(tss.limits.longitudinal[1]), rows=JOIN_ROWS)
 
-    def _pass_junctions(self) -> None:
-        """After a published sample: a joined move whose end it passed is done (not at rest) and
-        the next of its group started, on the same engine (its samples are from here on)."""
+    def _pass_junctions(self, s: float) -> None:
+        """After a sample published at arc length ``s``: a joined move whose end it passed is done
+        (not at rest) and the next of its group started, on the same engine (its samples are from
+        this one on)."""
         prog = self.program
-        s = float(self._st["s"])
         while True:
             cur = prog.current
             if cur is None or not cur.passes_end or prog.cutting or not s > cur.s1:
