@@ -184,3 +184,17 @@ def _block_with(program):
     block = build_block(cfg.pipeline[0], cfg.target, cfg.period, cfg.source)
     block.bind(lay_out(block.outputs)[1])
     return block, cfg
+
+
+def test_a_move_commanded_while_the_last_runs_starts_from_rest():
+    """A collinear move_l commanded 0.1 s into the first move (the running engine is not
+    replaced): the first ends at rest, the second starts from there, both on their lines (the
+    documented scope). Catches a join into a running segment's engine (a swap mid-motion)."""
+    cmd = {"type": "move_l", "position": JOINED[1]["move_l"]["position"]}
+    rec, _ = run(config("tss", JOINED[:1], [(0.1, cmd)]), 2.5)
+    check_sound(rec)
+    segs, speed, _ = on_path(rec, JOINED[:2], START)
+    done = [e for e in rec["events"] if e["type"] == "segment_done"]
+    assert [e["at_rest"] for e in done] == [True, True]
+    k1 = segs[0][3]
+    assert np.abs(rec["qd_ref"][k1 - 1]).max() < 1e-9 and speed[k1 - 1] < 1e-3 * V
