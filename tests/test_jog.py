@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pytest
 
+from planners.moves import jog as jogging
 from test_moves import ON_PATH, SINGULAR_POINT, check_sound, config, distance_to_line, fk, run, segments
 
 pin = pytest.importorskip("pinocchio")
@@ -255,8 +256,10 @@ def test_jog_to_the_workspace_edge_stops_short_of_it():
     assert all(e["length"] < 0.01 for e in started[1:]), started
     refused = jog_events(rec, "move_refused")
     assert all("the workspace ends" in e["reason"] for e in refused), refused[:2]
+    # each line's reach is checked from the pose the last one reached (the tilt it holds), so the
+    # edge found moves by up to one check sample (DS) beyond the first line's margin
     travel = (flange(rec)[:, 1] - START[1]).max()
-    assert travel < started[0]["length"] + 0.01
+    assert travel < started[0]["length"] + jogging.MARGIN + jogging.DS
     print(f"workspace edge: first line {started[0]['length']:.3f} m, then {len(started) - 1} short lines and "
           f"{len(refused)} refusals, {travel:.4f} m in all")
 

@@ -211,6 +211,8 @@ class SASBlock(Block):
         self._stop_request = None     # a stop of its own, for the runtime (stop_request)
         self._jog = None
         self._cycle = 0
+        self._end_wait = 0
+        self._hold_orientation(False)
         if self._sig is not None:
             self._write_rest()
         if self.program is not None:
@@ -395,6 +397,7 @@ class SASBlock(Block):
         self.sas.set_path(seg.path, q)
         self.sas.set_programmed_speed(seg.speed)
         self._end_wait = 0
+        self._hold_orientation(False)
         self.goal = seg.path.length
         self.sas.state.target[0] = self.goal
         self._joint.active = False
@@ -405,12 +408,23 @@ class SASBlock(Block):
         path starts from the orientation reached)."""
         if self._joint.active:
             return self._joint.done()
-        if not (self.stopping is None and self.goal == self.sas.path.length and self._rest() and self._still()):
+        if not (self.stopping is None and self.goal == self.sas.path.length and self._rest()):
             self._end_wait = 0
+            self._hold_orientation(False)
             return False
         st = self.sas.state
         self._end_wait += 1
-        return (not st.alarm[0] and bool(np.all(np.abs(st.phi) < 1e-9))) or self._end_wait > self._end_wait_max
+        if not st.alarm[0] and bool(np.all(np.abs(st.phi) < 1e-9)):
+            return self._still()
+        if self._end_wait > self._end_wait_max:
+            # with the alarm raised at rest the OM's Φ̂ keeps moving (eq. 4.8's zero-speed
+            # amplitude, its direction flipping): the NFS would never bring Φ̇ to rest
+            self._hold_orientation(True)
+            return self._still()
+        return False
+
+    def _hold_orientation(self, on: bool) -> None:
+        self.sas.tuning["hold_now"][0] = 1.0 if on else 0.0
 
     def _step_program(self) -> bool:
         """Segment boundaries; True when this sample is a joint move's (published here)."""

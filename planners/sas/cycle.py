@@ -128,10 +128,11 @@ def sas_lp_arrays(tun, st, sc, lp):
     speed = om_speed(tun, st, sc)
     modify(on, speed, st.inv_j[0], tun.lambda1, tun.lambda2, best, sc.dirs, st.phi_hat)
     cap_deviation(st.phi_hat, tun.max_dev)
-    if (tun.rest_hold > 0.0 and abs(st.time_law[1]) <= REST and abs(st.time_law[2]) <= REST
-            and st.inv_j[0] >= tun.a_bar):
+    if tun.hold_now > 0.0 or (tun.rest_hold > 0.0 and abs(st.time_law[1]) <= REST and abs(st.time_law[2]) <= REST
+                              and st.inv_j[0] >= tun.a_bar):
         # at rest where a = 1/j is above eq. 4.5's ā, the path no longer needs the tilt, but
         # taking it back turns the wrist into its singular configuration: the NFS brings Φ̇ to rest
+        # (hold_now: the block ends a program segment at rest where the alarm stays raised)
         for i in range(3):
             st.phi_hat[i] = st.phi[i]
     for i in range(3):

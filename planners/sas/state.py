@@ -40,6 +40,7 @@ TUNING_FIELDS = [
     ("prediction", "f8"),   # 1: the EBE's rows predicted to k+1 (reduced_bounds); 0: the seed's, at k
     ("probes", "f8"),       # 1: the OM's 26 probe poses (the seed's eq. 4.6); 0: the first-order estimate
     ("sight", "f8"),        # 1: with the plain SAS's look-ahead, no tilt before the closest approach is in sight
+    ("hold_now", "f8"),     # 1: Φ̂ = Φ whatever the path does (set by the block at a program segment's end)
 ]
 
 
@@ -48,7 +49,7 @@ def new_tuning(period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev=math.
                sight=0.0) -> np.ndarray:
     rec = new_record(TUNING_FIELDS)
     rec[0] = (period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev, om_speed, 1.0 if rest_hold else 0.0,
-              vel_balance, acc_balance, prediction, probes, sight)
+              vel_balance, acc_balance, prediction, probes, sight, 0.0)
     return rec
 
 

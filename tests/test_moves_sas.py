@@ -1,0 +1,36 @@
+"""A program on the plain SAS (comau_smartsix_sas with a program, the seed's SAS with no hybrid
+time-law): move_l, move_c, move_j and move_l each on its path, every limit kept, and every segment
+ended, also the first, whose end 4.3 cm above the wrist singular point keeps the SD alarm raised."""
+from __future__ import annotations
+
+
+from planners.sas.block import END_WAIT_S
+from test_moves import check_program, check_sound, config, run, segments
+
+#: from the config's line start: the seed line to its end (alarm raised there), an arc below it,
+#: a joint move, a line
+PROGRAM = [
+    {"move_l": {"position": [-0.2, 0.83, 1.209726]}},
+    {"move_c": {"via": [-0.29, 0.83, 1.12], "position": [-0.2, 0.83, 1.03], "speed": 0.25}},
+    {"move_j": {"q": [-1.3, -0.05, -1.6, -1.55, 0.4, 1.55], "speed": 0.5}},
+    {"move_l": {"position": [0.1, 0.85, 1.05], "speed": 0.3}},
+]
+
+
+def test_plain_sas_program_ends_every_segment():
+    """Catches a segment that never ends where the alarm stays raised at rest (before the block held
+    the orientation there, the OM's Φ̂ kept moving at its zero-speed amplitude, Φ̇ never came to rest
+    and the program stopped after its first segment), and a hold that leaks into the next segment
+    (off its path, or a limit broken: finite differences)."""
+    cfg = config("sas", PROGRAM)
+    rec, rt = run(cfg, 9.0)
+    check_sound(rec)
+    worst = check_program(rec, PROGRAM, [0.65, 0.83, 1.209726])
+    segs = segments(rec)
+    # the first segment ends within the end wait (and the NFS's few cycles to rest) of its line's time
+    k0, k_end = segs[0][2], segs[0][3]
+    line_time = 0.85 / 0.4 + 0.1                     # 0.85 m at 0.4 m/s, with its jerk-limited ends
+    assert (k_end - k0) * cfg.period <= line_time + END_WAIT_S + 0.2, (k0, k_end)
+    assert rt.pipeline.status()["sas"]["max_deviation_deg"] < 10.0
+    print(f"plain SAS program: max off-path {worst * 1e9:.3g} nm, first segment "
+          f"{(k_end - k0) * cfg.period:.3f} s")
