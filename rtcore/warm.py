@@ -27,14 +27,26 @@ def shipped_configs() -> list[Path]:
 
 
 def warm_one(path: Path) -> str:
+    from rtcore.program_file import PROGRAM_BLOCKS
     from rtcore.runtime import Runtime
 
     cfg = load_config(path)
     k = int(round(0.05 / cfg.period))
     cmds = (ScriptedCommand(k, b'{"type": "stop"}'), ScriptedCommand(3 * k, b'{"type": "resume"}'))
     cfg = dataclasses.replace(cfg, clock="sim", duration=None, faults=(), commands=cmds)
-    with tempfile.TemporaryDirectory() as tmp:
-        Runtime(cfg, driver="none", duration=WARM_S, record=False, record_dir=tmp).run()
+    variants = [cfg]
+    # a config whose Cartesian block plays its own path can take a program (``--program``): the
+    # program's kernels too (the Cartesian TSS's joined moves run on a padded path record of their own)
+    for i, spec in enumerate(cfg.pipeline):
+        if spec.type in PROGRAM_BLOCKS and "program" not in spec.params:
+            params = {key: val for key, val in spec.params.items() if key != "time_law"}
+            blocks = list(cfg.pipeline)
+            blocks[i] = dataclasses.replace(spec, params={**params, "program": []})
+            variants.append(dataclasses.replace(cfg, pipeline=tuple(blocks), commands=()))
+            break
+    for run_cfg in variants:
+        with tempfile.TemporaryDirectory() as tmp:
+            Runtime(run_cfg, driver="none", duration=WARM_S, record=False, record_dir=tmp).run()
     return "ok"
 
 
