@@ -34,3 +34,23 @@ def test_plain_sas_program_ends_every_segment():
     assert rt.pipeline.status()["sas"]["max_deviation_deg"] < 10.0
     print(f"plain SAS program: max off-path {worst * 1e9:.3g} nm, first segment "
           f"{(k_end - k0) * cfg.period:.3f} s")
+
+
+#: the first move as above (it ends holding the orientation), then down to 2.5 cm above the singular
+#: point and along it: a line the SAS crosses only by tilting (without the tilt joints 4 and 6 leave
+#: their limits there)
+HELD_THEN_TILT = [
+    {"move_l": {"position": [-0.2, 0.83, 1.209726]}},
+    {"move_l": {"position": [-0.2, 0.83, 1.191726]}},
+    {"move_l": {"position": [0.65, 0.83, 1.191726]}},
+]
+
+
+def test_the_orientation_hold_ends_with_its_segment():
+    """Catches a hold that outlives the segment it ended: with Φ̂ = Φ on the next moves the OM
+    cannot tilt, and on the 2.5 cm line the EBE LP loses its solution (a path stop, sas_lp_infeasible)."""
+    cfg = config("sas", HELD_THEN_TILT)
+    rec, rt = run(cfg, 7.0)
+    check_sound(rec)
+    check_program(rec, HELD_THEN_TILT, [0.65, 0.83, 1.209726])
+    assert rt.pipeline.blocks[0].sas.tuning["hold_now"][0] == 0.0
