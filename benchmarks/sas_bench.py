@@ -1,13 +1,17 @@
 """Cycle time of the SAS (SD + OM + EBE + LP + NFS + OS + IK, seed Fig. 4.1) on the seed §4.5 line.
 
-    python benchmarks/sas_bench.py [--cycles 6000] [--distance 0.025] [--solver custom|highs]
+    python benchmarks/sas_bench.py [--cycles 6000] [--distance 0.025] [--solver custom|highs] [--parts]
+                                   [--lookahead S]
 
 Back-and-forth traversals of the line (distance above the model's singular point; 2.5 cm is where
 this model's joints 4 and 6 leave their limits without the SAS), timed the way the block calls it:
 two numba kernels around one LP solve per cycle. Prints p50/p99/max of the whole cycle, of its
 parts, and of the alarm cycles (26 manipulability probes), and in the same run a peer: one
 pinocchio computeJointJacobians + getFrameJacobian + numpy SVD on the same configurations; the
-ratio SAS / peer is printed. Goals: p50 <= 60 us, p99 <= 254 us (the seed's mean; C on a Core2 Duo
+ratio SAS / peer is printed. ``--parts`` times the cycle as the unfused engine runs it (prepare:
+SD/OM/EBE/IK with the look-ahead OM, the LP, finish: NFS, q-ddot; each a kernel call of its own, so
+the sum exceeds the fused cycle by the calls); ``--lookahead 0`` is the seed's OM at the current
+pose (sas.lookahead, the plain SAS's 8 look-ahead poses per alarm cycle off). Goals: p50 <= 60 us, p99 <= 254 us (the seed's mean; C on a Core2 Duo
 E8400 under RTAI: 163-1373 us, mean 254 us).
 """
 from __future__ import annotations
@@ -23,6 +27,7 @@ ROOT = FsPath(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from planners.sas.ahead import ahead_prepare  # noqa: E402
 from planners.sas.cycle import sas_finish, sas_prepare  # noqa: E402
 from planners.sas.equivalent_bounds import nominal_feasible  # noqa: E402
 from planners.sas.solver import is_optimal  # noqa: E402
@@ -43,8 +48,11 @@ def main(argv=None):
     ap.add_argument("--cycles", type=int, default=6000)
     ap.add_argument("--distance", type=float, default=0.025)
     ap.add_argument("--solver", default="custom", help="custom (planners.lp) or highs")
+    ap.add_argument("--parts", action="store_true", help="time prepare / LP / finish (unfused kernels)")
+    ap.add_argument("--lookahead", type=float, default=None, help="sas.lookahead in s (0: the seed's OM)")
     a = ap.parse_args(argv)
-    sas = make_sas(a.distance, solver=a.solver)
+    sas = make_sas(a.distance, solver=a.solver,
+                   **({} if a.lookahead is None else {"tuning": {"lookahead": a.lookahead}}))
     st, sc, lp = view(sas.st), view(sas.sc), view(sas.lp)
     L = sas.path.length
     st.target[0] = L
@@ -60,7 +68,7 @@ def main(argv=None):
     import pinocchio as pin
 
     kin = kinematics()
-    fused = sas._fused is not None
+    fused = sas._fused is not None and not a.parts
     dwell = 0
     for k in range(n):
         tl = st.time_law
@@ -75,7 +83,10 @@ def main(argv=None):
             t1 = t2 = t3 = clock()
         else:
             t0 = clock()
-            sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, sas.st, sas.sc, sas.lp)
+            if sas._hp_ahead is not None:
+                ahead_prepare(sas.chain, sas.P, sas.tuning, sas.limits, sas._hp_ahead, sas.st, sas.sc, sas.lp, sas.la)
+            else:
+                sas_prepare(sas.chain, sas.P, sas.tuning, sas.limits, sas.st, sas.sc, sas.lp)
             t1 = clock()
             ok = False
             if nominal_feasible(sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi):
@@ -104,6 +115,7 @@ def main(argv=None):
     print(f"  SAS cycle          {_pct(t_all)}" + ("  (one fused numba kernel)" if fused else ""))
     if not fused:
         print(f"    prepare (SD/OM/EBE/IK) {_pct(t_prep)}")
+        print(f"      of alarm cycles      {_pct(t_prep[alarm])}")
         print(f"    LP                 {_pct(t_lp)}")
         print(f"    finish (NFS, q-ddot) {_pct(t_fin)}")
     print(f"  alarm cycles       {_pct(t_all[alarm])}")
