@@ -111,6 +111,7 @@ class SASBlock(Block):
         self._v_config = float(view(sas.ll).v_max)
         self._position_limits = position_limits
         self._end_wait = 0
+        self._holding = False          # tuning hold_now (planners.sas.state): 0 as built
         self._end_wait_max = int(round(END_WAIT_S / sas.period))
         self._jog_params = jog or jogging.JogParams()
         self._jog_timeout = max(1, int(round(self._jog_params.timeout / sas.period)))
@@ -212,6 +213,7 @@ class SASBlock(Block):
         self._jog = None
         self._cycle = 0
         self._end_wait = 0
+        self._holding = True          # written below: the tuning record's hold_now off
         self._hold_orientation(False)
         if self._sig is not None:
             self._write_rest()
@@ -424,7 +426,10 @@ class SASBlock(Block):
         return False
 
     def _hold_orientation(self, on: bool) -> None:
-        self.sas.tuning["hold_now"][0] = 1.0 if on else 0.0
+        # called every cycle of a running segment: the record is written only when the hold changes
+        if on != self._holding:
+            self._holding = on
+            self.sas.tuning["hold_now"][0] = 1.0 if on else 0.0
 
     def _step_program(self) -> bool:
         """Segment boundaries; True when this sample is a joint move's (published here)."""

@@ -271,14 +271,18 @@ class CartesianTSSBlock(Block):
         t.aim(r)
         if t is not self._cycle_engine:
             self._cycle_engine, self._cycle_entry = t, self._bound_cycle(t)
-        s_k = float(self._st["s"])      # where this cycle samples the path (the state moves a sample ahead)
+        prog = self.program
+        joined = prog is not None and prog.current is not None and prog.current.passes_end
+        # where this cycle samples the path (the state moves a sample ahead): read only when a
+        # junction may be passed
+        s_k = float(self._st["s"]) if joined else 0.0
         status = self._cycle_entry(r, self._bank, self._table, *t._args)
         if status != OK:
             reason = STATUS_TEXT.get(status, f"status {status}")
             self._enter_stop(reason)
             self._step_stop()
             return
-        if self.program is not None and self.program.current is not None and self.program.current.passes_end:
+        if joined:
             self._pass_junctions(s_k)
 
     # ---- commanded moves (planners.moves) -----------------------------------------------------
