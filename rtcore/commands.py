@@ -23,7 +23,8 @@ The standard types are decoded (and normalized) here, whichever block takes them
   matrix), a speed > 0 (m/s; a move_j's a fraction in (0, 1]), a move_j's ``q`` within the
   position limits; whether the move is reachable from where it starts is the block's to say.
 - ``jog`` (planners.moves.spec.parse_jog): ``linear`` 3 finite numbers (m/s), ``angular`` 3
-  (rad/s, default 0; not without a linear part); the speed limit is the block's to check.
+  (rad/s, default 0; not without a linear part), ``frame`` a name (default the base); the speed
+  limit and the frame's meaning are the block's to check.
 
 Other types a block declares reach it with their keys checked (names, required ones) and their
 values validated by the block (e.g. ``tss_set`` of the joint TSS). ``id`` (optional everywhere, a
@@ -226,7 +227,10 @@ def _decode_jog(obj: dict) -> dict:
         move = parse_jog({k: v for k, v in obj.items() if k not in ("type", "id")})
     except ParamError as exc:
         raise _Reject(f"jog: {exc}") from None
-    return {"linear": [float(x) for x in move.linear], "angular": [float(x) for x in move.angular]}
+    out = {"linear": [float(x) for x in move.linear], "angular": [float(x) for x in move.angular]}
+    if move.frame is not None:
+        out["frame"] = move.frame
+    return out
 
 
 class CommandDecoder:

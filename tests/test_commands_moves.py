@@ -158,8 +158,9 @@ JOG_DEC = CommandDecoder(TARGET, {**STANDARD_COMMANDS, **MOVE_COMMANDS, **JOG_CO
 def test_jogs_are_normalized_and_bad_ones_rejected_with_their_key():
     """The decoder's part of a jog (planners.moves.spec.parse_jog): the twist normalized (angular
     0 when absent), a zero twist accepted (the block's stop), and each malformed twist refused
-    naming its key, with no exception. Catches a lost angular default, a rotation-only twist let
-    through, a non-finite norm accepted, an unknown key ignored."""
+    naming its key, with no exception; a frame name passed on. Catches a lost angular default, a
+    rotation-only twist let through, a non-finite norm accepted, an unknown key ignored, a frame
+    dropped or not a name."""
     def dec(obj):
         return JOG_DEC.decode(json.dumps(obj) if not isinstance(obj, (bytes, str)) else obj)
 
@@ -168,12 +169,15 @@ def test_jogs_are_normalized_and_bad_ones_rejected_with_their_key():
     cmd, reason = dec({"type": "jog", "linear": [0.1, 0, 0], "angular": [0, 0.2, 0]})
     assert reason is None and cmd["angular"] == [0.0, 0.2, 0.0]
     assert dec({"type": "jog", "linear": [0, 0, 0]})[1] is None
+    cmd, reason = dec({"type": "jog", "linear": [0.1, 0, 0], "frame": "tool0"})   # the block resolves it
+    assert reason is None and cmd["frame"] == "tool0"
     for obj, words in [({"type": "jog"}, "needs linear"),
                        ({"type": "jog", "linear": [0.1, 0]}, "linear: expected 3 finite numbers"),
                        ({"type": "jog", "linear": [0.1, 0, 0], "angular": [0, 0]}, "angular: expected 3"),
                        ({"type": "jog", "linear": [0, 0, 0], "angular": [0, 0, 0.3]}, "rotation without a translation"),
                        ({"type": "jog", "linear": [1e200, 1e200, 0]}, "not finite"),
-                       ({"type": "jog", "linear": [0.1, 0, 0], "frame": "tool"}, "frame"),
+                       ({"type": "jog", "linear": [0.1, 0, 0], "frame_id": "tool"}, "frame_id"),
+                       ({"type": "jog", "linear": [0.1, 0, 0], "frame": ["tool"]}, "frame: expected a frame name"),
                        (b'{"type": "jog", "linear": [NaN, 0, 0]}', "non-finite")]:
         cmd, reason = dec(obj)
         assert cmd is None and words in reason, (obj, reason)

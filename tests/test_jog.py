@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from planners.moves import jog as jogging
-from test_moves import ON_PATH, SINGULAR_POINT, check_sound, config, distance_to_line, fk, run, segments
+from test_moves import ON_PATH, SINGULAR_POINT, URDF, check_sound, config, distance_to_line, fk, run, segments
 
 pin = pytest.importorskip("pinocchio")
 START = np.array([0.25, 0.83, 1.166726])    # the moves config's start (the singular point 0.25 m along -x)
@@ -432,3 +432,88 @@ def test_random_jog_streams_stay_on_their_lines(seed):
             continue
         u = (P[-1] - P[0]) / np.linalg.norm(P[-1] - P[0])
         assert distance_to_line(P, P[0], P[0] + u).max() <= ON_PATH, i
+
+
+def _frame_rotation(name, q):
+    """The base orientation of URDF frame ``name`` at q, by pinocchio."""
+    model = pin.buildModelFromUrdf(str(URDF))
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.asarray(q, float))
+    return np.array(data.oMf[model.getFrameId(name)].rotation)
+
+
+@pytest.fixture(scope="module")
+def start_q():
+    """The moves config's start (its first published sample)."""
+    rec, _ = run(config("moves", program=[]), 0.01)
+    return rec["q_ref"][0]
+
+
+@pytest.mark.parametrize("frame", ["flange", "link_6"])
+def test_tool_frame_jog_through_the_wrist_singular_point(frame, start_q):
+    """A TwistStamped's frame (MoveIt Servo's command frame): the twist that is -x in the base at
+    the start, given in the flange frame (and in link_6, turned 180 degrees from it about the
+    flange's y axis), streamed at 50 Hz through the wrist singular point: one jog on the base -x
+    line (pinocchio FK), the SAS tilting the tool by degrees on the way (each command is
+    resolved at the tilted tool: one line all the same). Catches the frame ignored (the line
+    along the tool's axis read as a base one), the rotation transposed (0.36 m off the line: checked),
+    the link_6 offset dropped."""
+    v = _frame_rotation(frame, start_q).T @ np.array([-0.4, 0.0, 0.0])
+    assert np.abs(v - [-0.4, 0.0, 0.0]).max() > 0.1        # not the base twist itself
+    stream = [(t, dict(c, frame=frame)) for t, c in jogs(0.1, 1.4, v)]
+    cfg = config("moves", program=[], cmds=stream)
+    rec, _ = run(cfg, 1.6)
+    check_sound(rec)
+    segs = segments(rec)
+    assert [kind for _, kind, _, _ in segs] == ["jog"], segs
+    (_, _, k0, k1), = segs
+    P = flange(rec, k0, k1)
+    assert distance_to_line(P, START, START + np.array([-1.0, 0.0, 0.0])).max() <= ON_PATH
+    assert np.linalg.norm(P - SINGULAR_POINT, axis=1).min() < ON_PATH       # it went through
+    R0 = fk(start_q)[1]
+    dev = max(math.degrees(angle(fk(x)[1], R0)) for x in rec["q_ref"][k0:k1])
+    assert dev > 2.0, dev                  # the SAS's tilt, more than one line's tolerance
+
+
+def test_jog_frames_refused_with_the_reason():
+    """A frame on another link (it turns with joints 1-3, not with the tool), a name the model
+    lacks and a frame that is not a name are refused with the reason, nothing moving; a frame
+    fixed in the base (its link, "world") is the base. Catches an unknown frame taken as the base,
+    a frame of link_3 taken as the tool's."""
+    bad = [(0.1, {"type": "jog", "linear": [-0.1, 0.0, 0.0], "frame": "link_3"}),
+           (0.12, {"type": "jog", "linear": [-0.1, 0.0, 0.0], "frame": "camera"}),
+           (0.14, {"type": "jog", "linear": [-0.1, 0.0, 0.0], "frame": 3})]
+    cfg = config("moves", program=[], cmds=bad)
+    rec, _ = run(cfg, 0.3)
+    reasons = [e["reason"] for e in jog_events(rec, "command_rejected")]
+    assert len(reasons) == 3, reasons
+    assert "turns with joints 1-3" in reasons[0] and "no frame named 'camera'" in reasons[1], reasons
+    assert "frame: expected a frame name" in reasons[2], reasons
+    assert np.abs(rec["qd_ref"]).max() == 0.0
+    from planners.kinematics.arm import ArmKinematics
+
+    for name in ("base_link", "world", ""):
+        on_tool, R = jogging.frame_rotation(ArmKinematics(), name)
+        assert not on_tool and np.array_equal(R, np.eye(3)), name
+
+
+def test_angular_jog_in_the_tool_frame_turns_about_the_tool_axis(start_q):
+    """With ``jog: {angular: true}``, in the flange frame: the linear part that is -z in the base
+    at the start (0.2 m/s) and 0.5 rad/s about the flange's z (its approach, +y in the base): the
+    flange on the base vertical line, the tool turned about its own z by 0.5 rad/s times the time
+    it moved (each command resolved at the turned tool: one line, that of the first). Catches the
+    angular part left in the base frame (checked), the jog restarting as the tool turns."""
+    R0 = _frame_rotation("flange", start_q)
+    cmds = [(t, dict(c, frame="flange")) for t, c in jogs(0.1, 0.7, R0.T @ np.array([0.0, 0.0, -0.2]), [0.0, 0.0, 0.5])]
+    cfg = with_jog(config("moves", program=[], cmds=cmds), angular=True)
+    rec, _ = run(cfg, 1.2)
+    check_sound(rec)
+    (_, kind, k0, k1), = segments(rec)
+    assert kind == "jog"
+    P = flange(rec, k0, k1)
+    assert distance_to_line(P, START, START + np.array([0.0, 0.0, -1.0])).max() <= ON_PATH
+    rel = R0.T @ fk(rec["q_ref"][-1])[1]                  # tool-frame rotation
+    th = math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2)))
+    axis = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]]) / (2 * math.sin(th))
+    expected = 0.5 * np.linalg.norm(P[-1] - P[0]) / 0.2
+    assert abs(th - expected) < 1e-6 and np.abs(axis - [0.0, 0.0, 1.0]).max() < 1e-6, (th, expected, axis)

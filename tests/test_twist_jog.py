@@ -39,11 +39,13 @@ def _twist(ts, linear, angular=(0.0, 0.0, 0.0)):
 
 
 def test_twist_to_jog():
-    """The message's linear and angular parts, in that order (catches swapped parts or axes)."""
+    """The message's linear and angular parts, in that order, and its frame id (catches swapped
+    parts or axes, a frame dropped)."""
     pytest.importorskip("rosbags")
     ts = _typestore()
     msg = ts.deserialize_cdr(ts.serialize_cdr(_twist(ts, (0.1, -0.2, 0.3), (0.4, 0.5, -0.6)), TWIST), TWIST)
-    assert twist_command(msg) == {"type": "jog", "linear": [0.1, -0.2, 0.3], "angular": [0.4, 0.5, -0.6]}
+    assert twist_command(msg) == {"type": "jog", "linear": [0.1, -0.2, 0.3], "angular": [0.4, 0.5, -0.6],
+                                  "frame": "base_link"}
 
 
 def test_a_twist_stream_jogs_the_hybrid_over_rmw_zenoh(tmp_path, zenoh_peer):

@@ -5,8 +5,10 @@ stop for its ``jog.timeout`` (MoveIt Servo's incoming_command_timeout).
 
 Decoded on Zenoh's callback thread into the JSON command, which goes through the link's command
 queue and the pipeline's decoder like any command (origin ``ros2 delta_twist_cmds``): a twist the
-decoder or the block refuses is a ``command_rejected`` event. The twist is in the base frame
-(``header.frame_id`` is not interpreted: MoveIt Servo's planning frame must be the base).
+decoder or the block refuses is a ``command_rejected`` event. The twist is in the frame
+``header.frame_id`` names (MoveIt Servo's command frame): empty or the base link, the tool frame
+(``tool0``, the flange, the last link) or another frame of the model fixed to either
+(planners.moves.jog.frame_rotation); a frame on another link is refused with the reason.
 """
 from __future__ import annotations
 
@@ -19,10 +21,13 @@ ORIGIN = "ros2 delta_twist_cmds"
 
 
 def twist_command(msg) -> dict:
-    """The jog command of a TwistStamped."""
+    """The jog command of a TwistStamped (its frame id, when it names one)."""
     lin, ang = msg.twist.linear, msg.twist.angular
-    return {"type": "jog", "linear": [float(lin.x), float(lin.y), float(lin.z)],
-            "angular": [float(ang.x), float(ang.y), float(ang.z)]}
+    cmd = {"type": "jog", "linear": [float(lin.x), float(lin.y), float(lin.z)],
+           "angular": [float(ang.x), float(ang.y), float(ang.z)]}
+    if msg.header.frame_id:
+        cmd["frame"] = str(msg.header.frame_id)
+    return cmd
 
 
 class TwistJogInput(CommandTopic):

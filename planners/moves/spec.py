@@ -19,6 +19,7 @@ from rtcore.contracts.params import mapping, typename, under, unknown_keys
 MOVE_KINDS = ("move_l", "move_c", "move_j")
 #: a jog (MoveIt Servo's twist): a command only, never a program item (planners.moves.jog)
 JOG = "jog"
+MAX_FRAME_NAME = 256     # characters of a jog's frame name (a ROS frame id)
 #: keys each kind takes besides ``type`` and ``id`` (the commands' CommandSpecs list the same)
 MOVE_KEYS = {"move_l": ({"position"}, {"orientation", "speed", "replace"}),
              "move_c": ({"via", "position"}, {"orientation", "speed", "replace"}),
@@ -41,8 +42,9 @@ class Move:
     speed: float | None = None
     id: str | int | None = None
     replace: bool = False
-    linear: np.ndarray | None = None     # a jog's twist: m/s and rad/s, base frame
+    linear: np.ndarray | None = None     # a jog's twist: m/s and rad/s, in ``frame``
     angular: np.ndarray | None = None
+    frame: str | None = None             # a jog's frame (None: the base; planners.moves.jog.frame_rotation)
 
     def as_command(self) -> dict:
         """The normalized JSON form (what the decoder hands to a block)."""
@@ -113,11 +115,17 @@ def parse_move(kind: str, args, n: int, position_limits=None, cid=None) -> Move:
 
 
 def parse_jog(args, cid=None) -> Move:
-    """A jog from ``{linear: [vx, vy, vz], angular: [wx, wy, wz]}`` (m/s, rad/s, base frame;
-    linear required, the decoder's CommandSpec checks it; angular optional, 0): ``speed`` = |linear|. A zero twist is a stop (speed 0); a rotation
-    without a translation is refused (a jog is a line: the orientation turns along it)."""
+    """A jog from ``{linear: [vx, vy, vz], angular: [wx, wy, wz], frame: NAME}`` (m/s, rad/s;
+    linear required, the decoder's CommandSpec checks it; angular optional, 0; frame optional, the
+    base, else a name the block resolves: planners.moves.jog.frame_rotation): ``speed`` = |linear|.
+    A zero twist is a stop (speed 0); a rotation without a translation is refused (a jog is a
+    line: the orientation turns along it)."""
     args = mapping(args, "", optional=False)
-    unknown_keys(args, {"linear", "angular"})
+    unknown_keys(args, {"linear", "angular", "frame"})
+    frame = args.get("frame")
+    if frame is not None and not (isinstance(frame, str) and len(frame) <= MAX_FRAME_NAME):
+        raise ParamError("frame", f"expected a frame name (a string of at most {MAX_FRAME_NAME} characters), "
+                         f"got {typename(frame)}")
     linear = vec3(args["linear"], "linear")
     angular = vec3(args["angular"], "angular") if args.get("angular") is not None else np.zeros(3)
     speed = float(np.linalg.norm(linear))
@@ -126,7 +134,7 @@ def parse_jog(args, cid=None) -> Move:
     if speed == 0.0 and np.any(angular != 0.0):
         raise ParamError("angular", "a rotation without a translation is not a jog here (the orientation "
                          "turns along the line; use move_j for a pure re-orientation)")
-    return Move(JOG, speed=speed, id=cid, replace=True, linear=linear, angular=angular)
+    return Move(JOG, speed=speed, id=cid, replace=True, linear=linear, angular=angular, frame=frame or None)
 
 
 def _joint_positions(value, n: int, limits) -> np.ndarray:

@@ -465,7 +465,12 @@ class SASBlock(Block):
     def _jog_command(self, cmd: dict) -> str | None:
         """A jog: the same line refreshes the jog's deadline (and speed), another replaces it, a zero
         twist stops it."""
-        move = parse_jog({"linear": cmd["linear"], "angular": cmd.get("angular")}, cmd.get("id"))
+        move = parse_jog({"linear": cmd["linear"], "angular": cmd.get("angular"), "frame": cmd.get("frame")},
+                         cmd.get("id"))
+        try:
+            move = self._jog_in_base(move)
+        except ParamError as exc:
+            return f"jog: {exc}"
         if self.stopping is not None:
             return f"jog: the block is stopped ({self.stopping}): send resume first"
         if move.speed > self._v_config * (1 + 1e-12):
@@ -490,6 +495,13 @@ class SASBlock(Block):
         if reason is None:
             self._jog = [move, self.program.count - 1, self._cycle + self._jog_timeout]
         return reason
+
+    def _jog_in_base(self, move: Move) -> Move:
+        """The jog's twist in the base frame; a tool frame's at the tool's present orientation."""
+        on_tool, R = jogging.frame_rotation(self.sas.kin, move.frame)
+        if on_tool:
+            R = self.sas.kin.fk(self._q)[1] @ R
+        return move if move.frame is None else jogging.in_base(move, R)
 
     def _step_jog(self) -> None:
         """The jog's deadline; the jog forgotten once its segment ended (at its line's end, or refused)."""

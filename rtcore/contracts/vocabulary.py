@@ -61,7 +61,8 @@ MOVE_COMMANDS: dict[str, CommandSpec] = {
 }
 #: Jogging (planners.moves.jog), taken by a ``sas`` block with a ``program`` param.
 JOG_COMMANDS: dict[str, CommandSpec] = {
-    "jog": CommandSpec.of({"angular"}, {"linear"},
-                          "jog the tool: linear [vx, vy, vz] m/s, angular [wx, wy, wz] rad/s (base frame); "
-                          "stale after the block's jog.timeout"),
+    "jog": CommandSpec.of({"angular", "frame"}, {"linear"},
+                          "jog the tool: linear [vx, vy, vz] m/s, angular [wx, wy, wz] rad/s, in frame "
+                          "(omitted: the base; tool, or a frame of the robot's model); stale after the "
+                          "block's jog.timeout"),
 }
