@@ -9,6 +9,7 @@ import numpy as np
 
 from planners.paths.cartesian import Arc, Line, Path
 from planners.moves.spec import Move
+from rtcore.contracts.errors import ParamError
 
 
 class MoveRefused(ValueError):
@@ -31,6 +32,19 @@ def move_path(move: Move, p0: np.ndarray, R0: np.ndarray, R1: np.ndarray | None 
     else:
         raise ValueError(f"{move.kind} has no Cartesian path")
     return Path([segment], ("slerp", R0, R1))
+
+
+def continued(path: Path, move: Move) -> tuple[Path, Path] | None:
+    """(``path`` and the move's path joined, the move's own path from ``path``'s exact end) if the
+    move continues it without a stop: the tangent and orientation rate continuous (what a composite
+    Path accepts, within 1e-7 and 1e-9 rad/m); None at a corner or an orientation-rate jump."""
+    p_end, R_end, *_ = path.evaluate(path.length)
+    try:
+        own = move_path(move, p_end, R_end)
+        joined = Path(path.segments + own.segments, path.orientations + own.orientations[-1:])
+    except (MoveRefused, ParamError):
+        return None
+    return joined, own
 
 
 def arc_through(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> Arc:

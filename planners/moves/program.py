@@ -35,6 +35,11 @@ CHECK_DS = 1e-3
 CHECK_CHUNK = 4
 #: moves waiting (pending and prepared) beyond which a move command is refused
 MAX_QUEUED = 256
+#: moves joined at most (one path of up to that many segments: the padded records of one compiled
+#: kernel); the next one starts a new group, from rest
+JOIN_ROWS = 16
+#: the moves that may join (a Cartesian path of their own; a jog never does)
+JOINABLE = ("move_l", "move_c")
 
 MOVE_REFUSED = EventType("move_refused", "a queued move cannot be executed from where it starts: refused before "
                          "any motion (and the moves queued after it)", "block, index, kind, id, reason",
@@ -42,6 +47,23 @@ MOVE_REFUSED = EventType("move_refused", "a queued move cannot be executed from 
 PROGRAM_DONE = EventType("program_done", "the program's last queued move ended: at rest, the queue empty",
                          "block, segments",
                          lambda ev: f"{ev.get('block')}: program done ({ev.get('segments')} segments)")
+
+
+def join_group(prev: Segment, seg: Segment) -> list:
+    """Append ``seg`` (its s0 set: where it starts on the joined path) to ``prev``'s group, one
+    of ``prev`` alone if it has none: prev now ends on the way, at seg.s0. Returns the group."""
+    group = prev.group or [prev]
+    prev.s1 = seg.s0
+    group.append(seg)
+    for g in group:
+        g.group = group
+    return group
+
+
+def unjoin(group: list) -> None:
+    """Each move of ``group`` back on its own, from rest to rest."""
+    for g in group:
+        g.group, g.s0, g.s1, g.junction_speed = None, 0.0, None, None
 
 
 @dataclass
@@ -64,11 +86,19 @@ class Segment:
     group: list | None = None
     s0: float = 0.0
     s1: float | None = None
+    # the speed admitted at the junction it starts at, where the curvature jumps (None: no jump or
+    # not joined; the SAS's, planners.sas.engine.SAS.junction_speed)
+    junction_speed: float | None = None
 
     @property
     def passes_end(self) -> bool:
         """Whether the move ends on the way into the next one of its group (no stop)."""
         return self.group is not None and self.group[-1] is not self
+
+    def share(self, s: float, length: float) -> float:
+        """The share of its own stretch [s0, s1] of its group's path (``length`` m) done at arc length s."""
+        s1 = length if self.s1 is None else self.s1
+        return min(1.0, max(0.0, (s - self.s0) / (s1 - self.s0)))
 
     @property
     def kind(self) -> str:
@@ -233,6 +263,37 @@ class Program:
             self.pending.appendleft((seg.index, seg.move))
         self.queue.clear()
         return True
+
+    def join_candidate(self, speed: float) -> Segment | None:
+        """The last queued segment a move_l/move_c of ``speed`` may join (pass its end without a
+        stop): a move_l or move_c of the same speed whose group is not full and not started."""
+        if not self.queue:
+            return None
+        prev = self.queue[-1]
+        if prev.kind not in JOINABLE or prev.speed != speed:
+            return None
+        if len(prev.group or [prev]) >= JOIN_ROWS or not self.still_joinable(prev):
+            return None
+        return prev
+
+    def still_joinable(self, prev: Segment) -> bool:
+        """``prev`` the last queued segment and no segment of its group started."""
+        group = prev.group or [prev]
+        return bool(self.queue) and self.queue[-1] is prev and (self.current is None or self.current not in group)
+
+    def pass_junctions(self, s: float) -> None:
+        """After a sample published at arc length ``s`` on a joined group's path: a move whose end
+        it passed is done (not at rest) and the next of its group started (its samples are from
+        this one on)."""
+        while True:
+            cur = self.current
+            if cur is None or not cur.passes_end or self.cutting or not s > cur.s1:
+                return
+            nxt = cur.group[cur.group.index(cur) + 1]
+            if not self.queue or self.queue[0] is not nxt:
+                return
+            self.finish(at_rest=False)
+            self.start_next()
 
     def start_next(self) -> Segment:
         seg = self.queue.popleft()

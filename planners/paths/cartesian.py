@@ -124,6 +124,24 @@ def path_eval(P, s, p, R, vt, vt1, vt2):
     return k
 
 
+def curvature_jumps(P) -> list[tuple]:
+    """[(s_j, p, R, D)] at each junction of the packed path P where v~_T' jumps (a line/arc
+    junction; D the jump, p and R the pose there): where a speed cap must slow the path down.
+    Collinear lines and an arc going on along its circle have none."""
+    out = []
+    p = np.zeros(3)
+    R = np.zeros((3, 3))
+    vt, v1a, v1b, v2 = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6)
+    for j in range(1, P.shape[0]):
+        _segment_eval(P[j - 1], P[j - 1, _LEN], p, R, vt, v1a, v2)
+        _segment_eval(P[j], 0.0, p, R, vt, v1b, v2)
+        D = v1b - v1a
+        if np.abs(D).max() < 1e-12:
+            continue
+        out.append((float(P[j, _S0]), p.copy(), R.copy(), D))
+    return out
+
+
 @dataclass(frozen=True)
 class Line:
     """Straight segment from start to end."""

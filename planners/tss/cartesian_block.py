@@ -19,8 +19,8 @@ from planners.tss.constraints.joint_limits import joint_limit_bounds
 from planners.tss.engine import OK, STATUS_TEXT, copy_references, scaling_step
 from planners.tss.path_check import PathCheck, PathRefused, check_initial_at_path_start, check_path_steps
 from planners.moves.joint_move import JointMove
-from planners.moves.paths import MoveRefused, move_path
-from planners.moves.program import CHECK_CHUNK, CHECK_DS, Program, Segment, joint_goal
+from planners.moves.paths import MoveRefused, continued, move_path
+from planners.moves.program import CHECK_CHUNK, CHECK_DS, JOIN_ROWS, Program, Segment, join_group, joint_goal
 from planners.moves.spec import MOVE_KINDS, Move, parse_program
 from planners.tss.limits import limit_pairs, longitudinal_limits, target_limit_pair
 from rtcore.contracts.errors import ParamError
@@ -30,9 +30,6 @@ from rtcore.contracts.target import TargetSpec
 
 #: the runtime's stop timeout (rtcore.loop.STOP_TIMEOUT_S): a stop must end within it
 STOP_TIMEOUT_S = 60.0
-#: moves joined on one engine at most (its path record's rows: one compiled kernel for them all);
-#: the next one starts a new group, from rest
-JOIN_ROWS = 16
 
 TSS_FAULT = EventType("tss_fault", "the Cartesian TSS lost its path (IK failure): joint-space stop",
                       "block, reason, s, action",
@@ -283,7 +280,7 @@ class CartesianTSSBlock(Block):
             self._step_stop()
             return
         if joined:
-            self._pass_junctions(s_k)
+            prog.pass_junctions(s_k)
 
     # ---- commanded moves (planners.moves) -----------------------------------------------------
     def _use_engine(self, tss: CartesianTSS) -> None:
@@ -338,7 +335,7 @@ class CartesianTSSBlock(Block):
         except PathRefused as exc:
             raise MoveRefused(f"{move.kind} refused: {exc.reason}") from None
         yield None
-        if join is not None and self._still_joinable(join[0]):
+        if join is not None and self.program.still_joinable(join[0]):
             # one step from here to the return: the segment it joins cannot start meanwhile
             return self._joined(index, move, join, check, q0, v)
         eng = self._engine_for(path, check, v)
@@ -348,36 +345,18 @@ class CartesianTSSBlock(Block):
 
     def _join_path(self, move: Move, v: float):
         """(the queued segment ``move`` would join, the joined path, the move's own path from that
-        segment's end) if the move continues its path: same speed, the tangent and orientation
-        rate continuous (what a composite Path accepts), the group not started and not full;
-        else None (the move starts from rest)."""
-        prog = self.program
-        if not prog.queue or prog.queue[-1].engine is None or prog.queue[-1].speed != v:
+        segment's end) if the move continues its group's path (planners.moves.paths.continued) at
+        the same speed, the group not started and not full; else None (the move starts from rest)."""
+        prev = self.program.join_candidate(v)
+        if prev is None:
             return None
-        prev = prog.queue[-1]
-        group = prev.group or [prev]
-        if len(group) >= JOIN_ROWS or not self._still_joinable(prev):
-            return None
-        whole = prev.engine.path
-        p_end, R_end, *_ = whole.evaluate(whole.length)
-        try:
-            own = move_path(move, p_end, R_end)
-            joined = Path(whole.segments + own.segments, whole.orientations + own.orientations[-1:])
-        except (MoveRefused, ParamError):
-            return None       # a corner or an orientation-rate jump: a stop at the junction
-        return prev, joined, own
-
-    def _still_joinable(self, prev: Segment) -> bool:
-        """``prev`` the last queued segment and no segment of its group started."""
-        prog = self.program
-        group = prev.group or [prev]
-        return bool(prog.queue) and prog.queue[-1] is prev and (prog.current is None or prog.current not in group)
+        join = continued(prev.engine.path, move)
+        return None if join is None else (prev, *join)
 
     def _joined(self, index: int, move: Move, join, check: PathCheck, q0: np.ndarray, v: float) -> Segment:
         """The segment of ``move`` on the group's new engine (the joined path, checked as the
         group's check followed by the move's), which every segment of the group now shares."""
         prev, path, own = join
-        group = prev.group or [prev]
         c0 = prev.engine.check
         L0 = float(prev.engine.path.length)
         whole = PathCheck(np.concatenate([c0.s, check.s[1:] + L0]), np.vstack([c0.q, check.q[1:]]),
@@ -385,12 +364,9 @@ class CartesianTSSBlock(Block):
                           c0.q_start)
         eng = self._engine_for(path, whole, v, rows=JOIN_ROWS)
         self._bound_cycle(eng)
-        prev.s1 = L0
-        seg = Segment(index, move, own, eng, q_start=q0, q_end=check.q[-1].copy(), speed=v, group=group, s0=L0)
-        group.append(seg)
-        for g in group:
+        seg = Segment(index, move, own, eng, q_start=q0, q_end=check.q[-1].copy(), speed=v, s0=L0)
+        for g in join_group(prev, seg):
             g.engine = eng
-            g.group = group
         return seg
 
     def _warm_joined(self, tss: CartesianTSS) -> CartesianTSS:
@@ -400,21 +376,6 @@ class CartesianTSSBlock(Block):
         chk = PathCheck(tss.check.s[keep], tss.check.q[keep], tss.check.min_abs_q5, tss.check.max_condition,
                         tss.check.q_start)
         return self._engine_for(path, chk, float(tss.limits.longitudinal[1]), rows=JOIN_ROWS)
-
-    def _pass_junctions(self, s: float) -> None:
-        """After a sample published at arc length ``s``: a joined move whose end it passed is done
-        (not at rest) and the next of its group started, on the same engine (its samples are from
-        this one on)."""
-        prog = self.program
-        while True:
-            cur = prog.current
-            if cur is None or not cur.passes_end or prog.cutting or not s > cur.s1:
-                return
-            nxt = cur.group[cur.group.index(cur) + 1]
-            if not prog.queue or prog.queue[0] is not nxt:
-                return
-            prog.finish(at_rest=False)
-            prog.start_next()
 
     def _bound_cycle(self, eng: CartesianTSS):
         """_cycle bound to the types of ``eng``'s records: the same entry for every engine of the
@@ -489,8 +450,7 @@ class CartesianTSSBlock(Block):
             return self._joint.progress()
         cur = self.program.current
         if cur is not None and cur.group is not None:
-            s1 = self.tss.length if cur.s1 is None else cur.s1
-            return min(1.0, max(0.0, (float(self._st["s"]) - cur.s0) / (s1 - cur.s0)))
+            return cur.share(float(self._st["s"]), self.tss.length)
         return float(self._st["s"]) / self.tss.length
 
     # ---- run-time fault: joint-space jerk-limited stop ---------------------------------------

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.kinematics.arm import ArmKinematics
-from planners.paths.cartesian import Path, _segment_eval
+from planners.paths.cartesian import Path, curvature_jumps
 from planners.records import field
 from rtcore.contracts.kernels import bound_to
 from planners.time_laws.held import held_reference_record
@@ -25,7 +25,7 @@ from planners.tss.constraints import junctions as junctions_module
 from planners.tss.constraints import singularity as singularity_module
 from planners.tss.constraints.cartesian_limits import cartesian_limit_bounds
 from planners.tss.constraints.joint_limits import joint_limit_bounds
-from planners.tss.constraints.junctions import JUNCTION_MARGIN
+from planners.tss.constraints.junctions import junction_speed, padded_junctions
 from planners.tss.constraints.rest_target import TERMINAL_MARGIN
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.params import under
@@ -62,10 +62,6 @@ class ScalingLimits:
         """Joint and Cartesian limits times margin (the estimator's safety factor)."""
         return ScalingLimits(self.joint * margin, self.cartesian * margin, self.longitudinal.copy(),
                              self.position)
-
-
-#: the arc length and speed of a padding junction row (CartesianTSS ``rows``): never reached
-JUNCTION_PAD = 1e9
 
 
 class CartesianTSS(TrajectoryScaler):
@@ -110,7 +106,7 @@ class CartesianTSS(TrajectoryScaler):
         if rows is not None:
             # a fixed record type for every path of up to ``rows`` segments (joined moves): the
             # junction rows padded with junctions too far away to cap anything
-            table = np.vstack([junctions, np.full((rows - 1 - junctions.shape[0], 2), JUNCTION_PAD)])
+            table = padded_junctions(junctions, rows - 1)
         if table.shape[0]:
             constraints.append(build_constraint(junctions_module, {"table": table}, ctx))
         self.junctions = junctions
@@ -145,32 +141,16 @@ class CartesianTSS(TrajectoryScaler):
         self.reset()
 
     def _junction_speeds(self, eff: ScalingLimits) -> np.ndarray:
-        """(s_j, admissible speed) at each segment junction where the curvature jumps.
-
-        The jump of v~_T' by D makes q'' jump by J^-1 D (a and J' are continuous), so at speed sd the
-        acceleration jumps by (J^-1 D) sd^2 and the Cartesian one by D sd^2 within one period:
-        a finite difference of the published references sees a jerk ~ D sd^2 / T. The speed keeps
-        that within JUNCTION_MARGIN of the joint and Cartesian jerk limits.
-        """
-        P = self.path.packed
+        """(s_j, admissible speed) at each segment junction where the curvature jumps: the speed
+        that keeps the jump of the acceleration within JUNCTION_MARGIN of the joint and Cartesian
+        jerk limits (planners.tss.constraints.junctions.junction_speed)."""
+        jmax_j = np.minimum(-eff.joint[4], eff.joint[5])
+        jmax_c = np.minimum(-eff.cartesian[4], eff.cartesian[5])
         rows = []
-        p = np.zeros(3)
-        R = np.zeros((3, 3))
-        vt, v1a, v1b, v2 = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6)
-        for j in range(1, P.shape[0]):
-            _segment_eval(P[j - 1], P[j - 1, 2], p, R, vt, v1a, v2)
-            _segment_eval(P[j], 0.0, p, R, vt, v1b, v2)
-            D = v1b - v1a
-            if np.abs(D).max() < 1e-12:
-                continue
-            s_j = P[j, 1]
+        for s_j, p, R, D in curvature_jumps(self.path.packed):
             i = int(np.argmin(np.abs(self.check.s - s_j)))
             q = self.kin.ik(p, R, self.check.q[i])
-            db = np.linalg.solve(self.kin.jacobian(q), D)
-            jmax_j = np.minimum(-eff.joint[4], eff.joint[5])
-            jmax_c = np.minimum(-eff.cartesian[4], eff.cartesian[5])
-            ratio = max(float(np.max(np.abs(db) / jmax_j)), float(np.max(np.abs(D) / jmax_c)))
-            rows.append((s_j, math.sqrt(JUNCTION_MARGIN * self.period / ratio)))
+            rows.append((s_j, junction_speed(self.kin.jacobian(q), D, jmax_j, jmax_c, self.period)))
         return np.array(rows, dtype=float).reshape(-1, 2)
 
     def bounds_at_rest(self, r: float) -> tuple[np.ndarray, float]:
