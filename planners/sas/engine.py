@@ -29,6 +29,7 @@ from planners.sas.hybrid import hybrid_prepare, hybrid_time_law, sas_cycle_hybri
 from planners.sas.lookahead import new_lookahead
 from planners.sas.orientation_modifier import DIRECTIONS
 from planners.records import view
+from planners.tss.constraints.junctions import junction_speed, padded_junctions
 from planners.sas.state import (ROLL_KEEP, ROLL_STEEPEST, ROLL_TANGENT, new_ebe_bounds, new_hybrid_params, new_hybrid_state, new_lp, new_scratch, new_state,
                                 new_time_law_limits, new_tuning)
 
@@ -227,10 +228,15 @@ class SAS:
         if self.hybrid is not None:
             view(self.tuning).om_speed = max(float(v), self._om_floor)
 
-    def set_path(self, path: Path, q_guess) -> None:
+    def set_path(self, path: Path, q_guess, junctions=()) -> None:
         """Another path, at rest at its start in the configuration nearest ``q_guess`` (a commanded
         move, planners.moves): the kernels take the segment table as an array, so a table of any
-        length keeps their types and nothing compiles. Raises ValueError if the IK fails there."""
+        length keeps their types and nothing compiles. ``junctions``: [s, admitted speed] at the
+        path's curvature jumps (joined moves; the hybrid's time-law caps its speed ahead of them,
+        the plain SAS's cannot). Raises ValueError if the IK fails there."""
+        table = np.asarray(junctions, dtype=float).reshape(-1, 2)
+        if table.shape[0] and self.hybrid is None:
+            raise ValueError("the plain SAS's time-law cannot slow down for a curvature jump (join none on it)")
         p0, R0, *_ = path.evaluate(0.0)
         q_guess = np.asarray(q_guess, dtype=float)
         try:
@@ -247,8 +253,26 @@ class SAS:
         for hp in (self.hybrid, self._hp_transition, self._hp_ahead):
             if hp is not None:
                 view(hp).length = float(path.length)
+        if self.hybrid is not None:
+            view(self.hybrid).junctions[:] = padded_junctions(table, view(self.hybrid).junctions.shape[0])
         self.q_start = q
         self.reset(0.0)
+
+    def junction_speed(self, q, D) -> float:
+        """The speed admitted at a junction where v~_T' jumps by D, at the configuration q there:
+        the junctions constraint's formula (planners.tss.constraints.junctions.junction_speed) with
+        the hybrid's allowances. Joint: the acceleration's step J^-1 D sd^2 within the half of the
+        unshared limits its time-law's jerk row leaves each period (planners.sas.hybrid: a larger
+        step leaves the EBE LP no solution). Cartesian: the time-law's jerk (on a line the tool's
+        jerk is s-dddot)."""
+        if self.hybrid is None:
+            raise ValueError("the plain SAS's time-law cannot slow down for a curvature jump")
+        lim = view(self.limits)
+        share = float(view(self.hybrid).share)
+        joint_jerk = 0.5 * (1.0 - share) * np.minimum(-lim.qdd_min, lim.qdd_max) / self.period
+        cartesian_jerk = np.full(6, float(view(self.ll).j_max))
+        return junction_speed(self.kin.jacobian(np.asarray(q, dtype=float)), np.asarray(D, dtype=float),
+                              joint_jerk, cartesian_jerk, self.period)
 
     def _horizon(self, v: float) -> float:
         """m of path the plain SAS's OM looks ahead: `lookahead` s at the programmed speed v, at

@@ -14,7 +14,8 @@ the filter's next state lives, are
   keeps a solution (its sign rows need 0 in the box) with the rest of the limits for Φ̇, Φ̈;
 - a ṡ + A Φ̇_{k+1} ∈ [q̇⁻, q̇⁺]: the orientation rate the NFS has just chosen is taken first;
 
-intersected with the programmed [−v, v], [−a, a], [−j, j] and optionally downscaled near the
+intersected with the programmed [−v, v], [−a, a], [−j, j], capped ahead of a joined path's
+curvature jumps (planners.tss.constraints.junctions.junction_cap) and optionally downscaled near the
 wrist singularity (eqs. 3.48-3.49), then made admissible for the jerk filter
 (planners.tss.scaling.admissible_bounds). Where the limits allow the programmed motion the
 bounds are the programmed ones: the time-law returns to the programmed speed, and the OM, whose
@@ -31,6 +32,7 @@ from planners.sas.cycle import ST_OK, sas_lp_arrays, sas_orientation_step, sas_s
 from planners.sas.fused import solve_ebe_lp
 from planners.sas.lookahead import direction_ahead
 from planners.tss.constraints.joint_limits import BIG, joint_limit_bounds
+from planners.tss.constraints.junctions import junction_cap
 from planners.tss.constraints.singularity import downscale_velocity
 from planners.tss.interval import affine_interval
 from planners.tss.scaling import admissible_bounds
@@ -157,6 +159,9 @@ def hybrid_time_law(hp, lim, ll, st, sc, hs, la, T, hold):
     for j in range(st.q.shape[0]):
         b[4], b[5], _ = affine_interval(hs.a_next[j], (hs.d_next[j] - hs.d[j]) / T, rate * lim.qdd_min[j],
                                         rate * lim.qdd_max[j], b[4], b[5])
+    # a joined path's curvature jumps (planners.sas.engine.SAS.set_path): approached no faster than
+    # their admitted speed, as the Cartesian TSS's junctions constraint does
+    junction_cap(hp.junctions, st.time_law[0], st.time_law[1], T, b)
     if hp.brake > 0.0:
         braking_cap(hp, lim, st, la, b)
     if hp.drift_knee > 0.0:

@@ -17,9 +17,11 @@ import math
 import numpy as np
 
 from planners.filters.kernels import JERK_OUT_LEN
+from planners.moves.program import JOIN_ROWS
 from planners.records import new_record, view
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.orientation_modifier import DIRECTIONS, N_DIRS
+from planners.tss.constraints.junctions import JUNCTION_PAD
 
 
 #: SAS parameters (seed §4.5 defaults in planners.sas.engine)
@@ -83,6 +85,9 @@ HYBRID_PARAMS_FIELDS = [
     ("joint_range", "f8"),  # 1.0: the look-ahead keeps the wrist's turn within the joint ranges (0: not)
     ("drift_knee", "f8"),   # share of the acceleration budget the drift may take before ṡ yields (0: off)
     ("roll", "f8"),         # the look-ahead's answer to a pure roll: ROLL_KEEP, ROLL_STEEPEST, ROLL_TANGENT
+    # [s, admitted speed] at each curvature jump of a joined path (junction_cap), JUNCTION_PAD rows
+    # after them: a fixed row count, one record type for every path
+    ("junctions", "f8", (JOIN_ROWS - 1, 2)),
 ]
 
 #: what the look-ahead does when its best direction is a pure roll about the approach
@@ -94,7 +99,12 @@ ROLL_KEEP, ROLL_STEEPEST, ROLL_TANGENT = 0.0, 1.0, 2.0
 def new_hybrid_params(share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range=1.0,
                       drift_knee=0.0, roll=0.0) -> np.ndarray:
     rec = new_record(HYBRID_PARAMS_FIELDS)
-    rec[0] = (share, q_bar, v_R, floor_s, floor_u, lookahead, length, brake, joint_range, drift_knee, roll)
+    h = view(rec)
+    for name, value in (("share", share), ("q_bar", q_bar), ("v_R", v_R), ("floor_s", floor_s),
+                        ("floor_u", floor_u), ("lookahead", lookahead), ("length", length), ("brake", brake),
+                        ("joint_range", joint_range), ("drift_knee", drift_knee), ("roll", roll)):
+        setattr(h, name, value)
+    h.junctions[:] = JUNCTION_PAD
     return rec
 
 
