@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from planners.paths.cartesian import Path
+from planners.paths.cartesian import Path, curvature_jumps
 from planners.records import view
 from planners.time_laws.shuttle import path_target
 from planners.kinematics.arm import arm_from_params
@@ -34,8 +34,8 @@ from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.hybrid import SCALED as HYBRID_SCALED
 from planners.moves import jog as jogging
 from planners.moves.joint_move import JointMove
-from planners.moves.paths import MoveRefused, move_path
-from planners.moves.program import CHECK_CHUNK, CHECK_DS, Program, Segment, joint_goal
+from planners.moves.paths import MoveRefused, continued, move_path
+from planners.moves.program import CHECK_CHUNK, CHECK_DS, Program, Segment, join_group, joint_goal, unjoin
 from planners.moves.reach import march_steps
 from planners.moves.spec import JOG, MOVE_KINDS, Move, parse_jog, parse_program
 from rtcore.contracts.block import Block
@@ -66,6 +66,9 @@ _REST = 1e-9
 STOP_JERK = 4000.0
 #: a move's end: how long the SAS may wait at rest for the SD alarm to drop (Φ back to 0)
 END_WAIT_S = 1.0
+#: m and rotation-matrix entries: joined moves start on their prepared path if the pose reached is
+#: its start within this (a Φ held at rest is degrees off; an IK round trip ~1e-12)
+JOIN_POSE_TOL = 1e-9
 
 
 def _joint_limits(target: TargetSpec | None, n: int) -> np.ndarray:
@@ -92,7 +95,12 @@ def _longitudinal(spec) -> dict:
 class SASBlock(Block):
     """Pipeline block: Cartesian path + nominal time-law → SAS → joint references. With a
     ``program`` param it executes moves (``move_l``, ``move_c``, ``move_j``; planners.moves) from
-    rest to rest, the SAS re-planned on each move's path at its start (``SAS.set_path``)."""
+    rest to rest, the SAS re-planned on each move's path at its start (``SAS.set_path``).
+    Consecutive move_l/move_c whose path continues the last one's (tangent and orientation rate,
+    as a composite Path requires), at the same speed, and prepared before that one started, join
+    it on one path and pass the junction without a stop: on the hybrid, capped ahead of a
+    curvature jump (planners.sas.hybrid); on the plain SAS, whose time-law cannot slow down for
+    one, only where the curvature is continuous (collinear lines, an arc going on along its circle)."""
 
     takes_stop = True
 
@@ -302,6 +310,9 @@ class SASBlock(Block):
         self._alarm[0] = st.alarm[0]
         self._case[0] = float(getattr(sas.solver, "case", 0)) if res.feasible else 0.0
         self._tcp[:] = st.p_T
+        prog = self.program
+        if prog is not None and prog.current is not None and prog.current.passes_end:
+            prog.pass_junctions(float(self._state[0]))     # the arc length this sample was published at
         dev = math.degrees(_rotation_angle(st.R_T, st.R_mod))
         if dev > self.max_dev_deg:
             self.max_dev_deg = dev
@@ -353,14 +364,41 @@ class SASBlock(Block):
             raise MoveRefused(f"{move.kind}: speed {v:g} m/s above the longitudinal velocity limit "
                               f"{self._v_config:g} m/s")
         path = move_path(move, p0, R0)
+        R1 = R0 if move.orientation is None else move.orientation
+        join = self._join_path(move, v, q0)
+        if join is not None:
+            path = join[1]       # from the last path's exact end (an IK round trip is ~1e-10 off)
+            R1 = path.orientations[-1]
         try:
             q1, crossings = yield from march_steps(kin, path, q0, self._position_limits, ds=CHECK_DS, chunk=CHECK_CHUNK)
         except MoveRefused as exc:
             raise MoveRefused(f"{move.kind} refused: {exc}") from None
-        R1 = R0 if move.orientation is None else move.orientation
         seg = Segment(index, move, path, q_start=q0, q_end=q1, speed=v, R_end=R1)
         seg.notes = [f"singular crossing at s = {s:.4f} m" for s in crossings]
+        if join is not None and self.program.still_joinable(join[0]):
+            # nothing yields from here to the return: the segment it joins cannot start meanwhile
+            prev = join[0]
+            seg.s0 = prev.s0 + prev.length
+            seg.junction_speed = join[2]
+            join_group(prev, seg)
         return seg
+
+    def _join_path(self, move: Move, v: float, q0: np.ndarray):
+        """(the queued segment ``move`` would join, the move's own path from that segment's end,
+        the speed admitted at the junction or None) if the move continues its path
+        (planners.moves.paths.continued) at the same speed, the group not started and not full,
+        and the time-law can pass the junction: the hybrid's any (capped ahead of a curvature
+        jump), the plain SAS's only without a curvature jump; else None (a stop at the junction)."""
+        prev = self.program.join_candidate(v)
+        if prev is None:
+            return None
+        join = continued(prev.path, move)
+        if join is None:
+            return None
+        jumps = curvature_jumps(join[0].packed)
+        if jumps and self.sas.hybrid is None:
+            return None
+        return prev, join[1], self.sas.junction_speed(q0, jumps[0][3]) if jumps else None
 
     def _prepare_jog(self, move: Move, index: int, q0: np.ndarray):
         """The jog's line (planners.moves.jog); from a singular configuration (the SAS's EBE needs
@@ -393,16 +431,44 @@ class SASBlock(Block):
         # from the pose the SAS is at: the position is the planned one, the orientation may be off
         # by the Φ held at rest (SD alarm); the path's SLERP takes it to the move's orientation
         p0, R0 = self.sas.kin.fk(q)
-        seg.path = move_path(seg.move, p0, R0, seg.R_end)
+        path, junctions = None, ()
+        if seg.group is not None and seg is seg.group[0]:
+            path, junctions = self._group_path(seg, p0, R0)
+        elif seg.group is not None:
+            unjoin(seg.group)    # a joined move started from rest (its group broke): on its own
+        if path is None:
+            seg.path = path = move_path(seg.move, p0, R0, seg.R_end)
         if self._jog is not None and seg.index == self._jog[1]:
             seg.speed = self._jog[0].speed      # the speed of the jog's latest command
-        self.sas.set_path(seg.path, q)
+        self.sas.set_path(path, q, junctions)
         self.sas.set_programmed_speed(seg.speed)
         self._end_wait = 0
         self._hold_orientation(False)
-        self.goal = seg.path.length
+        self.goal = path.length
         self.sas.state.target[0] = self.goal
         self._joint.active = False
+
+    def _group_path(self, seg: Segment, p0: np.ndarray, R0: np.ndarray):
+        """(the joined path of the group ``seg`` starts, [s, admitted speed] at its curvature
+        jumps) from the moves' prepared paths, the moves' stretches on it set; (None, ()) with the
+        group undone (each move from rest, re-planned at its start) if the pose reached is not the
+        prepared start: an orientation held off the programmed one at rest (SD alarm) would start
+        the first move with an orientation rate the next one does not continue."""
+        group = seg.group
+        first = seg.path
+        p, R, *_ = first.evaluate(0.0)
+        if np.abs(p - p0).max() > JOIN_POSE_TOL or np.abs(R - R0).max() > JOIN_POSE_TOL:
+            unjoin(group)
+            return None, ()
+        path = Path([g.path.segments[0] for g in group],
+                    [first.orientations[0]] + [g.path.orientations[-1] for g in group])
+        junctions = []
+        for i, g in enumerate(group):
+            g.s0 = float(path.packed[i, 1])
+            g.s1 = None if g is group[-1] else float(path.packed[i + 1, 1])
+            if i and g.junction_speed is not None:
+                junctions.append((g.s0, g.junction_speed))
+        return path, junctions
 
     def _segment_over(self) -> bool:
         """At rest at the end, the orientation back to the programmed one (the SD alarm dropped,
@@ -528,6 +594,9 @@ class SASBlock(Block):
     def _progress(self) -> float:
         if self._joint.active:
             return self._joint.progress()
+        cur = self.program.current
+        if cur is not None and cur.group is not None:
+            return cur.share(float(self.sas.state.time_law[0]), self.sas.path.length)
         return float(self.sas.state.time_law[0]) / self.sas.path.length
 
     # ---- controlled stop protocol (runtime) ------------------------------------------------
