@@ -212,25 +212,37 @@ def test_direction_change_and_a_noisy_stream():
     assert abs(speeds(P1, cfg.period)[int(1.2 / cfg.period) - k2] - 0.2) < 1e-6
 
 
-def test_angular_jog_turns_the_tool_about_the_base_axis():
-    """With ``jog: {angular: true}``: linear -0.2 m/s z with angular 0.5 rad/s about base z: the
-    flange on its vertical line, the tool turned about the base z axis by 0.5 rad/s times the time
-    it moved (distance / 0.2 m/s). Catches a twist taken in the tool frame, a wrong rate, a
-    rotation not along the line."""
-    cfg = with_jog(config("moves", program=[], cmds=jogs(0.1, 0.7, [0.0, 0.0, -0.2], [0.0, 0.0, 0.5])), angular=True)
+def vertical_angular_jog(cmds):
+    """A jog stream on the moves config with ``jog: {angular: true}`` that is one jog on the base
+    vertical line through the start (checked): the record, the jog's first sample, its flange positions."""
+    cfg = with_jog(config("moves", program=[], cmds=cmds), angular=True)
     rec, _ = run(cfg, 1.2)
     check_sound(rec)
     (_, kind, k0, k1), = segments(rec)
     assert kind == "jog"
     P = flange(rec, k0, k1)
     assert distance_to_line(P, START, START + np.array([0.0, 0.0, -1.0])).max() <= ON_PATH
+    return rec, k0, P
+
+
+def angle_axis(rel):
+    """The angle and unit axis of rotation ``rel`` (angle in (0, pi))."""
+    th = math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2)))
+    return th, np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]]) / (2 * math.sin(th))
+
+
+def test_angular_jog_turns_the_tool_about_the_base_axis():
+    """With ``jog: {angular: true}``: linear -0.2 m/s z with angular 0.5 rad/s about base z: the
+    flange on its vertical line, the tool turned about the base z axis by 0.5 rad/s times the time
+    it moved (distance / 0.2 m/s). Catches a twist taken in the tool frame, a wrong rate, a
+    rotation not along the line."""
+    rec, k0, P = vertical_angular_jog(jogs(0.1, 0.7, [0.0, 0.0, -0.2], [0.0, 0.0, 0.5]))
     # the last sample: at rest the SAS has turned the tool back to the line's orientation (its
     # deviation gone), the flange where the jog stopped
     assert np.linalg.norm(fk(rec["q_ref"][-1])[0] - P[-1]) < 1e-9
     R0, R1 = fk(rec["q_ref"][k0])[1], fk(rec["q_ref"][-1])[1]
     rel = R1 @ R0.T                                        # base-frame rotation
-    th = math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2)))
-    axis = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]]) / (2 * math.sin(th))
+    th, axis = angle_axis(rel)
     expected = 0.5 * np.linalg.norm(P[-1] - P[0]) / 0.2
     assert abs(th - expected) < 1e-6 and np.abs(axis - [0.0, 0.0, 1.0]).max() < 1e-6, (th, expected, axis)
 
@@ -505,15 +517,8 @@ def test_angular_jog_in_the_tool_frame_turns_about_the_tool_axis(start_q):
     angular part left in the base frame (checked), the jog restarting as the tool turns."""
     R0 = _frame_rotation("flange", start_q)
     cmds = [(t, dict(c, frame="flange")) for t, c in jogs(0.1, 0.7, R0.T @ np.array([0.0, 0.0, -0.2]), [0.0, 0.0, 0.5])]
-    cfg = with_jog(config("moves", program=[], cmds=cmds), angular=True)
-    rec, _ = run(cfg, 1.2)
-    check_sound(rec)
-    (_, kind, k0, k1), = segments(rec)
-    assert kind == "jog"
-    P = flange(rec, k0, k1)
-    assert distance_to_line(P, START, START + np.array([0.0, 0.0, -1.0])).max() <= ON_PATH
+    rec, _, P = vertical_angular_jog(cmds)
     rel = R0.T @ fk(rec["q_ref"][-1])[1]                  # tool-frame rotation
-    th = math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2)))
-    axis = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]]) / (2 * math.sin(th))
+    th, axis = angle_axis(rel)
     expected = 0.5 * np.linalg.norm(P[-1] - P[0]) / 0.2
     assert abs(th - expected) < 1e-6 and np.abs(axis - [0.0, 0.0, 1.0]).max() < 1e-6, (th, expected, axis)

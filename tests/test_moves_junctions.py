@@ -29,6 +29,17 @@ JOINED = [
 START = [0.25, 0.83, Z]
 
 
+def path_stop_within(rec, seg) -> int:
+    """The sample of the run's first stop, checked: a path stop, at rest, within move ``seg``
+    ((index, kind, k0, k1)) of the program."""
+    stops = [e for e in rec["events"] if e["type"] == "stopped"]
+    assert stops and stops[0]["stop_kind"] == "path"
+    k = stops[0]["k"]
+    assert np.abs(rec["qd_ref"][k]).max() < 1e-9
+    assert seg[2] < k < seg[3], (k, seg)          # at rest within that move
+    return k
+
+
 def on_path(rec, program, start):
     """Per move its samples' flange distance from its commanded geometry (pinocchio FK), and the
     flange speed (backward differences: from the sample before) at each sample; the moves'
@@ -136,11 +147,7 @@ def test_a_stop_during_joined_moves_stays_on_the_path_and_resume_continues():
     rec, _ = run(config("tss", JOINED, [(0.95, {"type": "stop"}), (1.35, {"type": "resume"})]), 4.5)
     check_sound(rec)
     segs, speed, _ = on_path(rec, JOINED, START)
-    stops = [e for e in rec["events"] if e["type"] == "stopped"]
-    assert stops and stops[0]["stop_kind"] == "path"
-    k = stops[0]["k"]
-    assert np.abs(rec["qd_ref"][k]).max() < 1e-9
-    assert segs[1][2] < k < segs[1][3], (k, segs[1])          # at rest within the second move
+    path_stop_within(rec, segs[1])
     done = [e for e in rec["events"] if e["type"] == "segment_done"]
     assert [e["at_rest"] for e in done] == [False, False, False, True, True]
 

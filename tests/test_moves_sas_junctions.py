@@ -18,7 +18,7 @@ from rtcore.recording import load_record
 from rtcore.runtime import Runtime
 from test_moves import ON_PATH, SINGULAR_POINT, _angle, _block, _send, check_sound, config, distance_to_line, fk, \
     run, segments
-from test_moves_junctions import on_path
+from test_moves_junctions import on_path, path_stop_within
 
 V = 0.4                      # the configs' longitudinal speed (m/s)
 Z = 1.166726                 # the moves config's start height: the wrist singular point's
@@ -184,11 +184,7 @@ def test_stop_and_resume_during_joined_moves_stay_on_the_path(hybrid_run):
     rec, _ = run(config("moves", HYBRID, [(0.45, {"type": "stop"}), (0.85, {"type": "resume"})]), 3.5)
     check_sound(rec)
     segs, _, _ = on_path(rec, HYBRID, START)
-    stops = [e for e in rec["events"] if e["type"] == "stopped"]
-    assert stops and stops[0]["stop_kind"] == "path"
-    k = stops[0]["k"]
-    assert np.abs(rec["qd_ref"][k]).max() < 1e-9
-    assert segs[1][2] < k < segs[1][3], (k, segs[1])          # at rest within the second move
+    path_stop_within(rec, segs[1])
     assert at_rest_flags(rec) == [False, False, False, True, True]
     # after the resume the same junctions as without the stop
     ref, _, _ = hybrid_run
