@@ -3,6 +3,7 @@ time-law): move_l, move_c, move_j and move_l each on its path, every limit kept,
 ended, also the first, whose end 4.3 cm above the wrist singular point keeps the SD alarm raised."""
 from __future__ import annotations
 
+import pytest
 
 from planners.sas.block import END_WAIT_S
 from test_moves import check_program, check_sound, config, run, segments
@@ -54,3 +55,17 @@ def test_the_orientation_hold_ends_with_its_segment():
     check_sound(rec)
     check_program(rec, HELD_THEN_TILT, [0.65, 0.83, 1.209726])
     assert rt.pipeline.blocks[0].sas.tuning["hold_now"][0] == 0.0
+
+
+@pytest.mark.parametrize("dy", [0.0, pytest.param(1e-15, marks=pytest.mark.xfail(
+    reason="open: the look-ahead's switch of direction 18 mm before the singular point moves by one cycle, "
+           "and the EBE's one-step model lets the block's sample at q4 = 0 leave the limits: the guard's "
+           "joint-space stop (docs/motion-server.md, 'Not built')", strict=False))])
+def test_hybrid_line_through_the_singular_point_whatever_the_rounding(dy):
+    """One move_l of the moves config (the hybrid) from its start through the wrist singular point
+    to x = -0.15, its end as given and moved by 1e-15 m: on the line, every limit kept, no
+    joint-space stop. Open for the moved end; a fix of the hybrid's robustness turns it green."""
+    program = [{"move_l": {"position": [-0.15, 0.83 + dy, 1.166726]}}]
+    rec, _ = run(config("moves", program), 3.5)
+    check_sound(rec)
+    check_program(rec, program, [0.25, 0.83, 1.166726])
