@@ -6,6 +6,7 @@
 """
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import subprocess
 import sys
@@ -29,7 +30,8 @@ violations = layers.violations
 
 
 def test_no_module_imports_a_layer_above_its_own():
-    bad = violations()
+    # not the probes of the next test, which another worker may be running at the same time
+    bad = [b for b in violations() if "_layer_probe_" not in b]
     assert not bad, "imports against the layering:\n" + "\n".join(bad)
 
 
@@ -44,10 +46,12 @@ def test_no_module_imports_a_layer_above_its_own():
 def test_the_checker_sees_each_kind_of_import(line, allowed):
     """The check itself, on a probe module in planners/: the runtime and a sibling layer are
     refused, the contracts and the package itself are not."""
-    fake = ROOT / "planners" / "_layer_probe.py"
+    # a probe of its own per case: pytest-xdist runs the cases on two workers at once
+    name = f"_layer_probe_{hashlib.sha1(line.encode()).hexdigest()[:12]}"
+    fake = ROOT / "planners" / f"{name}.py"
     fake.write_text(("def f():\n" if line.startswith(" ") else "") + line + "\n")
     try:
-        found = [b for b in violations() if "_layer_probe" in b]
+        found = [b for b in violations() if name in b]
     finally:
         fake.unlink()
     assert bool(found) != allowed, found
