@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from rtcore.commands import CommandDecoder
 from rtcore.config import load_config
+from rtcore.contracts.errors import ConfigError, ParamError
 from rtcore.contracts.vocabulary import JOG_COMMANDS, MOVE_COMMANDS, STANDARD_COMMANDS
 from pathlib import Path
 
@@ -183,3 +184,51 @@ def test_jogs_are_normalized_and_bad_ones_rejected_with_their_key():
         assert cmd is None and words in reason, (obj, reason)
     _, reason = DEC.decode(json.dumps({"type": "jog", "linear": [0.1, 0, 0]}))
     assert "no block that jogs" in reason
+
+
+def test_a_goal_in_a_frame_fixed_in_the_base_is_turned_into_the_base():
+    """p_base = p_F + R_F p, R_base = R_F R for position, via and orientation (a frame turned
+    90 degrees about z and shifted, computed by hand); a frame on the tool is refused. Catches the
+    rotation transposed, the origin dropped, via or orientation left in the frame, a tool frame
+    read as the base."""
+    from planners.moves.frames import goal_in_base
+    from planners.moves.spec import Move
+
+    class Kin:        # the model's answer for two frames (ArmKinematics.frame_placement)
+        def frame_placement(self, name):
+            if name == "table":
+                return False, np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), np.array([1.0, 2.0, 3.0])
+            return True, np.eye(3), np.zeros(3)
+
+    R = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+    m = goal_in_base(Kin(), Move("move_c", position=np.array([0.1, 0.2, 0.3]), via=np.array([0.0, 0.5, 0.0]),
+                                 orientation=R, frame="table"))
+    assert np.allclose(m.position, [1.0 - 0.2, 2.0 + 0.1, 3.3]) and np.allclose(m.via, [0.5, 2.0, 3.0])
+    assert np.allclose(m.orientation, [[0.0, 0.0, -1.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]]) and m.frame is None
+    with pytest.raises(ParamError, match="moves with the tool"):
+        goal_in_base(Kin(), Move("move_l", position=np.zeros(3), frame="flange"))
+
+
+@pytest.mark.parametrize("name", ["tss", "moves"])
+def test_move_frames_on_the_blocks(name):
+    """On the Cartesian TSS and the hybrid: a move_l in the base link is the base one; in the
+    flange (a relative move: not one here), in link_3 or in a frame the model lacks it is refused
+    with the reason, nothing queued; a program item in the flange is a config error naming its
+    key. Catches a goal in a tool frame read as a base pose (what ignoring frame_id did)."""
+    from test_moves import _block, _send, config
+
+    block, cfg = _block(name)
+    goal = [0.2, 0.83, 1.1]
+    for frame, words in [("flange", "moves with the tool"), ("link_3", "turns with joints 1-3"),
+                         ("camera", "no frame named 'camera'")]:
+        reason, _ = _send(block, cfg.target, {"type": "move_l", "position": goal, "frame": frame})
+        assert reason is not None and words in reason, (frame, reason)
+        assert not block.program.queue
+    reason, refused = _send(block, cfg.target, {"type": "move_l", "position": goal, "frame": "base_link"})
+    assert reason is None and not refused
+    assert np.allclose(block.program.queue[-1].move.position, goal)
+    from rtcore.pipeline import build_block
+
+    bad = config(name, [{"move_l": {"position": goal, "frame": "flange"}}])
+    with pytest.raises(ConfigError, match=r"program\[0\]\.move_l\.frame"):
+        build_block(bad.pipeline[0], bad.target, bad.period, bad.source)

@@ -503,10 +503,11 @@ def test_jog_frames_refused_with_the_reason():
     assert "frame: expected a frame name" in reasons[2], reasons
     assert np.abs(rec["qd_ref"]).max() == 0.0
     from planners.kinematics.arm import ArmKinematics
+    from planners.moves.frames import frame_placement
 
     for name in ("base_link", "world", ""):
-        on_tool, R = jogging.frame_rotation(ArmKinematics(), name)
-        assert not on_tool and np.array_equal(R, np.eye(3)), name
+        on_tool, R, p = frame_placement(ArmKinematics(), name)
+        assert not on_tool and np.array_equal(R, np.eye(3)) and not p.any(), name
 
 
 def test_angular_jog_in_the_tool_frame_turns_about_the_tool_axis(start_q):

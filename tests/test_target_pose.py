@@ -28,8 +28,10 @@ Q_TOOL = [-0.5, 0.5, 0.5, 0.5]     # x, y, z, w
 
 
 class _Msg:
-    def __init__(self, p, q):
+    def __init__(self, p, q, frame_id=""):
         ns = type("ns", (), {})
+        self.header = ns()
+        self.header.frame_id = frame_id
         self.pose = ns()
         self.pose.position = ns()
         self.pose.orientation = ns()
@@ -40,7 +42,7 @@ class _Msg:
 
 def test_pose_to_move_l():
     """The quaternion's matrix is the tool's (catches a transposed or mis-ordered quaternion);
-    a zero quaternion is no command."""
+    a zero quaternion is no command; the header's frame id is passed on (the block resolves it)."""
     cmd = pose_command(_Msg([0.1, 0.8, 1.0], [2 * v for v in Q_TOOL]))
     assert cmd["type"] == "move_l" and cmd["replace"] is True and cmd["position"] == [0.1, 0.8, 1.0]
     assert np.allclose(cmd["orientation"], R_TOOL, atol=1e-12)
@@ -51,6 +53,7 @@ def test_pose_to_move_l():
     assert np.allclose(pose_command(_Msg([0, 0, 0], q))["orientation"], R, atol=1e-12)
     with pytest.raises(ValueError, match="norm"):
         pose_command(_Msg([0, 0, 0], [0, 0, 0, 0]))
+    assert "frame" not in cmd and pose_command(_Msg([0, 0, 0], Q_TOOL, "base_link"))["frame"] == "base_link"
 
 
 def test_a_ros2_node_servos_the_tss_to_goal_poses(tmp_path, zenoh_peer):

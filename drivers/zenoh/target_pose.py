@@ -6,7 +6,9 @@ path, the new line starts from there; docs/motion-server.md, "Cartesian moves").
 Decoded on Zenoh's callback thread into the JSON command, which goes through the link's command
 queue and the pipeline's decoder like any command (origin ``ros2 target_pose``): a pose the
 decoder or the block refuses is a ``command_rejected`` or ``move_refused`` event. The pose is in
-the base frame (``header.frame_id`` is not interpreted); the quaternion is normalized.
+the frame ``header.frame_id`` names: empty or the base link, or another frame of the model fixed
+in the base (planners.moves.frames); a goal in a frame on the tool, or one the model lacks, is
+refused with the reason. The quaternion is normalized.
 """
 from __future__ import annotations
 
@@ -30,7 +32,10 @@ def pose_command(msg) -> dict:
     R = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
-    return {"type": "move_l", "position": [float(p.x), float(p.y), float(p.z)], "orientation": R, "replace": True}
+    cmd = {"type": "move_l", "position": [float(p.x), float(p.y), float(p.z)], "orientation": R, "replace": True}
+    if msg.header.frame_id:
+        cmd["frame"] = str(msg.header.frame_id)
+    return cmd
 
 
 class TargetPoseInput(CommandTopic):

@@ -8,7 +8,7 @@ queue and the pipeline's decoder like any command (origin ``ros2 delta_twist_cmd
 decoder or the block refuses is a ``command_rejected`` event. The twist is in the frame
 ``header.frame_id`` names (MoveIt Servo's command frame): empty or the base link, the tool frame
 (``tool0``, the flange, the last link) or another frame of the model fixed to either
-(planners.moves.jog.frame_rotation); a frame on another link is refused with the reason.
+(planners.moves.frames); a frame on another link is refused with the reason.
 """
 from __future__ import annotations
 

@@ -82,19 +82,22 @@ class ArmKinematics:
         self.work = chain_work(n)
         self._geo = chain_record(self.chain)
 
-    def frame_rotation(self, name: str) -> tuple[bool, np.ndarray]:
-        """Where frame ``name`` of the model turns with the arm: (False, R) for a frame fixed in
-        the base, R its orientation there; (True, R) for a frame on the last link, R its
-        orientation in the tool frame (its orientation in the base is R_tool(q) R). ValueError for
-        an unknown frame or one on another link (it turns with joints 1 to k, not with the tool)."""
+    def frame_placement(self, name: str) -> tuple[bool, np.ndarray, np.ndarray]:
+        """Where frame ``name`` of the model is: (False, R, p) for a frame fixed in the base, its
+        orientation and origin there; (True, R, p) for a frame on the last link, its orientation
+        and origin in the tool frame (in the base: R_tool(q) R, p_tool(q) + R_tool(q) p).
+        ValueError for an unknown frame or one on another link (it moves with joints 1 to k, not
+        with the tool)."""
         if not self.model.existFrame(name):
             raise ValueError(f"no frame named {name!r} in {self.urdf_path.name}")
         frame = self.model.frames[self.model.getFrameId(name)]
+        R, p = np.array(frame.placement.rotation), np.array(frame.placement.translation)
         if frame.parentJoint == 0:
-            return False, np.array(frame.placement.rotation)
+            return False, R, p
         if frame.parentJoint != self.n:
             raise ValueError(f"frame {name!r} turns with joints 1-{frame.parentJoint}, not with the tool")
-        return True, self.chain.tool_R.T @ np.array(frame.placement.rotation)
+        tR, tp = self.chain.tool_R, self.chain.tool_p
+        return True, tR.T @ R, tR.T @ (p - tp)
 
     # ---- pinocchio reference (model of record; used by checks, tests, benchmarks) -------------
     def fk_pin(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ line (rest on the path, then the new line), and brings it to rest on its line wh
 for ``timeout`` (event ``jog_stale``).
 
 A twist is in the base frame, or in the frame it names (TwistStamped's ``header.frame_id``;
-``frame_rotation``): a frame fixed in the base, or one on the tool (the tool frame, ``tool0``, the
+planners.moves.frames): a frame fixed in the base, or one on the tool (the tool frame, ``tool0``, the
 flange, the last link), whose twist is turned into the base at the tool's present orientation
 (``in_base``). A command continues the jog's line when it is within SAME_DEG of the command
 before it, so a tool twist whose frame turns slowly (an angular jog; the SAS's tilt near the
@@ -84,28 +84,6 @@ class JogParams:
         if not 0.01 <= L <= 10.0:
             raise ParamError("jog.max_length", f"{L}: expected a length in [0.01, 10] m")
         return cls(t, L, boolean(spec.get("angular", False), "jog.angular"))
-
-
-#: frame names of the base besides the model's base-fixed frames (its base link, ``universe``)
-BASE_FRAMES = ("", "base", "world")
-#: frame names of the block's tool frame (``tool0``: ROS-Industrial's name for it)
-TOOL_FRAMES = ("tool", "tool0")
-
-
-def frame_rotation(kin, frame: str | None) -> tuple[bool, np.ndarray]:
-    """(whether ``frame`` turns with the tool, R): a twist in it is R·twist in the base, or
-    R_tool·R·twist for a frame on the tool (ArmKinematics.frame_rotation). ParamError (key
-    ``frame``) for a name the model lacks or a frame on another link."""
-    if frame is None or frame in BASE_FRAMES:
-        return False, np.eye(3)
-    if frame in TOOL_FRAMES:
-        return True, np.eye(3)
-    try:
-        return kin.frame_rotation(frame)
-    except ValueError as exc:
-        raise ParamError("frame", f"{exc}; a jog's frame is the base ({', '.join(repr(f) for f in BASE_FRAMES)}), "
-                         f"the tool ({', '.join(repr(f) for f in TOOL_FRAMES)}) or a frame of the model fixed to "
-                         "either") from None
 
 
 def in_base(move: Move, R: np.ndarray) -> Move:

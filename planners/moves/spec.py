@@ -21,9 +21,9 @@ MOVE_KINDS = ("move_l", "move_c", "move_j")
 JOG = "jog"
 MAX_FRAME_NAME = 256     # characters of a jog's frame name (a ROS frame id)
 #: keys each kind takes besides ``type`` and ``id`` (the commands' CommandSpecs list the same)
-MOVE_KEYS = {"move_l": ({"position"}, {"orientation", "speed", "replace"}),
-             "move_c": ({"via", "position"}, {"orientation", "speed", "replace"}),
-             "move_j": (set(), {"q", "position", "orientation", "speed", "replace"})}
+MOVE_KEYS = {"move_l": ({"position"}, {"orientation", "speed", "replace", "frame"}),
+             "move_c": ({"via", "position"}, {"orientation", "speed", "replace", "frame"}),
+             "move_j": (set(), {"q", "position", "orientation", "speed", "replace", "frame"})}
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class Move:
     replace: bool = False
     linear: np.ndarray | None = None     # a jog's twist: m/s and rad/s, in ``frame``
     angular: np.ndarray | None = None
-    frame: str | None = None             # a jog's frame (None: the base; planners.moves.jog.frame_rotation)
+    frame: str | None = None             # what the geometry is given in (None: the base; planners.moves.frames)
 
     def as_command(self) -> dict:
         """The normalized JSON form (what the decoder hands to a block)."""
@@ -61,6 +61,8 @@ class Move:
             out["speed"] = self.speed
         if self.replace:
             out["replace"] = True
+        if self.frame is not None:
+            out["frame"] = self.frame
         return out
 
     @classmethod
@@ -68,7 +70,7 @@ class Move:
         """The Move of a normalized command (``as_command``'s form, already validated)."""
         arr = (lambda k: None if cmd.get(k) is None else np.asarray(cmd[k], dtype=float))  # noqa: E731
         return cls(cmd["type"], arr("position"), arr("orientation"), arr("via"), arr("q"), cmd.get("speed"),
-                   cmd.get("id"), bool(cmd.get("replace", False)), arr("linear"), arr("angular"))
+                   cmd.get("id"), bool(cmd.get("replace", False)), arr("linear"), arr("angular"), cmd.get("frame"))
 
 
 def parse_move(kind: str, args, n: int, position_limits=None, cid=None) -> Move:
@@ -109,23 +111,23 @@ def parse_move(kind: str, args, n: int, position_limits=None, cid=None) -> Move:
     replace = args.get("replace", False)
     if not isinstance(replace, bool):
         raise ParamError("replace", f"expected true or false, got {typename(replace)}")
+    frame = _frame_name(args.get("frame"))
+    if frame is not None and q is not None:
+        raise ParamError("frame", "a move_j to joint positions has no frame (give it a pose)")
     if kind == "move_c" and position is not None and via is not None:
         _check_circle(position, via)
-    return Move(kind, position, orientation, via, q, speed, cid, replace)
+    return Move(kind, position, orientation, via, q, speed, cid, replace, frame=frame)
 
 
 def parse_jog(args, cid=None) -> Move:
     """A jog from ``{linear: [vx, vy, vz], angular: [wx, wy, wz], frame: NAME}`` (m/s, rad/s;
     linear required, the decoder's CommandSpec checks it; angular optional, 0; frame optional, the
-    base, else a name the block resolves: planners.moves.jog.frame_rotation): ``speed`` = |linear|.
+    base, else a name the block resolves: planners.moves.frames): ``speed`` = |linear|.
     A zero twist is a stop (speed 0); a rotation without a translation is refused (a jog is a
     line: the orientation turns along it)."""
     args = mapping(args, "", optional=False)
     unknown_keys(args, {"linear", "angular", "frame"})
-    frame = args.get("frame")
-    if frame is not None and not (isinstance(frame, str) and len(frame) <= MAX_FRAME_NAME):
-        raise ParamError("frame", f"expected a frame name (a string of at most {MAX_FRAME_NAME} characters), "
-                         f"got {typename(frame)}")
+    frame = _frame_name(args.get("frame"))
     linear = vec3(args["linear"], "linear")
     angular = vec3(args["angular"], "angular") if args.get("angular") is not None else np.zeros(3)
     speed = float(np.linalg.norm(linear))
@@ -134,7 +136,16 @@ def parse_jog(args, cid=None) -> Move:
     if speed == 0.0 and np.any(angular != 0.0):
         raise ParamError("angular", "a rotation without a translation is not a jog here (the orientation "
                          "turns along the line; use move_j for a pure re-orientation)")
-    return Move(JOG, speed=speed, id=cid, replace=True, linear=linear, angular=angular, frame=frame or None)
+    return Move(JOG, speed=speed, id=cid, replace=True, linear=linear, angular=angular, frame=frame)
+
+
+def _frame_name(frame) -> str | None:
+    """A command's ``frame`` (None when omitted or empty: the base); its meaning is the block's
+    (planners.moves.frames)."""
+    if frame is not None and not (isinstance(frame, str) and len(frame) <= MAX_FRAME_NAME):
+        raise ParamError("frame", f"expected a frame name (a string of at most {MAX_FRAME_NAME} characters), "
+                         f"got {typename(frame)}")
+    return frame or None
 
 
 def _joint_positions(value, n: int, limits) -> np.ndarray:

@@ -33,6 +33,7 @@ from planners.sas.engine import SAS
 from planners.sas.equivalent_bounds import N_ROWS, N_VARS
 from planners.sas.hybrid import SCALED as HYBRID_SCALED
 from planners.moves import jog as jogging
+from planners.moves.frames import frame_placement, goal_in_base, program_in_base
 from planners.moves.joint_move import JointMove
 from planners.moves.paths import MoveRefused, continued, move_path
 from planners.moves.program import CHECK_CHUNK, CHECK_DS, Program, Segment, join_group, joint_goal, unjoin
@@ -176,7 +177,7 @@ class SASBlock(Block):
         program = None
         if "program" in params:
             with under("program"):
-                program = parse_program(params["program"], kin.n, pos)
+                program = program_in_base(kin, parse_program(params["program"], kin.n, pos))
         if "jog" in params and program is None:
             raise ParamError("jog", "jogging needs a program param (a jog runs as the program's segments; [] is one)")
         jog = jogging.JogParams.from_config(params.get("jog"))
@@ -564,7 +565,7 @@ class SASBlock(Block):
 
     def _jog_in_base(self, move: Move) -> Move:
         """The jog's twist in the base frame; a tool frame's at the tool's present orientation."""
-        on_tool, R = jogging.frame_rotation(self.sas.kin, move.frame)
+        on_tool, R, _ = frame_placement(self.sas.kin, move.frame)
         if on_tool:
             R = self.sas.kin.fk(self._q)[1] @ R
         return move if move.frame is None else jogging.in_base(move, R)
@@ -737,7 +738,11 @@ class SASBlock(Block):
         if cmd["type"] in MOVE_KINDS:
             if self.program is None:
                 return f"{cmd['type']}: this block executes its configured path (give it a program param to take moves)"
-            return self.program.admit(Move.from_command(cmd), self._v_config)
+            try:
+                move = goal_in_base(self.sas.kin, Move.from_command(cmd))
+            except ParamError as exc:
+                return f"{cmd['type']}: {exc}"
+            return self.program.admit(move, self._v_config)
         if cmd["type"] == "target":
             if self.program is not None and self._joint.active:
                 return "target: the block is at a joint move's end, on no path (send a move)"

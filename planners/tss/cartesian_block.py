@@ -18,6 +18,7 @@ from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.constraints.joint_limits import joint_limit_bounds
 from planners.tss.engine import OK, STATUS_TEXT, copy_references, scaling_step
 from planners.tss.path_check import PathCheck, PathRefused, check_initial_at_path_start, check_path_steps
+from planners.moves.frames import goal_in_base, program_in_base
 from planners.moves.joint_move import JointMove
 from planners.moves.paths import MoveRefused, continued, move_path
 from planners.moves.program import CHECK_CHUNK, CHECK_DS, JOIN_ROWS, Program, Segment, join_group, joint_goal
@@ -205,7 +206,7 @@ class CartesianTSSBlock(Block):
         program, engine_for = None, None
         if "program" in params:
             with under("program"):
-                program = parse_program(params["program"], kin.n, limits.position)
+                program = program_in_base(kin, parse_program(params["program"], kin.n, limits.position))
             opts = dict(mode=params.get("mode", "jerk"), margin=tss.margin, singularity=sing if sing else {},
                         local_scaling=local or None, predict=boolean(params.get("predict", True), "predict"),
                         stop_overrun=_overrun(params.get("stop_overrun", 0.005)))
@@ -494,7 +495,11 @@ class CartesianTSSBlock(Block):
         if c in MOVE_KINDS:
             if self.program is None:
                 return f"{c}: this block executes its configured path (give it a program param to take moves)"
-            return self.program.admit(Move.from_command(cmd), float(self._base.limits.longitudinal[1]))
+            try:
+                move = goal_in_base(self._base.kin, Move.from_command(cmd))
+            except ParamError as exc:
+                return f"{c}: {exc}"
+            return self.program.admit(move, float(self._base.limits.longitudinal[1]))
         if c == "target":
             if self.program is not None and self._joint.active:
                 return "target: the block is at a joint move's end, on no path (send a move)"

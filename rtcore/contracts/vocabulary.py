@@ -52,12 +52,13 @@ PATH_TARGET = CommandSpec.of(required={"params"},
 STANDARD_COMMANDS: dict[str, CommandSpec] = {"target": TARGET, "speed": SPEED, "bounds": BOUNDS}
 #: Commanded moves (planners.moves), taken by a Cartesian block with a ``program`` param.
 MOVE_COMMANDS: dict[str, CommandSpec] = {
-    "move_l": CommandSpec.of({"orientation", "speed", "replace"}, {"position"},
-                             "straight line to a pose: position [x, y, z] m, orientation (omitted: kept), speed m/s"),
-    "move_c": CommandSpec.of({"orientation", "speed", "replace"}, {"via", "position"},
-                             "circular arc through via [x, y, z] to position, orientation, speed m/s"),
-    "move_j": CommandSpec.of({"q", "position", "orientation", "speed", "replace"},
-                             doc="joint move to q (rad) or to the IK of a pose; speed: a fraction of the limits"),
+    "move_l": CommandSpec.of({"orientation", "speed", "replace", "frame"}, {"position"},
+                             "straight line to a pose: position [x, y, z] m, orientation (omitted: kept), speed m/s, "
+                             "frame (omitted: the base; a frame of the model fixed in it)"),
+    "move_c": CommandSpec.of({"orientation", "speed", "replace", "frame"}, {"via", "position"},
+                             "circular arc through via [x, y, z] to position, orientation, speed m/s, frame"),
+    "move_j": CommandSpec.of({"q", "position", "orientation", "speed", "replace", "frame"},
+                             doc="joint move to q (rad) or to the IK of a pose (in frame); speed: a fraction of the limits"),
 }
 #: Jogging (planners.moves.jog), taken by a ``sas`` block with a ``program`` param.
 JOG_COMMANDS: dict[str, CommandSpec] = {
