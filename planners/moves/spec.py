@@ -19,7 +19,7 @@ from rtcore.contracts.params import mapping, typename, under, unknown_keys
 MOVE_KINDS = ("move_l", "move_c", "move_j")
 #: a jog (MoveIt Servo's twist): a command only, never a program item (planners.moves.jog)
 JOG = "jog"
-MAX_FRAME_NAME = 256     # characters of a jog's frame name (a ROS frame id)
+MAX_FRAME_NAME = 256     # characters of a frame name (a ROS frame id; planners.moves.frames)
 #: keys each kind takes besides ``type`` and ``id`` (the commands' CommandSpecs list the same)
 MOVE_KEYS = {"move_l": ({"position"}, {"orientation", "speed", "replace", "frame"}),
              "move_c": ({"via", "position"}, {"orientation", "speed", "replace", "frame"}),
