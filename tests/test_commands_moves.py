@@ -186,6 +186,25 @@ def test_jogs_are_normalized_and_bad_ones_rejected_with_their_key():
     assert "no block that jogs" in reason
 
 
+def test_a_normalized_move_is_the_move_again_and_frame_names_have_a_bound():
+    """Move.from_command of the decoder's normalized command is the parsed move: a move without
+    ``replace`` joins the queue (not replaces it), the frame is kept; a frame name of
+    MAX_FRAME_NAME characters is taken, one more is refused. Catches from_command defaulting
+    replace to true (every commanded move would drop the queue), a frame lost on the way, the
+    bound moved (mutants that survived the decoder's tests)."""
+    from planners.moves.spec import MAX_FRAME_NAME, Move
+
+    for obj in ({"type": "move_l", "position": [0.1, 0.8, 1.0], "frame": "base_link"},
+                {"type": "move_c", "via": [0.0, 0.8, 1.0], "position": [0.1, 0.8, 1.1], "replace": True},
+                {"type": "move_j", "q": Q0, "speed": 0.5}):
+        move = Move.from_command(ok(obj))
+        assert move.replace is obj.get("replace", False) and move.frame == obj.get("frame"), (obj, move)
+        assert move.as_command() == ok(obj)
+    assert ok({"type": "move_l", "position": [0.1, 0.8, 1.0], "frame": "f" * MAX_FRAME_NAME})["frame"] == "f" * MAX_FRAME_NAME
+    assert "frame" in rejected({"type": "move_l", "position": [0.1, 0.8, 1.0], "frame": "f" * (MAX_FRAME_NAME + 1)})
+    assert MAX_FRAME_NAME == 256
+
+
 def test_a_goal_in_a_frame_fixed_in_the_base_is_turned_into_the_base():
     """p_base = p_F + R_F p, R_base = R_F R for position, via and orientation (a frame turned
     90 degrees about z and shifted, computed by hand); a frame on the tool is refused. Catches the

@@ -115,6 +115,21 @@ def test_ids_are_kept_up_to_2_to_the_53_and_dropped_beyond_in_every_path():
         assert command_id(f'{{"id": {cid}}}'.encode()) is None
 
 
+def test_a_rejected_command_keeps_its_string_id_up_to_the_length_limit():
+    """A rejected command's event carries its string id (the operator matches the answer to the
+    request) up to MAX_ID_LENGTH characters, and none beyond. Catches the rejection dropping string
+    ids (a surviving mutant of the decoder's length test)."""
+    import json
+
+    from rtcore.commands import MAX_ID_LENGTH
+
+    dec = CommandDecoder(CFG.target)
+    for cid in ("a", "x" * MAX_ID_LENGTH):
+        bad = dec.decoded(json.dumps({"type": "no_such", "id": cid}))
+        assert bad.cmd is None and bad.id == cid, bad
+    assert dec.decoded(json.dumps({"type": "no_such", "id": "x" * (MAX_ID_LENGTH + 1)})).id is None
+
+
 def test_command_id_reads_payloads_up_to_the_size_limit_only():
     from rtcore.commands import MAX_PAYLOAD_BYTES, command_id
 
