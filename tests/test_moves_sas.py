@@ -57,15 +57,16 @@ def test_the_orientation_hold_ends_with_its_segment():
     assert rt.pipeline.blocks[0].sas.tuning["hold_now"][0] == 0.0
 
 
-@pytest.mark.parametrize("dy", [0.0, pytest.param(1e-15, marks=pytest.mark.xfail(
-    reason="open: the look-ahead's switch of direction 18 mm before the singular point moves by one cycle, "
-           "and the EBE's one-step model lets the block's sample at q4 = 0 leave the limits: the guard's "
-           "joint-space stop (docs/motion-server.md, 'Not built')", strict=False))])
-def test_hybrid_line_through_the_singular_point_whatever_the_rounding(dy):
+@pytest.mark.parametrize("xe,dy", [(-0.15, 0.0), (-0.15, 1e-15), (-0.15, -1e-6), (-0.15, -1e-4)])
+def test_hybrid_line_through_the_singular_point_whatever_the_rounding(xe, dy):
     """One move_l of the moves config (the hybrid) from its start through the wrist singular point
-    to x = -0.15, its end as given and moved by 1e-15 m: on the line, every limit kept, no
-    joint-space stop. Open for the moved end; a fix of the hybrid's robustness turns it green."""
-    program = [{"move_l": {"position": [-0.15, 0.83 + dy, 1.166726]}}]
+    to x = -0.15, its end as given and moved by 1e-15 to 1e-4 m: on the line, every limit kept, no
+    joint-space stop. Before the EBE bounded the drift's response to Φ̇ (sas.drift_response) the
+    moved ends failed: near q4 = 0 the LP handed out a wide box in β (cheap for joints 4 and 6),
+    the NFS took Φ̈β = -90 rad/s² for one cycle, and q̈₀ of joint 4 moved by 33 rad/s² in that
+    period, beyond the EBE's one-step model: the guard's velocity-step check refused the sample
+    (docs/sas.md, "The drift's response to Φ̇")."""
+    program = [{"move_l": {"position": [xe, 0.83 + dy, 1.166726]}}]
     rec, _ = run(config("moves", program), 3.5)
     check_sound(rec)
     check_program(rec, program, [0.25, 0.83, 1.166726])

@@ -110,12 +110,9 @@ def test_random_commands_tss(seed):
 
 
 @pytest.mark.parametrize("name,seed", [("sas", 3), ("hybrid", 2), ("hybrid", 3), ("hybrid", 4), ("hybrid", 8),
-                                       ("hybrid", 9), ("hybrid", 10), ("hybrid", 12), ("hybrid", 33),
-                                       *(pytest.param("hybrid", s, marks=pytest.mark.xfail(
-    reason="open: seeds 11, 15 and 18 of 1-40 (11: one sample without an LP solution, on the line; "
-           "15: sas_fault after the EBE LP loses its solution near the singular point, a joint-space "
-           "stop 2.3 mm off the line; 18: a joint-space stop 0.13 mm off) (docs/sas.md, 'Known limits')",
-    strict=False)) for s in (11, 15))])
+                                       ("hybrid", 9), ("hybrid", 10), ("hybrid", 11), ("hybrid", 12),
+                                       ("hybrid", 15), ("hybrid", 18), ("hybrid", 33), ("hybrid", 45),
+                                       ("hybrid", 61)])
 def test_random_commands_sas(name, seed):
     """hybrid seeds 2, 3 and 33 with the share of 0.9 (before 0.8 was the default): the EBE LP lost
     its solution near the singular point (a crossing resumed with a small tilt; a reversal beside
@@ -128,7 +125,12 @@ def test_random_commands_sas(name, seed):
     older code: stops, resumes and targets around the singular point walked
     joints 4 and 6 (turning opposite near q5 = 0) from +-1.6 to +-3.45 rad, where the guard found
     no stop within joint_4's limit (-3.665) and stopped in joint space 0.91 mm off the line; the
-    EBE's position term (sas.position_brake) keeps them able to stop before their limits."""
+    EBE's position term (sas.position_brake) keeps them able to stop before their limits.
+    hybrid seeds 11, 15, 18, 45 and 61 before the EBE bounded the drift's response to Φ̇
+    (sas.drift_response: 0): a box the NFS took whole moved q̈₀ beyond the one-step model near the
+    singular point; the next LP had no solution (11, 15, 61: sas_lp_infeasible, then sas_fault and
+    a joint-space stop up to 2.3 mm off the line) or the guard refused the sample (18, 45: a
+    joint-space stop 0.13-0.19 mm off). 12 of seeds 1-100 failed then, none now."""
     rng = np.random.default_rng(seed)
     length = 0.85 if name == "sas" else 0.5
     cmds = random_commands(rng, ["stop", "resume", "resume", "target"], 3.0, length=length)

@@ -23,7 +23,8 @@ from planners.kinematics.ik import IK_OK, ik_newton
 from planners.kinematics.linalg import lu_factor, lu_solve
 from planners.paths.cartesian import path_eval
 from planners.sas.detector import alarm, manipulability
-from planners.sas.equivalent_bounds import fill_lp_balanced, joint_motion_terms, reduced_bounds_at, unpack_bounds
+from planners.sas.equivalent_bounds import (add_drift_response, drift_response, fill_lp_balanced, joint_motion_terms,
+                                           reduced_bounds_at, unpack_bounds)
 from planners.sas.nfs import nfs_step
 from planners.sas.orientation_modifier import N_DIRS, best_direction, best_direction_linear, modify
 from planners.sas.synthesizer import synthesize
@@ -104,6 +105,9 @@ def sas_sense(chain, P, tun, lim, st, sc):
     chain_jacobian_dot(sc.Rw[:], sc.pw[:], sc.pT[:], st.qd[:], sc.J1[:], sc.zd[:], sc.vp[:], sc.vT[:])
     joint_motion_terms(sc.LU, sc.piv, st.R_T, sc.RTT, sc.v_T, sc.w_T, sc.a_T, sc.al_T, st.phid, sc.drift,
                        sc.J1, st.qd, sc.rhs, sc.col, sc.Xw, sc.A, sc.qd_nom, sc.qdd0)
+    if drift_rows(tun):
+        drift_response(sc.LU, sc.piv, sc.Rw, sc.pw, sc.pT, st.R_T, sc.RTT, sc.w_T, st.phi, st.phid, st.qd, sc.A,
+                       sc.qd_h, sc.phid_h, sc.drift_h, sc.J1_h, sc.zd_h, sc.vp_h, sc.vT_h, sc.rhs_h, sc.col, sc.G)
     if st.qdd0_prev[0] != st.qdd0_prev[0]:   # NaN after reset: no drift estimate yet
         for j in range(n):
             st.qdd0_prev[j] = sc.qdd0[j]
@@ -139,6 +143,8 @@ def sas_lp_arrays(tun, st, sc, lp):
         sc.phi_err[i] = st.phi_hat[i] - st.phi[i]
     fill_lp_balanced(sc.A, tun.k, sc.vel_lo, sc.vel_hi, sc.acc_lo, sc.acc_hi, sc.phi_err, on, lp.c, lp.A, lp.b,
                      tun.vel_balance, tun.acc_balance)
+    if drift_rows(tun):
+        add_drift_response(sc.G, tun.period, lp.A)
 
 
 @kernel
@@ -175,9 +181,20 @@ def sas_orientation_step(tun, true_lim, st, sc, lp, feasible):
             code |= REF_ACCELERATION
         st.q_next[j] = st.q[j] + T * st.qd[j] + 0.5 * T * T * st.qdd[j]
     st.inv_j_prev[0] = st.inv_j[0]
+    drift = drift_rows(tun)
     for j in range(n):
         st.qdd0_prev[j] = sc.qdd0[j]
+        if drift:
+            # q̈₀ at k with Φ̇ₖ₊₁: the next extrapolation then carries the pose's drift alone, the
+            # response to Φ̇'s step being bounded on its own (add_drift_response)
+            st.qdd0_prev[j] += T * (sc.G[j, 0] * st.phidd[0] + sc.G[j, 1] * st.phidd[1] + sc.G[j, 2] * st.phidd[2])
     return code
+
+
+@kernel
+def drift_rows(tun):
+    """The EBE's k+1 acceleration rows with the drift's response to Φ̇ (tuning drift_response, with prediction 1)."""
+    return tun.drift_response > 0.0 and tun.prediction == 1.0
 
 
 @kernel

@@ -39,22 +39,25 @@ from planners.sas.state import (ROLL_KEEP, ROLL_STEEPEST, ROLL_TANGENT, new_ebe_
 #: EBE's rows at sample k (``prediction`` 0)
 SEED_TUNING = {"a_bar": 9.0, "b_bar": 7.5, "lambda1": 7.0 / 450.0, "lambda2": 2.0 / 4500.0, "r": 1e-3, "k": 10.0,
                "hold": 0.0, "lookahead": 0.0, "sight": 0.0, "probes": 1.0, "vel_balance": 0.0, "acc_balance": 0.0,
-               "prediction": 0.0}
+               "prediction": 0.0, "drift_response": 0.0}
 #: re-tuned for this model (docs/sas.md): its a = 1/j is ≈ 11 everywhere on the seed line (ā = 9
 #: would never release the alarm) and ≈ 60-80 at the closest approach (seed ≈ 15), so ā = 20 and
 #: λ1, λ2 at a quarter of the seed's give the seed's ±0.1 rad at 0.4 m/s on the 2.5 cm line (the
 #: hybrid's defaults). Not in the seed: the alarm hold, the first-order probes, the balanced sign
-#: rows, the EBE's prediction to k+1; for the plain SAS (PLAIN_TUNING) the OM's direction scored over
+#: rows, the EBE's prediction to k+1 and its rows' bound on the drift's response to Φ̇
+#: (``drift_response``: the hybrid's; the plain SAS's is off, below); for the plain SAS (PLAIN_TUNING) the OM's direction scored over
 #: the path the programmed speed covers in ``lookahead`` s (1 s: 0.4 m at 0.4 m/s), with no tilt
 #: before the closest approach is in sight (``sight``; planners.sas.ahead)
 MODEL_TUNING = {"a_bar": 20.0, "b_bar": 7.5, "lambda1": 7.0 / 1800.0, "lambda2": 1.0 / 9000.0, "r": 1e-3, "k": 10.0,
                 "hold": 0.25, "lookahead": 1.0, "sight": 1.0, "probes": 0.0, "vel_balance": 0.1, "acc_balance": 0.25,
-                "prediction": 1.0}
+                "prediction": 1.0, "drift_response": 1.0}
 #: the plain SAS's defaults: λ1, λ2 at 3/8 of the seed's give the seed's ≈ 0.1 rad at 0.4 m/s at the
-#: seed's Table 4.1 distances (5.2-5.8°; with a quarter, 4.0-4.2° and 0.4 m/s cells beyond the limits)
-PLAIN_TUNING = dict(MODEL_TUNING, lambda1=7.0 / 1200.0, lambda2=1.0 / 6000.0)
+#: seed's Table 4.1 distances (5.2-5.8°; with a quarter, 4.0-4.2° and 0.4 m/s cells beyond the limits).
+#: The drift's response to Φ̇ stays off: the plain SAS cannot slow down, and the narrower box it
+#: leaves tilts the tool too late more often than it helps (docs/sas.md, "The drift's response to Φ̇")
+PLAIN_TUNING = dict(MODEL_TUNING, lambda1=7.0 / 1200.0, lambda2=1.0 / 6000.0, drift_response=0.0)
 #: the tuning keys that are switches
-SWITCHES = ("sight", "probes", "prediction")
+SWITCHES = ("sight", "probes", "prediction", "drift_response")
 #: look-ahead poses of the plain SAS's OM (``lookahead`` > 0, in s of the programmed speed)
 LOOKAHEAD_POINTS = 8
 #: m, the shortest horizon (at 0.1 m/s, 1 s of path let the line through the singular point leave

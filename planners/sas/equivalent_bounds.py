@@ -31,7 +31,9 @@ at rest. The sign rows (4.24-4.27) are therefore Φ⁺ᵢ ≥ −μ Φ⁻ᵢ, �
 from __future__ import annotations
 
 from rtcore.contracts.kernels import kernel
+from planners.kinematics.chain import chain_jacobian_dot
 from planners.kinematics.linalg import lu_solve
+from planners.sas.synthesizer import rpy_rate_drift
 
 N_VARS = 13
 N_ROWS = 210
@@ -87,6 +89,77 @@ def joint_motion_terms(LU, piv, R_T, RTT, v_T, w_T, a_T, al_T, phid, drift, J1, 
             acc -= J1[r, j] * qd[j]
         rhs[r] = acc
     lu_solve(LU[:], piv[:], rhs[:], qdd0[:])
+
+
+@kernel
+def drift_response(LU, piv, Rw, pw, pT, R_T, RTT, w_T, phi, phid, qd, A, qd_h, phid_h, drift_h, J1_h, zd_h,
+                   vp_h, vT_h, rhs_h, col, G):
+    """G = ∂q̈₀/∂Φ̇ (n, 3) at the current pose: how q̈₀ of eq. 4.17 moves with the Φ̇ the filter
+    changes by T Φ̈ₖ within the period (docs/derivations.md, "The drift's response to Φ̇").
+
+    At a fixed pose q̇ = q̇_nom + A Φ̇ (eq. 4.14), J̇ is linear in q̇ and Ṫ Φ̇ bilinear in Φ̇, so
+    q̈₀(Φ̇) is a quadratic and its central difference over ±h is its derivative for any h; the
+    Φ̇-free parts of the right-hand side cancel in the difference. Rw, pw, pT: the chain at q."""
+    n = qd.shape[0]
+    h = 1.0
+    for i in range(3):
+        for r in range(6):
+            rhs_h[r] = 0.0
+        for side in range(2):
+            sgn = 1.0 if side == 0 else -1.0
+            for j in range(n):
+                qd_h[j] = qd[j] + sgn * h * A[j, i]
+            for c in range(3):
+                phid_h[c] = phid[c]
+            phid_h[i] += sgn * h
+            chain_jacobian_dot(Rw, pw, pT, qd_h, J1_h, zd_h, vp_h, vT_h)
+            rpy_rate_drift(phi, phid_h, drift_h)
+            wr0 = RTT[0, 0] * phid_h[0] + RTT[0, 1] * phid_h[1] + RTT[0, 2] * phid_h[2]
+            wr1 = RTT[1, 0] * phid_h[0] + RTT[1, 1] * phid_h[1] + RTT[1, 2] * phid_h[2]
+            wr2 = RTT[2, 0] * phid_h[0] + RTT[2, 1] * phid_h[1] + RTT[2, 2] * phid_h[2]
+            ang0 = w_T[1] * wr2 - w_T[2] * wr1
+            ang1 = w_T[2] * wr0 - w_T[0] * wr2
+            ang2 = w_T[0] * wr1 - w_T[1] * wr0
+            for r in range(3):
+                rot = R_T[r, 0] * drift_h[0] + R_T[r, 1] * drift_h[1] + R_T[r, 2] * drift_h[2]
+                if r == 0:
+                    rot += ang0
+                elif r == 1:
+                    rot += ang1
+                else:
+                    rot += ang2
+                rhs_h[3 + r] += sgn * rot
+            for r in range(6):
+                acc = 0.0
+                for j in range(n):
+                    acc += J1_h[r, j] * qd_h[j]
+                rhs_h[r] -= sgn * acc
+        lu_solve(LU[:], piv[:], rhs_h[:], col[:])
+        for j in range(n):
+            G[j, i] = col[j] / (2.0 * h)
+
+
+@kernel
+def add_drift_response(G, period, A_lp):
+    """The acceleration vertex rows (4.30-4.31) held at k + 1 after the filter's Φ̇ has moved by
+    T Φ̈ₖ: q̈ₖ₊₁ ≈ q̈₀ₖ₊₁ + T G Φ̈ₖ + A Φ̈ₖ₊₁ within the limits for every Φ̈ₖ and Φ̈ₖ₊₁ in the box.
+    Φ̈ₖ₊₁ = Φ̈ₖ is the end of the period over which Φ̈ₖ is held; Φ̈ₖ₊₁ = 0 keeps q̈₀ₖ₊₁ within the
+    limits, so the next sample's LP keeps its solution at Φ̇ = Φ̈ = 0. The worst T G Φ̈ₖ over the
+    box is T Σᵢ (G⁺ᵢ Φ̈⁺ᵢ − G⁻ᵢ Φ̈⁻ᵢ) on the upper rows and T Σᵢ (G⁺ᵢ Φ̈⁻ᵢ − G⁻ᵢ Φ̈⁺ᵢ) on the lower
+    ones (G⁺ = max(G, 0), G⁻ = max(−G, 0); Φ̈⁻ ≤ 0 ≤ Φ̈⁺ by the sign rows): linear in the LP's
+    variables, added to each row's coefficients. The box Φ̇ = Φ̈ = 0 keeps every row as it was."""
+    n = G.shape[0]
+    for m in range(8):
+        ra = ROW_ACC + 2 * n * m
+        for j in range(n):
+            for i in range(3):
+                g = period * G[j, i]
+                gp = g if g > 0.0 else 0.0
+                gm = -g if g < 0.0 else 0.0
+                A_lp[ra + j, X_ACC_MAX + i] += gp
+                A_lp[ra + j, X_ACC_MIN + i] -= gm
+                A_lp[ra + n + j, X_ACC_MIN + i] -= gp
+                A_lp[ra + n + j, X_ACC_MAX + i] += gm
 
 
 @kernel

@@ -42,16 +42,17 @@ TUNING_FIELDS = [
     ("prediction", "f8"),   # 1: the EBE's rows predicted to k+1 (reduced_bounds); 0: the seed's, at k
     ("probes", "f8"),       # 1: the OM's 26 probe poses (the seed's eq. 4.6); 0: the first-order estimate
     ("sight", "f8"),        # 1: with the plain SAS's look-ahead, no tilt before the closest approach is in sight
+    ("drift_response", "f8"),  # 1 (with prediction 1): the k+1 acceleration rows hold the drift's response to Φ̇
     ("hold_now", "f8"),     # 1: Φ̂ = Φ whatever the path does (set by the block at a program segment's end)
 ]
 
 
 def new_tuning(period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev=math.inf, om_speed=0.0,
                rest_hold=False, vel_balance=0.1, acc_balance=0.25, prediction=1.0, probes=0.0,
-               sight=0.0) -> np.ndarray:
+               sight=0.0, drift_response=0.0) -> np.ndarray:
     rec = new_record(TUNING_FIELDS)
     rec[0] = (period, a_bar, b_bar, lambda1, lambda2, r, k, hold, max_dev, om_speed, 1.0 if rest_hold else 0.0,
-              vel_balance, acc_balance, prediction, probes, sight, 0.0)
+              vel_balance, acc_balance, prediction, probes, sight, drift_response, 0.0)
     return rec
 
 
@@ -199,6 +200,9 @@ def scratch_fields(n: int) -> list[tuple]:
         ("q_probe", f, (n,)), ("Rw_p", f, (n, 3, 3)), ("pw_p", f, (n, 3)), ("RT_p", f, (3, 3)), ("pT_p", f, (3,)),
         ("dJ", f, (6, n)), ("filt_out", f, (3,)), ("phi_err", f, (3,)), ("Jv_lo", f, (6,)), ("Jv_hi", f, (6,)),
         ("qd_dir", f, (n,)), ("grad", f, (3,)),
+        # the drift's response to Φ̇ (equivalent_bounds.drift_response) and its work arrays
+        ("G", f, (n, 3)), ("qd_h", f, (n,)), ("phid_h", f, (3,)), ("drift_h", f, (3,)), ("J1_h", f, (6, n)),
+        ("zd_h", f, (n, 3)), ("vp_h", f, (n, 3)), ("vT_h", f, (3,)), ("rhs_h", f, (6,)), ("dq0", f, (n,)),
     ]
 
 
