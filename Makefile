@@ -54,6 +54,7 @@ experiments: $(TSTAMP)  ## regenerate every results table under docs/
 	$(BIN)/python benchmarks/toppra_compare.py --docs
 	$(BIN)/python benchmarks/comau_experiments.py --out runs/comau --docs --elastic
 	$(BIN)/python benchmarks/sas_experiments.py --out runs/sas --docs
+	$(BIN)/python benchmarks/hybrid_robustness.py --docs
 	$(BIN)/python benchmarks/future_work.py --section all --docs
 
 figures: $(STAMP)  ## the seed's chapter-1 figures into runs/filter_demo/

@@ -147,9 +147,10 @@ def test_hybrid_tilts_about_the_tangent_where_the_grid_offers_only_a_roll(slope,
 
 def test_hybrid_without_the_tangent_candidates_reaches_the_singular_configuration():
     """``tangent: false`` is the grid alone (the look-ahead before): on the slope −½ line at
-    0.4 m/s the IK fails at the singular configuration (run_line raises)."""
+    0.1 m/s the IK fails at the singular configuration (run_line raises). (At 0.4 m/s it failed
+    too until the EBE bounded the drift's response to Φ̇; since, the grid alone crosses there.)"""
     with pytest.raises(AssertionError, match="SAS status"):
-        _run(scan_line(-0.5, 0.0), 0.4, hybrid={"tangent": False})
+        _run(scan_line(-0.5, 0.0), 0.1, hybrid={"tangent": False})
 
 
 @pytest.mark.parametrize("slope", [-1.0, -4.0, 4.0])
