@@ -27,6 +27,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))    # the tests import their helpers by module name
 
 LINE_ENDS_X = (-0.1, -0.15, -0.2, -0.25)
 LINE_OFFSETS_Y = (0.0, 1e-15, -1e-15, 1e-9, 1e-6, -1e-6, 1e-4, -1e-4)
