@@ -306,7 +306,7 @@ def test_plain_sas_jog_through_the_singular_point():
 def test_rejected_jogs_and_the_loop_keeps_its_period():
     """Refused with the reason, nothing moving, every cycle recorded: too fast (above the 0.4 m/s
     longitudinal limit), NaN and 1e400, a rotation without a translation, a turn where
-    jog.angular is off (the default), a jog while stopped,
+    jog.angular is off, a jog while stopped,
     and (decoder) a pipeline without a program, a jog to a block without one. Catches a jog
     clipped or executed beyond the limit, a non-finite twist reaching the block, a block that
     jogs while stopped."""
@@ -316,7 +316,7 @@ def test_rejected_jogs_and_the_loop_keeps_its_period():
            (0.16, {"type": "jog", "linear": [0.1, 0.0]}),
            (0.18, {"type": "jog", "linear": [0.1, 0.0, 0.0], "angular": [0.0, 0.0, 0.1]}),   # jog.angular off
            (0.2, {"type": "stop"}), (0.3, {"type": "jog", "linear": [-0.1, 0.0, 0.0]}), (0.4, {"type": "resume"})]
-    cfg = config("moves", program=[], cmds=bad)
+    cfg = with_jog(config("moves", program=[], cmds=bad), angular=False)
     import dataclasses
     from rtcore.config import ScriptedCommand
     raw = [b'{"type": "jog", "linear": [NaN, 0, 0]}', b'{"type": "jog", "linear": [1e400, 0, 0]}']
@@ -420,20 +420,38 @@ def test_jog_params_are_checked():
 def test_random_jog_streams_stay_on_their_lines(seed):
     """Random twists (direction, 0.05-0.4 m/s, 0.1-0.8 s each, half of them followed by up to
     0.4 s of silence) for 4 s: every jog segment on its own line within 0.1 mm, every sample
-    within the limits, no fault, no joint-space stop (58 such runs clean while building this; with
-    turns about one in ten was not: jog.angular is off by default). Catches any sequence of
-    replace, refresh, stale and line-end the block mishandles (a segment from the wrong pose, a
-    cut off its line, a velocity step at a boundary)."""
+    within the limits, no fault, no joint-space stop (58 such runs clean while building this).
+    Catches any sequence of replace, refresh, stale and line-end the block mishandles (a segment
+    from the wrong pose, a cut off its line, a velocity step at a boundary)."""
+    check_random_stream(seed, turn=0.0)
+
+
+@pytest.mark.parametrize("seed", [7, 12, 21, 40])
+def test_random_jog_streams_with_turns_stay_on_their_lines(seed):
+    """The same with a turn of up to 0.3 rad/s about each base axis (jog.angular, on by default;
+    60 seeds clean). Seed 12 on the old code: the time-law overshot the end of a turning line
+    (0.275 m, bounded by the 90° turn) at 0.155 m/s, where the orientation stopped turning (the
+    path continued past its end with a fixed orientation): joint 4's velocity stepped by 0.3 rad/s,
+    the guard's joint-space stop. Seed 7: at rest 0.05 m along a line, with a = 1/j below ā, the
+    tilt's own motion raised the SD alarm by its rate b, the OM chose a new Φ̂, and Φ chased it
+    for ever: the stop at the end of the run never came to rest (stop_timeout after 60 s)."""
+    check_random_stream(seed, turn=0.3)
+
+
+def check_random_stream(seed, turn):
     rng = np.random.default_rng(seed)
     t, cmds = 0.1, []
     while t < 4.0:
         d = rng.normal(size=3)
         v = d / np.linalg.norm(d) * rng.uniform(0.05, 0.4)
+        w = rng.uniform(-turn, turn, 3) if turn else None
         dur = rng.uniform(0.1, 0.8)
-        cmds += jogs(t, t + dur, list(v))
+        cmds += jogs(t, t + dur, list(v), None if w is None else list(w))
         t += dur + (rng.uniform(0.0, 0.4) if rng.uniform() < 0.5 else 0.0)
     cfg = config("moves", program=[], cmds=cmds)
-    rec, _ = run(cfg, 4.6)
+    rec, _ = run(cfg, max(4.6, t + 0.5))
+    types = [e["type"] for e in rec["events"]]
+    assert "stop_timeout" not in types and types[-1] == "stopped", types[-3:]   # the run's end came to rest
     check_sound(rec)
     segs = segments(rec)
     assert len(segs) >= 4

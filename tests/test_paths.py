@@ -107,12 +107,22 @@ def test_from_config():
 
 
 def test_continues_along_end_tangents_outside_the_path():
+    """Past either end the position goes on along the end tangent and the orientation turns on at
+    the end's angular velocity: a time-law that overshoots an end gets no step of ω_T (which was a
+    joint velocity step where a jog's turn ended; the orientation used to stop at the end)."""
     path = _mixed_path()
     L = path.length
     p_end, R_end, vt_end, *_ = path.evaluate(L)
     p, R, vt, vt1, vt2 = path.evaluate(L + 0.01)
-    assert np.allclose(p, p_end + 0.01 * vt_end[:3]) and np.allclose(R, R_end)
-    assert np.allclose(vt[:3], vt_end[:3]) and np.allclose(vt[3:], 0) and np.allclose(vt1, 0) and np.allclose(vt2, 0)
+    assert np.allclose(p, p_end + 0.01 * vt_end[:3]) and np.allclose(vt[:3], vt_end[:3])
+    w = vt_end[3:]
+    assert np.linalg.norm(w) > 0.1
+    assert np.allclose(R, axis_rotation(w / np.linalg.norm(w), 0.01 * np.linalg.norm(w)) @ R_end, atol=1e-12)
+    assert np.allclose(vt[3:], w) and np.allclose(vt1, 0) and np.allclose(vt2, 0)
+    # ω_T from the orientations themselves, across each end: the one of the path
+    for s_end in (0.0, L):
+        assert np.allclose(_omega_fd(path, s_end, 1e-5), path.evaluate(s_end)[2][3:], atol=1e-8)
     p0, R0_, vt0, *_ = path.evaluate(0.0)
     p, R, vt, *_ = path.evaluate(-0.02)
-    assert np.allclose(p, p0 - 0.02 * vt0[:3]) and np.allclose(R, R0_)
+    assert np.allclose(p, p0 - 0.02 * vt0[:3]) and np.allclose(vt[3:], vt0[3:])
+    assert np.allclose(R, axis_rotation(w / np.linalg.norm(w), -0.02 * np.linalg.norm(w)) @ R0_, atol=1e-12)

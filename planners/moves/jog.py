@@ -64,14 +64,14 @@ JOG_STALE = EventType("jog_stale", "no jog command for the block's jog.timeout: 
 
 @dataclass(frozen=True)
 class JogParams:
-    """The block's ``jog:`` section. ``angular``: whether a jog may turn the tool (off by default:
-    in a fuzz of random twists with a turn, 3-5 runs in 30 ended in a guard's joint-space stop,
-    the SAS's orientation modifier and the line's re-orientation together near the wrist's range
-    or the SD alarm's region; without a turn none in 58, tests/test_jog.py and docs/motion-server.md)."""
+    """The block's ``jog:`` section. ``angular``: whether a jog may turn the tool (on by default;
+    it was off while a fuzz of random twists with a turn ended in a guard's joint-space stop in
+    3-5 runs of 30: a time-law overshooting the end of a turning line, where the orientation
+    stopped turning, and a stop that never came to rest; tests/test_jog.py, docs/motion-server.md)."""
 
     timeout: float = TIMEOUT
     max_length: float = MAX_LENGTH
-    angular: bool = False
+    angular: bool = True
 
     @classmethod
     def from_config(cls, spec) -> "JogParams":
@@ -83,7 +83,7 @@ class JogParams:
             raise ParamError("jog.timeout", f"{t}: expected a time in (0, 10] s")
         if not 0.01 <= L <= 10.0:
             raise ParamError("jog.max_length", f"{L}: expected a length in [0.01, 10] m")
-        return cls(t, L, boolean(spec.get("angular", False), "jog.angular"))
+        return cls(t, L, boolean(spec.get("angular", True), "jog.angular"))
 
 
 def in_base(move: Move, R: np.ndarray) -> Move:

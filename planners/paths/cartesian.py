@@ -93,30 +93,30 @@ def path_eval(P, s, p, R, vt, vt1, vt2):
     """Evaluate the packed path P at arc length s.
 
     Writes p (3), R (3,3), v~_T (6), v~_T' (6), v~_T'' (6); returns the segment index. Outside
-    [0, length] the path continues along its end tangent with the end orientation (index -1 before
-    the start, nseg after the end), so that a time-law that overshoots an end by a little still
-    gets consistent references; the TSS flags it.
+    [0, length] the path continues along its end tangent and its orientation turns on at the end's
+    rate (index -1 before the start, nseg after the end), so that a time-law that overshoots an
+    end by a little still gets references without a step in velocity; the TSS flags it.
     """
     nseg = P.shape[0]
     total = P[nseg - 1, _S0] + P[nseg - 1, _LEN]
-    if s < 0.0:
-        _segment_eval(P[0], 0.0, p, R, vt, vt1, vt2)
-        for i in range(3):
-            p[i] += s * vt[i]
+    if s < 0.0 or s > total:
+        row = P[0] if s < 0.0 else P[nseg - 1]
+        sig = 0.0 if s < 0.0 else row[_LEN]
+        d = s if s < 0.0 else s - total
+        _segment_eval(row, sig, p, R, vt, vt1, vt2)
+        px = p[0] + d * vt[0]
+        py = p[1] + d * vt[1]
+        pz = p[2] + d * vt[2]
+        tx = vt[0]; ty = vt[1]; tz = vt[2]
+        # the segment's orientation is a turn about a fixed axis at a fixed rate per metre: going
+        # on past its end continues it with the same angular velocity
+        _segment_eval(row, sig + d, p, R, vt, vt1, vt2)
+        p[0] = px; p[1] = py; p[2] = pz
+        vt[0] = tx; vt[1] = ty; vt[2] = tz
         for i in range(6):
             vt1[i] = 0.0
             vt2[i] = 0.0
-        vt[3] = 0.0; vt[4] = 0.0; vt[5] = 0.0
-        return -1
-    if s > total:
-        _segment_eval(P[nseg - 1], P[nseg - 1, _LEN], p, R, vt, vt1, vt2)
-        for i in range(3):
-            p[i] += (s - total) * vt[i]
-        for i in range(6):
-            vt1[i] = 0.0
-            vt2[i] = 0.0
-        vt[3] = 0.0; vt[4] = 0.0; vt[5] = 0.0
-        return nseg
+        return -1 if s < 0.0 else nseg
     k = 0
     while k < nseg - 1 and s > P[k, _S0] + P[k, _LEN]:
         k += 1

@@ -92,6 +92,11 @@ def sas_sense(chain, P, tun, lim, st, sc):
     jv = manipulability(sc.J[:], st.V[:], sc.M[:], sc.B[:], np.bool_(True))
     st.inv_j[0] = 1.0 / jv if jv > 0.0 else math.inf
     raw, b = alarm(st.inv_j[0], st.inv_j_prev[0], tun.period, tun.a_bar, tun.b_bar)
+    if raw and tun.rest_hold > 0.0 and at_rest(st) and st.inv_j[0] < tun.a_bar:
+        # at rest b measures the tilt's own motion, not an approach along the path: a tilt moving
+        # toward Φ̂ raised the alarm, the OM chose a new Φ̂, and Φ chased it for ever (the stop
+        # never came to rest); with a = 1/j below ā at rest the tilt goes back to the nominal
+        raw = False
     # hold the alarm for tun.hold after its last trigger: b flickers around b̄ on the approach
     if raw:
         st.alarm_left[0] = tun.hold
@@ -132,8 +137,7 @@ def sas_lp_arrays(tun, st, sc, lp):
     speed = om_speed(tun, st, sc)
     modify(on, speed, st.inv_j[0], tun.lambda1, tun.lambda2, best, sc.dirs, st.phi_hat)
     cap_deviation(st.phi_hat, tun.max_dev)
-    if tun.hold_now > 0.0 or (tun.rest_hold > 0.0 and abs(st.time_law[1]) <= REST and abs(st.time_law[2]) <= REST
-                              and st.inv_j[0] >= tun.a_bar):
+    if tun.hold_now > 0.0 or (tun.rest_hold > 0.0 and at_rest(st) and st.inv_j[0] >= tun.a_bar):
         # at rest where a = 1/j is above eq. 4.5's ā, the path no longer needs the tilt, but
         # taking it back turns the wrist into its singular configuration: the NFS brings Φ̇ to rest
         # (hold_now: the block ends a program segment at rest where the alarm stays raised)
@@ -195,6 +199,12 @@ def sas_orientation_step(tun, true_lim, st, sc, lp, feasible):
 def drift_rows(tun):
     """The EBE's k+1 acceleration rows with the drift's response to Φ̇ (tuning drift_response, with prediction 1)."""
     return tun.drift_response > 0.0 and tun.prediction == 1.0
+
+
+@kernel
+def at_rest(st):
+    """The time-law is at rest (|ṡ|, |s̈| ≤ REST)."""
+    return abs(st.time_law[1]) <= REST and abs(st.time_law[2]) <= REST
 
 
 @kernel

@@ -36,7 +36,7 @@ TUNING_FIELDS = [
     ("hold", "f8"),         # s the alarm stays raised after its last trigger (not in the seed)
     ("max_dev", "f8"),      # cap on ‖Φ̂‖, rad (the hybrid's; inf: the plain SAS)
     ("om_speed", "f8"),     # the OM's amplitude uses max(‖v_T‖, om_speed) (the hybrid: the programmed speed)
-    ("rest_hold", "f8"),    # 1: at rest on alarm Φ̂ = Φ, the deviation is kept (the hybrid's; 0: the seed's)
+    ("rest_hold", "f8"),    # 1: at rest on alarm Φ̂ = Φ, the deviation is kept, and b raises no alarm (the hybrid's; 0: the seed's)
     ("vel_balance", "f8"),  # μ of the Φ̇ sign rows (planners.sas.equivalent_bounds; 0: the seed's 4.24, 4.26)
     ("acc_balance", "f8"),  # μ of the Φ̈ sign rows (0: the seed's 4.25, 4.27)
     ("prediction", "f8"),   # 1: the EBE's rows predicted to k+1 (reduced_bounds); 0: the seed's, at k
