@@ -59,6 +59,9 @@ MODULES: list[tuple[str, list[str], bool]] = [
                                "tests/test_guard_resume.py", "tests/test_guard_checks.py"], False),
     ("planners/filters/viability.py", ["tests/test_runtime_guard.py", "tests/test_guard_refusals.py",
                                        "tests/test_guard_viability.py"], False),
+    # the SAS's record arrays need numba (attribute access on records); each mutant recompiles its kernels
+    ("planners/sas/equivalent_bounds.py", ["tests/test_sas_extrapolation.py", "tests/test_sas_drift_response.py",
+                                           "tests/test_sas_bounds.py"], True),
     ("planners/lp/simplex.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
     ("planners/lp/solve.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
     ("planners/lp/basis.py", ["tests/test_lp.py", "tests/test_lp_pivots.py"], True),
