@@ -138,6 +138,42 @@ def test_random_commands_sas(name, seed):
     assert_on_path_within_limits(cfg, rec)
 
 
+@pytest.mark.parametrize("name,seed", [("sas", 1), ("sas", 2), ("hybrid", 1), ("hybrid", 2), ("hybrid", 3)])
+def test_random_commands_with_speed_overrides_sas(name, seed):
+    """The same with speed overrides among them (factor 0.2-1: the SAS block took no speed command
+    before; bounds are refused with the reason, as this pipeline has none): on the line, within
+    the limits, no fault, no joint-space stop (6 plain-SAS and 30 hybrid seeds clean)."""
+    rng = np.random.default_rng(seed)
+    length = 0.85 if name == "sas" else 0.5
+    cmds = random_commands(rng, ["stop", "resume", "resume", "target", "speed", "bounds"], 3.0, length=length)
+    cfg, rec, _ = run(name, cmds, 3.0)
+    assert_on_path_within_limits(cfg, rec)
+    speeds = [e for e in rec["events"] if e["type"] == "command_accepted" and e.get("command") == "speed"]
+    assert speeds, "no speed command was taken"
+
+
+@pytest.mark.parametrize("name", ["sas", "hybrid"])
+def test_speed_override_scales_the_flange_speed_on_the_path(name):
+    """``speed`` with factor 0.5 at 0.2 s: the flange (pinocchio FK of the published q) cruises at
+    half the programmed 0.4 m/s on the line, and back at 0.4 m/s after factor 1; factors outside
+    (0, 1] are rejected with the reason. Catches a speed command accepted and ignored, or applied
+    to the wrong speed."""
+    cmds = [(0.2, {"type": "speed", "factor": 0.5}), (0.25, {"type": "speed", "factor": 0.0}),
+            (0.26, {"type": "speed", "factor": 1.5}), (1.2, {"type": "speed", "factor": 1.0})]
+    cfg, rec, _ = run(name, cmds, 1.9)
+    assert_on_path_within_limits(cfg, rec)
+    rej = [e["reason"] for e in rec["events"] if e["type"] == "command_rejected"]
+    assert len(rej) == 2 and all("must be in (0, 1]" in r for r in rej), rej   # the decoder refuses them
+    P = np.array([FK(q) for q in rec["q_ref"]])
+    v = np.linalg.norm(np.diff(P, axis=0), axis=1) / cfg.period
+    T = cfg.period
+    slow, after = v[int(0.7 / T):int(1.2 / T)], v[int(1.2 / T):]
+    assert np.abs(slow - 0.2).max() < 2e-3, (slow.min(), slow.max())
+    # back at the programmed speed (then the line's end); the hybrid's time-law overshoots it by
+    # 1.6 % while it speeds up (its jerk row narrows with the drift's rate as it accelerates)
+    assert 0.398 < after.max() < 0.41, after.max()
+
+
 @pytest.mark.parametrize("seed", [2, 4, 10, 12])
 def test_hybrid_wrist_turns_the_way_its_range_allows(seed):
     """On the old code these stops, resumes and targets made the hybrid cross the singular point on

@@ -40,7 +40,7 @@ from planners.moves.program import CHECK_CHUNK, CHECK_DS, Program, Segment, join
 from planners.moves.reach import march_steps
 from planners.moves.spec import JOG, MOVE_KINDS, Move, parse_jog, parse_program
 from rtcore.contracts.block import Block
-from rtcore.contracts.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, JOG_COMMANDS, MOVE_COMMANDS, PATH_TARGET
+from rtcore.contracts.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, JOG_COMMANDS, MOVE_COMMANDS, PATH_TARGET, SPEED
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
 from rtcore.contracts.params import (boolean, choice, integer, joint_vector, mapping, number, required, text,
@@ -106,7 +106,7 @@ class SASBlock(Block):
     takes_stop = True
 
     inputs: tuple = ()
-    commands = {"target": PATH_TARGET}
+    commands = {"target": PATH_TARGET, "speed": SPEED}
 
     def __init__(self, sas: SAS, time_law: dict | None = None, cross_check: dict | None = None,
                  name: str = "sas", stop_on_infeasible: bool = True, program: list[Move] | None = None,
@@ -118,6 +118,8 @@ class SASBlock(Block):
         self._moves = list(program or ())
         self._base_path, self._base_q = sas.path, sas.q_start.copy()
         self._v_config = float(view(sas.ll).v_max)
+        self._v_now = self._v_config  # the programmed speed of the present path or move (m/s)
+        self._speed = 1.0             # the speed command's override factor, (0, 1]
         self._position_limits = position_limits
         self._end_wait = 0
         self._holding = False          # tuning hold_now (planners.sas.state): 0 as built
@@ -202,7 +204,8 @@ class SASBlock(Block):
     def reset(self) -> None:
         if self.program is not None:
             self.sas.set_path(self._base_path, self._base_q)
-            self.sas.set_programmed_speed(self._v_config)
+        self._speed = 1.0
+        self._set_speed(self._v_config)
         self.sas.reset(0.0)
         self.cyclic = self.cyclic_config and self.program is None
         self.goal = self.sas.path.length if self.program is None else 0.0
@@ -442,7 +445,7 @@ class SASBlock(Block):
         if self._jog is not None and seg.index == self._jog[1]:
             seg.speed = self._jog[0].speed      # the speed of the jog's latest command
         self.sas.set_path(path, q, junctions)
-        self.sas.set_programmed_speed(seg.speed)
+        self._set_speed(seg.speed)
         self._end_wait = 0
         self._hold_orientation(False)
         self.goal = path.length
@@ -553,7 +556,7 @@ class SASBlock(Block):
         if jog is not None and jogging.same_line(jog[0], move):
             running = self.program.current is not None and self.program.current.index == jog[1]
             if running and abs(move.speed - jog[0].speed) > 1e-9 * self._v_config:
-                self.sas.set_programmed_speed(move.speed)
+                self._set_speed(move.speed)
                 self.sas.begin_transition()    # the plain SAS: within the joint-limit bounds until at speed
             jog[0] = move
             jog[2] = self._cycle + self._jog_timeout
@@ -724,9 +727,16 @@ class SASBlock(Block):
             self._qdd[:] = b.a
         self._flags[0] = float(FLAG_STOPPING | FLAG_JOINT_STOP)
 
+    def _set_speed(self, v: float) -> None:
+        """The programmed speed of the present path or move, scaled by the speed override."""
+        self._v_now = float(v)
+        self.sas.set_programmed_speed(self._v_now * self._speed)
+
     # ---- commands / status / events ----------------------------------------------------------
     def handle_command(self, cmd: dict) -> str | None:
-        """``target`` with ``params: {"s": metres}`` (go there and rest) or ``{"cycle": true}``."""
+        """``target`` with ``params: {"s": metres}`` (go there and rest) or ``{"cycle": true}``;
+        ``speed`` with ``factor`` in (0, 1]: the override of every programmed speed (the path's,
+        each move's and jog's), on the fly, as the TSS blocks take it."""
         if not isinstance(cmd, dict) or "type" not in cmd:
             return "expected a command mapping with 'type'"
         if self.faulted is not None:
@@ -743,6 +753,18 @@ class SASBlock(Block):
             except ParamError as exc:
                 return f"{cmd['type']}: {exc}"
             return self.program.admit(move, self._v_config)
+        if cmd["type"] == "speed":
+            try:
+                f = float(cmd["factor"])
+            except (KeyError, TypeError, ValueError):
+                return "speed: 'factor' missing or not a number"
+            if not (0.0 < f <= 1.0):
+                return f"speed: factor {f} outside (0, 1]"
+            if f != self._speed:
+                self._speed = f
+                self._set_speed(self._v_now)
+                self.sas.begin_transition()    # the plain SAS: within the joint-limit bounds until at speed
+            return None
         if cmd["type"] == "target":
             if self.program is not None and self._joint.active:
                 return "target: the block is at a joint move's end, on no path (send a move)"
@@ -762,7 +784,7 @@ class SASBlock(Block):
                 self.sas.state.target[0] = s
             self.cyclic = False
             return None
-        return f"unsupported command {cmd['type']!r} (target with params.s or params.cycle)"
+        return f"unsupported command {cmd['type']!r} (target with params.s or params.cycle, speed with factor)"
 
     def status(self) -> dict:
         st = self.sas.state
@@ -772,7 +794,7 @@ class SASBlock(Block):
                "max_deviation_deg": self.max_dev_deg, "lambda": float(st.lam[0]),
                "lp_cases": {str(i): int(cases[i]) for i in range(1, 5)}, "lp_infeasible": self.infeasible,
                "limit_hits": self.limit_hits, "stopping": self.stopping, "faulted": self.faulted,
-               "solver": self.sas.solver_name}
+               "solver": self.sas.solver_name, "speed": self._speed}
         if self.cross is not None:
             out["cross_check"] = self.cross.status()
         if self.program is not None:
