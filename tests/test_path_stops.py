@@ -125,7 +125,8 @@ def test_random_commands_sas(name, seed):
     older code: stops, resumes and targets around the singular point walked
     joints 4 and 6 (turning opposite near q5 = 0) from +-1.6 to +-3.45 rad, where the guard found
     no stop within joint_4's limit (-3.665) and stopped in joint space 0.91 mm off the line; the
-    EBE's position term (sas.position_brake) keeps them able to stop before their limits.
+    look-ahead now crosses the singular point on the side whose wrist turn fits the joint ranges
+    (hybrid.joint_range).
     hybrid seeds 11, 15, 18, 45 and 61 before the EBE bounded the drift's response to Φ̇
     (sas.drift_response: 0): a box the NFS took whole moved q̈₀ beyond the one-step model near the
     singular point; the next LP had no solution (11, 15, 61: sas_lp_infeasible, then sas_fault and

@@ -118,3 +118,26 @@ def test_custom_lp_solver_matches_highs_on_the_ebe_sequence():
             compared += 1
         sas_finish(sas.tuning, sas.ll, sas.true_limits, sas.st, sas.sc, sas.lp, s_h == OPTIMAL)
     assert compared > 1000
+
+
+def test_the_sign_rows_are_the_balanced_signs():
+    """Rows 6-17 of the EBE LP are Φ⁺ᵢ ≥ −μ Φ⁻ᵢ and −Φ⁻ᵢ ≥ μ Φ⁺ᵢ for Φ̇ (μ = vel_mu) and Φ̈
+    (μ = acc_mu), written independently here: a coefficient in another row or column (an index
+    slip in the block) loses the balance that keeps each box open on both sides of 0."""
+    from planners.sas.equivalent_bounds import (ROW_SIGN, X_ACC_MAX, X_ACC_MIN, X_VEL_MAX, X_VEL_MIN,
+                                                fill_lp_balanced)
+
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(6, 3))
+    lo, hi = -rng.uniform(1, 5, 6), rng.uniform(1, 5, 6)
+    c, A_lp, b = np.zeros(N_VARS), np.zeros((N_ROWS, N_VARS)), np.zeros(N_ROWS)
+    mu_v, mu_a = 0.1, 0.25
+    fill_lp_balanced(A, 10.0, lo, hi, 10 * lo, 10 * hi, np.zeros(3), True, c, A_lp, b, mu_v, mu_a)
+    want = np.zeros((12, N_VARS))
+    for i in range(3):
+        want[i, X_VEL_MAX + i], want[i, X_VEL_MIN + i] = -1.0, -mu_v
+        want[3 + i, X_ACC_MAX + i], want[3 + i, X_ACC_MIN + i] = -1.0, -mu_a
+        want[6 + i, X_VEL_MIN + i], want[6 + i, X_VEL_MAX + i] = 1.0, mu_v
+        want[9 + i, X_ACC_MIN + i], want[9 + i, X_ACC_MAX + i] = 1.0, mu_a
+    np.testing.assert_array_equal(A_lp[ROW_SIGN:ROW_SIGN + 12], want)
+    assert not b[ROW_SIGN:ROW_SIGN + 12].any()
