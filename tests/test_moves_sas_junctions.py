@@ -330,3 +330,31 @@ def test_a_group_starting_off_its_planned_orientation_is_undone():
     assert _angle(fk(q[segs[2][2]])[1], fk(q[0])[1]) > 1e-3       # the orientation held off at rest
     P = np.array([fk(x)[0] for x in rec["q_ref"][segs[2][2]:segs[3][3]]])
     assert distance_to_line(P, np.array(program[1]["move_l"]["position"]), np.array([-0.2, 0.83, 1.17])).max() < ON_PATH
+
+
+def test_a_replacing_move_cuts_a_joined_group_on_its_path():
+    """``replace: true`` while the hybrid runs a joined group (the second collinear line, its
+    junctions ahead joined): the running move is brought to rest on its line where it is
+    (segment_done with cut), the rest of the group and the moves after it are dropped, and the
+    replacing move goes from there. Catches a group that goes on past the cut (a dropped move
+    executed, or the junction passed at speed), a cut off the line, a replacing move prepared
+    from the group's end."""
+    new = {"type": "move_l", "position": [0.40, 0.83, 1.10], "replace": True, "id": "new"}
+    rec, _ = run(config("moves", HYBRID, [(0.45, new)]), 3.0)
+    check_sound(rec)
+    segs = segments(rec)
+    assert [i for i, _, _, _ in segs] == [0, 1, 5], segs
+    done = [e for e in rec["events"] if e["type"] == "segment_done"]
+    assert [e["cut"] for e in done] == [False, True, False] and done[-1]["id"] == "new", done
+    assert at_rest_flags(rec) == [False, True, True]
+    q = rec["q_ref"]
+    (_, _, k0, k1), (_, _, k2, k3), (_, _, k4, k5) = segs
+    P1 = np.array([fk(x)[0] for x in q[k2:k3]])
+    a, b = np.asarray(HYBRID[0]["move_l"]["position"], float), np.asarray(HYBRID[1]["move_l"]["position"], float)
+    assert distance_to_line(P1, a, b).max() <= ON_PATH
+    cut = P1[-1]
+    assert 0.005 < np.linalg.norm(cut - a) < np.linalg.norm(b - a) - 0.005, "not cut mid-line"
+    assert np.abs(rec["qd_ref"][k3 - 1]).max() < 1e-9
+    P2 = np.array([fk(x)[0] for x in q[k4:k5]])
+    assert distance_to_line(P2, cut, np.asarray(new["position"])).max() <= ON_PATH
+    assert np.linalg.norm(P2[-1] - new["position"]) < 1e-9
