@@ -159,6 +159,8 @@ def test_wrong_initial_configuration_names_the_joint(cfg, tmp_path):
 def test_bad_command_is_rejected_and_good_one_accepted(cfg):
     blk, _ = _block(cfg)
     assert blk.handle_command({"type": "target", "params": {"s": 5.0}}) is not None
-    assert blk.handle_command({"type": "speed", "factor": 0.5}) is not None
+    assert blk.handle_command({"type": "bounds", "velocity": 1.0}) is not None
+    assert "(0, 1]" in blk.handle_command({"type": "speed", "factor": 1.5})
+    assert blk.handle_command({"type": "speed", "factor": 0.5}) is None
     assert blk.handle_command({"type": "target", "params": {"s": 0.3}}) is None
     assert blk.goal == 0.3

@@ -40,7 +40,8 @@ from planners.moves.program import CHECK_CHUNK, CHECK_DS, Program, Segment, join
 from planners.moves.reach import march_steps
 from planners.moves.spec import JOG, MOVE_KINDS, Move, parse_jog, parse_program
 from rtcore.contracts.block import Block
-from rtcore.contracts.vocabulary import BLOCK_FLAG_BASE, FLAG_SCALED, JOG_COMMANDS, MOVE_COMMANDS, PATH_TARGET, SPEED
+from rtcore.contracts.vocabulary import (BLOCK_FLAG_BASE, FLAG_SCALED, JOG_COMMANDS, MOVE_COMMANDS, PATH_TARGET,
+                                         SPEED, speed_factor)
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.events import EventType
 from rtcore.contracts.params import (boolean, choice, integer, joint_vector, mapping, number, required, text,
@@ -754,12 +755,9 @@ class SASBlock(Block):
                 return f"{cmd['type']}: {exc}"
             return self.program.admit(move, self._v_config)
         if cmd["type"] == "speed":
-            try:
-                f = float(cmd["factor"])
-            except (KeyError, TypeError, ValueError):
-                return "speed: 'factor' missing or not a number"
-            if not (0.0 < f <= 1.0):
-                return f"speed: factor {f} outside (0, 1]"
+            f, reason = speed_factor(cmd)
+            if reason is not None:
+                return reason
             if f != self._speed:
                 self._speed = f
                 self._set_speed(self._v_now)

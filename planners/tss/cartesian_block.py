@@ -12,7 +12,7 @@ from planners.time_laws.shuttle import ShuttleLaw, path_target
 from planners.tss import flags as F
 from rtcore.contracts.block import Block
 from rtcore.contracts.signals import slot, slots
-from rtcore.contracts.vocabulary import BOUNDS, FLAG_SCALED, MOVE_COMMANDS, PATH_TARGET, SPEED
+from rtcore.contracts.vocabulary import BOUNDS, FLAG_SCALED, MOVE_COMMANDS, PATH_TARGET, SPEED, speed_factor
 from planners.tss.cartesian_tss import CartesianTSS, ScalingLimits
 from planners.tss.constraints import ConstraintContext, build_constraints
 from planners.tss.constraints.joint_limits import joint_limit_bounds
@@ -515,12 +515,9 @@ class CartesianTSSBlock(Block):
                 self.law.cyclic = False
             return None
         if c == "speed":
-            try:
-                f = float(cmd["factor"])
-            except (KeyError, TypeError, ValueError):
-                return "speed: 'factor' missing or not a number"
-            if not (0.0 < f <= 1.0):
-                return f"speed: factor {f} outside (0, 1]"
+            f, reason = speed_factor(cmd)
+            if reason is not None:
+                return reason
             self.tss.state["speed"] = f
             return None
         if c == "bounds":

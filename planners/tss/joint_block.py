@@ -8,7 +8,7 @@ import numpy as np
 from rtcore.contracts.kernels import bound_to, kernel
 from rtcore.contracts.block import Block
 from rtcore.contracts.signals import slot, slots
-from rtcore.contracts.vocabulary import FLAG_SCALED, SPEED, CommandSpec
+from rtcore.contracts.vocabulary import FLAG_SCALED, SPEED, CommandSpec, speed_factor
 
 from planners.paths.joint import PATHS, make_path
 from rtcore.contracts.quanser import DecoupledModel, IDCGains
@@ -243,12 +243,9 @@ class JointTSSBlock(Block):
         if kind == "speed":
             # the speed override scales the longitudinal velocity bound (with psi); the delay
             # it accumulates is recovered when it is lifted, as any other scaling
-            try:
-                f = float(cmd.get("factor"))
-            except (TypeError, ValueError):
-                return f"speed factor must be a number, got {cmd.get('factor')!r}"
-            if not (0.0 < f <= 1.0) or f != f:
-                return f"speed factor must be in (0, 1], got {f}"
+            f, reason = speed_factor(cmd)
+            if reason is not None:
+                return reason
             tss.state["speed"] = f
             return None
         if kind == "tss_set":

@@ -45,6 +45,20 @@ RUNTIME_COMMANDS: dict[str, CommandSpec] = {
 #: The standard block commands (decoded by rtcore.commands whichever block takes them).
 TARGET = CommandSpec.of({"duration", "params"}, {"q"}, "new target: joint positions, optional duration")
 SPEED = CommandSpec.of(required={"factor"}, doc="speed override, 0 < factor <= 1")
+
+
+def speed_factor(cmd: dict) -> tuple[float, str | None]:
+    """A ``speed`` command's factor, and the reason it is refused (None: taken). The decoder
+    (rtcore.commands) refuses the same; a block called directly checks again."""
+    try:
+        f = float(cmd.get("factor"))
+    except (TypeError, ValueError):
+        return float("nan"), f"speed factor must be a number, got {cmd.get('factor')!r}"
+    if not 0.0 < f <= 1.0:
+        return f, f"speed factor must be in (0, 1], got {f}"
+    return f, None
+
+
 BOUNDS = CommandSpec.of({"velocity", "acceleration", "jerk", "reset"},
                         doc="bound override within the configured limits, or reset")
 PATH_TARGET = CommandSpec.of(required={"params"},
