@@ -70,3 +70,22 @@ def test_hybrid_line_through_the_singular_point_whatever_the_rounding(xe, dy):
     rec, _ = run(config("moves", program), 3.5)
     check_sound(rec)
     check_program(rec, program, [0.25, 0.83, 1.166726])
+
+
+def test_the_speed_override_scales_a_joint_move_also_while_it_moves():
+    """``speed`` 0.5 during a move_j at half the joint velocity limits (the moves config, ±10
+    rad/s, the 0.97 margin): from 50 ms after the command on, no joint faster than a quarter of
+    its limit (2.425 rad/s by finite differences), and the move still ends at its q. Catches an
+    override that a joint move ignores (it would reach 4.85 rad/s), or one applied only at the
+    next move's start."""
+    import numpy as np
+
+    q1 = [-0.2, 0.4, -1.0, -0.5, 1.0, 0.5]
+    program = [{"move_j": {"q": q1, "speed": 0.5}}]
+    rec, _ = run(config("moves", program, [(0.1, {"type": "speed", "factor": 0.5})]), 4.0)
+    check_sound(rec)
+    T = 0.002
+    v = np.abs(np.diff(rec["q_ref"], axis=0)) / T
+    assert v[:int(0.1 / T)].max() > 2.6, v[:int(0.1 / T)].max()        # faster before the override
+    assert v[int(0.15 / T):].max() <= 0.25 * 10.0 * 0.97 + 1e-6, v[int(0.15 / T):].max()
+    assert np.abs(rec["q_ref"][-1] - q1).max() < 1e-9

@@ -44,13 +44,18 @@ class JointMove:
 
     def start(self, q0, q1, fraction: float = 1.0) -> None:
         """From rest at q0 to rest at q1 at ``fraction`` of the joint velocity limits."""
-        self.bank.set_bounds_arrays(*(fraction * self.limits[r] if r < 2 else self.limits[r] for r in range(6)))
+        self.set_fraction(fraction)
         self.bank.rest_at(np.asarray(q0, dtype=float))
         self.start_q[:] = q0
         self.goal[:] = q1
         self.aim[:] = q1
         self.held = False
         self.active = True
+
+    def set_fraction(self, fraction: float) -> None:
+        """The velocity bounds at ``fraction`` of the limits, also while moving (the ch. 1 filter
+        takes bounds changed online: a speed override mid-move)."""
+        self.bank.set_bounds_arrays(*(fraction * self.limits[r] if r < 2 else self.limits[r] for r in range(6)))
 
     def step_only(self) -> None:
         self.bank.step(self.aim, self._zeros, self._zeros)

@@ -121,6 +121,7 @@ class SASBlock(Block):
         self._v_config = float(view(sas.ll).v_max)
         self._v_now = self._v_config  # the programmed speed of the present path or move (m/s)
         self._speed = 1.0             # the speed command's override factor, (0, 1]
+        self._joint_fraction = 1.0    # a move_j's own speed (a fraction of the joint velocity limits)
         self._position_limits = position_limits
         self._end_wait = 0
         self._holding = False          # tuning hold_now (planners.sas.state): 0 as built
@@ -431,7 +432,8 @@ class SASBlock(Block):
     def _start_segment(self, seg: Segment) -> None:
         q = self._q.copy()
         if seg.path is None:
-            self._joint.start(q, seg.q_end, seg.speed)
+            self._joint_fraction = seg.speed
+            self._joint.start(q, seg.q_end, seg.speed * self._speed)
             return
         # from the pose the SAS is at: the position is the planned one, the orientation may be off
         # by the Φ held at rest (SD alarm); the path's SLERP takes it to the move's orientation
@@ -737,7 +739,7 @@ class SASBlock(Block):
     def handle_command(self, cmd: dict) -> str | None:
         """``target`` with ``params: {"s": metres}`` (go there and rest) or ``{"cycle": true}``;
         ``speed`` with ``factor`` in (0, 1]: the override of every programmed speed (the path's,
-        each move's and jog's), on the fly, as the TSS blocks take it."""
+        each move's, move_j's included, and jog's), on the fly, as the TSS blocks take it."""
         if not isinstance(cmd, dict) or "type" not in cmd:
             return "expected a command mapping with 'type'"
         if self.faulted is not None:
@@ -762,6 +764,8 @@ class SASBlock(Block):
                 self._speed = f
                 self._set_speed(self._v_now)
                 self.sas.begin_transition()    # the plain SAS: within the joint-limit bounds until at speed
+                if self.program is not None and self._joint.active:
+                    self._joint.set_fraction(self._joint_fraction * f)
             return None
         if cmd["type"] == "target":
             if self.program is not None and self._joint.active:
