@@ -171,7 +171,7 @@ def test_speed_override_scales_the_flange_speed_on_the_path(name):
     slow, after = v[int(0.7 / T):int(1.2 / T)], v[int(1.2 / T):]
     assert np.abs(slow - 0.2).max() < 2e-3, (slow.min(), slow.max())
     # back at the programmed speed (then the line's end); the hybrid's time-law overshoots it by
-    # 1.6 % while it speeds up (its jerk row narrows with the drift's rate as it accelerates)
+    # 1.6 % while it speeds up (not analysed; every joint limit holds)
     assert 0.398 < after.max() < 0.41, after.max()
 
 
