@@ -54,13 +54,11 @@ def _run(cfg, duration):
 def _verdict(rec, start, end) -> str:
     """'' when clean, else what failed first."""
     from tests.runtime_checks import fd_violations
+    from tests.test_moves import distance_to_line
     from tests.test_path_stops import FK
 
-    a, b = np.asarray(start, float), np.asarray(end, float)
-    u = (b - a) / np.linalg.norm(b - a)
     P = np.array([FK(q) for q in rec["q_ref"]])
-    t = np.clip((P - a) @ u, 0.0, np.linalg.norm(b - a))
-    off = float(np.linalg.norm(P - a - t[:, None] * u, axis=1).max())
+    off = float(distance_to_line(P, np.asarray(start, float), np.asarray(end, float)).max())
     for e in rec["events"]:
         if e["type"] in FAULTS or (e["type"] == "safe_stop" and e.get("stop_kind") == "joint"):
             return f"{e['type']} at k = {e['k']}, {off * 1e3:.2f} mm off the line"

@@ -39,7 +39,7 @@ from typing import Any, NamedTuple
 from rtcore.config import TargetSpec
 from rtcore.contracts.errors import ParamError
 from rtcore.contracts.vocabulary import (JOG_COMMANDS, MOVE_COMMANDS, RUNTIME_COMMANDS, STANDARD_COMMANDS,
-                                         CommandSpec)
+                                         CommandSpec, speed_factor)
 
 MAX_PAYLOAD_BYTES = 16384
 MAX_ID_LENGTH = 64
@@ -292,9 +292,9 @@ class CommandDecoder:
             if ctype == "target":
                 cmd.update(_decode_target(obj, self.target))
             elif ctype == "speed":
-                f = _finite(obj["factor"], "factor")
-                if not 0.0 < f <= 1.0:
-                    raise _Reject(f"speed factor must be in (0, 1], got {f}")
+                f, reason = speed_factor({"factor": _finite(obj["factor"], "factor")})
+                if reason is not None:
+                    raise _Reject(reason)
                 cmd["factor"] = f
             elif ctype == "bounds":
                 cmd.update(_decode_bounds(obj, self.target))

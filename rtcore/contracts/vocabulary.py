@@ -46,19 +46,6 @@ RUNTIME_COMMANDS: dict[str, CommandSpec] = {
 TARGET = CommandSpec.of({"duration", "params"}, {"q"}, "new target: joint positions, optional duration")
 SPEED = CommandSpec.of(required={"factor"}, doc="speed override, 0 < factor <= 1")
 
-
-def speed_factor(cmd: dict) -> tuple[float, str | None]:
-    """A ``speed`` command's factor, and the reason it is refused (None: taken). The decoder
-    (rtcore.commands) refuses the same; a block called directly checks again."""
-    try:
-        f = float(cmd.get("factor"))
-    except (TypeError, ValueError):
-        return float("nan"), f"speed factor must be a number, got {cmd.get('factor')!r}"
-    if not 0.0 < f <= 1.0:
-        return f, f"speed factor must be in (0, 1], got {f}"
-    return f, None
-
-
 BOUNDS = CommandSpec.of({"velocity", "acceleration", "jerk", "reset"},
                         doc="bound override within the configured limits, or reset")
 PATH_TARGET = CommandSpec.of(required={"params"},
@@ -81,3 +68,15 @@ JOG_COMMANDS: dict[str, CommandSpec] = {
                           "(omitted: the base; tool, or a frame of the robot's model); stale after the "
                           "block's jog.timeout"),
 }
+
+
+def speed_factor(cmd: dict) -> tuple[float, str | None]:
+    """A ``speed`` command's factor, and the reason it is refused (None: taken): the one range
+    check of the decoder (rtcore.commands) and of the blocks that take the override."""
+    try:
+        f = float(cmd.get("factor"))
+    except (TypeError, ValueError):
+        return float("nan"), f"speed factor must be a number, got {cmd.get('factor')!r}"
+    if not 0.0 < f <= 1.0:
+        return f, f"speed factor must be in (0, 1], got {f}"
+    return f, None
